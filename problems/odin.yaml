@@ -1,0 +1,1 @@
+../src/odin_ocp/data/odin.yaml

@@ -1,0 +1,18 @@
+"""odin_ocp: time-optimal thrust schedules for the ODIN AUV and validation of its model.
+
+Data flow: vehicle model -> problem -> direct solve -> switching-time schedule ->
+re-simulation -> export; runs -> comparison -> effects -> fit -> report.
+"""
+
+from .dynamics import STATE_NAMES, OdinModel
+from .errors import OdinError
+from .schedule import Arc, Schedule, load_schedule
+from .simulate import Trajectory, simulate
+from .vehicle import Vehicle, default_vehicle_path, load_vehicle
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Arc", "OdinError", "OdinModel", "STATE_NAMES", "Schedule", "Trajectory", "Vehicle",
+    "default_vehicle_path", "load_schedule", "load_vehicle", "simulate",
+]

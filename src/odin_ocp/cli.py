@@ -1,0 +1,85 @@
+"""The ``odin-ocp`` command line.
+
+Each subcommand lives in its own module ``odin_ocp.commands.<name>`` with two
+functions: ``add_arguments(parser)`` and ``run(args) -> int``. Modules are imported
+only when their command runs, so ``odin-ocp simulate`` does not pay for Dask.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import OdinError
+
+#: name -> one-line help. The order is the order of ``odin-ocp --help``.
+COMMANDS: dict[str, str] = {
+    "simulate": "simulate a thrust schedule with the accurate simulator",
+    "solve": "solve a minimum-time problem and derive an implementable schedule",
+    "export": "export a schedule as the per-thruster file a vehicle uploads",
+    "compare": "compare the model with a measured run (pre- and post-theoretical)",
+    "synth": "make a synthetic pool run with hidden effects",
+    "diagnose": "find which physical effect the model is missing",
+    "fit": "fit named effects and write a vehicle file with them",
+    "sensitivity": "sensitivity of the optimal time and the schedule to model parameters",
+    "calibrate": "find the parameter value that makes the model match an observation",
+    "demo": "the whole loop: solve, export, synthetic run, diagnose, fit, redesign",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="odin-ocp",
+        description="Time-optimal thrust schedules for the ODIN AUV, and validation of its model.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, summary in COMMANDS.items():
+        module = _command_module(name)
+        if module is None:
+            continue
+        command_parser = sub.add_parser(name, help=summary, description=(module.__doc__ or summary).strip())
+        module.add_arguments(command_parser)
+        command_parser.set_defaults(_module=module)
+    return parser
+
+
+def _command_module(name: str):
+    try:
+        return importlib.import_module(f"odin_ocp.commands.{name}")
+    except ModuleNotFoundError as exc:
+        if exc.name == f"odin_ocp.commands.{name}":
+            return None
+        raise
+
+
+def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
+    """The ``--vehicle FILE`` option every model-based command shares."""
+    parser.add_argument("--vehicle", metavar="FILE", default=None,
+                        help="vehicle file (YAML); default: the shipped ODIN")
+
+
+def add_out_argument(parser: argparse.ArgumentParser, default: str | None, what: str = "results") -> None:
+    """The ``--out DIR`` option."""
+    parser.add_argument("--out", metavar="DIR", default=default,
+                        help=f"directory for the {what}" + (f" (default: {default})" if default else ""))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args._module.run(args) or 0)
+    except OdinError as exc:
+        message = " ".join(str(exc).split())
+        print(f"odin-ocp {args.command}: error: {message}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"odin-ocp {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of odin-ocp, one module each (see odin_ocp.cli)."""

@@ -1,0 +1,56 @@
+"""Simulate a thrust schedule with the accurate (CVODES) simulator.
+
+Writes DIR/trajectory.csv (t x y z phi theta psi u v w p q r; angles in degrees,
+rates in deg/s), DIR/states.png (six states and the applied wrench) and, for
+planar motions, DIR/xy.png; prints the duration and the final state.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..cli import add_out_argument, add_vehicle_argument
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("schedule", metavar="SCHEDULE", help="schedule file (YAML or CSV)")
+    add_vehicle_argument(parser)
+    add_out_argument(parser, None, "trajectory and figures (default: results/<schedule name>)")
+    parser.add_argument("--dt", type=float, default=0.05, help="output grid spacing, s (default 0.05)")
+    parser.add_argument("--method", choices=("cvodes", "rk4"), default="cvodes",
+                        help="integrator (default: cvodes, the accurate one)")
+    parser.add_argument("--no-figures", action="store_true", help="write the CSV only")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..dynamics import STATE_NAMES, OdinModel
+    from ..fileio import staged_directory
+    from ..plots import Series, is_planar, save_figure, states_figure, xy_figure
+    from ..schedule import load_schedule
+    from ..simulate import simulate
+    from ..vehicle import load_vehicle
+
+    vehicle = load_vehicle(args.vehicle)
+    schedule = load_schedule(args.schedule)
+    schedule.check_limits(vehicle)
+    model = OdinModel(vehicle)
+    trajectory = simulate(model, schedule, dt=args.dt, method=args.method)
+    out = Path(args.out) if args.out else Path("results") / schedule.name
+    with staged_directory(out) as stage:
+        (stage / "trajectory.csv").write_text(trajectory.to_csv())
+        if not args.no_figures:
+            series = [Series(schedule.name, trajectory.time, trajectory.states)]
+            save_figure(states_figure(series, trajectory.time, trajectory.wrench,
+                                      title=f"{schedule.name} ({vehicle.name})"), stage / "states.png")
+            if is_planar(trajectory.states):
+                save_figure(xy_figure(series, title=schedule.name), stage / "xy.png")
+    final = trajectory.final_state.copy()
+    final[[3, 4, 5, 9, 10, 11]] = np.degrees(final[[3, 4, 5, 9, 10, 11]])
+    print(f"{schedule.name}: {len(schedule.arcs)} arcs, {schedule.total_duration:g} s, vehicle {vehicle.name}")
+    units = ["m"] * 3 + ["deg"] * 3 + ["m/s"] * 3 + ["deg/s"] * 3
+    print("final state: " + ", ".join(f"{n} = {v:.4f} {u}" for n, v, u in zip(STATE_NAMES, final, units)))
+    print(f"wrote {out}/trajectory.csv")
+    return 0

@@ -1,0 +1,38 @@
+"""Exception types shared by every stage of odin_ocp.
+
+Every error a user can cause (a bad file, an infeasible problem, a solver that did
+not converge) derives from :class:`OdinError`; the command line prints its message
+as one line and exits non-zero.
+"""
+
+
+class OdinError(Exception):
+    """Base class of every error odin_ocp reports to a user."""
+
+
+class VehicleFileError(OdinError, ValueError):
+    """A vehicle file is malformed: names the file, the field and what is wrong."""
+
+
+class ScheduleError(OdinError, ValueError):
+    """A thrust schedule is malformed or exceeds the vehicle's limits."""
+
+
+class ThrusterTableError(OdinError, ValueError):
+    """A thrust or voltage lies outside a thruster's voltage-to-thrust table."""
+
+
+class RunFileError(OdinError, ValueError):
+    """A run (measurement) file is malformed."""
+
+
+class ProblemFileError(OdinError, ValueError):
+    """An optimal-control problem file is malformed."""
+
+
+class SolverError(OdinError, RuntimeError):
+    """A numerical solver failed (did not converge, infeasible problem)."""
+
+
+class IdentifiabilityError(OdinError, ValueError):
+    """An effect cannot be identified from the given runs."""

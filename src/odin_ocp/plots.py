@@ -1,0 +1,128 @@
+"""Figures in the style of the seed paper (experimental solid, pre-theoretical
+dotted, post-theoretical dashed), written atomically as PNG.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .fileio import atomic_path  # noqa: E402
+
+#: Line styles of the seed's figures.
+SEED_STYLES = {"experimental": "-", "pre-theoretical": ":", "post-theoretical": "--"}
+
+_POSE = (("x", "m", 0, 1.0), ("y", "m", 1, 1.0), ("z", "m", 2, 1.0),
+         ("φ", "deg", 3, 180 / np.pi), ("θ", "deg", 4, 180 / np.pi), ("ψ", "deg", 5, 180 / np.pi))
+
+
+@dataclass
+class Series:
+    """One trajectory to draw: times (n,), states (n, 12) in SI/radians.
+
+    ``states`` may hold NaN where a channel was not measured.
+    """
+
+    label: str
+    time: np.ndarray
+    states: np.ndarray
+    style: str = "-"
+    color: str | None = None
+    marker: str | None = None
+
+
+def save_figure(fig, path: str | Path, dpi: int = 110) -> Path:
+    """Save ``fig`` as PNG atomically and close it."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def states_figure(series: Sequence[Series], wrench_time: np.ndarray | None = None,
+                  wrench: np.ndarray | None = None, title: str = ""):
+    """The six pose channels over time, and the body wrench, as in the seed's Figs. 2-3."""
+    rows = 3 if wrench is not None else 2
+    fig, axes = plt.subplots(rows, 3, figsize=(12, 3.0 * rows), sharex=True)
+    for k, (name, unit, column, scale) in enumerate(_POSE):
+        ax = axes[k // 3, k % 3]
+        for s in series:
+            values = s.states[:, column] * scale
+            mask = np.isfinite(values)
+            ax.plot(s.time[mask], values[mask], s.style, color=s.color, marker=s.marker,
+                    markersize=2, label=s.label)
+        ax.set_ylabel(f"{name} ({unit})")
+        ax.grid(alpha=0.3)
+    if wrench is not None:
+        labels = (("F1", "F2", "F3"), ("τ1", "τ2", "τ3"))
+        for j, (group, unit) in enumerate(zip(labels, ("N", "N m"))):
+            ax = axes[2, j]
+            for i, lab in enumerate(group):
+                ax.step(wrench_time, wrench[:, 3 * j + i], where="post", label=lab)
+            ax.set_ylabel(f"wrench ({unit})")
+            ax.legend(fontsize=8, loc="best")
+            ax.grid(alpha=0.3)
+            ax.set_xlabel("t (s)")
+        axes[2, 2].axis("off")
+    for ax in axes[-1, :]:
+        ax.set_xlabel("t (s)")
+    if len(series) > 1 or series[0].label:
+        axes[0, 0].legend(fontsize=8, loc="best")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def xy_figure(series: Sequence[Series], title: str = "", marks: np.ndarray | None = None):
+    """x-y path (x up the page, as the seed's Figs. 4-5 draw y against x)."""
+    fig, ax = plt.subplots(figsize=(6, 5))
+    for s in series:
+        mask = np.isfinite(s.states[:, 0]) & np.isfinite(s.states[:, 1])
+        ax.plot(s.states[mask, 0], s.states[mask, 1], s.style, color=s.color, marker=s.marker,
+                markersize=2, label=s.label)
+    if marks is not None:
+        ax.plot(marks[:, 0], marks[:, 1], "k+", markersize=10, label="targets")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    return fig
+
+
+def thrusts_figure(time: np.ndarray, thrusts: np.ndarray, limits: tuple[np.ndarray, np.ndarray] | None = None,
+                   title: str = ""):
+    """The eight thruster commands over time, horizontal and vertical groups."""
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    for group, ax in zip((range(4), range(4, 8)), axes):
+        for i in group:
+            ax.step(time, thrusts[:, i], where="post", label=f"γ{i + 1}")
+        if limits is not None:
+            ax.axhline(max(limits[0][list(group)]), color="k", lw=0.5, ls="--")
+            ax.axhline(-max(limits[1][list(group)]), color="k", lw=0.5, ls="--")
+        ax.set_ylabel("thrust (N)")
+        ax.legend(fontsize=8, ncol=4, loc="best")
+        ax.grid(alpha=0.3)
+    axes[0].set_title("horizontal thrusters 1-4" if not title else f"{title}: horizontal thrusters 1-4")
+    axes[1].set_title("vertical thrusters 5-8")
+    axes[1].set_xlabel("t (s)")
+    fig.tight_layout()
+    return fig
+
+
+def is_planar(states: np.ndarray, tolerance: float = 0.05) -> bool:
+    """Whether a trajectory moves in x-y enough for an x-y figure to be worth drawing."""
+    span = np.nanmax(states[:, :2], axis=0) - np.nanmin(states[:, :2], axis=0)
+    return bool(np.nanmax(span) > tolerance)

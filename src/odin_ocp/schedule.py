@@ -1,0 +1,313 @@
+"""Thrust schedules: a sequence of arcs, each a duration and a constant command.
+
+A command is either a body wrench ``(F1, F2, F3, tau1, tau2, tau3)`` (turned into
+thrusts by minimum-norm allocation) or the eight thrusts directly. Schedules are
+read and written as YAML and CSV.
+
+YAML form::
+
+    name: surge_15N
+    description: 15 N of surge for 15 s, then 15 s of coasting, depth held
+    arcs:
+      - {duration: 15, wrench: {F1: 15, F3: 6.5445}}
+      - {duration: 15, wrench: {F3: 6.5445}}
+      - {duration: 2, thrusts: [0, 0, 0, 0, -1.64, -1.64, -1.64, -1.64]}
+
+Wrench components left out are zero.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import yaml
+
+from .errors import ScheduleError
+from .fileio import write_text
+from .thrusters import (THRUST_NAMES, WRENCH_NAMES, check_thrust_limits, thrusts_to_wrench,
+                        wrench_to_thrusts)
+from .vehicle import N_THRUSTERS, Vehicle
+
+
+@dataclass(frozen=True)
+class Arc:
+    """One constant-command arc: ``duration`` s of either ``wrench`` (6) or ``thrusts`` (8)."""
+
+    duration: float
+    wrench: np.ndarray | None = None
+    thrusts: np.ndarray | None = None
+
+    def __post_init__(self):
+        if (self.wrench is None) == (self.thrusts is None):
+            raise ScheduleError("an arc needs exactly one of 'wrench' or 'thrusts'")
+        if not math.isfinite(self.duration) or self.duration < 0:
+            raise ScheduleError(f"arc duration must be a non-negative number, got {self.duration!r}")
+
+    @property
+    def kind(self) -> str:
+        return "wrench" if self.wrench is not None else "thrusts"
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """A thrust schedule.
+
+    Attributes
+    ----------
+    arcs : tuple of Arc
+    name : str
+    description : str
+    metadata : dict
+        Free-form extra fields kept from the file (e.g. the problem a schedule solves).
+    """
+
+    arcs: tuple[Arc, ...]
+    name: str = "schedule"
+    description: str = ""
+    metadata: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self):
+        if not self.arcs:
+            raise ScheduleError(f"schedule '{self.name}' has no arcs")
+
+    @classmethod
+    def from_thrusts(cls, durations: Sequence[float], thrusts: np.ndarray, **kwargs) -> "Schedule":
+        """Schedule of thrust arcs from durations (n,) and thrusts (n, 8)."""
+        thrusts = np.atleast_2d(np.asarray(thrusts, float))
+        return cls(tuple(Arc(float(d), thrusts=t.copy()) for d, t in zip(durations, thrusts)), **kwargs)
+
+    @classmethod
+    def from_wrenches(cls, durations: Sequence[float], wrenches: np.ndarray, **kwargs) -> "Schedule":
+        """Schedule of wrench arcs from durations (n,) and wrenches (n, 6)."""
+        wrenches = np.atleast_2d(np.asarray(wrenches, float))
+        return cls(tuple(Arc(float(d), wrench=w.copy()) for d, w in zip(durations, wrenches)), **kwargs)
+
+    @property
+    def durations(self) -> np.ndarray:
+        return np.array([a.duration for a in self.arcs])
+
+    @property
+    def start_times(self) -> np.ndarray:
+        return np.concatenate([[0.0], np.cumsum(self.durations)[:-1]])
+
+    @property
+    def total_duration(self) -> float:
+        return float(np.sum(self.durations))
+
+    def thrusts(self, vehicle: Vehicle) -> np.ndarray:
+        """Commanded thrusts per arc (n, 8); wrench arcs by minimum-norm allocation."""
+        return np.array([a.thrusts if a.thrusts is not None else wrench_to_thrusts(vehicle, a.wrench)
+                         for a in self.arcs])
+
+    def wrenches(self, vehicle: Vehicle) -> np.ndarray:
+        """Body wrench per arc (n, 6) as the thrusters produce it (no effects)."""
+        return np.array([a.wrench if a.wrench is not None else thrusts_to_wrench(vehicle, a.thrusts)
+                         for a in self.arcs])
+
+    def check_limits(self, vehicle: Vehicle) -> None:
+        """Raise :class:`ScheduleError` naming the arc and thruster beyond the limits."""
+        try:
+            check_thrust_limits(vehicle, self.thrusts(vehicle), what="arc")
+        except ScheduleError as exc:
+            raise ScheduleError(f"schedule '{self.name}': {exc}") from None
+
+    def without_empty_arcs(self, min_duration: float = 0.0) -> "Schedule":
+        """The schedule with arcs of zero (or below ``min_duration``) length dropped."""
+        kept = tuple(a for a in self.arcs if a.duration > min_duration)
+        return Schedule(kept, self.name, self.description, dict(self.metadata))
+
+    def command_at(self, vehicle: Vehicle, t: np.ndarray) -> np.ndarray:
+        """Thrusts held at times ``t`` (n,) -> (n, 8); past the end the last arc holds."""
+        edges = np.cumsum(self.durations)
+        index = np.minimum(np.searchsorted(edges, np.asarray(t, float), side="right"), len(self.arcs) - 1)
+        return self.thrusts(vehicle)[index]
+
+    # ----------------------------------------------------------------- files
+    def to_dict(self) -> dict:
+        arcs = []
+        for arc in self.arcs:
+            entry: dict[str, Any] = {"duration": _clean(arc.duration)}
+            if arc.wrench is not None:
+                entry["wrench"] = {n: _clean(v) for n, v in zip(WRENCH_NAMES, arc.wrench) if v != 0.0}
+            else:
+                entry["thrusts"] = [_clean(v) for v in arc.thrusts]
+            arcs.append(entry)
+        out: dict[str, Any] = {"name": self.name}
+        if self.description:
+            out["description"] = self.description
+        out.update(self.metadata)
+        out["arcs"] = arcs
+        return out
+
+    def to_yaml(self) -> str:
+        return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
+
+    def to_csv(self) -> str:
+        """CSV with columns ``arc,start,duration`` then the wrench or thrust columns."""
+        kinds = {a.kind for a in self.arcs}
+        buffer = io.StringIO()
+        writer = csv.writer(buffer, lineterminator="\n")
+        buffer.write(f"# name: {self.name}\n")
+        if self.description:
+            buffer.write(f"# description: {' '.join(self.description.split())}\n")
+        columns = list(WRENCH_NAMES) if kinds == {"wrench"} else list(THRUST_NAMES)
+        writer.writerow(["arc", "start", "duration", *columns])
+        for i, (start, arc) in enumerate(zip(self.start_times, self.arcs), start=1):
+            if kinds == {"wrench"}:
+                values = arc.wrench
+            else:
+                values = arc.thrusts if arc.thrusts is not None else None
+                if values is None:
+                    raise ScheduleError("a schedule mixing wrench and thrust arcs is written to CSV "
+                                        "with Schedule.as_thrusts(vehicle) first")
+            writer.writerow([i, repr(_clean(start)), repr(_clean(arc.duration)),
+                             *[repr(_clean(v)) for v in values]])
+        return buffer.getvalue()
+
+    def as_thrusts(self, vehicle: Vehicle) -> "Schedule":
+        """The same schedule with every arc given as eight thrusts."""
+        return Schedule.from_thrusts(self.durations, self.thrusts(vehicle), name=self.name,
+                                     description=self.description, metadata=dict(self.metadata))
+
+    def save(self, path: str | Path) -> Path:
+        """Write as YAML or CSV (by the file's suffix), atomically."""
+        path = Path(path)
+        text = self.to_csv() if path.suffix.lower() == ".csv" else self.to_yaml()
+        return write_text(path, text)
+
+
+def _clean(value: float) -> float | int:
+    value = float(value)
+    return int(value) if value.is_integer() and abs(value) < 1e15 else value
+
+
+def load_schedule(path: str | Path) -> Schedule:
+    """Read a schedule from a YAML or CSV file.
+
+    Raises
+    ------
+    ScheduleError
+        One line naming the file, the arc and the field at fault.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScheduleError(f"{path}: cannot read schedule ({exc.strerror})") from None
+    if path.suffix.lower() == ".csv":
+        return _schedule_from_csv(text, path)
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ScheduleError(f"{path}: not valid YAML{where}") from None
+    return schedule_from_dict(document, path)
+
+
+def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedule:
+    """Validate a parsed schedule document (see :func:`load_schedule`)."""
+    if not isinstance(document, dict) or "arcs" not in document:
+        raise ScheduleError(f"{path}: a schedule file needs an 'arcs' list")
+    arcs_doc = document["arcs"]
+    if not isinstance(arcs_doc, list) or not arcs_doc:
+        raise ScheduleError(f"{path}: field 'arcs' must be a non-empty list")
+    arcs = []
+    for i, entry in enumerate(arcs_doc, start=1):
+        where = f"{path}: arc {i}"
+        if not isinstance(entry, dict):
+            raise ScheduleError(f"{where}: must be a mapping with 'duration' and 'wrench' or 'thrusts'")
+        unknown = set(entry) - {"duration", "wrench", "thrusts", "label"}
+        if unknown:
+            raise ScheduleError(f"{where}: unknown field '{sorted(unknown)[0]}'")
+        duration = _number(entry.get("duration"), f"{where}: field 'duration'")
+        if duration < 0:
+            raise ScheduleError(f"{where}: field 'duration' must not be negative, got {duration:g}")
+        has_w, has_t = "wrench" in entry, "thrusts" in entry
+        if has_w == has_t:
+            raise ScheduleError(f"{where}: needs exactly one of 'wrench' or 'thrusts'")
+        if has_w:
+            arcs.append(Arc(duration, wrench=_wrench(entry["wrench"], where)))
+        else:
+            thrusts = entry["thrusts"]
+            if not isinstance(thrusts, list) or len(thrusts) != N_THRUSTERS:
+                raise ScheduleError(f"{where}: field 'thrusts' must list {N_THRUSTERS} numbers")
+            arcs.append(Arc(duration, thrusts=np.array(
+                [_number(v, f"{where}: field 'thrusts[{k + 1}]'") for k, v in enumerate(thrusts)])))
+    name = str(document.get("name", Path(str(path)).stem))
+    metadata = {k: v for k, v in document.items() if k not in ("name", "description", "arcs")}
+    return Schedule(tuple(arcs), name=name, description=str(document.get("description", "")),
+                    metadata=metadata)
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ScheduleError(f"{where} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _wrench(value: Any, where: str) -> np.ndarray:
+    if isinstance(value, list):
+        if len(value) != 6:
+            raise ScheduleError(f"{where}: field 'wrench' as a list needs 6 numbers (F1 F2 F3 tau1 tau2 tau3)")
+        return np.array([_number(v, f"{where}: field 'wrench[{k + 1}]'") for k, v in enumerate(value)])
+    if not isinstance(value, dict):
+        raise ScheduleError(f"{where}: field 'wrench' must map F1..tau3 to numbers")
+    unknown = set(value) - set(WRENCH_NAMES)
+    if unknown:
+        raise ScheduleError(f"{where}: field 'wrench.{sorted(unknown)[0]}' is not one of {', '.join(WRENCH_NAMES)}")
+    return np.array([_number(value.get(n, 0.0), f"{where}: field 'wrench.{n}'") for n in WRENCH_NAMES])
+
+
+def _schedule_from_csv(text: str, path: Path) -> Schedule:
+    meta: dict[str, str] = {}
+    lines = text.splitlines()
+    body_start = 0
+    for body_start, line in enumerate(lines):
+        if line.startswith("#"):
+            key, _, value = line[1:].partition(":")
+            meta[key.strip()] = value.strip()
+        else:
+            break
+    reader = csv.reader(lines[body_start:])
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise ScheduleError(f"{path}: no header row") from None
+    if "duration" not in header:
+        raise ScheduleError(f"{path}: column 'duration' is missing")
+    if all(n in header for n in THRUST_NAMES):
+        columns, kind = THRUST_NAMES, "thrusts"
+    elif any(n in header for n in WRENCH_NAMES):
+        columns, kind = WRENCH_NAMES, "wrench"
+    else:
+        raise ScheduleError(f"{path}: needs columns {', '.join(WRENCH_NAMES)} or {', '.join(THRUST_NAMES)}")
+    arcs = []
+    for row_number, row in enumerate(reader, start=body_start + 2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        cells = dict(zip(header, row))
+
+        def value(col: str) -> float:
+            cell = cells.get(col, "").strip()
+            if cell == "" and kind == "wrench" and col != "duration":
+                return 0.0
+            try:
+                return float(cell)
+            except ValueError:
+                raise ScheduleError(f"{path}: line {row_number}, column '{col}': not a number ({cell!r})") from None
+
+        duration = value("duration")
+        if duration < 0:
+            raise ScheduleError(f"{path}: line {row_number}: duration must not be negative, got {duration:g}")
+        vector = np.array([value(c) for c in columns])
+        arcs.append(Arc(duration, wrench=vector) if kind == "wrench" else Arc(duration, thrusts=vector))
+    if not arcs:
+        raise ScheduleError(f"{path}: no arcs")
+    return Schedule(tuple(arcs), name=meta.get("name", path.stem), description=meta.get("description", ""))

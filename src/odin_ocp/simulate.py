@@ -1,0 +1,264 @@
+"""Simulators: an accurate CVODES one and a fast fixed-step RK4 one.
+
+Both march a :class:`~odin_ocp.schedule.Schedule` arc by arc. The accurate
+simulator restarts CVODES at every arc boundary (the right-hand side jumps there)
+and reports the state on a uniform time grid, plus the final instant. Thruster
+lag (``thruster_lag.tau``) is carried across arcs in closed form.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Callable
+
+import casadi as ca
+import numpy as np
+
+from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel, lag_end_thrust, rk4_step
+from .errors import OdinError
+from .parameters import INDEX
+from .schedule import Schedule
+from .thrusters import THRUST_NAMES, WRENCH_NAMES, thrusts_to_wrench
+from .vehicle import N_THRUSTERS
+
+#: Output samples each CVODES call produces on the uniform grid.
+_GRID_CHUNK = 40
+_TIME_TOL = 1e-9
+
+
+@dataclass
+class Trajectory:
+    """A simulated trajectory.
+
+    Attributes
+    ----------
+    time : numpy.ndarray, (n,)
+        Sample times, s (uniform grid plus the final instant).
+    states : numpy.ndarray, (n, 12)
+        States in SI units and radians, order :data:`STATE_NAMES`.
+    thrusts : numpy.ndarray, (n, 8)
+        Commanded thrusts in force at each sample, N.
+    wrench : numpy.ndarray, (n, 6)
+        Body wrench of the commanded thrusts (no effects), N and N m.
+    arc_times : numpy.ndarray
+        Arc boundaries, s (starts, then the end).
+    arc_end_states : numpy.ndarray, (n_arcs, 12)
+        Exact state at the end of each arc.
+    success : bool
+        Whether every integration step succeeded.
+    method : str
+        ``"cvodes"`` or ``"rk4"``.
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    thrusts: np.ndarray
+    wrench: np.ndarray
+    arc_times: np.ndarray
+    arc_end_states: np.ndarray
+    success: bool = True
+    method: str = "cvodes"
+    name: str = "trajectory"
+    info: dict = field(default_factory=dict)
+
+    @property
+    def final_state(self) -> np.ndarray:
+        return self.arc_end_states[-1]
+
+    def state(self, name: str) -> np.ndarray:
+        """One state column by name (SI, radians)."""
+        return self.states[:, STATE_NAMES.index(name)]
+
+    def at(self, times: np.ndarray) -> np.ndarray:
+        """States linearly interpolated at ``times`` (n, 12)."""
+        times = np.asarray(times, float)
+        return np.column_stack([np.interp(times, self.time, self.states[:, i]) for i in range(N_STATES)])
+
+    def display_states(self) -> np.ndarray:
+        """States with angles in degrees and rates in deg/s (for files and plots)."""
+        shown = self.states.copy()
+        shown[:, ANGLE_STATES] = np.degrees(shown[:, ANGLE_STATES])
+        return shown
+
+    def to_csv(self, include_inputs: bool = False) -> str:
+        """CSV text: ``t x y z phi theta psi u v w p q r`` (degrees), optionally inputs."""
+        columns = ["t", *STATE_NAMES]
+        data = [self.time[:, None], self.display_states()]
+        if include_inputs:
+            columns += [*THRUST_NAMES, *WRENCH_NAMES]
+            data += [self.thrusts, self.wrench]
+        buffer = io.StringIO()
+        buffer.write(",".join(columns) + "\n")
+        np.savetxt(buffer, np.hstack(data), delimiter=",", fmt="%.10g")
+        return buffer.getvalue()
+
+
+def _uniform_grid(total: float, dt: float) -> np.ndarray:
+    n = int(math.floor(total / dt + _TIME_TOL))
+    grid = np.arange(n + 1) * dt
+    if total - grid[-1] > _TIME_TOL:
+        grid = np.append(grid, total)
+    return grid
+
+
+@lru_cache(maxsize=32)
+def _cvodes_chunk(model: OdinModel, rtol: float, atol: float) -> ca.Function:
+    """CVODES over a normalised interval [0, 1] with ``_GRID_CHUNK`` equal outputs."""
+    x = ca.SX.sym("x", N_STATES)
+    command = ca.SX.sym("command", N_THRUSTERS)
+    start = ca.SX.sym("start", N_THRUSTERS)
+    s0 = ca.SX.sym("s0")
+    duration = ca.SX.sym("T")
+    p = ca.SX.sym("p", model.n_params)
+    tau = ca.SX.sym("tau_norm")
+    ode = duration * model.lagged_rhs(x, command, start, s0 + duration * tau, p)
+    dae = {"x": x, "p": ca.vertcat(command, start, s0, duration, p), "t": tau, "ode": ode}
+    grid = np.linspace(0.0, 1.0, _GRID_CHUNK + 1)[1:]
+    options = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000}
+    return ca.integrator("odin_cvodes", "cvodes", dae, 0.0, grid, options)
+
+
+@lru_cache(maxsize=32)
+def _rk4_function(model: OdinModel) -> ca.Function:
+    return rk4_step(model, substeps=1, lagged=True)
+
+
+Advance = Callable[[np.ndarray, np.ndarray, np.ndarray, float, float, int], np.ndarray]
+
+
+def _cvodes_advance(model: OdinModel, p: np.ndarray, rtol: float, atol: float) -> Advance:
+    chunk = _cvodes_chunk(model, rtol, atol)
+
+    def advance(x, command, start, s0, length, n_out):
+        # n_out equal samples over `length`; one call gives _GRID_CHUNK of them.
+        if n_out == 1:
+            # Only the end matters: the whole normalised grid spans `length`.
+            out = chunk(x0=x, p=np.concatenate([command, start, [s0, length], p]))["xf"]
+            return np.array(out[:, -1]).T
+        assert n_out == _GRID_CHUNK
+        out = chunk(x0=x, p=np.concatenate([command, start, [s0, length], p]))["xf"]
+        return np.array(out).T
+
+    return advance
+
+
+def _rk4_advance(model: OdinModel, p: np.ndarray, max_step: float) -> Advance:
+    step = _rk4_function(model)
+
+    def advance(x, command, start, s0, length, n_out):
+        h_out = length / n_out
+        substeps = max(1, int(math.ceil(h_out / max_step - 1e-12)))
+        h = h_out / substeps
+        out = np.empty((n_out, N_STATES))
+        xk, sk = np.asarray(x, float), s0
+        for i in range(n_out):
+            for _ in range(substeps):
+                xk = np.array(step(xk, command, start, sk, p, h)).ravel()
+                sk += h
+            out[i] = xk
+        return out
+
+    return advance
+
+
+def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
+             p: np.ndarray | None = None, dt: float = 0.05, method: str = "cvodes",
+             rtol: float = 1e-10, atol: float = 1e-10, rk4_step_size: float = 0.1,
+             initial_thrust: np.ndarray | None = None) -> Trajectory:
+    """Simulate a schedule.
+
+    Parameters
+    ----------
+    model : OdinModel
+    schedule : Schedule
+    x0 : array (12,), optional
+        Initial state (SI, radians); rest at the origin when omitted.
+    p : array, optional
+        Parameter vector; the model's own (its vehicle's effects included) when omitted.
+    dt : float
+        Output grid spacing, s.
+    method : {"cvodes", "rk4"}
+        Accurate variable-step BDF (CVODES) or fixed-step RK4.
+    rtol, atol : float
+        CVODES tolerances.
+    rk4_step_size : float
+        Largest RK4 step, s.
+    initial_thrust : array (8,), optional
+        Thrust delivered at t = 0 (with a thruster lag); by default the first
+        command, since a run starts in equilibrium (SPEC section 6).
+
+    Returns
+    -------
+    Trajectory
+    """
+    if dt <= 0:
+        raise ValueError("dt must be positive")
+    p = model.p_nominal if p is None else np.asarray(p, float)
+    x = np.zeros(N_STATES) if x0 is None else np.asarray(x0, float).copy()
+    if method == "cvodes":
+        advance = _cvodes_advance(model, p, rtol, atol)
+    elif method == "rk4":
+        advance = _rk4_advance(model, p, rk4_step_size)
+    else:
+        raise ValueError(f"unknown simulation method {method!r} (cvodes or rk4)")
+
+    commands = schedule.thrusts(model.vehicle)
+    durations = schedule.durations
+    tau = float(p[INDEX["thruster_lag.tau"]])
+    delivered = commands[0].copy() if initial_thrust is None else np.asarray(initial_thrust, float)
+    total = float(durations.sum())
+    grid = _uniform_grid(total, dt)
+
+    states = [x.copy()]
+    next_index = 1
+    arc_end_states = []
+    t_arc = 0.0
+    success = True
+    try:
+        for command, length in zip(commands, durations):
+            t_end = t_arc + length
+            t, s = t_arc, 0.0
+            while next_index < len(grid) and grid[next_index] <= t_end + _TIME_TOL:
+                target = grid[next_index]
+                n_full = 0
+                # Whole chunks of uniform samples where they fit, one sample at a time otherwise.
+                if target - t > _TIME_TOL and abs(target - t - dt) > 1e-7 * dt:
+                    x = advance(x, command, delivered, s, target - t, 1)[-1]
+                    s += target - t
+                    t = target
+                    states.append(x.copy())
+                    next_index += 1
+                    continue
+                remaining = int(math.floor((t_end - t) / dt + 1e-7))
+                if remaining >= _GRID_CHUNK:
+                    out = advance(x, command, delivered, s, _GRID_CHUNK * dt, _GRID_CHUNK)
+                    n_full = _GRID_CHUNK
+                else:
+                    out = advance(x, command, delivered, s, target - t, 1)
+                    n_full = 1
+                states.extend(out)
+                x = out[-1].copy()
+                s += n_full * (target - t) if n_full == 1 else n_full * dt
+                t = t + (target - t) if n_full == 1 else t + n_full * dt
+                next_index += n_full
+            if t_end - t > _TIME_TOL:
+                x = advance(x, command, delivered, s, t_end - t, 1)[-1]
+            if not np.all(np.isfinite(x)):
+                success = False
+                raise OdinError("simulation diverged (non-finite state)")
+            arc_end_states.append(x.copy())
+            delivered = lag_end_thrust(command, delivered, length, tau)
+            t_arc = t_end
+    except RuntimeError as exc:
+        raise OdinError(f"integration failed in schedule '{schedule.name}': {exc}") from None
+
+    states_arr = np.array(states[:len(grid)])
+    held = schedule.command_at(model.vehicle, grid)
+    arc_times = np.concatenate([[0.0], np.cumsum(durations)])
+    return Trajectory(time=grid, states=states_arr, thrusts=held,
+                      wrench=thrusts_to_wrench(model.vehicle, held), arc_times=arc_times,
+                      arc_end_states=np.array(arc_end_states), success=success, method=method,
+                      name=schedule.name)

@@ -1,0 +1,332 @@
+"""Vehicle files: loading, validation and the flat parameter vector.
+
+A vehicle file (YAML) holds the seed's Table 1, the thrust control matrices, the
+thrust limits, the voltage-to-thrust tables and the effects the model includes.
+Loading validates every field; an error names the file, the field and the fault.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+
+from .errors import VehicleFileError
+from .parameters import DOFS, EFFECTS, INDEX, PARAMETERS, ROTATION, TRANSLATION
+
+N_THRUSTERS = 8
+
+
+def default_vehicle_path() -> Path:
+    """Path of the ODIN vehicle file shipped with the package."""
+    return Path(str(resources.files("odin_ocp") / "data" / "odin.yaml"))
+
+
+@dataclass(frozen=True)
+class ThrusterTable:
+    """Piecewise-linear voltage-to-thrust map of one thruster (both increasing)."""
+
+    volts: np.ndarray
+    thrust: np.ndarray
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A validated vehicle description.
+
+    Attributes
+    ----------
+    name : str
+        Vehicle name.
+    values : dict
+        Every model parameter of SPEC section 10 by name (``mass``, ``drag.linear.surge``...).
+    tcm_horizontal, tcm_vertical : numpy.ndarray
+        The 3 x 4 thrust control matrices.
+    thrust_forward, thrust_reverse : numpy.ndarray
+        Largest forward thrust and largest reverse thrust magnitude per thruster, N.
+    thruster_tables : tuple of ThrusterTable
+        Voltage-to-thrust tables, thrusters 1..8.
+    effects : dict
+        Effect name -> {parameter: value} for every effect the model includes.
+    source : pathlib.Path or None
+        File the vehicle was read from.
+    document : dict
+        The file's content as read (kept so that writing preserves comments' intent).
+    """
+
+    name: str
+    values: dict[str, float]
+    tcm_horizontal: np.ndarray
+    tcm_vertical: np.ndarray
+    thrust_forward: np.ndarray
+    thrust_reverse: np.ndarray
+    thruster_tables: tuple[ThrusterTable, ...]
+    effects: dict[str, dict[str, float]] = field(default_factory=dict)
+    source: Path | None = None
+    document: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def net_weight(self) -> float:
+        """m g - rho g V in N (negative: the vehicle is positively buoyant)."""
+        from .parameters import GRAVITY
+
+        return self.values["mass"] * GRAVITY - self.values["buoyancy_force"]
+
+    @property
+    def hold_force(self) -> float:
+        """Body heave force F3 that holds depth at zero attitude, N."""
+        return -self.net_weight
+
+    def parameter_vector(self, overrides: Mapping[str, float] | None = None) -> np.ndarray:
+        """The flat parameter vector (order of :data:`odin_ocp.parameters.PARAMETERS`).
+
+        Effects the vehicle does not include take their neutral values.
+
+        Parameters
+        ----------
+        overrides : mapping, optional
+            Parameter name -> value, applied last.
+        """
+        vector = np.empty(len(PARAMETERS))
+        for name, value in self.values.items():
+            vector[INDEX[name]] = value
+        for effect, params in EFFECTS.items():
+            for pname, neutral in params.items():
+                vector[INDEX[f"{effect}.{pname}"]] = self.effects.get(effect, {}).get(pname, neutral)
+        for name, value in (overrides or {}).items():
+            if name not in INDEX:
+                raise KeyError(f"unknown parameter {name!r}")
+            vector[INDEX[name]] = value
+        return vector
+
+    def with_effects(self, effects: Mapping[str, Mapping[str, float]],
+                     fitted: Mapping[str, Any] | None = None) -> "Vehicle":
+        """A copy of this vehicle with ``effects`` added (replacing same-named ones).
+
+        Parameters
+        ----------
+        effects : mapping
+            Effect name -> {parameter: value}.
+        fitted : mapping, optional
+            Provenance to record in the file (``fitted:`` section), e.g. standard errors.
+        """
+        merged = {k: dict(v) for k, v in self.effects.items()}
+        for effect, params in effects.items():
+            _check_effect(effect, params, self.source or Path("<effects>"))
+            merged.setdefault(effect, {}).update({k: float(v) for k, v in params.items()})
+        document = copy.deepcopy(self.document)
+        document["effects"] = merged
+        if fitted is not None:
+            document["fitted"] = _plain(fitted)
+        return Vehicle(
+            name=self.name, values=dict(self.values), tcm_horizontal=self.tcm_horizontal,
+            tcm_vertical=self.tcm_vertical, thrust_forward=self.thrust_forward,
+            thrust_reverse=self.thrust_reverse, thruster_tables=self.thruster_tables,
+            effects=merged, source=self.source, document=document,
+        )
+
+    def nominal(self) -> "Vehicle":
+        """This vehicle with no effects (the nominal model)."""
+        document = copy.deepcopy(self.document)
+        document["effects"] = {}
+        return Vehicle(
+            name=self.name, values=dict(self.values), tcm_horizontal=self.tcm_horizontal,
+            tcm_vertical=self.tcm_vertical, thrust_forward=self.thrust_forward,
+            thrust_reverse=self.thrust_reverse, thruster_tables=self.thruster_tables,
+            effects={}, source=self.source, document=document,
+        )
+
+    def to_yaml(self) -> str:
+        """The vehicle as YAML text (values as held, effects included)."""
+        document = copy.deepcopy(self.document)
+        document["effects"] = _plain(self.effects)
+        return yaml.safe_dump(_plain(document), sort_keys=False)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the vehicle file atomically."""
+        from .fileio import write_text
+
+        return write_text(path, self.to_yaml())
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def load_vehicle(path: str | Path | None = None) -> Vehicle:
+    """Read and validate a vehicle file.
+
+    Parameters
+    ----------
+    path : path-like, optional
+        The YAML file; the shipped ODIN file when omitted.
+
+    Raises
+    ------
+    VehicleFileError
+        One line naming the file, the field and what is wrong.
+    """
+    path = Path(path) if path is not None else default_vehicle_path()
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise VehicleFileError(f"{path}: cannot read vehicle file ({exc.strerror})") from None
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise VehicleFileError(f"{path}: not valid YAML{where}") from None
+    return vehicle_from_document(document, path)
+
+
+def vehicle_from_document(document: Any, path: Path) -> Vehicle:
+    """Validate a parsed vehicle document (see :func:`load_vehicle`)."""
+    if not isinstance(document, dict):
+        raise VehicleFileError(f"{path}: a vehicle file must be a mapping of fields")
+
+    def number(keys: tuple[str, ...], positive: bool = False, nonnegative: bool = False) -> float:
+        node: Any = document
+        for i, key in enumerate(keys):
+            if not isinstance(node, dict) or key not in node:
+                raise VehicleFileError(f"{path}: field '{'.'.join(keys[:i + 1])}' is missing")
+            node = node[key]
+        return _check_number(node, ".".join(keys), path, positive, nonnegative)
+
+    values: dict[str, float] = {
+        "mass": number(("mass",), positive=True),
+        "buoyancy_force": number(("buoyancy_force",), positive=True),
+        "cb_offset.z": number(("cb_offset", "z")),
+    }
+    for dof in TRANSLATION:
+        values[f"added_mass.{dof}"] = number(("added_mass", dof), nonnegative=True)
+    for dof in ROTATION:
+        values[f"inertia.{dof}"] = number(("inertia", dof), positive=True)
+        values[f"added_inertia.{dof}"] = number(("added_inertia", dof), nonnegative=True)
+    for kind in ("linear", "quadratic"):
+        for dof in DOFS:
+            values[f"drag.{kind}.{dof}"] = number(("drag", kind, dof), nonnegative=True)
+
+    thrusters = document.get("thrusters")
+    if not isinstance(thrusters, dict):
+        raise VehicleFileError(f"{path}: field 'thrusters' is missing or not a mapping")
+    tcm_h = _matrix(thrusters, "tcm_horizontal", (3, 4), path)
+    tcm_v = _matrix(thrusters, "tcm_vertical", (3, 4), path)
+    for name, tcm in (("tcm_horizontal", tcm_h), ("tcm_vertical", tcm_v)):
+        if np.linalg.matrix_rank(tcm) < 3:
+            raise VehicleFileError(f"{path}: field 'thrusters.{name}' has rank < 3 (cannot allocate)")
+
+    limits = thrusters.get("limits")
+    if not isinstance(limits, dict):
+        raise VehicleFileError(f"{path}: field 'thrusters.limits' is missing or not a mapping")
+    forward = _vector(limits, "forward", path, "thrusters.limits", positive=True)
+    reverse = _vector(limits, "reverse", path, "thrusters.limits", positive=True)
+
+    model = thrusters.get("model")
+    if not isinstance(model, dict) or not isinstance(model.get("tables"), list):
+        raise VehicleFileError(f"{path}: field 'thrusters.model.tables' is missing or not a list")
+    tables_doc = model["tables"]
+    if len(tables_doc) != N_THRUSTERS:
+        raise VehicleFileError(
+            f"{path}: field 'thrusters.model.tables' needs {N_THRUSTERS} tables, got {len(tables_doc)}")
+    tables = []
+    for i, table in enumerate(tables_doc, start=1):
+        where = f"thrusters.model.tables[{i}]"
+        if not isinstance(table, dict):
+            raise VehicleFileError(f"{path}: field '{where}' must map 'volts' and 'thrust'")
+        volts = _vector(table, "volts", path, where, length=None)
+        thrust = _vector(table, "thrust", path, where, length=None)
+        if len(volts) != len(thrust) or len(volts) < 2:
+            raise VehicleFileError(
+                f"{path}: field '{where}' needs as many 'volts' as 'thrust' entries (at least 2)")
+        if np.any(np.diff(volts) <= 0) or np.any(np.diff(thrust) <= 0):
+            raise VehicleFileError(f"{path}: field '{where}' must be strictly increasing in volts and thrust")
+        if thrust[-1] < forward[i - 1] or thrust[0] > -reverse[i - 1]:
+            raise VehicleFileError(
+                f"{path}: field '{where}' does not span thruster {i}'s limits "
+                f"(-{reverse[i - 1]:g} N .. {forward[i - 1]:g} N)")
+        tables.append(ThrusterTable(volts=volts, thrust=thrust))
+
+    effects_doc = document.get("effects") or {}
+    if not isinstance(effects_doc, dict):
+        raise VehicleFileError(f"{path}: field 'effects' must be a mapping of effect names")
+    effects: dict[str, dict[str, float]] = {}
+    for effect, params in effects_doc.items():
+        effects[effect] = _check_effect(effect, params, path)
+
+    name = document.get("name", path.stem)
+    return Vehicle(
+        name=str(name), values=values, tcm_horizontal=tcm_h, tcm_vertical=tcm_v,
+        thrust_forward=forward, thrust_reverse=reverse, thruster_tables=tuple(tables),
+        effects=effects, source=path, document=document,
+    )
+
+
+def _check_number(value: Any, field_name: str, path: Path, positive: bool = False,
+                  nonnegative: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise VehicleFileError(f"{path}: field '{field_name}' must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise VehicleFileError(f"{path}: field '{field_name}' must be finite, got {value!r}")
+    if positive and value <= 0:
+        raise VehicleFileError(f"{path}: field '{field_name}' must be positive, got {value:g}")
+    if nonnegative and value < 0:
+        raise VehicleFileError(f"{path}: field '{field_name}' must not be negative, got {value:g}")
+    return value
+
+
+def _vector(node: dict, key: str, path: Path, where: str, length: int | None = N_THRUSTERS,
+            positive: bool = False) -> np.ndarray:
+    name = f"{where}.{key}"
+    if key not in node:
+        raise VehicleFileError(f"{path}: field '{name}' is missing")
+    value = node[key]
+    if not isinstance(value, list):
+        raise VehicleFileError(f"{path}: field '{name}' must be a list of numbers")
+    if length is not None and len(value) != length:
+        raise VehicleFileError(f"{path}: field '{name}' needs {length} entries, got {len(value)}")
+    return np.array([_check_number(v, f"{name}[{i + 1}]", path, positive) for i, v in enumerate(value)])
+
+
+def _matrix(node: dict, key: str, shape: tuple[int, int], path: Path) -> np.ndarray:
+    name = f"thrusters.{key}"
+    value = node.get(key)
+    if value is None:
+        raise VehicleFileError(f"{path}: field '{name}' is missing")
+    if (not isinstance(value, list) or len(value) != shape[0]
+            or any(not isinstance(row, list) or len(row) != shape[1] for row in value)):
+        raise VehicleFileError(f"{path}: field '{name}' must be a {shape[0]} x {shape[1]} matrix")
+    return np.array([[_check_number(v, f"{name}[{r + 1}][{c + 1}]", path) for c, v in enumerate(row)]
+                     for r, row in enumerate(value)])
+
+
+def _check_effect(effect: Any, params: Any, path: Path) -> dict[str, float]:
+    if effect not in EFFECTS:
+        raise VehicleFileError(
+            f"{path}: field 'effects.{effect}' is not a known effect (known: {', '.join(EFFECTS)})")
+    if not isinstance(params, Mapping):
+        raise VehicleFileError(f"{path}: field 'effects.{effect}' must map parameter names to numbers")
+    checked = {}
+    for pname, value in params.items():
+        if pname not in EFFECTS[effect]:
+            raise VehicleFileError(
+                f"{path}: field 'effects.{effect}.{pname}' is not a parameter of {effect} "
+                f"(known: {', '.join(EFFECTS[effect])})")
+        checked[pname] = _check_number(value, f"effects.{effect}.{pname}", path,
+                                       nonnegative=(effect in ("drag", "thruster_gain", "thruster_lag")))
+    return checked
