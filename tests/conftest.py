@@ -1,0 +1,35 @@
+"""Shared fixtures: the shipped vehicle and its model, built once per session."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from odin_ocp.dynamics import OdinModel
+from odin_ocp.vehicle import load_vehicle
+
+REPO = Path(__file__).resolve().parents[1]
+PROBLEMS = REPO / "problems"
+
+
+@pytest.fixture(scope="session")
+def vehicle():
+    return load_vehicle()
+
+
+@pytest.fixture(scope="session")
+def model(vehicle):
+    return OdinModel(vehicle)
+
+
+@pytest.fixture(scope="session")
+def hold_force(vehicle):
+    return vehicle.hold_force
+
+
+def wrench(**components):
+    """A body wrench vector from named components (others zero)."""
+    names = ("F1", "F2", "F3", "tau1", "tau2", "tau3")
+    unknown = set(components) - set(names)
+    assert not unknown, unknown
+    return np.array([components.get(n, 0.0) for n in names], float)
