@@ -1,0 +1,132 @@
+"""Find the parameter value that makes the model match an observation.
+
+SOURCE is a schedule (YAML or CSV) with --target STATE=VALUE (positions in m, angles
+in degrees, at the end of the schedule or at --at T), or a measured run (CSV, or
+--run) whose last sample of the --target channels is matched (give the channel
+names only, e.g. --target x). The seed's surge question:
+
+    odin-ocp calibrate problems/surge_15N.yaml --param drag.surge --target x=4
+
+Prints the calibrated value, the simulated final value before and after, and how
+much the answer moves per unit of observation error; --json prints the report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+from ..cli import add_vehicle_argument
+
+ANGLES = ("phi", "theta", "psi", "p", "q", "r")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("source", metavar="SOURCE", help="schedule file (YAML/CSV) or run file (CSV)")
+    parser.add_argument("--run", action="store_true", help="SOURCE is a run file (detected from a 't' column)")
+    parser.add_argument("--param", action="append", required=True, metavar="NAME",
+                        help="parameter to adjust (SPEC section 10 name, e.g. drag.surge); repeatable")
+    parser.add_argument("--target", action="append", required=True, metavar="STATE[=VALUE]",
+                        help="observed final value, e.g. x=4 (m) or psi=90 (deg); for a run only the "
+                             "channel name (its measurement is used); repeatable")
+    parser.add_argument("--at", type=float, default=None, metavar="T",
+                        help="time of the observation, s (default: end of the schedule / last sample)")
+    parser.add_argument("--bracket", default=None, metavar="LO:HI",
+                        help="interval holding the answer (one parameter; default: found from a Newton step)")
+    add_vehicle_argument(parser)
+    parser.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+
+
+def _is_run_file(path: Path) -> bool:
+    if path.suffix.lower() != ".csv":
+        return False
+    with path.open() as handle:
+        for line in handle:
+            if line.startswith("#") or not line.strip():
+                continue
+            header = [h.strip() for h in next(csv.reader([line]))]
+            return "t" in header and "duration" not in header
+    return False
+
+
+def _parse_targets(items: list[str], need_values: bool) -> dict[str, float | None]:
+    from ..errors import OdinError
+
+    targets: dict[str, float | None] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep:
+            if need_values:
+                raise OdinError(f"--target {item}: give STATE=VALUE (e.g. x=4) for a schedule")
+            targets[name] = None
+            continue
+        try:
+            number = float(value)
+        except ValueError:
+            raise OdinError(f"--target {item}: '{value}' is not a number") from None
+        targets[name] = math.radians(number) if name in ANGLES else number
+    return targets
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..calibrate import calibrate, run_observation
+    from ..dynamics import OdinModel
+    from ..errors import OdinError
+    from ..schedule import load_schedule
+    from ..vehicle import load_vehicle
+
+    source = Path(args.source)
+    if not source.exists():
+        raise OdinError(f"{source}: no such file")
+    vehicle = load_vehicle(args.vehicle)
+    model = OdinModel(vehicle)
+    bracket = None
+    if args.bracket:
+        try:
+            lo, hi = (float(v) for v in args.bracket.split(":"))
+        except ValueError:
+            raise OdinError(f"--bracket {args.bracket}: expected LO:HI") from None
+        bracket = (lo, hi)
+    is_run = args.run or _is_run_file(source)
+    targets = _parse_targets(args.target, need_values=not is_run)
+    x0 = None
+    end_time = args.at
+    if is_run:
+        from ..runs import read_run
+
+        recorded = read_run(source)
+        measured, end_time, x0 = run_observation(recorded, list(targets), at=args.at)
+        # An explicit value on the command line overrides the measurement.
+        targets = {k: (v if v is not None else measured[k]) for k, v in targets.items()}
+        schedule = recorded.schedule(vehicle)
+        label = f"run {recorded.name} at t = {end_time:g} s"
+    else:
+        schedule = load_schedule(source)
+        label = f"schedule {schedule.name}"
+    result = calibrate(model, schedule, targets, args.param, x0=x0, end_time=end_time,
+                       bracket=bracket, source=label)
+    report = result.to_dict()
+    if args.json:
+        json.dump(report, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        def unit(name):
+            return "deg" if name in ANGLES else "m" if name in "xyz" else "m/s"
+
+        print(f"calibration of {', '.join(result.parameters)} on {label} ({vehicle.name})")
+        for name in result.targets:
+            print(f"  {name}: observed {report['targets'][name]:.6g} {unit(name)}, nominal model "
+                  f"{report['nominal_achieved'][name]:.6g}, calibrated {report['achieved'][name]:.6g}")
+        for name in result.parameters:
+            print(f"  {name} = {report['parameters'][name]:.6f}  (nominal {report['nominal'][name]:g})")
+        for name, slope in report["d_parameter_d_observation"].items():
+            print(f"  the answer moves by {slope:+.4g} per {unit(name)} of error in the observed {name}")
+        print(f"  {result.method}, {result.evaluations} simulations")
+    if not result.success:
+        raise OdinError(f"calibration did not converge ({result.method})")
+    return 0
