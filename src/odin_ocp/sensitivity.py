@@ -13,6 +13,8 @@ can be differentiated as well.
 
 from __future__ import annotations
 
+import math
+import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Sequence
@@ -197,3 +199,51 @@ def final_state_sensitivity(model: OdinModel, schedule: Schedule, parameters: Se
     See :class:`ScheduleSensitivity`.
     """
     return ScheduleSensitivity(model, schedule, parameters, p=p, x0=x0, rtol=rtol, atol=atol).evaluate()
+
+
+def one_dof_min_time(mass: float, linear: float, quadratic: float, limit: float,
+                     distance: float) -> tuple[float, float]:
+    """Exact minimum time of the 1-DOF rest-to-rest move (bang-bang, one switch).
+
+    ``mass v' = u - linear v - quadratic v |v|``, ``|u| <= limit``, from rest at 0
+    to rest at ``distance > 0``. The optimum accelerates at ``+limit`` up to a peak
+    speed ``V`` and brakes at ``-limit`` down to rest; time and distance of each arc
+    are integrals over the speed, and ``V`` is the root of ``distance(V) = d``.
+
+    Returns
+    -------
+    (float, float)
+        Minimum time and switching time, s.
+    """
+    from scipy import integrate, optimize
+
+    def drive(v):
+        return limit - linear * v - quadratic * v * v
+
+    def brake(v):
+        return limit + linear * v + quadratic * v * v
+
+    terminal = (-linear + math.sqrt(linear ** 2 + 4 * quadratic * limit)) / (2 * quadratic) \
+        if quadratic > 0 else limit / linear
+
+    def quad(f, top):
+        # Probes of the root finder near the terminal speed meet a near-singular
+        # integrand; quad's warning there is harmless (the root lies far below).
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", integrate.IntegrationWarning)
+            return integrate.quad(f, 0.0, top, epsabs=1e-14, epsrel=1e-13, limit=200)[0]
+
+    def arcs(peak):
+        t1 = quad(lambda v: mass / drive(v), peak)
+        x1 = quad(lambda v: mass * v / drive(v), peak)
+        t2 = quad(lambda v: mass / brake(v), peak)
+        x2 = quad(lambda v: mass * v / brake(v), peak)
+        return t1, x1, t2, x2
+
+    def miss(peak):
+        _, x1, _, x2 = arcs(peak)
+        return x1 + x2 - distance
+
+    peak = optimize.brentq(miss, 1e-12, terminal * (1 - 1e-12), xtol=1e-15, rtol=1e-15)
+    t1, _, t2, _ = arcs(peak)
+    return t1 + t2, t1
