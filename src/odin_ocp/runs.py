@@ -6,12 +6,18 @@ units and radians; files hold degrees.
 
 from __future__ import annotations
 
+import csv
+import io
+import re
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from .errors import RunFileError
+from .fileio import write_text
 from .schedule import Schedule
-from .thrusters import volts_to_thrust, wrench_to_thrusts
+from .thrusters import THRUST_NAMES, VOLT_NAMES, WRENCH_NAMES, volts_to_thrust, wrench_to_thrusts
 from .vehicle import Vehicle
 
 #: Measured pose channels a run may hold, in state order.
@@ -110,3 +116,238 @@ def piecewise_constant_schedule(time: np.ndarray, thrusts: np.ndarray, name: str
     if not np.any(keep):
         durations, keep = np.array([max(time[-1] - time[0], 1e-9)]), np.array([True])
     return Schedule.from_thrusts(durations[keep], thrusts[starts][keep], name=name)
+
+
+# ------------------------------------------------------------------ run files
+#: Units each column may carry in its header (``psi [deg]`` or ``psi (deg)``),
+#: as the factor that turns the value into the unit the file uses by default.
+_LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+_ANGLE_UNITS = {"deg": 1.0, "rad": 180.0 / np.pi}
+_FORCE_UNITS = {"N": 1.0}
+_MOMENT_UNITS = {"N m": 1.0, "Nm": 1.0, "N*m": 1.0, "N.m": 1.0}
+_VOLT_UNITS = {"V": 1.0}
+_TIME_UNITS = {"s": 1.0}
+
+
+def _column_units(name: str) -> dict[str, float] | None:
+    """Units a known column accepts (factor to the file's default unit); None if unknown column."""
+    if name == "t":
+        return _TIME_UNITS
+    if name in ("x", "y", "z"):
+        return _LENGTH_UNITS
+    if name in ANGLE_CHANNELS:
+        return _ANGLE_UNITS
+    if name in THRUST_NAMES or name in ("F1", "F2", "F3"):
+        return _FORCE_UNITS
+    if name in ("tau1", "tau2", "tau3"):
+        return _MOMENT_UNITS
+    if name in VOLT_NAMES:
+        return _VOLT_UNITS
+    return None
+
+
+_UNIT_PATTERN = re.compile(r"^\s*([^\[\(]+?)\s*(?:[\[\(]\s*([^\]\)]*?)\s*[\]\)])?\s*$")
+
+
+def read_run(path: str | Path) -> Run:
+    """Read a run file (SPEC section 5).
+
+    Metadata lines ``# key: value`` come before the header; a header cell may
+    carry a unit (``psi [deg]``, ``x (cm)``). Blank cells are missing samples;
+    input columns hold their last value over blanks (before their first value
+    they take it). Unknown columns are kept in :attr:`Run.extra`.
+
+    Returns
+    -------
+    Run
+        SI units and radians.
+
+    Raises
+    ------
+    RunFileError
+        One line naming the file, the line, the column and the fault.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise RunFileError(f"{path}: cannot read run file ({exc.strerror})") from None
+    lines = text.splitlines()
+    metadata: dict[str, str] = {}
+    index = 0
+    while index < len(lines) and (lines[index].startswith("#") or not lines[index].strip()):
+        line = lines[index]
+        if line.startswith("#"):
+            key, sep, value = line[1:].partition(":")
+            if sep and key.strip():
+                metadata[key.strip()] = value.strip()
+        index += 1
+    if index >= len(lines):
+        raise RunFileError(f"{path}: no header row (expected columns t, x, y, z, ...)")
+    header_line = index + 1
+    header_cells = next(csv.reader([lines[index]]))
+    columns: list[str] = []
+    factors: list[float] = []
+    for number, cell in enumerate(header_cells, start=1):
+        match = _UNIT_PATTERN.match(cell)
+        name = match.group(1).strip() if match else cell.strip()
+        unit = match.group(2) if match else None
+        if name in columns:
+            raise RunFileError(f"{path}: line {header_line}, column {number} ('{name}'): column appears twice")
+        allowed = _column_units(name)
+        factor = 1.0
+        if unit is not None and unit != "":
+            unit_key = " ".join(unit.split())
+            if allowed is None:
+                factor = 1.0  # unknown columns keep their values as written
+            elif unit_key not in allowed:
+                raise RunFileError(
+                    f"{path}: line {header_line}, column {number} ('{name}'): unknown unit '{unit}' "
+                    f"(expected {' or '.join(allowed)})")
+            else:
+                factor = allowed[unit_key]
+        columns.append(name)
+        factors.append(factor)
+    if "t" not in columns:
+        raise RunFileError(f"{path}: line {header_line}: column 't' (time, s) is missing")
+    if not any(c in columns for c in POSE_CHANNELS):
+        raise RunFileError(f"{path}: line {header_line}: no measured state column "
+                           f"(need at least one of {', '.join(POSE_CHANNELS)})")
+    families = {"thrusts": THRUST_NAMES, "volts": VOLT_NAMES, "wrench": WRENCH_NAMES}
+    present = {}
+    for family, names in families.items():
+        found = [n for n in names if n in columns]
+        if found:
+            missing = [n for n in names if n not in columns]
+            if missing and family != "wrench":
+                raise RunFileError(f"{path}: line {header_line}: input family '{family}' is incomplete "
+                                   f"(column '{missing[0]}' is missing)")
+            present[family] = names
+    if not present:
+        raise RunFileError(f"{path}: line {header_line}: no input columns (need thrust_1..thrust_8, "
+                           f"volt_1..volt_8 or F1..tau3)")
+
+    rows: list[list[str]] = []
+    row_lines: list[int] = []
+    for line_number, row in enumerate(csv.reader(lines[index + 1:]), start=header_line + 1):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) > len(columns):
+            raise RunFileError(f"{path}: line {line_number}, column {len(columns) + 1}: "
+                               f"more cells than header columns ({len(row)} > {len(columns)})")
+        rows.append(row + [""] * (len(columns) - len(row)))
+        row_lines.append(line_number)
+    if not rows:
+        raise RunFileError(f"{path}: line {header_line}: no samples after the header")
+
+    known = {c for c in columns if _column_units(c) is not None}
+    values: dict[str, np.ndarray] = {}
+    extra: dict[str, np.ndarray] = {}
+    for k, (name, factor) in enumerate(zip(columns, factors)):
+        cells = [r[k].strip() for r in rows]
+        if name not in known:
+            try:
+                extra[name] = np.array([float(c) if c else np.nan for c in cells])
+            except ValueError:
+                extra[name] = np.array(cells, dtype=object)
+            continue
+        column = np.empty(len(cells))
+        for i, cell in enumerate(cells):
+            if cell == "":
+                column[i] = np.nan
+                continue
+            try:
+                column[i] = float(cell)
+            except ValueError:
+                raise RunFileError(f"{path}: line {row_lines[i]}, column {k + 1} ('{name}'): "
+                                   f"not a number ({cell!r})") from None
+            if not np.isfinite(column[i]):
+                raise RunFileError(f"{path}: line {row_lines[i]}, column {k + 1} ('{name}'): "
+                                   f"not a finite number ({cell!r})")
+        values[name] = column * factor
+
+    time = values["t"]
+    t_col = columns.index("t") + 1
+    for i in range(len(time)):
+        if np.isnan(time[i]):
+            raise RunFileError(f"{path}: line {row_lines[i]}, column {t_col} ('t'): time is blank")
+        if i > 0 and time[i] <= time[i - 1]:
+            raise RunFileError(f"{path}: line {row_lines[i]}, column {t_col} ('t'): time {time[i]:g} s "
+                               f"does not increase (previous {time[i - 1]:g} s)")
+    measured = {}
+    for channel in POSE_CHANNELS:
+        if channel in values:
+            column = values[channel]
+            measured[channel] = np.radians(column) if channel in ANGLE_CHANNELS else column
+    if all(np.all(np.isnan(m)) for m in measured.values()):
+        raise RunFileError(f"{path}: line {header_line}: the measured state columns hold no samples")
+
+    inputs: dict[str, np.ndarray | None] = {"thrusts": None, "volts": None, "wrench": None}
+    for family, names in present.items():
+        block = np.column_stack([values[n] if n in values else np.zeros(len(time)) for n in names])
+        for j, name in enumerate(names):
+            if np.all(np.isnan(block[:, j])):
+                raise RunFileError(f"{path}: line {header_line}, column {columns.index(name) + 1} "
+                                   f"('{name}'): input column holds no value")
+        inputs[family] = _hold_forward(block)
+    name = metadata.pop("name", path.stem)
+    return Run(name=name, time=time, measured=measured, thrusts=inputs["thrusts"],
+               volts=inputs["volts"], wrench=inputs["wrench"], metadata=metadata, extra=extra)
+
+
+def _hold_forward(block: np.ndarray) -> np.ndarray:
+    """Fill NaN cells with the last value above them (the first value before it)."""
+    block = block.copy()
+    for j in range(block.shape[1]):
+        column = block[:, j]
+        valid = np.flatnonzero(~np.isnan(column))
+        index = np.searchsorted(valid, np.arange(len(column)), side="right") - 1
+        block[:, j] = column[valid[np.maximum(index, 0)]]
+    return block
+
+
+def _format(value: float) -> str:
+    return "" if not np.isfinite(value) else repr(float(value))
+
+
+def write_run(run: Run, path: str | Path) -> Path:
+    """Write a run file (SPEC section 5) atomically: angles in degrees, blanks for NaN.
+
+    The name goes in a ``# name:`` metadata line, followed by the run's metadata.
+    """
+    path = Path(path)
+    header = ["t"]
+    blocks = [run.time[:, None]]
+    for channel in POSE_CHANNELS:
+        if channel in run.measured:
+            header.append(channel)
+            column = run.measured[channel]
+            blocks.append((np.degrees(column) if channel in ANGLE_CHANNELS else column)[:, None])
+    for names, block in ((THRUST_NAMES, run.thrusts), (VOLT_NAMES, run.volts), (WRENCH_NAMES, run.wrench)):
+        if block is not None:
+            header.extend(names)
+            blocks.append(np.asarray(block, float))
+    table = np.hstack(blocks)
+    buffer = io.StringIO()
+    buffer.write(f"# name: {_one_line(run.name)}\n")
+    for key, value in run.metadata.items():
+        if key == "name":
+            continue
+        buffer.write(f"# {_one_line(key)}: {_one_line(value)}\n")
+    writer = csv.writer(buffer, lineterminator="\n")
+    extra_names = list(run.extra)
+    writer.writerow(header + extra_names)
+    for i, row in enumerate(table):
+        cells = [_format(v) for v in row]
+        for name in extra_names:
+            value = run.extra[name][i]
+            if isinstance(value, (float, np.floating)):
+                cells.append(_format(value))
+            else:
+                cells.append(str(value))
+        writer.writerow(cells)
+    return write_text(path, buffer.getvalue())
+
+
+def _one_line(value) -> str:
+    return " ".join(str(value).split())

@@ -1,0 +1,265 @@
+"""Synthetic pool runs: the model plus hidden effects, seen through noisy sensors.
+
+The truth is the ODIN model of the given vehicle with extra effects (SPEC
+section 6) that the comparison does not know about. It is marched at the
+vehicle's control rate (10 Hz, zero-order hold) with a lagged RK4 step, so
+that the seed's feedback loops (:mod:`odin_ocp.feedback`) can correct the plan
+tick by tick, and the recorded thrusts hold their corrections, as on ODIN.
+
+Sensors (defaults, after the seed's pool set-up): video x, y at 2 Hz with 3 cm
+noise, depth z at 10 Hz with 1 cm, attitude at 10 Hz with 0.2 deg. The run
+holds what a real run holds: measured states, commanded thrusts, the planned
+wrench and metadata; the hidden truth is returned separately (and written by
+``odin-ocp synth`` to ``RUN.truth.yaml``, never into the run file).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Mapping
+
+import numpy as np
+import yaml
+
+from .dynamics import N_STATES, OdinModel, lag_end_thrust, rk4_step
+from .errors import OdinError
+from .feedback import FEEDBACK_LOOPS, FeedbackController
+from .fileio import write_text
+from .parameters import EFFECTS, INDEX
+from .runs import POSE_CHANNELS, Run
+from .schedule import Schedule, load_schedule
+from .simulate import simulate
+from .thrusters import wrench_to_thrusts
+from .vehicle import Vehicle, load_vehicle
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """One measured channel: sample period (s) and white-noise standard deviation (SI, rad)."""
+
+    period: float
+    sigma: float
+
+
+#: The seed's pool sensors.
+DEFAULT_SENSORS: dict[str, Sensor] = {
+    "x": Sensor(0.5, 0.03),
+    "y": Sensor(0.5, 0.03),
+    "z": Sensor(0.1, 0.01),
+    "phi": Sensor(0.1, np.radians(0.2)),
+    "theta": Sensor(0.1, np.radians(0.2)),
+    "psi": Sensor(0.1, np.radians(0.2)),
+}
+
+#: Where a synthetic run starts (the seed stabilises ODIN at 1.5 m before each run).
+DEFAULT_START = (0.0, 0.0, 1.5)
+
+
+def check_effects(effects: Mapping[str, Mapping[str, float]] | None) -> dict[str, dict[str, float]]:
+    """Validate ``{effect: {param: value}}`` against SPEC section 6 names."""
+    checked: dict[str, dict[str, float]] = {}
+    for effect, params in (effects or {}).items():
+        if effect not in EFFECTS:
+            raise OdinError(f"unknown effect '{effect}' (known: {', '.join(EFFECTS)})")
+        for name, value in params.items():
+            if name not in EFFECTS[effect]:
+                raise OdinError(f"effect '{effect}' has no parameter '{name}' "
+                                f"(known: {', '.join(EFFECTS[effect])})")
+            checked.setdefault(effect, {})[name] = float(value)
+    return checked
+
+
+def parse_effect(text: str) -> tuple[str, dict[str, float]]:
+    """Parse a command-line effect ``NAME:param=value,...`` (``drag:surge=1.4,sway=1.4``)."""
+    name, sep, rest = text.partition(":")
+    name = name.strip()
+    if not sep or not rest.strip():
+        raise OdinError(f"--effect '{text}': expected NAME:param=value,... (e.g. current:cx=0.02)")
+    params = {}
+    for item in rest.split(","):
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise OdinError(f"--effect '{text}': '{item}' is not param=value")
+        try:
+            params[key.strip()] = float(value)
+        except ValueError:
+            raise OdinError(f"--effect '{text}': value of '{key.strip()}' is not a number ({value!r})") from None
+    check_effects({name: params})
+    return name, params
+
+
+def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
+               effects: Mapping[str, Mapping[str, float]] | None = None, noise: str = "default",
+               seed: int = 0, feedback: Iterable[str] = (), dt_truth: float = 0.1,
+               start: tuple[float, float, float] = DEFAULT_START, name: str | None = None,
+               substeps: int = 2) -> tuple[Run, dict]:
+    """Make a synthetic run of ``schedule`` on a vehicle with hidden effects.
+
+    Parameters
+    ----------
+    schedule : Schedule or path
+        The plan (its wrench is recorded as the planned wrench).
+    vehicle : Vehicle, optional
+        The model the comparison will use; the shipped ODIN when omitted. The
+        truth is this vehicle plus ``effects``.
+    effects : dict, optional
+        Hidden effects ``{effect: {param: value}}`` (SPEC section 6 names).
+    noise : {"default", "none"}
+        Sensor noise of :data:`DEFAULT_SENSORS`, or none (same sample rates).
+    seed : int
+        Seed of the noise generator.
+    feedback : iterable of {"yaw", "depth"}
+        Loops running in the truth: ``yaw`` holds the planned heading, ``depth``
+        the planned depth, roll and pitch (the seed's loops).
+    dt_truth : float
+        Control tick and recorded input rate, s (10 Hz).
+    start : (x, y, z)
+        Start position, m; the vehicle starts at rest in the water (moving with
+        any current), level, heading 0.
+    name : str, optional
+        Run name; ``synthetic_<schedule>`` by default.
+    substeps : int
+        RK4 steps per tick.
+
+    Returns
+    -------
+    run : Run
+    truth : dict
+        The hidden truth: effects, seed, noise model, feedback loops and gains,
+        schedule name, start state.
+    """
+    vehicle = vehicle if vehicle is not None else load_vehicle()
+    if not isinstance(schedule, Schedule):
+        schedule = load_schedule(schedule)
+    effects = check_effects(effects)
+    loops = tuple(sorted(set(feedback)))
+    unknown = [f for f in loops if f not in FEEDBACK_LOOPS]
+    if unknown:
+        raise OdinError(f"unknown feedback loop '{unknown[0]}' (known: {', '.join(FEEDBACK_LOOPS)})")
+    if noise not in ("default", "none"):
+        raise OdinError(f"unknown noise model '{noise}' (default or none)")
+    if dt_truth <= 0:
+        raise OdinError("dt_truth must be positive")
+
+    truth_vehicle = vehicle.with_effects(effects) if effects else vehicle
+    truth_model = OdinModel(truth_vehicle)
+    p_truth = truth_model.p_nominal
+    step = rk4_step(truth_model, substeps=substeps, lagged=True)
+    tau = float(p_truth[INDEX["thruster_lag.tau"]])
+
+    n_ticks = int(round(schedule.total_duration / dt_truth))
+    time = np.round(np.arange(n_ticks + 1) * dt_truth, 9)
+    # Commands are read at each tick (zero-order hold); the nudge keeps a tick that
+    # falls on an arc boundary in the new arc despite rounding.
+    planned_thrusts = schedule.command_at(vehicle, time + 1e-9)
+    arc_index = np.minimum(np.searchsorted(np.cumsum(schedule.durations), time + 1e-9, side="right"),
+                           len(schedule.arcs) - 1)
+    arc_wrenches = schedule.wrenches(vehicle)
+    planned_wrench = arc_wrenches[arc_index]
+
+    rng = np.random.default_rng(seed)
+    sensors = DEFAULT_SENSORS
+    sigma = {c: (s.sigma if noise == "default" else 0.0) for c, s in sensors.items()}
+
+    controller = None
+    if loops:
+        # The loops track the plan: the nominal model's trajectory of the schedule.
+        reference = simulate(OdinModel(vehicle), schedule, dt=dt_truth, method="cvodes",
+                             rtol=1e-8, atol=1e-8).at(time)
+        reference[:, :3] += np.asarray(start, float)
+        controller = FeedbackController(vehicle, loops, dt=dt_truth)
+
+    x = np.zeros(N_STATES)
+    x[:3] = start
+    current = np.array([p_truth[INDEX[f"current.c{a}"]] for a in "xyz"])
+    x[6:9] = current  # at rest in the water: level, heading 0, so body = earth axes
+    states = np.empty((n_ticks + 1, N_STATES))
+    commands = np.empty((n_ticks + 1, 8))
+    measured_now = np.empty(6)
+    delivered = None
+    for k in range(n_ticks + 1):
+        states[k] = x
+        for j, channel in enumerate(POSE_CHANNELS):
+            measured_now[j] = x[j] + sigma[channel] * rng.standard_normal()
+        command = planned_thrusts[k].copy()
+        if controller is not None:
+            correction = controller.correction(measured_now, x, reference[k])
+            command = command + wrench_to_thrusts(vehicle, correction)
+            command = np.clip(command, -vehicle.thrust_reverse, vehicle.thrust_forward)
+        commands[k] = command
+        if delivered is None:
+            delivered = command.copy()  # a run starts in equilibrium (SPEC section 6)
+        if k == n_ticks:
+            break
+        x = np.array(step(x, command, delivered, 0.0, p_truth, dt_truth)).ravel()
+        if not np.all(np.isfinite(x)):
+            raise OdinError(f"synthetic run of '{schedule.name}' diverged at t = {time[k]:.1f} s")
+        delivered = lag_end_thrust(command, delivered, dt_truth, tau)
+
+    measured: dict[str, np.ndarray] = {}
+    for j, channel in enumerate(POSE_CHANNELS):
+        sensor = sensors[channel]
+        every = max(1, int(round(sensor.period / dt_truth)))
+        values = np.full(len(time), np.nan)
+        picks = np.arange(0, len(time), every)
+        values[picks] = states[picks, j] + sigma[channel] * rng.standard_normal(len(picks))
+        measured[channel] = values
+
+    run_name = name or f"synthetic_{schedule.name}"
+    metadata = {
+        "source": "synthetic (odin-ocp synth)",
+        "schedule": schedule.name,
+        "vehicle": vehicle.name,
+        "feedback": ",".join(loops) if loops else "none",
+        "sensors": "video x, y 2 Hz; depth z 10 Hz; attitude 10 Hz",
+        "inputs": f"commanded thrusts at {1 / dt_truth:g} Hz; F1..tau3 = planned wrench",
+    }
+    run = Run(name=run_name, time=time, measured=measured, thrusts=commands,
+              wrench=planned_wrench, metadata=metadata)
+    truth = {
+        "run": run_name,
+        "schedule": schedule.name,
+        "vehicle": vehicle.name,
+        "effects": effects,
+        "seed": int(seed),
+        "noise": ({c: {"period_s": s.period,
+                       "sigma": float(np.degrees(s.sigma)) if c in ("phi", "theta", "psi") else s.sigma,
+                       "unit": "deg" if c in ("phi", "theta", "psi") else "m"}
+                   for c, s in sensors.items()} if noise == "default" else "none"),
+        "feedback": list(loops),
+        "feedback_gains": controller.gains_dict() if controller is not None else {},
+        "dt_truth": float(dt_truth),
+        "start": {"x": float(start[0]), "y": float(start[1]), "z": float(start[2])},
+        "true_states": states,
+    }
+    return run, truth
+
+
+def truth_path(run_path: str | Path) -> Path:
+    """Where the hidden truth of a run file goes: ``RUN.truth.yaml`` beside it."""
+    run_path = Path(run_path)
+    return run_path.with_name(run_path.stem + ".truth.yaml")
+
+
+def write_truth(truth: dict, run_path: str | Path) -> Path:
+    """Write the hidden truth (without the true state history) beside the run file."""
+    document = {k: v for k, v in truth.items() if k != "true_states"}
+    return write_text(truth_path(run_path), yaml.safe_dump(_plain(document), sort_keys=False))
+
+
+def read_truth(run_path: str | Path) -> dict:
+    """Read the ``RUN.truth.yaml`` beside a synthetic run."""
+    return yaml.safe_load(truth_path(run_path).read_text())
+
+
+def _plain(value):
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _plain(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
