@@ -2,17 +2,21 @@
 
 Data flow: vehicle model -> problem -> direct solve -> switching-time schedule ->
 re-simulation -> export; runs -> comparison -> effects -> fit -> report.
+
+Modules are named after the stage they implement (``odin_ocp.simulate.simulate``,
+``odin_ocp.dynamics.OdinModel``...); the package exports only the core types, so that
+no function shadows its module.
 """
 
 from .dynamics import STATE_NAMES, OdinModel
 from .errors import OdinError
 from .schedule import Arc, Schedule, load_schedule
-from .simulate import Trajectory, simulate
+from .simulate import Trajectory
 from .vehicle import Vehicle, default_vehicle_path, load_vehicle
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Arc", "OdinError", "OdinModel", "STATE_NAMES", "Schedule", "Trajectory", "Vehicle",
-    "default_vehicle_path", "load_schedule", "load_vehicle", "simulate",
+    "default_vehicle_path", "load_schedule", "load_vehicle",
 ]

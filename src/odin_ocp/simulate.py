@@ -24,8 +24,6 @@ from .schedule import Schedule
 from .thrusters import THRUST_NAMES, WRENCH_NAMES, thrusts_to_wrench
 from .vehicle import N_THRUSTERS
 
-#: Output samples each CVODES call produces on the uniform grid.
-_GRID_CHUNK = 40
 _TIME_TOL = 1e-9
 
 
@@ -104,9 +102,13 @@ def _uniform_grid(total: float, dt: float) -> np.ndarray:
     return grid
 
 
-@lru_cache(maxsize=32)
-def _cvodes_chunk(model: OdinModel, rtol: float, atol: float) -> ca.Function:
-    """CVODES over a normalised interval [0, 1] with ``_GRID_CHUNK`` equal outputs."""
+@lru_cache(maxsize=256)
+def _cvodes_chunk(model: OdinModel, n_out: int, rtol: float, atol: float) -> ca.Function:
+    """CVODES over a normalised interval [0, 1] with ``n_out`` equal outputs.
+
+    Time is normalised so that one integrator serves every arc length with the same
+    number of uniform samples; cached, since a run has few distinct arc lengths.
+    """
     x = ca.SX.sym("x", N_STATES)
     command = ca.SX.sym("command", N_THRUSTERS)
     start = ca.SX.sym("start", N_THRUSTERS)
@@ -116,8 +118,11 @@ def _cvodes_chunk(model: OdinModel, rtol: float, atol: float) -> ca.Function:
     tau = ca.SX.sym("tau_norm")
     ode = duration * model.lagged_rhs(x, command, start, s0 + duration * tau, p)
     dae = {"x": x, "p": ca.vertcat(command, start, s0, duration, p), "t": tau, "ode": ode}
-    grid = np.linspace(0.0, 1.0, _GRID_CHUNK + 1)[1:]
-    options = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000}
+    grid = np.linspace(0.0, 1.0, n_out + 1)[1:]
+    # ODIN's dynamics are not stiff (slowest and fastest time constants ~5 s and ~0.2 s):
+    # Adams-Moulton takes half the steps of BDF at the same tolerance.
+    options = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000,
+               "linear_multistep_method": "adams"}
     return ca.integrator("odin_cvodes", "cvodes", dae, 0.0, grid, options)
 
 
@@ -130,17 +135,10 @@ Advance = Callable[[np.ndarray, np.ndarray, np.ndarray, float, float, int], np.n
 
 
 def _cvodes_advance(model: OdinModel, p: np.ndarray, rtol: float, atol: float) -> Advance:
-    chunk = _cvodes_chunk(model, rtol, atol)
-
     def advance(x, command, start, s0, length, n_out):
-        # n_out equal samples over `length`; one call gives _GRID_CHUNK of them.
-        if n_out == 1:
-            # Only the end matters: the whole normalised grid spans `length`.
-            out = chunk(x0=x, p=np.concatenate([command, start, [s0, length], p]))["xf"]
-            return np.array(out[:, -1]).T
-        assert n_out == _GRID_CHUNK
+        chunk = _cvodes_chunk(model, n_out, rtol, atol)
         out = chunk(x0=x, p=np.concatenate([command, start, [s0, length], p]))["xf"]
-        return np.array(out).T
+        return out.full().T
 
     return advance
 
@@ -166,7 +164,7 @@ def _rk4_advance(model: OdinModel, p: np.ndarray, max_step: float) -> Advance:
 
 def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
              p: np.ndarray | None = None, dt: float = 0.05, method: str = "cvodes",
-             rtol: float = 1e-10, atol: float = 1e-10, rk4_step_size: float = 0.1,
+             rtol: float = 1e-9, atol: float = 1e-9, rk4_step_size: float = 0.1,
              initial_thrust: np.ndarray | None = None) -> Trajectory:
     """Simulate a schedule.
 
@@ -213,47 +211,41 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
     grid = _uniform_grid(total, dt)
 
     states = [x.copy()]
-    next_index = 1
     arc_end_states = []
     t_arc = 0.0
     success = True
     try:
         for command, length in zip(commands, durations):
             t_end = t_arc + length
+            # Uniform samples strictly inside (t_arc, t_end], the last one possibly at t_end.
+            first = int(math.floor(t_arc / dt + _TIME_TOL)) + 1
+            last = int(math.floor(t_end / dt + _TIME_TOL))
             t, s = t_arc, 0.0
-            while next_index < len(grid) and grid[next_index] <= t_end + _TIME_TOL:
-                target = grid[next_index]
-                n_full = 0
-                # Whole chunks of uniform samples where they fit, one sample at a time otherwise.
-                if target - t > _TIME_TOL and abs(target - t - dt) > 1e-7 * dt:
-                    x = advance(x, command, delivered, s, target - t, 1)[-1]
-                    s += target - t
-                    t = target
+            if last >= first:
+                lead = first * dt - t_arc
+                if lead < dt * (1 - 1e-9):
+                    # The arc starts between two samples: step to the first one.
+                    x = advance(x, command, delivered, s, lead, 1)[-1]
                     states.append(x.copy())
-                    next_index += 1
-                    continue
-                remaining = int(math.floor((t_end - t) / dt + 1e-7))
-                if remaining >= _GRID_CHUNK:
-                    out = advance(x, command, delivered, s, _GRID_CHUNK * dt, _GRID_CHUNK)
-                    n_full = _GRID_CHUNK
-                else:
-                    out = advance(x, command, delivered, s, target - t, 1)
-                    n_full = 1
-                states.extend(out)
-                x = out[-1].copy()
-                s += n_full * (target - t) if n_full == 1 else n_full * dt
-                t = t + (target - t) if n_full == 1 else t + n_full * dt
-                next_index += n_full
+                    s, t, first = lead, first * dt, first + 1
+                n_out = last - first + 1
+                if n_out > 0:
+                    out = advance(x, command, delivered, s, n_out * dt, n_out)
+                    states.extend(out)
+                    x = out[-1].copy()
+                    s, t = s + n_out * dt, last * dt
             if t_end - t > _TIME_TOL:
                 x = advance(x, command, delivered, s, t_end - t, 1)[-1]
             if not np.all(np.isfinite(x)):
                 success = False
-                raise OdinError("simulation diverged (non-finite state)")
+                raise OdinError(f"simulation of schedule '{schedule.name}' diverged (non-finite state)")
             arc_end_states.append(x.copy())
             delivered = lag_end_thrust(command, delivered, length, tau)
             t_arc = t_end
     except RuntimeError as exc:
         raise OdinError(f"integration failed in schedule '{schedule.name}': {exc}") from None
+    if len(states) < len(grid):
+        states.append(x.copy())  # the final instant, off the uniform grid
 
     states_arr = np.array(states[:len(grid)])
     held = schedule.command_at(model.vehicle, grid)

@@ -20,20 +20,35 @@ _HORIZONTAL_ROWS = (0, 1, 5)   # F1, F2, tau3 from thrusters 1-4
 _VERTICAL_ROWS = (2, 3, 4)     # F3, tau1, tau2 from thrusters 5-8
 
 
+def _cached(vehicle: Vehicle, key: str, build):
+    # A Vehicle is frozen, so a matrix derived from it never goes stale; simulations
+    # allocate every arc, and a pseudo-inverse per arc is measurable.
+    value = vehicle.__dict__.get(key)
+    if value is None:
+        value = build()
+        value.setflags(write=False)
+        object.__setattr__(vehicle, key, value)
+    return value
+
+
 def allocation_matrix(vehicle: Vehicle) -> np.ndarray:
-    """The 6 x 8 matrix B with wrench = B @ thrusts."""
-    b = np.zeros((6, N_THRUSTERS))
-    b[np.ix_(_HORIZONTAL_ROWS, range(4))] = vehicle.tcm_horizontal
-    b[np.ix_(_VERTICAL_ROWS, range(4, 8))] = vehicle.tcm_vertical
-    return b
+    """The 6 x 8 matrix B with wrench = B @ thrusts (read-only)."""
+    def build():
+        b = np.zeros((6, N_THRUSTERS))
+        b[np.ix_(_HORIZONTAL_ROWS, range(4))] = vehicle.tcm_horizontal
+        b[np.ix_(_VERTICAL_ROWS, range(4, 8))] = vehicle.tcm_vertical
+        return b
+    return _cached(vehicle, "_allocation_matrix", build)
 
 
 def allocation_pseudoinverse(vehicle: Vehicle) -> np.ndarray:
-    """The 8 x 6 minimum-norm allocation: thrusts = A @ wrench, block by block."""
-    a = np.zeros((N_THRUSTERS, 6))
-    a[np.ix_(range(4), _HORIZONTAL_ROWS)] = np.linalg.pinv(vehicle.tcm_horizontal)
-    a[np.ix_(range(4, 8), _VERTICAL_ROWS)] = np.linalg.pinv(vehicle.tcm_vertical)
-    return a
+    """The 8 x 6 minimum-norm allocation: thrusts = A @ wrench, block by block (read-only)."""
+    def build():
+        a = np.zeros((N_THRUSTERS, 6))
+        a[np.ix_(range(4), _HORIZONTAL_ROWS)] = np.linalg.pinv(vehicle.tcm_horizontal)
+        a[np.ix_(range(4, 8), _VERTICAL_ROWS)] = np.linalg.pinv(vehicle.tcm_vertical)
+        return a
+    return _cached(vehicle, "_allocation_pseudoinverse", build)
 
 
 def thrusts_to_wrench(vehicle: Vehicle, thrusts: np.ndarray) -> np.ndarray:
