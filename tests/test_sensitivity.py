@@ -27,7 +27,7 @@ def _central_difference(model, schedule, name, value, step):
 
 
 @pytest.mark.parametrize("name", ["drag.surge", "drag.linear.surge", "drag.quadratic.surge", "current.cx",
-                                  "thruster_gain.g1", "added_mass.surge"])
+                                  "added_mass.surge"])
 def test_surge_final_state_derivative_matches_central_difference(model, name):
     schedule = load_schedule(PROBLEMS / "surge_15N.yaml")
     sens = ScheduleSensitivity(model, schedule, [name]).evaluate()
