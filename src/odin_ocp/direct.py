@@ -1,0 +1,547 @@
+"""Direct multiple shooting for minimum-time ODIN problems (Ipopt through CasADi).
+
+The horizon ``[0, T]`` (``T`` free) is cut into ``N`` equal intervals; the control
+is constant on each, the state at every node is a decision variable and ``M`` RK4
+steps per interval close the gaps. The NLP is built once on SX (so Ipopt gets an
+exact, cheap Hessian) with the model parameter vector ``p`` as an NLP *parameter*:
+re-solving with other drag values, or asking for the parametric sensitivity of the
+optimal time, reuses one solver object.
+
+Scaling: controls enter as ``u = centre + half_width * v`` with ``v`` in [-1, 1].
+
+Pure motions (``pure: surge`` ...) are transcribed on the two states of the named
+degree of freedom only; the other wrench components are held at the values that keep
+the other degrees of freedom at rest (F3 = net buoyancy, the rest 0). With the
+thrusters as controls those held components become linear equality constraints.
+
+Every solution is re-simulated with the accurate CVODES simulator under its own
+piecewise-constant controls; the final-state miss and the largest attitude-bound
+violation between nodes are reported, and a miss beyond the problem's tolerance makes
+the result a failure.
+
+API (stable; used by the sensitivity studies)::
+
+    dt = DirectTranscription(problem, model)
+    result = dt.solve()                     # nominal parameters
+    result2 = dt.solve(p=p_other, initial_guess=result)   # warm start, same solver
+    result.final_time, result.lam_p         # dT*/dp = result.time_sensitivity
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import linprog
+
+from .dynamics import ANGLE_STATES, N_STATES, OdinModel, rk4_step
+from .errors import SolverError
+from .initial_guess import axis_inertia, bang_bang_1dof
+from .parameters import DOFS, GRAVITY, INDEX
+from .problem import DOF_STATES, Problem, hold_wrench_nominal
+from .schedule import Schedule
+from .simulate import Trajectory, simulate
+from .thrusters import allocation_pseudoinverse, thrusts_to_wrench, wrench_to_thrusts
+from .vehicle import N_THRUSTERS
+
+#: Ipopt return statuses that count as converged.
+CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+DEFAULT_IPOPT = {
+    "ipopt.print_level": 0,
+    "ipopt.tol": 1e-10,
+    "ipopt.acceptable_tol": 1e-7,
+    "ipopt.max_iter": 1000,
+    "ipopt.linear_solver": "mumps",
+    "ipopt.mu_strategy": "adaptive",
+    "ipopt.sb": "yes",
+    "print_time": False,
+}
+
+
+@dataclass
+class DirectResult:
+    """A direct multiple-shooting solution.
+
+    Attributes
+    ----------
+    time : numpy.ndarray (N+1,)
+        Node times, s.
+    states : numpy.ndarray (N+1, 12)
+        Node states (SI, radians), full 12-state even for pure motions.
+    controls : numpy.ndarray (N, n_u)
+        Decision controls per interval: eight thrusts (``thrusters``) or six wrench
+        components (``wrench``), N / N m.
+    thrusts : numpy.ndarray (N, 8)
+        Thrusts per interval (wrench controls: minimum-norm allocation).
+    wrench : numpy.ndarray (N, 6)
+        Body wrench per interval.
+    final_time : float
+        s.
+    success : bool
+        Ipopt converged AND the accurate re-simulation met the tolerance.
+    ipopt_status : str
+    iterations : int
+    solve_seconds : float
+        Wall time of the Ipopt call.
+    objective : float
+    lam_p : numpy.ndarray
+        CasADi's multiplier of the parameter vector (``-d objective / d p``).
+    time_sensitivity : numpy.ndarray
+        d T* / d p (= ``-lam_p`` for the time objective), one entry per parameter.
+    raw : dict
+        ``x``, ``lam_x``, ``lam_g`` of the NLP solution (warm starts).
+    p : numpy.ndarray
+        Parameter vector solved for.
+    resim : Trajectory or None
+        Accurate re-simulation.
+    resim_final_error : dict
+        ``position`` (m), ``attitude`` (deg), ``velocity`` (m/s), ``angular_rate`` (deg/s).
+    max_bound_violation : dict
+        Largest excess of |phi|, |theta| over their bounds between nodes (deg) and of the
+        controls over their bounds (N).
+    report : dict
+        The ``direct`` block of the solve report (SPEC section 8).
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    controls: np.ndarray
+    thrusts: np.ndarray
+    wrench: np.ndarray
+    final_time: float
+    success: bool
+    ipopt_status: str
+    iterations: int
+    solve_seconds: float
+    objective: float
+    lam_p: np.ndarray
+    time_sensitivity: np.ndarray
+    raw: dict
+    p: np.ndarray
+    problem: Problem
+    resim: Trajectory | None = None
+    resim_final_error: dict = field(default_factory=dict)
+    max_bound_violation: dict = field(default_factory=dict)
+    within_tolerance: bool = False
+    max_gap: float = 0.0
+
+    @property
+    def interval(self) -> float:
+        return self.final_time / (len(self.time) - 1)
+
+    def schedule(self, name: str | None = None) -> Schedule:
+        """The piecewise-constant controls as a schedule of N equal arcs."""
+        durations = np.full(len(self.controls), self.interval)
+        meta = {"problem": self.problem.name, "source": "direct multiple shooting"}
+        name = name or f"{self.problem.name}_direct"
+        if self.problem.controls.type == "wrench":
+            return Schedule.from_wrenches(durations, self.wrench, name=name, metadata=meta)
+        return Schedule.from_thrusts(durations, self.thrusts, name=name, metadata=meta)
+
+    @property
+    def report(self) -> dict:
+        return {
+            "final_time": self.final_time,
+            "ipopt_status": self.ipopt_status,
+            "iterations": self.iterations,
+            "solve_seconds": self.solve_seconds,
+            "resim_final_error": self.resim_final_error,
+            "intervals": len(self.controls),
+            "substeps": self.problem.substeps,
+            "objective": self.objective,
+            "max_bound_violation": self.max_bound_violation,
+            "max_constraint_violation": self.max_gap,
+            "within_tolerance": self.within_tolerance,
+            "success": self.success,
+        }
+
+
+def hold_wrench(p) -> Any:
+    """Wrench (6) holding the vehicle at rest at zero attitude, symbolic in ``p``."""
+    net_weight = p[INDEX["mass"]] * GRAVITY - p[INDEX["buoyancy_force"]] - p[INDEX["buoyancy.delta"]]
+    return ca.vertcat(0, 0, -net_weight, 0, 0, -p[INDEX["yaw_moment.n"]])
+
+
+class DirectTranscription:
+    """Direct multiple-shooting NLP of one problem, built once, solved many times.
+
+    Parameters
+    ----------
+    problem : Problem
+    model : OdinModel, optional
+        Built from ``problem.vehicle`` when omitted.
+    ipopt_options : dict, optional
+        Extra ``nlpsol`` options (``"ipopt.print_level"`` ...), merged over the defaults.
+
+    Attributes
+    ----------
+    solver : casadi.Function
+        The Ipopt ``nlpsol`` (inputs ``x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0``).
+    n_intervals : int
+    reduced_states : tuple of int
+        Indices of the full state that are decision variables (all 12, or the two of a
+        pure motion).
+    """
+
+    def __init__(self, problem: Problem, model: OdinModel | None = None,
+                 ipopt_options: dict | None = None):
+        self.problem = problem
+        self.model = model if model is not None else OdinModel(problem.vehicle)
+        self.n_intervals = problem.intervals
+        self.reduced_states = tuple(DOF_STATES[problem.pure]) if problem.pure else tuple(range(N_STATES))
+        self._options = {**DEFAULT_IPOPT, **(ipopt_options or {})}
+        self._build()
+
+    # ----------------------------------------------------------- building
+    def _control_to_thrust(self, v, p):
+        """Scaled decision control -> (8 commanded thrusts, 6-wrench), symbolic."""
+        c = self.problem.controls
+        centre = (c.upper + c.lower) / 2
+        half = (c.upper - c.lower) / 2
+        if c.type == "thrusters":
+            thrust = ca.DM(centre) + ca.DM(half) * v
+            return thrust, ca.DM(self.model.allocation) @ thrust
+        pinv = ca.DM(allocation_pseudoinverse(self.problem.vehicle))
+        hold = hold_wrench(p)
+        if self.problem.pure:
+            named = DOFS.index(self.problem.pure)
+            wrench = ca.vertcat(*[centre[named] + half[named] * v[0] if j == named else hold[j]
+                                  for j in range(6)])
+        else:
+            wrench = ca.vertcat(*[centre[j] + half[j] * v[j] if c.boxed[j] else hold[j] for j in range(6)])
+        return pinv @ wrench, wrench
+
+    @property
+    def n_controls(self) -> int:
+        c = self.problem.controls
+        if c.type == "wrench":
+            return 1 if self.problem.pure else 6
+        return N_THRUSTERS
+
+    def _build(self):
+        prob, model = self.problem, self.model
+        n, nx, nv = self.n_intervals, len(self.reduced_states), self.n_controls
+        p = ca.SX.sym("p", model.n_params)
+        step = rk4_step(model, prob.substeps)
+        base = np.where(np.isfinite(prob.initial), prob.initial, 0.0)
+        self._base_state = base
+        select = np.zeros((N_STATES, nx))
+        for j, i in enumerate(self.reduced_states):
+            select[i, j] = 1.0
+        self._select = select
+
+        xs = [ca.SX.sym(f"x{k}", nx) for k in range(n + 1)]
+        vs = [ca.SX.sym(f"v{k}", nv) for k in range(n)]
+        big_t = ca.SX.sym("T")
+        h = big_t / n
+        gaps, extra = [], []
+        energy = 0
+        c = prob.controls
+        for k in range(n):
+            thrust, wrench = self._control_to_thrust(vs[k], p)
+            if prob.pure:
+                # Held degrees of freedom stay at their initial values.
+                full = ca.DM(base) + ca.DM(select) @ (xs[k] - ca.DM(base[list(self.reduced_states)]))
+            else:
+                full = xs[k]
+            end = step(full, thrust, p, h)
+            gaps.append(xs[k + 1] - ca.vertcat(*[end[i] for i in self.reduced_states]))
+            if c.type == "thrusters" and prob.pure:
+                # The thrusters must hold every wrench component but the named one.
+                gains = ca.vertcat(*[p[INDEX[f"thruster_gain.g{i}"]] for i in range(1, 9)])
+                delivered = ca.DM(model.allocation) @ (gains * thrust)
+                named = DOFS.index(prob.pure)
+                hold = hold_wrench(p)
+                extra.append(ca.vertcat(*[delivered[j] - hold[j] for j in range(6) if j != named]))
+            energy = energy + h * ca.sumsqr(thrust if c.type == "thrusters" else wrench - hold_wrench(p))
+        w, lbw, ubw = [], [], []
+        self._x_index, self._v_index = [], []
+        offset = 0
+        lower_state, upper_state = self._state_bounds()
+        for k in range(n + 1):
+            w.append(xs[k])
+            lo, hi = lower_state.copy(), upper_state.copy()
+            if k == 0:
+                fixed = np.isfinite(prob.initial)[list(self.reduced_states)]
+                lo[fixed] = hi[fixed] = prob.initial[list(self.reduced_states)][fixed]
+            if k == n:
+                fixed = np.isfinite(prob.final)[list(self.reduced_states)]
+                lo[fixed] = hi[fixed] = prob.final[list(self.reduced_states)][fixed]
+            lbw.append(lo)
+            ubw.append(hi)
+            self._x_index.append(np.arange(offset, offset + nx))
+            offset += nx
+            if k < n:
+                w.append(vs[k])
+                lbw.append(-np.ones(nv))
+                ubw.append(np.ones(nv))
+                self._v_index.append(np.arange(offset, offset + nv))
+                offset += nv
+        w.append(big_t)
+        self._t_index = offset
+        if prob.objective == "time":
+            lbw.append([1e-3])
+            ubw.append([1e4])
+            objective = big_t
+        else:
+            lbw.append([prob.duration])
+            ubw.append([prob.duration])
+            objective = energy
+        g = ca.vertcat(*gaps, *extra)
+        self._n_gaps = int(sum(gi.numel() for gi in gaps))
+        nlp = {"x": ca.vertcat(*w), "p": p, "f": objective, "g": g}
+        self.solver = ca.nlpsol(f"direct_{prob.name}", "ipopt", nlp, self._options)
+        self._lbw = np.concatenate([np.atleast_1d(b) for b in lbw]).astype(float)
+        self._ubw = np.concatenate([np.atleast_1d(b) for b in ubw]).astype(float)
+        self._n_g = g.numel()
+
+    def _state_bounds(self):
+        nx = len(self.reduced_states)
+        lo, hi = -np.inf * np.ones(N_STATES), np.inf * np.ones(N_STATES)
+        lo[3:5], hi[3:5] = -self.problem.attitude_bounds, self.problem.attitude_bounds
+        idx = list(self.reduced_states)
+        assert len(idx) == nx
+        return lo[idx], hi[idx]
+
+    # ----------------------------------------------------------- guess
+    def _axis_force_range(self, dof: str) -> tuple[float, float]:
+        """Largest net force (moment) along +dof and -dof with the others held (LP)."""
+        j = DOFS.index(dof)
+        vehicle = self.problem.vehicle
+        c = self.problem.controls
+        hold = hold_wrench_nominal(vehicle)
+        if c.type == "wrench":
+            if self.problem.pure or c.boxed[j]:
+                return c.upper[j] - hold[j], hold[j] - c.lower[j]
+            return 1.0, 1.0
+        b = self.model.allocation
+        others = [i for i in range(6) if i != j]
+        out = []
+        for sign in (1.0, -1.0):
+            res = linprog(-sign * b[j], A_eq=b[others], b_eq=hold[others],
+                          bounds=list(zip(c.lower, c.upper)), method="highs")
+            out.append(sign * (b[j] @ res.x - hold[j]) if res.success else 1.0)
+        return max(out[0], 1e-3), max(out[1], 1e-3)
+
+    def bang_bang_guess(self) -> dict:
+        """Initial guess from the exact 1-DOF bang-bang motion of every moving axis.
+
+        The slowest axis sets the final time; the others follow their own bang-bang
+        profile stretched to that time. Controls: the bang-bang wrench, allocated and
+        clipped to the control bounds.
+        """
+        prob = self.problem
+        values = prob.vehicle.values
+        start = np.where(np.isfinite(prob.initial), prob.initial, 0.0)
+        target = np.where(np.isfinite(prob.final), prob.final, start)
+        profiles = {}
+        for dof in DOFS:
+            i_pos, _ = DOF_STATES[dof]
+            d = target[i_pos] - start[i_pos]
+            if abs(d) < 1e-9 or (prob.pure and dof != prob.pure):
+                continue
+            up, down = self._axis_force_range(dof)
+            push, brake = (up, down) if d > 0 else (down, up)
+            mass, d1, d2 = axis_inertia(values, dof)
+            profiles[dof] = bang_bang_1dof(mass, d1, d2, push, brake, d)
+        total = max([bb.final_time for bb in profiles.values()], default=1.0)
+        n = self.n_intervals
+        t_nodes = np.linspace(0, total, n + 1)
+        t_mid = (t_nodes[:-1] + t_nodes[1:]) / 2
+        states = np.tile(start, (n + 1, 1))
+        wrench = np.tile(hold_wrench_nominal(prob.vehicle), (n, 1))
+        for dof, bb in profiles.items():
+            i_pos, i_vel = DOF_STATES[dof]
+            stretch = bb.final_time / total
+            pos, vel = bb.states(t_nodes * stretch)
+            states[:, i_pos] = start[i_pos] + pos
+            states[:, i_vel] = vel * stretch
+            wrench[:, DOFS.index(dof)] += bb.force(t_mid * stretch) * stretch ** 2
+        return self._pack(t_nodes, states, wrench)
+
+    def _pack(self, t_nodes, states, wrench) -> dict:
+        """Decision vector from node times, full node states and wrenches per interval."""
+        c = self.problem.controls
+        n = self.n_intervals
+        x = np.zeros(len(self._lbw))
+        centre = (c.upper + c.lower) / 2
+        half = (c.upper - c.lower) / 2
+        for k in range(n + 1):
+            x[self._x_index[k]] = states[k, list(self.reduced_states)]
+        for k in range(n):
+            if c.type == "thrusters":
+                u = wrench_to_thrusts(self.problem.vehicle, wrench[k])
+                v = (u - centre) / half
+            elif self.problem.pure:
+                j = DOFS.index(self.problem.pure)
+                v = np.array([(wrench[k, j] - centre[j]) / half[j]])
+            else:
+                v = np.where(c.boxed, (wrench[k] - centre) / np.where(half > 0, half, 1.0), 0.0)
+            x[self._v_index[k]] = np.clip(v, -1.0, 1.0)
+        x[self._t_index] = t_nodes[-1]
+        return {"x": np.clip(x, self._lbw, self._ubw)}
+
+    def guess_from(self, result: "DirectResult") -> dict:
+        """Initial guess interpolated from another direct result (any N)."""
+        n = self.n_intervals
+        t_nodes = np.linspace(0, result.final_time, n + 1)
+        states = np.column_stack([np.interp(t_nodes, result.time, result.states[:, i]) for i in range(N_STATES)])
+        t_mid = (t_nodes[:-1] + t_nodes[1:]) / 2
+        index = np.minimum((t_mid / result.interval).astype(int), len(result.controls) - 1)
+        guess = self._pack(t_nodes, states, result.wrench[index])
+        if self.problem.controls.type == "thrusters":
+            c = self.problem.controls
+            v = (result.thrusts[index] - (c.upper + c.lower) / 2) / ((c.upper - c.lower) / 2)
+            for k in range(n):
+                guess["x"][self._v_index[k]] = np.clip(v[k], -1, 1)
+        return guess
+
+    # ----------------------------------------------------------- solving
+    def solve(self, p: np.ndarray | None = None, initial_guess: Any = None,
+              resimulate: bool = True, raise_on_failure: bool = True) -> DirectResult:
+        """Solve the NLP.
+
+        Parameters
+        ----------
+        p : array, optional
+            Model parameter vector (default: the model's own).
+        initial_guess : DirectResult or dict, optional
+            A previous result (same N: warm start with its primal and dual values; other N:
+            interpolated) or a dict with ``x`` (and optionally ``lam_x``, ``lam_g``).
+            Default: :meth:`bang_bang_guess`.
+        resimulate : bool
+            Re-simulate with CVODES and check the tolerance (default True).
+        raise_on_failure : bool
+            Raise :class:`SolverError` when Ipopt does not converge (default True).
+
+        Returns
+        -------
+        DirectResult
+
+        Raises
+        ------
+        SolverError
+            Ipopt did not converge (its status is in the message).
+        """
+        p = self.model.p_nominal if p is None else np.asarray(p, float)
+        args = {"p": p, "lbx": self._lbw, "ubx": self._ubw, "lbg": 0.0, "ubg": 0.0}
+        if initial_guess is None:
+            guess = self.bang_bang_guess()
+        elif isinstance(initial_guess, DirectResult):
+            if len(initial_guess.raw["x"]) == len(self._lbw) and initial_guess.problem is self.problem:
+                guess = dict(initial_guess.raw)
+            else:
+                guess = self.guess_from(initial_guess)
+        else:
+            guess = dict(initial_guess)
+        args["x0"] = guess["x"]
+        if "lam_x" in guess:
+            args["lam_x0"], args["lam_g0"] = guess["lam_x"], guess["lam_g"]
+        started = _time.perf_counter()
+        sol = self.solver(**args)
+        seconds = _time.perf_counter() - started
+        stats = self.solver.stats()
+        status = str(stats.get("return_status", "unknown"))
+        iterations = int(stats.get("iter_count", -1))
+        converged = bool(stats.get("success", False)) or status in CONVERGED
+        if not converged and raise_on_failure:
+            raise SolverError(f"problem '{self.problem.name}': Ipopt did not converge "
+                              f"(status {status}, {iterations} iterations)")
+        result = self._result(sol, p, status, iterations, seconds, converged)
+        if resimulate:
+            self.check(result)
+        return result
+
+    def _result(self, sol, p, status, iterations, seconds, converged) -> DirectResult:
+        x = np.array(sol["x"]).ravel()
+        n = self.n_intervals
+        total = float(x[self._t_index])
+        base = self._base_state
+        red = list(self.reduced_states)
+        states = np.tile(base, (n + 1, 1))
+        for k in range(n + 1):
+            states[k, red] = x[self._x_index[k]]
+        vs = np.array([x[self._v_index[k]] for k in range(n)])
+        thrust_fn = self._control_function()
+        thrusts, wrenches = [], []
+        for k in range(n):
+            th, wr = thrust_fn(vs[k], p)
+            thrusts.append(np.array(th).ravel())
+            wrenches.append(np.array(wr).ravel())
+        thrusts, wrenches = np.array(thrusts), np.array(wrenches)
+        controls = thrusts if self.problem.controls.type == "thrusters" else wrenches
+        lam_p = np.array(sol["lam_p"]).ravel()
+        g = np.array(sol["g"]).ravel()
+        return DirectResult(
+            time=np.linspace(0, total, n + 1), states=states, controls=controls, thrusts=thrusts,
+            wrench=wrenches, final_time=total, success=converged, ipopt_status=status,
+            iterations=iterations, solve_seconds=seconds, objective=float(sol["f"]), lam_p=lam_p,
+            time_sensitivity=-lam_p, p=p, problem=self.problem,
+            raw={"x": x, "lam_x": np.array(sol["lam_x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel()},
+            max_gap=float(np.max(np.abs(g))) if len(g) else 0.0)
+
+    def _control_function(self) -> ca.Function:
+        if not hasattr(self, "_ctrl_fn"):
+            v = ca.SX.sym("v", self.n_controls)
+            p = ca.SX.sym("p", self.model.n_params)
+            th, wr = self._control_to_thrust(v, p)
+            object.__setattr__(self, "_ctrl_fn", ca.Function("controls", [v, p], [th, wr]))
+        return self._ctrl_fn
+
+    def check(self, result: DirectResult) -> DirectResult:
+        """Re-simulate ``result`` with CVODES; fill its error fields and ``success``."""
+        prob = self.problem
+        schedule = result.schedule()
+        dt = min(0.05, result.interval / 4)
+        trajectory = simulate(self.model, schedule, x0=result.states[0], p=result.p, dt=dt, method="cvodes")
+        result.resim = trajectory
+        result.resim_final_error = final_error(prob, trajectory.final_state)
+        result.max_bound_violation = bound_violation(prob, trajectory.states, result.controls)
+        result.within_tolerance = within_tolerance(prob, result.resim_final_error)
+        result.success = bool(result.success and result.within_tolerance
+                              and result.max_bound_violation["attitude_deg"] <= prob.tolerance.attitude)
+        return result
+
+
+def final_error(problem: Problem, final_state: np.ndarray) -> dict:
+    """Distance between the target and a final state (fixed components only).
+
+    Returns ``position`` (m, Euclidean), ``attitude`` (deg, largest angle error),
+    ``velocity`` (m/s, Euclidean) and ``angular_rate`` (deg/s, Euclidean).
+    """
+    target = problem.final
+    diff = np.where(np.isfinite(target), final_state - np.nan_to_num(target), 0.0)
+    angles = diff[3:6]
+    angles = (angles + np.pi) % (2 * np.pi) - np.pi
+    return {
+        "position": float(np.linalg.norm(diff[0:3])),
+        "attitude": float(np.degrees(np.max(np.abs(angles)))),
+        "velocity": float(np.linalg.norm(diff[6:9])),
+        "angular_rate": float(np.degrees(np.linalg.norm(diff[9:12]))),
+    }
+
+
+def within_tolerance(problem: Problem, error: dict) -> bool:
+    tol = problem.tolerance
+    return (error["position"] <= tol.position and error["attitude"] <= tol.attitude
+            and error["velocity"] <= tol.velocity)
+
+
+def bound_violation(problem: Problem, states: np.ndarray, controls: np.ndarray) -> dict:
+    """Largest excess over the attitude bounds (deg) along ``states`` and over the control bounds."""
+    over = np.abs(states[:, 3:5]) - problem.attitude_bounds
+    c = problem.controls
+    excess = np.maximum(controls - c.upper, c.lower - controls)
+    if c.type == "wrench":
+        excess = excess[:, list(np.flatnonzero(c.boxed))] if any(c.boxed) else np.zeros((1, 1))
+    return {"attitude_deg": float(max(0.0, np.degrees(over.max()))),
+            "controls": float(max(0.0, excess.max()))}
+
+
+__all__ = ["DirectTranscription", "DirectResult", "final_error", "bound_violation", "hold_wrench",
+           "CONVERGED", "ANGLE_STATES", "math"]

@@ -1,0 +1,154 @@
+"""Exact 1-DOF minimum-time solutions and the initial guesses built from them.
+
+A single degree of freedom with linear and quadratic drag,
+
+    m v' = f - D1 v - D2 v |v|,      push_down <= f <= push_up,
+
+moved rest to rest over a distance ``d`` in minimum time, is bang-bang with one
+switch: full push until the switch, full brake until the vehicle stops at ``d``.
+:func:`bang_bang_1dof` finds that switch (to integrator accuracy, ~1e-10 s); the
+direct solver uses it, axis by axis, as its initial guess.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from .parameters import DOFS, ROTATION
+
+
+@dataclass(frozen=True)
+class BangBang:
+    """A rest-to-rest 1-DOF bang-bang motion.
+
+    Attributes
+    ----------
+    final_time, switch_time : float
+        s.
+    distance : float
+        Signed displacement (m or rad).
+    push, brake : float
+        Net force (or moment) magnitudes of the two arcs, along and against the motion.
+    """
+
+    final_time: float
+    switch_time: float
+    distance: float
+    push: float
+    brake: float
+    mass: float
+    d1: float
+    d2: float
+
+    def force(self, t: np.ndarray) -> np.ndarray:
+        """Net force (signed, along the axis) at times ``t``."""
+        sign = np.sign(self.distance)
+        return np.where(np.asarray(t) < self.switch_time, sign * self.push, -sign * self.brake)
+
+    def states(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity (signed) at times ``t``."""
+        t = np.clip(np.asarray(t, float), 0.0, self.final_time)
+        sign = np.sign(self.distance) or 1.0
+        pos, vel = _profile(self.mass, self.d1, self.d2, self.push, self.brake, self.switch_time,
+                            self.final_time, t)
+        return sign * pos, sign * vel
+
+
+def _rhs(mass, d1, d2, force):
+    def f(_t, y):
+        v = y[1]
+        return [v, (force - d1 * v - d2 * v * abs(v)) / mass]
+    return f
+
+
+def _accelerate(mass, d1, d2, push, t1):
+    sol = solve_ivp(_rhs(mass, d1, d2, push), (0.0, t1), [0.0, 0.0], rtol=1e-12, atol=1e-13,
+                    dense_output=True)
+    return sol
+
+
+def _stop(mass, d1, d2, brake, y1):
+    stop = lambda _t, y: y[1]  # noqa: E731
+    stop.terminal, stop.direction = True, -1
+    horizon = 10.0 * mass / d1 + 100.0
+    return solve_ivp(_rhs(mass, d1, d2, -brake), (0.0, horizon), y1, rtol=1e-12, atol=1e-13,
+                     events=stop, dense_output=True)
+
+
+def _distance_for_switch(mass, d1, d2, push, brake, t1):
+    if t1 <= 0:
+        return 0.0, 0.0
+    acc = _accelerate(mass, d1, d2, push, t1)
+    dec = _stop(mass, d1, d2, brake, acc.y[:, -1])
+    return float(dec.y_events[0][0][0]), float(dec.t_events[0][0])
+
+
+def _profile(mass, d1, d2, push, brake, t1, total, t):
+    acc = _accelerate(mass, d1, d2, push, max(t1, 1e-12))
+    dec = _stop(mass, d1, d2, brake, acc.y[:, -1])
+    pos = np.empty_like(t)
+    vel = np.empty_like(t)
+    first = t < t1
+    if np.any(first):
+        pos[first], vel[first] = acc.sol(t[first])
+    if np.any(~first):
+        later = np.minimum(t[~first] - t1, dec.t[-1])
+        pos[~first], vel[~first] = dec.sol(later)
+    return pos, vel
+
+
+def bang_bang_1dof(mass: float, d1: float, d2: float, push: float, brake: float,
+                   distance: float) -> BangBang:
+    """Minimum-time rest-to-rest motion of one degree of freedom.
+
+    Parameters
+    ----------
+    mass : float
+        Mass including added mass (or inertia), kg (kg m^2).
+    d1, d2 : float
+        Linear and quadratic drag coefficients.
+    push, brake : float
+        Largest net force along the motion and against it (both positive).
+    distance : float
+        Signed displacement.
+
+    Returns
+    -------
+    BangBang
+
+    Examples
+    --------
+    The SPEC section 4 reference (4 m of surge with 15 N): T* = 17.957813 s.
+
+    >>> bb = bang_bang_1dof(196.55, 35.789, 36.836, 15.0, 15.0, 4.0)
+    >>> round(bb.final_time, 6), round(bb.switch_time, 6)
+    (17.957813, 15.030366)
+    """
+    if push <= 0 or brake <= 0:
+        raise ValueError("push and brake must be positive")
+    d = abs(distance)
+    if d == 0:
+        return BangBang(0.0, 0.0, 0.0, push, brake, mass, d1, d2)
+    high = 1.0
+    while _distance_for_switch(mass, d1, d2, push, brake, high)[0] < d:
+        high *= 2.0
+    t1 = brentq(lambda t: _distance_for_switch(mass, d1, d2, push, brake, t)[0] - d, 0.0, high,
+                xtol=1e-13, rtol=1e-14, maxiter=200)
+    t_stop = _distance_for_switch(mass, d1, d2, push, brake, t1)[1]
+    return BangBang(t1 + t_stop, t1, float(distance), push, brake, mass, d1, d2)
+
+
+def axis_inertia(values: dict, dof: str) -> tuple[float, float, float]:
+    """(mass or inertia incl. added, linear drag, quadratic drag) of one degree of freedom."""
+    if dof in ROTATION:
+        mass = values[f"inertia.{dof}"] + values[f"added_inertia.{dof}"]
+    else:
+        mass = values["mass"] + values[f"added_mass.{dof}"]
+    return mass, values[f"drag.linear.{dof}"], values[f"drag.quadratic.{dof}"]
+
+
+__all__ = ["BangBang", "bang_bang_1dof", "axis_inertia", "DOFS"]

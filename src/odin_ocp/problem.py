@@ -1,0 +1,502 @@
+"""Optimal-control problem files (``kind: problem``): parsing and validation.
+
+A problem file states what to move where, with which controls, under which bounds,
+and how to transcribe it. Angles in the file are in degrees (rates in deg/s);
+inside the code everything is SI and radians. Every field is validated and an
+error names the file and the field in one line.
+
+Example (``problems/surge_pure_4m.yaml``)::
+
+    kind: problem
+    name: surge_pure_4m
+    description: pure surge 4 m, |F1| <= 15 N, rest to rest
+    final: {x: 4}                       # every other component: 0 (rest to rest)
+    pure: surge                         # every other degree of freedom held at zero
+    controls: {type: wrench, box: {F1: [-15, 15]}}
+    transcription: {intervals: 100, substeps: 1}
+
+Fields (all but ``kind`` optional):
+
+``name``, ``description``
+    Strings; ``name`` defaults to the file's stem.
+``vehicle``
+    Vehicle file, relative to the problem file; default: the shipped ODIN.
+``initial``, ``final``
+    State name (``x y z phi theta psi u v w p q r``) -> value or ``free``.
+    Components left out are 0 (rest at the origin by default); ``final``
+    components left out are 0 as well, so a problem is rest to rest unless it says otherwise.
+``controls``
+    ``type: thrusters`` (the eight thrusters; optional ``forward``/``reverse`` limits,
+    a number or eight numbers, within the vehicle's) or ``type: wrench`` with a ``box``
+    mapping ``F1 .. tau3`` to ``[low, high]``. Wrench components outside the box are
+    held at their hold value (F3 = the net buoyancy, others 0).
+``attitude_bounds``
+    ``{phi: deg, theta: deg}``: |phi|, |theta| at most these (default 80 deg; a value
+    may be written ``"1.2 rad"``).
+``pure``
+    ``surge | sway | heave | roll | pitch | yaw``: every other degree of freedom held
+    at its initial value by the other controls.
+``objective``
+    ``time`` (default) or ``energy`` (needs ``duration``, s).
+``transcription``
+    ``{intervals: N, substeps: M}`` (default 100 and 1): RK4 steps per interval.
+``tolerance``
+    Largest accepted re-simulation miss: ``{position: m, attitude: deg, velocity: m/s}``
+    (default 0.01, 0.5, 0.01).
+``schedule``
+    Switching-time stage: ``{max_arcs: n, min_dwell: s, enabled: true}``.
+``legs``
+    A list of sub-problems (each a mapping of the fields above, top-level fields are
+    their defaults) solved one after the other with ``rest`` seconds of hold between them;
+    see :mod:`odin_ocp.legs`.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES
+from .errors import ProblemFileError
+from .parameters import DOFS
+from .thrusters import WRENCH_NAMES
+from .vehicle import N_THRUSTERS, Vehicle, load_vehicle
+
+#: Position state and velocity state of each degree of freedom.
+DOF_STATES = {dof: (i, i + 6) for i, dof in enumerate(DOFS)}
+DEFAULT_ATTITUDE_BOUND = math.radians(80.0)
+_TOP_FIELDS = {"kind", "name", "description", "vehicle", "initial", "final", "controls",
+               "attitude_bounds", "pure", "objective", "duration", "transcription", "tolerance",
+               "schedule", "legs", "rest"}
+_LEG_FIELDS = _TOP_FIELDS - {"kind", "vehicle", "legs"}
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """Largest accepted distance between target and re-simulated end state."""
+
+    position: float = 0.01      # m
+    attitude: float = 0.5       # deg
+    velocity: float = 0.01      # m/s
+
+
+@dataclass(frozen=True)
+class ScheduleOptions:
+    """Options of the switching-time stage (:mod:`odin_ocp.switching`)."""
+
+    enabled: bool = True
+    max_arcs: int = 12
+    min_dwell: float = 0.3       # s
+    substeps: int = 0            # RK4 steps per arc in the NLP; 0: automatic
+
+
+@dataclass(frozen=True)
+class Controls:
+    """The control set.
+
+    Attributes
+    ----------
+    type : {"thrusters", "wrench"}
+    lower, upper : numpy.ndarray
+        Bounds of the eight thrusts (``thrusters``) or the six wrench components (``wrench``).
+    boxed : tuple of bool
+        For ``wrench``: which components are free within the box (the rest are held).
+    """
+
+    type: str
+    lower: np.ndarray
+    upper: np.ndarray
+    boxed: tuple[bool, ...] = ()
+
+    @property
+    def size(self) -> int:
+        return len(self.lower)
+
+
+@dataclass(frozen=True)
+class Problem:
+    """A validated minimum-time (or minimum-energy) problem.
+
+    Attributes
+    ----------
+    name, description : str
+    vehicle : Vehicle
+    initial, final : numpy.ndarray (12,)
+        Endpoint states, SI and radians; NaN marks a free component.
+    controls : Controls
+    attitude_bounds : numpy.ndarray (2,)
+        Largest |phi| and |theta|, rad.
+    pure : str or None
+        Degree of freedom of a pure motion.
+    objective : {"time", "energy"}
+    duration : float or None
+        Fixed duration of an energy problem, s.
+    intervals, substeps : int
+    tolerance : Tolerance
+    schedule : ScheduleOptions
+    source : pathlib.Path or None
+    """
+
+    name: str
+    vehicle: Vehicle
+    initial: np.ndarray
+    final: np.ndarray
+    controls: Controls
+    description: str = ""
+    attitude_bounds: np.ndarray = field(default_factory=lambda: np.full(2, DEFAULT_ATTITUDE_BOUND))
+    pure: str | None = None
+    objective: str = "time"
+    duration: float | None = None
+    intervals: int = 100
+    substeps: int = 1
+    tolerance: Tolerance = Tolerance()
+    schedule: ScheduleOptions = ScheduleOptions()
+    source: Path | None = None
+
+    @property
+    def fixed_final(self) -> np.ndarray:
+        """Mask of the final-state components that are fixed."""
+        return np.isfinite(self.final)
+
+    @property
+    def pure_states(self) -> tuple[int, int] | None:
+        """(position index, velocity index) of the pure motion, or None."""
+        return DOF_STATES[self.pure] if self.pure else None
+
+    def with_intervals(self, intervals: int, substeps: int | None = None) -> "Problem":
+        """The same problem with another transcription."""
+        return replace(self, intervals=int(intervals), substeps=int(substeps or self.substeps))
+
+
+@dataclass(frozen=True)
+class LegsProblem:
+    """A concatenated motion: legs solved one after the other, rests between them."""
+
+    name: str
+    legs: tuple[Problem, ...]
+    rest: float
+    description: str = ""
+    source: Path | None = None
+
+    @property
+    def vehicle(self) -> Vehicle:
+        return self.legs[0].vehicle
+
+
+def load_problem(path: str | Path, vehicle: Vehicle | None = None) -> Problem | LegsProblem:
+    """Read and validate a problem file.
+
+    Parameters
+    ----------
+    path : path-like
+        YAML file with ``kind: problem``.
+    vehicle : Vehicle, optional
+        Overrides the file's ``vehicle`` field (the ``--vehicle`` option).
+
+    Raises
+    ------
+    ProblemFileError
+        One line naming the file and the field at fault.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ProblemFileError(f"{path}: cannot read problem file ({exc.strerror})") from None
+    try:
+        document = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ProblemFileError(f"{path}: not valid YAML{where}") from None
+    return problem_from_dict(document, path, vehicle)
+
+
+def problem_from_dict(document: Any, path: str | Path = "<problem>",
+                      vehicle: Vehicle | None = None) -> Problem | LegsProblem:
+    """Validate a parsed problem document (see :func:`load_problem`)."""
+    path = Path(str(path))
+    if not isinstance(document, dict):
+        raise ProblemFileError(f"{path}: a problem file must be a mapping of fields")
+    if document.get("kind") != "problem":
+        raise ProblemFileError(f"{path}: field 'kind' must be 'problem', got {document.get('kind')!r}")
+    _unknown(document, _TOP_FIELDS, path, "")
+    if vehicle is None:
+        vehicle = _vehicle(document.get("vehicle"), path)
+    name = str(document.get("name", path.stem))
+    description = " ".join(str(document.get("description", "")).split())
+    if "legs" in document:
+        legs_doc = document["legs"]
+        if not isinstance(legs_doc, list) or not legs_doc:
+            raise ProblemFileError(f"{path}: field 'legs' must be a non-empty list of sub-problems")
+        defaults = {k: v for k, v in document.items() if k not in ("legs", "kind", "vehicle", "name",
+                                                                     "description", "rest", "initial")}
+        rest = _number(document.get("rest", 0.0), path, "rest", nonnegative=True)
+        legs = []
+        start = _state(document.get("initial", {}), path, "initial", allow_free=False)
+        for k, leg_doc in enumerate(legs_doc, start=1):
+            where = f"legs[{k}]"
+            if not isinstance(leg_doc, dict):
+                raise ProblemFileError(f"{path}: field '{where}' must be a mapping of problem fields")
+            _unknown(leg_doc, _LEG_FIELDS, path, f"{where}.")
+            merged = {**defaults, **leg_doc}
+            if "initial" in leg_doc:
+                raise ProblemFileError(f"{path}: field '{where}.initial': a leg starts where the last one "
+                                       "ended; give only 'final'")
+            leg = _single(merged, path, vehicle, f"{name}_leg{k}", str(leg_doc.get("description", "")),
+                          prefix=f"{where}.", initial=start)
+            if not np.all(leg.fixed_final):
+                raise ProblemFileError(f"{path}: field '{where}.final': every component of a leg's final "
+                                       "state must be fixed (the next leg starts there)")
+            legs.append(leg)
+            start = leg.final.copy()
+        return LegsProblem(name=name, legs=tuple(legs), rest=rest, description=description, source=path)
+    return _single(document, path, vehicle, name, description, prefix="")
+
+
+def _single(doc: dict, path: Path, vehicle: Vehicle, name: str, description: str, prefix: str,
+            initial: np.ndarray | None = None) -> Problem:
+    if initial is None:
+        initial = _state(doc.get("initial", {}), path, f"{prefix}initial", allow_free=True)
+    final = _state(doc.get("final", {}), path, f"{prefix}final", allow_free=True)
+    pure = doc.get("pure")
+    if pure is not None and pure not in DOFS:
+        raise ProblemFileError(f"{path}: field '{prefix}pure' must be one of {', '.join(DOFS)}, got {pure!r}")
+    if pure is not None:
+        if np.any(np.isnan(initial)):
+            raise ProblemFileError(f"{path}: field '{prefix}initial': a pure motion needs a fixed initial state")
+        held = [i for i in range(N_STATES) if i not in DOF_STATES[pure]]
+        # The other degrees of freedom stay where they start.
+        for i in held:
+            if np.isfinite(final[i]) and abs(final[i] - initial[i]) > 1e-12:
+                raise ProblemFileError(
+                    f"{path}: field '{prefix}final.{STATE_NAMES[i]}': a pure {pure} motion holds "
+                    f"{STATE_NAMES[i]} at its initial value")
+            final[i] = initial[i]
+    controls = _controls(doc.get("controls"), path, vehicle, f"{prefix}controls", pure)
+    bounds = _attitude(doc.get("attitude_bounds", {}), path, f"{prefix}attitude_bounds")
+    for j, angle in enumerate(("phi", "theta")):
+        for which, state in (("initial", initial), ("final", final)):
+            value = state[3 + j]
+            if np.isfinite(value) and abs(value) > bounds[j] + 1e-12:
+                raise ProblemFileError(f"{path}: field '{prefix}{which}.{angle}' = {math.degrees(value):g} deg "
+                                       f"is outside attitude_bounds.{angle}")
+    objective = doc.get("objective", "time")
+    if objective not in ("time", "energy"):
+        raise ProblemFileError(f"{path}: field '{prefix}objective' must be 'time' or 'energy', got {objective!r}")
+    duration = None
+    if objective == "energy":
+        if "duration" not in doc:
+            raise ProblemFileError(f"{path}: field '{prefix}duration' is needed by objective 'energy'")
+        duration = _number(doc["duration"], path, f"{prefix}duration", positive=True)
+    elif "duration" in doc:
+        raise ProblemFileError(f"{path}: field '{prefix}duration' applies to objective 'energy' only")
+    intervals, substeps = _transcription(doc.get("transcription", {}), path, f"{prefix}transcription")
+    tolerance = _tolerance(doc.get("tolerance", {}), path, f"{prefix}tolerance")
+    schedule = _schedule_options(doc.get("schedule", {}), path, f"{prefix}schedule")
+    return Problem(name=name, vehicle=vehicle, initial=initial, final=final, controls=controls,
+                   description=" ".join(description.split()), attitude_bounds=bounds, pure=pure,
+                   objective=objective, duration=duration, intervals=intervals, substeps=substeps,
+                   tolerance=tolerance, schedule=schedule, source=path)
+
+
+# ---------------------------------------------------------------- fields
+def _unknown(doc: dict, allowed: set, path: Path, prefix: str) -> None:
+    unknown = set(doc) - allowed
+    if unknown:
+        raise ProblemFileError(f"{path}: unknown field '{prefix}{sorted(map(str, unknown))[0]}'")
+
+
+def _vehicle(value: Any, path: Path) -> Vehicle:
+    if value is None:
+        return load_vehicle()
+    if not isinstance(value, str):
+        raise ProblemFileError(f"{path}: field 'vehicle' must be a vehicle file path")
+    candidate = Path(value)
+    if not candidate.is_absolute():
+        candidate = path.parent / candidate
+    if not candidate.exists():
+        raise ProblemFileError(f"{path}: field 'vehicle': no file {candidate}")
+    return load_vehicle(candidate)
+
+
+def _number(value: Any, path: Path, name: str, positive: bool = False, nonnegative: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ProblemFileError(f"{path}: field '{name}' must be a finite number, got {value!r}")
+    if positive and value <= 0:
+        raise ProblemFileError(f"{path}: field '{name}' must be positive, got {value!r}")
+    if nonnegative and value < 0:
+        raise ProblemFileError(f"{path}: field '{name}' must not be negative, got {value!r}")
+    return float(value)
+
+
+def _angle(value: Any, path: Path, name: str) -> float:
+    """An angle written in degrees, or as a string ``"<number> rad"`` / ``"<number> deg"``."""
+    if isinstance(value, str):
+        match = re.fullmatch(r"\s*([-+0-9.eE]+)\s*(rad|deg)\s*", value)
+        if not match:
+            raise ProblemFileError(f"{path}: field '{name}' must be degrees or '<number> rad', got {value!r}")
+        number = float(match.group(1))
+        return number if match.group(2) == "rad" else math.radians(number)
+    return math.radians(_number(value, path, name))
+
+
+def _state(value: Any, path: Path, name: str, allow_free: bool) -> np.ndarray:
+    if value is None:
+        value = {}
+    if not isinstance(value, dict):
+        raise ProblemFileError(f"{path}: field '{name}' must map state names ({' '.join(STATE_NAMES)}) to values")
+    state = np.zeros(N_STATES)
+    for key, entry in value.items():
+        if key not in STATE_NAMES:
+            raise ProblemFileError(f"{path}: field '{name}.{key}' is not a state ({' '.join(STATE_NAMES)})")
+        i = STATE_NAMES.index(key)
+        if entry == "free":
+            if not allow_free:
+                raise ProblemFileError(f"{path}: field '{name}.{key}' cannot be free here")
+            state[i] = np.nan
+        elif i in ANGLE_STATES:
+            state[i] = _angle(entry, path, f"{name}.{key}")
+        else:
+            state[i] = _number(entry, path, f"{name}.{key}")
+    return state
+
+
+def _limit_vector(value: Any, path: Path, name: str) -> np.ndarray:
+    if isinstance(value, list):
+        if len(value) != N_THRUSTERS:
+            raise ProblemFileError(f"{path}: field '{name}' must be one number or {N_THRUSTERS} numbers")
+        return np.array([_number(v, path, f"{name}[{k + 1}]", positive=True) for k, v in enumerate(value)])
+    return np.full(N_THRUSTERS, _number(value, path, name, positive=True))
+
+
+def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | None) -> Controls:
+    if value is None:
+        value = {"type": "thrusters"}
+    if not isinstance(value, dict):
+        raise ProblemFileError(f"{path}: field '{name}' must be a mapping with 'type'")
+    kind = value.get("type")
+    if kind == "thrusters":
+        _unknown(value, {"type", "forward", "reverse", "limit"}, path, f"{name}.")
+        forward = vehicle.thrust_forward.astype(float).copy()
+        reverse = vehicle.thrust_reverse.astype(float).copy()
+        if "limit" in value:
+            forward = reverse = _limit_vector(value["limit"], path, f"{name}.limit")
+        if "forward" in value:
+            forward = _limit_vector(value["forward"], path, f"{name}.forward")
+        if "reverse" in value:
+            reverse = _limit_vector(value["reverse"], path, f"{name}.reverse")
+        for k in range(N_THRUSTERS):
+            if forward[k] > vehicle.thrust_forward[k] + 1e-12:
+                raise ProblemFileError(f"{path}: field '{name}': thruster {k + 1} forward limit {forward[k]:g} N "
+                                       f"exceeds the vehicle's {vehicle.thrust_forward[k]:g} N")
+            if reverse[k] > vehicle.thrust_reverse[k] + 1e-12:
+                raise ProblemFileError(f"{path}: field '{name}': thruster {k + 1} reverse limit {reverse[k]:g} N "
+                                       f"exceeds the vehicle's {vehicle.thrust_reverse[k]:g} N")
+        return Controls("thrusters", -np.asarray(reverse, float), np.asarray(forward, float))
+    if kind == "wrench":
+        _unknown(value, {"type", "box"}, path, f"{name}.")
+        box = value.get("box")
+        if not isinstance(box, dict) or not box:
+            raise ProblemFileError(f"{path}: field '{name}.box' must map wrench components "
+                                   f"({', '.join(WRENCH_NAMES)}) to [low, high]")
+        hold = hold_wrench_nominal(vehicle)
+        lower, upper = hold.copy(), hold.copy()
+        boxed = [False] * 6
+        for key, entry in box.items():
+            if key not in WRENCH_NAMES:
+                raise ProblemFileError(f"{path}: field '{name}.box.{key}' is not one of {', '.join(WRENCH_NAMES)}")
+            j = WRENCH_NAMES.index(key)
+            if isinstance(entry, (int, float)) and not isinstance(entry, bool):
+                bound = _number(entry, path, f"{name}.box.{key}", positive=True)
+                low, high = -bound, bound
+            elif isinstance(entry, list) and len(entry) == 2:
+                low = _number(entry[0], path, f"{name}.box.{key}[1]")
+                high = _number(entry[1], path, f"{name}.box.{key}[2]")
+            else:
+                raise ProblemFileError(f"{path}: field '{name}.box.{key}' must be [low, high] or a bound")
+            if low >= high:
+                raise ProblemFileError(f"{path}: field '{name}.box.{key}' needs low < high, got [{low:g}, {high:g}]")
+            lower[j], upper[j], boxed[j] = low, high, True
+        if pure is not None:
+            named = _PURE_WRENCH[pure]
+            if not boxed[named]:
+                raise ProblemFileError(f"{path}: field '{name}.box' must bound {WRENCH_NAMES[named]}, "
+                                       f"the component that drives the pure {pure} motion")
+            for j in range(6):
+                if j != named and boxed[j] and not (lower[j] - 1e-9 <= hold[j] <= upper[j] + 1e-9):
+                    raise ProblemFileError(f"{path}: field '{name}.box.{WRENCH_NAMES[j]}' excludes the "
+                                           f"value {hold[j]:g} that holds the pure {pure} motion")
+        return Controls("wrench", lower, upper, tuple(boxed))
+    raise ProblemFileError(f"{path}: field '{name}.type' must be 'thrusters' or 'wrench', got {kind!r}")
+
+
+#: Wrench component driving each degree of freedom.
+_PURE_WRENCH = {dof: j for j, dof in zip((0, 1, 2, 3, 4, 5), DOFS)}
+
+
+def hold_wrench_nominal(vehicle: Vehicle) -> np.ndarray:
+    """Body wrench that holds the vehicle at rest at zero attitude (F3 = net buoyancy)."""
+    return np.array([0.0, 0.0, vehicle.hold_force, 0.0, 0.0, 0.0])
+
+
+def _attitude(value: Any, path: Path, name: str) -> np.ndarray:
+    if not isinstance(value, dict):
+        raise ProblemFileError(f"{path}: field '{name}' must map phi and theta to bounds")
+    bounds = np.full(2, DEFAULT_ATTITUDE_BOUND)
+    for key, entry in value.items():
+        if key not in ("phi", "theta"):
+            raise ProblemFileError(f"{path}: field '{name}.{key}': only phi and theta can be bounded")
+        bound = _angle(entry, path, f"{name}.{key}")
+        if not 0 < bound < math.pi / 2:
+            raise ProblemFileError(f"{path}: field '{name}.{key}' must lie strictly between 0 and 90 deg")
+        bounds[("phi", "theta").index(key)] = bound
+    return bounds
+
+
+def _transcription(value: Any, path: Path, name: str) -> tuple[int, int]:
+    if not isinstance(value, dict):
+        raise ProblemFileError(f"{path}: field '{name}' must be a mapping {{intervals: N, substeps: M}}")
+    _unknown(value, {"intervals", "substeps"}, path, f"{name}.")
+    out = []
+    for key, default in (("intervals", 100), ("substeps", 1)):
+        entry = value.get(key, default)
+        if isinstance(entry, bool) or not isinstance(entry, int) or entry < 1:
+            raise ProblemFileError(f"{path}: field '{name}.{key}' must be a positive integer, got {entry!r}")
+        out.append(entry)
+    if out[0] < 2:
+        raise ProblemFileError(f"{path}: field '{name}.intervals' must be at least 2")
+    return out[0], out[1]
+
+
+def _tolerance(value: Any, path: Path, name: str) -> Tolerance:
+    if not isinstance(value, dict):
+        raise ProblemFileError(f"{path}: field '{name}' must be a mapping (position, attitude, velocity)")
+    _unknown(value, {"position", "attitude", "velocity"}, path, f"{name}.")
+    return Tolerance(**{k: _number(v, path, f"{name}.{k}", positive=True) for k, v in value.items()})
+
+
+def _schedule_options(value: Any, path: Path, name: str) -> ScheduleOptions:
+    if not isinstance(value, dict):
+        raise ProblemFileError(f"{path}: field '{name}' must be a mapping (max_arcs, min_dwell, enabled)")
+    _unknown(value, {"max_arcs", "min_dwell", "enabled", "substeps"}, path, f"{name}.")
+    options = {}
+    if "enabled" in value:
+        if not isinstance(value["enabled"], bool):
+            raise ProblemFileError(f"{path}: field '{name}.enabled' must be true or false")
+        options["enabled"] = value["enabled"]
+    for key in ("max_arcs", "substeps"):
+        if key in value:
+            entry = value[key]
+            if isinstance(entry, bool) or not isinstance(entry, int) or entry < (1 if key == "max_arcs" else 0):
+                raise ProblemFileError(f"{path}: field '{name}.{key}' must be a positive integer, got {entry!r}")
+            options[key] = entry
+    if "min_dwell" in value:
+        options["min_dwell"] = _number(value["min_dwell"], path, f"{name}.min_dwell", nonnegative=True)
+    return ScheduleOptions(**options)
