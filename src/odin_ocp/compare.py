@@ -1,0 +1,459 @@
+"""Compare the model with a measured run, as the seed does (SPEC section 9).
+
+Three trajectories are set side by side at the run's sample times:
+
+- experimental: the measured pose;
+- pre-theoretical: the model driven by the planned wrench (when the run has it);
+- post-theoretical: the model driven by the thrusts actually applied (volts
+  through the thruster model, or the commanded thrusts).
+
+All three start from the same initial state: at rest (unless the run gives
+velocities in ``u v w p q r`` columns) at a pose estimated from the first samples
+(see :func:`estimate_initial_state`). The fit % is MATLAB ``compare``'s, over the
+free-run horizon (a simulation from the initial state, not a one-step prediction).
+Reports give positions in m and angles in deg (SPEC section 7).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .dynamics import N_STATES, OdinModel
+from .runs import ANGLE_CHANNELS, POSE_CHANNELS, Run
+from .simulate import simulate
+from .vehicle import Vehicle
+
+#: Seconds of the run start used to estimate the initial pose (x, y come at 2 Hz).
+INITIAL_WINDOW = {"x": 2.0, "y": 2.0, "z": 1.0, "phi": 1.0, "theta": 1.0, "psi": 1.0}
+#: Smallest noise level assumed per channel (SI, rad), so that noiseless runs stay sane.
+NOISE_FLOOR = {"x": 1e-3, "y": 1e-3, "z": 1e-3, "phi": np.radians(0.01), "theta": np.radians(0.01),
+               "psi": np.radians(0.01)}
+#: A failing window needs the residual above this much (SI, rad) as well as above 4 noise levels.
+WINDOW_FLOOR = {"x": 0.05, "y": 0.05, "z": 0.03, "phi": np.radians(0.5), "theta": np.radians(0.5),
+                "psi": np.radians(1.0)}
+VELOCITY_COLUMNS = ("u", "v", "w", "p", "q", "r")
+
+
+def display_scale(channel: str) -> float:
+    """Factor from SI/rad to the report unit (m, deg)."""
+    return float(np.degrees(1.0)) if channel in ANGLE_CHANNELS else 1.0
+
+
+def display_unit(channel: str) -> str:
+    return "deg" if channel in ANGLE_CHANNELS else "m"
+
+
+# ------------------------------------------------------------------ simulation
+def simulate_run(run: Run, vehicle: Vehicle, source: str = "applied", x0: np.ndarray | None = None,
+                 p: np.ndarray | None = None, model: OdinModel | None = None,
+                 method: str = "cvodes") -> np.ndarray:
+    """Simulate the model with one of the run's inputs, sampled at the run's times.
+
+    Parameters
+    ----------
+    run : Run
+    vehicle : Vehicle
+    source : {"applied", "thrusts", "volts", "wrench"}
+        Input family (see :meth:`Run.schedule`): ``applied`` is the
+        post-theoretical input, ``wrench`` the pre-theoretical one.
+    x0 : array (12,), optional
+        Initial state; rest at the origin when omitted.
+    p : array, optional
+        Parameter vector (default: the vehicle's own).
+    model : OdinModel, optional
+        Reused when given (building one costs ~0.1 s).
+    method : {"cvodes", "rk4"}
+        ``rk4`` is 10-50x faster and accurate to well below sensor noise for ODIN.
+
+    Returns
+    -------
+    numpy.ndarray, (n, 12)
+        States at ``run.time`` (SI, radians).
+    """
+    model = model if model is not None else OdinModel(vehicle)
+    schedule = run.schedule(vehicle, source)
+    relative = run.time - run.time[0]
+    spacing = float(np.median(np.diff(relative))) if len(relative) > 1 else 0.1
+    dt = min(0.1, spacing)
+    kwargs = {"rtol": 1e-8, "atol": 1e-8} if method == "cvodes" else {"rk4_step_size": 0.05}
+    trajectory = simulate(model, schedule, x0=x0, p=p, dt=dt, method=method, **kwargs)
+    return trajectory.at(relative)
+
+
+def measured_matrix(run: Run) -> np.ndarray:
+    """Measured pose as an (n, 6) array, NaN where missing or not measured."""
+    out = np.full((len(run.time), 6), np.nan)
+    for j, channel in enumerate(POSE_CHANNELS):
+        if channel in run.measured:
+            out[:, j] = run.measured[channel]
+    return out
+
+
+def estimate_initial_state(run: Run, vehicle: Vehicle, model: OdinModel | None = None,
+                           source: str = "applied") -> np.ndarray:
+    """Initial state of a run: rest (or the run's velocities), pose from the first samples.
+
+    The first samples are noisy and the vehicle may already move, so each pose
+    channel is the mean, over its first :data:`INITIAL_WINDOW` seconds, of the
+    measurement minus the model's own motion from a zero pose in that window.
+    Channels the run does not measure start at 0.
+    """
+    model = model if model is not None else OdinModel(vehicle)
+    x0 = np.zeros(N_STATES)
+    for k, name in enumerate(VELOCITY_COLUMNS):
+        column = run.extra.get(name)
+        if column is not None and column.dtype != object and np.isfinite(column[0]):
+            x0[6 + k] = np.radians(column[0]) if k >= 3 else column[0]
+    relative = run.time - run.time[0]
+    measured = measured_matrix(run)
+
+    def offsets(shape: np.ndarray) -> np.ndarray:
+        pose = np.zeros(6)
+        for j, channel in enumerate(POSE_CHANNELS):
+            values = measured[:, j]
+            window = (relative <= INITIAL_WINDOW[channel] + 1e-9) & np.isfinite(values)
+            if not np.any(window):
+                valid = np.flatnonzero(np.isfinite(values))
+                window = np.zeros(len(values), bool)
+                window[valid[:3]] = True
+            if np.any(window):
+                pose[j] = np.mean(values[window] - shape[window, j])
+        return pose
+
+    # First pass: raw means (enough for the heading, which turns the motion);
+    # second pass: subtract the model's motion from that pose.
+    x0[:6] = offsets(np.zeros((len(relative), 6)))
+    start = x0.copy()
+    start[:3] = 0.0
+    shape = simulate_run(run, vehicle, source, x0=start, model=model, method="rk4")
+    shape[:, 3:6] -= start[3:6]
+    x0[:6] = offsets(shape[:, :6])
+    return x0
+
+
+def noise_levels(run: Run) -> dict[str, float]:
+    """White-noise level of each measured channel (SI, rad), from its own samples.
+
+    The second difference of a smooth signal is nearly zero, of white noise of
+    standard deviation s it has a deviation of s sqrt(6)/2 per sample
+    (``y_k - (y_{k-1} + y_{k+1})/2``); the median absolute deviation makes the
+    estimate robust to manoeuvres.
+    """
+    levels = {}
+    for channel in run.channels:
+        values = run.measured[channel]
+        valid = np.isfinite(values)
+        y = values[valid]
+        if len(y) < 5:
+            levels[channel] = NOISE_FLOOR[channel]
+            continue
+        second = y[1:-1] - 0.5 * (y[:-2] + y[2:])
+        mad = np.median(np.abs(second - np.median(second))) * 1.4826
+        levels[channel] = max(float(mad / np.sqrt(1.5)), NOISE_FLOOR[channel])
+    return levels
+
+
+# ------------------------------------------------------------------ metrics
+@dataclass
+class ChannelMetrics:
+    """Agreement of one channel (report units: m or deg).
+
+    ``fit_percent`` is MATLAB ``compare``'s 100 (1 - |y - yhat| / |y - mean(y)|)
+    over the free-run horizon; ``max_error`` is the largest |measured - model|
+    and ``max_error_time`` when (s from the run start); ``final_error`` is
+    measured - model at the last sample.
+    """
+
+    rmse: float
+    fit_percent: float
+    max_error: float
+    max_error_time: float
+    final_error: float
+    samples: int
+
+    def to_dict(self) -> dict:
+        return {"rmse": self.rmse, "fit_percent": self.fit_percent, "max_error": self.max_error,
+                "max_error_time": self.max_error_time, "final_error": self.final_error,
+                "samples": self.samples}
+
+
+def channel_metrics(time: np.ndarray, measured: np.ndarray, model: np.ndarray, channel: str) -> ChannelMetrics:
+    """Metrics of one channel (inputs SI/rad; output in report units)."""
+    scale = display_scale(channel)
+    valid = np.isfinite(measured) & np.isfinite(model)
+    y, yhat, t = measured[valid] * scale, model[valid] * scale, time[valid]
+    residual = y - yhat
+    spread = np.linalg.norm(y - np.mean(y))
+    fit = 100.0 * (1.0 - np.linalg.norm(residual) / spread) if spread > 0 else float("nan")
+    worst = int(np.argmax(np.abs(residual)))
+    return ChannelMetrics(rmse=float(np.sqrt(np.mean(residual ** 2))), fit_percent=float(fit),
+                          max_error=float(abs(residual[worst])), max_error_time=float(t[worst]),
+                          final_error=float(residual[-1]), samples=int(valid.sum()))
+
+
+# ------------------------------------------------------------------ failing windows
+@dataclass
+class FailingWindow:
+    """A time window where one channel's post-theoretical residual is large.
+
+    Attributes
+    ----------
+    channel : str
+    start, end : float
+        s from the run start; ``reaches_end`` when it lasts to the last sample.
+    peak : float
+        Largest |measured - model| in the window (m or deg), at ``peak_time``.
+    sign : int
+        +1 when the vehicle is above the model (measured > model), -1 below.
+    growth : float
+        Mean growth rate of |residual| over the window (m/s or deg/s).
+    words : str
+        The window in plain words.
+    """
+
+    channel: str
+    start: float
+    end: float
+    peak: float
+    peak_time: float
+    sign: int
+    growth: float
+    reaches_end: bool
+    words: str
+
+    def to_dict(self) -> dict:
+        return {"channel": self.channel, "start": self.start, "end": self.end, "peak": self.peak,
+                "peak_time": self.peak_time, "growth_per_s": self.growth, "words": self.words}
+
+
+def _smooth(time: np.ndarray, values: np.ndarray, width: float) -> np.ndarray:
+    """Centred running mean over ``width`` seconds (values without NaN)."""
+    out = np.empty_like(values)
+    for i, t in enumerate(time):
+        window = np.abs(time - t) <= width / 2
+        out[i] = np.mean(values[window])
+    return out
+
+
+def failing_windows(time: np.ndarray, measured: np.ndarray, model: np.ndarray, channel: str,
+                    noise: float, min_length: float = 1.0, merge_gap: float = 2.0) -> list[FailingWindow]:
+    """Windows where the smoothed residual exceeds max(4 noise, a floor, a quarter of its peak)."""
+    valid = np.isfinite(measured) & np.isfinite(model)
+    if valid.sum() < 3:
+        return []
+    t = time[valid]
+    residual = _smooth(t, measured[valid] - model[valid], 1.0)
+    size = np.abs(residual)
+    threshold = max(4 * noise, WINDOW_FLOOR[channel])
+    if size.max() <= threshold:
+        return []
+    threshold = max(threshold, 0.25 * size.max())
+    above = size > threshold
+    spans = []
+    i = 0
+    while i < len(t):
+        if above[i]:
+            j = i
+            while j + 1 < len(t) and above[j + 1]:
+                j += 1
+            spans.append([i, j])
+            i = j + 1
+        else:
+            i += 1
+    merged = []
+    for span in spans:
+        if merged and t[span[0]] - t[merged[-1][1]] <= merge_gap:
+            merged[-1][1] = span[1]
+        else:
+            merged.append(span)
+    scale, unit = display_scale(channel), display_unit(channel)
+    start_model, start_measured = model[valid][0], measured[valid][0]
+    windows = []
+    for i, j in merged:
+        if t[j] - t[i] < min_length and not (i == 0 and j == len(t) - 1):
+            continue
+        segment = slice(i, j + 1)
+        k = i + int(np.argmax(size[segment]))
+        sign = 1 if residual[k] > 0 else -1
+        growth = float((size[j] - size[i]) / max(t[j] - t[i], 1e-9)) * scale
+        reaches_end = j == len(t) - 1
+        model_travel = abs(model[valid][k] - start_model)
+        measured_travel = abs(_smooth(t, measured[valid], 1.0)[k] - start_measured)
+        name = {"phi": "roll", "theta": "pitch", "psi": "heading"}.get(channel, channel)
+        if max(model_travel, measured_travel) < 2 * threshold:
+            how = (f"the vehicle drifts {'above' if sign > 0 else 'below'} the model "
+                   f"(the model has it nearly still)")
+        elif model_travel > measured_travel:
+            how = "the model runs ahead of the vehicle"
+        else:
+            how = "the vehicle runs ahead of the model"
+        when = f"from {t[i]:.1f} s on" if reaches_end else f"from {t[i]:.1f} s to {t[j]:.1f} s"
+        words = (f"{channel}: {when} {how} ({name} measured {'above' if sign > 0 else 'below'} "
+                 f"the model), by up to {size[k] * scale:.2f} {unit} at {t[k]:.1f} s")
+        if growth > 0 and (size[j] - size[i]) > threshold:
+            words += f", growing {growth:.3g} {unit}/s"
+        windows.append(FailingWindow(channel, float(t[i]), float(t[j]), float(size[k] * scale), float(t[k]),
+                                     sign, growth, reaches_end, words))
+    return windows
+
+
+# ------------------------------------------------------------------ comparison
+@dataclass
+class Comparison:
+    """The comparison of a run with the model (python-control style result object).
+
+    Attributes
+    ----------
+    run : Run
+    vehicle : Vehicle
+    time : numpy.ndarray
+        s from the run start.
+    initial_state : numpy.ndarray, (12,)
+    measured : numpy.ndarray, (n, 6)
+        Measured pose (SI, rad; NaN where missing).
+    post, pre : numpy.ndarray (n, 12) or None
+        Post-theoretical (applied thrusts) and pre-theoretical (planned wrench) states.
+    metrics : dict
+        ``{"post": {channel: ChannelMetrics}, "pre": {...}}``.
+    noise : dict
+        Estimated white-noise level per channel (SI, rad).
+    windows : list of FailingWindow
+        Where the post-theoretical model fails.
+    signatures : list of odin_ocp.signatures.Signature
+        The residual signatures that fired.
+    checks : list of odin_ocp.signatures.Signature
+        Every signature check, fired or not.
+    success : bool
+    """
+
+    run: Run
+    vehicle: Vehicle
+    time: np.ndarray
+    initial_state: np.ndarray
+    measured: np.ndarray
+    post: np.ndarray
+    pre: np.ndarray | None
+    metrics: dict
+    noise: dict
+    windows: list = field(default_factory=list)
+    signatures: list = field(default_factory=list)
+    checks: list = field(default_factory=list)
+    success: bool = True
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        return self.run.channels
+
+    def residual(self, which: str = "post") -> np.ndarray:
+        """measured - model, (n, 6), SI/rad, NaN where not measured."""
+        model = self.post if which == "post" else self.pre
+        if model is None:
+            raise ValueError(f"run '{self.run.name}' has no {which}-theoretical trajectory")
+        return self.measured - model[:, :6]
+
+    def rmse(self, which: str = "post") -> dict[str, float]:
+        return {c: m.rmse for c, m in self.metrics[which].items()}
+
+    def fit_percent(self, which: str = "post") -> dict[str, float]:
+        return {c: m.fit_percent for c, m in self.metrics[which].items()}
+
+    def to_dict(self) -> dict:
+        """The comparison report (SPEC section 9 keys and more)."""
+        x0 = self.initial_state.copy()
+        x0[[3, 4, 5, 9, 10, 11]] = np.degrees(x0[[3, 4, 5, 9, 10, 11]])
+        out = {
+            "run": self.run.name,
+            "vehicle": self.vehicle.name,
+            "duration": float(self.time[-1]),
+            "units": {c: display_unit(c) for c in self.channels},
+            "horizon": "free run (simulation from the initial state), fit % as MATLAB compare",
+            "initial_state": {n: float(v) for n, v in zip(
+                ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"), x0)},
+            "noise": {c: float(v * display_scale(c)) for c, v in self.noise.items()},
+        }
+        for which in ("post", "pre"):
+            if which in self.metrics:
+                metrics = self.metrics[which]
+                out[which] = {
+                    "input": "applied thrusts" if which == "post" else "planned wrench",
+                    "rmse": {c: m.rmse for c, m in metrics.items()},
+                    "fit_percent": {c: m.fit_percent for c, m in metrics.items()},
+                    "max_error": {c: m.max_error for c, m in metrics.items()},
+                    "max_error_time": {c: m.max_error_time for c, m in metrics.items()},
+                    "final_error": {c: m.final_error for c, m in metrics.items()},
+                }
+        out["failing_windows"] = [w.to_dict() for w in self.windows]
+        out["signatures"] = [s.to_dict() for s in self.signatures]
+        out["signature_checks"] = [s.to_dict(full=True) for s in self.checks]
+        out["success"] = self.success
+        return out
+
+    def summary(self) -> str:
+        """Plain-text summary for the terminal."""
+        lines = [f"run {self.run.name}: {self.time[-1]:g} s, {len(self.time)} samples, "
+                 f"vehicle {self.vehicle.name}"]
+        header = f"{'channel':8s} {'unit':4s} " + " ".join(f"{h:>10s}" for h in (
+            "post rmse", "post fit%", "pre rmse", "pre fit%", "max err", "at s", "final err"))
+        lines.append(header)
+        for c in self.channels:
+            post = self.metrics["post"][c]
+            pre = self.metrics.get("pre", {}).get(c)
+            cells = [f"{post.rmse:10.3f}", f"{post.fit_percent:10.1f}",
+                     f"{pre.rmse:10.3f}" if pre else f"{'-':>10s}",
+                     f"{pre.fit_percent:10.1f}" if pre else f"{'-':>10s}",
+                     f"{post.max_error:10.3f}", f"{post.max_error_time:10.1f}", f"{post.final_error:10.3f}"]
+            lines.append(f"{c:8s} {display_unit(c):4s} " + " ".join(cells))
+        lines.append("where the model fails (post-theoretical):")
+        lines += [f"  {w.words}" for w in self.windows] or ["  nowhere above the noise"]
+        lines.append("residual signatures:")
+        lines += [f"  {s.effect}: {s.evidence}" for s in self.signatures] or ["  none fired"]
+        return "\n".join(lines)
+
+
+def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = True) -> Comparison:
+    """Compare a run with the model of ``vehicle`` (SPEC section 9).
+
+    Parameters
+    ----------
+    run : Run
+    vehicle : Vehicle, optional
+        The model; the shipped ODIN when omitted.
+    signatures : bool
+        Also run the residual-signature checks (:mod:`odin_ocp.signatures`).
+
+    Returns
+    -------
+    Comparison
+    """
+    from .vehicle import load_vehicle
+
+    vehicle = vehicle if vehicle is not None else load_vehicle()
+    model = OdinModel(vehicle)
+    x0 = estimate_initial_state(run, vehicle, model)
+    post = simulate_run(run, vehicle, "applied", x0=x0, model=model)
+    pre = simulate_run(run, vehicle, "wrench", x0=x0, model=model) if run.wrench is not None else None
+    time = run.time - run.time[0]
+    measured = measured_matrix(run)
+    metrics: dict = {}
+    for which, states in (("post", post), ("pre", pre)):
+        if states is None:
+            continue
+        metrics[which] = {c: channel_metrics(time, measured[:, j], states[:, j], c)
+                          for j, c in enumerate(POSE_CHANNELS) if c in run.measured}
+    noise = noise_levels(run)
+    windows = []
+    for j, c in enumerate(POSE_CHANNELS):
+        if c in run.measured:
+            windows += failing_windows(time, measured[:, j], post[:, j], c, noise[c])
+    success = bool(np.all(np.isfinite(post)) and (pre is None or np.all(np.isfinite(pre))))
+    comparison = Comparison(run=run, vehicle=vehicle, time=time, initial_state=x0, measured=measured,
+                            post=post, pre=pre, metrics=metrics, noise=noise, windows=windows,
+                            success=success)
+    if signatures:
+        from .signatures import check_signatures
+
+        comparison.checks = check_signatures(comparison, model=model)
+        comparison.signatures = [s for s in comparison.checks if s.fired]
+    return comparison
