@@ -1,0 +1,728 @@
+"""Fitting missing effects to measured runs: weighted least squares with exact Jacobians.
+
+The engine simulates every run on its own sample grid with fixed-step RK4 (the
+thrust command held over each sample interval, the thruster lag carried across
+command changes in closed form) and propagates, in the same pass, the forward
+sensitivities of the state with respect to every effect parameter and every
+initial pose coordinate (CasADi forward mode, one ``mapaccum`` per run length).
+One evaluation therefore gives the predicted channels *and* the exact Jacobian
+of all of them, and every candidate effect is fitted from the same function.
+
+Fitting (:func:`fit_effects`):
+
+- residuals ``(predicted - measured) / sigma`` per channel, NaN samples skipped,
+  sigma the sensor noise (:data:`SENSOR_NOISE`, overridable);
+- :func:`scipy.optimize.least_squares` (``trf``) with bounds on every parameter;
+- the initial pose of every run is a nuisance parameter, fitted in every model
+  (the nominal one too), started from the first samples; runs start at rest;
+- standard errors ``cov = s^2 (J^T J)^-1`` with ``s^2 = 2 cost / (n - k)``;
+  ``BIC = n ln(RSS / n) + k ln(n)``;
+- only parameters the runs determine are fitted: after projecting out the
+  nuisance (and already-accepted) columns, a pivoted QR of the Jacobian columns
+  scaled by each parameter's resolution (:data:`RESOLUTION`) keeps a parameter
+  only if the runs fix it to a third of its resolution or better. An effect with
+  no such parameter raises :class:`~odin_ocp.errors.IdentifiabilityError`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+from scipy.optimize import least_squares
+
+from .dynamics import LAG_FLOOR, N_STATES, OdinModel
+from .errors import IdentifiabilityError, OdinError
+from .parameters import EFFECTS, INDEX
+from .runs import POSE_CHANNELS, Run
+from .vehicle import N_THRUSTERS, Vehicle
+
+#: Sensor noise (one standard deviation) per channel, SI / radians: video x, y 3 cm,
+#: depth 1 cm, attitude 0.2 deg (the synthetic pool's sensors, issue 5).
+SENSOR_NOISE: dict[str, float] = {
+    "x": 0.03, "y": 0.03, "z": 0.01,
+    "phi": math.radians(0.2), "theta": math.radians(0.2), "psi": math.radians(0.2),
+}
+
+#: Parameters each effect fits by default (``current.cz`` only when asked for).
+FIT_PARAMETERS: dict[str, tuple[str, ...]] = {
+    "drag": ("surge", "sway", "heave", "roll", "pitch", "yaw"),
+    "current": ("cx", "cy"),
+    "thruster_gain": tuple(f"g{i}" for i in range(1, N_THRUSTERS + 1)),
+    "thruster_lag": ("tau",),
+    "buoyancy": ("delta",),
+    "yaw_moment": ("n",),
+}
+
+#: The resolution each parameter must be known to for it to count as identified
+#: (and the size a departure from neutral must reach to matter in practice).
+RESOLUTION: dict[str, float] = {
+    "drag": 0.10, "current": 0.005, "thruster_gain": 0.05, "thruster_lag": 0.10,
+    "buoyancy": 0.5, "yaw_moment": 0.02,
+}
+
+#: Bounds of every effect parameter (physically plausible ranges).
+BOUNDS: dict[str, tuple[float, float]] = {
+    "drag": (0.2, 5.0), "current": (-0.5, 0.5), "thruster_gain": (0.3, 1.7),
+    "thruster_lag": (0.01, 3.0), "buoyancy": (-40.0, 40.0), "yaw_moment": (-3.0, 3.0),
+}
+
+#: Where a fit starts when the vehicle has no value yet. The lag starts away from
+#: zero: at tau = 0 the delivered thrust does not depend on tau (zero gradient).
+START: dict[str, float] = {"thruster_lag.tau": 0.3}
+
+#: Initial-pose coordinates fitted as nuisance parameters of every run.
+NUISANCE_CHANNELS = ("x", "y", "z", "psi")
+
+#: Longest integration step, s: sample intervals longer than this are split.
+MAX_STEP = 0.1
+#: Samples averaged for the initial-pose estimate.
+_INITIAL_SAMPLES = 5
+_DISPLAY_SCALE = {"x": 1.0, "y": 1.0, "z": 1.0,
+                  "phi": 180 / math.pi, "theta": 180 / math.pi, "psi": 180 / math.pi}
+_N_AUG = N_STATES + N_THRUSTERS
+
+
+def effect_of(name: str) -> str:
+    """``"current.cx"`` -> ``"current"``."""
+    return name.split(".", 1)[0]
+
+
+def resolution(name: str) -> float:
+    """Resolution of a parameter (see :data:`RESOLUTION`); initial poses: 1 cm / 0.2 deg."""
+    effect = effect_of(name)
+    if effect == "initial":
+        return 0.01 if name[-1] in "xyz" else math.radians(0.2)
+    return RESOLUTION[effect]
+
+
+def neutral(name: str) -> float:
+    effect, pname = name.split(".", 1)
+    return EFFECTS[effect][pname]
+
+
+def check_effects(effects: Iterable[str]) -> list[str]:
+    """Validate effect names and return them as a list (order kept, duplicates dropped)."""
+    out: list[str] = []
+    for effect in effects:
+        if effect not in EFFECTS:
+            raise OdinError(f"unknown effect '{effect}' (known: {', '.join(EFFECTS)})")
+        if effect not in out:
+            out.append(effect)
+    return out
+
+
+# ---------------------------------------------------------------- the CasADi engine
+#: Forward-sensitivity directions one compiled call propagates; fits needing more
+#: make several calls.
+BLOCK = 8
+
+
+def _rk4_lagged(model: OdinModel, z, command, h, p):
+    """One RK4 step of the state over a held command, the lag carried in closed form."""
+    x, delivered = z[:N_STATES], z[N_STATES:]
+
+    def f(xk, s):
+        return model.lagged_rhs(xk, command, delivered, s, p)
+
+    k1 = f(x, 0)
+    k2 = f(x + h / 2 * k1, h / 2)
+    k3 = f(x + h / 2 * k2, h / 2)
+    k4 = f(x + h * k3, h)
+    x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    tau = p[INDEX["thruster_lag.tau"]]
+    lagged = command + (delivered - command) * ca.exp(-h / ca.fmax(tau, LAG_FLOOR))
+    d_next = ca.if_else(tau > LAG_FLOOR, lagged, command)
+    return ca.vertcat(x_next, d_next)
+
+
+@lru_cache(maxsize=8)
+def _plain_step(model: OdinModel) -> ca.Function:
+    """``step(z[20], command[8], h, p) -> z_next``: state and delivered thrust."""
+    z = ca.SX.sym("z", _N_AUG)
+    command = ca.SX.sym("command", N_THRUSTERS)
+    h = ca.SX.sym("h")
+    p = ca.SX.sym("p", model.n_params)
+    return ca.Function("odin_plain_step", [z, command, h, p], [_rk4_lagged(model, z, command, h, p)])
+
+
+@lru_cache(maxsize=8)
+def _sensitivity_step(model: OdinModel) -> ca.Function:
+    """One step with :data:`BLOCK` forward sensitivities.
+
+    ``step(a[20 + 20 B], command[8], h, p, pdir[np x B]) -> a_next``: ``a`` stacks the
+    state, the delivered thrust and the sensitivity matrix ``d(state, delivered)/d theta``
+    (20 x B, column-major) along the parameter directions ``pdir``.
+    """
+    z = ca.SX.sym("z", _N_AUG)
+    sens = ca.SX.sym("S", _N_AUG, BLOCK)
+    command = ca.SX.sym("command", N_THRUSTERS)
+    h = ca.SX.sym("h")
+    p = ca.SX.sym("p", model.n_params)
+    pdir = ca.SX.sym("pdir", model.n_params, BLOCK)
+    z_next = _rk4_lagged(model, z, command, h, p)
+    sens_next = ca.jtimes(z_next, ca.vertcat(z, p), ca.vertcat(sens, pdir))
+    a = ca.vertcat(z, ca.vec(sens))
+    return ca.Function("odin_sens_step", [a, command, h, p, pdir], [ca.vertcat(z_next, ca.vec(sens_next))],
+                       ["a", "command", "h", "p", "pdir"], ["a_next"])
+
+
+def _compiled(function: ca.Function) -> ca.Function:
+    """``function`` compiled to C and loaded back, cached on disk by content.
+
+    The sensitivity step is evaluated hundreds of thousands of times per diagnosis:
+    compiled it runs about seven times faster than CasADi's virtual machine. The
+    shared library is built once per vehicle geometry (the allocation matrix is in
+    the code) into ``$ODIN_OCP_CACHE`` (default ``~/.cache/odin_ocp``). Without a C
+    compiler, or with ``ODIN_OCP_NO_COMPILE=1``, the function is used as is.
+    """
+    if os.environ.get("ODIN_OCP_NO_COMPILE") or shutil.which("gcc") is None:
+        return function
+    cache = Path(os.environ.get("ODIN_OCP_CACHE", Path.home() / ".cache" / "odin_ocp"))
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=cache) as work:
+            generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
+            generator.add(function)
+            generator.generate(str(work) + os.sep)
+            source = Path(work) / f"{function.name()}.c"
+            digest = hashlib.sha256(source.read_bytes() + ca.__version__.encode()).hexdigest()[:16]
+            library = cache / f"{function.name()}_{digest}.so"
+            if not library.exists():
+                built = Path(work) / library.name
+                subprocess.run(["gcc", "-O1", "-fPIC", "-shared", str(source), "-o", str(built), "-lm"],
+                               check=True, capture_output=True, timeout=600)
+                os.replace(built, library)
+        return ca.external(function.name(), str(library))
+    except (OSError, subprocess.SubprocessError, RuntimeError):
+        return function
+
+
+@lru_cache(maxsize=8)
+def _initial_function(model: OdinModel) -> ca.Function:
+    """``init(pose0[6], command0[8], p, pdir[np x B], qdir[6 x B]) -> a0``.
+
+    A run starts at rest in the water (the vehicle was holding station, so it drifts
+    with any current): body velocity ``R^T v_c``, no rotation, thrusters already
+    delivering the first command (SPEC section 6). The sensitivities start along the
+    parameter directions ``pdir`` and the initial-pose directions ``qdir``.
+    """
+    from .dynamics import rotation_matrix
+
+    pose = ca.SX.sym("pose0", 6)
+    command = ca.SX.sym("command0", N_THRUSTERS)
+    p = ca.SX.sym("p", model.n_params)
+    pdir = ca.SX.sym("pdir", model.n_params, BLOCK)
+    qdir = ca.SX.sym("qdir", 6, BLOCK)
+    current = ca.vertcat(*[p[INDEX[f"current.c{a}"]] for a in "xyz"])
+    nu0 = rotation_matrix(pose[3], pose[4], pose[5]).T @ current
+    z0 = ca.vertcat(pose, nu0, ca.SX.zeros(3), command)
+    sens0 = ca.jacobian(z0, p) @ pdir + ca.jacobian(z0, pose) @ qdir
+    return ca.Function("odin_sens_init", [pose, command, p, pdir, qdir], [z0, ca.vertcat(z0, ca.vec(sens0))],
+                       ["pose0", "command0", "p", "pdir", "qdir"], ["z0", "a0"])
+
+
+@lru_cache(maxsize=64)
+def _run_function(model: OdinModel, n_steps: int, with_sensitivities: bool) -> ca.Function:
+    step = _compiled_step(model, with_sensitivities)
+    return step.mapaccum("odin_run", n_steps)
+
+
+@lru_cache(maxsize=8)
+def _compiled_step(model: OdinModel, with_sensitivities: bool) -> ca.Function:
+    return _compiled(_sensitivity_step(model) if with_sensitivities else _plain_step(model))
+
+
+# ---------------------------------------------------------------- runs prepared for fitting
+@dataclass
+class PreparedRun:
+    """A run on its integration grid, with the measurements as weighted residual targets.
+
+    Attributes
+    ----------
+    run : Run
+    channels : tuple of str
+        Measured pose channels.
+    step_commands : numpy.ndarray, (8, m)
+        Command held over each integration step.
+    steps : numpy.ndarray, (m,)
+        Integration step lengths, s.
+    sample_step : numpy.ndarray, (n,)
+        Integration-grid index of each sample.
+    rows, cols : numpy.ndarray
+        Pose row (0..5) and sample index of each finite measurement.
+    targets, sigma : numpy.ndarray
+        Measured value and its noise, per finite measurement.
+    initial_pose : numpy.ndarray, (6,)
+        Initial pose estimated from the first samples (0 for unmeasured channels).
+    """
+
+    run: Run
+    channels: tuple[str, ...]
+    step_commands: np.ndarray
+    steps: np.ndarray
+    sample_step: np.ndarray
+    rows: np.ndarray
+    cols: np.ndarray
+    targets: np.ndarray
+    sigma: np.ndarray
+    initial_pose: np.ndarray
+    first_command: np.ndarray
+
+    @property
+    def n_residuals(self) -> int:
+        return len(self.targets)
+
+
+def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = None) -> PreparedRun:
+    """Turn a :class:`Run` into the arrays the fit needs.
+
+    Raises
+    ------
+    IdentifiabilityError
+        If the run has fewer than two samples or no measured pose channel.
+    """
+    time = np.asarray(run.time, float) - float(run.time[0])
+    if len(time) < 2:
+        raise IdentifiabilityError(f"run '{run.name}': a fit needs at least two samples, got {len(time)}")
+    channels = run.channels
+    if not channels:
+        raise IdentifiabilityError(f"run '{run.name}': no measured pose channel to fit")
+    try:
+        thrusts = np.asarray(run.applied_thrusts(vehicle), float)
+    except ValueError:
+        thrusts = np.asarray(run.schedule(vehicle, source="wrench").thrusts(vehicle), float)
+        thrusts = run.schedule(vehicle, source="wrench").command_at(vehicle, time)
+    sigma_of = dict(SENSOR_NOISE)
+    sigma_of.update(noise or {})
+
+    # Integration grid: every sample interval split into pieces of at most MAX_STEP.
+    steps, commands, sample_step = [], [], [0]
+    for k, h in enumerate(np.diff(time)):
+        pieces = max(1, int(math.ceil(h / MAX_STEP - 1e-9)))
+        steps.extend([h / pieces] * pieces)
+        commands.extend([thrusts[k]] * pieces)
+        sample_step.append(sample_step[-1] + pieces)
+
+    rows, cols, targets, sigma = [], [], [], []
+    initial = np.zeros(6)
+    for channel in channels:
+        row = POSE_CHANNELS.index(channel)
+        values = np.asarray(run.measured[channel], float).copy()
+        finite = np.flatnonzero(np.isfinite(values))
+        if channel == "psi" and len(finite) > 1:
+            values[finite] = np.unwrap(values[finite])
+        initial[row] = float(np.mean(values[finite[:_INITIAL_SAMPLES]])) if len(finite) else 0.0
+        rows.append(np.full(len(finite), row))
+        cols.append(finite)
+        targets.append(values[finite])
+        sigma.append(np.full(len(finite), float(sigma_of[channel])))
+    return PreparedRun(
+        run=run, channels=channels, step_commands=np.array(commands).T, steps=np.array(steps),
+        sample_step=np.array(sample_step), rows=np.concatenate(rows), cols=np.concatenate(cols),
+        targets=np.concatenate(targets), sigma=np.concatenate(sigma), initial_pose=initial,
+        first_command=np.asarray(thrusts[0], float))
+
+
+def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.ndarray,
+            directions: Sequence[tuple[str, int]] = ()) -> tuple[np.ndarray, np.ndarray]:
+    """Simulate one prepared run, with forward sensitivities along ``directions``.
+
+    Parameters
+    ----------
+    directions : sequence of (kind, index)
+        ``("p", i)``: derivative with respect to parameter vector entry ``i``;
+        ``("pose", j)``: with respect to initial pose coordinate ``j``.
+
+    Returns
+    -------
+    poses : numpy.ndarray, (n_samples, 6)
+        Predicted pose at every sample (SI, radians).
+    sens : numpy.ndarray, (n_samples, 6, len(directions))
+        d pose / d direction.
+    """
+    n_steps = len(prepared.steps)
+    init = _initial_function(model)
+    commands, steps = prepared.step_commands, prepared.steps[None, :]
+    zeros_p, zeros_q = np.zeros((model.n_params, BLOCK)), np.zeros((6, BLOCK))
+    if not directions:
+        z0 = np.array(init(pose0, prepared.first_command, p, zeros_p, zeros_q)[0]).ravel()
+        out = np.array(_run_function(model, n_steps, False)(z0, commands, steps, p))
+        out = np.hstack([z0[:, None], out])[:6, prepared.sample_step]
+        return out.T, np.zeros((out.shape[1], 6, 0))
+    poses = None
+    sens = np.empty((len(prepared.sample_step), 6, len(directions)))
+    for first in range(0, len(directions), BLOCK):
+        block = directions[first:first + BLOCK]
+        pdir, qdir = zeros_p.copy(), zeros_q.copy()
+        for j, (kind, index) in enumerate(block):
+            (pdir if kind == "p" else qdir)[index, j] = 1.0
+        a0 = np.array(init(pose0, prepared.first_command, p, pdir, qdir)[1]).ravel()
+        out = np.array(_run_function(model, n_steps, True)(a0, commands, steps, p, pdir))
+        out = np.hstack([a0[:, None], out])[:, prepared.sample_step]
+        poses = out[:6].T
+        block_sens = out[_N_AUG:].reshape(_N_AUG, BLOCK, -1, order="F")[:6, :len(block)]
+        sens[:, :, first:first + len(block)] = np.transpose(block_sens, (2, 0, 1))
+    return poses, sens
+
+
+# ---------------------------------------------------------------- fit results
+@dataclass
+class Fit:
+    """Result of one weighted least-squares fit over a set of runs.
+
+    Attributes
+    ----------
+    effects : list of str
+        Effects fitted (empty: the nominal model).
+    params : dict
+        Effect -> {parameter: fitted value} (only the fitted parameters).
+    stderr : dict
+        Effect -> {parameter: standard error}.
+    rmse : dict
+        Channel -> RMSE over all runs (m, deg).
+    run_rmse : dict
+        Run name -> {channel: RMSE}.
+    bic, rss : float
+        Bayesian information criterion and weighted residual sum of squares.
+    n, k : int
+        Number of residuals and of fitted parameters (nuisance included).
+    success : bool
+        Whether the optimiser converged.
+    dropped : dict
+        Effect -> parameters not fitted because the runs do not determine them.
+    predictions : dict
+        Run name -> (n_samples, 6) predicted pose.
+    """
+
+    effects: list[str]
+    params: dict[str, dict[str, float]]
+    stderr: dict[str, dict[str, float]]
+    rmse: dict[str, float]
+    run_rmse: dict[str, dict[str, float]]
+    bic: float
+    rss: float
+    n: int
+    k: int
+    success: bool
+    message: str = ""
+    dropped: dict[str, list[str]] = field(default_factory=dict)
+    predictions: dict[str, np.ndarray] = field(default_factory=dict)
+    initial_poses: dict[str, np.ndarray] = field(default_factory=dict)
+    correlation: np.ndarray | None = None
+    fitted_names: list[str] = field(default_factory=list)
+    evaluations: int = 0
+
+    @property
+    def position_rmse(self) -> float:
+        """RMS of the 3-D position error (the measured position channels), m."""
+        return position_rmse(self.rmse)
+
+    def values(self) -> dict[str, float]:
+        """Fitted effect parameters by full name (``current.cx``)."""
+        return {f"{e}.{p}": v for e, ps in self.params.items() for p, v in ps.items()}
+
+    def wald(self) -> float:
+        """Wald statistic of the fitted effect parameters against their neutral values."""
+        names = [n for n in self.fitted_names if ":" not in n]
+        if not names or self.covariance is None:
+            return 0.0
+        index = [self.fitted_names.index(n) for n in names]
+        cov = self.covariance[np.ix_(index, index)]
+        delta = np.array([self.values()[n] - neutral(n) for n in names])
+        try:
+            return float(delta @ np.linalg.solve(cov, delta))
+        except np.linalg.LinAlgError:
+            return 0.0
+
+    covariance: np.ndarray | None = None
+
+
+def position_rmse(rmse: Mapping[str, float]) -> float:
+    """sqrt of the sum of the squared x, y, z RMSE present (3-D position error), m."""
+    present = [rmse[c] ** 2 for c in ("x", "y", "z") if c in rmse]
+    return float(math.sqrt(sum(present))) if present else float("nan")
+
+
+class Problem:
+    """Fitting problem over a set of runs for one vehicle (nominal effects held fixed).
+
+    Parameters
+    ----------
+    runs : sequence of Run
+    vehicle : Vehicle
+        The model to start from: its own effects stay in and are held fixed unless refitted.
+    noise : mapping, optional
+        Channel -> noise standard deviation (SI, radians), overriding :data:`SENSOR_NOISE`.
+    """
+
+    def __init__(self, runs: Sequence[Run], vehicle: Vehicle, noise: Mapping[str, float] | None = None):
+        if not runs:
+            raise OdinError("no run to fit")
+        self.runs = list(runs)
+        self.vehicle = vehicle
+        self.model = OdinModel(vehicle)
+        self.prepared = [prepare_run(run, vehicle, noise) for run in self.runs]
+        self.p_base = self.model.p_nominal.copy()
+        #: Simulations with sensitivities, and plain simulations, run so far.
+        self.evaluations = 0
+        self.plain_evaluations = 0
+
+    @property
+    def n_residuals(self) -> int:
+        return sum(pr.n_residuals for pr in self.prepared)
+
+    @property
+    def names(self) -> str:
+        return ", ".join(f"'{r.name}'" for r in self.runs)
+
+    # -- parameter vector layout: effect parameters, then the initial pose of each run
+    def nuisance_names(self) -> list[tuple[int, str]]:
+        """(run index, ``initial.<channel>``) of every nuisance parameter.
+
+        The initial position and heading of each run are fitted; roll and pitch are
+        taken from the first samples (the restoring moment makes their start matter
+        for a second or two only).
+        """
+        return [(r, f"initial.{c}") for r, pr in enumerate(self.prepared)
+                for c in pr.channels if c in NUISANCE_CHANNELS]
+
+    def _unpack(self, effect_names, theta, base):
+        p = self.p_base.copy()
+        for name, value in (base or {}).items():
+            p[INDEX[name]] = value
+        for name, value in zip(effect_names, theta[:len(effect_names)]):
+            p[INDEX[name]] = value
+        pose0 = [pr.initial_pose.copy() for pr in self.prepared]
+        for (r, name), value in zip(self.nuisance_names(), theta[len(effect_names):]):
+            pose0[r][POSE_CHANNELS.index(name.split(".")[1])] = value
+        return p, pose0
+
+    def evaluate(self, effect_names: Sequence[str], theta: np.ndarray, jacobian: bool = True,
+                 base: Mapping[str, float] | None = None):
+        """Weighted residuals, their Jacobian (or None) and the predicted poses.
+
+        ``theta`` holds the values of ``effect_names`` then the nuisance parameters.
+        The initial position enters the prediction as a pure translation (the
+        dynamics do not depend on position), so its Jacobian columns are exact
+        indicators; every other column comes from the forward sensitivities.
+        """
+        p, pose0 = self._unpack(effect_names, theta, base)
+        nuisance = self.nuisance_names()
+        n_eff = len(effect_names)
+        residuals, blocks, poses = [], [], []
+        for r, pr in enumerate(self.prepared):
+            directions: list[tuple[str, int]] = []
+            if jacobian:
+                directions = [("p", INDEX[n]) for n in effect_names]
+                if "psi" in pr.channels:
+                    directions.append(("pose", POSE_CHANNELS.index("psi")))
+                self.evaluations += 1
+            else:
+                self.plain_evaluations += 1
+            pose, sens = predict(self.model, pr, p, pose0[r], directions)
+            poses.append(pose)
+            residuals.append((pose[pr.cols, pr.rows] - pr.targets) / pr.sigma)
+            if jacobian:
+                jac = np.zeros((pr.n_residuals, len(theta)))
+                weighted = sens[pr.cols, pr.rows, :] / pr.sigma[:, None]
+                jac[:, :n_eff] = weighted[:, :n_eff]
+                for j, (rr, name) in enumerate(nuisance):
+                    if rr != r:
+                        continue
+                    channel = name.split(".")[1]
+                    if channel == "psi":
+                        jac[:, n_eff + j] = weighted[:, n_eff]
+                    else:
+                        jac[:, n_eff + j] = (pr.rows == POSE_CHANNELS.index(channel)) / pr.sigma
+                blocks.append(jac)
+        res = np.concatenate(residuals)
+        if not np.all(np.isfinite(res)):
+            res = np.where(np.isfinite(res), res, 1e6)
+        return res, (np.vstack(blocks) if jacobian else None), poses
+
+    def start(self, effect_names: Sequence[str], base: Mapping[str, float] | None = None) -> np.ndarray:
+        values = []
+        for name in effect_names:
+            value = (base or {}).get(name, self.p_base[INDEX[name]])
+            if name in START and value <= LAG_FLOOR:
+                value = START[name]
+            values.append(value)
+        nuisance = [self.prepared[r].initial_pose[POSE_CHANNELS.index(n.split(".")[1])]
+                    for r, n in self.nuisance_names()]
+        return np.array(values + nuisance, float)
+
+    def identifiable(self, effect_names: Sequence[str], keep: Sequence[str] = (),
+                     base: Mapping[str, float] | None = None) -> tuple[list[str], dict[str, float]]:
+        """Which of ``effect_names`` the runs determine, given ``keep`` (always fitted).
+
+        Returns the identifiable names and, for every candidate, its conditional
+        standard error (the spread left after the nuisance, ``keep`` and the
+        better-determined candidates are fitted).
+        """
+        names = list(keep) + [n for n in effect_names if n not in keep]
+        theta = self.start(names, base)
+        _, jac, _ = self.evaluate(names, theta, base=base)
+        n_keep = len(keep)
+        n_eff = len(names)
+        fixed = np.hstack([jac[:, :n_keep], jac[:, n_eff:]])
+        candidates = jac[:, n_keep:n_eff]
+        scales = np.array([resolution(n) for n in names[n_keep:]])
+        if fixed.shape[1]:
+            q, _ = np.linalg.qr(fixed)
+            candidates = candidates - q @ (q.T @ candidates)
+        if candidates.shape[1] == 0:
+            return list(keep), {}
+        _, r, piv = scipy.linalg.qr(candidates * scales, mode="economic", pivoting=True)
+        diag = np.abs(np.diag(r))
+        spreads: dict[str, float] = {}
+        chosen: list[str] = []
+        for i, j in enumerate(piv):
+            name = names[n_keep + j]
+            spread = scales[j] / diag[i] if i < len(diag) and diag[i] > 0 else math.inf
+            spreads[name] = spread
+            # Identified when the runs fix it to a third of its resolution or better.
+            if spread <= scales[j] / 3.0:
+                chosen.append(name)
+        ordered = [n for n in names[n_keep:] if n in chosen]
+        return list(keep) + ordered, spreads
+
+    def fit(self, effects: Sequence[str] = (), parameters: Mapping[str, Sequence[str]] | None = None,
+            base: Mapping[str, float] | None = None, check: bool = True, max_nfev: int = 40) -> Fit:
+        """Fit ``effects`` (each with its :data:`FIT_PARAMETERS` or ``parameters[effect]``).
+
+        Raises
+        ------
+        IdentifiabilityError
+            If an effect has no parameter the runs determine.
+        """
+        effects = check_effects(effects)
+        requested: list[str] = []
+        for effect in effects:
+            params = (parameters or {}).get(effect, FIT_PARAMETERS[effect])
+            requested += [f"{effect}.{p}" for p in params]
+        dropped: dict[str, list[str]] = {}
+        names = requested
+        if check and requested:
+            names, spreads = self.identifiable(requested, base=base)
+            for effect in effects:
+                mine = [n for n in requested if effect_of(n) == effect]
+                kept = [n for n in names if effect_of(n) == effect]
+                dropped[effect] = [n.split(".", 1)[1] for n in mine if n not in kept]
+                if not kept:
+                    best = min(mine, key=lambda n: spreads.get(n, math.inf) / resolution(n))
+                    spread = spreads.get(best, math.inf)
+                    known = "not at all" if not math.isfinite(spread) else f"only to +-{spread:.3g}"
+                    raise IdentifiabilityError(
+                        f"effect '{effect}' cannot be identified from run(s) {self.names}: "
+                        f"the measured channels fix {best} {known}, it needs +-{resolution(best) / 3:.3g} "
+                        f"(run too short or without the motion that excites it)")
+        return self._solve(effects, names, dropped, base, max_nfev)
+
+    def _solve(self, effects, names, dropped, base, max_nfev) -> Fit:
+        theta0 = self.start(names, base)
+        nuisance = self.nuisance_names()
+        lower, upper = [], []
+        for name in names:
+            lo, hi = BOUNDS[effect_of(name)]
+            lower.append(lo)
+            upper.append(hi)
+        for _, name in nuisance:
+            lower.append(-np.inf)
+            upper.append(np.inf)
+        lower, upper = np.array(lower), np.array(upper)
+        margin = np.where(np.isfinite(upper - lower), 1e-9 * (upper - lower), 0.0)
+        theta0 = np.clip(theta0, lower + margin, upper - margin)
+        last: dict = {}
+
+        def residuals(theta):
+            return self.evaluate(names, theta, jacobian=False, base=base)[0]
+
+        def jacobian(theta):
+            res, jac, poses = self.evaluate(names, theta, jacobian=True, base=base)
+            last.update(theta=theta.copy(), res=res, jac=jac, poses=poses)
+            return jac
+
+        scale = np.array([resolution(n) for n in names] + [resolution(n) for _, n in nuisance])
+        start_evals = self.evaluations
+        solution = least_squares(residuals, theta0, jac=jacobian, bounds=(lower, upper), method="trf",
+                                 x_scale=scale, ftol=1e-8, xtol=1e-8, gtol=1e-8, max_nfev=max_nfev)
+        theta = solution.x
+        if "theta" in last and np.array_equal(last["theta"], theta):
+            res, jac, poses = last["res"], last["jac"], last["poses"]
+        else:
+            res, jac, poses = self.evaluate(names, theta, base=base)
+        n, k = len(res), len(theta)
+        rss = float(res @ res)
+        s2 = rss / max(n - k, 1)
+        try:
+            cov = s2 * np.linalg.inv(jac.T @ jac)
+        except np.linalg.LinAlgError:
+            cov = s2 * np.linalg.pinv(jac.T @ jac)
+        se = np.sqrt(np.clip(np.diag(cov), 0, None))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            corr = cov / np.outer(se, se)
+        params: dict[str, dict[str, float]] = {e: {} for e in effects}
+        stderr: dict[str, dict[str, float]] = {e: {} for e in effects}
+        for name, value, error in zip(names, theta, se):
+            effect, pname = name.split(".", 1)
+            params[effect][pname] = float(value)
+            stderr[effect][pname] = float(error)
+        predictions = {pr.run.name: pose for pr, pose in zip(self.prepared, poses)}
+        initial = {pr.run.name: pr.initial_pose.copy() for pr in self.prepared}
+        for (r, name), value in zip(nuisance, theta[len(names):]):
+            initial[self.prepared[r].run.name][POSE_CHANNELS.index(name.split(".")[1])] = value
+        rmse, run_rmse = self._rmse(poses)
+        fitted_names = list(names) + [f"{self.prepared[r].run.name}:{n}" for r, n in nuisance]
+        return Fit(effects=list(effects), params=params, stderr=stderr, rmse=rmse, run_rmse=run_rmse,
+                   bic=bic(rss, n, k), rss=rss, n=n, k=k, success=bool(solution.success),
+                   message=str(solution.message), dropped=dropped, predictions=predictions,
+                   initial_poses=initial, correlation=corr, fitted_names=fitted_names,
+                   evaluations=self.evaluations - start_evals, covariance=cov)
+
+    def _rmse(self, poses) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
+        total: dict[str, list[float]] = {}
+        per_run: dict[str, dict[str, float]] = {}
+        for pr, pose in zip(self.prepared, poses):
+            errors = pose[pr.cols, pr.rows] - pr.targets
+            per_run[pr.run.name] = {}
+            for channel in pr.channels:
+                row = POSE_CHANNELS.index(channel)
+                e = errors[pr.rows == row] * _DISPLAY_SCALE[channel]
+                per_run[pr.run.name][channel] = float(np.sqrt(np.mean(e ** 2)))
+                total.setdefault(channel, []).extend(e.tolist())
+        rmse = {c: float(np.sqrt(np.mean(np.square(total[c])))) for c in POSE_CHANNELS if c in total}
+        return rmse, per_run
+
+
+def bic(rss: float, n: int, k: int) -> float:
+    """Bayesian information criterion n ln(RSS / n) + k ln(n)."""
+    return float(n * math.log(max(rss, 1e-300) / n) + k * math.log(n))
+
+
+def fit_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
+                noise: Mapping[str, float] | None = None) -> Fit:
+    """Fit ``effects`` to ``runs`` on top of ``vehicle`` (see :class:`Problem`)."""
+    return Problem(runs, vehicle, noise).fit(effects)
+
+
+def fitted_vehicle(vehicle: Vehicle, fit: Fit) -> Vehicle:
+    """``vehicle`` with the fitted effects added and the fit recorded in its file."""
+    provenance = {
+        "values": {f"{e}.{p}": v for e, ps in fit.params.items() for p, v in ps.items()},
+        "stderr": {f"{e}.{p}": v for e, ps in fit.stderr.items() for p, v in ps.items()},
+        "runs": list(fit.run_rmse),
+        "rmse": fit.rmse,
+    }
+    return vehicle.with_effects(fit.params, fitted=provenance)
