@@ -247,3 +247,222 @@ def one_dof_min_time(mass: float, linear: float, quadratic: float, limit: float,
     peak = optimize.brentq(miss, 1e-12, terminal * (1 - 1e-12), xtol=1e-15, rtol=1e-15)
     t1, _, t2, _ = arcs(peak)
     return t1 + t2, t1
+
+
+# --------------------------------------------------------------------------- local study
+#: Parameters of a local study when none are named: every drag coefficient and drag factor.
+DEFAULT_LOCAL_PARAMETERS: tuple[str, ...] = DRAG_COEFFICIENTS + DRAG_FACTORS
+
+
+@dataclass
+class LocalSensitivity:
+    """Derivatives of the optimal time and of the schedule's final state at the optimum.
+
+    Attributes
+    ----------
+    problem : str
+        Problem name.
+    parameters : tuple of str
+    values : numpy.ndarray
+        Nominal parameter values.
+    final_time : float
+        Optimal final time T* of the direct solution, s.
+    d_final_time : numpy.ndarray
+        ``d T* / d p`` (s per unit of each parameter), from the NLP multipliers
+        (envelope theorem: the derivative of the Lagrangian with respect to the
+        parameter at the optimum; CasADi's ``lam_p`` is its negative).
+    schedule_source : str
+        What the final-state sensitivities were computed for (``switching`` or ``direct``).
+    final_state : FinalStateSensitivity
+        Final state of the nominal schedule and its Jacobian w.r.t. the parameters.
+    target : numpy.ndarray (12,)
+        Target final state (NaN where free).
+    finite_difference : numpy.ndarray or None
+        Central differences of re-solved problems (``check=True``).
+    direct : object
+        The nominal :class:`~odin_ocp.direct.DirectResult`.
+    """
+
+    problem: str
+    parameters: tuple[str, ...]
+    values: np.ndarray
+    final_time: float
+    d_final_time: np.ndarray
+    schedule_source: str
+    final_state: FinalStateSensitivity
+    target: np.ndarray
+    finite_difference: np.ndarray | None = None
+    direct: object = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def elasticity(self) -> np.ndarray:
+        """Relative sensitivity ``(p / T*) dT*/dp``: % change of T* per % change of p."""
+        return self.values * self.d_final_time / self.final_time
+
+    def order(self) -> np.ndarray:
+        """Parameter indices, most influential (largest |elasticity|) first."""
+        return np.argsort(-np.abs(self.elasticity), kind="stable")
+
+    def d_position_miss(self) -> np.ndarray:
+        """``|d (x, y, z)_final / d p|`` of the nominal schedule, m per unit."""
+        return np.linalg.norm(self.final_state.jacobian[0:3], axis=0)
+
+    def spec_report(self) -> dict:
+        """The SPEC section 10 report: ``{"final_time", "d_final_time"}``."""
+        return {"final_time": float(self.final_time),
+                "d_final_time": {n: float(v) for n, v in zip(self.parameters, self.d_final_time)}}
+
+    def to_dict(self) -> dict:
+        """Full report: SPEC section 10 keys plus elasticities and final-state derivatives."""
+        out = self.spec_report()
+        out["problem"] = self.problem
+        out["values"] = {n: float(v) for n, v in zip(self.parameters, self.values)}
+        out["elasticity"] = {n: float(v) for n, v in zip(self.parameters, self.elasticity)}
+        out["order"] = [self.parameters[i] for i in self.order()]
+        out["schedule"] = {"source": self.schedule_source, **self.final_state.to_dict(),
+                           "d_position_miss": {n: float(v) for n, v in
+                                               zip(self.parameters, self.d_position_miss())}}
+        if self.finite_difference is not None:
+            out["finite_difference"] = {n: float(v) for n, v in zip(self.parameters, self.finite_difference)}
+        return out
+
+    def table(self) -> str:
+        """Plain-text table sorted by influence."""
+        lines = [f"{'parameter':<24}{'value':>12}{'dT*/dp':>14}{'elasticity':>12}"
+                 f"{'d|pos|/dp':>12}" + (f"{'FD dT*/dp':>14}" if self.finite_difference is not None else "")]
+        miss = self.d_position_miss()
+        for i in self.order():
+            row = (f"{self.parameters[i]:<24}{self.values[i]:>12.6g}{self.d_final_time[i]:>14.6g}"
+                   f"{self.elasticity[i]:>12.4f}{miss[i]:>12.4g}")
+            if self.finite_difference is not None:
+                row += f"{self.finite_difference[i]:>14.6g}"
+            lines.append(row)
+        return "\n".join(lines)
+
+
+def nominal_schedule(problem, direct_result, model: OdinModel | None = None):
+    """The schedule whose final state is studied: the switching-time schedule when that
+    stage exists and succeeds, otherwise the direct solution's piecewise-constant controls.
+
+    Returns
+    -------
+    (Schedule, str)
+        The schedule and its source (``"switching"`` or ``"direct"``).
+    """
+    try:
+        from . import switching
+    except ImportError:
+        switching = None
+    if switching is not None and getattr(problem, "schedule", None) is not None \
+            and getattr(problem.schedule, "enabled", False):
+        try:
+            solved = _switching_schedule(switching, problem, direct_result, model)
+        except Exception:  # noqa: BLE001 - the direct schedule is always a valid fallback
+            solved = None
+        if solved is not None:
+            return solved, "switching"
+    return direct_result.schedule(), "direct"
+
+
+def _switching_schedule(switching, problem, direct_result, model):
+    """Call the switching-time stage if it offers a known entry point."""
+    for name in ("solve_switching", "switching_schedule", "refine"):
+        entry = getattr(switching, name, None)
+        if callable(entry):
+            out = entry(problem, direct_result, model=model) if model is not None else entry(problem, direct_result)
+            schedule = getattr(out, "schedule", out)
+            if callable(schedule):
+                schedule = schedule()
+            success = getattr(out, "success", True)
+            if isinstance(schedule, Schedule) and success:
+                return schedule
+    return None
+
+
+def local_sensitivity(problem, model: OdinModel | None = None, parameters: Sequence[str] | None = None,
+                      transcription=None, use_switching: bool = True, check: bool = False,
+                      check_step: float = 1e-4) -> LocalSensitivity:
+    """Parametric sensitivity of the minimum time and of the schedule's final state.
+
+    Parameters
+    ----------
+    problem : odin_ocp.problem.Problem
+    model : OdinModel, optional
+    parameters : sequence of str, optional
+        Names to report; default :data:`DEFAULT_LOCAL_PARAMETERS`.
+    transcription : DirectTranscription, optional
+        A solver already built for ``problem`` (reused).
+    use_switching : bool
+        Study the switching-time schedule when that stage is available.
+    check : bool
+        Also re-solve at ``p (1 +- check_step)`` and report central differences.
+
+    Raises
+    ------
+    SolverError
+        If the nominal problem does not solve.
+    """
+    from .direct import DirectTranscription
+    from .errors import SolverError
+
+    parameters = check_parameter_names(parameters or DEFAULT_LOCAL_PARAMETERS)
+    if transcription is None:
+        transcription = DirectTranscription(problem, model)
+    model = transcription.model
+    result = transcription.solve()
+    if not result.success:
+        raise SolverError(f"problem '{problem.name}': the nominal solution failed its check "
+                          f"(Ipopt {result.ipopt_status}, re-simulation miss {result.resim_final_error})")
+    indices = [INDEX[n] for n in parameters]
+    values = result.p[indices].copy()
+    d_final_time = np.asarray(result.time_sensitivity, float)[indices].copy()
+    if use_switching:
+        schedule, source = nominal_schedule(problem, result, model)
+    else:
+        schedule, source = result.schedule(), "direct"
+    x0 = np.where(np.isfinite(problem.initial), problem.initial, 0.0)
+    final = ScheduleSensitivity(model, schedule, parameters, p=result.p, x0=x0).evaluate()
+    fd = None
+    if check:
+        fd = np.empty(len(parameters))
+        for j, i in enumerate(indices):
+            step = check_step * max(abs(result.p[i]), 1e-2)
+            times = []
+            for sign in (1.0, -1.0):
+                p = result.p.copy()
+                p[i] += sign * step
+                times.append(transcription.solve(p=p, initial_guess=result, resimulate=False).final_time)
+            fd[j] = (times[0] - times[1]) / (2 * step)
+    return LocalSensitivity(problem.name, parameters, values, float(result.final_time), d_final_time,
+                            source, final, np.array(problem.final, float), fd, result)
+
+
+def tornado_figure(study: LocalSensitivity, relative_change: float = 0.1, top: int = 12):
+    """Tornado chart: linearised change of T* (and of the final position) for +-10 % of each parameter."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    order = [i for i in study.order() if study.d_final_time[i] != 0 or study.d_position_miss()[i] != 0][:top]
+    if not order:
+        order = list(study.order()[:top])
+    names = [study.parameters[i] for i in order][::-1]
+    delta_t = (relative_change * study.values * study.d_final_time)[order][::-1]
+    delta_x = (relative_change * study.values * study.d_position_miss())[order][::-1]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 0.45 * len(names) + 1.6), sharey=True)
+    y = np.arange(len(names))
+    axes[0].barh(y, delta_t, color="tab:red", label=f"+{relative_change:.0%}")
+    axes[0].barh(y, -delta_t, color="tab:blue", label=f"-{relative_change:.0%}")
+    axes[0].axvline(0, color="k", lw=0.8)
+    axes[0].set_yticks(y, names)
+    axes[0].set_xlabel(f"change of T* (s); T* = {study.final_time:.4f} s")
+    axes[0].legend(fontsize=8, loc="lower right")
+    axes[1].barh(y, delta_x, color="tab:gray")
+    axes[1].set_xlabel("|change of final position| of the nominal schedule (m)")
+    for ax in axes:
+        ax.grid(alpha=0.3, axis="x")
+    fig.suptitle(f"{study.problem}: sensitivity to {relative_change:.0%} parameter changes (linearised)")
+    fig.tight_layout()
+    return fig
