@@ -26,6 +26,7 @@ Fitting (:func:`fit_effects`):
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import math
 import os
@@ -121,6 +122,51 @@ def check_effects(effects: Iterable[str]) -> list[str]:
         if effect not in out:
             out.append(effect)
     return out
+
+
+# ---------------------------------------------------------------- BLAS threads
+def _openblas_handles() -> list:
+    """(get, set) thread-count functions of every OpenBLAS numpy and scipy loaded."""
+    import ctypes
+
+    handles = []
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = {line.split()[-1] for line in maps if "openblas" in line and line.rstrip().endswith(".so")}
+    except OSError:
+        return handles
+    for path in sorted(paths):
+        try:
+            library = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for suffix in ("64_", ""):
+            getter = getattr(library, f"scipy_openblas_get_num_threads{suffix}", None)
+            setter = getattr(library, f"scipy_openblas_set_num_threads{suffix}", None)
+            if getter is not None and setter is not None:
+                handles.append((getter, setter))
+                break
+    return handles
+
+
+@contextlib.contextmanager
+def single_threaded_blas():
+    """Run the block with one BLAS thread.
+
+    The fits factor tall, thin Jacobians (thousands x ten) hundreds of times: on a
+    small shared machine, OpenBLAS's thread pool makes each SVD ten times slower
+    than one thread does. The previous thread counts are restored afterwards.
+    """
+    handles = _openblas_handles()
+    previous = []
+    for getter, setter in handles:
+        previous.append(getter())
+        setter(1)
+    try:
+        yield
+    finally:
+        for (getter, setter), count in zip(handles, previous):
+            setter(count)
 
 
 # ---------------------------------------------------------------- the CasADi engine
@@ -357,8 +403,8 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
     commands, steps = prepared.step_commands, prepared.steps[None, :]
     zeros_p, zeros_q = np.zeros((model.n_params, BLOCK)), np.zeros((6, BLOCK))
     if not directions:
-        z0 = np.array(init(pose0, prepared.first_command, p, zeros_p, zeros_q)[0]).ravel()
-        out = np.array(_run_function(model, n_steps, False)(z0, commands, steps, p))
+        z0 = init(pose0, prepared.first_command, p, zeros_p, zeros_q)[0].full().ravel()
+        out = _run_function(model, n_steps, False)(z0, commands, steps, p).full()
         out = np.hstack([z0[:, None], out])[:6, prepared.sample_step]
         return out.T, np.zeros((out.shape[1], 6, 0))
     poses = None
@@ -368,8 +414,8 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
         pdir, qdir = zeros_p.copy(), zeros_q.copy()
         for j, (kind, index) in enumerate(block):
             (pdir if kind == "p" else qdir)[index, j] = 1.0
-        a0 = np.array(init(pose0, prepared.first_command, p, pdir, qdir)[1]).ravel()
-        out = np.array(_run_function(model, n_steps, True)(a0, commands, steps, p, pdir))
+        a0 = init(pose0, prepared.first_command, p, pdir, qdir)[1].full().ravel()
+        out = _run_function(model, n_steps, True)(a0, commands, steps, p, pdir).full()
         out = np.hstack([a0[:, None], out])[:, prepared.sample_step]
         poses = out[:6].T
         block_sens = out[_N_AUG:].reshape(_N_AUG, BLOCK, -1, order="F")[:6, :len(block)]
@@ -433,18 +479,24 @@ class Fit:
         """Fitted effect parameters by full name (``current.cx``)."""
         return {f"{e}.{p}": v for e, ps in self.params.items() for p, v in ps.items()}
 
-    def wald(self) -> float:
-        """Wald statistic of the fitted effect parameters against their neutral values."""
-        names = [n for n in self.fitted_names if ":" not in n]
+    def wald(self, effects: Sequence[str] | None = None) -> float:
+        """Wald statistic of the fitted parameters of ``effects`` (default: all) against neutral."""
+        names = [n for n in self.fitted_names
+                 if ":" not in n and (effects is None or effect_of(n) in effects)]
         if not names or self.covariance is None:
             return 0.0
         index = [self.fitted_names.index(n) for n in names]
         cov = self.covariance[np.ix_(index, index)]
-        delta = np.array([self.values()[n] - neutral(n) for n in names])
+        values = self.values()
+        delta = np.array([values[n] - neutral(n) for n in names])
         try:
             return float(delta @ np.linalg.solve(cov, delta))
         except np.linalg.LinAlgError:
             return 0.0
+
+    def n_fitted(self, effects: Sequence[str]) -> int:
+        """Number of fitted parameters of ``effects``."""
+        return sum(1 for n in self.fitted_names if ":" not in n and effect_of(n) in effects)
 
     covariance: np.ndarray | None = None
 
@@ -478,6 +530,7 @@ class Problem:
         #: Simulations with sensitivities, and plain simulations, run so far.
         self.evaluations = 0
         self.plain_evaluations = 0
+        self._memo: dict = {}
 
     @property
     def n_residuals(self) -> int:
@@ -521,6 +574,16 @@ class Problem:
         p, pose0 = self._unpack(effect_names, theta, base)
         nuisance = self.nuisance_names()
         n_eff = len(effect_names)
+        # The Jacobian column of a parameter does not depend on which others are
+        # fitted: a point already evaluated (the identifiability screen, the end of
+        # a fit) is reused instead of simulated again.
+        key = p.tobytes() + b"".join(x.tobytes() for x in pose0)
+        memo = self._memo
+        if memo.get("key") == key and (not jacobian or all(n in memo["columns"] for n in effect_names)):
+            jac = None
+            if jacobian:
+                jac = np.column_stack([memo["columns"][n] for n in effect_names] + [memo["nuisance"]])
+            return memo["res"], jac, memo["poses"]
         residuals, blocks, poses = [], [], []
         for r, pr in enumerate(self.prepared):
             directions: list[tuple[str, int]] = []
@@ -550,21 +613,31 @@ class Problem:
         res = np.concatenate(residuals)
         if not np.all(np.isfinite(res)):
             res = np.where(np.isfinite(res), res, 1e6)
-        return res, (np.vstack(blocks) if jacobian else None), poses
+        jac = np.vstack(blocks) if jacobian else None
+        if jacobian:
+            self._memo = {"key": key, "res": res, "poses": poses, "nuisance": jac[:, n_eff:],
+                          "columns": {n: jac[:, j] for j, n in enumerate(effect_names)}}
+        return res, jac, poses
 
-    def start(self, effect_names: Sequence[str], base: Mapping[str, float] | None = None) -> np.ndarray:
+    def start(self, effect_names: Sequence[str], base: Mapping[str, float] | None = None,
+              warm: "Fit | None" = None) -> np.ndarray:
+        """Starting point: ``warm``'s values where it has them, else the vehicle's (or START)."""
+        known = warm.values() if warm is not None else {}
         values = []
         for name in effect_names:
-            value = (base or {}).get(name, self.p_base[INDEX[name]])
+            value = known.get(name, (base or {}).get(name, self.p_base[INDEX[name]]))
             if name in START and value <= LAG_FLOOR:
                 value = START[name]
             values.append(value)
-        nuisance = [self.prepared[r].initial_pose[POSE_CHANNELS.index(n.split(".")[1])]
-                    for r, n in self.nuisance_names()]
+        nuisance = []
+        for r, n in self.nuisance_names():
+            pr = self.prepared[r]
+            pose = warm.initial_poses.get(pr.run.name, pr.initial_pose) if warm is not None else pr.initial_pose
+            nuisance.append(pose[POSE_CHANNELS.index(n.split(".")[1])])
         return np.array(values + nuisance, float)
 
     def identifiable(self, effect_names: Sequence[str], keep: Sequence[str] = (),
-                     base: Mapping[str, float] | None = None) -> tuple[list[str], dict[str, float]]:
+                     base: Mapping[str, float] | None = None, warm: "Fit | None" = None) -> tuple[list[str], dict[str, float]]:
         """Which of ``effect_names`` the runs determine, given ``keep`` (always fitted).
 
         Returns the identifiable names and, for every candidate, its conditional
@@ -572,7 +645,7 @@ class Problem:
         better-determined candidates are fitted).
         """
         names = list(keep) + [n for n in effect_names if n not in keep]
-        theta = self.start(names, base)
+        theta = self.start(names, base, warm)
         _, jac, _ = self.evaluate(names, theta, base=base)
         n_keep = len(keep)
         n_eff = len(names)
@@ -599,14 +672,29 @@ class Problem:
         return list(keep) + ordered, spreads
 
     def fit(self, effects: Sequence[str] = (), parameters: Mapping[str, Sequence[str]] | None = None,
-            base: Mapping[str, float] | None = None, check: bool = True, max_nfev: int = 40) -> Fit:
+            base: Mapping[str, float] | None = None, check: bool = True, max_nfev: int = 40,
+            warm: Fit | None = None) -> Fit:
         """Fit ``effects`` (each with its :data:`FIT_PARAMETERS` or ``parameters[effect]``).
+
+        Parameters
+        ----------
+        base : mapping, optional
+            Parameter values held fixed (not fitted) on top of the vehicle.
+        check : bool
+            Fit only the parameters the runs determine (see :meth:`identifiable`).
+        warm : Fit, optional
+            An earlier fit: its parameters start this one and, with ``check``, its
+            fitted effects are accepted first (only the new ones are screened).
 
         Raises
         ------
         IdentifiabilityError
             If an effect has no parameter the runs determine.
         """
+        with single_threaded_blas():
+            return self._fit(effects, parameters, base, check, max_nfev, warm)
+
+    def _fit(self, effects, parameters, base, check, max_nfev, warm) -> Fit:
         effects = check_effects(effects)
         requested: list[str] = []
         for effect in effects:
@@ -615,7 +703,8 @@ class Problem:
         dropped: dict[str, list[str]] = {}
         names = requested
         if check and requested:
-            names, spreads = self.identifiable(requested, base=base)
+            keep = [n for n in (warm.values() if warm is not None else {}) if n in requested]
+            names, spreads = self.identifiable(requested, keep=keep, base=base, warm=warm)
             for effect in effects:
                 mine = [n for n in requested if effect_of(n) == effect]
                 kept = [n for n in names if effect_of(n) == effect]
@@ -628,10 +717,13 @@ class Problem:
                         f"effect '{effect}' cannot be identified from run(s) {self.names}: "
                         f"the measured channels fix {best} {known}, it needs +-{resolution(best) / 3:.3g} "
                         f"(run too short or without the motion that excites it)")
-        return self._solve(effects, names, dropped, base, max_nfev)
+            if warm is not None:
+                for effect, params in warm.dropped.items():
+                    dropped.setdefault(effect, list(params))
+        return self._solve(effects, names, dropped, base, max_nfev, warm)
 
-    def _solve(self, effects, names, dropped, base, max_nfev) -> Fit:
-        theta0 = self.start(names, base)
+    def _solve(self, effects, names, dropped, base, max_nfev, warm=None) -> Fit:
+        theta0 = self.start(names, base, warm)
         nuisance = self.nuisance_names()
         lower, upper = [], []
         for name in names:
@@ -657,7 +749,7 @@ class Problem:
         scale = np.array([resolution(n) for n in names] + [resolution(n) for _, n in nuisance])
         start_evals = self.evaluations
         solution = least_squares(residuals, theta0, jac=jacobian, bounds=(lower, upper), method="trf",
-                                 x_scale=scale, ftol=1e-8, xtol=1e-8, gtol=1e-8, max_nfev=max_nfev)
+                                 x_scale=scale, ftol=1e-7, xtol=1e-7, gtol=1e-8, max_nfev=max_nfev)
         theta = solution.x
         if "theta" in last and np.array_equal(last["theta"], theta):
             res, jac, poses = last["res"], last["jac"], last["poses"]
