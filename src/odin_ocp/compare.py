@@ -17,10 +17,13 @@ Reports give positions in m and angles in deg (SPEC section 7).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 
+import casadi as ca
 import numpy as np
 
-from .dynamics import N_STATES, OdinModel
+from .dynamics import LAG_FLOOR, N_STATES, OdinModel, rk4_step
+from .parameters import INDEX
 from .runs import ANGLE_CHANNELS, POSE_CHANNELS, Run
 from .simulate import simulate
 from .vehicle import Vehicle
@@ -65,7 +68,9 @@ def simulate_run(run: Run, vehicle: Vehicle, source: str = "applied", x0: np.nda
     model : OdinModel, optional
         Reused when given (building one costs ~0.1 s).
     method : {"cvodes", "rk4"}
-        ``rk4`` is 10-50x faster and accurate to well below sensor noise for ODIN.
+        ``rk4``: fixed-step RK4 (steps of at most 0.05 s); on uniformly sampled runs
+        one compiled CasADi call for the whole run, some 100x faster than CVODES,
+        and accurate to well below sensor noise for ODIN.
 
     Returns
     -------
@@ -73,13 +78,65 @@ def simulate_run(run: Run, vehicle: Vehicle, source: str = "applied", x0: np.nda
         States at ``run.time`` (SI, radians).
     """
     model = model if model is not None else OdinModel(vehicle)
-    schedule = run.schedule(vehicle, source)
     relative = run.time - run.time[0]
+    if method == "rk4" and len(relative) > 2:
+        spacing = np.diff(relative)
+        h = float(np.median(spacing))
+        if np.max(np.abs(spacing - h)) < 1e-6 * max(h, 1.0):
+            return _simulate_ticks(run, vehicle, source, x0, p, model, h)
+    schedule = run.schedule(vehicle, source)
     spacing = float(np.median(np.diff(relative))) if len(relative) > 1 else 0.1
     dt = min(0.1, spacing)
     kwargs = {"rtol": 1e-8, "atol": 1e-8} if method == "cvodes" else {"rk4_step_size": 0.05}
     trajectory = simulate(model, schedule, x0=x0, p=p, dt=dt, method=method, **kwargs)
     return trajectory.at(relative)
+
+
+def _run_inputs(run: Run, vehicle: Vehicle, source: str) -> np.ndarray:
+    """The (n, 8) thrusts of one input family, as :meth:`Run.schedule` reads them."""
+    from .thrusters import volts_to_thrust, wrench_to_thrusts
+
+    if source == "applied":
+        return run.applied_thrusts(vehicle)
+    if source == "thrusts" and run.thrusts is not None:
+        return run.thrusts
+    if source == "volts" and run.volts is not None:
+        return volts_to_thrust(vehicle, run.volts)
+    if source == "wrench" and run.wrench is not None:
+        return wrench_to_thrusts(vehicle, run.wrench)
+    raise ValueError(f"run '{run.name}' has no {source} input")
+
+
+@lru_cache(maxsize=16)
+def _tick_integrator(model: OdinModel, n_ticks: int, substeps: int) -> ca.Function:
+    """``n_ticks`` lagged RK4 ticks in one CasADi call (``mapaccum``): the state
+    is augmented with the delivered thrusts so the lag carries from tick to tick."""
+    x = ca.SX.sym("x", N_STATES)
+    delivered = ca.SX.sym("delivered", 8)
+    command = ca.SX.sym("command", 8)
+    p = ca.SX.sym("p", model.n_params)
+    h = ca.SX.sym("h")
+    step = rk4_step(model, substeps=substeps, lagged=True)
+    x_next = step(x, command, delivered, 0, p, h)
+    tau = p[INDEX["thruster_lag.tau"]]
+    lagged = command + (delivered - command) * ca.exp(-h / ca.fmax(tau, LAG_FLOOR))
+    d_next = ca.if_else(tau > LAG_FLOOR, lagged, command)
+    tick = ca.Function("odin_tick", [ca.vertcat(x, delivered), command, p, h], [ca.vertcat(x_next, d_next)])
+    return tick.mapaccum("odin_ticks", n_ticks)
+
+
+def _simulate_ticks(run, vehicle, source, x0, p, model, h) -> np.ndarray:
+    """Fast path of :func:`simulate_run` for uniformly sampled runs (zero-order hold per sample)."""
+    thrusts = _run_inputs(run, vehicle, source)
+    n = len(run.time)
+    p = model.p_nominal if p is None else np.asarray(p, float)
+    x0 = np.zeros(N_STATES) if x0 is None else np.asarray(x0, float)
+    substeps = max(1, int(np.ceil(h / 0.05 - 1e-9)))
+    ticks = _tick_integrator(model, n - 1, substeps)
+    out = ticks(np.concatenate([x0, thrusts[0]]), thrusts[:-1].T, np.tile(p[:, None], (1, n - 1)),
+                np.full((1, n - 1), h))
+    states = np.vstack([x0, np.array(out)[:N_STATES].T])
+    return states
 
 
 def measured_matrix(run: Run) -> np.ndarray:

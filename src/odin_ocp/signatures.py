@@ -1,8 +1,68 @@
-"""Residual signatures that point to missing physics (work in progress)."""
+"""Residual signatures that point to missing physics (field notes, SPEC section 6 names).
+
+Each effect leaves its own mark on the residual (measured - post-theoretical):
+
+- ``drag``: a residual of one degree of freedom that grows with its speed; the
+  model overshoots the distance;
+- ``current``: an earth-fixed drift, linear in time, present also at zero thrust;
+- ``thruster_gain``: an off-axis residual (yaw, sway, roll, pitch) that follows
+  one thruster's command and flips sign with it;
+- ``thruster_lag``: a residual concentrated right after command steps;
+- ``buoyancy``: a constant heave force: rise or sink at zero thrust;
+- ``yaw_moment``: heading drifting steadily with no yaw command.
+
+How the checks decide. For every effect parameter the model's own response to
+a typical amount of it (drag x1.4, a 3 cm/s current, a thruster 20 % weak, a
+0.5 s lag, 3 N of buoyancy, 0.2 N m of yaw moment) is simulated with the run's
+applied thrusts: that response is the effect's *signature template*. The
+residual, weighted by each channel's noise level, is regressed on the
+templates in a stepwise way, effect by effect (constant offsets per channel are
+always allowed, since the start pose is estimated). An effect fires when its
+templates explain at least :data:`MIN_SHARE` of what is left of the residual
+beyond noise (the weighted squared residual above its noise
+expectation of one per sample) and the improvement is far beyond what noise
+gives (:data:`MIN_CHI2` per parameter). Then the evidence is put in plain words from the residual itself
+(travel overshoot, drift rate in the earth frame and at zero thrust,
+correlation with a thruster's command, share after command steps, heave and
+heading drift rates), with the rough size of the effect.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
+import numpy as np
+
+from .dynamics import OdinModel
+from .parameters import DOFS
+from .runs import POSE_CHANNELS
+
+#: Fraction of the remaining weighted residual an effect must explain to fire.
+MIN_SHARE = 0.2
+#: ... and at least this fraction of the whole residual beyond noise (keeps crumbs quiet).
+MIN_TOTAL_SHARE = 0.05
+#: Reduction of the noise-weighted squared residual (chi-square) needed per parameter.
+MIN_CHI2 = 30.0
+#: Commands below this (N) count as "thruster unused".
+UNUSED_THRUST = 0.05
+
+#: Effect parameter -> the amount whose response serves as its template.
+PROBES: dict[str, float] = {
+    **{f"drag.{d}": 1.4 for d in DOFS},
+    "current.cx": 0.03, "current.cy": 0.03,
+    **{f"thruster_gain.g{i}": 0.8 for i in range(1, 9)},
+    "thruster_lag.tau": 0.5,
+    "buoyancy.delta": 3.0,
+    "yaw_moment.n": 0.2,
+}
+NEUTRAL = {**{f"drag.{d}": 1.0 for d in DOFS}, "current.cx": 0.0, "current.cy": 0.0,
+           **{f"thruster_gain.g{i}": 1.0 for i in range(1, 9)}, "thruster_lag.tau": 0.0,
+           "buoyancy.delta": 0.0, "yaw_moment.n": 0.0}
+#: Sizes an effect may plausibly have; a fit outside them is not that effect's signature.
+PLAUSIBLE = {"drag": (0.3, 3.0), "current": (-0.5, 0.5), "thruster_gain": (0.5, 1.5),
+             "thruster_lag": (0.02, 3.0), "buoyancy": (-50.0, 50.0), "yaw_moment": (-5.0, 5.0)}
+EFFECT_ORDER = ("drag", "current", "thruster_gain", "thruster_lag", "buoyancy", "yaw_moment")
+_DOF_CHANNEL = dict(zip(DOFS, POSE_CHANNELS))
 
 
 @dataclass
@@ -35,5 +95,371 @@ class Signature:
         return out
 
 
-def check_signatures(comparison, model=None) -> list[Signature]:
-    return []
+# ------------------------------------------------------------------ templates
+def signature_templates(comparison, model: OdinModel | None = None) -> dict[str, np.ndarray]:
+    """Each effect parameter's template: model response to :data:`PROBES`, (n, 6), SI/rad.
+
+    Thrusters the run never uses get no template.
+    """
+    from .compare import simulate_run
+
+    run, vehicle = comparison.run, comparison.vehicle
+    model = model if model is not None else OdinModel(vehicle)
+    x0 = comparison.initial_state
+    base = simulate_run(run, vehicle, "applied", x0=x0, model=model, method="rk4")[:, :6]
+    applied = run.applied_thrusts(vehicle)
+    templates = {}
+    for name, value in PROBES.items():
+        if name.startswith("thruster_gain."):
+            index = int(name[-1]) - 1
+            if np.max(np.abs(applied[:, index])) < UNUSED_THRUST:
+                continue
+        start = x0.copy()
+        if name.startswith("current."):
+            # A run starts in equilibrium: already drifting with the water.
+            water = np.zeros(3)
+            water["xy".index(name[-1])] = value
+            start[6:9] += _rotation(*x0[3:6]).T @ water
+        p = model.parameters({name: value})
+        states = simulate_run(run, vehicle, "applied", x0=start, p=p, model=model, method="rk4")
+        templates[name] = states[:, :6] - base
+    return templates
+
+
+def _rotation(phi, theta, psi) -> np.ndarray:
+    cph, sph, cth, sth, cps, sps = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
+    return np.array([[cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth],
+                     [sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph],
+                     [-sth, cth * sph, cth * cph]])
+
+
+# ------------------------------------------------------------------ regression
+class _Regression:
+    """Noise-weighted least squares of the residual on templates plus per-channel offsets."""
+
+    def __init__(self, residual: np.ndarray, noise: np.ndarray, templates: dict[str, np.ndarray]):
+        valid = np.isfinite(residual)
+        self.mask = valid
+        weights = 1.0 / noise
+        self.y = (residual * weights)[valid]
+        self.columns = {name: (t * weights)[valid] for name, t in templates.items()}
+        offsets = []
+        for j in range(residual.shape[1]):
+            column = np.zeros(residual.shape)
+            column[:, j] = weights[j]
+            if valid[:, j].any():
+                offsets.append(column[valid])
+        self.offsets = np.column_stack(offsets) if offsets else np.zeros((len(self.y), 0))
+        self.n = len(self.y)
+        # Normal equations once; every subset fit is then a tiny solve.
+        self.names = list(self.columns)
+        full = np.column_stack([self.offsets] + [self.columns[n][:, None] for n in self.names])
+        scale = np.sqrt(np.sum(full ** 2, axis=0))
+        scale[scale == 0] = 1.0
+        self._scale = scale
+        full = full / scale
+        self._gram = full.T @ full
+        self._rhs = full.T @ self.y
+        self._yy = float(self.y @ self.y)
+        self._n_offsets = self.offsets.shape[1]
+        self._position = {n: self._n_offsets + k for k, n in enumerate(self.names)}
+
+    def fit(self, names: list[str]) -> tuple[float, np.ndarray]:
+        """SSE and template coefficients for the given templates (plus offsets)."""
+        index = list(range(self._n_offsets)) + [self._position[n] for n in names]
+        gram = self._gram[np.ix_(index, index)]
+        rhs = self._rhs[index]
+        coef = np.linalg.lstsq(gram, rhs, rcond=1e-12)[0]
+        sse = max(self._yy - float(rhs @ coef), 0.0)
+        return sse, (coef / self._scale[index])[self._n_offsets:]
+
+
+def _effect_of(name: str) -> str:
+    return name.split(".")[0]
+
+
+class _NonlinearFit:
+    """Weighted residual of the model with given effect values, offsets removed, by simulation."""
+
+    def __init__(self, comparison, model: OdinModel):
+        from .compare import simulate_run
+
+        self._simulate = simulate_run
+        self.comparison = comparison
+        self.model = model
+        self.noise = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
+        self.measured = comparison.measured
+        self.mask = np.isfinite(self.measured)
+
+    def residual(self, values: dict[str, float]) -> np.ndarray:
+        c = self.comparison
+        start = c.initial_state.copy()
+        water = np.array([values.get("current.cx", 0.0), values.get("current.cy", 0.0), 0.0])
+        start[6:9] += _rotation(*start[3:6]).T @ water
+        states = self._simulate(c.run, c.vehicle, "applied", x0=start, p=self.model.parameters(values),
+                                model=self.model, method="rk4")
+        weighted = (self.measured - states[:, :6]) / self.noise
+        parts = []
+        for j in range(6):
+            column = weighted[self.mask[:, j], j]
+            if column.size:
+                parts.append(column - column.mean())
+        out = np.concatenate(parts) if parts else np.zeros(0)
+        return np.where(np.isfinite(out), out, 1e6)
+
+    def sse(self, values: dict[str, float]) -> float:
+        r = self.residual(values)
+        return float(r @ r)
+
+    def refine(self, values: dict[str, float], names: list[str], iterations: int = 4):
+        """Gauss-Newton on ``names`` from ``values`` (finite-difference Jacobian)."""
+        values = dict(values)
+        r = self.residual(values)
+        sse = float(r @ r)
+        for _ in range(iterations):
+            columns = []
+            for n in names:
+                h = 0.1 * (PROBES[n] - NEUTRAL[n])
+                trial = dict(values)
+                trial[n] = values.get(n, NEUTRAL[n]) + h
+                columns.append((self.residual(trial) - r) / h)
+            jac = np.column_stack(columns)
+            step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+            improved = False
+            for shrink in (1.0, 0.5, 0.25):
+                trial = dict(values)
+                for n, d in zip(names, step):
+                    trial[n] = values.get(n, NEUTRAL[n]) + shrink * d
+                r_trial = self.residual(trial)
+                sse_trial = float(r_trial @ r_trial)
+                if sse_trial < sse:
+                    values, r, improved = trial, r_trial, True
+                    relative = (sse - sse_trial) / max(sse, 1e-12)
+                    sse = sse_trial
+                    break
+            if not improved or relative < 1e-4:
+                break
+        return values, sse
+
+
+def check_signatures(comparison, model: OdinModel | None = None) -> list[Signature]:
+    """Run every signature check on a :class:`~odin_ocp.compare.Comparison`.
+
+    Returns
+    -------
+    list of Signature
+        One per effect of SPEC section 6, fired or not, fired ones first in the
+        order they were selected.
+    """
+    model = model if model is not None else OdinModel(comparison.vehicle)
+    templates = signature_templates(comparison, model)
+    residual = comparison.residual("post")
+    noise = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
+    regression = _Regression(residual, noise, templates)
+    nonlinear = _NonlinearFit(comparison, model)
+    sse_start, _ = regression.fit([])
+    # What noise alone leaves: about one per weighted sample. Shares are of the excess.
+    floor = float(regression.n)
+    excess_start = max(sse_start - floor, 1e-12)
+    selected: list[str] = []
+    values: dict[str, float] = {}
+    sse_now = sse_start
+    fired: dict[str, tuple[list[str], float]] = {}
+    quiet: dict[str, float] = {}
+    while True:
+        screened = []
+        for effect in EFFECT_ORDER:
+            if effect in fired:
+                continue
+            names, sse = _grow_effect(regression, selected, effect, sse_now)
+            if not names:
+                continue
+            gain = max(regression.fit(selected)[0] - sse, 0.0)
+            quiet[effect] = max(quiet.get(effect, 0.0), min(gain / excess_start, 1.0))
+            screened.append((gain - MIN_CHI2 * len(names), effect, names))
+        best = None
+        # The linear screen ranks; the best few are then fitted on the full model,
+        # since large effects (a heading drift of tens of degrees) are far from linear.
+        for _, effect, names in sorted(screened, reverse=True)[:3]:
+            _, coef = regression.fit(selected + names)
+            start = dict(values)
+            start.update({n: _size(n, c) for n, c in zip(names, coef[len(selected):])})
+            low, high = PLAUSIBLE[effect]
+            for n in names:
+                start[n] = float(np.clip(start[n], low, high))
+            fitted, sse = nonlinear.refine(start, selected + names)
+            if not all(low <= fitted[n] <= high for n in names):
+                continue
+            gain = sse_now - sse
+            quiet[effect] = max(quiet.get(effect, 0.0), min(max(gain, 0.0) / excess_start, 1.0))
+            # Parsimony: an effect with more parameters must pay for each one.
+            score = gain - MIN_CHI2 * len(names)
+            if best is None or score > best[4]:
+                best = (effect, names, gain, sse, score, fitted)
+        if best is None:
+            break
+        effect, names, gain, sse, _, fitted = best
+        if gain < max(MIN_CHI2 * len(names), MIN_SHARE * max(sse_now - floor, 0.0),
+                      MIN_TOTAL_SHARE * excess_start):
+            break
+        selected += names
+        values = fitted
+        fired[effect] = (names, min(gain / excess_start, 1.0))
+        sse_now = sse
+
+    checks = []
+    for effect, (names, share) in fired.items():
+        params = {n.split(".", 1)[1]: float(values[n]) for n in names}
+        evidence = _evidence(effect, names, values, share, comparison, templates)
+        checks.append(Signature(effect, True, evidence, params, float(share)))
+    for effect in EFFECT_ORDER:
+        if effect in fired:
+            continue
+        share = quiet.get(effect, 0.0)
+        checks.append(Signature(effect, False,
+                                f"quiet: its signature explains {100 * share:.0f} % of the residual beyond noise "
+                                f"(fires at {100 * MIN_SHARE:.0f} % and well above noise)", {}, float(share)))
+    return checks
+
+
+def _grow_effect(regression: _Regression, selected: list[str], effect: str, sse_now: float):
+    """Best parameters of one effect, added greedily while each one pays off."""
+    candidates = [n for n in regression.columns if _effect_of(n) == effect]
+    names: list[str] = []
+    sse_best = sse_now
+    while candidates:
+        trial = [(regression.fit(selected + names + [c])[0], c) for c in candidates]
+        sse, choice = min(trial)
+        if names and sse_best - sse < max(MIN_CHI2, 0.05 * sse_best):
+            break
+        names.append(choice)
+        candidates.remove(choice)
+        sse_best = sse
+        if effect in ("thruster_lag", "buoyancy", "yaw_moment"):
+            break
+    return names, sse_best
+
+
+def _size(name: str, coefficient: float) -> float:
+    """Effect parameter value the template coefficient stands for."""
+    return float(NEUTRAL[name] + coefficient * (PROBES[name] - NEUTRAL[name]))
+
+
+# ------------------------------------------------------------------ evidence in words
+def _smoothed(time, values, width=2.0):
+    valid = np.isfinite(values)
+    t, v = time[valid], values[valid]
+    out = np.array([np.mean(v[np.abs(t - ti) <= width / 2]) for ti in t])
+    return t, out
+
+
+def _slope(time, values):
+    valid = np.isfinite(values)
+    if valid.sum() < 3:
+        return 0.0, 0.0
+    t, v = time[valid], values[valid]
+    a = np.column_stack([np.ones_like(t), t])
+    coef, *_ = np.linalg.lstsq(a, v, rcond=None)
+    fitted = a @ coef
+    spread = np.sum((v - v.mean()) ** 2)
+    r2 = 1 - np.sum((v - fitted) ** 2) / spread if spread > 0 else 0.0
+    return float(coef[1]), float(r2)
+
+
+def _evidence(effect, names, values, share, comparison, templates) -> str:
+    time = comparison.time
+    residual = comparison.residual("post")
+    post = comparison.post
+    pct = f"{100 * share:.0f} %"
+    if effect == "drag":
+        parts = []
+        for name in names:
+            dof = name.split(".")[1]
+            j = int(np.argmax([np.nansum(templates[name][:, k] ** 2) / comparison.noise.get(c, 1.0) ** 2
+                               for k, c in enumerate(POSE_CHANNELS)]))
+            channel = POSE_CHANNELS[j]
+            scale, unit = (np.degrees(1.0), "deg") if j >= 3 else (1.0, "m")
+            _, measured = _smoothed(time, comparison.measured[:, j])
+            valid = np.isfinite(comparison.measured[:, j])
+            model_travel = np.ptp(post[valid, j]) * scale
+            measured_travel = np.ptp(measured) * scale
+            verb = "overshoots" if model_travel > measured_travel else "falls short of"
+            parts.append(f"{dof} drag about x{values[name]:.2f}: the residual of {channel} grows "
+                         f"with the {dof} speed and the model {verb} the distance ({model_travel:.2f} {unit} "
+                         f"of {channel} travel predicted, {measured_travel:.2f} {unit} measured)")
+        return "; ".join(parts) + f"; the speed-dependent drag response explains {pct} of the residual beyond noise"
+    if effect == "current":
+        vx, r2x = _slope(time, residual[:, 0])
+        vy, r2y = _slope(time, residual[:, 1])
+        speed = np.hypot(vx, vy)
+        heading = np.degrees(np.arctan2(vy, vx))
+        applied = comparison.run.applied_thrusts(comparison.vehicle)
+        from .thrusters import thrusts_to_wrench
+
+        wrench = thrusts_to_wrench(comparison.vehicle, applied)
+        idle = np.hypot(wrench[:, 0], wrench[:, 1]) < 0.5
+        idle_words = ""
+        if idle.sum() * np.median(np.diff(time)) >= 3.0:
+            ix, _ = _slope(time[idle], np.where(idle, residual[:, 0], np.nan)[idle])
+            iy, _ = _slope(time[idle], np.where(idle, residual[:, 1], np.nan)[idle])
+            idle_words = (f"; during the {idle.sum() * np.median(np.diff(time)):.0f} s with no horizontal "
+                          f"thrust it drifts at {100 * np.hypot(ix, iy):.1f} cm/s")
+        cx, cy = values.get("current.cx", 0.0), values.get("current.cy", 0.0)
+        return (f"the x-y residual drifts at {100 * speed:.1f} cm/s towards {heading:.0f} deg in the earth "
+                f"frame, linear in time (R^2 {max(r2x, r2y):.2f}){idle_words}; a current of about "
+                f"cx = {cx:.3f}, cy = {cy:.3f} m/s explains {pct} of the residual beyond noise")
+    if effect == "thruster_gain":
+        applied = comparison.run.applied_thrusts(comparison.vehicle)
+        parts = []
+        for name in names:
+            i = int(name[-1])
+            gain = values[name]
+            off_axis = [3, 4, 5, 1] if i <= 4 else [3, 4]
+            j = max(off_axis, key=lambda k: np.nansum(templates[name][:, k] ** 2)
+                    / comparison.noise.get(POSE_CHANNELS[k], 1.0) ** 2)
+            channel = POSE_CHANNELS[j]
+            t, smooth = _smoothed(time, residual[:, j])
+            rate = np.gradient(smooth, t) if len(t) > 2 else np.zeros_like(t)
+            command = np.interp(t, time, applied[:, i - 1])
+            corr = float(np.corrcoef(rate, command)[0, 1]) if np.std(rate) > 0 and np.std(command) > 0 else 0.0
+            flips = np.min(applied[:, i - 1]) < -UNUSED_THRUST < UNUSED_THRUST < np.max(applied[:, i - 1])
+            flip_words = (" and flips sign with it" if flips else
+                          " (its command keeps one sign in this run)")
+            parts.append(f"thruster {i} delivers about {100 * gain:.0f} % of its command: the off-axis "
+                         f"{channel} residual follows thruster {i}'s command (correlation of its rate with "
+                         f"the command {corr:+.2f}){flip_words}")
+        return "; ".join(parts) + f"; the single-thruster response explains {pct} of the residual beyond noise"
+    if effect == "thruster_lag":
+        tau = values["thruster_lag.tau"]
+        applied = comparison.run.applied_thrusts(comparison.vehicle)
+        step_size = np.abs(np.diff(applied, axis=0)).sum(axis=1)
+        steps = time[1:][step_size > max(1.0, 5 * np.median(step_size))]
+        after = np.zeros(len(time), bool)
+        for ts in steps:
+            after |= (time >= ts) & (time <= ts + 1.0)
+        template = templates["thruster_lag.tau"]
+        weights = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
+        change = np.nansum(np.abs(np.diff(np.nan_to_num(template / weights), axis=0)), axis=1)
+        share_after = float(change[after[1:]].sum() / max(change.sum(), 1e-12)) if steps.size else 0.0
+        step_words = (f"{len(steps)} command steps; {100 * share_after:.0f} % of the residual's change comes in "
+                      f"the second after them ({100 * after.mean():.0f} % of the run)"
+                      if steps.size else "the residual follows the command changes with a delay")
+        return (f"residual concentrated right after command steps, decaying within about a second, steady "
+                f"parts fine: {step_words}; a first-order lag of about {tau:.2f} s explains {pct} of the residual beyond noise")
+    if effect == "buoyancy":
+        delta = values["buoyancy.delta"]
+        rate, r2 = _slope(time, residual[:, 2])
+        motion = "rises" if rate < 0 else "sinks"
+        return (f"constant heave force residual: the vehicle {motion} {100 * abs(rate):.1f} cm/s relative to "
+                f"the model on average (z residual, R^2 {r2:.2f}), whatever the heading; about {delta:+.1f} N "
+                f"of extra net upward force explains {pct} of the residual beyond noise")
+    if effect == "yaw_moment":
+        n = values["yaw_moment.n"]
+        rate, r2 = _slope(time, residual[:, 5])
+        wrench_tau3 = comparison.run.wrench[:, 5] if comparison.run.wrench is not None else None
+        planned = ("with no yaw command in the plan" if wrench_tau3 is not None
+                   and np.max(np.abs(wrench_tau3)) < 1e-6 else "beyond what the yaw commands give")
+        return (f"heading drifts steadily at {np.degrees(rate):+.2f} deg/s relative to the model (linear in time, "
+                f"R^2 {r2:.2f}) {planned}; a constant yaw moment of about {n:+.2f} N m explains {pct} "
+                f"of the residual")
+    return f"explains {pct} of the residual beyond noise"
