@@ -311,7 +311,8 @@ class LocalSensitivity:
     def spec_report(self) -> dict:
         """The SPEC section 10 report: ``{"final_time", "d_final_time"}``."""
         return {"final_time": float(self.final_time),
-                "d_final_time": {n: float(v) for n, v in zip(self.parameters, self.d_final_time)}}
+                # + 0.0 turns the -0.0 of parameters that do not matter into 0.0.
+                "d_final_time": {n: float(v) + 0.0 for n, v in zip(self.parameters, self.d_final_time)}}
 
     def to_dict(self) -> dict:
         """Full report: SPEC section 10 keys plus elasticities and final-state derivatives."""
@@ -445,7 +446,10 @@ def tornado_figure(study: LocalSensitivity, relative_change: float = 0.1, top: i
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    order = [i for i in study.order() if study.d_final_time[i] != 0 or study.d_position_miss()[i] != 0][:top]
+    shift_t = np.abs(relative_change * study.values * study.d_final_time)
+    shift_x = np.abs(relative_change * study.values * study.d_position_miss())
+    # Parameters that move neither T* nor the final position (round-off only) are left out.
+    order = [i for i in study.order() if shift_t[i] > 1e-9 or shift_x[i] > 1e-9][:top]
     if not order:
         order = list(study.order()[:top])
     names = [study.parameters[i] for i in order][::-1]

@@ -221,6 +221,7 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
                 guess = dict(result.raw)
             else:
                 row["status"] = "failed"
+                row["final_time"] = math.nan  # no optimum to report
                 row["message"] = (f"Ipopt {result.ipopt_status}" if result.ipopt_status not in
                                   ("Solve_Succeeded", "Solved_To_Acceptable_Level")
                                   else f"re-simulation misses the target by "
