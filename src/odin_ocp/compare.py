@@ -514,3 +514,106 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
         comparison.checks = check_signatures(comparison, model=model)
         comparison.signatures = [s for s in comparison.checks if s.fired]
     return comparison
+
+
+# ------------------------------------------------------------------ files and figures
+def metrics_csv(comparison: Comparison) -> str:
+    """Per-channel metrics, one row per trajectory and channel (report units)."""
+    lines = ["trajectory,channel,unit,rmse,fit_percent,max_error,max_error_time_s,final_error,samples"]
+    for which in ("post", "pre"):
+        for channel, m in comparison.metrics.get(which, {}).items():
+            lines.append(f"{which},{channel},{display_unit(channel)},{m.rmse:.6g},{m.fit_percent:.6g},"
+                         f"{m.max_error:.6g},{m.max_error_time:.6g},{m.final_error:.6g},{m.samples}")
+    return "\n".join(lines) + "\n"
+
+
+def residuals_csv(comparison: Comparison) -> str:
+    """Measured, post- and pre-theoretical pose and the residuals (measured - model) per sample.
+
+    Columns: ``t``, then for each measured channel ``CH``, ``CH_post``, ``CH_pre``
+    (when there is a plan), ``CH_residual_post``, ``CH_residual_pre``; m and deg;
+    blank where the channel has no sample.
+    """
+    columns = ["t"]
+    data = [comparison.time]
+    for j, c in enumerate(POSE_CHANNELS):
+        if c not in comparison.run.measured:
+            continue
+        scale = display_scale(c)
+        columns += [c, f"{c}_post"]
+        data += [comparison.measured[:, j] * scale, comparison.post[:, j] * scale]
+        if comparison.pre is not None:
+            columns.append(f"{c}_pre")
+            data.append(comparison.pre[:, j] * scale)
+        columns.append(f"{c}_residual_post")
+        data.append((comparison.measured[:, j] - comparison.post[:, j]) * scale)
+        if comparison.pre is not None:
+            columns.append(f"{c}_residual_pre")
+            data.append((comparison.measured[:, j] - comparison.pre[:, j]) * scale)
+    table = np.column_stack(data)
+    lines = [",".join(columns)]
+    for row in table:
+        lines.append(",".join("" if not np.isfinite(v) else f"{v:.8g}" for v in row))
+    return "\n".join(lines) + "\n"
+
+
+def comparison_figures(comparison: Comparison, directory) -> list:
+    """Write the seed-style figures into ``directory``; returns the paths.
+
+    ``states.png``: the six pose channels, experimental solid, pre-theoretical
+    dotted, post-theoretical dashed, and the applied wrench; ``inputs.png``: the
+    applied thrusts; ``residuals.png``: measured - model per channel with the
+    failing windows shaded; ``xy.png``: the x-y path.
+    """
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    from .plots import SEED_STYLES, Series, save_figure, states_figure, thrusts_figure, xy_figure
+    from .thrusters import thrusts_to_wrench
+
+    directory = Path(directory)
+    c = comparison
+    measured = np.full((len(c.time), 12), np.nan)
+    measured[:, :6] = c.measured
+    series = [Series("experimental", c.time, measured, style=SEED_STYLES["experimental"], color="k")]
+    if c.pre is not None:
+        series.append(Series("pre-theoretical", c.time, c.pre, style=SEED_STYLES["pre-theoretical"],
+                             color="tab:blue"))
+    series.append(Series("post-theoretical", c.time, c.post, style=SEED_STYLES["post-theoretical"],
+                         color="tab:red"))
+    applied = c.run.applied_thrusts(c.vehicle)
+    paths = []
+    paths.append(save_figure(states_figure(series, c.time, thrusts_to_wrench(c.vehicle, applied),
+                                           title=f"{c.run.name}: experimental (solid), pre- (dotted), "
+                                                 f"post-theoretical (dashed)"), directory / "states.png"))
+    paths.append(save_figure(thrusts_figure(c.time, applied, (c.vehicle.thrust_forward, c.vehicle.thrust_reverse),
+                                            title=f"{c.run.name}: applied thrusts"), directory / "inputs.png"))
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+    for j, channel in enumerate(POSE_CHANNELS):
+        ax = axes[j // 3, j % 3]
+        scale = display_scale(channel)
+        if channel in c.run.measured:
+            valid = np.isfinite(c.measured[:, j])
+            ax.plot(c.time[valid], (c.measured[valid, j] - c.post[valid, j]) * scale, "--", color="tab:red",
+                    lw=1, label="measured - post")
+            if c.pre is not None:
+                ax.plot(c.time[valid], (c.measured[valid, j] - c.pre[valid, j]) * scale, ":", color="tab:blue",
+                        lw=1, label="measured - pre")
+            noise = c.noise.get(channel, 0.0) * scale
+            ax.axhspan(-2 * noise, 2 * noise, color="0.85", label="±2 noise")
+        for w in c.windows:
+            if w.channel == channel:
+                ax.axvspan(w.start, w.end, color="tab:orange", alpha=0.2,
+                           label="model fails" if w is next(x for x in c.windows if x.channel == channel) else None)
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_ylabel(f"{channel} residual ({display_unit(channel)})")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1, :]:
+        ax.set_xlabel("t (s)")
+    axes[0, 0].legend(fontsize=7, loc="best")
+    fig.suptitle(f"{c.run.name}: residuals, failing windows shaded")
+    fig.tight_layout()
+    paths.append(save_figure(fig, directory / "residuals.png"))
+    paths.append(save_figure(xy_figure(series, title=f"{c.run.name}: x-y path"), directory / "xy.png"))
+    return paths

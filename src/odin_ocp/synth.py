@@ -93,7 +93,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
                effects: Mapping[str, Mapping[str, float]] | None = None, noise: str = "default",
                seed: int = 0, feedback: Iterable[str] = (), dt_truth: float = 0.1,
                start: tuple[float, float, float] = DEFAULT_START, name: str | None = None,
-               substeps: int = 2) -> tuple[Run, dict]:
+               substeps: int = 2, start_attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[Run, dict]:
     """Make a synthetic run of ``schedule`` on a vehicle with hidden effects.
 
     Parameters
@@ -116,7 +116,10 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         Control tick and recorded input rate, s (10 Hz).
     start : (x, y, z)
         Start position, m; the vehicle starts at rest in the water (moving with
-        any current), level, heading 0.
+        any current).
+    start_attitude : (phi, theta, psi)
+        Start attitude, deg (level, heading 0 by default). The plan is the
+        schedule from heading 0, so a start heading is an error the yaw loop removes.
     name : str, optional
         Run name; ``synthetic_<schedule>`` by default.
     substeps : int
@@ -173,7 +176,8 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     x = np.zeros(N_STATES)
     x[:3] = start
     current = np.array([p_truth[INDEX[f"current.c{a}"]] for a in "xyz"])
-    x[6:9] = current  # at rest in the water: level, heading 0, so body = earth axes
+    x[3:6] = np.radians(start_attitude)
+    x[6:9] = _body_from_earth(x[3:6]) @ current  # at rest in the water: drifting with it
     states = np.empty((n_ticks + 1, N_STATES))
     commands = np.empty((n_ticks + 1, 8))
     measured_now = np.empty(6)
@@ -230,10 +234,22 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         "feedback": list(loops),
         "feedback_gains": controller.gains_dict() if controller is not None else {},
         "dt_truth": float(dt_truth),
-        "start": {"x": float(start[0]), "y": float(start[1]), "z": float(start[2])},
+        "start": {"x": float(start[0]), "y": float(start[1]), "z": float(start[2]),
+                  "phi": float(start_attitude[0]), "theta": float(start_attitude[1]),
+                  "psi": float(start_attitude[2])},
         "true_states": states,
     }
     return run, truth
+
+
+def _body_from_earth(attitude: np.ndarray) -> np.ndarray:
+    """R^T for ZYX Euler angles (earth -> body)."""
+    phi, theta, psi = attitude
+    cph, sph, cth, sth, cps, sps = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
+    rot = np.array([[cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth],
+                    [sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph],
+                    [-sth, cth * sph, cth * cph]])
+    return rot.T
 
 
 def truth_path(run_path: str | Path) -> Path:

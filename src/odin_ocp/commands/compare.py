@@ -1,0 +1,44 @@
+"""Compare the model with a measured run, as the seed does: experimental against
+pre-theoretical (the planned wrench) and post-theoretical (the applied thrusts or volts).
+
+Prints per-channel RMSE, fit % (MATLAB compare, free run), largest and final errors,
+where the model fails in plain words and the residual signatures that fired; writes
+DIR/compare.json (SPEC section 9), DIR/metrics.csv, DIR/residuals.csv and the figures
+DIR/states.png, inputs.png, residuals.png, xy.png. Positions in m, angles in deg.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..cli import add_out_argument, add_vehicle_argument
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("run", metavar="RUN", help="run file (CSV, SPEC section 5)")
+    add_vehicle_argument(parser)
+    add_out_argument(parser, None, "report and figures (default: results/compare_<run name>)")
+    parser.add_argument("--no-figures", action="store_true", help="write the JSON and CSV only")
+    parser.add_argument("--no-signatures", action="store_true", help="skip the residual-signature checks")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..compare import comparison_figures, compare_run, metrics_csv, residuals_csv
+    from ..fileio import staged_directory, write_json
+    from ..runs import read_run
+    from ..vehicle import load_vehicle
+
+    vehicle = load_vehicle(args.vehicle)
+    run_data = read_run(args.run)
+    comparison = compare_run(run_data, vehicle, signatures=not args.no_signatures)
+    out = Path(args.out) if args.out else Path("results") / f"compare_{run_data.name}"
+    with staged_directory(out) as stage:
+        write_json(stage / "compare.json", comparison.to_dict())
+        (stage / "metrics.csv").write_text(metrics_csv(comparison))
+        (stage / "residuals.csv").write_text(residuals_csv(comparison))
+        if not args.no_figures:
+            comparison_figures(comparison, stage)
+    print(comparison.summary())
+    print(f"wrote {out}/compare.json, metrics.csv, residuals.csv" + ("" if args.no_figures else " and figures"))
+    return 0 if comparison.success else 1
