@@ -57,7 +57,8 @@ DEFAULT_IPOPT = {
     "ipopt.acceptable_tol": 1e-7,
     "ipopt.max_iter": 1000,
     "ipopt.linear_solver": "mumps",
-    "ipopt.mu_strategy": "adaptive",
+    # Monotone barrier: about half the iterations of "adaptive" on the 6-DOF problems.
+    "ipopt.mu_strategy": "monotone",
     "ipopt.sb": "yes",
     "print_time": False,
 }
@@ -299,6 +300,67 @@ class DirectTranscription:
         self._lbw = np.concatenate([np.atleast_1d(b) for b in lbw]).astype(float)
         self._ubw = np.concatenate([np.atleast_1d(b) for b in ubw]).astype(float)
         self._n_g = g.numel()
+
+    def full_state(self, reduced):
+        """Full 12-state (symbolic or numeric) from the decision states of one node."""
+        if not self.problem.pure:
+            return reduced
+        red = list(self.reduced_states)
+        return ca.DM(self._base_state) + ca.DM(self._select) @ (reduced - ca.DM(self._base_state[red]))
+
+    def arc_function(self, substeps: int) -> ca.Function:
+        """``F(x, v, h, p) -> x_end``: ``substeps`` RK4 steps over ``h`` s under scaled control ``v``.
+
+        ``x`` and ``x_end`` are the decision states (all 12, or the pure motion's two).
+        Used by the switching-time stage to integrate whole arcs. The steps are chained
+        with ``mapaccum`` so that long arcs do not blow up the expression graph; call it
+        with MX arguments.
+        """
+        one = self._one_step_function()
+        x = ca.MX.sym("x", len(self.reduced_states))
+        v = ca.MX.sym("v", self.n_controls)
+        h = ca.MX.sym("h")
+        p = ca.MX.sym("p", self.model.n_params)
+        chain = one.mapaccum("chain", substeps)
+        ends = chain(x, ca.repmat(v, 1, substeps), h / substeps, ca.repmat(p, 1, substeps))
+        return ca.Function(f"arc_rk4_{substeps}", [x, v, h, p], [ends[:, -1]], ["x", "v", "h", "p"], ["xf"])
+
+    def _one_step_function(self) -> ca.Function:
+        if "_one_step" in self.__dict__:
+            return self.__dict__["_one_step"]
+        x = ca.SX.sym("x", len(self.reduced_states))
+        v = ca.SX.sym("v", self.n_controls)
+        h = ca.SX.sym("h")
+        p = ca.SX.sym("p", self.model.n_params)
+        thrust, _ = self._control_to_thrust(v, p)
+        end = rk4_step(self.model, 1)(self.full_state(x), thrust, p, h)
+        end = ca.vertcat(*[end[i] for i in self.reduced_states])
+        fn = ca.Function("arc_rk4_step", [x, v, h, p], [end], ["x", "v", "h", "p"], ["xf"])
+        self.__dict__["_one_step"] = fn
+        return fn
+
+    def held_wrench_residual(self, v, p):
+        """Held wrench components minus their hold values (pure motion with thrusters), else empty."""
+        prob = self.problem
+        if not (prob.pure and prob.controls.type == "thrusters"):
+            return ca.SX(0, 1)
+        thrust, _ = self._control_to_thrust(v, p)
+        gains = ca.vertcat(*[p[INDEX[f"thruster_gain.g{i}"]] for i in range(1, 9)])
+        delivered = ca.DM(self.model.allocation) @ (gains * thrust)
+        named = DOFS.index(prob.pure)
+        hold = hold_wrench(p)
+        return ca.vertcat(*[delivered[j] - hold[j] for j in range(6) if j != named])
+
+    def scaled(self, controls: np.ndarray) -> np.ndarray:
+        """Physical decision controls (N, n_u) -> scaled ones in [-1, 1]."""
+        c = self.problem.controls
+        centre, half = (c.upper + c.lower) / 2, (c.upper - c.lower) / 2
+        if c.type == "wrench":
+            if self.problem.pure:
+                j = DOFS.index(self.problem.pure)
+                return (np.atleast_2d(controls)[:, [j]] - centre[j]) / half[j]
+            return np.where(c.boxed, (controls - centre) / np.where(half > 0, half, 1.0), 0.0)
+        return (controls - centre) / half
 
     def _state_bounds(self):
         nx = len(self.reduced_states)

@@ -94,6 +94,7 @@ class ScheduleOptions:
     max_arcs: int = 12
     min_dwell: float = 0.3       # s
     substeps: int = 0            # RK4 steps per arc in the NLP; 0: automatic
+    max_switchings: int = 4      # per thruster; the dwell grows until no thruster switches more
 
 
 @dataclass(frozen=True)
@@ -485,13 +486,13 @@ def _tolerance(value: Any, path: Path, name: str) -> Tolerance:
 def _schedule_options(value: Any, path: Path, name: str) -> ScheduleOptions:
     if not isinstance(value, dict):
         raise ProblemFileError(f"{path}: field '{name}' must be a mapping (max_arcs, min_dwell, enabled)")
-    _unknown(value, {"max_arcs", "min_dwell", "enabled", "substeps"}, path, f"{name}.")
+    _unknown(value, {"max_arcs", "min_dwell", "enabled", "substeps", "max_switchings"}, path, f"{name}.")
     options = {}
     if "enabled" in value:
         if not isinstance(value["enabled"], bool):
             raise ProblemFileError(f"{path}: field '{name}.enabled' must be true or false")
         options["enabled"] = value["enabled"]
-    for key in ("max_arcs", "substeps"):
+    for key in ("max_arcs", "substeps", "max_switchings"):
         if key in value:
             entry = value[key]
             if isinstance(entry, bool) or not isinstance(entry, int) or entry < (1 if key == "max_arcs" else 0):

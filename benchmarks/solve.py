@@ -1,0 +1,91 @@
+"""Benchmark: bench_surge_6dof with our direct solver and with rockit.
+
+Solves problems/bench_surge_6dof.yaml (rest-to-rest 4 m surge, |gamma_i| <= 5 N,
+|phi|, |theta| <= 1.2 rad, N = 100, one RK4 step per interval, final state exact)
+with ``odin_ocp.direct.DirectTranscription`` and with rockit
+(``MultipleShooting(N=100, M=1, intg='rk')``, default options) in one run, then
+prints both final times, both wall times and their ratio.
+
+Checks that our final time is no worse than rockit's by more than 0.1 %. Exit 1 if not.
+
+Run: ``python benchmarks/solve.py [--repeat K]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBLEM = ROOT / "problems" / "bench_surge_6dof.yaml"
+
+
+def solve_rockit(problem, model):
+    """The same problem through rockit with its default options; (final time, wall s)."""
+    import rockit
+
+    started = time.perf_counter()
+    ocp = rockit.Ocp(T=rockit.FreeTime(20.0))
+    x = ocp.state(12)
+    u = ocp.control(8)
+    p = ca.DM(model.p_nominal)
+    ocp.set_der(x, model.rhs(x, u, p))
+    ocp.subject_to(ocp.at_t0(x) == problem.initial)
+    ocp.subject_to(ocp.at_tf(x) == problem.final)
+    ocp.subject_to(problem.controls.lower <= (u <= problem.controls.upper))
+    ocp.subject_to(-problem.attitude_bounds[0] <= (x[3] <= problem.attitude_bounds[0]))
+    ocp.subject_to(-problem.attitude_bounds[1] <= (x[4] <= problem.attitude_bounds[1]))
+    ocp.add_objective(ocp.T)
+    ocp.solver("ipopt")
+    ocp.method(rockit.MultipleShooting(N=problem.intervals, M=problem.substeps, intg="rk"))
+    sol = ocp.solve()
+    wall = time.perf_counter() - started
+    return float(sol.value(ocp.T)), wall
+
+
+def solve_ours(problem, model):
+    from odin_ocp.direct import DirectTranscription
+
+    started = time.perf_counter()
+    direct = DirectTranscription(problem, model)
+    built = time.perf_counter()
+    result = direct.solve()
+    wall = time.perf_counter() - started
+    return result, wall, built - started
+
+
+def main(argv=None) -> int:
+    from odin_ocp.dynamics import OdinModel
+    from odin_ocp.problem import load_problem
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--skip-rockit", action="store_true", help="time our solver only")
+    args = parser.parse_args(argv)
+    problem = load_problem(PROBLEM)
+    model = OdinModel(problem.vehicle)
+    result, ours_wall, ours_build = solve_ours(problem, model)
+    print(f"ours:   T = {result.final_time:.6f} s, wall {ours_wall:.3f} s (build {ours_build:.3f} s, "
+          f"Ipopt {result.solve_seconds:.3f} s, {result.iterations} iterations, {result.ipopt_status}), "
+          f"re-simulation miss {result.resim_final_error['position'] * 1000:.3f} mm")
+    if args.skip_rockit:
+        return 0
+    rockit_time, rockit_wall = solve_rockit(problem, model)
+    print(f"rockit: T = {rockit_time:.6f} s, wall {rockit_wall:.3f} s")
+    ratio = rockit_wall / ours_wall
+    print(f"speed-up (rockit wall / ours wall): {ratio:.1f}x (target >= 30x)")
+    worse = (result.final_time - rockit_time) / rockit_time
+    print(f"final time: ours - rockit = {result.final_time - rockit_time:+.6f} s ({worse * 100:+.4f} %)")
+    if worse > 1e-3:
+        print("FAIL: our final time is worse than rockit's by more than 0.1 %")
+        return 1
+    print("OK: our final time is no worse than rockit's by more than 0.1 %")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,433 @@
+"""Switching-time parameterization: from direct controls to a few constant-thrust arcs.
+
+1. **Read the structure.** Each control channel (a thruster, or a boxed wrench
+   component) of the direct solution is classified interval by interval: at its upper
+   bound ``U``, at its lower bound ``L``, at zero ``Z`` or in between ``I``
+   (within 2 % of the channel's range). Runs of one class shorter than the minimum
+   dwell time are merged into their longer neighbour, then equal neighbours are joined.
+2. **Fix the arc sequence.** The union of every channel's run boundaries cuts the
+   horizon into global arcs; on each arc a channel is at a bound, at zero, or at a free
+   level (one level per interior run of that channel).
+3. **Optimise.** Arc durations (>= 0) and interior levels are chosen for minimum total
+   time with the final state met. Each arc is integrated with many RK4 steps (about
+   one per 0.05 s of its initial length), with the state at each arc start a
+   decision variable (multiple shooting across arcs). Arcs that shrink to zero are dropped.
+4. **Verify.** The schedule is re-simulated with CVODES; its final-state error is
+   reported (SPEC section 8, ``schedule`` block).
+
+If the structure read cannot reach the target (Ipopt fails), the stage retries with a
+richer structure (half the dwell, then every channel at a free level) before raising
+:class:`~odin_ocp.errors.SolverError`. If a thruster switches more than
+``max_switchings`` times, or there are more than ``max_arcs`` arcs, the dwell grows.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .direct import CONVERGED, DirectResult, DirectTranscription, bound_violation, final_error, within_tolerance
+from .errors import SolverError
+from .schedule import Schedule
+from .simulate import Trajectory, simulate
+
+#: Class tolerance, fraction of a channel's range.
+CLASS_TOLERANCE = 0.02
+#: RK4 step aimed at inside an arc, s.
+TARGET_STEP = 0.05
+MAX_SUBSTEPS = 600
+
+
+@dataclass
+class Structure:
+    """A fixed arc sequence.
+
+    Attributes
+    ----------
+    boundaries : list of int
+        Interval indices where global arcs start (first 0), plus N at the end.
+    classes : list of list of str
+        ``classes[arc][channel]`` in ``U L Z I``.
+    level_index : list of list of int
+        For ``I`` entries, the index of the free level (shared over one run), else -1.
+    level_guess : list of float
+        Initial scaled level of each free level.
+    min_dwell : float
+    """
+
+    boundaries: list
+    classes: list
+    level_index: list
+    level_guess: list
+    min_dwell: float
+
+    @property
+    def n_arcs(self) -> int:
+        return len(self.boundaries) - 1
+
+
+@dataclass
+class SwitchingResult:
+    """A switching-time schedule and its checks.
+
+    Attributes
+    ----------
+    schedule : Schedule
+    final_time : float
+    direct_final_time : float
+    switchings : list of int
+        Thrust changes per thruster (eight entries).
+    resim : Trajectory
+    resim_final_error : dict
+    success : bool
+    ipopt_status : str
+    iterations : int
+    solve_seconds : float
+    structure : Structure
+    """
+
+    schedule: Schedule
+    final_time: float
+    direct_final_time: float
+    switchings: list
+    resim: Trajectory
+    resim_final_error: dict
+    success: bool
+    ipopt_status: str
+    iterations: int
+    solve_seconds: float
+    structure: Structure
+    max_bound_violation: dict = field(default_factory=dict)
+    attempts: list = field(default_factory=list)
+
+    @property
+    def report(self) -> dict:
+        """The ``schedule`` block of the solve report (SPEC section 8, plus extras)."""
+        return {
+            "final_time": self.final_time,
+            "arcs": len(self.schedule.arcs),
+            "switchings": self.switchings,
+            "resim_final_error": self.resim_final_error,
+            "direct_final_time": self.direct_final_time,
+            "ratio_to_direct": self.final_time / self.direct_final_time,
+            "switch_times": [float(t) for t in self.schedule.start_times[1:]],
+            "ipopt_status": self.ipopt_status,
+            "iterations": self.iterations,
+            "solve_seconds": self.solve_seconds,
+            "min_dwell": self.structure.min_dwell,
+            "max_bound_violation": self.max_bound_violation,
+            "success": self.success,
+        }
+
+
+# ------------------------------------------------------------- structure
+def classify(scaled: np.ndarray, zero: np.ndarray) -> np.ndarray:
+    """Class letters (N, n_channels) of scaled controls in [-1, 1]; ``zero`` is 0 N scaled."""
+    tol = 2 * CLASS_TOLERANCE
+    out = np.full(scaled.shape, "I", dtype="<U1")
+    out[np.abs(scaled - zero) < tol] = "Z"
+    out[scaled >= 1 - tol] = "U"
+    out[scaled <= -1 + tol] = "L"
+    return out
+
+
+def _runs(labels: np.ndarray) -> list[list]:
+    """[[label, start, stop], ...] of consecutive equal labels."""
+    runs = []
+    for k, lab in enumerate(labels):
+        if runs and runs[-1][0] == lab:
+            runs[-1][2] = k + 1
+        else:
+            runs.append([lab, k, k + 1])
+    return runs
+
+
+def _merge_short(runs: list[list], min_len: int) -> list[list]:
+    runs = [list(r) for r in runs]
+    while len(runs) > 1:
+        lengths = [r[2] - r[1] for r in runs]
+        short = [i for i, n in enumerate(lengths) if n < min_len]
+        if not short:
+            break
+        i = min(short, key=lambda j: lengths[j])
+        # Give the short run to its longer neighbour.
+        if i == 0:
+            j = 1
+        elif i == len(runs) - 1:
+            j = i - 1
+        else:
+            j = i - 1 if lengths[i - 1] >= lengths[i + 1] else i + 1
+        runs[j][1] = min(runs[j][1], runs[i][1])
+        runs[j][2] = max(runs[j][2], runs[i][2])
+        del runs[i]
+        joined = [runs[0]]
+        for r in runs[1:]:
+            if r[0] == joined[-1][0]:
+                joined[-1][2] = r[2]
+            else:
+                joined.append(r)
+        runs = joined
+    return runs
+
+
+def read_structure(scaled: np.ndarray, zero: np.ndarray, interval: float, min_dwell: float,
+                   all_free: bool = False) -> Structure:
+    """The arc structure of scaled direct controls (N, n_channels); see the module docstring."""
+    n, n_ch = scaled.shape
+    labels = classify(scaled, zero)
+    if all_free:
+        labels[:] = "I"
+    min_len = max(1, int(math.ceil(min_dwell / interval - 1e-9)))
+    channel_runs = [_merge_short(_runs(labels[:, i]), min_len) for i in range(n_ch)]
+    cuts = sorted({r[1] for runs in channel_runs for r in runs} | {n})
+    classes, level_index, level_guess = [], [], []
+    run_level = {}
+    for a in range(len(cuts) - 1):
+        start = cuts[a]
+        row_c, row_l = [], []
+        for i, runs in enumerate(channel_runs):
+            run = next(r for r in runs if r[1] <= start < r[2])
+            row_c.append(run[0])
+            if run[0] == "I":
+                key = (i, run[1])
+                if key not in run_level:
+                    run_level[key] = len(level_guess)
+                    level_guess.append(float(np.mean(scaled[run[1]:run[2], i])))
+                row_l.append(run_level[key])
+            else:
+                row_l.append(-1)
+        classes.append(row_c)
+        level_index.append(row_l)
+    return Structure(cuts, classes, level_index, level_guess, min_dwell)
+
+
+# ------------------------------------------------------------- optimising
+def _substeps(duration: float, requested: int) -> int:
+    if requested:
+        return requested
+    return int(min(MAX_SUBSTEPS, max(8, math.ceil(duration / TARGET_STEP))))
+
+
+def optimise(direct: DirectTranscription, result: DirectResult, structure: Structure,
+             p: np.ndarray | None = None) -> tuple[Schedule, dict]:
+    """Optimise durations and levels of a fixed structure; returns the schedule and Ipopt info.
+
+    Raises
+    ------
+    SolverError
+        Ipopt did not converge on this structure.
+    """
+    prob = direct.problem
+    p = result.p if p is None else p
+    zero = _zero_scaled(direct)
+    n_arcs = structure.n_arcs
+    nx = len(direct.reduced_states)
+    red = list(direct.reduced_states)
+    h = result.interval
+    d0 = np.diff(structure.boundaries) * h
+    levels = ca.MX.sym("levels", len(structure.level_guess))
+    durations = ca.MX.sym("d", n_arcs)
+    xs = [ca.MX.sym(f"x{a}", nx) for a in range(n_arcs + 1)]
+    psym = ca.MX.sym("p", direct.model.n_params)
+    gaps, extra = [], []
+    arc_controls = []
+    functions: dict[int, ca.Function] = {}
+    vsym = ca.SX.sym("v", direct.n_controls)
+    psx = ca.SX.sym("p", direct.model.n_params)
+    residual = direct.held_wrench_residual(vsym, psx)
+    residual_fn = ca.Function("held", [vsym, psx], [residual]) if residual.numel() else None
+    for a in range(n_arcs):
+        v = []
+        for i, cls in enumerate(structure.classes[a]):
+            if cls == "U":
+                v.append(1.0)
+            elif cls == "L":
+                v.append(-1.0)
+            elif cls == "Z":
+                v.append(float(zero[i]))
+            else:
+                v.append(levels[structure.level_index[a][i]])
+        v = ca.vertcat(*v)
+        arc_controls.append(v)
+        k = _substeps(d0[a], prob.schedule.substeps)
+        if k not in functions:
+            functions[k] = direct.arc_function(k)
+        gaps.append(xs[a + 1] - functions[k](xs[a], v, durations[a], psym))
+        if residual_fn is not None:
+            extra.append(residual_fn(v, psym))
+    w = ca.vertcat(*xs, durations, levels)
+    lo_state, hi_state = direct._state_bounds()
+    lbw, ubw, w0 = [], [], []
+    start_nodes = [result.states[b, red] for b in structure.boundaries]
+    for a in range(n_arcs + 1):
+        lo, hi = lo_state.copy(), hi_state.copy()
+        if a == 0:
+            fixed = np.isfinite(prob.initial)[red]
+            lo[fixed] = hi[fixed] = prob.initial[red][fixed]
+        if a == n_arcs:
+            fixed = np.isfinite(prob.final)[red]
+            lo[fixed] = hi[fixed] = prob.final[red][fixed]
+        lbw.append(lo)
+        ubw.append(hi)
+        w0.append(np.clip(start_nodes[a], lo, hi))
+    lbw.append(np.zeros(n_arcs))
+    ubw.append(np.full(n_arcs, 10 * result.final_time + 10))
+    w0.append(d0)
+    lbw.append(-np.ones(len(structure.level_guess)))
+    ubw.append(np.ones(len(structure.level_guess)))
+    w0.append(np.clip(structure.level_guess, -1, 1))
+    g = ca.vertcat(*gaps, *extra)
+    objective = ca.sum1(durations)
+    solver = ca.nlpsol("switching", "ipopt", {"x": w, "p": psym, "f": objective, "g": g},
+                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                        "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 1000,
+                        "ipopt.mu_strategy": "monotone"})
+    started = _time.perf_counter()
+    sol = solver(x0=np.concatenate(w0), lbx=np.concatenate(lbw), ubx=np.concatenate(ubw),
+                 lbg=0.0, ubg=0.0, p=p)
+    seconds = _time.perf_counter() - started
+    stats = solver.stats()
+    status = str(stats.get("return_status"))
+    if not (stats.get("success") or status in CONVERGED):
+        raise SolverError(f"problem '{prob.name}': switching-time NLP on {n_arcs} arcs did not converge "
+                          f"(status {status})")
+    x = np.array(sol["x"]).ravel()
+    off = (n_arcs + 1) * nx
+    dur = x[off:off + n_arcs]
+    lev = x[off + n_arcs:]
+    control_fn = ca.Function("arc_controls", [levels], arc_controls)
+    scaled_arcs = [np.array(vk).ravel() for vk in control_fn.call([ca.DM(lev)])]
+    thrust_fn = direct._control_function()
+    thrusts, wrenches = [], []
+    for v in scaled_arcs:
+        th, wr = thrust_fn(v, p)
+        thrusts.append(np.array(th).ravel())
+        wrenches.append(np.array(wr).ravel())
+    keep = dur > 1e-7
+    meta = {"problem": prob.name, "source": "switching-time optimisation",
+            "direct_final_time": float(result.final_time)}
+    name = f"{prob.name}_schedule"
+    if prob.controls.type == "wrench":
+        schedule = Schedule.from_wrenches(dur[keep], np.array(wrenches)[keep], name=name, metadata=meta)
+    else:
+        schedule = Schedule.from_thrusts(dur[keep], np.array(thrusts)[keep], name=name, metadata=meta)
+    schedule = merge_equal_arcs(schedule)
+    return schedule, {"ipopt_status": status, "iterations": int(stats.get("iter_count", -1)),
+                      "solve_seconds": seconds}
+
+
+def _zero_scaled(direct: DirectTranscription) -> np.ndarray:
+    c = direct.problem.controls
+    centre, half = (c.upper + c.lower) / 2, (c.upper - c.lower) / 2
+    zero = np.where(half > 0, -centre / np.where(half > 0, half, 1.0), 0.0)
+    if c.type == "wrench" and direct.problem.pure:
+        from .parameters import DOFS
+        return zero[[DOFS.index(direct.problem.pure)]]
+    return zero
+
+
+def merge_equal_arcs(schedule: Schedule, tolerance: float = 1e-9) -> Schedule:
+    """Join neighbouring arcs with the same command."""
+    arcs = list(schedule.arcs)
+    out = [arcs[0]]
+    for arc in arcs[1:]:
+        last = out[-1]
+        a = last.wrench if last.wrench is not None else last.thrusts
+        b = arc.wrench if arc.wrench is not None else arc.thrusts
+        if last.kind == arc.kind and np.max(np.abs(a - b)) <= tolerance:
+            out[-1] = type(arc)(last.duration + arc.duration, wrench=last.wrench, thrusts=last.thrusts)
+        else:
+            out.append(arc)
+    return Schedule(tuple(out), schedule.name, schedule.description, dict(schedule.metadata))
+
+
+def count_switchings(schedule: Schedule, vehicle, tolerance: float = 1e-6) -> list[int]:
+    """Thrust changes between neighbouring arcs, per thruster (eight counts)."""
+    thrusts = schedule.thrusts(vehicle)
+    if len(thrusts) < 2:
+        return [0] * thrusts.shape[1]
+    return [int(n) for n in np.sum(np.abs(np.diff(thrusts, axis=0)) > tolerance, axis=0)]
+
+
+# ------------------------------------------------------------- the stage
+def switching_schedule(direct: DirectTranscription, result: DirectResult,
+                       p: np.ndarray | None = None) -> SwitchingResult:
+    """Derive, optimise and verify a switching-time schedule from a direct result.
+
+    Parameters
+    ----------
+    direct : DirectTranscription
+        The transcription that produced ``result`` (its model and control mapping are reused).
+    result : DirectResult
+    p : array, optional
+        Parameter vector (default: the one ``result`` was solved for).
+
+    Returns
+    -------
+    SwitchingResult
+
+    Raises
+    ------
+    SolverError
+        No structure tried reaches the target.
+    """
+    prob = direct.problem
+    options = prob.schedule
+    if prob.objective != "time":
+        raise SolverError(f"problem '{prob.name}': the switching-time stage needs objective 'time'")
+    p = result.p if p is None else np.asarray(p, float)
+    scaled = direct.scaled(result.controls)
+    zero = _zero_scaled(direct)
+    all_free = bool(prob.pure and prob.controls.type == "thrusters")
+    dwell = max(options.min_dwell, 1e-9)
+    attempts = []
+    candidates = []
+    # Grow the dwell until the structure is within the caps.
+    for _ in range(12):
+        structure = read_structure(scaled, zero, result.interval, dwell, all_free)
+        arcs_ok = structure.n_arcs <= options.max_arcs
+        if arcs_ok:
+            candidates.append(structure)
+            break
+        dwell *= 1.5
+    else:
+        candidates.append(structure)
+    richer = [read_structure(scaled, zero, result.interval, dwell / 2, all_free),
+              read_structure(scaled, zero, result.interval, dwell, True)]
+    last_error = None
+    for structure in candidates + richer:
+        for _ in range(6):
+            try:
+                schedule, info = optimise(direct, result, structure, p)
+            except SolverError as exc:
+                attempts.append({"min_dwell": structure.min_dwell, "arcs": structure.n_arcs, "error": str(exc)})
+                last_error = exc
+                break
+            switchings = count_switchings(schedule, prob.vehicle)
+            if max(switchings) <= options.max_switchings or structure.min_dwell > result.final_time / 2:
+                return _verify(direct, result, schedule, info, structure, p, switchings, attempts)
+            attempts.append({"min_dwell": structure.min_dwell, "arcs": structure.n_arcs,
+                             "switchings": switchings})
+            structure = read_structure(scaled, zero, result.interval, structure.min_dwell * 1.5, all_free)
+        else:
+            return _verify(direct, result, schedule, info, structure, p, switchings, attempts)
+    raise SolverError(f"problem '{prob.name}': no switching structure reaches the target "
+                      f"({len(attempts)} tried; last: {last_error})")
+
+
+def _verify(direct, result, schedule, info, structure, p, switchings, attempts) -> SwitchingResult:
+    prob = direct.problem
+    x0 = result.states[0]
+    trajectory = simulate(direct.model, schedule, x0=x0, p=p, dt=0.02, method="cvodes")
+    error = final_error(prob, trajectory.final_state)
+    violation = bound_violation(prob, trajectory.states, np.zeros((1, prob.controls.size)) + prob.controls.lower)
+    ok = within_tolerance(prob, error) and violation["attitude_deg"] <= prob.tolerance.attitude
+    return SwitchingResult(schedule=schedule, final_time=schedule.total_duration,
+                           direct_final_time=result.final_time, switchings=switchings, resim=trajectory,
+                           resim_final_error=error, success=ok, ipopt_status=info["ipopt_status"],
+                           iterations=info["iterations"], solve_seconds=info["solve_seconds"],
+                           structure=structure, max_bound_violation=violation, attempts=attempts)
