@@ -1,0 +1,164 @@
+"""Run files (SPEC section 5): reading, writing, bad input, and the round trip."""
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from odin_ocp.errors import RunFileError
+from odin_ocp.runs import POSE_CHANNELS, Run, read_run, write_run
+
+GOOD = """# name: pool_run_3
+# date: 2007-03-02
+# note: video at 2 Hz
+t,x,y,z,phi,theta,psi [deg],thrust_1,thrust_2,thrust_3,thrust_4,thrust_5,thrust_6,thrust_7,thrust_8,F1,F3,comment
+0.0,0.10,0.20,1.50,0.1,-0.2,5.0,1,2,3,4,-1.6,-1.6,-1.6,-1.6,13,6.5445,start
+0.1,,,1.51,0.2,-0.1,5.1,,,,,,,,,,,
+0.2,,,1.52,0.3,0.0,5.2,2,2,2,2,-1.7,-1.7,-1.7,-1.7,,,
+0.5,0.15,0.25,1.53,0.4,0.1,5.3,,,,,,,,,0,,end
+"""
+
+
+def write(tmp_path, text, name="run.csv"):
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_reads_metadata_blanks_and_held_inputs(tmp_path):
+    run = read_run(write(tmp_path, GOOD))
+    assert run.name == "pool_run_3"
+    assert run.metadata == {"date": "2007-03-02", "note": "video at 2 Hz"}
+    np.testing.assert_array_equal(run.time, [0.0, 0.1, 0.2, 0.5])
+    # Video x at a lower rate: blank cells are missing samples, not zeros.
+    assert np.isnan(run.measured["x"][1]) and np.isnan(run.measured["x"][2])
+    assert run.measured["x"][3] == 0.15
+    # Angles in degrees in the file, radians in the run.
+    assert run.measured["psi"][0] == pytest.approx(np.radians(5.0), abs=1e-15)
+    # Inputs hold their value until the next sample.
+    np.testing.assert_array_equal(run.thrusts[:, 0], [1, 1, 2, 2])
+    np.testing.assert_array_equal(run.thrusts[:, 7], [-1.6, -1.6, -1.7, -1.7])
+    # A wrench family may name only some components; the others are zero.
+    np.testing.assert_array_equal(run.wrench[:, 0], [13, 13, 13, 0])
+    np.testing.assert_array_equal(run.wrench[:, 2], [6.5445] * 4)
+    np.testing.assert_array_equal(run.wrench[:, 5], [0] * 4)
+    assert run.volts is None
+    # Unknown columns are kept, and ignored.
+    assert list(run.extra) == ["comment"] and run.extra["comment"][0] == "start"
+    assert run.channels == POSE_CHANNELS
+
+
+def test_header_units_are_converted(tmp_path):
+    text = "t (s),x [cm],psi [rad],volt_1,volt_2,volt_3,volt_4,volt_5,volt_6,volt_7,volt_8\n" \
+           "0,150,0.5,0,0,0,0,0,0,0,0\n1,160,0.6,1,1,1,1,1,1,1,1\n"
+    run = read_run(write(tmp_path, text))
+    np.testing.assert_allclose(run.measured["x"], [1.5, 1.6])
+    np.testing.assert_allclose(run.measured["psi"], [0.5, 0.6], rtol=1e-14)
+    np.testing.assert_array_equal(run.volts[1], np.ones(8))
+
+
+HEADER = "t,x,z,psi,F1,F2,F3,tau1,tau2,tau3"
+BAD = [
+    ("missing_t", "x,z,F1\n0,1,2\n", r"run\.csv: line 1: column 't' \(time, s\) is missing"),
+    ("time_not_increasing", f"{HEADER}\n0,0,0,0,1,0,0,0,0,0\n1,0,0,0,1,0,0,0,0,0\n1,0,0,0,1,0,0,0,0,0\n",
+     r"run\.csv: line 4, column 1 \('t'\): time 1 s does not increase"),
+    ("time_decreasing", f"# a: b\n{HEADER}\n0,0,0,0,1,0,0,0,0,0\n-1,0,0,0,1,0,0,0,0,0\n",
+     r"run\.csv: line 4, column 1 \('t'\): time -1 s does not increase"),
+    ("blank_time", f"{HEADER}\n0,0,0,0,1,0,0,0,0,0\n,0,0,0,1,0,0,0,0,0\n",
+     r"line 3, column 1 \('t'\): time is blank"),
+    ("no_state", "t,F1,F3\n0,1,6.5\n", r"line 1: no measured state column"),
+    ("no_input", "t,x,z\n0,1,2\n", r"line 1: no input columns"),
+    ("non_numeric", f"{HEADER}\n0,0,0,0,1,0,0,0,0,0\n1,0,abc,0,1,0,0,0,0,0\n",
+     r"line 3, column 3 \('z'\): not a number \('abc'\)"),
+    ("unknown_unit", "t,x [furlong],F1\n0,1,2\n", r"line 1, column 2 \('x'\): unknown unit 'furlong'"),
+    ("angle_in_metres", "t,psi (m),F1\n0,1,2\n", r"line 1, column 2 \('psi'\): unknown unit 'm'"),
+    ("incomplete_thrusts", "t,x,thrust_1,thrust_2\n0,1,2,3\n",
+     r"line 1: input family 'thrusts' is incomplete \(column 'thrust_3' is missing\)"),
+    ("empty_state", "t,x,F1\n0,,1\n1,,1\n", r"line 1: the measured state columns hold no samples"),
+    ("no_rows", f"{HEADER}\n", r"line 1: no samples after the header"),
+]
+
+
+@pytest.mark.parametrize("text, message", [b[1:] for b in BAD], ids=[b[0] for b in BAD])
+def test_bad_run_files_name_file_line_and_column(tmp_path, text, message):
+    with pytest.raises(RunFileError, match=message):
+        read_run(write(tmp_path, text))
+
+
+def test_missing_file_is_a_run_file_error(tmp_path):
+    with pytest.raises(RunFileError, match=r"nope\.csv: cannot read run file"):
+        read_run(tmp_path / "nope.csv")
+
+
+# ------------------------------------------------------------------ round trip
+finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False)
+text = st.from_regex(r"[A-Za-z0-9_.,;()=+-]{1,12}( [A-Za-z0-9_.]{1,8}){0,3}", fullmatch=True)
+
+
+@st.composite
+def runs(draw):
+    n = draw(st.integers(min_value=1, max_value=25))
+    steps = draw(st.lists(st.floats(min_value=1e-3, max_value=10.0), min_size=n, max_size=n))
+    time = np.round(draw(st.floats(min_value=-100, max_value=100)) + np.cumsum(steps), 6)
+    time = np.unique(time)
+    n = len(time)
+    channels = draw(st.lists(st.sampled_from(POSE_CHANNELS), min_size=1, max_size=6, unique=True))
+    measured = {}
+    for channel in channels:
+        values = np.array(draw(st.lists(finite, min_size=n, max_size=n)))
+        blanks = np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)))
+        blanks[draw(st.integers(0, n - 1))] = False  # at least one sample
+        values[blanks] = np.nan
+        if channel in ("phi", "theta", "psi"):
+            values = np.radians(values)
+        measured[channel] = values
+    families = draw(st.lists(st.sampled_from(["thrusts", "volts", "wrench"]), min_size=1, max_size=3, unique=True))
+    inputs = {f: np.array(draw(st.lists(st.lists(finite, min_size=8 if f != "wrench" else 6,
+                                                  max_size=8 if f != "wrench" else 6),
+                                         min_size=n, max_size=n))) for f in families}
+    metadata = draw(st.dictionaries(st.from_regex(r"[a-z][a-z0-9_]{0,10}", fullmatch=True).filter(
+        lambda k: k != "name"), text, max_size=4))
+    extra = {}
+    if draw(st.booleans()):
+        extra["extra_temperature"] = np.array(draw(st.lists(finite, min_size=n, max_size=n)))
+    name = draw(st.from_regex(r"[A-Za-z][A-Za-z0-9_]{0,15}", fullmatch=True))
+    return Run(name=name, time=time, measured=measured, thrusts=inputs.get("thrusts"),
+               volts=inputs.get("volts"), wrench=inputs.get("wrench"), metadata=metadata, extra=extra)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(runs())
+def test_written_run_reads_back_identically(run):
+    with tempfile.TemporaryDirectory() as directory:
+        path = Path(directory) / "run.csv"
+        write_run(run, path)
+        back = read_run(path)
+    assert back.name == run.name and back.metadata == run.metadata
+    np.testing.assert_array_equal(back.time, run.time)
+    assert back.channels == run.channels
+    for channel in run.channels:
+        # Degrees in the file: radians come back to the last bit or two.
+        np.testing.assert_allclose(back.measured[channel], run.measured[channel], rtol=1e-14, atol=0)
+        np.testing.assert_array_equal(np.isnan(back.measured[channel]), np.isnan(run.measured[channel]))
+        if channel in ("x", "y", "z"):
+            np.testing.assert_array_equal(back.measured[channel], run.measured[channel])
+    for family in ("thrusts", "volts", "wrench"):
+        original, read = getattr(run, family), getattr(back, family)
+        assert (original is None) == (read is None)
+        if original is not None:
+            np.testing.assert_array_equal(read, original)
+    assert set(back.extra) == set(run.extra)
+    for key in run.extra:
+        np.testing.assert_array_equal(back.extra[key], run.extra[key])
+
+
+def test_write_is_atomic_and_leaves_no_temporary(tmp_path):
+    run = read_run(write(tmp_path, GOOD))
+    out = tmp_path / "out" / "copy.csv"
+    write_run(run, out)
+    assert [p.name for p in out.parent.iterdir()] == ["copy.csv"]
+    again = read_run(out)
+    np.testing.assert_array_equal(again.thrusts, run.thrusts)
