@@ -1,0 +1,72 @@
+"""Find which physical effect the model is missing, from one or more measured runs.
+
+Every candidate effect of SPEC section 6 (drag, current, thruster_gain,
+thruster_lag, buoyancy, yaw_moment) is fitted on its own by weighted least squares
+of the simulated against the measured channels over all runs at once (exact
+Jacobians, bounds, standard errors; only the parameters the runs determine),
+ranked by BIC and marked significant or not; effects are then selected stepwise
+until nothing more is significant. With two or more runs the selection is checked
+on the last run, fitted without it. Prints a verdict in plain words (or, with
+--json, only the SPEC section 7 report on stdout) and writes DIR/diagnosis.json,
+DIR/verdict.txt, DIR/rmse_steps.png (the error falling with each added effect),
+DIR/trajectories_<run>.png and DIR/xy.png (before and after).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ..cli import add_out_argument, add_vehicle_argument
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("runs", metavar="RUN", nargs="+", help="run file(s) (CSV, SPEC section 5)")
+    add_vehicle_argument(parser)
+    parser.add_argument("--effects", metavar="a,b,...", default=None,
+                        help="candidate effects (default: all of drag, current, thruster_gain, "
+                             "thruster_lag, buoyancy, yaw_moment)")
+    parser.add_argument("--json", action="store_true",
+                        help="print only the diagnosis report (JSON) on stdout")
+    add_out_argument(parser, None, "report and figures (default: results/diagnose/<first run>)")
+    parser.add_argument("--no-figures", action="store_true", help="write the report only")
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from ..diagnose import CANDIDATES, diagnose, write_diagnosis
+    from ..fileio import staged_directory, write_json, write_text
+    from ..runs import read_run
+    from ..vehicle import load_vehicle
+
+    vehicle = load_vehicle(args.vehicle)
+    runs = [read_run(path) for path in args.runs]
+    effects = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else list(CANDIDATES)
+    n_fits = 1 + len(effects) + len(effects) * (len(effects) - 1) // 2 + (1 if len(runs) > 1 else 0)
+    with tqdm(total=n_fits, desc="diagnose", unit="fit", file=sys.stderr, leave=False,
+              disable=None) as bar:
+        def progress(label: str) -> None:
+            bar.set_postfix_str(label)
+            bar.update(1)
+
+        diagnosis = diagnose(runs, vehicle, effects, progress=progress)
+    out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name
+    with staged_directory(out) as stage:
+        if args.no_figures:
+            write_json(stage / "diagnosis.json", diagnosis.report())
+            write_text(stage / "verdict.txt", diagnosis.verdict() + "\n")
+        else:
+            write_diagnosis(diagnosis, runs, stage)
+    if args.json:
+        print(json.dumps(diagnosis.report(), indent=2))
+        print(f"wrote {out}", file=sys.stderr)
+    else:
+        for line in diagnosis.summary_lines():
+            print(line)
+        print()
+        print(diagnosis.verdict())
+        print(f"wrote {out}/diagnosis.json and figures")
+    return 0

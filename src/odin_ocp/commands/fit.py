@@ -1,0 +1,57 @@
+"""Fit named effects to measured runs and write a vehicle file with them added.
+
+The effects (SPEC section 6 names) are fitted together by weighted least squares
+over all the runs at once, on top of the vehicle given with --vehicle (whose own
+effects stay in). Only the parameters the runs determine are fitted; the others
+keep their values and are listed. The vehicle file written holds the effects and,
+under 'fitted', the fitted values, their standard errors and the runs they come
+from; every other command takes it with --vehicle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..cli import add_vehicle_argument
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("runs", metavar="RUN", nargs="+", help="run file(s) (CSV, SPEC section 5)")
+    parser.add_argument("--effect", metavar="NAME", action="append", required=True,
+                        help="effect to fit (repeat for several): drag, current, thruster_gain, "
+                             "thruster_lag, buoyancy, yaw_moment")
+    add_vehicle_argument(parser)
+    parser.add_argument("--out", metavar="VEHICLE.yaml", required=True, help="vehicle file to write")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..diagnose import describe_effect
+    from ..identify import Problem, check_effects, fitted_vehicle
+    from ..runs import read_run
+    from ..vehicle import load_vehicle
+
+    effects = []
+    for item in args.effect:
+        effects += [e.strip() for e in item.split(",") if e.strip()]
+    effects = check_effects(effects)
+    vehicle = load_vehicle(args.vehicle)
+    runs = [read_run(path) for path in args.runs]
+    problem = Problem(runs, vehicle)
+    print(f"fitting {', '.join(effects)} to {len(runs)} run(s)...", file=sys.stderr)
+    nominal = problem.fit([])
+    fit = problem.fit(effects, warm=nominal)
+    if not fit.success:
+        print(f"odin-ocp fit: warning: the optimiser stopped early ({fit.message})", file=sys.stderr)
+    fitted = fitted_vehicle(vehicle, fit)
+    fitted.save(args.out)
+    for effect in fit.effects:
+        values = ", ".join(f"{p} = {v:.4g} +- {fit.stderr[effect][p]:.2g}" for p, v in fit.params[effect].items())
+        print(f"{effect}: {values}")
+        if fit.dropped.get(effect):
+            print(f"  not determined by these runs (kept as they were): {', '.join(fit.dropped[effect])}")
+        print(f"  = {describe_effect(effect, fit.params[effect], fit.stderr[effect])}")
+    print(f"position RMSE {nominal.position_rmse:.3f} m -> {fit.position_rmse:.3f} m "
+          f"(BIC {nominal.bic:.1f} -> {fit.bic:.1f})")
+    print(f"wrote {args.out}")
+    return 0

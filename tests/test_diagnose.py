@@ -1,0 +1,174 @@
+"""Diagnosis on synthetic pool runs with hidden effects (issue 6).
+
+Each run is generated inside the test (own seed, sensor noise on) by
+:func:`odin_ocp.synth.synthesize`; the hidden truth is known only to the test.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from odin_ocp.diagnose import diagnose
+from odin_ocp.errors import IdentifiabilityError
+from odin_ocp.synth import synthesize
+from odin_ocp.vehicle import load_vehicle
+
+RECTANGLE = "problems/rectangle_adhoc.yaml"
+SURGE = "problems/surge_15N.yaml"
+HEAVE = "problems/heave_30N.yaml"
+
+#: (hidden effects, schedule, seed) per case; sizes as the seed reports them.
+HIDDEN = {
+    "drag": ({"drag": {"surge": 1.4, "sway": 1.4}}, RECTANGLE, 11),
+    "current": ({"current": {"cx": 0.02, "cy": 0.03}}, RECTANGLE, 12),
+    "thruster_gain": ({"thruster_gain": {"g3": 0.82}}, RECTANGLE, 13),
+    "thruster_lag": ({"thruster_lag": {"tau": 0.5}}, RECTANGLE, 14),
+    "buoyancy": ({"buoyancy": {"delta": 2.5}}, HEAVE, 15),
+    "yaw_moment": ({"yaw_moment": {"n": 0.08}}, RECTANGLE, 16),
+}
+
+
+def within_tolerance(effect: str, name: str, fitted: float, true: float) -> bool:
+    """Issue 6's tolerances: 10 %, or 0.5 cm/s (current), 0.05 (gain), 0.1 s (lag), 0.5 N (buoyancy)."""
+    if effect == "current":
+        return abs(fitted - true) <= 0.005
+    if effect == "thruster_gain":
+        return abs(fitted - true) <= 0.05
+    if effect == "thruster_lag":
+        return abs(fitted - true) <= 0.1
+    if effect == "buoyancy":
+        return abs(fitted - true) <= 0.5
+    return abs(fitted - true) <= 0.1 * abs(true)
+
+
+def model_position_error(fit, run, truth) -> float:
+    """RMS 3-D distance between the fitted model's positions and the true (noise-free) ones."""
+    predicted = fit.predictions[run.name][:, :3]
+    true = truth["true_states"][:, :3]
+    return float(np.sqrt(np.mean(np.sum((predicted - true) ** 2, axis=1))))
+
+
+def check_recovered(diagnosis, effects: dict) -> None:
+    final = diagnosis.final
+    for effect, params in effects.items():
+        assert effect in diagnosis.selected
+        for name, true in params.items():
+            fitted = final.params[effect][name]
+            assert within_tolerance(effect, name, fitted, true), (effect, name, fitted, true)
+        # Parameters not hidden stay at neutral within the same tolerances.
+        from odin_ocp.identify import neutral
+        for name, fitted in final.params[effect].items():
+            if name not in params:
+                assert within_tolerance(effect, name, fitted, neutral(f"{effect}.{name}")), (name, fitted)
+
+
+@pytest.mark.parametrize("effect", list(HIDDEN), ids=[f"hidden-{e}" for e in HIDDEN])
+def test_hidden_effect_ranks_first_is_recovered_and_error_falls(effect):
+    effects, schedule, seed = HIDDEN[effect]
+    run, truth = synthesize(schedule, effects=effects, seed=seed)
+    diagnosis = diagnose([run])
+    assert diagnosis.candidates[0].effect == effect
+    assert diagnosis.candidates[0].significant
+    assert diagnosis.selected == [effect]
+    check_recovered(diagnosis, effects)
+    before = model_position_error(diagnosis.baseline, run, truth)
+    after = model_position_error(diagnosis.final, run, truth)
+    assert after * 5 <= before, (before, after)
+    # Against the measurements the error falls to the sensor noise (3 cm x, y; 1 cm z).
+    assert diagnosis.final.position_rmse <= 0.05
+    assert diagnosis.baseline.position_rmse >= 1.5 * diagnosis.final.position_rmse
+    report = diagnosis.report()
+    assert report["selected"][0]["effect"] == effect
+
+
+def test_nominal_run_selects_nothing():
+    run, _ = synthesize(RECTANGLE, seed=21)
+    diagnosis = diagnose([run])
+    assert diagnosis.selected == []
+    assert not any(c.significant for c in diagnosis.candidates)
+    assert diagnosis.report()["selected"] == []
+    assert "explains" in diagnosis.verdict()
+    assert diagnosis.final.position_rmse < 0.05
+
+
+def test_drag_and_current_are_both_selected():
+    effects = {"drag": {"surge": 1.35, "sway": 1.35}, "current": {"cx": -0.025, "cy": 0.015}}
+    run, truth = synthesize(RECTANGLE, effects=effects, seed=22)
+    diagnosis = diagnose([run])
+    assert sorted(diagnosis.selected) == ["current", "drag"]
+    check_recovered(diagnosis, effects)
+    verdict = diagnosis.verdict()
+    assert "water current of 2.9 cm/s" in verdict and "35 % more drag" in verdict
+    assert model_position_error(diagnosis.final, run, truth) * 5 <= model_position_error(diagnosis.baseline, run, truth)
+
+
+def test_two_runs_check_on_held_out_run():
+    effects = {"current": {"cx": 0.03, "cy": -0.01}}
+    first, _ = synthesize(RECTANGLE, effects=effects, seed=23, name="rectangle_run")
+    second, _ = synthesize(SURGE, effects=effects, seed=24, name="surge_run")
+    diagnosis = diagnose([first, second], effects=["current", "drag", "buoyancy"])
+    assert diagnosis.selected == ["current"]
+    assert diagnosis.holdout is not None and diagnosis.holdout["run"] == "surge_run"
+    assert diagnosis.holdout["confirmed"]
+    assert diagnosis.holdout["after"] * 3 <= diagnosis.holdout["before"]
+    assert "which the fit did not use" in diagnosis.verdict()
+
+
+def test_lag_on_a_run_without_command_steps_cannot_be_identified():
+    from odin_ocp.schedule import Schedule
+
+    # One constant command: a run starts in equilibrium, so a lag never shows.
+    steady = Schedule.from_wrenches([20.0], np.array([[6.0, 0, 6.5445, 0, 0, 0]]), name="steady_surge")
+    run, _ = synthesize(steady, effects={"thruster_lag": {"tau": 0.5}}, seed=25)
+    with pytest.raises(IdentifiabilityError, match="effect 'thruster_lag' cannot be identified from run"):
+        diagnose([run], effects=["thruster_lag"])
+    # Among all candidates the lag is reported as not identifiable, the others are fitted.
+    diagnosis = diagnose([run])
+    assert "thruster_lag" in diagnosis.not_identifiable
+    assert "thruster_lag" not in [c.effect for c in diagnosis.candidates]
+    assert diagnosis.selected == []
+
+
+def test_horizontal_gains_cannot_be_identified_from_a_heave_run():
+    from odin_ocp.identify import Problem
+
+    run, _ = synthesize(HEAVE, seed=28)
+    with pytest.raises(IdentifiabilityError, match="effect 'thruster_gain' cannot be identified"):
+        Problem([run], load_vehicle()).fit(["thruster_gain"],
+                                           parameters={"thruster_gain": ["g1", "g2", "g3", "g4"]})
+
+
+def test_too_short_run_cannot_identify_a_current():
+    run, _ = synthesize(RECTANGLE, effects={"current": {"cx": 0.02}}, seed=26)
+    keep = run.time <= 1.0
+    short = type(run)(name="short", time=run.time[keep],
+                      measured={c: v[keep] for c, v in run.measured.items()},
+                      thrusts=run.thrusts[keep], wrench=run.wrench[keep])
+    with pytest.raises(IdentifiabilityError, match="effect 'current' cannot be identified from run"):
+        diagnose([short], effects=["current"])
+
+
+def test_diagnose_json_is_exactly_the_report(tmp_path, capsys):
+    from odin_ocp.cli import main
+    from odin_ocp.runs import write_run
+
+    run, _ = synthesize(SURGE, effects={"buoyancy": {"delta": -2.0}}, seed=27, name="surge_buoyancy")
+    path = write_run(run, tmp_path / "surge_buoyancy.csv")
+    code = main(["diagnose", str(path), "--json", "--effects", "buoyancy,current,yaw_moment",
+                 "--out", str(tmp_path / "out")])
+    assert code == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report) == {"runs", "baseline", "candidates", "selected", "final"}
+    assert report["runs"] == ["surge_buoyancy"]
+    assert set(report["baseline"]["rmse"]) == {"x", "y", "z", "phi", "theta", "psi"}
+    first = report["candidates"][0]
+    assert set(first) == {"effect", "params", "stderr", "rmse", "bic", "significant"}
+    assert first["effect"] == "buoyancy" and first["significant"] is True
+    assert abs(first["params"]["delta"] + 2.0) <= 0.5
+    assert [s["effect"] for s in report["selected"]] == ["buoyancy"]
+    assert report["final"]["rmse"]["z"] < 0.015
+    for name in ("diagnosis.json", "verdict.txt", "rmse_steps.png", "trajectories_surge_buoyancy.png"):
+        assert (tmp_path / "out" / name).exists()
