@@ -340,7 +340,7 @@ def _chunks(n: int, size: int) -> list[list[int]]:
 def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values: np.ndarray,
               vehicle_path: str | None = None, workers: int | None = 1, scheduler: str | None = None,
               client=None, chunk: int = DEFAULT_CHUNK, progress: bool = True,
-              nominal=None) -> SweepResult:
+              nominal=None, connect_timeout: float = 20.0) -> SweepResult:
     """Re-solve the minimum-time problem and re-simulate the nominal schedule per sample.
 
     Parameters
@@ -364,12 +364,41 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
         tqdm progress bar on stderr.
     nominal : (problem, model, transcription, DirectResult), optional
         The nominal solve, if already done.
+    connect_timeout : float
+        Seconds to wait for the Dask scheduler.
 
     Raises
     ------
     SolverError
         If the nominal problem does not solve (no schedule to study).
     """
+    problem_path = str(Path(problem_path).resolve())
+    vehicle_path = str(Path(vehicle_path).resolve()) if vehicle_path else None
+    names = tuple(a.name for a in axes)
+    values = np.atleast_2d(np.asarray(values, float))
+    if values.shape[1] != len(names):
+        raise OdinError(f"sample values have {values.shape[1]} columns for {len(names)} parameters")
+    own_client = False
+    if scheduler is not None and client is None:
+        # Connect first: an unreachable cluster is reported before any solving.
+        from distributed import Client
+
+        try:
+            client = Client(scheduler, timeout=connect_timeout)
+        except Exception as exc:  # noqa: BLE001
+            raise OdinError(f"cannot connect to the Dask scheduler at {scheduler}: "
+                            f"{' '.join(str(exc).split())}") from None
+        own_client = True
+    try:
+        return _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progress,
+                    nominal, names)
+    finally:
+        if own_client:
+            client.close()
+
+
+def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progress, nominal, names):
+    """Body of :func:`run_sweep` once the executor is known (``client`` for Dask)."""
     from tqdm import tqdm
 
     from .direct import DirectTranscription
@@ -379,12 +408,6 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
     from .sensitivity import nominal_schedule
     from .vehicle import load_vehicle
 
-    problem_path = str(Path(problem_path).resolve())
-    vehicle_path = str(Path(vehicle_path).resolve()) if vehicle_path else None
-    names = tuple(a.name for a in axes)
-    values = np.atleast_2d(np.asarray(values, float))
-    if values.shape[1] != len(names):
-        raise OdinError(f"sample values have {values.shape[1]} columns for {len(names)} parameters")
     if nominal is None:
         vehicle = load_vehicle(vehicle_path) if vehicle_path else None
         problem = load_problem(problem_path, vehicle=vehicle)
@@ -405,7 +428,7 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
                      schedule=schedule.to_dict(),
                      x0=tuple(map(float, np.where(np.isfinite(problem.initial), problem.initial, 0.0))))
     tasks = _chunks(len(values), max(1, int(chunk)))
-    if scheduler is None and client is None:
+    if client is None:
         # Build the warm-start solver here once: forked workers inherit it.
         _worker_state(spec)
     bar = tqdm(total=len(values), desc=f"sweep {problem.name}", unit="sample", file=sys.stderr,
@@ -418,33 +441,19 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
                  "final_time": math.nan, "message": f"worker failed: {' '.join(str(exc).split())[:200]}"}
                 for i in task]
 
-    if scheduler is not None or client is not None:
-        executor = "dask"
-        own_client = client is None
-        if own_client:
-            from distributed import Client
-
-            try:
-                client = Client(scheduler, timeout=30)
-            except Exception as exc:  # noqa: BLE001
-                raise OdinError(f"cannot connect to the Dask scheduler at {scheduler}: "
-                                f"{' '.join(str(exc).split())}") from None
+    if client is not None:
         from distributed import as_completed
 
-        try:
-            n_workers = len(client.scheduler_info().get("workers", {}))
-            futures = {client.submit(solve_chunk, spec, task, values[task], pure=False): task for task in tasks}
-            for future in as_completed(futures):
-                task = futures[future]
-                try:
-                    rows.extend(future.result())
-                except Exception as exc:  # noqa: BLE001
-                    rows.extend(failed_rows(task, exc))
-                bar.update(len(task))
-        finally:
-            if own_client:
-                client.close()
-        workers = n_workers
+        executor = "dask"
+        workers = len(client.scheduler_info().get("workers", {}))
+        futures = {client.submit(solve_chunk, spec, task, values[task], pure=False): task for task in tasks}
+        for future in as_completed(futures):
+            task = futures[future]
+            try:
+                rows.extend(future.result())
+            except Exception as exc:  # noqa: BLE001
+                rows.extend(failed_rows(task, exc))
+            bar.update(len(task))
     elif workers == 1 or len(tasks) == 1:
         executor, workers = "serial", 1
         for task in tasks:

@@ -1,0 +1,110 @@
+"""Sweeps: same numbers on one worker, a local process pool and a Dask cluster."""
+
+import math
+
+import numpy as np
+import pytest
+
+from odin_ocp.cli import main
+from odin_ocp.errors import OdinError
+from odin_ocp.sweep import SweepAxis, parse_sweep, run_sweep, sample_values
+
+from .conftest import PROBLEMS
+
+PROBLEM = PROBLEMS / "surge_pure_4m.yaml"
+AXES = [SweepAxis("drag.surge", 0.8, 1.2)]
+VALUES = sample_values(AXES, samples=5)
+
+
+@pytest.fixture(scope="module")
+def serial():
+    return run_sweep(PROBLEM, AXES, VALUES, workers=1, chunk=2, progress=False)
+
+
+def _same(a, b):
+    np.testing.assert_allclose(a.final_time, b.final_time, rtol=1e-10)
+    np.testing.assert_allclose(a.miss_position, b.miss_position, rtol=1e-9, atol=1e-12)
+    assert [r["status"] for r in a.rows] == [r["status"] for r in b.rows]
+
+
+def test_serial_sweep_numbers(serial):
+    assert serial.executor == "serial"
+    t = serial.final_time
+    assert np.all(np.isfinite(t))
+    assert np.all(np.diff(t) > 0)                         # more drag, slower optimum
+    middle = 2                                            # drag.surge = 1: the nominal problem
+    assert VALUES[middle, 0] == pytest.approx(1.0)
+    assert t[middle] == pytest.approx(serial.nominal_time, abs=1e-7)
+    assert t[middle] == pytest.approx(17.957813, rel=2e-4)
+    # The nominal schedule lands on target with the nominal drag only.
+    miss = serial.miss_position
+    assert miss[middle] < 1e-3
+    assert miss[0] > 0.1 and miss[-1] > 0.1
+
+
+def test_local_pool_gives_same_numbers(serial):
+    pooled = run_sweep(PROBLEM, AXES, VALUES, workers=2, chunk=2, progress=False)
+    assert pooled.executor == "processes" and pooled.workers == 2
+    _same(serial, pooled)
+
+
+def test_dask_local_cluster_gives_same_numbers(serial):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        result = run_sweep(PROBLEM, AXES, VALUES, scheduler=cluster.scheduler_address, chunk=2,
+                           progress=False)
+    assert result.executor == "dask" and result.workers == 2
+    _same(serial, result)
+
+
+def test_failed_sample_is_reported_and_the_sweep_goes_on(tmp_path, capsys):
+    """An opposing current of 1.2 or 0.6 m/s: 15 N cannot make headway, Ipopt reports infeasible."""
+    assert main(["sensitivity", str(PROBLEM), "--sweep", "current.cx=-1.2:0", "--samples", "3",
+                 "--workers", "1", "--no-progress", "--out", str(tmp_path / "sw")]) == 0
+    captured = capsys.readouterr()
+    assert "sample 0 (current.cx = -1.2) failed: Ipopt Infeasible_Problem_Detected" in captured.err
+    lines = (tmp_path / "sw" / "sweep.csv").read_text().splitlines()
+    rows = [line.split(",") for line in lines if not line.startswith("#")]
+    header, body = rows[0], rows[1:]
+    status = [r[header.index("status")] for r in body]
+    assert status == ["failed", "failed", "solved"]
+    assert math.isnan(float(body[0][header.index("final_time")]))
+    assert float(body[2][header.index("final_time")]) == pytest.approx(17.9595, abs=1e-3)
+    assert (tmp_path / "sw" / "sweep.png").exists()
+
+
+def test_two_parameter_grid_is_serpentine():
+    values = sample_values([SweepAxis("drag.surge", 0, 1), SweepAxis("drag.sway", 0, 1)], grid=3)
+    assert values.shape == (9, 2)
+    # Consecutive samples are grid neighbours.
+    steps = np.abs(np.diff(values, axis=0)).sum(axis=1)
+    assert np.allclose(steps, 0.5)
+    lhs = sample_values([SweepAxis("drag.surge", 0.5, 1.5), SweepAxis("drag.sway", 0.5, 1.5)], samples=16)
+    assert lhs.shape == (16, 2) and lhs.min() >= 0.5 and lhs.max() <= 1.5
+
+
+@pytest.mark.parametrize("text, message", [
+    ("drag.surge", "expected NAME=LOW:HIGH"),
+    ("drag.surg=0.5:1.5", "unknown parameter 'drag.surg'"),
+    ("drag.surge=1.5:0.5", "need LOW < HIGH"),
+    ("drag.surge=a:b", "must be numbers"),
+], ids=["no-range", "unknown-name", "reversed", "not-numbers"])
+def test_bad_sweep_option(text, message):
+    with pytest.raises(OdinError, match=message):
+        parse_sweep(text)
+
+
+def test_unreachable_dask_scheduler_is_a_clear_error():
+    with pytest.raises(OdinError, match="cannot connect to the Dask scheduler at tcp://127.0.0.1:1"):
+        run_sweep(PROBLEM, AXES, VALUES, scheduler="tcp://127.0.0.1:1", connect_timeout=1.0, progress=False)
+
+
+@pytest.mark.slow
+def test_dask_process_cluster_gives_same_numbers(serial):
+    """Workers in their own processes (spawned): each builds its solver from the problem file."""
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, distributed.Client(cluster) as client:
+        result = run_sweep(PROBLEM, AXES, VALUES, client=client, chunk=2, progress=False)
+    _same(serial, result)
