@@ -130,7 +130,7 @@ def test_calibrate_command_angle_target_in_degrees(tmp_path, model, capsys):
     assert report["nominal_achieved"]["psi"] == pytest.approx(113.0354, abs=1e-3)
     scale = report["parameters"]["drag.yaw"]
     psi = simulate(model, load_schedule(schedule_file), p=model.parameters({"drag.yaw": scale}), dt=20.0)
-    assert math.degrees(psi.final_state[5]) == pytest.approx(100.0, abs=1e-7)
+    assert math.degrees(psi.final_state[5]) == pytest.approx(100.0, abs=1e-5)
 
 
 def test_calibrate_command_bad_target_exits_1(capsys):

@@ -74,8 +74,10 @@ def test_exact_optimum_and_signs(study):
 
 
 def test_final_state_derivative_of_nominal_schedule(study):
-    """d x_final / d drag.surge of the direct schedule against central differences of the simulator."""
-    schedule = study.direct.schedule()
+    """d x_final / d drag.surge of the nominal schedule against central differences of the simulator."""
+    assert study.schedule_source == "switching"      # two arcs: bang-bang
+    schedule = study.schedule
+    assert len(schedule.arcs) == 2
     j = study.parameters.index("drag.surge")
     h = 1e-4
     model = OdinModel()

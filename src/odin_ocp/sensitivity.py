@@ -281,6 +281,8 @@ class LocalSensitivity:
         Central differences of re-solved problems (``check=True``).
     direct : object
         The nominal :class:`~odin_ocp.direct.DirectResult`.
+    schedule : Schedule
+        The nominal schedule studied.
     """
 
     problem: str
@@ -293,6 +295,7 @@ class LocalSensitivity:
     target: np.ndarray
     finite_difference: np.ndarray | None = None
     direct: object = None
+    schedule: Schedule | None = None
     info: dict = field(default_factory=dict)
 
     @property
@@ -342,43 +345,31 @@ class LocalSensitivity:
         return "\n".join(lines)
 
 
-def nominal_schedule(problem, direct_result, model: OdinModel | None = None):
-    """The schedule whose final state is studied: the switching-time schedule when that
-    stage exists and succeeds, otherwise the direct solution's piecewise-constant controls.
+def nominal_schedule(transcription, direct_result, use_switching: bool = True):
+    """The schedule whose final state is studied.
+
+    The switching-time schedule (:func:`odin_ocp.switching.switching_schedule`) when the
+    problem enables that stage and it succeeds; otherwise the direct solution's
+    piecewise-constant controls.
 
     Returns
     -------
     (Schedule, str)
         The schedule and its source (``"switching"`` or ``"direct"``).
     """
-    try:
-        from . import switching
-    except ImportError:
-        switching = None
-    if switching is not None and getattr(problem, "schedule", None) is not None \
-            and getattr(problem.schedule, "enabled", False):
+    problem = transcription.problem
+    options = getattr(problem, "schedule", None)
+    if use_switching and options is not None and getattr(options, "enabled", False) \
+            and problem.objective == "time":
         try:
-            solved = _switching_schedule(switching, problem, direct_result, model)
+            from .switching import switching_schedule
+
+            stage = switching_schedule(transcription, direct_result)
         except Exception:  # noqa: BLE001 - the direct schedule is always a valid fallback
-            solved = None
-        if solved is not None:
-            return solved, "switching"
+            stage = None
+        if stage is not None and stage.success:
+            return stage.schedule, "switching"
     return direct_result.schedule(), "direct"
-
-
-def _switching_schedule(switching, problem, direct_result, model):
-    """Call the switching-time stage if it offers a known entry point."""
-    for name in ("solve_switching", "switching_schedule", "refine"):
-        entry = getattr(switching, name, None)
-        if callable(entry):
-            out = entry(problem, direct_result, model=model) if model is not None else entry(problem, direct_result)
-            schedule = getattr(out, "schedule", out)
-            if callable(schedule):
-                schedule = schedule()
-            success = getattr(out, "success", True)
-            if isinstance(schedule, Schedule) and success:
-                return schedule
-    return None
 
 
 def local_sensitivity(problem, model: OdinModel | None = None, parameters: Sequence[str] | None = None,
@@ -418,10 +409,7 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
     indices = [INDEX[n] for n in parameters]
     values = result.p[indices].copy()
     d_final_time = np.asarray(result.time_sensitivity, float)[indices].copy()
-    if use_switching:
-        schedule, source = nominal_schedule(problem, result, model)
-    else:
-        schedule, source = result.schedule(), "direct"
+    schedule, source = nominal_schedule(transcription, result, use_switching)
     x0 = np.where(np.isfinite(problem.initial), problem.initial, 0.0)
     final = ScheduleSensitivity(model, schedule, parameters, p=result.p, x0=x0).evaluate()
     fd = None
@@ -436,7 +424,7 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
                 times.append(transcription.solve(p=p, initial_guess=result, resimulate=False).final_time)
             fd[j] = (times[0] - times[1]) / (2 * step)
     return LocalSensitivity(problem.name, parameters, values, float(result.final_time), d_final_time,
-                            source, final, np.array(problem.final, float), fd, result)
+                            source, final, np.array(problem.final, float), fd, result, schedule)
 
 
 def tornado_figure(study: LocalSensitivity, relative_change: float = 0.1, top: int = 12):

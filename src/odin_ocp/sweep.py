@@ -340,7 +340,7 @@ def _chunks(n: int, size: int) -> list[list[int]]:
 def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values: np.ndarray,
               vehicle_path: str | None = None, workers: int | None = 1, scheduler: str | None = None,
               client=None, chunk: int = DEFAULT_CHUNK, progress: bool = True,
-              nominal=None, connect_timeout: float = 20.0) -> SweepResult:
+              nominal=None, connect_timeout: float = 20.0, use_switching: bool = True) -> SweepResult:
     """Re-solve the minimum-time problem and re-simulate the nominal schedule per sample.
 
     Parameters
@@ -366,6 +366,9 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
         The nominal solve, if already done.
     connect_timeout : float
         Seconds to wait for the Dask scheduler.
+    use_switching : bool
+        Study the switching-time schedule (when the problem enables that stage) as the
+        nominal schedule; otherwise the direct solution's piecewise-constant controls.
 
     Raises
     ------
@@ -391,13 +394,14 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
         own_client = True
     try:
         return _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progress,
-                    nominal, names)
+                    nominal, names, use_switching)
     finally:
         if own_client:
             client.close()
 
 
-def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progress, nominal, names):
+def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progress, nominal, names,
+         use_switching):
     """Body of :func:`run_sweep` once the executor is known (``client`` for Dask)."""
     from tqdm import tqdm
 
@@ -421,7 +425,7 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
     if not result.success:
         raise SolverError(f"problem '{problem.name}': the nominal solution failed its check; "
                           f"no nominal schedule to sweep")
-    schedule, _ = nominal_schedule(problem, result, model)
+    schedule, _ = nominal_schedule(transcription, result, use_switching)
     prime_worker(problem_path, vehicle_path, problem, model, transcription)
     spec = SweepSpec(problem_path, vehicle_path, names, tuple(map(float, result.p)),
                      warm_start={k: np.asarray(v) for k, v in result.raw.items()},

@@ -35,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="--local: print only the SPEC section 10 JSON report on stdout")
     parser.add_argument("--check", action="store_true",
                         help="--local: compare with central differences of re-solved problems")
+    parser.add_argument("--direct-schedule", action="store_true",
+                        help="study the direct solution's piecewise-constant controls, not the "
+                             "switching-time schedule")
     parser.add_argument("--intervals", type=int, default=None, metavar="N",
                         help="override the problem's number of intervals")
     samples = parser.add_mutually_exclusive_group()
@@ -76,7 +79,8 @@ def _local(args) -> int:
     problem = _load(args)
     extra = list(PARAMETERS) if "all" in args.param else args.param
     names = list(DEFAULT_LOCAL_PARAMETERS) + [n for n in extra if n not in DEFAULT_LOCAL_PARAMETERS]
-    study = local_sensitivity(problem, parameters=names, check=args.check)
+    study = local_sensitivity(problem, parameters=names, check=args.check,
+                              use_switching=not args.direct_schedule)
     out = Path(args.out) if args.out else Path("results") / problem.name / "sensitivity"
     with staged_directory(out) as stage:
         (stage / "sensitivity.json").write_text(json.dumps(study.to_dict(), indent=2) + "\n")
@@ -124,7 +128,7 @@ def _sweep(args) -> int:
     result = run_sweep(problem_path, axes, values, vehicle_path=args.vehicle,
                        workers=args.workers if args.workers is not None else (os.cpu_count() or 1),
                        scheduler=args.dask_scheduler, chunk=args.chunk or DEFAULT_CHUNK,
-                       progress=not args.no_progress)
+                       progress=not args.no_progress, use_switching=not args.direct_schedule)
     out = Path(args.out) if args.out else Path("results") / result.problem / "sweep"
     with staged_directory(out) as stage:
         (stage / "sweep.csv").write_text(result.to_csv())
