@@ -191,6 +191,15 @@ class _NonlinearFit:
         self.measured = comparison.measured
         self.mask = np.isfinite(self.measured)
 
+    def states(self, values: dict[str, float]) -> np.ndarray:
+        """Model states (n, 12) with the given effect values (start drifting with any current)."""
+        c = self.comparison
+        start = c.initial_state.copy()
+        water = np.array([values.get("current.cx", 0.0), values.get("current.cy", 0.0), 0.0])
+        start[6:9] += _rotation(*start[3:6]).T @ water
+        return self._simulate(c.run, c.vehicle, "applied", x0=start, p=self.model.parameters(values),
+                              model=self.model, method="rk4")
+
     def residual(self, values: dict[str, float]) -> np.ndarray:
         c = self.comparison
         start = c.initial_state.copy()
@@ -310,7 +319,11 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
     checks = []
     for effect, (names, share) in fired.items():
         params = {n.split(".", 1)[1]: float(values[n]) for n in names}
-        evidence = _evidence(effect, names, values, share, comparison, templates)
+        # The evidence is read off the partial residual: the model with every other
+        # effect found, so that one effect's mark is not blurred by another's.
+        others = {k: v for k, v in values.items() if k not in names}
+        partial_model = nonlinear.states(others) if others else comparison.post
+        evidence = _evidence(effect, names, values, share, comparison, templates, partial_model)
         checks.append(Signature(effect, True, evidence, params, float(share)))
     for effect in EFFECT_ORDER:
         if effect in fired:
@@ -366,10 +379,9 @@ def _slope(time, values):
     return float(coef[1]), float(r2)
 
 
-def _evidence(effect, names, values, share, comparison, templates) -> str:
+def _evidence(effect, names, values, share, comparison, templates, post) -> str:
     time = comparison.time
-    residual = comparison.residual("post")
-    post = comparison.post
+    residual = comparison.measured - post[:, :6]
     pct = f"{100 * share:.0f} %"
     if effect == "drag":
         parts = []
