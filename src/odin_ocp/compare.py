@@ -557,7 +557,7 @@ def residuals_csv(comparison: Comparison) -> str:
     return "\n".join(lines) + "\n"
 
 
-def comparison_figures(comparison: Comparison, directory) -> list:
+def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> list:
     """Write the seed-style figures into ``directory``; returns the paths.
 
     ``states.png``: the six pose channels, experimental solid, pre-theoretical
@@ -586,9 +586,9 @@ def comparison_figures(comparison: Comparison, directory) -> list:
     paths = []
     paths.append(save_figure(states_figure(series, c.time, thrusts_to_wrench(c.vehicle, applied),
                                            title=f"{c.run.name}: experimental (solid), pre- (dotted), "
-                                                 f"post-theoretical (dashed)"), directory / "states.png"))
+                                                 f"post-theoretical (dashed)"), directory / "states.png", dpi=dpi))
     paths.append(save_figure(thrusts_figure(c.time, applied, (c.vehicle.thrust_forward, c.vehicle.thrust_reverse),
-                                            title=f"{c.run.name}: applied thrusts"), directory / "inputs.png"))
+                                            title=f"{c.run.name}: applied thrusts"), directory / "inputs.png", dpi=dpi))
     fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
     for j, channel in enumerate(POSE_CHANNELS):
         ax = axes[j // 3, j % 3]
@@ -614,6 +614,6 @@ def comparison_figures(comparison: Comparison, directory) -> list:
     axes[0, 0].legend(fontsize=7, loc="best")
     fig.suptitle(f"{c.run.name}: residuals, failing windows shaded")
     fig.tight_layout()
-    paths.append(save_figure(fig, directory / "residuals.png"))
-    paths.append(save_figure(xy_figure(series, title=f"{c.run.name}: x-y path"), directory / "xy.png"))
+    paths.append(save_figure(fig, directory / "residuals.png", dpi=dpi))
+    paths.append(save_figure(xy_figure(series, title=f"{c.run.name}: x-y path"), directory / "xy.png", dpi=dpi))
     return paths

@@ -274,9 +274,12 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
     values: dict[str, float] = {}
     sse_now = sse_start
     fired: dict[str, tuple[list[str], float]] = {}
-    quiet: dict[str, float] = {}
+    alone: dict[str, float] = {}      # share of the whole excess, first round (effect on its own)
+    remaining: dict[str, float] = {}  # share of what is left, last round
     while True:
         screened = []
+        remaining = {}
+        excess_now = max(sse_now - floor, 1e-12)
         for effect in EFFECT_ORDER:
             if effect in fired:
                 continue
@@ -284,7 +287,9 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
             if not names:
                 continue
             gain = max(regression.fit(selected)[0] - sse, 0.0)
-            quiet[effect] = max(quiet.get(effect, 0.0), min(gain / excess_start, 1.0))
+            remaining[effect] = min(gain / excess_now, 1.0)
+            if not selected:
+                alone[effect] = min(gain / excess_start, 1.0)
             screened.append((gain - MIN_CHI2 * len(names), effect, names))
         best = None
         # The linear screen ranks; the best few are then fitted on the full model,
@@ -300,7 +305,9 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
             if not all(low <= fitted[n] <= high for n in names):
                 continue
             gain = sse_now - sse
-            quiet[effect] = max(quiet.get(effect, 0.0), min(max(gain, 0.0) / excess_start, 1.0))
+            remaining[effect] = max(remaining.get(effect, 0.0), min(max(gain, 0.0) / excess_now, 1.0))
+            if not selected:
+                alone[effect] = max(alone.get(effect, 0.0), min(max(gain, 0.0) / excess_start, 1.0))
             # Parsimony: an effect with more parameters must pay for each one.
             score = gain - MIN_CHI2 * len(names)
             if best is None or score > best[4]:
@@ -325,13 +332,29 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
         partial_model = nonlinear.states(others) if others else comparison.post
         evidence = _evidence(effect, names, values, share, comparison, templates, partial_model)
         checks.append(Signature(effect, True, evidence, params, float(share)))
+    at_noise = sse_start - floor < max(MIN_CHI2, 0.1 * floor)
     for effect in EFFECT_ORDER:
         if effect in fired:
             continue
-        share = quiet.get(effect, 0.0)
-        checks.append(Signature(effect, False,
-                                f"quiet: its signature explains {100 * share:.0f} % of the residual beyond noise "
-                                f"(fires at {100 * MIN_SHARE:.0f} % and well above noise)", {}, float(share)))
+        if effect not in alone:
+            words = "quiet: this run gives it nothing to act on (e.g. the thrusters it concerns are never used)"
+        elif at_noise:
+            words = (f"quiet: the residual is at noise level (its signature would explain "
+                     f"{100 * alone[effect]:.0f} % of the little there is)")
+        elif fired and sse_now - floor < max(MIN_CHI2, 0.1 * floor):
+            words = (f"quiet: alone it would explain {100 * alone[effect]:.0f} % of the residual beyond noise, "
+                     f"but {', '.join(fired)} explain{'s' if len(fired) == 1 else ''} it better or with fewer "
+                     f"parameters, and with {'it' if len(fired) == 1 else 'them'} in the model what is left "
+                     f"is at noise level")
+        elif fired:
+            words = (f"quiet: alone it would explain {100 * alone[effect]:.0f} % of the residual beyond noise, "
+                     f"but {', '.join(fired)} explain{'s' if len(fired) == 1 else ''} it better or with fewer "
+                     f"parameters; with {'it' if len(fired) == 1 else 'them'} in the model it adds "
+                     f"{100 * remaining.get(effect, 0.0):.0f} % of what is left (fires at {100 * MIN_SHARE:.0f} %)")
+        else:
+            words = (f"quiet: its signature explains {100 * alone[effect]:.0f} % of the residual beyond noise "
+                     f"(fires at {100 * MIN_SHARE:.0f} % and well above noise)")
+        checks.append(Signature(effect, False, words, {}, float(alone.get(effect, 0.0))))
     return checks
 
 
