@@ -72,7 +72,7 @@ def test_lag_shows_after_frequent_command_steps(vehicle):
     zigzag = Schedule.from_wrenches([2.0] * 10, [[8 * (-1) ** k, 0, h, 0, 0, (-1) ** k] for k in range(10)],
                                     name="zigzag")
     signature = _check(vehicle, zigzag, "thruster_lag", {"tau": 0.5}, "tau", 0.03, ("psi",), seed=24)
-    assert "command steps" in signature.evidence
+    assert "command steps" in signature.evidence and "in the second after them" in signature.evidence
 
 
 def test_two_effects_at_once_both_fire(vehicle):

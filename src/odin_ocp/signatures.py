@@ -474,10 +474,12 @@ def _evidence(effect, names, values, share, comparison, templates, post) -> str:
             after |= (time >= ts) & (time <= ts + 1.0)
         template = templates["thruster_lag.tau"]
         weights = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
-        change = np.nansum(np.abs(np.diff(np.nan_to_num(template / weights), axis=0)), axis=1)
-        share_after = float(change[after[1:]].sum() / max(change.sum(), 1e-12)) if steps.size else 0.0
-        step_words = (f"{len(steps)} command steps; {100 * share_after:.0f} % of the residual's change comes in "
-                      f"the second after them ({100 * after.mean():.0f} % of the run)"
+        # The lag's force deficit shows in the residual's curvature (an acceleration).
+        change = np.nansum(np.abs(np.diff(np.nan_to_num(template / weights), n=2, axis=0)), axis=1)
+        share_after = float(change[after[1:-1]].sum() / max(change.sum(), 1e-12)) if steps.size else 0.0
+        step_words = (f"{len(steps)} command step{'s' if len(steps) > 1 else ''}; {100 * share_after:.0f} % of the residual's curvature "
+                      f"(an acceleration deficit) comes in the second after them ({100 * after.mean():.0f} % "
+                      f"of the run)"
                       if steps.size else "the residual follows the command changes with a delay")
         return (f"residual concentrated right after command steps, decaying within about a second, steady "
                 f"parts fine: {step_words}; a first-order lag of about {tau:.2f} s explains {pct} of the residual beyond noise")
