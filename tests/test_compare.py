@@ -100,3 +100,34 @@ def test_compare_command_writes_the_report(tmp_path, capsys, vehicle):
     assert len(metrics) == 1 + 12
     printed = capsys.readouterr().out
     assert "buoyancy:" in printed and "post rmse" in printed
+
+
+def test_volts_only_and_plan_only_runs(vehicle):
+    """Post-theoretical from volts through the thruster tables; a run holding only the
+    plan compares the plan (post = pre); no plan, no pre-theoretical report."""
+    from odin_ocp.runs import Run
+    from odin_ocp.thrusters import thrust_to_volts
+
+    run, _ = synthesize(PROBLEMS / "surge_15N.yaml", vehicle, seed=8)
+    volts = Run("volts", run.time, run.measured, volts=thrust_to_volts(vehicle, run.thrusts))
+    report = compare_run(volts, vehicle).to_dict()
+    assert "pre" not in report and report["post"]["input"] == "applied volts"
+    assert report["post"]["rmse"]["x"] < 0.05
+    plan = Run("plan", run.time, run.measured, wrench=run.wrench)
+    comparison = compare_run(plan, vehicle)
+    assert comparison.post_source == "wrench"
+    assert comparison.rmse("post") == pytest.approx(comparison.rmse("pre"))
+
+
+def test_irregular_sample_times(vehicle):
+    """A real log is not evenly sampled: the general simulator path is used."""
+    from odin_ocp.runs import Run
+
+    run, _ = synthesize(PROBLEMS / "heave_30N.yaml", vehicle, seed=9, effects={"buoyancy": {"delta": 2.5}})
+    keep = np.sort(np.random.default_rng(1).choice(np.arange(1, len(run.time)), 120, replace=False))
+    keep = np.concatenate([[0], keep])
+    sparse = Run("sparse", run.time[keep], {k: m[keep] for k, m in run.measured.items()},
+                 thrusts=run.thrusts[keep], wrench=run.wrench[keep])
+    comparison = compare_run(sparse, vehicle)
+    (signature,) = comparison.signatures
+    assert signature.effect == "buoyancy" and signature.params["delta"] == pytest.approx(2.5, abs=0.4)

@@ -383,6 +383,9 @@ class Comparison:
     checks : list of odin_ocp.signatures.Signature
         Every signature check, fired or not.
     success : bool
+    post_source : str
+        Input family of the post-theoretical trajectory: ``applied`` (volts or
+        thrusts), or ``wrench`` when the run holds only the plan.
     """
 
     run: Run
@@ -398,6 +401,12 @@ class Comparison:
     signatures: list = field(default_factory=list)
     checks: list = field(default_factory=list)
     success: bool = True
+    post_source: str = "applied"
+
+    @property
+    def post_thrusts(self) -> np.ndarray:
+        """The (n, 8) thrusts driving the post-theoretical trajectory."""
+        return _run_inputs(self.run, self.vehicle, self.post_source)
 
     @property
     def channels(self) -> tuple[str, ...]:
@@ -434,7 +443,8 @@ class Comparison:
             if which in self.metrics:
                 metrics = self.metrics[which]
                 out[which] = {
-                    "input": "applied thrusts" if which == "post" else "planned wrench",
+                    "input": ("planned wrench" if which == "pre" or self.post_source == "wrench"
+                              else "applied volts" if self.run.volts is not None else "applied thrusts"),
                     "rmse": {c: m.rmse for c, m in metrics.items()},
                     "fit_percent": {c: m.fit_percent for c, m in metrics.items()},
                     "max_error": {c: m.max_error for c, m in metrics.items()},
@@ -488,8 +498,10 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
 
     vehicle = vehicle if vehicle is not None else load_vehicle()
     model = OdinModel(vehicle)
-    x0 = estimate_initial_state(run, vehicle, model)
-    post = simulate_run(run, vehicle, "applied", x0=x0, model=model)
+    # Without applied thrusts or volts the plan is all there is: post = pre.
+    post_source = "applied" if (run.thrusts is not None or run.volts is not None) else "wrench"
+    x0 = estimate_initial_state(run, vehicle, model, source=post_source)
+    post = simulate_run(run, vehicle, post_source, x0=x0, model=model)
     pre = simulate_run(run, vehicle, "wrench", x0=x0, model=model) if run.wrench is not None else None
     time = run.time - run.time[0]
     measured = measured_matrix(run)
@@ -507,7 +519,7 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     success = bool(np.all(np.isfinite(post)) and (pre is None or np.all(np.isfinite(pre))))
     comparison = Comparison(run=run, vehicle=vehicle, time=time, initial_state=x0, measured=measured,
                             post=post, pre=pre, metrics=metrics, noise=noise, windows=windows,
-                            success=success)
+                            success=success, post_source=post_source)
     if signatures:
         from .signatures import check_signatures
 
@@ -582,7 +594,7 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
                              color="tab:blue"))
     series.append(Series("post-theoretical", c.time, c.post, style=SEED_STYLES["post-theoretical"],
                          color="tab:red"))
-    applied = c.run.applied_thrusts(c.vehicle)
+    applied = c.post_thrusts
     paths = []
     paths.append(save_figure(states_figure(series, c.time, thrusts_to_wrench(c.vehicle, applied),
                                            title=f"{c.run.name}: experimental (solid), pre- (dotted), "

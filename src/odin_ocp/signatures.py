@@ -106,8 +106,8 @@ def signature_templates(comparison, model: OdinModel | None = None) -> dict[str,
     run, vehicle = comparison.run, comparison.vehicle
     model = model if model is not None else OdinModel(vehicle)
     x0 = comparison.initial_state
-    base = simulate_run(run, vehicle, "applied", x0=x0, model=model, method="rk4")[:, :6]
-    applied = run.applied_thrusts(vehicle)
+    base = simulate_run(run, vehicle, comparison.post_source, x0=x0, model=model, method="rk4")[:, :6]
+    applied = comparison.post_thrusts
     templates = {}
     for name, value in PROBES.items():
         if name.startswith("thruster_gain."):
@@ -121,7 +121,7 @@ def signature_templates(comparison, model: OdinModel | None = None) -> dict[str,
             water["xy".index(name[-1])] = value
             start[6:9] += _rotation(*x0[3:6]).T @ water
         p = model.parameters({name: value})
-        states = simulate_run(run, vehicle, "applied", x0=start, p=p, model=model, method="rk4")
+        states = simulate_run(run, vehicle, comparison.post_source, x0=start, p=p, model=model, method="rk4")
         templates[name] = states[:, :6] - base
     return templates
 
@@ -197,7 +197,7 @@ class _NonlinearFit:
         start = c.initial_state.copy()
         water = np.array([values.get("current.cx", 0.0), values.get("current.cy", 0.0), 0.0])
         start[6:9] += _rotation(*start[3:6]).T @ water
-        return self._simulate(c.run, c.vehicle, "applied", x0=start, p=self.model.parameters(values),
+        return self._simulate(c.run, c.vehicle, c.post_source, x0=start, p=self.model.parameters(values),
                               model=self.model, method="rk4")
 
     def residual(self, values: dict[str, float]) -> np.ndarray:
@@ -205,7 +205,7 @@ class _NonlinearFit:
         start = c.initial_state.copy()
         water = np.array([values.get("current.cx", 0.0), values.get("current.cy", 0.0), 0.0])
         start[6:9] += _rotation(*start[3:6]).T @ water
-        states = self._simulate(c.run, c.vehicle, "applied", x0=start, p=self.model.parameters(values),
+        states = self._simulate(c.run, c.vehicle, c.post_source, x0=start, p=self.model.parameters(values),
                                 model=self.model, method="rk4")
         weighted = (self.measured - states[:, :6]) / self.noise
         parts = []
@@ -428,7 +428,7 @@ def _evidence(effect, names, values, share, comparison, templates, post) -> str:
         vy, r2y = _slope(time, residual[:, 1])
         speed = np.hypot(vx, vy)
         heading = np.degrees(np.arctan2(vy, vx))
-        applied = comparison.run.applied_thrusts(comparison.vehicle)
+        applied = comparison.post_thrusts
         from .thrusters import thrusts_to_wrench
 
         wrench = thrusts_to_wrench(comparison.vehicle, applied)
@@ -444,7 +444,7 @@ def _evidence(effect, names, values, share, comparison, templates, post) -> str:
                 f"frame, linear in time (R^2 {max(r2x, r2y):.2f}){idle_words}; a current of about "
                 f"cx = {cx:.3f}, cy = {cy:.3f} m/s explains {pct} of the residual beyond noise")
     if effect == "thruster_gain":
-        applied = comparison.run.applied_thrusts(comparison.vehicle)
+        applied = comparison.post_thrusts
         parts = []
         for name in names:
             i = int(name[-1])
@@ -466,7 +466,7 @@ def _evidence(effect, names, values, share, comparison, templates, post) -> str:
         return "; ".join(parts) + f"; the single-thruster response explains {pct} of the residual beyond noise"
     if effect == "thruster_lag":
         tau = values["thruster_lag.tau"]
-        applied = comparison.run.applied_thrusts(comparison.vehicle)
+        applied = comparison.post_thrusts
         step_size = np.abs(np.diff(applied, axis=0)).sum(axis=1)
         steps = time[1:][step_size > max(1.0, 5 * np.median(step_size))]
         after = np.zeros(len(time), bool)
