@@ -1,0 +1,77 @@
+"""Cost of a full diagnosis of a 66 s rectangle run, in accurate simulations of that run.
+
+A synthetic pool run of the seed's ad hoc rectangle (66 s, sensor noise on) with a
+hidden current and drag is diagnosed with all six candidate effects fitted on
+their own and then the stepwise selection. Its wall time is compared with one
+accurate simulation of the same run (``simulate(..., method="cvodes")``, rtol =
+atol = 1e-10). Target (issue 6): the diagnosis costs no more than 40 simulations.
+
+The compiled sensitivity step is built (or loaded from the cache) before timing;
+the one-off build time is printed separately.
+
+Usage: python benchmarks/diagnose.py [--repeat N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from odin_ocp.diagnose import diagnose
+from odin_ocp.dynamics import OdinModel
+from odin_ocp.identify import Problem
+from odin_ocp.schedule import load_schedule
+from odin_ocp.simulate import simulate
+from odin_ocp.synth import synthesize
+from odin_ocp.vehicle import load_vehicle
+
+TARGET = 40.0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=3, help="timings repeated, best kept (default 3)")
+    args = parser.parse_args()
+
+    vehicle = load_vehicle()
+    schedule = load_schedule("problems/rectangle_adhoc.yaml")
+    hidden = {"current": {"cx": 0.02, "cy": 0.03}, "drag": {"surge": 1.3, "sway": 1.3}}
+    run, _ = synthesize(schedule, effects=hidden, seed=2007)
+
+    start = time.perf_counter()
+    Problem([run], vehicle).fit([])  # builds or loads the compiled step
+    build = time.perf_counter() - start
+
+    model = OdinModel(vehicle)
+    simulate(model, schedule, method="cvodes")  # first call builds the integrator
+    sim_times = []
+    for _ in range(max(args.repeat, 1) * 5):
+        t0 = time.perf_counter()
+        simulate(model, schedule, method="cvodes")
+        sim_times.append(time.perf_counter() - t0)
+    diag_times = []
+    diagnosis = None
+    for _ in range(max(args.repeat, 1)):
+        t0 = time.perf_counter()
+        diagnosis = diagnose([run], vehicle)
+        diag_times.append(time.perf_counter() - t0)
+
+    one_sim = float(np.min(sim_times))
+    one_diag = float(np.min(diag_times))
+    ratio = one_diag / one_sim
+    fits = 1 + sum(len(r) for r in diagnosis.rounds)
+    print(f"run: {run.name}, {run.duration:.0f} s, {len(run.time)} samples; hidden: current + drag")
+    print(f"selected: {', '.join(diagnosis.selected) or 'nothing'}")
+    print(f"fits: {fits} (nominal, {len(diagnosis.candidates)} candidates, "
+          f"{sum(len(r) for r in diagnosis.rounds[1:])} stepwise); model evaluations: {diagnosis.simulations}")
+    print(f"compiled step build/load (once): {build:.2f} s")
+    print(f"one accurate simulation (CVODES): {one_sim * 1e3:.1f} ms (best of {len(sim_times)})")
+    print(f"full diagnosis: {one_diag:.2f} s (best of {len(diag_times)})")
+    print(f"ratio: {ratio:.1f} simulations (target <= {TARGET:g}): {'MET' if ratio <= TARGET else 'NOT MET'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

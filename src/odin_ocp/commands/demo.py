@@ -1,0 +1,35 @@
+"""The whole validation loop in about a minute, on the 4 m minimum-time surge.
+
+Solves the minimum-time problem with the nominal model and exports its schedule;
+makes a synthetic pool run of it through a hidden truth (a water current and more
+drag than the model has, noisy pool sensors); compares the model with the run;
+diagnoses which effect is missing; fits it (a vehicle file); redesigns the schedule
+with the fitted vehicle; runs both schedules through the same hidden truth and
+shows how far each stops from the target (DIR/summary.png, DIR/summary.json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..cli import add_out_argument
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_out_argument(parser, "results/demo", "demo's files")
+    parser.add_argument("--seed", type=int, default=None, help="noise seed of the pool run (default 2007)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..demo import SEED, run_demo, summary_text
+
+    def progress(text: str) -> None:
+        print(text, flush=True)
+
+    result = run_demo(args.out, seed=SEED if args.seed is None else args.seed, progress=progress)
+    print()
+    print(summary_text(result))
+    print(f"wrote {args.out}/: {', '.join(f for f in result.files if '/' not in f)} "
+          f"(and compare/, diagnosis/)", file=sys.stdout)
+    return 0
