@@ -7,13 +7,11 @@ a root find, independent of the direct solver) differentiated numerically.
 
 import json
 
-import numpy as np
 import pytest
 
 from odin_ocp.cli import main
 from odin_ocp.direct import DirectTranscription
 from odin_ocp.dynamics import OdinModel
-from odin_ocp.parameters import INDEX
 from odin_ocp.problem import load_problem
 from odin_ocp.sensitivity import local_sensitivity, one_dof_min_time
 from odin_ocp.simulate import simulate
