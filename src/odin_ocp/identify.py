@@ -279,17 +279,6 @@ def _initial_function(model: OdinModel) -> ca.Function:
                        ["pose0", "command0", "p", "pdir", "qdir"], ["z0", "a0"])
 
 
-@lru_cache(maxsize=64)
-def _run_function(model: OdinModel, n_steps: int, with_sensitivities: bool) -> ca.Function:
-    step = _compiled_step(model, with_sensitivities)
-    return step.mapaccum("odin_run", n_steps)
-
-
-@lru_cache(maxsize=8)
-def _compiled_step(model: OdinModel, with_sensitivities: bool) -> ca.Function:
-    return _compiled(_sensitivity_step(model) if with_sensitivities else _plain_step(model))
-
-
 # ---------------------------------------------------------------- runs prepared for fitting
 @dataclass
 class PreparedRun:
@@ -329,6 +318,22 @@ class PreparedRun:
     @property
     def n_residuals(self) -> int:
         return len(self.targets)
+
+    def chunked(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Commands ((CHUNK, 8) C-order each) and step lengths per compiled call, padded."""
+        cached = getattr(self, "_chunks", None)
+        if cached is None:
+            m = len(self.steps)
+            n_chunks = max(1, -(-m // CHUNK))
+            commands = np.zeros((n_chunks * CHUNK, N_THRUSTERS))
+            commands[:m] = self.step_commands.T
+            commands[m:] = self.step_commands[:, -1] if m else 0.0
+            steps = np.zeros(n_chunks * CHUNK)
+            steps[:m] = self.steps
+            cached = ([np.ascontiguousarray(commands[k * CHUNK:(k + 1) * CHUNK]) for k in range(n_chunks)],
+                      [np.ascontiguousarray(steps[k * CHUNK:(k + 1) * CHUNK]) for k in range(n_chunks)])
+            self._chunks = cached
+        return cached
 
 
 def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = None) -> PreparedRun:
@@ -381,6 +386,63 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         first_command=np.asarray(thrusts[0], float))
 
 
+#: Integration steps per compiled call: the loop over steps runs in C, a run of
+#: n steps takes ceil(n / CHUNK) calls (the last one padded with zero-length steps,
+#: which leave the state and the delivered thrust unchanged).
+CHUNK = 64
+
+
+class _ChunkRunner:
+    """A compiled ``CHUNK``-step function evaluated in place on numpy buffers."""
+
+    def __init__(self, model: OdinModel, with_sensitivities: bool):
+        step = _sensitivity_step(model) if with_sensitivities else _plain_step(model)
+        name = "odin_chunk_sens" if with_sensitivities else "odin_chunk_plain"
+        accumulated = step.mapaccum(f"{name}_loop", CHUNK)
+        # Parameters enter once, not repeated per step (the MX call broadcasts them).
+        inputs = [ca.MX.sym(step.name_in(i), step.size1_in(i), step.size2_in(i) * (CHUNK if i in (1, 2) else 1))
+                  for i in range(step.n_in())]
+        self.function = _compiled(ca.Function(name, inputs, [accumulated(*inputs)]))
+        self.with_sensitivities = with_sensitivities
+        self.n_out = self.function.size1_out(0)
+        try:
+            self.buffer, self.trigger = self.function.buffer()
+        except (AttributeError, RuntimeError):  # older CasADi: plain calls
+            self.buffer = None
+
+    def __call__(self, a, commands, steps, p, pdir, out):
+        """``out`` (CHUNK, n_a) receives the state after each step."""
+        if self.buffer is None:
+            args = [a, commands.T, steps[None, :], p] + ([pdir.T] if self.with_sensitivities else [])
+            out[:] = self.function(*args).full().T
+            return
+        arrays = [a, commands, steps, p] + ([pdir] if self.with_sensitivities else [])
+        for i, array in enumerate(arrays):
+            self.buffer.set_arg(i, memoryview(array))
+        self.buffer.set_res(0, memoryview(out))
+        self.trigger()
+
+
+@lru_cache(maxsize=8)
+def _runner(model: OdinModel, with_sensitivities: bool) -> _ChunkRunner:
+    return _ChunkRunner(model, with_sensitivities)
+
+
+def _march(model: OdinModel, prepared: "PreparedRun", a0: np.ndarray, p: np.ndarray,
+           pdir: np.ndarray | None) -> np.ndarray:
+    """States (augmented) at every integration-grid point, (m + 1, n_a)."""
+    runner = _runner(model, pdir is not None)
+    commands, steps = prepared.chunked()
+    n_chunks = len(steps)
+    out = np.empty((n_chunks * CHUNK + 1, len(a0)))
+    out[0] = a0
+    p = np.ascontiguousarray(p, dtype=float)
+    for k in range(n_chunks):
+        runner(np.ascontiguousarray(out[k * CHUNK]), commands[k], steps[k], p, pdir,
+               out[1 + k * CHUNK:1 + (k + 1) * CHUNK])
+    return out[:len(prepared.steps) + 1]
+
+
 def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.ndarray,
             directions: Sequence[tuple[str, int]] = ()) -> tuple[np.ndarray, np.ndarray]:
     """Simulate one prepared run, with forward sensitivities along ``directions``.
@@ -398,15 +460,12 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
     sens : numpy.ndarray, (n_samples, 6, len(directions))
         d pose / d direction.
     """
-    n_steps = len(prepared.steps)
     init = _initial_function(model)
-    commands, steps = prepared.step_commands, prepared.steps[None, :]
     zeros_p, zeros_q = np.zeros((model.n_params, BLOCK)), np.zeros((6, BLOCK))
     if not directions:
         z0 = init(pose0, prepared.first_command, p, zeros_p, zeros_q)[0].full().ravel()
-        out = _run_function(model, n_steps, False)(z0, commands, steps, p).full()
-        out = np.hstack([z0[:, None], out])[:6, prepared.sample_step]
-        return out.T, np.zeros((out.shape[1], 6, 0))
+        out = _march(model, prepared, z0, p, None)[prepared.sample_step, :6]
+        return out, np.zeros((len(out), 6, 0))
     poses = None
     sens = np.empty((len(prepared.sample_step), 6, len(directions)))
     for first in range(0, len(directions), BLOCK):
@@ -415,11 +474,11 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
         for j, (kind, index) in enumerate(block):
             (pdir if kind == "p" else qdir)[index, j] = 1.0
         a0 = init(pose0, prepared.first_command, p, pdir, qdir)[1].full().ravel()
-        out = _run_function(model, n_steps, True)(a0, commands, steps, p, pdir).full()
-        out = np.hstack([a0[:, None], out])[:, prepared.sample_step]
-        poses = out[:6].T
-        block_sens = out[_N_AUG:].reshape(_N_AUG, BLOCK, -1, order="F")[:6, :len(block)]
-        sens[:, :, first:first + len(block)] = np.transpose(block_sens, (2, 0, 1))
+        # CasADi matrices are column-major: pdir (np x B) is the C-order (B, np) array.
+        out = _march(model, prepared, a0, p, np.ascontiguousarray(pdir.T))[prepared.sample_step]
+        poses = out[:, :6]
+        block_sens = out[:, _N_AUG:].reshape(len(out), BLOCK, _N_AUG)[:, :len(block), :6]
+        sens[:, :, first:first + len(block)] = np.transpose(block_sens, (0, 2, 1))
     return poses, sens
 
 
