@@ -308,15 +308,25 @@ class DirectTranscription:
         red = list(self.reduced_states)
         return ca.DM(self._base_state) + ca.DM(self._select) @ (reduced - ca.DM(self._base_state[red]))
 
-    def arc_function(self, substeps: int) -> ca.Function:
+    def arc_function(self, substeps: int, symbolic: str = "MX") -> ca.Function:
         """``F(x, v, h, p) -> x_end``: ``substeps`` RK4 steps over ``h`` s under scaled control ``v``.
 
         ``x`` and ``x_end`` are the decision states (all 12, or the pure motion's two).
         Used by the switching-time stage to integrate whole arcs. The steps are chained
         with ``mapaccum`` so that long arcs do not blow up the expression graph; call it
-        with MX arguments.
+        with MX arguments. ``symbolic="SX"`` gives one flat SX function instead (best for
+        a few tens of steps).
         """
         one = self._one_step_function()
+        if symbolic == "SX":
+            x = ca.SX.sym("x", len(self.reduced_states))
+            v = ca.SX.sym("v", self.n_controls)
+            h = ca.SX.sym("h")
+            p = ca.SX.sym("p", self.model.n_params)
+            xk = x
+            for _ in range(substeps):
+                xk = one(xk, v, h / substeps, p)
+            return ca.Function(f"arc_rk4_{substeps}", [x, v, h, p], [xk], ["x", "v", "h", "p"], ["xf"])
         x = ca.MX.sym("x", len(self.reduced_states))
         v = ca.MX.sym("v", self.n_controls)
         h = ca.MX.sym("h")

@@ -39,7 +39,8 @@ from .simulate import Trajectory, simulate
 CLASS_TOLERANCE = 0.02
 #: RK4 step aimed at inside an arc, s.
 TARGET_STEP = 0.05
-MAX_SUBSTEPS = 600
+#: Arcs are cut into segments of about this length, each with its own start state.
+SEGMENT = 1.0
 
 
 @dataclass
@@ -148,6 +149,20 @@ def _runs(labels: np.ndarray) -> list[list]:
 
 def _merge_short(runs: list[list], min_len: int) -> list[list]:
     runs = [list(r) for r in runs]
+    # Neighbouring short runs of different classes are chattering around a singular
+    # arc: they become one interior run (a free level) first.
+    coalesced = []
+    for r in runs:
+        short = r[2] - r[1] < min_len
+        if short and coalesced and coalesced[-1][3]:
+            last = coalesced[-1]
+            if last[0] != r[0]:
+                last[0] = "I"
+            last[2] = r[2]
+        else:
+            coalesced.append([r[0], r[1], r[2], short])
+    runs = [r[:3] for r in coalesced]
+    runs = _join_equal(runs)
     while len(runs) > 1:
         lengths = [r[2] - r[1] for r in runs]
         short = [i for i, n in enumerate(lengths) if n < min_len]
@@ -164,14 +179,18 @@ def _merge_short(runs: list[list], min_len: int) -> list[list]:
         runs[j][1] = min(runs[j][1], runs[i][1])
         runs[j][2] = max(runs[j][2], runs[i][2])
         del runs[i]
-        joined = [runs[0]]
-        for r in runs[1:]:
-            if r[0] == joined[-1][0]:
-                joined[-1][2] = r[2]
-            else:
-                joined.append(r)
-        runs = joined
+        runs = _join_equal(runs)
     return runs
+
+
+def _join_equal(runs: list[list]) -> list[list]:
+    joined = [runs[0]]
+    for r in runs[1:]:
+        if r[0] == joined[-1][0] and r[0] != "I":
+            joined[-1][2] = r[2]
+        else:
+            joined.append(r)
+    return joined
 
 
 def read_structure(scaled: np.ndarray, zero: np.ndarray, interval: float, min_dwell: float,
@@ -206,14 +225,20 @@ def read_structure(scaled: np.ndarray, zero: np.ndarray, interval: float, min_dw
 
 
 # ------------------------------------------------------------- optimising
-def _substeps(duration: float, requested: int) -> int:
-    if requested:
-        return requested
-    return int(min(MAX_SUBSTEPS, max(8, math.ceil(duration / TARGET_STEP))))
+def _segments(duration: float) -> int:
+    return max(1, int(math.ceil(duration / SEGMENT - 1e-9)))
+
+
+#: Ipopt options of the arc NLP. The guess (read off the direct solution) is close to
+#: the optimum: a small initial barrier keeps Ipopt near it instead of re-centring.
+SWITCHING_IPOPT = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                   "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 300,
+                   "ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-4,
+                   "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6}
 
 
 def optimise(direct: DirectTranscription, result: DirectResult, structure: Structure,
-             p: np.ndarray | None = None) -> tuple[Schedule, dict]:
+             p: np.ndarray | None = None, ipopt_options: dict | None = None) -> tuple[Schedule, dict]:
     """Optimise durations and levels of a fixed structure; returns the schedule and Ipopt info.
 
     Raises
@@ -231,11 +256,14 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
     d0 = np.diff(structure.boundaries) * h
     levels = ca.MX.sym("levels", len(structure.level_guess))
     durations = ca.MX.sym("d", n_arcs)
-    xs = [ca.MX.sym(f"x{a}", nx) for a in range(n_arcs + 1)]
+    segments = [_segments(d) for d in d0]
+    xs = [[ca.MX.sym(f"x{a}_{s}", nx) for s in range(segments[a])] for a in range(n_arcs)]
+    xs.append([ca.MX.sym("x_end", nx)])
     psym = ca.MX.sym("p", direct.model.n_params)
     gaps, extra = [], []
     arc_controls = []
-    functions: dict[int, ca.Function] = {}
+    substeps = prob.schedule.substeps or int(math.ceil(SEGMENT / TARGET_STEP))
+    segment_fn = direct.arc_function(substeps, symbolic="SX")
     vsym = ca.SX.sym("v", direct.n_controls)
     psx = ca.SX.sym("p", direct.model.n_params)
     residual = direct.held_wrench_residual(vsym, psx)
@@ -253,27 +281,33 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
                 v.append(levels[structure.level_index[a][i]])
         v = ca.vertcat(*v)
         arc_controls.append(v)
-        k = _substeps(d0[a], prob.schedule.substeps)
-        if k not in functions:
-            functions[k] = direct.arc_function(k)
-        gaps.append(xs[a + 1] - functions[k](xs[a], v, durations[a], psym))
+        nodes = xs[a] + [xs[a + 1][0]]
+        for s_ in range(segments[a]):
+            gaps.append(nodes[s_ + 1] - segment_fn(nodes[s_], v, durations[a] / segments[a], psym))
         if residual_fn is not None:
             extra.append(residual_fn(v, psym))
-    w = ca.vertcat(*xs, durations, levels)
+    w = ca.vertcat(*[x for arc in xs for x in arc], durations, levels)
     lo_state, hi_state = direct._state_bounds()
     lbw, ubw, w0 = [], [], []
-    start_nodes = [result.states[b, red] for b in structure.boundaries]
+    bounds = structure.boundaries
     for a in range(n_arcs + 1):
-        lo, hi = lo_state.copy(), hi_state.copy()
-        if a == 0:
-            fixed = np.isfinite(prob.initial)[red]
-            lo[fixed] = hi[fixed] = prob.initial[red][fixed]
-        if a == n_arcs:
-            fixed = np.isfinite(prob.final)[red]
-            lo[fixed] = hi[fixed] = prob.final[red][fixed]
-        lbw.append(lo)
-        ubw.append(hi)
-        w0.append(np.clip(start_nodes[a], lo, hi))
+        for s_ in range(len(xs[a])):
+            lo, hi = lo_state.copy(), hi_state.copy()
+            if a == 0 and s_ == 0:
+                fixed = np.isfinite(prob.initial)[red]
+                lo[fixed] = hi[fixed] = prob.initial[red][fixed]
+            if a == n_arcs:
+                fixed = np.isfinite(prob.final)[red]
+                lo[fixed] = hi[fixed] = prob.final[red][fixed]
+                node = result.states[-1, red]
+            else:
+                # Guess: the direct nodes at the same fraction of the arc.
+                k = bounds[a] + (bounds[a + 1] - bounds[a]) * s_ / len(xs[a])
+                node = np.array([np.interp(k, np.arange(len(result.states)), result.states[:, i]) for i in red])
+            lbw.append(lo)
+            ubw.append(hi)
+            w0.append(np.clip(node, lo, hi))
+    n_state_vars = sum(len(arc) for arc in xs) * nx
     lbw.append(np.zeros(n_arcs))
     ubw.append(np.full(n_arcs, 10 * result.final_time + 10))
     w0.append(d0)
@@ -283,9 +317,7 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
     g = ca.vertcat(*gaps, *extra)
     objective = ca.sum1(durations)
     solver = ca.nlpsol("switching", "ipopt", {"x": w, "p": psym, "f": objective, "g": g},
-                       {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-                        "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 1000,
-                        "ipopt.mu_strategy": "monotone"})
+                       {**SWITCHING_IPOPT, **(ipopt_options or {})})
     started = _time.perf_counter()
     sol = solver(x0=np.concatenate(w0), lbx=np.concatenate(lbw), ubx=np.concatenate(ubw),
                  lbg=0.0, ubg=0.0, p=p)
@@ -296,7 +328,7 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
         raise SolverError(f"problem '{prob.name}': switching-time NLP on {n_arcs} arcs did not converge "
                           f"(status {status})")
     x = np.array(sol["x"]).ravel()
-    off = (n_arcs + 1) * nx
+    off = n_state_vars
     dur = x[off:off + n_arcs]
     lev = x[off + n_arcs:]
     control_fn = ca.Function("arc_controls", [levels], arc_controls)
