@@ -3,8 +3,9 @@
     python benchmarks/sweep.py [--problem problems/surge_pure_4m.yaml] [--samples 40] [--repeat 1]
 
 Both runs use the same chunks (so the same numbers, which the script checks); the
-nominal solve and the solver build happen before the timer starts in both, so the
-timings compare the sweep itself. The machine load is printed next to the result:
+nominal solve and the solver builds happen before the timer starts in both, so the
+timings compare the sweep itself (the pool's fork and the switching-time schedule of
+the nominal solution are inside both timings). The machine load is printed next to the result:
 a speed-up measured while other jobs hold a core says little about the code.
 """
 
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import sys
 import time
 from pathlib import Path
@@ -41,16 +43,22 @@ def main(argv=None) -> int:
     model = OdinModel(problem.vehicle)
     transcription = DirectTranscription(problem, model)
     nominal = (problem, model, transcription, transcription.solve())
+    # Build the warm-start solver before any timing (the pool's forked workers inherit it,
+    # so building it inside the one-worker timing would flatter the speed-up).
+    run_sweep(args.problem, axes, values[:1], workers=1, progress=False, nominal=nominal)
 
     load_before = os.getloadavg()
-    timings, results = {}, {}
+    timings, results, cpu = {}, {}, {}
     for workers in (1, 2):
         best = np.inf
         for _ in range(args.repeat):
+            before = _cpu_seconds()
             started = time.perf_counter()
             result = run_sweep(args.problem, axes, values, workers=workers, chunk=args.chunk,
                                progress=False, nominal=nominal)
-            best = min(best, time.perf_counter() - started)
+            elapsed = time.perf_counter() - started
+            if elapsed < best:
+                best, cpu[workers] = elapsed, _cpu_seconds() - before
         timings[workers], results[workers] = best, result
     load_after = os.getloadavg()
 
@@ -62,8 +70,19 @@ def main(argv=None) -> int:
     print(f"two workers: {timings[2]:7.2f} s")
     print(f"speed-up   : {speedup:.2f} (target >= 1.7 on 2 cores)")
     print(f"same numbers on both: {same}; failed samples: {failed}")
+    # CPU seconds do not depend on the load: equal totals mean the pool adds no work,
+    # and a quiet 2-core machine would then give about the ideal speed-up.
+    print(f"CPU seconds: one worker {cpu[1]:.2f}, two workers together {cpu[2]:.2f} "
+          f"(pool overhead {100 * (cpu[2] / cpu[1] - 1):+.0f} %)")
     print(f"load average before {load_before[0]:.2f}, after {load_after[0]:.2f} on {os.cpu_count()} cores")
     return 0 if same else 1
+
+
+def _cpu_seconds() -> float:
+    """CPU time of this process and of its finished children (the pool's workers)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 if __name__ == "__main__":
