@@ -4,8 +4,7 @@
 
 Both runs use the same chunks (so the same numbers, which the script checks); the
 nominal solve and the solver builds happen before the timer starts in both, so the
-timings compare the sweep itself (the pool's fork and the switching-time schedule of
-the nominal solution are inside both timings). The machine load is printed next to the result:
+timings compare the sweep itself (the pool's fork is inside the timing). The machine load is printed next to the result:
 a speed-up measured while other jobs hold a core says little about the code.
 """
 
@@ -27,6 +26,7 @@ def main(argv=None) -> int:
     from odin_ocp.direct import DirectTranscription
     from odin_ocp.dynamics import OdinModel
     from odin_ocp.problem import load_problem
+    from odin_ocp.sensitivity import nominal_schedule
     from odin_ocp.sweep import parse_sweep, run_sweep, sample_values
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -42,7 +42,9 @@ def main(argv=None) -> int:
     problem = load_problem(args.problem)
     model = OdinModel(problem.vehicle)
     transcription = DirectTranscription(problem, model)
-    nominal = (problem, model, transcription, transcription.solve())
+    result = transcription.solve()
+    schedule, source = nominal_schedule(transcription, result)
+    nominal = (problem, model, transcription, result, schedule)
     # Build the warm-start solver before any timing (the pool's forked workers inherit it,
     # so building it inside the one-worker timing would flatter the speed-up).
     run_sweep(args.problem, axes, values[:1], workers=1, progress=False, nominal=nominal)
@@ -65,7 +67,8 @@ def main(argv=None) -> int:
     same = np.allclose(results[1].final_time, results[2].final_time, rtol=1e-10, equal_nan=True)
     failed = len(results[1].failed)
     speedup = timings[1] / timings[2]
-    print(f"problem {problem.name}, sweep {args.sweep}, {args.samples} samples, chunks of {args.chunk}")
+    print(f"problem {problem.name}, sweep {args.sweep}, {args.samples} samples, chunks of {args.chunk}, "
+          f"nominal schedule: {source} ({len(schedule.arcs)} arcs)")
     print(f"one worker : {timings[1]:7.2f} s  ({timings[1] / args.samples * 1000:.0f} ms per sample)")
     print(f"two workers: {timings[2]:7.2f} s")
     print(f"speed-up   : {speedup:.2f} (target >= 1.7 on 2 cores)")

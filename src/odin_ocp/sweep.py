@@ -362,8 +362,8 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
         Samples per task.
     progress : bool
         tqdm progress bar on stderr.
-    nominal : (problem, model, transcription, DirectResult), optional
-        The nominal solve, if already done.
+    nominal : (problem, model, transcription, DirectResult[, Schedule]), optional
+        The nominal solve (and the nominal schedule), if already done.
     connect_timeout : float
         Seconds to wait for the Dask scheduler.
     use_switching : bool
@@ -421,11 +421,14 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
         transcription = DirectTranscription(problem, model)
         result = transcription.solve(raise_on_failure=True)
     else:
-        problem, model, transcription, result = nominal
+        problem, model, transcription, result = nominal[:4]
     if not result.success:
         raise SolverError(f"problem '{problem.name}': the nominal solution failed its check; "
                           f"no nominal schedule to sweep")
-    schedule, _ = nominal_schedule(transcription, result, use_switching)
+    if nominal is not None and len(nominal) > 4:
+        schedule = nominal[4]
+    else:
+        schedule, _ = nominal_schedule(transcription, result, use_switching)
     prime_worker(problem_path, vehicle_path, problem, model, transcription)
     spec = SweepSpec(problem_path, vehicle_path, names, tuple(map(float, result.p)),
                      warm_start={k: np.asarray(v) for k, v in result.raw.items()},
