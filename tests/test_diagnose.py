@@ -172,3 +172,73 @@ def test_diagnose_json_is_exactly_the_report(tmp_path, capsys):
     assert report["final"]["rmse"]["z"] < 0.015
     for name in ("diagnosis.json", "verdict.txt", "rmse_steps.png", "trajectories_surge_buoyancy.png"):
         assert (tmp_path / "out" / name).exists()
+
+
+# ---------------------------------------------------------------- slow study
+# Every SPEC section 6 effect on several schedules, sizes and noise seeds
+# (``pytest -m slow tests/test_diagnose.py``); the default run keeps one case per effect above.
+CASES = [
+    ("drag", {"drag": {"surge": 1.3, "sway": 1.5}}, RECTANGLE),
+    ("drag", {"drag": {"surge": 1.5}}, SURGE),
+    ("drag", {"drag": {"heave": 1.4}}, HEAVE),
+    ("current", {"current": {"cx": -0.03, "cy": 0.01}}, RECTANGLE),
+    ("current", {"current": {"cx": 0.02, "cy": -0.02}}, SURGE),
+    ("current", {"current": {"cx": 0.03, "cy": 0.03}}, HEAVE),
+    ("thruster_gain", {"thruster_gain": {"g1": 0.85}}, RECTANGLE),
+    ("thruster_gain", {"thruster_gain": {"g4": 1.15}}, SURGE),
+    ("thruster_gain", {"thruster_gain": {"g6": 0.8}}, HEAVE),
+    ("thruster_lag", {"thruster_lag": {"tau": 0.4}}, RECTANGLE),
+    ("thruster_lag", {"thruster_lag": {"tau": 0.8}}, SURGE),
+    ("thruster_lag", {"thruster_lag": {"tau": 0.5}}, HEAVE),
+    ("buoyancy", {"buoyancy": {"delta": 1.5}}, RECTANGLE),
+    ("buoyancy", {"buoyancy": {"delta": -2.0}}, SURGE),
+    ("buoyancy", {"buoyancy": {"delta": 3.0}}, HEAVE),
+    ("yaw_moment", {"yaw_moment": {"n": 0.1}}, RECTANGLE),
+    ("yaw_moment", {"yaw_moment": {"n": 0.1}}, SURGE),
+    ("yaw_moment", {"yaw_moment": {"n": -0.08}}, HEAVE),
+]
+
+
+def _id(case, seed):
+    effect, effects, schedule = case
+    values = ",".join(f"{k}={v:g}" for params in effects.values() for k, v in params.items())
+    return f"{effect}[{values}]-{schedule.split('/')[-1].split('.')[0]}-seed{seed}"
+
+
+PARAMS = [(case, seed) for case in CASES for seed in (101, 202)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case,seed", PARAMS, ids=[_id(c, s) for c, s in PARAMS])
+def test_hidden_effect_matrix(case, seed):
+    effect, effects, schedule = case
+    run, truth = synthesize(schedule, effects=effects, seed=seed)
+    diagnosis = diagnose([run])
+    assert diagnosis.candidates[0].effect == effect, [c.effect for c in diagnosis.candidates]
+    assert diagnosis.selected == [effect]
+    check_recovered(diagnosis, effects)
+    before = model_position_error(diagnosis.baseline, run, truth)
+    after = model_position_error(diagnosis.final, run, truth)
+    assert after * 5 <= before or before < 0.01, (before, after)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("schedule", [RECTANGLE, SURGE, HEAVE], ids=["rectangle", "surge", "heave"])
+@pytest.mark.parametrize("seed", [301, 302, 303])
+def test_nominal_runs_select_nothing(schedule, seed):
+    run, _ = synthesize(schedule, seed=seed)
+    assert diagnose([run]).selected == []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [401, 402])
+def test_drag_and_current_on_a_surge_and_a_rectangle_run(seed):
+    # One straight surge alone cannot tell a current along x from surge drag (nor
+    # either from a thruster-gain pattern); with a rectangle run as well it can.
+    effects = {"drag": {"surge": 1.4}, "current": {"cx": 0.02, "cy": 0.01}}
+    surge, _ = synthesize(SURGE, effects=effects, seed=seed, name="surge")
+    rectangle, _ = synthesize(RECTANGLE, effects=effects, seed=seed + 1, name="rectangle")
+    diagnosis = diagnose([surge, rectangle])
+    assert sorted(diagnosis.selected) == ["current", "drag"]
+    check_recovered(diagnosis, effects)
+    assert diagnosis.holdout["confirmed"]

@@ -158,7 +158,11 @@ class Diagnosis:
             if self.selected:
                 text += (f" Checked on run '{h['run']}', which the fit did not use: position RMSE "
                          f"{_m(h['before'])} with the nominal model, {_m(h['after'])} with the fitted "
-                         f"effects ({'confirmed' if h['confirmed'] else 'NOT confirmed'}).")
+                         f"effects ({'confirmed' if h['confirmed'] else 'NOT confirmed'})")
+                if h.get("borrowed"):
+                    text += (f"; {', '.join(h['borrowed'])} taken from the fit on all runs, "
+                             f"the other runs alone do not determine {'it' if len(h['borrowed']) == 1 else 'them'}")
+                text += "."
             else:
                 text += f" Run '{h['run']}' alone agrees: position RMSE {_m(h['before'])}."
         if self.not_identifiable:
@@ -371,19 +375,25 @@ def holdout_check(runs: Sequence[Run], vehicle: Vehicle, selected: Sequence[str]
     held_problem = Problem([held], vehicle, noise)
     nominal = held_problem.fit([])
     values: dict[str, float] = {}
+    borrowed: list[str] = []
     if selected:
         train_problem = Problem(training, vehicle, noise)
+        full = final.values()
         try:
-            trained = train_problem.fit(selected, warm=final)
-            values = trained.values()
+            # Parameters the training runs cannot determine keep their values from
+            # the fit on all runs (listed as 'borrowed').
+            trained = train_problem.fit(selected, base=full)
+            values = dict(full)
+            values.update(trained.values())
+            borrowed = [n for n in full if n not in trained.values()]
         except IdentifiabilityError:
-            values = final.values()
+            values, borrowed = dict(full), list(full)
     predicted = held_problem.fit([], base=values) if values else nominal
     confirmed = (predicted.position_rmse <= 0.5 * nominal.position_rmse
                  or predicted.position_rmse <= nominal.position_rmse * 1.05 and not selected)
     return {"run": held.name, "before": nominal.position_rmse, "after": predicted.position_rmse,
             "rmse_before": nominal.rmse, "rmse_after": predicted.rmse, "params": values,
-            "confirmed": bool(confirmed)}
+            "borrowed": borrowed, "confirmed": bool(confirmed)}
 
 
 def channel_names(rmse: Mapping[str, float]) -> list[str]:

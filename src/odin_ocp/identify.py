@@ -73,6 +73,9 @@ RESOLUTION: dict[str, float] = {
     "buoyancy": 0.5, "yaw_moment": 0.02,
 }
 
+#: Effects fitted with the fewest parameters that explain the runs (see Problem._sparse_subset).
+SPARSE_EFFECTS = ("thruster_gain",)
+
 #: Bounds of every effect parameter (physically plausible ranges).
 BOUNDS: dict[str, tuple[float, float]] = {
     "drag": (0.2, 5.0), "current": (-0.5, 0.5), "thruster_gain": (0.3, 1.7),
@@ -523,6 +526,7 @@ class Fit:
     success: bool
     message: str = ""
     dropped: dict[str, list[str]] = field(default_factory=dict)
+    not_needed: dict[str, list[str]] = field(default_factory=dict)
     predictions: dict[str, np.ndarray] = field(default_factory=dict)
     initial_poses: dict[str, np.ndarray] = field(default_factory=dict)
     correlation: np.ndarray | None = None
@@ -727,6 +731,15 @@ class Problem:
             # Identified when the runs fix it to a third of its resolution or better.
             if spread <= scales[j] / 3.0:
                 chosen.append(name)
+        # A sparse effect's parameters are screened one by one: which few of them
+        # explain the run is decided afterwards (Problem._sparse_subset).
+        for j, name in enumerate(names[n_keep:]):
+            if effect_of(name) in SPARSE_EFFECTS and name not in chosen:
+                norm = float(np.linalg.norm(candidates[:, j]))
+                spread = 1.0 / norm if norm > 0 else math.inf
+                spreads[name] = spread
+                if spread <= scales[j] / 3.0:
+                    chosen.append(name)
         ordered = [n for n in names[n_keep:] if n in chosen]
         return list(keep) + ordered, spreads
 
@@ -757,7 +770,11 @@ class Problem:
         effects = check_effects(effects)
         requested: list[str] = []
         for effect in effects:
-            params = (parameters or {}).get(effect, FIT_PARAMETERS[effect])
+            if warm is not None and effect in warm.params and parameters is None:
+                # An accepted effect keeps the parameters it was fitted with.
+                params = list(warm.params[effect])
+            else:
+                params = (parameters or {}).get(effect, FIT_PARAMETERS[effect])
             requested += [f"{effect}.{p}" for p in params]
         dropped: dict[str, list[str]] = {}
         names = requested
@@ -776,10 +793,55 @@ class Problem:
                         f"effect '{effect}' cannot be identified from run(s) {self.names}: "
                         f"the measured channels fix {best} {known}, it needs +-{resolution(best) / 3:.3g} "
                         f"(run too short or without the motion that excites it)")
+            not_needed: dict[str, list[str]] = {}
+            for effect in effects:
+                kept = [n for n in names if effect_of(n) == effect]
+                accepted = any(effect_of(n) == effect for n in keep)
+                if effect in SPARSE_EFFECTS and len(kept) > 1 and not accepted:
+                    others = [n for n in names if effect_of(n) != effect]
+                    chosen = self._sparse_subset(kept, others)
+                    names = [n for n in names if effect_of(n) != effect or n in chosen]
+                    not_needed[effect] = [n.split(".", 1)[1] for n in kept if n not in chosen]
             if warm is not None:
                 for effect, params in warm.dropped.items():
                     dropped.setdefault(effect, list(params))
+            fit = self._solve(effects, names, dropped, base, max_nfev, warm)
+            fit.not_needed = not_needed
+            return fit
         return self._solve(effects, names, dropped, base, max_nfev, warm)
+
+    def _sparse_subset(self, candidates: list[str], fixed_names: list[str]) -> list[str]:
+        """The fewest of ``candidates`` that explain the residual (forward selection by BIC).
+
+        Uses the Jacobian of the identifiability screen (linearised at the start): a
+        thruster gain is added only while it lowers the BIC, so one weak thruster is
+        fitted as one gain, not as a compensating pattern over every thruster (a surge
+        run, for instance, determines only three combinations of four gains).
+        """
+        memo = self._memo
+        res = memo["res"]
+        n = len(res)
+        fixed = np.column_stack([memo["columns"][f] for f in fixed_names] + [memo["nuisance"]])
+        q, _ = np.linalg.qr(fixed)
+        target = res - q @ (q.T @ res)
+        columns = {c: memo["columns"][c] - q @ (q.T @ memo["columns"][c]) for c in candidates}
+        chosen: list[str] = []
+        rss = float(target @ target)
+        while len(chosen) < len(candidates):
+            best, best_rss = None, math.inf
+            for c in candidates:
+                if c in chosen:
+                    continue
+                matrix = np.column_stack([columns[x] for x in chosen + [c]])
+                coef, *_ = np.linalg.lstsq(matrix, target, rcond=None)
+                value = float(np.sum((target - matrix @ coef) ** 2))
+                if value < best_rss:
+                    best, best_rss = c, value
+            if chosen and n * math.log(max(rss, 1e-300) / max(best_rss, 1e-300)) <= math.log(n):
+                break
+            chosen.append(best)
+            rss = best_rss
+        return [c for c in candidates if c in chosen]
 
     def _solve(self, effects, names, dropped, base, max_nfev, warm=None) -> Fit:
         theta0 = self.start(names, base, warm)
