@@ -128,6 +128,7 @@ def check_effects(effects: Iterable[str]) -> list[str]:
 
 
 # ---------------------------------------------------------------- BLAS threads
+@lru_cache(maxsize=1)
 def _openblas_handles() -> list:
     """(get, set) thread-count functions of every OpenBLAS numpy and scipy loaded."""
     import ctypes
@@ -227,6 +228,19 @@ def _sensitivity_step(model: OdinModel) -> ca.Function:
                        ["a", "command", "h", "p", "pdir"], ["a_next"])
 
 
+def _cpu_name() -> str:
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as info:
+            for line in info:
+                if line.startswith("model name"):
+                    return platform.machine() + ":" + line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.machine() + ":" + platform.processor()
+
+
 def _compiled(function: ca.Function) -> ca.Function:
     """``function`` compiled to C and loaded back, cached on disk by content.
 
@@ -246,11 +260,14 @@ def _compiled(function: ca.Function) -> ca.Function:
             generator.add(function)
             generator.generate(str(work) + os.sep)
             source = Path(work) / f"{function.name()}.c"
-            digest = hashlib.sha256(source.read_bytes() + ca.__version__.encode()).hexdigest()[:16]
+            flags = ["-O3", "-march=native"]
+            # -march=native code runs only on this kind of CPU: the CPU is in the key.
+            digest = hashlib.sha256(source.read_bytes() + ca.__version__.encode()
+                                    + " ".join(flags).encode() + _cpu_name().encode()).hexdigest()[:16]
             library = cache / f"{function.name()}_{digest}.so"
             if not library.exists():
                 built = Path(work) / library.name
-                subprocess.run(["gcc", "-O1", "-fPIC", "-shared", str(source), "-o", str(built), "-lm"],
+                subprocess.run(["gcc", *flags, "-fPIC", "-shared", str(source), "-o", str(built), "-lm"],
                                check=True, capture_output=True, timeout=600)
                 os.replace(built, library)
         return ca.external(function.name(), str(library))
