@@ -125,7 +125,9 @@ def test_irregular_sample_times(vehicle):
 
     run, _ = synthesize(PROBLEMS / "heave_30N.yaml", vehicle, seed=9, effects={"buoyancy": {"delta": 2.5}})
     keep = np.sort(np.random.default_rng(1).choice(np.arange(1, len(run.time)), 120, replace=False))
-    keep = np.concatenate([[0], keep])
+    # A log records the instant a command changes (here the end of the 30 N push at 5 s).
+    changes = np.flatnonzero(np.any(np.diff(run.thrusts, axis=0) != 0, axis=1)) + 1
+    keep = np.unique(np.concatenate([[0], keep, changes]))
     sparse = Run("sparse", run.time[keep], {k: m[keep] for k, m in run.measured.items()},
                  thrusts=run.thrusts[keep], wrench=run.wrench[keep])
     comparison = compare_run(sparse, vehicle)

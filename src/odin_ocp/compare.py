@@ -68,9 +68,10 @@ def simulate_run(run: Run, vehicle: Vehicle, source: str = "applied", x0: np.nda
     model : OdinModel, optional
         Reused when given (building one costs ~0.1 s).
     method : {"cvodes", "rk4"}
-        ``rk4``: fixed-step RK4 (steps of at most 0.05 s); on uniformly sampled runs
-        one compiled CasADi call for the whole run, some 100x faster than CVODES,
-        and accurate to well below sensor noise for ODIN.
+        ``rk4``: fixed-step RK4 (steps of at most 0.05 s) in one compiled CasADi
+        call for the whole run, some 20-100x faster than CVODES and accurate to well
+        below sensor noise for ODIN; on unevenly sampled runs the inputs are held on
+        an even 0.05 s grid (switch instants move by less than a step).
 
     Returns
     -------
@@ -82,8 +83,16 @@ def simulate_run(run: Run, vehicle: Vehicle, source: str = "applied", x0: np.nda
     if method == "rk4" and len(relative) > 2:
         spacing = np.diff(relative)
         h = float(np.median(spacing))
+        thrusts = _run_inputs(run, vehicle, source)
         if np.max(np.abs(spacing - h)) < 1e-6 * max(h, 1.0):
-            return _simulate_ticks(run, vehicle, source, x0, p, model, h)
+            return _simulate_ticks(thrusts, x0, p, model, h)
+        # Uneven samples: hold the inputs on an even grid of at most 0.05 s (switch
+        # instants move by less than a step), then interpolate at the samples.
+        h = min(0.05, h)
+        grid = np.arange(int(np.ceil(relative[-1] / h - 1e-9)) + 1) * h
+        held = thrusts[np.clip(np.searchsorted(relative, grid + 1e-12, side="right") - 1, 0, len(relative) - 1)]
+        states = _simulate_ticks(held, x0, p, model, h)
+        return np.column_stack([np.interp(relative, grid, states[:, i]) for i in range(N_STATES)])
     schedule = run.schedule(vehicle, source)
     spacing = float(np.median(np.diff(relative))) if len(relative) > 1 else 0.1
     dt = min(0.1, spacing)
@@ -125,10 +134,9 @@ def _tick_integrator(model: OdinModel, n_ticks: int, substeps: int) -> ca.Functi
     return tick.mapaccum("odin_ticks", n_ticks)
 
 
-def _simulate_ticks(run, vehicle, source, x0, p, model, h) -> np.ndarray:
-    """Fast path of :func:`simulate_run` for uniformly sampled runs (zero-order hold per sample)."""
-    thrusts = _run_inputs(run, vehicle, source)
-    n = len(run.time)
+def _simulate_ticks(thrusts, x0, p, model, h) -> np.ndarray:
+    """Fast path of :func:`simulate_run`: ``thrusts`` (n, 8) held for ``h`` s each; states at the n ticks."""
+    n = len(thrusts)
     p = model.p_nominal if p is None else np.asarray(p, float)
     x0 = np.zeros(N_STATES) if x0 is None else np.asarray(x0, float)
     substeps = max(1, int(np.ceil(h / 0.05 - 1e-9)))

@@ -34,13 +34,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .dynamics import OdinModel
+from .errors import OdinError
 from .parameters import DOFS
 from .runs import POSE_CHANNELS
 
 #: Fraction of the remaining weighted residual an effect must explain to fire.
 MIN_SHARE = 0.2
-#: ... and at least this fraction of the whole residual beyond noise (keeps crumbs quiet).
-MIN_TOTAL_SHARE = 0.05
 #: Reduction of the noise-weighted squared residual (chi-square) needed per parameter.
 MIN_CHI2 = 30.0
 #: Commands below this (N) count as "thruster unused".
@@ -61,6 +60,12 @@ NEUTRAL = {**{f"drag.{d}": 1.0 for d in DOFS}, "current.cx": 0.0, "current.cy": 
 #: Sizes an effect may plausibly have; a fit outside them is not that effect's signature.
 PLAUSIBLE = {"drag": (0.3, 3.0), "current": (-0.5, 0.5), "thruster_gain": (0.5, 1.5),
              "thruster_lag": (0.02, 3.0), "buoyancy": (-50.0, 50.0), "yaw_moment": (-5.0, 5.0)}
+#: Sizes too small to report (distance from neutral): crumbs of a fit, not an effect.
+NEGLIGIBLE = {"drag": 0.03, "current": 0.003, "thruster_gain": 0.02, "thruster_lag": 0.05,
+              "buoyancy": 0.2, "yaw_moment": 0.01}
+#: Nuisance parameter of every nonlinear fit: start-heading correction, rad.
+START_HEADING = "start.psi"
+PROBES_NUISANCE = {START_HEADING: np.radians(2.0)}
 EFFECT_ORDER = ("drag", "current", "thruster_gain", "thruster_lag", "buoyancy", "yaw_moment")
 _DOF_CHANNEL = dict(zip(DOFS, POSE_CHANNELS))
 
@@ -126,6 +131,20 @@ def signature_templates(comparison, model: OdinModel | None = None) -> dict[str,
     return templates
 
 
+def _templates_at(comparison, nonlinear, values: dict[str, float]):
+    """Model states with ``values`` and each parameter's template about them (probe step added)."""
+    base = nonlinear.states(values)
+    applied = comparison.post_thrusts
+    templates = {}
+    for name, probe in PROBES.items():
+        if name.startswith("thruster_gain.") and np.max(np.abs(applied[:, int(name[-1]) - 1])) < UNUSED_THRUST:
+            continue
+        trial = dict(values)
+        trial[name] = values.get(name, NEUTRAL[name]) + (probe - NEUTRAL[name])
+        templates[name] = nonlinear.states(trial)[:, :6] - base[:, :6]
+    return base, templates
+
+
 def _rotation(phi, theta, psi) -> np.ndarray:
     cph, sph, cth, sth, cps, sps = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
     return np.array([[cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth],
@@ -140,6 +159,7 @@ class _Regression:
     def __init__(self, residual: np.ndarray, noise: np.ndarray, templates: dict[str, np.ndarray]):
         valid = np.isfinite(residual)
         self.mask = valid
+        templates = {name: t for name, t in templates.items() if np.all(np.isfinite(t[valid]))}
         weights = 1.0 / noise
         self.y = (residual * weights)[valid]
         self.columns = {name: (t * weights)[valid] for name, t in templates.items()}
@@ -192,53 +212,66 @@ class _NonlinearFit:
         self.mask = np.isfinite(self.measured)
 
     def states(self, values: dict[str, float]) -> np.ndarray:
-        """Model states (n, 12) with the given effect values (start drifting with any current)."""
+        """Model states (n, 12) with the given effect values (start drifting with any current).
+
+        ``start.psi`` in ``values`` shifts the start heading (rad): it is always
+        refitted, because a heading estimated from the first second is biased when
+        the model is wrong from the start, and a wrong heading turns the whole path.
+        """
         c = self.comparison
         start = c.initial_state.copy()
+        start[5] += values.get(START_HEADING, 0.0)
         water = np.array([values.get("current.cx", 0.0), values.get("current.cy", 0.0), 0.0])
         start[6:9] += _rotation(*start[3:6]).T @ water
-        return self._simulate(c.run, c.vehicle, c.post_source, x0=start, p=self.model.parameters(values),
-                              model=self.model, method="rk4")
+        effects = {k: v for k, v in values.items() if k != START_HEADING}
+        try:
+            return self._simulate(c.run, c.vehicle, c.post_source, x0=start, p=self.model.parameters(effects),
+                                  model=self.model, method="rk4")
+        except OdinError:
+            # A trial step far out (the fit probes it) may diverge: that is a bad fit, not an error.
+            return np.full((len(c.time), 12), np.nan)
 
     def residual(self, values: dict[str, float]) -> np.ndarray:
-        c = self.comparison
-        start = c.initial_state.copy()
-        water = np.array([values.get("current.cx", 0.0), values.get("current.cy", 0.0), 0.0])
-        start[6:9] += _rotation(*start[3:6]).T @ water
-        states = self._simulate(c.run, c.vehicle, c.post_source, x0=start, p=self.model.parameters(values),
-                                model=self.model, method="rk4")
+        states = self.states(values)
         weighted = (self.measured - states[:, :6]) / self.noise
         parts = []
         for j in range(6):
             column = weighted[self.mask[:, j], j]
             if column.size:
-                parts.append(column - column.mean())
+                # Constant offsets are free (the start pose is estimated), except the
+                # heading's: that is the start heading, which turns the whole path.
+                parts.append(column if POSE_CHANNELS[j] == "psi" else column - column.mean())
         out = np.concatenate(parts) if parts else np.zeros(0)
-        return np.where(np.isfinite(out), out, 1e6)
+        return np.clip(np.where(np.isfinite(out), out, 1e6), -1e6, 1e6)
 
     def sse(self, values: dict[str, float]) -> float:
         r = self.residual(values)
         return float(r @ r)
 
     def refine(self, values: dict[str, float], names: list[str], iterations: int = 4):
-        """Gauss-Newton on ``names`` from ``values`` (finite-difference Jacobian)."""
+        """Gauss-Newton on ``names`` and the start heading from ``values`` (finite-difference Jacobian)."""
         values = dict(values)
+        names = list(names) + [START_HEADING]
         r = self.residual(values)
         sse = float(r @ r)
         for _ in range(iterations):
             columns = []
             for n in names:
-                h = 0.1 * (PROBES[n] - NEUTRAL[n])
+                h = 0.1 * (PROBES[n] - NEUTRAL[n]) if n in PROBES else 0.1 * PROBES_NUISANCE[n]
                 trial = dict(values)
-                trial[n] = values.get(n, NEUTRAL[n]) + h
+                trial[n] = values.get(n, NEUTRAL.get(n, 0.0)) + h
                 columns.append((self.residual(trial) - r) / h)
             jac = np.column_stack(columns)
             step = np.linalg.lstsq(jac, -r, rcond=None)[0]
+            # Trust region: no more than three probe sizes per step.
+            reach = np.array([3 * abs(PROBES[n] - NEUTRAL[n]) if n in PROBES else 3 * PROBES_NUISANCE[n]
+                              for n in names])
+            step = step * min(1.0, float(np.min(reach / np.maximum(np.abs(step), 1e-300))))
             improved = False
             for shrink in (1.0, 0.5, 0.25):
                 trial = dict(values)
                 for n, d in zip(names, step):
-                    trial[n] = values.get(n, NEUTRAL[n]) + shrink * d
+                    trial[n] = values.get(n, NEUTRAL.get(n, 0.0)) + shrink * d
                 r_trial = self.residual(trial)
                 sse_trial = float(r_trial @ r_trial)
                 if sse_trial < sse:
@@ -254,126 +287,120 @@ class _NonlinearFit:
 def check_signatures(comparison, model: OdinModel | None = None) -> list[Signature]:
     """Run every signature check on a :class:`~odin_ocp.compare.Comparison`.
 
+    Stepwise, one parameter at a time: each round linearises the model about
+    the effects found so far, screens every remaining parameter's template on
+    the residual, refits the best few on the full model together with those
+    already found (Gauss-Newton), and keeps the best if it passes the
+    thresholds. An effect fires when one of its parameters is kept.
+
     Returns
     -------
     list of Signature
         One per effect of SPEC section 6, fired or not, fired ones first in the
-        order they were selected.
+        order they were found.
     """
     model = model if model is not None else OdinModel(comparison.vehicle)
-    templates = signature_templates(comparison, model)
-    residual = comparison.residual("post")
-    noise = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
-    regression = _Regression(residual, noise, templates)
     nonlinear = _NonlinearFit(comparison, model)
-    sse_start, _ = regression.fit([])
+    noise = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
+    templates = signature_templates(comparison, model)
+    screen = _Regression(comparison.residual("post"), noise, templates)
+    # The start heading is refitted first (see _NonlinearFit.states): the baseline.
+    values, sse_start = nonlinear.refine({}, [])
     # What noise alone leaves: about one per weighted sample. Shares are of the excess.
-    floor = float(regression.n)
+    floor = float(screen.n)
     excess_start = max(sse_start - floor, 1e-12)
+    at_noise = sse_start - floor < max(MIN_CHI2, 0.1 * floor)
     selected: list[str] = []
-    values: dict[str, float] = {}
     sse_now = sse_start
-    fired: dict[str, tuple[list[str], float]] = {}
-    alone: dict[str, float] = {}      # share of the whole excess, first round (effect on its own)
-    remaining: dict[str, float] = {}  # share of what is left, last round
-    while True:
-        screened = []
-        remaining = {}
+    gains: dict[str, float] = {}      # parameter -> reduction it brought when kept
+    alone: dict[str, float] = {}      # effect -> share of the whole excess on its own (first round)
+    remaining: dict[str, float] = {}  # effect -> share of what is left (last round)
+    while not at_noise:
+        if values:
+            # Linearise about the effects found: their marks can be far from linear.
+            base, local = _templates_at(comparison, nonlinear, values)
+            screen = _Regression(comparison.measured - base[:, :6], noise, local)
+        screen_sse = screen.fit([])[0]
         excess_now = max(sse_now - floor, 1e-12)
-        for effect in EFFECT_ORDER:
-            if effect in fired:
+        linear = []
+        for name in screen.names:
+            if name in selected:
                 continue
-            names, sse = _grow_effect(regression, selected, effect, sse_now)
-            if not names:
-                continue
-            gain = max(regression.fit(selected)[0] - sse, 0.0)
-            remaining[effect] = min(gain / excess_now, 1.0)
-            if not selected:
-                alone[effect] = min(gain / excess_start, 1.0)
-            screened.append((gain - MIN_CHI2 * len(names), effect, names))
+            sse, coef = screen.fit([name])
+            linear.append((screen_sse - sse, name, float(coef[0])))
+        linear.sort(reverse=True)
+        remaining = {}
         best = None
-        # The linear screen ranks; the best few are then fitted on the full model,
-        # since large effects (a heading drift of tens of degrees) are far from linear.
-        for _, effect, names in sorted(screened, reverse=True)[:3]:
-            _, coef = regression.fit(selected + names)
+        # The best few of the linear screen are fitted on the full model, with the
+        # parameters already kept, since large effects are far from linear.
+        for linear_gain, name, coef in linear[:4]:
+            effect = _effect_of(name)
             start = dict(values)
-            start.update({n: _size(n, c) for n, c in zip(names, coef[len(selected):])})
             low, high = PLAUSIBLE[effect]
-            for n in names:
-                start[n] = float(np.clip(start[n], low, high))
-            fitted, sse = nonlinear.refine(start, selected + names)
-            if not all(low <= fitted[n] <= high for n in names):
-                continue
+            start[name] = float(np.clip(values.get(name, NEUTRAL[name]) + coef * (PROBES[name] - NEUTRAL[name]),
+                                        low, high))
+            fitted, sse = nonlinear.refine(start, selected + [name])
             gain = sse_now - sse
-            remaining[effect] = max(remaining.get(effect, 0.0), min(max(gain, 0.0) / excess_now, 1.0))
+            if not (low <= fitted[name] <= high) or abs(fitted[name] - NEUTRAL[name]) < NEGLIGIBLE[effect]:
+                continue
+            if best is None or gain > best[1]:
+                best = (name, gain, sse, fitted)
+        for linear_gain, name, _ in linear:
+            effect = _effect_of(name)
+            share = min(max(linear_gain, 0.0) / excess_now, 1.0)
+            remaining[effect] = max(remaining.get(effect, 0.0), share)
             if not selected:
-                alone[effect] = max(alone.get(effect, 0.0), min(max(gain, 0.0) / excess_start, 1.0))
-            # Parsimony: an effect with more parameters must pay for each one.
-            score = gain - MIN_CHI2 * len(names)
-            if best is None or score > best[4]:
-                best = (effect, names, gain, sse, score, fitted)
+                alone[effect] = max(alone.get(effect, 0.0), min(max(linear_gain, 0.0) / excess_start, 1.0))
         if best is None:
             break
-        effect, names, gain, sse, _, fitted = best
-        if gain < max(MIN_CHI2 * len(names), MIN_SHARE * max(sse_now - floor, 0.0),
-                      MIN_TOTAL_SHARE * excess_start):
+        name, gain, sse, fitted = best
+        if gain < max(MIN_CHI2, MIN_SHARE * max(sse_now - floor, 0.0)):
             break
-        selected += names
+        selected.append(name)
         values = fitted
-        fired[effect] = (names, min(gain / excess_start, 1.0))
+        gains[name] = gain
         sse_now = sse
 
+    # Effects in the order their first parameter was kept; parameters refitted
+    # together may end up negligible, and are then not reported.
+    fired: dict[str, list[str]] = {}
+    for name in selected:
+        effect = _effect_of(name)
+        if abs(values[name] - NEUTRAL[name]) >= NEGLIGIBLE[effect]:
+            fired.setdefault(effect, []).append(name)
     checks = []
-    for effect, (names, share) in fired.items():
+    for effect, names in fired.items():
+        share = min(sum(gains[n] for n in names if n in gains) / excess_start, 1.0)
         params = {n.split(".", 1)[1]: float(values[n]) for n in names}
         # The evidence is read off the partial residual: the model with every other
         # effect found, so that one effect's mark is not blurred by another's.
-        others = {k: v for k, v in values.items() if k not in names}
+        others = {k: v for k, v in values.items() if _effect_of(k) != effect}
         partial_model = nonlinear.states(others) if others else comparison.post
         evidence = _evidence(effect, names, values, share, comparison, templates, partial_model)
         checks.append(Signature(effect, True, evidence, params, float(share)))
-    at_noise = sse_start - floor < max(MIN_CHI2, 0.1 * floor)
+    left_at_noise = sse_now - floor < max(MIN_CHI2, 0.1 * floor)
     for effect in EFFECT_ORDER:
         if effect in fired:
             continue
-        if effect not in alone:
+        names = ", ".join(fired)
+        verb = "explains" if len(fired) == 1 else "explain"
+        pronoun = "it" if len(fired) == 1 else "them"
+        if effect not in alone and not at_noise:
             words = "quiet: this run gives it nothing to act on (e.g. the thrusters it concerns are never used)"
         elif at_noise:
-            words = (f"quiet: the residual is at noise level (its signature would explain "
-                     f"{100 * alone[effect]:.0f} % of the little there is)")
-        elif fired and sse_now - floor < max(MIN_CHI2, 0.1 * floor):
+            words = "quiet: the residual is at noise level"
+        elif fired and left_at_noise:
             words = (f"quiet: alone it would explain {100 * alone[effect]:.0f} % of the residual beyond noise, "
-                     f"but {', '.join(fired)} explain{'s' if len(fired) == 1 else ''} it better or with fewer "
-                     f"parameters, and with {'it' if len(fired) == 1 else 'them'} in the model what is left "
-                     f"is at noise level")
+                     f"but {names} {verb} it better; with {pronoun} in the model what is left is at noise level")
         elif fired:
             words = (f"quiet: alone it would explain {100 * alone[effect]:.0f} % of the residual beyond noise, "
-                     f"but {', '.join(fired)} explain{'s' if len(fired) == 1 else ''} it better or with fewer "
-                     f"parameters; with {'it' if len(fired) == 1 else 'them'} in the model it adds "
+                     f"but {names} {verb} it better; with {pronoun} in the model it adds "
                      f"{100 * remaining.get(effect, 0.0):.0f} % of what is left (fires at {100 * MIN_SHARE:.0f} %)")
         else:
             words = (f"quiet: its signature explains {100 * alone[effect]:.0f} % of the residual beyond noise "
                      f"(fires at {100 * MIN_SHARE:.0f} % and well above noise)")
         checks.append(Signature(effect, False, words, {}, float(alone.get(effect, 0.0))))
     return checks
-
-
-def _grow_effect(regression: _Regression, selected: list[str], effect: str, sse_now: float):
-    """Best parameters of one effect, added greedily while each one pays off."""
-    candidates = [n for n in regression.columns if _effect_of(n) == effect]
-    names: list[str] = []
-    sse_best = sse_now
-    while candidates:
-        trial = [(regression.fit(selected + names + [c])[0], c) for c in candidates]
-        sse, choice = min(trial)
-        if names and sse_best - sse < max(MIN_CHI2, 0.05 * sse_best):
-            break
-        names.append(choice)
-        candidates.remove(choice)
-        sse_best = sse
-        if effect in ("thruster_lag", "buoyancy", "yaw_moment"):
-            break
-    return names, sse_best
 
 
 def _size(name: str, coefficient: float) -> float:
