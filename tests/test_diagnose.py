@@ -105,6 +105,23 @@ def test_drag_and_current_are_both_selected():
     assert model_position_error(diagnosis.final, run, truth) * 5 <= model_position_error(diagnosis.baseline, run, truth)
 
 
+def test_feedback_run_is_diagnosed_from_the_applied_thrusts():
+    # The depth loop hides extra buoyancy from the depth channel: the commanded
+    # thrusts carry the correction, and the diagnosis reads them.
+    run, _ = synthesize(RECTANGLE, effects={"buoyancy": {"delta": 2.0}}, seed=29, feedback=("yaw", "depth"))
+    diagnosis = diagnose([run])
+    assert diagnosis.selected == ["buoyancy"]
+    assert diagnosis.final.params["buoyancy"]["delta"] == pytest.approx(2.0, abs=0.5)
+
+
+def test_run_with_only_the_planned_wrench():
+    run, _ = synthesize(RECTANGLE, effects={"current": {"cx": 0.02}}, seed=30)
+    run.thrusts = None  # only the plan: thrusts by minimum-norm allocation of the wrench
+    diagnosis = diagnose([run], effects=["current", "drag"])
+    assert diagnosis.selected == ["current"]
+    assert diagnosis.final.params["current"]["cx"] == pytest.approx(0.02, abs=0.005)
+
+
 def test_two_runs_check_on_held_out_run():
     effects = {"current": {"cx": 0.03, "cy": -0.01}}
     first, _ = synthesize(RECTANGLE, effects=effects, seed=23, name="rectangle_run")

@@ -373,8 +373,12 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
     try:
         thrusts = np.asarray(run.applied_thrusts(vehicle), float)
     except ValueError:
-        thrusts = np.asarray(run.schedule(vehicle, source="wrench").thrusts(vehicle), float)
-        thrusts = run.schedule(vehicle, source="wrench").command_at(vehicle, time)
+        if run.wrench is None:
+            raise IdentifiabilityError(f"run '{run.name}': no input (thrusts, volts or wrench) to simulate") from None
+        # Only the plan is known: the minimum-norm thrusts of the planned wrench.
+        from .thrusters import wrench_to_thrusts
+
+        thrusts = np.asarray(wrench_to_thrusts(vehicle, run.wrench), float)
     sigma_of = dict(SENSOR_NOISE)
     sigma_of.update(noise or {})
 
