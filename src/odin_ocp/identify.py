@@ -177,6 +177,8 @@ def single_threaded_blas():
 #: Forward-sensitivity directions one compiled call propagates; fits needing more
 #: make several calls.
 BLOCK = 8
+#: Narrower compiled variants, used when a fit needs fewer directions.
+BLOCK_SIZES = (4, BLOCK)
 
 
 def _rk4_lagged(model: OdinModel, z, command, h, p):
@@ -208,23 +210,23 @@ def _plain_step(model: OdinModel) -> ca.Function:
 
 
 @lru_cache(maxsize=8)
-def _sensitivity_step(model: OdinModel) -> ca.Function:
-    """One step with :data:`BLOCK` forward sensitivities.
+def _sensitivity_step(model: OdinModel, block: int = BLOCK) -> ca.Function:
+    """One step with ``block`` forward sensitivities.
 
     ``step(a[20 + 20 B], command[8], h, p, pdir[np x B]) -> a_next``: ``a`` stacks the
     state, the delivered thrust and the sensitivity matrix ``d(state, delivered)/d theta``
     (20 x B, column-major) along the parameter directions ``pdir``.
     """
     z = ca.SX.sym("z", _N_AUG)
-    sens = ca.SX.sym("S", _N_AUG, BLOCK)
+    sens = ca.SX.sym("S", _N_AUG, block)
     command = ca.SX.sym("command", N_THRUSTERS)
     h = ca.SX.sym("h")
     p = ca.SX.sym("p", model.n_params)
-    pdir = ca.SX.sym("pdir", model.n_params, BLOCK)
+    pdir = ca.SX.sym("pdir", model.n_params, block)
     z_next = _rk4_lagged(model, z, command, h, p)
     sens_next = ca.jtimes(z_next, ca.vertcat(z, p), ca.vertcat(sens, pdir))
     a = ca.vertcat(z, ca.vec(sens))
-    return ca.Function("odin_sens_step", [a, command, h, p, pdir], [ca.vertcat(z_next, ca.vec(sens_next))],
+    return ca.Function(f"odin_sens{block}_step", [a, command, h, p, pdir], [ca.vertcat(z_next, ca.vec(sens_next))],
                        ["a", "command", "h", "p", "pdir"], ["a_next"])
 
 
@@ -276,7 +278,7 @@ def _compiled(function: ca.Function) -> ca.Function:
 
 
 @lru_cache(maxsize=8)
-def _initial_function(model: OdinModel) -> ca.Function:
+def _initial_function(model: OdinModel, block: int = BLOCK) -> ca.Function:
     """``init(pose0[6], command0[8], p, pdir[np x B], qdir[6 x B]) -> a0``.
 
     A run starts at rest in the water (the vehicle was holding station, so it drifts
@@ -289,8 +291,8 @@ def _initial_function(model: OdinModel) -> ca.Function:
     pose = ca.SX.sym("pose0", 6)
     command = ca.SX.sym("command0", N_THRUSTERS)
     p = ca.SX.sym("p", model.n_params)
-    pdir = ca.SX.sym("pdir", model.n_params, BLOCK)
-    qdir = ca.SX.sym("qdir", 6, BLOCK)
+    pdir = ca.SX.sym("pdir", model.n_params, block)
+    qdir = ca.SX.sym("qdir", 6, block)
     current = ca.vertcat(*[p[INDEX[f"current.c{a}"]] for a in "xyz"])
     nu0 = rotation_matrix(pose[3], pose[4], pose[5]).T @ current
     z0 = ca.vertcat(pose, nu0, ca.SX.zeros(3), command)
@@ -419,9 +421,9 @@ CHUNK = 64
 class _ChunkRunner:
     """A compiled ``CHUNK``-step function evaluated in place on numpy buffers."""
 
-    def __init__(self, model: OdinModel, with_sensitivities: bool):
-        step = _sensitivity_step(model) if with_sensitivities else _plain_step(model)
-        name = "odin_chunk_sens" if with_sensitivities else "odin_chunk_plain"
+    def __init__(self, model: OdinModel, with_sensitivities: bool, block: int = BLOCK):
+        step = _sensitivity_step(model, block) if with_sensitivities else _plain_step(model)
+        name = f"odin_chunk_sens{block}" if with_sensitivities else "odin_chunk_plain"
         accumulated = step.mapaccum(f"{name}_loop", CHUNK)
         # Parameters enter once, not repeated per step (the MX call broadcasts them).
         inputs = [ca.MX.sym(step.name_in(i), step.size1_in(i), step.size2_in(i) * (CHUNK if i in (1, 2) else 1))
@@ -448,14 +450,14 @@ class _ChunkRunner:
 
 
 @lru_cache(maxsize=8)
-def _runner(model: OdinModel, with_sensitivities: bool) -> _ChunkRunner:
-    return _ChunkRunner(model, with_sensitivities)
+def _runner(model: OdinModel, with_sensitivities: bool, block: int = BLOCK) -> _ChunkRunner:
+    return _ChunkRunner(model, with_sensitivities, block)
 
 
 def _march(model: OdinModel, prepared: "PreparedRun", a0: np.ndarray, p: np.ndarray,
            pdir: np.ndarray | None) -> np.ndarray:
     """States (augmented) at every integration-grid point, (m + 1, n_a)."""
-    runner = _runner(model, pdir is not None)
+    runner = _runner(model, pdir is not None, pdir.shape[0] if pdir is not None else BLOCK)
     commands, steps = prepared.chunked()
     n_chunks = len(steps)
     out = np.empty((n_chunks * CHUNK + 1, len(a0)))
@@ -484,25 +486,29 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
     sens : numpy.ndarray, (n_samples, 6, len(directions))
         d pose / d direction.
     """
-    init = _initial_function(model)
-    zeros_p, zeros_q = np.zeros((model.n_params, BLOCK)), np.zeros((6, BLOCK))
     if not directions:
+        init = _initial_function(model, BLOCK)
+        zeros_p, zeros_q = np.zeros((model.n_params, BLOCK)), np.zeros((6, BLOCK))
         z0 = init(pose0, prepared.first_command, p, zeros_p, zeros_q)[0].full().ravel()
         out = _march(model, prepared, z0, p, None)[prepared.sample_step, :6]
         return out, np.zeros((len(out), 6, 0))
     poses = None
     sens = np.empty((len(prepared.sample_step), 6, len(directions)))
-    for first in range(0, len(directions), BLOCK):
-        block = directions[first:first + BLOCK]
-        pdir, qdir = zeros_p.copy(), zeros_q.copy()
+    first = 0
+    while first < len(directions):
+        remaining = len(directions) - first
+        width = next(b for b in BLOCK_SIZES if b >= min(remaining, BLOCK))
+        block = directions[first:first + width]
+        pdir, qdir = np.zeros((model.n_params, width)), np.zeros((6, width))
         for j, (kind, index) in enumerate(block):
             (pdir if kind == "p" else qdir)[index, j] = 1.0
-        a0 = init(pose0, prepared.first_command, p, pdir, qdir)[1].full().ravel()
+        a0 = _initial_function(model, width)(pose0, prepared.first_command, p, pdir, qdir)[1].full().ravel()
         # CasADi matrices are column-major: pdir (np x B) is the C-order (B, np) array.
         out = _march(model, prepared, a0, p, np.ascontiguousarray(pdir.T))[prepared.sample_step]
         poses = out[:, :6]
-        block_sens = out[:, _N_AUG:].reshape(len(out), BLOCK, _N_AUG)[:, :len(block), :6]
+        block_sens = out[:, _N_AUG:].reshape(len(out), width, _N_AUG)[:, :len(block), :6]
         sens[:, :, first:first + len(block)] = np.transpose(block_sens, (0, 2, 1))
+        first += len(block)
     return poses, sens
 
 
