@@ -108,3 +108,19 @@ def test_dask_process_cluster_gives_same_numbers(serial):
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as client:
         result = run_sweep(PROBLEM, AXES, VALUES, client=client, chunk=2, progress=False)
     _same(serial, result)
+
+
+def test_two_parameter_map_command(tmp_path, capsys):
+    """A 2 x 2 grid of the two surge coefficients: the CSV, the summary and the map."""
+    import json
+
+    assert main(["sensitivity", str(PROBLEM), "--sweep", "drag.linear.surge=30:40",
+                 "--sweep", "drag.quadratic.surge=30:40", "--grid", "2", "--workers", "1",
+                 "--no-progress", "--out", str(tmp_path / "map")]) == 0
+    summary = json.loads((tmp_path / "map" / "sweep.json").read_text())
+    assert summary["samples"] == 4 and summary["solved"] == 4
+    low, high = summary["final_time_range"]
+    # Both coefficients at their lowest give the fastest optimum, both highest the slowest.
+    assert low < 17.96 < high
+    assert (tmp_path / "map" / "sweep.png").stat().st_size > 5000
+    assert "4 samples of drag.linear.surge, drag.quadratic.surge" in capsys.readouterr().out
