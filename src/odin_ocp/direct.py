@@ -29,7 +29,6 @@ API (stable; used by the sensitivity studies)::
 
 from __future__ import annotations
 
-import math
 import time as _time
 from dataclasses import dataclass, field
 from typing import Any
@@ -38,14 +37,14 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import linprog
 
-from .dynamics import ANGLE_STATES, N_STATES, OdinModel, rk4_step
+from .dynamics import N_STATES, OdinModel, rk4_step
 from .errors import SolverError
 from .initial_guess import axis_inertia, bang_bang_1dof
 from .parameters import DOFS, GRAVITY, INDEX
 from .problem import DOF_STATES, Problem, hold_wrench_nominal
 from .schedule import Schedule
 from .simulate import Trajectory, simulate
-from .thrusters import allocation_pseudoinverse, thrusts_to_wrench, wrench_to_thrusts
+from .thrusters import allocation_pseudoinverse, wrench_to_thrusts
 from .vehicle import N_THRUSTERS
 
 #: Ipopt return statuses that count as converged.
@@ -562,7 +561,7 @@ class DirectTranscription:
             v = ca.SX.sym("v", self.n_controls)
             p = ca.SX.sym("p", self.model.n_params)
             th, wr = self._control_to_thrust(v, p)
-            object.__setattr__(self, "_ctrl_fn", ca.Function("controls", [v, p], [th, wr]))
+            self._ctrl_fn = ca.Function("controls", [v, p], [th, wr])
         return self._ctrl_fn
 
     def check(self, result: DirectResult) -> DirectResult:
@@ -615,5 +614,5 @@ def bound_violation(problem: Problem, states: np.ndarray, controls: np.ndarray) 
             "controls": float(max(0.0, excess.max()))}
 
 
-__all__ = ["DirectTranscription", "DirectResult", "final_error", "bound_violation", "hold_wrench",
-           "CONVERGED", "ANGLE_STATES", "math"]
+__all__ = ["DirectTranscription", "DirectResult", "final_error", "bound_violation", "within_tolerance",
+           "hold_wrench", "CONVERGED"]

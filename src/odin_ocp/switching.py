@@ -58,6 +58,10 @@ class Structure:
     level_guess : list of float
         Initial scaled level of each free level.
     min_dwell : float
+    fixed : list of numpy.ndarray or None
+        Per arc, fixed scaled controls (one of the direct controls of the arc) instead of
+        bounds and levels. Used for pure motions with thrusters, where every direct control
+        holds the other degrees of freedom exactly.
     """
 
     boundaries: list
@@ -65,6 +69,7 @@ class Structure:
     level_index: list
     level_guess: list
     min_dwell: float
+    fixed: list | None = None
 
     @property
     def n_arcs(self) -> int:
@@ -198,10 +203,13 @@ def read_structure(scaled: np.ndarray, zero: np.ndarray, interval: float, min_dw
     """The arc structure of scaled direct controls (N, n_channels); see the module docstring."""
     n, n_ch = scaled.shape
     labels = classify(scaled, zero)
-    if all_free:
-        labels[:] = "I"
     min_len = max(1, int(math.ceil(min_dwell / interval - 1e-9)))
     channel_runs = [_merge_short(_runs(labels[:, i]), min_len) for i in range(n_ch)]
+    if all_free:
+        # Same arcs, but every run at a free level (bounded by the channel's limits).
+        for runs in channel_runs:
+            for r in runs:
+                r[0] = "I"
     cuts = sorted({r[1] for runs in channel_runs for r in runs} | {n})
     classes, level_index, level_guess = [], [], []
     run_level = {}
@@ -222,6 +230,23 @@ def read_structure(scaled: np.ndarray, zero: np.ndarray, interval: float, min_dw
         classes.append(row_c)
         level_index.append(row_l)
     return Structure(cuts, classes, level_index, level_guess, min_dwell)
+
+
+def mean_structure(scaled: np.ndarray, zero: np.ndarray, interval: float, min_dwell: float) -> Structure:
+    """Arcs read as in :func:`read_structure`, each with its most typical direct control fixed on it."""
+    structure = read_structure(scaled, zero, interval, min_dwell)
+    b = structure.boundaries
+    fixed = []
+    for a in range(structure.n_arcs):
+        block = scaled[b[a]:b[a + 1]]
+        # The direct control most typical of the arc (closest to its median): it holds the
+        # other degrees of freedom exactly, and a bang arc keeps its bound (a mean would
+        # be pulled off it by the interval that holds the switch).
+        typical = np.argmin(np.linalg.norm(block - np.median(block, axis=0), axis=1))
+        fixed.append(block[typical])
+    structure.fixed = fixed
+    structure.level_guess = []
+    return structure
 
 
 # ------------------------------------------------------------- optimising
@@ -268,9 +293,10 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
     psx = ca.SX.sym("p", direct.model.n_params)
     residual = direct.held_wrench_residual(vsym, psx)
     residual_fn = ca.Function("held", [vsym, psx], [residual]) if residual.numel() else None
+    seen_controls: set = set()
     for a in range(n_arcs):
         v = []
-        for i, cls in enumerate(structure.classes[a]):
+        for i, cls in enumerate(structure.classes[a] if structure.fixed is None else ()):
             if cls == "U":
                 v.append(1.0)
             elif cls == "L":
@@ -279,12 +305,16 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
                 v.append(float(zero[i]))
             else:
                 v.append(levels[structure.level_index[a][i]])
-        v = ca.vertcat(*v)
+        v = ca.vertcat(*v) if structure.fixed is None else ca.DM(structure.fixed[a])
         arc_controls.append(v)
         nodes = xs[a] + [xs[a + 1][0]]
         for s_ in range(segments[a]):
             gaps.append(nodes[s_ + 1] - segment_fn(nodes[s_], v, durations[a] / segments[a], psym))
-        if residual_fn is not None:
+        # Identical arc controls (a level shared over arcs) would repeat the held-wrench
+        # equalities: keep one copy, or Ipopt sees a rank-deficient Jacobian.
+        key = (tuple(structure.classes[a]), tuple(structure.level_index[a]))
+        if residual_fn is not None and key not in seen_controls and structure.fixed is None:
+            seen_controls.add(key)
             extra.append(residual_fn(v, psym))
     w = ca.vertcat(*[x for arc in xs for x in arc], durations, levels)
     lo_state, hi_state = direct._state_bounds()
@@ -414,13 +444,15 @@ def switching_schedule(direct: DirectTranscription, result: DirectResult,
     p = result.p if p is None else np.asarray(p, float)
     scaled = direct.scaled(result.controls)
     zero = _zero_scaled(direct)
-    all_free = bool(prob.pure and prob.controls.type == "thrusters")
+    means = bool(prob.pure and prob.controls.type == "thrusters")
+    reader = (lambda dw, free=False: mean_structure(scaled, zero, result.interval, dw)) if means else \
+        (lambda dw, free=False: read_structure(scaled, zero, result.interval, dw, free))
     dwell = max(options.min_dwell, 1e-9)
     attempts = []
     candidates = []
     # Grow the dwell until the structure is within the caps.
     for _ in range(12):
-        structure = read_structure(scaled, zero, result.interval, dwell, all_free)
+        structure = reader(dwell)
         arcs_ok = structure.n_arcs <= options.max_arcs
         if arcs_ok:
             candidates.append(structure)
@@ -428,8 +460,7 @@ def switching_schedule(direct: DirectTranscription, result: DirectResult,
         dwell *= 1.5
     else:
         candidates.append(structure)
-    richer = [read_structure(scaled, zero, result.interval, dwell / 2, all_free),
-              read_structure(scaled, zero, result.interval, dwell, True)]
+    richer = [reader(dwell / 2), reader(dwell, True)]
     last_error = None
     for structure in candidates + richer:
         for _ in range(6):
@@ -444,7 +475,7 @@ def switching_schedule(direct: DirectTranscription, result: DirectResult,
                 return _verify(direct, result, schedule, info, structure, p, switchings, attempts)
             attempts.append({"min_dwell": structure.min_dwell, "arcs": structure.n_arcs,
                              "switchings": switchings})
-            structure = read_structure(scaled, zero, result.interval, structure.min_dwell * 1.5, all_free)
+            structure = reader(structure.min_dwell * 1.5)
         else:
             return _verify(direct, result, schedule, info, structure, p, switchings, attempts)
     raise SolverError(f"problem '{prob.name}': no switching structure reaches the target "

@@ -57,8 +57,7 @@ def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=
 
     series = []
     if direct_result is not None:
-        series.append(Series("direct (nodes)", direct_result.time, direct_result.states, style="o",
-                             marker="o"))
+        series.append(Series("direct (nodes)", direct_result.time, direct_result.states, style="."))
         if direct_result.resim is not None:
             series.append(Series("direct, CVODES re-simulation", direct_result.resim.time,
                                  direct_result.resim.states, style=":"))
