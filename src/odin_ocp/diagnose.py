@@ -309,6 +309,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
 
     not_identifiable: dict[str, str] = {}
     first_round: list[Candidate] = []
+    problem.prime(candidates, warm=baseline)
     for effect in candidates:
         tick(effect)
         try:
@@ -339,6 +340,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         if not remaining:
             break
         next_round = []
+        problem.prime(remaining, warm=best.fit)
         for effect in remaining:
             tick(f"{' + '.join(selected)} + {effect}")
             try:

@@ -621,6 +621,7 @@ class Problem:
         self.evaluations = 0
         self.plain_evaluations = 0
         self._memo: dict = {}
+        self._primed: dict = {}
 
     @property
     def n_residuals(self) -> int:
@@ -668,12 +669,13 @@ class Problem:
         # fitted: a point already evaluated (the identifiability screen, the end of
         # a fit) is reused instead of simulated again.
         key = p.tobytes() + b"".join(x.tobytes() for x in pose0)
-        memo = self._memo
-        if memo.get("key") == key and (not jacobian or all(n in memo["columns"] for n in effect_names)):
-            jac = None
-            if jacobian:
-                jac = np.column_stack([memo["columns"][n] for n in effect_names] + [memo["nuisance"]])
-            return memo["res"], jac, memo["poses"]
+        for memo in (self._memo, self._primed):
+            if memo.get("key") == key and (not jacobian or all(n in memo["columns"] for n in effect_names)):
+                jac = None
+                if jacobian:
+                    jac = np.column_stack([memo["columns"][n] for n in effect_names] + [memo["nuisance"]])
+                self._memo = memo
+                return memo["res"], jac, memo["poses"]
         residuals, blocks, poses = [], [], []
         for r, pr in enumerate(self.prepared):
             directions: list[tuple[str, int]] = []
@@ -708,6 +710,22 @@ class Problem:
             self._memo = {"key": key, "res": res, "poses": poses, "nuisance": jac[:, n_eff:],
                           "columns": {n: jac[:, j] for j, n in enumerate(effect_names)}}
         return res, jac, poses
+
+    def prime(self, effects: Sequence[str], warm: "Fit | None" = None) -> None:
+        """Evaluate, once, the Jacobian of every parameter of ``effects`` at ``warm``.
+
+        Candidate fits that start from ``warm`` (the reference model, new effects at
+        neutral) then screen identifiability and take their first step without a
+        simulation of their own.
+        """
+        names = list(warm.values()) if warm is not None else []
+        for effect in check_effects(effects):
+            # Parameters started away from neutral (the lag) move the point: not primed.
+            names += [f"{effect}.{p}" for p in FIT_PARAMETERS[effect]
+                      if f"{effect}.{p}" not in names and f"{effect}.{p}" not in START]
+        with single_threaded_blas():
+            self.evaluate(names, self.start(names, warm=warm))
+        self._primed = self._memo
 
     def start(self, effect_names: Sequence[str], base: Mapping[str, float] | None = None,
               warm: "Fit | None" = None) -> np.ndarray:
