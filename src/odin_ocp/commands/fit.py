@@ -53,5 +53,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"  = {describe_effect(effect, fit.params[effect], fit.stderr[effect])}")
     print(f"position RMSE {nominal.position_rmse:.3f} m -> {fit.position_rmse:.3f} m "
           f"(BIC {nominal.bic:.1f} -> {fit.bic:.1f})")
+    if fit.bic > nominal.bic - 10:
+        print(f"odin-ocp fit: warning: the runs do not support {', '.join(effects)} "
+              f"(BIC {nominal.bic:.1f} -> {fit.bic:.1f}; a significant effect lowers it by 10 or more)",
+              file=sys.stderr)
     print(f"wrote {args.out}")
     return 0
