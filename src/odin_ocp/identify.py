@@ -199,7 +199,27 @@ def _rk4_lagged(model: OdinModel, z, command, h, p):
     return ca.vertcat(x_next, d_next)
 
 
-@lru_cache(maxsize=8)
+def _model_cached(builder):
+    """Cache a builder by the model's geometry (its allocation matrix), not the object.
+
+    Every :class:`~odin_ocp.dynamics.OdinModel` of the same vehicle geometry has
+    the same equations (parameters are inputs), so a new model for a new fit
+    reuses the functions and the compiled code already loaded.
+    """
+    cache: dict = {}
+
+    def cached(model: OdinModel, *args):
+        key = (np.asarray(model.allocation, float).tobytes(), model.n_params, args)
+        if key not in cache:
+            cache[key] = builder(model, *args)
+        return cache[key]
+
+    cached.__doc__ = builder.__doc__
+    cached.__name__ = builder.__name__
+    return cached
+
+
+@_model_cached
 def _plain_step(model: OdinModel) -> ca.Function:
     """``step(z[20], command[8], h, p) -> z_next``: state and delivered thrust."""
     z = ca.SX.sym("z", _N_AUG)
@@ -209,7 +229,7 @@ def _plain_step(model: OdinModel) -> ca.Function:
     return ca.Function("odin_plain_step", [z, command, h, p], [_rk4_lagged(model, z, command, h, p)])
 
 
-@lru_cache(maxsize=8)
+@_model_cached
 def _sensitivity_step(model: OdinModel, block: int = BLOCK) -> ca.Function:
     """One step with ``block`` forward sensitivities.
 
@@ -277,7 +297,7 @@ def _compiled(function: ca.Function) -> ca.Function:
         return function
 
 
-@lru_cache(maxsize=8)
+@_model_cached
 def _initial_function(model: OdinModel, block: int = BLOCK) -> ca.Function:
     """``init(pose0[6], command0[8], p, pdir[np x B], qdir[6 x B]) -> a0``.
 
@@ -449,7 +469,7 @@ class _ChunkRunner:
         self.trigger()
 
 
-@lru_cache(maxsize=8)
+@_model_cached
 def _runner(model: OdinModel, with_sensitivities: bool, block: int = BLOCK) -> _ChunkRunner:
     return _ChunkRunner(model, with_sensitivities, block)
 
