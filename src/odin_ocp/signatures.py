@@ -248,7 +248,7 @@ class _NonlinearFit:
         r = self.residual(values)
         return float(r @ r)
 
-    def refine(self, values: dict[str, float], names: list[str], iterations: int = 4):
+    def refine(self, values: dict[str, float], names: list[str], iterations: int = 10):
         """Gauss-Newton on ``names`` and the start heading from ``values`` (finite-difference Jacobian)."""
         values = dict(values)
         names = list(names) + [START_HEADING]
@@ -279,7 +279,7 @@ class _NonlinearFit:
                     relative = (sse - sse_trial) / max(sse, 1e-12)
                     sse = sse_trial
                     break
-            if not improved or relative < 1e-4:
+            if not improved or relative < 1e-6:
                 break
         return values, sse
 
@@ -336,6 +336,8 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
         for linear_gain, name, coef in linear[:4]:
             effect = _effect_of(name)
             start = dict(values)
+            if not selected:
+                start[START_HEADING] = 0.0  # the baseline's heading fit is no start for an effect
             low, high = PLAUSIBLE[effect]
             start[name] = float(np.clip(values.get(name, NEUTRAL[name]) + coef * (PROBES[name] - NEUTRAL[name]),
                                         low, high))
