@@ -2,7 +2,8 @@
 
 A synthetic pool run of the seed's ad hoc rectangle (66 s, sensor noise on) with a
 hidden current and drag is diagnosed with all six candidate effects fitted on
-their own and then the stepwise selection. Its wall time is compared with one
+their own and then the stepwise selection (default: the significant candidates
+refitted on top of each added effect; also timed: the exhaustive variant). Its wall time is compared with one
 accurate simulation of the same run (``simulate(..., method="cvodes")``, rtol =
 atol = 1e-10). Target (issue 6): the diagnosis costs no more than 40 simulations.
 
@@ -58,6 +59,11 @@ def main() -> int:
         diagnosis = diagnose([run], vehicle)
         diag_times.append(time.perf_counter() - t0)
 
+    exhaustive_times = []
+    for _ in range(max(args.repeat, 1)):
+        t0 = time.perf_counter()
+        exhaustive = diagnose([run], vehicle, exhaustive=True)
+        exhaustive_times.append(time.perf_counter() - t0)
     one_sim = float(np.min(sim_times))
     one_diag = float(np.min(diag_times))
     ratio = one_diag / one_sim
@@ -70,6 +76,10 @@ def main() -> int:
     print(f"one accurate simulation (CVODES): {one_sim * 1e3:.1f} ms (best of {len(sim_times)})")
     print(f"full diagnosis: {one_diag:.2f} s (best of {len(diag_times)})")
     print(f"ratio: {ratio:.1f} simulations (target <= {TARGET:g}): {'MET' if ratio <= TARGET else 'NOT MET'}")
+    fits_exhaustive = 1 + sum(len(r) for r in exhaustive.rounds)
+    print(f"exhaustive stepwise (every remaining candidate refitted each round, {fits_exhaustive} fits, "
+          f"selected {', '.join(exhaustive.selected)}): {np.min(exhaustive_times):.2f} s, "
+          f"ratio {np.min(exhaustive_times) / one_sim:.1f}")
     return 0
 
 

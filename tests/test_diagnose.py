@@ -94,10 +94,12 @@ def test_nominal_run_selects_nothing():
     assert diagnosis.final.position_rmse < 0.05
 
 
-def test_drag_and_current_are_both_selected():
+@pytest.mark.parametrize("exhaustive", [False, True], ids=["significant-refit", "exhaustive-refit"])
+def test_drag_and_current_are_both_selected(exhaustive):
     effects = {"drag": {"surge": 1.35, "sway": 1.35}, "current": {"cx": -0.025, "cy": 0.015}}
     run, truth = synthesize(RECTANGLE, effects=effects, seed=22)
-    diagnosis = diagnose([run])
+    diagnosis = diagnose([run], exhaustive=exhaustive)
+    assert len(diagnosis.rounds) == 3
     assert sorted(diagnosis.selected) == ["current", "drag"]
     check_recovered(diagnosis, effects)
     verdict = diagnosis.verdict()

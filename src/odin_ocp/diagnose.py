@@ -2,10 +2,11 @@
 
 :func:`diagnose` fits every candidate effect of SPEC section 6 on its own to the
 given runs (:mod:`odin_ocp.identify`), ranks them by BIC, then selects effects
-stepwise: the best significant candidate is added, the others are refitted on top
-of it (all selected effects refitted together, so a current and a drag factor,
-which confound each other, are always fitted jointly), until nothing more is
-significant. With two or more runs the selected model is fitted without the last
+stepwise: the best significant candidate is added, the other significant ones are
+refitted on top of it (all selected effects refitted together, so a current and a
+drag factor, which confound each other, are always fitted jointly), until nothing
+more is significant (``exhaustive=True`` refits every remaining candidate each
+round, for effects that could mask each other). With two or more runs the selected model is fitted without the last
 run and checked on it.
 
 A candidate is *significant* against the model it would be added to when all
@@ -278,7 +279,7 @@ def assess(effect: str, fit: Fit, reference: Fit) -> Candidate:
 
 def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Sequence[str] | None = None,
              noise: Mapping[str, float] | None = None, holdout: bool = True,
-             progress: Callable[[str], None] | None = None) -> Diagnosis:
+             progress: Callable[[str], None] | None = None, exhaustive: bool = False) -> Diagnosis:
     """Find which effects the model of ``vehicle`` is missing, from ``runs``.
 
     Parameters
@@ -294,6 +295,9 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         With two or more runs, check the selection on the last run, fitted without it.
     progress : callable, optional
         Called with a short label before each fit (for a progress bar).
+    exhaustive : bool
+        Refit every remaining candidate in each stepwise round, not only those
+        still significant in the round before.
 
     Raises
     ------
@@ -336,7 +340,12 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         best = min(significant, key=lambda c: c.fit.bic)
         selected.append(best.effect)
         steps.append(best.fit)
-        remaining = [c.effect for c in current_round if c.effect != best.effect]
+        # The others still in contention are refitted on top: a candidate that did not
+        # improve the model significantly does not return once more physics is in
+        # (unless ``exhaustive``, which refits every remaining candidate each round,
+        # for effects that mask each other).
+        remaining = [c.effect for c in current_round
+                     if c.effect != best.effect and (exhaustive or c.significant)]
         if not remaining:
             break
         next_round = []
