@@ -32,8 +32,8 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 from scipy.stats import chi2
 
-from .errors import IdentifiabilityError, OdinError
-from .identify import FIT_PARAMETERS, RESOLUTION, Fit, Problem, check_effects, effect_of, neutral
+from .errors import IdentifiabilityError
+from .identify import FIT_PARAMETERS, RESOLUTION, Fit, Problem, check_effects, neutral
 from .runs import POSE_CHANNELS, Run
 from .vehicle import Vehicle, load_vehicle
 
@@ -421,8 +421,8 @@ def rmse_figure(diagnosis: Diagnosis):
     import matplotlib.pyplot as plt
 
     stages = [("nominal", diagnosis.baseline)]
-    for i, (effect, step) in enumerate(zip(diagnosis.selected, diagnosis.steps)):
-        stages.append((("+ " if i else "+ ") + effect.replace("_", " "), step))
+    for effect, step in zip(diagnosis.selected, diagnosis.steps):
+        stages.append(("+ " + effect.replace("_", " "), step))
     channels = channel_names(diagnosis.baseline.rmse)
     groups = [("position", [c for c in channels if c in "xyz"], "RMSE (m)"),
               ("attitude", [c for c in channels if c not in "xyz"], "RMSE (deg)")]
@@ -460,7 +460,7 @@ def trajectory_figures(diagnosis: Diagnosis, runs: Sequence[Run]) -> dict[str, o
         after[:, :6] = diagnosis.final.predictions[run.name]
         label = " + ".join(diagnosis.selected) if diagnosis.selected else "nominal (nothing selected)"
         series = [Series("measured", t, measured, style="-", marker="."),
-                  Series("nominal model", t, before, style=":"),
+                  Series("nominal model (start pose fitted)", t, before, style=":"),
                   Series(f"with {label}", t, after, style="--")]
         figures[run.name] = states_figure(series, title=f"{run.name}: before and after the diagnosis")
     return figures
@@ -514,4 +514,4 @@ def write_diagnosis(diagnosis: Diagnosis, runs: Sequence[Run], directory) -> lis
 
 
 __all__ = ["diagnose", "Diagnosis", "Candidate", "assess", "describe_effect", "holdout_check",
-           "write_diagnosis", "BIC_MARGIN", "WALD_LEVEL", "CANDIDATES", "OdinError"]
+           "write_diagnosis", "BIC_MARGIN", "WALD_LEVEL", "CANDIDATES"]
