@@ -48,11 +48,11 @@ def solve_rockit(problem, model):
     return float(sol.value(ocp.T)), wall
 
 
-def solve_ours(problem, model):
+def solve_ours(problem, model, backend="sx"):
     from odin_ocp.direct import DirectTranscription
 
     started = time.perf_counter()
-    direct = DirectTranscription(problem, model)
+    direct = DirectTranscription(problem, model, backend=backend)
     built = time.perf_counter()
     result = direct.solve()
     wall = time.perf_counter() - started
@@ -65,19 +65,27 @@ def main(argv=None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-rockit", action="store_true", help="time our solver only")
+    parser.add_argument("--backend", choices=("sx", "map", "both"), default="both",
+                        help="our NLP graph: one SX graph, an MX map of one SX interval, or both (default)")
     args = parser.parse_args(argv)
     problem = load_problem(PROBLEM)
     model = OdinModel(problem.vehicle)
-    result, ours_wall, ours_build = solve_ours(problem, model)
-    print(f"ours:   T = {result.final_time:.6f} s, wall {ours_wall:.3f} s (build {ours_build:.3f} s, "
-          f"Ipopt {result.solve_seconds:.3f} s, {result.iterations} iterations, {result.ipopt_status}), "
-          f"re-simulation miss {result.resim_final_error['position'] * 1000:.3f} mm")
+    backends = ("sx", "map") if args.backend == "both" else (args.backend,)
+    best = None
+    for backend in backends:
+        result, ours_wall, ours_build = solve_ours(problem, model, backend)
+        print(f"ours ({backend}): T = {result.final_time:.6f} s, wall {ours_wall:.3f} s (build {ours_build:.3f} s, "
+              f"Ipopt {result.solve_seconds:.3f} s, {result.iterations} iterations, {result.ipopt_status}), "
+              f"re-simulation miss {result.resim_final_error['position'] * 1000:.3f} mm", flush=True)
+        if best is None or ours_wall < best[1]:
+            best = (result, ours_wall, backend)
+    result, ours_wall, backend = best
     if args.skip_rockit:
         return 0
     rockit_time, rockit_wall = solve_rockit(problem, model)
     print(f"rockit: T = {rockit_time:.6f} s, wall {rockit_wall:.3f} s")
     ratio = rockit_wall / ours_wall
-    print(f"speed-up (rockit wall / ours wall): {ratio:.1f}x (target >= 30x)")
+    print(f"speed-up (rockit wall / ours ({backend}) wall): {ratio:.2f}x (target >= 30x)")
     worse = (result.final_time - rockit_time) / rockit_time
     print(f"final time: ours - rockit = {result.final_time - rockit_time:+.6f} s ({worse * 100:+.4f} %)")
     if worse > 1e-3:

@@ -177,6 +177,11 @@ class DirectTranscription:
         Built from ``problem.vehicle`` when omitted.
     ipopt_options : dict, optional
         Extra ``nlpsol`` options (``"ipopt.print_level"`` ...), merged over the defaults.
+    backend : {"sx", "map"}
+        ``"sx"`` (default): the whole NLP is one SX graph (fastest iterations, exact
+        Hessian, slowest to build: ~8 s for a 6-DOF problem at N = 100). ``"map"``: MX
+        graph mapping one SX interval function over the N intervals (builds in ~0.5 s,
+        iterations about twice as slow). Same variables, constraints and results.
 
     Attributes
     ----------
@@ -189,7 +194,10 @@ class DirectTranscription:
     """
 
     def __init__(self, problem: Problem, model: OdinModel | None = None,
-                 ipopt_options: dict | None = None):
+                 ipopt_options: dict | None = None, backend: str = "sx"):
+        if backend not in ("sx", "map"):
+            raise ValueError(f"backend must be 'sx' or 'map', got {backend!r}")
+        self.backend = backend
         self.problem = problem
         self.model = model if model is not None else OdinModel(problem.vehicle)
         self.n_intervals = problem.intervals
@@ -235,30 +243,39 @@ class DirectTranscription:
             select[i, j] = 1.0
         self._select = select
 
-        xs = [ca.SX.sym(f"x{k}", nx) for k in range(n + 1)]
-        vs = [ca.SX.sym(f"v{k}", nv) for k in range(n)]
-        big_t = ca.SX.sym("T")
-        h = big_t / n
-        gaps, extra = [], []
-        energy = 0
+        # One interval as an SX function: end state, held-wrench residual, energy.
+        xk, vk, tk = ca.SX.sym("x", nx), ca.SX.sym("v", nv), ca.SX.sym("T")
         c = prob.controls
-        for k in range(n):
-            thrust, wrench = self._control_to_thrust(vs[k], p)
-            if prob.pure:
-                # Held degrees of freedom stay at their initial values.
-                full = ca.DM(base) + ca.DM(select) @ (xs[k] - ca.DM(base[list(self.reduced_states)]))
-            else:
-                full = xs[k]
-            end = step(full, thrust, p, h)
-            gaps.append(xs[k + 1] - ca.vertcat(*[end[i] for i in self.reduced_states]))
-            if c.type == "thrusters" and prob.pure:
-                # The thrusters must hold every wrench component but the named one.
-                gains = ca.vertcat(*[p[INDEX[f"thruster_gain.g{i}"]] for i in range(1, 9)])
-                delivered = ca.DM(model.allocation) @ (gains * thrust)
-                named = DOFS.index(prob.pure)
-                hold = hold_wrench(p)
-                extra.append(ca.vertcat(*[delivered[j] - hold[j] for j in range(6) if j != named]))
-            energy = energy + h * ca.sumsqr(thrust if c.type == "thrusters" else wrench - hold_wrench(p))
+        thrust, wrench = self._control_to_thrust(vk, p)
+        if prob.pure:
+            # Held degrees of freedom stay at their initial values.
+            full = ca.DM(base) + ca.DM(select) @ (xk - ca.DM(base[list(self.reduced_states)]))
+        else:
+            full = xk
+        end = step(full, thrust, p, tk / n)
+        end = ca.vertcat(*[end[i] for i in self.reduced_states])
+        held = self.held_wrench_residual(vk, p)
+        effort = tk / n * ca.sumsqr(thrust if c.type == "thrusters" else wrench - hold_wrench(p))
+        interval = ca.Function("interval", [xk, vk, tk, p], [end, held, effort])
+
+        sym = ca.MX if self.backend == "map" else ca.SX
+        xs = [sym.sym(f"x{k}", nx) for k in range(n + 1)]
+        vs = [sym.sym(f"v{k}", nv) for k in range(n)]
+        big_t = sym.sym("T")
+        psym = sym.sym("p", model.n_params) if self.backend == "map" else p
+        if self.backend == "map":
+            ends, helds, efforts = interval.map(n)(ca.horzcat(*xs[:-1]), ca.horzcat(*vs), big_t, psym)
+            gaps = [ca.vec(ca.horzcat(*xs[1:]) - ends)]
+            extra = [ca.vec(helds)] if helds.numel() else []
+            energy = ca.sum2(efforts)
+        else:
+            gaps, extra, energy = [], [], 0
+            for k in range(n):
+                end_k, held_k, effort_k = interval(xs[k], vs[k], big_t, psym)
+                gaps.append(xs[k + 1] - end_k)
+                if held_k.numel():
+                    extra.append(held_k)
+                energy = energy + effort_k
         w, lbw, ubw = [], [], []
         self._x_index, self._v_index = [], []
         offset = 0
@@ -294,7 +311,7 @@ class DirectTranscription:
             objective = energy
         g = ca.vertcat(*gaps, *extra)
         self._n_gaps = int(sum(gi.numel() for gi in gaps))
-        nlp = {"x": ca.vertcat(*w), "p": p, "f": objective, "g": g}
+        nlp = {"x": ca.vertcat(*w), "p": psym, "f": objective, "g": g}
         self.solver = ca.nlpsol(f"direct_{prob.name}", "ipopt", nlp, self._options)
         self._lbw = np.concatenate([np.atleast_1d(b) for b in lbw]).astype(float)
         self._ubw = np.concatenate([np.atleast_1d(b) for b in ubw]).astype(float)

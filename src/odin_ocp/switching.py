@@ -41,6 +41,8 @@ CLASS_TOLERANCE = 0.02
 TARGET_STEP = 0.05
 #: Arcs are cut into segments of about this length, each with its own start state.
 SEGMENT = 1.0
+#: Distinct admissible structures optimised per problem (the fastest schedule is kept).
+CANDIDATES = 2
 
 
 @dataclass
@@ -74,6 +76,15 @@ class Structure:
     @property
     def n_arcs(self) -> int:
         return len(self.boundaries) - 1
+
+    @property
+    def max_changes(self) -> int:
+        """Most command changes any channel can make over the arcs (before optimising)."""
+        if self.n_arcs < 2:
+            return 0
+        changes = [sum((self.classes[a][i], self.level_index[a][i]) != (self.classes[a + 1][i], self.level_index[a + 1][i])
+                       for a in range(self.n_arcs - 1)) for i in range(len(self.classes[0]))]
+        return max(changes)
 
 
 @dataclass
@@ -445,39 +456,50 @@ def switching_schedule(direct: DirectTranscription, result: DirectResult,
     scaled = direct.scaled(result.controls)
     zero = _zero_scaled(direct)
     means = bool(prob.pure and prob.controls.type == "thrusters")
-    reader = (lambda dw, free=False: mean_structure(scaled, zero, result.interval, dw)) if means else \
-        (lambda dw, free=False: read_structure(scaled, zero, result.interval, dw, free))
-    dwell = max(options.min_dwell, 1e-9)
+    # With the eight thrusters on a 6-DOF problem, thrusters can ride singular arcs
+    # (holding an attitude): every run gets a free level, bounded by the limits.
+    free = bool(not prob.pure and prob.controls.type == "thrusters")
+    reader = (lambda dw, richer=False: mean_structure(scaled, zero, result.interval, dw)) if means else \
+        (lambda dw, richer=False: read_structure(scaled, zero, result.interval, dw, free or richer))
     attempts = []
-    candidates = []
-    # Grow the dwell until the structure is within the caps.
-    for _ in range(12):
+    admissible, seen = [], set()
+    dwell = max(options.min_dwell, 1e-9)
+    coarsest = None
+    # The finest structures within the caps (arcs, command changes per thruster): the dwell
+    # grows by 1.2x; up to CANDIDATES distinct ones are optimised and the fastest kept.
+    while len(admissible) < CANDIDATES and dwell < result.final_time:
         structure = reader(dwell)
-        arcs_ok = structure.n_arcs <= options.max_arcs
-        if arcs_ok:
-            candidates.append(structure)
-            break
-        dwell *= 1.5
-    else:
-        candidates.append(structure)
-    richer = [reader(dwell / 2), reader(dwell, True)]
-    last_error = None
-    for structure in candidates + richer:
-        for _ in range(6):
-            try:
-                schedule, info = optimise(direct, result, structure, p)
-            except SolverError as exc:
-                attempts.append({"min_dwell": structure.min_dwell, "arcs": structure.n_arcs, "error": str(exc)})
-                last_error = exc
+        coarsest = structure
+        key = (tuple(structure.boundaries), tuple(map(tuple, structure.classes)))
+        if (structure.n_arcs <= options.max_arcs and structure.max_changes <= options.max_switchings
+                and key not in seen):
+            admissible.append(structure)
+            seen.add(key)
+        dwell *= 1.2
+    if not admissible:
+        admissible = [coarsest]
+    best, last_error = None, None
+    for structure in admissible + [None]:
+        if structure is None:
+            if best is not None:
                 break
-            switchings = count_switchings(schedule, prob.vehicle)
-            if max(switchings) <= options.max_switchings or structure.min_dwell > result.final_time / 2:
-                return _verify(direct, result, schedule, info, structure, p, switchings, attempts)
-            attempts.append({"min_dwell": structure.min_dwell, "arcs": structure.n_arcs,
-                             "switchings": switchings})
-            structure = reader(structure.min_dwell * 1.5)
-        else:
-            return _verify(direct, result, schedule, info, structure, p, switchings, attempts)
+            # Nothing reached the target: the richer structure, every channel at a free level.
+            structure = reader(admissible[0].min_dwell, True)
+        try:
+            schedule, info = optimise(direct, result, structure, p)
+        except SolverError as exc:
+            attempts.append({"min_dwell": structure.min_dwell, "arcs": structure.n_arcs, "error": str(exc)})
+            last_error = exc
+            continue
+        switchings = count_switchings(schedule, prob.vehicle)
+        verified = _verify(direct, result, schedule, info, structure, p, switchings, attempts)
+        attempts.append({"min_dwell": structure.min_dwell, "arcs": structure.n_arcs,
+                         "final_time": verified.final_time, "switchings": switchings})
+        if best is None or (verified.success, -verified.final_time) > (best.success, -best.final_time):
+            best = verified
+    if best is not None:
+        best.attempts = attempts
+        return best
     raise SolverError(f"problem '{prob.name}': no switching structure reaches the target "
                       f"({len(attempts)} tried; last: {last_error})")
 

@@ -57,7 +57,7 @@ def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=
 
     series = []
     if direct_result is not None:
-        series.append(Series("direct (nodes)", direct_result.time, direct_result.states, style="."))
+        series.append(Series("direct (nodes)", direct_result.time, direct_result.states, style="-."))
         if direct_result.resim is not None:
             series.append(Series("direct, CVODES re-simulation", direct_result.resim.time,
                                  direct_result.resim.states, style=":"))
@@ -87,7 +87,9 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None):
     from ..switching import switching_schedule
 
     started = time.perf_counter()
-    direct = DirectTranscription(problem, model)
+    # A full 12-state NLP takes ~8 s to build as one SX graph, ~0.5 s as an MX map of
+    # one interval (whose iterations are slower): the map wins on the whole solve.
+    direct = DirectTranscription(problem, model, backend="sx" if problem.pure else "map")
     if progress:
         progress(f"{problem.name}: NLP built ({time.perf_counter() - started:.1f} s), solving")
     result = direct.solve()
