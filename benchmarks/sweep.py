@@ -77,6 +77,15 @@ def main(argv=None) -> int:
     # and a quiet 2-core machine would then give about the ideal speed-up.
     print(f"CPU seconds: one worker {cpu[1]:.2f}, two workers together {cpu[2]:.2f} "
           f"(pool overhead {100 * (cpu[2] / cpu[1] - 1):+.0f} %)")
+    # The same in each worker: the sweep's critical path in CPU seconds, i.e. the wall
+    # time a quiet machine would need (estimate; excludes the pool's start-up).
+    per_worker = {}
+    for row in results[2].rows:
+        per_worker[row.get("worker")] = per_worker.get(row.get("worker"), 0.0) + row.get("cpu_seconds", 0.0)
+    serial_cpu = sum(row.get("cpu_seconds", 0.0) for row in results[1].rows)
+    print(f"CPU seconds in the samples: one worker {serial_cpu:.2f}; per worker of two "
+          f"{', '.join(f'{v:.2f}' for v in per_worker.values())}; CPU-bound speed-up "
+          f"{serial_cpu / max(per_worker.values()):.2f} (what a quiet machine would give, estimated)")
     print(f"load average before {load_before[0]:.2f}, after {load_after[0]:.2f} on {os.cpu_count()} cores")
     return 0 if same else 1
 

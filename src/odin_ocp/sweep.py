@@ -211,6 +211,7 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
             p[INDEX[name]] = value
         row = {"index": int(index), **{n: float(v) for n, v in zip(spec.names, sample)}}
         started = _time.perf_counter()
+        cpu_started = _time.process_time()
         try:
             result, iterations, seconds = _solve_sample(state, p, guess, first=not rows)
             row.update(final_time=float(result.final_time), ipopt_status=result.ipopt_status,
@@ -238,6 +239,9 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
             row.setdefault("message", f"nominal schedule: {' '.join(str(exc).split())[:200]}")
             row.update(miss_position=math.nan, miss_attitude=math.nan, miss_velocity=math.nan)
         row["seconds"] = _time.perf_counter() - started
+        # CPU time and worker process: what a sample costs whatever the machine's load.
+        row["cpu_seconds"] = _time.process_time() - cpu_started
+        row["worker"] = os.getpid()
         rows.append(row)
     return rows
 
