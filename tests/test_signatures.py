@@ -124,3 +124,15 @@ def test_signature_sweep_over_seeds(vehicle, schedule, feedback, seed):
         run, _ = synthesize(PROBLEMS / f"{schedule}.yaml", vehicle, effects=effects, seed=seed, feedback=feedback)
         fired = {s.effect for s in compare_run(run, vehicle).signatures}
         assert fired == ({expected} if expected else set()), (expected, effects, fired)
+
+
+def test_three_effects_at_once_all_fire(vehicle):
+    """Drag, one weak thruster and extra buoyancy on the open-loop rectangle."""
+    effects = {"drag": {"surge": 1.3, "sway": 1.3}, "thruster_gain": {"g3": 0.85}, "buoyancy": {"delta": 2.0}}
+    run, _ = synthesize(PROBLEMS / "rectangle_adhoc.yaml", vehicle, seed=5, effects=effects)
+    fired = {s.effect: s.params for s in compare_run(run, vehicle).signatures}
+    assert set(fired) == set(effects)
+    assert fired["drag"]["surge"] == pytest.approx(1.3, abs=0.03)
+    assert fired["drag"]["sway"] == pytest.approx(1.3, abs=0.03)
+    assert fired["thruster_gain"] == {"g3": pytest.approx(0.85, abs=0.01)}
+    assert fired["buoyancy"]["delta"] == pytest.approx(2.0, abs=0.1)
