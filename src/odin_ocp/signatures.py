@@ -14,17 +14,21 @@ Each effect leaves its own mark on the residual (measured - post-theoretical):
 How the checks decide. For every effect parameter the model's own response to
 a typical amount of it (drag x1.4, a 3 cm/s current, a thruster 20 % weak, a
 0.5 s lag, 3 N of buoyancy, 0.2 N m of yaw moment) is simulated with the run's
-applied thrusts: that response is the effect's *signature template*. The
-residual, weighted by each channel's noise level, is regressed on the
-templates in a stepwise way, effect by effect (constant offsets per channel are
-always allowed, since the start pose is estimated). An effect fires when its
-templates explain at least :data:`MIN_SHARE` of what is left of the residual
-beyond noise (the weighted squared residual above its noise
-expectation of one per sample) and the improvement is far beyond what noise
-gives (:data:`MIN_CHI2` per parameter). Then the evidence is put in plain words from the residual itself
-(travel overshoot, drift rate in the earth frame and at zero thrust,
-correlation with a thruster's command, share after command steps, heave and
-heading drift rates), with the rough size of the effect.
+applied thrusts: that response is the parameter's *signature template*. The
+residual, weighted by each channel's noise level, is explained stepwise, one
+parameter at a time: each round linearises about the effects found so far,
+screens the templates (constant offsets per channel are always allowed, since
+the start pose is estimated), refits the best few on the full model together
+with the parameters kept and the start heading, and keeps the best if it
+explains at least :data:`MIN_SHARE` of what is left of the residual beyond
+noise (the weighted squared residual above its noise expectation of one per
+sample), lowers the weighted squared residual by more than :data:`MIN_CHI2`,
+and has a plausible, not negligible size (:data:`PLAUSIBLE`,
+:data:`NEGLIGIBLE`). An effect fires when one of its parameters is kept. Then
+the evidence is put in plain words from the partial residual (the model with
+the other effects found): travel overshoot, drift rate in the earth frame and
+at zero thrust, correlation with a thruster's command, share after command
+steps, heave and heading drift rates, with the rough size of the effect.
 """
 
 from __future__ import annotations
@@ -38,9 +42,9 @@ from .errors import OdinError
 from .parameters import DOFS
 from .runs import POSE_CHANNELS
 
-#: Fraction of the remaining weighted residual an effect must explain to fire.
+#: Fraction of what is left of the residual beyond noise a parameter must explain to be kept.
 MIN_SHARE = 0.2
-#: Reduction of the noise-weighted squared residual (chi-square) needed per parameter.
+#: Reduction of the noise-weighted squared residual (chi-square) a kept parameter must bring.
 MIN_CHI2 = 30.0
 #: Commands below this (N) count as "thruster unused".
 UNUSED_THRUST = 0.05
@@ -63,11 +67,10 @@ PLAUSIBLE = {"drag": (0.3, 3.0), "current": (-0.5, 0.5), "thruster_gain": (0.5, 
 #: Sizes too small to report (distance from neutral): crumbs of a fit, not an effect.
 NEGLIGIBLE = {"drag": 0.03, "current": 0.003, "thruster_gain": 0.02, "thruster_lag": 0.05,
               "buoyancy": 0.2, "yaw_moment": 0.01}
-#: Nuisance parameter of every nonlinear fit: start-heading correction, rad.
+#: Nuisance parameter of every nonlinear fit: start-heading correction, rad (and its scale).
 START_HEADING = "start.psi"
 PROBES_NUISANCE = {START_HEADING: np.radians(2.0)}
 EFFECT_ORDER = ("drag", "current", "thruster_gain", "thruster_lag", "buoyancy", "yaw_moment")
-_DOF_CHANNEL = dict(zip(DOFS, POSE_CHANNELS))
 
 
 @dataclass
@@ -405,12 +408,6 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
     return checks
 
 
-def _size(name: str, coefficient: float) -> float:
-    """Effect parameter value the template coefficient stands for."""
-    return float(NEUTRAL[name] + coefficient * (PROBES[name] - NEUTRAL[name]))
-
-
-# ------------------------------------------------------------------ evidence in words
 def _smoothed(time, values, width=2.0):
     valid = np.isfinite(values)
     t, v = time[valid], values[valid]
