@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="feedback loops in the truth: yaw, depth (depth, roll, pitch) or yaw,depth")
     parser.add_argument("--out", metavar="RUN.csv", required=True, help="run file to write")
     parser.add_argument("--figure", action="store_true",
-                        help="also write RUN.png (measured and true states, the thrusts)")
+                        help="also write RUN.png (measured and true states, the recorded wrench)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -62,7 +62,10 @@ def run(args: argparse.Namespace) -> int:
             measured[:, j] = run_data.measured[channel]
         series = [Series("measured", run_data.time, measured, style="-", marker="."),
                   Series("truth", run_data.time, truth["true_states"], style="--")]
-        save_figure(states_figure(series, run_data.time, run_data.wrench,
+        from ..thrusters import thrusts_to_wrench
+
+        recorded = thrusts_to_wrench(vehicle, run_data.thrusts)  # the plan plus any loop's corrections
+        save_figure(states_figure(series, run_data.time, recorded,
                                   title=f"{run_data.name}: synthetic run of {schedule.name}"),
                     out.with_suffix(".png"))
     hidden = ", ".join(f"{e}({', '.join(f'{k}={v:g}' for k, v in p.items())})" for e, p in effects.items())
