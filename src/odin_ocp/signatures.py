@@ -97,9 +97,12 @@ class Signature:
     explained: float = 0.0
 
     def to_dict(self, full: bool = False) -> dict:
-        out = {"effect": self.effect, "evidence": self.evidence}
+        """SPEC section 9 entry (``effect``, ``evidence``) plus the rough size and the
+        share explained; ``full`` adds whether it fired (for the list of every check)."""
+        out = {"effect": self.effect, "evidence": self.evidence, "params": self.params,
+               "explained": self.explained}
         if full:
-            out.update({"fired": self.fired, "params": self.params, "explained": self.explained})
+            out["fired"] = self.fired
         return out
 
 
