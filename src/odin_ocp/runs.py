@@ -102,8 +102,9 @@ class Run:
 def piecewise_constant_schedule(time: np.ndarray, thrusts: np.ndarray, name: str = "run") -> Schedule:
     """Schedule holding each row of ``thrusts`` from its sample to the next one.
 
-    Consecutive equal rows are merged into one arc. The last row holds for one
-    mean sample interval so that the schedule covers the last sample.
+    Consecutive equal rows are merged into one arc. The schedule ends at the last
+    sample, so the last row only matters if it starts a change there (it then
+    gets no duration and is dropped).
     """
     time = np.asarray(time, float)
     thrusts = np.asarray(thrusts, float)
