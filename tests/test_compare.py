@@ -133,3 +133,12 @@ def test_irregular_sample_times(vehicle):
     comparison = compare_run(sparse, vehicle)
     (signature,) = comparison.signatures
     assert signature.effect == "buoyancy" and signature.params["delta"] == pytest.approx(2.5, abs=0.4)
+
+
+def test_report_is_strict_json_even_for_channels_that_never_move(vehicle):
+    run, _ = synthesize(PROBLEMS / "surge_15N.yaml", vehicle, noise="none")
+    report = compare_run(run, vehicle).to_dict()
+    text = json.dumps(report, allow_nan=False)
+    assert report["post"]["fit_percent"]["x"] == pytest.approx(100.0, abs=1e-3)
+    assert report["post"]["fit_percent"]["y"] is None and report["post"]["rmse"]["y"] < 1e-6
+    assert report["signatures"] == [] and '"run"' in text

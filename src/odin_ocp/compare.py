@@ -251,7 +251,9 @@ def channel_metrics(time: np.ndarray, measured: np.ndarray, model: np.ndarray, c
     y, yhat, t = measured[valid] * scale, model[valid] * scale, time[valid]
     residual = y - yhat
     spread = np.linalg.norm(y - np.mean(y))
-    fit = 100.0 * (1.0 - np.linalg.norm(residual) / spread) if spread > 0 else float("nan")
+    # A channel that never moves (to rounding) has no fit %: reported as null.
+    fit = (100.0 * (1.0 - np.linalg.norm(residual) / spread) if spread > 1e-9 * np.sqrt(len(y))
+           else float("nan"))
     worst = int(np.argmax(np.abs(residual)))
     return ChannelMetrics(rmse=float(np.sqrt(np.mean(residual ** 2))), fit_percent=float(fit),
                           max_error=float(abs(residual[worst])), max_error_time=float(t[worst]),
@@ -463,7 +465,7 @@ class Comparison:
         out["signatures"] = [s.to_dict() for s in self.signatures]
         out["signature_checks"] = [s.to_dict(full=True) for s in self.checks]
         out["success"] = self.success
-        return out
+        return _json_safe(out)
 
     def summary(self) -> str:
         """Plain-text summary for the terminal."""
@@ -485,6 +487,18 @@ class Comparison:
         lines.append("residual signatures:")
         lines += [f"  {s.effect}: {s.evidence}" for s in self.signatures] or ["  none fired"]
         return "\n".join(lines)
+
+
+def _json_safe(value):
+    """NaN and infinities become None (JSON has no NaN): e.g. the fit % of a channel
+    that never moves and is matched exactly."""
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, (float, np.floating)):
+        return float(value) if np.isfinite(value) else None
+    return value
 
 
 def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = True) -> Comparison:
