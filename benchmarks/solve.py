@@ -48,11 +48,19 @@ def solve_rockit(problem, model):
     return float(sol.value(ocp.T)), wall
 
 
-def solve_ours(problem, model, backend="sx"):
-    from odin_ocp.direct import DirectTranscription
+VARIANTS = ("sx", "map", "map+lbfgs")
+
+
+def solve_ours(problem, model, variant="sx"):
+    """Our direct solver: 'sx' (one SX graph, exact Hessian), 'map' (MX map of one SX
+    interval, exact Hessian) or 'map+lbfgs' (the map with a limited-memory Hessian, what
+    ``odin-ocp solve`` uses for 6-DOF problems)."""
+    from odin_ocp.direct import FAST_OPTIONS, DirectTranscription
 
     started = time.perf_counter()
-    direct = DirectTranscription(problem, model, backend=backend)
+    backend = "sx" if variant == "sx" else "map"
+    options = FAST_OPTIONS if variant.endswith("lbfgs") else None
+    direct = DirectTranscription(problem, model, ipopt_options=options, backend=backend)
     built = time.perf_counter()
     result = direct.solve()
     wall = time.perf_counter() - started
@@ -65,12 +73,12 @@ def main(argv=None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-rockit", action="store_true", help="time our solver only")
-    parser.add_argument("--backend", choices=("sx", "map", "both"), default="both",
-                        help="our NLP graph: one SX graph, an MX map of one SX interval, or both (default)")
+    parser.add_argument("--variant", choices=(*VARIANTS, "all"), default="all",
+                        help="our solver variant (default: all three, the fastest is compared)")
     args = parser.parse_args(argv)
     problem = load_problem(PROBLEM)
     model = OdinModel(problem.vehicle)
-    backends = ("sx", "map") if args.backend == "both" else (args.backend,)
+    backends = VARIANTS if args.variant == "all" else (args.variant,)
     best = None
     for backend in backends:
         result, ours_wall, ours_build = solve_ours(problem, model, backend)

@@ -83,13 +83,17 @@ def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=
 
 def solve_single(problem, model, with_schedule: bool = True, progress=None):
     """Direct solution, and the switching-time schedule; returns (report, direct, switching)."""
-    from ..direct import DirectTranscription
+    from ..direct import FAST_OPTIONS, DirectTranscription
     from ..switching import switching_schedule
 
     started = time.perf_counter()
-    # A full 12-state NLP takes ~8 s to build as one SX graph, ~0.5 s as an MX map of
-    # one interval (whose iterations are slower): the map wins on the whole solve.
-    direct = DirectTranscription(problem, model, backend="sx" if problem.pure else "map")
+    # A full 12-state NLP takes ~8 s to build as one SX graph with its exact Hessian;
+    # an MX map of one interval with a limited-memory Hessian builds in ~0.1 s and solves
+    # in ~3 s. Pure motions (two states) keep the exact Hessian: ~15 iterations.
+    if problem.pure:
+        direct = DirectTranscription(problem, model)
+    else:
+        direct = DirectTranscription(problem, model, ipopt_options=FAST_OPTIONS, backend="map")
     if progress:
         progress(f"{problem.name}: NLP built ({time.perf_counter() - started:.1f} s), solving")
     result = direct.solve()
