@@ -150,8 +150,6 @@ def _write_run(path, model, scale):
 
 
 def test_calibrate_from_run_file(tmp_path, model, capsys):
-    pytest.importorskip("odin_ocp.runs", reason="run files").__dict__.get("read_run") or pytest.skip(
-        "odin_ocp.runs.read_run not available yet")
     run_file = tmp_path / "surge_run.csv"
     _write_run(run_file, model, 1.25)
     assert main(["calibrate", str(run_file), "--param", "drag.surge", "--target", "x", "--json"]) == 0
