@@ -210,12 +210,23 @@ def _join_equal(runs: list[list]) -> list[list]:
 
 
 def read_structure(scaled: np.ndarray, zero: np.ndarray, interval: float, min_dwell: float,
-                   all_free: bool = False) -> Structure:
-    """The arc structure of scaled direct controls (N, n_channels); see the module docstring."""
+                   all_free: bool = False, max_changes: int | None = None) -> Structure:
+    """The arc structure of scaled direct controls (N, n_channels); see the module docstring.
+
+    With ``max_changes``, a channel whose runs would change more often than that gets a
+    longer dwell of its own (the other channels keep theirs).
+    """
     n, n_ch = scaled.shape
     labels = classify(scaled, zero)
     min_len = max(1, int(math.ceil(min_dwell / interval - 1e-9)))
-    channel_runs = [_merge_short(_runs(labels[:, i]), min_len) for i in range(n_ch)]
+    channel_runs = []
+    for i in range(n_ch):
+        length = min_len
+        runs = _merge_short(_runs(labels[:, i]), length)
+        while max_changes is not None and len(runs) - 1 > max_changes and length < n:
+            length = max(length + 1, int(length * 1.2))
+            runs = _merge_short(_runs(labels[:, i]), length)
+        channel_runs.append(runs)
     if all_free:
         # Same arcs, but every run at a free level (bounded by the channel's limits).
         for runs in channel_runs:
@@ -460,7 +471,8 @@ def switching_schedule(direct: DirectTranscription, result: DirectResult,
     # (holding an attitude): every run gets a free level, bounded by the limits.
     free = bool(not prob.pure and prob.controls.type == "thrusters")
     reader = (lambda dw, richer=False: mean_structure(scaled, zero, result.interval, dw)) if means else \
-        (lambda dw, richer=False: read_structure(scaled, zero, result.interval, dw, free or richer))
+        (lambda dw, richer=False: read_structure(scaled, zero, result.interval, dw, free or richer,
+                                                 options.max_switchings))
     attempts = []
     admissible, seen = [], set()
     dwell = max(options.min_dwell, 1e-9)
