@@ -123,3 +123,18 @@ def test_six_dof_surge_no_slower_than_pure_surge():
           f"{gain:.4f} s ({gain / rp.final_time * 100:.1f} %) faster")
     assert r6.success and rp.success
     assert r6.final_time <= rp.final_time + 1e-6
+
+
+def test_energy_objective_at_fixed_duration(surge):
+    """Minimum energy at a fixed 25 s (longer than the 17.96 s minimum time): the force
+    no longer saturates, the duration is kept, and the target is met."""
+    problem, model, _ = surge
+    from dataclasses import replace
+
+    energy = replace(problem.with_intervals(50), objective="energy", duration=25.0)
+    r = DirectTranscription(energy, model).solve()
+    assert r.success and r.final_time == pytest.approx(25.0)
+    assert np.max(np.abs(r.wrench[:, 0])) < 14.0
+    assert r.resim_final_error["position"] < 1e-4
+    # The force is smooth: it starts pushing and ends braking.
+    assert r.wrench[0, 0] > 0 > r.wrench[-1, 0]

@@ -52,6 +52,13 @@ def test_bad_problem_file_exits_one_and_writes_nothing(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def test_missing_vehicle_file_exits_one(tmp_path, capsys):
+    assert main(["solve", str(PROBLEMS / "surge_pure_4m.yaml"), "--vehicle", str(tmp_path / "none.yaml"),
+                 "--out", str(tmp_path / "out")]) == 1
+    assert "none.yaml" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
 def test_infeasible_problem_exits_one_with_ipopt_status(tmp_path, capsys):
     infeasible = tmp_path / "cannot_hold.yaml"
     infeasible.write_text("kind: problem\nfinal: {x: 1}\npure: surge\n"
