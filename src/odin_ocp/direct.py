@@ -25,6 +25,16 @@ API (stable; used by the sensitivity studies)::
     result = dt.solve()                     # nominal parameters
     result2 = dt.solve(p=p_other, initial_guess=result)   # warm start, same solver
     result.final_time, result.lam_p         # dT*/dp = result.time_sensitivity
+
+    # 6-DOF problems, fast: MX map of one interval, limited-memory Hessian (what
+    # ``odin-ocp solve`` uses when the problem is not a pure motion)
+    fast = DirectTranscription(problem, model, ipopt_options=FAST_OPTIONS, backend="map")
+
+``time_sensitivity`` (= ``-lam_p``) is the envelope-theorem derivative of the optimal time
+with respect to every entry of the parameter vector (names: ``odin_ocp.parameters.PARAMETERS``),
+checked against finite differences in ``tests/test_direct.py``. Solver failures raise
+:class:`~odin_ocp.errors.SolverError` (``raise_on_failure=False`` returns the result with
+``success`` False instead).
 """
 
 from __future__ import annotations
