@@ -110,3 +110,15 @@ def test_local_table_and_tornado(tmp_path, capsys):
 def test_unknown_parameter_exits_1(capsys):
     assert main(["sensitivity", str(PROBLEM), "--local", "--param", "drag.surg"]) == 1
     assert "unknown parameter 'drag.surg'" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_six_dof_multipliers_match_large_step_central_difference():
+    """surge_6dof_4m (all eight thrusters): its neighbouring local optima make small-step
+    differences noise, so the check uses a 1 % step (about a minute on this machine)."""
+    problem = load_problem(PROBLEMS / "surge_6dof_4m.yaml")
+    study = local_sensitivity(problem, parameters=["drag.surge", "drag.pitch"], use_switching=False,
+                              check=True, check_step=1e-2)
+    assert study.final_time == pytest.approx(10.46, abs=0.02)
+    for j, name in enumerate(study.parameters):
+        assert study.d_final_time[j] == pytest.approx(study.finite_difference[j], rel=1e-2), name
