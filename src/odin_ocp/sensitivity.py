@@ -335,10 +335,16 @@ class LocalSensitivity:
         """Plain-text table sorted by influence."""
         lines = [f"{'parameter':<24}{'value':>12}{'dT*/dp':>14}{'elasticity':>12}"
                  f"{'d|pos|/dp':>12}" + (f"{'FD dT*/dp':>14}" if self.finite_difference is not None else "")]
-        miss = self.d_position_miss()
+        def shown(values):
+            # Round-off (1e-20 and below) of parameters that play no role prints as 0.
+            return np.where(np.abs(values) < 1e-12, 0.0, values)
+
+        miss = shown(self.d_position_miss())
+        d_final_time = shown(self.d_final_time)
+        elasticity = shown(self.elasticity)
         for i in self.order():
-            row = (f"{self.parameters[i]:<24}{self.values[i]:>12.6g}{self.d_final_time[i]:>14.6g}"
-                   f"{self.elasticity[i]:>12.4f}{miss[i]:>12.4g}")
+            row = (f"{self.parameters[i]:<24}{self.values[i]:>12.6g}{d_final_time[i]:>14.6g}"
+                   f"{elasticity[i]:>12.4f}{miss[i]:>12.4g}")
             if self.finite_difference is not None:
                 row += f"{self.finite_difference[i]:>14.6g}"
             lines.append(row)
