@@ -199,6 +199,8 @@ class DirectTranscription:
         Hessian, slowest to build: ~8 s for a 6-DOF problem at N = 100). ``"map"``: MX
         graph mapping one SX interval function over the N intervals (builds in ~0.5 s,
         iterations about twice as slow). Same variables, constraints and results.
+    threads : int
+        With ``backend="map"``: evaluate the intervals on this many threads.
 
     Attributes
     ----------
@@ -211,10 +213,11 @@ class DirectTranscription:
     """
 
     def __init__(self, problem: Problem, model: OdinModel | None = None,
-                 ipopt_options: dict | None = None, backend: str = "sx"):
+                 ipopt_options: dict | None = None, backend: str = "sx", threads: int = 1):
         if backend not in ("sx", "map"):
             raise ValueError(f"backend must be 'sx' or 'map', got {backend!r}")
         self.backend = backend
+        self._parallel = ("serial",) if threads <= 1 else ("thread", int(threads))
         self.problem = problem
         self.model = model if model is not None else OdinModel(problem.vehicle)
         self.n_intervals = problem.intervals
@@ -281,7 +284,7 @@ class DirectTranscription:
         big_t = sym.sym("T")
         psym = sym.sym("p", model.n_params) if self.backend == "map" else p
         if self.backend == "map":
-            ends, helds, efforts = interval.map(n)(ca.horzcat(*xs[:-1]), ca.horzcat(*vs), big_t, psym)
+            ends, helds, efforts = interval.map(n, *self._parallel)(ca.horzcat(*xs[:-1]), ca.horzcat(*vs), big_t, psym)
             gaps = [ca.vec(ca.horzcat(*xs[1:]) - ends)]
             extra = [ca.vec(helds)] if helds.numel() else []
             energy = ca.sum2(efforts)
