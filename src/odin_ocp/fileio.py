@@ -87,3 +87,30 @@ def staged_directory(path: str | os.PathLike) -> Iterator[Path]:
     finally:
         if staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
+
+
+def read_yaml(path: str | os.PathLike, error: type[Exception], what: str) -> Any:
+    """Parse a YAML file, turning a read or syntax failure into one line of ``error``.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    error : exception class
+        Raised with ``"<path>: ..."`` (e.g. :class:`~odin_ocp.errors.VehicleFileError`).
+    what : str
+        What the file is, for the message ("vehicle file", "schedule").
+    """
+    import yaml
+
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what} ({exc.strerror})") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise error(f"{path}: not valid YAML{where}") from None

@@ -60,10 +60,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES
 from .errors import ProblemFileError
+from .fileio import read_yaml
 from .parameters import DOFS
 from .thrusters import WRENCH_NAMES
 from .vehicle import N_THRUSTERS, Vehicle, load_vehicle
@@ -206,17 +206,7 @@ def load_problem(path: str | Path, vehicle: Vehicle | None = None) -> Problem | 
         One line naming the file and the field at fault.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ProblemFileError(f"{path}: cannot read problem file ({exc.strerror})") from None
-    try:
-        document = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ProblemFileError(f"{path}: not valid YAML{where}") from None
-    return problem_from_dict(document, path, vehicle)
+    return problem_from_dict(read_yaml(path, ProblemFileError, "problem file"), path, vehicle)
 
 
 def problem_from_dict(document: Any, path: str | Path = "<problem>",

@@ -29,7 +29,7 @@ import numpy as np
 import yaml
 
 from .errors import ScheduleError
-from .fileio import write_text
+from .fileio import read_yaml, write_text
 from .thrusters import (THRUST_NAMES, WRENCH_NAMES, check_thrust_limits, thrusts_to_wrench,
                         wrench_to_thrusts)
 from .vehicle import N_THRUSTERS, Vehicle
@@ -196,19 +196,13 @@ def load_schedule(path: str | Path) -> Schedule:
         One line naming the file, the arc and the field at fault.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ScheduleError(f"{path}: cannot read schedule ({exc.strerror})") from None
     if path.suffix.lower() == ".csv":
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ScheduleError(f"{path}: cannot read schedule ({exc.strerror})") from None
         return _schedule_from_csv(text, path)
-    try:
-        document = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ScheduleError(f"{path}: not valid YAML{where}") from None
-    return schedule_from_dict(document, path)
+    return schedule_from_dict(read_yaml(path, ScheduleError, "schedule"), path)
 
 
 def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedule:

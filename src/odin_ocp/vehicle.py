@@ -180,18 +180,10 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
     VehicleFileError
         One line naming the file, the field and what is wrong.
     """
+    from .fileio import read_yaml
+
     path = Path(path) if path is not None else default_vehicle_path()
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise VehicleFileError(f"{path}: cannot read vehicle file ({exc.strerror})") from None
-    try:
-        document = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise VehicleFileError(f"{path}: not valid YAML{where}") from None
-    return vehicle_from_document(document, path)
+    return vehicle_from_document(read_yaml(path, VehicleFileError, "vehicle file"), path)
 
 
 def vehicle_from_document(document: Any, path: Path) -> Vehicle:
