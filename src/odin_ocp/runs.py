@@ -77,26 +77,30 @@ class Run:
             return self.thrusts
         raise ValueError(f"run '{self.name}' has no applied thrusts or volts")
 
-    def schedule(self, vehicle: Vehicle, source: str = "applied") -> Schedule:
-        """The run's inputs as a piecewise-constant schedule from its first sample.
+    def inputs(self, vehicle: Vehicle, source: str = "applied") -> np.ndarray:
+        """The (n, 8) thrusts of one input family.
 
         Parameters
         ----------
         source : {"applied", "thrusts", "volts", "wrench"}
             ``applied``: volts if present, else thrusts (the post-theoretical input);
-            ``wrench``: the planned wrench (the pre-theoretical input).
+            ``volts``: through the thruster model; ``wrench``: the minimum-norm
+            thrusts of the planned wrench (the pre-theoretical input).
         """
         if source == "applied":
-            values = self.applied_thrusts(vehicle)
-        elif source == "thrusts" and self.thrusts is not None:
-            values = self.thrusts
-        elif source == "volts" and self.volts is not None:
-            values = volts_to_thrust(vehicle, self.volts)
-        elif source == "wrench" and self.wrench is not None:
-            values = wrench_to_thrusts(vehicle, self.wrench)
-        else:
-            raise ValueError(f"run '{self.name}' has no {source} input")
-        return piecewise_constant_schedule(self.time - self.time[0], values, name=f"{self.name}:{source}")
+            return self.applied_thrusts(vehicle)
+        if source == "thrusts" and self.thrusts is not None:
+            return self.thrusts
+        if source == "volts" and self.volts is not None:
+            return volts_to_thrust(vehicle, self.volts)
+        if source == "wrench" and self.wrench is not None:
+            return wrench_to_thrusts(vehicle, self.wrench)
+        raise ValueError(f"run '{self.name}' has no {source} input")
+
+    def schedule(self, vehicle: Vehicle, source: str = "applied") -> Schedule:
+        """The run's inputs (:meth:`inputs`) as a piecewise-constant schedule from its first sample."""
+        return piecewise_constant_schedule(self.time - self.time[0], self.inputs(vehicle, source),
+                                           name=f"{self.name}:{source}")
 
 
 def piecewise_constant_schedule(time: np.ndarray, thrusts: np.ndarray, name: str = "run") -> Schedule:
