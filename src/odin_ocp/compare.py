@@ -17,13 +17,11 @@ Reports give positions in m and angles in deg (SPEC section 7).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
 
-import casadi as ca
 import numpy as np
 
-from .dynamics import LAG_FLOOR, N_STATES, OdinModel, rk4_step
-from .parameters import INDEX
+from .dynamics import N_STATES, OdinModel
+from .run_simulation import simulate_samples
 from .runs import ANGLE_CHANNELS, POSE_CHANNELS, Run
 from .simulate import simulate
 from .vehicle import Vehicle
@@ -37,6 +35,8 @@ NOISE_FLOOR = {"x": 1e-3, "y": 1e-3, "z": 1e-3, "phi": np.radians(0.01), "theta"
 WINDOW_FLOOR = {"x": 0.05, "y": 0.05, "z": 0.03, "phi": np.radians(0.5), "theta": np.radians(0.5),
                 "psi": np.radians(1.0)}
 VELOCITY_COLUMNS = ("u", "v", "w", "p", "q", "r")
+#: Longest RK4 step of the fast simulation (``method="rk4"``), s.
+RK4_MAX_STEP = 0.05
 
 
 def display_scale(channel: str) -> float:
@@ -68,10 +68,11 @@ def simulate_run(run: Run, vehicle: Vehicle, source: str = "applied", x0: np.nda
     model : OdinModel, optional
         Reused when given (building one costs ~0.1 s).
     method : {"cvodes", "rk4"}
-        ``rk4``: fixed-step RK4 (steps of at most 0.05 s) in one compiled CasADi
-        call for the whole run, some 20-100x faster than CVODES and accurate to well
-        below sensor noise for ODIN; on unevenly sampled runs the inputs are held on
-        an even 0.05 s grid (switch instants move by less than a step).
+        ``rk4``: fixed-step RK4 (steps of at most :data:`RK4_MAX_STEP`) on the
+        run's sample grid in compiled code (:mod:`odin_ocp.run_simulation`), some
+        100x faster than CVODES and accurate to well below sensor noise for ODIN; on
+        unevenly sampled runs the inputs are held on an even grid (switch instants
+        move by less than a step).
 
     Returns
     -------
@@ -81,70 +82,26 @@ def simulate_run(run: Run, vehicle: Vehicle, source: str = "applied", x0: np.nda
     model = model if model is not None else OdinModel(vehicle)
     relative = run.time - run.time[0]
     if method == "rk4" and len(relative) > 2:
+        thrusts = run.inputs(vehicle, source)
+        x0 = np.zeros(N_STATES) if x0 is None else np.asarray(x0, float)
+        p = model.p_nominal if p is None else np.asarray(p, float)
         spacing = np.diff(relative)
         h = float(np.median(spacing))
-        thrusts = _run_inputs(run, vehicle, source)
         if np.max(np.abs(spacing - h)) < 1e-6 * max(h, 1.0):
-            return _simulate_ticks(thrusts, x0, p, model, h)
-        # Uneven samples: hold the inputs on an even grid of at most 0.05 s (switch
-        # instants move by less than a step), then interpolate at the samples.
-        h = min(0.05, h)
+            return simulate_samples(model, np.arange(len(relative)) * h, thrusts, x0, p, RK4_MAX_STEP)
+        # Uneven samples: hold the inputs on an even grid of at most RK4_MAX_STEP
+        # (switch instants move by less than a step), then interpolate at the samples.
+        h = min(RK4_MAX_STEP, h)
         grid = np.arange(int(np.ceil(relative[-1] / h - 1e-9)) + 1) * h
         held = thrusts[np.clip(np.searchsorted(relative, grid + 1e-12, side="right") - 1, 0, len(relative) - 1)]
-        states = _simulate_ticks(held, x0, p, model, h)
+        states = simulate_samples(model, grid, held, x0, p, RK4_MAX_STEP)
         return np.column_stack([np.interp(relative, grid, states[:, i]) for i in range(N_STATES)])
     schedule = run.schedule(vehicle, source)
     spacing = float(np.median(np.diff(relative))) if len(relative) > 1 else 0.1
     dt = min(0.1, spacing)
-    kwargs = {"rtol": 1e-8, "atol": 1e-8} if method == "cvodes" else {"rk4_step_size": 0.05}
+    kwargs = {"rtol": 1e-8, "atol": 1e-8} if method == "cvodes" else {"rk4_step_size": RK4_MAX_STEP}
     trajectory = simulate(model, schedule, x0=x0, p=p, dt=dt, method=method, **kwargs)
     return trajectory.at(relative)
-
-
-def _run_inputs(run: Run, vehicle: Vehicle, source: str) -> np.ndarray:
-    """The (n, 8) thrusts of one input family, as :meth:`Run.schedule` reads them."""
-    from .thrusters import volts_to_thrust, wrench_to_thrusts
-
-    if source == "applied":
-        return run.applied_thrusts(vehicle)
-    if source == "thrusts" and run.thrusts is not None:
-        return run.thrusts
-    if source == "volts" and run.volts is not None:
-        return volts_to_thrust(vehicle, run.volts)
-    if source == "wrench" and run.wrench is not None:
-        return wrench_to_thrusts(vehicle, run.wrench)
-    raise ValueError(f"run '{run.name}' has no {source} input")
-
-
-@lru_cache(maxsize=16)
-def _tick_integrator(model: OdinModel, n_ticks: int, substeps: int) -> ca.Function:
-    """``n_ticks`` lagged RK4 ticks in one CasADi call (``mapaccum``): the state
-    is augmented with the delivered thrusts so the lag carries from tick to tick."""
-    x = ca.SX.sym("x", N_STATES)
-    delivered = ca.SX.sym("delivered", 8)
-    command = ca.SX.sym("command", 8)
-    p = ca.SX.sym("p", model.n_params)
-    h = ca.SX.sym("h")
-    step = rk4_step(model, substeps=substeps, lagged=True)
-    x_next = step(x, command, delivered, 0, p, h)
-    tau = p[INDEX["thruster_lag.tau"]]
-    lagged = command + (delivered - command) * ca.exp(-h / ca.fmax(tau, LAG_FLOOR))
-    d_next = ca.if_else(tau > LAG_FLOOR, lagged, command)
-    tick = ca.Function("odin_tick", [ca.vertcat(x, delivered), command, p, h], [ca.vertcat(x_next, d_next)])
-    return tick.mapaccum("odin_ticks", n_ticks)
-
-
-def _simulate_ticks(thrusts, x0, p, model, h) -> np.ndarray:
-    """Fast path of :func:`simulate_run`: ``thrusts`` (n, 8) held for ``h`` s each; states at the n ticks."""
-    n = len(thrusts)
-    p = model.p_nominal if p is None else np.asarray(p, float)
-    x0 = np.zeros(N_STATES) if x0 is None else np.asarray(x0, float)
-    substeps = max(1, int(np.ceil(h / 0.05 - 1e-9)))
-    ticks = _tick_integrator(model, n - 1, substeps)
-    out = ticks(np.concatenate([x0, thrusts[0]]), thrusts[:-1].T, np.tile(p[:, None], (1, n - 1)),
-                np.full((1, n - 1), h))
-    states = np.vstack([x0, np.array(out)[:N_STATES].T])
-    return states
 
 
 def measured_matrix(run: Run) -> np.ndarray:
@@ -416,7 +373,7 @@ class Comparison:
     @property
     def post_thrusts(self) -> np.ndarray:
         """The (n, 8) thrusts driving the post-theoretical trajectory."""
-        return _run_inputs(self.run, self.vehicle, self.post_source)
+        return self.run.inputs(self.vehicle, self.post_source)
 
     @property
     def channels(self) -> tuple[str, ...]:

@@ -27,15 +27,9 @@ Fitting (:func:`fit_effects`):
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import math
-import os
-import shutil
-import subprocess
-import tempfile
 from dataclasses import dataclass, field
 from functools import lru_cache
-from pathlib import Path
 from typing import Iterable, Mapping, Sequence
 
 import casadi as ca
@@ -43,9 +37,10 @@ import numpy as np
 import scipy.linalg
 from scipy.optimize import least_squares
 
-from .dynamics import LAG_FLOOR, N_STATES, OdinModel
+from .dynamics import LAG_FLOOR, OdinModel
 from .errors import IdentifiabilityError, OdinError
 from .parameters import EFFECTS, INDEX
+from .run_simulation import BLOCK, BLOCK_SIZES, N_AUG, StepGrid, integration_grid, march, model_cached
 from .runs import POSE_CHANNELS, Run
 from .vehicle import N_THRUSTERS, Vehicle
 
@@ -95,7 +90,6 @@ MAX_STEP = 0.1
 _INITIAL_SAMPLES = 5
 _DISPLAY_SCALE = {"x": 1.0, "y": 1.0, "z": 1.0,
                   "phi": 180 / math.pi, "theta": 180 / math.pi, "psi": 180 / math.pi}
-_N_AUG = N_STATES + N_THRUSTERS
 
 
 def effect_of(name: str) -> str:
@@ -173,131 +167,8 @@ def single_threaded_blas():
             setter(count)
 
 
-# ---------------------------------------------------------------- the CasADi engine
-#: Forward-sensitivity directions one compiled call propagates; fits needing more
-#: make several calls.
-BLOCK = 8
-#: Narrower compiled variants, used when a fit needs fewer directions.
-BLOCK_SIZES = (4, BLOCK)
-
-
-def _rk4_lagged(model: OdinModel, z, command, h, p):
-    """One RK4 step of the state over a held command, the lag carried in closed form."""
-    x, delivered = z[:N_STATES], z[N_STATES:]
-
-    def f(xk, s):
-        return model.lagged_rhs(xk, command, delivered, s, p)
-
-    k1 = f(x, 0)
-    k2 = f(x + h / 2 * k1, h / 2)
-    k3 = f(x + h / 2 * k2, h / 2)
-    k4 = f(x + h * k3, h)
-    x_next = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    tau = p[INDEX["thruster_lag.tau"]]
-    lagged = command + (delivered - command) * ca.exp(-h / ca.fmax(tau, LAG_FLOOR))
-    d_next = ca.if_else(tau > LAG_FLOOR, lagged, command)
-    return ca.vertcat(x_next, d_next)
-
-
-def _model_cached(builder):
-    """Cache a builder by the model's geometry (its allocation matrix), not the object.
-
-    Every :class:`~odin_ocp.dynamics.OdinModel` of the same vehicle geometry has
-    the same equations (parameters are inputs), so a new model for a new fit
-    reuses the functions and the compiled code already loaded.
-    """
-    cache: dict = {}
-
-    def cached(model: OdinModel, *args):
-        key = (np.asarray(model.allocation, float).tobytes(), model.n_params, args)
-        if key not in cache:
-            cache[key] = builder(model, *args)
-        return cache[key]
-
-    cached.__doc__ = builder.__doc__
-    cached.__name__ = builder.__name__
-    return cached
-
-
-@_model_cached
-def _plain_step(model: OdinModel) -> ca.Function:
-    """``step(z[20], command[8], h, p) -> z_next``: state and delivered thrust."""
-    z = ca.SX.sym("z", _N_AUG)
-    command = ca.SX.sym("command", N_THRUSTERS)
-    h = ca.SX.sym("h")
-    p = ca.SX.sym("p", model.n_params)
-    return ca.Function("odin_plain_step", [z, command, h, p], [_rk4_lagged(model, z, command, h, p)])
-
-
-@_model_cached
-def _sensitivity_step(model: OdinModel, block: int = BLOCK) -> ca.Function:
-    """One step with ``block`` forward sensitivities.
-
-    ``step(a[20 + 20 B], command[8], h, p, pdir[np x B]) -> a_next``: ``a`` stacks the
-    state, the delivered thrust and the sensitivity matrix ``d(state, delivered)/d theta``
-    (20 x B, column-major) along the parameter directions ``pdir``.
-    """
-    z = ca.SX.sym("z", _N_AUG)
-    sens = ca.SX.sym("S", _N_AUG, block)
-    command = ca.SX.sym("command", N_THRUSTERS)
-    h = ca.SX.sym("h")
-    p = ca.SX.sym("p", model.n_params)
-    pdir = ca.SX.sym("pdir", model.n_params, block)
-    z_next = _rk4_lagged(model, z, command, h, p)
-    sens_next = ca.jtimes(z_next, ca.vertcat(z, p), ca.vertcat(sens, pdir))
-    a = ca.vertcat(z, ca.vec(sens))
-    return ca.Function(f"odin_sens{block}_step", [a, command, h, p, pdir], [ca.vertcat(z_next, ca.vec(sens_next))],
-                       ["a", "command", "h", "p", "pdir"], ["a_next"])
-
-
-def _cpu_name() -> str:
-    import platform
-
-    try:
-        with open("/proc/cpuinfo") as info:
-            for line in info:
-                if line.startswith("model name"):
-                    return platform.machine() + ":" + line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.machine() + ":" + platform.processor()
-
-
-def _compiled(function: ca.Function) -> ca.Function:
-    """``function`` compiled to C and loaded back, cached on disk by content.
-
-    The sensitivity step is evaluated hundreds of thousands of times per diagnosis:
-    compiled it runs about seven times faster than CasADi's virtual machine. The
-    shared library is built once per vehicle geometry (the allocation matrix is in
-    the code) into ``$ODIN_OCP_CACHE`` (default ``~/.cache/odin_ocp``). Without a C
-    compiler, or with ``ODIN_OCP_NO_COMPILE=1``, the function is used as is.
-    """
-    if os.environ.get("ODIN_OCP_NO_COMPILE") or shutil.which("gcc") is None:
-        return function
-    cache = Path(os.environ.get("ODIN_OCP_CACHE", Path.home() / ".cache" / "odin_ocp"))
-    try:
-        cache.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=cache) as work:
-            generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
-            generator.add(function)
-            generator.generate(str(work) + os.sep)
-            source = Path(work) / f"{function.name()}.c"
-            flags = ["-O3", "-march=native"]
-            # -march=native code runs only on this kind of CPU: the CPU is in the key.
-            digest = hashlib.sha256(source.read_bytes() + ca.__version__.encode()
-                                    + " ".join(flags).encode() + _cpu_name().encode()).hexdigest()[:16]
-            library = cache / f"{function.name()}_{digest}.so"
-            if not library.exists():
-                built = Path(work) / library.name
-                subprocess.run(["gcc", *flags, "-fPIC", "-shared", str(source), "-o", str(built), "-lm"],
-                               check=True, capture_output=True, timeout=600)
-                os.replace(built, library)
-        return ca.external(function.name(), str(library))
-    except (OSError, subprocess.SubprocessError, RuntimeError):
-        return function
-
-
-@_model_cached
+# ---------------------------------------------------------------- initial state
+@model_cached
 def _initial_function(model: OdinModel, block: int = BLOCK) -> ca.Function:
     """``init(pose0[6], command0[8], p, pdir[np x B], qdir[6 x B]) -> a0``.
 
@@ -331,12 +202,8 @@ class PreparedRun:
     run : Run
     channels : tuple of str
         Measured pose channels.
-    step_commands : numpy.ndarray, (8, m)
-        Command held over each integration step.
-    steps : numpy.ndarray, (m,)
-        Integration step lengths, s.
-    sample_step : numpy.ndarray, (n,)
-        Integration-grid index of each sample.
+    grid : StepGrid
+        Integration grid: every sample interval split into steps of at most :data:`MAX_STEP`.
     rows, cols : numpy.ndarray
         Pose row (0..5) and sample index of each finite measurement.
     targets, sigma : numpy.ndarray
@@ -347,9 +214,7 @@ class PreparedRun:
 
     run: Run
     channels: tuple[str, ...]
-    step_commands: np.ndarray
-    steps: np.ndarray
-    sample_step: np.ndarray
+    grid: StepGrid
     rows: np.ndarray
     cols: np.ndarray
     targets: np.ndarray
@@ -361,21 +226,10 @@ class PreparedRun:
     def n_residuals(self) -> int:
         return len(self.targets)
 
-    def chunked(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """Commands ((CHUNK, 8) C-order each) and step lengths per compiled call, padded."""
-        cached = getattr(self, "_chunks", None)
-        if cached is None:
-            m = len(self.steps)
-            n_chunks = max(1, -(-m // CHUNK))
-            commands = np.zeros((n_chunks * CHUNK, N_THRUSTERS))
-            commands[:m] = self.step_commands.T
-            commands[m:] = self.step_commands[:, -1] if m else 0.0
-            steps = np.zeros(n_chunks * CHUNK)
-            steps[:m] = self.steps
-            cached = ([np.ascontiguousarray(commands[k * CHUNK:(k + 1) * CHUNK]) for k in range(n_chunks)],
-                      [np.ascontiguousarray(steps[k * CHUNK:(k + 1) * CHUNK]) for k in range(n_chunks)])
-            self._chunks = cached
-        return cached
+    @property
+    def sample_step(self) -> np.ndarray:
+        """Integration-grid index of each sample."""
+        return self.grid.sample_step
 
 
 def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = None) -> PreparedRun:
@@ -404,13 +258,6 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
     sigma_of = dict(SENSOR_NOISE)
     sigma_of.update(noise or {})
 
-    # Integration grid: every sample interval split into pieces of at most MAX_STEP.
-    steps, commands, sample_step = [], [], [0]
-    for k, h in enumerate(np.diff(time)):
-        pieces = max(1, int(math.ceil(h / MAX_STEP - 1e-9)))
-        steps.extend([h / pieces] * pieces)
-        commands.extend([thrusts[k]] * pieces)
-        sample_step.append(sample_step[-1] + pieces)
 
     rows, cols, targets, sigma = [], [], [], []
     initial = np.zeros(6)
@@ -426,67 +273,9 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         targets.append(values[finite])
         sigma.append(np.full(len(finite), float(sigma_of[channel])))
     return PreparedRun(
-        run=run, channels=channels, step_commands=np.array(commands).T, steps=np.array(steps),
-        sample_step=np.array(sample_step), rows=np.concatenate(rows), cols=np.concatenate(cols),
+        run=run, channels=channels, grid=integration_grid(time, thrusts, MAX_STEP), rows=np.concatenate(rows), cols=np.concatenate(cols),
         targets=np.concatenate(targets), sigma=np.concatenate(sigma), initial_pose=initial,
         first_command=np.asarray(thrusts[0], float))
-
-
-#: Integration steps per compiled call: the loop over steps runs in C, a run of
-#: n steps takes ceil(n / CHUNK) calls (the last one padded with zero-length steps,
-#: which leave the state and the delivered thrust unchanged).
-CHUNK = 64
-
-
-class _ChunkRunner:
-    """A compiled ``CHUNK``-step function evaluated in place on numpy buffers."""
-
-    def __init__(self, model: OdinModel, with_sensitivities: bool, block: int = BLOCK):
-        step = _sensitivity_step(model, block) if with_sensitivities else _plain_step(model)
-        name = f"odin_chunk_sens{block}" if with_sensitivities else "odin_chunk_plain"
-        accumulated = step.mapaccum(f"{name}_loop", CHUNK)
-        # Parameters enter once, not repeated per step (the MX call broadcasts them).
-        inputs = [ca.MX.sym(step.name_in(i), step.size1_in(i), step.size2_in(i) * (CHUNK if i in (1, 2) else 1))
-                  for i in range(step.n_in())]
-        self.function = _compiled(ca.Function(name, inputs, [accumulated(*inputs)]))
-        self.with_sensitivities = with_sensitivities
-        self.n_out = self.function.size1_out(0)
-        try:
-            self.buffer, self.trigger = self.function.buffer()
-        except (AttributeError, RuntimeError):  # older CasADi: plain calls
-            self.buffer = None
-
-    def __call__(self, a, commands, steps, p, pdir, out):
-        """``out`` (CHUNK, n_a) receives the state after each step."""
-        if self.buffer is None:
-            args = [a, commands.T, steps[None, :], p] + ([pdir.T] if self.with_sensitivities else [])
-            out[:] = self.function(*args).full().T
-            return
-        arrays = [a, commands, steps, p] + ([pdir] if self.with_sensitivities else [])
-        for i, array in enumerate(arrays):
-            self.buffer.set_arg(i, memoryview(array))
-        self.buffer.set_res(0, memoryview(out))
-        self.trigger()
-
-
-@_model_cached
-def _runner(model: OdinModel, with_sensitivities: bool, block: int = BLOCK) -> _ChunkRunner:
-    return _ChunkRunner(model, with_sensitivities, block)
-
-
-def _march(model: OdinModel, prepared: "PreparedRun", a0: np.ndarray, p: np.ndarray,
-           pdir: np.ndarray | None) -> np.ndarray:
-    """States (augmented) at every integration-grid point, (m + 1, n_a)."""
-    runner = _runner(model, pdir is not None, pdir.shape[0] if pdir is not None else BLOCK)
-    commands, steps = prepared.chunked()
-    n_chunks = len(steps)
-    out = np.empty((n_chunks * CHUNK + 1, len(a0)))
-    out[0] = a0
-    p = np.ascontiguousarray(p, dtype=float)
-    for k in range(n_chunks):
-        runner(np.ascontiguousarray(out[k * CHUNK]), commands[k], steps[k], p, pdir,
-               out[1 + k * CHUNK:1 + (k + 1) * CHUNK])
-    return out[:len(prepared.steps) + 1]
 
 
 def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.ndarray,
@@ -510,7 +299,7 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
         init = _initial_function(model, BLOCK)
         zeros_p, zeros_q = np.zeros((model.n_params, BLOCK)), np.zeros((6, BLOCK))
         z0 = init(pose0, prepared.first_command, p, zeros_p, zeros_q)[0].full().ravel()
-        out = _march(model, prepared, z0, p, None)[prepared.sample_step, :6]
+        out = march(model, prepared.grid, z0, p)[prepared.sample_step, :6]
         return out, np.zeros((len(out), 6, 0))
     poses = None
     sens = np.empty((len(prepared.sample_step), 6, len(directions)))
@@ -524,9 +313,9 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
             (pdir if kind == "p" else qdir)[index, j] = 1.0
         a0 = _initial_function(model, width)(pose0, prepared.first_command, p, pdir, qdir)[1].full().ravel()
         # CasADi matrices are column-major: pdir (np x B) is the C-order (B, np) array.
-        out = _march(model, prepared, a0, p, np.ascontiguousarray(pdir.T))[prepared.sample_step]
+        out = march(model, prepared.grid, a0, p, np.ascontiguousarray(pdir.T))[prepared.sample_step]
         poses = out[:, :6]
-        block_sens = out[:, _N_AUG:].reshape(len(out), width, _N_AUG)[:, :len(block), :6]
+        block_sens = out[:, N_AUG:].reshape(len(out), width, N_AUG)[:, :len(block), :6]
         sens[:, :, first:first + len(block)] = np.transpose(block_sens, (0, 2, 1))
         first += len(block)
     return poses, sens

@@ -1,0 +1,278 @@
+"""Simulating a run on its own sample grid: lagged fixed-step RK4 in compiled chunks.
+
+The one engine behind the comparison's fast free-run trajectories and signature
+templates (:func:`odin_ocp.compare.simulate_run`) and the fits, which propagate
+forward sensitivities in the same pass (:func:`odin_ocp.identify.predict`).
+
+- Every sample interval is split into equal steps of at most ``max_step``
+  (:func:`integration_grid`); the thrust command of the interval's first sample
+  is held over it.
+- One step is :func:`odin_ocp.dynamics.rk4_step` (lagged) on the state, with the
+  thrusters' delivered thrust carried across command changes in closed form: the
+  state is augmented with the delivered thrusts (20 numbers, :data:`N_AUG`).
+- :data:`CHUNK` steps run in one call (``mapaccum``) of a function compiled to C
+  once per vehicle geometry (:func:`compiled`), evaluated in place on numpy
+  buffers: the loop over steps runs in C, not in Python or CasADi's virtual machine.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from .dynamics import LAG_FLOOR, N_STATES, OdinModel, rk4_step
+from .parameters import INDEX
+from .vehicle import N_THRUSTERS
+
+#: Augmented state: the 12 states and the 8 delivered thrusts.
+N_AUG = N_STATES + N_THRUSTERS
+#: Forward-sensitivity directions one compiled call propagates; fits needing more
+#: make several calls.
+BLOCK = 8
+#: Narrower compiled variants, used when a fit needs fewer directions.
+BLOCK_SIZES = (4, BLOCK)
+#: Integration steps per compiled call: a run of m steps takes ceil(m / CHUNK)
+#: calls (the last one padded with zero-length steps, which leave the state and
+#: the delivered thrust unchanged).
+CHUNK = 64
+
+
+# ---------------------------------------------------------------- the integration grid
+@dataclass(frozen=True)
+class StepGrid:
+    """A run's integration grid.
+
+    Attributes
+    ----------
+    steps : numpy.ndarray, (m,)
+        Step lengths, s.
+    commands : numpy.ndarray, (m, 8)
+        Command held over each step.
+    sample_step : numpy.ndarray, (n,)
+        Grid index of each sample.
+    """
+
+    steps: np.ndarray
+    commands: np.ndarray
+    sample_step: np.ndarray
+
+    def chunks(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Commands ((CHUNK, 8) C-order each) and step lengths per compiled call, padded."""
+        cached = self.__dict__.get("_chunks")
+        if cached is None:
+            m = len(self.steps)
+            n_chunks = max(1, -(-m // CHUNK))
+            commands = np.zeros((n_chunks * CHUNK, N_THRUSTERS))
+            commands[:m] = self.commands
+            commands[m:] = self.commands[-1] if m else 0.0
+            steps = np.zeros(n_chunks * CHUNK)
+            steps[:m] = self.steps
+            cached = ([np.ascontiguousarray(commands[k * CHUNK:(k + 1) * CHUNK]) for k in range(n_chunks)],
+                      [np.ascontiguousarray(steps[k * CHUNK:(k + 1) * CHUNK]) for k in range(n_chunks)])
+            object.__setattr__(self, "_chunks", cached)  # frozen: the cache is not part of the value
+        return cached
+
+
+def integration_grid(time: np.ndarray, thrusts: np.ndarray, max_step: float) -> StepGrid:
+    """Split every interval of ``time`` into equal steps of at most ``max_step``.
+
+    ``thrusts[k]`` (n, 8) is held from ``time[k]`` to ``time[k + 1]``; the last row
+    is not used.
+    """
+    intervals = np.diff(np.asarray(time, float))
+    pieces = np.maximum(1, np.ceil(intervals / max_step - 1e-9).astype(int))
+    sample_step = np.concatenate([[0], np.cumsum(pieces)]).astype(int)
+    return StepGrid(steps=np.repeat(intervals / pieces, pieces),
+                    commands=np.repeat(np.asarray(thrusts, float)[:-1], pieces, axis=0).reshape(-1, N_THRUSTERS),
+                    sample_step=sample_step)
+
+
+# ---------------------------------------------------------------- one step, symbolic
+def lagged_step(model: OdinModel, z, command, h, p):
+    """One RK4 step of the augmented state ``z`` (state, delivered thrust) over a held command."""
+    x, delivered = z[:N_STATES], z[N_STATES:]
+    x_next = rk4_step(model, substeps=1, lagged=True)(x, command, delivered, 0, p, h)
+    tau = p[INDEX["thruster_lag.tau"]]
+    lagged = command + (delivered - command) * ca.exp(-h / ca.fmax(tau, LAG_FLOOR))
+    d_next = ca.if_else(tau > LAG_FLOOR, lagged, command)
+    return ca.vertcat(x_next, d_next)
+
+
+def model_cached(builder):
+    """Cache a builder by the model's geometry (its allocation matrix), not the object.
+
+    Every :class:`~odin_ocp.dynamics.OdinModel` of the same vehicle geometry has
+    the same equations (parameters are inputs), so a new model for a new fit or
+    comparison reuses the functions and the compiled code already loaded.
+    """
+    cache: dict = {}
+
+    def cached(model: OdinModel, *args):
+        key = (np.asarray(model.allocation, float).tobytes(), model.n_params, args)
+        if key not in cache:
+            cache[key] = builder(model, *args)
+        return cache[key]
+
+    cached.__doc__ = builder.__doc__
+    cached.__name__ = builder.__name__
+    return cached
+
+
+@model_cached
+def plain_step(model: OdinModel) -> ca.Function:
+    """``step(z[20], command[8], h, p) -> z_next``: state and delivered thrust."""
+    z = ca.SX.sym("z", N_AUG)
+    command = ca.SX.sym("command", N_THRUSTERS)
+    h = ca.SX.sym("h")
+    p = ca.SX.sym("p", model.n_params)
+    return ca.Function("odin_plain_step", [z, command, h, p], [lagged_step(model, z, command, h, p)])
+
+
+@model_cached
+def sensitivity_step(model: OdinModel, block: int = BLOCK) -> ca.Function:
+    """One step with ``block`` forward sensitivities.
+
+    ``step(a[20 + 20 B], command[8], h, p, pdir[np x B]) -> a_next``: ``a`` stacks the
+    state, the delivered thrust and the sensitivity matrix ``d(state, delivered)/d theta``
+    (20 x B, column-major) along the parameter directions ``pdir``.
+    """
+    z = ca.SX.sym("z", N_AUG)
+    sens = ca.SX.sym("S", N_AUG, block)
+    command = ca.SX.sym("command", N_THRUSTERS)
+    h = ca.SX.sym("h")
+    p = ca.SX.sym("p", model.n_params)
+    pdir = ca.SX.sym("pdir", model.n_params, block)
+    z_next = lagged_step(model, z, command, h, p)
+    sens_next = ca.jtimes(z_next, ca.vertcat(z, p), ca.vertcat(sens, pdir))
+    a = ca.vertcat(z, ca.vec(sens))
+    return ca.Function(f"odin_sens{block}_step", [a, command, h, p, pdir], [ca.vertcat(z_next, ca.vec(sens_next))],
+                       ["a", "command", "h", "p", "pdir"], ["a_next"])
+
+
+# ---------------------------------------------------------------- compiled chunks
+def _cpu_name() -> str:
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as info:
+            for line in info:
+                if line.startswith("model name"):
+                    return platform.machine() + ":" + line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.machine() + ":" + platform.processor()
+
+
+def compiled(function: ca.Function) -> ca.Function:
+    """``function`` compiled to C and loaded back, cached on disk by content.
+
+    The sensitivity step is evaluated hundreds of thousands of times per diagnosis:
+    compiled it runs about seven times faster than CasADi's virtual machine. The
+    shared library is built once per vehicle geometry (the allocation matrix is in
+    the code) into ``$ODIN_OCP_CACHE`` (default ``~/.cache/odin_ocp``). Without a C
+    compiler, or with ``ODIN_OCP_NO_COMPILE=1``, the function is used as is.
+    """
+    if os.environ.get("ODIN_OCP_NO_COMPILE") or shutil.which("gcc") is None:
+        return function
+    cache = Path(os.environ.get("ODIN_OCP_CACHE", Path.home() / ".cache" / "odin_ocp"))
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=cache) as work:
+            generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
+            generator.add(function)
+            generator.generate(str(work) + os.sep)
+            source = Path(work) / f"{function.name()}.c"
+            flags = ["-O3", "-march=native"]
+            # -march=native code runs only on this kind of CPU: the CPU is in the key.
+            digest = hashlib.sha256(source.read_bytes() + ca.__version__.encode()
+                                    + " ".join(flags).encode() + _cpu_name().encode()).hexdigest()[:16]
+            library = cache / f"{function.name()}_{digest}.so"
+            if not library.exists():
+                built = Path(work) / library.name
+                subprocess.run(["gcc", *flags, "-fPIC", "-shared", str(source), "-o", str(built), "-lm"],
+                               check=True, capture_output=True, timeout=600)
+                os.replace(built, library)
+        return ca.external(function.name(), str(library))
+    except (OSError, subprocess.SubprocessError, RuntimeError):
+        return function
+
+
+class _ChunkRunner:
+    """A compiled ``CHUNK``-step function evaluated in place on numpy buffers."""
+
+    def __init__(self, model: OdinModel, with_sensitivities: bool, block: int = BLOCK):
+        step = sensitivity_step(model, block) if with_sensitivities else plain_step(model)
+        name = f"odin_chunk_sens{block}" if with_sensitivities else "odin_chunk_plain"
+        accumulated = step.mapaccum(f"{name}_loop", CHUNK)
+        # Parameters enter once, not repeated per step (the MX call broadcasts them).
+        inputs = [ca.MX.sym(step.name_in(i), step.size1_in(i), step.size2_in(i) * (CHUNK if i in (1, 2) else 1))
+                  for i in range(step.n_in())]
+        self.function = compiled(ca.Function(name, inputs, [accumulated(*inputs)]))
+        self.with_sensitivities = with_sensitivities
+        try:
+            self.buffer, self.trigger = self.function.buffer()
+        except (AttributeError, RuntimeError):  # older CasADi: plain calls
+            self.buffer = None
+
+    def __call__(self, a, commands, steps, p, pdir, out):
+        """``out`` (CHUNK, n_a) receives the state after each step."""
+        if self.buffer is None:
+            args = [a, commands.T, steps[None, :], p] + ([pdir.T] if self.with_sensitivities else [])
+            out[:] = self.function(*args).full().T
+            return
+        arrays = [a, commands, steps, p] + ([pdir] if self.with_sensitivities else [])
+        for i, array in enumerate(arrays):
+            self.buffer.set_arg(i, memoryview(array))
+        self.buffer.set_res(0, memoryview(out))
+        self.trigger()
+
+
+@model_cached
+def _runner(model: OdinModel, with_sensitivities: bool, block: int = BLOCK) -> _ChunkRunner:
+    return _ChunkRunner(model, with_sensitivities, block)
+
+
+def march(model: OdinModel, grid: StepGrid, a0: np.ndarray, p: np.ndarray,
+          pdir: np.ndarray | None = None) -> np.ndarray:
+    """Augmented states at every grid point, (m + 1, n_a), from ``a0``.
+
+    Parameters
+    ----------
+    a0 : numpy.ndarray
+        Augmented state (20,), or with ``pdir`` the state and its sensitivities
+        (20 + 20 B,) as :func:`sensitivity_step` stacks them.
+    p : numpy.ndarray
+        Parameter vector.
+    pdir : numpy.ndarray (B, np), optional
+        Parameter directions of the sensitivities, C-order (CasADi's column-major
+        (np x B) matrix).
+    """
+    runner = _runner(model, pdir is not None, pdir.shape[0] if pdir is not None else BLOCK)
+    commands, steps = grid.chunks()
+    n_chunks = len(steps)
+    out = np.empty((n_chunks * CHUNK + 1, len(a0)))
+    out[0] = a0
+    p = np.ascontiguousarray(p, dtype=float)
+    for k in range(n_chunks):
+        runner(np.ascontiguousarray(out[k * CHUNK]), commands[k], steps[k], p, pdir,
+               out[1 + k * CHUNK:1 + (k + 1) * CHUNK])
+    return out[:len(grid.steps) + 1]
+
+
+def simulate_samples(model: OdinModel, time: np.ndarray, thrusts: np.ndarray, x0: np.ndarray,
+                     p: np.ndarray, max_step: float) -> np.ndarray:
+    """States (n, 12) at ``time`` from ``x0``, ``thrusts[k]`` held from ``time[k]`` on.
+
+    The thrusters start delivering ``thrusts[0]`` (a run starts in equilibrium).
+    """
+    grid = integration_grid(time, thrusts, max_step)
+    z0 = np.concatenate([np.asarray(x0, float), np.asarray(thrusts[0], float)])
+    return march(model, grid, z0, p)[grid.sample_step, :N_STATES]
