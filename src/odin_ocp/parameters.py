@@ -58,6 +58,17 @@ def effect_parameter_names(effect: str) -> tuple[str, ...]:
     return tuple(f"{effect}.{p}" for p in EFFECTS[effect])
 
 
+def effect_of(name: str) -> str:
+    """Effect of a full parameter name: ``"current.cx"`` -> ``"current"``."""
+    return name.split(".", 1)[0]
+
+
+def neutral_value(name: str) -> float:
+    """Neutral value of an effect parameter (``"drag.surge"`` -> 1.0, see :data:`EFFECTS`)."""
+    effect, param = name.split(".", 1)
+    return EFFECTS[effect][param]
+
+
 def parameter_index(name: str) -> int:
     """Position of a named parameter in the flat vector, with a clear error."""
     try:

@@ -26,6 +26,16 @@ ANGLE_CHANNELS = ("phi", "theta", "psi")
 INPUT_FAMILIES = ("thrusts", "volts", "wrench")
 
 
+def display_scale(channel: str) -> float:
+    """Factor from a pose channel's SI/rad value to its report unit (m, deg)."""
+    return float(np.degrees(1.0)) if channel in ANGLE_CHANNELS else 1.0
+
+
+def display_unit(channel: str) -> str:
+    """Report unit of a pose channel: ``deg`` for angles, ``m`` for positions."""
+    return "deg" if channel in ANGLE_CHANNELS else "m"
+
+
 @dataclass
 class Run:
     """One measured run.
