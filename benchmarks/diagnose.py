@@ -2,10 +2,10 @@
 
 A synthetic pool run of the seed's ad hoc rectangle (66 s, sensor noise on) with a
 hidden current and drag is diagnosed with all six candidate effects fitted on
-their own and then the stepwise selection (default: the significant candidates
-refitted on top of each added effect; also timed: the exhaustive variant). Its wall time is compared with one
-accurate simulation of the same run (``simulate(..., method="cvodes")``, rtol =
-atol = 1e-10). Target (issue 6): the diagnosis costs no more than 40 simulations.
+their own and then the stepwise selection (default: every remaining candidate
+refitted on top of each added effect; also timed: the faster variant that refits only
+the candidates still significant). Its wall time is compared with one accurate
+simulation of the same run (``simulate(..., method="cvodes")`` at its default tolerances). Target (issue 6): the diagnosis costs no more than 40 simulations.
 
 The compiled sensitivity step is built (or loaded from the cache) before timing;
 the one-off build time is printed separately.
@@ -59,11 +59,11 @@ def main() -> int:
         diagnosis = diagnose([run], vehicle)
         diag_times.append(time.perf_counter() - t0)
 
-    exhaustive_times = []
+    pruned_times = []
     for _ in range(max(args.repeat, 1)):
         t0 = time.perf_counter()
-        exhaustive = diagnose([run], vehicle, exhaustive=True)
-        exhaustive_times.append(time.perf_counter() - t0)
+        pruned = diagnose([run], vehicle, exhaustive=False)
+        pruned_times.append(time.perf_counter() - t0)
     one_sim = float(np.min(sim_times))
     one_diag = float(np.min(diag_times))
     ratio = one_diag / one_sim
@@ -76,10 +76,10 @@ def main() -> int:
     print(f"one accurate simulation (CVODES): {one_sim * 1e3:.1f} ms (best of {len(sim_times)})")
     print(f"full diagnosis: {one_diag:.2f} s (best of {len(diag_times)})")
     print(f"ratio: {ratio:.1f} simulations (target <= {TARGET:g}): {'MET' if ratio <= TARGET else 'NOT MET'}")
-    fits_exhaustive = 1 + sum(len(r) for r in exhaustive.rounds)
-    print(f"exhaustive stepwise (every remaining candidate refitted each round, {fits_exhaustive} fits, "
-          f"selected {', '.join(exhaustive.selected)}): {np.min(exhaustive_times):.2f} s, "
-          f"ratio {np.min(exhaustive_times) / one_sim:.1f}")
+    fits_pruned = 1 + sum(len(r) for r in pruned.rounds)
+    print(f"significant-only stepwise (--significant-only, {fits_pruned} fits, "
+          f"selected {', '.join(pruned.selected)}): {np.min(pruned_times):.2f} s, "
+          f"ratio {np.min(pruned_times) / one_sim:.1f}")
     return 0
 
 

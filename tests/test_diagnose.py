@@ -261,3 +261,15 @@ def test_drag_and_current_on_a_surge_and_a_rectangle_run(seed):
     assert sorted(diagnosis.selected) == ["current", "drag"]
     check_recovered(diagnosis, effects)
     assert diagnosis.holdout["confirmed"]
+
+
+@pytest.mark.parametrize("seed", [1, 2], ids=["seed-1", "seed-2"])
+def test_effect_masked_by_another_is_still_found(seed):
+    """Under a yaw loop a weak thruster dominates the heading residual and a current is
+    not significant on its own; once the gain is in, the current is the next effect."""
+    effects = {"thruster_gain": {"g2": 0.85}, "current": {"cx": 0.02, "cy": 0.01}}
+    run, truth = synthesize(RECTANGLE, effects=effects, seed=seed, feedback=("yaw",))
+    diagnosis = diagnose([run])
+    assert sorted(diagnosis.selected) == ["current", "thruster_gain"]
+    check_recovered(diagnosis, effects)
+    assert model_position_error(diagnosis.final, run, truth) * 5 <= model_position_error(diagnosis.baseline, run, truth)

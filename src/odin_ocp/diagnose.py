@@ -2,12 +2,12 @@
 
 :func:`diagnose` fits every candidate effect of SPEC section 6 on its own to the
 given runs (:mod:`odin_ocp.identify`), ranks them by BIC, then selects effects
-stepwise: the best significant candidate is added, the other significant ones are
+stepwise: the best significant candidate is added, every remaining candidate is
 refitted on top of it (all selected effects refitted together, so a current and a
 drag factor, which confound each other, are always fitted jointly), until nothing
-more is significant (``exhaustive=True`` refits every remaining candidate each
-round, for effects that could mask each other). With two or more runs the selected model is fitted without the last
-run and checked on it.
+more is significant. ``exhaustive=False`` refits only the candidates still
+significant in the round before: faster, but blind to an effect masked by another.
+With two or more runs the selected model is fitted without the last run and checked on it.
 
 A candidate is *significant* against the model it would be added to when all
 three hold:
@@ -34,7 +34,7 @@ from scipy.stats import chi2
 
 from .errors import IdentifiabilityError
 from .identify import FIT_PARAMETERS, RESOLUTION, Fit, Problem, check_effects, neutral
-from .runs import POSE_CHANNELS, Run
+from .runs import ANGLE_CHANNELS, POSE_CHANNELS, Run, display_unit
 from .vehicle import Vehicle, load_vehicle
 
 BIC_MARGIN = 10.0
@@ -206,11 +206,11 @@ def _m(value: float) -> str:
 
 
 def _rmse_text(rmse: Mapping[str, float]) -> str:
-    return ", ".join(f"{c} {v:.3f} {'m' if c in 'xyz' else 'deg'}" for c, v in rmse.items())
+    return ", ".join(f"{c} {v:.3f} {display_unit(c)}" for c, v in rmse.items())
 
 
 def _worst_attitude(rmse: Mapping[str, float]):
-    attitude = [(c, rmse[c]) for c in ("phi", "theta", "psi") if c in rmse]
+    attitude = [(c, rmse[c]) for c in ANGLE_CHANNELS if c in rmse]
     return max(attitude, key=lambda item: item[1]) if attitude else None
 
 
@@ -279,7 +279,7 @@ def assess(effect: str, fit: Fit, reference: Fit) -> Candidate:
 
 def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Sequence[str] | None = None,
              noise: Mapping[str, float] | None = None, holdout: bool = True,
-             progress: Callable[[str], None] | None = None, exhaustive: bool = False) -> Diagnosis:
+             progress: Callable[[str], None] | None = None, exhaustive: bool = True) -> Diagnosis:
     """Find which effects the model of ``vehicle`` is missing, from ``runs``.
 
     Parameters
@@ -296,8 +296,11 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     progress : callable, optional
         Called with a short label before each fit (for a progress bar).
     exhaustive : bool
-        Refit every remaining candidate in each stepwise round, not only those
-        still significant in the round before.
+        Refit every remaining candidate in each stepwise round (the default), not only
+        those still significant in the round before. Pruning is faster but wrong when
+        one effect masks another: with a yaw loop, a weak thruster dominates the heading
+        residual so that a current is not significant on its own, yet it is the next
+        effect once the gain is in.
 
     Raises
     ------
@@ -340,10 +343,9 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         best = min(significant, key=lambda c: c.fit.bic)
         selected.append(best.effect)
         steps.append(best.fit)
-        # The others still in contention are refitted on top: a candidate that did not
-        # improve the model significantly does not return once more physics is in
-        # (unless ``exhaustive``, which refits every remaining candidate each round,
-        # for effects that mask each other).
+        # Every remaining candidate is refitted on top: one effect can mask another (a
+        # weak thruster under a yaw loop hides a current until the gain is in). Without
+        # ``exhaustive`` only the candidates significant in this round go on.
         remaining = [c.effect for c in current_round
                      if c.effect != best.effect and (exhaustive or c.significant)]
         if not remaining:
@@ -445,14 +447,13 @@ def rmse_figure(diagnosis: Diagnosis):
 
 def trajectory_figures(diagnosis: Diagnosis, runs: Sequence[Run]) -> dict[str, object]:
     """Per run: measured (solid markers) against the nominal (dotted) and the final model (dashed)."""
+    from .compare import measured_matrix
     from .plots import Series, states_figure
 
     figures = {}
     for run in runs:
         measured = np.full((len(run.time), 12), np.nan)
-        for j, c in enumerate(POSE_CHANNELS):
-            if c in run.measured:
-                measured[:, j] = run.measured[c]
+        measured[:, :6] = measured_matrix(run)
         t = run.time - run.time[0]
         before = np.full((len(t), 12), np.nan)
         after = np.full((len(t), 12), np.nan)

@@ -32,9 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="print only the diagnosis report (JSON) on stdout")
     add_out_argument(parser, None, "report and figures (default: results/diagnose/<first run>)")
     parser.add_argument("--no-figures", action="store_true", help="write the report only")
-    parser.add_argument("--exhaustive", action="store_true",
-                        help="refit every remaining candidate in each stepwise round "
-                             "(default: those still significant)")
+    parser.add_argument("--significant-only", action="store_true",
+                        help="faster stepwise rounds: refit only the candidates still significant in "
+                             "the round before (default: every remaining candidate, which finds "
+                             "effects masked by another)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(label)
             bar.update(1)
 
-        diagnosis = diagnose(runs, vehicle, effects, progress=progress, exhaustive=args.exhaustive)
+        diagnosis = diagnose(runs, vehicle, effects, progress=progress, exhaustive=not args.significant_only)
     out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name
     with staged_directory(out) as stage:
         if args.no_figures:
