@@ -20,9 +20,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import N_STATES, OdinModel
+from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
 from .run_simulation import simulate_samples
-from .runs import ANGLE_CHANNELS, POSE_CHANNELS, Run
+from .runs import POSE_CHANNELS, Run, display_scale, display_unit
 from .simulate import simulate
 from .vehicle import Vehicle
 
@@ -37,15 +37,6 @@ WINDOW_FLOOR = {"x": 0.05, "y": 0.05, "z": 0.03, "phi": np.radians(0.5), "theta"
 VELOCITY_COLUMNS = ("u", "v", "w", "p", "q", "r")
 #: Longest RK4 step of the fast simulation (``method="rk4"``), s.
 RK4_MAX_STEP = 0.05
-
-
-def display_scale(channel: str) -> float:
-    """Factor from SI/rad to the report unit (m, deg)."""
-    return float(np.degrees(1.0)) if channel in ANGLE_CHANNELS else 1.0
-
-
-def display_unit(channel: str) -> str:
-    return "deg" if channel in ANGLE_CHANNELS else "m"
 
 
 # ------------------------------------------------------------------ simulation
@@ -395,15 +386,14 @@ class Comparison:
     def to_dict(self) -> dict:
         """The comparison report (SPEC section 9 keys and more)."""
         x0 = self.initial_state.copy()
-        x0[[3, 4, 5, 9, 10, 11]] = np.degrees(x0[[3, 4, 5, 9, 10, 11]])
+        x0[list(ANGLE_STATES)] = np.degrees(x0[list(ANGLE_STATES)])
         out = {
             "run": self.run.name,
             "vehicle": self.vehicle.name,
             "duration": float(self.time[-1]),
             "units": {c: display_unit(c) for c in self.channels},
             "horizon": "free run (simulation from the initial state), fit % as MATLAB compare",
-            "initial_state": {n: float(v) for n, v in zip(
-                ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r"), x0)},
+            "initial_state": {n: float(v) for n, v in zip(STATE_NAMES, x0)},
             "noise": {c: float(v * display_scale(c)) for c, v in self.noise.items()},
         }
         for which in ("post", "pre"):

@@ -39,21 +39,20 @@ from scipy.optimize import least_squares
 
 from .dynamics import LAG_FLOOR, OdinModel
 from .errors import IdentifiabilityError, OdinError
-from .parameters import EFFECTS, INDEX
+from .parameters import DOFS, EFFECTS, INDEX, effect_of
+from .parameters import neutral_value as neutral
 from .run_simulation import BLOCK, BLOCK_SIZES, N_AUG, StepGrid, integration_grid, march, model_cached
-from .runs import POSE_CHANNELS, Run
+from .runs import POSE_CHANNELS, Run, display_scale
+from .synth import DEFAULT_SENSORS
 from .vehicle import N_THRUSTERS, Vehicle
 
-#: Sensor noise (one standard deviation) per channel, SI / radians: video x, y 3 cm,
-#: depth 1 cm, attitude 0.2 deg (the synthetic pool's sensors, issue 5).
-SENSOR_NOISE: dict[str, float] = {
-    "x": 0.03, "y": 0.03, "z": 0.01,
-    "phi": math.radians(0.2), "theta": math.radians(0.2), "psi": math.radians(0.2),
-}
+#: Sensor noise (one standard deviation) per channel, SI / radians: the pool's
+#: sensors as the synthetic runs model them (video x, y 3 cm, depth 1 cm, attitude 0.2 deg).
+SENSOR_NOISE: dict[str, float] = {channel: float(sensor.sigma) for channel, sensor in DEFAULT_SENSORS.items()}
 
 #: Parameters each effect fits by default (``current.cz`` only when asked for).
 FIT_PARAMETERS: dict[str, tuple[str, ...]] = {
-    "drag": ("surge", "sway", "heave", "roll", "pitch", "yaw"),
+    "drag": DOFS,
     "current": ("cx", "cy"),
     "thruster_gain": tuple(f"g{i}" for i in range(1, N_THRUSTERS + 1)),
     "thruster_lag": ("tau",),
@@ -88,13 +87,6 @@ NUISANCE_CHANNELS = ("x", "y", "z", "psi")
 MAX_STEP = 0.1
 #: Samples averaged for the initial-pose estimate.
 _INITIAL_SAMPLES = 5
-_DISPLAY_SCALE = {"x": 1.0, "y": 1.0, "z": 1.0,
-                  "phi": 180 / math.pi, "theta": 180 / math.pi, "psi": 180 / math.pi}
-
-
-def effect_of(name: str) -> str:
-    """``"current.cx"`` -> ``"current"``."""
-    return name.split(".", 1)[0]
 
 
 def resolution(name: str) -> float:
@@ -103,11 +95,6 @@ def resolution(name: str) -> float:
     if effect == "initial":
         return 0.01 if name[-1] in "xyz" else math.radians(0.2)
     return RESOLUTION[effect]
-
-
-def neutral(name: str) -> float:
-    effect, pname = name.split(".", 1)
-    return EFFECTS[effect][pname]
 
 
 def check_effects(effects: Iterable[str]) -> list[str]:
@@ -766,7 +753,7 @@ class Problem:
             per_run[pr.run.name] = {}
             for channel in pr.channels:
                 row = POSE_CHANNELS.index(channel)
-                e = errors[pr.rows == row] * _DISPLAY_SCALE[channel]
+                e = errors[pr.rows == row] * display_scale(channel)
                 per_run[pr.run.name][channel] = float(np.sqrt(np.mean(e ** 2)))
                 total.setdefault(channel, []).extend(e.tolist())
         rmse = {c: float(np.sqrt(np.mean(np.square(total[c])))) for c in POSE_CHANNELS if c in total}

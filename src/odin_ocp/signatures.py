@@ -39,8 +39,9 @@ import numpy as np
 
 from .dynamics import OdinModel
 from .errors import OdinError
-from .parameters import DOFS
-from .runs import POSE_CHANNELS
+from .parameters import DOFS, EFFECTS, effect_of, neutral_value
+from .run_simulation import drifting_velocity
+from .runs import POSE_CHANNELS, display_scale, display_unit
 
 #: Fraction of what is left of the residual beyond noise a parameter must explain to be kept.
 MIN_SHARE = 0.2
@@ -58,9 +59,7 @@ PROBES: dict[str, float] = {
     "buoyancy.delta": 3.0,
     "yaw_moment.n": 0.2,
 }
-NEUTRAL = {**{f"drag.{d}": 1.0 for d in DOFS}, "current.cx": 0.0, "current.cy": 0.0,
-           **{f"thruster_gain.g{i}": 1.0 for i in range(1, 9)}, "thruster_lag.tau": 0.0,
-           "buoyancy.delta": 0.0, "yaw_moment.n": 0.0}
+NEUTRAL = {name: neutral_value(name) for name in PROBES}
 #: Sizes an effect may plausibly have; a fit outside them is not that effect's signature.
 PLAUSIBLE = {"drag": (0.3, 3.0), "current": (-0.5, 0.5), "thruster_gain": (0.5, 1.5),
              "thruster_lag": (0.02, 3.0), "buoyancy": (-50.0, 50.0), "yaw_moment": (-5.0, 5.0)}
@@ -70,7 +69,8 @@ NEGLIGIBLE = {"drag": 0.03, "current": 0.003, "thruster_gain": 0.02, "thruster_l
 #: Nuisance parameter of every nonlinear fit: start-heading correction, rad (and its scale).
 START_HEADING = "start.psi"
 PROBES_NUISANCE = {START_HEADING: np.radians(2.0)}
-EFFECT_ORDER = ("drag", "current", "thruster_gain", "thruster_lag", "buoyancy", "yaw_moment")
+#: SPEC section 6 order.
+EFFECT_ORDER = tuple(EFFECTS)
 
 
 @dataclass
@@ -130,7 +130,7 @@ def signature_templates(comparison, model: OdinModel | None = None) -> dict[str,
             # A run starts in equilibrium: already drifting with the water.
             water = np.zeros(3)
             water["xy".index(name[-1])] = value
-            start[6:9] += _rotation(*x0[3:6]).T @ water
+            start[6:9] += drifting_velocity(x0[3:6], water)
         p = model.parameters({name: value})
         states = simulate_run(run, vehicle, comparison.post_source, x0=start, p=p, model=model, method="rk4")
         templates[name] = states[:, :6] - base
@@ -149,13 +149,6 @@ def _templates_at(comparison, nonlinear, values: dict[str, float]):
         trial[name] = values.get(name, NEUTRAL[name]) + (probe - NEUTRAL[name])
         templates[name] = nonlinear.states(trial)[:, :6] - base[:, :6]
     return base, templates
-
-
-def _rotation(phi, theta, psi) -> np.ndarray:
-    cph, sph, cth, sth, cps, sps = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
-    return np.array([[cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth],
-                     [sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph],
-                     [-sth, cth * sph, cth * cph]])
 
 
 # ------------------------------------------------------------------ regression
@@ -200,10 +193,6 @@ class _Regression:
         return sse, (coef / self._scale[index])[self._n_offsets:]
 
 
-def _effect_of(name: str) -> str:
-    return name.split(".")[0]
-
-
 class _NonlinearFit:
     """Weighted residual of the model with given effect values, offsets removed, by simulation."""
 
@@ -228,7 +217,7 @@ class _NonlinearFit:
         start = c.initial_state.copy()
         start[5] += values.get(START_HEADING, 0.0)
         water = np.array([values.get("current.cx", 0.0), values.get("current.cy", 0.0), 0.0])
-        start[6:9] += _rotation(*start[3:6]).T @ water
+        start[6:9] += drifting_velocity(start[3:6], water)
         effects = {k: v for k, v in values.items() if k != START_HEADING}
         try:
             return self._simulate(c.run, c.vehicle, c.post_source, x0=start, p=self.model.parameters(effects),
@@ -340,7 +329,7 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
         # The best few of the linear screen are fitted on the full model, with the
         # parameters already kept, since large effects are far from linear.
         for linear_gain, name, coef in linear[:4]:
-            effect = _effect_of(name)
+            effect = effect_of(name)
             start = dict(values)
             if not selected:
                 start[START_HEADING] = 0.0  # the baseline's heading fit is no start for an effect
@@ -354,7 +343,7 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
             if best is None or gain > best[1]:
                 best = (name, gain, sse, fitted)
         for linear_gain, name, _ in linear:
-            effect = _effect_of(name)
+            effect = effect_of(name)
             share = min(max(linear_gain, 0.0) / excess_now, 1.0)
             remaining[effect] = max(remaining.get(effect, 0.0), share)
             if not selected:
@@ -373,7 +362,7 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
     # together may end up negligible, and are then not reported.
     fired: dict[str, list[str]] = {}
     for name in selected:
-        effect = _effect_of(name)
+        effect = effect_of(name)
         if abs(values[name] - NEUTRAL[name]) >= NEGLIGIBLE[effect]:
             fired.setdefault(effect, []).append(name)
     checks = []
@@ -382,7 +371,7 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
         params = {n.split(".", 1)[1]: float(values[n]) for n in names}
         # The evidence is read off the partial residual: the model with every other
         # effect found, so that one effect's mark is not blurred by another's.
-        others = {k: v for k, v in values.items() if _effect_of(k) != effect}
+        others = {k: v for k, v in values.items() if effect_of(k) != effect}
         partial_model = nonlinear.states(others) if others else comparison.post
         evidence = _evidence(effect, names, values, share, comparison, templates, partial_model)
         checks.append(Signature(effect, True, evidence, params, float(share)))
@@ -442,7 +431,7 @@ def _evidence(effect, names, values, share, comparison, templates, post) -> str:
             j = int(np.argmax([np.nansum(templates[name][:, k] ** 2) / comparison.noise.get(c, 1.0) ** 2
                                for k, c in enumerate(POSE_CHANNELS)]))
             channel = POSE_CHANNELS[j]
-            scale, unit = (np.degrees(1.0), "deg") if j >= 3 else (1.0, "m")
+            scale, unit = display_scale(channel), display_unit(channel)
             _, measured = _smoothed(time, comparison.measured[:, j])
             valid = np.isfinite(comparison.measured[:, j])
             model_travel = np.ptp(post[valid, j]) * scale

@@ -27,11 +27,13 @@ from .errors import OdinError
 from .feedback import FEEDBACK_LOOPS, FeedbackController
 from .fileio import write_text
 from .parameters import EFFECTS, INDEX
-from .runs import POSE_CHANNELS, Run
+from .run_simulation import drifting_velocity
+from .runs import POSE_CHANNELS, Run, display_scale, display_unit
 from .schedule import Schedule, load_schedule
 from .simulate import simulate
 from .thrusters import wrench_to_thrusts
 from .vehicle import Vehicle, load_vehicle
+from .vehicle import _plain  # numpy values to plain YAML values, as the vehicle file writes them
 
 
 @dataclass(frozen=True)
@@ -177,7 +179,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     x[:3] = start
     current = np.array([p_truth[INDEX[f"current.c{a}"]] for a in "xyz"])
     x[3:6] = np.radians(start_attitude)
-    x[6:9] = _body_from_earth(x[3:6]) @ current  # at rest in the water: drifting with it
+    x[6:9] = drifting_velocity(x[3:6], current)  # at rest in the water
     states = np.empty((n_ticks + 1, N_STATES))
     commands = np.empty((n_ticks + 1, 8))
     measured_now = np.empty(6)
@@ -227,9 +229,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         "vehicle": vehicle.name,
         "effects": effects,
         "seed": int(seed),
-        "noise": ({c: {"period_s": s.period,
-                       "sigma": float(np.degrees(s.sigma)) if c in ("phi", "theta", "psi") else s.sigma,
-                       "unit": "deg" if c in ("phi", "theta", "psi") else "m"}
+        "noise": ({c: {"period_s": s.period, "sigma": float(s.sigma * display_scale(c)), "unit": display_unit(c)}
                    for c, s in sensors.items()} if noise == "default" else "none"),
         "feedback": list(loops),
         "feedback_gains": controller.gains_dict() if controller is not None else {},
@@ -240,16 +240,6 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         "true_states": states,
     }
     return run, truth
-
-
-def _body_from_earth(attitude: np.ndarray) -> np.ndarray:
-    """R^T for ZYX Euler angles (earth -> body)."""
-    phi, theta, psi = attitude
-    cph, sph, cth, sth, cps, sps = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
-    rot = np.array([[cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth],
-                    [sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph],
-                    [-sth, cth * sph, cth * cph]])
-    return rot.T
 
 
 def truth_path(run_path: str | Path) -> Path:
@@ -267,15 +257,3 @@ def write_truth(truth: dict, run_path: str | Path) -> Path:
 def read_truth(run_path: str | Path) -> dict:
     """Read the ``RUN.truth.yaml`` beside a synthetic run."""
     return yaml.safe_load(truth_path(run_path).read_text())
-
-
-def _plain(value):
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
