@@ -243,7 +243,7 @@ class FailingWindow:
                 "peak_time": self.peak_time, "growth_per_s": self.growth, "words": self.words}
 
 
-def _smooth(time: np.ndarray, values: np.ndarray, width: float) -> np.ndarray:
+def running_mean(time: np.ndarray, values: np.ndarray, width: float) -> np.ndarray:
     """Centred running mean over ``width`` seconds (values without NaN)."""
     out = np.empty_like(values)
     for i, t in enumerate(time):
@@ -259,24 +259,15 @@ def failing_windows(time: np.ndarray, measured: np.ndarray, model: np.ndarray, c
     if valid.sum() < 3:
         return []
     t = time[valid]
-    residual = _smooth(t, measured[valid] - model[valid], 1.0)
+    residual = running_mean(t, measured[valid] - model[valid], 1.0)
     size = np.abs(residual)
     threshold = max(4 * noise, WINDOW_FLOOR[channel])
     if size.max() <= threshold:
         return []
     threshold = max(threshold, 0.25 * size.max())
-    above = size > threshold
-    spans = []
-    i = 0
-    while i < len(t):
-        if above[i]:
-            j = i
-            while j + 1 < len(t) and above[j + 1]:
-                j += 1
-            spans.append([i, j])
-            i = j + 1
-        else:
-            i += 1
+    # Runs of consecutive samples above the threshold, as [first, last] index pairs.
+    edges = np.diff(np.concatenate([[0], (size > threshold).astype(int), [0]]))
+    spans = [[int(first), int(end) - 1] for first, end in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1))]
     merged = []
     for span in spans:
         if merged and t[span[0]] - t[merged[-1][1]] <= merge_gap:
@@ -285,6 +276,8 @@ def failing_windows(time: np.ndarray, measured: np.ndarray, model: np.ndarray, c
             merged.append(span)
     scale, unit = display_scale(channel), display_unit(channel)
     start_model, start_measured = model[valid][0], measured[valid][0]
+    smooth_measured = running_mean(t, measured[valid], 1.0)
+    name = {"phi": "roll", "theta": "pitch", "psi": "heading"}.get(channel, channel)
     windows = []
     for i, j in merged:
         if t[j] - t[i] < min_length and not (i == 0 and j == len(t) - 1):
@@ -295,8 +288,7 @@ def failing_windows(time: np.ndarray, measured: np.ndarray, model: np.ndarray, c
         growth = float((size[j] - size[i]) / max(t[j] - t[i], 1e-9)) * scale
         reaches_end = j == len(t) - 1
         model_travel = abs(model[valid][k] - start_model)
-        measured_travel = abs(_smooth(t, measured[valid], 1.0)[k] - start_measured)
-        name = {"phi": "roll", "theta": "pitch", "psi": "heading"}.get(channel, channel)
+        measured_travel = abs(smooth_measured[k] - start_measured)
         if max(model_travel, measured_travel) < 2 * threshold:
             how = (f"the vehicle drifts {'above' if sign > 0 else 'below'} the model "
                    f"(the model has it nearly still)")
@@ -583,10 +575,8 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
                         lw=1, label="measured - pre")
             noise = c.noise.get(channel, 0.0) * scale
             ax.axhspan(-2 * noise, 2 * noise, color="0.85", label="±2 noise")
-        for w in c.windows:
-            if w.channel == channel:
-                ax.axvspan(w.start, w.end, color="tab:orange", alpha=0.2,
-                           label="model fails" if w is next(x for x in c.windows if x.channel == channel) else None)
+        for k, w in enumerate(w for w in c.windows if w.channel == channel):
+            ax.axvspan(w.start, w.end, color="tab:orange", alpha=0.2, label="model fails" if k == 0 else None)
         ax.axhline(0, color="k", lw=0.5)
         ax.set_ylabel(f"{channel} residual ({display_unit(channel)})")
         ax.grid(alpha=0.3)

@@ -216,7 +216,7 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
         write_json(d / "compare" / "compare.json", comparison.to_dict())
         comparison_figures(comparison, d / "compare")
         post = comparison.rmse("post")
-        signatures = [s.effect for s in comparison.signatures] if hasattr(comparison, "signatures") else []
+        signatures = [s.effect for s in comparison.signatures]
         say(f"3. compare: post-theoretical RMSE x {post.get('x', float('nan')):.3f} m"
             + (f"; signatures: {', '.join(signatures)}" if signatures else ""))
         t0 = stage("compare", t0)

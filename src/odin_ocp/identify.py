@@ -233,15 +233,11 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
     channels = run.channels
     if not channels:
         raise IdentifiabilityError(f"run '{run.name}': no measured pose channel to fit")
-    try:
-        thrusts = np.asarray(run.applied_thrusts(vehicle), float)
-    except ValueError:
-        if run.wrench is None:
-            raise IdentifiabilityError(f"run '{run.name}': no input (thrusts, volts or wrench) to simulate") from None
-        # Only the plan is known: the minimum-norm thrusts of the planned wrench.
-        from .thrusters import wrench_to_thrusts
-
-        thrusts = np.asarray(wrench_to_thrusts(vehicle, run.wrench), float)
+    # Without applied thrusts or volts the plan is all there is (its minimum-norm thrusts).
+    source = "applied" if run.thrusts is not None or run.volts is not None else "wrench"
+    if source == "wrench" and run.wrench is None:
+        raise IdentifiabilityError(f"run '{run.name}': no input (thrusts, volts or wrench) to simulate")
+    thrusts = np.asarray(run.inputs(vehicle, source), float)
     sigma_of = dict(SENSOR_NOISE)
     sigma_of.update(noise or {})
 
@@ -333,8 +329,18 @@ class Fit:
         Whether the optimiser converged.
     dropped : dict
         Effect -> parameters not fitted because the runs do not determine them.
+    not_needed : dict
+        Sparse effect -> identifiable parameters left at neutral because they do not
+        lower the BIC (see :meth:`Problem._sparse_subset`).
     predictions : dict
         Run name -> (n_samples, 6) predicted pose.
+    initial_poses : dict
+        Run name -> fitted initial pose (6,).
+    fitted_names, covariance, correlation
+        Every fitted parameter (``run:initial.x`` for the nuisance ones), their
+        covariance and correlation matrices.
+    evaluations : int
+        Simulations with sensitivities the fit ran.
     """
 
     effects: list[str]
@@ -355,6 +361,7 @@ class Fit:
     correlation: np.ndarray | None = None
     fitted_names: list[str] = field(default_factory=list)
     evaluations: int = 0
+    covariance: np.ndarray | None = None
 
     @property
     def position_rmse(self) -> float:
@@ -383,8 +390,6 @@ class Fit:
     def n_fitted(self, effects: Sequence[str]) -> int:
         """Number of fitted parameters of ``effects``."""
         return sum(1 for n in self.fitted_names if ":" not in n and effect_of(n) in effects)
-
-    covariance: np.ndarray | None = None
 
 
 def position_rmse(rmse: Mapping[str, float]) -> float:

@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .compare import running_mean, simulate_run
 from .dynamics import OdinModel
 from .errors import OdinError
 from .parameters import DOFS, EFFECTS, effect_of, neutral_value
@@ -112,33 +113,16 @@ def signature_templates(comparison, model: OdinModel | None = None) -> dict[str,
 
     Thrusters the run never uses get no template.
     """
-    from .compare import simulate_run
-
-    run, vehicle = comparison.run, comparison.vehicle
-    model = model if model is not None else OdinModel(vehicle)
-    x0 = comparison.initial_state
-    base = simulate_run(run, vehicle, comparison.post_source, x0=x0, model=model, method="rk4")[:, :6]
-    applied = comparison.post_thrusts
-    templates = {}
-    for name, value in PROBES.items():
-        if name.startswith("thruster_gain."):
-            index = int(name[-1]) - 1
-            if np.max(np.abs(applied[:, index])) < UNUSED_THRUST:
-                continue
-        start = x0.copy()
-        if name.startswith("current."):
-            # A run starts in equilibrium: already drifting with the water.
-            water = np.zeros(3)
-            water["xy".index(name[-1])] = value
-            start[6:9] += drifting_velocity(x0[3:6], water)
-        p = model.parameters({name: value})
-        states = simulate_run(run, vehicle, comparison.post_source, x0=start, p=p, model=model, method="rk4")
-        templates[name] = states[:, :6] - base
-    return templates
+    model = model if model is not None else OdinModel(comparison.vehicle)
+    return _templates_at(comparison, _NonlinearFit(comparison, model), {})[1]
 
 
 def _templates_at(comparison, nonlinear, values: dict[str, float]):
-    """Model states with ``values`` and each parameter's template about them (probe step added)."""
+    """Model states with ``values`` and each parameter's template about them (probe step added).
+
+    About the nominal model (``values`` empty) the templates are the responses to
+    :data:`PROBES` themselves (:func:`signature_templates`).
+    """
     base = nonlinear.states(values)
     applied = comparison.post_thrusts
     templates = {}
@@ -197,9 +181,6 @@ class _NonlinearFit:
     """Weighted residual of the model with given effect values, offsets removed, by simulation."""
 
     def __init__(self, comparison, model: OdinModel):
-        from .compare import simulate_run
-
-        self._simulate = simulate_run
         self.comparison = comparison
         self.model = model
         self.noise = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
@@ -220,8 +201,8 @@ class _NonlinearFit:
         start[6:9] += drifting_velocity(start[3:6], water)
         effects = {k: v for k, v in values.items() if k != START_HEADING}
         try:
-            return self._simulate(c.run, c.vehicle, c.post_source, x0=start, p=self.model.parameters(effects),
-                                  model=self.model, method="rk4")
+            return simulate_run(c.run, c.vehicle, c.post_source, x0=start, p=self.model.parameters(effects),
+                                model=self.model, method="rk4")
         except OdinError:
             # A trial step far out (the fit probes it) may diverge: that is a bad fit, not an error.
             return np.full((len(c.time), 12), np.nan)
@@ -296,8 +277,8 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
     """
     model = model if model is not None else OdinModel(comparison.vehicle)
     nonlinear = _NonlinearFit(comparison, model)
-    noise = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
-    templates = signature_templates(comparison, model)
+    noise = nonlinear.noise
+    _, templates = _templates_at(comparison, nonlinear, {})
     screen = _Regression(comparison.residual("post"), noise, templates)
     # The start heading is refitted first (see _NonlinearFit.states): the baseline.
     values, sse_start = nonlinear.refine({}, [])
@@ -401,10 +382,9 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
 
 
 def _smoothed(time, values, width=2.0):
+    """The finite samples' times and their centred running mean over ``width`` s."""
     valid = np.isfinite(values)
-    t, v = time[valid], values[valid]
-    out = np.array([np.mean(v[np.abs(t - ti) <= width / 2]) for ti in t])
-    return t, out
+    return time[valid], running_mean(time[valid], values[valid], width)
 
 
 def _slope(time, values):
