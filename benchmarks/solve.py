@@ -48,22 +48,26 @@ def solve_rockit(problem, model):
     return float(sol.value(ocp.T)), wall
 
 
-VARIANTS = ("sx", "map", "map+lbfgs")
+VARIANTS = ("compiled", "sx", "map", "map+lbfgs")
 
 
 def solve_ours(problem, model, variant="sx"):
-    """Our direct solver: 'sx' (one SX graph, exact Hessian), 'map' (MX map of one SX
-    interval, exact Hessian) or 'map+lbfgs' (the map with a limited-memory Hessian, what
-    ``odin-ocp solve`` uses for 6-DOF problems)."""
+    """Our direct solver: 'compiled' (MX map, exact Hessian from compiled per-interval
+    blocks, cached on disk: the first run compiles), 'sx' (one SX graph, exact Hessian),
+    'map' (MX map of one SX interval, exact Hessian) or 'map+lbfgs' (the map with a
+    limited-memory Hessian)."""
     from odin_ocp.direct import FAST_OPTIONS, DirectTranscription
 
     started = time.perf_counter()
-    backend = "sx" if variant == "sx" else "map"
+    backend = variant.split("+")[0]
     options = FAST_OPTIONS if variant.endswith("lbfgs") else None
     direct = DirectTranscription(problem, model, ipopt_options=options, backend=backend)
     built = time.perf_counter()
     result = direct.solve()
     wall = time.perf_counter() - started
+    if backend == "compiled":
+        state = "cold: compiled in this run" if direct.compiled_cold else "warm: compiled blocks from the cache"
+        print(f"ours ({variant}): {state}, {direct.compile_seconds:.3f} s of the build", flush=True)
     return result, wall, built - started
 
 
@@ -73,8 +77,9 @@ def main(argv=None) -> int:
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-rockit", action="store_true", help="time our solver only")
-    parser.add_argument("--variant", choices=(*VARIANTS, "all"), default="all",
-                        help="our solver variant (default: all three, the fastest is compared)")
+    parser.add_argument("--variant", choices=(*VARIANTS, "all"), default="compiled",
+                        help="our solver variant (default: compiled; all: every variant, the fastest "
+                             "is compared)")
     args = parser.parse_args(argv)
     problem = load_problem(PROBLEM)
     model = OdinModel(problem.vehicle)

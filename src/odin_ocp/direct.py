@@ -57,6 +57,9 @@ from .simulate import Trajectory, simulate
 from .thrusters import allocation_pseudoinverse, wrench_to_thrusts
 from .vehicle import N_THRUSTERS
 
+#: Ways to build the NLP (see :class:`DirectTranscription`).
+BACKENDS = ("sx", "map", "compiled")
+
 #: Ipopt return statuses that count as converged.
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 
@@ -214,8 +217,8 @@ class DirectTranscription:
 
     def __init__(self, problem: Problem, model: OdinModel | None = None,
                  ipopt_options: dict | None = None, backend: str = "sx", threads: int = 1):
-        if backend not in ("sx", "map"):
-            raise ValueError(f"backend must be 'sx' or 'map', got {backend!r}")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
         self.backend = backend
         self._parallel = ("serial",) if threads <= 1 else ("thread", int(threads))
         self.problem = problem
@@ -278,12 +281,13 @@ class DirectTranscription:
         effort = tk / n * ca.sumsqr(thrust if c.type == "thrusters" else wrench - hold_wrench(p))
         interval = ca.Function("interval", [xk, vk, tk, p], [end, held, effort])
 
-        sym = ca.MX if self.backend == "map" else ca.SX
+        mapped = self.backend in ("map", "compiled")
+        sym = ca.MX if mapped else ca.SX
         xs = [sym.sym(f"x{k}", nx) for k in range(n + 1)]
         vs = [sym.sym(f"v{k}", nv) for k in range(n)]
         big_t = sym.sym("T")
-        psym = sym.sym("p", model.n_params) if self.backend == "map" else p
-        if self.backend == "map":
+        psym = sym.sym("p", model.n_params) if mapped else p
+        if mapped:
             ends, helds, efforts = interval.map(n, *self._parallel)(ca.horzcat(*xs[:-1]), ca.horzcat(*vs), big_t, psym)
             gaps = [ca.vec(ca.horzcat(*xs[1:]) - ends)]
             extra = [ca.vec(helds)] if helds.numel() else []
@@ -332,10 +336,124 @@ class DirectTranscription:
         g = ca.vertcat(*gaps, *extra)
         self._n_gaps = int(sum(gi.numel() for gi in gaps))
         nlp = {"x": ca.vertcat(*w), "p": psym, "f": objective, "g": g}
-        self.solver = ca.nlpsol(f"direct_{prob.name}", "ipopt", nlp, self._options)
+        self._n_g = g.numel()
         self._lbw = np.concatenate([np.atleast_1d(b) for b in lbw]).astype(float)
         self._ubw = np.concatenate([np.atleast_1d(b) for b in ubw]).astype(float)
-        self._n_g = g.numel()
+        options = dict(self._options)
+        self.compile_seconds, self.compiled_cold = 0.0, False
+        if self.backend == "compiled":
+            started = _time.perf_counter()
+            jac_g, hess_lag = self._compiled_derivatives(interval, nlp)
+            self.compile_seconds = _time.perf_counter() - started
+            options.update({"jac_g": jac_g, "hess_lag": hess_lag})
+        self.solver = ca.nlpsol(f"direct_{prob.name}", "ipopt", nlp, options)
+
+    # ------------------------------------------------ compiled derivatives
+    def _compiled_derivatives(self, interval: ca.Function, nlp: dict) -> tuple[ca.Function, ca.Function]:
+        """Constraint Jacobian and Lagrangian Hessian assembled from compiled per-interval blocks.
+
+        Every interval touches only its own ``z_k = (x_k, v_k, T)``: the Jacobian of its
+        constraints and the Hessian of its share of the Lagrangian are small dense SX
+        blocks (12 x 21 and 21 x 21 for 6 DOF). Those two block functions are generated
+        as C, compiled once (cached on disk, :mod:`odin_ocp.compiled`) and mapped over
+        the N intervals; a constant sparse matrix scatters their nonzeros into Ipopt's
+        sparse Jacobian and upper-triangular Hessian.
+        """
+        from . import compiled as _compiled
+
+        n = self.n_intervals
+        nx, nv = len(self.reduced_states), self.n_controls
+        energy = self.problem.objective != "time"
+        tag = f"odin_direct_{self.problem.name}".replace("-", "_")
+        names = [f"{tag}_jac", f"{tag}_hess"]
+        # The blocks follow from the interval function alone: its serialisation is a cache
+        # key that costs nothing to compute (building the blocks to hash their C source
+        # would cost as much as a whole warm solve).
+        key = "|".join([interval.serialize(), str(energy), "v1"])
+        flags = ("-O1",)
+        symbols, jac, hess = self._block_expressions(interval, energy)   # ~30 ms
+        library = _compiled.cached_library(tag, key, flags)
+        self.compiled_cold = library is None
+        if library is not None:
+            block_jac, block_hess = _compiled.load(library, names)
+        else:
+            block_jac, block_hess = _compiled.compile_functions(
+                self._block_functions(symbols, jac, hess, names), tag, key=key, flags=flags)
+        jac_sparsity, hess_sparsity = jac.sparsity(), hess.sparsity()
+        nh = interval.size1_out(1)
+        # Global indices of z_k and of the rows of interval k.
+        z_index = [np.concatenate([self._x_index[k], self._v_index[k], [self._t_index]]) for k in range(n)]
+        row_index = [np.concatenate([k * nx + np.arange(nx), n * nx + k * nh + np.arange(nh)]).astype(int)
+                     for k in range(n)]
+        n_w, n_g = len(self._lbw), self._n_g
+
+        def scatter(rows, cols, n_rows, n_cols, n_sources, sources, upper=False):
+            """Sparsity of the global matrix and the 0/1 matrix summing sources into its nonzeros."""
+            rows, cols, sources = map(np.asarray, (rows, cols, sources))
+            pattern = ca.Sparsity.triplet(n_rows, n_cols, rows.tolist(), cols.tolist())
+            # Position of every (row, col) among the column-major nonzeros of the pattern.
+            colind, row = np.array(pattern.colind()), np.array(pattern.row())
+            lookup = {(int(row[i]), c): i for c in range(n_cols) for i in range(colind[c], colind[c + 1])}
+            position = [lookup[(int(r), int(c))] for r, c in zip(rows, cols)]
+            summing = ca.DM(ca.Sparsity.triplet(pattern.nnz(), n_sources, position, sources.tolist()), 1.0)
+            return pattern, summing
+
+        jr, jc = jac_sparsity.get_triplet()
+        rows, cols, sources = [], [], []
+        nnz_j = jac_sparsity.nnz()
+        for k in range(n):
+            rows += list(row_index[k][jr]); cols += list(z_index[k][jc])
+            sources += list(k * nnz_j + np.arange(nnz_j))
+        for k in range(n):  # + identity on x_{k+1}
+            rows += list(k * nx + np.arange(nx)); cols += list(self._x_index[k + 1])
+            sources += list(n * nnz_j + np.arange(nx))
+        jac_pattern, jac_sum = scatter(rows, cols, n_g, n_w, n * nnz_j + nx, sources)
+
+        hr, hc = hess_sparsity.get_triplet()
+        rows, cols, sources = [], [], []
+        nnz_h = hess_sparsity.nnz()
+        for k in range(n):
+            rows += list(z_index[k][hr]); cols += list(z_index[k][hc])
+            sources += list(k * nnz_h + np.arange(nnz_h))
+        hess_pattern, hess_sum = scatter(rows, cols, n_w, n_w, n * nnz_h, sources)
+
+        w, ps = ca.MX.sym("x", n_w), ca.MX.sym("p", self.model.n_params)
+        lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
+        xs = ca.horzcat(*[w[self._x_index[k].tolist()] for k in range(n)])
+        vs = ca.horzcat(*[w[self._v_index[k].tolist()] for k in range(n)])
+        big_t = w[self._t_index]
+        g = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])(w, ps)
+        blocks = block_jac.map(n, *self._parallel)(xs, vs, big_t, ps)
+        jac_nz = ca.mtimes(jac_sum, ca.vertcat(ca.vec(blocks), ca.DM.ones(nx)))
+        jac_g = ca.Function("nlp_jac_g", [w, ps], [g, ca.MX(jac_pattern, jac_nz)], ["x", "p"], ["g", "jac_g_x"])
+        lams = ca.horzcat(*[lg[row_index[k].tolist()] for k in range(n)])
+        blocks = block_hess.map(n, *self._parallel)(xs, vs, big_t, ps, lf, lams)
+        hess_nz = ca.mtimes(hess_sum, ca.vec(blocks))
+        hess_lag = ca.Function("nlp_hess_l", [w, ps, lf, lg], [ca.MX(hess_pattern, hess_nz)],
+                               ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        return jac_g, hess_lag
+
+    def _block_expressions(self, interval: ca.Function, energy: bool):
+        """Symbolic per-interval blocks: inputs, Jacobian of the residual, triu Hessian."""
+        nx, nv = len(self.reduced_states), self.n_controls
+        xk, vk, tk = ca.SX.sym("x", nx), ca.SX.sym("v", nv), ca.SX.sym("T")
+        p = ca.SX.sym("p", self.model.n_params)
+        end, held, effort = interval(xk, vk, tk, p)
+        z = ca.vertcat(xk, vk, tk)
+        residual = ca.vertcat(-end, held)          # g_k = residual_k + (x_{k+1}; 0)
+        lam = ca.SX.sym("lam", residual.numel())
+        lam_f = ca.SX.sym("lam_f")
+        jac = ca.jacobian(residual, z)
+        lagrangian = ca.dot(lam, residual) + (lam_f * effort if energy else 0)
+        hess = ca.triu(ca.hessian(lagrangian, z)[0])
+        return (xk, vk, tk, p, lam_f, lam), jac, hess
+
+    @staticmethod
+    def _block_functions(symbols, jac, hess, names):
+        xk, vk, tk, p, lam_f, lam = symbols
+        nonzeros = lambda m: ca.vertcat(*m.nonzeros()) if m.nnz() else ca.SX(0, 1)  # noqa: E731
+        return [ca.Function(names[0], [xk, vk, tk, p], [nonzeros(jac)]),
+                ca.Function(names[1], [xk, vk, tk, p, lam_f, lam], [nonzeros(hess)])]
 
     def full_state(self, reduced):
         """Full 12-state (symbolic or numeric) from the decision states of one node."""
