@@ -173,7 +173,6 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
     """
     from .compare import comparison_figures, compare_run
     from .diagnose import diagnose, write_diagnosis
-    from .export import export_schedule
     from .fileio import staged_directory, write_json, write_text
     from .identify import fitted_vehicle
     from .plots import save_figure
@@ -194,11 +193,7 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
     out = Path(out)
     with staged_directory(out) as d:
         t0 = time.perf_counter()
-        original, report = design(vehicle, None)
-        original = dataclasses.replace(original, name="original_schedule")
-        original.save(d / "original_schedule.yaml")
-        export_schedule(original, vehicle).save(d / "original_upload.csv")
-        write_json(d / "original_solve.json", report)
+        original = _design_into(d, "original", design, vehicle, None)
         say(f"1. design: minimum-time surge of 4 m with the nominal model: T = {original.total_duration:.3f} s, "
             f"{len(original.arcs)} arcs; exported original_upload.csv")
         t0 = stage("design", t0)
@@ -233,11 +228,7 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
         say(f"5. fit: wrote fitted_vehicle.yaml ({', '.join(diagnosis.selected) or 'no effect'})")
         t0 = stage("fit", t0)
 
-        redesigned, report2 = design(fitted, at_rest_in_water(fitted))
-        redesigned = dataclasses.replace(redesigned, name="redesigned_schedule")
-        redesigned.save(d / "redesigned_schedule.yaml")
-        export_schedule(redesigned, fitted).save(d / "redesigned_upload.csv")
-        write_json(d / "redesigned_solve.json", report2)
+        redesigned = _design_into(d, "redesigned", design, fitted, at_rest_in_water(fitted))
         say(f"6. redesign with the fitted vehicle: T = {redesigned.total_duration:.3f} s")
         t0 = stage("redesign", t0)
 
@@ -259,6 +250,21 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
         write_text(d / "summary.txt", summary_text(result) + "\n")
         result.files = sorted(str(p.relative_to(d)) for p in d.rglob("*") if p.is_file())
     return result
+
+
+def _design_into(directory: Path, stem: str, design: Callable[..., tuple[Schedule, dict]], vehicle: Vehicle,
+                 initial_velocity: np.ndarray | None) -> Schedule:
+    """Design a schedule for ``vehicle`` and write ``STEM_schedule.yaml``, the upload
+    file ``STEM_upload.csv`` and the solve report ``STEM_solve.json``."""
+    from .export import export_schedule
+    from .fileio import write_json
+
+    schedule, report = design(vehicle, initial_velocity)
+    schedule = dataclasses.replace(schedule, name=f"{stem}_schedule")
+    schedule.save(directory / f"{stem}_schedule.yaml")
+    export_schedule(schedule, vehicle).save(directory / f"{stem}_upload.csv")
+    write_json(directory / f"{stem}_solve.json", report)
+    return schedule
 
 
 def summary_text(result: DemoResult) -> str:

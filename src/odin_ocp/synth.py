@@ -157,11 +157,10 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     time = np.round(np.arange(n_ticks + 1) * dt_truth, 9)
     # Commands are read at each tick (zero-order hold); the nudge keeps a tick that
     # falls on an arc boundary in the new arc despite rounding.
-    planned_thrusts = schedule.command_at(vehicle, time + 1e-9)
     arc_index = np.minimum(np.searchsorted(np.cumsum(schedule.durations), time + 1e-9, side="right"),
                            len(schedule.arcs) - 1)
-    arc_wrenches = schedule.wrenches(vehicle)
-    planned_wrench = arc_wrenches[arc_index]
+    planned_thrusts = schedule.thrusts(vehicle)[arc_index]
+    planned_wrench = schedule.wrenches(vehicle)[arc_index]
 
     rng = np.random.default_rng(seed)
     sensors = DEFAULT_SENSORS
