@@ -11,23 +11,20 @@ forward sensitivities in the same pass (:func:`odin_ocp.identify.predict`).
   thrusters' delivered thrust carried across command changes in closed form: the
   state is augmented with the delivered thrusts (20 numbers, :data:`N_AUG`).
 - :data:`CHUNK` steps run in one call (``mapaccum``) of a function compiled to C
-  once per vehicle geometry (:func:`compiled`), evaluated in place on numpy
-  buffers: the loop over steps runs in C, not in Python or CasADi's virtual machine.
+  once per vehicle geometry (:func:`odin_ocp.compiled.compiled`: the allocation
+  matrix is in the code), evaluated in place on numpy buffers: the loop over steps
+  runs in C, not in Python or CasADi's virtual machine. Compiled, the sensitivity
+  step runs about seven times faster than in CasADi's virtual machine.
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
-import shutil
-import subprocess
-import tempfile
 from dataclasses import dataclass
-from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
+from .compiled import compiled
 from .dynamics import LAG_FLOOR, N_STATES, OdinModel, rk4_step
 from .parameters import INDEX
 from .vehicle import N_THRUSTERS
@@ -158,53 +155,6 @@ def sensitivity_step(model: OdinModel, block: int = BLOCK) -> ca.Function:
 
 
 # ---------------------------------------------------------------- compiled chunks
-def _cpu_name() -> str:
-    import platform
-
-    try:
-        with open("/proc/cpuinfo") as info:
-            for line in info:
-                if line.startswith("model name"):
-                    return platform.machine() + ":" + line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.machine() + ":" + platform.processor()
-
-
-def compiled(function: ca.Function) -> ca.Function:
-    """``function`` compiled to C and loaded back, cached on disk by content.
-
-    The sensitivity step is evaluated hundreds of thousands of times per diagnosis:
-    compiled it runs about seven times faster than CasADi's virtual machine. The
-    shared library is built once per vehicle geometry (the allocation matrix is in
-    the code) into ``$ODIN_OCP_CACHE`` (default ``~/.cache/odin_ocp``). Without a C
-    compiler, or with ``ODIN_OCP_NO_COMPILE=1``, the function is used as is.
-    """
-    if os.environ.get("ODIN_OCP_NO_COMPILE") or shutil.which("gcc") is None:
-        return function
-    cache = Path(os.environ.get("ODIN_OCP_CACHE", Path.home() / ".cache" / "odin_ocp"))
-    try:
-        cache.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=cache) as work:
-            generator = ca.CodeGenerator(f"{function.name()}.c", {"with_header": False})
-            generator.add(function)
-            generator.generate(str(work) + os.sep)
-            source = Path(work) / f"{function.name()}.c"
-            flags = ["-O3", "-march=native"]
-            # -march=native code runs only on this kind of CPU: the CPU is in the key.
-            digest = hashlib.sha256(source.read_bytes() + ca.__version__.encode()
-                                    + " ".join(flags).encode() + _cpu_name().encode()).hexdigest()[:16]
-            library = cache / f"{function.name()}_{digest}.so"
-            if not library.exists():
-                built = Path(work) / library.name
-                subprocess.run(["gcc", *flags, "-fPIC", "-shared", str(source), "-o", str(built), "-lm"],
-                               check=True, capture_output=True, timeout=600)
-                os.replace(built, library)
-        return ca.external(function.name(), str(library))
-    except (OSError, subprocess.SubprocessError, RuntimeError):
-        return function
-
-
 class _ChunkRunner:
     """A compiled ``CHUNK``-step function evaluated in place on numpy buffers."""
 
