@@ -38,7 +38,7 @@ DEFAULT_GAINS = {
     "pitch": LoopGains(kp=10.0, kd=3.0, ki=0.0),
 }
 
-# (loop, pose index, rate index in the state, wrench index)
+# Loop -> (pose index, rate index in the state, wrench index) of the axis it holds.
 _AXES = {"depth": (2, 8, 2), "roll": (3, 9, 3), "pitch": (4, 10, 4), "yaw": (5, 11, 5)}
 
 

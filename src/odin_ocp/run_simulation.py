@@ -13,8 +13,8 @@ forward sensitivities in the same pass (:func:`odin_ocp.identify.predict`).
 - :data:`CHUNK` steps run in one call (``mapaccum``) of a function compiled to C
   once per vehicle geometry (:func:`odin_ocp.compiled.compiled`: the allocation
   matrix is in the code), evaluated in place on numpy buffers: the loop over steps
-  runs in C, not in Python or CasADi's virtual machine. Compiled, the sensitivity
-  step runs about seven times faster than in CasADi's virtual machine.
+  runs in C, about seven times faster (sensitivity step) than in CasADi's virtual
+  machine, and no Python runs per step.
 """
 
 from __future__ import annotations
@@ -43,7 +43,7 @@ CHUNK = 64
 
 
 # ---------------------------------------------------------------- the integration grid
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class StepGrid:
     """A run's integration grid.
 
