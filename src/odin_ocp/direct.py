@@ -369,17 +369,17 @@ class DirectTranscription:
         # The blocks follow from the interval function alone: its serialisation is a cache
         # key that costs nothing to compute (building the blocks to hash their C source
         # would cost as much as a whole warm solve).
-        key = "|".join([interval.serialize(), str(energy), "v1"])
+        key = "|".join([interval.serialize(), str(energy), "v2"])
         flags = ("-O1",)
-        symbols, jac, hess = self._block_expressions(interval, energy)   # ~30 ms
         library = _compiled.cached_library(tag, key, flags)
         self.compiled_cold = library is None
         if library is not None:
             block_jac, block_hess = _compiled.load(library, names)
         else:
             block_jac, block_hess = _compiled.compile_functions(
-                self._block_functions(symbols, jac, hess, names), tag, key=key, flags=flags)
-        jac_sparsity, hess_sparsity = jac.sparsity(), hess.sparsity()
+                self._block_functions(interval, energy, names), tag, key=key, flags=flags)
+        # The compiled functions keep their output sparsity: no differentiation when warm.
+        jac_sparsity, hess_sparsity = block_jac.sparsity_out(0), block_hess.sparsity_out(0)
         nh = interval.size1_out(1)
         # Global indices of z_k and of the rows of interval k.
         z_index = [np.concatenate([self._x_index[k], self._v_index[k], [self._t_index]]) for k in range(n)]
@@ -387,35 +387,19 @@ class DirectTranscription:
                      for k in range(n)]
         n_w, n_g = len(self._lbw), self._n_g
 
-        def scatter(rows, cols, n_rows, n_cols, n_sources, sources, upper=False):
-            """Sparsity of the global matrix and the 0/1 matrix summing sources into its nonzeros."""
-            rows, cols, sources = map(np.asarray, (rows, cols, sources))
-            pattern = ca.Sparsity.triplet(n_rows, n_cols, rows.tolist(), cols.tolist())
-            # Position of every (row, col) among the column-major nonzeros of the pattern.
-            colind, row = np.array(pattern.colind()), np.array(pattern.row())
-            lookup = {(int(row[i]), c): i for c in range(n_cols) for i in range(colind[c], colind[c + 1])}
-            position = [lookup[(int(r), int(c))] for r, c in zip(rows, cols)]
-            summing = ca.DM(ca.Sparsity.triplet(pattern.nnz(), n_sources, position, sources.tolist()), 1.0)
-            return pattern, summing
-
-        jr, jc = jac_sparsity.get_triplet()
-        rows, cols, sources = [], [], []
+        z_index, row_index = np.array(z_index), np.array(row_index).reshape(n, nx + nh)
+        jr, jc = map(np.array, jac_sparsity.get_triplet())
         nnz_j = jac_sparsity.nnz()
-        for k in range(n):
-            rows += list(row_index[k][jr]); cols += list(z_index[k][jc])
-            sources += list(k * nnz_j + np.arange(nnz_j))
-        for k in range(n):  # + identity on x_{k+1}
-            rows += list(k * nx + np.arange(nx)); cols += list(self._x_index[k + 1])
-            sources += list(n * nnz_j + np.arange(nx))
-        jac_pattern, jac_sum = scatter(rows, cols, n_g, n_w, n * nnz_j + nx, sources)
+        # Block nonzeros of all intervals, then the identity on x_{k+1} (one shared source of ones).
+        rows = np.concatenate([row_index[:, jr].ravel(), np.arange(n * nx)])
+        cols = np.concatenate([z_index[:, jc].ravel(), np.array(self._x_index[1:]).ravel()])
+        sources = np.concatenate([np.arange(n * nnz_j), n * nnz_j + np.tile(np.arange(nx), n)])
+        jac_pattern, jac_sum = _scatter(rows, cols, n_g, n_w, sources, n * nnz_j + nx)
 
-        hr, hc = hess_sparsity.get_triplet()
-        rows, cols, sources = [], [], []
+        hr, hc = map(np.array, hess_sparsity.get_triplet())
         nnz_h = hess_sparsity.nnz()
-        for k in range(n):
-            rows += list(z_index[k][hr]); cols += list(z_index[k][hc])
-            sources += list(k * nnz_h + np.arange(nnz_h))
-        hess_pattern, hess_sum = scatter(rows, cols, n_w, n_w, n * nnz_h, sources)
+        hess_pattern, hess_sum = _scatter(z_index[:, hr].ravel(), z_index[:, hc].ravel(), n_w, n_w,
+                                          np.arange(n * nnz_h), n * nnz_h)
 
         w, ps = ca.MX.sym("x", n_w), ca.MX.sym("p", self.model.n_params)
         lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
@@ -423,18 +407,18 @@ class DirectTranscription:
         vs = ca.horzcat(*[w[self._v_index[k].tolist()] for k in range(n)])
         big_t = w[self._t_index]
         g = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])(w, ps)
-        blocks = block_jac.map(n, *self._parallel)(xs, vs, big_t, ps)
-        jac_nz = ca.mtimes(jac_sum, ca.vertcat(ca.vec(blocks), ca.DM.ones(nx)))
+        blocks = _nonzeros(block_jac.map(n, *self._parallel)(xs, vs, big_t, ps))
+        jac_nz = ca.mtimes(jac_sum, ca.vertcat(blocks, ca.DM.ones(nx)))
         jac_g = ca.Function("nlp_jac_g", [w, ps], [g, ca.MX(jac_pattern, jac_nz)], ["x", "p"], ["g", "jac_g_x"])
         lams = ca.horzcat(*[lg[row_index[k].tolist()] for k in range(n)])
-        blocks = block_hess.map(n, *self._parallel)(xs, vs, big_t, ps, lf, lams)
-        hess_nz = ca.mtimes(hess_sum, ca.vec(blocks))
+        blocks = _nonzeros(block_hess.map(n, *self._parallel)(xs, vs, big_t, ps, lf, lams))
+        hess_nz = ca.mtimes(hess_sum, blocks)
         hess_lag = ca.Function("nlp_hess_l", [w, ps, lf, lg], [ca.MX(hess_pattern, hess_nz)],
                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
         return jac_g, hess_lag
 
-    def _block_expressions(self, interval: ca.Function, energy: bool):
-        """Symbolic per-interval blocks: inputs, Jacobian of the residual, triu Hessian."""
+    def _block_functions(self, interval: ca.Function, energy: bool, names) -> list[ca.Function]:
+        """Per-interval SX blocks: Jacobian of the residual, upper triangle of the Lagrangian Hessian."""
         nx, nv = len(self.reduced_states), self.n_controls
         xk, vk, tk = ca.SX.sym("x", nx), ca.SX.sym("v", nv), ca.SX.sym("T")
         p = ca.SX.sym("p", self.model.n_params)
@@ -446,14 +430,8 @@ class DirectTranscription:
         jac = ca.jacobian(residual, z)
         lagrangian = ca.dot(lam, residual) + (lam_f * effort if energy else 0)
         hess = ca.triu(ca.hessian(lagrangian, z)[0])
-        return (xk, vk, tk, p, lam_f, lam), jac, hess
-
-    @staticmethod
-    def _block_functions(symbols, jac, hess, names):
-        xk, vk, tk, p, lam_f, lam = symbols
-        nonzeros = lambda m: ca.vertcat(*m.nonzeros()) if m.nnz() else ca.SX(0, 1)  # noqa: E731
-        return [ca.Function(names[0], [xk, vk, tk, p], [nonzeros(jac)]),
-                ca.Function(names[1], [xk, vk, tk, p, lam_f, lam], [nonzeros(hess)])]
+        return [ca.Function(names[0], [xk, vk, tk, p], [jac]),
+                ca.Function(names[1], [xk, vk, tk, p, lam_f, lam], [hess])]
 
     def full_state(self, reduced):
         """Full 12-state (symbolic or numeric) from the decision states of one node."""
@@ -574,7 +552,8 @@ class DirectTranscription:
             up, down = self._axis_force_range(dof)
             push, brake = (up, down) if d > 0 else (down, up)
             mass, d1, d2 = axis_inertia(values, dof)
-            profiles[dof] = bang_bang_1dof(mass, d1, d2, push, brake, d)
+            # A guess needs no 1e-10 s accuracy: rtol 1e-6 is ten times faster.
+            profiles[dof] = bang_bang_1dof(mass, d1, d2, push, brake, d, rtol=1e-6)
         total = max([bb.final_time for bb in profiles.values()], default=1.0)
         n = self.n_intervals
         t_nodes = np.linspace(0, total, n + 1)
@@ -732,6 +711,20 @@ class DirectTranscription:
         result.success = bool(result.success and result.within_tolerance
                               and result.max_bound_violation["attitude_deg"] <= prob.tolerance.attitude)
         return result
+
+
+def _scatter(rows, cols, n_rows, n_cols, sources, n_sources):
+    """Global sparse pattern of the entries (rows, cols) and the 0/1 matrix that sums the
+    source values of every entry into the pattern's (column-major) nonzeros."""
+    keys, position = np.unique(np.asarray(cols) * n_rows + np.asarray(rows), return_inverse=True)
+    pattern = ca.Sparsity.triplet(n_rows, n_cols, (keys % n_rows).tolist(), (keys // n_rows).tolist())
+    summing = ca.DM(ca.Sparsity.triplet(len(keys), n_sources, position.tolist(), np.asarray(sources).tolist()), 1.0)
+    return pattern, summing
+
+
+def _nonzeros(matrix: ca.MX) -> ca.MX:
+    """The nonzeros of a sparse MX as a dense column (no copy)."""
+    return ca.sparsity_cast(matrix, ca.Sparsity.dense(matrix.nnz(), 1))
 
 
 def final_error(problem: Problem, final_state: np.ndarray) -> dict:

@@ -43,6 +43,7 @@ class BangBang:
     mass: float
     d1: float
     d2: float
+    rtol: float = 1e-12
 
     def force(self, t: np.ndarray) -> np.ndarray:
         """Net force (signed, along the axis) at times ``t``."""
@@ -54,7 +55,7 @@ class BangBang:
         t = np.clip(np.asarray(t, float), 0.0, self.final_time)
         sign = np.sign(self.distance) or 1.0
         pos, vel = _profile(self.mass, self.d1, self.d2, self.push, self.brake, self.switch_time,
-                            self.final_time, t)
+                            self.final_time, t, self.rtol)
         return sign * pos, sign * vel
 
 
@@ -65,31 +66,31 @@ def _rhs(mass, d1, d2, force):
     return f
 
 
-def _accelerate(mass, d1, d2, push, t1):
-    sol = solve_ivp(_rhs(mass, d1, d2, push), (0.0, t1), [0.0, 0.0], rtol=1e-12, atol=1e-13,
+def _accelerate(mass, d1, d2, push, t1, rtol=1e-12):
+    sol = solve_ivp(_rhs(mass, d1, d2, push), (0.0, t1), [0.0, 0.0], rtol=rtol, atol=rtol / 10,
                     dense_output=True)
     return sol
 
 
-def _stop(mass, d1, d2, brake, y1):
+def _stop(mass, d1, d2, brake, y1, rtol=1e-12):
     stop = lambda _t, y: y[1]  # noqa: E731
     stop.terminal, stop.direction = True, -1
     horizon = 10.0 * mass / d1 + 100.0
-    return solve_ivp(_rhs(mass, d1, d2, -brake), (0.0, horizon), y1, rtol=1e-12, atol=1e-13,
+    return solve_ivp(_rhs(mass, d1, d2, -brake), (0.0, horizon), y1, rtol=rtol, atol=rtol / 10,
                      events=stop, dense_output=True)
 
 
-def _distance_for_switch(mass, d1, d2, push, brake, t1):
+def _distance_for_switch(mass, d1, d2, push, brake, t1, rtol=1e-12):
     if t1 <= 0:
         return 0.0, 0.0
-    acc = _accelerate(mass, d1, d2, push, t1)
-    dec = _stop(mass, d1, d2, brake, acc.y[:, -1])
+    acc = _accelerate(mass, d1, d2, push, t1, rtol)
+    dec = _stop(mass, d1, d2, brake, acc.y[:, -1], rtol)
     return float(dec.y_events[0][0][0]), float(dec.t_events[0][0])
 
 
-def _profile(mass, d1, d2, push, brake, t1, total, t):
-    acc = _accelerate(mass, d1, d2, push, max(t1, 1e-12))
-    dec = _stop(mass, d1, d2, brake, acc.y[:, -1])
+def _profile(mass, d1, d2, push, brake, t1, total, t, rtol=1e-12):
+    acc = _accelerate(mass, d1, d2, push, max(t1, 1e-12), rtol)
+    dec = _stop(mass, d1, d2, brake, acc.y[:, -1], rtol)
     pos = np.empty_like(t)
     vel = np.empty_like(t)
     first = t < t1
@@ -102,7 +103,7 @@ def _profile(mass, d1, d2, push, brake, t1, total, t):
 
 
 def bang_bang_1dof(mass: float, d1: float, d2: float, push: float, brake: float,
-                   distance: float) -> BangBang:
+                   distance: float, rtol: float = 1e-12) -> BangBang:
     """Minimum-time rest-to-rest motion of one degree of freedom.
 
     Parameters
@@ -115,6 +116,10 @@ def bang_bang_1dof(mass: float, d1: float, d2: float, push: float, brake: float,
         Largest net force along the motion and against it (both positive).
     distance : float
         Signed displacement.
+    rtol : float
+        Relative tolerance of the integrations (and of the switch time). The default
+        gives the exact optimum to ~1e-10 s; an initial guess needs far less (1e-6 is
+        ten times faster).
 
     Returns
     -------
@@ -134,12 +139,12 @@ def bang_bang_1dof(mass: float, d1: float, d2: float, push: float, brake: float,
     if d == 0:
         return BangBang(0.0, 0.0, 0.0, push, brake, mass, d1, d2)
     high = 1.0
-    while _distance_for_switch(mass, d1, d2, push, brake, high)[0] < d:
+    while _distance_for_switch(mass, d1, d2, push, brake, high, rtol)[0] < d:
         high *= 2.0
-    t1 = brentq(lambda t: _distance_for_switch(mass, d1, d2, push, brake, t)[0] - d, 0.0, high,
-                xtol=1e-13, rtol=1e-14, maxiter=200)
-    t_stop = _distance_for_switch(mass, d1, d2, push, brake, t1)[1]
-    return BangBang(t1 + t_stop, t1, float(distance), push, brake, mass, d1, d2)
+    t1 = brentq(lambda t: _distance_for_switch(mass, d1, d2, push, brake, t, rtol)[0] - d, 0.0, high,
+                xtol=max(1e-13, rtol * 0.1), rtol=max(1e-14, rtol * 0.01), maxiter=200)
+    t_stop = _distance_for_switch(mass, d1, d2, push, brake, t1, rtol)[1]
+    return BangBang(t1 + t_stop, t1, float(distance), push, brake, mass, d1, d2, rtol)
 
 
 def axis_inertia(values: dict, dof: str) -> tuple[float, float, float]:
