@@ -34,7 +34,8 @@ NOISE_FLOOR = {"x": 1e-3, "y": 1e-3, "z": 1e-3, "phi": np.radians(0.01), "theta"
 #: A failing window needs the residual above this much (SI, rad) as well as above 4 noise levels.
 WINDOW_FLOOR = {"x": 0.05, "y": 0.05, "z": 0.03, "phi": np.radians(0.5), "theta": np.radians(0.5),
                 "psi": np.radians(1.0)}
-VELOCITY_COLUMNS = ("u", "v", "w", "p", "q", "r")
+#: Run columns that give the initial body velocities (m/s, deg/s).
+VELOCITY_COLUMNS = STATE_NAMES[6:]
 #: Longest RK4 step of the fast simulation (``method="rk4"``), s.
 RK4_MAX_STEP = 0.05
 
