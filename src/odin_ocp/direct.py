@@ -280,6 +280,14 @@ class DirectTranscription:
         held = self.held_wrench_residual(vk, p)
         effort = tk / n * ca.sumsqr(thrust if c.type == "thrusters" else wrench - hold_wrench(p))
         interval = ca.Function("interval", [xk, vk, tk, p], [end, held, effort])
+        if self.backend == "compiled":
+            # The same interval as a function of its length h = T / N: its compiled blocks
+            # then serve every N (the chain rule through h is a constant scaling).
+            hk = ca.SX.sym("h")
+            end_h = step(full, thrust, p, hk)
+            end_h = ca.vertcat(*[end_h[i] for i in self.reduced_states])
+            effort_h = hk * ca.sumsqr(thrust if c.type == "thrusters" else wrench - hold_wrench(p))
+            interval_h = ca.Function("interval_h", [xk, vk, hk, p], [end_h, held, effort_h])
 
         mapped = self.backend in ("map", "compiled")
         sym = ca.MX if mapped else ca.SX
@@ -343,13 +351,14 @@ class DirectTranscription:
         self.compile_seconds, self.compiled_cold = 0.0, False
         if self.backend == "compiled":
             started = _time.perf_counter()
-            jac_g, hess_lag = self._compiled_derivatives(interval, nlp)
+            jac_g, hess_lag = self._compiled_derivatives(interval_h, nlp)
             self.compile_seconds = _time.perf_counter() - started
             options.update({"jac_g": jac_g, "hess_lag": hess_lag})
         self.solver = ca.nlpsol(f"direct_{prob.name}", "ipopt", nlp, options)
 
     # ------------------------------------------------ compiled derivatives
     def _compiled_derivatives(self, interval: ca.Function, nlp: dict) -> tuple[ca.Function, ca.Function]:
+        # ``interval``: (x, v, h, p) -> (end, held, effort), h = T / N the interval length.
         """Constraint Jacobian and Lagrangian Hessian assembled from compiled per-interval blocks.
 
         Every interval touches only its own ``z_k = (x_k, v_k, T)``: the Jacobian of its
@@ -369,7 +378,7 @@ class DirectTranscription:
         # The blocks follow from the interval function alone: its serialisation is a cache
         # key that costs nothing to compute (building the blocks to hash their C source
         # would cost as much as a whole warm solve).
-        key = "|".join([interval.serialize(), str(energy), "v2"])
+        key = "|".join([interval.serialize(), str(energy), "v3"])
         flags = ("-O1",)
         library = _compiled.cached_library(tag, key, flags)
         self.compiled_cold = library is None
@@ -390,28 +399,32 @@ class DirectTranscription:
         z_index, row_index = np.array(z_index), np.array(row_index).reshape(n, nx + nh)
         jr, jc = map(np.array, jac_sparsity.get_triplet())
         nnz_j = jac_sparsity.nnz()
+        last = nx + nv          # local index of h: d/dT = d/dh / N
+        jac_scale = np.where(jc == last, 1.0 / n, 1.0)
         # Block nonzeros of all intervals, then the identity on x_{k+1} (one shared source of ones).
         rows = np.concatenate([row_index[:, jr].ravel(), np.arange(n * nx)])
         cols = np.concatenate([z_index[:, jc].ravel(), np.array(self._x_index[1:]).ravel()])
         sources = np.concatenate([np.arange(n * nnz_j), n * nnz_j + np.tile(np.arange(nx), n)])
-        jac_pattern, jac_sum = _scatter(rows, cols, n_g, n_w, sources, n * nnz_j + nx)
+        scale = np.concatenate([np.tile(jac_scale, n), np.ones(n * nx)])
+        jac_pattern, jac_sum = _scatter(rows, cols, n_g, n_w, sources, n * nnz_j + nx, scale)
 
         hr, hc = map(np.array, hess_sparsity.get_triplet())
         nnz_h = hess_sparsity.nnz()
+        hess_scale = (1.0 / n) ** ((hr == last).astype(int) + (hc == last).astype(int))
         hess_pattern, hess_sum = _scatter(z_index[:, hr].ravel(), z_index[:, hc].ravel(), n_w, n_w,
-                                          np.arange(n * nnz_h), n * nnz_h)
+                                          np.arange(n * nnz_h), n * nnz_h, np.tile(hess_scale, n))
 
         w, ps = ca.MX.sym("x", n_w), ca.MX.sym("p", self.model.n_params)
         lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
         xs = ca.horzcat(*[w[self._x_index[k].tolist()] for k in range(n)])
         vs = ca.horzcat(*[w[self._v_index[k].tolist()] for k in range(n)])
-        big_t = w[self._t_index]
+        h = w[self._t_index] / n
         g = ca.Function("g", [nlp["x"], nlp["p"]], [nlp["g"]])(w, ps)
-        blocks = _nonzeros(block_jac.map(n, *self._parallel)(xs, vs, big_t, ps))
+        blocks = _nonzeros(block_jac.map(n, *self._parallel)(xs, vs, h, ps))
         jac_nz = ca.mtimes(jac_sum, ca.vertcat(blocks, ca.DM.ones(nx)))
         jac_g = ca.Function("nlp_jac_g", [w, ps], [g, ca.MX(jac_pattern, jac_nz)], ["x", "p"], ["g", "jac_g_x"])
         lams = ca.horzcat(*[lg[row_index[k].tolist()] for k in range(n)])
-        blocks = _nonzeros(block_hess.map(n, *self._parallel)(xs, vs, big_t, ps, lf, lams))
+        blocks = _nonzeros(block_hess.map(n, *self._parallel)(xs, vs, h, ps, lf, lams))
         hess_nz = ca.mtimes(hess_sum, blocks)
         hess_lag = ca.Function("nlp_hess_l", [w, ps, lf, lg], [ca.MX(hess_pattern, hess_nz)],
                                ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
@@ -420,7 +433,7 @@ class DirectTranscription:
     def _block_functions(self, interval: ca.Function, energy: bool, names) -> list[ca.Function]:
         """Per-interval SX blocks: Jacobian of the residual, upper triangle of the Lagrangian Hessian."""
         nx, nv = len(self.reduced_states), self.n_controls
-        xk, vk, tk = ca.SX.sym("x", nx), ca.SX.sym("v", nv), ca.SX.sym("T")
+        xk, vk, tk = ca.SX.sym("x", nx), ca.SX.sym("v", nv), ca.SX.sym("h")
         p = ca.SX.sym("p", self.model.n_params)
         end, held, effort = interval(xk, vk, tk, p)
         z = ca.vertcat(xk, vk, tk)
@@ -713,12 +726,18 @@ class DirectTranscription:
         return result
 
 
-def _scatter(rows, cols, n_rows, n_cols, sources, n_sources):
-    """Global sparse pattern of the entries (rows, cols) and the 0/1 matrix that sums the
-    source values of every entry into the pattern's (column-major) nonzeros."""
+def _scatter(rows, cols, n_rows, n_cols, sources, n_sources, scale):
+    """Global sparse pattern of the entries (rows, cols) and the sparse matrix that sums
+    ``scale * source value`` of every entry into the pattern's (column-major) nonzeros."""
+    from scipy.sparse import coo_matrix
+
     keys, position = np.unique(np.asarray(cols) * n_rows + np.asarray(rows), return_inverse=True)
     pattern = ca.Sparsity.triplet(n_rows, n_cols, (keys % n_rows).tolist(), (keys // n_rows).tolist())
-    summing = ca.DM(ca.Sparsity.triplet(len(keys), n_sources, position.tolist(), np.asarray(sources).tolist()), 1.0)
+    summing = coo_matrix((np.asarray(scale, float), (position, np.asarray(sources))),
+                         shape=(len(keys), n_sources)).tocsc()
+    summing.sort_indices()
+    summing = ca.DM(ca.Sparsity(len(keys), n_sources, summing.indptr.tolist(), summing.indices.tolist()),
+                    summing.data)
     return pattern, summing
 
 
