@@ -25,7 +25,7 @@ import yaml
 from .dynamics import N_STATES, OdinModel, lag_end_thrust, rk4_step
 from .errors import OdinError
 from .feedback import FEEDBACK_LOOPS, FeedbackController
-from .fileio import write_text
+from .fileio import plain_data, write_text
 from .parameters import EFFECTS, INDEX
 from .run_simulation import drifting_velocity
 from .runs import POSE_CHANNELS, Run, display_scale, display_unit
@@ -33,7 +33,6 @@ from .schedule import Schedule, load_schedule
 from .simulate import simulate
 from .thrusters import wrench_to_thrusts
 from .vehicle import Vehicle, load_vehicle
-from .vehicle import _plain  # numpy values to plain YAML values, as the vehicle file writes them
 
 
 @dataclass(frozen=True)
@@ -250,7 +249,7 @@ def truth_path(run_path: str | Path) -> Path:
 def write_truth(truth: dict, run_path: str | Path) -> Path:
     """Write the hidden truth (without the true state history) beside the run file."""
     document = {k: v for k, v in truth.items() if k != "true_states"}
-    return write_text(truth_path(run_path), yaml.safe_dump(_plain(document), sort_keys=False))
+    return write_text(truth_path(run_path), yaml.safe_dump(plain_data(document), sort_keys=False))
 
 
 def read_truth(run_path: str | Path) -> dict:

@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from .errors import VehicleFileError
+from .fileio import plain_data
 from .parameters import DOFS, EFFECTS, INDEX, PARAMETERS, ROTATION, TRANSLATION
 
 N_THRUSTERS = 8
@@ -123,7 +124,7 @@ class Vehicle:
         document = copy.deepcopy(self.document)
         document["effects"] = merged
         if fitted is not None:
-            document["fitted"] = _plain(fitted)
+            document["fitted"] = plain_data(fitted)
         return Vehicle(
             name=self.name, values=dict(self.values), tcm_horizontal=self.tcm_horizontal,
             tcm_vertical=self.tcm_vertical, thrust_forward=self.thrust_forward,
@@ -145,26 +146,14 @@ class Vehicle:
     def to_yaml(self) -> str:
         """The vehicle as YAML text (values as held, effects included)."""
         document = copy.deepcopy(self.document)
-        document["effects"] = _plain(self.effects)
-        return yaml.safe_dump(_plain(document), sort_keys=False)
+        document["effects"] = plain_data(self.effects)
+        return yaml.safe_dump(plain_data(document), sort_keys=False)
 
     def save(self, path: str | Path) -> Path:
         """Write the vehicle file atomically."""
         from .fileio import write_text
 
         return write_text(path, self.to_yaml())
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
 
 
 def load_vehicle(path: str | Path | None = None) -> Vehicle:
