@@ -379,7 +379,10 @@ class DirectTranscription:
         # key that costs nothing to compute (building the blocks to hash their C source
         # would cost as much as a whole warm solve).
         key = "|".join([interval.serialize(), str(energy), "v3"])
-        flags = ("-O1",)
+        # -O3 -march=native: blocks 1.6x faster than -O1 (~16 s to compile). No fused
+        # multiply-add: FMA rounding moves values that are exactly zero (rest states)
+        # off the kink of the quadratic drag v|v| and changes the Hessian there.
+        flags = (*_compiled.FLAGS, "-ffp-contract=off")
         library = _compiled.cached_library(tag, key, flags)
         self.compiled_cold = library is None
         if library is not None:
