@@ -65,7 +65,8 @@ def load(library: Path, names: Sequence[str]) -> list[ca.Function]:
 
 
 def compile_functions(functions: Sequence[ca.Function], name: str, key: str | None = None,
-                      flags: Sequence[str] = FLAGS) -> list[ca.Function]:
+                      flags: Sequence[str] = FLAGS, background_flags: Sequence[str] | None = None
+                      ) -> list[ca.Function]:
     """Several functions generated into one C file, compiled, loaded back.
 
     Parameters
@@ -79,6 +80,10 @@ def compile_functions(functions: Sequence[ca.Function], name: str, key: str | No
         that fingerprint here.
     flags : sequence of str
         gcc optimisation flags.
+    background_flags : sequence of str, optional
+        Also build the library with these (slower to compile, faster) flags in a
+        detached low-priority gcc process, under the same key, for later processes
+        (:func:`cached_library` with these flags finds it once it is there).
 
     Returns
     -------
@@ -104,9 +109,30 @@ def compile_functions(functions: Sequence[ca.Function], name: str, key: str | No
                 subprocess.run(["gcc", *flags, "-fPIC", "-shared", str(source), "-o", str(built), "-lm"],
                                check=True, capture_output=True, timeout=900)
                 os.replace(built, library)
+            if background_flags is not None:
+                _compile_in_background(source, name, content, background_flags)
         return load(library, [f.name() for f in functions])
     except (OSError, subprocess.SubprocessError, RuntimeError):
         return functions
+
+
+def _compile_in_background(source: Path, name: str, content: bytes, flags: Sequence[str]) -> None:
+    """Start a detached ``nice gcc`` that builds ``source`` into the cache with ``flags``.
+
+    The source is copied next to the future library (``.c``): its presence marks a build
+    in progress (no second one is started); the shell removes it when gcc is done and
+    renames the result into place only on success.
+    """
+    library = cache_directory() / f"{name}_{_digest(content, flags)}.so"
+    pending = library.with_suffix(".c")
+    if library.exists() or pending.exists():
+        return
+    shutil.copyfile(source, pending)
+    partial = library.with_suffix(".so.part")
+    command = (f"nice -n 19 gcc {' '.join(flags)} -fPIC -shared '{pending}' -o '{partial}' -lm "
+               f"&& mv -f '{partial}' '{library}'; rm -f '{pending}' '{partial}'")
+    subprocess.Popen(["sh", "-c", command], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                     stderr=subprocess.DEVNULL, start_new_session=True)
 
 
 def compiled(function: ca.Function, flags: Sequence[str] = FLAGS) -> ca.Function:

@@ -2,10 +2,17 @@
 
 The horizon ``[0, T]`` (``T`` free) is cut into ``N`` equal intervals; the control
 is constant on each, the state at every node is a decision variable and ``M`` RK4
-steps per interval close the gaps. The NLP is built once on SX (so Ipopt gets an
-exact, cheap Hessian) with the model parameter vector ``p`` as an NLP *parameter*:
-re-solving with other drag values, or asking for the parametric sensitivity of the
-optimal time, reuses one solver object.
+steps per interval close the gaps. The NLP is built once, with the model parameter
+vector ``p`` as an NLP *parameter*: re-solving with other drag values, or asking for the
+parametric sensitivity of the optimal time, reuses one solver object.
+
+Speed (default ``backend="compiled"``): every interval touches only its own node state,
+control and the final time, so the exact constraint Jacobian and Lagrangian Hessian are
+assembled from two small per-interval blocks (12 x 21 and 21 x 21 for 6 DOF), generated
+as C, compiled once and cached on disk (:mod:`odin_ocp.compiled`), and mapped over the N
+intervals. ``benchmarks/solve.py`` (6-DOF surge, N = 100): ~0.6 s per solve once the
+library is cached (build 0.05 s, 70 Ipopt iterations in ~0.47 s), ~3 s in the first
+process (a 2 s -O0 compile; the -O3 library is built in the background for later).
 
 Scaling: controls enter as ``u = centre + half_width * v`` with ``v`` in [-1, 1].
 
@@ -26,8 +33,8 @@ API (stable; used by the sensitivity studies)::
     result2 = dt.solve(p=p_other, initial_guess=result)   # warm start, same solver
     result.final_time, result.lam_p         # dT*/dp = result.time_sensitivity
 
-    # 6-DOF problems, fast: MX map of one interval, limited-memory Hessian (what
-    # ``odin-ocp solve`` uses when the problem is not a pure motion)
+    # older alternatives: one SX graph ("sx"), or the MX map with CasADi's own
+    # derivatives, optionally with a limited-memory Hessian
     fast = DirectTranscription(problem, model, ipopt_options=FAST_OPTIONS, backend="map")
 
 ``time_sensitivity`` (= ``-lam_p``) is the envelope-theorem derivative of the optimal time
@@ -197,16 +204,25 @@ class DirectTranscription:
         Built from ``problem.vehicle`` when omitted.
     ipopt_options : dict, optional
         Extra ``nlpsol`` options (``"ipopt.print_level"`` ...), merged over the defaults.
-    backend : {"sx", "map"}
-        ``"sx"`` (default): the whole NLP is one SX graph (fastest iterations, exact
-        Hessian, slowest to build: ~8 s for a 6-DOF problem at N = 100). ``"map"``: MX
-        graph mapping one SX interval function over the N intervals (builds in ~0.5 s,
-        iterations about twice as slow). Same variables, constraints and results.
+    backend : {"compiled", "sx", "map"}
+        ``"compiled"`` (default): MX map of one SX interval function, with the exact
+        Jacobian and Hessian from compiled per-interval blocks (cached in
+        ``$ODIN_OCP_CACHE``, default ``~/.cache/odin_ocp``; without gcc, or with
+        ``ODIN_OCP_NO_COMPILE=1``, the same blocks run in CasADi's virtual machine).
+        ``"sx"``: the whole NLP is one SX graph (exact Hessian, ~5 s to build for a
+        6-DOF problem at N = 100, iterations ~10x slower than compiled). ``"map"``: MX
+        map with CasADi's own derivatives (builds in ~0.3 s, slowest iterations).
+        Same variables, constraints and results (the compiled blocks agree with
+        CasADi's derivatives to rounding, ``tests/test_direct_compiled.py``).
     threads : int
         With ``backend="map"``: evaluate the intervals on this many threads.
 
     Attributes
     ----------
+    compile_seconds : float
+        Time spent loading or compiling the blocks (``"compiled"`` backend).
+    compiled_cold : bool
+        True when this process had to compile them (nothing cached).
     solver : casadi.Function
         The Ipopt ``nlpsol`` (inputs ``x0, p, lbx, ubx, lbg, ubg, lam_x0, lam_g0``).
     n_intervals : int
@@ -216,7 +232,7 @@ class DirectTranscription:
     """
 
     def __init__(self, problem: Problem, model: OdinModel | None = None,
-                 ipopt_options: dict | None = None, backend: str = "sx", threads: int = 1):
+                 ipopt_options: dict | None = None, backend: str = "compiled", threads: int = 1):
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
         self.backend = backend
@@ -379,17 +395,23 @@ class DirectTranscription:
         # key that costs nothing to compute (building the blocks to hash their C source
         # would cost as much as a whole warm solve).
         key = "|".join([interval.serialize(), str(energy), "v3"])
-        # -O3 -march=native: blocks 1.6x faster than -O1 (~16 s to compile). No fused
-        # multiply-add: FMA rounding moves values that are exactly zero (rest states)
-        # off the kink of the quadratic drag v|v| and changes the Hessian there.
-        flags = (*_compiled.FLAGS, "-ffp-contract=off")
-        library = _compiled.cached_library(tag, key, flags)
+        # Two builds of the same C source: -O0 compiles in ~2 s (6 DOF) and is used at once
+        # when nothing is cached; -O3 -march=native (blocks 2.6x faster than -O0, ~16 s to
+        # compile) is built meanwhile by a detached low-priority gcc and used by later
+        # processes. No fused multiply-add: FMA rounding moves values that are exactly zero
+        # (rest states) off the kink of the quadratic drag v|v| and changes the Hessian there.
+        fast = (*_compiled.FLAGS, "-ffp-contract=off")
+        quick = ("-O0", "-ffp-contract=off")
+        library = _compiled.cached_library(tag, key, fast) or _compiled.cached_library(tag, key, quick)
         self.compiled_cold = library is None
         if library is not None:
+            self.compiled_library = library
             block_jac, block_hess = _compiled.load(library, names)
         else:
+            self.compiled_library = None
             block_jac, block_hess = _compiled.compile_functions(
-                self._block_functions(interval, energy, names), tag, key=key, flags=flags)
+                self._block_functions(interval, energy, names), tag, key=key, flags=quick,
+                background_flags=fast)
         # The compiled functions keep their output sparsity: no differentiation when warm.
         jac_sparsity, hess_sparsity = block_jac.sparsity_out(0), block_hess.sparsity_out(0)
         nh = interval.size1_out(1)
