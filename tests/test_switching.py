@@ -8,7 +8,8 @@ import pytest
 from odin_ocp.direct import DirectTranscription
 from odin_ocp.dynamics import OdinModel
 from odin_ocp.problem import load_problem
-from odin_ocp.switching import _merge_short, _runs, classify, count_switchings, switching_schedule
+from odin_ocp.switching import (PIECE_GAIN, _merge_short, _runs, classify, count_switchings, fitted_structure,
+                                piecewise_fit, switching_schedule)
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 
@@ -22,6 +23,33 @@ def test_structure_reading_merges_short_runs():
     chatter = np.array(list("UUUUULULULLLLLL"))
     assert [r[0] for r in _merge_short(_runs(chatter), min_len=3)] == ["U", "I", "L"]
     assert list(classify(np.array([[1.0], [-0.999], [0.0], [0.5]]), np.array([0.0]))[:, 0]) == list("ULZI")
+
+
+def test_piecewise_fit_cuts_where_the_mean_changes():
+    # Bang, then a chattering singular arc of mean -0.2, then the other bound.
+    chatter = np.tile([-1.0, 0.6], 5)
+    values = np.concatenate([np.ones(6), chatter, -np.ones(4)])
+    fits = piecewise_fit(values, max_pieces=4, min_len=2)
+    assert [cuts for _, cuts in fits[:3]] == [[0, 20], [0, 6, 20], [0, 6, 16, 20]]
+    assert fits[2][0] == pytest.approx(10 * 0.8 ** 2)        # the chatter about its mean
+    assert fits[2][0] - fits[3][0] < PIECE_GAIN               # a fourth piece gains too little
+    with pytest.raises(IndexError):
+        piecewise_fit(values, max_pieces=11, min_len=2)[10]  # pieces of 2 intervals: at most 10
+
+
+@pytest.mark.parametrize("budget", [1, 2, 4], ids=lambda b: f"max_switchings={b}")
+def test_fitted_structure_keeps_each_thrusters_budget(budget):
+    chatter = np.tile([-1.0, 0.6], 5)
+    a = np.concatenate([np.ones(6), chatter, -np.ones(4)])
+    b = np.concatenate([-np.ones(13), np.ones(7)])            # one switch, at its own time
+    structure = fitted_structure(np.stack([a, b], axis=1), interval=0.1, min_dwell=0.2, max_switchings=budget)
+    assert structure.max_changes <= budget
+    assert 13 in structure.boundaries                         # b switches where it does
+    assert structure.level_guess[structure.level_index[0][0]] == pytest.approx(1.0)
+    if budget >= 2:                                           # bang, singular arc at its mean, bang
+        assert structure.boundaries == [0, 6, 13, 16, 20] and structure.level_guess[1] == pytest.approx(-0.2)
+    capped = fitted_structure(np.stack([a, b], axis=1), 0.1, 0.2, budget, max_arcs=2)
+    assert capped.n_arcs <= 2 and capped.max_changes <= budget
 
 
 def test_surge_pure_schedule_is_the_exact_bang_bang():
@@ -50,19 +78,12 @@ def six_dof():
 
 
 @pytest.mark.slow
-def test_six_dof_surge_schedule(six_dof):
+def test_six_dof_surge_schedule_within_one_percent(six_dof):
     problem, result, s = six_dof
     print(s.report)
     assert s.success
     assert s.resim_final_error["position"] < 0.01 and s.resim_final_error["velocity"] < 0.01
     assert max(count_switchings(s.schedule, problem.vehicle)) <= 4
-    # Measured: 10.664 s against the direct 10.460 s (+1.95 %).
-    assert s.final_time <= 1.025 * result.final_time
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(reason="issue 4 asks for 1 %; with <= 4 switchings per thruster we reach 1.95 % "
-                          "(the direct solution rides singular pitch-hold arcs)", strict=False)
-def test_six_dof_surge_schedule_within_one_percent(six_dof):
-    _, result, s = six_dof
+    assert len(s.schedule.arcs) <= problem.schedule.max_arcs
+    # Measured: 10.4976 s against the direct 10.4604 s (+0.36 %), switchings [1, 1, 1, 1, 4, 3, 3, 4].
     assert s.final_time <= 1.01 * result.final_time

@@ -254,6 +254,102 @@ def read_structure(scaled: np.ndarray, zero: np.ndarray, interval: float, min_dw
     return Structure(cuts, classes, level_index, level_guess, min_dwell)
 
 
+def piecewise_fit(values: np.ndarray, max_pieces: int, min_len: int) -> list[tuple[float, list[int]]]:
+    """Least-squares piecewise-constant fits of one channel with 1..``max_pieces`` pieces.
+
+    Dynamic programming over the cut positions (each piece at least ``min_len`` intervals):
+    the exact optimum of the squared misfit, so a chattering singular arc is cut where its
+    mean changes most and each piece's level is the mean of the direct controls on it
+    (the same impulse).
+
+    Returns
+    -------
+    list of (float, list of int)
+        For ``k = 1..max_pieces`` pieces (as many as fit), the squared misfit and the cuts
+        ``[0, ..., n]``.
+    """
+    values = np.asarray(values, float)
+    n = len(values)
+    c1 = np.concatenate([[0.0], np.cumsum(values)])
+    c2 = np.concatenate([[0.0], np.cumsum(values ** 2)])
+    best = np.full((max_pieces + 1, n + 1), np.inf)
+    arg = np.zeros((max_pieces + 1, n + 1), dtype=int)
+    best[0, 0] = 0.0
+    fits = []
+    for k in range(1, max_pieces + 1):
+        for j in range(k * min_len, n + 1):
+            i = np.arange((k - 1) * min_len, j - min_len + 1)
+            total = c1[j] - c1[i]
+            cost = best[k - 1, i] + (c2[j] - c2[i]) - total * total / (j - i)
+            m = int(np.argmin(cost))
+            best[k, j], arg[k, j] = cost[m], i[m]
+        if not np.isfinite(best[k, n]):
+            break
+        cuts, j = [n], n
+        for kk in range(k, 0, -1):
+            j = int(arg[kk, j])
+            cuts.append(j)
+        fits.append((max(float(best[k, n]), 0.0), cuts[::-1]))
+    return fits
+
+
+#: A channel gets one more piece (one more switching) only if it lowers the squared misfit
+#: of its scaled direct controls by at least this much (about one interval off by 0.7).
+PIECE_GAIN = 0.5
+
+
+def fitted_structure(scaled: np.ndarray, interval: float, min_dwell: float, max_switchings: int,
+                     max_arcs: int | None = None, gain: float = PIECE_GAIN) -> Structure:
+    """Arcs from a per-channel piecewise-constant fit of the direct controls, every piece a free level.
+
+    Each channel spends its switching budget where its direct control changes most: it is
+    fitted by :func:`piecewise_fit` with at most ``max_switchings + 1`` pieces of at least
+    ``min_dwell``, adding a piece only while that lowers the misfit by ``gain``. Bang arcs
+    come out as pieces at the bound, singular (chattering) arcs as pieces at their mean.
+    Each piece is one free level, warm-started at its mean. The union of the channels' cuts
+    makes the global arcs, so channels switch at their own times; if that gives more than
+    ``max_arcs`` arcs, cuts of different channels closer than 1, 2, ... intervals are
+    snapped together until it does not.
+    """
+    n, n_ch = scaled.shape
+    min_len = max(1, int(math.ceil(min_dwell / interval - 1e-9)))
+    channel_cuts = []
+    for i in range(n_ch):
+        fits = piecewise_fit(scaled[:, i], max_switchings + 1, min_len)
+        chosen = fits[0]
+        for fit in fits[1:]:
+            if chosen[0] - fit[0] < gain:
+                break
+            chosen = fit
+        channel_cuts.append(chosen[1])
+    snap = 0
+    while True:
+        cuts = sorted({c for cc in channel_cuts for c in cc})
+        if snap:
+            merged = [cuts[0]]
+            for c in cuts[1:]:
+                if c == n or c - merged[-1] > snap:
+                    merged.append(c)
+            cuts = merged
+        if max_arcs is None or len(cuts) - 1 <= max_arcs or snap >= n:
+            break
+        snap += 1
+    # Each channel's runs on the (snapped) global cuts.
+    classes, level_index, level_guess = [], [], []
+    for a in range(len(cuts) - 1):
+        classes.append(["I"] * n_ch)
+        level_index.append([-1] * n_ch)
+    for i, cc in enumerate(channel_cuts):
+        snapped = sorted({max(c for c in cuts if c <= x) for x in cc[:-1]}) + [n]
+        for start, stop in zip(snapped[:-1], snapped[1:]):
+            level = len(level_guess)
+            level_guess.append(float(np.mean(scaled[start:stop, i])))
+            for a in range(len(cuts) - 1):
+                if start <= cuts[a] < stop:
+                    level_index[a][i] = level
+    return Structure(list(cuts), classes, level_index, level_guess, min_dwell)
+
+
 def mean_structure(scaled: np.ndarray, zero: np.ndarray, interval: float, min_dwell: float) -> Structure:
     """Arcs read as in :func:`read_structure`, each with its most typical direct control fixed on it."""
     structure = read_structure(scaled, zero, interval, min_dwell)
@@ -490,6 +586,11 @@ def switching_schedule(direct: DirectTranscription, result: DirectResult,
         dwell *= 1.2
     if not admissible:
         admissible = [coarsest]
+    if free:
+        # Six-DOF thrusters first get the per-channel fit, which spends each thruster's
+        # switching budget on the runs where its direct control changes most.
+        admissible.insert(0, fitted_structure(scaled, result.interval, max(options.min_dwell, 1e-9),
+                                              options.max_switchings, options.max_arcs))
     best, last_error = None, None
     for structure in admissible + [None]:
         if structure is None:
