@@ -85,5 +85,5 @@ def test_six_dof_surge_schedule_within_one_percent(six_dof):
     assert s.resim_final_error["position"] < 0.01 and s.resim_final_error["velocity"] < 0.01
     assert max(count_switchings(s.schedule, problem.vehicle)) <= 4
     assert len(s.schedule.arcs) <= problem.schedule.max_arcs
-    # Measured: 10.4976 s against the direct 10.4604 s (+0.36 %), switchings [1, 1, 1, 1, 4, 3, 3, 4].
+    # Measured: 10.4896 s against the direct 10.4604 s (+0.28 %), switchings [1, 1, 1, 1, 4, 3, 3, 4].
     assert s.final_time <= 1.01 * result.final_time
