@@ -8,7 +8,12 @@ prints both final times, both wall times and their ratio.
 
 Checks that our final time is no worse than rockit's by more than 0.1 %. Exit 1 if not.
 
-Run: ``python benchmarks/solve.py [--repeat K]``.
+Ours (default variant "compiled") compiles its per-interval derivative blocks once and
+caches them on disk (``~/.cache/odin_ocp``): the first run on a machine prints "cold"
+(a ~2 s -O0 compile in the run, the -O3 library is built in the background), later runs
+"warm". Both are honest wall times, build included; rockit is timed in the same run.
+
+Run: ``python benchmarks/solve.py [--repeat K] [--variant compiled|sx|map|map+lbfgs|all]``.
 """
 
 from __future__ import annotations
@@ -80,25 +85,36 @@ def main(argv=None) -> int:
     parser.add_argument("--variant", choices=(*VARIANTS, "all"), default="compiled",
                         help="our solver variant (default: compiled; all: every variant, the fastest "
                              "is compared)")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="build and solve ours this many times (each from scratch; the ratio "
+                             "uses the first, the others are printed for information)")
     args = parser.parse_args(argv)
     problem = load_problem(PROBLEM)
     model = OdinModel(problem.vehicle)
     backends = VARIANTS if args.variant == "all" else (args.variant,)
     best = None
     for backend in backends:
-        result, ours_wall, ours_build = solve_ours(problem, model, backend)
-        print(f"ours ({backend}): T = {result.final_time:.6f} s, wall {ours_wall:.3f} s (build {ours_build:.3f} s, "
-              f"Ipopt {result.solve_seconds:.3f} s, {result.iterations} iterations, {result.ipopt_status}), "
-              f"re-simulation miss {result.resim_final_error['position'] * 1000:.3f} mm", flush=True)
-        if best is None or ours_wall < best[1]:
-            best = (result, ours_wall, backend)
+        walls = []
+        for repeat in range(max(1, args.repeat)):
+            result, ours_wall, ours_build = solve_ours(problem, model, backend)
+            walls.append(ours_wall)
+            print(f"ours ({backend}): T = {result.final_time:.6f} s, wall {ours_wall:.3f} s (build {ours_build:.3f} s, "
+                  f"Ipopt {result.solve_seconds:.3f} s, {result.iterations} iterations, {result.ipopt_status}), "
+                  f"re-simulation miss {result.resim_final_error['position'] * 1000:.3f} mm", flush=True)
+            if repeat == 0:
+                first = (result, ours_wall, backend)
+        if len(walls) > 1:
+            print(f"ours ({backend}): {len(walls)} runs, wall min {min(walls):.3f} s, median "
+                  f"{float(np.median(walls)):.3f} s, max {max(walls):.3f} s")
+        if best is None or first[1] < best[1]:
+            best = first
     result, ours_wall, backend = best
     if args.skip_rockit:
         return 0
     rockit_time, rockit_wall = solve_rockit(problem, model)
     print(f"rockit: T = {rockit_time:.6f} s, wall {rockit_wall:.3f} s")
     ratio = rockit_wall / ours_wall
-    print(f"speed-up (rockit wall / ours ({backend}) wall): {ratio:.2f}x (target >= 30x)")
+    print(f"speed-up (rockit wall / ours ({backend}) wall, first run): {ratio:.2f}x (target >= 30x)")
     worse = (result.final_time - rockit_time) / rockit_time
     print(f"final time: ours - rockit = {result.final_time - rockit_time:+.6f} s ({worse * 100:+.4f} %)")
     if worse > 1e-3:
