@@ -71,7 +71,11 @@ def solve_ours(problem, model, variant="sx"):
     result = direct.solve()
     wall = time.perf_counter() - started
     if backend == "compiled":
-        state = "cold: compiled in this run" if direct.compiled_cold else "warm: compiled blocks from the cache"
+        from odin_ocp.compiled import compiling_enabled
+
+        state = ("not compiled (no gcc or ODIN_OCP_NO_COMPILE): blocks in CasADi's virtual machine"
+                 if not compiling_enabled() else
+                 "cold: compiled in this run" if direct.compiled_cold else "warm: compiled blocks from the cache")
         print(f"ours ({variant}): {state}, {direct.compile_seconds:.3f} s of the build", flush=True)
     return result, wall, built - started
 

@@ -17,6 +17,7 @@ import platform
 import shutil
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 from typing import Sequence
 
@@ -54,7 +55,10 @@ def _digest(content: bytes, flags: Sequence[str]) -> str:
 
 
 def cached_library(name: str, key: str, flags: Sequence[str] = FLAGS) -> Path | None:
-    """The library that :func:`compile_functions` built under ``key``, if it is on disk."""
+    """The library that :func:`compile_functions` built under ``key``, if it is on disk
+    (None when compiling is disabled: ``ODIN_OCP_NO_COMPILE`` means no compiled code)."""
+    if not compiling_enabled():
+        return None
     library = cache_directory() / f"{name}_{_digest(key.encode(), flags)}.so"
     return library if library.exists() else None
 
@@ -125,8 +129,14 @@ def _compile_in_background(source: Path, name: str, content: bytes, flags: Seque
     """
     library = cache_directory() / f"{name}_{_digest(content, flags)}.so"
     pending = library.with_suffix(".c")
-    if library.exists() or pending.exists():
+    if library.exists():
         return
+    try:
+        # A marker older than an hour is from a build that was killed: start again.
+        if time.time() - pending.stat().st_mtime < 3600:
+            return
+    except FileNotFoundError:
+        pass
     shutil.copyfile(source, pending)
     partial = library.with_suffix(".so.part")
     command = (f"nice -n 19 gcc {' '.join(flags)} -fPIC -shared '{pending}' -o '{partial}' -lm "

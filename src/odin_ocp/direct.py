@@ -403,7 +403,7 @@ class DirectTranscription:
         fast = (*_compiled.FLAGS, "-ffp-contract=off")
         quick = ("-O0", "-ffp-contract=off")
         library = _compiled.cached_library(tag, key, fast) or _compiled.cached_library(tag, key, quick)
-        self.compiled_cold = library is None
+        self.compiled_cold = library is None and _compiled.compiling_enabled()
         if library is not None:
             self.compiled_library = library
             block_jac, block_hess = _compiled.load(library, names)
