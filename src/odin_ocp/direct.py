@@ -389,7 +389,9 @@ class DirectTranscription:
         n = self.n_intervals
         nx, nv = len(self.reduced_states), self.n_controls
         energy = self.problem.objective != "time"
-        tag = f"odin_direct_{self.problem.name}".replace("-", "_")
+        # Named by content only: problems with the same interval function (the legs of a
+        # tour, renamed copies) share one library, and any problem name is fine.
+        tag = "odin_direct_blocks"
         names = [f"{tag}_jac", f"{tag}_hess"]
         # The blocks follow from the interval function alone: its serialisation is a cache
         # key that costs nothing to compute (building the blocks to hash their C source
