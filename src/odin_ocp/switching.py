@@ -8,6 +8,13 @@
 2. **Fix the arc sequence.** The union of every channel's run boundaries cuts the
    horizon into global arcs; on each arc a channel is at a bound, at zero, or at a free
    level (one level per interior run of that channel).
+   With the eight thrusters on a 6-DOF problem the arcs come instead from a
+   least-squares piecewise-constant fit of each thruster (:func:`fitted_structure`): at
+   most ``max_switchings + 1`` pieces per thruster, placed by dynamic programming where
+   its direct control changes most, so a chattering singular arc (a thruster holding the
+   pitch) gets pieces at its mean rather than being merged away; every piece is a free
+   level and each thruster switches at its own times (the union of the cuts). The class
+   reading is then the fallback.
 3. **Optimise.** Arc durations (>= 0) and interior levels are chosen for minimum total
    time with the final state met. Each arc is integrated with many RK4 steps (about
    one per 0.05 s of its initial length), with the state at each arc start a
