@@ -94,7 +94,9 @@ def test_local_json_report_is_spec_section_10(tmp_path, capsys):
     for dof in ("surge", "sway", "heave", "roll", "pitch", "yaw"):
         assert f"drag.linear.{dof}" in report["d_final_time"]
         assert f"drag.quadratic.{dof}" in report["d_final_time"]
-    assert report["d_final_time"]["drag.linear.surge"] == pytest.approx(0.1389, rel=1e-3)
+    # The exact optimum's derivative (independent of the NLP), within the N = 100 discretisation.
+    assert report["d_final_time"]["drag.linear.surge"] == pytest.approx(
+        _exact_derivatives()["drag.linear.surge"], rel=1e-2)
     assert (tmp_path / "s" / "sensitivity.json").exists()
 
 
