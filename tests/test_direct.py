@@ -138,3 +138,16 @@ def test_energy_objective_at_fixed_duration(surge):
     assert r.resim_final_error["position"] < 1e-4
     # The force is smooth: it starts pushing and ends braking.
     assert r.wrench[0, 0] > 0 > r.wrench[-1, 0]
+
+
+def test_pure_surge_holds_the_other_axes_against_a_current():
+    """A sideways current: the held sway force must balance its drag, or the vehicle drifts."""
+    from odin_ocp.vehicle import load_vehicle
+
+    vehicle = load_vehicle().with_effects({"current": {"cy": 0.02}})
+    problem = load_problem(PROBLEMS / "surge_pure_4m.yaml", vehicle=vehicle)
+    result = DirectTranscription(problem, OdinModel(vehicle)).solve()
+    assert result.success
+    assert result.resim_final_error["position"] < 1e-3  # 2 cm/s for 18 s would drift 36 cm
+    # Drag of the water passing at 2 cm/s: F2 = -(D1 + D2 |c|) c.
+    assert result.wrench[:, 1] == pytest.approx(-(35.7953 + 36.8312 * 0.02) * 0.02, abs=1e-9)

@@ -154,3 +154,17 @@ def test_parameters_are_symbolic_so_they_can_be_differentiated(model):
     # du/dt = -(D1 + D2 |u|) u / (m + Mu): derivative wrt D1 is -u / (m + Mu).
     assert float(jac[6, INDEX["drag.linear.surge"]]) == pytest.approx(-0.5 / 196.55)
     assert float(jac[6, INDEX["drag.quadratic.surge"]]) == pytest.approx(-0.25 / 196.55)
+
+
+def test_station_keeping_wrench_holds_against_current_and_yaw_moment(vehicle):
+    from odin_ocp.problem import hold_wrench_nominal
+
+    disturbed = vehicle.with_effects({"current": {"cx": 0.03, "cy": -0.02}, "yaw_moment": {"n": 0.1},
+                                      "buoyancy": {"delta": 1.0}})
+    hold = hold_wrench_nominal(disturbed)
+    # Linear + quadratic drag of the water passing at 3 cm/s: (D1 + D2 |c|) c.
+    assert hold[0] == pytest.approx(-(35.789 + 36.836 * 0.03) * 0.03)
+    assert hold[2] == pytest.approx(6.5445 + 1.0)  # more buoyant: pushed down harder
+    assert hold[5] == pytest.approx(-0.1)
+    trajectory = simulate(OdinModel(disturbed), Schedule.from_wrenches([60], [hold]))
+    assert np.abs(trajectory.states).max() < 1e-9

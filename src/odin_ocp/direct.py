@@ -54,10 +54,10 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import linprog
 
-from .dynamics import N_STATES, OdinModel, rk4_step
+from .dynamics import N_STATES, OdinModel, rk4_step, station_keeping_wrench
 from .errors import SolverError
 from .initial_guess import axis_inertia, bang_bang_1dof
-from .parameters import DOFS, GRAVITY, INDEX
+from .parameters import DOFS, INDEX
 from .problem import DOF_STATES, Problem, hold_wrench_nominal
 from .schedule import Schedule
 from .simulate import Trajectory, simulate
@@ -189,9 +189,9 @@ class DirectResult:
 
 
 def hold_wrench(p) -> Any:
-    """Wrench (6) holding the vehicle at rest at zero attitude, symbolic in ``p``."""
-    net_weight = p[INDEX["mass"]] * GRAVITY - p[INDEX["buoyancy_force"]] - p[INDEX["buoyancy.delta"]]
-    return ca.vertcat(0, 0, -net_weight, 0, 0, -p[INDEX["yaw_moment.n"]])
+    """Wrench (6) holding the vehicle at rest at zero attitude, symbolic in ``p``
+    (:func:`odin_ocp.dynamics.station_keeping_wrench`: net weight, current, yaw moment)."""
+    return station_keeping_wrench(p)
 
 
 class DirectTranscription:

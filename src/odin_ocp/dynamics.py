@@ -111,6 +111,27 @@ def equations_of_motion(x, thrust, p, allocation: np.ndarray):
     return ca.vertcat(eta_dot, nu_dot, omega_dot)
 
 
+def station_keeping_wrench(p):
+    """Body wrench (6) that holds the vehicle at rest over ground, level and at heading 0.
+
+    It balances the net weight (with a ``buoyancy`` offset), the drag and Munk moment of
+    a ``current`` flowing past the resting vehicle, and a ``yaw_moment``. Symbolic in the
+    parameter vector ``p`` (SX, MX or DM alike). Pure motions hold every other degree of
+    freedom with it.
+    """
+    factor = ca.vertcat(*[_p(p, f"drag.{d}") for d in TRANSLATION])
+    d1 = ca.vertcat(*[_p(p, f"drag.linear.{d}") for d in TRANSLATION]) * factor
+    d2 = ca.vertcat(*[_p(p, f"drag.quadratic.{d}") for d in TRANSLATION]) * factor
+    current = ca.vertcat(_p(p, "current.cx"), _p(p, "current.cy"), _p(p, "current.cz"))
+    # At rest and level the water passes the vehicle at -current (body = earth frame).
+    nu_r = -current
+    m_total = _p(p, "mass") + ca.vertcat(*[_p(p, f"added_mass.{d}") for d in TRANSLATION])
+    net_weight = _p(p, "mass") * GRAVITY - _p(p, "buoyancy_force") - _p(p, "buoyancy.delta")
+    force = (d1 + d2 * ca.fabs(nu_r)) * nu_r - ca.vertcat(0, 0, net_weight)
+    torque = -ca.cross(m_total * nu_r, nu_r) - ca.vertcat(0, 0, _p(p, "yaw_moment.n"))
+    return ca.vertcat(force, torque)
+
+
 class OdinModel:
     """The symbolic ODIN model of one vehicle, built once and then frozen.
 

@@ -59,6 +59,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import casadi as ca
 import numpy as np
 
 from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES
@@ -433,8 +434,11 @@ _PURE_WRENCH = {dof: j for j, dof in zip((0, 1, 2, 3, 4, 5), DOFS)}
 
 
 def hold_wrench_nominal(vehicle: Vehicle) -> np.ndarray:
-    """Body wrench that holds the vehicle at rest at zero attitude (F3 = net buoyancy)."""
-    return np.array([0.0, 0.0, vehicle.hold_force, 0.0, 0.0, 0.0])
+    """Body wrench that holds ``vehicle`` at rest at zero attitude: F3 = net buoyancy, plus
+    whatever its effects need (a current's drag, a yaw moment, a buoyancy offset)."""
+    from .dynamics import station_keeping_wrench
+
+    return np.array(station_keeping_wrench(ca.DM(vehicle.parameter_vector()))).ravel()
 
 
 def _attitude(value: Any, path: Path, name: str) -> np.ndarray:
