@@ -452,12 +452,9 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
                  "final_time": math.nan, "message": f"worker failed: {' '.join(str(exc).split())[:200]}"}
                 for i in task]
 
-    if client is not None:
-        from distributed import as_completed
-
-        executor = "dask"
-        workers = len(client.scheduler_info().get("workers", {}))
-        futures = {client.submit(solve_chunk, spec, task, values[task], pure=False): task for task in tasks}
+    def collect(futures, as_completed):
+        # Dask and concurrent.futures share this shape; a chunk that raised is reported
+        # as failed samples and the sweep goes on.
         for future in as_completed(futures):
             task = futures[future]
             try:
@@ -465,6 +462,14 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
             except Exception as exc:  # noqa: BLE001
                 rows.extend(failed_rows(task, exc))
             bar.update(len(task))
+
+    if client is not None:
+        from distributed import as_completed
+
+        executor = "dask"
+        workers = len(client.scheduler_info().get("workers", {}))
+        futures = {client.submit(solve_chunk, spec, task, values[task], pure=False): task for task in tasks}
+        collect(futures, as_completed)
     elif workers == 1 or len(tasks) == 1:
         executor, workers = "serial", 1
         for task in tasks:
@@ -485,13 +490,7 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method),
                                     initializer=_initialize_worker, initargs=(spec,)) as pool:
             futures = {pool.submit(solve_chunk, spec, task, values[task]): task for task in tasks}
-            for future in cf.as_completed(futures):
-                task = futures[future]
-                try:
-                    rows.extend(future.result())
-                except Exception as exc:  # noqa: BLE001
-                    rows.extend(failed_rows(task, exc))
-                bar.update(len(task))
+            collect(futures, cf.as_completed)
     bar.close()
     rows.sort(key=lambda r: r["index"])
     return SweepResult(problem.name, names, values, rows, float(result.final_time), executor, int(workers),
