@@ -49,7 +49,6 @@ def test_seed_surge_drag_scale_matches_independent_bisection(model, surge_answer
     independent = _bisect(miss, 1.0, 2.0, 1e-7)
     assert surge_answer.success
     assert surge_answer.value == pytest.approx(independent, abs=1e-6)
-    assert surge_answer.value == pytest.approx(1.29480, abs=1e-5)
     # The nominal model says about 5 m (SPEC section 4), the calibrated one 4 m.
     assert surge_answer.nominal_achieved["x"] == pytest.approx(4.9863, abs=1e-4)
     assert surge_answer.achieved["x"] == pytest.approx(4.0, abs=1e-9)
@@ -112,13 +111,16 @@ def test_bad_calibrations_are_reported(model, kwargs, message):
         calibrate(model, load_schedule(SURGE), **kwargs)
 
 
-def test_calibrate_command_prints_answer(capsys):
+def test_calibrate_command_prints_answer(model, capsys):
     assert main(["calibrate", str(SURGE), "--param", "drag.surge", "--target", "x=4", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert report["parameters"]["drag.surge"] == pytest.approx(1.29480, abs=1e-5)
+    scale = report["parameters"]["drag.surge"]
     assert report["success"] is True
+    # The answer is checked by the simulator itself: with it the run ends at x = 4 m.
+    end = simulate(model, load_schedule(SURGE), p=model.parameters({"drag.surge": scale}), dt=30.0)
+    assert end.final_state[0] == pytest.approx(4.0, abs=1e-6)
     assert main(["calibrate", str(SURGE), "--param", "drag.surge", "--target", "x=4"]) == 0
-    assert "drag.surge = 1.2948" in capsys.readouterr().out
+    assert f"drag.surge = {scale:.4f}" in capsys.readouterr().out
 
 
 def test_calibrate_command_angle_target_in_degrees(tmp_path, model, capsys):

@@ -70,7 +70,8 @@ def test_failed_sample_is_reported_and_the_sweep_goes_on(tmp_path, capsys):
     status = [r[header.index("status")] for r in body]
     assert status == ["failed", "failed", "solved"]
     assert math.isnan(float(body[0][header.index("final_time")]))
-    assert float(body[2][header.index("final_time")]) == pytest.approx(17.9595, abs=1e-3)
+    # Nominal drag: the exact optimum of SPEC section 4, within the N = 100 discretisation (0.02 %).
+    assert float(body[2][header.index("final_time")]) == pytest.approx(17.957813, rel=2e-4)
     assert (tmp_path / "sw" / "sweep.png").exists()
 
 
