@@ -4,7 +4,7 @@ Runs the seed's ad hoc rectangle (66 s, 8 arcs) with
 
 * baseline: ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-8, atol 1e-10), restarted at every
   arc boundary, on the same equations written the way a scipy user writes them (NumPy,
-  below); also timed, a stronger baseline: solve_ivp on our compiled CasADi right-hand side;
+  below); also timed, a stronger baseline: solve_ivp on our CasADi right-hand side;
 * ours: :func:`odin_ocp.simulate.simulate` (CVODES, restarted at every arc, uniform output).
 
 checks that both agree within 1 mm, and prints wall times and their ratio (target: ours
@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 
 from odin_ocp.dynamics import OdinModel
 from odin_ocp.schedule import load_schedule
-from odin_ocp.simulate import _cvodes_chunk, simulate
+from odin_ocp.simulate import _cvodes_chunk, _normalised_ode, simulate
 from odin_ocp.thrusters import allocation_matrix
 
 SCHEDULE = Path(__file__).resolve().parents[1] / "problems" / "rectangle_adhoc.yaml"
@@ -95,6 +95,7 @@ def main() -> None:
 
     start = time.perf_counter()
     _cvodes_chunk.cache_clear()
+    _normalised_ode.cache_clear()
     cold = simulate(model, schedule)
     cold_time = time.perf_counter() - start
 

@@ -87,3 +87,41 @@ def test_uniform_grid_with_unaligned_arcs(model):
     # Samples between the boundaries agree with a run on a different grid.
     fine = simulate(model, schedule, dt=0.01)
     np.testing.assert_allclose(trajectory.at([1.0, 2.0, 3.0]), fine.at([1.0, 2.0, 3.0]), atol=1e-8)
+
+
+def test_accurate_simulator_default_tolerance_is_within_10_nm_of_a_tight_run(model):
+    schedule = load_schedule(PROBLEMS / "rectangle_adhoc.yaml")
+    tight = simulate(model, schedule, rtol=1e-13, atol=1e-13)
+    default = simulate(model, schedule)
+    assert np.max(np.abs(default.states - tight.states)) < 1e-8
+
+
+def test_virtual_machine_right_hand_side_gives_the_same_trajectory(vehicle, monkeypatch):
+    """Without a C compiler CVODES runs CasADi's own right-hand side: same answer."""
+    from odin_ocp.dynamics import OdinModel
+
+    schedule = load_schedule(PROBLEMS / "surge_15N.yaml")
+    compiled = simulate(OdinModel(vehicle), schedule)
+    monkeypatch.setenv("ODIN_OCP_NO_COMPILE", "1")
+    interpreted = simulate(OdinModel(vehicle), schedule)
+    np.testing.assert_allclose(interpreted.states, compiled.states, atol=1e-12)
+
+
+def test_newton_iterations_take_over_when_fixed_point_iterations_fail(model, monkeypatch):
+    import odin_ocp.simulate as simulate_module
+
+    schedule = load_schedule(PROBLEMS / "surge_15N.yaml")
+    reference = simulate(model, schedule)
+    real_call = simulate_module._cvodes_call
+    used = []
+
+    def fixed_point_fails(model, n_out, rtol, atol, functional=True):
+        used.append(functional)
+        if functional:
+            raise RuntimeError("CV_CONV_FAILURE")
+        return real_call(model, n_out, rtol, atol, functional)
+
+    monkeypatch.setattr(simulate_module, "_cvodes_call", fixed_point_fails)
+    fallback = simulate(model, schedule)
+    assert False in used
+    np.testing.assert_allclose(fallback.states, reference.states, atol=1e-8)

@@ -150,7 +150,7 @@ def truth_miss(schedule: Schedule, truth: Vehicle, target: np.ndarray) -> tuple[
     """Run ``schedule`` through the hidden truth (accurate simulation): miss at the target, m."""
     x0 = np.zeros(12)
     x0[6:9] = at_rest_in_water(truth)
-    trajectory = simulate(OdinModel(truth), schedule, x0=x0, method="cvodes", rtol=1e-9, atol=1e-9)
+    trajectory = simulate(OdinModel(truth), schedule, x0=x0, method="cvodes")
     final = trajectory.final_state
     return float(np.linalg.norm(final[:3] - target)), final, trajectory
 

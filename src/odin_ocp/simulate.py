@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import math
+import threading
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Callable
@@ -17,6 +18,7 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
+from .compiled import compile_functions
 from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel, lag_end_thrust, rk4_step
 from .errors import OdinError
 from .parameters import INDEX
@@ -102,12 +104,13 @@ def _uniform_grid(total: float, dt: float) -> np.ndarray:
     return grid
 
 
-@lru_cache(maxsize=256)
-def _cvodes_chunk(model: OdinModel, n_out: int, rtol: float, atol: float) -> ca.Function:
-    """CVODES over a normalised interval [0, 1] with ``n_out`` equal outputs.
+@lru_cache(maxsize=32)
+def _normalised_ode(model: OdinModel) -> ca.Function:
+    """``ode(x, [command, start, s0, T, p], tau) -> dx/dtau`` on an arc mapped to tau in [0, 1].
 
-    Time is normalised so that one integrator serves every arc length with the same
-    number of uniform samples; cached, since a run has few distinct arc lengths.
+    Compiled to C with its Jacobian (which CVODES asks for when it is built) and cached
+    on disk: CVODES spends most of its time in this function, and compiled it runs
+    about five times faster than in CasADi's virtual machine.
     """
     x = ca.SX.sym("x", N_STATES)
     command = ca.SX.sym("command", N_THRUSTERS)
@@ -117,12 +120,32 @@ def _cvodes_chunk(model: OdinModel, n_out: int, rtol: float, atol: float) -> ca.
     p = ca.SX.sym("p", model.n_params)
     tau = ca.SX.sym("tau_norm")
     ode = duration * model.lagged_rhs(x, command, start, s0 + duration * tau, p)
-    dae = {"x": x, "p": ca.vertcat(command, start, s0, duration, p), "t": tau, "ode": ode}
+    function = ca.Function("odin_cvodes_ode", [x, ca.vertcat(command, start, s0, duration, p), tau],
+                           [ode], ["x", "p", "t"], ["ode"])
+    return compile_functions([function, function.jacobian()], "odin_cvodes_ode", flags=("-O2",))[0]
+
+
+@lru_cache(maxsize=256)
+def _cvodes_chunk(model: OdinModel, n_out: int, rtol: float, atol: float,
+                  functional: bool = True) -> ca.Function:
+    """CVODES over a normalised interval [0, 1] with ``n_out`` equal outputs.
+
+    Time is normalised so that one integrator serves every arc length with the same
+    number of uniform samples; cached, since a run has few distinct arc lengths.
+    """
+    ode = _normalised_ode(model)
+    x = ca.MX.sym("x", N_STATES)
+    p = ca.MX.sym("p", ode.size1_in(1))
+    tau = ca.MX.sym("tau_norm")
+    dae = {"x": x, "p": p, "t": tau, "ode": ode(x, p, tau)}
     grid = np.linspace(0.0, 1.0, n_out + 1)[1:]
-    # ODIN's dynamics are not stiff (slowest and fastest time constants ~5 s and ~0.2 s):
-    # Adams-Moulton takes half the steps of BDF at the same tolerance.
+    # ODIN's dynamics are not stiff (slowest and fastest time constants ~5 s and ~0.2 s,
+    # and a thruster lag enters in closed form): Adams-Moulton takes half the steps of
+    # BDF at the same tolerance, and fixed-point corrector iterations need no Jacobian.
+    # Newton iterations remain as the fallback for a stiff vehicle.
     options = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000,
-               "linear_multistep_method": "adams"}
+               "linear_multistep_method": "adams",
+               "nonlinear_solver_iteration": "functional" if functional else "newton"}
     return ca.integrator("odin_cvodes", "cvodes", dae, 0.0, grid, options)
 
 
@@ -133,12 +156,64 @@ def _rk4_function(model: OdinModel) -> ca.Function:
 
 Advance = Callable[[np.ndarray, np.ndarray, np.ndarray, float, float, int], np.ndarray]
 
+_buffers = threading.local()
+
+
+class _CvodesCall:
+    """One CVODES chunk bound to NumPy arrays through ``Function.buffer``.
+
+    Converting arguments to ``DM`` and the result back with ``.full()`` cost more
+    than the integration itself on short arcs; the buffer reads and writes the
+    arrays in place instead.
+    """
+
+    def __init__(self, chunk: ca.Function, n_params: int, n_out: int):
+        self.chunk = chunk  # keeps the Function alive as long as its buffer
+        self.x0 = np.zeros(N_STATES)
+        self.p = np.zeros(2 * N_THRUSTERS + 2 + n_params)
+        self.out = np.zeros((n_out, N_STATES))  # column-major 12 x n_out = C-order n_out x 12
+        self.buffer, self.evaluate = chunk.buffer()
+        self.buffer.set_arg(0, memoryview(self.x0))
+        self.buffer.set_arg(2, memoryview(self.p))
+        self.buffer.set_res(0, memoryview(self.out))
+
+    def __call__(self, x, parameters):
+        self.x0[:] = x
+        self.p[:] = parameters
+        self.evaluate()
+        if self.buffer.ret() != 0:
+            raise RuntimeError("CVODES failed")
+        return self.out
+
+
+def _cvodes_call(model: OdinModel, n_out: int, rtol: float, atol: float,
+                 functional: bool = True) -> _CvodesCall:
+    # Per thread, since a call writes into the arrays it owns.
+    calls = getattr(_buffers, "calls", None)
+    if calls is None:
+        calls = _buffers.calls = {}
+    chunk = _cvodes_chunk(model, n_out, rtol, atol, functional)
+    key = (id(chunk), n_out)
+    call = calls.get(key)
+    if call is None or call.chunk is not chunk:
+        if len(calls) >= 512:
+            calls.clear()  # bounded, like the chunk cache: models come and go
+        call = calls[key] = _CvodesCall(chunk, model.n_params, n_out)
+    return call
+
 
 def _cvodes_advance(model: OdinModel, p: np.ndarray, rtol: float, atol: float) -> Advance:
+    parameters = np.concatenate([np.zeros(2 * N_THRUSTERS + 2), p])
+
     def advance(x, command, start, s0, length, n_out):
-        chunk = _cvodes_chunk(model, n_out, rtol, atol)
-        out = chunk(x0=x, p=np.concatenate([command, start, [s0, length], p]))["xf"]
-        return out.full().T
+        parameters[:N_THRUSTERS] = command
+        parameters[N_THRUSTERS:2 * N_THRUSTERS] = start
+        parameters[2 * N_THRUSTERS:2 * N_THRUSTERS + 2] = s0, length
+        try:
+            return _cvodes_call(model, n_out, rtol, atol)(x, parameters)
+        except RuntimeError:
+            # Fixed-point iterations diverge on a stiff arc; Newton's do not.
+            return _cvodes_call(model, n_out, rtol, atol, functional=False)(x, parameters)
 
     return advance
 
@@ -164,7 +239,7 @@ def _rk4_advance(model: OdinModel, p: np.ndarray, max_step: float) -> Advance:
 
 def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
              p: np.ndarray | None = None, dt: float = 0.05, method: str = "cvodes",
-             rtol: float = 1e-9, atol: float = 1e-9, rk4_step_size: float = 0.1,
+             rtol: float = 1e-10, atol: float = 1e-10, rk4_step_size: float = 0.1,
              initial_thrust: np.ndarray | None = None) -> Trajectory:
     """Simulate a schedule.
 
@@ -179,7 +254,7 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
     dt : float
         Output grid spacing, s.
     method : {"cvodes", "rk4"}
-        Accurate variable-step BDF (CVODES) or fixed-step RK4.
+        Accurate variable-step Adams (CVODES) or fixed-step RK4.
     rtol, atol : float
         CVODES tolerances.
     rk4_step_size : float
@@ -210,7 +285,9 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
     total = float(durations.sum())
     grid = _uniform_grid(total, dt)
 
-    states = [x.copy()]
+    states = np.empty((len(grid), N_STATES))
+    states[0] = x
+    filled = 1
     arc_end_states = []
     t_arc = 0.0
     success = True
@@ -225,29 +302,31 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
                 lead = first * dt - t_arc
                 if lead < dt * (1 - 1e-9):
                     # The arc starts between two samples: step to the first one.
-                    x = advance(x, command, delivered, s, lead, 1)[-1]
-                    states.append(x.copy())
+                    x = advance(x, command, delivered, s, lead, 1)[-1].copy()
+                    states[filled] = x
+                    filled += 1
                     s, t, first = lead, first * dt, first + 1
                 n_out = last - first + 1
                 if n_out > 0:
                     out = advance(x, command, delivered, s, n_out * dt, n_out)
-                    states.extend(out)
+                    states[filled:filled + n_out] = out
+                    filled += n_out
                     x = out[-1].copy()
                     s, t = s + n_out * dt, last * dt
             if t_end - t > _TIME_TOL:
-                x = advance(x, command, delivered, s, t_end - t, 1)[-1]
+                x = advance(x, command, delivered, s, t_end - t, 1)[-1].copy()
             if not np.all(np.isfinite(x)):
                 success = False
                 raise OdinError(f"simulation of schedule '{schedule.name}' diverged (non-finite state)")
-            arc_end_states.append(x.copy())
+            arc_end_states.append(x)
             delivered = lag_end_thrust(command, delivered, length, tau)
             t_arc = t_end
     except RuntimeError as exc:
         raise OdinError(f"integration failed in schedule '{schedule.name}': {exc}") from None
-    if len(states) < len(grid):
-        states.append(x.copy())  # the final instant, off the uniform grid
+    if filled < len(grid):
+        states[filled:] = x  # the final instant, off the uniform grid
 
-    states_arr = np.array(states[:len(grid)])
+    states_arr = states
     held = schedule.command_at(model.vehicle, grid)
     arc_times = np.concatenate([[0.0], np.cumsum(durations)])
     return Trajectory(time=grid, states=states_arr, thrusts=held,
