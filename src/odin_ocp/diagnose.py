@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
@@ -95,7 +96,10 @@ class Diagnosis:
         The fit after each stepwise addition (``steps[i]`` has the first i + 1 selected effects).
     selected : list of str
     rounds : list of list of Candidate
-        The candidates of every stepwise round (round 0 is :attr:`candidates`).
+        The candidates fitted in every stepwise round (round 0 is :attr:`candidates`).
+    screened : list of dict
+        For every stepwise round after the first: the candidates not refitted because
+        Rao's score test gave them no BIC drop, with that estimate.
     holdout : dict or None
         With two or more runs: the held-out run and its RMSE before and after.
     """
@@ -107,6 +111,7 @@ class Diagnosis:
     steps: list[Fit]
     selected: list[str]
     rounds: list[list[Candidate]] = field(default_factory=list)
+    screened: list[dict[str, float]] = field(default_factory=list)
     holdout: dict | None = None
     simulations: int = 0
 
@@ -264,11 +269,16 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
     return effect
 
 
+@lru_cache(maxsize=64)
+def _wald_threshold(k: int) -> float:
+    return float(chi2.ppf(WALD_LEVEL, k))
+
+
 def assess(effect: str, fit: Fit, reference: Fit) -> Candidate:
     """Decide whether ``effect`` (fitted in ``fit`` on top of ``reference``) is significant."""
     k = fit.n_fitted([effect])
     wald = fit.wald([effect])
-    threshold = float(chi2.ppf(WALD_LEVEL, max(k, 1)))
+    threshold = _wald_threshold(max(k, 1))
     departures = [abs(v - neutral(f"{effect}.{p}")) / RESOLUTION[effect] for p, v in fit.params[effect].items()]
     largest = max(departures) if departures else 0.0
     delta_bic = reference.bic - fit.bic
@@ -312,15 +322,19 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     tick = progress or (lambda label: None)
     problem = Problem(runs, vehicle, noise)
     tick("nominal model")
-    baseline = problem.fit([])
+    # One simulation with the sensitivities of every candidate, at the start: the
+    # nominal fit only moves the initial poses, and every fit after it starts from
+    # these Jacobian columns (see Problem._solve).
+    problem.prime(candidates)
+    baseline = problem.fit([], final_jacobian="chord")
 
     not_identifiable: dict[str, str] = {}
     first_round: list[Candidate] = []
-    problem.prime(candidates, warm=baseline)
     for effect in candidates:
         tick(effect)
         try:
-            fit = problem.fit([effect], warm=baseline)
+            # Reported with standard errors: exact Jacobian wherever the effect moved.
+            fit = problem.fit([effect], warm=baseline, final_jacobian="moved")
         except IdentifiabilityError as exc:
             not_identifiable[effect] = str(exc)
             continue
@@ -335,7 +349,9 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     selected: list[str] = []
     steps: list[Fit] = []
     rounds = [first_round]
+    screened: list[dict[str, float]] = []
     current_round = first_round
+    identifiable = [c.effect for c in first_round]
     while True:
         significant = [c for c in current_round if c.significant]
         if not significant:
@@ -343,28 +359,40 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         best = min(significant, key=lambda c: c.fit.bic)
         selected.append(best.effect)
         steps.append(best.fit)
-        # Every remaining candidate is refitted on top: one effect can mask another (a
-        # weak thruster under a yaw loop hides a current until the gain is in). Without
-        # ``exhaustive`` only the candidates significant in this round go on.
-        remaining = [c.effect for c in current_round
-                     if c.effect != best.effect and (exhaustive or c.significant)]
+        # Every remaining candidate is considered on top: one effect can mask another
+        # (a weak thruster under a yaw loop hides a current until the gain is in).
+        # Without ``exhaustive`` only the candidates significant in this round go on.
+        if exhaustive:
+            remaining = [e for e in identifiable if e not in selected]
+        else:
+            remaining = [c.effect for c in current_round if c.effect != best.effect and c.significant]
         if not remaining:
             break
+        # Rao's score test first (no simulation): a candidate that one Gauss-Newton
+        # step says cannot lower the BIC at all is not refitted.
+        scores = problem.score_screen(remaining, best.fit)
+        screened.append({e: v for e, v in scores.items() if v <= 0.0})
         next_round = []
-        problem.prime(remaining, warm=best.fit)
         for effect in remaining:
+            if scores.get(effect, math.inf) <= 0.0:
+                continue
             tick(f"{' + '.join(selected)} + {effect}")
             try:
-                fit = problem.fit(selected + [effect], warm=best.fit)
+                fit = problem.fit(selected + [effect], warm=best.fit, final_jacobian="chord")
             except IdentifiabilityError:
                 continue
-            next_round.append(assess(effect, fit, best.fit))
+            candidate = assess(effect, fit, best.fit)
+            if candidate.delta_bic >= BIC_MARGIN and candidate.largest_departure >= 0.5:
+                # The Wald test decides this one: on the exact covariance.
+                candidate = assess(effect, problem.refine(fit), best.fit)
+            next_round.append(candidate)
         next_round.sort(key=lambda c: c.fit.bic)
         rounds.append(next_round)
         current_round = next_round
 
     diagnosis = Diagnosis(runs=[r.name for r in runs], baseline=baseline, candidates=first_round,
-                          not_identifiable=not_identifiable, steps=steps, selected=selected, rounds=rounds)
+                          not_identifiable=not_identifiable, steps=steps, selected=selected, rounds=rounds,
+                          screened=screened)
     if holdout and len(runs) >= 2:
         tick("hold-out check")
         diagnosis.holdout = holdout_check(runs, vehicle, selected, noise, diagnosis.final)

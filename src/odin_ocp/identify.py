@@ -12,7 +12,8 @@ Fitting (:func:`fit_effects`):
 
 - residuals ``(predicted - measured) / sigma`` per channel, NaN samples skipped,
   sigma the sensor noise (:data:`SENSOR_NOISE`, overridable);
-- :func:`scipy.optimize.least_squares` (``trf``) with bounds on every parameter;
+- bounded Levenberg-Marquardt (:meth:`Problem._solve`) on Jacobians kept current by
+  Broyden updates between exact ones, so that most iterations cost a plain simulation;
 - the initial pose of every run is a nuisance parameter, fitted in every model
   (the nominal one too), started from the first samples; runs start at rest;
 - standard errors ``cov = s^2 (J^T J)^-1`` with ``s^2 = 2 cost / (n - k)``;
@@ -34,14 +35,14 @@ from typing import Iterable, Mapping, Sequence
 
 import casadi as ca
 import numpy as np
-import scipy.linalg
-from scipy.optimize import least_squares
 
+from . import least_squares
 from .dynamics import LAG_FLOOR, OdinModel
 from .errors import IdentifiabilityError, OdinError
 from .parameters import DOFS, EFFECTS, INDEX, effect_of
 from .parameters import neutral_value as neutral
-from .run_simulation import BLOCK, BLOCK_SIZES, N_AUG, StepGrid, integration_grid, march, model_cached
+from .run_simulation import (BLOCK, BLOCK_SIZES, N_AUG, StepGrid, drifting_velocity, integration_grid, march,
+                             model_cached)
 from .runs import POSE_CHANNELS, Run, display_scale
 from .synth import DEFAULT_SENSORS
 from .vehicle import N_THRUSTERS, Vehicle
@@ -279,9 +280,8 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
         d pose / d direction.
     """
     if not directions:
-        init = _initial_function(model, BLOCK)
-        zeros_p, zeros_q = np.zeros((model.n_params, BLOCK)), np.zeros((6, BLOCK))
-        z0 = init(pose0, prepared.first_command, p, zeros_p, zeros_q)[0].full().ravel()
+        current = [p[INDEX[f"current.c{a}"]] for a in "xyz"]
+        z0 = np.concatenate([pose0, drifting_velocity(pose0[3:6], current), np.zeros(3), prepared.first_command])
         out = march(model, prepared.grid, z0, p)[prepared.sample_step, :6]
         return out, np.zeros((len(out), 6, 0))
     poses = None
@@ -341,6 +341,9 @@ class Fit:
         covariance and correlation matrices.
     evaluations : int
         Simulations with sensitivities the fit ran.
+    jacobian : str
+        ``"exact"``: the covariance uses the exact Jacobian at the solution;
+        ``"chord"``: the quasi-Newton one (see :meth:`Problem._solve`).
     """
 
     effects: list[str]
@@ -362,6 +365,7 @@ class Fit:
     fitted_names: list[str] = field(default_factory=list)
     evaluations: int = 0
     covariance: np.ndarray | None = None
+    jacobian: str = "exact"
 
     @property
     def position_rmse(self) -> float:
@@ -421,8 +425,14 @@ class Problem:
         #: Simulations with sensitivities, and plain simulations, run so far.
         self.evaluations = 0
         self.plain_evaluations = 0
-        self._memo: dict = {}
-        self._primed: dict = {}
+        # Exact evaluations (residuals, Jacobian columns) and plain ones, by point.
+        self._exact: dict[bytes, dict] = {}
+        self._plain: dict[bytes, tuple] = {}
+        #: The latest exact Jacobian column of every parameter (any point): the
+        #: starting Jacobian of the quasi-Newton fits (see :meth:`_solve`).
+        self._pool: dict[str, np.ndarray] = {}
+        self._pool_nuisance: np.ndarray | None = None
+        self._linear: dict = {}
 
     @property
     def n_residuals(self) -> int:
@@ -469,14 +479,16 @@ class Problem:
         # The Jacobian column of a parameter does not depend on which others are
         # fitted: a point already evaluated (the identifiability screen, the end of
         # a fit) is reused instead of simulated again.
-        key = p.tobytes() + b"".join(x.tobytes() for x in pose0)
-        for memo in (self._memo, self._primed):
-            if memo.get("key") == key and (not jacobian or all(n in memo["columns"] for n in effect_names)):
-                jac = None
-                if jacobian:
-                    jac = np.column_stack([memo["columns"][n] for n in effect_names] + [memo["nuisance"]])
-                self._memo = memo
-                return memo["res"], jac, memo["poses"]
+        key = self._key(p, pose0)
+        memo = self._exact.get(key)
+        if memo is not None and (not jacobian or all(n in memo["columns"] for n in effect_names)):
+            jac = None
+            if jacobian:
+                jac = np.column_stack([memo["columns"][n] for n in effect_names] + [memo["nuisance"]])
+            return memo["res"], jac, memo["poses"]
+        if not jacobian and key in self._plain:
+            res, poses = self._plain[key]
+            return res, None, poses
         residuals, blocks, poses = [], [], []
         for r, pr in enumerate(self.prepared):
             directions: list[tuple[str, int]] = []
@@ -508,16 +520,58 @@ class Problem:
             res = np.where(np.isfinite(res), res, 1e6)
         jac = np.vstack(blocks) if jacobian else None
         if jacobian:
-            self._memo = {"key": key, "res": res, "poses": poses, "nuisance": jac[:, n_eff:],
-                          "columns": {n: jac[:, j] for j, n in enumerate(effect_names)}}
+            columns = {n: jac[:, j] for j, n in enumerate(effect_names)}
+            self._remember(self._exact, key, {"res": res, "poses": poses, "nuisance": jac[:, n_eff:],
+                                              "columns": columns})
+            self._pool.update(columns)
+            self._pool_nuisance = jac[:, n_eff:]
+        else:
+            self._remember(self._plain, key, (res, poses))
         return res, jac, poses
+
+    @staticmethod
+    def _key(p: np.ndarray, pose0: Sequence[np.ndarray]) -> bytes:
+        return p.tobytes() + b"".join(x.tobytes() for x in pose0)
+
+    @staticmethod
+    def _remember(memo: dict, key: bytes, value, size: int = 64) -> None:
+        memo.pop(key, None)
+        memo[key] = value
+        while len(memo) > size:
+            memo.pop(next(iter(memo)))
+
+    def linearisation(self, effect_names: Sequence[str], theta: np.ndarray,
+                      base: Mapping[str, float] | None = None):
+        """Residuals, a Jacobian and the poses at ``theta``, simulating as little as possible.
+
+        The Jacobian is exact when this point was evaluated with the columns needed;
+        otherwise each column is the latest exact one of that parameter (from another
+        point), and only a parameter never differentiated makes an exact evaluation.
+
+        Returns
+        -------
+        res, jac, poses, exact : the last True when ``jac`` is exact at ``theta``.
+        """
+        p, pose0 = self._unpack(effect_names, theta, base)
+        memo = self._exact.get(self._key(p, pose0))
+        if memo is not None and all(n in memo["columns"] for n in effect_names):
+            res, jac, poses = self.evaluate(effect_names, theta, True, base)
+            return res, jac, poses, True
+        known = memo["columns"] if memo is not None else {}
+        if self._pool_nuisance is None or any(n not in known and n not in self._pool for n in effect_names):
+            res, jac, poses = self.evaluate(effect_names, theta, True, base)
+            return res, jac, poses, True
+        res, _, poses = self.evaluate(effect_names, theta, False, base)
+        nuisance = memo["nuisance"] if memo is not None else self._pool_nuisance
+        jac = np.column_stack([known.get(n, self._pool.get(n)) for n in effect_names] + [nuisance])
+        return res, jac, poses, False
 
     def prime(self, effects: Sequence[str], warm: "Fit | None" = None) -> None:
         """Evaluate, once, the Jacobian of every parameter of ``effects`` at ``warm``.
 
         Candidate fits that start from ``warm`` (the reference model, new effects at
-        neutral) then screen identifiability and take their first step without a
-        simulation of their own.
+        neutral), or near it, then screen identifiability and take their first steps
+        without a simulation with sensitivities of their own.
         """
         names = list(warm.values()) if warm is not None else []
         for effect in check_effects(effects):
@@ -526,7 +580,6 @@ class Problem:
                       if f"{effect}.{p}" not in names and f"{effect}.{p}" not in START]
         with single_threaded_blas():
             self.evaluate(names, self.start(names, warm=warm))
-        self._primed = self._memo
 
     def start(self, effect_names: Sequence[str], base: Mapping[str, float] | None = None,
               warm: "Fit | None" = None) -> np.ndarray:
@@ -555,24 +608,24 @@ class Problem:
         """
         names = list(keep) + [n for n in effect_names if n not in keep]
         theta = self.start(names, base, warm)
-        _, jac, _ = self.evaluate(names, theta, base=base)
-        n_keep = len(keep)
-        n_eff = len(names)
-        fixed = np.hstack([jac[:, :n_keep], jac[:, n_eff:]])
-        candidates = jac[:, n_keep:n_eff]
-        scales = np.array([resolution(n) for n in names[n_keep:]])
-        if fixed.shape[1]:
-            q, _ = np.linalg.qr(fixed)
-            candidates = candidates - q @ (q.T @ candidates)
-        if candidates.shape[1] == 0:
+        res, jac, _, _ = self.linearisation(names, theta, base)
+        n_keep, n_eff = len(keep), len(names)
+        gram, rhs = jac.T @ jac, jac.T @ res
+        self._linear = {"names": names, "gram": gram, "rhs": rhs, "rss": float(res @ res), "n": len(res)}
+        fixed = np.r_[np.arange(n_keep), np.arange(n_eff, jac.shape[1])]
+        free = np.arange(n_keep, n_eff)
+        if len(free) == 0:
             return list(keep), {}
-        _, r, piv = scipy.linalg.qr(candidates * scales, mode="economic", pivoting=True)
-        diag = np.abs(np.diag(r))
+        # The pivoted QR of the candidate columns (scaled by their resolutions) after
+        # the fixed ones are projected out, done on their Gram matrix.
+        projected = least_squares.projected_gram(gram, fixed, free)
+        scales = np.array([resolution(n) for n in names[n_keep:]])
+        diag, piv = least_squares.pivoted_cholesky(projected * np.outer(scales, scales))
         spreads: dict[str, float] = {}
         chosen: list[str] = []
         for i, j in enumerate(piv):
             name = names[n_keep + j]
-            spread = scales[j] / diag[i] if i < len(diag) and diag[i] > 0 else math.inf
+            spread = scales[j] / diag[i] if diag[i] > 0 else math.inf
             spreads[name] = spread
             # Identified when the runs fix it to a third of its resolution or better.
             if spread <= scales[j] / 3.0:
@@ -581,7 +634,7 @@ class Problem:
         # explain the run is decided afterwards (Problem._sparse_subset).
         for j, name in enumerate(names[n_keep:]):
             if effect_of(name) in SPARSE_EFFECTS and name not in chosen:
-                norm = float(np.linalg.norm(candidates[:, j]))
+                norm = math.sqrt(max(float(projected[j, j]), 0.0))
                 spread = 1.0 / norm if norm > 0 else math.inf
                 spreads[name] = spread
                 if spread <= scales[j] / 3.0:
@@ -589,9 +642,55 @@ class Problem:
         ordered = [n for n in names[n_keep:] if n in chosen]
         return list(keep) + ordered, spreads
 
+    def score_screen(self, candidates: Sequence[str], reference: Fit) -> dict[str, float]:
+        """Rao's score test of each candidate effect on top of ``reference``, without fitting.
+
+        The reference residual is projected on each candidate's Jacobian columns
+        (after the reference's own and the nuisance columns are projected out): the
+        decrease of the residual sum of squares one Gauss-Newton step from the
+        reference would give, and from it the BIC drop the candidate would bring,
+        ``n ln(RSS / (RSS - decrease)) - k ln n``. A sparse effect
+        (:data:`SPARSE_EFFECTS`) is screened by its best single parameter. No
+        simulation runs when the reference point and the candidates' columns are
+        known (the reference fit's last exact Jacobian and :meth:`linearisation`).
+
+        Effects whose fit starts away from neutral (:data:`START`, the lag: its
+        Jacobian vanishes at neutral) cannot be screened this way and are left out.
+
+        Returns
+        -------
+        dict
+            Effect -> estimated BIC drop (positive: the candidate would help).
+        """
+        reference_names = [n for n in reference.fitted_names if ":" not in n]
+        columns_of = {e: [f"{e}.{q}" for q in FIT_PARAMETERS[e] if f"{e}.{q}" not in reference_names]
+                      for e in check_effects(candidates)}
+        columns_of = {e: c for e, c in columns_of.items() if c and not any(n in START for n in c)}
+        names = reference_names + [n for c in columns_of.values() for n in c]
+        with single_threaded_blas():
+            res, jac, _, _ = self.linearisation(names, self.start(names, warm=reference))
+        n_ref = len(reference_names)
+        gram, rhs = jac.T @ jac, jac.T @ res
+        fixed = np.r_[np.arange(n_ref), np.arange(len(names), jac.shape[1])]
+        rss, n = float(res @ res), len(res)
+        out: dict[str, float] = {}
+        for effect, cols in columns_of.items():
+            index = [names.index(c) for c in cols]
+            groups = [[j] for j in index] if effect in SPARSE_EFFECTS else [index]
+            best = -math.inf
+            for group in groups:
+                free = np.array(group)
+                projected = least_squares.projected_gram(gram, fixed, free)
+                b = least_squares.projected_rhs(gram, rhs, fixed, free)
+                decrease = float(b @ least_squares.pinv_psd(projected) @ b)
+                remaining = max(rss - decrease, 1e-300)
+                best = max(best, n * math.log(max(rss, 1e-300) / remaining) - len(group) * math.log(n))
+            out[effect] = best
+        return out
+
     def fit(self, effects: Sequence[str] = (), parameters: Mapping[str, Sequence[str]] | None = None,
             base: Mapping[str, float] | None = None, check: bool = True, max_nfev: int = 40,
-            warm: Fit | None = None) -> Fit:
+            warm: Fit | None = None, final_jacobian: str = "exact") -> Fit:
         """Fit ``effects`` (each with its :data:`FIT_PARAMETERS` or ``parameters[effect]``).
 
         Parameters
@@ -603,16 +702,34 @@ class Problem:
         warm : Fit, optional
             An earlier fit: its parameters start this one and, with ``check``, its
             fitted effects are accepted first (only the new ones are screened).
+        final_jacobian : {"exact", "moved", "chord"}
+            Where the standard errors come from (see :meth:`_solve`): the exact
+            Jacobian at the solution; the exact one only if the effect parameters moved
+            by more than half their resolution from the start (otherwise the starting
+            Jacobian, equal to first order); or the quasi-Newton one.
 
         Raises
         ------
         IdentifiabilityError
             If an effect has no parameter the runs determine.
         """
+        if final_jacobian not in ("exact", "moved", "chord"):
+            raise ValueError(f"final_jacobian must be exact, moved or chord, not {final_jacobian!r}")
         with single_threaded_blas():
-            return self._fit(effects, parameters, base, check, max_nfev, warm)
+            return self._fit(effects, parameters, base, check, max_nfev, warm, final_jacobian)
 
-    def _fit(self, effects, parameters, base, check, max_nfev, warm) -> Fit:
+    def refine(self, fit: Fit, base: Mapping[str, float] | None = None, max_nfev: int = 40) -> Fit:
+        """``fit`` continued to the exact Jacobian at its solution (same parameters)."""
+        if fit.jacobian == "exact":
+            return fit
+        names = [n for n in fit.fitted_names if ":" not in n]
+        with single_threaded_blas():
+            refined = self._solve(fit.effects, names, fit.dropped, base, max_nfev, warm=fit,
+                                  final_jacobian="exact")
+        refined.not_needed = fit.not_needed
+        return refined
+
+    def _fit(self, effects, parameters, base, check, max_nfev, warm, final_jacobian) -> Fit:
         effects = check_effects(effects)
         requested: list[str] = []
         for effect in effects:
@@ -651,10 +768,10 @@ class Problem:
             if warm is not None:
                 for effect, params in warm.dropped.items():
                     dropped.setdefault(effect, list(params))
-            fit = self._solve(effects, names, dropped, base, max_nfev, warm)
+            fit = self._solve(effects, names, dropped, base, max_nfev, warm, final_jacobian)
             fit.not_needed = not_needed
             return fit
-        return self._solve(effects, names, dropped, base, max_nfev, warm)
+        return self._solve(effects, names, dropped, base, max_nfev, warm, final_jacobian)
 
     def _sparse_subset(self, candidates: list[str], fixed_names: list[str]) -> list[str]:
         """The fewest of ``candidates`` that explain the residual (forward selection by BIC).
@@ -664,23 +781,29 @@ class Problem:
         fitted as one gain, not as a compensating pattern over every thruster (a surge
         run, for instance, determines only three combinations of four gains).
         """
-        memo = self._memo
-        res = memo["res"]
-        n = len(res)
-        fixed = np.column_stack([memo["columns"][f] for f in fixed_names] + [memo["nuisance"]])
-        q, _ = np.linalg.qr(fixed)
-        target = res - q @ (q.T @ res)
-        columns = {c: memo["columns"][c] - q @ (q.T @ memo["columns"][c]) for c in candidates}
+        linear = self._linear
+        names, gram, rhs, n = linear["names"], linear["gram"], linear["rhs"], linear["n"]
+        nuisance = np.arange(len(names), len(gram))
+        fixed = np.r_[[names.index(f) for f in fixed_names], nuisance].astype(int)
+        index = {c: names.index(c) for c in candidates}
+        # |target|^2: the residual after the fixed columns are projected out.
+        target = linear["rss"] - float(rhs[fixed] @ least_squares.pinv_psd(gram[np.ix_(fixed, fixed)]) @ rhs[fixed]) \
+            if len(fixed) else linear["rss"]
+
+        def rss_with(subset):
+            free = np.array([index[c] for c in subset])
+            projected = least_squares.projected_gram(gram, fixed, free)
+            b = least_squares.projected_rhs(gram, rhs, fixed, free)
+            return target - float(b @ least_squares.pinv_psd(projected) @ b)
+
+        rss = target
         chosen: list[str] = []
-        rss = float(target @ target)
         while len(chosen) < len(candidates):
             best, best_rss = None, math.inf
             for c in candidates:
                 if c in chosen:
                     continue
-                matrix = np.column_stack([columns[x] for x in chosen + [c]])
-                coef, *_ = np.linalg.lstsq(matrix, target, rcond=None)
-                value = float(np.sum((target - matrix @ coef) ** 2))
+                value = rss_with(chosen + [c])
                 if value < best_rss:
                     best, best_rss = c, value
             if chosen and n * math.log(max(rss, 1e-300) / max(best_rss, 1e-300)) <= math.log(n):
@@ -689,7 +812,21 @@ class Problem:
             rss = best_rss
         return [c for c in candidates if c in chosen]
 
-    def _solve(self, effects, names, dropped, base, max_nfev, warm=None) -> Fit:
+    def _solve(self, effects, names, dropped, base, max_nfev, warm=None, final_jacobian="exact") -> Fit:
+        """Bounded Levenberg-Marquardt with Broyden-updated Jacobians (:func:`least_squares.solve`).
+
+        A simulation with sensitivities costs four to eight plain ones, so the
+        Jacobian is not recomputed at every iterate: the fit starts from the exact
+        Jacobian columns already known (:meth:`linearisation`), takes each step with
+        plain simulations only and corrects the Jacobian by Broyden's update. An
+        exact Jacobian is computed again only when a step fails to lower the
+        residual, and, with ``final_jacobian="exact"``, once at the solution, where
+        one more Gauss-Newton step must predict no improvement: the answer is then
+        the exact least-squares optimum, and the covariance ``s^2 (J^T J)^-1`` uses
+        the exact Jacobian there. Converged when the Gauss-Newton step predicts a
+        decrease below a hundredth of the residual variance (the parameters are
+        then within about a tenth of a standard error of the optimum).
+        """
         theta0 = self.start(names, base, warm)
         nuisance = self.nuisance_names()
         lower, upper = [], []
@@ -697,38 +834,32 @@ class Problem:
             lo, hi = BOUNDS[effect_of(name)]
             lower.append(lo)
             upper.append(hi)
-        for _, name in nuisance:
+        for _ in nuisance:
             lower.append(-np.inf)
             upper.append(np.inf)
         lower, upper = np.array(lower), np.array(upper)
         margin = np.where(np.isfinite(upper - lower), 1e-9 * (upper - lower), 0.0)
-        theta0 = np.clip(theta0, lower + margin, upper - margin)
-        last: dict = {}
-
-        def residuals(theta):
-            return self.evaluate(names, theta, jacobian=False, base=base)[0]
-
-        def jacobian(theta):
-            res, jac, poses = self.evaluate(names, theta, jacobian=True, base=base)
-            last.update(theta=theta.copy(), res=res, jac=jac, poses=poses)
-            return jac
-
+        lower, upper = lower + margin, upper - margin
+        theta = np.clip(theta0, lower, upper)
         scale = np.array([resolution(n) for n in names] + [resolution(n) for _, n in nuisance])
         start_evals = self.evaluations
-        solution = least_squares(residuals, theta0, jac=jacobian, bounds=(lower, upper), method="trf",
-                                 x_scale=scale, ftol=1e-7, xtol=1e-7, gtol=1e-8, max_nfev=max_nfev)
-        theta = solution.x
-        if "theta" in last and np.array_equal(last["theta"], theta):
-            res, jac, poses = last["res"], last["jac"], last["poses"]
-        else:
-            res, jac, poses = self.evaluate(names, theta, base=base)
+        res, jac, poses, exact = self.linearisation(names, theta, base)
+
+        def plain(x):
+            r, _, pose = self.evaluate(names, x, jacobian=False, base=base)
+            return r, pose
+
+        def exact_jacobian(x):
+            return self.evaluate(names, x, jacobian=True, base=base)
+
+        solution = least_squares.solve(plain, exact_jacobian, theta, res, jac, exact, poses, lower, upper,
+                                       scale, final=final_jacobian, moved_rows=len(names),
+                                       max_iterations=max_nfev)
+        theta, res, jac, poses, exact = solution.x, solution.res, solution.jac, solution.payload, solution.exact
+        success, message = solution.success, solution.message
         n, k = len(res), len(theta)
         rss = float(res @ res)
-        s2 = rss / max(n - k, 1)
-        try:
-            cov = s2 * np.linalg.inv(jac.T @ jac)
-        except np.linalg.LinAlgError:
-            cov = s2 * np.linalg.pinv(jac.T @ jac)
+        cov = least_squares.covariance(jac, res)
         se = np.sqrt(np.clip(np.diag(cov), 0, None))
         with np.errstate(invalid="ignore", divide="ignore"):
             corr = cov / np.outer(se, se)
@@ -745,10 +876,11 @@ class Problem:
         rmse, run_rmse = self._rmse(poses)
         fitted_names = list(names) + [f"{self.prepared[r].run.name}:{n}" for r, n in nuisance]
         return Fit(effects=list(effects), params=params, stderr=stderr, rmse=rmse, run_rmse=run_rmse,
-                   bic=bic(rss, n, k), rss=rss, n=n, k=k, success=bool(solution.success),
-                   message=str(solution.message), dropped=dropped, predictions=predictions,
+                   bic=bic(rss, n, k), rss=rss, n=n, k=k, success=success,
+                   message=message, dropped=dropped, predictions=predictions,
                    initial_poses=initial, correlation=corr, fitted_names=fitted_names,
-                   evaluations=self.evaluations - start_evals, covariance=cov)
+                   evaluations=self.evaluations - start_evals, covariance=cov,
+                   jacobian="exact" if exact else "chord")
 
     def _rmse(self, poses) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
         total: dict[str, list[float]] = {}

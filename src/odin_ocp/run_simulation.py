@@ -35,7 +35,7 @@ N_AUG = N_STATES + N_THRUSTERS
 #: make several calls.
 BLOCK = 8
 #: Narrower compiled variants, used when a fit needs fewer directions.
-BLOCK_SIZES = (4, BLOCK)
+BLOCK_SIZES = (2, 3, 4, 6, BLOCK)
 #: Integration steps per compiled call: a run of m steps takes ceil(m / CHUNK)
 #: calls (the last one padded with zero-length steps, which leave the state and
 #: the delivered thrust unchanged).

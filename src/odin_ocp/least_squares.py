@@ -1,0 +1,251 @@
+"""Bounded nonlinear least squares for costly residuals: Levenberg-Marquardt on Broyden Jacobians.
+
+A fit's residual is a simulation of the runs; its exact Jacobian is a simulation
+with forward sensitivities, four to eight times dearer. :func:`solve` therefore
+takes each step with plain residual evaluations and keeps the Jacobian current
+by Broyden's rank-one secant update, recomputing the exact one only when a step
+fails, and (on request) once at the solution, where the covariance is formed.
+
+The fits have thousands of residuals and at most a few tens of parameters: every
+linear-algebra step works on the Gram matrix ``J^T J`` (k x k), not on ``J``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+#: Convergence: the Gauss-Newton step predicts a decrease of the residual sum of
+#: squares below this fraction of the residual variance ``max(1, RSS / (n - k))``
+#: (the parameters are then within about a tenth of a standard error of the optimum).
+TOLERANCE = 1e-2
+
+
+@dataclass
+class Solution:
+    """Result of :func:`solve`.
+
+    Attributes
+    ----------
+    x : numpy.ndarray
+        Solution.
+    res : numpy.ndarray
+        Residuals at ``x``.
+    jac : numpy.ndarray
+        Jacobian the covariance is to be formed from.
+    exact : bool
+        Whether ``jac`` is the exact Jacobian at ``x`` (or at the point one final
+        Gauss-Newton step of a third of a standard error or less before it).
+    payload : object
+        What the residual function returned with the residuals at ``x``.
+    success : bool
+    message : str
+    """
+
+    x: np.ndarray
+    res: np.ndarray
+    jac: np.ndarray
+    exact: bool
+    payload: object
+    success: bool
+    message: str
+
+
+def bounded_step(gram: np.ndarray, gradient: np.ndarray, room_below: np.ndarray,
+                 room_above: np.ndarray, damping: float = 0.0) -> np.ndarray:
+    """Minimiser of ``s^T G s + 2 g^T s + damping s^T diag(G) s`` with ``-room_below <= s <= room_above``.
+
+    ``G = J^T J`` and ``g = J^T r`` of the linearised residual ``r + J s``. A
+    variable whose step would cross its bound is held on it and the others are
+    solved for again (an active set built in one pass). Rank-deficient directions
+    get no step (minimum-norm solution).
+    """
+    k = len(gradient)
+    step = np.zeros(k)
+    free = np.ones(k, bool)
+    diagonal = np.maximum(np.diag(gram), 1e-300)
+    for _ in range(k + 1):
+        if not free.any():
+            return step
+        sub = gram[np.ix_(free, free)] + damping * np.diag(diagonal[free])
+        rhs = -(gradient[free] + gram[np.ix_(free, ~free)] @ step[~free])
+        trial = step.copy()
+        trial[free] = _psd_solve(sub, rhs)
+        below = free & (trial < -room_below)
+        above = free & (trial > room_above)
+        if not (below.any() or above.any()):
+            return trial
+        step[below] = -room_below[below]
+        step[above] = room_above[above]
+        free &= ~(below | above)
+    return step
+
+
+def _psd_solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """Minimum-norm solution of a symmetric positive semi-definite system (Jacobi-scaled)."""
+    d = np.sqrt(np.maximum(np.diag(matrix), 1e-300))
+    scaled = matrix / np.outer(d, d)
+    values, vectors = np.linalg.eigh(scaled)
+    keep = values > values[-1] * 1e-12
+    return (vectors[:, keep] @ ((vectors[:, keep].T @ (rhs / d)) / values[keep])) / d
+
+
+def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
+          jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, object]],
+          x0: np.ndarray, res0: np.ndarray, jac0: np.ndarray, exact0: bool, payload0: object,
+          lower: np.ndarray, upper: np.ndarray, scale: np.ndarray, final: str = "exact",
+          moved_rows: int | None = None, max_iterations: int = 40) -> Solution:
+    """Minimise ``|r(x)|^2`` within ``lower <= x <= upper``.
+
+    Parameters
+    ----------
+    residual : callable
+        ``residual(x) -> (r, payload)``: a plain evaluation.
+    jacobian : callable
+        ``jacobian(x) -> (r, J, payload)``: an exact evaluation.
+    x0, res0, jac0, exact0, payload0
+        The start, its residuals, a Jacobian there (exact or not, says ``exact0``)
+        and the residual function's payload.
+    lower, upper : numpy.ndarray
+        Bounds (infinite for none); ``x0`` must lie within them.
+    scale : numpy.ndarray
+        Typical size of each variable's change (steps and damping are scaled by it).
+    final : {"exact", "moved", "chord"}
+        The Jacobian at the solution: always exact; exact only when one of the first
+        ``moved_rows`` variables moved by more than half its ``scale`` from ``x0``
+        (else the starting Jacobian, equal to first order); or the Broyden one.
+
+    Notes
+    -----
+    A failed step is retried once with Levenberg-Marquardt damping (``damping = 1``
+    on Marquardt's diagonal, about half the step) on the same Jacobian, and only
+    then is an exact Jacobian computed; on an exact Jacobian the damping grows four
+    times per failure.
+    """
+    x, res, jac, exact, payload = x0.copy(), res0, jac0, exact0, payload0
+    n_moved = len(x) if moved_rows is None else moved_rows
+    rss = float(res @ res)
+    damping = 0.0
+
+    def refresh():
+        nonlocal res, jac, payload, exact, rss, damping
+        res, jac, payload = jacobian(x)
+        exact, rss, damping = True, float(res @ res), 0.0
+
+    for _ in range(max(max_iterations, 1)):
+        tolerance = TOLERANCE * max(1.0, rss / max(len(res) - len(x), 1))
+        scaled = jac * scale
+        gram, gradient = scaled.T @ scaled, scaled.T @ res
+        room = ((x - lower) / scale, (upper - x) / scale)
+        scaled_step = bounded_step(gram, gradient, *room, damping)
+        predicted = -float(2 * gradient @ scaled_step + scaled_step @ gram @ scaled_step)
+        if predicted <= tolerance and damping > 0:
+            # The full step failed and a shorter one would gain nothing: on a
+            # Broyden Jacobian, compute the exact one; on the exact one, this is the
+            # optimum (to rounding).
+            if not exact:
+                refresh()
+                continue
+            return Solution(x, res, jac, exact, payload, True, "converged: no step lowers the residual further")
+        if predicted <= tolerance:
+            moved = n_moved > 0 and float(np.max(np.abs(x - x0)[:n_moved] / scale[:n_moved])) > 0.5
+            if not exact and (final == "exact" or final == "moved" and moved):
+                refresh()
+                continue
+            return Solution(x, res, jac, exact, payload, True,
+                            "converged: the Gauss-Newton step predicts no further decrease")
+        trial = x + scaled_step * scale
+        res_trial, payload_trial = residual(trial)
+        rss_trial = float(res_trial @ res_trial)
+        if exact and damping == 0.0 and predicted <= 10 * tolerance and rss_trial < rss:
+            # The last Gauss-Newton step on an exact Jacobian, a third of a standard
+            # error or less: it converges quadratically, and the Jacobian it was taken
+            # on stands for the covariance.
+            return Solution(trial, res_trial, jac, True, payload_trial, True,
+                            "converged: the Gauss-Newton step predicts no further decrease")
+        if rss_trial < rss:
+            # Broyden's update: the new Jacobian maps the step onto the residual change.
+            scaled += np.outer(res_trial - res - scaled @ scaled_step, scaled_step) / (scaled_step @ scaled_step)
+            jac = scaled / scale
+            x, res, rss, payload, exact = trial, res_trial, rss_trial, payload_trial, False
+            damping = damping / 4 if damping > 1e-3 else 0.0
+        elif not exact and damping == 0.0:
+            damping = 1.0
+        elif not exact:
+            refresh()
+        else:
+            damping = max(4 * damping, 1.0)
+    return Solution(x, res, jac, exact, payload, False, "iteration limit reached")
+
+
+def covariance(jac: np.ndarray, res: np.ndarray) -> np.ndarray:
+    """``s^2 (J^T J)^-1`` with ``s^2 = RSS / (n - k)`` (pseudo-inverse when singular)."""
+    n, k = jac.shape
+    s2 = float(res @ res) / max(n - k, 1)
+    gram = jac.T @ jac
+    try:
+        return s2 * np.linalg.inv(gram)
+    except np.linalg.LinAlgError:
+        return s2 * np.linalg.pinv(gram)
+
+
+def projected_gram(gram: np.ndarray, fixed: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """Gram matrix of the ``free`` columns after the ``fixed`` ones are projected out.
+
+    The Schur complement ``G_ff - G_fx G_xx^+ G_xf`` of the full Gram matrix ``G``
+    (index arrays into it).
+    """
+    g_ff = gram[np.ix_(free, free)]
+    if len(fixed) == 0:
+        return g_ff
+    g_xf = gram[np.ix_(fixed, free)]
+    return g_ff - g_xf.T @ pinv_psd(gram[np.ix_(fixed, fixed)]) @ g_xf
+
+
+def projected_rhs(gram: np.ndarray, rhs: np.ndarray, fixed: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """``C^T r`` after the ``fixed`` columns are projected out of ``r`` (``rhs = J^T r``)."""
+    if len(fixed) == 0:
+        return rhs[free]
+    g_xf = gram[np.ix_(fixed, free)]
+    return rhs[free] - g_xf.T @ pinv_psd(gram[np.ix_(fixed, fixed)]) @ rhs[fixed]
+
+
+def pinv_psd(matrix: np.ndarray) -> np.ndarray:
+    """Pseudo-inverse of a symmetric positive semi-definite matrix (Jacobi-scaled eigh)."""
+    d = np.sqrt(np.maximum(np.diag(matrix), 1e-300))
+    values, vectors = np.linalg.eigh(matrix / np.outer(d, d))
+    keep = values > values[-1] * 1e-12
+    inverse = (vectors[:, keep] / values[keep]) @ vectors[:, keep].T
+    return inverse / np.outer(d, d)
+
+
+def pivoted_cholesky(gram: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Diagonal of ``R`` and the pivot order of a pivoted QR of ``J``, from ``G = J^T J``.
+
+    The column with the largest remaining norm is taken first, as LAPACK's
+    ``geqp3`` does; ``|R_ii|`` is the norm of the pivot column after the earlier
+    ones are projected out.
+    """
+    schur = np.array(gram, float, copy=True)
+    k = len(schur)
+    order = list(range(k))
+    diag_r = np.zeros(k)
+    for i in range(k):
+        remaining = np.diag(schur)[i:]
+        j = i + int(np.argmax(remaining))
+        if j != i:
+            schur[[i, j], :] = schur[[j, i], :]
+            schur[:, [i, j]] = schur[:, [j, i]]
+            order[i], order[j] = order[j], order[i]
+        pivot = schur[i, i]
+        if pivot <= 0:
+            break
+        diag_r[i] = math.sqrt(pivot)
+        column = schur[i + 1:, i] / pivot
+        schur[i + 1:, i + 1:] -= np.outer(column, schur[i, i + 1:])
+        schur[i + 1:, i] = 0.0
+        schur[i, i + 1:] = 0.0
+    return diag_r, np.array(order)
