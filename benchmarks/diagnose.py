@@ -33,7 +33,7 @@ TARGET = 40.0
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=3, help="timings repeated, best kept (default 3)")
+    parser.add_argument("--repeat", type=int, default=10, help="timings repeated, best kept (default 10)")
     args = parser.parse_args()
 
     vehicle = load_vehicle()
@@ -42,25 +42,24 @@ def main() -> int:
     run, _ = synthesize(schedule, effects=hidden, seed=2007)
 
     start = time.perf_counter()
-    Problem([run], vehicle).fit([])  # builds or loads the compiled step
+    Problem([run], vehicle).fit([])  # builds or loads the compiled steps
+    diagnose([run], vehicle)
     build = time.perf_counter() - start
 
     model = OdinModel(vehicle)
     simulate(model, schedule, method="cvodes")  # first call builds the integrator
-    sim_times = []
-    for _ in range(max(args.repeat, 1) * 5):
-        t0 = time.perf_counter()
-        simulate(model, schedule, method="cvodes")
-        sim_times.append(time.perf_counter() - t0)
-    diag_times = []
-    diagnosis = None
+    # Interleaved, so that the simulations and the diagnoses see the same machine
+    # (a shared machine's speed drifts by tens of per cent); the best of each counts.
+    sim_times, diag_times, pruned_times = [], [], []
+    diagnosis = pruned = None
     for _ in range(max(args.repeat, 1)):
+        for _ in range(5):
+            t0 = time.perf_counter()
+            simulate(model, schedule, method="cvodes")
+            sim_times.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         diagnosis = diagnose([run], vehicle)
         diag_times.append(time.perf_counter() - t0)
-
-    pruned_times = []
-    for _ in range(max(args.repeat, 1)):
         t0 = time.perf_counter()
         pruned = diagnose([run], vehicle, exhaustive=False)
         pruned_times.append(time.perf_counter() - t0)
@@ -72,7 +71,7 @@ def main() -> int:
     print(f"selected: {', '.join(diagnosis.selected) or 'nothing'}")
     print(f"fits: {fits} (nominal, {len(diagnosis.candidates)} candidates, "
           f"{sum(len(r) for r in diagnosis.rounds[1:])} stepwise); model evaluations: {diagnosis.simulations}")
-    print(f"compiled step build/load (once): {build:.2f} s")
+    print(f"compiled steps build/load and a first diagnosis (once): {build:.2f} s")
     print(f"one accurate simulation (CVODES): {one_sim * 1e3:.1f} ms (best of {len(sim_times)})")
     print(f"full diagnosis: {one_diag:.2f} s (best of {len(diag_times)})")
     print(f"ratio: {ratio:.1f} simulations (target <= {TARGET:g}): {'MET' if ratio <= TARGET else 'NOT MET'}")

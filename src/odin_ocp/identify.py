@@ -45,6 +45,7 @@ from .run_simulation import (BLOCK, BLOCK_SIZES, N_AUG, StepGrid, drifting_veloc
                              model_cached)
 from .runs import POSE_CHANNELS, Run, display_scale
 from .synth import DEFAULT_SENSORS
+from .thrusters import allocation_matrix
 from .vehicle import N_THRUSTERS, Vehicle
 
 #: Sensor noise (one standard deviation) per channel, SI / radians: the pool's
@@ -153,6 +154,25 @@ def single_threaded_blas():
     finally:
         for (getter, setter), count in zip(handles, previous):
             setter(count)
+
+
+# ---------------------------------------------------------------- the model
+_GEOMETRY_MODELS: dict[bytes, OdinModel] = {}
+
+
+def _geometry_model(vehicle: Vehicle) -> OdinModel:
+    """A model with ``vehicle``'s thruster geometry, shared by every fit of that geometry.
+
+    The fits pass every parameter in explicitly (:attr:`Problem.p_base`), and the
+    compiled steps are keyed by the allocation matrix: only the geometry of the
+    model matters here, and building the symbolic model again costs more than a
+    simulation.
+    """
+    key = np.asarray(allocation_matrix(vehicle), float).tobytes()
+    model = _GEOMETRY_MODELS.get(key)
+    if model is None:
+        model = _GEOMETRY_MODELS[key] = OdinModel(vehicle)
+    return model
 
 
 # ---------------------------------------------------------------- initial state
@@ -419,9 +439,9 @@ class Problem:
             raise OdinError("no run to fit")
         self.runs = list(runs)
         self.vehicle = vehicle
-        self.model = OdinModel(vehicle)
+        self.model = _geometry_model(vehicle)
         self.prepared = [prepare_run(run, vehicle, noise) for run in self.runs]
-        self.p_base = self.model.p_nominal.copy()
+        self.p_base = vehicle.parameter_vector()
         #: Simulations with sensitivities, and plain simulations, run so far.
         self.evaluations = 0
         self.plain_evaluations = 0
@@ -618,7 +638,7 @@ class Problem:
             return list(keep), {}
         # The pivoted QR of the candidate columns (scaled by their resolutions) after
         # the fixed ones are projected out, done on their Gram matrix.
-        projected = least_squares.projected_gram(gram, fixed, free)
+        projected = least_squares.Projector(gram, rhs, fixed).gram(free)
         scales = np.array([resolution(n) for n in names[n_keep:]])
         diag, piv = least_squares.pivoted_cholesky(projected * np.outer(scales, scales))
         spreads: dict[str, float] = {}
@@ -670,8 +690,8 @@ class Problem:
         with single_threaded_blas():
             res, jac, _, _ = self.linearisation(names, self.start(names, warm=reference))
         n_ref = len(reference_names)
-        gram, rhs = jac.T @ jac, jac.T @ res
-        fixed = np.r_[np.arange(n_ref), np.arange(len(names), jac.shape[1])]
+        projector = least_squares.Projector(jac.T @ jac, jac.T @ res,
+                                            np.r_[np.arange(n_ref), np.arange(len(names), jac.shape[1])])
         rss, n = float(res @ res), len(res)
         out: dict[str, float] = {}
         for effect, cols in columns_of.items():
@@ -679,10 +699,7 @@ class Problem:
             groups = [[j] for j in index] if effect in SPARSE_EFFECTS else [index]
             best = -math.inf
             for group in groups:
-                free = np.array(group)
-                projected = least_squares.projected_gram(gram, fixed, free)
-                b = least_squares.projected_rhs(gram, rhs, fixed, free)
-                decrease = float(b @ least_squares.pinv_psd(projected) @ b)
+                decrease = projector.decrease(np.array(group))
                 remaining = max(rss - decrease, 1e-300)
                 best = max(best, n * math.log(max(rss, 1e-300) / remaining) - len(group) * math.log(n))
             out[effect] = best
@@ -786,15 +803,12 @@ class Problem:
         nuisance = np.arange(len(names), len(gram))
         fixed = np.r_[[names.index(f) for f in fixed_names], nuisance].astype(int)
         index = {c: names.index(c) for c in candidates}
+        projector = least_squares.Projector(gram, rhs, fixed)
         # |target|^2: the residual after the fixed columns are projected out.
-        target = linear["rss"] - float(rhs[fixed] @ least_squares.pinv_psd(gram[np.ix_(fixed, fixed)]) @ rhs[fixed]) \
-            if len(fixed) else linear["rss"]
+        target = linear["rss"] - projector.fixed_decrease
 
         def rss_with(subset):
-            free = np.array([index[c] for c in subset])
-            projected = least_squares.projected_gram(gram, fixed, free)
-            b = least_squares.projected_rhs(gram, rhs, fixed, free)
-            return target - float(b @ least_squares.pinv_psd(projected) @ b)
+            return target - projector.decrease(np.array([index[c] for c in subset]))
 
         rss = target
         chosen: list[str] = []
@@ -883,7 +897,8 @@ class Problem:
                    jacobian="exact" if exact else "chord")
 
     def _rmse(self, poses) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
-        total: dict[str, list[float]] = {}
+        squares: dict[str, float] = {}
+        counts: dict[str, int] = {}
         per_run: dict[str, dict[str, float]] = {}
         for pr, pose in zip(self.prepared, poses):
             errors = pose[pr.cols, pr.rows] - pr.targets
@@ -891,9 +906,12 @@ class Problem:
             for channel in pr.channels:
                 row = POSE_CHANNELS.index(channel)
                 e = errors[pr.rows == row] * display_scale(channel)
-                per_run[pr.run.name][channel] = float(np.sqrt(np.mean(e ** 2)))
-                total.setdefault(channel, []).extend(e.tolist())
-        rmse = {c: float(np.sqrt(np.mean(np.square(total[c])))) for c in POSE_CHANNELS if c in total}
+                total = float(e @ e)
+                per_run[pr.run.name][channel] = math.sqrt(total / len(e)) if len(e) else float("nan")
+                squares[channel] = squares.get(channel, 0.0) + total
+                counts[channel] = counts.get(channel, 0) + len(e)
+        rmse = {c: math.sqrt(squares[c] / counts[c]) if counts[c] else float("nan")
+                for c in POSE_CHANNELS if c in squares}
         return rmse, per_run
 
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
+from scipy.linalg.blas import dger
 
 #: Convergence: the Gauss-Newton step predicts a decrease of the residual sum of
 #: squares below this fraction of the residual variance ``max(1, RSS / (n - k))``
@@ -64,9 +65,13 @@ def bounded_step(gram: np.ndarray, gradient: np.ndarray, room_below: np.ndarray,
     get no step (minimum-norm solution).
     """
     k = len(gradient)
+    diagonal = np.maximum(np.diag(gram), 1e-300)
+    # Most steps touch no bound: one solve.
+    step = _psd_solve(gram + damping * np.diag(diagonal) if damping > 0 else gram, -gradient)
+    if np.all(step >= -room_below) and np.all(step <= room_above):
+        return step
     step = np.zeros(k)
     free = np.ones(k, bool)
-    diagonal = np.maximum(np.diag(gram), 1e-300)
     for _ in range(k + 1):
         if not free.any():
             return step
@@ -86,11 +91,7 @@ def bounded_step(gram: np.ndarray, gradient: np.ndarray, room_below: np.ndarray,
 
 def _psd_solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Minimum-norm solution of a symmetric positive semi-definite system (Jacobi-scaled)."""
-    d = np.sqrt(np.maximum(np.diag(matrix), 1e-300))
-    scaled = matrix / np.outer(d, d)
-    values, vectors = np.linalg.eigh(scaled)
-    keep = values > values[-1] * 1e-12
-    return (vectors[:, keep] @ ((vectors[:, keep].T @ (rhs / d)) / values[keep])) / d
+    return pinv_psd(matrix) @ rhs
 
 
 def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
@@ -125,19 +126,22 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
     then is an exact Jacobian computed; on an exact Jacobian the damping grows four
     times per failure.
     """
-    x, res, jac, exact, payload = x0.copy(), res0, jac0, exact0, payload0
+    x, res, exact, payload = x0.copy(), res0, exact0, payload0
+    # The Jacobian is kept in scaled variables (column j times scale[j]), Fortran
+    # order for the in-place rank-one updates.
+    scaled = np.asfortranarray(jac0 * scale)
     n_moved = len(x) if moved_rows is None else moved_rows
     rss = float(res @ res)
     damping = 0.0
 
     def refresh():
-        nonlocal res, jac, payload, exact, rss, damping
+        nonlocal res, scaled, payload, exact, rss, damping
         res, jac, payload = jacobian(x)
+        scaled = np.asfortranarray(jac * scale)
         exact, rss, damping = True, float(res @ res), 0.0
 
     for _ in range(max(max_iterations, 1)):
         tolerance = TOLERANCE * max(1.0, rss / max(len(res) - len(x), 1))
-        scaled = jac * scale
         gram, gradient = scaled.T @ scaled, scaled.T @ res
         room = ((x - lower) / scale, (upper - x) / scale)
         scaled_step = bounded_step(gram, gradient, *room, damping)
@@ -149,13 +153,14 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
             if not exact:
                 refresh()
                 continue
-            return Solution(x, res, jac, exact, payload, True, "converged: no step lowers the residual further")
+            return Solution(x, res, scaled / scale, exact, payload, True,
+                            "converged: no step lowers the residual further")
         if predicted <= tolerance:
             moved = n_moved > 0 and float(np.max(np.abs(x - x0)[:n_moved] / scale[:n_moved])) > 0.5
             if not exact and (final == "exact" or final == "moved" and moved):
                 refresh()
                 continue
-            return Solution(x, res, jac, exact, payload, True,
+            return Solution(x, res, scaled / scale, exact, payload, True,
                             "converged: the Gauss-Newton step predicts no further decrease")
         trial = x + scaled_step * scale
         res_trial, payload_trial = residual(trial)
@@ -164,12 +169,12 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
             # The last Gauss-Newton step on an exact Jacobian, a third of a standard
             # error or less: it converges quadratically, and the Jacobian it was taken
             # on stands for the covariance.
-            return Solution(trial, res_trial, jac, True, payload_trial, True,
+            return Solution(trial, res_trial, scaled / scale, True, payload_trial, True,
                             "converged: the Gauss-Newton step predicts no further decrease")
         if rss_trial < rss:
             # Broyden's update: the new Jacobian maps the step onto the residual change.
-            scaled += np.outer(res_trial - res - scaled @ scaled_step, scaled_step) / (scaled_step @ scaled_step)
-            jac = scaled / scale
+            secant = res_trial - res - scaled @ scaled_step
+            scaled = dger(1.0 / float(scaled_step @ scaled_step), secant, scaled_step, a=scaled, overwrite_a=True)
             x, res, rss, payload, exact = trial, res_trial, rss_trial, payload_trial, False
             damping = damping / 4 if damping > 1e-3 else 0.0
         elif not exact and damping == 0.0:
@@ -178,7 +183,7 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
             refresh()
         else:
             damping = max(4 * damping, 1.0)
-    return Solution(x, res, jac, exact, payload, False, "iteration limit reached")
+    return Solution(x, res, scaled / scale, exact, payload, False, "iteration limit reached")
 
 
 def covariance(jac: np.ndarray, res: np.ndarray) -> np.ndarray:
@@ -192,32 +197,68 @@ def covariance(jac: np.ndarray, res: np.ndarray) -> np.ndarray:
         return s2 * np.linalg.pinv(gram)
 
 
-def projected_gram(gram: np.ndarray, fixed: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """Gram matrix of the ``free`` columns after the ``fixed`` ones are projected out.
+class Projector:
+    """Least squares on Gram matrices with some columns always in (projected out once).
 
-    The Schur complement ``G_ff - G_fx G_xx^+ G_xf`` of the full Gram matrix ``G``
-    (index arrays into it).
+    Parameters
+    ----------
+    gram, rhs : numpy.ndarray
+        ``J^T J`` and ``J^T r`` of every column.
+    fixed : numpy.ndarray
+        Indices of the columns always fitted (nuisance, accepted effects).
     """
-    g_ff = gram[np.ix_(free, free)]
-    if len(fixed) == 0:
-        return g_ff
-    g_xf = gram[np.ix_(fixed, free)]
-    return g_ff - g_xf.T @ pinv_psd(gram[np.ix_(fixed, fixed)]) @ g_xf
 
+    def __init__(self, gram: np.ndarray, rhs: np.ndarray, fixed: np.ndarray):
+        self.full_gram, self.full_rhs = gram, rhs
+        self.fixed = np.asarray(fixed, int)
+        if len(self.fixed):
+            self._inverse = pinv_psd(gram[np.ix_(self.fixed, self.fixed)])
+            #: Decrease of the residual sum of squares the fixed columns alone give.
+            self.fixed_decrease = float(rhs[self.fixed] @ self._inverse @ rhs[self.fixed])
+        else:
+            self._inverse = np.zeros((0, 0))
+            self.fixed_decrease = 0.0
 
-def projected_rhs(gram: np.ndarray, rhs: np.ndarray, fixed: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """``C^T r`` after the ``fixed`` columns are projected out of ``r`` (``rhs = J^T r``)."""
-    if len(fixed) == 0:
-        return rhs[free]
-    g_xf = gram[np.ix_(fixed, free)]
-    return rhs[free] - g_xf.T @ pinv_psd(gram[np.ix_(fixed, fixed)]) @ rhs[fixed]
+    def gram(self, free: np.ndarray) -> np.ndarray:
+        """Gram matrix of the ``free`` columns after the fixed ones are projected out."""
+        g_ff = self.full_gram[np.ix_(free, free)]
+        if not len(self.fixed):
+            return g_ff
+        g_xf = self.full_gram[np.ix_(self.fixed, free)]
+        return g_ff - g_xf.T @ self._inverse @ g_xf
+
+    def rhs(self, free: np.ndarray) -> np.ndarray:
+        """``C^T r`` of the ``free`` columns, both with the fixed columns projected out."""
+        if not len(self.fixed):
+            return self.full_rhs[free]
+        g_xf = self.full_gram[np.ix_(self.fixed, free)]
+        return self.full_rhs[free] - g_xf.T @ self._inverse @ self.full_rhs[self.fixed]
+
+    def decrease(self, free: np.ndarray) -> float:
+        """Further decrease of the residual sum of squares when the ``free`` columns are added."""
+        b = self.rhs(free)
+        return float(b @ pinv_psd(self.gram(free)) @ b)
 
 
 def pinv_psd(matrix: np.ndarray) -> np.ndarray:
-    """Pseudo-inverse of a symmetric positive semi-definite matrix (Jacobi-scaled eigh)."""
+    """Pseudo-inverse of a symmetric positive semi-definite matrix (Jacobi-scaled).
+
+    A well-conditioned matrix (the usual case) is inverted through its Cholesky
+    factor's test of definiteness; a near-singular one through its eigenvalues,
+    dropping those below ``1e-12`` of the largest.
+    """
+    if matrix.size == 0:
+        return np.zeros_like(matrix)
     d = np.sqrt(np.maximum(np.diag(matrix), 1e-300))
-    values, vectors = np.linalg.eigh(matrix / np.outer(d, d))
-    keep = values > values[-1] * 1e-12
+    scaled = matrix / np.outer(d, d)
+    try:
+        factor = np.linalg.cholesky(scaled)
+        if np.min(np.diag(factor)) ** 2 > 1e-10:
+            return np.linalg.inv(scaled) / np.outer(d, d)
+    except np.linalg.LinAlgError:
+        pass
+    values, vectors = np.linalg.eigh(scaled)
+    keep = values > max(values[-1], 0.0) * 1e-12
     inverse = (vectors[:, keep] / values[keep]) @ vectors[:, keep].T
     return inverse / np.outer(d, d)
 

@@ -172,15 +172,23 @@ class _ChunkRunner:
         except (AttributeError, RuntimeError):  # older CasADi: plain calls
             self.buffer = None
 
-    def __call__(self, a, commands, steps, p, pdir, out):
+    def bind(self, p, pdir) -> None:
+        """Parameters (and directions) for the calls that follow: the same for a whole run."""
+        self._p, self._pdir = p, pdir  # kept alive while the buffer points at them
+        if self.buffer is not None:
+            self.buffer.set_arg(3, memoryview(p))
+            if self.with_sensitivities:
+                self.buffer.set_arg(4, memoryview(pdir))
+
+    def __call__(self, a, commands, steps, out):
         """``out`` (CHUNK, n_a) receives the state after each step."""
         if self.buffer is None:
-            args = [a, commands.T, steps[None, :], p] + ([pdir.T] if self.with_sensitivities else [])
+            args = [a, commands.T, steps[None, :], self._p] + ([self._pdir.T] if self.with_sensitivities else [])
             out[:] = self.function(*args).full().T
             return
-        arrays = [a, commands, steps, p] + ([pdir] if self.with_sensitivities else [])
-        for i, array in enumerate(arrays):
-            self.buffer.set_arg(i, memoryview(array))
+        self.buffer.set_arg(0, memoryview(a))
+        self.buffer.set_arg(1, memoryview(commands))
+        self.buffer.set_arg(2, memoryview(steps))
         self.buffer.set_res(0, memoryview(out))
         self.trigger()
 
@@ -210,10 +218,10 @@ def march(model: OdinModel, grid: StepGrid, a0: np.ndarray, p: np.ndarray,
     n_chunks = len(steps)
     out = np.empty((n_chunks * CHUNK + 1, len(a0)))
     out[0] = a0
-    p = np.ascontiguousarray(p, dtype=float)
+    runner.bind(np.ascontiguousarray(p, dtype=float), pdir)
     for k in range(n_chunks):
-        runner(np.ascontiguousarray(out[k * CHUNK]), commands[k], steps[k], p, pdir,
-               out[1 + k * CHUNK:1 + (k + 1) * CHUNK])
+        # Each chunk starts from the last row of the one before: a contiguous row of out.
+        runner(out[k * CHUNK], commands[k], steps[k], out[1 + k * CHUNK:1 + (k + 1) * CHUNK])
     return out[:len(grid.steps) + 1]
 
 
