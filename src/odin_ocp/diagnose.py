@@ -326,7 +326,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     # nominal fit only moves the initial poses, and every fit after it starts from
     # these Jacobian columns (see Problem._solve).
     problem.prime(candidates)
-    baseline = problem.fit([], final_jacobian="chord")
+    baseline = problem.fit([], final_jacobian="exact")
 
     not_identifiable: dict[str, str] = {}
     first_round: list[Candidate] = []

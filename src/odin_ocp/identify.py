@@ -866,9 +866,14 @@ class Problem:
         def exact_jacobian(x):
             return self.evaluate(names, x, jacobian=True, base=base)
 
+        # The initial position enters as a pure translation (the Jacobian does not
+        # depend on it); the heading turns the whole run (its Jacobian changes over
+        # degrees, not over the 0.2 deg resolution).
+        jacobian_scale = np.array([resolution(n) for n in names]
+                                  + [np.inf if n[-1] in "xyz" else 5 * resolution(n) for _, n in nuisance])
         solution = least_squares.solve(plain, exact_jacobian, theta, res, jac, exact, poses, lower, upper,
                                        scale, final=final_jacobian, moved_rows=len(names),
-                                       max_iterations=max_nfev)
+                                       max_iterations=max_nfev, jacobian_scale=jacobian_scale)
         theta, res, jac, poses, exact = solution.x, solution.res, solution.jac, solution.payload, solution.exact
         success, message = solution.success, solution.message
         n, k = len(res), len(theta)

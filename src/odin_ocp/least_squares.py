@@ -23,6 +23,9 @@ from scipy.linalg.blas import dger
 #: squares below this fraction of the residual variance ``max(1, RSS / (n - k))``
 #: (the parameters are then within about a tenth of a standard error of the optimum).
 TOLERANCE = 1e-2
+#: A Jacobian computed exactly stands for the exact one while the variables stay
+#: within this fraction of their scales of where it was computed (Broyden-updated).
+FRESH = 0.1
 
 
 @dataclass
@@ -38,8 +41,8 @@ class Solution:
     jac : numpy.ndarray
         Jacobian the covariance is to be formed from.
     exact : bool
-        Whether ``jac`` is the exact Jacobian at ``x`` (or at the point one final
-        Gauss-Newton step of a third of a standard error or less before it).
+        Whether ``jac`` is the exact Jacobian at ``x``, or one computed exactly within
+        :data:`FRESH` of each variable's scale of ``x`` and Broyden-updated since.
     payload : object
         What the residual function returned with the residuals at ``x``.
     success : bool
@@ -98,7 +101,8 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
           jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, object]],
           x0: np.ndarray, res0: np.ndarray, jac0: np.ndarray, exact0: bool, payload0: object,
           lower: np.ndarray, upper: np.ndarray, scale: np.ndarray, final: str = "exact",
-          moved_rows: int | None = None, max_iterations: int = 40) -> Solution:
+          moved_rows: int | None = None, max_iterations: int = 40,
+          jacobian_scale: np.ndarray | None = None) -> Solution:
     """Minimise ``|r(x)|^2`` within ``lower <= x <= upper``.
 
     Parameters
@@ -118,27 +122,38 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
         The Jacobian at the solution: always exact; exact only when one of the first
         ``moved_rows`` variables moved by more than half its ``scale`` from ``x0``
         (else the starting Jacobian, equal to first order); or the Broyden one.
+    jacobian_scale : numpy.ndarray, optional
+        How far each variable moves before the Jacobian changes appreciably (default
+        ``scale``; infinite for a variable the Jacobian does not depend on).
 
     Notes
     -----
-    A failed step is retried once with Levenberg-Marquardt damping (``damping = 1``
-    on Marquardt's diagonal, about half the step) on the same Jacobian, and only
-    then is an exact Jacobian computed; on an exact Jacobian the damping grows four
-    times per failure.
+    An exact Jacobian is computed when a step on a Broyden Jacobian fails or gains
+    less than a quarter of what it predicted; on an exact Jacobian a failed step is
+    retried with Levenberg-Marquardt damping (on Marquardt's diagonal), four times
+    larger per failure.
     """
-    x, res, exact, payload = x0.copy(), res0, exact0, payload0
+    x, res, payload = x0.copy(), res0, payload0
     # The Jacobian is kept in scaled variables (column j times scale[j]), Fortran
     # order for the in-place rank-one updates.
     scaled = np.asfortranarray(jac0 * scale)
+    anchor = x0.copy() if exact0 else None
+    reach = FRESH * (scale if jacobian_scale is None else np.asarray(jacobian_scale, float))
     n_moved = len(x) if moved_rows is None else moved_rows
     rss = float(res @ res)
     damping = 0.0
 
     def refresh():
-        nonlocal res, scaled, payload, exact, rss, damping
+        nonlocal res, scaled, payload, anchor, rss, damping
         res, jac, payload = jacobian(x)
         scaled = np.asfortranarray(jac * scale)
-        exact, rss, damping = True, float(res @ res), 0.0
+        anchor, rss, damping = x.copy(), float(res @ res), 0.0
+
+    def fresh() -> bool:
+        # Exact where it was computed, and Broyden-updated since over less than a tenth
+        # of each variable's scale (Jacobians change over the scale, not over the
+        # standard error): it stands for the exact Jacobian here.
+        return anchor is not None and bool(np.all(np.abs(x - anchor) <= reach))
 
     for _ in range(max(max_iterations, 1)):
         tolerance = TOLERANCE * max(1.0, rss / max(len(res) - len(x), 1))
@@ -146,44 +161,42 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
         room = ((x - lower) / scale, (upper - x) / scale)
         scaled_step = bounded_step(gram, gradient, *room, damping)
         predicted = -float(2 * gradient @ scaled_step + scaled_step @ gram @ scaled_step)
+        current = fresh()
         if predicted <= tolerance and damping > 0:
             # The full step failed and a shorter one would gain nothing: on a
             # Broyden Jacobian, compute the exact one; on the exact one, this is the
             # optimum (to rounding).
-            if not exact:
+            if not current:
                 refresh()
                 continue
-            return Solution(x, res, scaled / scale, exact, payload, True,
+            return Solution(x, res, scaled / scale, True, payload, True,
                             "converged: no step lowers the residual further")
         if predicted <= tolerance:
             moved = n_moved > 0 and float(np.max(np.abs(x - x0)[:n_moved] / scale[:n_moved])) > 0.5
-            if not exact and (final == "exact" or final == "moved" and moved):
+            if not current and (final == "exact" or final == "moved" and moved):
                 refresh()
                 continue
-            return Solution(x, res, scaled / scale, exact, payload, True,
+            return Solution(x, res, scaled / scale, current, payload, True,
                             "converged: the Gauss-Newton step predicts no further decrease")
         trial = x + scaled_step * scale
         res_trial, payload_trial = residual(trial)
         rss_trial = float(res_trial @ res_trial)
-        if exact and damping == 0.0 and predicted <= 10 * tolerance and rss_trial < rss:
-            # The last Gauss-Newton step on an exact Jacobian, a third of a standard
-            # error or less: it converges quadratically, and the Jacobian it was taken
-            # on stands for the covariance.
-            return Solution(trial, res_trial, scaled / scale, True, payload_trial, True,
-                            "converged: the Gauss-Newton step predicts no further decrease")
         if rss_trial < rss:
             # Broyden's update: the new Jacobian maps the step onto the residual change.
             secant = res_trial - res - scaled @ scaled_step
             scaled = dger(1.0 / float(scaled_step @ scaled_step), secant, scaled_step, a=scaled, overwrite_a=True)
-            x, res, rss, payload, exact = trial, res_trial, rss_trial, payload_trial, False
+            poor = not current and rss - rss_trial < 0.25 * predicted
+            x, res, rss, payload = trial, res_trial, rss_trial, payload_trial
             damping = damping / 4 if damping > 1e-3 else 0.0
-        elif not exact and damping == 0.0:
-            damping = 1.0
-        elif not exact:
+            if poor:
+                # A Broyden Jacobian that predicted the step this badly will not
+                # converge fast: an exact one will.
+                refresh()
+        elif not current:
             refresh()
         else:
             damping = max(4 * damping, 1.0)
-    return Solution(x, res, scaled / scale, exact, payload, False, "iteration limit reached")
+    return Solution(x, res, scaled / scale, fresh(), payload, False, "iteration limit reached")
 
 
 def covariance(jac: np.ndarray, res: np.ndarray) -> np.ndarray:
