@@ -196,8 +196,28 @@ def _initial_function(model: OdinModel, block: int = BLOCK) -> ca.Function:
     nu0 = rotation_matrix(pose[3], pose[4], pose[5]).T @ current
     z0 = ca.vertcat(pose, nu0, ca.SX.zeros(3), command)
     sens0 = ca.jacobian(z0, p) @ pdir + ca.jacobian(z0, pose) @ qdir
-    return ca.Function("odin_sens_init", [pose, command, p, pdir, qdir], [z0, ca.vertcat(z0, ca.vec(sens0))],
+    return ca.Function("odin_sens_init", [pose, command, p, pdir, qdir], [z0, ca.densify(ca.vertcat(z0, ca.vec(sens0)))],
                        ["pose0", "command0", "p", "pdir", "qdir"], ["z0", "a0"])
+
+
+@model_cached
+def _initial_buffer(model: OdinModel, block: int):
+    function = _initial_function(model, block)
+    buffer, trigger = function.buffer()
+    return function, buffer, trigger, np.zeros(function.size1_out(1))
+
+
+def _initial_state(model: OdinModel, block: int, pose0, command0, p, pdir, qdir) -> np.ndarray:
+    """:func:`_initial_function`'s ``a0``, evaluated in place (no ``DM`` conversions)."""
+    _, buffer, trigger, out = _initial_buffer(model, block)
+    # Column-major CasADi matrices are the transposed C-order arrays.
+    arrays = [np.ascontiguousarray(pose0, float), np.ascontiguousarray(command0, float),
+              np.ascontiguousarray(p, float), np.ascontiguousarray(pdir.T), np.ascontiguousarray(qdir.T)]
+    for i, array in enumerate(arrays):
+        buffer.set_arg(i, memoryview(array))
+    buffer.set_res(1, memoryview(out))
+    trigger()
+    return out.copy()
 
 
 # ---------------------------------------------------------------- runs prepared for fitting
@@ -314,7 +334,7 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
         pdir, qdir = np.zeros((model.n_params, width)), np.zeros((6, width))
         for j, (kind, index) in enumerate(block):
             (pdir if kind == "p" else qdir)[index, j] = 1.0
-        a0 = _initial_function(model, width)(pose0, prepared.first_command, p, pdir, qdir)[1].full().ravel()
+        a0 = _initial_state(model, width, pose0, prepared.first_command, p, pdir, qdir)
         # CasADi matrices are column-major: pdir (np x B) is the C-order (B, np) array.
         out = march(model, prepared.grid, a0, p, np.ascontiguousarray(pdir.T))[prepared.sample_step]
         poses = out[:, :6]
@@ -802,29 +822,28 @@ class Problem:
         names, gram, rhs, n = linear["names"], linear["gram"], linear["rhs"], linear["n"]
         nuisance = np.arange(len(names), len(gram))
         fixed = np.r_[[names.index(f) for f in fixed_names], nuisance].astype(int)
-        index = {c: names.index(c) for c in candidates}
-        projector = least_squares.Projector(gram, rhs, fixed)
+        index = np.array([names.index(c) for c in candidates])
         # |target|^2: the residual after the fixed columns are projected out.
-        target = linear["rss"] - projector.fixed_decrease
-
-        def rss_with(subset):
-            return target - projector.decrease(np.array([index[c] for c in subset]))
-
-        rss = target
-        chosen: list[str] = []
+        rss = linear["rss"] - least_squares.Projector(gram, rhs, fixed).fixed_decrease
+        chosen: list[int] = []
         while len(chosen) < len(candidates):
-            best, best_rss = None, math.inf
-            for c in candidates:
-                if c in chosen:
-                    continue
-                value = rss_with(chosen + [c])
-                if value < best_rss:
-                    best, best_rss = c, value
+            # With the chosen columns projected out too, adding column c lowers the
+            # residual by b_c^2 / G_cc (its projected rhs and Gram diagonal).
+            projector = least_squares.Projector(gram, rhs, np.r_[fixed, index[chosen]].astype(int))
+            others = [j for j in range(len(candidates)) if j not in chosen]
+            columns = index[others]
+            g_diag = np.diag(projector.gram(columns))
+            b = projector.rhs(columns)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                gains = np.where(g_diag > 1e-12 * np.diag(gram)[columns], b ** 2 / g_diag, 0.0)
+            pick = int(np.argmax(gains))
+            best_rss = rss - float(gains[pick])
             if chosen and n * math.log(max(rss, 1e-300) / max(best_rss, 1e-300)) <= math.log(n):
                 break
-            chosen.append(best)
+            chosen.append(others[pick])
             rss = best_rss
-        return [c for c in candidates if c in chosen]
+        chosen_names = [candidates[j] for j in chosen]
+        return [c for c in candidates if c in chosen_names]
 
     def _solve(self, effects, names, dropped, base, max_nfev, warm=None, final_jacobian="exact") -> Fit:
         """Bounded Levenberg-Marquardt with Broyden-updated Jacobians (:func:`least_squares.solve`).

@@ -94,6 +94,14 @@ def bounded_step(gram: np.ndarray, gradient: np.ndarray, room_below: np.ndarray,
 
 def _psd_solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     """Minimum-norm solution of a symmetric positive semi-definite system (Jacobi-scaled)."""
+    d = np.sqrt(np.maximum(matrix.diagonal(), 1e-300))
+    scaled = matrix / d[:, None] / d[None, :]
+    try:
+        factor = np.linalg.cholesky(scaled)
+        if factor.diagonal().min() ** 2 > 1e-10:
+            return np.linalg.solve(scaled, rhs / d) / d
+    except np.linalg.LinAlgError:
+        pass
     return pinv_psd(matrix) @ rhs
 
 
