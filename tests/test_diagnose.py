@@ -273,3 +273,26 @@ def test_effect_masked_by_another_is_still_found(seed):
     assert sorted(diagnosis.selected) == ["current", "thruster_gain"]
     check_recovered(diagnosis, effects)
     assert model_position_error(diagnosis.final, run, truth) * 5 <= model_position_error(diagnosis.baseline, run, truth)
+
+
+@pytest.mark.parametrize("seed", [41, 42, 43])
+def test_candidates_the_score_test_screens_out_would_not_have_been_significant(seed):
+    """Rao's score test skips refits in the stepwise rounds: refitting them confirms the skip."""
+    from odin_ocp.diagnose import assess
+    from odin_ocp.identify import Problem
+
+    effects = {"drag": {"surge": 1.3, "sway": 1.3}, "current": {"cx": 0.015, "cy": -0.02}}
+    run, _ = synthesize(RECTANGLE, effects=effects, seed=seed)
+    diagnosis = diagnose([run])
+    assert sorted(diagnosis.selected) == ["current", "drag"]
+    assert diagnosis.screened and all(v <= 0 for s in diagnosis.screened for v in s.values())
+    problem = Problem([run], load_vehicle())
+    for round_index, screened in enumerate(diagnosis.screened):
+        reference = diagnosis.steps[round_index]
+        selected = diagnosis.selected[:round_index + 1]
+        for effect in screened:
+            try:
+                fit = problem.fit(selected + [effect], warm=reference)
+            except IdentifiabilityError:
+                continue
+            assert not assess(effect, fit, reference).significant, (round_index, effect)

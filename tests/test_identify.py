@@ -99,3 +99,26 @@ def test_fitted_vehicle_records_values_and_stderr(tmp_path):
     assert again.effects["current"]["cx"] == pytest.approx(0.02, abs=0.002)
     assert again.document["fitted"]["stderr"]["current.cx"] > 0
     assert again.document["fitted"]["runs"] == [run.name]
+
+
+@pytest.mark.parametrize("effects, hidden", [
+    (["current", "drag"], {"current": {"cx": 0.02, "cy": 0.03}, "drag": {"surge": 1.3, "sway": 1.3}}),
+    (["thruster_lag"], {"thruster_lag": {"tau": 0.5}}),
+], ids=["current-drag", "lag"])
+def test_fit_is_the_least_squares_optimum_scipy_finds(effects, hidden):
+    """The Broyden fit ends within a tenth of a standard error of scipy's tightly converged one."""
+    from scipy.optimize import least_squares
+
+    run, _ = synthesize(RECTANGLE, effects=hidden, seed=31)
+    problem = Problem([run], load_vehicle())
+    fit = problem.fit(effects)
+    names = [n for n in fit.fitted_names if ":" not in n]
+    start = problem.start(names)
+    reference = least_squares(lambda th: problem.evaluate(names, th, jacobian=False)[0], start,
+                              jac=lambda th: problem.evaluate(names, th)[1], method="trf",
+                              xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    theta = np.array([fit.values()[n] for n in names])
+    stderr = np.array([fit.stderr[n.split(".")[0]][n.split(".")[1]] for n in names])
+    assert fit.success and fit.jacobian == "exact"
+    assert np.all(np.abs(theta - reference.x[:len(names)]) < 0.1 * stderr)
+    assert fit.rss == pytest.approx(2 * reference.cost, abs=0.05 * fit.rss / (fit.n - fit.k))

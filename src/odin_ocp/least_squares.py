@@ -93,7 +93,7 @@ def bounded_step(gram: np.ndarray, gradient: np.ndarray, room_below: np.ndarray,
 
 
 def _psd_solve(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """Minimum-norm solution of a symmetric positive semi-definite system (Jacobi-scaled)."""
+    """A solution of a symmetric positive semi-definite system (minimum norm in Jacobi-scaled variables)."""
     d = np.sqrt(np.maximum(matrix.diagonal(), 1e-300))
     scaled = matrix / d[:, None] / d[None, :]
     try:
@@ -262,11 +262,12 @@ class Projector:
 
 
 def pinv_psd(matrix: np.ndarray) -> np.ndarray:
-    """Pseudo-inverse of a symmetric positive semi-definite matrix (Jacobi-scaled).
+    """Inverse of a symmetric positive semi-definite (Gram) matrix, generalised when singular.
 
-    A well-conditioned matrix (the usual case) is inverted through its Cholesky
-    factor's test of definiteness; a near-singular one through its eigenvalues,
-    dropping those below ``1e-12`` of the largest.
+    A well-conditioned matrix (the usual case) is inverted once its Cholesky factor has
+    shown it definite; a near-singular one gets the pseudo-inverse of its Jacobi-scaled
+    form (eigenvalues below ``1e-12`` of the largest dropped), a generalised inverse: the
+    least-squares fits and projections it gives are those of the Moore-Penrose inverse.
     """
     if matrix.size == 0:
         return np.zeros_like(matrix)
