@@ -50,7 +50,13 @@ def solve_rockit(problem, model):
     ocp.method(rockit.MultipleShooting(N=problem.intervals, M=problem.substeps, intg="rk"))
     sol = ocp.solve()
     wall = time.perf_counter() - started
-    return float(sol.value(ocp.T)), wall
+    return float(sol.value(ocp.T)), wall, ipopt_own_seconds(sol.stats), int(sol.stats["iter_count"])
+
+
+def ipopt_own_seconds(stats: dict, total: float | None = None) -> float:
+    """Ipopt's time outside the NLP function evaluations (its linear algebra, mostly MUMPS)."""
+    functions = sum(v for k, v in stats.items() if k.startswith("t_wall_nlp_"))
+    return float((stats["t_wall_total"] if total is None else total) - functions)
 
 
 VARIANTS = ("compiled", "sx", "map", "map+lbfgs")
@@ -70,6 +76,7 @@ def solve_ours(problem, model, variant="sx"):
     built = time.perf_counter()
     result = direct.solve()
     wall = time.perf_counter() - started
+    result.ipopt_own = ipopt_own_seconds(direct.solver.stats(), result.solve_seconds)
     if backend == "compiled":
         from odin_ocp.compiled import compiling_enabled
 
@@ -115,10 +122,15 @@ def main(argv=None) -> int:
     result, ours_wall, backend = best
     if args.skip_rockit:
         return 0
-    rockit_time, rockit_wall = solve_rockit(problem, model)
+    rockit_time, rockit_wall, rockit_own, rockit_iterations = solve_rockit(problem, model)
     print(f"rockit: T = {rockit_time:.6f} s, wall {rockit_wall:.3f} s")
     ratio = rockit_wall / ours_wall
     print(f"speed-up (rockit wall / ours ({backend}) wall, first run): {ratio:.2f}x (target >= 30x)")
+    # What no function evaluation speed can remove: Ipopt's own work (MUMPS factorisations,
+    # about two per iteration with inertia corrections, and its vector algebra).
+    print(f"Ipopt outside the function evaluations: ours {result.ipopt_own:.3f} s ({result.iterations} "
+          f"iterations), rockit {rockit_own:.3f} s ({rockit_iterations} iterations); 30x leaves "
+          f"{rockit_wall / 30:.3f} s for the whole solve")
     worse = (result.final_time - rockit_time) / rockit_time
     print(f"final time: ours - rockit = {result.final_time - rockit_time:+.6f} s ({worse * 100:+.4f} %)")
     if worse > 1e-3:
