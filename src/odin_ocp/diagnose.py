@@ -322,11 +322,11 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     tick = progress or (lambda label: None)
     problem = Problem(runs, vehicle, noise)
     tick("nominal model")
-    # One simulation with the sensitivities of every candidate, at the start: the
-    # nominal fit only moves the initial poses, and every fit after it starts from
-    # these Jacobian columns (see Problem._solve).
-    problem.prime(candidates)
+    # Then one simulation with the sensitivities of every candidate, at the nominal
+    # fit: every candidate fit starts there, from these exact Jacobian columns (see
+    # Problem._solve).
     baseline = problem.fit([], final_jacobian="exact")
+    problem.prime(candidates, warm=baseline)
 
     not_identifiable: dict[str, str] = {}
     first_round: list[Candidate] = []
