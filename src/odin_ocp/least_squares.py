@@ -25,7 +25,7 @@ from scipy.linalg.blas import dger
 TOLERANCE = 1e-2
 #: A Jacobian computed exactly stands for the exact one while the variables stay
 #: within this fraction of their scales of where it was computed (Broyden-updated).
-FRESH = 0.1
+FRESH = 0.2
 
 
 @dataclass
@@ -158,7 +158,7 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
         anchor, rss, damping = x.copy(), float(res @ res), 0.0
 
     def fresh() -> bool:
-        # Exact where it was computed, and Broyden-updated since over less than a tenth
+        # Exact where it was computed, and Broyden-updated since over less than a fifth
         # of each variable's scale (Jacobians change over the scale, not over the
         # standard error): it stands for the exact Jacobian here.
         return anchor is not None and bool(np.all(np.abs(x - anchor) <= reach))
