@@ -40,7 +40,7 @@ def test_jacobian_matches_finite_differences(names):
         step = 1e-6 * max(1.0, abs(theta[j]))
         shifted = theta.copy()
         shifted[j] += step
-        problem._memo = {}
+        problem._plain.clear()
         up, _, _ = problem.evaluate(names, shifted, jacobian=False)
         shifted[j] -= 2 * step
         down, _, _ = problem.evaluate(names, shifted, jacobian=False)

@@ -1,7 +1,5 @@
 """Vehicle files, schedules, allocation and the thruster model: good and bad input."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 import yaml
