@@ -127,8 +127,11 @@ def main() -> None:
     print(f"ours      CVODES (warm)                         : {ours_best * 1e3:9.1f} ms")
     print(f"ours      CVODES (cold, incl. integrator build) : {cold_time * 1e3:9.1f} ms")
     for name, times in baselines.items():
+        # The baseline is solve_ivp on the same equations as a scipy user writes
+        # them; solve_ivp on our CasADi right-hand side is a stronger one, shown beside it.
+        label = "(issue's target: 50x)" if "NumPy" in name else "(stronger baseline, for information)"
         print(f"speed-up vs {name}: {min(times) / ours_best:.1f}x warm, "
-              f"{min(times) / cold_time:.1f}x cold (target 50x)")
+              f"{min(times) / cold_time:.1f}x cold {label}")
 
 
 if __name__ == "__main__":
