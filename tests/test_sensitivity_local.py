@@ -124,3 +124,16 @@ def test_six_dof_multipliers_match_large_step_central_difference():
     assert study.final_time == pytest.approx(10.46, abs=0.02)
     for j, name in enumerate(study.parameters):
         assert study.d_final_time[j] == pytest.approx(study.finite_difference[j], rel=1e-2), name
+
+
+def test_csv_holds_plain_numbers_that_match_the_exact_optimum(study):
+    """Other tools read sensitivity.csv: every cell a number; dT*/dp as the exact optimum says."""
+    import csv
+    import io
+
+    rows = list(csv.DictReader(io.StringIO(study.to_csv())))
+    assert [r["parameter"] for r in rows] == [study.parameters[i] for i in study.order()]
+    by_name = {r["parameter"]: {k: float(v) for k, v in r.items() if k != "parameter"} for r in rows}
+    for name, exact in _exact_derivatives().items():
+        assert by_name[name]["d_final_time"] == pytest.approx(exact, rel=1e-2)
+        assert by_name[name]["finite_difference"] == pytest.approx(exact, rel=1e-2)

@@ -331,6 +331,19 @@ class LocalSensitivity:
             out["finite_difference"] = {n: float(v) for n, v in zip(self.parameters, self.finite_difference)}
         return out
 
+    def to_csv(self) -> str:
+        """CSV sorted by influence: ``parameter,value,d_final_time,elasticity,d_position_miss``
+        (and ``finite_difference`` when checked), full precision."""
+        checked = self.finite_difference is not None
+        rows = ["parameter,value,d_final_time,elasticity,d_position_miss" + (",finite_difference" if checked else "")]
+        miss = self.d_position_miss()
+        for i in self.order():
+            values = [self.values[i], self.d_final_time[i], self.elasticity[i], miss[i]]
+            if checked:
+                values.append(self.finite_difference[i])
+            rows.append(",".join([self.parameters[i], *(repr(float(v)) for v in values)]))
+        return "\n".join(rows) + "\n"
+
     def table(self) -> str:
         """Plain-text table sorted by influence."""
         lines = [f"{'parameter':<24}{'value':>12}{'dT*/dp':>14}{'elasticity':>12}"

@@ -84,16 +84,7 @@ def _local(args) -> int:
     out = Path(args.out) if args.out else Path("results") / problem.name / "sensitivity"
     with staged_directory(out) as stage:
         (stage / "sensitivity.json").write_text(json.dumps(study.to_dict(), indent=2) + "\n")
-        rows = ["parameter,value,d_final_time,elasticity,d_position_miss"
-                + (",finite_difference" if study.finite_difference is not None else "")]
-        miss = study.d_position_miss()
-        for i in study.order():
-            row = (f"{study.parameters[i]},{study.values[i]!r},{study.d_final_time[i]!r},"
-                   f"{study.elasticity[i]!r},{miss[i]!r}")
-            if study.finite_difference is not None:
-                row += f",{study.finite_difference[i]!r}"
-            rows.append(row)
-        (stage / "sensitivity.csv").write_text("\n".join(rows) + "\n")
+        (stage / "sensitivity.csv").write_text(study.to_csv())
         if not args.no_figures:
             save_figure(tornado_figure(study), stage / "tornado.png")
     if args.json:
