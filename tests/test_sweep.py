@@ -72,6 +72,9 @@ def test_failed_sample_is_reported_and_the_sweep_goes_on(tmp_path, capsys):
     assert math.isnan(float(body[0][header.index("final_time")]))
     # Nominal drag: the exact optimum of SPEC section 4, within the N = 100 discretisation (0.02 %).
     assert float(body[2][header.index("final_time")]) == pytest.approx(17.957813, rel=2e-4)
+    nominal = next(line for line in lines if line.startswith("# nominal_final_time:"))
+    assert float(nominal.split(":", 1)[1]) == pytest.approx(17.957813, rel=2e-4)
+    assert [float(r[header.index("current.cx")]) for r in body] == pytest.approx([-1.2, -0.6, 0.0])
     assert (tmp_path / "sw" / "sweep.png").exists()
 
 

@@ -315,14 +315,15 @@ class SweepResult:
 
         buffer = io.StringIO()
         writer = csv.writer(buffer, lineterminator="\n")
-        buffer.write(f"# problem: {self.problem}\n# nominal_final_time: {self.nominal_time!r}\n")
+        buffer.write(f"# problem: {self.problem}\n# nominal_final_time: {float(self.nominal_time)!r}\n")
         buffer.write("# units: final_time s, miss_position m, miss_attitude deg, miss_velocity m/s\n")
         writer.writerow(["index", *self.names, *self.COLUMNS])
         for r in self.rows:
-            cells = [r["index"], *[repr(r[n]) for n in self.names]]
+            cells = [r["index"], *[repr(float(r[n])) for n in self.names]]
             for c in self.COLUMNS:
                 v = r.get(c, "")
-                cells.append(repr(v) if isinstance(v, float) else v)
+                # float(): numpy scalars would print as "np.float64(...)".
+                cells.append(repr(float(v)) if isinstance(v, float) else v)
             writer.writerow(cells)
         return buffer.getvalue()
 
