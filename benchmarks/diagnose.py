@@ -20,13 +20,13 @@ import time
 
 import numpy as np
 
-from odin_ocp.diagnose import diagnose
-from odin_ocp.dynamics import OdinModel
-from odin_ocp.identify import Problem
-from odin_ocp.schedule import load_schedule
-from odin_ocp.simulate import simulate
-from odin_ocp.synth import synthesize
-from odin_ocp.vehicle import load_vehicle
+from odin_ocp.validation.diagnose import diagnose
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.validation.identify import Problem
+from odin_ocp.model.schedule import load_schedule
+from odin_ocp.model.simulate import simulate
+from odin_ocp.validation.synth import synthesize
+from odin_ocp.model.vehicle import load_vehicle
 
 TARGET = 40.0
 

@@ -5,7 +5,7 @@ Runs the seed's ad hoc rectangle (66 s, 8 arcs) with
 * baseline: ``scipy.integrate.solve_ivp`` (RK45, rtol 1e-8, atol 1e-10), restarted at every
   arc boundary, on the same equations written the way a scipy user writes them (NumPy,
   below); also timed, a stronger baseline: solve_ivp on our CasADi right-hand side;
-* ours: :func:`odin_ocp.simulate.simulate` (CVODES, restarted at every arc, uniform output).
+* ours: :func:`odin_ocp.model.simulate.simulate` (CVODES, restarted at every arc, uniform output).
 
 checks that both agree within 1 mm, and prints wall times and their ratio (target: ours
 at least 50 times faster). Usage: ``python benchmarks/simulate.py [--repeat N]``.
@@ -20,16 +20,16 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from odin_ocp.dynamics import OdinModel
-from odin_ocp.schedule import load_schedule
-from odin_ocp.simulate import _cvodes_chunk, _normalised_ode, simulate
-from odin_ocp.thrusters import allocation_matrix
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.model.schedule import load_schedule
+from odin_ocp.model.simulate import _cvodes_chunk, _normalised_ode, simulate
+from odin_ocp.model.thrusters import allocation_matrix
 
 SCHEDULE = Path(__file__).resolve().parents[1] / "problems" / "rectangle_adhoc.yaml"
 
 
 def numpy_rhs(vehicle):
-    """SPEC section 2 for the nominal vehicle in NumPy: ``f(t, x, thrust) -> xdot``."""
+    """docs/spec.md section 2 for the nominal vehicle in NumPy: ``f(t, x, thrust) -> xdot``."""
     v = vehicle.values
     mass, buoyancy, h = v["mass"], v["buoyancy_force"], v["cb_offset.z"]
     m_total = mass + np.array([v[f"added_mass.{d}"] for d in ("surge", "sway", "heave")])

@@ -2,7 +2,7 @@
 
 Solves problems/bench_surge_6dof.yaml (rest-to-rest 4 m surge, |gamma_i| <= 5 N,
 |phi|, |theta| <= 1.2 rad, N = 100, one RK4 step per interval, final state exact)
-with ``odin_ocp.direct.DirectTranscription`` and with rockit
+with ``odin_ocp.design.direct.DirectTranscription`` and with rockit
 (``MultipleShooting(N=100, M=1, intg='rk')``, default options) in one run, then
 prints both final times, both wall times and their ratio.
 
@@ -67,7 +67,7 @@ def solve_ours(problem, model, variant="sx"):
     blocks, cached on disk: the first run compiles), 'sx' (one SX graph, exact Hessian),
     'map' (MX map of one SX interval, exact Hessian) or 'map+lbfgs' (the map with a
     limited-memory Hessian)."""
-    from odin_ocp.direct import FAST_OPTIONS, DirectTranscription
+    from odin_ocp.design.direct import FAST_OPTIONS, DirectTranscription
 
     started = time.perf_counter()
     backend = variant.split("+")[0]
@@ -78,7 +78,7 @@ def solve_ours(problem, model, variant="sx"):
     wall = time.perf_counter() - started
     result.ipopt_own = ipopt_own_seconds(direct.solver.stats(), result.solve_seconds)
     if backend == "compiled":
-        from odin_ocp.compiled import compiling_enabled
+        from odin_ocp.common.compiled import compiling_enabled
 
         state = ("not compiled (no gcc or ODIN_OCP_NO_COMPILE): blocks in CasADi's virtual machine"
                  if not compiling_enabled() else
@@ -88,8 +88,8 @@ def solve_ours(problem, model, variant="sx"):
 
 
 def main(argv=None) -> int:
-    from odin_ocp.dynamics import OdinModel
-    from odin_ocp.problem import load_problem
+    from odin_ocp.model.dynamics import OdinModel
+    from odin_ocp.design.problem import load_problem
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--skip-rockit", action="store_true", help="time our solver only")

@@ -23,11 +23,11 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def main(argv=None) -> int:
-    from odin_ocp.direct import DirectTranscription
-    from odin_ocp.dynamics import OdinModel
-    from odin_ocp.problem import load_problem
-    from odin_ocp.sensitivity import nominal_schedule
-    from odin_ocp.sweep import parse_sweep, run_sweep, sample_values
+    from odin_ocp.design.direct import DirectTranscription
+    from odin_ocp.model.dynamics import OdinModel
+    from odin_ocp.design.problem import load_problem
+    from odin_ocp.studies.sensitivity import nominal_schedule
+    from odin_ocp.studies.sweep import parse_sweep, run_sweep, sample_values
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--problem", default=str(REPO / "problems" / "surge_pure_4m.yaml"))

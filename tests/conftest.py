@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from odin_ocp.dynamics import OdinModel
-from odin_ocp.vehicle import load_vehicle
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.model.vehicle import load_vehicle
 
 REPO = Path(__file__).resolve().parents[1]
 PROBLEMS = REPO / "problems"

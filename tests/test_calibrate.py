@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from odin_ocp.calibrate import calibrate, truncate_schedule
+from odin_ocp.studies.calibrate import calibrate, truncate_schedule
 from odin_ocp.cli import main
-from odin_ocp.errors import OdinError
-from odin_ocp.schedule import load_schedule
-from odin_ocp.simulate import simulate
+from odin_ocp.common.errors import OdinError
+from odin_ocp.model.schedule import load_schedule
+from odin_ocp.model.simulate import simulate
 
 from .conftest import PROBLEMS
 
@@ -49,7 +49,7 @@ def test_seed_surge_drag_scale_matches_independent_bisection(model, surge_answer
     independent = _bisect(miss, 1.0, 2.0, 1e-7)
     assert surge_answer.success
     assert surge_answer.value == pytest.approx(independent, abs=1e-6)
-    # The nominal model says about 5 m (SPEC section 4), the calibrated one 4 m.
+    # The nominal model says about 5 m (docs/spec.md section 4), the calibrated one 4 m.
     assert surge_answer.nominal_achieved["x"] == pytest.approx(4.9863, abs=1e-4)
     assert surge_answer.achieved["x"] == pytest.approx(4.0, abs=1e-9)
     # Re-simulating with the accurate simulator at the answer lands on 4 m.
@@ -88,7 +88,7 @@ def test_observation_time_truncates_schedule(model):
 
 def test_two_parameters_from_two_observations(model):
     """Surge and yaw drag factors from the final x and psi of one schedule (least squares)."""
-    from odin_ocp.schedule import Schedule
+    from odin_ocp.model.schedule import Schedule
 
     from .conftest import wrench
     schedule = Schedule.from_wrenches([10, 10], [wrench(F1=12, tau3=1.0, F3=6.5445), wrench(F3=6.5445)])
@@ -141,7 +141,7 @@ def test_calibrate_command_bad_target_exits_1(capsys):
 
 
 def _write_run(path, model, scale):
-    """A synthetic run file (SPEC section 5): thrusts commanded, x measured at 10 Hz."""
+    """A synthetic run file (docs/spec.md section 5): thrusts commanded, x measured at 10 Hz."""
     schedule = load_schedule(SURGE)
     trajectory = simulate(model, schedule, p=model.parameters({"drag.surge": scale}), dt=0.1)
     thrusts = trajectory.thrusts

@@ -1,7 +1,7 @@
 """Diagnosis on synthetic pool runs with hidden effects (issue 6).
 
 Each run is generated inside the test (own seed, sensor noise on) by
-:func:`odin_ocp.synth.synthesize`; the hidden truth is known only to the test.
+:func:`odin_ocp.validation.synth.synthesize`; the hidden truth is known only to the test.
 """
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ import json
 import numpy as np
 import pytest
 
-from odin_ocp.diagnose import diagnose
-from odin_ocp.errors import IdentifiabilityError
-from odin_ocp.synth import synthesize
-from odin_ocp.vehicle import load_vehicle
+from odin_ocp.validation.diagnose import diagnose
+from odin_ocp.common.errors import IdentifiabilityError
+from odin_ocp.validation.synth import synthesize
+from odin_ocp.model.vehicle import load_vehicle
 
 RECTANGLE = "problems/rectangle_adhoc.yaml"
 SURGE = "problems/surge_15N.yaml"
@@ -59,7 +59,7 @@ def check_recovered(diagnosis, effects: dict) -> None:
             fitted = final.params[effect][name]
             assert within_tolerance(effect, name, fitted, true), (effect, name, fitted, true)
         # Parameters not hidden stay at neutral within the same tolerances.
-        from odin_ocp.identify import neutral
+        from odin_ocp.validation.identify import neutral
         for name, fitted in final.params[effect].items():
             if name not in params:
                 assert within_tolerance(effect, name, fitted, neutral(f"{effect}.{name}")), (name, fitted)
@@ -137,7 +137,7 @@ def test_two_runs_check_on_held_out_run():
 
 
 def test_lag_on_a_run_without_command_steps_cannot_be_identified():
-    from odin_ocp.schedule import Schedule
+    from odin_ocp.model.schedule import Schedule
 
     # One constant command: a run starts in equilibrium, so a lag never shows.
     steady = Schedule.from_wrenches([20.0], np.array([[6.0, 0, 6.5445, 0, 0, 0]]), name="steady_surge")
@@ -152,7 +152,7 @@ def test_lag_on_a_run_without_command_steps_cannot_be_identified():
 
 
 def test_horizontal_gains_cannot_be_identified_from_a_heave_run():
-    from odin_ocp.identify import Problem
+    from odin_ocp.validation.identify import Problem
 
     run, _ = synthesize(HEAVE, seed=28)
     with pytest.raises(IdentifiabilityError, match="effect 'thruster_gain' cannot be identified"):
@@ -172,7 +172,7 @@ def test_too_short_run_cannot_identify_a_current():
 
 def test_diagnose_json_is_exactly_the_report(tmp_path, capsys):
     from odin_ocp.cli import main
-    from odin_ocp.runs import write_run
+    from odin_ocp.validation.runs import write_run
 
     run, _ = synthesize(SURGE, effects={"buoyancy": {"delta": -2.0}}, seed=27, name="surge_buoyancy")
     path = write_run(run, tmp_path / "surge_buoyancy.csv")
@@ -194,7 +194,7 @@ def test_diagnose_json_is_exactly_the_report(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- slow study
-# Every SPEC section 6 effect on several schedules, sizes and noise seeds
+# Every docs/spec.md section 6 effect on several schedules, sizes and noise seeds
 # (``pytest -m slow tests/test_diagnose.py``); the default run keeps one case per effect above.
 CASES = [
     ("drag", {"drag": {"surge": 1.3, "sway": 1.5}}, RECTANGLE),
@@ -278,8 +278,8 @@ def test_effect_masked_by_another_is_still_found(seed):
 @pytest.mark.parametrize("seed", [41, 42, 43])
 def test_candidates_the_score_test_screens_out_would_not_have_been_significant(seed):
     """Rao's score test skips refits in the stepwise rounds: refitting them confirms the skip."""
-    from odin_ocp.diagnose import assess
-    from odin_ocp.identify import Problem
+    from odin_ocp.validation.diagnose import assess
+    from odin_ocp.validation.identify import Problem
 
     effects = {"drag": {"surge": 1.3, "sway": 1.3}, "current": {"cx": 0.015, "cy": -0.02}}
     run, _ = synthesize(RECTANGLE, effects=effects, seed=seed)

@@ -6,15 +6,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from odin_ocp.direct import DirectTranscription
-from odin_ocp.dynamics import OdinModel
-from odin_ocp.errors import SolverError
-from odin_ocp.initial_guess import bang_bang_1dof
-from odin_ocp.parameters import INDEX
-from odin_ocp.problem import load_problem, problem_from_dict
+from odin_ocp.design.direct import DirectTranscription
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.common.errors import SolverError
+from odin_ocp.design.initial_guess import bang_bang_1dof
+from odin_ocp.model.parameters import INDEX
+from odin_ocp.design.problem import load_problem, problem_from_dict
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
-T_STAR = 17.957813          # SPEC section 4, 4 m with 15 N
+T_STAR = 17.957813          # docs/spec.md section 4, 4 m with 15 N
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +104,7 @@ def test_miss_beyond_tolerance_is_failure(surge):
     problem, model, _ = surge
     from dataclasses import replace
 
-    from odin_ocp.problem import Tolerance
+    from odin_ocp.design.problem import Tolerance
 
     coarse = replace(problem.with_intervals(6, 1), tolerance=Tolerance(position=1e-9, attitude=1e-9, velocity=1e-9))
     r = DirectTranscription(coarse, model).solve()
@@ -142,7 +142,7 @@ def test_energy_objective_at_fixed_duration(surge):
 
 def test_pure_surge_holds_the_other_axes_against_a_current():
     """A sideways current: the held sway force must balance its drag, or the vehicle drifts."""
-    from odin_ocp.vehicle import load_vehicle
+    from odin_ocp.model.vehicle import load_vehicle
 
     vehicle = load_vehicle().with_effects({"current": {"cy": 0.02}})
     problem = load_problem(PROBLEMS / "surge_pure_4m.yaml", vehicle=vehicle)

@@ -6,12 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from odin_ocp.direct import DirectTranscription
-from odin_ocp.dynamics import OdinModel
-from odin_ocp.problem import load_problem
+from odin_ocp.design.direct import DirectTranscription
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.design.problem import load_problem
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
-T_STAR = 17.957813          # SPEC section 4, 4 m with 15 N
+T_STAR = 17.957813          # docs/spec.md section 4, 4 m with 15 N
 
 
 def _pair(problem):

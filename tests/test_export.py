@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from odin_ocp.dynamics import OdinModel
-from odin_ocp.errors import ScheduleError, ThrusterTableError
-from odin_ocp.export import export_schedule, read_export
-from odin_ocp.schedule import Schedule
-from odin_ocp.simulate import simulate
-from odin_ocp.thrusters import volts_to_thrust
-from odin_ocp.vehicle import load_vehicle
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.common.errors import ScheduleError, ThrusterTableError
+from odin_ocp.design.export import export_schedule, read_export
+from odin_ocp.model.schedule import Schedule
+from odin_ocp.model.simulate import simulate
+from odin_ocp.model.thrusters import volts_to_thrust
+from odin_ocp.model.vehicle import load_vehicle
 
 VEHICLE = load_vehicle()
-# The switching-time schedule of surge_pure_4m (SPEC section 4 optimum).
+# The switching-time schedule of surge_pure_4m (docs/spec.md section 4 optimum).
 SURGE = Schedule.from_wrenches([15.030366, 2.927447], [[15, 0, 6.5445, 0, 0, 0], [-15, 0, 6.5445, 0, 0, 0]],
                                name="surge_schedule")
 MIXED = Schedule.from_thrusts([3.0, 2.5, 4.0], [[-5, 5, 5, -5, -3, -1, -1, -3],
@@ -54,7 +54,7 @@ def test_refuses_a_thruster_beyond_its_limit():
 def test_refuses_a_thrust_outside_the_table():
     import dataclasses
 
-    from odin_ocp.vehicle import ThrusterTable
+    from odin_ocp.model.vehicle import ThrusterTable
 
     short = ThrusterTable(np.array([-2.0, 0.0, 2.0]), np.array([-3.0, 0.0, 3.2]))
     vehicle = dataclasses.replace(VEHICLE, thruster_tables=(VEHICLE.thruster_tables[0],) * 6

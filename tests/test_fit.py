@@ -5,9 +5,9 @@ from __future__ import annotations
 import pytest
 
 from odin_ocp.cli import main
-from odin_ocp.runs import write_run
-from odin_ocp.synth import synthesize
-from odin_ocp.vehicle import load_vehicle
+from odin_ocp.validation.runs import write_run
+from odin_ocp.validation.synth import synthesize
+from odin_ocp.model.vehicle import load_vehicle
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from odin_ocp.errors import IdentifiabilityError
-from odin_ocp.identify import Problem, bic, fitted_vehicle
-from odin_ocp.synth import synthesize
-from odin_ocp.vehicle import load_vehicle
+from odin_ocp.common.errors import IdentifiabilityError
+from odin_ocp.validation.identify import Problem, bic, fitted_vehicle
+from odin_ocp.validation.synth import synthesize
+from odin_ocp.model.vehicle import load_vehicle
 
 RECTANGLE = "problems/rectangle_adhoc.yaml"
 

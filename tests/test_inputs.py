@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 import yaml
 
-from odin_ocp.errors import ScheduleError, ThrusterTableError, VehicleFileError
-from odin_ocp.schedule import Schedule, load_schedule
-from odin_ocp.thrusters import (allocation_matrix, allocation_pseudoinverse, thrust_to_volts,
+from odin_ocp.common.errors import ScheduleError, ThrusterTableError, VehicleFileError
+from odin_ocp.model.schedule import Schedule, load_schedule
+from odin_ocp.model.thrusters import (allocation_matrix, allocation_pseudoinverse, thrust_to_volts,
                                 thrusts_to_wrench, volts_to_thrust, wrench_to_thrusts)
-from odin_ocp.vehicle import default_vehicle_path, load_vehicle
+from odin_ocp.model.vehicle import default_vehicle_path, load_vehicle
 
 from .conftest import PROBLEMS, wrench
 

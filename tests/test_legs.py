@@ -5,9 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from odin_ocp.dynamics import OdinModel
-from odin_ocp.legs import solve_legs, write_legs_results
-from odin_ocp.problem import load_problem
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.design.legs import solve_legs, write_legs_results
+from odin_ocp.design.problem import load_problem
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 

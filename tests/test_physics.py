@@ -1,12 +1,12 @@
-"""Physical sanity of the model and the effect that each effect has (SPEC sections 2 and 6)."""
+"""Physical sanity of the model and the effect that each effect has (docs/spec.md sections 2 and 6)."""
 
 import numpy as np
 import pytest
 
-from odin_ocp.dynamics import OdinModel
-from odin_ocp.schedule import Schedule
-from odin_ocp.simulate import simulate
-from odin_ocp.thrusters import allocation_matrix, wrench_to_thrusts
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.model.schedule import Schedule
+from odin_ocp.model.simulate import simulate
+from odin_ocp.model.thrusters import allocation_matrix, wrench_to_thrusts
 
 from .conftest import wrench
 
@@ -23,7 +23,7 @@ def test_free_vehicle_rises_to_buoyancy_terminal_velocity(model, vehicle):
     trajectory = simulate(model, Schedule.from_wrenches([80], [wrench()]))
     expected = terminal_speed(-vehicle.net_weight, D1_HEAVE, D2_HEAVE)
     assert trajectory.final_state[8] == pytest.approx(-expected, rel=1e-6)
-    # SPEC section 4: after 10 s it still climbs towards that speed (0.1535 m/s).
+    # docs/spec.md section 4: after 10 s it still climbs towards that speed (0.1535 m/s).
     assert 0.1535 < expected < 0.18
 
 
@@ -149,7 +149,7 @@ def test_parameters_are_symbolic_so_they_can_be_differentiated(model):
     x = ca.DM([0, 0, 0, 0, 0, 0, 0.5, 0, 0, 0, 0, 0])
     xdot = model.rhs(x, ca.DM.zeros(8), p)
     jac = ca.Function("j", [p], [ca.jacobian(xdot, p)])(model.p_nominal)
-    from odin_ocp.parameters import INDEX
+    from odin_ocp.model.parameters import INDEX
 
     # du/dt = -(D1 + D2 |u|) u / (m + Mu): derivative wrt D1 is -u / (m + Mu).
     assert float(jac[6, INDEX["drag.linear.surge"]]) == pytest.approx(-0.5 / 196.55)
@@ -157,7 +157,7 @@ def test_parameters_are_symbolic_so_they_can_be_differentiated(model):
 
 
 def test_station_keeping_wrench_holds_against_current_and_yaw_moment(vehicle):
-    from odin_ocp.problem import hold_wrench_nominal
+    from odin_ocp.design.problem import hold_wrench_nominal
 
     disturbed = vehicle.with_effects({"current": {"cx": 0.03, "cy": -0.02}, "yaw_moment": {"n": 0.1},
                                       "buoyancy": {"delta": 1.0}})

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import yaml
 
-from odin_ocp.errors import ProblemFileError
-from odin_ocp.problem import LegsProblem, Problem, load_problem, problem_from_dict
+from odin_ocp.common.errors import ProblemFileError
+from odin_ocp.design.problem import LegsProblem, Problem, load_problem, problem_from_dict
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 

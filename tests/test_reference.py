@@ -1,10 +1,10 @@
-"""SPEC section 4: the accurate simulator reproduces every reference row."""
+"""docs/spec.md section 4: the accurate simulator reproduces every reference row."""
 
 import numpy as np
 import pytest
 
-from odin_ocp.schedule import Schedule, load_schedule
-from odin_ocp.simulate import simulate
+from odin_ocp.model.schedule import Schedule, load_schedule
+from odin_ocp.model.simulate import simulate
 
 from .conftest import PROBLEMS, wrench
 
@@ -98,7 +98,7 @@ def test_accurate_simulator_default_tolerance_is_within_10_nm_of_a_tight_run(mod
 
 def test_virtual_machine_right_hand_side_gives_the_same_trajectory(vehicle, monkeypatch):
     """Without a C compiler CVODES runs CasADi's own right-hand side: same answer."""
-    from odin_ocp.dynamics import OdinModel
+    from odin_ocp.model.dynamics import OdinModel
 
     schedule = load_schedule(PROBLEMS / "surge_15N.yaml")
     compiled = simulate(OdinModel(vehicle), schedule)
@@ -108,7 +108,7 @@ def test_virtual_machine_right_hand_side_gives_the_same_trajectory(vehicle, monk
 
 
 def test_newton_iterations_take_over_when_fixed_point_iterations_fail(model, monkeypatch):
-    import odin_ocp.simulate as simulate_module
+    import odin_ocp.model.simulate as simulate_module
 
     schedule = load_schedule(PROBLEMS / "surge_15N.yaml")
     reference = simulate(model, schedule)

@@ -1,4 +1,4 @@
-"""Run files (SPEC section 5): reading, writing, bad input, and the round trip."""
+"""Run files (docs/spec.md section 5): reading, writing, bad input, and the round trip."""
 
 import tempfile
 from pathlib import Path
@@ -8,8 +8,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from odin_ocp.errors import RunFileError
-from odin_ocp.runs import POSE_CHANNELS, Run, read_run, write_run
+from odin_ocp.common.errors import RunFileError
+from odin_ocp.validation.runs import POSE_CHANNELS, Run, read_run, write_run
 
 GOOD = """# name: pool_run_3
 # date: 2007-03-02

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from odin_ocp.errors import OdinError
-from odin_ocp.schedule import Schedule, load_schedule
-from odin_ocp.sensitivity import DRAG_COEFFICIENTS, ScheduleSensitivity, one_dof_min_time
-from odin_ocp.simulate import simulate
+from odin_ocp.common.errors import OdinError
+from odin_ocp.model.schedule import Schedule, load_schedule
+from odin_ocp.studies.sensitivity import DRAG_COEFFICIENTS, ScheduleSensitivity, one_dof_min_time
+from odin_ocp.model.simulate import simulate
 
 from .conftest import PROBLEMS, wrench
 

@@ -10,11 +10,11 @@ import json
 import pytest
 
 from odin_ocp.cli import main
-from odin_ocp.direct import DirectTranscription
-from odin_ocp.dynamics import OdinModel
-from odin_ocp.problem import load_problem
-from odin_ocp.sensitivity import local_sensitivity, one_dof_min_time
-from odin_ocp.simulate import simulate
+from odin_ocp.design.direct import DirectTranscription
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.design.problem import load_problem
+from odin_ocp.studies.sensitivity import local_sensitivity, one_dof_min_time
+from odin_ocp.model.simulate import simulate
 
 from .conftest import PROBLEMS
 

@@ -1,4 +1,4 @@
-"""Residual signatures: each hidden effect of SPEC section 6, at a size the seed reports,
+"""Residual signatures: each hidden effect of docs/spec.md section 6, at a size the seed reports,
 is seen well above noise and only its own signature fires (runs made here from seeds)."""
 
 import re
@@ -6,9 +6,9 @@ import re
 import numpy as np
 import pytest
 
-from odin_ocp.compare import compare_run
-from odin_ocp.schedule import Schedule
-from odin_ocp.synth import synthesize
+from odin_ocp.validation.compare import compare_run
+from odin_ocp.model.schedule import Schedule
+from odin_ocp.validation.synth import synthesize
 
 from .conftest import PROBLEMS
 

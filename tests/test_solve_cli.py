@@ -1,4 +1,4 @@
-"""odin-ocp solve end to end: report (SPEC section 8), files, failures, every problem file."""
+"""odin-ocp solve end to end: report (docs/spec.md section 8), files, failures, every problem file."""
 
 import json
 from pathlib import Path

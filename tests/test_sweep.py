@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from odin_ocp.cli import main
-from odin_ocp.errors import OdinError
-from odin_ocp.sweep import SweepAxis, parse_sweep, run_sweep, sample_values
+from odin_ocp.common.errors import OdinError
+from odin_ocp.studies.sweep import SweepAxis, parse_sweep, run_sweep, sample_values
 
 from .conftest import PROBLEMS
 
@@ -70,7 +70,7 @@ def test_failed_sample_is_reported_and_the_sweep_goes_on(tmp_path, capsys):
     status = [r[header.index("status")] for r in body]
     assert status == ["failed", "failed", "solved"]
     assert math.isnan(float(body[0][header.index("final_time")]))
-    # Nominal drag: the exact optimum of SPEC section 4, within the N = 100 discretisation (0.02 %).
+    # Nominal drag: the exact optimum of docs/spec.md section 4, within the N = 100 discretisation (0.02 %).
     assert float(body[2][header.index("final_time")]) == pytest.approx(17.957813, rel=2e-4)
     nominal = next(line for line in lines if line.startswith("# nominal_final_time:"))
     assert float(nominal.split(":", 1)[1]) == pytest.approx(17.957813, rel=2e-4)

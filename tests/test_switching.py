@@ -5,10 +5,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from odin_ocp.direct import DirectTranscription
-from odin_ocp.dynamics import OdinModel
-from odin_ocp.problem import load_problem
-from odin_ocp.switching import (PIECE_GAIN, _merge_short, _runs, classify, count_switchings, fitted_structure,
+from odin_ocp.design.direct import DirectTranscription
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.design.problem import load_problem
+from odin_ocp.design.switching import (PIECE_GAIN, _merge_short, _runs, classify, count_switchings, fitted_structure,
                                 piecewise_fit, switching_schedule)
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"

@@ -5,15 +5,15 @@ import pytest
 import yaml
 
 from odin_ocp.cli import main
-from odin_ocp.errors import OdinError
-from odin_ocp.runs import read_run
-from odin_ocp.synth import parse_effect, read_truth, synthesize
+from odin_ocp.common.errors import OdinError
+from odin_ocp.validation.runs import read_run
+from odin_ocp.validation.synth import parse_effect, read_truth, synthesize
 
 from .conftest import PROBLEMS
 
 
 def test_noiseless_nominal_run_is_the_model(vehicle):
-    """No effect, no noise: the truth is the SPEC section 4 surge reference (from 1.5 m depth)."""
+    """No effect, no noise: the truth is the docs/spec.md section 4 surge reference (from 1.5 m depth)."""
     run, truth = synthesize(PROBLEMS / "surge_15N.yaml", vehicle, noise="none")
     assert run.time[-1] == 30.0 and len(run.time) == 301
     assert run.measured["x"][-1] == pytest.approx(4.9863, abs=2e-4)
@@ -66,7 +66,7 @@ def test_yaw_loop_holds_heading_and_its_corrections_are_recorded(vehicle):
     assert abs(np.degrees(closed.measured["psi"][-1])) < 1.0
     assert truth["feedback"] == ["yaw"] and "yaw" in truth["feedback_gains"]
     # The recorded thrusts hold the loop's yaw moment (-0.3 N m at the end) but not the plan.
-    from odin_ocp.thrusters import thrusts_to_wrench
+    from odin_ocp.model.thrusters import thrusts_to_wrench
 
     recorded = thrusts_to_wrench(vehicle, closed.thrusts)
     assert recorded[-1, 5] == pytest.approx(-0.3, abs=0.02)

@@ -3,16 +3,16 @@
 Data flow: vehicle model -> problem -> direct solve -> switching-time schedule ->
 re-simulation -> export; runs -> comparison -> effects -> fit -> report.
 
-Modules are named after the stage they implement (``odin_ocp.simulate.simulate``,
-``odin_ocp.dynamics.OdinModel``...); the package exports only the core types, so that
+Modules are named after the stage they implement (``odin_ocp.model.simulate.simulate``,
+``odin_ocp.model.dynamics.OdinModel``...); the package exports only the core types, so that
 no function shadows its module.
 """
 
-from .dynamics import STATE_NAMES, OdinModel
-from .errors import OdinError
-from .schedule import Arc, Schedule, load_schedule
-from .simulate import Trajectory
-from .vehicle import Vehicle, default_vehicle_path, load_vehicle
+from .model.dynamics import STATE_NAMES, OdinModel
+from .common.errors import OdinError
+from .model.schedule import Arc, Schedule, load_schedule
+from .model.simulate import Trajectory
+from .model.vehicle import Vehicle, default_vehicle_path, load_vehicle
 
 __version__ = "0.1.0"
 

@@ -11,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-from .errors import OdinError
+from .common.errors import OdinError
 
 #: name -> one-line help. The order is the order of ``odin-ocp --help``.
 COMMANDS: dict[str, str] = {
@@ -50,18 +50,6 @@ def _command_module(name: str):
         if exc.name == f"odin_ocp.commands.{name}":
             return None
         raise
-
-
-def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
-    """The ``--vehicle FILE`` option every model-based command shares."""
-    parser.add_argument("--vehicle", metavar="FILE", default=None,
-                        help="vehicle file (YAML); default: the shipped ODIN")
-
-
-def add_out_argument(parser: argparse.ArgumentParser, default: str | None, what: str = "results") -> None:
-    """The ``--out DIR`` option."""
-    parser.add_argument("--out", metavar="DIR", default=default,
-                        help=f"directory for the {what}" + (f" (default: {default})" if default else ""))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -5,7 +5,7 @@
    schedule the vehicle uploads.
 2. **Pool run.** Run the schedule, plus a rest after it, through a hidden truth:
    the model with a water current and more surge drag than the model has
-   (:data:`HIDDEN`), seen through the pool's noisy sensors (:func:`odin_ocp.synth.synthesize`).
+   (:data:`HIDDEN`), seen through the pool's noisy sensors (:func:`odin_ocp.validation.synth.synthesize`).
 3. **Compare** the model with the run, **diagnose** which effect is missing and
    **fit** it: a vehicle file with the fitted effects.
 4. **Redesign** the schedule with the fitted vehicle, run both schedules through
@@ -27,10 +27,10 @@ from typing import Callable
 
 import numpy as np
 
-from .dynamics import OdinModel
-from .schedule import Arc, Schedule
-from .simulate import simulate
-from .vehicle import Vehicle, load_vehicle
+from .model.dynamics import OdinModel
+from .model.schedule import Arc, Schedule
+from .model.simulate import simulate
+from .model.vehicle import Vehicle, load_vehicle
 
 #: The demo's minimum-time problem (as problems/surge_pure_4m.yaml).
 DEMO_PROBLEM = {
@@ -102,7 +102,7 @@ class DemoResult:
 
 def demo_problem(vehicle: Vehicle, initial_velocity: np.ndarray | None = None):
     """The demo's problem for ``vehicle``, optionally starting with a body velocity."""
-    from .problem import problem_from_dict
+    from .design.problem import problem_from_dict
 
     problem = problem_from_dict(DEMO_PROBLEM, "<demo>", vehicle)
     if initial_velocity is not None:
@@ -115,15 +115,15 @@ def demo_problem(vehicle: Vehicle, initial_velocity: np.ndarray | None = None):
 def design_schedule(vehicle: Vehicle, initial_velocity: np.ndarray | None = None) -> tuple[Schedule, dict]:
     """Minimum-time schedule of the demo problem for ``vehicle`` (the swappable design stage).
 
-    Returns the schedule and the solve report (SPEC section 8).
+    Returns the schedule and the solve report (docs/spec.md section 8).
 
     Raises
     ------
     SolverError
         If the solver does not reach the target.
     """
-    from .commands.solve import solve_single
-    from .errors import SolverError
+    from .design.pipeline import solve_single
+    from .common.errors import SolverError
 
     problem = demo_problem(vehicle, initial_velocity)
     report, _, switching = solve_single(problem, OdinModel(vehicle))
@@ -171,13 +171,13 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
         ``design(vehicle, initial_velocity) -> (schedule, report)``; default the
         minimum-time solver (:func:`design_schedule`).
     """
-    from .compare import comparison_figures, compare_run
-    from .diagnose import diagnose, write_diagnosis
-    from .fileio import staged_directory, write_json, write_text
-    from .identify import fitted_vehicle
-    from .plots import save_figure
-    from .runs import write_run
-    from .synth import synthesize
+    from .validation.compare import comparison_figures, compare_run
+    from .validation.diagnose import diagnose, write_diagnosis
+    from .common.fileio import staged_directory, write_json, write_text
+    from .validation.identify import fitted_vehicle
+    from .common.plots import save_figure
+    from .validation.runs import write_run
+    from .validation.synth import synthesize
 
     say = progress or (lambda text: None)
     started = time.perf_counter()
@@ -256,8 +256,8 @@ def _design_into(directory: Path, stem: str, design: Callable[..., tuple[Schedul
                  initial_velocity: np.ndarray | None) -> Schedule:
     """Design a schedule for ``vehicle`` and write ``STEM_schedule.yaml``, the upload
     file ``STEM_upload.csv`` and the solve report ``STEM_solve.json``."""
-    from .export import export_schedule
-    from .fileio import write_json
+    from .design.export import export_schedule
+    from .common.fileio import write_json
 
     schedule, report = design(vehicle, initial_velocity)
     schedule = dataclasses.replace(schedule, name=f"{stem}_schedule")

@@ -3,14 +3,14 @@ import numpy as np
 import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-from odin_ocp.plots import save_figure
-from odin_ocp.problem import load_problem
-from odin_ocp.sensitivity import local_sensitivity, tornado_figure
-from odin_ocp.sweep import parse_sweep, run_sweep, sample_values, sweep_figure
-from odin_ocp.dynamics import OdinModel
-from odin_ocp.schedule import load_schedule
-from odin_ocp.simulate import simulate
-from odin_ocp.calibrate import calibrate
+from odin_ocp.common.plots import save_figure
+from odin_ocp.design.problem import load_problem
+from odin_ocp.studies.sensitivity import local_sensitivity, tornado_figure
+from odin_ocp.studies.sweep import parse_sweep, run_sweep, sample_values, sweep_figure
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.model.schedule import load_schedule
+from odin_ocp.model.simulate import simulate
+from odin_ocp.studies.calibrate import calibrate
 OUT = "docs/figures/sensitivity/"
 DPI = 70
 prob = load_problem("problems/surge_pure_4m.yaml")

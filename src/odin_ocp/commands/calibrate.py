@@ -20,7 +20,7 @@ import math
 import sys
 from pathlib import Path
 
-from ..cli import add_vehicle_argument
+from .options import add_vehicle_argument
 
 ANGLES = ("phi", "theta", "psi", "p", "q", "r")
 
@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("source", metavar="SOURCE", help="schedule file (YAML/CSV) or run file (CSV)")
     parser.add_argument("--run", action="store_true", help="SOURCE is a run file (detected from a 't' column)")
     parser.add_argument("--param", action="append", required=True, metavar="NAME",
-                        help="parameter to adjust (SPEC section 10 name, e.g. drag.surge); repeatable")
+                        help="parameter to adjust (docs/spec.md section 10 name, e.g. drag.surge); repeatable")
     parser.add_argument("--target", action="append", required=True, metavar="STATE[=VALUE]",
                         help="observed final value, e.g. x=4 (m) or psi=90 (deg); for a run only the "
                              "channel name (its measurement is used); repeatable")
@@ -54,7 +54,7 @@ def _is_run_file(path: Path) -> bool:
 
 
 def _parse_targets(items: list[str], need_values: bool) -> dict[str, float | None]:
-    from ..errors import OdinError
+    from ..common.errors import OdinError
 
     targets: dict[str, float | None] = {}
     for item in items:
@@ -74,11 +74,11 @@ def _parse_targets(items: list[str], need_values: bool) -> dict[str, float | Non
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..calibrate import calibrate, run_observation
-    from ..dynamics import OdinModel
-    from ..errors import OdinError
-    from ..schedule import load_schedule
-    from ..vehicle import load_vehicle
+    from ..studies.calibrate import calibrate, run_observation
+    from ..model.dynamics import OdinModel
+    from ..common.errors import OdinError
+    from ..model.schedule import load_schedule
+    from ..model.vehicle import load_vehicle
 
     source = Path(args.source)
     if not source.exists():
@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     x0 = None
     end_time = args.at
     if is_run:
-        from ..runs import read_run
+        from ..validation.runs import read_run
 
         recorded = read_run(source)
         measured, end_time, x0 = run_observation(recorded, list(targets), at=args.at)

@@ -3,7 +3,7 @@ pre-theoretical (the planned wrench) and post-theoretical (the applied thrusts o
 
 Prints per-channel RMSE, fit % (MATLAB compare, free run), largest and final errors,
 where the model fails in plain words and the residual signatures that fired; writes
-DIR/compare.json (SPEC section 9), DIR/metrics.csv, DIR/residuals.csv and the figures
+DIR/compare.json (docs/spec.md section 9), DIR/metrics.csv, DIR/residuals.csv and the figures
 DIR/states.png, inputs.png, residuals.png, xy.png. Positions in m, angles in deg.
 """
 
@@ -12,11 +12,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..cli import add_out_argument, add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("run", metavar="RUN", help="run file (CSV, SPEC section 5)")
+    parser.add_argument("run", metavar="RUN", help="run file (CSV, docs/spec.md section 5)")
     add_vehicle_argument(parser)
     add_out_argument(parser, None, "report and figures (default: results/compare_<run name>)")
     parser.add_argument("--no-figures", action="store_true", help="write the JSON and CSV only")
@@ -24,10 +24,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..compare import comparison_figures, compare_run, metrics_csv, residuals_csv
-    from ..fileio import staged_directory, write_json
-    from ..runs import read_run
-    from ..vehicle import load_vehicle
+    from ..validation.compare import comparison_figures, compare_run, metrics_csv, residuals_csv
+    from ..common.fileio import staged_directory, write_json
+    from ..validation.runs import read_run
+    from ..model.vehicle import load_vehicle
 
     vehicle = load_vehicle(args.vehicle)
     run_data = read_run(args.run)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..cli import add_out_argument
+from .options import add_out_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

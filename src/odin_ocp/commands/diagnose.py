@@ -1,13 +1,13 @@
 """Find which physical effect the model is missing, from one or more measured runs.
 
-Every candidate effect of SPEC section 6 (drag, current, thruster_gain,
+Every candidate effect of docs/spec.md section 6 (drag, current, thruster_gain,
 thruster_lag, buoyancy, yaw_moment) is fitted on its own by weighted least squares
 of the simulated against the measured channels over all runs at once (exact
 Jacobians, bounds, standard errors; only the parameters the runs determine),
 ranked by BIC and marked significant or not; effects are then selected stepwise
 until nothing more is significant. With two or more runs the selection is checked
 on the last run, fitted without it. Prints a verdict in plain words (or, with
---json, only the SPEC section 7 report on stdout) and writes DIR/diagnosis.json,
+--json, only the docs/spec.md section 7 report on stdout) and writes DIR/diagnosis.json,
 DIR/verdict.txt, DIR/rmse_steps.png (the error falling with each added effect),
 DIR/trajectories_<run>.png and DIR/xy.png (before and after).
 """
@@ -19,11 +19,11 @@ import json
 import sys
 from pathlib import Path
 
-from ..cli import add_out_argument, add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("runs", metavar="RUN", nargs="+", help="run file(s) (CSV, SPEC section 5)")
+    parser.add_argument("runs", metavar="RUN", nargs="+", help="run file(s) (CSV, docs/spec.md section 5)")
     add_vehicle_argument(parser)
     parser.add_argument("--effects", metavar="a,b,...", default=None,
                         help="candidate effects (default: all of drag, current, thruster_gain, "
@@ -41,10 +41,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..diagnose import CANDIDATES, diagnose, write_diagnosis
-    from ..fileio import staged_directory, write_json, write_text
-    from ..runs import read_run
-    from ..vehicle import load_vehicle
+    from ..validation.diagnose import CANDIDATES, diagnose, write_diagnosis
+    from ..common.fileio import staged_directory, write_json, write_text
+    from ..validation.runs import read_run
+    from ..model.vehicle import load_vehicle
 
     vehicle = load_vehicle(args.vehicle)
     runs = [read_run(path) for path in args.runs]

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..cli import add_vehicle_argument
+from .options import add_vehicle_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,9 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..export import export_schedule
-    from ..schedule import load_schedule
-    from ..vehicle import load_vehicle
+    from ..design.export import export_schedule
+    from ..model.schedule import load_schedule
+    from ..model.vehicle import load_vehicle
 
     vehicle = load_vehicle(args.vehicle)
     schedule = load_schedule(args.schedule)

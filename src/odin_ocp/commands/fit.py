@@ -1,6 +1,6 @@
 """Fit named effects to measured runs and write a vehicle file with them added.
 
-The effects (SPEC section 6 names) are fitted together by weighted least squares
+The effects (docs/spec.md section 6 names) are fitted together by weighted least squares
 over all the runs at once, on top of the vehicle given with --vehicle (whose own
 effects stay in). Only the parameters the runs determine are fitted; the others
 keep their values and are listed. The vehicle file written holds the effects and,
@@ -13,11 +13,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..cli import add_vehicle_argument
+from .options import add_vehicle_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("runs", metavar="RUN", nargs="+", help="run file(s) (CSV, SPEC section 5)")
+    parser.add_argument("runs", metavar="RUN", nargs="+", help="run file(s) (CSV, docs/spec.md section 5)")
     parser.add_argument("--effect", metavar="NAME", action="append", required=True,
                         help="effect to fit (repeat for several): drag, current, thruster_gain, "
                              "thruster_lag, buoyancy, yaw_moment")
@@ -26,10 +26,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..diagnose import describe_effect
-    from ..identify import Problem, check_effects, fitted_vehicle
-    from ..runs import read_run
-    from ..vehicle import load_vehicle
+    from ..validation.diagnose import describe_effect
+    from ..validation.identify import Problem, check_effects, fitted_vehicle
+    from ..validation.runs import read_run
+    from ..model.vehicle import load_vehicle
 
     effects = []
     for item in args.effect:

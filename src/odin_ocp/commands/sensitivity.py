@@ -5,7 +5,7 @@ coefficient (and every --param NAME) from the NLP multipliers, plus the derivati
 of the nominal schedule's final state (CVODES forward sensitivities). Prints a table
 sorted by influence (elasticity = % change of T* per % change of p) and writes
 DIR/sensitivity.json, DIR/sensitivity.csv and DIR/tornado.png. With --json only the
-SPEC section 10 report is printed: {"final_time": s, "d_final_time": {name: s/unit}}.
+docs/spec.md section 10 report is printed: {"final_time": s, "d_final_time": {name: s/unit}}.
 
 --sweep NAME=LOW:HIGH (once or twice): re-solve the problem for every sample and
 re-simulate the nominal schedule under it; writes DIR/sweep.csv, DIR/sweep.json and
@@ -20,7 +20,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..cli import add_out_argument, add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,9 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     mode.add_argument("--sweep", action="append", metavar="NAME=LOW:HIGH",
                       help="sweep a parameter over a range (repeat for a 2-D map)")
     parser.add_argument("--param", action="append", default=[], metavar="NAME",
-                        help="--local: also report this parameter (SPEC section 10 name, or 'all'); repeatable")
+                        help="--local: also report this parameter (docs/spec.md section 10 name, or 'all'); repeatable")
     parser.add_argument("--json", action="store_true",
-                        help="--local: print only the SPEC section 10 JSON report on stdout")
+                        help="--local: print only the docs/spec.md section 10 JSON report on stdout")
     parser.add_argument("--check", action="store_true",
                         help="--local: compare with central differences of re-solved problems")
     parser.add_argument("--direct-schedule", action="store_true",
@@ -57,9 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _load(args):
-    from ..errors import OdinError
-    from ..problem import load_problem
-    from ..vehicle import load_vehicle
+    from ..common.errors import OdinError
+    from ..design.problem import load_problem
+    from ..model.vehicle import load_vehicle
 
     vehicle = load_vehicle(args.vehicle) if args.vehicle else None
     problem = load_problem(args.problem, vehicle=vehicle)
@@ -71,10 +71,10 @@ def _load(args):
 
 
 def _local(args) -> int:
-    from ..fileio import staged_directory
-    from ..parameters import PARAMETERS
-    from ..plots import save_figure
-    from ..sensitivity import DEFAULT_LOCAL_PARAMETERS, local_sensitivity, tornado_figure
+    from ..common.fileio import staged_directory
+    from ..model.parameters import PARAMETERS
+    from ..common.plots import save_figure
+    from ..studies.sensitivity import DEFAULT_LOCAL_PARAMETERS, local_sensitivity, tornado_figure
 
     problem = _load(args)
     extra = list(PARAMETERS) if "all" in args.param else args.param
@@ -102,10 +102,10 @@ def _local(args) -> int:
 def _sweep(args) -> int:
     import os
 
-    from ..errors import OdinError
-    from ..fileio import staged_directory
-    from ..plots import save_figure
-    from ..sweep import DEFAULT_CHUNK, parse_sweep, run_sweep, sample_values, sweep_figure
+    from ..common.errors import OdinError
+    from ..common.fileio import staged_directory
+    from ..common.plots import save_figure
+    from ..studies.sweep import DEFAULT_CHUNK, parse_sweep, run_sweep, sample_values, sweep_figure
 
     axes = [parse_sweep(text) for text in args.sweep]
     if len({a.name for a in axes}) != len(axes):

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..cli import add_out_argument, add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,12 +26,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..dynamics import STATE_NAMES, OdinModel
-    from ..fileio import staged_directory
-    from ..plots import Series, is_planar, save_figure, states_figure, xy_figure
-    from ..schedule import load_schedule
-    from ..simulate import simulate
-    from ..vehicle import load_vehicle
+    from ..model.dynamics import STATE_NAMES, OdinModel
+    from ..common.fileio import staged_directory
+    from ..common.plots import Series, is_planar, save_figure, states_figure, xy_figure
+    from ..model.schedule import load_schedule
+    from ..model.simulate import simulate
+    from ..model.vehicle import load_vehicle
 
     vehicle = load_vehicle(args.vehicle)
     schedule = load_schedule(args.schedule)

@@ -1,6 +1,6 @@
 """Make a synthetic pool run of a schedule: the model plus hidden effects, noisy sensors.
 
-Writes RUN.csv (SPEC section 5: measured x, y at 2 Hz, z and attitude at 10 Hz,
+Writes RUN.csv (docs/spec.md section 5: measured x, y at 2 Hz, z and attitude at 10 Hz,
 commanded thrusts at 10 Hz, the planned wrench) and, beside it, RUN.truth.yaml
 with the hidden truth (effects, seed, noise, feedback); never the truth in the run.
 Example: odin-ocp synth problems/surge_15N.yaml --effect drag:surge=1.4
@@ -12,14 +12,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..cli import add_vehicle_argument
+from .options import add_vehicle_argument
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("schedule", metavar="SCHEDULE", help="schedule file (YAML or CSV)")
     add_vehicle_argument(parser)
     parser.add_argument("--effect", action="append", default=[], metavar="NAME:param=value,...",
-                        help="hidden effect (SPEC section 6 names), e.g. drag:surge=1.4 or "
+                        help="hidden effect (docs/spec.md section 6 names), e.g. drag:surge=1.4 or "
                              "thruster_gain:g3=0.8; repeat for several")
     parser.add_argument("--noise", choices=("default", "none"), default="default",
                         help="sensor noise (default: 3 cm video x, y; 1 cm depth; 0.2 deg attitude)")
@@ -34,11 +34,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from ..errors import OdinError
-    from ..runs import write_run
-    from ..schedule import load_schedule
-    from ..synth import parse_effect, synthesize, write_truth
-    from ..vehicle import load_vehicle
+    from ..common.errors import OdinError
+    from ..validation.runs import write_run
+    from ..model.schedule import load_schedule
+    from ..validation.synth import parse_effect, synthesize, write_truth
+    from ..model.vehicle import load_vehicle
 
     vehicle = load_vehicle(args.vehicle)
     schedule = load_schedule(args.schedule)
@@ -55,14 +55,14 @@ def run(args: argparse.Namespace) -> int:
     write_run(run_data, out)
     truth_file = write_truth(truth, out)
     if args.figure:
-        from ..plots import Series, save_figure, states_figure
+        from ..common.plots import Series, save_figure, states_figure
 
         measured = np.full((len(run_data.time), 12), np.nan)
         for j, channel in enumerate(("x", "y", "z", "phi", "theta", "psi")):
             measured[:, j] = run_data.measured[channel]
         series = [Series("measured", run_data.time, measured, style="-", marker="."),
                   Series("truth", run_data.time, truth["true_states"], style="--")]
-        from ..thrusters import thrusts_to_wrench
+        from ..model.thrusters import thrusts_to_wrench
 
         recorded = thrusts_to_wrench(vehicle, run_data.thrusts)  # the plan plus any loop's corrections
         save_figure(states_figure(series, run_data.time, recorded,

@@ -1,6 +1,6 @@
 # ODIN, the University of Hawaii's spherical AUV (Chyba et al., OMAE2007-29061).
 # Hydrodynamic values: the seed's Table 1, SI units. Frames and thruster numbering:
-# shared SPEC.md sections 1-3 (thrusters 1-4 horizontal, 5-8 vertical).
+# shared docs/spec.md sections 1-3 (thrusters 1-4 horizontal, 5-8 vertical).
 name: ODIN
 description: >-
   Spherical AUV, 65 cm hull, eight thrusters (four horizontal, four vertical).
@@ -57,5 +57,5 @@ thrusters:
       - *thruster_table
       - *thruster_table
 
-# Effects the model includes (SPEC section 6). The nominal ODIN has none.
+# Effects the model includes (docs/spec.md section 6). The nominal ODIN has none.
 effects: {}

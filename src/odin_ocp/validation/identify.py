@@ -22,7 +22,7 @@ Fitting (:func:`fit_effects`):
   nuisance (and already-accepted) columns, a pivoted QR of the Jacobian columns
   scaled by each parameter's resolution (:data:`RESOLUTION`) keeps a parameter
   only if the runs fix it to a third of its resolution or better. An effect with
-  no such parameter raises :class:`~odin_ocp.errors.IdentifiabilityError`.
+  no such parameter raises :class:`~odin_ocp.common.errors.IdentifiabilityError`.
 """
 
 from __future__ import annotations
@@ -37,16 +37,16 @@ import casadi as ca
 import numpy as np
 
 from . import least_squares
-from .dynamics import LAG_FLOOR, OdinModel
-from .errors import IdentifiabilityError, OdinError
-from .parameters import DOFS, EFFECTS, INDEX, effect_of
-from .parameters import neutral_value as neutral
+from ..model.dynamics import LAG_FLOOR, OdinModel
+from ..common.errors import IdentifiabilityError, OdinError
+from ..model.parameters import DOFS, EFFECTS, INDEX, effect_of
+from ..model.parameters import neutral_value as neutral
 from .run_simulation import (BLOCK, BLOCK_SIZES, N_AUG, StepGrid, drifting_velocity, integration_grid, march,
                              model_cached)
 from .runs import POSE_CHANNELS, Run, display_scale
 from .synth import DEFAULT_SENSORS
-from .thrusters import allocation_matrix
-from .vehicle import N_THRUSTERS, Vehicle
+from ..model.thrusters import allocation_matrix
+from ..model.vehicle import N_THRUSTERS, Vehicle
 
 #: Sensor noise (one standard deviation) per channel, SI / radians: the pool's
 #: sensors as the synthetic runs model them (video x, y 3 cm, depth 1 cm, attitude 0.2 deg).
@@ -182,10 +182,10 @@ def _initial_function(model: OdinModel, block: int = BLOCK) -> ca.Function:
 
     A run starts at rest in the water (the vehicle was holding station, so it drifts
     with any current): body velocity ``R^T v_c``, no rotation, thrusters already
-    delivering the first command (SPEC section 6). The sensitivities start along the
+    delivering the first command (docs/spec.md section 6). The sensitivities start along the
     parameter directions ``pdir`` and the initial-pose directions ``qdir``.
     """
-    from .dynamics import rotation_matrix
+    from ..model.dynamics import rotation_matrix
 
     pose = ca.SX.sym("pose0", 6)
     command = ca.SX.sym("command0", N_THRUSTERS)

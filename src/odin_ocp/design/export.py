@@ -30,11 +30,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ScheduleError, ThrusterTableError
-from .schedule import Schedule
-from .thrusters import (THRUST_NAMES, VOLT_NAMES, WRENCH_NAMES, check_thrust_limits, thrust_to_volts,
+from ..common.errors import ScheduleError, ThrusterTableError
+from ..model.schedule import Schedule
+from ..model.thrusters import (THRUST_NAMES, VOLT_NAMES, WRENCH_NAMES, check_thrust_limits, thrust_to_volts,
                         thrusts_to_wrench)
-from .vehicle import Vehicle
+from ..model.vehicle import Vehicle
 
 
 @dataclass
@@ -92,7 +92,7 @@ class ExportTable:
                            "rows": rows}, indent=2) + "\n"
 
     def save(self, path: str | Path, fmt: str | None = None) -> Path:
-        from .fileio import write_text
+        from ..common.fileio import write_text
 
         path = Path(path)
         fmt = fmt or ("json" if path.suffix.lower() == ".json" else "csv")

@@ -1,17 +1,17 @@
 """Simulating a run on its own sample grid: lagged fixed-step RK4 in compiled chunks.
 
 The one engine behind the comparison's fast free-run trajectories and signature
-templates (:func:`odin_ocp.compare.simulate_run`) and the fits, which propagate
-forward sensitivities in the same pass (:func:`odin_ocp.identify.predict`).
+templates (:func:`simulate_run`) and the fits, which propagate
+forward sensitivities in the same pass (:func:`odin_ocp.validation.identify.predict`).
 
 - Every sample interval is split into equal steps of at most ``max_step``
   (:func:`integration_grid`); the thrust command of the interval's first sample
   is held over it.
-- One step is :func:`odin_ocp.dynamics.rk4_step` (lagged) on the state, with the
+- One step is :func:`odin_ocp.model.dynamics.rk4_step` (lagged) on the state, with the
   thrusters' delivered thrust carried across command changes in closed form: the
   state is augmented with the delivered thrusts (20 numbers, :data:`N_AUG`).
 - :data:`CHUNK` steps run in one call (``mapaccum``) of a function compiled to C
-  once per vehicle geometry (:func:`odin_ocp.compiled.compiled`: the allocation
+  once per vehicle geometry (:func:`odin_ocp.common.compiled.compiled`: the allocation
   matrix is in the code), evaluated in place on numpy buffers: the loop over steps
   runs in C, about seven times faster (sensitivity step) than in CasADi's virtual
   machine, and no Python runs per step.
@@ -24,10 +24,12 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .compiled import compiled
-from .dynamics import LAG_FLOOR, N_STATES, OdinModel, rk4_step
-from .parameters import INDEX
-from .vehicle import N_THRUSTERS
+from ..common.compiled import compiled
+from ..model.dynamics import LAG_FLOOR, N_STATES, OdinModel, rk4_step
+from ..model.parameters import INDEX
+from ..model.simulate import simulate
+from ..model.vehicle import N_THRUSTERS, Vehicle
+from .runs import Run
 
 #: Augmented state: the 12 states and the 8 delivered thrusts.
 N_AUG = N_STATES + N_THRUSTERS
@@ -106,7 +108,7 @@ def lagged_step(model: OdinModel, z, command, h, p):
 def model_cached(builder):
     """Cache a builder by the model's geometry (its allocation matrix), not the object.
 
-    Every :class:`~odin_ocp.dynamics.OdinModel` of the same vehicle geometry has
+    Every :class:`~odin_ocp.model.dynamics.OdinModel` of the same vehicle geometry has
     the same equations (parameters are inputs), so a new model for a new fit or
     comparison reuses the functions and the compiled code already loaded.
     """
@@ -228,8 +230,8 @@ def march(model: OdinModel, grid: StepGrid, a0: np.ndarray, p: np.ndarray,
 def drifting_velocity(attitude, current) -> np.ndarray:
     """Body velocity (u, v, w) of a vehicle at rest in the water: drifting with the current.
 
-    A run starts in equilibrium (SPEC section 6): ``R(phi, theta, psi)^T v_c`` for the
-    earth-frame current ``v_c`` (the numeric twin of :func:`odin_ocp.dynamics.rotation_matrix`).
+    A run starts in equilibrium (docs/spec.md section 6): ``R(phi, theta, psi)^T v_c`` for the
+    earth-frame current ``v_c`` (the numeric twin of :func:`odin_ocp.model.dynamics.rotation_matrix`).
     """
     phi, theta, psi = attitude
     cph, sph, cth, sth, cps, sps = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
@@ -248,3 +250,63 @@ def simulate_samples(model: OdinModel, time: np.ndarray, thrusts: np.ndarray, x0
     grid = integration_grid(time, thrusts, max_step)
     z0 = np.concatenate([np.asarray(x0, float), np.asarray(thrusts[0], float)])
     return march(model, grid, z0, p)[grid.sample_step, :N_STATES]
+
+
+#: Longest RK4 step of the fast simulation (``method="rk4"``), s.
+RK4_MAX_STEP = 0.05
+
+
+# ------------------------------------------------------------------ simulation
+def simulate_run(run: Run, vehicle: Vehicle, source: str = "applied", x0: np.ndarray | None = None,
+                 p: np.ndarray | None = None, model: OdinModel | None = None,
+                 method: str = "cvodes") -> np.ndarray:
+    """Simulate the model with one of the run's inputs, sampled at the run's times.
+
+    Parameters
+    ----------
+    run : Run
+    vehicle : Vehicle
+    source : {"applied", "thrusts", "volts", "wrench"}
+        Input family (see :meth:`Run.schedule`): ``applied`` is the
+        post-theoretical input, ``wrench`` the pre-theoretical one.
+    x0 : array (12,), optional
+        Initial state; rest at the origin when omitted.
+    p : array, optional
+        Parameter vector (default: the vehicle's own).
+    model : OdinModel, optional
+        Reused when given (building one costs ~0.1 s).
+    method : {"cvodes", "rk4"}
+        ``rk4``: fixed-step RK4 (steps of at most :data:`RK4_MAX_STEP`) on the
+        run's sample grid in compiled code (:mod:`odin_ocp.validation.run_simulation`), some
+        100x faster than CVODES and accurate to well below sensor noise for ODIN; on
+        unevenly sampled runs the inputs are held on an even grid (switch instants
+        move by less than a step).
+
+    Returns
+    -------
+    numpy.ndarray, (n, 12)
+        States at ``run.time`` (SI, radians).
+    """
+    model = model if model is not None else OdinModel(vehicle)
+    relative = run.time - run.time[0]
+    if method == "rk4" and len(relative) > 2:
+        thrusts = run.inputs(vehicle, source)
+        x0 = np.zeros(N_STATES) if x0 is None else np.asarray(x0, float)
+        p = model.p_nominal if p is None else np.asarray(p, float)
+        spacing = np.diff(relative)
+        h = float(np.median(spacing))
+        if np.max(np.abs(spacing - h)) < 1e-6 * max(h, 1.0):
+            return simulate_samples(model, np.arange(len(relative)) * h, thrusts, x0, p, RK4_MAX_STEP)
+        # Uneven samples: hold the inputs on an even grid of at most RK4_MAX_STEP
+        # (switch instants move by less than a step), then interpolate at the samples.
+        h = min(RK4_MAX_STEP, h)
+        grid = np.arange(int(np.ceil(relative[-1] / h - 1e-9)) + 1) * h
+        held = thrusts[np.clip(np.searchsorted(relative, grid + 1e-12, side="right") - 1, 0, len(relative) - 1)]
+        states = simulate_samples(model, grid, held, x0, p, RK4_MAX_STEP)
+        return np.column_stack([np.interp(relative, grid, states[:, i]) for i in range(N_STATES)])
+    schedule = run.schedule(vehicle, source)
+    spacing = float(np.median(np.diff(relative))) if len(relative) > 1 else 0.1
+    dt = min(0.1, spacing)
+    kwargs = {"rtol": 1e-8, "atol": 1e-8} if method == "cvodes" else {"rk4_step_size": RK4_MAX_STEP}
+    trajectory = simulate(model, schedule, x0=x0, p=p, dt=dt, method=method, **kwargs)
+    return trajectory.at(relative)

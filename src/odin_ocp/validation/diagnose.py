@@ -1,7 +1,7 @@
 """Which physical effect is the model missing? Candidate fits, BIC ranking, stepwise selection.
 
-:func:`diagnose` fits every candidate effect of SPEC section 6 on its own to the
-given runs (:mod:`odin_ocp.identify`), ranks them by BIC, then selects effects
+:func:`diagnose` fits every candidate effect of docs/spec.md section 6 on its own to the
+given runs (:mod:`odin_ocp.validation.identify`), ranks them by BIC, then selects effects
 stepwise: the best significant candidate is added, every remaining candidate is
 refitted on top of it (all selected effects refitted together, so a current and a
 drag factor, which confound each other, are always fitted jointly), until nothing
@@ -18,7 +18,7 @@ three hold:
    above the chi-square quantile at level :data:`WALD_LEVEL` (0.999) for its number
    of fitted parameters;
 3. the departure matters in practice: at least one parameter is off its neutral
-   value by half its resolution (:data:`odin_ocp.identify.RESOLUTION`), so a
+   value by half its resolution (:data:`odin_ocp.validation.identify.RESOLUTION`), so a
    statistically detectable but negligible effect (a 1 mm/s current) is not
    reported as missing physics.
 """
@@ -33,14 +33,14 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 from scipy.stats import chi2
 
-from .errors import IdentifiabilityError
+from ..common.errors import IdentifiabilityError
 from .identify import FIT_PARAMETERS, RESOLUTION, Fit, Problem, check_effects, neutral
 from .runs import ANGLE_CHANNELS, POSE_CHANNELS, Run, display_unit
-from .vehicle import Vehicle, load_vehicle
+from ..model.vehicle import Vehicle, load_vehicle
 
 BIC_MARGIN = 10.0
 WALD_LEVEL = 0.999
-#: Candidate effects, in the order of SPEC section 6.
+#: Candidate effects, in the order of docs/spec.md section 6.
 CANDIDATES: tuple[str, ...] = tuple(FIT_PARAMETERS)
 
 
@@ -120,7 +120,7 @@ class Diagnosis:
         return self.steps[-1] if self.steps else self.baseline
 
     def report(self) -> dict:
-        """The diagnosis report of SPEC section 7."""
+        """The diagnosis report of docs/spec.md section 7."""
         def rounded(values: Mapping[str, float]) -> dict:
             return {k: _round(v) for k, v in values.items()}
 
@@ -298,7 +298,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     vehicle : Vehicle, optional
         The model to diagnose (the shipped ODIN by default); its own effects stay in.
     effects : sequence of str, optional
-        Candidate effects (default: all of SPEC section 6).
+        Candidate effects (default: all of docs/spec.md section 6).
     noise : mapping, optional
         Sensor noise per channel (SI, rad), overriding the defaults.
     holdout : bool
@@ -476,7 +476,7 @@ def rmse_figure(diagnosis: Diagnosis):
 def trajectory_figures(diagnosis: Diagnosis, runs: Sequence[Run]) -> dict[str, object]:
     """Per run: measured (solid markers) against the nominal (dotted) and the final model (dashed)."""
     from .compare import measured_matrix
-    from .plots import Series, states_figure
+    from ..common.plots import Series, states_figure
 
     figures = {}
     for run in runs:
@@ -524,8 +524,8 @@ def write_diagnosis(diagnosis: Diagnosis, runs: Sequence[Run], directory) -> lis
     """Write ``diagnosis.json``, ``verdict.txt`` and the figures into ``directory``."""
     from pathlib import Path
 
-    from .fileio import write_json, write_text
-    from .plots import save_figure
+    from ..common.fileio import write_json, write_text
+    from ..common.plots import save_figure
 
     directory = Path(directory)
     written = []

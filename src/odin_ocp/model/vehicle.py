@@ -17,8 +17,8 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
-from .errors import VehicleFileError
-from .fileio import plain_data
+from ..common.errors import VehicleFileError
+from ..common.fileio import plain_data
 from .parameters import DOFS, EFFECTS, INDEX, PARAMETERS, ROTATION, TRANSLATION
 
 N_THRUSTERS = 8
@@ -46,7 +46,7 @@ class Vehicle:
     name : str
         Vehicle name.
     values : dict
-        Every model parameter of SPEC section 10 by name (``mass``, ``drag.linear.surge``...).
+        Every model parameter of docs/spec.md section 10 by name (``mass``, ``drag.linear.surge``...).
     tcm_horizontal, tcm_vertical : numpy.ndarray
         The 3 x 4 thrust control matrices.
     thrust_forward, thrust_reverse : numpy.ndarray
@@ -85,7 +85,7 @@ class Vehicle:
         return -self.net_weight
 
     def parameter_vector(self, overrides: Mapping[str, float] | None = None) -> np.ndarray:
-        """The flat parameter vector (order of :data:`odin_ocp.parameters.PARAMETERS`).
+        """The flat parameter vector (order of :data:`odin_ocp.model.parameters.PARAMETERS`).
 
         Effects the vehicle does not include take their neutral values.
 
@@ -151,7 +151,7 @@ class Vehicle:
 
     def save(self, path: str | Path) -> Path:
         """Write the vehicle file atomically."""
-        from .fileio import write_text
+        from ..common.fileio import write_text
 
         return write_text(path, self.to_yaml())
 
@@ -169,7 +169,7 @@ def load_vehicle(path: str | Path | None = None) -> Vehicle:
     VehicleFileError
         One line naming the file, the field and what is wrong.
     """
-    from .fileio import read_yaml
+    from ..common.fileio import read_yaml
 
     path = Path(path) if path is not None else default_vehicle_path()
     return vehicle_from_document(read_yaml(path, VehicleFileError, "vehicle file"), path)

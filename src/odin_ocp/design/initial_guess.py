@@ -18,7 +18,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from .parameters import DOFS, ROTATION
+from ..model.parameters import DOFS, ROTATION
 
 
 @dataclass(frozen=True)
@@ -127,7 +127,7 @@ def bang_bang_1dof(mass: float, d1: float, d2: float, push: float, brake: float,
 
     Examples
     --------
-    The SPEC section 4 reference (4 m of surge with 15 N): T* = 17.957813 s.
+    The docs/spec.md section 4 reference (4 m of surge with 15 N): T* = 17.957813 s.
 
     >>> bb = bang_bang_1dof(196.55, 35.789, 36.836, 15.0, 15.0, 4.0)
     >>> round(bb.final_time, 6), round(bb.switch_time, 6)

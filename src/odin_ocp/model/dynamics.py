@@ -1,7 +1,7 @@
-"""CasADi symbolic ODIN dynamics (SPEC section 2) with every effect of SPEC section 6.
+"""CasADi symbolic ODIN dynamics (docs/spec.md section 2) with every effect of docs/spec.md section 6.
 
 The right-hand side is a function of the state (12), the commanded thrusts (8) and
-the flat parameter vector (:data:`odin_ocp.parameters.PARAMETERS`): every Table 1
+the flat parameter vector (:data:`odin_ocp.model.parameters.PARAMETERS`): every Table 1
 value and every effect parameter is symbolic, so later stages can fit and
 differentiate any of them. The nominal model is the vehicle with neutral effects.
 
@@ -61,7 +61,7 @@ def _p(p, name):
 
 
 def equations_of_motion(x, thrust, p, allocation: np.ndarray):
-    """Symbolic state derivative of SPEC section 2 with all effects.
+    """Symbolic state derivative of docs/spec.md section 2 with all effects.
 
     Parameters
     ----------

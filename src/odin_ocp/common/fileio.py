@@ -111,7 +111,7 @@ def read_yaml(path: str | os.PathLike, error: type[Exception], what: str) -> Any
     path : path-like
         The file.
     error : exception class
-        Raised with ``"<path>: ..."`` (e.g. :class:`~odin_ocp.errors.VehicleFileError`).
+        Raised with ``"<path>: ..."`` (e.g. :class:`~odin_ocp.common.errors.VehicleFileError`).
     what : str
         What the file is, for the message ("vehicle file", "schedule").
     """

@@ -1,6 +1,6 @@
 """Concatenated motions: a list of legs solved one after the other, rests between them.
 
-A problem file with ``legs`` (see :mod:`odin_ocp.problem`) gives each leg's target;
+A problem file with ``legs`` (see :mod:`odin_ocp.design.problem`) gives each leg's target;
 a leg starts, at rest, where the previous one ended. Every leg is solved on its own
 (direct solution, then switching-time schedule) and the schedules are joined with
 ``rest`` seconds of hold (the wrench that keeps the vehicle at rest) between them.
@@ -30,10 +30,10 @@ import numpy as np
 
 from .direct import final_error
 from .problem import LegsProblem, hold_wrench_nominal
-from .schedule import Arc, Schedule
-from .simulate import Trajectory, simulate
+from ..model.schedule import Arc, Schedule
+from ..model.simulate import Trajectory, simulate
 from .switching import count_switchings
-from .thrusters import wrench_to_thrusts
+from ..model.thrusters import wrench_to_thrusts
 
 
 @dataclass
@@ -72,7 +72,7 @@ class LegsResult:
 
     @property
     def report(self) -> dict:
-        """Solve report (SPEC section 8) of the whole concatenated motion."""
+        """Solve report (docs/spec.md section 8) of the whole concatenated motion."""
         rest_total = self.problem.rest * (len(self.problem.legs) - 1)
         directs = [r["direct"] for r in self.reports]
         statuses = [d["ipopt_status"] for d in directs]
@@ -109,7 +109,7 @@ def solve_legs(problem: LegsProblem, model, progress=None) -> LegsResult:
     SolverError
         A leg's direct or switching-time solve failed.
     """
-    from .commands.solve import solve_single
+    from .pipeline import solve_single
 
     reports, pieces, directs = [], [], []
     for leg in problem.legs:
@@ -140,8 +140,8 @@ def solve_legs(problem: LegsProblem, model, progress=None) -> LegsResult:
 
 def write_legs_results(stage: Path, legs: LegsResult, figures: bool = True) -> None:
     """report.json, schedule.yaml, trajectory.csv and figures of a concatenated motion."""
-    from .commands.solve import write_figures
-    from .fileio import write_json
+    from .pipeline import write_figures
+    from ..common.fileio import write_json
 
     legs.schedule.save(stage / "schedule.yaml")
     write_json(stage / "report.json", legs.report)
@@ -156,15 +156,15 @@ def write_legs_results(stage: Path, legs: LegsResult, figures: bool = True) -> N
 
 def adhoc_series(legs: LegsResult):
     """The seed's ad hoc rectangle, simulated, for the x-y figure of a rectangle problem."""
-    from .plots import Series
-    from .schedule import load_schedule
+    from ..common.plots import Series
+    from ..model.schedule import load_schedule
 
     if "rectangle" not in legs.problem.name or legs.problem.source is None:
         return []
     path = Path(legs.problem.source).parent / "rectangle_adhoc.yaml"
     if not path.exists():
         return []
-    from .dynamics import OdinModel
+    from ..model.dynamics import OdinModel
 
     adhoc = load_schedule(path)
     trajectory = simulate(OdinModel(legs.problem.vehicle), adhoc, dt=0.05)

@@ -48,7 +48,7 @@ Fields (all but ``kind`` optional):
 ``legs``
     A list of sub-problems (each a mapping of the fields above, top-level fields are
     their defaults) solved one after the other with ``rest`` seconds of hold between them;
-    see :mod:`odin_ocp.legs`.
+    see :mod:`odin_ocp.design.legs`.
 """
 
 from __future__ import annotations
@@ -62,12 +62,12 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES
-from .errors import ProblemFileError
-from .fileio import read_yaml
-from .parameters import DOFS
-from .thrusters import WRENCH_NAMES
-from .vehicle import N_THRUSTERS, Vehicle, load_vehicle
+from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES
+from ..common.errors import ProblemFileError
+from ..common.fileio import read_yaml
+from ..model.parameters import DOFS
+from ..model.thrusters import WRENCH_NAMES
+from ..model.vehicle import N_THRUSTERS, Vehicle, load_vehicle
 
 #: Position state and velocity state of each degree of freedom.
 DOF_STATES = {dof: (i, i + 6) for i, dof in enumerate(DOFS)}
@@ -89,7 +89,7 @@ class Tolerance:
 
 @dataclass(frozen=True)
 class ScheduleOptions:
-    """Options of the switching-time stage (:mod:`odin_ocp.switching`)."""
+    """Options of the switching-time stage (:mod:`odin_ocp.design.switching`)."""
 
     enabled: bool = True
     max_arcs: int = 12
@@ -436,7 +436,7 @@ _PURE_WRENCH = {dof: j for j, dof in zip((0, 1, 2, 3, 4, 5), DOFS)}
 def hold_wrench_nominal(vehicle: Vehicle) -> np.ndarray:
     """Body wrench that holds ``vehicle`` at rest at zero attitude: F3 = net buoyancy, plus
     whatever its effects need (a current's drag, a yaw moment, a buoyancy offset)."""
-    from .dynamics import station_keeping_wrench
+    from ..model.dynamics import station_keeping_wrench
 
     return np.array(station_keeping_wrench(ca.DM(vehicle.parameter_vector()))).ravel()
 

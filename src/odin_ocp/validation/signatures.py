@@ -1,4 +1,4 @@
-"""Residual signatures that point to missing physics (field notes, SPEC section 6 names).
+"""Residual signatures that point to missing physics (field notes, docs/spec.md section 6 names).
 
 Each effect leaves its own mark on the residual (measured - post-theoretical):
 
@@ -37,10 +37,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .compare import running_mean, simulate_run
-from .dynamics import OdinModel
-from .errors import OdinError
-from .parameters import DOFS, EFFECTS, effect_of, neutral_value
+from .metrics import running_mean
+from .run_simulation import simulate_run
+from ..model.dynamics import OdinModel
+from ..common.errors import OdinError
+from ..model.parameters import DOFS, EFFECTS, effect_of, neutral_value
 from .run_simulation import drifting_velocity
 from .runs import POSE_CHANNELS, display_scale, display_unit
 
@@ -70,7 +71,7 @@ NEGLIGIBLE = {"drag": 0.03, "current": 0.003, "thruster_gain": 0.02, "thruster_l
 #: Nuisance parameter of every nonlinear fit: start-heading correction, rad (and its scale).
 START_HEADING = "start.psi"
 PROBES_NUISANCE = {START_HEADING: np.radians(2.0)}
-#: SPEC section 6 order.
+#: docs/spec.md section 6 order.
 EFFECT_ORDER = tuple(EFFECTS)
 
 
@@ -81,7 +82,7 @@ class Signature:
     Attributes
     ----------
     effect : str
-        SPEC section 6 effect name.
+        docs/spec.md section 6 effect name.
     fired : bool
     evidence : str
         Plain words.
@@ -98,7 +99,7 @@ class Signature:
     explained: float = 0.0
 
     def to_dict(self, full: bool = False) -> dict:
-        """SPEC section 9 entry (``effect``, ``evidence``) plus the rough size and the
+        """docs/spec.md section 9 entry (``effect``, ``evidence``) plus the rough size and the
         share explained; ``full`` adds whether it fired (for the list of every check)."""
         out = {"effect": self.effect, "evidence": self.evidence, "params": self.params,
                "explained": self.explained}
@@ -261,7 +262,7 @@ class _NonlinearFit:
 
 
 def check_signatures(comparison, model: OdinModel | None = None) -> list[Signature]:
-    """Run every signature check on a :class:`~odin_ocp.compare.Comparison`.
+    """Run every signature check on a :class:`~odin_ocp.validation.compare.Comparison`.
 
     Stepwise, one parameter at a time: each round linearises the model about
     the effects found so far, screens every remaining parameter's template on
@@ -272,7 +273,7 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
     Returns
     -------
     list of Signature
-        One per effect of SPEC section 6, fired or not, fired ones first in the
+        One per effect of docs/spec.md section 6, fired or not, fired ones first in the
         order they were found.
     """
     model = model if model is not None else OdinModel(comparison.vehicle)
@@ -427,7 +428,7 @@ def _evidence(effect, names, values, share, comparison, templates, post) -> str:
         speed = np.hypot(vx, vy)
         heading = np.degrees(np.arctan2(vy, vx))
         applied = comparison.post_thrusts
-        from .thrusters import thrusts_to_wrench
+        from ..model.thrusters import thrusts_to_wrench
 
         wrench = thrusts_to_wrench(comparison.vehicle, applied)
         idle = np.hypot(wrench[:, 0], wrench[:, 1]) < 0.5

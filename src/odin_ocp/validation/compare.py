@@ -1,4 +1,4 @@
-"""Compare the model with a measured run, as the seed does (SPEC section 9).
+"""Compare the model with a measured run, as the seed does (docs/spec.md section 9).
 
 Three trajectories are set side by side at the run's sample times:
 
@@ -11,7 +11,7 @@ All three start from the same initial state: at rest (unless the run gives
 velocities in ``u v w p q r`` columns) at a pose estimated from the first samples
 (see :func:`estimate_initial_state`). The fit % is MATLAB ``compare``'s, over the
 free-run horizon (a simulation from the initial state, not a one-step prediction).
-Reports give positions in m and angles in deg (SPEC section 7).
+Reports give positions in m and angles in deg (docs/spec.md section 7).
 """
 
 from __future__ import annotations
@@ -20,80 +20,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
-from .run_simulation import simulate_samples
+from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
+from .metrics import channel_metrics, failing_windows, noise_levels
+from .run_simulation import simulate_run
 from .runs import POSE_CHANNELS, Run, display_scale, display_unit
-from .simulate import simulate
-from .vehicle import Vehicle
+from ..model.vehicle import Vehicle
 
 #: Seconds of the run start used to estimate the initial pose (x, y come at 2 Hz).
 INITIAL_WINDOW = {"x": 2.0, "y": 2.0, "z": 1.0, "phi": 1.0, "theta": 1.0, "psi": 1.0}
-#: Smallest noise level assumed per channel (SI, rad), so that noiseless runs stay sane.
-NOISE_FLOOR = {"x": 1e-3, "y": 1e-3, "z": 1e-3, "phi": np.radians(0.01), "theta": np.radians(0.01),
-               "psi": np.radians(0.01)}
-#: A failing window needs the residual above this much (SI, rad) as well as above 4 noise levels.
-WINDOW_FLOOR = {"x": 0.05, "y": 0.05, "z": 0.03, "phi": np.radians(0.5), "theta": np.radians(0.5),
-                "psi": np.radians(1.0)}
 #: Run columns that give the initial body velocities (m/s, deg/s).
 VELOCITY_COLUMNS = STATE_NAMES[6:]
-#: Longest RK4 step of the fast simulation (``method="rk4"``), s.
-RK4_MAX_STEP = 0.05
-
-
-# ------------------------------------------------------------------ simulation
-def simulate_run(run: Run, vehicle: Vehicle, source: str = "applied", x0: np.ndarray | None = None,
-                 p: np.ndarray | None = None, model: OdinModel | None = None,
-                 method: str = "cvodes") -> np.ndarray:
-    """Simulate the model with one of the run's inputs, sampled at the run's times.
-
-    Parameters
-    ----------
-    run : Run
-    vehicle : Vehicle
-    source : {"applied", "thrusts", "volts", "wrench"}
-        Input family (see :meth:`Run.schedule`): ``applied`` is the
-        post-theoretical input, ``wrench`` the pre-theoretical one.
-    x0 : array (12,), optional
-        Initial state; rest at the origin when omitted.
-    p : array, optional
-        Parameter vector (default: the vehicle's own).
-    model : OdinModel, optional
-        Reused when given (building one costs ~0.1 s).
-    method : {"cvodes", "rk4"}
-        ``rk4``: fixed-step RK4 (steps of at most :data:`RK4_MAX_STEP`) on the
-        run's sample grid in compiled code (:mod:`odin_ocp.run_simulation`), some
-        100x faster than CVODES and accurate to well below sensor noise for ODIN; on
-        unevenly sampled runs the inputs are held on an even grid (switch instants
-        move by less than a step).
-
-    Returns
-    -------
-    numpy.ndarray, (n, 12)
-        States at ``run.time`` (SI, radians).
-    """
-    model = model if model is not None else OdinModel(vehicle)
-    relative = run.time - run.time[0]
-    if method == "rk4" and len(relative) > 2:
-        thrusts = run.inputs(vehicle, source)
-        x0 = np.zeros(N_STATES) if x0 is None else np.asarray(x0, float)
-        p = model.p_nominal if p is None else np.asarray(p, float)
-        spacing = np.diff(relative)
-        h = float(np.median(spacing))
-        if np.max(np.abs(spacing - h)) < 1e-6 * max(h, 1.0):
-            return simulate_samples(model, np.arange(len(relative)) * h, thrusts, x0, p, RK4_MAX_STEP)
-        # Uneven samples: hold the inputs on an even grid of at most RK4_MAX_STEP
-        # (switch instants move by less than a step), then interpolate at the samples.
-        h = min(RK4_MAX_STEP, h)
-        grid = np.arange(int(np.ceil(relative[-1] / h - 1e-9)) + 1) * h
-        held = thrusts[np.clip(np.searchsorted(relative, grid + 1e-12, side="right") - 1, 0, len(relative) - 1)]
-        states = simulate_samples(model, grid, held, x0, p, RK4_MAX_STEP)
-        return np.column_stack([np.interp(relative, grid, states[:, i]) for i in range(N_STATES)])
-    schedule = run.schedule(vehicle, source)
-    spacing = float(np.median(np.diff(relative))) if len(relative) > 1 else 0.1
-    dt = min(0.1, spacing)
-    kwargs = {"rtol": 1e-8, "atol": 1e-8} if method == "cvodes" else {"rk4_step_size": RK4_MAX_STEP}
-    trajectory = simulate(model, schedule, x0=x0, p=p, dt=dt, method=method, **kwargs)
-    return trajectory.at(relative)
 
 
 def measured_matrix(run: Run) -> np.ndarray:
@@ -147,165 +83,6 @@ def estimate_initial_state(run: Run, vehicle: Vehicle, model: OdinModel | None =
     return x0
 
 
-def noise_levels(run: Run) -> dict[str, float]:
-    """White-noise level of each measured channel (SI, rad), from its own samples.
-
-    The second difference of a smooth signal is nearly zero, of white noise of
-    standard deviation s it has a deviation of s sqrt(6)/2 per sample
-    (``y_k - (y_{k-1} + y_{k+1})/2``); the median absolute deviation makes the
-    estimate robust to manoeuvres.
-    """
-    levels = {}
-    for channel in run.channels:
-        values = run.measured[channel]
-        valid = np.isfinite(values)
-        y = values[valid]
-        if len(y) < 5:
-            levels[channel] = NOISE_FLOOR[channel]
-            continue
-        second = y[1:-1] - 0.5 * (y[:-2] + y[2:])
-        mad = np.median(np.abs(second - np.median(second))) * 1.4826
-        levels[channel] = max(float(mad / np.sqrt(1.5)), NOISE_FLOOR[channel])
-    return levels
-
-
-# ------------------------------------------------------------------ metrics
-@dataclass
-class ChannelMetrics:
-    """Agreement of one channel (report units: m or deg).
-
-    ``fit_percent`` is MATLAB ``compare``'s 100 (1 - |y - yhat| / |y - mean(y)|)
-    over the free-run horizon; ``max_error`` is the largest |measured - model|
-    and ``max_error_time`` when (s from the run start); ``final_error`` is
-    measured - model at the last sample.
-    """
-
-    rmse: float
-    fit_percent: float
-    max_error: float
-    max_error_time: float
-    final_error: float
-    samples: int
-
-    def to_dict(self) -> dict:
-        return {"rmse": self.rmse, "fit_percent": self.fit_percent, "max_error": self.max_error,
-                "max_error_time": self.max_error_time, "final_error": self.final_error,
-                "samples": self.samples}
-
-
-def channel_metrics(time: np.ndarray, measured: np.ndarray, model: np.ndarray, channel: str) -> ChannelMetrics:
-    """Metrics of one channel (inputs SI/rad; output in report units)."""
-    scale = display_scale(channel)
-    valid = np.isfinite(measured) & np.isfinite(model)
-    y, yhat, t = measured[valid] * scale, model[valid] * scale, time[valid]
-    residual = y - yhat
-    spread = np.linalg.norm(y - np.mean(y))
-    # A channel that never moves (to rounding) has no fit %: reported as null.
-    fit = (100.0 * (1.0 - np.linalg.norm(residual) / spread) if spread > 1e-9 * np.sqrt(len(y))
-           else float("nan"))
-    worst = int(np.argmax(np.abs(residual)))
-    return ChannelMetrics(rmse=float(np.sqrt(np.mean(residual ** 2))), fit_percent=float(fit),
-                          max_error=float(abs(residual[worst])), max_error_time=float(t[worst]),
-                          final_error=float(residual[-1]), samples=int(valid.sum()))
-
-
-# ------------------------------------------------------------------ failing windows
-@dataclass
-class FailingWindow:
-    """A time window where one channel's post-theoretical residual is large.
-
-    Attributes
-    ----------
-    channel : str
-    start, end : float
-        s from the run start; ``reaches_end`` when it lasts to the last sample.
-    peak : float
-        Largest |measured - model| in the window (m or deg), at ``peak_time``.
-    sign : int
-        +1 when the vehicle is above the model (measured > model), -1 below.
-    growth : float
-        Mean growth rate of |residual| over the window (m/s or deg/s).
-    words : str
-        The window in plain words.
-    """
-
-    channel: str
-    start: float
-    end: float
-    peak: float
-    peak_time: float
-    sign: int
-    growth: float
-    reaches_end: bool
-    words: str
-
-    def to_dict(self) -> dict:
-        return {"channel": self.channel, "start": self.start, "end": self.end, "peak": self.peak,
-                "peak_time": self.peak_time, "growth_per_s": self.growth, "words": self.words}
-
-
-def running_mean(time: np.ndarray, values: np.ndarray, width: float) -> np.ndarray:
-    """Centred running mean over ``width`` seconds (values without NaN)."""
-    out = np.empty_like(values)
-    for i, t in enumerate(time):
-        window = np.abs(time - t) <= width / 2
-        out[i] = np.mean(values[window])
-    return out
-
-
-def failing_windows(time: np.ndarray, measured: np.ndarray, model: np.ndarray, channel: str,
-                    noise: float, min_length: float = 1.0, merge_gap: float = 2.0) -> list[FailingWindow]:
-    """Windows where the smoothed residual exceeds max(4 noise, a floor, a quarter of its peak)."""
-    valid = np.isfinite(measured) & np.isfinite(model)
-    if valid.sum() < 3:
-        return []
-    t = time[valid]
-    residual = running_mean(t, measured[valid] - model[valid], 1.0)
-    size = np.abs(residual)
-    threshold = max(4 * noise, WINDOW_FLOOR[channel])
-    if size.max() <= threshold:
-        return []
-    threshold = max(threshold, 0.25 * size.max())
-    # Runs of consecutive samples above the threshold, as [first, last] index pairs.
-    edges = np.diff(np.concatenate([[0], (size > threshold).astype(int), [0]]))
-    spans = [[int(first), int(end) - 1] for first, end in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1))]
-    merged = []
-    for span in spans:
-        if merged and t[span[0]] - t[merged[-1][1]] <= merge_gap:
-            merged[-1][1] = span[1]
-        else:
-            merged.append(span)
-    scale, unit = display_scale(channel), display_unit(channel)
-    start_model, start_measured = model[valid][0], measured[valid][0]
-    smooth_measured = running_mean(t, measured[valid], 1.0)
-    name = {"phi": "roll", "theta": "pitch", "psi": "heading"}.get(channel, channel)
-    windows = []
-    for i, j in merged:
-        if t[j] - t[i] < min_length and not (i == 0 and j == len(t) - 1):
-            continue
-        segment = slice(i, j + 1)
-        k = i + int(np.argmax(size[segment]))
-        sign = 1 if residual[k] > 0 else -1
-        growth = float((size[j] - size[i]) / max(t[j] - t[i], 1e-9)) * scale
-        reaches_end = j == len(t) - 1
-        model_travel = abs(model[valid][k] - start_model)
-        measured_travel = abs(smooth_measured[k] - start_measured)
-        if max(model_travel, measured_travel) < 2 * threshold:
-            how = (f"the vehicle drifts {'above' if sign > 0 else 'below'} the model "
-                   f"(the model has it nearly still)")
-        elif model_travel > measured_travel:
-            how = "the model runs ahead of the vehicle"
-        else:
-            how = "the vehicle runs ahead of the model"
-        when = f"from {t[i]:.1f} s on" if reaches_end else f"from {t[i]:.1f} s to {t[j]:.1f} s"
-        words = (f"{channel}: {when} {how} ({name} measured {'above' if sign > 0 else 'below'} "
-                 f"the model), by up to {size[k] * scale:.2f} {unit} at {t[k]:.1f} s")
-        if growth > 0 and (size[j] - size[i]) > threshold:
-            words += f", growing {growth:.3g} {unit}/s"
-        windows.append(FailingWindow(channel, float(t[i]), float(t[j]), float(size[k] * scale), float(t[k]),
-                                     sign, growth, reaches_end, words))
-    return windows
-
 
 # ------------------------------------------------------------------ comparison
 @dataclass
@@ -329,9 +106,9 @@ class Comparison:
         Estimated white-noise level per channel (SI, rad).
     windows : list of FailingWindow
         Where the post-theoretical model fails.
-    signatures : list of odin_ocp.signatures.Signature
+    signatures : list of odin_ocp.validation.signatures.Signature
         The residual signatures that fired.
-    checks : list of odin_ocp.signatures.Signature
+    checks : list of odin_ocp.validation.signatures.Signature
         Every signature check, fired or not.
     success : bool
     post_source : str
@@ -377,7 +154,7 @@ class Comparison:
         return {c: m.fit_percent for c, m in self.metrics[which].items()}
 
     def to_dict(self) -> dict:
-        """The comparison report (SPEC section 9 keys and more)."""
+        """The comparison report (docs/spec.md section 9 keys and more)."""
         x0 = self.initial_state.copy()
         x0[list(ANGLE_STATES)] = np.degrees(x0[list(ANGLE_STATES)])
         out = {
@@ -442,7 +219,7 @@ def _json_safe(value):
 
 
 def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = True) -> Comparison:
-    """Compare a run with the model of ``vehicle`` (SPEC section 9).
+    """Compare a run with the model of ``vehicle`` (docs/spec.md section 9).
 
     Parameters
     ----------
@@ -450,13 +227,13 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     vehicle : Vehicle, optional
         The model; the shipped ODIN when omitted.
     signatures : bool
-        Also run the residual-signature checks (:mod:`odin_ocp.signatures`).
+        Also run the residual-signature checks (:mod:`odin_ocp.validation.signatures`).
 
     Returns
     -------
     Comparison
     """
-    from .vehicle import load_vehicle
+    from ..model.vehicle import load_vehicle
 
     vehicle = vehicle if vehicle is not None else load_vehicle()
     model = OdinModel(vehicle)
@@ -543,8 +320,8 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
 
     import matplotlib.pyplot as plt
 
-    from .plots import SEED_STYLES, Series, save_figure, states_figure, thrusts_figure, xy_figure
-    from .thrusters import thrusts_to_wrench
+    from ..common.plots import SEED_STYLES, Series, save_figure, states_figure, thrusts_figure, xy_figure
+    from ..model.thrusters import thrusts_to_wrench
 
     directory = Path(directory)
     c = comparison

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .vehicle import Vehicle
+from ..model.vehicle import Vehicle
 
 #: Loop names accepted by ``--feedback``: ``depth`` means depth, roll and pitch.
 FEEDBACK_LOOPS = ("depth", "yaw")

@@ -1,9 +1,9 @@
 """Synthetic pool runs: the model plus hidden effects, seen through noisy sensors.
 
-The truth is the ODIN model of the given vehicle with extra effects (SPEC
+The truth is the ODIN model of the given vehicle with extra effects (docs/spec.md
 section 6) that the comparison does not know about. It is marched at the
 vehicle's control rate (10 Hz, zero-order hold) with a lagged RK4 step, so
-that the seed's feedback loops (:mod:`odin_ocp.feedback`) can correct the plan
+that the seed's feedback loops (:mod:`odin_ocp.validation.feedback`) can correct the plan
 tick by tick, and the recorded thrusts hold their corrections, as on ODIN.
 
 Sensors (defaults, after the seed's pool set-up): video x, y at 2 Hz with 3 cm
@@ -22,17 +22,17 @@ from typing import Iterable, Mapping
 import numpy as np
 import yaml
 
-from .dynamics import N_STATES, OdinModel, lag_end_thrust, rk4_step
-from .errors import OdinError
+from ..model.dynamics import N_STATES, OdinModel, lag_end_thrust, rk4_step
+from ..common.errors import OdinError
 from .feedback import FEEDBACK_LOOPS, FeedbackController
-from .fileio import plain_data, write_text
-from .parameters import EFFECTS, INDEX
+from ..common.fileio import plain_data, write_text
+from ..model.parameters import EFFECTS, INDEX
 from .run_simulation import drifting_velocity
 from .runs import POSE_CHANNELS, Run, display_scale, display_unit
-from .schedule import Schedule, load_schedule
-from .simulate import simulate
-from .thrusters import wrench_to_thrusts
-from .vehicle import Vehicle, load_vehicle
+from ..model.schedule import Schedule, load_schedule
+from ..model.simulate import simulate
+from ..model.thrusters import wrench_to_thrusts
+from ..model.vehicle import Vehicle, load_vehicle
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ DEFAULT_START = (0.0, 0.0, 1.5)
 
 
 def check_effects(effects: Mapping[str, Mapping[str, float]] | None) -> dict[str, dict[str, float]]:
-    """Validate ``{effect: {param: value}}`` against SPEC section 6 names."""
+    """Validate ``{effect: {param: value}}`` against docs/spec.md section 6 names."""
     checked: dict[str, dict[str, float]] = {}
     for effect, params in (effects or {}).items():
         if effect not in EFFECTS:
@@ -105,7 +105,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         The model the comparison will use; the shipped ODIN when omitted. The
         truth is this vehicle plus ``effects``.
     effects : dict, optional
-        Hidden effects ``{effect: {param: value}}`` (SPEC section 6 names).
+        Hidden effects ``{effect: {param: value}}`` (docs/spec.md section 6 names).
     noise : {"default", "none"}
         Sensor noise of :data:`DEFAULT_SENSORS`, or none (same sample rates).
     seed : int
@@ -193,7 +193,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
             command = np.clip(command, -vehicle.thrust_reverse, vehicle.thrust_forward)
         commands[k] = command
         if delivered is None:
-            delivered = command.copy()  # a run starts in equilibrium (SPEC section 6)
+            delivered = command.copy()  # a run starts in equilibrium (docs/spec.md section 6)
         if k == n_ticks:
             break
         x = np.array(step(x, command, delivered, 0.0, p_truth, dt_truth)).ravel()

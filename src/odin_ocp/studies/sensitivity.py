@@ -1,8 +1,8 @@
 """Forward sensitivities of a schedule's final state with respect to named parameters.
 
 The schedule is integrated arc by arc with CVODES (restarted at every arc boundary,
-as :func:`odin_ocp.simulate.simulate` does) inside one CasADi expression graph whose
-inputs are the values of the chosen parameters (SPEC section 10 names). Its Jacobian
+as :func:`odin_ocp.model.simulate.simulate` does) inside one CasADi expression graph whose
+inputs are the values of the chosen parameters (docs/spec.md section 10 names). Its Jacobian
 is evaluated by CasADi with CVODES forward sensitivities, one direction per
 parameter, so ``d final_state / d parameter`` comes at the accuracy of the
 integrator rather than of a finite difference.
@@ -22,13 +22,13 @@ from typing import Sequence
 import casadi as ca
 import numpy as np
 
-from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
-from .errors import OdinError
-from .parameters import INDEX, PARAMETERS, parameter_index
-from .schedule import Schedule
-from .vehicle import N_THRUSTERS
+from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
+from ..common.errors import OdinError
+from ..model.parameters import INDEX, PARAMETERS, parameter_index
+from ..model.schedule import Schedule
+from ..model.vehicle import N_THRUSTERS
 
-#: Drag coefficient names of SPEC section 10 (the default set of a study).
+#: Drag coefficient names of docs/spec.md section 10 (the default set of a study).
 DRAG_COEFFICIENTS: tuple[str, ...] = tuple(
     name for name in PARAMETERS if name.startswith(("drag.linear.", "drag.quadratic.")))
 #: Per-DOF drag scale factors (effect ``drag``).
@@ -40,7 +40,7 @@ def check_parameter_names(names: Sequence[str]) -> tuple[str, ...]:
     names = tuple(names)
     for name in names:
         if name not in INDEX:
-            raise OdinError(f"unknown parameter '{name}' (names as in SPEC section 10, "
+            raise OdinError(f"unknown parameter '{name}' (names as in docs/spec.md section 10, "
                             f"e.g. drag.linear.surge, drag.surge, current.cx)")
     if len(set(names)) != len(names):
         raise OdinError(f"parameter named twice in {', '.join(names)}")
@@ -122,7 +122,7 @@ class ScheduleSensitivity:
     model : OdinModel
     schedule : Schedule
     parameters : sequence of str
-        Names of the parameters to vary (SPEC section 10). The others keep ``p``.
+        Names of the parameters to vary (docs/spec.md section 10). The others keep ``p``.
     p : array, optional
         Base parameter vector (default: the model's).
     x0 : array (12,), optional
@@ -280,7 +280,7 @@ class LocalSensitivity:
     finite_difference : numpy.ndarray or None
         Central differences of re-solved problems (``check=True``).
     direct : object
-        The nominal :class:`~odin_ocp.direct.DirectResult`.
+        The nominal :class:`~odin_ocp.design.direct.DirectResult`.
     schedule : Schedule
         The nominal schedule studied.
     """
@@ -312,13 +312,13 @@ class LocalSensitivity:
         return np.linalg.norm(self.final_state.jacobian[0:3], axis=0)
 
     def spec_report(self) -> dict:
-        """The SPEC section 10 report: ``{"final_time", "d_final_time"}``."""
+        """The docs/spec.md section 10 report: ``{"final_time", "d_final_time"}``."""
         return {"final_time": float(self.final_time),
                 # + 0.0 turns the -0.0 of parameters that do not matter into 0.0.
                 "d_final_time": {n: float(v) + 0.0 for n, v in zip(self.parameters, self.d_final_time)}}
 
     def to_dict(self) -> dict:
-        """Full report: SPEC section 10 keys plus elasticities and final-state derivatives."""
+        """Full report: docs/spec.md section 10 keys plus elasticities and final-state derivatives."""
         out = self.spec_report()
         out["problem"] = self.problem
         out["values"] = {n: float(v) for n, v in zip(self.parameters, self.values)}
@@ -367,7 +367,7 @@ class LocalSensitivity:
 def nominal_schedule(transcription, direct_result, use_switching: bool = True):
     """The schedule whose final state is studied.
 
-    The switching-time schedule (:func:`odin_ocp.switching.switching_schedule`) when the
+    The switching-time schedule (:func:`odin_ocp.design.switching.switching_schedule`) when the
     problem enables that stage and it succeeds; otherwise the direct solution's
     piecewise-constant controls.
 
@@ -381,7 +381,7 @@ def nominal_schedule(transcription, direct_result, use_switching: bool = True):
     if use_switching and options is not None and getattr(options, "enabled", False) \
             and problem.objective == "time":
         try:
-            from .switching import switching_schedule
+            from ..design.switching import switching_schedule
 
             stage = switching_schedule(transcription, direct_result)
         except Exception:  # noqa: BLE001 - the direct schedule is always a valid fallback
@@ -398,7 +398,7 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
 
     Parameters
     ----------
-    problem : odin_ocp.problem.Problem
+    problem : odin_ocp.design.problem.Problem
     model : OdinModel, optional
     parameters : sequence of str, optional
         Names to report; default :data:`DEFAULT_LOCAL_PARAMETERS`.
@@ -414,8 +414,8 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
     SolverError
         If the nominal problem does not solve.
     """
-    from .direct import DirectTranscription
-    from .errors import SolverError
+    from ..design.direct import DirectTranscription
+    from ..common.errors import SolverError
 
     parameters = check_parameter_names(parameters or DEFAULT_LOCAL_PARAMETERS)
     if transcription is None:

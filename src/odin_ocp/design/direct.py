@@ -9,7 +9,7 @@ parametric sensitivity of the optimal time, reuses one solver object.
 Speed (default ``backend="compiled"``): every interval touches only its own node state,
 control and the final time, so the exact constraint Jacobian and Lagrangian Hessian are
 assembled from two small per-interval blocks (12 x 21 and 21 x 21 for 6 DOF), generated
-as C, compiled once and cached on disk (:mod:`odin_ocp.compiled`), and mapped over the N
+as C, compiled once and cached on disk (:mod:`odin_ocp.common.compiled`), and mapped over the N
 intervals. ``benchmarks/solve.py`` (6-DOF surge, N = 100): ~0.6 s per solve once the
 library is cached (build 0.05 s, 70 Ipopt iterations in ~0.47 s), ~3 s in the first
 process (a 2 s -O0 compile; the -O3 library is built in the background for later).
@@ -38,9 +38,9 @@ API (stable; used by the sensitivity studies)::
     fast = DirectTranscription(problem, model, ipopt_options=FAST_OPTIONS, backend="map")
 
 ``time_sensitivity`` (= ``-lam_p``) is the envelope-theorem derivative of the optimal time
-with respect to every entry of the parameter vector (names: ``odin_ocp.parameters.PARAMETERS``),
+with respect to every entry of the parameter vector (names: ``odin_ocp.model.parameters.PARAMETERS``),
 checked against finite differences in ``tests/test_direct.py``. Solver failures raise
-:class:`~odin_ocp.errors.SolverError` (``raise_on_failure=False`` returns the result with
+:class:`~odin_ocp.common.errors.SolverError` (``raise_on_failure=False`` returns the result with
 ``success`` False instead).
 """
 
@@ -54,15 +54,15 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import linprog
 
-from .dynamics import N_STATES, OdinModel, rk4_step, station_keeping_wrench
-from .errors import SolverError
+from ..model.dynamics import N_STATES, OdinModel, rk4_step, station_keeping_wrench
+from ..common.errors import SolverError
 from .initial_guess import axis_inertia, bang_bang_1dof
-from .parameters import DOFS, INDEX
+from ..model.parameters import DOFS, INDEX
 from .problem import DOF_STATES, Problem, hold_wrench_nominal
-from .schedule import Schedule
-from .simulate import Trajectory, simulate
-from .thrusters import allocation_pseudoinverse, wrench_to_thrusts
-from .vehicle import N_THRUSTERS
+from ..model.schedule import Schedule
+from ..model.simulate import Trajectory, simulate
+from ..model.thrusters import allocation_pseudoinverse, wrench_to_thrusts
+from ..model.vehicle import N_THRUSTERS
 
 #: Ways to build the NLP (see :class:`DirectTranscription`).
 BACKENDS = ("sx", "map", "compiled")
@@ -132,7 +132,7 @@ class DirectResult:
         Largest excess of |phi|, |theta| over their bounds between nodes (deg) and of the
         controls over their bounds (N).
     report : dict
-        The ``direct`` block of the solve report (SPEC section 8).
+        The ``direct`` block of the solve report (docs/spec.md section 8).
     """
 
     time: np.ndarray
@@ -190,7 +190,7 @@ class DirectResult:
 
 def hold_wrench(p) -> Any:
     """Wrench (6) holding the vehicle at rest at zero attitude, symbolic in ``p``
-    (:func:`odin_ocp.dynamics.station_keeping_wrench`: net weight, current, yaw moment)."""
+    (:func:`odin_ocp.model.dynamics.station_keeping_wrench`: net weight, current, yaw moment)."""
     return station_keeping_wrench(p)
 
 
@@ -380,11 +380,11 @@ class DirectTranscription:
         Every interval touches only its own ``z_k = (x_k, v_k, T)``: the Jacobian of its
         constraints and the Hessian of its share of the Lagrangian are small dense SX
         blocks (12 x 21 and 21 x 21 for 6 DOF). Those two block functions are generated
-        as C, compiled once (cached on disk, :mod:`odin_ocp.compiled`) and mapped over
+        as C, compiled once (cached on disk, :mod:`odin_ocp.common.compiled`) and mapped over
         the N intervals; a constant sparse matrix scatters their nonzeros into Ipopt's
         sparse Jacobian and upper-triangular Hessian.
         """
-        from . import compiled as _compiled
+        from ..common import compiled as _compiled
 
         n = self.n_intervals
         nx, nv = len(self.reduced_states), self.n_controls

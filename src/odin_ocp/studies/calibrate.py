@@ -23,9 +23,9 @@ from typing import Mapping, Sequence
 import numpy as np
 from scipy import optimize
 
-from .dynamics import ANGLE_STATES, STATE_NAMES, OdinModel
-from .errors import OdinError
-from .schedule import Arc, Schedule
+from ..model.dynamics import ANGLE_STATES, STATE_NAMES, OdinModel
+from ..common.errors import OdinError
+from ..model.schedule import Arc, Schedule
 from .sensitivity import ScheduleSensitivity, check_parameter_names
 
 #: Parameters that must stay positive (a factor or a physical coefficient).
@@ -162,7 +162,7 @@ def calibrate(model: OdinModel, schedule: Schedule, targets: Mapping[str, float]
     targets : mapping
         State name (``x``, ``psi``, ...) -> observed value at ``end_time`` (SI, radians).
     parameters : sequence of str
-        Names of the parameters to adjust (SPEC section 10).
+        Names of the parameters to adjust (docs/spec.md section 10).
     x0 : array (12,), optional
         Initial state; rest at the origin by default.
     end_time : float, optional
@@ -282,7 +282,7 @@ def run_observation(run, channels: Sequence[str], at: float | None = None) -> tu
 
     Parameters
     ----------
-    run : odin_ocp.runs.Run
+    run : odin_ocp.validation.runs.Run
     channels : sequence of str
         Measured pose channels to match (``x``, ``psi``...).
     at : float, optional

@@ -1,4 +1,4 @@
-"""Names of the model and effect parameters (SPEC sections 6 and 10).
+"""Names of the model and effect parameters (docs/spec.md sections 6 and 10).
 
 The symbolic dynamics take one flat parameter vector. Its entries are named here,
 once, so that fitting, sensitivities and reports all speak the same names.

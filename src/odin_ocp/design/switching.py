@@ -20,11 +20,11 @@
    one per 0.05 s of its initial length), with the state at each arc start a
    decision variable (multiple shooting across arcs). Arcs that shrink to zero are dropped.
 4. **Verify.** The schedule is re-simulated with CVODES; its final-state error is
-   reported (SPEC section 8, ``schedule`` block).
+   reported (docs/spec.md section 8, ``schedule`` block).
 
 If the structure read cannot reach the target (Ipopt fails), the stage retries with a
 richer structure (half the dwell, then every channel at a free level) before raising
-:class:`~odin_ocp.errors.SolverError`. If a thruster switches more than
+:class:`~odin_ocp.common.errors.SolverError`. If a thruster switches more than
 ``max_switchings`` times, or there are more than ``max_arcs`` arcs, the dwell grows.
 """
 
@@ -38,9 +38,9 @@ import casadi as ca
 import numpy as np
 
 from .direct import CONVERGED, DirectResult, DirectTranscription, bound_violation, final_error, within_tolerance
-from .errors import SolverError
-from .schedule import Schedule
-from .simulate import Trajectory, simulate
+from ..common.errors import SolverError
+from ..model.schedule import Schedule
+from ..model.simulate import Trajectory, simulate
 
 #: Class tolerance, fraction of a channel's range.
 CLASS_TOLERANCE = 0.02
@@ -130,7 +130,7 @@ class SwitchingResult:
 
     @property
     def report(self) -> dict:
-        """The ``schedule`` block of the solve report (SPEC section 8, plus extras)."""
+        """The ``schedule`` block of the solve report (docs/spec.md section 8, plus extras)."""
         return {
             "final_time": self.final_time,
             "arcs": len(self.schedule.arcs),
@@ -505,7 +505,7 @@ def _zero_scaled(direct: DirectTranscription) -> np.ndarray:
     centre, half = (c.upper + c.lower) / 2, (c.upper - c.lower) / 2
     zero = np.where(half > 0, -centre / np.where(half > 0, half, 1.0), 0.0)
     if c.type == "wrench" and direct.problem.pure:
-        from .parameters import DOFS
+        from ..model.parameters import DOFS
         return zero[[DOFS.index(direct.problem.pure)]]
     return zero
 

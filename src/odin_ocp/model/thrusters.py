@@ -1,14 +1,14 @@
 """Thrust allocation (wrench <-> eight thrusts) and the voltage-to-thrust model.
 
 Wrench order everywhere: ``(F1, F2, F3, tau1, tau2, tau3)`` in the body frame.
-Thruster numbering (SPEC section 3): 1-4 horizontal, 5-8 vertical.
+Thruster numbering (docs/spec.md section 3): 1-4 horizontal, 5-8 vertical.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .errors import ScheduleError, ThrusterTableError
+from ..common.errors import ScheduleError, ThrusterTableError
 from .vehicle import N_THRUSTERS, Vehicle
 
 WRENCH_NAMES = ("F1", "F2", "F3", "tau1", "tau2", "tau3")

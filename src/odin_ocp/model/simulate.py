@@ -1,6 +1,6 @@
 """Simulators: an accurate CVODES one and a fast fixed-step RK4 one.
 
-Both march a :class:`~odin_ocp.schedule.Schedule` arc by arc. The accurate
+Both march a :class:`~odin_ocp.model.schedule.Schedule` arc by arc. The accurate
 simulator restarts CVODES at every arc boundary (the right-hand side jumps there)
 and reports the state on a uniform time grid, plus the final instant. Thruster
 lag (``thruster_lag.tau``) is carried across arcs in closed form.
@@ -18,9 +18,9 @@ from typing import Callable
 import casadi as ca
 import numpy as np
 
-from .compiled import compile_functions
+from ..common.compiled import compile_functions
 from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel, lag_end_thrust, rk4_step
-from .errors import OdinError
+from ..common.errors import OdinError
 from .parameters import INDEX
 from .schedule import Schedule
 from .thrusters import THRUST_NAMES, WRENCH_NAMES, thrusts_to_wrench
@@ -261,7 +261,7 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
         Largest RK4 step, s.
     initial_thrust : array (8,), optional
         Thrust delivered at t = 0 (with a thruster lag); by default the first
-        command, since a run starts in equilibrium (SPEC section 6).
+        command, since a run starts in equilibrium (docs/spec.md section 6).
 
     Returns
     -------

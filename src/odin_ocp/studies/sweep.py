@@ -29,7 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .errors import OdinError
+from ..common.errors import OdinError
 from .sensitivity import check_parameter_names
 
 #: Samples per task (neighbours solved one after the other, warm-started).
@@ -152,10 +152,10 @@ def _worker_state(spec: SweepSpec):
         cache = _LOCAL.cache = {}
     state = cache.get(spec.key)
     if state is None:
-        from .direct import DirectTranscription
-        from .dynamics import OdinModel
-        from .problem import load_problem
-        from .vehicle import load_vehicle
+        from ..design.direct import DirectTranscription
+        from ..model.dynamics import OdinModel
+        from ..design.problem import load_problem
+        from ..model.vehicle import load_vehicle
 
         vehicle = load_vehicle(spec.vehicle_path) if spec.vehicle_path else None
         problem = load_problem(spec.problem_path, vehicle=vehicle)
@@ -163,7 +163,7 @@ def _worker_state(spec: SweepSpec):
         state = cache[spec.key] = {"problem": problem, "model": model,
                                    "plain": DirectTranscription(problem, model)}
     if "warm" not in state:
-        from .direct import DirectTranscription
+        from ..design.direct import DirectTranscription
 
         state["warm"] = DirectTranscription(state["problem"], state["model"], ipopt_options=WARM_IPOPT)
     return state
@@ -192,11 +192,11 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
     A failed sample gives a row with ``status = "failed"`` and its message; the chunk
     carries on from the last good solution.
     """
-    from .direct import final_error
-    from .schedule import schedule_from_dict
-    from .simulate import simulate
+    from ..design.direct import final_error
+    from ..model.schedule import schedule_from_dict
+    from ..model.simulate import simulate
 
-    from .parameters import INDEX
+    from ..model.parameters import INDEX
 
     state = _worker_state(spec)
     problem, model = state["problem"], state["model"]
@@ -410,12 +410,12 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
     """Body of :func:`run_sweep` once the executor is known (``client`` for Dask)."""
     from tqdm import tqdm
 
-    from .direct import DirectTranscription
-    from .dynamics import OdinModel
-    from .errors import SolverError
-    from .problem import load_problem
+    from ..design.direct import DirectTranscription
+    from ..model.dynamics import OdinModel
+    from ..common.errors import SolverError
+    from ..design.problem import load_problem
     from .sensitivity import nominal_schedule
-    from .vehicle import load_vehicle
+    from ..model.vehicle import load_vehicle
 
     if nominal is None:
         vehicle = load_vehicle(vehicle_path) if vehicle_path else None

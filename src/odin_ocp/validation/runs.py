@@ -1,6 +1,6 @@
 """Runs (measurements): the data structure every validation stage shares.
 
-The run-file format is SPEC section 5. Inside the code a :class:`Run` holds SI
+The run-file format is docs/spec.md section 5. Inside the code a :class:`Run` holds SI
 units and radians; files hold degrees.
 """
 
@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RunFileError
-from .fileio import write_text
-from .schedule import Schedule
-from .thrusters import THRUST_NAMES, VOLT_NAMES, WRENCH_NAMES, volts_to_thrust, wrench_to_thrusts
-from .vehicle import Vehicle
+from ..common.errors import RunFileError
+from ..common.fileio import write_text
+from ..model.schedule import Schedule
+from ..model.thrusters import THRUST_NAMES, VOLT_NAMES, WRENCH_NAMES, volts_to_thrust, wrench_to_thrusts
+from ..model.vehicle import Vehicle
 
 #: Measured pose channels a run may hold, in state order.
 POSE_CHANNELS = ("x", "y", "z", "phi", "theta", "psi")
@@ -165,7 +165,7 @@ _UNIT_PATTERN = re.compile(r"^\s*([^\[\(]+?)\s*(?:[\[\(]\s*([^\]\)]*?)\s*[\]\)])
 
 
 def read_run(path: str | Path) -> Run:
-    """Read a run file (SPEC section 5).
+    """Read a run file (docs/spec.md section 5).
 
     Metadata lines ``# key: value`` come before the header; a header cell may
     carry a unit (``psi [deg]``, ``x (cm)``). Blank cells are missing samples;
@@ -326,7 +326,7 @@ def _format(value: float) -> str:
 
 
 def write_run(run: Run, path: str | Path) -> Path:
-    """Write a run file (SPEC section 5) atomically: angles in degrees, blanks for NaN.
+    """Write a run file (docs/spec.md section 5) atomically: angles in degrees, blanks for NaN.
 
     The name goes in a ``# name:`` metadata line, followed by the run's metadata.
     """

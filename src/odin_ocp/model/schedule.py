@@ -28,8 +28,8 @@ from typing import Any, Sequence
 import numpy as np
 import yaml
 
-from .errors import ScheduleError
-from .fileio import read_yaml, write_text
+from ..common.errors import ScheduleError
+from ..common.fileio import read_yaml, write_text
 from .thrusters import (THRUST_NAMES, WRENCH_NAMES, check_thrust_limits, thrusts_to_wrench,
                         wrench_to_thrusts)
 from .vehicle import N_THRUSTERS, Vehicle
