@@ -45,8 +45,8 @@ def test_compiled_jacobian_and_hessian_equal_the_symbolic_ones():
     ours = DirectTranscription(problem, model, backend="compiled")
     ref = DirectTranscription(problem, model, backend="map")
     rng = np.random.default_rng(3)
-    x = ours.bang_bang_guess()["x"] + 0.01 * rng.standard_normal(len(ours._lbw))
-    lam_g = rng.standard_normal(ours._n_g)
+    x = ours.bang_bang_guess()["x"] + 0.01 * rng.standard_normal(len(ours.lower_bounds))
+    lam_g = rng.standard_normal(ours.n_constraints)
     p = model.p_nominal
     for name, args in [("nlp_jac_g", (x, p)), ("nlp_hess_l", (x, p, 1.0, lam_g))]:
         a = ours.solver.get_function(name)(*args)

@@ -157,11 +157,11 @@ def test_parameters_are_symbolic_so_they_can_be_differentiated(model):
 
 
 def test_station_keeping_wrench_holds_against_current_and_yaw_moment(vehicle):
-    from odin_ocp.design.problem import hold_wrench_nominal
+    from odin_ocp.model.dynamics import station_keeping_wrench
 
     disturbed = vehicle.with_effects({"current": {"cx": 0.03, "cy": -0.02}, "yaw_moment": {"n": 0.1},
                                       "buoyancy": {"delta": 1.0}})
-    hold = hold_wrench_nominal(disturbed)
+    hold = np.array(station_keeping_wrench(disturbed.parameter_vector())).ravel()
     # Linear + quadratic drag of the water passing at 3 cm/s: (D1 + D2 |c|) c.
     assert hold[0] == pytest.approx(-(35.789 + 36.836 * 0.03) * 0.03)
     assert hold[2] == pytest.approx(6.5445 + 1.0)  # more buoyant: pushed down harder

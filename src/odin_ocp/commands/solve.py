@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import OdinModel
     from ..common.fileio import staged_directory, write_json
-    from ..design.pipeline import nodes_csv, solve_single, write_figures
+    from ..design.pipeline import solve_single, write_figures
     from ..design.problem import LegsProblem, load_problem
     from ..model.vehicle import load_vehicle
 
@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
         model = OdinModel(problem.vehicle)
         report, result, switching = solve_single(problem, model, not args.no_schedule, progress)
         with staged_directory(out) as stage:
-            (stage / "nodes.csv").write_text(nodes_csv(result))
+            (stage / "nodes.csv").write_text(result.to_csv())
             if switching is not None:
                 switching.schedule.save(stage / "schedule.yaml")
             write_json(stage / "report.json", report)

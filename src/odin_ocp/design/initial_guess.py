@@ -156,4 +156,82 @@ def axis_inertia(values: dict, dof: str) -> tuple[float, float, float]:
     return mass, values[f"drag.linear.{dof}"], values[f"drag.quadratic.{dof}"]
 
 
-__all__ = ["BangBang", "bang_bang_1dof", "axis_inertia", "DOFS"]
+def axis_force_range(problem, allocation: np.ndarray, hold: np.ndarray, dof: str) -> tuple[float, float]:
+    """Largest net force (moment) along +dof and -dof with the others held (an LP over the
+    thrusters, or the wrench box).
+
+    Parameters
+    ----------
+    problem : Problem
+    allocation : numpy.ndarray (6, n_thrusters)
+        The model's allocation matrix (wrench = allocation @ thrusts).
+    hold : numpy.ndarray (6,)
+        The station-keeping wrench (:func:`odin_ocp.model.dynamics.station_keeping_wrench`).
+    dof : str
+    """
+    from scipy.optimize import linprog
+
+    j = DOFS.index(dof)
+    c = problem.controls
+    if c.type == "wrench":
+        if problem.pure or c.boxed[j]:
+            return c.upper[j] - hold[j], hold[j] - c.lower[j]
+        return 1.0, 1.0
+    others = [i for i in range(6) if i != j]
+    out = []
+    for sign in (1.0, -1.0):
+        res = linprog(-sign * allocation[j], A_eq=allocation[others], b_eq=hold[others],
+                      bounds=list(zip(c.lower, c.upper)), method="highs")
+        out.append(sign * (allocation[j] @ res.x - hold[j]) if res.success else 1.0)
+    return max(out[0], 1e-3), max(out[1], 1e-3)
+
+
+def bang_bang_motion(problem, allocation: np.ndarray, intervals: int):
+    """Node times, full node states and wrenches per interval of a bang-bang initial guess.
+
+    Every moving axis follows its exact 1-DOF bang-bang motion (:func:`bang_bang_1dof`, with
+    the net force range of :func:`axis_force_range`); the slowest axis sets the final time
+    and the others are stretched to it. The wrench is the station-keeping wrench plus each
+    axis's bang-bang force.
+
+    Returns
+    -------
+    t_nodes : numpy.ndarray (intervals + 1,)
+    states : numpy.ndarray (intervals + 1, 12)
+    wrench : numpy.ndarray (intervals, 6)
+    """
+    from ..model.dynamics import station_keeping_wrench
+    from .problem import DOF_STATES
+
+    hold = np.array(station_keeping_wrench(problem.vehicle.parameter_vector())).ravel()
+    values = problem.vehicle.values
+    start = np.where(np.isfinite(problem.initial), problem.initial, 0.0)
+    target = np.where(np.isfinite(problem.final), problem.final, start)
+    profiles = {}
+    for dof in DOFS:
+        i_pos, _ = DOF_STATES[dof]
+        d = target[i_pos] - start[i_pos]
+        if abs(d) < 1e-9 or (problem.pure and dof != problem.pure):
+            continue
+        up, down = axis_force_range(problem, allocation, hold, dof)
+        push, brake = (up, down) if d > 0 else (down, up)
+        mass, d1, d2 = axis_inertia(values, dof)
+        # A guess needs no 1e-10 s accuracy: rtol 1e-6 is ten times faster.
+        profiles[dof] = bang_bang_1dof(mass, d1, d2, push, brake, d, rtol=1e-6)
+    total = max([bb.final_time for bb in profiles.values()], default=1.0)
+    t_nodes = np.linspace(0, total, intervals + 1)
+    t_mid = (t_nodes[:-1] + t_nodes[1:]) / 2
+    states = np.tile(start, (intervals + 1, 1))
+    wrench = np.tile(hold, (intervals, 1))
+    for dof, bb in profiles.items():
+        i_pos, i_vel = DOF_STATES[dof]
+        stretch = bb.final_time / total
+        pos, vel = bb.states(t_nodes * stretch)
+        states[:, i_pos] = start[i_pos] + pos
+        states[:, i_vel] = vel * stretch
+        wrench[:, DOFS.index(dof)] += bb.force(t_mid * stretch) * stretch ** 2
+    return t_nodes, states, wrench
+
+
+__all__ = ["BangBang", "bang_bang_1dof", "axis_inertia", "axis_force_range", "bang_bang_motion",
+           "DOFS"]

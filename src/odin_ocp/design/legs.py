@@ -28,8 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .direct import final_error
-from .problem import LegsProblem, hold_wrench_nominal
+from .acceptance import final_error
+from ..model.dynamics import station_keeping_wrench
+from .problem import LegsProblem
 from ..model.schedule import Arc, Schedule
 from ..model.simulate import Trajectory, simulate
 from .switching import count_switchings
@@ -119,7 +120,7 @@ def solve_legs(problem: LegsProblem, model, progress=None) -> LegsResult:
         pieces.append(switching.schedule if switching is not None else direct.schedule())
     vehicle = problem.vehicle
     all_wrench = all(leg.controls.type == "wrench" for leg in problem.legs)
-    hold = hold_wrench_nominal(vehicle)
+    hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
     rest_arc = (Arc(problem.rest, wrench=hold) if all_wrench
                 else Arc(problem.rest, thrusts=wrench_to_thrusts(vehicle, hold)))
     arcs, leg_end = [], []

@@ -1,33 +1,17 @@
 """One problem from file to schedule: the direct solve, then the switching-time schedule.
 
 :func:`solve_single` is what ``odin-ocp solve`` runs for a problem without legs
-(:mod:`odin_ocp.design.legs` runs it once per leg); :func:`nodes_csv` and
-:func:`write_figures` write what the command leaves in its result directory.
+(:mod:`odin_ocp.design.legs` runs it once per leg); :func:`write_figures` draws the
+figures the command leaves in its result directory (the node CSV is
+:meth:`odin_ocp.design.solution.DirectResult.to_csv`).
 """
 
 from __future__ import annotations
 
-import io
 import time
 from pathlib import Path
 
 import numpy as np
-
-
-def nodes_csv(result) -> str:
-    """Node times, states (angles in degrees) and the controls of the interval each node starts."""
-    from ..model.dynamics import ANGLE_STATES, STATE_NAMES
-    from ..model.thrusters import THRUST_NAMES, WRENCH_NAMES
-
-    states = result.states.copy()
-    states[:, ANGLE_STATES] = np.degrees(states[:, ANGLE_STATES])
-    n = len(result.controls)
-    inputs = np.vstack([np.hstack([result.thrusts, result.wrench]), np.full((1, 14), np.nan)])
-    buffer = io.StringIO()
-    buffer.write(",".join(["t", *STATE_NAMES, *THRUST_NAMES, *WRENCH_NAMES]) + "\n")
-    np.savetxt(buffer, np.hstack([result.time[:, None], states, inputs[: n + 1]]), delimiter=",",
-               fmt="%.10g")
-    return buffer.getvalue().replace("nan", "")
 
 
 def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=None, trajectory=None,

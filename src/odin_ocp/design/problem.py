@@ -59,10 +59,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
-from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES
+from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, station_keeping_wrench
 from ..common.errors import ProblemFileError
 from ..common.fileio import read_yaml
 from ..model.parameters import DOFS
@@ -398,7 +397,8 @@ def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | N
         if not isinstance(box, dict) or not box:
             raise ProblemFileError(f"{path}: field '{name}.box' must map wrench components "
                                    f"({', '.join(WRENCH_NAMES)}) to [low, high]")
-        hold = hold_wrench_nominal(vehicle)
+        # The unboxed components hold the vehicle at rest (net weight, a current's drag ...).
+        hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
         lower, upper = hold.copy(), hold.copy()
         boxed = [False] * 6
         for key, entry in box.items():
@@ -431,14 +431,6 @@ def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | N
 
 #: Wrench component driving each degree of freedom.
 _PURE_WRENCH = {dof: j for j, dof in zip((0, 1, 2, 3, 4, 5), DOFS)}
-
-
-def hold_wrench_nominal(vehicle: Vehicle) -> np.ndarray:
-    """Body wrench that holds ``vehicle`` at rest at zero attitude: F3 = net buoyancy, plus
-    whatever its effects need (a current's drag, a yaw moment, a buoyancy offset)."""
-    from ..model.dynamics import station_keeping_wrench
-
-    return np.array(station_keeping_wrench(ca.DM(vehicle.parameter_vector()))).ravel()
 
 
 def _attitude(value: Any, path: Path, name: str) -> np.ndarray:

@@ -280,7 +280,7 @@ class LocalSensitivity:
     finite_difference : numpy.ndarray or None
         Central differences of re-solved problems (``check=True``).
     direct : object
-        The nominal :class:`~odin_ocp.design.direct.DirectResult`.
+        The nominal :class:`~odin_ocp.design.solution.DirectResult`.
     schedule : Schedule
         The nominal schedule studied.
     """

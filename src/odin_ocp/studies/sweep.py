@@ -192,7 +192,7 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
     A failed sample gives a row with ``status = "failed"`` and its message; the chunk
     carries on from the last good solution.
     """
-    from ..design.direct import final_error
+    from ..design.acceptance import final_error
     from ..model.schedule import schedule_from_dict
     from ..model.simulate import simulate
 
