@@ -22,7 +22,7 @@ import numpy as np
 
 from odin_ocp.validation.diagnose import diagnose
 from odin_ocp.model.dynamics import OdinModel
-from odin_ocp.validation.identify import Problem
+from odin_ocp.validation.identify import EffectFitter
 from odin_ocp.model.schedule import load_schedule
 from odin_ocp.model.simulate import simulate
 from odin_ocp.validation.synth import synthesize
@@ -42,7 +42,7 @@ def main() -> int:
     run, _ = synthesize(schedule, effects=hidden, seed=2007)
 
     start = time.perf_counter()
-    Problem([run], vehicle).fit([])  # builds or loads the compiled steps
+    EffectFitter([run], vehicle).fit([])  # builds or loads the compiled steps
     diagnose([run], vehicle)
     build = time.perf_counter() - start
 

@@ -59,7 +59,7 @@ def check_recovered(diagnosis, effects: dict) -> None:
             fitted = final.params[effect][name]
             assert within_tolerance(effect, name, fitted, true), (effect, name, fitted, true)
         # Parameters not hidden stay at neutral within the same tolerances.
-        from odin_ocp.validation.identify import neutral
+        from odin_ocp.model.parameters import neutral_value as neutral
         for name, fitted in final.params[effect].items():
             if name not in params:
                 assert within_tolerance(effect, name, fitted, neutral(f"{effect}.{name}")), (name, fitted)
@@ -152,12 +152,12 @@ def test_lag_on_a_run_without_command_steps_cannot_be_identified():
 
 
 def test_horizontal_gains_cannot_be_identified_from_a_heave_run():
-    from odin_ocp.validation.identify import Problem
+    from odin_ocp.validation.identify import EffectFitter
 
     run, _ = synthesize(HEAVE, seed=28)
     with pytest.raises(IdentifiabilityError, match="effect 'thruster_gain' cannot be identified"):
-        Problem([run], load_vehicle()).fit(["thruster_gain"],
-                                           parameters={"thruster_gain": ["g1", "g2", "g3", "g4"]})
+        EffectFitter([run], load_vehicle()).fit(["thruster_gain"],
+                                                parameters={"thruster_gain": ["g1", "g2", "g3", "g4"]})
 
 
 def test_too_short_run_cannot_identify_a_current():
@@ -278,15 +278,15 @@ def test_effect_masked_by_another_is_still_found(seed):
 @pytest.mark.parametrize("seed", [41, 42, 43])
 def test_candidates_the_score_test_screens_out_would_not_have_been_significant(seed):
     """Rao's score test skips refits in the stepwise rounds: refitting them confirms the skip."""
-    from odin_ocp.validation.diagnose import assess
-    from odin_ocp.validation.identify import Problem
+    from odin_ocp.validation.identify import EffectFitter
+    from odin_ocp.validation.significance import assess
 
     effects = {"drag": {"surge": 1.3, "sway": 1.3}, "current": {"cx": 0.015, "cy": -0.02}}
     run, _ = synthesize(RECTANGLE, effects=effects, seed=seed)
     diagnosis = diagnose([run])
     assert sorted(diagnosis.selected) == ["current", "drag"]
     assert diagnosis.screened and all(v <= 0 for s in diagnosis.screened for v in s.values())
-    problem = Problem([run], load_vehicle())
+    problem = EffectFitter([run], load_vehicle())
     for round_index, screened in enumerate(diagnosis.screened):
         reference = diagnosis.steps[round_index]
         selected = diagnosis.selected[:round_index + 1]

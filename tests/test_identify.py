@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from odin_ocp.common.errors import IdentifiabilityError
-from odin_ocp.validation.identify import Problem, bic, fitted_vehicle
+from odin_ocp.validation.identify import EffectFitter, bic, fitted_vehicle
+from odin_ocp.validation.residuals import RunResiduals
 from odin_ocp.validation.synth import synthesize
 from odin_ocp.model.vehicle import load_vehicle
 
@@ -18,7 +19,7 @@ def test_prediction_matches_the_synthetic_truth():
                "thruster_gain": {"g2": 0.9}, "buoyancy": {"delta": 1.0}}
     run, truth = synthesize(RECTANGLE, effects=effects, noise="none", seed=1)
     vehicle = load_vehicle().with_effects(effects)
-    problem = Problem([run], vehicle)
+    problem = RunResiduals([run], vehicle)
     theta = np.array([0.0, 0.0, 1.5, 0.0])  # the true start: x, y, z, psi
     assert [name for _, name in problem.nuisance_names()] == ["initial.x", "initial.y", "initial.z", "initial.psi"]
     _, _, poses = problem.evaluate([], theta, jacobian=False)
@@ -32,7 +33,7 @@ def test_prediction_matches_the_synthetic_truth():
                          ids=["drag-current-lag", "gain-yaw-buoyancy"])
 def test_jacobian_matches_finite_differences(names):
     run, _ = synthesize(RECTANGLE, effects={"current": {"cy": 0.02}}, seed=2)
-    problem = Problem([run], load_vehicle())
+    problem = RunResiduals([run], load_vehicle())
     theta = problem.start(names)
     theta[:len(names)] += [0.05, 0.01, 0.2][:len(names)] if names[0] == "drag.surge" else [0.03, 0.02, 0.5]
     res, jac, _ = problem.evaluate(names, theta)
@@ -40,7 +41,7 @@ def test_jacobian_matches_finite_differences(names):
         step = 1e-6 * max(1.0, abs(theta[j]))
         shifted = theta.copy()
         shifted[j] += step
-        problem._plain.clear()
+        problem.forget_plain()
         up, _, _ = problem.evaluate(names, shifted, jacobian=False)
         shifted[j] -= 2 * step
         down, _, _ = problem.evaluate(names, shifted, jacobian=False)
@@ -54,7 +55,7 @@ def test_standard_errors_match_the_scatter_of_the_estimates():
     estimates, errors = [], []
     for seed in range(6):
         run, _ = synthesize("problems/surge_15N.yaml", effects={"current": {"cx": 0.02, "cy": 0.01}}, seed=100 + seed)
-        problem = Problem([run], load_vehicle())
+        problem = EffectFitter([run], load_vehicle())
         fit = problem.fit(["current"])
         estimates.append(fit.params["current"]["cx"])
         errors.append(fit.stderr["current"]["cx"])
@@ -65,7 +66,7 @@ def test_standard_errors_match_the_scatter_of_the_estimates():
 
 def test_fit_reports_bic_and_rmse_consistently():
     run, _ = synthesize(RECTANGLE, effects={"yaw_moment": {"n": 0.05}}, seed=3)
-    problem = Problem([run], load_vehicle())
+    problem = EffectFitter([run], load_vehicle())
     nominal = problem.fit([])
     fit = problem.fit(["yaw_moment"], warm=nominal)
     assert fit.k == nominal.k + 1
@@ -77,7 +78,7 @@ def test_fit_reports_bic_and_rmse_consistently():
 
 def test_only_excited_drag_axes_are_fitted():
     run, _ = synthesize(RECTANGLE, effects={"drag": {"surge": 1.3}}, seed=4)
-    fit = Problem([run], load_vehicle()).fit(["drag"])
+    fit = EffectFitter([run], load_vehicle()).fit(["drag"])
     assert set(fit.params["drag"]) == {"surge", "sway"}  # a planar run without yaw
     assert set(fit.dropped["drag"]) == {"heave", "roll", "pitch", "yaw"}
     assert fit.params["drag"]["surge"] == pytest.approx(1.3, rel=0.05)
@@ -87,12 +88,12 @@ def test_run_without_x_y_cannot_identify_a_current():
     run, _ = synthesize(RECTANGLE, effects={"current": {"cx": 0.03}}, seed=5)
     del run.measured["x"], run.measured["y"]
     with pytest.raises(IdentifiabilityError, match="effect 'current' cannot be identified"):
-        Problem([run], load_vehicle()).fit(["current"])
+        EffectFitter([run], load_vehicle()).fit(["current"])
 
 
 def test_fitted_vehicle_records_values_and_stderr(tmp_path):
     run, _ = synthesize(RECTANGLE, effects={"current": {"cx": 0.02}}, seed=6)
-    fit = Problem([run], load_vehicle()).fit(["current"])
+    fit = EffectFitter([run], load_vehicle()).fit(["current"])
     vehicle = fitted_vehicle(load_vehicle(), fit)
     path = vehicle.save(tmp_path / "fitted.yaml")
     again = load_vehicle(path)
@@ -110,12 +111,13 @@ def test_fit_is_the_least_squares_optimum_scipy_finds(effects, hidden):
     from scipy.optimize import least_squares
 
     run, _ = synthesize(RECTANGLE, effects=hidden, seed=31)
-    problem = Problem([run], load_vehicle())
-    fit = problem.fit(effects)
+    fitter = EffectFitter([run], load_vehicle())
+    fit = fitter.fit(effects)
     names = [n for n in fit.fitted_names if ":" not in n]
-    start = problem.start(names)
-    reference = least_squares(lambda th: problem.evaluate(names, th, jacobian=False)[0], start,
-                              jac=lambda th: problem.evaluate(names, th)[1], method="trf",
+    residuals = fitter.residuals
+    start = residuals.start(names)
+    reference = least_squares(lambda th: residuals.evaluate(names, th, jacobian=False)[0], start,
+                              jac=lambda th: residuals.evaluate(names, th)[1], method="trf",
                               xtol=1e-12, ftol=1e-12, gtol=1e-12)
     theta = np.array([fit.values()[n] for n in names])
     stderr = np.array([fit.stderr[n.split(".")[0]][n.split(".")[1]] for n in names])

@@ -172,7 +172,8 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
         minimum-time solver (:func:`design_schedule`).
     """
     from .validation.compare import comparison_figures, compare_run
-    from .validation.diagnose import diagnose, write_diagnosis
+    from .validation.diagnose import diagnose
+    from .validation.diagnosis_figures import write_diagnosis
     from .common.fileio import staged_directory, write_json, write_text
     from .validation.identify import fitted_vehicle
     from .common.plots import save_figure

@@ -27,11 +27,12 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.compare import comparison_figures, compare_run, metrics_csv, residuals_csv
     from ..common.fileio import staged_directory, write_json
     from ..validation.runs import read_run
+    from ..model.dynamics import OdinModel
     from ..model.vehicle import load_vehicle
 
     vehicle = load_vehicle(args.vehicle)
     run_data = read_run(args.run)
-    comparison = compare_run(run_data, vehicle, signatures=not args.no_signatures)
+    comparison = compare_run(run_data, vehicle, signatures=not args.no_signatures, model=OdinModel(vehicle))
     out = Path(args.out) if args.out else Path("results") / f"compare_{run_data.name}"
     with staged_directory(out) as stage:
         write_json(stage / "compare.json", comparison.to_dict())

@@ -41,9 +41,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..validation.diagnose import CANDIDATES, diagnose, write_diagnosis
+    from ..validation.diagnose import CANDIDATES, diagnose
+    from ..validation.diagnosis_figures import write_diagnosis
     from ..common.fileio import staged_directory, write_json, write_text
     from ..validation.runs import read_run
+    from ..model.dynamics import OdinModel
     from ..model.vehicle import load_vehicle
 
     vehicle = load_vehicle(args.vehicle)
@@ -56,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
             bar.set_postfix_str(label)
             bar.update(1)
 
-        diagnosis = diagnose(runs, vehicle, effects, progress=progress, exhaustive=not args.significant_only)
+        diagnosis = diagnose(runs, vehicle, effects, progress=progress, exhaustive=not args.significant_only,
+                             model=OdinModel(vehicle))
     out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name
     with staged_directory(out) as stage:
         if args.no_figures:

@@ -26,18 +26,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..validation.diagnose import describe_effect
-    from ..validation.identify import Problem, check_effects, fitted_vehicle
+    from ..validation.fit_parameters import effect_names
+    from ..validation.identify import EffectFitter, fitted_vehicle
+    from ..validation.verdict import describe_effect
     from ..validation.runs import read_run
     from ..model.vehicle import load_vehicle
 
     effects = []
     for item in args.effect:
         effects += [e.strip() for e in item.split(",") if e.strip()]
-    effects = check_effects(effects)
+    effects = effect_names(effects)
     vehicle = load_vehicle(args.vehicle)
     runs = [read_run(path) for path in args.runs]
-    problem = Problem(runs, vehicle)
+    problem = EffectFitter(runs, vehicle)
     print(f"fitting {', '.join(effects)} to {len(runs)} run(s)...", file=sys.stderr)
     nominal = problem.fit([])
     fit = problem.fit(effects, warm=nominal)

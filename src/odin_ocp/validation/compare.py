@@ -218,7 +218,8 @@ def _json_safe(value):
     return value
 
 
-def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = True) -> Comparison:
+def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = True,
+                model: OdinModel | None = None) -> Comparison:
     """Compare a run with the model of ``vehicle`` (docs/spec.md section 9).
 
     Parameters
@@ -228,6 +229,9 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
         The model; the shipped ODIN when omitted.
     signatures : bool
         Also run the residual-signature checks (:mod:`odin_ocp.validation.signatures`).
+    model : OdinModel, optional
+        The vehicle's model, built once by the caller and handed down to every
+        simulation of the comparison (built here when omitted).
 
     Returns
     -------
@@ -236,7 +240,7 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     from ..model.vehicle import load_vehicle
 
     vehicle = vehicle if vehicle is not None else load_vehicle()
-    model = OdinModel(vehicle)
+    model = model if model is not None else OdinModel(vehicle)
     # Without applied thrusts or volts the plan is all there is: post = pre.
     post_source = "applied" if (run.thrusts is not None or run.volts is not None) else "wrench"
     x0 = estimate_initial_state(run, vehicle, model, source=post_source)

@@ -15,7 +15,6 @@ wrench and metadata; the hidden truth is returned separately (and written by
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Mapping
 
@@ -29,29 +28,11 @@ from ..common.fileio import plain_data, write_text
 from ..model.parameters import EFFECTS, INDEX
 from .run_simulation import drifting_velocity
 from .runs import POSE_CHANNELS, Run, display_scale, display_unit
+from .sensors import DEFAULT_SENSORS
 from ..model.schedule import Schedule, load_schedule
 from ..model.simulate import simulate
 from ..model.thrusters import wrench_to_thrusts
 from ..model.vehicle import Vehicle, load_vehicle
-
-
-@dataclass(frozen=True)
-class Sensor:
-    """One measured channel: sample period (s) and white-noise standard deviation (SI, rad)."""
-
-    period: float
-    sigma: float
-
-
-#: The seed's pool sensors.
-DEFAULT_SENSORS: dict[str, Sensor] = {
-    "x": Sensor(0.5, 0.03),
-    "y": Sensor(0.5, 0.03),
-    "z": Sensor(0.1, 0.01),
-    "phi": Sensor(0.1, np.radians(0.2)),
-    "theta": Sensor(0.1, np.radians(0.2)),
-    "psi": Sensor(0.1, np.radians(0.2)),
-}
 
 #: Where a synthetic run starts (the seed stabilises ODIN at 1.5 m before each run).
 DEFAULT_START = (0.0, 0.0, 1.5)
