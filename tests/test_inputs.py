@@ -62,7 +62,7 @@ def _write_vehicle(tmp_path, edit):
 BAD_VEHICLES = [
     ("missing_mass", lambda d: d.pop("mass"), r"bad_vehicle.yaml: field 'mass' is missing"),
     ("text_drag", lambda d: d["drag"]["linear"].update(surge="a lot"),
-     r"field 'drag.linear.surge' must be a number, got 'a lot'"),
+     r"field 'drag.linear.surge' must be a finite number, got 'a lot'"),
     ("negative_inertia", lambda d: d["inertia"].update(yaw=-1),
      r"field 'inertia.yaw' must be positive"),
     ("short_limits", lambda d: d["thrusters"]["limits"].update(forward=[12] * 7),
@@ -139,7 +139,7 @@ def test_bad_schedule_file(tmp_path, text, message):
 def test_schedule_csv_with_text_cell(tmp_path):
     path = tmp_path / "bad.csv"
     path.write_text("arc,start,duration,F1,F2,F3,tau1,tau2,tau3\n1,0,5,ten,0,0,0,0,0\n")
-    with pytest.raises(ScheduleError, match=r"bad.csv: line 2, column 'F1': not a number"):
+    with pytest.raises(ScheduleError, match=r"bad.csv: line 2, column 'F1': not a finite number \('ten'\)"):
         load_schedule(path)
 
 

@@ -52,7 +52,7 @@ def test_bad_vehicle_file_is_one_line_and_nonzero(tmp_path):
                              str(PROBLEMS / "surge_15N.yaml"), "--vehicle", str(vehicle),
                              "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert result.returncode == 1
-    assert result.stderr.strip() == (f"odin-ocp simulate: error: {vehicle}: field 'mass' must be a number, "
+    assert result.stderr.strip() == (f"odin-ocp simulate: error: {vehicle}: field 'mass' must be a finite number, "
                                      "got 'heavy'")
     assert result.stdout == ""
 

@@ -282,10 +282,7 @@ def summary_text(result: DemoResult) -> str:
 
 def summary_figure(result: DemoResult, plan, before, after, run, target):
     """One figure: surge position over time (plan, pool run, truth before/after), and the misses."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .common.plots import plt
 
     fig, (ax, bar) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"width_ratios": [2.3, 1]})
     ax.plot(plan.time, plan.states[:, 0], ":", color="grey", label="plan (nominal model)")

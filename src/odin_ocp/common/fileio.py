@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import shutil
 import tempfile
@@ -52,30 +53,33 @@ def write_text(path: str | os.PathLike, text: str) -> Path:
 
 
 def write_json(path: str | os.PathLike, data: Any) -> Path:
-    """Write ``data`` as indented JSON to ``path`` atomically."""
-    return write_text(path, json.dumps(data, indent=2, default=_json_default) + "\n")
+    """Write ``data`` as indented JSON to ``path`` atomically (NaN and infinities as null)."""
+    return write_text(path, json.dumps(plain_data(data, json_safe=True), indent=2) + "\n")
 
 
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"cannot write {type(value).__name__} as JSON")
+def plain_data(value: Any, json_safe: bool = False) -> Any:
+    """``value`` with numpy scalars and arrays, tuples and paths turned into plain Python.
 
-
-def plain_data(value: Any) -> Any:
-    """``value`` with numpy scalars and arrays turned into plain Python (for YAML/JSON)."""
+    Parameters
+    ----------
+    value : object
+        Nested mappings, sequences, numpy values, paths.
+    json_safe : bool
+        Also turn NaN and infinities into None (JSON has no NaN): e.g. the fit % of a
+        channel that never moves and is matched exactly.
+    """
     if isinstance(value, Mapping):
-        return {str(k): plain_data(v) for k, v in value.items()}
+        return {str(k): plain_data(v, json_safe) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [plain_data(v) for v in value]
+        return [plain_data(v, json_safe) for v in value]
     if isinstance(value, np.ndarray):
-        return plain_data(value.tolist())
+        return plain_data(value.tolist(), json_safe)
     if isinstance(value, np.generic):
-        return value.item()
+        value = value.item()
+    if isinstance(value, os.PathLike):
+        return str(value)
+    if json_safe and isinstance(value, float) and not math.isfinite(value):
+        return None
     return value
 
 
@@ -103,6 +107,33 @@ def staged_directory(path: str | os.PathLike) -> Iterator[Path]:
             shutil.rmtree(staging, ignore_errors=True)
 
 
+def read_text(path: str | os.PathLike, error: type[Exception], what: str) -> str:
+    """The text of a UTF-8 file (a byte-order mark, as Excel writes, is dropped).
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    error : exception class
+        Raised with one line ``"<path>: ..."`` when the file cannot be read or is not text.
+    what : str
+        What the file is, for the message ("vehicle file", "run").
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise error(f"{path}: not a text file (byte {exc.start + 1} is not UTF-8); "
+                    f"expected a {what}") from None
+    if "\x00" in text:
+        raise error(f"{path}: not a text file (it holds NUL bytes); expected a {what}")
+    return text
+
+
 def read_yaml(path: str | os.PathLike, error: type[Exception], what: str) -> Any:
     """Parse a YAML file, turning a read or syntax failure into one line of ``error``.
 
@@ -117,14 +148,12 @@ def read_yaml(path: str | os.PathLike, error: type[Exception], what: str) -> Any
     """
     import yaml
 
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise error(f"{path}: cannot read {what} ({exc.strerror})") from None
+    text = read_text(path, error, what)
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
         raise error(f"{path}: not valid YAML{where}") from None
+    except RecursionError:
+        raise error(f"{path}: not valid YAML (nested too deeply)") from None

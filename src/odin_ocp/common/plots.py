@@ -1,5 +1,8 @@
 """Figures in the style of the seed paper (experimental solid, pre-theoretical
 dotted, post-theoretical dashed), written atomically as PNG.
+
+This is the one module that configures matplotlib: every stage's figures take
+``plt`` from here (``from ..common.plots import plt``).
 """
 
 from __future__ import annotations
@@ -8,9 +11,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
+import sys
+
 import matplotlib
 
-matplotlib.use("Agg")
+# Figures are written to files, never shown: the non-interactive backend, unless the
+# caller (a notebook) has already chosen one by importing pyplot.
+if "matplotlib.pyplot" not in sys.modules:
+    matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 

@@ -63,6 +63,7 @@ import casadi as ca
 import numpy as np
 
 from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES
+from ..common.checks import as_number, finite_number, reject_unknown
 from ..common.errors import ProblemFileError
 from ..common.fileio import read_yaml
 from ..model.parameters import DOFS
@@ -300,9 +301,7 @@ def _single(doc: dict, path: Path, vehicle: Vehicle, name: str, description: str
 
 # ---------------------------------------------------------------- fields
 def _unknown(doc: dict, allowed: set, path: Path, prefix: str) -> None:
-    unknown = set(doc) - allowed
-    if unknown:
-        raise ProblemFileError(f"{path}: unknown field '{prefix}{sorted(map(str, unknown))[0]}'")
+    reject_unknown(doc, sorted(allowed), ProblemFileError, path, prefix)
 
 
 def _vehicle(value: Any, path: Path) -> Vehicle:
@@ -319,18 +318,12 @@ def _vehicle(value: Any, path: Path) -> Vehicle:
 
 
 def _number(value: Any, path: Path, name: str, positive: bool = False, nonnegative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ProblemFileError(f"{path}: field '{name}' must be a finite number, got {value!r}")
-    if positive and value <= 0:
-        raise ProblemFileError(f"{path}: field '{name}' must be positive, got {value!r}")
-    if nonnegative and value < 0:
-        raise ProblemFileError(f"{path}: field '{name}' must not be negative, got {value!r}")
-    return float(value)
+    return finite_number(value, ProblemFileError, f"{path}: field '{name}'", positive, nonnegative)
 
 
 def _angle(value: Any, path: Path, name: str) -> float:
     """An angle written in degrees, or as a string ``"<number> rad"`` / ``"<number> deg"``."""
-    if isinstance(value, str):
+    if isinstance(value, str) and as_number(value) is None:
         match = re.fullmatch(r"\s*([-+0-9.eE]+)\s*(rad|deg)\s*", value)
         if not match:
             raise ProblemFileError(f"{path}: field '{name}' must be degrees or '<number> rad', got {value!r}")
@@ -405,7 +398,7 @@ def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | N
             if key not in WRENCH_NAMES:
                 raise ProblemFileError(f"{path}: field '{name}.box.{key}' is not one of {', '.join(WRENCH_NAMES)}")
             j = WRENCH_NAMES.index(key)
-            if isinstance(entry, (int, float)) and not isinstance(entry, bool):
+            if as_number(entry) is not None:
                 bound = _number(entry, path, f"{name}.box.{key}", positive=True)
                 low, high = -bound, bound
             elif isinstance(entry, list) and len(entry) == 2:

@@ -28,11 +28,17 @@ from typing import Any, Sequence
 import numpy as np
 import yaml
 
+from ..common.checks import as_number, finite_number, reject_unknown
 from ..common.errors import ScheduleError
-from ..common.fileio import read_yaml, write_text
+from ..common.fileio import read_text, read_yaml, write_text
 from .thrusters import (THRUST_NAMES, WRENCH_NAMES, check_thrust_limits, thrusts_to_wrench,
                         wrench_to_thrusts)
 from .vehicle import N_THRUSTERS, Vehicle
+
+
+#: Top-level fields of a schedule file: its name and description, the arcs, and the
+#: provenance the solver records (kept as :attr:`Schedule.metadata`). Others are refused.
+SCHEDULE_FIELDS = ("kind", "name", "description", "arcs", "problem", "source", "direct_final_time", "rest")
 
 
 @dataclass(frozen=True)
@@ -197,11 +203,7 @@ def load_schedule(path: str | Path) -> Schedule:
     """
     path = Path(path)
     if path.suffix.lower() == ".csv":
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ScheduleError(f"{path}: cannot read schedule ({exc.strerror})") from None
-        return _schedule_from_csv(text, path)
+        return _schedule_from_csv(read_text(path, ScheduleError, "schedule"), path)
     return schedule_from_dict(read_yaml(path, ScheduleError, "schedule"), path)
 
 
@@ -209,6 +211,9 @@ def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedu
     """Validate a parsed schedule document (see :func:`load_schedule`)."""
     if not isinstance(document, dict) or "arcs" not in document:
         raise ScheduleError(f"{path}: a schedule file needs an 'arcs' list")
+    reject_unknown(document, SCHEDULE_FIELDS, ScheduleError, path)
+    if document.get("kind", "schedule") != "schedule":
+        raise ScheduleError(f"{path}: field 'kind' must be 'schedule', got {document['kind']!r}")
     arcs_doc = document["arcs"]
     if not isinstance(arcs_doc, list) or not arcs_doc:
         raise ScheduleError(f"{path}: field 'arcs' must be a non-empty list")
@@ -217,9 +222,7 @@ def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedu
         where = f"{path}: arc {i}"
         if not isinstance(entry, dict):
             raise ScheduleError(f"{where}: must be a mapping with 'duration' and 'wrench' or 'thrusts'")
-        unknown = set(entry) - {"duration", "wrench", "thrusts", "label"}
-        if unknown:
-            raise ScheduleError(f"{where}: unknown field '{sorted(unknown)[0]}'")
+        reject_unknown(entry, ("duration", "wrench", "thrusts", "label"), ScheduleError, path, f"arcs[{i}].")
         duration = _number(entry.get("duration"), f"{where}: field 'duration'")
         if duration < 0:
             raise ScheduleError(f"{where}: field 'duration' must not be negative, got {duration:g}")
@@ -235,15 +238,13 @@ def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedu
             arcs.append(Arc(duration, thrusts=np.array(
                 [_number(v, f"{where}: field 'thrusts[{k + 1}]'") for k, v in enumerate(thrusts)])))
     name = str(document.get("name", Path(str(path)).stem))
-    metadata = {k: v for k, v in document.items() if k not in ("name", "description", "arcs")}
+    metadata = {k: v for k, v in document.items() if k not in ("kind", "name", "description", "arcs")}
     return Schedule(tuple(arcs), name=name, description=str(document.get("description", "")),
                     metadata=metadata)
 
 
 def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ScheduleError(f"{where} must be a finite number, got {value!r}")
-    return float(value)
+    return finite_number(value, ScheduleError, where)
 
 
 def _wrench(value: Any, where: str) -> np.ndarray:
@@ -292,10 +293,11 @@ def _schedule_from_csv(text: str, path: Path) -> Schedule:
             cell = cells.get(col, "").strip()
             if cell == "" and kind == "wrench" and col != "duration":
                 return 0.0
-            try:
-                return float(cell)
-            except ValueError:
-                raise ScheduleError(f"{path}: line {row_number}, column '{col}': not a number ({cell!r})") from None
+            number = as_number(cell)
+            if number is None or not math.isfinite(number):
+                raise ScheduleError(f"{path}: line {row_number}, column '{col}': "
+                                    f"not a finite number ({cell!r})")
+            return number
 
         duration = value("duration")
         if duration < 0:

@@ -8,7 +8,6 @@ Loading validates every field; an error names the file, the field and the fault.
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -17,11 +16,17 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
+from ..common.checks import finite_number, reject_unknown
 from ..common.errors import VehicleFileError
 from ..common.fileio import plain_data
 from .parameters import DOFS, EFFECTS, INDEX, PARAMETERS, ROTATION, TRANSLATION
 
 N_THRUSTERS = 8
+
+#: Top-level fields of a vehicle file; any other key is refused (a misspelt field would
+#: otherwise be silently ignored and the default model used).
+VEHICLE_FIELDS = ("name", "description", "source", "mass", "buoyancy_force", "cb_offset", "added_mass",
+                  "inertia", "added_inertia", "drag", "thrusters", "effects", "fitted")
 
 
 def default_vehicle_path() -> Path:
@@ -179,6 +184,7 @@ def vehicle_from_document(document: Any, path: Path) -> Vehicle:
     """Validate a parsed vehicle document (see :func:`load_vehicle`)."""
     if not isinstance(document, dict):
         raise VehicleFileError(f"{path}: a vehicle file must be a mapping of fields")
+    _reject_unknown_fields(document, path)
 
     def number(keys: tuple[str, ...], positive: bool = False, nonnegative: bool = False) -> float:
         node: Any = document
@@ -257,18 +263,23 @@ def vehicle_from_document(document: Any, path: Path) -> Vehicle:
     )
 
 
+def _reject_unknown_fields(document: dict, path: Path) -> None:
+    """Refuse unknown keys at the top level and in the rigid-body sections."""
+    reject_unknown(document, VEHICLE_FIELDS, VehicleFileError, path)
+    sections = {"cb_offset": ("z",), "added_mass": TRANSLATION, "inertia": ROTATION,
+                "added_inertia": ROTATION, "drag": ("linear", "quadratic")}
+    for section, allowed in sections.items():
+        if isinstance(document.get(section), dict):
+            reject_unknown(document[section], allowed, VehicleFileError, path, f"{section}.")
+    drag = document.get("drag")
+    for kind in ("linear", "quadratic"):
+        if isinstance(drag, dict) and isinstance(drag.get(kind), dict):
+            reject_unknown(drag[kind], DOFS, VehicleFileError, path, f"drag.{kind}.")
+
+
 def _check_number(value: Any, field_name: str, path: Path, positive: bool = False,
                   nonnegative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise VehicleFileError(f"{path}: field '{field_name}' must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise VehicleFileError(f"{path}: field '{field_name}' must be finite, got {value!r}")
-    if positive and value <= 0:
-        raise VehicleFileError(f"{path}: field '{field_name}' must be positive, got {value:g}")
-    if nonnegative and value < 0:
-        raise VehicleFileError(f"{path}: field '{field_name}' must not be negative, got {value:g}")
-    return value
+    return finite_number(value, VehicleFileError, f"{path}: field '{field_name}'", positive, nonnegative)
 
 
 def _vector(node: dict, key: str, path: Path, where: str, length: int | None = N_THRUSTERS,

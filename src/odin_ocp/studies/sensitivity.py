@@ -448,10 +448,7 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
 
 def tornado_figure(study: LocalSensitivity, relative_change: float = 0.1, top: int = 12):
     """Tornado chart: linearised change of T* (and of the final position) for +-10 % of each parameter."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..common.plots import plt
 
     shift_t = np.abs(relative_change * study.values * study.d_final_time)
     shift_x = np.abs(relative_change * study.values * study.d_position_miss())

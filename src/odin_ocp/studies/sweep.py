@@ -500,10 +500,7 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
 
 def sweep_figure(result: SweepResult, grid: int | None = None):
     """Curves (one parameter) or maps (two parameters) of T* and of the nominal schedule's miss."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..common.plots import plt
 
     t = result.final_time
     miss = result.miss_position

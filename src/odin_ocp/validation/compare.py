@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..common.fileio import plain_data
 from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
 from .metrics import channel_metrics, failing_windows, noise_levels
 from .run_simulation import simulate_run
@@ -182,7 +183,7 @@ class Comparison:
         out["signatures"] = [s.to_dict() for s in self.signatures]
         out["signature_checks"] = [s.to_dict(full=True) for s in self.checks]
         out["success"] = self.success
-        return _json_safe(out)
+        return plain_data(out, json_safe=True)
 
     def summary(self) -> str:
         """Plain-text summary for the terminal."""
@@ -204,18 +205,6 @@ class Comparison:
         lines.append("residual signatures:")
         lines += [f"  {s.effect}: {s.evidence}" for s in self.signatures] or ["  none fired"]
         return "\n".join(lines)
-
-
-def _json_safe(value):
-    """NaN and infinities become None (JSON has no NaN): e.g. the fit % of a channel
-    that never moves and is matched exactly."""
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, (float, np.floating)):
-        return float(value) if np.isfinite(value) else None
-    return value
 
 
 def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = True) -> Comparison:
@@ -318,9 +307,7 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
     """
     from pathlib import Path
 
-    import matplotlib.pyplot as plt
-
-    from ..common.plots import SEED_STYLES, Series, save_figure, states_figure, thrusts_figure, xy_figure
+    from ..common.plots import SEED_STYLES, plt, Series, save_figure, states_figure, thrusts_figure, xy_figure
     from ..model.thrusters import thrusts_to_wrench
 
     directory = Path(directory)

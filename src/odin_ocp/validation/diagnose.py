@@ -445,10 +445,7 @@ def channel_names(rmse: Mapping[str, float]) -> list[str]:
 # ---------------------------------------------------------------- figures
 def rmse_figure(diagnosis: Diagnosis):
     """RMSE per channel after each added effect (position in m, attitude in deg)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..common.plots import plt
 
     stages = [("nominal", diagnosis.baseline)]
     for effect, step in zip(diagnosis.selected, diagnosis.steps):
@@ -497,10 +494,7 @@ def trajectory_figures(diagnosis: Diagnosis, runs: Sequence[Run]) -> dict[str, o
 
 def xy_figure(diagnosis: Diagnosis, runs: Sequence[Run]):
     """The x-y path of every run: measured, nominal and final model."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from ..common.plots import plt
 
     fig, ax = plt.subplots(figsize=(5.5, 5))
     for run in runs:

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..common.errors import RunFileError
-from ..common.fileio import write_text
+from ..common.fileio import read_text, write_text
 from ..model.schedule import Schedule
 from ..model.thrusters import THRUST_NAMES, VOLT_NAMES, WRENCH_NAMES, volts_to_thrust, wrench_to_thrusts
 from ..model.vehicle import Vehicle
@@ -183,10 +183,7 @@ def read_run(path: str | Path) -> Run:
         One line naming the file, the line, the column and the fault.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise RunFileError(f"{path}: cannot read run file ({exc.strerror})") from None
+    text = read_text(path, RunFileError, "run file")
     lines = text.splitlines()
     metadata: dict[str, str] = {}
     index = 0
