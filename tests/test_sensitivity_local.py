@@ -90,7 +90,7 @@ def test_local_json_report_is_spec_section_10(tmp_path, capsys):
     assert main(["sensitivity", str(PROBLEM), "--local", "--json", "--out", str(tmp_path / "s"),
                  "--no-figures"]) == 0
     report = json.loads(capsys.readouterr().out)
-    assert set(report) == {"final_time", "d_final_time"}
+    assert set(report) == {"final_time", "d_final_time", "schedule"}
     for dof in ("surge", "sway", "heave", "roll", "pitch", "yaw"):
         assert f"drag.linear.{dof}" in report["d_final_time"]
         assert f"drag.quadratic.{dof}" in report["d_final_time"]

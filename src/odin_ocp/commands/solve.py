@@ -76,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
         s = report["schedule"]
         print(f"schedule: T = {s['final_time']:.6f} s, {s['arcs']} arcs, switchings {s['switchings']}, "
               f"re-simulation miss {s['resim_final_error']['position'] * 100:.3f} cm")
+    for warning in report.get("warnings", []):
+        print(f"odin-ocp solve: warning: {warning}", file=sys.stderr)
     print(f"wrote {out}/report.json")
     if report["status"] != "solved":
         print(f"odin-ocp solve: error: {report.get('failure', 'solution failed its checks')}", file=sys.stderr)

@@ -36,8 +36,9 @@ class BlockLayout:
     ----------
     columns : numpy.ndarray (n_blocks, n_local) of int
         Decision variable of each local input ``(x, v, h)``, -1 for a constant input.
-    scales : numpy.ndarray (n_blocks, n_local)
-        ``local = scale * w[column]`` (constant inputs: ignored).
+    divisors : numpy.ndarray (n_blocks, n_local)
+        ``local = w[column] / divisor`` (constant inputs: ignored); ``h = T / N`` is
+        computed as a division, as the NLP's own constraint function computes it.
     constants : numpy.ndarray (n_blocks, n_local)
         Value of each constant input (ignored where ``columns`` >= 0).
     next_state : numpy.ndarray (n_blocks, nx) of int
@@ -49,7 +50,7 @@ class BlockLayout:
     """
 
     columns: np.ndarray
-    scales: np.ndarray
+    divisors: np.ndarray
     constants: np.ndarray
     next_state: np.ndarray
     rows: np.ndarray
@@ -59,6 +60,11 @@ class BlockLayout:
     @property
     def n_blocks(self) -> int:
         return self.columns.shape[0]
+
+    @property
+    def scales(self) -> np.ndarray:
+        """d local / d w[column] of every local input."""
+        return 1.0 / self.divisors
 
 
 def block_functions(interval: ca.Function, energy: bool, names) -> list[ca.Function]:
@@ -169,7 +175,7 @@ def assemble(blocks: CompiledBlocks, layout: BlockLayout, g: ca.Function, n_para
 
     w, ps = ca.MX.sym("x", layout.n_variables), ca.MX.sym("p", n_params)
     lf, lg = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", layout.n_constraints)
-    local = _local_inputs(layout, w)
+    local = local_inputs(layout, w)
     x, v, h = local[:nx, :], local[nx:n_local - 1, :], local[n_local - 1, :]
     values = g(w, ps)
     jac_blocks = _nonzeros(blocks.jacobian.map(n, *parallel)(x, v, h, ps))
@@ -186,21 +192,24 @@ def assemble(blocks: CompiledBlocks, layout: BlockLayout, g: ca.Function, n_para
     return jac_g, hess_lag
 
 
-def _local_inputs(layout: BlockLayout, w: ca.MX) -> ca.MX:
-    """The local inputs (n_local, n_blocks) of every block as one MX: scaled picks of ``w``
-    plus constants."""
+def local_inputs(layout: BlockLayout, w: ca.MX) -> ca.MX:
+    """The local inputs (n_local, n_blocks) of every block as one MX: picks of ``w`` divided by
+    their divisors, plus constants."""
     from scipy.sparse import coo_matrix
 
     cols = layout.columns.ravel()         # block after block (CasADi reshapes column-major)
     picked = np.flatnonzero(cols >= 0)
     n_entries = cols.size
-    select = coo_matrix((layout.scales.ravel()[picked], (picked, cols[picked])),
+    select = coo_matrix((np.ones(len(picked)), (picked, cols[picked])),
                         shape=(n_entries, layout.n_variables)).tocsc()
     select.sort_indices()
     select = ca.DM(ca.Sparsity(n_entries, layout.n_variables, select.indptr.tolist(), select.indices.tolist()),
                    select.data)
     constants = np.where(cols >= 0, 0.0, layout.constants.ravel())
     flat = ca.mtimes(select, w)
+    divisors = np.where(cols >= 0, layout.divisors.ravel(), 1.0)
+    if np.any(divisors != 1):
+        flat = flat / ca.DM(divisors)
     if np.any(constants != 0):
         flat = flat + ca.DM(constants)
     return ca.reshape(flat, layout.columns.shape[1], layout.n_blocks)
@@ -226,4 +235,4 @@ def _nonzeros(matrix: ca.MX) -> ca.MX:
     return ca.sparsity_cast(matrix, ca.Sparsity.dense(matrix.nnz(), 1))
 
 
-__all__ = ["BlockLayout", "CompiledBlocks", "assemble", "block_functions", "BLOCK_TAG"]
+__all__ = ["BlockLayout", "CompiledBlocks", "assemble", "block_functions", "local_inputs", "BLOCK_TAG"]

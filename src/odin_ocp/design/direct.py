@@ -72,6 +72,20 @@ DEFAULT_IPOPT = {
 #: only the constraint Jacobian (no second derivatives to build or evaluate).
 FAST_OPTIONS = {"ipopt.hessian_approximation": "limited-memory", "ipopt.mu_strategy": "adaptive"}
 
+#: First phase of :meth:`DirectTranscription.solve_quasi_newton_first`: a limited-memory
+#: Hessian to a loose tolerance. On the 6-DOF problems it finds better local optima than the
+#: exact Hessian from the same guess (bench_surge_6dof 17.2495 s against 17.2768 s,
+#: diagonal_6dof 10.1454 s against 10.2205 s; docs/solving.md).
+QUASI_NEWTON = {**FAST_OPTIONS, "ipopt.tol": 1e-4}
+
+#: Second phase: the exact Hessian from the first phase's primal-dual point, with a small
+#: barrier and tight pushes so that Ipopt stays at that point instead of re-centring
+#: (5-10 iterations to Solve_Succeeded).
+POLISH = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-7,
+          "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+          "ipopt.warm_start_bound_frac": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9,
+          "ipopt.warm_start_slack_bound_frac": 1e-9}
+
 
 class DirectTranscription:
     """Direct multiple-shooting NLP of one problem, built once, solved many times.
@@ -201,18 +215,28 @@ class DirectTranscription:
             jac_g, hess_lag = assemble(blocks, self.block_layout(interval.size1_out(1)), g_fn,
                                        model.n_params, self._parallel)
             options.update({"jac_g": jac_g, "hess_lag": hess_lag})
+        self._nlp, self._solver_options = nlp, options
+        self._variants: dict = {}
         self.solver = ca.nlpsol(f"direct_{prob.name}", "ipopt", nlp, options)
+
+    def variant(self, ipopt_options: dict) -> ca.Function:
+        """The same NLP (and derivative blocks) with other Ipopt options merged in (built once)."""
+        key = tuple(sorted(ipopt_options.items()))
+        if key not in self._variants:
+            self._variants[key] = ca.nlpsol(f"direct_{self.problem.name}_variant", "ipopt", self._nlp,
+                                            {**self._solver_options, **ipopt_options})
+        return self._variants[key]
 
     def block_layout(self, n_held: int) -> BlockLayout:
         """Where interval ``k``'s ``(x_k, v_k, h = T / N)`` and constraint rows sit in the NLP."""
         n, nx = self.n_intervals, self.parameterisation.n_states
         columns = np.array([np.concatenate([self._x_index[k], self._v_index[k], [self._t_index]])
                             for k in range(n)])
-        scales = np.ones(columns.shape)
-        scales[:, -1] = 1.0 / n
+        divisors = np.ones(columns.shape)
+        divisors[:, -1] = n
         rows = np.array([np.concatenate([k * nx + np.arange(nx), n * nx + k * n_held + np.arange(n_held)])
                          for k in range(n)]).astype(int).reshape(n, nx + n_held)
-        return BlockLayout(columns=columns, scales=scales, constants=np.zeros(columns.shape),
+        return BlockLayout(columns=columns, divisors=divisors, constants=np.zeros(columns.shape),
                            next_state=np.array(self._x_index[1:]), rows=rows,
                            n_variables=len(self.lower_bounds), n_constraints=self.n_constraints)
 
@@ -250,8 +274,31 @@ class DirectTranscription:
         return self.pack(t_nodes, states, result.wrench[index], scaled)
 
     # ----------------------------------------------------------- solving
+    def solve_quasi_newton_first(self, p: np.ndarray | None = None, resimulate: bool = True,
+                                 raise_on_failure: bool = True) -> DirectResult:
+        """Solve in two phases: :data:`QUASI_NEWTON` from the bang-bang guess, then the exact
+        Hessian polished from its primal-dual point (:data:`POLISH`) to ``Solve_Succeeded``.
+
+        If the first phase does not converge, the exact Hessian starts from the bang-bang
+        guess instead. The result's ``iterations`` and ``solve_seconds`` cover both phases;
+        its ``method`` says what ran.
+        """
+        first = self.solve(p, resimulate=False, raise_on_failure=False, ipopt_options=QUASI_NEWTON)
+        if first.ipopt_status not in acceptance.CONVERGED:
+            result = self.solve(p, resimulate=resimulate, raise_on_failure=raise_on_failure)
+            result.method = f"exact Hessian (limited-memory phase: {first.ipopt_status})"
+            return result
+        result = self.solve(p, initial_guess=first, resimulate=resimulate, raise_on_failure=raise_on_failure,
+                            ipopt_options=POLISH)
+        result.method = (f"limited-memory Hessian ({first.iterations} iterations, tol 1e-4), then exact "
+                         f"Hessian ({result.iterations} iterations)")
+        result.iterations += first.iterations
+        result.solve_seconds += first.solve_seconds
+        return result
+
     def solve(self, p: np.ndarray | None = None, initial_guess: Any = None,
-              resimulate: bool = True, raise_on_failure: bool = True) -> DirectResult:
+              resimulate: bool = True, raise_on_failure: bool = True,
+              ipopt_options: dict | None = None) -> DirectResult:
         """Solve the NLP.
 
         Parameters
@@ -266,6 +313,8 @@ class DirectTranscription:
             Re-simulate with CVODES and check the tolerance (default True).
         raise_on_failure : bool
             Raise :class:`SolverError` when Ipopt does not converge (default True).
+        ipopt_options : dict, optional
+            Solve with these options merged over the transcription's (:meth:`variant`).
 
         Returns
         -------
@@ -290,10 +339,12 @@ class DirectTranscription:
         args["x0"] = guess["x"]
         if "lam_x" in guess:
             args["lam_x0"], args["lam_g0"] = guess["lam_x"], guess["lam_g"]
+        solver = self.variant(ipopt_options) if ipopt_options else self.solver
         started = _time.perf_counter()
-        sol = self.solver(**args)
+        sol = solver(**args)
         seconds = _time.perf_counter() - started
-        outcome = acceptance.ipopt_outcome(self.solver.stats(), f"problem '{self.problem.name}': Ipopt",
+        self.last_stats = solver.stats()
+        outcome = acceptance.ipopt_outcome(self.last_stats, f"problem '{self.problem.name}': Ipopt",
                                            raise_on_failure)
         result = self._result(sol, p, outcome, seconds)
         if resimulate:
@@ -334,4 +385,4 @@ class DirectTranscription:
         return result
 
 
-__all__ = ["DirectTranscription", "FAST_OPTIONS", "BACKENDS", "DEFAULT_IPOPT"]
+__all__ = ["DirectTranscription", "FAST_OPTIONS", "QUASI_NEWTON", "POLISH", "BACKENDS", "DEFAULT_IPOPT"]

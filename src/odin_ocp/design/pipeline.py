@@ -46,30 +46,34 @@ def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=
 
 
 def solve_single(problem, model, with_schedule: bool = True, progress=None):
-    """Direct solution, and the switching-time schedule; returns (report, direct, switching)."""
-    from .direct import FAST_OPTIONS, DirectTranscription
+    """Direct solution, and the switching-time schedule; returns (report, direct, switching).
+
+    Pure motions (two states) solve with the exact Hessian from the bang-bang guess
+    (~15 iterations). Full 12-state problems run
+    :meth:`~odin_ocp.design.direct.DirectTranscription.solve_quasi_newton_first`: a
+    limited-memory phase finds the better local optima measured on every 6-DOF problem
+    file, and the exact Hessian then ends it ``Solve_Succeeded``. Both on the compiled
+    derivative blocks (docs/solving.md). A stop at Ipopt's acceptable level is kept in the
+    report (``ipopt_status``, ``warnings``) and never passes as a clean solve.
+    """
+    from .direct import DirectTranscription
     from .switching import switching_schedule
 
     started = time.perf_counter()
-    # A full 12-state NLP takes ~8 s to build as one SX graph with its exact Hessian;
-    # an MX map of one interval with a limited-memory Hessian builds in ~0.1 s and solves
-    # in ~3 s. Pure motions (two states) keep the exact Hessian: ~15 iterations.
-    if problem.pure:
-        direct = DirectTranscription(problem, model)
-    else:
-        direct = DirectTranscription(problem, model, ipopt_options=FAST_OPTIONS, backend="map")
+    direct = DirectTranscription(problem, model)
     if progress:
         progress(f"{problem.name}: NLP built ({time.perf_counter() - started:.1f} s), solving")
-    result = direct.solve()
+    result = direct.solve() if problem.pure else direct.solve_quasi_newton_first()
     if progress:
-        progress(f"{problem.name}: direct T = {result.final_time:.6f} s ({result.iterations} iterations, "
-                 f"{result.solve_seconds:.2f} s)")
+        progress(f"{problem.name}: direct T = {result.final_time:.6f} s ({result.ipopt_status}, "
+                 f"{result.iterations} iterations, {result.solve_seconds:.2f} s)")
     switching = None
     if with_schedule and problem.schedule.enabled and problem.objective == "time":
         switching = switching_schedule(direct, result)
         if progress:
             progress(f"{problem.name}: schedule T = {switching.final_time:.6f} s, "
-                     f"{len(switching.schedule.arcs)} arcs")
+                     f"{len(switching.schedule.arcs)} arcs ({switching.ipopt_status}, "
+                     f"{switching.solve_seconds:.2f} s)")
     ok = result.success and (switching is None or switching.success)
     report = {"problem": problem.name, "status": "solved" if ok else "failed", "direct": result.report}
     if switching is not None:
@@ -77,6 +81,12 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None):
     report["vehicle"] = problem.vehicle.name
     report["tolerance"] = vars(problem.tolerance)
     report["wall_seconds"] = time.perf_counter() - started
+    warnings = [f"{stage}: Ipopt stopped at its acceptable level ({status}), not a clean Solve_Succeeded"
+                for stage, status in (("direct", result.ipopt_status),
+                                      ("schedule", switching.ipopt_status if switching else None))
+                if status == "Solved_To_Acceptable_Level"]
+    if warnings:
+        report["warnings"] = warnings
     if not ok:
         report["failure"] = _failure_text(problem, result, switching)
     return report, result, switching

@@ -62,6 +62,8 @@ class DirectResult:
         The re-simulated miss is within the problem's tolerance.
     max_gap : float
         Largest constraint residual of the NLP solution.
+    method : str
+        How Ipopt got there (Hessian, phases).
     """
 
     time: np.ndarray
@@ -85,6 +87,7 @@ class DirectResult:
     max_bound_violation: dict = field(default_factory=dict)
     within_tolerance: bool = False
     max_gap: float = 0.0
+    method: str = "exact Hessian"
 
     @property
     def interval(self) -> float:
@@ -106,6 +109,8 @@ class DirectResult:
         return {
             "final_time": self.final_time,
             "ipopt_status": self.ipopt_status,
+            "acceptable_level_only": self.ipopt_status == "Solved_To_Acceptable_Level",
+            "method": self.method,
             "iterations": self.iterations,
             "solve_seconds": self.solve_seconds,
             "resim_final_error": self.resim_final_error,

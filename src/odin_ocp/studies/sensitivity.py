@@ -283,6 +283,12 @@ class LocalSensitivity:
         The nominal :class:`~odin_ocp.design.solution.DirectResult`.
     schedule : Schedule
         The nominal schedule studied.
+    schedule_final_time : float or None
+        Optimal time of the switching-time schedule (None when the direct schedule is studied).
+    schedule_d_final_time : numpy.ndarray or None
+        Its ``d T / d p`` with the switching structure held (switch times and levels
+        re-optimised), from the arc NLP's multipliers: exact where the direct NLP's
+        derivative carries the O(1/N) error of a switch inside a grid interval.
     """
 
     problem: str
@@ -297,6 +303,8 @@ class LocalSensitivity:
     direct: object = None
     schedule: Schedule | None = None
     info: dict = field(default_factory=dict)
+    schedule_final_time: float | None = None
+    schedule_d_final_time: np.ndarray | None = None
 
     @property
     def elasticity(self) -> np.ndarray:
@@ -312,10 +320,16 @@ class LocalSensitivity:
         return np.linalg.norm(self.final_state.jacobian[0:3], axis=0)
 
     def spec_report(self) -> dict:
-        """The docs/spec.md section 10 report: ``{"final_time", "d_final_time"}``."""
-        return {"final_time": float(self.final_time),
-                # + 0.0 turns the -0.0 of parameters that do not matter into 0.0.
-                "d_final_time": {n: float(v) + 0.0 for n, v in zip(self.parameters, self.d_final_time)}}
+        """The docs/spec.md section 10 report: ``{"final_time", "d_final_time"}``, plus
+        ``"schedule": {"final_time", "d_final_time"}`` when a switching-time schedule was studied."""
+        # + 0.0 turns the -0.0 of parameters that do not matter into 0.0.
+        report = {"final_time": float(self.final_time),
+                  "d_final_time": {n: float(v) + 0.0 for n, v in zip(self.parameters, self.d_final_time)}}
+        if self.schedule_d_final_time is not None:
+            report["schedule"] = {"final_time": float(self.schedule_final_time),
+                                  "d_final_time": {n: float(v) + 0.0 for n, v in
+                                                   zip(self.parameters, self.schedule_d_final_time)}}
+        return report
 
     def to_dict(self) -> dict:
         """Full report: docs/spec.md section 10 keys plus elasticities and final-state derivatives."""
@@ -324,7 +338,7 @@ class LocalSensitivity:
         out["values"] = {n: float(v) for n, v in zip(self.parameters, self.values)}
         out["elasticity"] = {n: float(v) for n, v in zip(self.parameters, self.elasticity)}
         out["order"] = [self.parameters[i] for i in self.order()]
-        out["schedule"] = {"source": self.schedule_source, **self.final_state.to_dict(),
+        out["schedule"] = {**out.get("schedule", {}), "source": self.schedule_source, **self.final_state.to_dict(),
                            "d_position_miss": {n: float(v) for n, v in
                                                zip(self.parameters, self.d_position_miss())}}
         if self.finite_difference is not None:
@@ -376,6 +390,13 @@ def nominal_schedule(transcription, direct_result, use_switching: bool = True):
     (Schedule, str)
         The schedule and its source (``"switching"`` or ``"direct"``).
     """
+    schedule, source, _ = nominal_stage(transcription, direct_result, use_switching)
+    return schedule, source
+
+
+def nominal_stage(transcription, direct_result, use_switching: bool = True):
+    """As :func:`nominal_schedule`, plus the :class:`~odin_ocp.design.switching.SwitchingResult`
+    (None when the direct schedule is used)."""
     problem = transcription.problem
     options = getattr(problem, "schedule", None)
     if use_switching and options is not None and getattr(options, "enabled", False) \
@@ -387,8 +408,8 @@ def nominal_schedule(transcription, direct_result, use_switching: bool = True):
         except Exception:  # noqa: BLE001 - the direct schedule is always a valid fallback
             stage = None
         if stage is not None and stage.success:
-            return stage.schedule, "switching"
-    return direct_result.schedule(), "direct"
+            return stage.schedule, "switching", stage
+    return direct_result.schedule(), "direct", None
 
 
 def local_sensitivity(problem, model: OdinModel | None = None, parameters: Sequence[str] | None = None,
@@ -428,7 +449,7 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
     indices = [INDEX[n] for n in parameters]
     values = result.p[indices].copy()
     d_final_time = np.asarray(result.time_sensitivity, float)[indices].copy()
-    schedule, source = nominal_schedule(transcription, result, use_switching)
+    schedule, source, stage = nominal_stage(transcription, result, use_switching)
     x0 = np.where(np.isfinite(problem.initial), problem.initial, 0.0)
     final = ScheduleSensitivity(model, schedule, parameters, p=result.p, x0=x0).evaluate()
     fd = None
@@ -442,8 +463,12 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
                 p[i] += sign * step
                 times.append(transcription.solve(p=p, initial_guess=result, resimulate=False).final_time)
             fd[j] = (times[0] - times[1]) / (2 * step)
-    return LocalSensitivity(problem.name, parameters, values, float(result.final_time), d_final_time,
-                            source, final, np.array(problem.final, float), fd, result, schedule)
+    study = LocalSensitivity(problem.name, parameters, values, float(result.final_time), d_final_time,
+                             source, final, np.array(problem.final, float), fd, result, schedule)
+    if stage is not None and stage.time_sensitivity is not None:
+        study.schedule_final_time = float(stage.final_time)
+        study.schedule_d_final_time = np.asarray(stage.time_sensitivity, float)[indices].copy()
+    return study
 
 
 def tornado_figure(study: LocalSensitivity, relative_change: float = 0.1, top: int = 12):

@@ -1,0 +1,241 @@
+"""The switching-time NLP: durations and levels of a fixed arc structure.
+
+The decision vector is ``(segment start states ..., final state, durations d_a, levels)``.
+Arc ``a`` is cut into ``K_a`` segments (about one direct interval each); every segment is
+one call of the direct transcription's own interval function
+(:meth:`~odin_ocp.design.parameterisation.Parameterisation.interval_function`, the same
+RK4 steps) with length ``h = d_a / K_a`` and the arc's scaled control, whose entries are
+constants (a bound, zero, a fixed direct control) or free levels. So the NLP is a
+multiple-shooting chain like the direct one, and gets the same exact derivatives from the
+same compiled blocks (:mod:`odin_ocp.design.blocks`, nothing new to compile). The
+objective is ``sum(d_a)``; the model parameter vector is an NLP parameter, so the
+multiplier ``lam_p`` gives the derivative of the schedule's own optimal time with its
+switching structure held (``dT/dp = -lam_p``).
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..model.schedule import Schedule
+from . import acceptance
+from .blocks import BlockLayout, CompiledBlocks, assemble, local_inputs
+from .structure import Structure
+
+#: Ipopt options of the arc NLP. The guess (read off the direct solution) is close to
+#: the optimum: a small initial barrier keeps Ipopt near it instead of re-centring.
+SWITCHING_IPOPT = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
+                   "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 300,
+                   "ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-4,
+                   "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6}
+
+
+@dataclass
+class ArcSolution:
+    """The optimised arcs of one structure.
+
+    Attributes
+    ----------
+    schedule : Schedule
+        Arcs that kept a positive duration, neighbours with equal commands joined.
+    outcome : acceptance.IpoptOutcome
+    solve_seconds : float
+    time_sensitivity : numpy.ndarray
+        d T / d p of the schedule's optimal time, switching structure held (= ``-lam_p``).
+    durations : numpy.ndarray
+        Optimal durations of every arc of the structure (zeros included).
+    """
+
+    schedule: Schedule
+    outcome: acceptance.IpoptOutcome
+    solve_seconds: float
+    time_sensitivity: np.ndarray
+    durations: np.ndarray
+
+
+def segment_counts(durations: np.ndarray, segment: float) -> list[int]:
+    """Segments per arc: about one per ``segment`` seconds of its guessed duration."""
+    return [max(1, int(math.ceil(d / segment - 1e-9))) for d in durations]
+
+
+class ScheduleNLP:
+    """The switching-time NLP of one structure (built once, solved from a direct result).
+
+    Parameters
+    ----------
+    direct : DirectTranscription
+        Supplies the parameterisation, the model and the interval function.
+    structure : Structure
+    durations : numpy.ndarray
+        Initial arc durations (s), which also set the segments per arc.
+    segment : float
+        Target segment length, s (default: the direct interval length).
+    ipopt_options : dict, optional
+    """
+
+    def __init__(self, direct, structure: Structure, durations: np.ndarray, segment: float,
+                 ipopt_options: dict | None = None):
+        self.direct = direct
+        self.problem, self.param = direct.problem, direct.parameterisation
+        self.structure = structure
+        self.segments = segment_counts(durations, segment)
+        self.n_arcs = structure.n_arcs
+        self.n_levels = len(structure.level_guess)
+        self._layout_variables()
+        interval = self.param.interval_function(self.problem.substeps)
+        self.layout = self._block_layout(interval.size1_out(1))
+        w = ca.MX.sym("w", self.n_variables)
+        p = ca.MX.sym("p", direct.model.n_params)
+        local = local_inputs(self.layout, w)
+        nx, n_blocks = self.param.n_states, self.layout.n_blocks
+        n_local = self.layout.columns.shape[1]
+        ends, helds, _ = interval.map(n_blocks)(local[:nx, :], local[nx:n_local - 1, :], local[n_local - 1, :], p)
+        next_states = ca.horzcat(*[w[list(cols)] for cols in self.layout.next_state])
+        g = [ca.vec(next_states - ends)]
+        if self._held_blocks:
+            g.append(ca.vec(helds[:, self._held_blocks]))
+        g = ca.vertcat(*g)
+        self.n_constraints = g.numel()
+        objective = ca.sum1(w[self._duration_index.tolist()])
+        nlp = {"x": w, "p": p, "f": objective, "g": g}
+        blocks = CompiledBlocks(interval, energy=False)
+        self.compile_seconds = blocks.seconds
+        g_fn = ca.Function("g", [w, p], [g])
+        jac_g, hess_lag = assemble(blocks, self.layout, g_fn, direct.model.n_params)
+        options = {**SWITCHING_IPOPT, **(ipopt_options or {}), "jac_g": jac_g, "hess_lag": hess_lag}
+        self.solver = ca.nlpsol("switching", "ipopt", nlp, options)
+
+    # ------------------------------------------------------------ layout
+    def _layout_variables(self):
+        nx = self.param.n_states
+        self._state_index = []          # per arc, per segment start (then the final node)
+        offset = 0
+        for count in self.segments:
+            self._state_index.append([np.arange(offset + s * nx, offset + (s + 1) * nx) for s in range(count)])
+            offset += count * nx
+        self._final_index = np.arange(offset, offset + nx)
+        offset += nx
+        self._duration_index = np.arange(offset, offset + self.n_arcs)
+        offset += self.n_arcs
+        self._level_index = np.arange(offset, offset + self.n_levels)
+        self.n_variables = offset + self.n_levels
+
+    def _arc_control(self, a: int) -> tuple[np.ndarray, np.ndarray]:
+        """Columns (-1: constant) and constants of arc ``a``'s scaled control."""
+        s = self.structure
+        nv = self.param.n_controls
+        if s.fixed is not None:
+            return np.full(nv, -1), np.asarray(s.fixed[a], float)
+        zero = self.param.zero_scaled()
+        columns, constants = np.full(nv, -1), np.zeros(nv)
+        for i, cls in enumerate(s.classes[a]):
+            if cls == "U":
+                constants[i] = 1.0
+            elif cls == "L":
+                constants[i] = -1.0
+            elif cls == "Z":
+                constants[i] = zero[i]
+            else:
+                columns[i] = self._level_index[s.level_index[a][i]]
+        return columns, constants
+
+    def _block_layout(self, n_held: int) -> BlockLayout:
+        nx, s = self.param.n_states, self.structure
+        columns, divisors, constants, next_state = [], [], [], []
+        held_blocks, seen = [], set()
+        for a in range(self.n_arcs):
+            v_cols, v_const = self._arc_control(a)
+            # Identical arc controls (a level shared over arcs) would repeat the held-wrench
+            # equalities: keep one copy, or Ipopt sees a rank-deficient Jacobian.
+            key = (tuple(s.classes[a]), tuple(s.level_index[a]))
+            if n_held and s.fixed is None and key not in seen:
+                seen.add(key)
+                held_blocks.append(len(columns))
+            starts = self._state_index[a]
+            following = starts[1:] + [self._state_index[a + 1][0] if a + 1 < self.n_arcs else self._final_index]
+            for start, end in zip(starts, following):
+                columns.append(np.concatenate([start, v_cols, [self._duration_index[a]]]))
+                divisors.append(np.concatenate([np.ones(nx + len(v_cols)), [len(starts)]]))
+                constants.append(np.concatenate([np.zeros(nx), v_const, [0.0]]))
+                next_state.append(end)
+        n_blocks = len(columns)
+        self._held_blocks = held_blocks
+        rows = np.full((n_blocks, nx + n_held), -1, dtype=int)
+        rows[:, :nx] = np.arange(n_blocks * nx).reshape(n_blocks, nx)
+        for j, k in enumerate(held_blocks):
+            rows[k, nx:] = n_blocks * nx + j * n_held + np.arange(n_held)
+        return BlockLayout(np.array(columns, dtype=int), np.array(divisors), np.array(constants),
+                           np.array(next_state, dtype=int), rows, self.n_variables,
+                           n_blocks * nx + len(held_blocks) * n_held)
+
+    # ------------------------------------------------------------ solving
+    def initial_guess(self, result, durations: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x0, lbx, ubx): states at each segment start read off the direct nodes at the same
+        fraction of the arc, the given durations, the structure's level guesses."""
+        param, s = self.param, self.structure
+        x0, lbx, ubx = (np.zeros(self.n_variables) for _ in range(3))
+        nodes = np.arange(len(result.states))
+        b = s.boundaries
+        for a in range(self.n_arcs):
+            for k, index in enumerate(self._state_index[a]):
+                lo, hi = param.node_bounds(first=a == 0 and k == 0)
+                at = b[a] + (b[a + 1] - b[a]) * k / len(self._state_index[a])
+                node = np.array([np.interp(at, nodes, result.states[:, i]) for i in param.reduced_states])
+                x0[index], lbx[index], ubx[index] = np.clip(node, lo, hi), lo, hi
+        lo, hi = param.node_bounds(last=True)
+        x0[self._final_index] = np.clip(param.reduce(result.states[-1]), lo, hi)
+        lbx[self._final_index], ubx[self._final_index] = lo, hi
+        x0[self._duration_index], lbx[self._duration_index] = durations, 0.0
+        ubx[self._duration_index] = 10 * result.final_time + 10
+        x0[self._level_index] = np.clip(s.level_guess, -1, 1)
+        lbx[self._level_index], ubx[self._level_index] = -1.0, 1.0
+        return x0, lbx, ubx
+
+    def solve(self, result, durations: np.ndarray, p: np.ndarray) -> ArcSolution:
+        """Solve from the direct ``result``; raises :class:`SolverError` when Ipopt does not converge."""
+        x0, lbx, ubx = self.initial_guess(result, durations)
+        started = _time.perf_counter()
+        sol = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0, p=p)
+        seconds = _time.perf_counter() - started
+        outcome = acceptance.ipopt_outcome(self.solver.stats(), f"problem '{self.problem.name}': "
+                                           f"switching-time NLP on {self.n_arcs} arcs")
+        x = np.array(sol["x"]).ravel()
+        dur = x[self._duration_index]
+        scaled = []
+        for a in range(self.n_arcs):
+            cols, const = self._arc_control(a)
+            scaled.append(np.where(cols >= 0, x[np.maximum(cols, 0)], const))
+        thrusts, wrenches = self.param.physical_controls(np.array(scaled), p)
+        keep = dur > 1e-7
+        prob = self.problem
+        meta = {"problem": prob.name, "source": "switching-time optimisation",
+                "direct_final_time": float(result.final_time)}
+        name = f"{prob.name}_schedule"
+        if prob.controls.type == "wrench":
+            schedule = Schedule.from_wrenches(dur[keep], wrenches[keep], name=name, metadata=meta)
+        else:
+            schedule = Schedule.from_thrusts(dur[keep], thrusts[keep], name=name, metadata=meta)
+        return ArcSolution(merge_equal_arcs(schedule), outcome, seconds, -np.array(sol["lam_p"]).ravel(), dur)
+
+
+def merge_equal_arcs(schedule: Schedule, tolerance: float = 1e-9) -> Schedule:
+    """Join neighbouring arcs with the same command."""
+    arcs = list(schedule.arcs)
+    out = [arcs[0]]
+    for arc in arcs[1:]:
+        last = out[-1]
+        a = last.wrench if last.wrench is not None else last.thrusts
+        b = arc.wrench if arc.wrench is not None else arc.thrusts
+        if last.kind == arc.kind and np.max(np.abs(a - b)) <= tolerance:
+            out[-1] = type(arc)(last.duration + arc.duration, wrench=last.wrench, thrusts=last.thrusts)
+        else:
+            out.append(arc)
+    return Schedule(tuple(out), schedule.name, schedule.description, dict(schedule.metadata))
+
+
+__all__ = ["ScheduleNLP", "merge_equal_arcs", "ArcSolution", "SWITCHING_IPOPT", "segment_counts"]
