@@ -82,6 +82,8 @@ def test_hidden_effect_ranks_first_is_recovered_and_error_falls(effect):
     assert diagnosis.baseline.position_rmse >= 1.5 * diagnosis.final.position_rmse
     report = diagnosis.report()
     assert report["selected"][0]["effect"] == effect
+    assert report["explained"] is True and report["unexplained"] == []
+    assert "explains the run down to the sensor noise" in diagnosis.verdict()
 
 
 def test_nominal_run_selects_nothing():
@@ -92,6 +94,7 @@ def test_nominal_run_selects_nothing():
     assert diagnosis.report()["selected"] == []
     assert "explains" in diagnosis.verdict()
     assert diagnosis.final.position_rmse < 0.05
+    assert diagnosis.explained and diagnosis.report()["unexplained"] == []
 
 
 @pytest.mark.parametrize("exhaustive", [False, True], ids=["significant-refit", "exhaustive-refit"])
@@ -104,6 +107,7 @@ def test_drag_and_current_are_both_selected(exhaustive):
     check_recovered(diagnosis, effects)
     verdict = diagnosis.verdict()
     assert "water current of 2.9 cm/s" in verdict and "35 % more drag" in verdict
+    assert diagnosis.explained
     assert model_position_error(diagnosis.final, run, truth) * 5 <= model_position_error(diagnosis.baseline, run, truth)
 
 
@@ -180,11 +184,13 @@ def test_diagnose_json_is_exactly_the_report(tmp_path, capsys):
                  "--out", str(tmp_path / "out")])
     assert code == 0
     report = json.loads(capsys.readouterr().out)
-    assert set(report) == {"runs", "baseline", "candidates", "selected", "final"}
+    assert set(report) == {"runs", "baseline", "candidates", "selected", "final", "explained", "unexplained"}
+    assert report["explained"] is True and report["unexplained"] == []
     assert report["runs"] == ["surge_buoyancy"]
     assert set(report["baseline"]["rmse"]) == {"x", "y", "z", "phi", "theta", "psi"}
     first = report["candidates"][0]
-    assert set(first) == {"effect", "params", "stderr", "rmse", "bic", "significant"}
+    assert set(first) == {"effect", "params", "stderr", "rmse", "bic", "significant", "plausible"}
+    assert first["plausible"] is True
     assert first["effect"] == "buoyancy" and first["significant"] is True
     assert abs(first["params"]["delta"] + 2.0) <= 0.5
     assert [s["effect"] for s in report["selected"]] == ["buoyancy"]
@@ -236,6 +242,7 @@ def test_hidden_effect_matrix(case, seed):
     assert diagnosis.candidates[0].effect == effect, [c.effect for c in diagnosis.candidates]
     assert diagnosis.selected == [effect]
     check_recovered(diagnosis, effects)
+    assert diagnosis.explained, diagnosis.verdict()
     before = model_position_error(diagnosis.baseline, run, truth)
     after = model_position_error(diagnosis.final, run, truth)
     assert after * 5 <= before or before < 0.01, (before, after)
@@ -246,7 +253,8 @@ def test_hidden_effect_matrix(case, seed):
 @pytest.mark.parametrize("seed", [301, 302, 303])
 def test_nominal_runs_select_nothing(schedule, seed):
     run, _ = synthesize(schedule, seed=seed)
-    assert diagnose([run]).selected == []
+    diagnosis = diagnose([run])
+    assert diagnosis.selected == [] and diagnosis.explained, diagnosis.verdict()
 
 
 @pytest.mark.slow
@@ -272,6 +280,7 @@ def test_effect_masked_by_another_is_still_found(seed):
     diagnosis = diagnose([run])
     assert sorted(diagnosis.selected) == ["current", "thruster_gain"]
     check_recovered(diagnosis, effects)
+    assert diagnosis.explained, diagnosis.verdict()
     assert model_position_error(diagnosis.final, run, truth) * 5 <= model_position_error(diagnosis.baseline, run, truth)
 
 

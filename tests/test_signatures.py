@@ -90,7 +90,7 @@ def test_two_effects_at_once_both_fire(vehicle):
 def test_evidence_speaks_in_plain_words(vehicle):
     run, _ = synthesize(PROBLEMS / "heave_30N.yaml", vehicle, seed=26, effects={"current": {"cx": 0.03}})
     (current,) = compare_run(run, vehicle).signatures
-    assert re.search(r"drifts at (2\.[89]|3\.[0-2]) cm/s towards -?[0-3] deg in the earth frame, linear in time",
+    assert re.search(r"drifts at (2\.[89]|3\.[0-2]) cm/s towards (35[7-9]|[0-3]) deg in the earth frame, linear in time",
                      current.evidence), current.evidence
     assert "with no horizontal thrust" in current.evidence
     run, _ = synthesize(PROBLEMS / "surge_15N.yaml", vehicle, seed=27, effects={"drag": {"surge": 1.4}})

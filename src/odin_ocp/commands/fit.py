@@ -1,11 +1,14 @@
 """Fit named effects to measured runs and write a vehicle file with them added.
 
-The effects (docs/spec.md section 6 names) are fitted together by weighted least squares
-over all the runs at once, on top of the vehicle given with --vehicle (whose own
-effects stay in). Only the parameters the runs determine are fitted; the others
-keep their values and are listed. The vehicle file written holds the effects and,
-under 'fitted', the fitted values, their standard errors and the runs they come
-from; every other command takes it with --vehicle.
+The effects (docs/spec.md section 6 names) are fitted by weighted least squares over
+all the runs at once, on top of the vehicle given with --vehicle (whose own effects
+stay in), added one at a time in the order a diagnosis adds them, so that fit and
+diagnose give the same numbers for the same effects. Only the parameters the runs
+determine are fitted; the others keep their values and are listed. Inputs beyond the
+vehicle's limits and fitted values that are not physics (at a bound, or outside what
+the physics allows) are warned about on stderr. The vehicle file written holds the
+effects and, under 'fitted', the fitted values, their standard errors and the runs
+they come from; every other command takes it with --vehicle.
 """
 
 from __future__ import annotations
@@ -26,11 +29,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..validation.fit_parameters import effect_names
-    from ..validation.identify import EffectFitter, fitted_vehicle
-    from ..validation.verdict import describe_effect
-    from ..validation.runs import read_run
+    from ..model.dynamics import OdinModel
     from ..model.vehicle import load_vehicle
+    from ..validation.diagnose import fit_named_effects
+    from ..validation.fit_parameters import effect_names, implausibility, plausible_ranges
+    from ..validation.identify import fitted_vehicle
+    from ..validation.run_checks import input_limit_warnings
+    from ..validation.runs import read_run
+    from ..validation.verdict import describe_effect
 
     effects = []
     for item in args.effect:
@@ -38,12 +44,15 @@ def run(args: argparse.Namespace) -> int:
     effects = effect_names(effects)
     vehicle = load_vehicle(args.vehicle)
     runs = [read_run(path) for path in args.runs]
-    problem = EffectFitter(runs, vehicle)
+    for run_data in runs:
+        for warning in input_limit_warnings(run_data, vehicle):
+            print(f"odin-ocp fit: warning: {warning}", file=sys.stderr)
     print(f"fitting {', '.join(effects)} to {len(runs)} run(s)...", file=sys.stderr)
-    nominal = problem.fit([])
-    fit = problem.fit(effects, warm=nominal)
+    nominal, fit, order = fit_named_effects(runs, vehicle, effects, model=OdinModel(vehicle))
     if not fit.success:
         print(f"odin-ocp fit: warning: the optimiser stopped early ({fit.message})", file=sys.stderr)
+    plausible = plausible_ranges(vehicle)
+    flags = [flag for effect in fit.effects for flag in implausibility(effect, fit.params[effect], plausible)]
     fitted = fitted_vehicle(vehicle, fit)
     fitted.save(args.out)
     for effect in fit.effects:
@@ -53,7 +62,10 @@ def run(args: argparse.Namespace) -> int:
             print(f"  not determined by these runs (kept as they were): {', '.join(fit.dropped[effect])}")
         print(f"  = {describe_effect(effect, fit.params[effect], fit.stderr[effect])}")
     print(f"position RMSE {nominal.position_rmse:.3f} m -> {fit.position_rmse:.3f} m "
-          f"(BIC {nominal.bic:.1f} -> {fit.bic:.1f})")
+          f"(BIC {nominal.bic:.1f} -> {fit.bic:.1f}; effects added in the order {', '.join(order)})")
+    for flag in flags:
+        print(f"odin-ocp fit: warning: not physics: {flag}; the fit is soaking up something else",
+              file=sys.stderr)
     if fit.bic > nominal.bic - 10:
         print(f"odin-ocp fit: warning: the runs do not support {', '.join(effects)} "
               f"(BIC {nominal.bic:.1f} -> {fit.bic:.1f}; a significant effect lowers it by 10 or more)",

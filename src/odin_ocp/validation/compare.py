@@ -23,6 +23,7 @@ import numpy as np
 from ..common.fileio import plain_data
 from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
 from .metrics import channel_metrics, failing_windows, noise_levels
+from .run_checks import check_run
 from .run_simulation import simulate_run
 from .runs import POSE_CHANNELS, Run, display_scale, display_unit
 from ..model.vehicle import Vehicle
@@ -225,10 +226,17 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     Returns
     -------
     Comparison
+
+    Raises
+    ------
+    OdinError
+        If the run is too short or its positions are not metres
+        (:func:`~odin_ocp.validation.run_checks.check_run`).
     """
     from ..model.vehicle import load_vehicle
 
     vehicle = vehicle if vehicle is not None else load_vehicle()
+    check_run(run)
     model = model if model is not None else OdinModel(vehicle)
     # Without applied thrusts or volts the plan is all there is: post = pre.
     post_source = "applied" if (run.thrusts is not None or run.volts is not None) else "wrench"

@@ -22,9 +22,11 @@ from typing import Callable, Mapping, Sequence
 from ..common.errors import IdentifiabilityError
 from ..model.dynamics import OdinModel
 from ..model.vehicle import Vehicle, load_vehicle
-from .fit_parameters import FIT_PARAMETERS, effect_names
+from .adequacy import adequacy
+from .fit_parameters import FIT_PARAMETERS, effect_names, plausible_ranges
 from .fit_result import Fit
 from .identify import EffectFitter
+from .run_checks import check_run, distinct_runs, input_limit_warnings
 from .runs import Run
 from .screening import score_screen
 from .significance import BIC_MARGIN, Candidate, assess
@@ -70,7 +72,13 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     vehicle = vehicle if vehicle is not None else load_vehicle()
     candidates = effect_names(effects if effects else CANDIDATES)
     tick = progress or (lambda label: None)
+    for run in runs:
+        check_run(run)
+    given = [r.name for r in runs]
+    runs, notes = distinct_runs(runs)
+    warnings = [w for run in runs for w in input_limit_warnings(run, vehicle)]
     fitter = EffectFitter(runs, vehicle, noise, model)
+    plausible = plausible_ranges(vehicle)
     tick("nominal model")
     # Then one simulation with the sensitivities of every candidate, at the nominal
     # fit: every candidate fit starts there, from these exact Jacobian columns (see
@@ -88,7 +96,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         except IdentifiabilityError as exc:
             not_identifiable[effect] = str(exc)
             continue
-        first_round.append(assess(effect, fit, baseline))
+        first_round.append(assess(effect, fit, baseline, plausible))
     if not first_round:
         if len(candidates) == 1:
             raise IdentifiabilityError(not_identifiable[candidates[0]])
@@ -96,14 +104,35 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
             f"none of the effects {', '.join(candidates)} can be identified from run(s) {fitter.names}")
     first_round.sort(key=lambda c: c.fit.bic)
 
-    selected: list[str] = []
-    steps: list[Fit] = []
-    rounds = [first_round]
-    screened: list[dict[str, float]] = []
-    current_round = first_round
-    identifiable = [c.effect for c in first_round]
+    diagnosis = Diagnosis(runs=[r.name for r in runs], baseline=baseline, candidates=first_round,
+                          not_identifiable=not_identifiable, steps=[], selected=[], rounds=[first_round],
+                          warnings=warnings, notes=notes, given_runs=given)
+    _select_stepwise(fitter, diagnosis, plausible, exhaustive, tick)
+    if holdout and len(runs) >= 2:
+        tick("hold-out check")
+        diagnosis.holdout = holdout_check(runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
+    diagnosis.adequacy = adequacy(runs, diagnosis.final.predictions, vehicle, noise)
+    diagnosis.simulations = fitter.simulations
+    return diagnosis
+
+
+def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, plausible: dict, exhaustive: bool,
+                     tick: Callable[[str], None]) -> None:
+    """Add the best significant, plausible candidate while there is one (fills ``diagnosis``).
+
+    A significant candidate whose fit is not physics (a parameter at its bound or
+    outside what the physics allows) is not selected; it is kept in
+    ``diagnosis.implausible`` for the verdict.
+    """
+    selected, steps, rounds = diagnosis.selected, diagnosis.steps, diagnosis.rounds
+    current_round = rounds[0]
+    identifiable = [c.effect for c in current_round]
     while True:
-        significant = [c for c in current_round if c.significant]
+        significant = [c for c in current_round if c.significant and c.plausible]
+        # Better fits that are not physics are reported, never selected.
+        beaten = min((c.fit.bic for c in significant), default=math.inf)
+        diagnosis.implausible += [c for c in current_round if c.significant and not c.plausible
+                                  and c.fit.bic < beaten and c.effect not in [i.effect for i in diagnosis.implausible]]
         if not significant:
             break
         best = min(significant, key=lambda c: c.fit.bic)
@@ -121,7 +150,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         # Rao's score test first (no simulation): a candidate that one Gauss-Newton
         # step says cannot lower the BIC at all is not refitted.
         scores = score_screen(fitter.residuals, remaining, best.fit)
-        screened.append({e: v for e, v in scores.items() if v <= 0.0})
+        diagnosis.screened.append({e: v for e, v in scores.items() if v <= 0.0})
         next_round = []
         for effect in remaining:
             if scores.get(effect, math.inf) <= 0.0:
@@ -131,23 +160,14 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
                 fit = fitter.fit(selected + [effect], warm=best.fit, final_jacobian="chord")
             except IdentifiabilityError:
                 continue
-            candidate = assess(effect, fit, best.fit)
+            candidate = assess(effect, fit, best.fit, plausible)
             if candidate.delta_bic >= BIC_MARGIN and candidate.largest_departure >= 0.5:
                 # The Wald test decides this one: on the exact covariance.
-                candidate = assess(effect, fitter.refine(fit), best.fit)
+                candidate = assess(effect, fitter.refine(fit), best.fit, plausible)
             next_round.append(candidate)
         next_round.sort(key=lambda c: c.fit.bic)
         rounds.append(next_round)
         current_round = next_round
-
-    diagnosis = Diagnosis(runs=[r.name for r in runs], baseline=baseline, candidates=first_round,
-                          not_identifiable=not_identifiable, steps=steps, selected=selected, rounds=rounds,
-                          screened=screened)
-    if holdout and len(runs) >= 2:
-        tick("hold-out check")
-        diagnosis.holdout = holdout_check(runs, vehicle, selected, noise, diagnosis.final, model)
-    diagnosis.simulations = fitter.simulations
-    return diagnosis
 
 
 def holdout_check(runs: Sequence[Run], vehicle: Vehicle, selected: Sequence[str],
@@ -186,3 +206,57 @@ def holdout_check(runs: Sequence[Run], vehicle: Vehicle, selected: Sequence[str]
             "rmse_before": nominal.rmse, "rmse_after": predicted.rmse, "params": values,
             "borrowed": borrowed, "confirmed": bool(confirmed)}
 
+
+
+def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
+                      noise: Mapping[str, float] | None = None, model: OdinModel | None = None,
+                      progress: Callable[[str], None] | None = None) -> tuple[Fit, Fit, list[str]]:
+    """Fit exactly ``effects``, added one at a time in the order a diagnosis adds them.
+
+    The effects are not fitted all at once from the nominal model: two that confound
+    each other (a current along the track and a drag factor) then split the
+    residual between them as the identifiability screen allows, so that the same
+    effects fitted by ``fit`` and selected by :func:`diagnose` would disagree. Here,
+    as in the stepwise selection, each round fits every remaining effect on top of
+    the ones already in and adds the one with the lowest BIC, whether significant or
+    not: with the effects a diagnosis selects, the result is the diagnosis's own fit.
+
+    Returns
+    -------
+    nominal, fit : Fit
+        The nominal model and the model with every effect of ``effects``, with exact
+        standard errors.
+    order : list of str
+        The order the effects were added in.
+
+    Raises
+    ------
+    IdentifiabilityError
+        If an effect cannot be identified from the runs, even with the others in.
+    """
+    tick = progress or (lambda label: None)
+    effects = effect_names(effects)
+    for run in runs:
+        check_run(run)
+    runs, _ = distinct_runs(runs)
+    fitter = EffectFitter(runs, vehicle, noise, model)
+    tick("nominal model")
+    nominal = fitter.fit([], final_jacobian="exact")
+    fitter.residuals.prime(effects, warm=nominal)
+    current, order = nominal, []
+    remaining = list(effects)
+    while remaining:
+        fits, failures = [], {}
+        for effect in remaining:
+            tick(" + ".join(order + [effect]))
+            try:
+                fits.append((fitter.fit(order + [effect], warm=current,
+                                        final_jacobian="moved" if not order else "chord"), effect))
+            except IdentifiabilityError as exc:
+                failures[effect] = exc
+        if not fits:
+            raise failures[remaining[0]]
+        current, effect = min(fits, key=lambda item: item[0].bic)
+        order.append(effect)
+        remaining.remove(effect)
+    return nominal, fitter.refine(current), order

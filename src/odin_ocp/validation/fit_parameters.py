@@ -66,3 +66,49 @@ def effect_names(effects: Iterable[str]) -> list[str]:
             out.append(effect)
     return out
 
+
+
+def plausible_ranges(vehicle) -> dict[str, tuple[float, float]]:
+    """What the physics allows each built-in effect parameter, for ``vehicle``.
+
+    Wider than any pool run shows, narrower than the fit's bounds: a fit outside is
+    a parameter soaking up something else, not a measurement (a thruster delivering
+    170 % of its rated thrust, a 40 cm/s current in a pool). Buoyancy and yaw moment
+    scale with the vehicle: a tenth of its weight, a quarter of the yaw moment its
+    thrusters make at full forward thrust.
+    """
+    from ..model.parameters import GRAVITY
+    from ..model.thrusters import allocation_matrix
+    import numpy as np
+
+    weight = float(vehicle.values["mass"]) * GRAVITY
+    yaw_arm = np.abs(np.asarray(allocation_matrix(vehicle), float)[5])
+    yaw_authority = float(yaw_arm @ np.asarray(vehicle.thrust_forward, float))
+    return {
+        "drag": (0.4, 3.0), "current": (-0.3, 0.3), "thruster_gain": (0.5, 1.25),
+        "thruster_lag": (0.0, 1.5), "buoyancy": (-0.1 * weight, 0.1 * weight),
+        "yaw_moment": (-0.25 * yaw_authority, 0.25 * yaw_authority),
+    }
+
+
+def implausibility(effect: str, params: dict[str, float], plausible: dict[str, tuple[float, float]]) -> list[str]:
+    """Why a fitted effect is not physics, in words (empty when it is plausible).
+
+    A parameter at its fit bound (the optimum lies beyond what the fit allows), or
+    outside the range the physics allows (:func:`plausible_ranges`).
+    """
+    flags = []
+    bounds = BOUNDS.get(effect)
+    low, high = plausible.get(effect, (-math.inf, math.inf))
+    for name, value in params.items():
+        if bounds is not None:
+            span = bounds[1] - bounds[0]
+            # A bound at the neutral value (no lag) is where a fit of no effect ends.
+            at_neutral = [abs(b - EFFECTS[effect][name]) <= RESOLUTION[effect] for b in bounds]
+            if (value <= bounds[0] + 1e-3 * span and not at_neutral[0]
+                    or value >= bounds[1] - 1e-3 * span and not at_neutral[1]):
+                flags.append(f"{effect}.{name} = {value:.4g}, at its bound [{bounds[0]:g}, {bounds[1]:g}]")
+                continue
+        if not low <= value <= high:
+            flags.append(f"{effect}.{name} = {value:.4g}, outside what the physics allows [{low:.3g}, {high:.3g}]")
+    return flags

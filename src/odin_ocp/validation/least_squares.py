@@ -188,7 +188,10 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
                             "converged: the Gauss-Newton step predicts no further decrease")
         trial = x + scaled_step * scale
         res_trial, payload_trial = residual(trial)
-        rss_trial = float(res_trial @ res_trial)
+        with np.errstate(over="ignore", invalid="ignore"):  # a wild trial step: rejected below as inf
+            rss_trial = float(res_trial @ res_trial)
+        if not math.isfinite(rss_trial):
+            rss_trial = math.inf
         if rss_trial < rss:
             # Broyden's update: the new Jacobian maps the step onto the residual change.
             secant = res_trial - res - scaled @ scaled_step

@@ -439,7 +439,7 @@ def _evidence(effect, names, values, share, comparison, templates, post) -> str:
             idle_words = (f"; during the {idle.sum() * np.median(np.diff(time)):.0f} s with no horizontal "
                           f"thrust it drifts at {100 * np.hypot(ix, iy):.1f} cm/s")
         cx, cy = values.get("current.cx", 0.0), values.get("current.cy", 0.0)
-        return (f"the x-y residual drifts at {100 * speed:.1f} cm/s towards {heading:.0f} deg in the earth "
+        return (f"the x-y residual drifts at {100 * speed:.1f} cm/s towards {round(heading) % 360:.0f} deg in the earth "
                 f"frame, linear in time (R^2 {max(r2x, r2y):.2f}){idle_words}; a current of about "
                 f"cx = {cx:.3f}, cy = {cy:.3f} m/s explains {pct} of the residual beyond noise")
     if effect == "thruster_gain":

@@ -15,13 +15,13 @@ A candidate is *significant* when all three hold:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 from scipy.stats import chi2
 
 from ..model.parameters import neutral_value as neutral
-from .fit_parameters import RESOLUTION
+from .fit_parameters import RESOLUTION, implausibility
 from .fit_result import Fit
 
 BIC_MARGIN = 10.0
@@ -45,6 +45,11 @@ class Candidate:
     largest_departure : float
         Largest |value - neutral| / resolution over the effect's parameters.
     significant : bool
+        Statistically significant (the three tests of the module notes).
+    flags : list of str
+        Why the fit is not physics (a parameter at its bound or outside what the
+        physics allows, :func:`~odin_ocp.validation.fit_parameters.implausibility`),
+        for any effect of the fit; empty when plausible.
     """
 
     effect: str
@@ -54,14 +59,19 @@ class Candidate:
     wald_threshold: float
     largest_departure: float
     significant: bool
+    flags: list[str] = field(default_factory=list)
+
+    @property
+    def plausible(self) -> bool:
+        return not self.flags
 
     def why(self) -> str:
         """Plain-words reason for the significance decision."""
         checks = [f"BIC drop {self.delta_bic:.1f} (needs {BIC_MARGIN:g})",
-                  f"Wald {self.wald:.1f} (needs {self.wald_threshold:.1f})",
+                  f"Wald {self.wald:.1f} (needs {self.wald_threshold:.1f})" if self.wald < 1e6
+                  else f"Wald {self.wald:.3g} (needs {self.wald_threshold:.1f})",
                   f"departure {self.largest_departure:.2f} resolution (needs 0.5)"]
         return ", ".join(checks)
-
 
 
 @lru_cache(maxsize=64)
@@ -69,8 +79,14 @@ def _wald_threshold(k: int) -> float:
     return float(chi2.ppf(WALD_LEVEL, k))
 
 
-def assess(effect: str, fit: Fit, reference: Fit) -> Candidate:
-    """Decide whether ``effect`` (fitted in ``fit`` on top of ``reference``) is significant."""
+def assess(effect: str, fit: Fit, reference: Fit,
+           plausible: dict[str, tuple[float, float]] | None = None) -> Candidate:
+    """Decide whether ``effect`` (fitted in ``fit`` on top of ``reference``) is significant.
+
+    ``plausible``: the ranges the physics allows
+    (:func:`~odin_ocp.validation.fit_parameters.plausible_ranges`); every fitted
+    effect is checked against them and against its bounds.
+    """
     k = fit.n_fitted([effect])
     wald = fit.wald([effect])
     threshold = _wald_threshold(max(k, 1))
@@ -78,6 +94,7 @@ def assess(effect: str, fit: Fit, reference: Fit) -> Candidate:
     largest = max(departures) if departures else 0.0
     delta_bic = reference.bic - fit.bic
     significant = delta_bic >= BIC_MARGIN and wald >= threshold and largest >= 0.5
+    flags = [flag for name, params in fit.params.items() for flag in implausibility(name, params, plausible or {})]
     return Candidate(effect=effect, fit=fit, delta_bic=delta_bic, wald=wald, wald_threshold=threshold,
-                     largest_departure=largest, significant=significant)
+                     largest_departure=largest, significant=significant, flags=flags)
 

@@ -8,6 +8,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from .adequacy import Adequacy
 from .fit_parameters import RESOLUTION
 from .fit_result import Fit
 from .runs import ANGLE_CHANNELS, POSE_CHANNELS, display_unit
@@ -16,11 +17,12 @@ from .significance import Candidate
 
 @dataclass
 class Diagnosis:
-    """The result of :func:`diagnose`.
+    """The result of :func:`~odin_ocp.validation.diagnose.diagnose`.
 
     Attributes
     ----------
     runs : list of str
+        The runs diagnosed (a run given twice counts once).
     baseline : Fit
         The nominal model (initial poses fitted, no effect).
     candidates : list of Candidate
@@ -35,8 +37,17 @@ class Diagnosis:
     screened : list of dict
         For every stepwise round after the first: the candidates not refitted because
         Rao's score test gave them no BIC drop, with that estimate.
+    implausible : list of Candidate
+        Significant candidates not selected because their fit is not physics.
     holdout : dict or None
         With two or more runs: the held-out run and its RMSE before and after.
+    adequacy : Adequacy or None
+        The residual tests of the final model (:mod:`odin_ocp.validation.adequacy`).
+    warnings, notes : list of str
+        What makes the runs suspect (inputs beyond the vehicle's limits), and how they
+        were taken (a run given twice).
+    given_runs : list of str
+        The runs as given.
     """
 
     runs: list[str]
@@ -47,12 +58,22 @@ class Diagnosis:
     selected: list[str]
     rounds: list[list[Candidate]] = field(default_factory=list)
     screened: list[dict[str, float]] = field(default_factory=list)
+    implausible: list[Candidate] = field(default_factory=list)
     holdout: dict | None = None
+    adequacy: Adequacy | None = None
+    warnings: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    given_runs: list[str] = field(default_factory=list)
     simulations: int = 0
 
     @property
     def final(self) -> Fit:
         return self.steps[-1] if self.steps else self.baseline
+
+    @property
+    def explained(self) -> bool:
+        """The final model explains every run down to its sensor noise (docs/spec.md section 7)."""
+        return self.adequacy.explained if self.adequacy is not None else False
 
     def report(self) -> dict:
         """The diagnosis report of docs/spec.md section 7."""
@@ -65,51 +86,89 @@ class Diagnosis:
             "candidates": [
                 {"effect": c.effect, "params": rounded(c.fit.params[c.effect]),
                  "stderr": rounded(c.fit.stderr[c.effect]), "rmse": rounded(c.fit.rmse),
-                 "bic": _round(c.fit.bic), "significant": bool(c.significant)}
+                 "bic": _round(c.fit.bic), "significant": bool(c.significant), "plausible": c.plausible}
                 for c in self.candidates],
             "selected": [
                 {"effect": effect, "params": rounded(step.params[effect]), "rmse": rounded(step.rmse)}
                 for effect, step in zip(self.selected, self.steps)],
             "final": {"rmse": rounded(self.final.rmse)},
+            "explained": self.explained,
+            "unexplained": self.adequacy.report() if self.adequacy is not None else [],
         }
 
     def verdict(self) -> str:
         """The diagnosis in plain words."""
-        before = self.baseline.position_rmse
+        plural = "s" if len(self.runs) > 1 else ""
+        if self.explained:
+            text = self._explained_words(plural)
+        else:
+            text = self._unexplained_words(plural)
+        if self.implausible:
+            text += " " + " ".join(
+                f"{_capital(c.effect)} would fit better, but only with {_join(c.flags)}: not physics, "
+                f"so not selected." for c in self.implausible)
+        text += self._holdout_words()
+        if self.not_identifiable:
+            text += f" Not identifiable from these runs: {', '.join(sorted(self.not_identifiable))}."
+        return " ".join(["Warning: " + w + "." for w in self.warnings] + ["Note: " + n + "." for n in self.notes]
+                        + [text])
+
+    def _explained_words(self, plural: str) -> str:
         if not self.selected:
-            text = (f"The nominal model explains the run{'s' if len(self.runs) > 1 else ''} "
-                    f"to the sensor noise: no candidate effect is significant "
-                    f"(position RMSE {_m(before)}")
+            text = (f"The nominal model explains the run{plural} to the sensor noise: no candidate effect "
+                    f"is significant (position RMSE {_m(self.baseline.position_rmse)}")
             attitude = _worst_attitude(self.baseline.rmse)
             if attitude:
                 text += f", {attitude[0]} {attitude[1]:.2f} deg"
-            text += ")."
+            return text + ")."
+        return (f"The model is missing {self._effects_words()}; with {'it' if len(self.selected) == 1 else 'them'} "
+                f"{self._change_words()}, and the model explains the run{plural} down to the sensor noise.")
+
+    def _unexplained_words(self, plural: str) -> str:
+        where = self.adequacy.words(len(self.runs)) if self.adequacy is not None else "not tested"
+        text = f"The model does not explain the run{plural} down to the sensor noise: {where}."
+        if self.selected:
+            text += (f" Of the candidate effects, {self._effects_words()} "
+                     f"{'helps' if len(self.selected) == 1 else 'help'} ({self._change_words()}), "
+                     f"but that is not the whole answer: physics that none of the candidates "
+                     f"covers is missing.")
         else:
-            final = self.final
-            parts = [describe_effect(e, final.params[e], final.stderr[e]) for e in self.selected]
-            text = f"The model is missing {_join(parts)}; with {'it' if len(parts) == 1 else 'them'} " \
-                   f"the position RMSE falls from {_m(before)} to {_m(final.position_rmse)}"
-            worst = _worst_attitude(self.baseline.rmse)
-            if worst and worst[1] > 1.0:
-                channel = worst[0]
-                text += f" and the {channel} RMSE from {worst[1]:.2f} deg to {final.rmse[channel]:.2f} deg"
-            text += "."
-        if self.holdout is not None:
-            h = self.holdout
-            if self.selected:
-                text += (f" Checked on run '{h['run']}', which the fit did not use: position RMSE "
-                         f"{_m(h['before'])} with the nominal model, {_m(h['after'])} with the fitted "
-                         f"effects ({'confirmed' if h['confirmed'] else 'NOT confirmed'})")
-                if h.get("borrowed"):
-                    text += (f"; {', '.join(h['borrowed'])} taken from the fit on all runs, "
-                             f"the other runs alone do not determine {'it' if len(h['borrowed']) == 1 else 'them'}")
-                text += "."
-            else:
-                text += f" Run '{h['run']}' alone agrees: position RMSE {_m(h['before'])}."
-        if self.not_identifiable:
-            names = ", ".join(sorted(self.not_identifiable))
-            text += f" Not identifiable from these runs: {names}."
+            text += (" None of the candidate effects explains it: the missing physics is none of them "
+                     "(write it as a user effect, --effect-file).")
         return text
+
+    def _effects_words(self) -> str:
+        final = self.final
+        return _join([describe_effect(e, final.params[e], final.stderr[e]) for e in self.selected])
+
+    def _change_words(self) -> str:
+        """How the error changes from the nominal to the final model, without contradicting itself."""
+        before, after = self.baseline.position_rmse, self.final.position_rmse
+        verb = "falls" if after < before else "rises" if after > before else "stays"
+        text = f"the position RMSE {verb} from {_m(before)} to {_m(after)}"
+        worst = _worst_attitude(self.baseline.rmse)
+        if worst and worst[1] > 1.0:
+            channel = worst[0]
+            now = self.final.rmse[channel]
+            verb = "falls" if now < worst[1] else "rises" if now > worst[1] else "stays"
+            text += f" and the {channel} RMSE {verb} from {worst[1]:.2f} deg to {now:.2f} deg"
+        return text
+
+    def _holdout_words(self) -> str:
+        if self.holdout is None:
+            if self.notes and len(self.runs) < 2 <= len(self.given_runs):
+                return " No independent check: every run given is the same run."
+            return ""
+        h = self.holdout
+        if not self.selected:
+            return f" Run '{h['run']}' alone agrees: position RMSE {_m(h['before'])}."
+        text = (f" Checked on run '{h['run']}', which the fit did not use: position RMSE "
+                f"{_m(h['before'])} with the nominal model, {_m(h['after'])} with the fitted "
+                f"effects ({'confirmed' if h['confirmed'] else 'NOT confirmed'})")
+        if h.get("borrowed"):
+            text += (f"; {', '.join(h['borrowed'])} taken from the fit on all runs, "
+                     f"the other runs alone do not determine {'it' if len(h['borrowed']) == 1 else 'them'}")
+        return text + "."
 
     def summary_lines(self) -> list[str]:
         """A human-readable table of the candidates and the selection."""
@@ -123,6 +182,8 @@ class Diagnosis:
             flag = "SIGNIFICANT" if c.significant else "not significant"
             lines.append(f"  {c.effect:14s} BIC {c.fit.bic:10.1f}  pos RMSE {_m(c.fit.position_rmse):>8s}  "
                          f"{flag:15s} [{c.why()}]  {params}")
+            if c.flags:
+                lines.append(f"  {'':14s} IMPLAUSIBLE: {_join(c.flags)}")
         for effect, reason in self.not_identifiable.items():
             lines.append(f"  {effect:14s} not identifiable: {reason}")
         if self.selected:
@@ -132,7 +193,18 @@ class Diagnosis:
                              + _rmse_text(step.rmse))
         else:
             lines.append("stepwise selection: nothing selected")
+        if self.adequacy is not None:
+            lines.append("residual tests of the final model (RMSE / noise, Ljung-Box p, largest input correlation):")
+            for c in self.adequacy.channels:
+                lines.append(f"  {c.run if len(self.runs) > 1 else '':s}{' ' if len(self.runs) > 1 else ''}"
+                             f"{c.channel:6s} {c.ratio:6.2f}  p {c.whiteness_p:8.2g}  "
+                             f"{c.input_correlation:+.2f}  {'explained' if c.explained else 'NOT EXPLAINED'}")
         return lines
+
+
+def _capital(effect: str) -> str:
+    text = effect.replace("_", " ")
+    return text[:1].upper() + text[1:]
 
 
 def _round(value: float, digits: int = 6) -> float:
@@ -178,7 +250,7 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
     if effect == "current":
         cx, cy = params.get("cx", 0.0), params.get("cy", 0.0)
         speed = math.hypot(cx, cy)
-        heading = math.degrees(math.atan2(cy, cx)) % 360
+        heading = round(math.degrees(math.atan2(cy, cx))) % 360
         return f"a water current of {speed * 100:.1f} cm/s towards {heading:.0f} deg"
     if effect == "drag":
         dofs = [(d, f) for d, f in params.items() if abs(f - 1) >= RESOLUTION["drag"] / 2] or list(params.items())
