@@ -36,13 +36,63 @@ def test_round_trip_through_the_thruster_model(schedule, fmt, tmp_path):
     assert back["start"] == pytest.approx(schedule.start_times)
 
 
-def test_per_tick_export_holds_the_command():
+def _switch_times(start, duration, thrusts):
+    """Times where the rows' thrusts change, read off the rows alone."""
+    change = np.flatnonzero(np.any(np.abs(np.diff(thrusts, axis=0)) > 1e-12, axis=1))
+    return start[change + 1]
+
+
+def test_per_tick_export_moves_each_switch_to_the_nearest_tick():
     table = export_schedule(SURGE, VEHICLE, rate=10)
     assert table.kind == "tick" and len(table.start) == 180
     assert table.duration.sum() == pytest.approx(SURGE.total_duration)
-    assert table.wrench[150, 0] == pytest.approx(15) and table.wrench[151, 0] == pytest.approx(-15)
+    # The switch at 15.030366 s lands on the tick at 15.0 s (not 15.1 s, a whole tick late).
+    assert table.wrench[149, 0] == pytest.approx(15) and table.wrench[150, 0] == pytest.approx(-15)
+    switches = _switch_times(table.start, table.duration, table.thrusts)
+    assert switches == pytest.approx([15.0])
+    # The reported offset is the switch's real move, measured on the rows written.
+    assert table.max_boundary_offset == pytest.approx(abs(switches[0] - 15.030366), abs=1e-9)
     assert table.max_boundary_offset == pytest.approx(0.030366, abs=1e-6)
     assert "tick,start,duration,F1" in table.to_csv()
+
+
+@pytest.mark.parametrize("rate", [3.0, 7.0, 10.0, 13.7])
+def test_reported_offset_is_the_largest_real_move_and_at_most_half_a_tick(rate):
+    durations = [1.23, 0.91, 2.047, 0.66, 1.5]
+    thrusts = [[k, -k, k, -k, 1, 1, 1, 1] for k in range(1, 6)]
+    schedule = Schedule.from_thrusts(durations, thrusts, name="steps")
+    table = export_schedule(schedule, VEHICLE, rate=rate)
+    boundaries = np.cumsum(durations)[:-1]
+    switches = _switch_times(table.start, table.duration, table.thrusts)
+    assert len(switches) == len(boundaries)
+    moves = np.abs(switches - boundaries)
+    assert table.max_boundary_offset == pytest.approx(moves.max(), abs=1e-12)
+    assert table.max_boundary_offset <= 0.5 / rate + 1e-12
+    assert table.dropped_arcs == []
+
+
+def test_an_arc_shorter_than_half_a_tick_is_reported_dropped(tmp_path, capsys):
+    from odin_ocp.cli import main
+
+    short = Schedule.from_thrusts([1.0, 0.05, 1.0], [[1] * 8, [3] * 8, [0] * 8], name="blip")
+    table = export_schedule(short, VEHICLE, rate=10)
+    assert table.dropped_arcs == [(2, pytest.approx(0.05))]
+    assert not np.any(table.thrusts == 3)
+    assert "# dropped_arcs: 2 (0.05 s)" in table.to_csv()
+    source = tmp_path / "blip.yaml"
+    short.save(source)
+    assert main(["export", str(source), "--rate", "10", "--out", str(tmp_path / "blip.csv")]) == 0
+    assert "warning: arc 2 (0.05 s) is shorter than half a tick at 10 Hz" in capsys.readouterr().err
+    # At 100 Hz the arc is kept, and its switches move by at most half a tick.
+    fine = export_schedule(short, VEHICLE, rate=100)
+    assert fine.dropped_arcs == [] and np.sum(np.all(fine.thrusts == 3, axis=1)) == 5
+
+
+@pytest.mark.parametrize("rate, match", [(0, "positive number of Hz"), (float("nan"), "positive number"),
+                                         (1e9, "at most 1,000,000")], ids=["zero", "nan", "huge"])
+def test_refuses_a_bad_rate(rate, match):
+    with pytest.raises(ScheduleError, match=match):
+        export_schedule(SURGE, VEHICLE, rate=rate)
 
 
 def test_refuses_a_thruster_beyond_its_limit():

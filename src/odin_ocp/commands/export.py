@@ -1,15 +1,18 @@
 """Export a schedule as the per-thruster file a vehicle operator uploads.
 
 For every arc (or, with --rate, every control tick) the file gives the start time,
-the duration, the body wrench, the eight thruster thrusts and the eight thruster
-voltages from the inverse thruster tables of the vehicle file. A schedule beyond a
-thruster's limit or outside its table is refused, naming the arc and the thruster.
+the duration, the body wrench, every thruster's thrust, the thruster voltages from the
+inverse voltage tables of the vehicle file (where it has them) and, with --voltage V,
+the PWM pulse widths (pwm_1 ..) from its thrusters' command tables at supply voltage V.
+A schedule beyond a thruster's limit, outside its table or beyond what the command table
+gives at V is refused, naming the arc and the thruster.
 Format: docs/export.md. Default output: results/<schedule name>/export.csv (or .json).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from .options import add_vehicle_argument
@@ -20,6 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--format", choices=("csv", "json"), default="csv", help="file format (default csv)")
     parser.add_argument("--rate", type=float, default=None, metavar="HZ",
                         help="one row per control tick at this rate (default: one row per arc)")
+    parser.add_argument("--voltage", type=float, default=None, metavar="V",
+                        help="supply voltage: add the PWM pulse widths pwm_1.. from the vehicle's "
+                             "command tables (e.g. the T200's) at this voltage")
     add_vehicle_argument(parser)
     parser.add_argument("--out", metavar="FILE", default=None,
                         help="output file, or a directory for export.<format> "
@@ -33,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
 
     vehicle = load_vehicle(args.vehicle)
     schedule = load_schedule(args.schedule)
-    table = export_schedule(schedule, vehicle, rate=args.rate)
+    table = export_schedule(schedule, vehicle, rate=args.rate, voltage=args.voltage)
     if args.out is None:
         out = Path("results") / schedule.name / f"export.{args.format}"
     else:
@@ -43,6 +49,11 @@ def run(args: argparse.Namespace) -> int:
     table.save(out, args.format)
     print(f"{schedule.name}: {len(table.start)} {table.kind}s, {schedule.total_duration:g} s, vehicle {vehicle.name}")
     if table.rate is not None and table.max_boundary_offset > 1e-9:
-        print(f"note: arc boundaries lie up to {table.max_boundary_offset:.4g} s from a tick")
+        print(f"note: arc boundaries moved by up to {table.max_boundary_offset:.4g} s to fall on a tick")
+    for arc, duration in table.dropped_arcs:
+        print(f"warning: arc {arc} ({duration:.4g} s) is shorter than half a tick at {table.rate:g} Hz "
+              "and no tick holds it; use a higher --rate", file=sys.stderr)
+    if args.voltage is None and vehicle.command_tables:
+        print(f"note: vehicle {vehicle.name} has PWM command tables: add --voltage V for pwm_1.. columns")
     print(f"wrote {out}")
     return 0

@@ -20,16 +20,18 @@ drag:
     {surge: 36.836, sway: 36.8312, heave: 34.8251, roll: 35.4235, pitch: 34.4235, yaw: 31.5264}
 
 thrusters:
-  # (F1, F2, tau3) = tcm_horizontal @ (gamma_1..gamma_4)
-  tcm_horizontal:
-    - [-0.707, 0.707, 0.707, -0.707]
-    - [0.707, 0.707, -0.707, -0.707]
-    - [0.4816, -0.4816, 0.4816, -0.4816]
-  # (F3, tau1, tau2) = tcm_vertical @ (gamma_5..gamma_8)
-  tcm_vertical:
-    - [-1.0, -1.0, -1.0, -1.0]
-    - [-0.26989, -0.26989, 0.26989, 0.26989]
-    - [0.26989, -0.26989, -0.26989, 0.26989]
+  # Thruster configuration matrix (docs/spec.md section 3): wrench = configuration @ thrusts,
+  # rows F1 F2 F3 tau1 tau2 tau3, one column per thruster (1-4 horizontal, 5-8 vertical).
+  # It holds the seed's two thrust control matrices: TCM_h in rows F1, F2, tau3 of
+  # columns 1-4, TCM_v in rows F3, tau1, tau2 of columns 5-8.
+  configuration:
+    - [-0.707,  0.707,   0.707, -0.707,   0.0,      0.0,      0.0,      0.0]      # F1
+    - [ 0.707,  0.707,  -0.707, -0.707,   0.0,      0.0,      0.0,      0.0]      # F2
+    - [ 0.0,    0.0,     0.0,    0.0,    -1.0,     -1.0,     -1.0,     -1.0]      # F3
+    - [ 0.0,    0.0,     0.0,    0.0,    -0.26989, -0.26989,  0.26989,  0.26989]  # tau1
+    - [ 0.0,    0.0,     0.0,    0.0,     0.26989, -0.26989, -0.26989,  0.26989]  # tau2
+    - [ 0.4816, -0.4816, 0.4816, -0.4816, 0.0,      0.0,      0.0,      0.0]      # tau3
+  allocation: minimum_norm      # the pseudo-inverse of each TCM (docs/spec.md section 3)
   limits:
     assumption: >-
       ASSUMED, not from the seed (which gives no thrust limits): every thruster

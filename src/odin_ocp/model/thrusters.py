@@ -1,7 +1,13 @@
-"""Thrust allocation (wrench <-> eight thrusts) and the voltage-to-thrust model.
+"""Thrust allocation (wrench <-> thrusts), thrust limits, the voltage-to-thrust model and
+the PWM command tables.
 
-Wrench order everywhere: ``(F1, F2, F3, tau1, tau2, tau3)`` in the body frame.
-Thruster numbering (docs/spec.md section 3): 1-4 horizontal, 5-8 vertical.
+Wrench order everywhere: ``(F1, F2, F3, tau1, tau2, tau3)`` in the body frame. The
+vehicle's configuration matrix B (6 x n) gives wrench = B @ thrusts; a wrench becomes
+thrusts by the minimum-norm solution (B's pseudo-inverse; for ODIN, whose matrix is
+block-structured, the pseudo-inverse of each thrust control matrix of docs/spec.md
+section 3) or, for ``allocation: within_limits`` vehicles, by the least-norm thrusts that
+give the wrench within every thruster's limits. Every stage asks this module for the
+allocation, its inverse and the limits, so no stage assumes ODIN's 4 + 4 split.
 """
 
 from __future__ import annotations
@@ -14,10 +20,7 @@ from .vehicle import N_THRUSTERS, Vehicle
 WRENCH_NAMES = ("F1", "F2", "F3", "tau1", "tau2", "tau3")
 THRUST_NAMES = tuple(f"thrust_{i}" for i in range(1, N_THRUSTERS + 1))
 VOLT_NAMES = tuple(f"volt_{i}" for i in range(1, N_THRUSTERS + 1))
-
-# Rows of the wrench each block of the thrust control matrices produces.
-_HORIZONTAL_ROWS = (0, 1, 5)   # F1, F2, tau3 from thrusters 1-4
-_VERTICAL_ROWS = (2, 3, 4)     # F3, tau1, tau2 from thrusters 5-8
+PWM_NAMES = tuple(f"pwm_{i}" for i in range(1, N_THRUSTERS + 1))
 
 
 def _cached(vehicle: Vehicle, key: str, build):
@@ -31,34 +34,99 @@ def _cached(vehicle: Vehicle, key: str, build):
     return value
 
 
+def n_thrusters(vehicle: Vehicle) -> int:
+    """Number of thrusters of a vehicle."""
+    return vehicle.n_thrusters
+
+
 def allocation_matrix(vehicle: Vehicle) -> np.ndarray:
-    """The 6 x 8 matrix B with wrench = B @ thrusts (read-only)."""
-    def build():
-        b = np.zeros((6, N_THRUSTERS))
-        b[np.ix_(_HORIZONTAL_ROWS, range(4))] = vehicle.tcm_horizontal
-        b[np.ix_(_VERTICAL_ROWS, range(4, 8))] = vehicle.tcm_vertical
-        return b
-    return _cached(vehicle, "_allocation_matrix", build)
+    """The 6 x n configuration matrix B with wrench = B @ thrusts (read-only)."""
+    return _cached(vehicle, "_allocation_matrix", lambda: np.array(vehicle.configuration, float))
 
 
 def allocation_pseudoinverse(vehicle: Vehicle) -> np.ndarray:
-    """The 8 x 6 minimum-norm allocation: thrusts = A @ wrench, block by block (read-only)."""
+    """The n x 6 minimum-norm allocation A = pinv(B): thrusts = A @ wrench (read-only).
+
+    For a block-structured B (ODIN, the BlueROV2 Heavy) this is the pseudo-inverse of each
+    block (exactly what docs/spec.md section 3 prescribes, without cross-block round-off).
+    """
     def build():
-        a = np.zeros((N_THRUSTERS, 6))
-        a[np.ix_(range(4), _HORIZONTAL_ROWS)] = np.linalg.pinv(vehicle.tcm_horizontal)
-        a[np.ix_(range(4, 8), _VERTICAL_ROWS)] = np.linalg.pinv(vehicle.tcm_vertical)
+        b = allocation_matrix(vehicle)
+        a = np.zeros(b.T.shape)
+        for rows, columns in _independent_blocks(b):
+            a[np.ix_(columns, rows)] = np.linalg.pinv(b[np.ix_(rows, columns)])
         return a
     return _cached(vehicle, "_allocation_pseudoinverse", build)
 
 
+def _independent_blocks(b: np.ndarray) -> list[tuple[list[int], list[int]]]:
+    """Groups (wrench rows, thrusters) of B that share no nonzero entry with any other group."""
+    n_rows, n_cols = b.shape
+    nonzero = np.abs(b) > 0
+    unseen_rows, blocks = set(range(n_rows)), []
+    while unseen_rows:
+        rows, columns = {unseen_rows.pop()}, set()
+        grown = True
+        while grown:
+            new_columns = {j for j in range(n_cols) if nonzero[list(rows), j].any()} - columns
+            columns |= new_columns
+            new_rows = {i for i in unseen_rows if nonzero[i, list(columns)].any()} if columns else set()
+            unseen_rows -= new_rows
+            rows |= new_rows
+            grown = bool(new_columns or new_rows)
+        blocks.append((sorted(rows), sorted(columns)))
+    return blocks
+
+
+def thrust_limits(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest (negative: largest reverse) and highest thrust per thruster, N."""
+    return -np.asarray(vehicle.thrust_reverse, float), np.asarray(vehicle.thrust_forward, float)
+
+
 def thrusts_to_wrench(vehicle: Vehicle, thrusts: np.ndarray) -> np.ndarray:
-    """Body wrench of thrusts (shape (..., 8)) -> (..., 6)."""
+    """Body wrench of thrusts (shape (..., n)) -> (..., 6)."""
     return np.asarray(thrusts, float) @ allocation_matrix(vehicle).T
 
 
 def wrench_to_thrusts(vehicle: Vehicle, wrench: np.ndarray) -> np.ndarray:
-    """Minimum-norm thrusts (..., 8) that produce the body wrench (..., 6)."""
-    return np.asarray(wrench, float) @ allocation_pseudoinverse(vehicle).T
+    """Thrusts (..., n) that produce the body wrench (..., 6), by the vehicle's allocation.
+
+    ``minimum_norm``: B's pseudo-inverse. ``within_limits``: the same where it keeps every
+    thruster within its limits; elsewhere the least-norm thrusts within the limits that
+    give the wrench exactly (a small quadratic programme), or, if none exists, the
+    minimum-norm thrusts (which the limit checks then refuse, naming the thruster).
+    """
+    wrench = np.asarray(wrench, float)
+    thrusts = wrench @ allocation_pseudoinverse(vehicle).T
+    if vehicle.allocation != "within_limits":
+        return thrusts
+    low, high = thrust_limits(vehicle)
+    flat = thrusts.reshape(-1, thrusts.shape[-1])
+    rows = wrench.reshape(-1, 6)
+    for k in np.flatnonzero(np.any((flat < low - 1e-9) | (flat > high + 1e-9), axis=1)):
+        flat[k] = _allocate_within_limits(allocation_matrix(vehicle), rows[k], low, high, flat[k])
+    return flat.reshape(thrusts.shape)
+
+
+def _allocate_within_limits(b: np.ndarray, wrench: np.ndarray, low: np.ndarray, high: np.ndarray,
+                            fallback: np.ndarray) -> np.ndarray:
+    """min |u|^2 subject to B u = wrench, low <= u <= high; ``fallback`` when infeasible."""
+    from scipy.optimize import minimize
+
+    start = np.clip(fallback, low, high)
+    result = minimize(lambda u: u @ u, start, jac=lambda u: 2 * u, method="SLSQP",
+                      bounds=list(zip(low, high)),
+                      constraints=[{"type": "eq", "fun": lambda u: b @ u - wrench, "jac": lambda u: b}],
+                      options={"ftol": 1e-15, "maxiter": 200})
+    u = np.clip(result.x, low, high)
+    # Polish the equality on the thrusters away from their limits (SLSQP meets it to ~1e-10).
+    free = (u > low + 1e-9) & (u < high - 1e-9)
+    if np.any(free):
+        u[free] += np.linalg.lstsq(b[:, free], wrench - b @ u, rcond=None)[0]
+    if np.max(np.abs(b @ u - wrench)) > 1e-8 * max(1.0, np.max(np.abs(wrench))) or np.any(u < low - 1e-9) \
+            or np.any(u > high + 1e-9):
+        return fallback
+    return u
 
 
 def check_thrust_limits(vehicle: Vehicle, thrusts: np.ndarray, what: str = "arc",
@@ -67,7 +135,7 @@ def check_thrust_limits(vehicle: Vehicle, thrusts: np.ndarray, what: str = "arc"
 
     Parameters
     ----------
-    thrusts : array, shape (n, 8)
+    thrusts : array, shape (rows, n)
         Thrusts, one row per arc (or tick).
     what : str
         How a row is called in the message ("arc", "tick").
@@ -85,14 +153,22 @@ def check_thrust_limits(vehicle: Vehicle, thrusts: np.ndarray, what: str = "arc"
                     f"limit of -{vehicle.thrust_reverse[i]:g} N")
 
 
+def _voltage_tables(vehicle: Vehicle):
+    if not vehicle.thruster_tables:
+        raise ThrusterTableError(f"vehicle {vehicle.name} has no voltage-to-thrust tables (thrusters.model); "
+                                 "give its runs' inputs as thrust_1.. or the wrench")
+    return vehicle.thruster_tables
+
+
 def volts_to_thrust(vehicle: Vehicle, volts: np.ndarray) -> np.ndarray:
-    """Thrust of each thruster for applied voltages (shape (..., 8)), by its table.
+    """Thrust of each thruster for applied voltages (shape (..., n)), by its table.
 
     Raises
     ------
     ThrusterTableError
-        If a voltage lies outside its thruster's table.
+        If a voltage lies outside its thruster's table, or the vehicle has no tables.
     """
+    _voltage_tables(vehicle)
     volts = np.asarray(volts, float)
     out = np.empty_like(volts)
     for i, table in enumerate(vehicle.thruster_tables):
@@ -113,8 +189,9 @@ def thrust_to_volts(vehicle: Vehicle, thrust: np.ndarray) -> np.ndarray:
     Raises
     ------
     ThrusterTableError
-        If a thrust lies outside its thruster's table.
+        If a thrust lies outside its thruster's table, or the vehicle has no tables.
     """
+    _voltage_tables(vehicle)
     thrust = np.asarray(thrust, float)
     out = np.empty_like(thrust)
     for i, table in enumerate(vehicle.thruster_tables):
@@ -129,8 +206,42 @@ def thrust_to_volts(vehicle: Vehicle, thrust: np.ndarray) -> np.ndarray:
     return out
 
 
+def thrust_to_pwm(vehicle: Vehicle, thrust: np.ndarray, voltage: float) -> np.ndarray:
+    """PWM pulse width (µs) that makes each thruster deliver ``thrust`` (..., n) at a supply
+    voltage, by its command table (docs/spec.md section 12); 1500 µs for zero thrust.
+
+    Raises
+    ------
+    ThrusterTableError
+        The vehicle has no command tables, the voltage lies outside them, or a thrust is
+        beyond what a thruster's table gives at that voltage (thruster named).
+    """
+    if not vehicle.command_tables:
+        raise ThrusterTableError(f"vehicle {vehicle.name} has no PWM command tables (thrusters.commands)")
+    thrust = np.asarray(thrust, float)
+    out = np.empty_like(thrust)
+    for i, table in enumerate(vehicle.command_tables):
+        column = thrust[..., i]
+        for index in np.ndindex(column.shape):
+            try:
+                out[index + (i,)] = table.pwm_for(voltage, float(column[index]))
+            except ThrusterTableError as exc:
+                raise ThrusterTableError(f"thruster {i + 1}: {exc}") from None
+    return out
+
+
+def pwm_to_thrust(vehicle: Vehicle, pwm: np.ndarray, voltage: float) -> np.ndarray:
+    """Thrust (N) of each thruster for PWM pulse widths (..., n) at a supply voltage."""
+    if not vehicle.command_tables:
+        raise ThrusterTableError(f"vehicle {vehicle.name} has no PWM command tables (thrusters.commands)")
+    pwm = np.asarray(pwm, float)
+    return np.stack([table.thrust_at(voltage, pwm[..., i]) for i, table in enumerate(vehicle.command_tables)],
+                    axis=-1)
+
+
 __all__ = [
-    "WRENCH_NAMES", "THRUST_NAMES", "VOLT_NAMES", "allocation_matrix", "allocation_pseudoinverse",
-    "thrusts_to_wrench", "wrench_to_thrusts", "check_thrust_limits", "volts_to_thrust",
-    "thrust_to_volts", "ScheduleError",
+    "WRENCH_NAMES", "THRUST_NAMES", "VOLT_NAMES", "PWM_NAMES", "n_thrusters", "allocation_matrix",
+    "allocation_pseudoinverse", "thrust_limits", "thrusts_to_wrench", "wrench_to_thrusts",
+    "check_thrust_limits", "volts_to_thrust", "thrust_to_volts", "thrust_to_pwm", "pwm_to_thrust",
+    "ScheduleError",
 ]

@@ -1,7 +1,9 @@
 """Vehicle files: loading, validation and the flat parameter vector.
 
-A vehicle file (YAML) holds the seed's Table 1, the thrust control matrices, the
-thrust limits, the voltage-to-thrust tables and the effects the model includes.
+A vehicle file (YAML) holds the rigid-body and hydrodynamic values (the seed's Table 1
+for ODIN), the thrusters (a 6 x n configuration matrix, or their positions and
+directions; the allocation; per-thruster limits; voltage-to-thrust tables and/or PWM
+command tables) and the effects the model includes. docs/vehicle.md walks through one.
 Loading validates every field; an error names the file, the field and the fault.
 """
 
@@ -9,7 +11,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
@@ -19,9 +21,19 @@ import yaml
 
 from ..common.errors import VehicleFileError
 from ..common.fileio import plain_data
+from .command_tables import CommandTable, command_table_from_document
 from .parameters import DOFS, EFFECTS, INDEX, PARAMETERS, ROTATION, TRANSLATION
 
+#: Number of thrusters every vehicle has in this version (the parameter vector holds one
+#: ``thruster_gain`` per thruster, run files ``thrust_1 .. thrust_8``): vehicle files with
+#: another number are refused at load.
 N_THRUSTERS = 8
+#: Wrench rows of the configuration matrix.
+WRENCH_ROWS = ("F1", "F2", "F3", "tau1", "tau2", "tau3")
+#: Ways to turn a wrench into thrusts (``thrusters.allocation``).
+ALLOCATIONS = ("minimum_norm", "within_limits")
+# Rows of the wrench ODIN's two 3 x 4 thrust control matrices produce (docs/spec.md section 3).
+_LEGACY_ROWS = {"tcm_horizontal": ((0, 1, 5), slice(0, 4)), "tcm_vertical": ((2, 3, 4), slice(4, 8))}
 
 
 def default_vehicle_path() -> Path:
@@ -47,12 +59,19 @@ class Vehicle:
         Vehicle name.
     values : dict
         Every model parameter of docs/spec.md section 10 by name (``mass``, ``drag.linear.surge``...).
-    tcm_horizontal, tcm_vertical : numpy.ndarray
-        The 3 x 4 thrust control matrices.
+    configuration : numpy.ndarray (6, n)
+        Thruster configuration matrix: wrench ``(F1, F2, F3, tau1, tau2, tau3)`` per newton
+        of each thruster's thrust.
     thrust_forward, thrust_reverse : numpy.ndarray
         Largest forward thrust and largest reverse thrust magnitude per thruster, N.
     thruster_tables : tuple of ThrusterTable
-        Voltage-to-thrust tables, thrusters 1..8.
+        Voltage-to-thrust tables, thrusters 1..n (empty when the file has none).
+    allocation : {"minimum_norm", "within_limits"}
+        How a wrench becomes thrusts (:func:`odin_ocp.model.thrusters.wrench_to_thrusts`).
+    command_tables : tuple of CommandTable
+        PWM command tables, thrusters 1..n (empty when the file has none).
+    command_voltage : float or None
+        Supply voltage the limits assume, V (with command tables).
     effects : dict
         Effect name -> {parameter: value} for every effect the model includes.
     source : pathlib.Path or None
@@ -63,14 +82,21 @@ class Vehicle:
 
     name: str
     values: dict[str, float]
-    tcm_horizontal: np.ndarray
-    tcm_vertical: np.ndarray
+    configuration: np.ndarray
     thrust_forward: np.ndarray
     thrust_reverse: np.ndarray
-    thruster_tables: tuple[ThrusterTable, ...]
+    thruster_tables: tuple[ThrusterTable, ...] = ()
     effects: dict[str, dict[str, float]] = field(default_factory=dict)
     source: Path | None = None
     document: dict = field(default_factory=dict, repr=False, compare=False)
+    allocation: str = "minimum_norm"
+    command_tables: tuple[CommandTable, ...] = ()
+    command_voltage: float | None = None
+
+    @property
+    def n_thrusters(self) -> int:
+        """Number of thrusters (columns of the configuration matrix)."""
+        return int(self.configuration.shape[1])
 
     @property
     def net_weight(self) -> float:
@@ -125,23 +151,13 @@ class Vehicle:
         document["effects"] = merged
         if fitted is not None:
             document["fitted"] = plain_data(fitted)
-        return Vehicle(
-            name=self.name, values=dict(self.values), tcm_horizontal=self.tcm_horizontal,
-            tcm_vertical=self.tcm_vertical, thrust_forward=self.thrust_forward,
-            thrust_reverse=self.thrust_reverse, thruster_tables=self.thruster_tables,
-            effects=merged, source=self.source, document=document,
-        )
+        return replace(self, values=dict(self.values), effects=merged, document=document)
 
     def nominal(self) -> "Vehicle":
         """This vehicle with no effects (the nominal model)."""
         document = copy.deepcopy(self.document)
         document["effects"] = {}
-        return Vehicle(
-            name=self.name, values=dict(self.values), tcm_horizontal=self.tcm_horizontal,
-            tcm_vertical=self.tcm_vertical, thrust_forward=self.thrust_forward,
-            thrust_reverse=self.thrust_reverse, thruster_tables=self.thruster_tables,
-            effects={}, source=self.source, document=document,
-        )
+        return replace(self, values=dict(self.values), effects={}, document=document)
 
     def to_yaml(self) -> str:
         """The vehicle as YAML text (values as held, effects included)."""
@@ -205,25 +221,126 @@ def vehicle_from_document(document: Any, path: Path) -> Vehicle:
     thrusters = document.get("thrusters")
     if not isinstance(thrusters, dict):
         raise VehicleFileError(f"{path}: field 'thrusters' is missing or not a mapping")
-    tcm_h = _matrix(thrusters, "tcm_horizontal", (3, 4), path)
-    tcm_v = _matrix(thrusters, "tcm_vertical", (3, 4), path)
-    for name, tcm in (("tcm_horizontal", tcm_h), ("tcm_vertical", tcm_v)):
-        if np.linalg.matrix_rank(tcm) < 3:
-            raise VehicleFileError(f"{path}: field 'thrusters.{name}' has rank < 3 (cannot allocate)")
+    description = thruster_description(thrusters, path)
+
+    effects_doc = document.get("effects") or {}
+    if not isinstance(effects_doc, dict):
+        raise VehicleFileError(f"{path}: field 'effects' must be a mapping of effect names")
+    effects: dict[str, dict[str, float]] = {}
+    for effect, params in effects_doc.items():
+        effects[effect] = _check_effect(effect, params, path)
+
+    name = document.get("name", path.stem)
+    return Vehicle(name=str(name), values=values, effects=effects, source=path, document=document,
+                   **description)
+
+
+_THRUSTER_FIELDS = {"configuration", "geometry", "tcm_horizontal", "tcm_vertical", "allocation", "limits",
+                    "model", "commands", "note", "source", "assumption"}
+_NOTES = {"note", "source", "assumption"}
+
+
+def thruster_description(thrusters: dict, path: Path) -> dict[str, Any]:
+    """Validate a vehicle file's ``thrusters`` section.
+
+    The configuration is given in one of three forms: ``configuration`` (the 6 x n
+    matrix, rows F1 F2 F3 tau1 tau2 tau3), ``geometry`` (per thruster ``position`` from
+    the centre of gravity, m, and ``direction`` of positive thrust, body frame) or ODIN's
+    ``tcm_horizontal`` + ``tcm_vertical`` (docs/spec.md section 3).
+
+    Returns
+    -------
+    dict
+        The thruster fields of :class:`Vehicle` (configuration, limits, tables, allocation).
+    """
+    unknown = set(thrusters) - _THRUSTER_FIELDS
+    if unknown:
+        raise VehicleFileError(f"{path}: field 'thrusters.{sorted(map(str, unknown))[0]}' is not known "
+                               f"(known: {', '.join(sorted(_THRUSTER_FIELDS - _NOTES))})")
+    configuration = _configuration(thrusters, path)
+    n = configuration.shape[1]
+    if n != N_THRUSTERS:
+        raise VehicleFileError(f"{path}: field 'thrusters': {n} thrusters; this version of odin_ocp supports "
+                               f"vehicles with {N_THRUSTERS} thrusters")
+    rank = np.linalg.matrix_rank(configuration, tol=1e-9)
+    if rank < 6:
+        raise VehicleFileError(f"{path}: field 'thrusters': the configuration matrix has rank {rank} < 6 "
+                               "(cannot allocate every wrench)")
+    allocation = thrusters.get("allocation", "minimum_norm")
+    if allocation not in ALLOCATIONS:
+        raise VehicleFileError(f"{path}: field 'thrusters.allocation' must be one of {', '.join(ALLOCATIONS)}, "
+                               f"got {allocation!r}")
 
     limits = thrusters.get("limits")
     if not isinstance(limits, dict):
         raise VehicleFileError(f"{path}: field 'thrusters.limits' is missing or not a mapping")
-    forward = _vector(limits, "forward", path, "thrusters.limits", positive=True)
-    reverse = _vector(limits, "reverse", path, "thrusters.limits", positive=True)
+    _known(limits, {"forward", "reverse"}, path, "thrusters.limits")
+    forward = _vector(limits, "forward", path, "thrusters.limits", length=n, positive=True)
+    reverse = _vector(limits, "reverse", path, "thrusters.limits", length=n, positive=True)
 
-    model = thrusters.get("model")
+    tables: tuple[ThrusterTable, ...] = ()
+    if "model" in thrusters:
+        tables = _voltage_tables(thrusters["model"], path, forward, reverse)
+    commands: tuple[CommandTable, ...] = ()
+    command_voltage = None
+    if "commands" in thrusters:
+        commands, command_voltage = _command_tables(thrusters["commands"], path, forward, reverse)
+    return {"configuration": configuration, "thrust_forward": forward, "thrust_reverse": reverse,
+            "thruster_tables": tables, "allocation": allocation, "command_tables": commands,
+            "command_voltage": command_voltage}
+
+
+def configuration_from_geometry(positions: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """The 6 x n configuration matrix of thrusters at ``positions`` (n, 3) pushing along
+    ``directions`` (n, 3, normalised here): force d, moment r x d per newton."""
+    positions = np.asarray(positions, float)
+    directions = np.asarray(directions, float)
+    directions = directions / np.linalg.norm(directions, axis=1, keepdims=True)
+    return np.vstack([directions.T, np.cross(positions, directions).T])
+
+
+def _configuration(thrusters: dict, path: Path) -> np.ndarray:
+    forms = [k for k in ("configuration", "geometry", "tcm_horizontal") if k in thrusters]
+    if "tcm_vertical" in thrusters and "tcm_horizontal" not in forms:
+        forms.append("tcm_horizontal")
+    if len(forms) != 1:
+        raise VehicleFileError(f"{path}: field 'thrusters' needs exactly one of 'configuration' (6 x n matrix), "
+                               "'geometry' (positions and directions) or 'tcm_horizontal' + 'tcm_vertical'")
+    form = forms[0]
+    if form == "configuration":
+        value = thrusters["configuration"]
+        width = len(value[0]) if isinstance(value, list) and value and isinstance(value[0], list) else 0
+        return _matrix(thrusters, "configuration", (6, max(width, 1)), path)
+    if form == "geometry":
+        entries = thrusters["geometry"]
+        if not isinstance(entries, list) or not entries:
+            raise VehicleFileError(f"{path}: field 'thrusters.geometry' must list one "
+                                   "{position: [x, y, z], direction: [x, y, z]} per thruster")
+        positions, directions = [], []
+        for i, entry in enumerate(entries, start=1):
+            where = f"thrusters.geometry[{i}]"
+            if not isinstance(entry, dict):
+                raise VehicleFileError(f"{path}: field '{where}' must map 'position' and 'direction'")
+            _known(entry, {"position", "direction"}, path, where)
+            positions.append(_vector(entry, "position", path, where, length=3))
+            directions.append(_vector(entry, "direction", path, where, length=3))
+            if np.linalg.norm(directions[-1]) < 1e-9:
+                raise VehicleFileError(f"{path}: field '{where}.direction' must not be zero")
+        return configuration_from_geometry(np.array(positions), np.array(directions))
+    configuration = np.zeros((6, N_THRUSTERS))
+    for key, (rows, columns) in _LEGACY_ROWS.items():
+        configuration[np.ix_(rows, range(N_THRUSTERS)[columns])] = _matrix(thrusters, key, (3, 4), path)
+    return configuration
+
+
+def _voltage_tables(model: Any, path: Path, forward: np.ndarray, reverse: np.ndarray) -> tuple[ThrusterTable, ...]:
     if not isinstance(model, dict) or not isinstance(model.get("tables"), list):
         raise VehicleFileError(f"{path}: field 'thrusters.model.tables' is missing or not a list")
+    _known(model, {"tables"}, path, "thrusters.model")
     tables_doc = model["tables"]
-    if len(tables_doc) != N_THRUSTERS:
+    if len(tables_doc) != len(forward):
         raise VehicleFileError(
-            f"{path}: field 'thrusters.model.tables' needs {N_THRUSTERS} tables, got {len(tables_doc)}")
+            f"{path}: field 'thrusters.model.tables' needs {len(forward)} tables, got {len(tables_doc)}")
     tables = []
     for i, table in enumerate(tables_doc, start=1):
         where = f"thrusters.model.tables[{i}]"
@@ -241,20 +358,43 @@ def vehicle_from_document(document: Any, path: Path) -> Vehicle:
                 f"{path}: field '{where}' does not span thruster {i}'s limits "
                 f"(-{reverse[i - 1]:g} N .. {forward[i - 1]:g} N)")
         tables.append(ThrusterTable(volts=volts, thrust=thrust))
+    return tuple(tables)
 
-    effects_doc = document.get("effects") or {}
-    if not isinstance(effects_doc, dict):
-        raise VehicleFileError(f"{path}: field 'effects' must be a mapping of effect names")
-    effects: dict[str, dict[str, float]] = {}
-    for effect, params in effects_doc.items():
-        effects[effect] = _check_effect(effect, params, path)
 
-    name = document.get("name", path.stem)
-    return Vehicle(
-        name=str(name), values=values, tcm_horizontal=tcm_h, tcm_vertical=tcm_v,
-        thrust_forward=forward, thrust_reverse=reverse, thruster_tables=tuple(tables),
-        effects=effects, source=path, document=document,
-    )
+def _command_tables(commands: Any, path: Path, forward: np.ndarray,
+                    reverse: np.ndarray) -> tuple[tuple[CommandTable, ...], float]:
+    if not isinstance(commands, dict) or not isinstance(commands.get("tables"), list):
+        raise VehicleFileError(f"{path}: field 'thrusters.commands.tables' is missing or not a list")
+    _known(commands, {"tables", "voltage"}, path, "thrusters.commands")
+    if "voltage" not in commands:
+        raise VehicleFileError(f"{path}: field 'thrusters.commands.voltage' (the supply voltage the limits "
+                               "assume) is missing")
+    voltage = _check_number(commands["voltage"], "thrusters.commands.voltage", path, positive=True)
+    tables_doc = commands["tables"]
+    if len(tables_doc) != len(forward):
+        raise VehicleFileError(
+            f"{path}: field 'thrusters.commands.tables' needs {len(forward)} tables, got {len(tables_doc)}")
+    tables = []
+    for i, node in enumerate(tables_doc, start=1):
+        where = f"thrusters.commands.tables[{i}]"
+        table = command_table_from_document(node, path, where)
+        if not table.voltages[0] <= voltage <= table.voltages[-1]:
+            raise VehicleFileError(f"{path}: field 'thrusters.commands.voltage' = {voltage:g} V is outside "
+                                   f"thruster {i}'s tables ({table.voltages[0]:g} V .. {table.voltages[-1]:g} V)")
+        low, high = table.range_at(voltage)
+        if forward[i - 1] > high + 1e-9 or reverse[i - 1] > -low + 1e-9:
+            raise VehicleFileError(
+                f"{path}: field 'thrusters.limits': thruster {i}'s limits (-{reverse[i - 1]:g} N .. "
+                f"{forward[i - 1]:g} N) exceed its command table at {voltage:g} V ({low:.3f} N .. {high:.3f} N)")
+        tables.append(table)
+    return tuple(tables), voltage
+
+
+def _known(node: dict, allowed: set, path: Path, where: str) -> None:
+    unknown = set(node) - allowed - _NOTES
+    if unknown:
+        raise VehicleFileError(f"{path}: field '{where}.{sorted(map(str, unknown))[0]}' is not known "
+                               f"(known: {', '.join(sorted(allowed))})")
 
 
 def _check_number(value: Any, field_name: str, path: Path, positive: bool = False,
@@ -291,7 +431,8 @@ def _matrix(node: dict, key: str, shape: tuple[int, int], path: Path) -> np.ndar
         raise VehicleFileError(f"{path}: field '{name}' is missing")
     if (not isinstance(value, list) or len(value) != shape[0]
             or any(not isinstance(row, list) or len(row) != shape[1] for row in value)):
-        raise VehicleFileError(f"{path}: field '{name}' must be a {shape[0]} x {shape[1]} matrix")
+        what = f"{shape[0]} x {shape[1]}" if key != "configuration" else "6 x n (rows F1 F2 F3 tau1 tau2 tau3)"
+        raise VehicleFileError(f"{path}: field '{name}' must be a {what} matrix")
     return np.array([[_check_number(v, f"{name}[{r + 1}][{c + 1}]", path) for c, v in enumerate(row)]
                      for r, row in enumerate(value)])
 
