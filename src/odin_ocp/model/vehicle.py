@@ -10,7 +10,6 @@ Loading validates every field; an error names the file, the field and the fault.
 from __future__ import annotations
 
 import copy
-import math
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -19,6 +18,7 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
+from ..common.checks import finite_number, reject_unknown
 from ..common.errors import VehicleFileError
 from ..common.fileio import plain_data
 from .command_tables import CommandTable, command_table_from_document
@@ -34,6 +34,11 @@ WRENCH_ROWS = ("F1", "F2", "F3", "tau1", "tau2", "tau3")
 ALLOCATIONS = ("minimum_norm", "within_limits")
 # Rows of the wrench ODIN's two 3 x 4 thrust control matrices produce (docs/spec.md section 3).
 _LEGACY_ROWS = {"tcm_horizontal": ((0, 1, 5), slice(0, 4)), "tcm_vertical": ((2, 3, 4), slice(4, 8))}
+
+#: Top-level fields of a vehicle file; any other key is refused (a misspelt field would
+#: otherwise be silently ignored and the default model used).
+VEHICLE_FIELDS = ("name", "description", "source", "mass", "buoyancy_force", "cb_offset", "added_mass",
+                  "inertia", "added_inertia", "drag", "thrusters", "effects", "fitted")
 
 
 def default_vehicle_path() -> Path:
@@ -195,6 +200,7 @@ def vehicle_from_document(document: Any, path: Path) -> Vehicle:
     """Validate a parsed vehicle document (see :func:`load_vehicle`)."""
     if not isinstance(document, dict):
         raise VehicleFileError(f"{path}: a vehicle file must be a mapping of fields")
+    _reject_unknown_fields(document, path)
 
     def number(keys: tuple[str, ...], positive: bool = False, nonnegative: bool = False) -> float:
         node: Any = document
@@ -397,18 +403,23 @@ def _known(node: dict, allowed: set, path: Path, where: str) -> None:
                                f"(known: {', '.join(sorted(allowed))})")
 
 
+def _reject_unknown_fields(document: dict, path: Path) -> None:
+    """Refuse unknown keys at the top level and in the rigid-body sections."""
+    reject_unknown(document, VEHICLE_FIELDS, VehicleFileError, path)
+    sections = {"cb_offset": ("z",), "added_mass": TRANSLATION, "inertia": ROTATION,
+                "added_inertia": ROTATION, "drag": ("linear", "quadratic")}
+    for section, allowed in sections.items():
+        if isinstance(document.get(section), dict):
+            reject_unknown(document[section], allowed, VehicleFileError, path, f"{section}.")
+    drag = document.get("drag")
+    for kind in ("linear", "quadratic"):
+        if isinstance(drag, dict) and isinstance(drag.get(kind), dict):
+            reject_unknown(drag[kind], DOFS, VehicleFileError, path, f"drag.{kind}.")
+
+
 def _check_number(value: Any, field_name: str, path: Path, positive: bool = False,
                   nonnegative: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise VehicleFileError(f"{path}: field '{field_name}' must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise VehicleFileError(f"{path}: field '{field_name}' must be finite, got {value!r}")
-    if positive and value <= 0:
-        raise VehicleFileError(f"{path}: field '{field_name}' must be positive, got {value:g}")
-    if nonnegative and value < 0:
-        raise VehicleFileError(f"{path}: field '{field_name}' must not be negative, got {value:g}")
-    return value
+    return finite_number(value, VehicleFileError, f"{path}: field '{field_name}'", positive, nonnegative)
 
 
 def _vector(node: dict, key: str, path: Path, where: str, length: int | None = N_THRUSTERS,
