@@ -69,10 +69,10 @@ def test_export_command(tmp_path, capsys):
 
     source = tmp_path / "surge.yaml"
     SURGE.save(source)
-    assert main(["export", str(source), "--format", "json", "--rate", "5", "--out", str(tmp_path / "x.json")]) == 0
-    assert read_export(tmp_path / "x.json")["thrusts"].shape == (90, 8)
+    assert main(["export", str(source), "--format", "json", "--rate", "5", "--out", str(tmp_path / "x")]) == 0
+    assert read_export(tmp_path / "x" / "export.json")["thrusts"].shape == (90, 8)
     hot = tmp_path / "hot.yaml"
     Schedule.from_wrenches([1], [[60, 0, 0, 0, 0, 0]], name="hot").save(hot)
-    assert main(["export", str(hot), "--out", str(tmp_path / "hot.csv")]) == 1
+    assert main(["export", str(hot), "--out", str(tmp_path / "hot")]) == 1
     assert "arc 1: thruster 1" in capsys.readouterr().err
-    assert not (tmp_path / "hot.csv").exists()
+    assert not (tmp_path / "hot").exists()

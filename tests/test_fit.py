@@ -20,8 +20,8 @@ def current_and_drag_run(tmp_path_factory):
 
 def test_fit_writes_a_vehicle_with_the_effects(current_and_drag_run, capsys):
     run_path, directory = current_and_drag_run
-    out = directory / "fitted.yaml"
-    assert main(["fit", str(run_path), "--effect", "current", "--effect", "drag", "--out", str(out)]) == 0
+    out = directory / "fitted" / "fitted_vehicle.yaml"
+    assert main(["fit", str(run_path), "--effect", "current", "--effect", "drag", "--out", str(out.parent)]) == 0
     printed = capsys.readouterr().out
     assert "water current" in printed and f"wrote {out}" in printed
     vehicle = load_vehicle(out)
@@ -45,22 +45,22 @@ def test_fit_writes_a_vehicle_with_the_effects(current_and_drag_run, capsys):
 
 def test_fit_unknown_effect_is_a_one_line_error(current_and_drag_run, capsys):
     run_path, directory = current_and_drag_run
-    code = main(["fit", str(run_path), "--effect", "wind", "--out", str(directory / "x.yaml")])
+    code = main(["fit", str(run_path), "--effect", "wind", "--out", str(directory / "x")])
     assert code == 1
     err = capsys.readouterr().err
     assert "unknown effect 'wind'" in err and len(err.strip().splitlines()) == 1
-    assert not (directory / "x.yaml").exists()
+    assert not (directory / "x").exists()
 
 
 def test_fit_unidentifiable_effect_is_refused(tmp_path, capsys):
     run, _ = synthesize("problems/heave_30N.yaml", seed=32, name="heave_run")
     path = write_run(run, tmp_path / "heave_run.csv")
-    code = main(["fit", str(path), "--effect", "thruster_lag", "--out", str(tmp_path / "v.yaml")])
+    code = main(["fit", str(path), "--effect", "thruster_lag", "--out", str(tmp_path / "v")])
     # Heave steps excite the vertical thrusters: a lag is identifiable; a yaw moment with psi removed is not.
     assert code == 0
     run.measured.pop("psi")
     path = write_run(run, tmp_path / "no_psi.csv")
-    code = main(["fit", str(path), "--effect", "yaw_moment", "--out", str(tmp_path / "w.yaml")])
+    code = main(["fit", str(path), "--effect", "yaw_moment", "--out", str(tmp_path / "w")])
     assert code == 1
     assert "cannot be identified" in capsys.readouterr().err
-    assert not (tmp_path / "w.yaml").exists()
+    assert not (tmp_path / "w").exists()

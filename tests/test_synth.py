@@ -85,9 +85,9 @@ def test_depth_loop_holds_the_planned_dive_against_extra_buoyancy(vehicle):
 
 
 def test_cli_writes_run_and_truth_apart(tmp_path, capsys):
-    out = tmp_path / "pool.csv"
+    out = tmp_path / "pool" / "run.csv"
     code = main(["synth", str(PROBLEMS / "surge_15N.yaml"), "--effect", "drag:surge=1.37",
-                 "--effect", "current:cx=0.021", "--seed", "4", "--feedback", "yaw", "--out", str(out)])
+                 "--effect", "current:cx=0.021", "--seed", "4", "--feedback", "yaw", "--out", str(out.parent)])
     assert code == 0
     text = out.read_text()
     # Nothing of the hidden truth in the run file.
@@ -96,7 +96,7 @@ def test_cli_writes_run_and_truth_apart(tmp_path, capsys):
     truth = read_truth(out)
     assert truth["effects"] == {"drag": {"surge": 1.37}, "current": {"cx": 0.021}}
     assert truth["seed"] == 4 and truth["feedback"] == ["yaw"]
-    assert yaml.safe_load((tmp_path / "pool.truth.yaml").read_text())["schedule"] == "surge_15N"
+    assert yaml.safe_load((tmp_path / "pool" / "run.truth.yaml").read_text())["schedule"] == "surge_15N"
     run = read_run(out)
     assert run.name == "pool" and run.thrusts.shape == (301, 8) and run.wrench is not None
 

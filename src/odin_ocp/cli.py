@@ -9,8 +9,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+import traceback
+from pathlib import Path
 
+from .commands.options import check_out
 from .common.errors import OdinError
 
 #: name -> one-line help. The order is the order of ``odin-ocp --help``.
@@ -59,6 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
+        check_out(args)
         return int(args._module.run(args) or 0)
     except OdinError as exc:
         message = " ".join(str(exc).split())
@@ -67,6 +72,19 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"odin-ocp {args.command}: interrupted", file=sys.stderr)
         return 130
+    except MemoryError:
+        print(f"odin-ocp {args.command}: error: out of memory (the input asks for more samples or "
+              "steps than this machine holds)", file=sys.stderr)
+        return 1
+    except Exception as exc:  # the last line of defence: a bug, reported in one line
+        if os.environ.get("ODIN_OCP_DEBUG"):
+            raise
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        message = " ".join(str(exc).split()) or type(exc).__name__
+        print(f"odin-ocp {args.command}: internal error: {type(exc).__name__}: {message} "
+              f"(at {Path(where.filename).name}:{where.lineno}; please report it with the command "
+              "and its input files)", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":  # pragma: no cover

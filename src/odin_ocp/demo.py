@@ -157,12 +157,15 @@ def truth_miss(schedule: Schedule, truth: Vehicle, target: np.ndarray) -> tuple[
 
 def run_demo(out: str | Path = "results/demo", seed: int = SEED,
              progress: Callable[[str], None] | None = None,
-             design: Callable[..., tuple[Schedule, dict]] = design_schedule) -> DemoResult:
+             design: Callable[..., tuple[Schedule, dict]] = design_schedule,
+             vehicle: Vehicle | None = None) -> DemoResult:
     """Run the whole loop and write its files into ``out`` (replaced only when complete).
 
     Parameters
     ----------
     out : path-like
+        A new directory, or one holding only the demo's files
+        (:data:`odin_ocp.common.outputs.DEMO`).
     seed : int
         Noise seed of the pool run.
     progress : callable, optional
@@ -170,10 +173,14 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
     design : callable
         ``design(vehicle, initial_velocity) -> (schedule, report)``; default the
         minimum-time solver (:func:`design_schedule`).
+    vehicle : Vehicle, optional
+        The model the loop starts from (the hidden truth adds :data:`HIDDEN` to it);
+        the shipped ODIN when omitted.
     """
     from .validation.compare import comparison_figures, compare_run
     from .validation.diagnose import diagnose, write_diagnosis
     from .common.fileio import staged_directory, write_json, write_text
+    from .common.outputs import DEMO
     from .validation.identify import fitted_vehicle
     from .common.plots import save_figure
     from .validation.runs import write_run
@@ -187,11 +194,11 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
         stages[name] = time.perf_counter() - t0
         return time.perf_counter()
 
-    vehicle = load_vehicle()
+    vehicle = vehicle if vehicle is not None else load_vehicle()
     truth = vehicle.with_effects(HIDDEN)
     target = np.array([DEMO_PROBLEM["final"]["x"], 0.0, 0.0])
     out = Path(out)
-    with staged_directory(out) as d:
+    with staged_directory(out, DEMO) as d:
         t0 = time.perf_counter()
         original = _design_into(d, "original", design, vehicle, None)
         say(f"1. design: minimum-time surge of 4 m with the nominal model: T = {original.total_duration:.3f} s, "

@@ -8,7 +8,9 @@ names only, e.g. --target x). The seed's surge question:
     odin-ocp calibrate problems/surge_15N.yaml --param drag.surge --target x=4
 
 Prints the calibrated value, the simulated final value before and after, and how
-much the answer moves per unit of observation error; --json prints the report.
+much the answer moves per unit of observation error; --json prints the report. With
+--out DIR, writes DIR/calibration.json (the report) and DIR/calibration.png (the target
+states over time, nominal and calibrated, with the observation marked).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import math
 import sys
 from pathlib import Path
 
-from .options import add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument, output_directory, positive_number
 
 ANGLES = ("phi", "theta", "psi", "p", "q", "r")
 
@@ -33,33 +35,40 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--target", action="append", required=True, metavar="STATE[=VALUE]",
                         help="observed final value, e.g. x=4 (m) or psi=90 (deg); for a run only the "
                              "channel name (its measurement is used); repeatable")
-    parser.add_argument("--at", type=float, default=None, metavar="T",
+    parser.add_argument("--at", type=positive_number, default=None, metavar="T",
                         help="time of the observation, s (default: end of the schedule / last sample)")
     parser.add_argument("--bracket", default=None, metavar="LO:HI",
                         help="interval holding the answer (one parameter; default: found from a Newton step)")
     add_vehicle_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
+    add_out_argument(parser, None, "report and figure (default: none written)")
+    parser.add_argument("--no-figures", action="store_true", help="with --out: write the report only")
 
 
 def _is_run_file(path: Path) -> bool:
+    from ..common.errors import RunFileError
+    from ..common.fileio import read_text
+
     if path.suffix.lower() != ".csv":
         return False
-    with path.open() as handle:
-        for line in handle:
-            if line.startswith("#") or not line.strip():
-                continue
-            header = [h.strip() for h in next(csv.reader([line]))]
-            return "t" in header and "duration" not in header
+    for line in read_text(path, RunFileError, "run or schedule file").splitlines():
+        if line.startswith("#") or not line.strip():
+            continue
+        header = [h.strip() for h in next(csv.reader([line]))]
+        return "t" in header and "duration" not in header
     return False
 
 
 def _parse_targets(items: list[str], need_values: bool) -> dict[str, float | None]:
     from ..common.errors import OdinError
+    from ..model.dynamics import STATE_NAMES
 
     targets: dict[str, float | None] = {}
     for item in items:
         name, sep, value = item.partition("=")
         name = name.strip()
+        if name not in STATE_NAMES:
+            raise OdinError(f"--target {item}: unknown state '{name}' (known: {' '.join(STATE_NAMES)})")
         if not sep:
             if need_values:
                 raise OdinError(f"--target {item}: give STATE=VALUE (e.g. x=4) for a schedule")
@@ -69,6 +78,8 @@ def _parse_targets(items: list[str], need_values: bool) -> dict[str, float | Non
             number = float(value)
         except ValueError:
             raise OdinError(f"--target {item}: '{value}' is not a number") from None
+        if not math.isfinite(number):
+            raise OdinError(f"--target {item}: '{value}' is not a finite number")
         targets[name] = math.radians(number) if name in ANGLES else number
     return targets
 
@@ -127,6 +138,17 @@ def run(args: argparse.Namespace) -> int:
         for name, slope in report["d_parameter_d_observation"].items():
             print(f"  the answer moves by {slope:+.4g} per {unit(name)} of error in the observed {name}")
         print(f"  {result.method}, {result.evaluations} simulations")
+    if args.out is not None:
+        from ..common.fileio import write_json
+        from ..common.plots import save_figure
+        from ..studies.calibrate import calibration_figure
+
+        with output_directory(args, args.out) as stage:
+            write_json(stage / "calibration.json", report)
+            if not args.no_figures:
+                save_figure(calibration_figure(model, schedule, result, x0), stage / "calibration.png")
+        print(f"wrote {args.out}/calibration.json" + ("" if args.no_figures else " and calibration.png"),
+              file=sys.stderr if args.json else sys.stdout)
     if not result.success:
         raise OdinError(f"calibration did not converge ({result.method})")
     return 0

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument, output_directory
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..validation.compare import comparison_figures, compare_run, metrics_csv, residuals_csv
-    from ..common.fileio import staged_directory, write_json
+    from ..common.fileio import write_json
     from ..validation.runs import read_run
     from ..model.vehicle import load_vehicle
 
@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     run_data = read_run(args.run)
     comparison = compare_run(run_data, vehicle, signatures=not args.no_signatures)
     out = Path(args.out) if args.out else Path("results") / f"compare_{run_data.name}"
-    with staged_directory(out) as stage:
+    with output_directory(args, out) as stage:
         write_json(stage / "compare.json", comparison.to_dict())
         (stage / "metrics.csv").write_text(metrics_csv(comparison))
         (stage / "residuals.csv").write_text(residuals_csv(comparison))

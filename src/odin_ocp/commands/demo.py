@@ -13,21 +13,25 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .options import add_out_argument
+from .options import add_out_argument, add_vehicle_argument, seed_number
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_out_argument(parser, "results/demo", "demo's files")
-    parser.add_argument("--seed", type=int, default=None, help="noise seed of the pool run (default 2007)")
+    add_vehicle_argument(parser)
+    parser.add_argument("--seed", type=seed_number, default=None, help="noise seed of the pool run (default 2007)")
 
 
 def run(args: argparse.Namespace) -> int:
     from ..demo import SEED, run_demo, summary_text
+    from ..model.vehicle import load_vehicle
 
     def progress(text: str) -> None:
         print(text, flush=True)
 
-    result = run_demo(args.out, seed=SEED if args.seed is None else args.seed, progress=progress)
+    vehicle = load_vehicle(args.vehicle) if args.vehicle else None
+    result = run_demo(args.out, seed=SEED if args.seed is None else args.seed, progress=progress,
+                      vehicle=vehicle)
     print()
     print(summary_text(result))
     print(f"wrote {args.out}/: {', '.join(f for f in result.files if '/' not in f)} "

@@ -19,7 +19,7 @@ import json
 import sys
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument, output_directory
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from ..validation.diagnose import CANDIDATES, diagnose, write_diagnosis
-    from ..common.fileio import staged_directory, write_json, write_text
+    from ..common.fileio import write_json, write_text
     from ..validation.runs import read_run
     from ..model.vehicle import load_vehicle
 
@@ -58,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
 
         diagnosis = diagnose(runs, vehicle, effects, progress=progress, exhaustive=not args.significant_only)
     out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name
-    with staged_directory(out) as stage:
+    with output_directory(args, out) as stage:
         if args.no_figures:
             write_json(stage / "diagnosis.json", diagnosis.report())
             write_text(stage / "verdict.txt", diagnosis.verdict() + "\n")

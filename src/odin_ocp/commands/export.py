@@ -4,7 +4,7 @@ For every arc (or, with --rate, every control tick) the file gives the start tim
 the duration, the body wrench, the eight thruster thrusts and the eight thruster
 voltages from the inverse thruster tables of the vehicle file. A schedule beyond a
 thruster's limit or outside its table is refused, naming the arc and the thruster.
-Format: docs/export.md. Default output: results/<schedule name>/export.csv (or .json).
+Format: docs/export.md. Written as DIR/export.csv (or .json); DIR defaults to results/<schedule name>.
 """
 
 from __future__ import annotations
@@ -12,18 +12,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .options import add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument, output_directory, positive_number
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("schedule", metavar="SCHEDULE", help="schedule file (YAML or CSV)")
     parser.add_argument("--format", choices=("csv", "json"), default="csv", help="file format (default csv)")
-    parser.add_argument("--rate", type=float, default=None, metavar="HZ",
+    parser.add_argument("--rate", type=positive_number, default=None, metavar="HZ",
                         help="one row per control tick at this rate (default: one row per arc)")
     add_vehicle_argument(parser)
-    parser.add_argument("--out", metavar="FILE", default=None,
-                        help="output file, or a directory for export.<format> "
-                             "(default: results/<schedule name>/export.<format>)")
+    add_out_argument(parser, None, "file export.<format> (default: results/<schedule name>)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,13 +32,10 @@ def run(args: argparse.Namespace) -> int:
     vehicle = load_vehicle(args.vehicle)
     schedule = load_schedule(args.schedule)
     table = export_schedule(schedule, vehicle, rate=args.rate)
-    if args.out is None:
-        out = Path("results") / schedule.name / f"export.{args.format}"
-    else:
-        out = Path(args.out)
-        if out.suffix.lower() not in (".csv", ".json"):
-            out = out / f"export.{args.format}"
-    table.save(out, args.format)
+    directory = Path(args.out) if args.out else Path("results") / schedule.name
+    out = directory / f"export.{args.format}"
+    with output_directory(args, directory) as stage:
+        table.save(stage / out.name, args.format)
     print(f"{schedule.name}: {len(table.start)} {table.kind}s, {schedule.total_duration:g} s, vehicle {vehicle.name}")
     if table.rate is not None and table.max_boundary_offset > 1e-9:
         print(f"note: arc boundaries lie up to {table.max_boundary_offset:.4g} s from a tick")

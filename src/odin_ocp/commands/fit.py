@@ -12,8 +12,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-from .options import add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument, output_directory
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -22,7 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="effect to fit (repeat for several): drag, current, thruster_gain, "
                              "thruster_lag, buoyancy, yaw_moment")
     add_vehicle_argument(parser)
-    parser.add_argument("--out", metavar="VEHICLE.yaml", required=True, help="vehicle file to write")
+    add_out_argument(parser, None, "fitted vehicle file DIR/fitted_vehicle.yaml "
+                                   "(default: results/fit_<first run name>)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,7 +46,9 @@ def run(args: argparse.Namespace) -> int:
     if not fit.success:
         print(f"odin-ocp fit: warning: the optimiser stopped early ({fit.message})", file=sys.stderr)
     fitted = fitted_vehicle(vehicle, fit)
-    fitted.save(args.out)
+    out = Path(args.out) if args.out else Path("results") / f"fit_{runs[0].name}"
+    with output_directory(args, out) as stage:
+        fitted.save(stage / "fitted_vehicle.yaml")
     for effect in fit.effects:
         values = ", ".join(f"{p} = {v:.4g} +- {fit.stderr[effect][p]:.2g}" for p, v in fit.params[effect].items())
         print(f"{effect}: {values}")
@@ -57,5 +61,5 @@ def run(args: argparse.Namespace) -> int:
         print(f"odin-ocp fit: warning: the runs do not support {', '.join(effects)} "
               f"(BIC {nominal.bic:.1f} -> {fit.bic:.1f}; a significant effect lowers it by 10 or more)",
               file=sys.stderr)
-    print(f"wrote {args.out}")
+    print(f"wrote {out / 'fitted_vehicle.yaml'}")
     return 0

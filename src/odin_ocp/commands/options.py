@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+from pathlib import Path
+from typing import Iterator
 
 
 def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
@@ -12,6 +16,58 @@ def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
 
 
 def add_out_argument(parser: argparse.ArgumentParser, default: str | None, what: str = "results") -> None:
-    """The ``--out DIR`` option."""
+    """The ``--out DIR`` option: the directory a command writes its files into.
+
+    A new directory is created; an existing one is reused only when it holds nothing
+    but files this command writes (replaced) or other commands write there (left
+    alone), else the command refuses before doing any work.
+    """
     parser.add_argument("--out", metavar="DIR", default=default,
-                        help=f"directory for the {what}" + (f" (default: {default})" if default else ""))
+                        help=f"directory for the {what}" + (f" (default: {default})" if default else "")
+                             + "; an existing one must hold only odin-ocp's files")
+
+
+def _outputs(args: argparse.Namespace) -> tuple[tuple, tuple]:
+    from ..common.outputs import command_outputs
+
+    return command_outputs(args.command, local=bool(getattr(args, "local", False)),
+                           fmt=getattr(args, "format", "csv"))
+
+
+def check_out(args: argparse.Namespace) -> None:
+    """Refuse an unusable ``--out`` before the command does any work (see :func:`add_out_argument`)."""
+    from ..common.fileio import check_output_directory
+
+    out = getattr(args, "out", None)
+    if out is not None and getattr(args, "command", None):
+        check_output_directory(out, *_outputs(args))
+
+
+@contextlib.contextmanager
+def output_directory(args: argparse.Namespace, out: str | os.PathLike) -> Iterator[Path]:
+    """The staging directory of the command's results; they land in ``out`` when complete."""
+    from ..common.fileio import staged_directory
+
+    with staged_directory(out, *_outputs(args)) as stage:
+        yield stage
+
+
+def positive_number(text: str) -> float:
+    """argparse type: a finite number above zero (``--dt``, ``--at``, ``--rate``)."""
+    from ..common.checks import as_number
+
+    value = as_number(text)
+    if value is None or not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
+
+
+def seed_number(text: str) -> int:
+    """argparse type: a noise seed, an integer from 0 to 2**32 - 1 (numpy's range)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if not 0 <= value < 2 ** 32:
+        raise argparse.ArgumentTypeError(f"must lie between 0 and {2 ** 32 - 1}, got {value}")
+    return value

@@ -20,7 +20,7 @@ import json
 import sys
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument, output_directory
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -71,7 +71,6 @@ def _load(args):
 
 
 def _local(args) -> int:
-    from ..common.fileio import staged_directory
     from ..model.parameters import PARAMETERS
     from ..common.plots import save_figure
     from ..studies.sensitivity import DEFAULT_LOCAL_PARAMETERS, local_sensitivity, tornado_figure
@@ -82,7 +81,7 @@ def _local(args) -> int:
     study = local_sensitivity(problem, parameters=names, check=args.check,
                               use_switching=not args.direct_schedule)
     out = Path(args.out) if args.out else Path("results") / problem.name / "sensitivity"
-    with staged_directory(out) as stage:
+    with output_directory(args, out) as stage:
         (stage / "sensitivity.json").write_text(json.dumps(study.to_dict(), indent=2) + "\n")
         (stage / "sensitivity.csv").write_text(study.to_csv())
         if not args.no_figures:
@@ -103,7 +102,6 @@ def _sweep(args) -> int:
     import os
 
     from ..common.errors import OdinError
-    from ..common.fileio import staged_directory
     from ..common.plots import save_figure
     from ..studies.sweep import DEFAULT_CHUNK, parse_sweep, run_sweep, sample_values, sweep_figure
 
@@ -121,7 +119,7 @@ def _sweep(args) -> int:
                        scheduler=args.dask_scheduler, chunk=args.chunk or DEFAULT_CHUNK,
                        progress=not args.no_progress, use_switching=not args.direct_schedule)
     out = Path(args.out) if args.out else Path("results") / result.problem / "sweep"
-    with staged_directory(out) as stage:
+    with output_directory(args, out) as stage:
         (stage / "sweep.csv").write_text(result.to_csv())
         (stage / "sweep.json").write_text(json.dumps(result.summary(), indent=2) + "\n")
         if not args.no_figures:

@@ -12,14 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .options import add_out_argument, add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument, output_directory, positive_number
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("schedule", metavar="SCHEDULE", help="schedule file (YAML or CSV)")
     add_vehicle_argument(parser)
     add_out_argument(parser, None, "trajectory and figures (default: results/<schedule name>)")
-    parser.add_argument("--dt", type=float, default=0.05, help="output grid spacing, s (default 0.05)")
+    parser.add_argument("--dt", type=positive_number, default=0.05, help="output grid spacing, s (default 0.05)")
     parser.add_argument("--method", choices=("cvodes", "rk4"), default="cvodes",
                         help="integrator (default: cvodes, the accurate one)")
     parser.add_argument("--no-figures", action="store_true", help="write the CSV only")
@@ -27,7 +27,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import STATE_NAMES, OdinModel
-    from ..common.fileio import staged_directory
     from ..common.plots import Series, is_planar, save_figure, states_figure, xy_figure
     from ..model.schedule import load_schedule
     from ..model.simulate import simulate
@@ -39,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     model = OdinModel(vehicle)
     trajectory = simulate(model, schedule, dt=args.dt, method=args.method)
     out = Path(args.out) if args.out else Path("results") / schedule.name
-    with staged_directory(out) as stage:
+    with output_directory(args, out) as stage:
         (stage / "trajectory.csv").write_text(trajectory.to_csv())
         if not args.no_figures:
             series = [Series(schedule.name, trajectory.time, trajectory.states)]

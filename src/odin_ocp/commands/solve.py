@@ -18,7 +18,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument, output_directory
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import OdinModel
-    from ..common.fileio import staged_directory, write_json
+    from ..common.fileio import write_json
     from ..design.pipeline import nodes_csv, solve_single, write_figures
     from ..design.problem import LegsProblem, load_problem
     from ..model.vehicle import load_vehicle
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
                                   problem.rest, problem.description, problem.source)
         model = OdinModel(problem.vehicle)
         legs = solve_legs(problem, model, progress=progress)
-        with staged_directory(out) as stage:
+        with output_directory(args, out) as stage:
             write_legs_results(stage, legs, figures=not args.no_figures)
         report = legs.report
     else:
@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
             problem = problem.with_intervals(args.intervals)
         model = OdinModel(problem.vehicle)
         report, result, switching = solve_single(problem, model, not args.no_schedule, progress)
-        with staged_directory(out) as stage:
+        with output_directory(args, out) as stage:
             (stage / "nodes.csv").write_text(nodes_csv(result))
             if switching is not None:
                 switching.schedule.save(stage / "schedule.yaml")

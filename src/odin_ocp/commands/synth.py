@@ -1,10 +1,10 @@
 """Make a synthetic pool run of a schedule: the model plus hidden effects, noisy sensors.
 
-Writes RUN.csv (docs/spec.md section 5: measured x, y at 2 Hz, z and attitude at 10 Hz,
-commanded thrusts at 10 Hz, the planned wrench) and, beside it, RUN.truth.yaml
-with the hidden truth (effects, seed, noise, feedback); never the truth in the run.
-Example: odin-ocp synth problems/surge_15N.yaml --effect drag:surge=1.4
---effect current:cx=0.02,cy=-0.01 --feedback yaw --seed 3 --out runs/surge.csv
+Writes DIR/run.csv (docs/spec.md section 5: measured x, y at 2 Hz, z and attitude at 10 Hz,
+commanded thrusts at 10 Hz, the planned wrench; the run is named after DIR) and, beside
+it, DIR/run.truth.yaml with the hidden truth (effects, seed, noise, feedback); never the
+truth in the run. Example: odin-ocp synth problems/surge_15N.yaml --effect drag:surge=1.4
+--effect current:cx=0.02,cy=-0.01 --feedback yaw --seed 3 --out runs/surge
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .options import add_vehicle_argument
+from .options import add_out_argument, add_vehicle_argument, output_directory, seed_number
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,18 +23,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "thruster_gain:g3=0.8; repeat for several")
     parser.add_argument("--noise", choices=("default", "none"), default="default",
                         help="sensor noise (default: 3 cm video x, y; 1 cm depth; 0.2 deg attitude)")
-    parser.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    parser.add_argument("--seed", type=seed_number, default=0, help="noise seed (default 0)")
     parser.add_argument("--feedback", default="", metavar="LOOPS",
                         help="feedback loops in the truth: yaw, depth (depth, roll, pitch) or yaw,depth")
-    parser.add_argument("--out", metavar="RUN.csv", required=True, help="run file to write")
+    add_out_argument(parser, None, "run, its hidden truth and figure (default: results/synth_<schedule name>)")
     parser.add_argument("--figure", action="store_true",
-                        help="also write RUN.png (measured and true states, the recorded wrench)")
+                        help="also write DIR/run.png (measured and true states, the recorded wrench)")
 
 
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from ..common.errors import OdinError
     from ..validation.runs import write_run
     from ..model.schedule import load_schedule
     from ..validation.synth import parse_effect, synthesize, write_truth
@@ -47,30 +46,28 @@ def run(args: argparse.Namespace) -> int:
         name, params = parse_effect(text)
         effects.setdefault(name, {}).update(params)
     loops = [f.strip() for f in args.feedback.split(",") if f.strip()]
-    out = Path(args.out)
-    if out.suffix.lower() != ".csv":
-        raise OdinError(f"--out {out}: a run file ends in .csv")
+    out = Path(args.out) if args.out else Path("results") / f"synth_{schedule.name}"
     run_data, truth = synthesize(schedule, vehicle, effects=effects, noise=args.noise, seed=args.seed,
-                                 feedback=loops, name=out.stem)
-    write_run(run_data, out)
-    truth_file = write_truth(truth, out)
-    if args.figure:
-        from ..common.plots import Series, save_figure, states_figure
+                                 feedback=loops, name=out.resolve().name)
+    with output_directory(args, out) as stage:
+        write_run(run_data, stage / "run.csv")
+        write_truth(truth, stage / "run.csv")
+        if args.figure:
+            from ..common.plots import Series, save_figure, states_figure
+            from ..model.thrusters import thrusts_to_wrench
 
-        measured = np.full((len(run_data.time), 12), np.nan)
-        for j, channel in enumerate(("x", "y", "z", "phi", "theta", "psi")):
-            measured[:, j] = run_data.measured[channel]
-        series = [Series("measured", run_data.time, measured, style="-", marker="."),
-                  Series("truth", run_data.time, truth["true_states"], style="--")]
-        from ..model.thrusters import thrusts_to_wrench
-
-        recorded = thrusts_to_wrench(vehicle, run_data.thrusts)  # the plan plus any loop's corrections
-        save_figure(states_figure(series, run_data.time, recorded,
-                                  title=f"{run_data.name}: synthetic run of {schedule.name}"),
-                    out.with_suffix(".png"))
+            measured = np.full((len(run_data.time), 12), np.nan)
+            for j, channel in enumerate(("x", "y", "z", "phi", "theta", "psi")):
+                measured[:, j] = run_data.measured[channel]
+            series = [Series("measured", run_data.time, measured, style="-", marker="."),
+                      Series("truth", run_data.time, truth["true_states"], style="--")]
+            recorded = thrusts_to_wrench(vehicle, run_data.thrusts)  # the plan plus any loop's corrections
+            save_figure(states_figure(series, run_data.time, recorded,
+                                      title=f"{run_data.name}: synthetic run of {schedule.name}"),
+                        stage / "run.png")
     hidden = ", ".join(f"{e}({', '.join(f'{k}={v:g}' for k, v in p.items())})" for e, p in effects.items())
     print(f"{run_data.name}: {schedule.name}, {run_data.duration:g} s, {len(run_data.time)} samples, "
           f"feedback {','.join(loops) or 'none'}, noise {args.noise}, seed {args.seed}")
     print(f"hidden effects: {hidden or 'none'}")
-    print(f"wrote {out} and {truth_file}")
+    print(f"wrote {out / 'run.csv'} and {out / 'run.truth.yaml'}")
     return 0

@@ -36,3 +36,7 @@ class SolverError(OdinError, RuntimeError):
 
 class IdentifiabilityError(OdinError, ValueError):
     """An effect cannot be identified from the given runs."""
+
+
+class OutputError(OdinError, ValueError):
+    """An output path cannot be used: not a directory, not writable, or holding a user's files."""

@@ -6,16 +6,19 @@ A command that fails half-way never leaves a half-written result behind.
 from __future__ import annotations
 
 import contextlib
+import fnmatch
 import json
 import math
 import os
 import shutil
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
+
+from .errors import OutputError
 
 
 @contextlib.contextmanager
@@ -83,28 +86,144 @@ def plain_data(value: Any, json_safe: bool = False) -> Any:
     return value
 
 
-@contextlib.contextmanager
-def staged_directory(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a fresh temporary directory that replaces ``path`` when the block succeeds.
+#: Suffixes that name a file, refused as an output directory (``--out run.csv``).
+_FILE_SUFFIXES = {".csv", ".json", ".yaml", ".yml", ".png", ".txt", ".pdf"}
+#: Prefix of the staging directory a command writes into before its result is complete.
+_STAGING_PREFIX = ".odin-staging-"
 
-    Files of an earlier result in ``path`` are replaced only if the new result is
-    complete; if the block raises, ``path`` is left as it was.
+
+def _matches(relative: str, patterns: Sequence[str]) -> bool:
+    return any(fnmatch.fnmatchcase(relative, pattern) for pattern in patterns)
+
+
+def _under(relative: str, patterns: Sequence[str]) -> bool:
+    """Whether some pattern names a file inside the directory ``relative``."""
+    return any(pattern.startswith(relative + "/") for pattern in patterns)
+
+
+def _foreign(directory: Path, patterns: Sequence[str], prefix: str = "") -> str | None:
+    """The first entry of ``directory`` that no pattern names (a user's file), or None."""
+    for entry in sorted(directory.iterdir()):
+        relative = prefix + entry.name
+        if not prefix and entry.name.startswith(_STAGING_PREFIX):
+            continue  # left by a command that was killed: ours
+        if entry.is_dir() and not entry.is_symlink():
+            if not _under(relative, patterns):
+                return relative + "/"
+            inner = _foreign(entry, patterns, relative + "/")
+            if inner is not None:
+                return inner
+        elif not _matches(relative, patterns):
+            return relative
+    return None
+
+
+def _nearest_existing(path: Path) -> Path:
+    for candidate in [path, *path.absolute().parents]:
+        if candidate.exists():
+            return candidate
+    return Path("/")  # pragma: no cover - the root exists
+
+
+def check_output_directory(path: str | os.PathLike, writes: Sequence[str],
+                           keeps: Sequence[str] = ()) -> None:
+    """Refuse an output directory that would lose a user's file, before any work is done.
+
+    ``path`` may be new (its nearest existing parent must be a writable directory) or
+    an existing writable directory holding nothing but files this command writes
+    (``writes``, replaced) and files other commands write there (``keeps``, left alone).
+
+    Parameters
+    ----------
+    path : path-like
+        The output directory (``--out``).
+    writes, keeps : sequence of str
+        Relative paths, ``fnmatch`` patterns allowed (``trajectories_*.png``,
+        ``compare/compare.json``).
+
+    Raises
+    ------
+    OutputError
+        One line naming the path and the reason; nothing has been changed.
     """
     final = Path(path)
-    final.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".tmp", dir=final.parent))
+    if final.exists() or final.is_symlink():
+        if not final.is_dir():
+            raise OutputError(f"{final}: exists and is not a directory (--out names a directory)")
+        foreign = _foreign(final, list(writes) + list(keeps))
+        if foreign is not None:
+            raise OutputError(f"{final}: holds '{foreign}', which this command does not write; "
+                              "give a new or empty directory (nothing was changed)")
+        if not os.access(final, os.W_OK | os.X_OK):
+            raise OutputError(f"{final}: directory is not writable")
+        return
+    if final.suffix.lower() in _FILE_SUFFIXES:
+        raise OutputError(f"{final}: --out names a directory, not a file (e.g. {final.with_suffix('')})")
+    ancestor = _nearest_existing(final.parent)
+    if not ancestor.is_dir():
+        raise OutputError(f"{final}: cannot create it, {ancestor} is not a directory")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise OutputError(f"{final}: cannot create it, {ancestor} is not writable")
+
+
+@contextlib.contextmanager
+def staged_directory(path: str | os.PathLike, writes: Sequence[str],
+                     keeps: Sequence[str] = ()) -> Iterator[Path]:
+    """Yield a staging directory whose files land in ``path`` when the block succeeds.
+
+    The directory is checked first (:func:`check_output_directory`). If the block
+    raises, ``path`` is left exactly as it was and the staging directory removed. On
+    success a new ``path`` is the staging directory renamed; into an existing one each
+    file written is moved over its earlier version, files this command wrote before
+    and did not write now are removed, and every other file is left alone. ``path``
+    itself is never renamed or removed (``--out .`` works).
+
+    Parameters
+    ----------
+    path : path-like
+        The output directory.
+    writes : sequence of str
+        What the command may write there (patterns allowed); the block writes nothing else.
+    keeps : sequence of str
+        Other commands' files that may share the directory (left alone).
+    """
+    final = Path(path)
+    check_output_directory(final, writes, keeps)
+    fresh = not final.exists()
+    where = _nearest_existing(final.parent) if fresh else final
+    staging = Path(tempfile.mkdtemp(prefix=_STAGING_PREFIX, dir=where))
     try:
         yield staging
-        if final.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{final.name}.", suffix=".old", dir=final.parent))
-            os.replace(final, old / "previous")
+        written = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file())
+        unnamed = [name for name in written if not _matches(name, writes)]
+        if unnamed:  # a programming error: every command names what it writes
+            raise OutputError(f"{final}: internal error, '{unnamed[0]}' is not among the files "
+                              "this command names")
+        if fresh:
+            final.parent.mkdir(parents=True, exist_ok=True)
             os.replace(staging, final)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(staging, final)
+            return
+        _merge(staging, final, written, writes)
     finally:
         if staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
+
+
+def _merge(staging: Path, final: Path, written: list[str], writes: Sequence[str]) -> None:
+    """Move the staged files into ``final``, then drop this command's stale ones."""
+    for name in written:
+        target = final / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staging / name, target)
+    produced = set(written)
+    for entry in sorted(final.rglob("*"), reverse=True):
+        relative = entry.relative_to(final).as_posix()
+        if relative.split("/")[0].startswith(_STAGING_PREFIX):
+            continue
+        if entry.is_file() and relative not in produced and _matches(relative, writes):
+            entry.unlink()
+        elif entry.is_dir() and not entry.is_symlink() and _under(relative, writes) and not any(entry.iterdir()):
+            entry.rmdir()
 
 
 def read_text(path: str | os.PathLike, error: type[Exception], what: str) -> str:

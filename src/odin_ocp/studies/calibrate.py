@@ -123,6 +123,13 @@ class CalibrationResult:
 _ANGLE_NAMES = {STATE_NAMES[i] for i in ANGLE_STATES}
 
 
+def _unit(name: str) -> str:
+    """Display unit of a state (angles and rates in degrees)."""
+    if name in ("p", "q", "r"):
+        return "deg/s"
+    return "deg" if name in _ANGLE_NAMES else "m" if name in ("x", "y", "z") else "m/s"
+
+
 def truncate_schedule(schedule: Schedule, end_time: float) -> Schedule:
     """The first ``end_time`` seconds of a schedule (the last arc held if it is longer)."""
     if end_time <= 0:
@@ -190,13 +197,18 @@ def calibrate(model: OdinModel, schedule: Schedule, targets: Mapping[str, float]
     parameters = check_parameter_names(parameters)
     if not targets:
         raise OdinError("calibration needs at least one target (e.g. --target x=4)")
-    for name in targets:
+    for name, value in targets.items():
         if name not in STATE_NAMES:
-            raise OdinError(f"unknown target state '{name}' (one of {' '.join(STATE_NAMES)})")
+            raise OdinError(f"unknown target state '{name}' (known: {' '.join(STATE_NAMES)})")
+        if not np.isfinite(value):
+            raise OdinError(f"target {name} = {value!r} is not a finite number")
     if len(targets) < len(parameters):
         raise OdinError(f"{len(parameters)} parameters cannot be found from {len(targets)} target(s): "
                         f"give at least one target per parameter")
     if end_time is not None:
+        if not np.isfinite(end_time) or end_time > schedule.total_duration * (1 + 1e-12) + 1e-9:
+            raise OdinError(f"observation time {end_time:g} s is outside schedule '{schedule.name}' "
+                            f"(0 to {schedule.total_duration:g} s): the model cannot extrapolate it")
         schedule = truncate_schedule(schedule, end_time)
     end = schedule.total_duration
     sens = ScheduleSensitivity(model, schedule, parameters, p=p, x0=x0, rtol=rtol, atol=atol)
@@ -215,9 +227,17 @@ def calibrate(model: OdinModel, schedule: Schedule, targets: Mapping[str, float]
     if len(parameters) == 1 and len(targets) == 1:
         lo_dom, hi_dom = _default_domain(parameters[0])
         if bracket is None:
-            bracket = _find_bracket(lambda v: float(residual([v])[0]), float(nominal[0]),
-                                    float(start.final_state[rows[0]] - wanted[0]),
-                                    float(start.jacobian[rows[0], 0]), lo_dom, hi_dom)
+            try:
+                bracket = _find_bracket(lambda v: float(residual([v])[0]), float(nominal[0]),
+                                        float(start.final_state[rows[0]] - wanted[0]),
+                                        float(start.jacobian[rows[0], 0]), lo_dom, hi_dom)
+            except OdinError as exc:
+                name = next(iter(targets))
+                scale = math.degrees(1.0) if name in _ANGLE_NAMES else 1.0
+                raise OdinError(f"no {parameters[0]} makes {name} reach {wanted[0] * scale:g} "
+                                f"{_unit(name)} on this schedule (nominal {start.final_state[rows[0]] * scale:.6g}, "
+                                f"d{name}/d{parameters[0]} = {start.jacobian[rows[0], 0] * scale:.3g}); "
+                                f"{exc}") from None
         lo, hi = map(float, bracket)
         f_lo, f_hi = float(residual([lo])[0]), float(residual([hi])[0])
         if np.sign(f_lo) == np.sign(f_hi):
@@ -324,3 +344,39 @@ def run_observation(run, channels: Sequence[str], at: float | None = None) -> tu
         if series is not None and np.any(np.isfinite(series)):
             x0[i] = float(series[np.flatnonzero(np.isfinite(series))[0]])
     return targets, end_time, x0
+
+
+def calibration_figure(model: OdinModel, schedule: Schedule, result: CalibrationResult,
+                       x0: np.ndarray | None = None):
+    """The target states over time with the nominal and the calibrated parameters.
+
+    The observation is marked at its time, so the figure shows what the calibration
+    changed and where the two models part.
+    """
+    from ..common.plots import plt
+    from ..model.parameters import INDEX
+    from ..model.simulate import simulate
+
+    schedule = truncate_schedule(schedule, result.end_time)
+    calibrated = model.p_nominal.copy()
+    for name, value in zip(result.parameters, result.values):
+        calibrated[INDEX[name]] = value
+    dt = max(result.end_time / 2000.0, 1e-3)
+    before = simulate(model, schedule, x0=x0, dt=dt)
+    after = simulate(model, schedule, x0=x0, p=calibrated, dt=dt)
+    names = list(result.targets)
+    fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.8 * len(names)), sharex=True, squeeze=False)
+    values = ", ".join(f"{n} = {v:.6g}" for n, v in zip(result.parameters, result.values))
+    for ax, name in zip(axes[:, 0], names):
+        i = STATE_NAMES.index(name)
+        scale = math.degrees(1.0) if name in _ANGLE_NAMES else 1.0
+        ax.plot(before.time, before.states[:, i] * scale, ":", color="grey", label="nominal model")
+        ax.plot(after.time, after.states[:, i] * scale, "-", label=f"calibrated ({values})")
+        ax.plot([result.end_time], [result.targets[name] * scale], "k+", markersize=12, label="observation")
+        ax.set_ylabel(f"{name} ({_unit(name)})")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    axes[-1, 0].set_xlabel("t (s)")
+    axes[0, 0].set_title(f"calibration of {', '.join(result.parameters)} on {result.source or schedule.name}")
+    fig.tight_layout()
+    return fig

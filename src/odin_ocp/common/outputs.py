@@ -1,0 +1,60 @@
+"""The files each command writes in its output directory (``--out DIR``).
+
+An existing output directory is reused only when it holds nothing but these
+(:func:`odin_ocp.common.fileio.staged_directory`): a command replaces its own files
+and leaves alone the files other commands write into the same directory by default
+(a schedule's directory holds both ``simulate``'s trajectory and ``export``'s table).
+Names may be ``fnmatch`` patterns.
+"""
+
+from __future__ import annotations
+
+SIMULATE = ("trajectory.csv", "states.png", "xy.png")
+SOLVE = ("report.json", "nodes.csv", "schedule.yaml", "trajectory.csv", "states.png", "thrusts.png",
+         "xy.png")
+EXPORT = ("export.csv", "export.json")
+COMPARE = ("compare.json", "metrics.csv", "residuals.csv", "states.png", "inputs.png", "residuals.png",
+           "xy.png")
+DIAGNOSE = ("diagnosis.json", "verdict.txt", "rmse_steps.png", "trajectories_*.png", "xy.png")
+SENSITIVITY = ("sensitivity.json", "sensitivity.csv", "tornado.png")
+SWEEP = ("sweep.csv", "sweep.json", "sweep.png")
+SYNTH = ("run.csv", "run.truth.yaml", "run.png")
+FIT = ("fitted_vehicle.yaml",)
+CALIBRATE = ("calibration.json", "calibration.png")
+EXAMPLES = ("*.yaml", "README.md")
+DEMO = (tuple(f"{stem}_{what}" for stem in ("original", "redesigned")
+              for what in ("schedule.yaml", "upload.csv", "solve.json"))
+        + ("pool_run.csv", "pool_run.truth.json", "fitted_vehicle.yaml", "summary.png", "summary.json",
+           "summary.txt")
+        + tuple(f"compare/{name}" for name in COMPARE)
+        + tuple(f"diagnosis/{name}" for name in DIAGNOSE))
+
+#: The default sub-directories a problem's directory holds (``sensitivity --out`` default).
+_PROBLEM_SUBDIRS = (tuple(f"sensitivity/{name}" for name in SENSITIVITY)
+                    + tuple(f"sweep/{name}" for name in SWEEP))
+
+
+def command_outputs(command: str, local: bool = False, fmt: str = "csv") -> tuple[tuple, tuple]:
+    """``(writes, keeps)`` of one command: the files it replaces, the ones it leaves alone.
+
+    Parameters
+    ----------
+    command : str
+        The command's name (``simulate``, ``solve``...).
+    local : bool
+        ``sensitivity --local`` (else a sweep).
+    fmt : str
+        ``export --format``.
+    """
+    if command == "simulate":
+        return SIMULATE, EXPORT
+    if command == "solve":
+        return SOLVE, EXPORT + _PROBLEM_SUBDIRS
+    if command == "export":
+        written = (f"export.{fmt}",)
+        return written, tuple(n for n in EXPORT if n not in written) + SIMULATE + SOLVE + _PROBLEM_SUBDIRS
+    if command == "sensitivity":
+        return (SENSITIVITY, SWEEP) if local else (SWEEP, SENSITIVITY)
+    table = {"compare": COMPARE, "diagnose": DIAGNOSE, "synth": SYNTH, "fit": FIT, "calibrate": CALIBRATE,
+             "demo": DEMO, "examples": EXAMPLES}
+    return table[command], ()
