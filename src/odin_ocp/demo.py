@@ -178,7 +178,8 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
         the shipped ODIN when omitted.
     """
     from .validation.compare import comparison_figures, compare_run
-    from .validation.diagnose import diagnose, write_diagnosis
+    from .validation.diagnose import diagnose
+    from .validation.diagnosis_figures import write_diagnosis
     from .common.fileio import staged_directory, write_json, write_text
     from .common.outputs import DEMO
     from .validation.identify import fitted_vehicle
