@@ -119,15 +119,15 @@ def test_export_at_a_low_voltage_names_the_arc_and_thruster(tmp_path, capsys):
     source = tmp_path / "hard.yaml"
     HARD.save(source)
     vehicle = str(ROOT / "problems" / "bluerov2_heavy.yaml")
-    out = tmp_path / "e.csv"
-    assert main(["export", str(source), "--vehicle", vehicle, "--voltage", "14", "--out", str(out)]) == 1
+    out = tmp_path / "e" / "export.csv"
+    assert main(["export", str(source), "--vehicle", vehicle, "--voltage", "14", "--out", str(out.parent)]) == 1
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "arc 1: thruster 1: 51.430 N is beyond" in err and "at 14 V" in err
     assert not out.exists()
-    assert main(["export", str(source), "--voltage", "16", "--out", str(out)]) == 1   # ODIN: no PWM tables
+    assert main(["export", str(source), "--voltage", "16", "--out", str(out.parent)]) == 1   # ODIN: no PWM tables
     assert "has no PWM command tables" in capsys.readouterr().err
     assert main(["export", str(source), "--vehicle", vehicle, "--voltage", "16", "--rate", "20",
-                 "--out", str(out)]) == 0
+                 "--out", str(out.parent)]) == 0
     back = read_export(out)
     assert back["pwm"].shape == (70, 8) and back["supply_voltage"] == 16
 
