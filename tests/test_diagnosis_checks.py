@@ -58,7 +58,7 @@ def test_inputs_beyond_the_thruster_limits_are_warned_and_the_verdict_is_consist
     assert diagnosis.report()["explained"] is False
     # fit warns on stderr, names the flag, and still writes the file it was asked for.
     path = write_run(run, tmp_path / "overdriven.csv")
-    assert main(["fit", str(path), "--effect", "thruster_gain", "--out", str(tmp_path / "v.yaml")]) == 0
+    assert main(["fit", str(path), "--effect", "thruster_gain", "--out", str(tmp_path / "v")]) == 0
     err = capsys.readouterr().err
     assert f"beyond its {limit}" in err
     assert re.search(r"not physics: thruster_gain\.g1 = 1\.7, at its bound", err), err
@@ -129,7 +129,7 @@ def test_fit_gives_the_numbers_diagnose_gives_on_the_same_effects(tmp_path, caps
     assert abs(fit.params["drag"]["surge"] - HIDDEN["drag"]["surge"]) <= 3 * fit.stderr["drag"]["surge"]
     path = write_run(run, tmp_path / "pool_run.csv")
     assert main(["fit", str(path), "--effect", "current", "--effect", "drag",
-                 "--out", str(tmp_path / "fitted.yaml")]) == 0
+                 "--out", str(tmp_path / "fitted")]) == 0
     printed = capsys.readouterr().out
     assert f"cx = {fit.params['current']['cx']:.4g}" in printed
     assert f"surge = {fit.params['drag']['surge']:.4g}" in printed
