@@ -101,12 +101,18 @@ class SwitchingResult:
 
 
 # ------------------------------------------------------------- optimising
+#: Longest RK4 step of the arc NLP, s: the schedule is the exact structure, so its time is
+#: held to the integrator's accuracy (1e-6 relative on the BlueROV2's fast surge).
+TARGET_STEP = 0.05
+
+
 def segment_length(problem, result: DirectResult) -> float:
-    """Segment length of the arc NLP: one direct interval (``schedule.substeps`` = 0), or
+    """Segment length of the arc NLP: one direct interval, at most ``transcription.substeps``
+    RK4 steps of :data:`TARGET_STEP` (``schedule.substeps`` = 0), or
     ``transcription.substeps / schedule.substeps`` s (``schedule.substeps`` RK4 steps per second)."""
     if problem.schedule.substeps:
         return problem.substeps / problem.schedule.substeps
-    return result.interval
+    return min(result.interval, TARGET_STEP * problem.substeps)
 
 
 def optimise(direct: DirectTranscription, result: DirectResult, structure: Structure,
