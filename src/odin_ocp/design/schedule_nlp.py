@@ -206,6 +206,11 @@ class ScheduleNLP:
                                            f"switching-time NLP on {self.n_arcs} arcs")
         x = np.array(sol["x"]).ravel()
         dur = x[self._duration_index]
+        # Ipopt relaxes bounds by ~1e-8: a level at its bound comes back a hair beyond it.
+        # Put it on the bound, so that arcs at the same bound join.
+        levels = np.clip(x[self._level_index], -1.0, 1.0)
+        levels[np.abs(np.abs(levels) - 1.0) < 1e-7] = np.sign(levels[np.abs(np.abs(levels) - 1.0) < 1e-7])
+        x[self._level_index] = levels
         scaled = []
         for a in range(self.n_arcs):
             cols, const = self._arc_control(a)
