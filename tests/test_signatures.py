@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from odin_ocp.validation.compare import compare_run
+from odin_ocp.validation.signatures import EFFECT_ORDER
 from odin_ocp.model.schedule import Schedule
 from odin_ocp.validation.synth import synthesize
 
@@ -31,12 +32,19 @@ def _check(vehicle, schedule, effect, params, key, tolerance, channels, seed, fe
     # Well above noise in the channels that show the effect.
     assert max(rmse[c] / NOISE[c] for c in channels) > 2.5, rmse
     fired = {s.effect: s for s in comparison.signatures}
+    twin = {"thruster_lag": "thruster_delay", "thruster_delay": "thruster_lag"}.get(effect)
+    if twin in fired and len(fired) == 1:
+        # A run that cannot tell a lag from a delay must say so, with the right size.
+        assert "cannot tell a lag from a delay" in fired[twin].evidence
+        assert float(re.search(r"= ([0-9.]+) s fits almost as well", fired[twin].evidence).group(1)) == \
+            pytest.approx(params[key], abs=tolerance)
+        return fired[twin]
     assert set(fired) == {effect}, {e: s.evidence for e, s in fired.items()}
     signature = fired[effect]
     assert signature.params[key] == pytest.approx(params[key], abs=tolerance)
     assert signature.explained > 0.6 and signature.evidence
     quiet = [s for s in comparison.checks if not s.fired]
-    assert len(quiet) == 5 and all(s.evidence.startswith("quiet") for s in quiet)
+    assert len(quiet) == len(EFFECT_ORDER) - 1 and all(s.evidence.startswith("quiet") for s in quiet)
     return signature
 
 

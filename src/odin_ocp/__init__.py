@@ -9,6 +9,7 @@ no function shadows its module.
 """
 
 from .model.dynamics import STATE_NAMES, OdinModel
+from .model.effects import Effect, Parameter, rotation
 from .common.errors import OdinError
 from .model.schedule import Arc, Schedule, load_schedule
 from .model.simulate import Trajectory
@@ -17,6 +18,6 @@ from .model.vehicle import Vehicle, default_vehicle_path, load_vehicle
 __version__ = "0.1.0"
 
 __all__ = [
-    "Arc", "OdinError", "OdinModel", "STATE_NAMES", "Schedule", "Trajectory", "Vehicle",
-    "default_vehicle_path", "load_schedule", "load_vehicle",
+    "Arc", "Effect", "OdinError", "OdinModel", "Parameter", "STATE_NAMES", "Schedule", "Trajectory",
+    "Vehicle", "default_vehicle_path", "load_schedule", "load_vehicle", "rotation",
 ]

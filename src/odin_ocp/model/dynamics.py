@@ -1,20 +1,24 @@
-"""CasADi symbolic ODIN dynamics (docs/spec.md section 2) with every effect of docs/spec.md section 6.
+"""CasADi symbolic ODIN dynamics (docs/spec.md section 2) with every effect of docs/spec.md sections 6 and 11.
 
-The right-hand side is a function of the state (12), the commanded thrusts (8) and
-the flat parameter vector (:data:`odin_ocp.model.parameters.PARAMETERS`): every Table 1
-value and every effect parameter is symbolic, so later stages can fit and
-differentiate any of them. The nominal model is the vehicle with neutral effects.
+The right-hand side is a function of the state (12), the commanded thrusts (one per
+thruster) and the model's flat parameter vector (:attr:`OdinModel.parameter_names`):
+every Table 1 value and every effect parameter is symbolic, so later stages can fit
+and differentiate any of them. The nominal model is the vehicle with neutral effects.
 
-Effects and how they enter:
+Every effect, built-in or a user's, is an :class:`odin_ocp.model.effects.Effect` and
+enters through its hooks, in the model's effect order:
 
-- ``drag``: factors on both drag coefficients of each degree of freedom.
-- ``current``: constant earth-frame water velocity; drag and added-mass terms see
-  the velocity through the water ``nu - R^T v_c``, the kinematics the velocity over ground.
-- ``thruster_gain``: delivered = gain * commanded thrust, per thruster.
-- ``thruster_lag``: first-order lag of every thruster, applied to the command
-  history by the simulators (see :meth:`OdinModel.delivered`).
-- ``buoyancy``: extra net upward force (earth frame).
-- ``yaw_moment``: constant body-frame yaw moment.
+1. ``coefficients``: the vehicle's coefficients (``drag`` factors, ``added_mass``
+   factors, the ``current``'s water velocity, the ``trim``'s centre of gravity);
+2. ``thrust``: the commanded thrust after the command-history effects
+   (``thruster_delay``, then ``thruster_lag``, applied by the simulators, see
+   :meth:`OdinModel.lag_response`) is mapped to the delivered thrust
+   (``thruster_gain``, then ``reverse_gain``, then the user maps);
+3. ``wrench``: body wrenches added to the thrusters' (``buoyancy``, ``yaw_moment``,
+   user wrenches).
+
+Drag and added-mass terms see the velocity through the water ``nu - R^T v_c``, the
+kinematics the velocity over ground.
 """
 
 from __future__ import annotations
@@ -22,9 +26,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .parameters import DOFS, GRAVITY, INDEX, PARAMETERS, ROTATION, TRANSLATION
+from .effects import (Coefficients, Effect, builtin_effects, effect_views, parameter_table, rotation,
+                      vehicle_coefficients)
+from .parameters import GRAVITY, MODEL_PARAMETERS
 from .thrusters import allocation_matrix
-from .vehicle import N_THRUSTERS, Vehicle, load_vehicle
+from .vehicle import Vehicle, load_vehicle
 
 STATE_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 N_STATES = len(STATE_NAMES)
@@ -32,17 +38,8 @@ ANGLE_STATES = (3, 4, 5, 9, 10, 11)
 #: Lags below this (s) are treated as none: the delivered thrust is the command.
 LAG_FLOOR = 1e-6
 
-
-def rotation_matrix(phi, theta, psi):
-    """Body-to-earth rotation R(phi, theta, psi), ZYX Euler angles (Fossen)."""
-    cph, sph = ca.cos(phi), ca.sin(phi)
-    cth, sth = ca.cos(theta), ca.sin(theta)
-    cps, sps = ca.cos(psi), ca.sin(psi)
-    return ca.vertcat(
-        ca.horzcat(cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth),
-        ca.horzcat(sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph),
-        ca.horzcat(-sth, cth * sph, cth * cph),
-    )
+#: The body-to-earth rotation (kept under its old name).
+rotation_matrix = rotation
 
 
 def euler_rate_matrix(phi, theta):
@@ -56,124 +53,172 @@ def euler_rate_matrix(phi, theta):
     )
 
 
-def _p(p, name):
-    return p[INDEX[name]]
+def _layout(effects, index):
+    """Default effects (the built-ins of an eight-thruster vehicle) and their vector index."""
+    effects = builtin_effects() if effects is None else tuple(effects)
+    if index is None:
+        names = MODEL_PARAMETERS + tuple(parameter_table(effects))
+        index = {name: i for i, name in enumerate(names)}
+    return effects, index
 
 
-def equations_of_motion(x, thrust, p, allocation: np.ndarray):
-    """Symbolic state derivative of docs/spec.md section 2 with all effects.
+def delivered_thrust(command, effects, views):
+    """The thrust maps of ``effects`` applied in order to ``command`` (after lag and delay)."""
+    thrust = command
+    for effect in effects:
+        if effect.has_hook("thrust"):
+            thrust = effect.thrust(thrust, views[effect.name])
+    return thrust
+
+
+def effect_wrench(x, thrust, effects, views):
+    """Sum of the body wrenches ``effects`` add (6)."""
+    total = ca.DM.zeros(6)
+    for effect in effects:
+        if effect.has_hook("wrench"):
+            total = total + ca.reshape(effect.wrench(x, thrust, views[effect.name]), 6, 1)
+    return total
+
+
+def _loads(x, c: Coefficients, wrench):
+    """Body force and moment on the vehicle apart from the rigid-body terms in Omega x.
+
+    Hydrodynamic drag and the Munk moment in the water-relative velocity, weight at
+    ``c.cg``, buoyancy at ``c.cb``, and ``wrench`` (thrusters and effects).
+    """
+    rot = rotation(x[3], x[4], x[5])
+    nu_r = x[6:9] - rot.T @ c.water_velocity
+    omega = x[9:12]
+    k_body = rot.T @ ca.vertcat(0, 0, 1)
+    weight = c.mass * GRAVITY
+    m_total = c.mass + c.added_mass
+    force = (-(c.drag_linear[0:3] + c.drag_quadratic[0:3] * ca.fabs(nu_r)) * nu_r
+             + (weight - c.buoyancy_force) * k_body + wrench[0:3])
+    torque = (ca.cross(m_total * nu_r, nu_r) - (c.drag_linear[3:6] + c.drag_quadratic[3:6] * ca.fabs(omega)) * omega
+              - ca.cross(c.cb, c.buoyancy_force * k_body) + ca.cross(c.cg, weight * k_body) + wrench[3:6])
+    return force, torque, nu_r
+
+
+def equations_of_motion(x, thrust, p, allocation: np.ndarray, effects=None, index=None):
+    """Symbolic state derivative of docs/spec.md section 2 with every effect.
 
     Parameters
     ----------
     x : casadi.SX or MX, (12,)
         State ``x y z phi theta psi u v w p q r`` (SI, radians).
-    thrust : (8,)
-        Commanded thrusts after any lag, N (gains are applied here).
-    p : (len(PARAMETERS),)
-        Flat parameter vector.
-    allocation : numpy.ndarray, (6, 8)
+    thrust : (n,)
+        Commanded thrusts after any delay and lag, N (the thrust maps are applied here).
+    p : (n_params,)
+        Flat parameter vector, laid out by ``index``.
+    allocation : numpy.ndarray, (6, n)
         Wrench = allocation @ delivered thrusts.
+    effects : sequence of Effect, optional
+        The model's effects (default: the built-ins of an eight-thruster vehicle).
+    index : dict, optional
+        Parameter name -> position in ``p`` (default: the layout of ``effects``).
     """
-    phi, theta, psi = x[3], x[4], x[5]
+    effects, index = _layout(effects, index)
+    views = effect_views(effects, p, index)
+    c = vehicle_coefficients(p, index, effects, views)
+    delivered = delivered_thrust(thrust, effects, views)
+    wrench = ca.DM(allocation) @ delivered + effect_wrench(x, delivered, effects, views)
+    force, torque, nu_r = _loads(x, c, wrench)
     nu, omega = x[6:9], x[9:12]
-    rot = rotation_matrix(phi, theta, psi)
-
-    mass = _p(p, "mass")
-    added = ca.vertcat(*[_p(p, f"added_mass.{d}") for d in TRANSLATION])
-    inertia = ca.vertcat(*[_p(p, f"inertia.{d}") + _p(p, f"added_inertia.{d}") for d in ROTATION])
-    factor = ca.vertcat(*[_p(p, f"drag.{d}") for d in DOFS])
-    d1 = ca.vertcat(*[_p(p, f"drag.linear.{d}") for d in DOFS]) * factor
-    d2 = ca.vertcat(*[_p(p, f"drag.quadratic.{d}") for d in DOFS]) * factor
-
-    current = ca.vertcat(_p(p, "current.cx"), _p(p, "current.cy"), _p(p, "current.cz"))
-    nu_r = nu - rot.T @ current
-
-    gains = ca.vertcat(*[_p(p, f"thruster_gain.g{i}") for i in range(1, N_THRUSTERS + 1)])
-    wrench = ca.DM(allocation) @ (gains * thrust)
-    force = wrench[0:3]
-    torque = wrench[3:6] + ca.vertcat(0, 0, _p(p, "yaw_moment.n"))
-
-    buoyancy = _p(p, "buoyancy_force")
-    net_weight = mass * GRAVITY - buoyancy - _p(p, "buoyancy.delta")
-    k_body = rot.T @ ca.vertcat(0, 0, 1)
-    r_b = ca.vertcat(0, 0, _p(p, "cb_offset.z"))
-
     # Rigid-body momentum moves with the ground velocity, added-mass momentum with the water.
-    momentum = mass * nu + added * nu_r
-    m_total = mass + added
-    nu_dot = (ca.cross(momentum, omega) - (d1[0:3] + d2[0:3] * ca.fabs(nu_r)) * nu_r
-              + net_weight * k_body + force) / m_total
-    j_omega = inertia * omega
-    omega_dot = (ca.cross(j_omega, omega) + ca.cross(m_total * nu_r, nu_r)
-                 - (d1[3:6] + d2[3:6] * ca.fabs(omega)) * omega
-                 - ca.cross(r_b, buoyancy * k_body) + torque) / inertia
-    eta_dot = ca.vertcat(rot @ nu, euler_rate_matrix(phi, theta) @ omega)
+    momentum = c.mass * nu + c.added_mass * nu_r
+    nu_dot = (ca.cross(momentum, omega) + force) / (c.mass + c.added_mass)
+    omega_dot = (ca.cross(c.inertia * omega, omega) + torque) / c.inertia
+    eta_dot = ca.vertcat(rotation(x[3], x[4], x[5]) @ nu, euler_rate_matrix(x[3], x[4]) @ omega)
     return ca.vertcat(eta_dot, nu_dot, omega_dot)
 
 
-def station_keeping_wrench(p):
+def station_keeping_wrench(p, effects=None, index=None):
     """Body wrench (6) that holds the vehicle at rest over ground, level and at heading 0.
 
-    It balances the net weight (with a ``buoyancy`` offset), the drag and Munk moment of
-    a ``current`` flowing past the resting vehicle, and a ``yaw_moment``. Symbolic in the
-    parameter vector ``p`` (SX, MX or DM alike). Pure motions hold every other degree of
-    freedom with it.
+    It balances everything but the thrusters at that state: the net weight (with a
+    ``buoyancy`` offset), the drag and Munk moment of a ``current`` flowing past the
+    resting vehicle, a ``yaw_moment``, a ``trim``'s weight moment and any user wrench
+    (taken at zero thrust). Symbolic in the parameter vector ``p`` (SX, MX or DM
+    alike). Pure motions hold every other degree of freedom with it.
     """
-    factor = ca.vertcat(*[_p(p, f"drag.{d}") for d in TRANSLATION])
-    d1 = ca.vertcat(*[_p(p, f"drag.linear.{d}") for d in TRANSLATION]) * factor
-    d2 = ca.vertcat(*[_p(p, f"drag.quadratic.{d}") for d in TRANSLATION]) * factor
-    current = ca.vertcat(_p(p, "current.cx"), _p(p, "current.cy"), _p(p, "current.cz"))
-    # At rest and level the water passes the vehicle at -current (body = earth frame).
-    nu_r = -current
-    m_total = _p(p, "mass") + ca.vertcat(*[_p(p, f"added_mass.{d}") for d in TRANSLATION])
-    net_weight = _p(p, "mass") * GRAVITY - _p(p, "buoyancy_force") - _p(p, "buoyancy.delta")
-    force = (d1 + d2 * ca.fabs(nu_r)) * nu_r - ca.vertcat(0, 0, net_weight)
-    torque = -ca.cross(m_total * nu_r, nu_r) - ca.vertcat(0, 0, _p(p, "yaw_moment.n"))
-    return ca.vertcat(force, torque)
+    effects, index = _layout(effects, index)
+    views = effect_views(effects, p, index)
+    c = vehicle_coefficients(p, index, effects, views)
+    rest = ca.DM.zeros(N_STATES)
+    n_thrusters = len(next((e for e in effects if e.name == "thruster_gain")).parameters)
+    extra = effect_wrench(rest, ca.DM.zeros(n_thrusters), effects, views)
+    force, torque, _ = _loads(rest, c, extra)
+    return -ca.vertcat(force, torque)
 
 
 class OdinModel:
-    """The symbolic ODIN model of one vehicle, built once and then frozen.
+    """The symbolic model of one vehicle and its effects, built once and then frozen.
 
     Parameters
     ----------
     vehicle : Vehicle, optional
-        Vehicle description; the shipped ODIN when omitted.
+        Vehicle description (with any user effects it carries); the shipped ODIN when omitted.
 
     Attributes
     ----------
     vehicle : Vehicle
+    effects : tuple of Effect
+        Built-in effects (docs/spec.md section 6 order), then the vehicle's user effects.
+    parameter_names : tuple of str
+        The model's flat parameter vector: docs/spec.md section 10 names, then every
+        effect's ``EFFECT.PARAM`` (built-ins first, in the order of
+        :data:`odin_ocp.model.parameters.PARAMETERS`, then the user effects').
+    index : dict
+        Parameter name -> position in the vector.
+    n_params : int
+    n_thrusters : int
     rhs : casadi.Function
-        ``rhs(x[12], thrust[8], p[np]) -> xdot[12]`` (thrust = commanded after lag).
+        ``rhs(x[12], thrust[n], p[n_params]) -> xdot[12]`` (thrust = commanded after delay and lag).
     lagged_rhs : casadi.Function
         ``lagged_rhs(x, command, start_thrust, s, p) -> xdot`` for an arc whose command
         is constant, ``s`` seconds into the arc, starting from ``start_thrust``.
+    deliver : casadi.Function
+        ``deliver(thrust[n], p) -> delivered[n]``: the thrust maps (gains, reverse gain, user maps).
+    hold : casadi.Function
+        ``hold(p) -> wrench[6]`` (:func:`station_keeping_wrench` with this model's effects).
     p_nominal : numpy.ndarray
         Parameter vector of the vehicle as given (its effects included).
+    key : tuple
+        What the equations depend on besides ``p`` (thruster geometry and effect classes):
+        models with equal keys share compiled functions.
     """
 
     state_names = STATE_NAMES
-    parameter_names = PARAMETERS
 
     def __init__(self, vehicle: Vehicle | None = None):
         self.vehicle = vehicle if vehicle is not None else load_vehicle()
         self.allocation = allocation_matrix(self.vehicle)
+        self.n_thrusters = int(self.allocation.shape[1])
+        self.effects: tuple[Effect, ...] = self.vehicle.effect_catalogue()
+        self._table = parameter_table(self.effects)
+        self.parameter_names = MODEL_PARAMETERS + tuple(self._table)
+        self.index = {name: i for i, name in enumerate(self.parameter_names)}
+        self.n_params = len(self.parameter_names)
         self.p_nominal = self.vehicle.parameter_vector()
-        self.n_params = len(PARAMETERS)
+        self.key = (np.asarray(self.allocation, float).tobytes(), tuple(type(e) for e in self.effects))
 
         x = ca.SX.sym("x", N_STATES)
-        thrust = ca.SX.sym("thrust", N_THRUSTERS)
+        thrust = ca.SX.sym("thrust", self.n_thrusters)
         p = ca.SX.sym("p", self.n_params)
-        xdot = equations_of_motion(x, thrust, p, self.allocation)
+        xdot = self.xdot(x, thrust, p)
         self.rhs = ca.Function("odin_rhs", [x, thrust, p], [xdot], ["x", "thrust", "p"], ["xdot"])
+        views = effect_views(self.effects, p, self.index)
+        self.deliver = ca.Function("odin_deliver", [thrust, p], [delivered_thrust(thrust, self.effects, views)],
+                                   ["thrust", "p"], ["delivered"])
+        self.hold = ca.Function("odin_hold", [p], [station_keeping_wrench(p, self.effects, self.index)],
+                                ["p"], ["wrench"])
 
-        command = ca.SX.sym("command", N_THRUSTERS)
-        start = ca.SX.sym("start_thrust", N_THRUSTERS)
+        command = ca.SX.sym("command", self.n_thrusters)
+        start = ca.SX.sym("start_thrust", self.n_thrusters)
         s = ca.SX.sym("s")
-        delivered = self.delivered(command, start, s, p)
+        lagged = self.lag_response(command, start, s, p)
         self.lagged_rhs = ca.Function(
-            "odin_lagged_rhs", [x, command, start, s, p],
-            [equations_of_motion(x, delivered, p, self.allocation)],
+            "odin_lagged_rhs", [x, command, start, s, p], [self.xdot(x, lagged, p)],
             ["x", "command", "start_thrust", "s", "p"], ["xdot"])
         self._frozen = True
 
@@ -182,20 +227,83 @@ class OdinModel:
             raise AttributeError("OdinModel is frozen once built; build a new one from a Vehicle")
         super().__setattr__(name, value)
 
-    @staticmethod
-    def delivered(command, start_thrust, s, p):
-        """Thrust delivered ``s`` s into a constant-command arc (first-order lag).
+    # ------------------------------------------------------------ equations
+    def xdot(self, x, thrust, p):
+        """Symbolic state derivative with this model's effects (``thrust`` after delay and lag)."""
+        return equations_of_motion(x, thrust, p, self.allocation, self.effects, self.index)
+
+    def hold_wrench(self, p):
+        """Station-keeping wrench (6), symbolic or numeric in ``p`` (see :func:`station_keeping_wrench`)."""
+        return station_keeping_wrench(p, self.effects, self.index)
+
+    def lag_time_constant(self, p):
+        """``thruster_lag.tau`` of a parameter vector (symbolic or numeric)."""
+        return p[self.index["thruster_lag.tau"]]
+
+    def transport_delay(self, p):
+        """``thruster_delay.d`` of a parameter vector (symbolic or numeric)."""
+        return p[self.index["thruster_delay.d"]]
+
+    def lag_response(self, command, start_thrust, s, p):
+        """Thrust ``s`` s into a constant-command arc after the first-order lag (symbolic).
 
         With ``thruster_lag.tau`` below :data:`LAG_FLOOR` the command itself.
         """
-        tau = p[INDEX["thruster_lag.tau"]]
-        safe_tau = ca.fmax(tau, LAG_FLOOR)
-        lagged = command + (start_thrust - command) * ca.exp(-s / safe_tau)
+        tau = self.lag_time_constant(p)
+        lagged = command + (start_thrust - command) * ca.exp(-s / ca.fmax(tau, LAG_FLOOR))
         return ca.if_else(tau > LAG_FLOOR, lagged, command)
 
+    @staticmethod
+    def delivered(command, start_thrust, s, p):
+        """:meth:`lag_response` for a vector laid out as the built-in one (an eight-thruster vehicle)."""
+        from .parameters import INDEX
+
+        tau = p[INDEX["thruster_lag.tau"]]
+        lagged = command + (start_thrust - command) * ca.exp(-s / ca.fmax(tau, LAG_FLOOR))
+        return ca.if_else(tau > LAG_FLOOR, lagged, command)
+
+    # ------------------------------------------------------------ parameters
     def parameters(self, overrides=None) -> np.ndarray:
         """Parameter vector of this vehicle with named ``overrides`` applied."""
         return self.vehicle.parameter_vector(overrides)
+
+    def effect(self, name: str) -> Effect:
+        """The model's effect of that name (KeyError naming the known ones)."""
+        for effect in self.effects:
+            if effect.name == name:
+                return effect
+        raise KeyError(f"unknown effect {name!r} (known: {', '.join(self.effect_names)})")
+
+    @property
+    def effect_names(self) -> tuple[str, ...]:
+        return tuple(e.name for e in self.effects)
+
+    def effect_parameter_names(self, effect: str) -> tuple[str, ...]:
+        """Full names of one effect's parameters (``added_mass`` -> ``added_mass.factor.surge`` ...)."""
+        return self.effect(effect).full_names
+
+    def parameter_name(self, effect: str, param: str) -> str:
+        """Full name of ``effect``'s parameter ``param``."""
+        found = self.effect(effect)
+        if param not in found.parameters:
+            raise KeyError(f"effect {effect!r} has no parameter {param!r} (known: {', '.join(found.parameters)})")
+        return found.full_name(param)
+
+    def parameter_info(self, name: str):
+        """``(effect, short name, Parameter)`` of a full effect parameter name."""
+        try:
+            return self._table[name]
+        except KeyError:
+            raise KeyError(f"{name!r} is not an effect parameter of this model") from None
+
+    def neutral(self, name: str) -> float:
+        """Neutral value of an effect parameter (full name)."""
+        return float(self.parameter_info(name)[2].neutral)
+
+    def bounds(self, name: str) -> tuple[float, float]:
+        """(lower, upper) of an effect parameter (full name)."""
+        parameter = self.parameter_info(name)[2]
+        return float(parameter.lower), float(parameter.upper)
 
     def evaluate(self, x, thrust, p=None) -> np.ndarray:
         """Numeric state derivative (for tests and checks)."""
@@ -230,9 +338,9 @@ def rk4_step(model: OdinModel, substeps: int = 1, lagged: bool = False) -> ca.Fu
     x = ca.SX.sym("x", N_STATES)
     p = ca.SX.sym("p", model.n_params)
     h = ca.SX.sym("h")
-    command = ca.SX.sym("command", N_THRUSTERS)
+    command = ca.SX.sym("command", model.n_thrusters)
     if lagged:
-        start = ca.SX.sym("start_thrust", N_THRUSTERS)
+        start = ca.SX.sym("start_thrust", model.n_thrusters)
         s0 = ca.SX.sym("s0")
 
         def f(xk, sk):

@@ -1,14 +1,17 @@
 """Names of the model and effect parameters (docs/spec.md sections 6 and 10).
 
-The symbolic dynamics take one flat parameter vector. Its entries are named here,
-once, so that fitting, sensitivities and reports all speak the same names.
+The symbolic dynamics take one flat parameter vector: the vehicle's own
+parameters (:data:`MODEL_PARAMETERS`, docs/spec.md section 10), then every effect's,
+built-in effects first (docs/spec.md section 6 order), then any user effects. A model's
+vector therefore depends on its effects: ask the model
+(:attr:`odin_ocp.model.dynamics.OdinModel.parameter_names`, ``.index``). The
+module-level :data:`PARAMETERS` and :data:`INDEX` name the *built-in* vector of an
+eight-thruster vehicle (ODIN), which is the first part of every such model's vector.
 """
 
 from __future__ import annotations
 
-DOFS = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-TRANSLATION = DOFS[:3]
-ROTATION = DOFS[3:]
+from .effects import DOFS, ROTATION, TRANSLATION, builtin_effects, parameter_table
 
 MODEL_PARAMETERS: tuple[str, ...] = (
     "mass",
@@ -21,41 +24,38 @@ MODEL_PARAMETERS: tuple[str, ...] = (
     "cb_offset.z",
 )
 
-#: Effect name -> (parameter name -> neutral value). A neutral value leaves the
-#: nominal model unchanged, so every effect can live in the dynamics at all times.
+GRAVITY = 9.81
+
+_TABLE = parameter_table(builtin_effects())
+
+#: Built-in effect name -> (parameter short name -> neutral value).
 EFFECTS: dict[str, dict[str, float]] = {
-    "drag": {d: 1.0 for d in DOFS},
-    "current": {"cx": 0.0, "cy": 0.0, "cz": 0.0},
-    "thruster_gain": {f"g{i}": 1.0 for i in range(1, 9)},
-    "thruster_lag": {"tau": 0.0},
-    "buoyancy": {"delta": 0.0},
-    "yaw_moment": {"n": 0.0},
-}
+    e.name: {q: p.neutral for q, p in e.parameters.items()} for e in builtin_effects()}
 
-EFFECT_PARAMETERS: tuple[str, ...] = tuple(
-    f"{effect}.{name}" for effect, params in EFFECTS.items() for name in params
-)
+EFFECT_PARAMETERS: tuple[str, ...] = tuple(_TABLE)
 
-#: Every entry of the flat parameter vector, in order.
+#: Every entry of the built-in flat parameter vector, in order.
 PARAMETERS: tuple[str, ...] = MODEL_PARAMETERS + EFFECT_PARAMETERS
 
 INDEX: dict[str, int] = {name: i for i, name in enumerate(PARAMETERS)}
 
-GRAVITY = 9.81
+#: Full effect parameter name -> neutral value.
+NEUTRAL: dict[str, float] = {name: entry[2].neutral for name, entry in _TABLE.items()}
 
 
 def effect_parameter_names(effect: str) -> tuple[str, ...]:
-    """Return the full names (``effect.param``) of one effect's parameters.
+    """Return the full names of one built-in effect's parameters (``drag.surge`` ...).
 
     Raises
     ------
     KeyError
-        If ``effect`` is not a known effect name.
+        If ``effect`` is not a built-in effect name.
     """
-    if effect not in EFFECTS:
-        known = ", ".join(EFFECTS)
-        raise KeyError(f"unknown effect {effect!r} (known: {known})")
-    return tuple(f"{effect}.{p}" for p in EFFECTS[effect])
+    for candidate in builtin_effects():
+        if candidate.name == effect:
+            return candidate.full_names
+    known = ", ".join(EFFECTS)
+    raise KeyError(f"unknown effect {effect!r} (known: {known})")
 
 
 def effect_of(name: str) -> str:
@@ -64,13 +64,14 @@ def effect_of(name: str) -> str:
 
 
 def neutral_value(name: str) -> float:
-    """Neutral value of an effect parameter (``"drag.surge"`` -> 1.0, see :data:`EFFECTS`)."""
-    effect, param = name.split(".", 1)
-    return EFFECTS[effect][param]
+    """Neutral value of a built-in effect parameter (``"drag.surge"`` -> 1.0)."""
+    if name not in NEUTRAL:
+        raise KeyError(f"unknown effect parameter {name!r}")
+    return NEUTRAL[name]
 
 
 def parameter_index(name: str) -> int:
-    """Position of a named parameter in the flat vector, with a clear error."""
+    """Position of a named parameter in the built-in vector, with a clear error."""
     try:
         return INDEX[name]
     except KeyError:

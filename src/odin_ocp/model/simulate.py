@@ -3,7 +3,10 @@
 Both march a :class:`~odin_ocp.model.schedule.Schedule` arc by arc. The accurate
 simulator restarts CVODES at every arc boundary (the right-hand side jumps there)
 and reports the state on a uniform time grid, plus the final instant. Thruster
-lag (``thruster_lag.tau``) is carried across arcs in closed form.
+lag (``thruster_lag.tau``) is carried across arcs in closed form. A thruster delay
+(``thruster_delay.d``) shifts every command change by d (before t = d the thrusters
+deliver the first command): the arcs are split where a delayed change falls, so the
+integration stays exact.
 """
 
 from __future__ import annotations
@@ -21,10 +24,8 @@ import numpy as np
 from ..common.compiled import compile_functions
 from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel, lag_end_thrust, rk4_step
 from ..common.errors import OdinError
-from .parameters import INDEX
 from .schedule import Schedule
 from .thrusters import THRUST_NAMES, WRENCH_NAMES, thrusts_to_wrench
-from .vehicle import N_THRUSTERS
 
 _TIME_TOL = 1e-9
 
@@ -113,8 +114,8 @@ def _normalised_ode(model: OdinModel) -> ca.Function:
     about five times faster than in CasADi's virtual machine.
     """
     x = ca.SX.sym("x", N_STATES)
-    command = ca.SX.sym("command", N_THRUSTERS)
-    start = ca.SX.sym("start", N_THRUSTERS)
+    command = ca.SX.sym("command", model.n_thrusters)
+    start = ca.SX.sym("start", model.n_thrusters)
     s0 = ca.SX.sym("s0")
     duration = ca.SX.sym("T")
     p = ca.SX.sym("p", model.n_params)
@@ -167,10 +168,10 @@ class _CvodesCall:
     arrays in place instead.
     """
 
-    def __init__(self, chunk: ca.Function, n_params: int, n_out: int):
+    def __init__(self, chunk: ca.Function, n_out: int):
         self.chunk = chunk  # keeps the Function alive as long as its buffer
         self.x0 = np.zeros(N_STATES)
-        self.p = np.zeros(2 * N_THRUSTERS + 2 + n_params)
+        self.p = np.zeros(chunk.size1_in(2))
         self.out = np.zeros((n_out, N_STATES))  # column-major 12 x n_out = C-order n_out x 12
         self.buffer, self.evaluate = chunk.buffer()
         self.buffer.set_arg(0, memoryview(self.x0))
@@ -198,17 +199,18 @@ def _cvodes_call(model: OdinModel, n_out: int, rtol: float, atol: float,
     if call is None or call.chunk is not chunk:
         if len(calls) >= 512:
             calls.clear()  # bounded, like the chunk cache: models come and go
-        call = calls[key] = _CvodesCall(chunk, model.n_params, n_out)
+        call = calls[key] = _CvodesCall(chunk, n_out)
     return call
 
 
 def _cvodes_advance(model: OdinModel, p: np.ndarray, rtol: float, atol: float) -> Advance:
-    parameters = np.concatenate([np.zeros(2 * N_THRUSTERS + 2), p])
+    n = model.n_thrusters
+    parameters = np.concatenate([np.zeros(2 * n + 2), p])
 
     def advance(x, command, start, s0, length, n_out):
-        parameters[:N_THRUSTERS] = command
-        parameters[N_THRUSTERS:2 * N_THRUSTERS] = start
-        parameters[2 * N_THRUSTERS:2 * N_THRUSTERS + 2] = s0, length
+        parameters[:n] = command
+        parameters[n:2 * n] = start
+        parameters[2 * n:2 * n + 2] = s0, length
         try:
             return _cvodes_call(model, n_out, rtol, atol)(x, parameters)
         except RuntimeError:
@@ -280,7 +282,7 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
 
     commands = schedule.thrusts(model.vehicle)
     durations = schedule.durations
-    tau = float(p[INDEX["thruster_lag.tau"]])
+    tau = float(model.lag_time_constant(p))
     delivered = commands[0].copy() if initial_thrust is None else np.asarray(initial_thrust, float)
     total = float(durations.sum())
     grid = _uniform_grid(total, dt)
@@ -289,11 +291,8 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
     states[0] = x
     filled = 1
     arc_end_states = []
-    t_arc = 0.0
-    success = True
     try:
-        for command, length in zip(commands, durations):
-            t_end = t_arc + length
+        for command, t_arc, t_end, arc_end in delayed_segments(commands, durations, float(model.transport_delay(p))):
             # Uniform samples strictly inside (t_arc, t_end], the last one possibly at t_end.
             first = int(math.floor(t_arc / dt + _TIME_TOL)) + 1
             last = int(math.floor(t_end / dt + _TIME_TOL))
@@ -301,7 +300,7 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
             if last >= first:
                 lead = first * dt - t_arc
                 if lead < dt * (1 - 1e-9):
-                    # The arc starts between two samples: step to the first one.
+                    # The segment starts between two samples: step to the first one.
                     x = advance(x, command, delivered, s, lead, 1)[-1].copy()
                     states[filled] = x
                     filled += 1
@@ -316,20 +315,45 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
             if t_end - t > _TIME_TOL:
                 x = advance(x, command, delivered, s, t_end - t, 1)[-1].copy()
             if not np.all(np.isfinite(x)):
-                success = False
                 raise OdinError(f"simulation of schedule '{schedule.name}' diverged (non-finite state)")
-            arc_end_states.append(x)
-            delivered = lag_end_thrust(command, delivered, length, tau)
-            t_arc = t_end
+            if arc_end:
+                arc_end_states.append(x)
+            delivered = lag_end_thrust(command, delivered, t_end - t_arc, tau)
     except RuntimeError as exc:
         raise OdinError(f"integration failed in schedule '{schedule.name}': {exc}") from None
     if filled < len(grid):
         states[filled:] = x  # the final instant, off the uniform grid
 
-    states_arr = states
     held = schedule.command_at(model.vehicle, grid)
     arc_times = np.concatenate([[0.0], np.cumsum(durations)])
-    return Trajectory(time=grid, states=states_arr, thrusts=held,
+    return Trajectory(time=grid, states=states, thrusts=held,
                       wrench=thrusts_to_wrench(model.vehicle, held), arc_times=arc_times,
-                      arc_end_states=np.array(arc_end_states), success=success, method=method,
+                      arc_end_states=np.array(arc_end_states), success=True, method=method,
                       name=schedule.name)
+
+
+def delayed_segments(commands: np.ndarray, durations: np.ndarray, delay: float):
+    """Constant-thrust pieces of a schedule whose commands arrive ``delay`` s late.
+
+    Yields ``(thrust, start, end, arc_end)``: the thrust the thrusters receive (after
+    the delay, before any lag) from ``start`` to ``end``, and whether ``end`` closes an
+    arc of the schedule. Before t = ``delay`` the first command is received (a run
+    starts in equilibrium); commands later than the end of the schedule never arrive.
+    """
+    ends = np.cumsum(durations)
+    total = float(ends[-1]) if len(ends) else 0.0
+    if delay <= _TIME_TOL:
+        starts = np.concatenate([[0.0], ends[:-1]])
+        for k in range(len(durations)):
+            yield commands[k], float(starts[k]), float(ends[k]), True
+        return
+    arrivals = ends[:-1] + delay  # when each later command starts to arrive
+    cuts = np.unique(np.concatenate([ends, arrivals[arrivals < total - _TIME_TOL]]))
+    start = 0.0
+    for end in cuts:
+        if end - start <= _TIME_TOL:
+            continue
+        received = int(np.searchsorted(arrivals, start + _TIME_TOL, side="right"))
+        arc_end = bool(np.min(np.abs(ends - end)) <= _TIME_TOL)
+        yield commands[received], float(start), float(end), arc_end
+        start = float(end)

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+import os
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
@@ -19,7 +20,8 @@ import yaml
 
 from ..common.errors import VehicleFileError
 from ..common.fileio import plain_data
-from .parameters import DOFS, EFFECTS, INDEX, PARAMETERS, ROTATION, TRANSLATION
+from .effects import effect_set, parameter_table
+from .parameters import DOFS, MODEL_PARAMETERS, ROTATION, TRANSLATION
 
 N_THRUSTERS = 8
 
@@ -59,6 +61,10 @@ class Vehicle:
         File the vehicle was read from.
     document : dict
         The file's content as read (kept so that writing preserves comments' intent).
+    user_effects : tuple of Effect subclasses
+        User effects (docs/spec.md section 11) the model includes, from ``effect_files``.
+    effect_files : tuple of pathlib.Path
+        The user effect files (absolute); a saved vehicle records them relative to itself.
     """
 
     name: str
@@ -71,6 +77,8 @@ class Vehicle:
     effects: dict[str, dict[str, float]] = field(default_factory=dict)
     source: Path | None = None
     document: dict = field(default_factory=dict, repr=False, compare=False)
+    user_effects: tuple = ()
+    effect_files: tuple = ()
 
     @property
     def net_weight(self) -> float:
@@ -84,8 +92,17 @@ class Vehicle:
         """Body heave force F3 that holds depth at zero attitude, N."""
         return -self.net_weight
 
+    def effect_catalogue(self) -> tuple:
+        """Every effect the vehicle's model has: the built-ins, then its user effects."""
+        return effect_set(self.user_effects, len(self.thrust_forward))
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Names of the model's flat parameter vector (built-ins first, then user effects)."""
+        return MODEL_PARAMETERS + tuple(parameter_table(self.effect_catalogue()))
+
     def parameter_vector(self, overrides: Mapping[str, float] | None = None) -> np.ndarray:
-        """The flat parameter vector (order of :data:`odin_ocp.model.parameters.PARAMETERS`).
+        """The flat parameter vector (order of :attr:`parameter_names`).
 
         Effects the vehicle does not include take their neutral values.
 
@@ -94,17 +111,45 @@ class Vehicle:
         overrides : mapping, optional
             Parameter name -> value, applied last.
         """
-        vector = np.empty(len(PARAMETERS))
+        table = parameter_table(self.effect_catalogue())
+        names = MODEL_PARAMETERS + tuple(table)
+        index = {name: i for i, name in enumerate(names)}
+        vector = np.empty(len(names))
         for name, value in self.values.items():
-            vector[INDEX[name]] = value
-        for effect, params in EFFECTS.items():
-            for pname, neutral in params.items():
-                vector[INDEX[f"{effect}.{pname}"]] = self.effects.get(effect, {}).get(pname, neutral)
+            vector[index[name]] = value
+        for name, (effect, short, parameter) in table.items():
+            vector[index[name]] = self.effects.get(effect.name, {}).get(short, parameter.neutral)
         for name, value in (overrides or {}).items():
-            if name not in INDEX:
+            if name not in index:
                 raise KeyError(f"unknown parameter {name!r}")
-            vector[INDEX[name]] = value
+            vector[index[name]] = value
         return vector
+
+    def with_effect_files(self, files) -> "Vehicle":
+        """A copy with the user effects of ``files`` added (a file already included is skipped).
+
+        Raises
+        ------
+        odin_ocp.model.effect_files.EffectFileError
+            One line naming the file (and line) when a file cannot be used.
+        """
+        from .effect_files import EffectFileError, load_effect_file
+
+        paths = list(self.effect_files)
+        classes = list(self.user_effects)
+        for file in files or ():
+            path = Path(file).resolve()
+            if path in paths:
+                continue
+            for cls in load_effect_file(path, len(self.thrust_forward)):
+                clash = next((c for c in classes if c.name == cls.name), None)
+                if clash is not None:
+                    raise EffectFileError(f"{path}: effect '{cls.name}' is already defined by another effect file")
+                classes.append(cls)
+            paths.append(path)
+        if len(paths) == len(self.effect_files):
+            return self
+        return replace(self, user_effects=tuple(classes), effect_files=tuple(paths))
 
     def with_effects(self, effects: Mapping[str, Mapping[str, float]],
                      fitted: Mapping[str, Any] | None = None) -> "Vehicle":
@@ -118,42 +163,45 @@ class Vehicle:
             Provenance to record in the file (``fitted:`` section), e.g. standard errors.
         """
         merged = {k: dict(v) for k, v in self.effects.items()}
+        catalogue = self.effect_catalogue()
         for effect, params in effects.items():
-            _check_effect(effect, params, self.source or Path("<effects>"))
+            _check_effect(effect, params, self.source or Path("<effects>"), catalogue)
             merged.setdefault(effect, {}).update({k: float(v) for k, v in params.items()})
         document = copy.deepcopy(self.document)
         document["effects"] = merged
         if fitted is not None:
             document["fitted"] = plain_data(fitted)
-        return Vehicle(
-            name=self.name, values=dict(self.values), tcm_horizontal=self.tcm_horizontal,
-            tcm_vertical=self.tcm_vertical, thrust_forward=self.thrust_forward,
-            thrust_reverse=self.thrust_reverse, thruster_tables=self.thruster_tables,
-            effects=merged, source=self.source, document=document,
-        )
+        return replace(self, values=dict(self.values), effects=merged, document=document)
 
     def nominal(self) -> "Vehicle":
         """This vehicle with no effects (the nominal model)."""
         document = copy.deepcopy(self.document)
         document["effects"] = {}
-        return Vehicle(
-            name=self.name, values=dict(self.values), tcm_horizontal=self.tcm_horizontal,
-            tcm_vertical=self.tcm_vertical, thrust_forward=self.thrust_forward,
-            thrust_reverse=self.thrust_reverse, thruster_tables=self.thruster_tables,
-            effects={}, source=self.source, document=document,
-        )
+        return replace(self, values=dict(self.values), effects={}, document=document)
 
-    def to_yaml(self) -> str:
-        """The vehicle as YAML text (values as held, effects included)."""
+    def to_yaml(self, directory: str | Path | None = None) -> str:
+        """The vehicle as YAML text (values as held, effects included).
+
+        Parameters
+        ----------
+        directory : path-like, optional
+            Where the file will live: user effect files are recorded relative to it
+            (absolute paths when omitted).
+        """
         document = copy.deepcopy(self.document)
         document["effects"] = plain_data(self.effects)
+        document.pop("effect_files", None)
+        if self.effect_files:
+            base = Path(directory).resolve() if directory is not None else None
+            document["effect_files"] = [os.path.relpath(f, base) if base is not None else str(f)
+                                        for f in self.effect_files]
         return yaml.safe_dump(plain_data(document), sort_keys=False)
 
     def save(self, path: str | Path) -> Path:
-        """Write the vehicle file atomically."""
+        """Write the vehicle file atomically (user effect files recorded relative to it)."""
         from ..common.fileio import write_text
 
-        return write_text(path, self.to_yaml())
+        return write_text(path, self.to_yaml(Path(path).parent))
 
 
 def load_vehicle(path: str | Path | None = None) -> Vehicle:
@@ -242,19 +290,36 @@ def vehicle_from_document(document: Any, path: Path) -> Vehicle:
                 f"(-{reverse[i - 1]:g} N .. {forward[i - 1]:g} N)")
         tables.append(ThrusterTable(volts=volts, thrust=thrust))
 
+    name = document.get("name", path.stem)
+    vehicle = Vehicle(
+        name=str(name), values=values, tcm_horizontal=tcm_h, tcm_vertical=tcm_v,
+        thrust_forward=forward, thrust_reverse=reverse, thruster_tables=tuple(tables),
+        effects={}, source=path, document=document,
+    )
+    vehicle = vehicle.with_effect_files(_effect_files(document, path))
     effects_doc = document.get("effects") or {}
     if not isinstance(effects_doc, dict):
         raise VehicleFileError(f"{path}: field 'effects' must be a mapping of effect names")
+    catalogue = vehicle.effect_catalogue()
     effects: dict[str, dict[str, float]] = {}
     for effect, params in effects_doc.items():
-        effects[effect] = _check_effect(effect, params, path)
+        effects[effect] = _check_effect(effect, params, path, catalogue)
+    return replace(vehicle, effects=effects)
 
-    name = document.get("name", path.stem)
-    return Vehicle(
-        name=str(name), values=values, tcm_horizontal=tcm_h, tcm_vertical=tcm_v,
-        thrust_forward=forward, thrust_reverse=reverse, thruster_tables=tuple(tables),
-        effects=effects, source=path, document=document,
-    )
+
+def _effect_files(document: dict, path: Path) -> list[Path]:
+    """The ``effect_files`` a vehicle file records, relative to the file (docs/spec.md section 11)."""
+    files = document.get("effect_files") or []
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        raise VehicleFileError(f"{path}: field 'effect_files' must be a list of file paths")
+    resolved = []
+    for entry in files:
+        file = (path.parent / entry) if not Path(entry).is_absolute() else Path(entry)
+        if not file.is_file():
+            raise VehicleFileError(f"{path}: field 'effect_files': effect file {entry} not found "
+                                   f"(looked for {file})")
+        resolved.append(file)
+    return resolved
 
 
 def _check_number(value: Any, field_name: str, path: Path, positive: bool = False,
@@ -296,18 +361,23 @@ def _matrix(node: dict, key: str, shape: tuple[int, int], path: Path) -> np.ndar
                      for r, row in enumerate(value)])
 
 
-def _check_effect(effect: Any, params: Any, path: Path) -> dict[str, float]:
-    if effect not in EFFECTS:
+def _check_effect(effect: Any, params: Any, path: Path, catalogue) -> dict[str, float]:
+    known = {e.name: e for e in catalogue}
+    if effect not in known:
         raise VehicleFileError(
-            f"{path}: field 'effects.{effect}' is not a known effect (known: {', '.join(EFFECTS)})")
+            f"{path}: field 'effects.{effect}' is not a known effect (known: {', '.join(known)}; "
+            f"a user effect needs its file in 'effect_files' or --effect-file)")
     if not isinstance(params, Mapping):
         raise VehicleFileError(f"{path}: field 'effects.{effect}' must map parameter names to numbers")
+    table = known[effect].parameters
     checked = {}
     for pname, value in params.items():
-        if pname not in EFFECTS[effect]:
+        if pname not in table:
             raise VehicleFileError(
                 f"{path}: field 'effects.{effect}.{pname}' is not a parameter of {effect} "
-                f"(known: {', '.join(EFFECTS[effect])})")
-        checked[pname] = _check_number(value, f"effects.{effect}.{pname}", path,
-                                       nonnegative=(effect in ("drag", "thruster_gain", "thruster_lag")))
+                f"(known: {', '.join(table)})")
+        number = _check_number(value, f"effects.{effect}.{pname}", path)
+        if effect in ("drag", "thruster_gain", "thruster_lag", "thruster_delay", "added_mass") and number < 0:
+            raise VehicleFileError(f"{path}: field 'effects.{effect}.{pname}' must not be negative, got {number:g}")
+        checked[pname] = number
     return checked

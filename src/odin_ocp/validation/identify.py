@@ -157,7 +157,7 @@ def single_threaded_blas():
 
 
 # ---------------------------------------------------------------- the model
-_GEOMETRY_MODELS: dict[bytes, OdinModel] = {}
+_GEOMETRY_MODELS: dict[tuple, OdinModel] = {}
 
 
 def _geometry_model(vehicle: Vehicle) -> OdinModel:
@@ -168,7 +168,7 @@ def _geometry_model(vehicle: Vehicle) -> OdinModel:
     model matters here, and building the symbolic model again costs more than a
     simulation.
     """
-    key = np.asarray(allocation_matrix(vehicle), float).tobytes()
+    key = (np.asarray(allocation_matrix(vehicle), float).tobytes(), vehicle.user_effects)
     model = _GEOMETRY_MODELS.get(key)
     if model is None:
         model = _GEOMETRY_MODELS[key] = OdinModel(vehicle)

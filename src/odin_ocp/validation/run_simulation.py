@@ -7,6 +7,12 @@ forward sensitivities in the same pass (:func:`odin_ocp.validation.identify.pred
 - Every sample interval is split into equal steps of at most ``max_step``
   (:func:`integration_grid`); the thrust command of the interval's first sample
   is held over it.
+- A thruster delay d (``thruster_delay.d``) is applied to that command history:
+  each step receives the average of the delayed command over the step, a blend of
+  the two commands whose change falls inside it, with a weight linear in d
+  (:meth:`StepGrid.step_inputs`). The blend keeps the thrust impulse of every step
+  exact and the response differentiable in d (the fits need its sensitivity); the
+  change itself is placed to within a step.
 - One step is :func:`odin_ocp.model.dynamics.rk4_step` (lagged) on the state, with the
   thrusters' delivered thrust carried across command changes in closed form: the
   state is augmented with the delivered thrusts (20 numbers, :data:`N_AUG`).
@@ -26,7 +32,6 @@ import numpy as np
 
 from ..common.compiled import compiled
 from ..model.dynamics import LAG_FLOOR, N_STATES, OdinModel, rk4_step
-from ..model.parameters import INDEX
 from ..model.simulate import simulate
 from ..model.vehicle import N_THRUSTERS, Vehicle
 from .runs import Run
@@ -63,20 +68,51 @@ class StepGrid:
     commands: np.ndarray
     sample_step: np.ndarray
 
-    def chunks(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """Commands ((CHUNK, 8) C-order each) and step lengths per compiled call, padded."""
-        cached = self.__dict__.get("_chunks")
+    def step_inputs(self, delay: float = 0.0) -> np.ndarray:
+        """Per step: the delayed commands ``(c_a, c_b)`` and the offset ``base`` (m, 2 n + 1).
+
+        The command received over step j (from t_j to t_j + h_j) is the command of
+        ``t - delay``. Its window holds (on an even grid exactly) one step start t_c,
+        with ``c_b`` before it and ``c_a`` after; the step then receives
+        ``c_a + f (c_b - c_a)`` with ``f = (delay - base) / h_j`` and ``base = t_j - t_c``
+        (:func:`lagged_step`). Before t = 0 the first command is received.
+        """
+        n = self.commands.shape[1]
+        m = len(self.steps)
+        starts = np.concatenate([[0.0], np.cumsum(self.steps)[:-1]]) if m else np.zeros(0)
+        window_start = starts - delay
+        window_end = window_start + self.steps
+        k = np.searchsorted(starts, window_end - 1e-12, side="left") - 1
+        inside = (k >= 0) & (starts[np.maximum(k, 0)] >= window_start - 1e-9)
+        kk = np.maximum(k, 0)
+        before = np.where(inside, np.maximum(kk - 1, 0), kk)
+        out = np.empty((m, 2 * n + 1))
+        out[:, :n] = self.commands[kk]
+        out[:, n:2 * n] = self.commands[before]
+        out[:, 2 * n] = np.where(inside, starts - starts[kk], 0.0)
+        return out
+
+    def chunks(self, delay: float = 0.0) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Step inputs ((CHUNK, 2 n + 1) C-order each, :meth:`step_inputs`) and step lengths
+        per compiled call, padded with zero-length steps."""
+        cache = self.__dict__.setdefault("_chunks", {})  # frozen: the cache is not part of the value
+        cached = cache.get(delay)
         if cached is None:
+            inputs = self.step_inputs(delay)
             m = len(self.steps)
             n_chunks = max(1, -(-m // CHUNK))
-            commands = np.zeros((n_chunks * CHUNK, N_THRUSTERS))
-            commands[:m] = self.commands
-            commands[m:] = self.commands[-1] if m else 0.0
+            padded = np.zeros((n_chunks * CHUNK, inputs.shape[1]))
+            padded[:m] = inputs
+            if m:
+                n = self.commands.shape[1]
+                padded[m:, :n] = padded[m:, n:2 * n] = self.commands[-1]
             steps = np.zeros(n_chunks * CHUNK)
             steps[:m] = self.steps
-            cached = ([np.ascontiguousarray(commands[k * CHUNK:(k + 1) * CHUNK]) for k in range(n_chunks)],
+            cached = ([np.ascontiguousarray(padded[k * CHUNK:(k + 1) * CHUNK]) for k in range(n_chunks)],
                       [np.ascontiguousarray(steps[k * CHUNK:(k + 1) * CHUNK]) for k in range(n_chunks)])
-            object.__setattr__(self, "_chunks", cached)  # frozen: the cache is not part of the value
+            if len(cache) > 8:
+                cache.clear()  # a fit of the delay visits many values
+            cache[delay] = cached
         return cached
 
 
@@ -90,32 +126,39 @@ def integration_grid(time: np.ndarray, thrusts: np.ndarray, max_step: float) -> 
     pieces = np.maximum(1, np.ceil(intervals / max_step - 1e-9).astype(int))
     sample_step = np.concatenate([[0], np.cumsum(pieces)]).astype(int)
     return StepGrid(steps=np.repeat(intervals / pieces, pieces),
-                    commands=np.repeat(np.asarray(thrusts, float)[:-1], pieces, axis=0).reshape(-1, N_THRUSTERS),
+                    commands=np.repeat(np.asarray(thrusts, float)[:-1], pieces, axis=0).reshape(-1, np.shape(thrusts)[1]),
                     sample_step=sample_step)
 
 
 # ---------------------------------------------------------------- one step, symbolic
-def lagged_step(model: OdinModel, z, command, h, p):
-    """One RK4 step of the augmented state ``z`` (state, delivered thrust) over a held command."""
+def lagged_step(model: OdinModel, z, inputs, h, p):
+    """One RK4 step of the augmented state ``z`` (state, delivered thrust).
+
+    ``inputs`` are the step's delayed commands and offset (:meth:`StepGrid.step_inputs`);
+    the command they blend to is held over the step.
+    """
+    n = model.n_thrusters
     x, delivered = z[:N_STATES], z[N_STATES:]
+    c_a, c_b, base = inputs[:n], inputs[n:2 * n], inputs[2 * n]
+    command = c_a + (model.transport_delay(p) - base) / ca.fmax(h, 1e-9) * (c_b - c_a)
     x_next = rk4_step(model, substeps=1, lagged=True)(x, command, delivered, 0, p, h)
-    tau = p[INDEX["thruster_lag.tau"]]
+    tau = model.lag_time_constant(p)
     lagged = command + (delivered - command) * ca.exp(-h / ca.fmax(tau, LAG_FLOOR))
     d_next = ca.if_else(tau > LAG_FLOOR, lagged, command)
     return ca.vertcat(x_next, d_next)
 
 
 def model_cached(builder):
-    """Cache a builder by the model's geometry (its allocation matrix), not the object.
+    """Cache a builder by the model's equations (:attr:`OdinModel.key`), not the object.
 
-    Every :class:`~odin_ocp.model.dynamics.OdinModel` of the same vehicle geometry has
-    the same equations (parameters are inputs), so a new model for a new fit or
-    comparison reuses the functions and the compiled code already loaded.
+    Every :class:`~odin_ocp.model.dynamics.OdinModel` of the same vehicle geometry and
+    effect classes has the same equations (parameters are inputs), so a new model for
+    a new fit or comparison reuses the functions and the compiled code already loaded.
     """
     cache: dict = {}
 
     def cached(model: OdinModel, *args):
-        key = (np.asarray(model.allocation, float).tobytes(), model.n_params, args)
+        key = (model.key, args)
         if key not in cache:
             cache[key] = builder(model, *args)
         return cache[key]
@@ -127,9 +170,9 @@ def model_cached(builder):
 
 @model_cached
 def plain_step(model: OdinModel) -> ca.Function:
-    """``step(z[20], command[8], h, p) -> z_next``: state and delivered thrust."""
-    z = ca.SX.sym("z", N_AUG)
-    command = ca.SX.sym("command", N_THRUSTERS)
+    """``step(z[12 + n], inputs[2 n + 1], h, p) -> z_next``: state and delivered thrust."""
+    z = ca.SX.sym("z", N_STATES + model.n_thrusters)
+    command = ca.SX.sym("inputs", 2 * model.n_thrusters + 1)
     h = ca.SX.sym("h")
     p = ca.SX.sym("p", model.n_params)
     return ca.Function("odin_plain_step", [z, command, h, p], [lagged_step(model, z, command, h, p)])
@@ -139,13 +182,14 @@ def plain_step(model: OdinModel) -> ca.Function:
 def sensitivity_step(model: OdinModel, block: int = BLOCK) -> ca.Function:
     """One step with ``block`` forward sensitivities.
 
-    ``step(a[20 + 20 B], command[8], h, p, pdir[np x B]) -> a_next``: ``a`` stacks the
+    ``step(a[20 + 20 B], inputs[2 n + 1], h, p, pdir[np x B]) -> a_next``: ``a`` stacks the
     state, the delivered thrust and the sensitivity matrix ``d(state, delivered)/d theta``
-    (20 x B, column-major) along the parameter directions ``pdir``.
+    (20 x B, column-major) along the parameter directions ``pdir`` (for n = 8 thrusters).
     """
-    z = ca.SX.sym("z", N_AUG)
-    sens = ca.SX.sym("S", N_AUG, block)
-    command = ca.SX.sym("command", N_THRUSTERS)
+    n_aug = N_STATES + model.n_thrusters
+    z = ca.SX.sym("z", n_aug)
+    sens = ca.SX.sym("S", n_aug, block)
+    command = ca.SX.sym("inputs", 2 * model.n_thrusters + 1)
     h = ca.SX.sym("h")
     p = ca.SX.sym("p", model.n_params)
     pdir = ca.SX.sym("pdir", model.n_params, block)
@@ -216,7 +260,7 @@ def march(model: OdinModel, grid: StepGrid, a0: np.ndarray, p: np.ndarray,
         (np x B) matrix).
     """
     runner = _runner(model, pdir is not None, pdir.shape[0] if pdir is not None else BLOCK)
-    commands, steps = grid.chunks()
+    commands, steps = grid.chunks(float(model.transport_delay(p)))
     n_chunks = len(steps)
     out = np.empty((n_chunks * CHUNK + 1, len(a0)))
     out[0] = a0

@@ -37,20 +37,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .metrics import running_mean
+from .evidence import UNUSED_THRUST, effect_evidence
 from .run_simulation import simulate_run
 from ..model.dynamics import OdinModel
 from ..common.errors import OdinError
 from ..model.parameters import DOFS, EFFECTS, effect_of, neutral_value
 from .run_simulation import drifting_velocity
-from .runs import POSE_CHANNELS, display_scale, display_unit
+from .runs import POSE_CHANNELS
 
 #: Fraction of what is left of the residual beyond noise a parameter must explain to be kept.
 MIN_SHARE = 0.2
 #: Reduction of the noise-weighted squared residual (chi-square) a kept parameter must bring.
 MIN_CHI2 = 30.0
-#: Commands below this (N) count as "thruster unused".
-UNUSED_THRUST = 0.05
 
 #: Effect parameter -> the amount whose response serves as its template.
 PROBES: dict[str, float] = {
@@ -60,14 +58,25 @@ PROBES: dict[str, float] = {
     "thruster_lag.tau": 0.5,
     "buoyancy.delta": 3.0,
     "yaw_moment.n": 0.2,
+    "trim.x": 0.001, "trim.y": 0.001,
+    "reverse_gain.r": 0.7,
+    **{f"added_mass.factor.{d}": 1.5 for d in DOFS[:3]},
+    "thruster_delay.d": 0.3,
 }
 NEUTRAL = {name: neutral_value(name) for name in PROBES}
 #: Sizes an effect may plausibly have; a fit outside them is not that effect's signature.
 PLAUSIBLE = {"drag": (0.3, 3.0), "current": (-0.5, 0.5), "thruster_gain": (0.5, 1.5),
-             "thruster_lag": (0.02, 3.0), "buoyancy": (-50.0, 50.0), "yaw_moment": (-5.0, 5.0)}
+             "thruster_lag": (0.02, 3.0), "buoyancy": (-50.0, 50.0), "yaw_moment": (-5.0, 5.0),
+             "trim": (-0.01, 0.01), "reverse_gain": (0.2, 1.5), "added_mass": (0.2, 5.0),
+             "thruster_delay": (0.02, 2.0)}
 #: Sizes too small to report (distance from neutral): crumbs of a fit, not an effect.
 NEGLIGIBLE = {"drag": 0.03, "current": 0.003, "thruster_gain": 0.02, "thruster_lag": 0.05,
-              "buoyancy": 0.2, "yaw_moment": 0.01}
+              "buoyancy": 0.2, "yaw_moment": 0.01, "trim": 5e-5, "reverse_gain": 0.03, "added_mass": 0.1,
+              "thruster_delay": 0.03}
+#: Effects a run may not tell apart (the same thrust impulse, a different shape), and the
+#: chi-square margin below which the evidence says this run cannot tell them apart.
+TWINS = {"thruster_lag.tau": "thruster_delay.d", "thruster_delay.d": "thruster_lag.tau"}
+TWIN_MARGIN = 10.0
 #: Nuisance parameter of every nonlinear fit: start-heading correction, rad (and its scale).
 START_HEADING = "start.psi"
 PROBES_NUISANCE = {START_HEADING: np.radians(2.0)}
@@ -261,25 +270,34 @@ class _NonlinearFit:
         return values, sse
 
 
-def check_signatures(comparison, model: OdinModel | None = None) -> list[Signature]:
-    """Run every signature check on a :class:`~odin_ocp.validation.compare.Comparison`.
+@dataclass
+class _Selection:
+    """The outcome of one stepwise search (see :func:`_stepwise`)."""
 
-    Stepwise, one parameter at a time: each round linearises the model about
-    the effects found so far, screens every remaining parameter's template on
-    the residual, refits the best few on the full model together with those
-    already found (Gauss-Newton), and keeps the best if it passes the
-    thresholds. An effect fires when one of its parameters is kept.
+    selected: list
+    values: dict
+    gains: dict
+    alone: dict
+    remaining: dict
+    twins: dict
+    sse: float
+    sse_start: float
+    floor: float
+    at_noise: bool
 
-    Returns
-    -------
-    list of Signature
-        One per effect of docs/spec.md section 6, fired or not, fired ones first in the
-        order they were found.
-    """
-    model = model if model is not None else OdinModel(comparison.vehicle)
-    nonlinear = _NonlinearFit(comparison, model)
+    @property
+    def left_at_noise(self) -> bool:
+        return self.sse - self.floor < max(MIN_CHI2, 0.1 * self.floor)
+
+    def score(self) -> float:
+        """Bayesian information criterion of the search's final model (weighted residuals)."""
+        return self.sse + len(self.selected) * np.log(max(self.floor, 2.0))
+
+
+def _stepwise(comparison, nonlinear, templates, forbidden=()) -> _Selection:
+    """Explain the residual one parameter at a time (module docstring); ``forbidden``
+    effects are not tried."""
     noise = nonlinear.noise
-    _, templates = _templates_at(comparison, nonlinear, {})
     screen = _Regression(comparison.residual("post"), noise, templates)
     # The start heading is refitted first (see _NonlinearFit.states): the baseline.
     values, sse_start = nonlinear.refine({}, [])
@@ -287,77 +305,118 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
     floor = float(screen.n)
     excess_start = max(sse_start - floor, 1e-12)
     at_noise = sse_start - floor < max(MIN_CHI2, 0.1 * floor)
-    selected: list[str] = []
-    sse_now = sse_start
-    gains: dict[str, float] = {}      # parameter -> reduction it brought when kept
-    alone: dict[str, float] = {}      # effect -> share of the whole excess on its own (first round)
-    remaining: dict[str, float] = {}  # effect -> share of what is left (last round)
+    out = _Selection([], values, {}, {}, {}, {}, sse_start, sse_start, floor, at_noise)
     while not at_noise:
-        if values:
+        if out.selected:
             # Linearise about the effects found: their marks can be far from linear.
-            base, local = _templates_at(comparison, nonlinear, values)
+            base, local = _templates_at(comparison, nonlinear, out.values)
             screen = _Regression(comparison.measured - base[:, :6], noise, local)
         screen_sse = screen.fit([])[0]
-        excess_now = max(sse_now - floor, 1e-12)
+        excess_now = max(out.sse - floor, 1e-12)
         linear = []
         for name in screen.names:
-            if name in selected:
+            if name in out.selected or effect_of(name) in forbidden:
                 continue
             sse, coef = screen.fit([name])
             linear.append((screen_sse - sse, name, float(coef[0])))
         linear.sort(reverse=True)
-        remaining = {}
+        out.remaining = {}
         best = None
+        tried: dict[str, tuple[float, dict]] = {}
         # The best few of the linear screen are fitted on the full model, with the
         # parameters already kept, since large effects are far from linear.
         for linear_gain, name, coef in linear[:4]:
             effect = effect_of(name)
-            start = dict(values)
-            if not selected:
+            start = dict(out.values)
+            if not out.selected:
                 start[START_HEADING] = 0.0  # the baseline's heading fit is no start for an effect
             low, high = PLAUSIBLE[effect]
-            start[name] = float(np.clip(values.get(name, NEUTRAL[name]) + coef * (PROBES[name] - NEUTRAL[name]),
+            start[name] = float(np.clip(out.values.get(name, NEUTRAL[name]) + coef * (PROBES[name] - NEUTRAL[name]),
                                         low, high))
-            fitted, sse = nonlinear.refine(start, selected + [name])
-            gain = sse_now - sse
+            fitted, sse = nonlinear.refine(start, out.selected + [name])
+            gain = out.sse - sse
             if not (low <= fitted[name] <= high) or abs(fitted[name] - NEUTRAL[name]) < NEGLIGIBLE[effect]:
                 continue
+            tried[name] = (gain, fitted)
             if best is None or gain > best[1]:
                 best = (name, gain, sse, fitted)
         for linear_gain, name, _ in linear:
             effect = effect_of(name)
-            share = min(max(linear_gain, 0.0) / excess_now, 1.0)
-            remaining[effect] = max(remaining.get(effect, 0.0), share)
-            if not selected:
-                alone[effect] = max(alone.get(effect, 0.0), min(max(linear_gain, 0.0) / excess_start, 1.0))
+            out.remaining[effect] = max(out.remaining.get(effect, 0.0), min(max(linear_gain, 0.0) / excess_now, 1.0))
+            if not out.selected:
+                out.alone[effect] = max(out.alone.get(effect, 0.0), min(max(linear_gain, 0.0) / excess_start, 1.0))
         if best is None:
             break
         name, gain, sse, fitted = best
-        if gain < max(MIN_CHI2, MIN_SHARE * max(sse_now - floor, 0.0)):
+        if gain < max(MIN_CHI2, MIN_SHARE * max(out.sse - floor, 0.0)):
             break
-        selected.append(name)
-        values = fitted
-        gains[name] = gain
-        sse_now = sse
+        twin = TWINS.get(name)
+        if twin in tried and gain - tried[twin][0] < TWIN_MARGIN:
+            out.twins[effect_of(name)] = (twin, float(tried[twin][1][twin]), gain - tried[twin][0])
+        out.selected.append(name)
+        out.values, out.gains[name], out.sse = fitted, gain, sse
+    return out
 
+
+def check_signatures(comparison, model: OdinModel | None = None) -> list[Signature]:
+    """Run every signature check on a :class:`~odin_ocp.validation.compare.Comparison`.
+
+    Stepwise, one parameter at a time: each round linearises the model about
+    the effects found so far, screens every remaining parameter's template on
+    the residual, refits the best few on the full model together with those
+    already found (Gauss-Newton), and keeps the best if it passes the
+    thresholds. An effect fires when one of its parameters is kept. Greedy
+    choices can be fooled by effects that mimic a sum of others (a weaker
+    reverse thrust looks like extra buoyancy plus drag on ODIN, whose vertical
+    thrusters hold depth in reverse): when the search leaves a residual above
+    noise it is run again without its first effect, and the search with the
+    better information criterion is kept.
+
+    Returns
+    -------
+    list of Signature
+        One per effect of the model (docs/spec.md section 6 and user effects), fired or not,
+        fired ones first in the order they were found.
+    """
+    model = model if model is not None else OdinModel(comparison.vehicle)
+    nonlinear = _NonlinearFit(comparison, model)
+    _, templates = _templates_at(comparison, nonlinear, {})
+    found = _stepwise(comparison, nonlinear, templates)
+    if found.selected and not found.left_at_noise:
+        retry = _stepwise(comparison, nonlinear, templates, forbidden=(effect_of(found.selected[0]),))
+        if retry.score() < found.score():
+            retry.alone = found.alone  # shares alone are of the first round, every effect tried
+            found = retry
+    return _report(comparison, nonlinear, templates, found)
+
+
+def _report(comparison, nonlinear, templates, found: _Selection) -> list[Signature]:
+    """Signatures (fired, then quiet) with their evidence in plain words."""
+    values = found.values
+    excess_start = max(found.sse_start - found.floor, 1e-12)
     # Effects in the order their first parameter was kept; parameters refitted
     # together may end up negligible, and are then not reported.
     fired: dict[str, list[str]] = {}
-    for name in selected:
+    for name in found.selected:
         effect = effect_of(name)
         if abs(values[name] - NEUTRAL[name]) >= NEGLIGIBLE[effect]:
             fired.setdefault(effect, []).append(name)
     checks = []
     for effect, names in fired.items():
-        share = min(sum(gains[n] for n in names if n in gains) / excess_start, 1.0)
-        params = {n.split(".", 1)[1]: float(values[n]) for n in names}
+        share = min(sum(found.gains[n] for n in names if n in found.gains) / excess_start, 1.0)
+        params = {n.rsplit(".", 1)[1]: float(values[n]) for n in names}
         # The evidence is read off the partial residual: the model with every other
         # effect found, so that one effect's mark is not blurred by another's.
         others = {k: v for k, v in values.items() if effect_of(k) != effect}
         partial_model = nonlinear.states(others) if others else comparison.post
-        evidence = _evidence(effect, names, values, share, comparison, templates, partial_model)
+        evidence = effect_evidence(effect, names, values, share, comparison, templates, partial_model)
+        if effect in found.twins:
+            twin, value, margin = found.twins[effect]
+            evidence += (f"; but {effect_of(twin)} {twin.rsplit('.', 1)[1]} = {value:.2f} s fits almost as well "
+                         f"(chi-square only {margin:.1f} worse): this run cannot tell a lag from a delay "
+                         f"(fast steps, as of the yaw torque, can)")
         checks.append(Signature(effect, True, evidence, params, float(share)))
-    left_at_noise = sse_now - floor < max(MIN_CHI2, 0.1 * floor)
+    alone, at_noise = found.alone, found.at_noise
     for effect in EFFECT_ORDER:
         if effect in fired:
             continue
@@ -368,13 +427,14 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
             words = "quiet: this run gives it nothing to act on (e.g. the thrusters it concerns are never used)"
         elif at_noise:
             words = "quiet: the residual is at noise level"
-        elif fired and left_at_noise:
+        elif fired and found.left_at_noise:
             words = (f"quiet: alone it would explain {100 * alone[effect]:.0f} % of the residual beyond noise, "
                      f"but {names} {verb} it better; with {pronoun} in the model what is left is at noise level")
         elif fired:
             words = (f"quiet: alone it would explain {100 * alone[effect]:.0f} % of the residual beyond noise, "
                      f"but {names} {verb} it better; with {pronoun} in the model it adds "
-                     f"{100 * remaining.get(effect, 0.0):.0f} % of what is left (fires at {100 * MIN_SHARE:.0f} %)")
+                     f"{100 * found.remaining.get(effect, 0.0):.0f} % of what is left "
+                     f"(fires at {100 * MIN_SHARE:.0f} %)")
         else:
             words = (f"quiet: its signature explains {100 * alone[effect]:.0f} % of the residual beyond noise "
                      f"(fires at {100 * MIN_SHARE:.0f} % and well above noise)")
@@ -382,120 +442,3 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
     return checks
 
 
-def _smoothed(time, values, width=2.0):
-    """The finite samples' times and their centred running mean over ``width`` s."""
-    valid = np.isfinite(values)
-    return time[valid], running_mean(time[valid], values[valid], width)
-
-
-def _slope(time, values):
-    valid = np.isfinite(values)
-    if valid.sum() < 3:
-        return 0.0, 0.0
-    t, v = time[valid], values[valid]
-    a = np.column_stack([np.ones_like(t), t])
-    coef, *_ = np.linalg.lstsq(a, v, rcond=None)
-    fitted = a @ coef
-    spread = np.sum((v - v.mean()) ** 2)
-    r2 = 1 - np.sum((v - fitted) ** 2) / spread if spread > 0 else 0.0
-    return float(coef[1]), float(r2)
-
-
-def _evidence(effect, names, values, share, comparison, templates, post) -> str:
-    time = comparison.time
-    residual = comparison.measured - post[:, :6]
-    pct = f"{100 * share:.0f} %"
-    if effect == "drag":
-        parts = []
-        for name in names:
-            dof = name.split(".")[1]
-            j = int(np.argmax([np.nansum(templates[name][:, k] ** 2) / comparison.noise.get(c, 1.0) ** 2
-                               for k, c in enumerate(POSE_CHANNELS)]))
-            channel = POSE_CHANNELS[j]
-            scale, unit = display_scale(channel), display_unit(channel)
-            _, measured = _smoothed(time, comparison.measured[:, j])
-            valid = np.isfinite(comparison.measured[:, j])
-            model_travel = np.ptp(post[valid, j]) * scale
-            measured_travel = np.ptp(measured) * scale
-            verb = "overshoots" if model_travel > measured_travel else "falls short of"
-            parts.append(f"{dof} drag about x{values[name]:.2f}: the residual of {channel} grows "
-                         f"with the {dof} speed and the model {verb} the distance ({model_travel:.2f} {unit} "
-                         f"of {channel} travel predicted, {measured_travel:.2f} {unit} measured)")
-        return "; ".join(parts) + f"; the speed-dependent drag response explains {pct} of the residual beyond noise"
-    if effect == "current":
-        vx, r2x = _slope(time, residual[:, 0])
-        vy, r2y = _slope(time, residual[:, 1])
-        speed = np.hypot(vx, vy)
-        heading = np.degrees(np.arctan2(vy, vx))
-        applied = comparison.post_thrusts
-        from ..model.thrusters import thrusts_to_wrench
-
-        wrench = thrusts_to_wrench(comparison.vehicle, applied)
-        idle = np.hypot(wrench[:, 0], wrench[:, 1]) < 0.5
-        idle_words = ""
-        if idle.sum() * np.median(np.diff(time)) >= 3.0:
-            ix, _ = _slope(time[idle], np.where(idle, residual[:, 0], np.nan)[idle])
-            iy, _ = _slope(time[idle], np.where(idle, residual[:, 1], np.nan)[idle])
-            idle_words = (f"; during the {idle.sum() * np.median(np.diff(time)):.0f} s with no horizontal "
-                          f"thrust it drifts at {100 * np.hypot(ix, iy):.1f} cm/s")
-        cx, cy = values.get("current.cx", 0.0), values.get("current.cy", 0.0)
-        return (f"the x-y residual drifts at {100 * speed:.1f} cm/s towards {heading:.0f} deg in the earth "
-                f"frame, linear in time (R^2 {max(r2x, r2y):.2f}){idle_words}; a current of about "
-                f"cx = {cx:.3f}, cy = {cy:.3f} m/s explains {pct} of the residual beyond noise")
-    if effect == "thruster_gain":
-        applied = comparison.post_thrusts
-        parts = []
-        for name in names:
-            i = int(name[-1])
-            gain = values[name]
-            off_axis = [3, 4, 5, 1] if i <= 4 else [3, 4]
-            j = max(off_axis, key=lambda k: np.nansum(templates[name][:, k] ** 2)
-                    / comparison.noise.get(POSE_CHANNELS[k], 1.0) ** 2)
-            channel = POSE_CHANNELS[j]
-            t, smooth = _smoothed(time, residual[:, j])
-            rate = np.gradient(smooth, t) if len(t) > 2 else np.zeros_like(t)
-            command = np.interp(t, time, applied[:, i - 1])
-            corr = float(np.corrcoef(rate, command)[0, 1]) if np.std(rate) > 0 and np.std(command) > 0 else 0.0
-            flips = np.min(applied[:, i - 1]) < -UNUSED_THRUST < UNUSED_THRUST < np.max(applied[:, i - 1])
-            flip_words = (" and flips sign with it" if flips else
-                          " (its command keeps one sign in this run)")
-            parts.append(f"thruster {i} delivers about {100 * gain:.0f} % of its command: the off-axis "
-                         f"{channel} residual follows thruster {i}'s command (correlation of its rate with "
-                         f"the command {corr:+.2f}){flip_words}")
-        return "; ".join(parts) + f"; the single-thruster response explains {pct} of the residual beyond noise"
-    if effect == "thruster_lag":
-        tau = values["thruster_lag.tau"]
-        applied = comparison.post_thrusts
-        step_size = np.abs(np.diff(applied, axis=0)).sum(axis=1)
-        steps = time[1:][step_size > max(1.0, 5 * np.median(step_size))]
-        after = np.zeros(len(time), bool)
-        for ts in steps:
-            after |= (time >= ts) & (time <= ts + 1.0)
-        template = templates["thruster_lag.tau"]
-        weights = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
-        # The lag's force deficit shows in the residual's curvature (an acceleration).
-        change = np.nansum(np.abs(np.diff(np.nan_to_num(template / weights), n=2, axis=0)), axis=1)
-        share_after = float(change[after[1:-1]].sum() / max(change.sum(), 1e-12)) if steps.size else 0.0
-        step_words = (f"{len(steps)} command step{'s' if len(steps) > 1 else ''}; {100 * share_after:.0f} % of the residual's curvature "
-                      f"(an acceleration deficit) comes in the second after them ({100 * after.mean():.0f} % "
-                      f"of the run)"
-                      if steps.size else "the residual follows the command changes with a delay")
-        return (f"residual concentrated right after command steps, decaying within about a second, steady "
-                f"parts fine: {step_words}; a first-order lag of about {tau:.2f} s explains {pct} of the residual beyond noise")
-    if effect == "buoyancy":
-        delta = values["buoyancy.delta"]
-        rate, r2 = _slope(time, residual[:, 2])
-        motion = "rises" if rate < 0 else "sinks"
-        return (f"constant heave force residual: the vehicle {motion} {100 * abs(rate):.1f} cm/s relative to "
-                f"the model on average (z residual, R^2 {r2:.2f}), whatever the heading; about {delta:+.1f} N "
-                f"of extra net upward force explains {pct} of the residual beyond noise")
-    if effect == "yaw_moment":
-        n = values["yaw_moment.n"]
-        rate, r2 = _slope(time, residual[:, 5])
-        wrench_tau3 = comparison.run.wrench[:, 5] if comparison.run.wrench is not None else None
-        planned = ("with no yaw command in the plan" if wrench_tau3 is not None
-                   and np.max(np.abs(wrench_tau3)) < 1e-6 else "beyond what the yaw commands give")
-        return (f"heading drifts steadily at {np.degrees(rate):+.2f} deg/s relative to the model (linear in time, "
-                f"R^2 {r2:.2f}) {planned}; a constant yaw moment of about {n:+.2f} N m explains {pct} "
-                f"of the residual")
-    return f"explains {pct} of the residual beyond noise"

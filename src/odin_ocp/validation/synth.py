@@ -1,10 +1,12 @@
 """Synthetic pool runs: the model plus hidden effects, seen through noisy sensors.
 
 The truth is the ODIN model of the given vehicle with extra effects (docs/spec.md
-section 6) that the comparison does not know about. It is marched at the
-vehicle's control rate (10 Hz, zero-order hold) with a lagged RK4 step, so
-that the seed's feedback loops (:mod:`odin_ocp.validation.feedback`) can correct the plan
-tick by tick, and the recorded thrusts hold their corrections, as on ODIN.
+sections 6 and 11: built-in or user effects) that the comparison does not know
+about. It is marched at the vehicle's control rate (10 Hz, zero-order hold) with
+a lagged RK4 step, so that the seed's feedback loops
+(:mod:`odin_ocp.validation.feedback`) can correct the plan tick by tick, and the
+recorded thrusts hold their corrections, as on ODIN. A thruster delay is exact:
+a tick is split where a delayed command change arrives.
 
 Sensors (defaults, after the seed's pool set-up): video x, y at 2 Hz with 3 cm
 noise, depth z at 10 Hz with 1 cm, attitude at 10 Hz with 0.2 deg. The run
@@ -26,7 +28,6 @@ from ..model.dynamics import N_STATES, OdinModel, lag_end_thrust, rk4_step
 from ..common.errors import OdinError
 from .feedback import FEEDBACK_LOOPS, FeedbackController
 from ..common.fileio import plain_data, write_text
-from ..model.parameters import EFFECTS, INDEX
 from .run_simulation import drifting_velocity
 from .runs import POSE_CHANNELS, Run, display_scale, display_unit
 from ..model.schedule import Schedule, load_schedule
@@ -57,21 +58,28 @@ DEFAULT_SENSORS: dict[str, Sensor] = {
 DEFAULT_START = (0.0, 0.0, 1.5)
 
 
-def check_effects(effects: Mapping[str, Mapping[str, float]] | None) -> dict[str, dict[str, float]]:
-    """Validate ``{effect: {param: value}}`` against docs/spec.md section 6 names."""
+def check_effects(effects: Mapping[str, Mapping[str, float]] | None,
+                  vehicle: Vehicle | None = None) -> dict[str, dict[str, float]]:
+    """Validate ``{effect: {param: value}}`` against the effects of ``vehicle``'s model
+    (the built-ins of docs/spec.md section 6 and its user effects, section 11)."""
+    catalogue = {e.name: e for e in (vehicle if vehicle is not None else load_vehicle()).effect_catalogue()}
     checked: dict[str, dict[str, float]] = {}
     for effect, params in (effects or {}).items():
-        if effect not in EFFECTS:
-            raise OdinError(f"unknown effect '{effect}' (known: {', '.join(EFFECTS)})")
+        if effect not in catalogue:
+            raise OdinError(f"unknown effect '{effect}' (known: {', '.join(catalogue)}; a user effect needs "
+                            f"--effect-file)")
+        table = catalogue[effect].parameters
         for name, value in params.items():
-            if name not in EFFECTS[effect]:
-                raise OdinError(f"effect '{effect}' has no parameter '{name}' "
-                                f"(known: {', '.join(EFFECTS[effect])})")
-            checked.setdefault(effect, {})[name] = float(value)
+            if name not in table:
+                raise OdinError(f"effect '{effect}' has no parameter '{name}' (known: {', '.join(table)})")
+            value = float(value)
+            if not np.isfinite(value):
+                raise OdinError(f"effect '{effect}': parameter '{name}' must be finite, got {value}")
+            checked.setdefault(effect, {})[name] = value
     return checked
 
 
-def parse_effect(text: str) -> tuple[str, dict[str, float]]:
+def parse_effect(text: str, vehicle: Vehicle | None = None) -> tuple[str, dict[str, float]]:
     """Parse a command-line effect ``NAME:param=value,...`` (``drag:surge=1.4,sway=1.4``)."""
     name, sep, rest = text.partition(":")
     name = name.strip()
@@ -86,7 +94,7 @@ def parse_effect(text: str) -> tuple[str, dict[str, float]]:
             params[key.strip()] = float(value)
         except ValueError:
             raise OdinError(f"--effect '{text}': value of '{key.strip()}' is not a number ({value!r})") from None
-    check_effects({name: params})
+    check_effects({name: params}, vehicle)
     return name, params
 
 
@@ -136,7 +144,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     vehicle = vehicle if vehicle is not None else load_vehicle()
     if not isinstance(schedule, Schedule):
         schedule = load_schedule(schedule)
-    effects = check_effects(effects)
+    effects = check_effects(effects, vehicle)
     loops = tuple(sorted(set(feedback)))
     unknown = [f for f in loops if f not in FEEDBACK_LOOPS]
     if unknown:
@@ -150,7 +158,8 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     truth_model = OdinModel(truth_vehicle)
     p_truth = truth_model.p_nominal
     step = rk4_step(truth_model, substeps=substeps, lagged=True)
-    tau = float(p_truth[INDEX["thruster_lag.tau"]])
+    tau = float(truth_model.lag_time_constant(p_truth))
+    delay = float(truth_model.transport_delay(p_truth))
 
     n_ticks = int(round(schedule.total_duration / dt_truth))
     time = np.round(np.arange(n_ticks + 1) * dt_truth, 9)
@@ -175,11 +184,11 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
 
     x = np.zeros(N_STATES)
     x[:3] = start
-    current = np.array([p_truth[INDEX[f"current.c{a}"]] for a in "xyz"])
+    current = np.array([p_truth[truth_model.index[f"current.c{a}"]] for a in "xyz"])
     x[3:6] = np.radians(start_attitude)
     x[6:9] = drifting_velocity(x[3:6], current)  # at rest in the water
     states = np.empty((n_ticks + 1, N_STATES))
-    commands = np.empty((n_ticks + 1, 8))
+    commands = np.empty((n_ticks + 1, truth_model.n_thrusters))
     measured_now = np.empty(6)
     delivered = None
     for k in range(n_ticks + 1):
@@ -196,10 +205,11 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
             delivered = command.copy()  # a run starts in equilibrium (docs/spec.md section 6)
         if k == n_ticks:
             break
-        x = np.array(step(x, command, delivered, 0.0, p_truth, dt_truth)).ravel()
+        for received, length in _received(commands, k, dt_truth, delay):
+            x = np.array(step(x, received, delivered, 0.0, p_truth, length)).ravel()
+            delivered = lag_end_thrust(received, delivered, length, tau)
         if not np.all(np.isfinite(x)):
             raise OdinError(f"synthetic run of '{schedule.name}' diverged at t = {time[k]:.1f} s")
-        delivered = lag_end_thrust(command, delivered, dt_truth, tau)
 
     measured: dict[str, np.ndarray] = {}
     for j, channel in enumerate(POSE_CHANNELS):
@@ -226,6 +236,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         "schedule": schedule.name,
         "vehicle": vehicle.name,
         "effects": effects,
+        **({"effect_files": [str(f) for f in vehicle.effect_files]} if vehicle.effect_files else {}),
         "seed": int(seed),
         "noise": ({c: {"period_s": s.period, "sigma": float(s.sigma * display_scale(c)), "unit": display_unit(c)}
                    for c, s in sensors.items()} if noise == "default" else "none"),
@@ -238,6 +249,24 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         "true_states": states,
     }
     return run, truth
+
+
+def _received(commands: np.ndarray, k: int, dt: float, delay: float):
+    """The commands the thrusters receive over tick k, ``delay`` s late: (command, length) pieces.
+
+    Commands are held per tick; before t = ``delay`` the first one is received.
+    """
+    start = k * dt - delay
+    if delay <= 0.0 or start + dt <= 0.0:
+        yield commands[max(k if delay <= 0.0 else 0, 0)], dt
+        return
+    offset = 0.0
+    while offset < dt - 1e-12:
+        source = int(np.floor((start + offset) / dt + 1e-9))
+        boundary = (source + 1) * dt - start  # where the next command arrives, from the tick start
+        length = min(dt, boundary) - offset
+        yield commands[max(source, 0)], length
+        offset += length
 
 
 def truth_path(run_path: str | Path) -> Path:
