@@ -62,13 +62,15 @@ def _write_vehicle(tmp_path, edit):
 BAD_VEHICLES = [
     ("missing_mass", lambda d: d.pop("mass"), r"bad_vehicle.yaml: field 'mass' is missing"),
     ("text_drag", lambda d: d["drag"]["linear"].update(surge="a lot"),
-     r"field 'drag.linear.surge' must be a number, got 'a lot'"),
+     r"field 'drag.linear.surge' must be a finite number, got 'a lot'"),
     ("negative_inertia", lambda d: d["inertia"].update(yaw=-1),
      r"field 'inertia.yaw' must be positive"),
     ("short_limits", lambda d: d["thrusters"]["limits"].update(forward=[12] * 7),
      r"field 'thrusters.limits.forward' needs 8 entries, got 7"),
-    ("bad_tcm", lambda d: d["thrusters"].update(tcm_vertical=[[1, 2], [3, 4]]),
-     r"field 'thrusters.tcm_vertical' must be a 3 x 4 matrix"),
+    ("bad_configuration", lambda d: d["thrusters"].update(configuration=[[1, 2], [3, 4]]),
+     r"field 'thrusters.configuration' must be a 6 x n \(rows F1 F2 F3 tau1 tau2 tau3\) matrix"),
+    ("two_configurations", lambda d: d["thrusters"].update(tcm_vertical=[[1, 2], [3, 4]]),
+     r"field 'thrusters' needs exactly one of 'configuration'"),
     ("unknown_effect", lambda d: d.update(effects={"magic": {"k": 1}}),
      r"field 'effects.magic' is not a known effect"),
     ("unknown_effect_param", lambda d: d.update(effects={"current": {"speed": 1}}),
@@ -139,7 +141,7 @@ def test_bad_schedule_file(tmp_path, text, message):
 def test_schedule_csv_with_text_cell(tmp_path):
     path = tmp_path / "bad.csv"
     path.write_text("arc,start,duration,F1,F2,F3,tau1,tau2,tau3\n1,0,5,ten,0,0,0,0,0\n")
-    with pytest.raises(ScheduleError, match=r"bad.csv: line 2, column 'F1': not a number"):
+    with pytest.raises(ScheduleError, match=r"bad.csv: line 2, column 'F1': not a finite number \('ten'\)"):
         load_schedule(path)
 
 

@@ -172,7 +172,8 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
         minimum-time solver (:func:`design_schedule`).
     """
     from .validation.compare import comparison_figures, compare_run
-    from .validation.diagnose import diagnose, write_diagnosis
+    from .validation.diagnose import diagnose
+    from .validation.diagnosis_figures import write_diagnosis
     from .common.fileio import staged_directory, write_json, write_text
     from .validation.identify import fitted_vehicle
     from .common.plots import save_figure
@@ -282,10 +283,7 @@ def summary_text(result: DemoResult) -> str:
 
 def summary_figure(result: DemoResult, plan, before, after, run, target):
     """One figure: surge position over time (plan, pool run, truth before/after), and the misses."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from .common.plots import plt
 
     fig, (ax, bar) = plt.subplots(1, 2, figsize=(12, 4.2), gridspec_kw={"width_ratios": [2.3, 1]})
     ax.plot(plan.time, plan.states[:, 0], ":", color="grey", label="plan (nominal model)")
