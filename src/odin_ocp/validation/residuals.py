@@ -29,7 +29,7 @@ from .runs import POSE_CHANNELS, Run, display_scale
 if TYPE_CHECKING:
     from .fit_result import Fit
 
-_GEOMETRY_MODELS: dict[bytes, OdinModel] = {}
+_GEOMETRY_MODELS: dict[tuple, OdinModel] = {}
 
 
 def _geometry_model(vehicle: Vehicle) -> OdinModel:
@@ -40,7 +40,7 @@ def _geometry_model(vehicle: Vehicle) -> OdinModel:
     model matters here, and building the symbolic model again costs more than a
     simulation.
     """
-    key = np.asarray(allocation_matrix(vehicle), float).tobytes()
+    key = (np.asarray(allocation_matrix(vehicle), float).tobytes(), vehicle.user_effects)
     model = _GEOMETRY_MODELS.get(key)
     if model is None:
         model = _GEOMETRY_MODELS[key] = OdinModel(vehicle)
