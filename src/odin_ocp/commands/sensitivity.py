@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 from .options import add_out_argument, add_vehicle_argument, output_directory
+from .solve import interval_count
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--direct-schedule", action="store_true",
                         help="study the direct solution's piecewise-constant controls, not the "
                              "switching-time schedule")
-    parser.add_argument("--intervals", type=int, default=None, metavar="N",
+    parser.add_argument("--intervals", type=interval_count, default=None, metavar="N",
                         help="override the problem's number of intervals")
     samples = parser.add_mutually_exclusive_group()
     samples.add_argument("--samples", type=int, default=None, metavar="N",
@@ -110,6 +111,8 @@ def _sweep(args) -> int:
         raise OdinError("the same parameter is swept twice")
     if args.workers is not None and args.workers < 1:
         raise OdinError(f"--workers must be at least 1, got {args.workers}")
+    if args.chunk is not None and args.chunk < 1:
+        raise OdinError(f"--chunk must be at least 1, got {args.chunk}")
     values = sample_values(axes, samples=args.samples, grid=args.grid)
     problem_path = args.problem
     if args.intervals:

@@ -21,11 +21,22 @@ from pathlib import Path
 from .options import add_out_argument, add_vehicle_argument, output_directory
 
 
+def interval_count(text: str) -> int:
+    """``--intervals N``: an integer of at least 2 (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer of at least 2, got {text!r}") from None
+    if value < 2:
+        raise argparse.ArgumentTypeError(f"must be an integer of at least 2, got {value}")
+    return value
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("problem", metavar="PROBLEM", help="problem file (YAML, kind: problem)")
     add_vehicle_argument(parser)
     add_out_argument(parser, None, "results (default: results/<problem name>)")
-    parser.add_argument("--intervals", type=int, default=None, help="override the problem's N")
+    parser.add_argument("--intervals", type=interval_count, default=None, help="override the problem's N")
     parser.add_argument("--no-schedule", action="store_true", help="stop after the direct solution")
     parser.add_argument("--no-figures", action="store_true", help="write report, CSV and schedule only")
 

@@ -274,8 +274,12 @@ class DirectTranscription:
         return self.pack(t_nodes, states, result.wrench[index], scaled)
 
     # ----------------------------------------------------------- solving
+    def guess_final_time(self, guess: dict) -> float:
+        """The final time of a decision vector (e.g. of :meth:`bang_bang_guess`), s."""
+        return float(guess["x"][self._t_index])
+
     def solve_quasi_newton_first(self, p: np.ndarray | None = None, resimulate: bool = True,
-                                 raise_on_failure: bool = True) -> DirectResult:
+                                 raise_on_failure: bool = True, initial_guess: Any = None) -> DirectResult:
         """Solve in two phases: :data:`QUASI_NEWTON` from the bang-bang guess, then the exact
         Hessian polished from its primal-dual point (:data:`POLISH`) to ``Solve_Succeeded``.
 
@@ -283,9 +287,9 @@ class DirectTranscription:
         guess instead. The result's ``iterations`` and ``solve_seconds`` cover both phases;
         its ``method`` says what ran.
         """
-        first = self.solve(p, resimulate=False, raise_on_failure=False, ipopt_options=QUASI_NEWTON)
+        first = self.solve(p, initial_guess, resimulate=False, raise_on_failure=False, ipopt_options=QUASI_NEWTON)
         if first.ipopt_status not in acceptance.CONVERGED:
-            result = self.solve(p, resimulate=resimulate, raise_on_failure=raise_on_failure)
+            result = self.solve(p, initial_guess, resimulate=resimulate, raise_on_failure=raise_on_failure)
             result.method = f"exact Hessian (limited-memory phase: {first.ipopt_status})"
             return result
         result = self.solve(p, initial_guess=first, resimulate=resimulate, raise_on_failure=raise_on_failure,

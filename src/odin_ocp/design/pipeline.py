@@ -45,6 +45,11 @@ def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=
         save_figure(xy_figure(series, title=name, marks=marks), stage / "xy.png")
 
 
+#: Interval length (s) beyond which a solve is warned to be long: the motions the
+#: transcription is tuned for take 0.1-0.2 s per interval at N = 100.
+LONG_INTERVAL = 2.0
+
+
 def solve_single(problem, model, with_schedule: bool = True, progress=None):
     """Direct solution, and the switching-time schedule; returns (report, direct, switching).
 
@@ -61,9 +66,18 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None):
 
     started = time.perf_counter()
     direct = DirectTranscription(problem, model)
+    guess = direct.bang_bang_guess()
+    horizon = direct.guess_final_time(guess)
     if progress:
         progress(f"{problem.name}: NLP built ({time.perf_counter() - started:.1f} s), solving")
-    result = direct.solve() if problem.pure else direct.solve_quasi_newton_first()
+        if horizon / problem.intervals > LONG_INTERVAL:
+            progress(f"{problem.name}: warning: the bang-bang guess takes {horizon:.4g} s, "
+                     f"{horizon / problem.intervals:.3g} s per interval at N = {problem.intervals}: expect a "
+                     f"long solve (minutes) or a failure; a shorter motion or more --intervals helps")
+    if problem.pure:
+        result = direct.solve(initial_guess=guess)
+    else:
+        result = direct.solve_quasi_newton_first(initial_guess=guess)
     if progress:
         progress(f"{problem.name}: direct T = {result.final_time:.6f} s ({result.ipopt_status}, "
                  f"{result.iterations} iterations, {result.solve_seconds:.2f} s)")

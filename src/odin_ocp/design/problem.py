@@ -271,7 +271,12 @@ def _single(doc: dict, path: Path, vehicle: Vehicle, name: str, description: str
                     f"{path}: field '{prefix}final.{STATE_NAMES[i]}': a pure {pure} motion holds "
                     f"{STATE_NAMES[i]} at its initial value")
             final[i] = initial[i]
+    if np.all(np.isfinite(initial)) and np.all(np.where(np.isfinite(final), np.abs(final - initial) <= 1e-12, True)):
+        raise ProblemFileError(f"{path}: field '{prefix}final': the final state equals the initial state, "
+                               "so there is nothing to move (give a target, e.g. final: {x: 4})")
     controls = _controls(doc.get("controls"), path, vehicle, f"{prefix}controls", pure)
+    if controls.type == "wrench":
+        _check_wrench_box(controls, vehicle, pure, final, path, f"{prefix}controls")
     bounds = _attitude(doc.get("attitude_bounds", {}), path, f"{prefix}attitude_bounds")
     for j, angle in enumerate(("phi", "theta")):
         for which, state in (("initial", initial), ("final", final)):
@@ -420,6 +425,43 @@ def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | N
                                            f"value {hold[j]:g} that holds the pure {pure} motion")
         return Controls("wrench", lower, upper, tuple(boxed))
     raise ProblemFileError(f"{path}: field '{name}.type' must be 'thrusters' or 'wrench', got {kind!r}")
+
+
+def _check_wrench_box(controls: Controls, vehicle: Vehicle, pure: str | None, final: np.ndarray,
+                      path: Path, name: str) -> None:
+    """A wrench box must brake a rest-to-rest pure motion and lie within what the thrusters deliver.
+
+    Schedules in wrenches are flown through the minimum-norm allocation
+    (:func:`odin_ocp.model.thrusters.wrench_to_thrusts`); every corner of the box must need
+    no thruster beyond its forward or reverse limit, or the solve would design a schedule that
+    export and simulate then refuse.
+    """
+    from itertools import product
+
+    from ..model.thrusters import wrench_to_thrusts
+
+    hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
+    if pure is not None:
+        j = _PURE_WRENCH[pure]
+        velocity = final[DOF_STATES[pure][1]]
+        if np.isfinite(velocity) and velocity == 0 and not controls.lower[j] < hold[j] < controls.upper[j]:
+            raise ProblemFileError(
+                f"{path}: field '{name}.box.{WRENCH_NAMES[j]}' = [{controls.lower[j]:g}, {controls.upper[j]:g}] "
+                f"cannot both push and brake a rest-to-rest {pure}: it must reach below and above "
+                f"{hold[j] + 0.0:g} N, the value that holds the vehicle")
+    boxed = [j for j in range(6) if controls.boxed[j]]
+    for corner in product(*[(controls.lower[j], controls.upper[j]) for j in boxed]):
+        wrench = hold.copy()
+        wrench[boxed] = corner
+        thrusts = wrench_to_thrusts(vehicle, wrench)
+        over = np.maximum(thrusts - vehicle.thrust_forward, -vehicle.thrust_reverse - thrusts)
+        k = int(np.argmax(over))
+        if over[k] > 1e-9:
+            limit = vehicle.thrust_forward[k] if thrusts[k] > 0 else vehicle.thrust_reverse[k]
+            where = ", ".join(f"{WRENCH_NAMES[j]} = {wrench[j]:g}" for j in boxed)
+            raise ProblemFileError(
+                f"{path}: field '{name}.box': {where} needs thruster {k + 1} at {thrusts[k]:.4g} N, beyond "
+                f"its {limit:g} N {'forward' if thrusts[k] > 0 else 'reverse'} limit")
 
 
 #: Wrench component driving each degree of freedom.

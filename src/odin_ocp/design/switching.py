@@ -108,11 +108,13 @@ TARGET_STEP = 0.05
 
 def segment_length(problem, result: DirectResult) -> float:
     """Segment length of the arc NLP: one direct interval, at most ``transcription.substeps``
-    RK4 steps of :data:`TARGET_STEP` (``schedule.substeps`` = 0), or
+    RK4 steps of :data:`TARGET_STEP` but at least a quarter interval (``schedule.substeps`` = 0), or
     ``transcription.substeps / schedule.substeps`` s (``schedule.substeps`` RK4 steps per second)."""
     if problem.schedule.substeps:
         return problem.substeps / problem.schedule.substeps
-    return min(result.interval, TARGET_STEP * problem.substeps)
+    # At most four segments per direct interval: a motion far longer than the transcription
+    # is tuned for keeps a bounded NLP (its re-simulation then says whether it was accurate).
+    return max(min(result.interval, TARGET_STEP * problem.substeps), result.interval / 4)
 
 
 def optimise(direct: DirectTranscription, result: DirectResult, structure: Structure,
