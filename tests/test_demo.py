@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import re
 
+import numpy as np
 import pytest
 
 from odin_ocp.cli import main
@@ -47,3 +49,63 @@ def test_fitted_vehicle_from_the_demo_is_accepted_by_other_commands(demo_dir, tm
     code = main(["simulate", str(demo_dir / "redesigned_schedule.yaml"), "--vehicle",
                  str(demo_dir / "fitted_vehicle.yaml"), "--no-figures", "--out", str(tmp_path / "sim")])
     assert code == 0
+
+
+# ---------------------------------------------------------------- the tutorial against the program
+TUTORIAL = "docs/tutorial.md"
+
+
+def _tutorial() -> str:
+    from pathlib import Path
+
+    return Path(TUTORIAL).read_text()
+
+
+def test_the_tutorials_numbers_are_the_demos(demo_dir):
+    text = _tutorial()
+    summary = json.loads((demo_dir / "summary.json").read_text())
+    for value in (summary["original"]["final_time"], summary["redesigned"]["final_time"]):
+        assert f"{value:.3f} s" in text
+    assert f"| {summary['original']['miss_m']:.3f} m |" in text
+    assert f"| {summary['redesigned']['miss_m']:.3f} m |" in text
+    assert f"{summary['miss_ratio']:.0f} times less" in text
+    fitted = summary["fitted"]
+    assert f"current cx = {fitted['current.cx']:.4f}" in text and f"drag surge = {fitted['drag.surge']:.3f}" in text
+    compare = json.loads((demo_dir / "compare" / "compare.json").read_text())
+    (current,) = [s["evidence"] for s in compare["signatures"] if s["effect"] == "current"]
+    quoted = re.search(r"drifts at [0-9.]+ cm/s towards -?\d+ deg", current).group(0)
+    assert quoted in text  # "towards 180 deg", as compare prints it
+    verdict = (demo_dir / "diagnosis" / "verdict.txt").read_text().split("\n\n")[0]
+    assert " ".join(line.lstrip("> ").strip() for line in text.split("The verdict (`diagnosis/verdict.txt`):")[1]
+                    .split("\n\n")[1].splitlines()) in verdict
+
+
+def test_the_tutorials_synth_command_makes_the_demos_pool_run(demo_dir, tmp_path):
+    import shlex
+
+    from odin_ocp.validation.runs import read_run
+
+    command = re.search(r"    odin-ocp (synth results/demo/pool_schedule\.yaml .*?)\s+#", _tutorial().replace("\\\n", " "),
+                        re.S).group(1)
+    args = shlex.split(command.replace("results/demo", str(demo_dir)).replace("results/pool_run",
+                                                                                str(tmp_path / "pool_run")))
+    assert main(args) == 0
+    made, demo = read_run(tmp_path / "pool_run" / "run.csv"), read_run(demo_dir / "pool_run.csv")
+    assert np.array_equal(made.time, demo.time) and np.array_equal(made.thrusts, demo.thrusts)
+    for channel in demo.channels:
+        assert np.array_equal(made.measured[channel], demo.measured[channel], equal_nan=True), channel
+
+
+def test_the_tutorials_fit_and_solve_give_its_numbers(demo_dir, tmp_path, capsys):
+    import yaml
+
+    text = _tutorial()
+    assert main(["fit", str(demo_dir / "pool_run.csv"), "--effect", "current", "--effect", "drag",
+                 "--out", str(tmp_path / "fit")]) == 0
+    fitted = yaml.safe_load((tmp_path / "fit" / "fitted_vehicle.yaml").read_text())["effects"]
+    assert f"current cx = {fitted['current']['cx']:.4f}" in text
+    assert main(["solve", "problems/surge_pure_4m.yaml", "--vehicle", str(tmp_path / "fit" / "fitted_vehicle.yaml"),
+                 "--no-figures", "--out", str(tmp_path / "surge_fitted")]) == 0
+    schedule = yaml.safe_load((tmp_path / "surge_fitted" / "schedule.yaml").read_text())
+    durations = [arc["duration"] for arc in schedule["arcs"]]
+    assert f"forward for {durations[0]:.3f} s, reverse for {durations[1]:.3f} s, T = {sum(durations):.3f} s" in text

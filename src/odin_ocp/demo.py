@@ -206,8 +206,9 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
             f"{len(original.arcs)} arcs; exported original_upload.csv")
         t0 = stage("design", t0)
 
-        run, hidden = synthesize(pool_schedule(original, vehicle), vehicle=vehicle, effects=HIDDEN, seed=seed,
-                                 name="pool_run")
+        pool = pool_schedule(original, vehicle)
+        pool.save(d / "pool_schedule.yaml")  # what synth reproduces the run from (docs/tutorial.md step 2)
+        run, hidden = synthesize(pool, vehicle=vehicle, effects=HIDDEN, seed=seed, name="pool_run")
         write_run(run, d / "pool_run.csv")
         truth_doc = {k: v for k, v in hidden.items() if k != "true_states"}
         write_text(d / "pool_run.truth.json", json.dumps(truth_doc, indent=2, default=str) + "\n")

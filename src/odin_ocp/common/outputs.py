@@ -24,7 +24,7 @@ CALIBRATE = ("calibration.json", "calibration.png")
 EXAMPLES = ("*.yaml", "README.md")
 DEMO = (tuple(f"{stem}_{what}" for stem in ("original", "redesigned")
               for what in ("schedule.yaml", "upload.csv", "solve.json"))
-        + ("pool_run.csv", "pool_run.truth.json", "fitted_vehicle.yaml", "summary.png", "summary.json",
+        + ("pool_schedule.yaml", "pool_run.csv", "pool_run.truth.json", "fitted_vehicle.yaml", "summary.png", "summary.json",
            "summary.txt")
         + tuple(f"compare/{name}" for name in COMPARE)
         + tuple(f"diagnosis/{name}" for name in DIAGNOSE))
