@@ -1,11 +1,12 @@
 """Cost of a full diagnosis of a 66 s rectangle run, in accurate simulations of that run.
 
 A synthetic pool run of the seed's ad hoc rectangle (66 s, sensor noise on) with a
-hidden current and drag is diagnosed with all six candidate effects fitted on
-their own and then the stepwise selection (default: every remaining candidate
+hidden current and drag is diagnosed with every built-in candidate effect (docs/spec.md
+section 6, the vehicle model's effect list) fitted on its own, then the stepwise selection (default: every remaining candidate
 refitted on top of each added effect; also timed: the faster variant that refits only
 the candidates still significant). Its wall time is compared with one accurate
-simulation of the same run (``simulate(..., method="cvodes")`` at its default tolerances). Target (issue 6): the diagnosis costs no more than 40 simulations.
+simulation of the same run (``simulate(..., method="cvodes")`` at its default tolerances). Target (issue 12,
+with the ten built-ins): the diagnosis costs no more than 60 simulations (issue 6 asked 40 of six).
 
 The compiled sensitivity step is built (or loaded from the cache) before timing;
 the one-off build time is printed separately.
@@ -28,7 +29,7 @@ from odin_ocp.model.simulate import simulate
 from odin_ocp.validation.synth import synthesize
 from odin_ocp.model.vehicle import load_vehicle
 
-TARGET = 40.0
+TARGET = 60.0
 
 
 def main() -> int:
@@ -69,6 +70,8 @@ def main() -> int:
     fits = 1 + sum(len(r) for r in diagnosis.rounds)
     print(f"run: {run.name}, {run.duration:.0f} s, {len(run.time)} samples; hidden: current + drag")
     print(f"selected: {', '.join(diagnosis.selected) or 'nothing'}")
+    print(f"candidates: {len(diagnosis.candidates) + len(diagnosis.not_identifiable)} "
+          f"({', '.join(diagnosis.settings.effects)})")
     print(f"fits: {fits} (nominal, {len(diagnosis.candidates)} candidates, "
           f"{sum(len(r) for r in diagnosis.rounds[1:])} stepwise); model evaluations: {diagnosis.simulations}")
     print(f"compiled steps build/load and a first diagnosis (once): {build:.2f} s")

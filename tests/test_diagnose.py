@@ -304,4 +304,4 @@ def test_candidates_the_score_test_screens_out_would_not_have_been_significant(s
                 fit = problem.fit(selected + [effect], warm=reference)
             except IdentifiabilityError:
                 continue
-            assert not assess(effect, fit, reference).significant, (round_index, effect)
+            assert not assess(effect, fit, reference, problem.settings).significant, (round_index, effect)

@@ -26,8 +26,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("runs", metavar="RUN", nargs="+", help="run file(s) (CSV, docs/spec.md section 5)")
     add_vehicle_argument(parser)
     parser.add_argument("--effects", metavar="a,b,...", default=None,
-                        help="candidate effects (default: all of drag, current, thruster_gain, "
-                             "thruster_lag, buoyancy, yaw_moment)")
+                        help="candidate effects (default: every effect of the vehicle's model: the "
+                             "built-ins of docs/spec.md section 6, then its user effects)")
     parser.add_argument("--json", action="store_true",
                         help="print only the diagnosis report (JSON) on stdout")
     add_out_argument(parser, None, "report and figures (default: results/diagnose/<first run>)")
@@ -41,7 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..validation.diagnose import CANDIDATES, diagnose
+    from ..validation.diagnose import diagnose
     from ..validation.diagnosis_figures import write_diagnosis
     from ..common.fileio import write_json, write_text
     from ..validation.runs import read_run
@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
 
     vehicle = load_vehicle(args.vehicle)
     runs = [read_run(path) for path in args.runs]
-    effects = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else list(CANDIDATES)
+    model = OdinModel(vehicle)
+    effects = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else list(model.effect_names)
     n_fits = 1 + len(effects) + len(effects) * (len(effects) - 1) // 2 + (1 if len(runs) > 1 else 0)
     with tqdm(total=n_fits, desc="diagnose", unit="fit", file=sys.stderr, leave=False,
               disable=None) as bar:
@@ -59,7 +60,9 @@ def run(args: argparse.Namespace) -> int:
             bar.update(1)
 
         diagnosis = diagnose(runs, vehicle, effects, progress=progress, exhaustive=not args.significant_only,
-                             model=OdinModel(vehicle))
+                             model=model)
+    for warning in diagnosis.warnings:
+        print(f"odin-ocp diagnose: warning: {warning}", file=sys.stderr)
     out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name
     with output_directory(args, out) as stage:
         if args.no_figures:

@@ -23,8 +23,8 @@ from .options import add_out_argument, add_vehicle_argument, output_directory
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("runs", metavar="RUN", nargs="+", help="run file(s) (CSV, docs/spec.md section 5)")
     parser.add_argument("--effect", metavar="NAME", action="append", required=True,
-                        help="effect to fit (repeat for several): drag, current, thruster_gain, "
-                             "thruster_lag, buoyancy, yaw_moment")
+                        help="effect to fit (repeat for several): a built-in of docs/spec.md "
+                             "section 6 (drag, current, thruster_gain, ...) or a user effect's name")
     add_vehicle_argument(parser)
     add_out_argument(parser, None, "fitted vehicle file DIR/fitted_vehicle.yaml "
                                    "(default: results/fit_<first run name>)")
@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import OdinModel
     from ..model.vehicle import load_vehicle
     from ..validation.diagnose import fit_named_effects
-    from ..validation.fit_parameters import effect_names, implausibility, plausible_ranges
+    from ..validation.fit_parameters import FitSettings
     from ..validation.identify import fitted_vehicle
     from ..validation.run_checks import input_limit_warnings
     from ..validation.runs import read_run
@@ -43,18 +43,19 @@ def run(args: argparse.Namespace) -> int:
     effects = []
     for item in args.effect:
         effects += [e.strip() for e in item.split(",") if e.strip()]
-    effects = effect_names(effects)
     vehicle = load_vehicle(args.vehicle)
+    model = OdinModel(vehicle)
+    settings = FitSettings(model, vehicle)
+    effects = settings.check(effects)
     runs = [read_run(path) for path in args.runs]
     for run_data in runs:
         for warning in input_limit_warnings(run_data, vehicle):
             print(f"odin-ocp fit: warning: {warning}", file=sys.stderr)
     print(f"fitting {', '.join(effects)} to {len(runs)} run(s)...", file=sys.stderr)
-    nominal, fit, order = fit_named_effects(runs, vehicle, effects, model=OdinModel(vehicle))
+    nominal, fit, order = fit_named_effects(runs, vehicle, effects, model=model)
     if not fit.success:
         print(f"odin-ocp fit: warning: the optimiser stopped early ({fit.message})", file=sys.stderr)
-    plausible = plausible_ranges(vehicle)
-    flags = [flag for effect in fit.effects for flag in implausibility(effect, fit.params[effect], plausible)]
+    flags = [flag for effect in fit.effects for flag in settings.implausibility(effect, fit.params[effect])]
     fitted = fitted_vehicle(vehicle, fit)
     out = Path(args.out) if args.out else Path("results") / f"fit_{runs[0].name}"
     with output_directory(args, out) as stage:
@@ -64,7 +65,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{effect}: {values}")
         if fit.dropped.get(effect):
             print(f"  not determined by these runs (kept as they were): {', '.join(fit.dropped[effect])}")
-        print(f"  = {describe_effect(effect, fit.params[effect], fit.stderr[effect])}")
+        units = {short: settings.unit(settings.full_name(effect, short)) for short in fit.params[effect]}
+        print(f"  = {describe_effect(effect, fit.params[effect], fit.stderr[effect], units)}")
     print(f"position RMSE {nominal.position_rmse:.3f} m -> {fit.position_rmse:.3f} m "
           f"(BIC {nominal.bic:.1f} -> {fit.bic:.1f}; effects added in the order {', '.join(order)})")
     for flag in flags:

@@ -23,7 +23,6 @@ from ..common.errors import IdentifiabilityError
 from ..model.dynamics import OdinModel
 from ..model.vehicle import Vehicle, load_vehicle
 from .adequacy import adequacy
-from .fit_parameters import FIT_PARAMETERS, effect_names, plausible_ranges
 from .fit_result import Fit
 from .identify import EffectFitter
 from .run_checks import check_run, distinct_runs, input_limit_warnings
@@ -31,10 +30,6 @@ from .runs import Run
 from .screening import score_screen
 from .significance import BIC_MARGIN, Candidate, assess
 from .verdict import Diagnosis
-
-#: Candidate effects, in the order of docs/spec.md section 6.
-CANDIDATES: tuple[str, ...] = tuple(FIT_PARAMETERS)
-
 
 def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Sequence[str] | None = None,
              noise: Mapping[str, float] | None = None, holdout: bool = True,
@@ -48,7 +43,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     vehicle : Vehicle, optional
         The model to diagnose (the shipped ODIN by default); its own effects stay in.
     effects : sequence of str, optional
-        Candidate effects (default: all of docs/spec.md section 6).
+        Candidate effects (default: every effect of the vehicle's model: the built-ins of
+        docs/spec.md section 6, then its user effects).
     noise : mapping, optional
         Sensor noise per channel (SI, rad), overriding the defaults.
     holdout : bool
@@ -70,7 +66,6 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         If none of the candidate effects can be identified from the runs.
     """
     vehicle = vehicle if vehicle is not None else load_vehicle()
-    candidates = effect_names(effects if effects else CANDIDATES)
     tick = progress or (lambda label: None)
     for run in runs:
         check_run(run)
@@ -78,7 +73,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     runs, notes = distinct_runs(runs)
     warnings = [w for run in runs for w in input_limit_warnings(run, vehicle)]
     fitter = EffectFitter(runs, vehicle, noise, model)
-    plausible = plausible_ranges(vehicle)
+    settings = fitter.settings
+    candidates = settings.check(effects if effects else settings.effects)
     tick("nominal model")
     # Then one simulation with the sensitivities of every candidate, at the nominal
     # fit: every candidate fit starts there, from these exact Jacobian columns (see
@@ -96,7 +92,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         except IdentifiabilityError as exc:
             not_identifiable[effect] = str(exc)
             continue
-        first_round.append(assess(effect, fit, baseline, plausible))
+        first_round.append(assess(effect, fit, baseline, settings))
     if not first_round:
         if len(candidates) == 1:
             raise IdentifiabilityError(not_identifiable[candidates[0]])
@@ -106,8 +102,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
 
     diagnosis = Diagnosis(runs=[r.name for r in runs], baseline=baseline, candidates=first_round,
                           not_identifiable=not_identifiable, steps=[], selected=[], rounds=[first_round],
-                          warnings=warnings, notes=notes, given_runs=given)
-    _select_stepwise(fitter, diagnosis, plausible, exhaustive, tick)
+                          warnings=warnings, notes=notes, given_runs=given, settings=settings)
+    _select_stepwise(fitter, diagnosis, exhaustive, tick)
     if holdout and len(runs) >= 2:
         tick("hold-out check")
         diagnosis.holdout = holdout_check(runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
@@ -116,7 +112,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     return diagnosis
 
 
-def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, plausible: dict, exhaustive: bool,
+def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: bool,
                      tick: Callable[[str], None]) -> None:
     """Add the best significant, plausible candidate while there is one (fills ``diagnosis``).
 
@@ -160,10 +156,10 @@ def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, plausible: dict
                 fit = fitter.fit(selected + [effect], warm=best.fit, final_jacobian="chord")
             except IdentifiabilityError:
                 continue
-            candidate = assess(effect, fit, best.fit, plausible)
+            candidate = assess(effect, fit, best.fit, fitter.settings)
             if candidate.delta_bic >= BIC_MARGIN and candidate.largest_departure >= 0.5:
                 # The Wald test decides this one: on the exact covariance.
-                candidate = assess(effect, fitter.refine(fit), best.fit, plausible)
+                candidate = assess(effect, fitter.refine(fit), best.fit, fitter.settings)
             next_round.append(candidate)
         next_round.sort(key=lambda c: c.fit.bic)
         rounds.append(next_round)
@@ -235,11 +231,11 @@ def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[s
         If an effect cannot be identified from the runs, even with the others in.
     """
     tick = progress or (lambda label: None)
-    effects = effect_names(effects)
     for run in runs:
         check_run(run)
     runs, _ = distinct_runs(runs)
     fitter = EffectFitter(runs, vehicle, noise, model)
+    effects = fitter.settings.check(effects)
     tick("nominal model")
     nominal = fitter.fit([], final_jacobian="exact")
     fitter.residuals.prime(effects, warm=nominal)

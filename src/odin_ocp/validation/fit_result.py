@@ -8,8 +8,6 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from ..model.parameters import effect_of
-from ..model.parameters import neutral_value as neutral
 
 
 @dataclass
@@ -48,6 +46,8 @@ class Fit:
         covariance and correlation matrices.
     evaluations : int
         Simulations with sensitivities the fit ran.
+    parameters : dict
+        Full name of every fitted effect parameter -> (effect, short name, neutral value).
     jacobian : str
         ``"exact"``: the covariance uses the exact Jacobian at the solution;
         ``"chord"``: the quasi-Newton one (see :meth:`odin_ocp.validation.identify.EffectFitter.fit`).
@@ -73,6 +73,7 @@ class Fit:
     evaluations: int = 0
     covariance: np.ndarray | None = None
     jacobian: str = "exact"
+    parameters: dict[str, tuple[str, str, float]] = field(default_factory=dict)
 
     @property
     def position_rmse(self) -> float:
@@ -81,18 +82,18 @@ class Fit:
 
     def values(self) -> dict[str, float]:
         """Fitted effect parameters by full name (``current.cx``)."""
-        return {f"{e}.{p}": v for e, ps in self.params.items() for p, v in ps.items()}
+        return {name: self.params[effect][short] for name, (effect, short, _) in self.parameters.items()}
 
     def wald(self, effects: Sequence[str] | None = None) -> float:
         """Wald statistic of the fitted parameters of ``effects`` (default: all) against neutral."""
         names = [n for n in self.fitted_names
-                 if ":" not in n and (effects is None or effect_of(n) in effects)]
+                 if ":" not in n and (effects is None or self.parameters[n][0] in effects)]
         if not names or self.covariance is None:
             return 0.0
         index = [self.fitted_names.index(n) for n in names]
         cov = self.covariance[np.ix_(index, index)]
         values = self.values()
-        delta = np.array([values[n] - neutral(n) for n in names])
+        delta = np.array([values[n] - self.parameters[n][2] for n in names])
         try:
             return float(delta @ np.linalg.solve(cov, delta))
         except np.linalg.LinAlgError:
@@ -100,7 +101,7 @@ class Fit:
 
     def n_fitted(self, effects: Sequence[str]) -> int:
         """Number of fitted parameters of ``effects``."""
-        return sum(1 for n in self.fitted_names if ":" not in n and effect_of(n) in effects)
+        return sum(1 for n in self.fitted_names if ":" not in n and self.parameters[n][0] in effects)
 
 
 def position_rmse(rmse: Mapping[str, float]) -> float:

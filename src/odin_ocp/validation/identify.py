@@ -42,11 +42,7 @@ from . import least_squares, screening
 from ..common.blas import single_threaded_blas
 from ..common.errors import IdentifiabilityError
 from ..model.dynamics import OdinModel
-from ..model.parameters import effect_of
-from ..model.parameters import neutral_value as neutral  # noqa: F401  (re-exported for reports)
 from ..model.vehicle import Vehicle
-from .fit_parameters import (BOUNDS, FIT_PARAMETERS, RESOLUTION, SPARSE_EFFECTS, START,  # noqa: F401
-                             effect_names, resolution)
 from .fit_result import Fit, bic, position_rmse  # noqa: F401  (the fit's result types)
 from .residuals import RunResiduals
 from .runs import POSE_CHANNELS, Run
@@ -73,6 +69,8 @@ class EffectFitter:
     def __init__(self, runs: Sequence[Run], vehicle: Vehicle, noise: Mapping[str, float] | None = None,
                  model: OdinModel | None = None):
         self.residuals = RunResiduals(runs, vehicle, noise, model)
+        #: How each of the model's effects is fitted (its candidates, resolutions, bounds).
+        self.settings = self.residuals.settings
 
     @property
     def names(self) -> str:
@@ -86,10 +84,13 @@ class EffectFitter:
     def fit(self, effects: Sequence[str] = (), parameters: Mapping[str, Sequence[str]] | None = None,
             base: Mapping[str, float] | None = None, check: bool = True, max_nfev: int = 40,
             warm: Fit | None = None, final_jacobian: str = "exact") -> Fit:
-        """Fit ``effects`` (each with its :data:`FIT_PARAMETERS` or ``parameters[effect]``).
+        """Fit ``effects`` (each with its default parameters or ``parameters[effect]``).
 
         Parameters
         ----------
+        parameters : mapping, optional
+            Effect -> the short names of the parameters to fit
+            (default: :meth:`~odin_ocp.validation.fit_parameters.FitSettings.fit_parameters`).
         base : mapping, optional
             Parameter values held fixed (not fitted) on top of the vehicle.
         check : bool
@@ -125,15 +126,18 @@ class EffectFitter:
         return refined
 
     def _fit(self, effects, parameters, base, check, max_nfev, warm, final_jacobian) -> Fit:
-        effects = effect_names(effects)
+        settings = self.settings
+        effect_of, resolution = settings.effect_of, settings.resolution
+        effects = settings.check(effects)
         requested: list[str] = []
         for effect in effects:
             if warm is not None and effect in warm.params and parameters is None:
                 # An accepted effect keeps the parameters it was fitted with.
-                params = list(warm.params[effect])
+                requested += [settings.full_name(effect, p) for p in warm.params[effect]]
+            elif parameters is not None and effect in parameters:
+                requested += [settings.full_name(effect, p) for p in parameters[effect]]
             else:
-                params = (parameters or {}).get(effect, FIT_PARAMETERS[effect])
-            requested += [f"{effect}.{p}" for p in params]
+                requested += list(settings.fit_parameters(effect))
         dropped: dict[str, list[str]] = {}
         names = requested
         if check and requested:
@@ -143,7 +147,7 @@ class EffectFitter:
             for effect in effects:
                 mine = [n for n in requested if effect_of(n) == effect]
                 kept = [n for n in names if effect_of(n) == effect]
-                dropped[effect] = [n.split(".", 1)[1] for n in mine if n not in kept]
+                dropped[effect] = [settings.short(n) for n in mine if n not in kept]
                 if not kept:
                     best = min(mine, key=lambda n: spreads.get(n, math.inf) / resolution(n))
                     spread = spreads.get(best, math.inf)
@@ -156,11 +160,11 @@ class EffectFitter:
             for effect in effects:
                 kept = [n for n in names if effect_of(n) == effect]
                 accepted = any(effect_of(n) == effect for n in keep)
-                if effect in SPARSE_EFFECTS and len(kept) > 1 and not accepted:
+                if settings.sparse(effect) and len(kept) > 1 and not accepted:
                     others = [n for n in names if effect_of(n) != effect]
                     chosen = screening.sparse_subset(screen.linearisation, kept, others)
                     names = [n for n in names if effect_of(n) != effect or n in chosen]
-                    not_needed[effect] = [n.split(".", 1)[1] for n in kept if n not in chosen]
+                    not_needed[effect] = [settings.short(n) for n in kept if n not in chosen]
             if warm is not None:
                 for effect, params in warm.dropped.items():
                     dropped.setdefault(effect, list(params))
@@ -184,11 +188,12 @@ class EffectFitter:
         decrease below a hundredth of the residual variance (the parameters are
         then within about a tenth of a standard error of the optimum).
         """
+        settings, resolution = self.settings, self.settings.resolution
         theta0 = self.residuals.start(names, base, warm)
         nuisance = self.residuals.nuisance_names()
         lower, upper = [], []
         for name in names:
-            lo, hi = BOUNDS[effect_of(name)]
+            lo, hi = settings.bounds(name)
             lower.append(lo)
             upper.append(hi)
         for _ in nuisance:
@@ -227,10 +232,12 @@ class EffectFitter:
             corr = cov / np.outer(se, se)
         params: dict[str, dict[str, float]] = {e: {} for e in effects}
         stderr: dict[str, dict[str, float]] = {e: {} for e in effects}
+        keys = {}
         for name, value, error in zip(names, theta, se):
-            effect, pname = name.split(".", 1)
-            params[effect][pname] = float(value)
-            stderr[effect][pname] = float(error)
+            effect, short = settings.effect_of(name), settings.short(name)
+            params[effect][short] = float(value)
+            stderr[effect][short] = float(error)
+            keys[name] = (effect, short, settings.neutral(name))
         prepared = self.residuals.prepared
         predictions = {pr.run.name: pose for pr, pose in zip(prepared, poses)}
         initial = {pr.run.name: pr.initial_pose.copy() for pr in prepared}
@@ -243,7 +250,7 @@ class EffectFitter:
                    message=message, dropped=dropped, predictions=predictions,
                    initial_poses=initial, correlation=corr, fitted_names=fitted_names,
                    evaluations=self.residuals.evaluations - start_evals, covariance=cov,
-                   jacobian="exact" if exact else "chord")
+                   jacobian="exact" if exact else "chord", parameters=keys)
 
 
 def fit_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
@@ -255,8 +262,8 @@ def fit_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
 def fitted_vehicle(vehicle: Vehicle, fit: Fit) -> Vehicle:
     """``vehicle`` with the fitted effects added and the fit recorded in its file."""
     provenance = {
-        "values": {f"{e}.{p}": v for e, ps in fit.params.items() for p, v in ps.items()},
-        "stderr": {f"{e}.{p}": v for e, ps in fit.stderr.items() for p, v in ps.items()},
+        "values": fit.values(),
+        "stderr": {name: fit.stderr[effect][short] for name, (effect, short, _) in fit.parameters.items()},
         "runs": list(fit.run_rmse),
         "rmse": fit.rmse,
     }

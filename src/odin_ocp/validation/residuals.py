@@ -19,10 +19,9 @@ import numpy as np
 from ..common.blas import single_threaded_blas
 from ..common.errors import OdinError
 from ..model.dynamics import LAG_FLOOR, OdinModel
-from ..model.parameters import INDEX
 from ..model.thrusters import allocation_matrix
 from ..model.vehicle import Vehicle
-from .fit_parameters import FIT_PARAMETERS, NUISANCE_CHANNELS, START, effect_names as checked_effects
+from .fit_parameters import NUISANCE_CHANNELS, START, FitSettings
 from .run_sensitivities import predict, prepare_run
 from .runs import POSE_CHANNELS, Run, display_scale
 
@@ -71,6 +70,9 @@ class RunResiduals:
         self.runs = list(runs)
         self.vehicle = vehicle
         self.model = model if model is not None else _geometry_model(vehicle)
+        #: How each of the model's effects is fitted.
+        self.settings = FitSettings(self.model, vehicle)
+        self._index = self.model.index
         self.prepared = [prepare_run(run, vehicle, noise) for run in self.runs]
         self.p_base = vehicle.parameter_vector()
         #: Simulations with sensitivities, and plain simulations, run so far.
@@ -116,9 +118,9 @@ class RunResiduals:
         """Parameter vector and initial poses of every run at ``theta``."""
         p = self.p_base.copy()
         for name, value in (base or {}).items():
-            p[INDEX[name]] = value
+            p[self._index[name]] = value
         for name, value in zip(effect_names, theta[:len(effect_names)]):
-            p[INDEX[name]] = value
+            p[self._index[name]] = value
         pose0 = [pr.initial_pose.copy() for pr in self.prepared]
         for (r, name), value in zip(self.nuisance_names(), theta[len(effect_names):]):
             pose0[r][POSE_CHANNELS.index(name.split(".")[1])] = value
@@ -153,7 +155,7 @@ class RunResiduals:
         for r, pr in enumerate(self.prepared):
             directions: list[tuple[str, int]] = []
             if jacobian:
-                directions = [("p", INDEX[n]) for n in effect_names]
+                directions = [("p", self._index[n]) for n in effect_names]
                 if "psi" in pr.channels:
                     directions.append(("pose", POSE_CHANNELS.index("psi")))
                 self.evaluations += 1
@@ -234,10 +236,9 @@ class RunResiduals:
         without a simulation with sensitivities of their own.
         """
         names = list(warm.values()) if warm is not None else []
-        for effect in checked_effects(effects):
+        for effect in self.settings.check(effects):
             # Parameters started away from neutral (the lag) move the point: not primed.
-            names += [f"{effect}.{p}" for p in FIT_PARAMETERS[effect]
-                      if f"{effect}.{p}" not in names and f"{effect}.{p}" not in START]
+            names += [n for n in self.settings.fit_parameters(effect) if n not in names and n not in START]
         with single_threaded_blas():
             self.evaluate(names, self.start(names, warm=warm))
 
@@ -247,7 +248,7 @@ class RunResiduals:
         known = warm.values() if warm is not None else {}
         values = []
         for name in effect_names:
-            value = known.get(name, (base or {}).get(name, self.p_base[INDEX[name]]))
+            value = known.get(name, (base or {}).get(name, self.p_base[self._index[name]]))
             if name in START and value <= LAG_FLOOR:
                 value = START[name]
             values.append(value)

@@ -17,7 +17,6 @@ import numpy as np
 
 from ..common.errors import IdentifiabilityError
 from ..model.dynamics import OdinModel
-from ..model.parameters import INDEX
 from ..model.vehicle import N_THRUSTERS, Vehicle
 from .run_simulation import (BLOCK, BLOCK_SIZES, N_AUG, StepGrid, drifting_velocity, integration_grid, march,
                              model_cached)
@@ -47,7 +46,7 @@ def _initial_function(model: OdinModel, block: int = BLOCK) -> ca.Function:
     p = ca.SX.sym("p", model.n_params)
     pdir = ca.SX.sym("pdir", model.n_params, block)
     qdir = ca.SX.sym("qdir", 6, block)
-    current = ca.vertcat(*[p[INDEX[f"current.c{a}"]] for a in "xyz"])
+    current = ca.vertcat(*[p[model.index[f"current.c{a}"]] for a in "xyz"])
     nu0 = rotation_matrix(pose[3], pose[4], pose[5]).T @ current
     z0 = ca.vertcat(pose, nu0, ca.SX.zeros(3), command)
     sens0 = ca.jacobian(z0, p) @ pdir + ca.jacobian(z0, pose) @ qdir
@@ -175,7 +174,7 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
         d pose / d direction.
     """
     if not directions:
-        current = [p[INDEX[f"current.c{a}"]] for a in "xyz"]
+        current = [p[model.index[f"current.c{a}"]] for a in "xyz"]
         z0 = np.concatenate([pose0, drifting_velocity(pose0[3:6], current), np.zeros(3), prepared.first_command])
         out = march(model, prepared.grid, z0, p)[prepared.sample_step, :6]
         return out, np.zeros((len(out), 6, 0))

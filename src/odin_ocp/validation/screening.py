@@ -24,8 +24,7 @@ import numpy as np
 
 from . import least_squares
 from ..common.blas import single_threaded_blas
-from ..model.parameters import effect_of
-from .fit_parameters import FIT_PARAMETERS, SPARSE_EFFECTS, START, effect_names as checked_effects, resolution
+from .fit_parameters import START
 from .fit_result import Fit
 from .residuals import RunResiduals
 
@@ -78,10 +77,11 @@ def identifiable(residuals: RunResiduals, effect_names: Sequence[str], keep: Seq
     """Which of ``effect_names`` the runs determine, given ``keep`` (always fitted).
 
     A parameter is identified when the runs fix it to a third of its resolution
-    (:data:`odin_ocp.validation.fit_parameters.RESOLUTION`) or better. The
+    (:meth:`odin_ocp.validation.fit_parameters.FitSettings.resolution`) or better. The
     parameters of a sparse effect are screened one by one: which few of them
     explain the run is decided afterwards (:func:`sparse_subset`).
     """
+    settings = residuals.settings
     names = list(keep) + [n for n in effect_names if n not in keep]
     theta = residuals.start(names, base, warm)
     res, jac, _, _ = residuals.linearisation(names, theta, base)
@@ -95,7 +95,7 @@ def identifiable(residuals: RunResiduals, effect_names: Sequence[str], keep: Seq
     # The pivoted QR of the candidate columns (scaled by their resolutions) after
     # the fixed ones are projected out, done on their Gram matrix.
     projected = least_squares.Projector(gram, rhs, fixed).gram(free)
-    scales = np.array([resolution(n) for n in names[n_keep:]])
+    scales = np.array([settings.resolution(n) for n in names[n_keep:]])
     diag, piv = least_squares.pivoted_cholesky(projected * np.outer(scales, scales))
     spreads: dict[str, float] = {}
     chosen: list[str] = []
@@ -106,7 +106,7 @@ def identifiable(residuals: RunResiduals, effect_names: Sequence[str], keep: Seq
         if spread <= scales[j] / 3.0:
             chosen.append(name)
     for j, name in enumerate(names[n_keep:]):
-        if effect_of(name) in SPARSE_EFFECTS and name not in chosen:
+        if settings.sparse(settings.effect_of(name)) and name not in chosen:
             norm = math.sqrt(max(float(projected[j, j]), 0.0))
             spread = 1.0 / norm if norm > 0 else math.inf
             spreads[name] = spread
@@ -174,9 +174,10 @@ def score_screen(residuals: RunResiduals, candidates: Sequence[str], reference: 
     dict
         Effect -> estimated BIC drop (positive: the candidate would help).
     """
+    settings = residuals.settings
     reference_names = [n for n in reference.fitted_names if ":" not in n]
-    columns_of = {e: [f"{e}.{q}" for q in FIT_PARAMETERS[e] if f"{e}.{q}" not in reference_names]
-                  for e in checked_effects(candidates)}
+    columns_of = {e: [n for n in settings.fit_parameters(e) if n not in reference_names]
+                  for e in settings.check(candidates)}
     columns_of = {e: c for e, c in columns_of.items() if c and not any(n in START for n in c)}
     names = reference_names + [n for c in columns_of.values() for n in c]
     with single_threaded_blas():
@@ -188,7 +189,7 @@ def score_screen(residuals: RunResiduals, candidates: Sequence[str], reference: 
     out: dict[str, float] = {}
     for effect, cols in columns_of.items():
         index = [names.index(c) for c in cols]
-        groups = [[j] for j in index] if effect in SPARSE_EFFECTS else [index]
+        groups = [[j] for j in index] if settings.sparse(effect) else [index]
         best = -math.inf
         for group in groups:
             decrease = projector.decrease(np.array(group))

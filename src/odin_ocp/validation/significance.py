@@ -8,7 +8,7 @@ A candidate is *significant* when all three hold:
    above the chi-square quantile at level :data:`WALD_LEVEL` (0.999) for its number
    of fitted parameters;
 3. the departure matters in practice: at least one parameter is off its neutral
-   value by half its resolution (:data:`odin_ocp.validation.fit_parameters.RESOLUTION`),
+   value by half its resolution (:meth:`odin_ocp.validation.fit_parameters.FitSettings.resolution`),
    so a statistically detectable but negligible effect (a 1 mm/s current) is not
    reported as missing physics.
 """
@@ -20,8 +20,7 @@ from functools import lru_cache
 
 from scipy.stats import chi2
 
-from ..model.parameters import neutral_value as neutral
-from .fit_parameters import RESOLUTION, implausibility
+from .fit_parameters import FitSettings
 from .fit_result import Fit
 
 BIC_MARGIN = 10.0
@@ -48,7 +47,7 @@ class Candidate:
         Statistically significant (the three tests of the module notes).
     flags : list of str
         Why the fit is not physics (a parameter at its bound or outside what the
-        physics allows, :func:`~odin_ocp.validation.fit_parameters.implausibility`),
+        physics allows, :meth:`~odin_ocp.validation.fit_parameters.FitSettings.implausibility`),
         for any effect of the fit; empty when plausible.
     """
 
@@ -79,22 +78,21 @@ def _wald_threshold(k: int) -> float:
     return float(chi2.ppf(WALD_LEVEL, k))
 
 
-def assess(effect: str, fit: Fit, reference: Fit,
-           plausible: dict[str, tuple[float, float]] | None = None) -> Candidate:
+def assess(effect: str, fit: Fit, reference: Fit, settings: FitSettings) -> Candidate:
     """Decide whether ``effect`` (fitted in ``fit`` on top of ``reference``) is significant.
 
-    ``plausible``: the ranges the physics allows
-    (:func:`~odin_ocp.validation.fit_parameters.plausible_ranges`); every fitted
-    effect is checked against them and against its bounds.
+    ``settings``: the model's fit settings (resolutions; every fitted effect is also
+    checked against its bounds and what the physics allows).
     """
     k = fit.n_fitted([effect])
     wald = fit.wald([effect])
     threshold = _wald_threshold(max(k, 1))
-    departures = [abs(v - neutral(f"{effect}.{p}")) / RESOLUTION[effect] for p, v in fit.params[effect].items()]
+    departures = [abs(v - neutral) / settings.resolution(name) for name, (e, short, neutral) in fit.parameters.items()
+                  for v in [fit.params[e][short]] if e == effect]
     largest = max(departures) if departures else 0.0
     delta_bic = reference.bic - fit.bic
     significant = delta_bic >= BIC_MARGIN and wald >= threshold and largest >= 0.5
-    flags = [flag for name, params in fit.params.items() for flag in implausibility(name, params, plausible or {})]
+    flags = [flag for name, params in fit.params.items() for flag in settings.implausibility(name, params)]
     return Candidate(effect=effect, fit=fit, delta_bic=delta_bic, wald=wald, wald_threshold=threshold,
                      largest_departure=largest, significant=significant, flags=flags)
 

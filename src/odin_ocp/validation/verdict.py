@@ -9,7 +9,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .adequacy import Adequacy
-from .fit_parameters import RESOLUTION
+from .fit_parameters import RESOLUTION, FitSettings
 from .fit_result import Fit
 from .runs import ANGLE_CHANNELS, POSE_CHANNELS, display_unit
 from .significance import Candidate
@@ -64,6 +64,7 @@ class Diagnosis:
     warnings: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     given_runs: list[str] = field(default_factory=list)
+    settings: FitSettings | None = None
     simulations: int = 0
 
     @property
@@ -139,7 +140,13 @@ class Diagnosis:
 
     def _effects_words(self) -> str:
         final = self.final
-        return _join([describe_effect(e, final.params[e], final.stderr[e]) for e in self.selected])
+        return _join([describe_effect(e, final.params[e], final.stderr[e], self._units(e)) for e in self.selected])
+
+    def _units(self, effect: str) -> dict[str, str]:
+        if self.settings is None:
+            return {}
+        return {short: self.settings.unit(self.settings.full_name(effect, short))
+                for short in self.settings.model.effect(effect).parameters}
 
     def _change_words(self) -> str:
         """How the error changes from the nominal to the final model, without contradicting itself."""
@@ -177,7 +184,9 @@ class Diagnosis:
                  + _rmse_text(self.baseline.rmse),
                  "candidates (each fitted on its own, best BIC first):"]
         for c in self.candidates:
-            params = ", ".join(f"{k} = {_value(c.effect, k, v)} +- {_value(c.effect, k, c.fit.stderr[c.effect][k])}"
+            units = self._units(c.effect)
+            params = ", ".join(f"{k} = {_value(c.effect, k, v, units.get(k, ''))} "
+                               f"+- {_value(c.effect, k, c.fit.stderr[c.effect][k], units.get(k, ''))}"
                                for k, v in c.fit.params[c.effect].items())
             flag = "SIGNIFICANT" if c.significant else "not significant"
             lines.append(f"  {c.effect:14s} BIC {c.fit.bic:10.1f}  pos RMSE {_m(c.fit.position_rmse):>8s}  "
@@ -232,20 +241,38 @@ def _join(parts: Sequence[str]) -> str:
     return ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
-def _value(effect: str, name: str, value: float) -> str:
+def _value(effect: str, name: str, value: float, unit: str = "") -> str:
     if effect == "current":
         return f"{value * 100:.2f} cm/s"
-    if effect == "thruster_lag":
+    if effect in ("thruster_lag", "thruster_delay"):
         return f"{value:.3f} s"
     if effect == "buoyancy":
         return f"{value:.2f} N"
     if effect == "yaw_moment":
         return f"{value:.3f} N m"
+    if effect == "trim":
+        return f"{value * 1000:.2f} mm"
+    if unit and unit != "1":
+        return f"{value:.4g} {unit}"
     return f"{value:.3f}"
 
 
-def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[str, float] | None = None) -> str:
-    """One effect in plain words ("a water current of 3.3 cm/s towards 69 deg")."""
+def _factors(params: Mapping[str, float], resolution: float, what: str) -> str:
+    """Factors on several axes in words ("35 % more drag in surge and sway")."""
+    axes = [(d, f) for d, f in params.items() if abs(f - 1) >= resolution / 2] or list(params.items())
+    if max(f for _, f in axes) - min(f for _, f in axes) < 0.05:
+        change = (float(np.mean([f for _, f in axes])) - 1) * 100
+        return f"{abs(change):.0f} % {'more' if change > 0 else 'less'} {what} in {_join([d for d, _ in axes])}"
+    return f"{what} factors of " + _join([f"{f:.2f} in {d}" for d, f in axes])
+
+
+def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[str, float] | None = None,
+                    units: Mapping[str, str] | None = None) -> str:
+    """One effect in plain words ("a water current of 3.3 cm/s towards 69 deg").
+
+    A user effect (docs/spec.md section 11) is named with its fitted parameters, their
+    standard errors and ``units``.
+    """
     stderr = stderr or {}
     if effect == "current":
         cx, cy = params.get("cx", 0.0), params.get("cy", 0.0)
@@ -253,14 +280,9 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
         heading = round(math.degrees(math.atan2(cy, cx))) % 360
         return f"a water current of {speed * 100:.1f} cm/s towards {heading:.0f} deg"
     if effect == "drag":
-        dofs = [(d, f) for d, f in params.items() if abs(f - 1) >= RESOLUTION["drag"] / 2] or list(params.items())
-        factors = {round(f, 2) for _, f in dofs}
-        if len(factors) == 1 or max(f for _, f in dofs) - min(f for _, f in dofs) < 0.05:
-            mean = float(np.mean([f for _, f in dofs]))
-            change = (mean - 1) * 100
-            return (f"{abs(change):.0f} % {'more' if change > 0 else 'less'} drag in "
-                    f"{_join([d for d, _ in dofs])}")
-        return "drag factors of " + _join([f"{f:.2f} in {d}" for d, f in dofs])
+        return _factors(params, RESOLUTION["drag"], "drag")
+    if effect == "added_mass":
+        return _factors(params, RESOLUTION["added_mass"], "added mass")
     if effect == "thruster_gain":
         off = [(k, g) for k, g in params.items() if abs(g - 1) >= RESOLUTION["thruster_gain"] / 2]
         if not off:
@@ -268,13 +290,25 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
         return _join([f"thruster {k[1:]} delivering {g * 100:.0f} % of its command" for k, g in off])
     if effect == "thruster_lag":
         return f"a thruster lag of {params['tau']:.2f} s"
+    if effect == "thruster_delay":
+        return f"a thruster delay of {params['d']:.2f} s"
+    if effect == "reverse_gain":
+        return f"thrusters delivering {params['r'] * 100:.0f} % of their thrust in reverse"
     if effect == "buoyancy":
         delta = params["delta"]
         return f"{abs(delta):.2f} N {'more' if delta > 0 else 'less'} buoyancy than the model has"
     if effect == "yaw_moment":
         return f"a constant yaw moment of {params['n']:.3f} N m"
-    return effect
-
+    if effect == "trim":
+        x, y = params.get("x", 0.0), params.get("y", 0.0)
+        parts = [f"{abs(v) * 1000:.1f} mm {(fwd if v > 0 else aft)}" for v, fwd, aft in
+                 ((x, "forward", "aft"), (y, "to starboard", "to port")) if abs(v) >= RESOLUTION["trim"] / 2]
+        return "the centre of gravity " + (_join(parts) or "at the body origin") + " of the body origin"
+    units = units or {}
+    values = ", ".join(f"{k} = {_value(effect, k, v, units.get(k, ''))}"
+                       + (f" +- {_value(effect, k, stderr[k], units.get(k, ''))}" if k in stderr else "")
+                       for k, v in params.items())
+    return f"the user effect '{effect}' with {values}"
 
 
 def channel_names(rmse: Mapping[str, float]) -> list[str]:
