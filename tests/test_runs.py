@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from odin_ocp.common.errors import RunFileError
@@ -53,10 +53,10 @@ def test_reads_metadata_blanks_and_held_inputs(tmp_path):
 
 def test_header_units_are_converted(tmp_path):
     text = "t (s),x [cm],psi [rad],volt_1,volt_2,volt_3,volt_4,volt_5,volt_6,volt_7,volt_8\n" \
-           "0,150,0.5,0,0,0,0,0,0,0,0\n1,160,0.6,1,1,1,1,1,1,1,1\n"
+           "0,150,0.5,0,0,0,0,0,0,0,0\n1,160,0.6,1,1,1,1,1,1,1,1\n2,170,0.7,1,1,1,1,1,1,1,1\n"
     run = read_run(write(tmp_path, text))
-    np.testing.assert_allclose(run.measured["x"], [1.5, 1.6])
-    np.testing.assert_allclose(run.measured["psi"], [0.5, 0.6], rtol=1e-14)
+    np.testing.assert_allclose(run.measured["x"], [1.5, 1.6, 1.7])
+    np.testing.assert_allclose(run.measured["psi"], [0.5, 0.6, 0.7], rtol=1e-14)
     np.testing.assert_array_equal(run.volts[1], np.ones(8))
 
 
@@ -100,15 +100,17 @@ text = st.from_regex(r"[A-Za-z0-9_.,;()=+-]{1,12}( [A-Za-z0-9_.]{1,8}){0,3}", fu
 
 @st.composite
 def runs(draw):
-    n = draw(st.integers(min_value=1, max_value=25))
+    n = draw(st.integers(min_value=3, max_value=25))
     steps = draw(st.lists(st.floats(min_value=1e-3, max_value=10.0), min_size=n, max_size=n))
     time = np.round(draw(st.floats(min_value=-100, max_value=100)) + np.cumsum(steps), 6)
     time = np.unique(time)
+    assume(len(time) >= 3)
     n = len(time)
     channels = draw(st.lists(st.sampled_from(POSE_CHANNELS), min_size=1, max_size=6, unique=True))
     measured = {}
     for channel in channels:
-        values = np.array(draw(st.lists(finite, min_size=n, max_size=n)))
+        plausible = 1e5 if channel in "xyz" else 359.0  # m or deg (read_run refuses beyond)
+        values = np.array(draw(st.lists(st.floats(-plausible, plausible), min_size=n, max_size=n)))
         blanks = np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)))
         blanks[draw(st.integers(0, n - 1))] = False  # at least one sample
         values[blanks] = np.nan

@@ -29,6 +29,7 @@ COMMANDS: dict[str, str] = {
     "sensitivity": "sensitivity of the optimal time and the schedule to model parameters",
     "calibrate": "find the parameter value that makes the model match an observation",
     "demo": "the whole loop: solve, export, synthetic run, diagnose, fit, redesign",
+    "examples": "copy the example vehicle, problem and schedule files into a directory",
 }
 
 

@@ -101,3 +101,33 @@ def reject_unknown(document: Mapping, allowed: Iterable[str], error: type[Except
     unknown = sorted(str(key) for key in document if key not in allowed)
     if unknown:
         raise error(f"{path}: unknown field '{prefix}{unknown[0]}' (known: {', '.join(allowed)})")
+
+
+#: Most samples one trajectory, run or table may hold: 2 million (about 200 MB of
+#: states; 28 hours at 20 Hz). Beyond it an input is a mistake in its units, not a plan.
+MAX_SAMPLES = 2_000_000
+
+
+def check_sample_count(count: float, what: str, hint: str = "") -> int:
+    """Refuse, before any array is allocated, a job that asks for more than :data:`MAX_SAMPLES`.
+
+    Parameters
+    ----------
+    count : float
+        Number of samples the job would make (may be fractional or huge).
+    what : str
+        The job, for the message (``"simulating 1e+09 s at dt = 0.05 s"``).
+    hint : str
+        What to change, appended to the message.
+
+    Raises
+    ------
+    SizeError
+        One line: the size asked for and the limit.
+    """
+    from .errors import SizeError
+
+    if not math.isfinite(count) or count > MAX_SAMPLES:
+        raise SizeError(f"{what} makes {count:.3g} samples, more than the {MAX_SAMPLES:,} this tool "
+                        f"holds{'; ' + hint if hint else ''}")
+    return int(count)

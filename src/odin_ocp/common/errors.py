@@ -40,3 +40,7 @@ class IdentifiabilityError(OdinError, ValueError):
 
 class OutputError(OdinError, ValueError):
     """An output path cannot be used: not a directory, not writable, or holding a user's files."""
+
+
+class SizeError(OdinError, ValueError):
+    """A job would make more samples than fit in memory (a huge duration, a tiny step)."""

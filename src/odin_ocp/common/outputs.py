@@ -9,6 +9,9 @@ Names may be ``fnmatch`` patterns.
 
 from __future__ import annotations
 
+from importlib import resources
+from pathlib import Path
+
 SIMULATE = ("trajectory.csv", "states.png", "xy.png")
 SOLVE = ("report.json", "nodes.csv", "schedule.yaml", "trajectory.csv", "states.png", "thrusts.png",
          "xy.png")
@@ -21,7 +24,6 @@ SWEEP = ("sweep.csv", "sweep.json", "sweep.png")
 SYNTH = ("run.csv", "run.truth.yaml", "run.png")
 FIT = ("fitted_vehicle.yaml",)
 CALIBRATE = ("calibration.json", "calibration.png")
-EXAMPLES = ("*.yaml", "README.md")
 DEMO = (tuple(f"{stem}_{what}" for stem in ("original", "redesigned")
               for what in ("schedule.yaml", "upload.csv", "solve.json"))
         + ("pool_run.csv", "pool_run.truth.json", "fitted_vehicle.yaml", "summary.png", "summary.json",
@@ -56,5 +58,20 @@ def command_outputs(command: str, local: bool = False, fmt: str = "csv") -> tupl
     if command == "sensitivity":
         return (SENSITIVITY, SWEEP) if local else (SWEEP, SENSITIVITY)
     table = {"compare": COMPARE, "diagnose": DIAGNOSE, "synth": SYNTH, "fit": FIT, "calibrate": CALIBRATE,
-             "demo": DEMO, "examples": EXAMPLES}
+             "demo": DEMO, "examples": tuple(sorted(example_files()))}
     return table[command], ()
+
+
+def example_files() -> dict[str, Path]:
+    """The example vehicle, problem and schedule files shipped with the package, by name.
+
+    An installed package holds them as ``odin_ocp.examples`` (the repository's
+    ``problems/``, see setup.py); a source checkout reads ``problems/`` itself.
+    """
+    try:
+        root = Path(str(resources.files("odin_ocp.examples")))
+    except ModuleNotFoundError:
+        root = Path(__file__).resolve().parents[3] / "problems"
+    if not root.is_dir():
+        return {}
+    return {p.name: p for p in sorted(root.iterdir()) if p.suffix in (".yaml", ".md") and p.is_file()}

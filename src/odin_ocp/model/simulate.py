@@ -20,7 +20,8 @@ import numpy as np
 
 from ..common.compiled import compile_functions
 from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel, lag_end_thrust, rk4_step
-from ..common.errors import OdinError
+from ..common.checks import check_sample_count
+from ..common.errors import OdinError, ScheduleError
 from .parameters import INDEX
 from .schedule import Schedule
 from .thrusters import THRUST_NAMES, WRENCH_NAMES, thrusts_to_wrench
@@ -267,8 +268,12 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
     -------
     Trajectory
     """
-    if dt <= 0:
-        raise ValueError("dt must be positive")
+    if not dt > 0 or not math.isfinite(dt):
+        raise ScheduleError(f"the output step dt must be a positive number, got {dt!r}")
+    if not schedule.total_duration > 0:
+        raise ScheduleError(f"schedule '{schedule.name}' lasts 0 s: nothing to simulate")
+    check_sample_count(schedule.total_duration / dt, f"simulating {schedule.total_duration:g} s at dt = {dt:g} s",
+                       "use a larger dt or a shorter schedule")
     p = model.p_nominal if p is None else np.asarray(p, float)
     x = np.zeros(N_STATES) if x0 is None else np.asarray(x0, float).copy()
     if method == "cvodes":

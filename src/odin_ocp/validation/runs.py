@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import re
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -161,6 +163,15 @@ def _column_units(name: str) -> dict[str, float] | None:
     return None
 
 
+#: Bounds of a run (a size that fits in memory, enough samples to compare a model with).
+MAX_RUN_SAMPLES = 1_000_000
+MIN_RUN_SAMPLES = 3
+_PROGRESS_ROWS = 200_000
+#: Largest plausible magnitude of a pose channel, in the file's units (after a header
+#: unit): 100 km of travel, a full turn of roll or pitch, 100 turns of heading.
+_PLAUSIBLE = ([(c, 1e5, "m") for c in ("x", "y", "z")] + [(c, 360.0, "deg") for c in ("phi", "theta")]
+              + [("psi", 36000.0, "deg")])
+
 _UNIT_PATTERN = re.compile(r"^\s*([^\[\(]+?)\s*(?:[\[\(]\s*([^\]\)]*?)\s*[\]\)])?\s*$")
 
 
@@ -197,7 +208,10 @@ def read_run(path: str | Path) -> Run:
     if index >= len(lines):
         raise RunFileError(f"{path}: no header row (expected columns t, x, y, z, ...)")
     header_line = index + 1
-    header_cells = next(csv.reader([lines[index]]))
+    try:
+        header_cells = next(csv.reader([lines[index]]))
+    except csv.Error as exc:
+        raise RunFileError(f"{path}: line {header_line}: not a CSV header ({exc})") from None
     columns: list[str] = []
     factors: list[float] = []
     for number, cell in enumerate(header_cells, start=1):
@@ -239,53 +253,21 @@ def read_run(path: str | Path) -> Run:
         raise RunFileError(f"{path}: line {header_line}: no input columns (need thrust_1..thrust_8, "
                            f"volt_1..volt_8 or F1..tau3)")
 
-    rows: list[list[str]] = []
-    row_lines: list[int] = []
-    for line_number, row in enumerate(csv.reader(lines[index + 1:]), start=header_line + 1):
-        if not row or all(not c.strip() for c in row):
-            continue
-        if len(row) > len(columns):
-            raise RunFileError(f"{path}: line {line_number}, column {len(columns) + 1}: "
-                               f"more cells than header columns ({len(row)} > {len(columns)})")
-        rows.append(row + [""] * (len(columns) - len(row)))
-        row_lines.append(line_number)
-    if not rows:
-        raise RunFileError(f"{path}: line {header_line}: no samples after the header")
-
-    known = {c for c in columns if _column_units(c) is not None}
-    values: dict[str, np.ndarray] = {}
-    extra: dict[str, np.ndarray] = {}
-    for k, (name, factor) in enumerate(zip(columns, factors)):
-        cells = [r[k].strip() for r in rows]
-        if name not in known:
-            try:
-                extra[name] = np.array([float(c) if c else np.nan for c in cells])
-            except ValueError:
-                extra[name] = np.array(cells, dtype=object)
-            continue
-        column = np.empty(len(cells))
-        for i, cell in enumerate(cells):
-            if cell == "":
-                column[i] = np.nan
-                continue
-            try:
-                column[i] = float(cell)
-            except ValueError:
-                raise RunFileError(f"{path}: line {row_lines[i]}, column {k + 1} ('{name}'): "
-                                   f"not a number ({cell!r})") from None
-            if not np.isfinite(column[i]):
-                raise RunFileError(f"{path}: line {row_lines[i]}, column {k + 1} ('{name}'): "
-                                   f"not a finite number ({cell!r})")
-        values[name] = column * factor
-
+    body = lines[index + 1:]
+    if len(body) > MAX_RUN_SAMPLES:
+        raise RunFileError(f"{path}: {len(body):,} lines of samples; at most {MAX_RUN_SAMPLES:,} are read "
+                           "(split the run, or resample it)")
+    values, extra, row_lines = _read_samples(body, columns, factors, header_line, path)
     time = values["t"]
     t_col = columns.index("t") + 1
-    for i in range(len(time)):
-        if np.isnan(time[i]):
-            raise RunFileError(f"{path}: line {row_lines[i]}, column {t_col} ('t'): time is blank")
-        if i > 0 and time[i] <= time[i - 1]:
-            raise RunFileError(f"{path}: line {row_lines[i]}, column {t_col} ('t'): time {time[i]:g} s "
-                               f"does not increase (previous {time[i - 1]:g} s)")
+    blank = np.flatnonzero(np.isnan(time))
+    if len(blank):
+        raise RunFileError(f"{path}: line {row_lines[blank[0]]}, column {t_col} ('t'): time is blank")
+    backwards = np.flatnonzero(np.diff(time) <= 0) + 1
+    if len(backwards):
+        i = int(backwards[0])
+        raise RunFileError(f"{path}: line {row_lines[i]}, column {t_col} ('t'): time {time[i]:g} s "
+                           f"does not increase (previous {time[i - 1]:g} s)")
     measured = {}
     for channel in POSE_CHANNELS:
         if channel in values:
@@ -293,6 +275,10 @@ def read_run(path: str | Path) -> Run:
             measured[channel] = np.radians(column) if channel in ANGLE_CHANNELS else column
     if all(np.all(np.isnan(m)) for m in measured.values()):
         raise RunFileError(f"{path}: line {header_line}: the measured state columns hold no samples")
+    if len(time) < MIN_RUN_SAMPLES:
+        raise RunFileError(f"{path}: run too short: {len(time)} sample{'s' if len(time) != 1 else ''} "
+                           f"(at least {MIN_RUN_SAMPLES} are needed to compare or fit a model)")
+    _check_magnitudes(values, columns, row_lines, path)
 
     inputs: dict[str, np.ndarray | None] = {"thrusts": None, "volts": None, "wrench": None}
     for family, names in present.items():
@@ -305,6 +291,81 @@ def read_run(path: str | Path) -> Run:
     name = metadata.pop("name", path.stem)
     return Run(name=name, time=time, measured=measured, thrusts=inputs["thrusts"],
                volts=inputs["volts"], wrench=inputs["wrench"], metadata=metadata, extra=extra)
+
+
+def _read_samples(body: list[str], columns: list[str], factors: list[float], header_line: int,
+                  path: Path) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], list[int]]:
+    """Parse the sample rows into one float column per known column (NaN for blanks).
+
+    Returns the known columns (in the file's units times their header factor), the
+    unknown columns as read, and the line number of every sample.
+    """
+    known = [k for k, c in enumerate(columns) if _column_units(c) is not None]
+    unknown = [k for k, c in enumerate(columns) if _column_units(c) is None]
+    table = np.full((len(body), len(known)), np.nan)
+    cells_of = {columns[k]: [] for k in unknown}
+    row_lines: list[int] = []
+    rows = enumerate(csv.reader(body), start=header_line + 1)
+    if len(body) > _PROGRESS_ROWS:
+        from tqdm import tqdm
+
+        rows = tqdm(rows, total=len(body), desc=f"reading {path.name}", unit=" rows", unit_scale=True,
+                    file=sys.stderr, leave=False, disable=None, mininterval=0.5)
+    line_number = header_line
+    try:
+        for line_number, row in rows:
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) > len(columns):
+                raise RunFileError(f"{path}: line {line_number}, column {len(columns) + 1}: "
+                                   f"more cells than header columns ({len(row)} > {len(columns)})")
+            n = len(row_lines)
+            for j, k in enumerate(known):
+                cell = row[k].strip() if k < len(row) else ""
+                if cell:
+                    table[n, j] = _cell_number(cell, path, line_number, k, columns[k])
+            for k in unknown:
+                cells_of[columns[k]].append(row[k].strip() if k < len(row) else "")
+            row_lines.append(line_number)
+    except csv.Error as exc:
+        raise RunFileError(f"{path}: line {line_number + 1}: not a CSV row ({exc})") from None
+    if not row_lines:
+        raise RunFileError(f"{path}: line {header_line}: no samples after the header")
+    table = table[:len(row_lines)]
+    values = {columns[k]: table[:, j] * factors[k] for j, k in enumerate(known)}
+    extra: dict[str, np.ndarray] = {}
+    for name, cells in cells_of.items():
+        try:
+            extra[name] = np.array([float(c) if c else np.nan for c in cells])
+        except ValueError:
+            extra[name] = np.array(cells, dtype=object)
+    return values, extra, row_lines
+
+
+def _cell_number(cell: str, path: Path, line_number: int, k: int, name: str) -> float:
+    try:
+        value = float(cell)
+    except ValueError:
+        raise RunFileError(f"{path}: line {line_number}, column {k + 1} ('{name}'): "
+                           f"not a number ({cell!r})") from None
+    if not math.isfinite(value):
+        raise RunFileError(f"{path}: line {line_number}, column {k + 1} ('{name}'): "
+                           f"not a finite number ({cell!r})")
+    return value
+
+
+def _check_magnitudes(values: dict[str, np.ndarray], columns: list[str], row_lines: list[int],
+                      path: Path) -> None:
+    """Refuse values no vehicle reaches: a wrong unit or a corrupted export, not a measurement."""
+    for name, limit, unit in _PLAUSIBLE:
+        if name not in values:
+            continue
+        magnitude = np.abs(np.nan_to_num(values[name]))
+        i = int(np.argmax(magnitude))
+        if magnitude[i] > limit:
+            raise RunFileError(f"{path}: line {row_lines[i]}, column {columns.index(name) + 1} ('{name}'): "
+                               f"{values[name][i]:.6g} {unit} is beyond any plausible value "
+                               f"(|{name}| <= {limit:g} {unit}); wrong unit?")
 
 
 def _hold_forward(block: np.ndarray) -> np.ndarray:

@@ -24,6 +24,7 @@ import yaml
 from ..model.dynamics import N_STATES, OdinModel, lag_end_thrust, rk4_step
 from ..common.errors import OdinError
 from .feedback import FEEDBACK_LOOPS, FeedbackController
+from ..common.checks import check_sample_count
 from ..common.fileio import plain_data, write_text
 from ..model.parameters import EFFECTS, INDEX
 from .run_simulation import drifting_velocity
@@ -133,7 +134,9 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     step = rk4_step(truth_model, substeps=substeps, lagged=True)
     tau = float(p_truth[INDEX["thruster_lag.tau"]])
 
-    n_ticks = int(round(schedule.total_duration / dt_truth))
+    n_ticks = check_sample_count(round(schedule.total_duration / dt_truth),
+                                 f"a run of {schedule.total_duration:g} s at {1 / dt_truth:g} Hz",
+                                 "use a shorter schedule")
     time = np.round(np.arange(n_ticks + 1) * dt_truth, 9)
     # Commands are read at each tick (zero-order hold); the nudge keeps a tick that
     # falls on an arc boundary in the new arc despite rounding.

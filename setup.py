@@ -1,0 +1,13 @@
+"""Build hook: ship problems/ (the example vehicle and problem files) as ``odin_ocp.examples``.
+
+Everything else is configured in pyproject.toml.
+"""
+
+from setuptools import find_packages, setup
+
+setup(
+    packages=find_packages("src") + ["odin_ocp.examples"],
+    package_dir={"": "src", "odin_ocp.examples": "problems"},
+    package_data={"odin_ocp": ["data/*.yaml", "data/t200/*.csv", "data/t200/README.md"],
+                  "odin_ocp.examples": ["*.yaml", "*.md"]},
+)
