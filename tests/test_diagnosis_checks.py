@@ -87,7 +87,8 @@ def test_positions_in_the_wrong_unit_are_refused(tmp_path, capsys):
     path = write_run(run, tmp_path / "scaled.csv")
     assert main(["diagnose", str(path), "--out", str(tmp_path / "d")]) == 1
     err = capsys.readouterr().err.strip()
-    assert "not a pool run in metres" in err and len(err.splitlines()) == 1
+    # The run reader refuses it first, naming the line and column.
+    assert "column 2 ('x'): 4.4698e+12 m is beyond any plausible value" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "d").exists()
 
 
@@ -99,7 +100,7 @@ def test_compare_refuses_a_run_of_two_rows(tmp_path, capsys):
     path = write_run(tiny, tmp_path / "tiny.csv")
     assert main(["compare", str(path), "--out", str(tmp_path / "c")]) == 1
     err = capsys.readouterr().err.strip()
-    assert "run 'tiny' is too short: 2 sample(s), a comparison needs at least 5" in err
+    assert "tiny.csv: run too short: 2 samples" in err  # the run reader refuses it first
     assert len(err.splitlines()) == 1 and not (tmp_path / "c").exists()
 
 
