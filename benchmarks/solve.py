@@ -1,143 +1,164 @@
-"""Benchmark: bench_surge_6dof with our direct solver and with rockit.
+"""Benchmark: the whole ``odin-ocp solve`` process against two whole rockit processes.
 
-Solves problems/bench_surge_6dof.yaml (rest-to-rest 4 m surge, |gamma_i| <= 5 N,
-|phi|, |theta| <= 1.2 rad, N = 100, one RK4 step per interval, final state exact)
-with ``odin_ocp.design.direct.DirectTranscription`` and with rockit
-(``MultipleShooting(N=100, M=1, intg='rk')``, default options) in one run, then
-prints both final times, both wall times and their ratio.
+Problem: problems/bench_surge_6dof.yaml (rest-to-rest 4 m surge, every thruster
+|gamma_i| <= 5 N, |phi|, |theta| <= 1.2 rad, N = 100, one RK4 step per interval, final
+state exact). Every timing is the wall time of a fresh Python process, start-up included:
 
-Checks that our final time is no worse than rockit's by more than 0.1 %. Exit 1 if not.
+- **ours**: ``python -m odin_ocp.cli solve problems/bench_surge_6dof.yaml --out DIR``: direct
+  solve, switching-time schedule, CVODES re-simulations, report, CSV, schedule and the three
+  figures;
+- **rockit (users)**: rockit as its users write it: ``x = ocp.state(12)``,
+  ``u = ocp.control(8)``, ``ocp.set_der(x, f(x, u))`` with the dynamics as CasADi expressions
+  of rockit's own symbols, ``MultipleShooting(N=100, M=1, intg='rk')``, Ipopt with default
+  options and tol 1e-8;
+- **rockit (tuned)**: the same with the model passed as an SX Function and ``expand=True``.
 
-Ours (default variant "compiled") compiles its per-interval derivative blocks once and
-caches them on disk (``~/.cache/odin_ocp``): the first run on a machine prints "cold"
-(a ~2 s -O0 compile in the run, the -O3 library is built in the background), later runs
-"warm". Both are honest wall times, build included; rockit is timed in the same run.
+Rounds interleave the three so that the other load on the machine falls on all of them;
+ratios are per round, then the median. "warm": our compiled derivative blocks are in the
+cache (``~/.cache/odin_ocp``); the last run is "cold": ours with an empty cache (it compiles
+the blocks at -O0 in the run), rockit's first process of the benchmark is printed as its cold.
 
-Run: ``python benchmarks/solve.py [--repeat K] [--variant compiled|sx|map|map+lbfgs|all]``.
+Checks (exit 1 if one fails): our direct status Solve_Succeeded and T no worse than rockit's
+by 0.1 %; schedule within 0.5 % of our direct T, at most 4 switchings per thruster,
+re-simulated miss at most 1 cm. Targets printed beside the ratios: >= 6x (users), >= 3x (tuned).
+
+Run: ``python benchmarks/solve.py [--rounds K] [--no-cold]``;
+``python benchmarks/solve.py --rockit users|tuned`` runs one rockit process (what the
+benchmark times).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM = ROOT / "problems" / "bench_surge_6dof.yaml"
 
 
-def solve_rockit(problem, model):
-    """The same problem through rockit with its default options; (final time, wall s)."""
+def rockit_process(style: str) -> int:
+    """One rockit solve of the benchmark problem; prints a JSON line (T, iterations, status)."""
+    import casadi as ca
     import rockit
 
-    started = time.perf_counter()
+    from odin_ocp.design.problem import load_problem
+    from odin_ocp.model.dynamics import OdinModel, equations_of_motion
+
+    problem = load_problem(PROBLEM)
+    model = OdinModel(problem.vehicle)
     ocp = rockit.Ocp(T=rockit.FreeTime(20.0))
     x = ocp.state(12)
     u = ocp.control(8)
     p = ca.DM(model.p_nominal)
-    ocp.set_der(x, model.rhs(x, u, p))
+    if style == "users":
+        ocp.set_der(x, equations_of_motion(x, u, p, model.allocation))
+        options = {"ipopt.tol": 1e-8}
+    else:
+        ocp.set_der(x, model.rhs(x, u, p))
+        options = {"ipopt.tol": 1e-8, "expand": True}
     ocp.subject_to(ocp.at_t0(x) == problem.initial)
     ocp.subject_to(ocp.at_tf(x) == problem.final)
     ocp.subject_to(problem.controls.lower <= (u <= problem.controls.upper))
     ocp.subject_to(-problem.attitude_bounds[0] <= (x[3] <= problem.attitude_bounds[0]))
     ocp.subject_to(-problem.attitude_bounds[1] <= (x[4] <= problem.attitude_bounds[1]))
     ocp.add_objective(ocp.T)
-    ocp.solver("ipopt")
+    ocp.solver("ipopt", options)
     ocp.method(rockit.MultipleShooting(N=problem.intervals, M=problem.substeps, intg="rk"))
     sol = ocp.solve()
-    wall = time.perf_counter() - started
-    return float(sol.value(ocp.T)), wall, ipopt_own_seconds(sol.stats), int(sol.stats["iter_count"])
+    print(json.dumps({"final_time": float(sol.value(ocp.T)), "iterations": int(sol.stats["iter_count"]),
+                      "status": str(sol.stats["return_status"])}))
+    return 0
 
 
-def ipopt_own_seconds(stats: dict, total: float | None = None) -> float:
-    """Ipopt's time outside the NLP function evaluations (its linear algebra, mostly MUMPS)."""
-    functions = sum(v for k, v in stats.items() if k.startswith("t_wall_nlp_"))
-    return float((stats["t_wall_total"] if total is None else total) - functions)
-
-
-VARIANTS = ("compiled", "sx", "map", "map+lbfgs")
-
-
-def solve_ours(problem, model, variant="sx"):
-    """Our direct solver: 'compiled' (MX map, exact Hessian from compiled per-interval
-    blocks, cached on disk: the first run compiles), 'sx' (one SX graph, exact Hessian),
-    'map' (MX map of one SX interval, exact Hessian) or 'map+lbfgs' (the map with a
-    limited-memory Hessian)."""
-    from odin_ocp.design.direct import FAST_OPTIONS, DirectTranscription
-
+def timed(command: list[str], env: dict | None = None) -> tuple[float, str]:
+    """Wall time of one whole process and its stdout."""
     started = time.perf_counter()
-    backend = variant.split("+")[0]
-    options = FAST_OPTIONS if variant.endswith("lbfgs") else None
-    direct = DirectTranscription(problem, model, ipopt_options=options, backend=backend)
-    built = time.perf_counter()
-    result = direct.solve()
+    done = subprocess.run(command, capture_output=True, text=True, env=env, cwd=ROOT)
     wall = time.perf_counter() - started
-    result.ipopt_own = ipopt_own_seconds(direct.solver.stats(), result.solve_seconds)
-    if backend == "compiled":
-        from odin_ocp.common.compiled import compiling_enabled
+    if done.returncode != 0:
+        raise SystemExit(f"benchmark: {' '.join(command[:4])} failed:\n{done.stderr[-2000:]}")
+    return wall, done.stdout
 
-        state = ("not compiled (no gcc or ODIN_OCP_NO_COMPILE): blocks in CasADi's virtual machine"
-                 if not compiling_enabled() else
-                 "cold: compiled in this run" if direct.compiled_cold else "warm: compiled blocks from the cache")
-        print(f"ours ({variant}): {state}, {direct.compile_seconds:.3f} s of the build", flush=True)
-    return result, wall, built - started
+
+def ours(out: Path, env: dict | None = None) -> tuple[float, dict]:
+    wall, _ = timed([sys.executable, "-m", "odin_ocp.cli", "solve", str(PROBLEM), "--out", str(out)], env)
+    return wall, json.loads((out / "report.json").read_text())
+
+
+def rockit_run(style: str) -> tuple[float, dict]:
+    wall, stdout = timed([sys.executable, str(Path(__file__).resolve()), "--rockit", style])
+    return wall, json.loads(stdout.strip().splitlines()[-1])
 
 
 def main(argv=None) -> int:
-    from odin_ocp.model.dynamics import OdinModel
-    from odin_ocp.design.problem import load_problem
-
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--skip-rockit", action="store_true", help="time our solver only")
-    parser.add_argument("--variant", choices=(*VARIANTS, "all"), default="compiled",
-                        help="our solver variant (default: compiled; all: every variant, the fastest "
-                             "is compared)")
-    parser.add_argument("--repeat", type=int, default=1,
-                        help="build and solve ours this many times (each from scratch; the ratio "
-                             "uses the first, the others are printed for information)")
+    parser.add_argument("--rounds", type=int, default=2, help="interleaved rounds (default 2)")
+    parser.add_argument("--no-cold", action="store_true", help="skip the cold (empty cache) run of ours")
+    parser.add_argument("--rockit", choices=("users", "tuned"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    problem = load_problem(PROBLEM)
-    model = OdinModel(problem.vehicle)
-    backends = VARIANTS if args.variant == "all" else (args.variant,)
-    best = None
-    for backend in backends:
-        walls = []
-        for repeat in range(max(1, args.repeat)):
-            result, ours_wall, ours_build = solve_ours(problem, model, backend)
-            walls.append(ours_wall)
-            print(f"ours ({backend}): T = {result.final_time:.6f} s, wall {ours_wall:.3f} s (build {ours_build:.3f} s, "
-                  f"Ipopt {result.solve_seconds:.3f} s, {result.iterations} iterations, {result.ipopt_status}), "
-                  f"re-simulation miss {result.resim_final_error['position'] * 1000:.3f} mm", flush=True)
-            if repeat == 0:
-                first = (result, ours_wall, backend)
-        if len(walls) > 1:
-            print(f"ours ({backend}): {len(walls)} runs, wall min {min(walls):.3f} s, median "
-                  f"{float(np.median(walls)):.3f} s, max {max(walls):.3f} s")
-        if best is None or first[1] < best[1]:
-            best = first
-    result, ours_wall, backend = best
-    if args.skip_rockit:
-        return 0
-    rockit_time, rockit_wall, rockit_own, rockit_iterations = solve_rockit(problem, model)
-    print(f"rockit: T = {rockit_time:.6f} s, wall {rockit_wall:.3f} s")
-    ratio = rockit_wall / ours_wall
-    print(f"speed-up (rockit wall / ours ({backend}) wall, first run): {ratio:.2f}x (target >= 30x)")
-    # What no function evaluation speed can remove: Ipopt's own work (MUMPS factorisations,
-    # about two per iteration with inertia corrections, and its vector algebra).
-    print(f"Ipopt outside the function evaluations: ours {result.ipopt_own:.3f} s ({result.iterations} "
-          f"iterations), rockit {rockit_own:.3f} s ({rockit_iterations} iterations); 30x leaves "
-          f"{rockit_wall / 30:.3f} s for the whole solve")
-    worse = (result.final_time - rockit_time) / rockit_time
-    print(f"final time: ours - rockit = {result.final_time - rockit_time:+.6f} s ({worse * 100:+.4f} %)")
+    if args.rockit:
+        return rockit_process(args.rockit)
+
+    scratch = Path(tempfile.mkdtemp(prefix="odin_bench_"))
+    # Warm-up: fills our cache if empty (not timed as warm) and the file-system caches.
+    ours(scratch / "warmup")
+    rows = []
+    for k in range(max(1, args.rounds)):
+        wall_ours, report = ours(scratch / f"ours{k}")
+        wall_users, users = rockit_run("users")
+        wall_tuned, tuned = rockit_run("tuned")
+        rows.append((wall_ours, wall_users, wall_tuned))
+        d, s = report["direct"], report.get("schedule", {})
+        print(f"round {k + 1}: ours {wall_ours:.2f} s (direct T = {d['final_time']:.6f} s {d['ipopt_status']}, "
+              f"{d['iterations']} iterations; schedule T = {s.get('final_time', float('nan')):.6f} s), "
+              f"rockit users {wall_users:.2f} s (T = {users['final_time']:.6f} s, {users['iterations']} "
+              f"iterations, {users['status']}), rockit tuned {wall_tuned:.2f} s (T = {tuned['final_time']:.6f} s, "
+              f"{tuned['iterations']} iterations); ratios {wall_users / wall_ours:.2f}x, "
+              f"{wall_tuned / wall_ours:.2f}x", flush=True)
+    rows = np.array(rows)
+    users_ratio = float(np.median(rows[:, 1] / rows[:, 0]))
+    tuned_ratio = float(np.median(rows[:, 2] / rows[:, 0]))
+    print(f"warm, whole processes (median of {len(rows)} rounds): ours {np.median(rows[:, 0]):.2f} s, "
+          f"rockit users {np.median(rows[:, 1]):.2f} s, rockit tuned {np.median(rows[:, 2]):.2f} s")
+    print(f"speed-up vs rockit as users write it: {users_ratio:.2f}x (target >= 6x)")
+    print(f"speed-up vs rockit tuned (SX Function, expand=True): {tuned_ratio:.2f}x (target >= 3x)")
+    if not args.no_cold:
+        env = {**os.environ, "ODIN_OCP_CACHE": str(scratch / "empty_cache")}
+        wall_cold, _ = ours(scratch / "cold", env)
+        print(f"cold: ours with an empty compile cache {wall_cold:.2f} s (compiles its blocks in the run); "
+              f"rockit has no cache: its processes above are all it costs")
+
+    failures = []
+    d, s = report["direct"], report["schedule"]
+    rockit_time = min(users["final_time"], tuned["final_time"])
+    worse = (d["final_time"] - rockit_time) / rockit_time
+    ratio = s["final_time"] / d["final_time"] - 1
+    print(f"direct: {d['ipopt_status']}, T = {d['final_time']:.6f} s, {worse * 100:+.4f} % against rockit's "
+          f"{rockit_time:.6f} s; schedule {ratio * 100:+.3f} % above direct, switchings {s['switchings']}, "
+          f"miss {s['resim_final_error']['position'] * 100:.4f} cm")
+    if d["ipopt_status"] != "Solve_Succeeded":
+        failures.append("direct status is not Solve_Succeeded")
     if worse > 1e-3:
-        print("FAIL: our final time is worse than rockit's by more than 0.1 %")
-        return 1
-    print("OK: our final time is no worse than rockit's by more than 0.1 %")
-    return 0
+        failures.append("our direct T is worse than rockit's by more than 0.1 %")
+    if ratio > 5e-3:
+        failures.append("schedule more than 0.5 % above the direct optimum")
+    if max(s["switchings"]) > 4:
+        failures.append("a thruster switches more than 4 times")
+    if s["resim_final_error"]["position"] > 0.01:
+        failures.append("schedule re-simulation misses by more than 1 cm")
+    for failure in failures:
+        print(f"FAIL: {failure}")
+    if not failures:
+        print("OK: every optimum check holds")
+    return 1 if failures else 0
 
 
 if __name__ == "__main__":
