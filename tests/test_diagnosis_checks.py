@@ -88,7 +88,7 @@ def test_positions_in_the_wrong_unit_are_refused(tmp_path, capsys):
     assert main(["diagnose", str(path), "--out", str(tmp_path / "d")]) == 1
     err = capsys.readouterr().err.strip()
     # The run reader refuses it first, naming the line and column.
-    assert "column 2 ('x'): 4.4698e+12 m is beyond any plausible value" in err and len(err.splitlines()) == 1
+    assert "column 2 ('x'): 1.80112e+10 m is beyond any plausible value" in err and len(err.splitlines()) == 1
     assert not (tmp_path / "d").exists()
 
 

@@ -46,6 +46,39 @@ class Series:
     marker: str | None = None
 
 
+#: Thruster lines drawn widest first, each with its own dashes, so that lines on top of
+#: each other (thrusters 2 and 3 of a pure surge) all stay visible.
+_THRUSTER_STYLES = ((4.0, "-"), (2.8, (0, (6, 2))), (1.8, (0, (3, 2, 1, 2))), (1.0, (0, (1, 1.5))))
+
+
+def readable_limits(ax, values: np.ndarray, unit_floor: float = 1e-6) -> None:
+    """Keep a panel whose data barely change from magnifying round-off into steps.
+
+    Matplotlib stretches any range to fill the axis: 1e-17 N of allocation round-off
+    then reads as a step. When the data span less than ``unit_floor`` times their size
+    (and less than ``unit_floor`` absolute), the axis is centred on them with a span of
+    at least 1 unit (or 20 % of their size).
+    """
+    finite = np.asarray(values, float)
+    finite = finite[np.isfinite(finite)]
+    if finite.size == 0:
+        return
+    low, high = float(finite.min()), float(finite.max())
+    size = max(abs(low), abs(high))
+    if high - low <= unit_floor * max(size, 1.0):
+        middle = 0.0 if size < unit_floor else 0.5 * (low + high)
+        half = max(0.5, 0.1 * abs(middle))
+        ax.set_ylim(middle - half, middle + half)
+        ax.ticklabel_format(axis="y", useOffset=False)
+
+
+def _points(ax, x: np.ndarray, y: np.ndarray, style, **kwargs) -> None:
+    """``ax.plot`` that still shows a single sample (a marker instead of an invisible line)."""
+    if len(x) < 2 and kwargs.get("marker") is None:
+        kwargs["marker"] = "o"
+    ax.plot(x, y, style, **kwargs)
+
+
 def save_figure(fig, path: str | Path, dpi: int = 110) -> Path:
     """Save ``fig`` as PNG atomically and close it."""
     path = Path(path)
@@ -62,11 +95,14 @@ def states_figure(series: Sequence[Series], wrench_time: np.ndarray | None = Non
     fig, axes = plt.subplots(rows, 3, figsize=(12, 3.0 * rows), sharex=True)
     for k, (name, unit, column, scale) in enumerate(_POSE):
         ax = axes[k // 3, k % 3]
+        shown = []
         for s in series:
             values = s.states[:, column] * scale
             mask = np.isfinite(values)
-            ax.plot(s.time[mask], values[mask], s.style, color=s.color, marker=s.marker,
-                    markersize=2, label=s.label)
+            _points(ax, s.time[mask], values[mask], s.style, color=s.color, marker=s.marker,
+                    markersize=2 if mask.sum() > 1 else 5, label=s.label)
+            shown.append(values[mask])
+        readable_limits(ax, np.concatenate(shown) if shown else np.array([]))
         ax.set_ylabel(f"{name} ({unit})")
         ax.grid(alpha=0.3)
     if wrench is not None:
@@ -74,7 +110,10 @@ def states_figure(series: Sequence[Series], wrench_time: np.ndarray | None = Non
         for j, (group, unit) in enumerate(zip(labels, ("N", "N m"))):
             ax = axes[2, j]
             for i, lab in enumerate(group):
-                ax.step(wrench_time, wrench[:, 3 * j + i], where="post", label=lab)
+                width, dashes = _THRUSTER_STYLES[i]
+                ax.step(wrench_time, wrench[:, 3 * j + i], where="post", label=lab, lw=width * 0.6,
+                        linestyle=dashes)
+            readable_limits(ax, wrench[:, 3 * j:3 * j + 3])
             ax.set_ylabel(f"wrench ({unit})")
             ax.legend(fontsize=8, loc="best")
             ax.grid(alpha=0.3)
@@ -95,8 +134,8 @@ def xy_figure(series: Sequence[Series], title: str = "", marks: np.ndarray | Non
     fig, ax = plt.subplots(figsize=(6, 5))
     for s in series:
         mask = np.isfinite(s.states[:, 0]) & np.isfinite(s.states[:, 1])
-        ax.plot(s.states[mask, 0], s.states[mask, 1], s.style, color=s.color, marker=s.marker,
-                markersize=2, label=s.label)
+        _points(ax, s.states[mask, 0], s.states[mask, 1], s.style, color=s.color, marker=s.marker,
+                markersize=2 if mask.sum() > 1 else 5, label=s.label)
     if marks is not None:
         ax.plot(marks[:, 0], marks[:, 1], "k+", markersize=10, label="targets")
     ax.set_xlabel("x (m)")
@@ -115,8 +154,11 @@ def thrusts_figure(time: np.ndarray, thrusts: np.ndarray, limits: tuple[np.ndarr
     """The eight thruster commands over time, horizontal and vertical groups."""
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     for group, ax in zip((range(4), range(4, 8)), axes):
-        for i in group:
-            ax.step(time, thrusts[:, i], where="post", label=f"γ{i + 1}")
+        for k, i in enumerate(group):
+            width, dashes = _THRUSTER_STYLES[k]
+            ax.step(time, thrusts[:, i], where="post", label=f"γ{i + 1}", lw=width, linestyle=dashes,
+                    alpha=0.85)
+        readable_limits(ax, thrusts[:, list(group)])
         if limits is not None:
             ax.axhline(max(limits[0][list(group)]), color="k", lw=0.5, ls="--")
             ax.axhline(-max(limits[1][list(group)]), color="k", lw=0.5, ls="--")

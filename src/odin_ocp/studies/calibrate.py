@@ -226,14 +226,20 @@ def calibrate(model: OdinModel, schedule: Schedule, targets: Mapping[str, float]
 
     if len(parameters) == 1 and len(targets) == 1:
         lo_dom, hi_dom = _default_domain(parameters[0])
+        slope = float(start.jacobian[rows[0], 0])
+        name = next(iter(targets))
+        scale = math.degrees(1.0) if name in _ANGLE_NAMES else 1.0
+        if bracket is None and abs(slope) * max(abs(float(nominal[0])), 1.0) < 1e-9:
+            raise OdinError(f"{name} does not depend on {parameters[0]} on this schedule "
+                            f"(d{name}/d{parameters[0]} = {slope * scale:.2g} {_unit(name)} per unit): "
+                            f"no value of it makes {name} = {wanted[0] * scale:g} {_unit(name)}; "
+                            "calibrate a parameter that moves it")
         if bracket is None:
             try:
                 bracket = _find_bracket(lambda v: float(residual([v])[0]), float(nominal[0]),
                                         float(start.final_state[rows[0]] - wanted[0]),
                                         float(start.jacobian[rows[0], 0]), lo_dom, hi_dom)
             except OdinError as exc:
-                name = next(iter(targets))
-                scale = math.degrees(1.0) if name in _ANGLE_NAMES else 1.0
                 raise OdinError(f"no {parameters[0]} makes {name} reach {wanted[0] * scale:g} "
                                 f"{_unit(name)} on this schedule (nominal {start.final_state[rows[0]] * scale:.6g}, "
                                 f"d{name}/d{parameters[0]} = {start.jacobian[rows[0], 0] * scale:.3g}); "

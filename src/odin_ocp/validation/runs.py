@@ -360,9 +360,9 @@ def _check_magnitudes(values: dict[str, np.ndarray], columns: list[str], row_lin
     for name, limit, unit in _PLAUSIBLE:
         if name not in values:
             continue
-        magnitude = np.abs(np.nan_to_num(values[name]))
-        i = int(np.argmax(magnitude))
-        if magnitude[i] > limit:
+        beyond = np.flatnonzero(np.abs(np.nan_to_num(values[name])) > limit)
+        if len(beyond):
+            i = int(beyond[0])
             raise RunFileError(f"{path}: line {row_lines[i]}, column {columns.index(name) + 1} ('{name}'): "
                                f"{values[name][i]:.6g} {unit} is beyond any plausible value "
                                f"(|{name}| <= {limit:g} {unit}); wrong unit?")
