@@ -38,9 +38,8 @@ def test_problem_files_boxes_are_within_the_thrusters():
 
 @pytest.mark.parametrize("value", ["-5", "0", "1", "x"])
 def test_intervals_must_be_at_least_two(value, capsys):
-    with pytest.raises(SystemExit) as stop:
-        main(["solve", str(PROBLEMS / "surge_pure_4m.yaml"), "--intervals", value])
-    assert stop.value.code != 0
+    # main returns argparse's exit code (2) instead of raising SystemExit.
+    assert main(["solve", str(PROBLEMS / "surge_pure_4m.yaml"), "--intervals", value]) == 2
     assert "argument --intervals: must be an integer of at least 2" in capsys.readouterr().err
 
 
