@@ -180,3 +180,55 @@ def test_six_dof_surge_solves_and_resimulates_within_a_centimetre(tmp_path):
     # 4 * 0.707 * 39.9 N: the 1-DOF optimum with those forces bounds the 6-DOF time from below.
     bound = bang_bang_optimum(19.86, 13.7, 141.0, 4 * 0.707 * 39.9, 4.0)[0]
     assert report["schedule"]["final_time"] >= bound * (1 - 1e-6)
+
+
+# ------------------------------------------------------------------ every command with the BlueROV2
+def test_every_command_works_with_the_bluerov2(pure_surge_report, tmp_path, capsys):
+    vehicle = str(VEHICLE_FILE)
+    rectangle = str(PROBLEMS / "bluerov2_rectangle.yaml")
+    # simulate: the pool rectangle; the vehicle file's name in the output
+    assert main(["simulate", rectangle, "--vehicle", vehicle, "--out", str(tmp_path / "sim"), "--no-figures"]) == 0
+    assert "vehicle BlueROV2 Heavy" in capsys.readouterr().out
+    assert (tmp_path / "sim" / "trajectory.csv").exists()
+    # export: the solved schedule as T200 PWM at a voltage between two tables
+    schedule = str(pure_surge_report / "schedule.yaml")
+    assert main(["export", schedule, "--vehicle", vehicle, "--voltage", "15.2", "--out", str(tmp_path / "e.csv")]) == 0
+    from odin_ocp.design.export import read_export
+
+    back = read_export(tmp_path / "e.csv")
+    assert back["pwm"].shape == (2, 8) and np.all(back["pwm"][0, :4] > 1500) and np.all(back["pwm"][1, :4] < 1500)
+    # synth: a hidden current; compare sees its signature
+    run = tmp_path / "pool.csv"
+    assert main(["synth", rectangle, "--vehicle", vehicle, "--effect", "current:cx=0.03,cy=-0.02", "--seed", "4",
+                 "--out", str(run)]) == 0
+    assert main(["compare", str(run), "--vehicle", vehicle, "--out", str(tmp_path / "cmp"), "--no-figures"]) == 0
+    compare = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    assert "current" in [s["effect"] for s in compare["signatures"]]
+    # diagnose: the current, and only it, recovered within 0.5 cm/s
+    capsys.readouterr()
+    assert main(["diagnose", str(run), "--vehicle", vehicle, "--json", "--no-figures",
+                 "--out", str(tmp_path / "diag")]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert [s["effect"] for s in report["selected"]] == ["current"]
+    params = report["selected"][0]["params"]
+    assert abs(params["cx"] - 0.03) <= 0.005 and abs(params["cy"] + 0.02) <= 0.005
+    # fit: a vehicle file with the current, which the other commands take
+    fitted = tmp_path / "fitted.yaml"
+    assert main(["fit", str(run), "--vehicle", vehicle, "--effect", "current", "--out", str(fitted)]) == 0
+    refit = load_vehicle(fitted)
+    assert refit.name == "BlueROV2 Heavy" and abs(refit.effects["current"]["cx"] - 0.03) <= 0.005
+    assert refit.command_tables and np.array_equal(refit.configuration, HEAVY_TCM)
+    # sensitivity: dT*/dp of the pure surge, against a finite difference of the closed form
+    capsys.readouterr()
+    assert main(["sensitivity", str(PROBLEMS / "bluerov2_surge_pure_4m.yaml"), "--local", "--json",
+                 "--out", str(tmp_path / "sens")]) == 0
+    sens = json.loads(capsys.readouterr().out)
+    total = bang_bang_optimum(19.86, 13.7, 141.0, 40.0, 4.0)[0]
+    assert sens["final_time"] == pytest.approx(total, rel=1e-3)               # the direct solution, N = 100
+    for name, index, nominal in (("drag.quadratic.surge", 2, 141.0), ("drag.linear.surge", 1, 13.7)):
+        step = 1e-4 * nominal
+        low, high = [19.86, 13.7, 141.0], [19.86, 13.7, 141.0]
+        low[index] -= step
+        high[index] += step
+        slope = (bang_bang_optimum(*high, 40.0, 4.0)[0] - bang_bang_optimum(*low, 40.0, 4.0)[0]) / (2 * step)
+        assert sens["d_final_time"][name] == pytest.approx(slope, rel=2e-2), name   # N = 100
