@@ -81,7 +81,7 @@ def test_an_arc_shorter_than_half_a_tick_is_reported_dropped(tmp_path, capsys):
     assert "# dropped_arcs: 2 (0.05 s)" in table.to_csv()
     source = tmp_path / "blip.yaml"
     short.save(source)
-    assert main(["export", str(source), "--rate", "10", "--out", str(tmp_path / "blip.csv")]) == 0
+    assert main(["export", str(source), "--rate", "10", "--out", str(tmp_path / "blip")]) == 0
     assert "warning: arc 2 (0.05 s) is shorter than half a tick at 10 Hz" in capsys.readouterr().err
     # At 100 Hz the arc is kept, and its switches move by at most half a tick.
     fine = export_schedule(short, VEHICLE, rate=100)
@@ -119,10 +119,10 @@ def test_export_command(tmp_path, capsys):
 
     source = tmp_path / "surge.yaml"
     SURGE.save(source)
-    assert main(["export", str(source), "--format", "json", "--rate", "5", "--out", str(tmp_path / "x.json")]) == 0
-    assert read_export(tmp_path / "x.json")["thrusts"].shape == (90, 8)
+    assert main(["export", str(source), "--format", "json", "--rate", "5", "--out", str(tmp_path / "x")]) == 0
+    assert read_export(tmp_path / "x" / "export.json")["thrusts"].shape == (90, 8)
     hot = tmp_path / "hot.yaml"
     Schedule.from_wrenches([1], [[60, 0, 0, 0, 0, 0]], name="hot").save(hot)
-    assert main(["export", str(hot), "--out", str(tmp_path / "hot.csv")]) == 1
+    assert main(["export", str(hot), "--out", str(tmp_path / "hot")]) == 1
     assert "arc 1: thruster 1" in capsys.readouterr().err
-    assert not (tmp_path / "hot.csv").exists()
+    assert not (tmp_path / "hot").exists()
