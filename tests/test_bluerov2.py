@@ -192,15 +192,15 @@ def test_every_command_works_with_the_bluerov2(pure_surge_report, tmp_path, caps
     assert (tmp_path / "sim" / "trajectory.csv").exists()
     # export: the solved schedule as T200 PWM at a voltage between two tables
     schedule = str(pure_surge_report / "schedule.yaml")
-    assert main(["export", schedule, "--vehicle", vehicle, "--voltage", "15.2", "--out", str(tmp_path / "e.csv")]) == 0
+    assert main(["export", schedule, "--vehicle", vehicle, "--voltage", "15.2", "--out", str(tmp_path / "e")]) == 0
     from odin_ocp.design.export import read_export
 
-    back = read_export(tmp_path / "e.csv")
+    back = read_export(tmp_path / "e" / "export.csv")
     assert back["pwm"].shape == (2, 8) and np.all(back["pwm"][0, :4] > 1500) and np.all(back["pwm"][1, :4] < 1500)
     # synth: a hidden current; compare sees its signature
-    run = tmp_path / "pool.csv"
+    run = tmp_path / "pool" / "run.csv"
     assert main(["synth", rectangle, "--vehicle", vehicle, "--effect", "current:cx=0.03,cy=-0.02", "--seed", "4",
-                 "--out", str(run)]) == 0
+                 "--out", str(run.parent)]) == 0
     assert main(["compare", str(run), "--vehicle", vehicle, "--out", str(tmp_path / "cmp"), "--no-figures"]) == 0
     compare = json.loads((tmp_path / "cmp" / "compare.json").read_text())
     assert "current" in [s["effect"] for s in compare["signatures"]]
@@ -213,8 +213,8 @@ def test_every_command_works_with_the_bluerov2(pure_surge_report, tmp_path, caps
     params = report["selected"][0]["params"]
     assert abs(params["cx"] - 0.03) <= 0.005 and abs(params["cy"] + 0.02) <= 0.005
     # fit: a vehicle file with the current, which the other commands take
-    fitted = tmp_path / "fitted.yaml"
-    assert main(["fit", str(run), "--vehicle", vehicle, "--effect", "current", "--out", str(fitted)]) == 0
+    fitted = tmp_path / "fit" / "fitted_vehicle.yaml"
+    assert main(["fit", str(run), "--vehicle", vehicle, "--effect", "current", "--out", str(fitted.parent)]) == 0
     refit = load_vehicle(fitted)
     assert refit.name == "BlueROV2 Heavy" and abs(refit.effects["current"]["cx"] - 0.03) <= 0.005
     assert refit.command_tables and np.array_equal(refit.configuration, HEAVY_TCM)

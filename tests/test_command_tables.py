@@ -154,6 +154,9 @@ def test_command_tables_from_the_users_own_csv_files(tmp_path):
     vehicle = load_vehicle(path)
     # At 15 V: half-way, 18 N at 1900 µs; 9 N lies half-way along 1520..1900.
     assert vehicle.command_tables[0].pwm_for(15, 9.0) == pytest.approx(1710)
+    # Saved elsewhere (as fit does), the file still finds its tables.
+    copy = vehicle.with_effects({"current": {"cx": 0.01}}).save(tmp_path / "fitted" / "v.yaml")
+    assert load_vehicle(copy).command_tables[3].pwm_for(15, 9.0) == pytest.approx(1710)
     (tmp_path / "t2.csv").write_text("PWM (µs),thrust\n1100,-20\n1480,zero\n")
     with pytest.raises(VehicleFileError, match=r"t2.csv: line 3, column 'thrust': not a number \('zero'\)"):
         load_vehicle(path)

@@ -44,7 +44,9 @@ Fields (all but ``kind`` optional):
     Largest accepted re-simulation miss: ``{position: m, attitude: deg, velocity: m/s}``
     (default 0.01, 0.5, 0.01).
 ``schedule``
-    Switching-time stage: ``{max_arcs: n, min_dwell: s, enabled: true}``.
+    Switching-time stage: ``{max_arcs: n, min_dwell: s, enabled: true, segment: s}``
+    (``segment``: arcs are cut into pieces of about this length, default 1 s, at whose
+    starts the attitude bounds hold; a vehicle that turns fast needs shorter ones).
 ``legs``
     A list of sub-problems (each a mapping of the fields above, top-level fields are
     their defaults) solved one after the other with ``rest`` seconds of hold between them;
@@ -97,6 +99,7 @@ class ScheduleOptions:
     min_dwell: float = 0.3       # s
     substeps: int = 0            # RK4 steps per arc in the NLP; 0: automatic
     max_switchings: int = 4      # per thruster; the dwell grows until no thruster switches more
+    segment: float = 1.0         # s: attitude bounds hold at segment starts (shorter for fast-turning vehicles)
 
 
 @dataclass(frozen=True)
@@ -473,7 +476,7 @@ def _tolerance(value: Any, path: Path, name: str) -> Tolerance:
 def _schedule_options(value: Any, path: Path, name: str) -> ScheduleOptions:
     if not isinstance(value, dict):
         raise ProblemFileError(f"{path}: field '{name}' must be a mapping (max_arcs, min_dwell, enabled)")
-    _unknown(value, {"max_arcs", "min_dwell", "enabled", "substeps", "max_switchings"}, path, f"{name}.")
+    _unknown(value, {"max_arcs", "min_dwell", "enabled", "substeps", "max_switchings", "segment"}, path, f"{name}.")
     options = {}
     if "enabled" in value:
         if not isinstance(value["enabled"], bool):
@@ -487,4 +490,6 @@ def _schedule_options(value: Any, path: Path, name: str) -> ScheduleOptions:
             options[key] = entry
     if "min_dwell" in value:
         options["min_dwell"] = _number(value["min_dwell"], path, f"{name}.min_dwell", nonnegative=True)
+    if "segment" in value:
+        options["segment"] = _number(value["segment"], path, f"{name}.segment", positive=True)
     return ScheduleOptions(**options)

@@ -368,8 +368,8 @@ def mean_structure(scaled: np.ndarray, zero: np.ndarray, interval: float, min_dw
 
 
 # ------------------------------------------------------------- optimising
-def _segments(duration: float) -> int:
-    return max(1, int(math.ceil(duration / SEGMENT - 1e-9)))
+def _segments(duration: float, segment: float = SEGMENT) -> int:
+    return max(1, int(math.ceil(duration / segment - 1e-9)))
 
 
 #: Ipopt options of the arc NLP. The guess (read off the direct solution) is close to
@@ -399,13 +399,13 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
     d0 = np.diff(structure.boundaries) * h
     levels = ca.MX.sym("levels", len(structure.level_guess))
     durations = ca.MX.sym("d", n_arcs)
-    segments = [_segments(d) for d in d0]
+    segments = [_segments(d, prob.schedule.segment) for d in d0]
     xs = [[ca.MX.sym(f"x{a}_{s}", nx) for s in range(segments[a])] for a in range(n_arcs)]
     xs.append([ca.MX.sym("x_end", nx)])
     psym = ca.MX.sym("p", direct.model.n_params)
     gaps, extra = [], []
     arc_controls = []
-    substeps = prob.schedule.substeps or int(math.ceil(SEGMENT / TARGET_STEP))
+    substeps = prob.schedule.substeps or int(math.ceil(prob.schedule.segment / TARGET_STEP))
     segment_fn = direct.arc_function(substeps, symbolic="SX")
     vsym = ca.SX.sym("v", direct.n_controls)
     psx = ca.SX.sym("p", direct.model.n_params)

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..common.checks import as_number
 from ..common.errors import ThrusterTableError, VehicleFileError
 
 #: Pulse width of zero thrust, µs (the centre of an ESC's dead band).
@@ -210,11 +211,12 @@ def command_table_from_document(node: object, path: Path, where: str) -> Command
         if not isinstance(entries, dict) or not entries:
             raise VehicleFileError(f"{path}: field '{where}.files' must map supply voltages to CSV files")
         files = {}
-        for volts, name in entries.items():
-            if isinstance(volts, bool) or not isinstance(volts, (int, float)) or not math.isfinite(volts) or volts <= 0:
-                raise VehicleFileError(f"{path}: field '{where}.files': key {volts!r} must be a positive voltage")
+        for key, name in entries.items():
+            volts = as_number(key)      # a number, or its text (as a written vehicle file has it)
+            if volts is None or not math.isfinite(volts) or volts <= 0:
+                raise VehicleFileError(f"{path}: field '{where}.files': key {key!r} must be a positive voltage")
             if not isinstance(name, str):
-                raise VehicleFileError(f"{path}: field '{where}.files.{volts}' must be a file name")
+                raise VehicleFileError(f"{path}: field '{where}.files.{key}' must be a file name")
             candidate = Path(name)
             files[float(volts)] = candidate if candidate.is_absolute() else path.parent / candidate
         source = str(node.get("source", ""))

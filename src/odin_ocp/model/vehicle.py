@@ -226,6 +226,7 @@ class Vehicle:
             base = Path(directory).resolve() if directory is not None else None
             document["effect_files"] = [os.path.relpath(f, base) if base is not None else str(f)
                                         for f in self.effect_files]
+        _relocate_command_files(document, self.source, directory)
         return yaml.safe_dump(plain_data(document), sort_keys=False)
 
     def save(self, path: str | Path) -> Path:
@@ -233,6 +234,28 @@ class Vehicle:
         from ..common.fileio import write_text
 
         return write_text(path, self.to_yaml(Path(path).parent))
+
+
+def _relocate_command_files(document: dict, source: Path | None, directory: str | Path | None) -> None:
+    """Rewrite command-table CSV paths (relative to the file read) for a file in ``directory``."""
+    commands = (document.get("thrusters") or {}).get("commands") or {}
+    tables = commands.get("tables") if isinstance(commands, dict) else None
+    if not isinstance(tables, list) or source is None:
+        return
+    origin = Path(source).resolve().parent
+    base = Path(directory).resolve() if directory is not None else None
+    relocated = []
+    for k, table in enumerate(tables):
+        if not isinstance(table, dict) or not isinstance(table.get("files"), dict):
+            continue
+        files = {}
+        for volts, name in table["files"].items():
+            full = Path(name) if Path(name).is_absolute() else origin / name
+            files[volts] = os.path.relpath(full, base) if base is not None else str(full)
+        relocated.append((k, {**table, "files": files}))
+    # A new mapping per table: YAML aliases share one dict between thrusters.
+    for k, table in relocated:
+        tables[k] = table
 
 
 def load_vehicle(path: str | Path | None = None) -> Vehicle:
