@@ -8,4 +8,9 @@ vehicle: bluerov2_heavy.yaml
 final: {x: 4}
 controls: {type: thrusters}
 attitude_bounds: {phi: 60, theta: 60}
-transcription: {intervals: 100, substeps: 1}
+transcription: {intervals: 150, substeps: 1}
+# The BlueROV2 turns fast (0.45 kg m^2 of pitch inertia against 6 N m from the vertical
+# thrusters): the optimum tilts the vehicle against its attitude bounds to add the vertical
+# thrusters' push, so the switching stage keeps the bounds every 0.05 s (segment), and its
+# short arcs need a short minimum dwell.
+schedule: {min_dwell: 0.05, segment: 0.05}
