@@ -44,9 +44,7 @@ Fields (all but ``kind`` optional):
     Largest accepted re-simulation miss: ``{position: m, attitude: deg, velocity: m/s}``
     (default 0.01, 0.5, 0.01).
 ``schedule``
-    Switching-time stage: ``{max_arcs: n, min_dwell: s, enabled: true, segment: s}``
-    (``segment``: arcs are cut into pieces of about this length, default 1 s, at whose
-    starts the attitude bounds hold; a vehicle that turns fast needs shorter ones).
+    Switching-time stage: ``{max_arcs: n, min_dwell: s, enabled: true}``.
 ``legs``
     A list of sub-problems (each a mapping of the fields above, top-level fields are
     their defaults) solved one after the other with ``rest`` seconds of hold between them;
@@ -61,10 +59,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-import casadi as ca
 import numpy as np
 
-from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES
+from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, station_keeping_wrench
 from ..common.checks import as_number, finite_number, reject_unknown
 from ..common.errors import ProblemFileError
 from ..common.fileio import read_yaml
@@ -99,7 +96,6 @@ class ScheduleOptions:
     min_dwell: float = 0.3       # s
     substeps: int = 0            # RK4 steps per arc in the NLP; 0: automatic
     max_switchings: int = 4      # per thruster; the dwell grows until no thruster switches more
-    segment: float = 1.0         # s: attitude bounds hold at segment starts (shorter for fast-turning vehicles)
 
 
 @dataclass(frozen=True)
@@ -394,7 +390,8 @@ def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | N
         if not isinstance(box, dict) or not box:
             raise ProblemFileError(f"{path}: field '{name}.box' must map wrench components "
                                    f"({', '.join(WRENCH_NAMES)}) to [low, high]")
-        hold = hold_wrench_nominal(vehicle)
+        # The unboxed components hold the vehicle at rest (net weight, a current's drag ...).
+        hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
         lower, upper = hold.copy(), hold.copy()
         boxed = [False] * 6
         for key, entry in box.items():
@@ -427,14 +424,6 @@ def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | N
 
 #: Wrench component driving each degree of freedom.
 _PURE_WRENCH = {dof: j for j, dof in zip((0, 1, 2, 3, 4, 5), DOFS)}
-
-
-def hold_wrench_nominal(vehicle: Vehicle) -> np.ndarray:
-    """Body wrench that holds ``vehicle`` at rest at zero attitude: F3 = net buoyancy, plus
-    whatever its effects need (a current's drag, a yaw moment, a buoyancy offset)."""
-    from ..model.dynamics import station_keeping_wrench
-
-    return np.array(station_keeping_wrench(ca.DM(vehicle.parameter_vector()))).ravel()
 
 
 def _attitude(value: Any, path: Path, name: str) -> np.ndarray:
@@ -476,7 +465,7 @@ def _tolerance(value: Any, path: Path, name: str) -> Tolerance:
 def _schedule_options(value: Any, path: Path, name: str) -> ScheduleOptions:
     if not isinstance(value, dict):
         raise ProblemFileError(f"{path}: field '{name}' must be a mapping (max_arcs, min_dwell, enabled)")
-    _unknown(value, {"max_arcs", "min_dwell", "enabled", "substeps", "max_switchings", "segment"}, path, f"{name}.")
+    _unknown(value, {"max_arcs", "min_dwell", "enabled", "substeps", "max_switchings"}, path, f"{name}.")
     options = {}
     if "enabled" in value:
         if not isinstance(value["enabled"], bool):
@@ -490,6 +479,4 @@ def _schedule_options(value: Any, path: Path, name: str) -> ScheduleOptions:
             options[key] = entry
     if "min_dwell" in value:
         options["min_dwell"] = _number(value["min_dwell"], path, f"{name}.min_dwell", nonnegative=True)
-    if "segment" in value:
-        options["segment"] = _number(value["segment"], path, f"{name}.segment", positive=True)
     return ScheduleOptions(**options)
