@@ -87,3 +87,18 @@ def test_six_dof_surge_schedule_within_one_percent(six_dof):
     assert len(s.schedule.arcs) <= problem.schedule.max_arcs
     # Measured: 10.4896 s against the direct 10.4604 s (+0.28 %), switchings [1, 1, 1, 1, 4, 3, 3, 4].
     assert s.final_time <= 1.01 * result.final_time
+
+
+@pytest.mark.slow
+def test_bench_surge_6dof_direct_and_schedule_as_the_cli_solves_them():
+    """Issue 14's numbers: Solve_Succeeded, T no worse than rockit's 17.267995 s (its
+    MultipleShooting on the same NLP, benchmarks/solve.py) by 0.1 %, schedule within 0.5 %."""
+    from odin_ocp.design.pipeline import solve_single
+
+    problem = load_problem(PROBLEMS / "bench_surge_6dof.yaml")
+    report, result, s = solve_single(problem, OdinModel(problem.vehicle))
+    assert report["status"] == "solved" and result.ipopt_status == "Solve_Succeeded"
+    assert result.final_time <= 17.267995 * 1.001
+    assert s.final_time <= 1.005 * result.final_time
+    assert max(s.switchings) <= 4
+    assert s.resim_final_error["position"] <= 0.01

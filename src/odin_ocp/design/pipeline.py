@@ -55,14 +55,13 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None):
 
     Pure motions (two states) solve with the exact Hessian from the bang-bang guess
     (~15 iterations). Full 12-state problems run
-    :meth:`~odin_ocp.design.direct.DirectTranscription.solve_quasi_newton_first`: a
-    limited-memory phase finds the better local optima measured on every 6-DOF problem
-    file, and the exact Hessian then ends it ``Solve_Succeeded``. Both on the compiled
-    derivative blocks (docs/solving.md). A stop at Ipopt's acceptable level is kept in the
+    :meth:`~odin_ocp.design.direct.DirectTranscription.solve_quasi_newton_first` (a
+    limited-memory phase, then the exact Hessian to ``Solve_Succeeded``) and the exact
+    Hessian from the same guess: two local optima, the better reported, the schedule read
+    off both and the faster kept. All on the compiled derivative blocks (docs/solving.md). A stop at Ipopt's acceptable level is kept in the
     report (``ipopt_status``, ``warnings``) and never passes as a clean solve.
     """
     from .direct import DirectTranscription
-    from .switching import switching_schedule
 
     started = time.perf_counter()
     direct = DirectTranscription(problem, model)
@@ -74,6 +73,7 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None):
             progress(f"{problem.name}: warning: the bang-bang guess takes {horizon:.4g} s, "
                      f"{horizon / problem.intervals:.3g} s per interval at N = {problem.intervals}: expect a "
                      f"long solve (minutes) or a failure; a shorter motion or more --intervals helps")
+    candidates = []
     if problem.pure:
         result = direct.solve(initial_guess=guess)
     else:
@@ -81,9 +81,26 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None):
     if progress:
         progress(f"{problem.name}: direct T = {result.final_time:.6f} s ({result.ipopt_status}, "
                  f"{result.iterations} iterations, {result.solve_seconds:.2f} s)")
+    schedule_wanted = with_schedule and problem.schedule.enabled and problem.objective == "time"
+    candidates.append(result)
+    if not problem.pure:
+        # The NLP is not convex: the exact Hessian from the same guess reaches another local
+        # optimum, better on surge_6dof_4m (10.4605 s against 10.4709 s), and its arcs can
+        # carry the faster schedule (bench_surge_6dof: 17.3272 s against 17.3486 s;
+        # docs/solving.md). Both are solved; the best direct optimum is reported, the
+        # fastest schedule kept.
+        other = direct.solve(initial_guess=guess, raise_on_failure=False)
+        if other.success and other.ipopt_status == "Solve_Succeeded":
+            candidates.append(other)
+            if progress:
+                progress(f"{problem.name}: second direct optimum T = {other.final_time:.6f} s "
+                         f"({other.ipopt_status}, {other.iterations} iterations)")
+        clean = [c for c in candidates if c.success and c.ipopt_status == "Solve_Succeeded"] or candidates
+        result = min(clean, key=lambda c: c.final_time)
     switching = None
-    if with_schedule and problem.schedule.enabled and problem.objective == "time":
-        switching = switching_schedule(direct, result)
+    if schedule_wanted:
+        switching = _fastest_schedule(direct, candidates)
+        switching.direct_final_time = result.final_time
         if progress:
             progress(f"{problem.name}: schedule T = {switching.final_time:.6f} s, "
                      f"{len(switching.schedule.arcs)} arcs ({switching.ipopt_status}, "
@@ -104,6 +121,25 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None):
     if not ok:
         report["failure"] = _failure_text(problem, result, switching)
     return report, result, switching
+
+
+def _fastest_schedule(direct, candidates):
+    """The fastest successful switching-time schedule read off any of the direct results."""
+    from ..common.errors import SolverError
+    from .switching import switching_schedule
+
+    best, error = None, None
+    for candidate in candidates:
+        try:
+            stage = switching_schedule(direct, candidate)
+        except SolverError as exc:
+            error = exc
+            continue
+        if best is None or (stage.success, -stage.final_time) > (best.success, -best.final_time):
+            best = stage
+    if best is None:
+        raise error
+    return best
 
 
 def _failure_text(problem, result, switching) -> str:

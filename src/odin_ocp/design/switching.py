@@ -117,6 +117,11 @@ def segment_length(problem, result: DirectResult) -> float:
     return max(min(result.interval, TARGET_STEP * problem.substeps), result.interval / 4)
 
 
+#: First try of the arc NLP: the monotone barrier near the direct arcs converges in ~10-30
+#: iterations when it converges at all; beyond this many the adaptive barrier takes over.
+MONOTONE_FIRST = {"ipopt.max_iter": 60}
+
+
 def optimise(direct: DirectTranscription, result: DirectResult, structure: Structure,
              p: np.ndarray | None = None, ipopt_options: dict | None = None) -> tuple[Schedule, dict]:
     """Optimise durations and levels of a fixed structure (:class:`~odin_ocp.design.schedule_nlp.ScheduleNLP`);
@@ -130,8 +135,16 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
     """
     p = result.p if p is None else p
     durations = np.diff(structure.boundaries) * result.interval
-    nlp = ScheduleNLP(direct, structure, durations, segment_length(direct.problem, result), ipopt_options)
-    arcs = nlp.solve(result, durations, p)
+    segment = segment_length(direct.problem, result)
+    try:
+        nlp = ScheduleNLP(direct, structure, durations, segment, {**MONOTONE_FIRST, **(ipopt_options or {})})
+        arcs = nlp.solve(result, durations, p)
+    except SolverError:
+        # Measured on surge_6dof_4m: the monotone barrier from the direct arcs can stall on a
+        # structure (300 iterations) that the adaptive one solves in ~100.
+        nlp = ScheduleNLP(direct, structure, durations, segment,
+                          {"ipopt.mu_strategy": "adaptive", **(ipopt_options or {})})
+        arcs = nlp.solve(result, durations, p)
     return arcs.schedule, {"ipopt_status": arcs.outcome.status, "iterations": arcs.outcome.iterations,
                            "solve_seconds": arcs.solve_seconds, "acceptable": arcs.outcome.acceptable,
                            "time_sensitivity": arcs.time_sensitivity}
