@@ -1,6 +1,7 @@
 """--out on every command: a user's files are never lost, a failure leaves nothing behind."""
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -158,3 +159,13 @@ def test_nested_directories_of_ours_are_merged(tmp_path):
     with pytest.raises(OutputError, match=r"holds 'compare/mine.txt'"):
         with staged_directory(out, ["summary.json", "compare/compare.json", "compare/xy.png"]):
             pass
+
+
+def test_default_out_needs_a_writable_working_directory(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    real_access = os.access
+    monkeypatch.setattr("odin_ocp.common.fileio.os.access",
+                        lambda path, mode: False if Path(path).absolute() == tmp_path else real_access(path, mode))
+    assert main(["simulate", SURGE]) == 1
+    assert capsys.readouterr().err.strip() == "odin-ocp simulate: error: results: cannot create it, . is not writable"
+    assert os.listdir(tmp_path) == []

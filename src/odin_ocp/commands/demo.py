@@ -1,4 +1,4 @@
-"""The whole validation loop in about a minute, on the 4 m minimum-time surge.
+"""The whole validation loop in about 10 s, on the 4 m minimum-time surge.
 
 Solves the minimum-time problem with the nominal model and exports its schedule;
 makes a synthetic pool run of it through a hidden truth (a water current and more

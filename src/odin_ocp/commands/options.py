@@ -38,9 +38,15 @@ def check_out(args: argparse.Namespace) -> None:
     """Refuse an unusable ``--out`` before the command does any work (see :func:`add_out_argument`)."""
     from ..common.fileio import check_output_directory
 
+    from ..common.fileio import check_writable_below
+
     out = getattr(args, "out", None)
-    if out is not None and getattr(args, "command", None):
+    if not getattr(args, "command", None) or not hasattr(args, "out"):
+        return
+    if out is not None:
         check_output_directory(out, *_outputs(args))
+    elif args.command != "calibrate":  # the default results/<name>/ is named after the input
+        check_writable_below("results")
 
 
 @contextlib.contextmanager

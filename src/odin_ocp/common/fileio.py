@@ -159,7 +159,19 @@ def check_output_directory(path: str | os.PathLike, writes: Sequence[str],
         return
     if final.suffix.lower() in _FILE_SUFFIXES:
         raise OutputError(f"{final}: --out names a directory, not a file (e.g. {final.with_suffix('')})")
-    ancestor = _nearest_existing(final.parent)
+    check_writable_below(final)
+
+
+def check_writable_below(path: str | os.PathLike) -> None:
+    """Refuse a ``path`` that cannot be made: its nearest existing parent is a file or read-only.
+
+    Raises
+    ------
+    OutputError
+        ``"<path>: cannot create it, <parent> is not writable"``.
+    """
+    final = Path(path)
+    ancestor = final if final.is_dir() else _nearest_existing(final.parent)
     if not ancestor.is_dir():
         raise OutputError(f"{final}: cannot create it, {ancestor} is not a directory")
     if not os.access(ancestor, os.W_OK | os.X_OK):
