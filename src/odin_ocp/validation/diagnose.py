@@ -104,6 +104,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
                           not_identifiable=not_identifiable, steps=[], selected=[], rounds=[first_round],
                           warnings=warnings, notes=notes, given_runs=given, settings=settings)
     _select_stepwise(fitter, diagnosis, exhaustive, tick)
+    _eliminate_backwards(fitter, diagnosis, tick)
     if holdout and len(runs) >= 2:
         tick("hold-out check")
         diagnosis.holdout = holdout_check(runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
@@ -134,6 +135,10 @@ def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: boo
         best = min(significant, key=lambda c: c.fit.bic)
         selected.append(best.effect)
         steps.append(best.fit)
+        # Candidates the runs cannot tell from the chosen one (a lag and a delay on
+        # smooth commands): named in the verdict, not hidden behind the choice.
+        diagnosis.rivals[best.effect] = [c for c in significant
+                                         if c is not best and c.fit.bic - best.fit.bic < BIC_MARGIN]
         # Every remaining candidate is considered on top: one effect can mask another
         # (a weak thruster under a yaw loop hides a current until the gain is in).
         # Without ``exhaustive`` only the candidates significant in this round go on.
@@ -144,12 +149,20 @@ def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: boo
         if not remaining:
             break
         # Rao's score test first (no simulation): a candidate that one Gauss-Newton
-        # step says cannot lower the BIC at all is not refitted.
+        # step says cannot lower the BIC at all is not refitted; the others are
+        # refitted most promising first, and one whose estimate is under half the
+        # BIC drop a refitted significant candidate already reached cannot be this
+        # round's best (it is screened again in the next round).
         scores = score_screen(fitter.residuals, remaining, best.fit)
         diagnosis.screened.append({e: v for e, v in scores.items() if v <= 0.0})
+        diagnosis.deferred.append({})
         next_round = []
-        for effect in remaining:
+        reached = -math.inf
+        for effect in sorted(remaining, key=lambda e: -scores.get(e, math.inf)):
             if scores.get(effect, math.inf) <= 0.0:
+                continue
+            if scores.get(effect, math.inf) < 0.5 * reached:
+                diagnosis.deferred[-1][effect] = scores[effect]
                 continue
             tick(f"{' + '.join(selected)} + {effect}")
             try:
@@ -160,10 +173,45 @@ def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: boo
             if candidate.delta_bic >= BIC_MARGIN and candidate.largest_departure >= 0.5:
                 # The Wald test decides this one: on the exact covariance.
                 candidate = assess(effect, fitter.refine(fit), best.fit, fitter.settings)
+            if candidate.significant and candidate.plausible:
+                reached = max(reached, candidate.delta_bic)
             next_round.append(candidate)
         next_round.sort(key=lambda c: c.fit.bic)
         rounds.append(next_round)
         current_round = next_round
+
+
+def _eliminate_backwards(fitter: EffectFitter, diagnosis: Diagnosis, tick: Callable[[str], None]) -> None:
+    """Drop a selected effect that the later ones made redundant (bidirectional stepwise).
+
+    An effect added early can stand in for part of one added later (a current for
+    part of a weak thruster's turn); once the later one is in, the first may no
+    longer lower the BIC by the margin. Each selected effect but the last is
+    refitted out of the final model; the one whose removal costs least is dropped
+    while that cost is under :data:`BIC_MARGIN`, and the steps are refitted in the
+    order of the effects kept (recorded in ``diagnosis.removed``).
+    """
+    while len(diagnosis.selected) >= 2:
+        final = diagnosis.final
+        costs = {}
+        for effect in diagnosis.selected[:-1]:
+            kept = [e for e in diagnosis.selected if e != effect]
+            tick(f"{' + '.join(kept)} (without {effect})")
+            try:
+                without = fitter.fit(kept, warm=final, final_jacobian="chord")
+            except IdentifiabilityError:
+                continue
+            costs[effect] = (without.bic - final.bic, without)
+        if not costs:
+            return
+        effect, (cost, without) = min(costs.items(), key=lambda item: item[1][0])
+        if cost >= BIC_MARGIN:
+            return
+        diagnosis.removed.append((effect, cost))
+        kept = [e for e in diagnosis.selected if e != effect]
+        steps = [fitter.fit(kept[:i + 1], warm=without, final_jacobian="chord") for i in range(len(kept) - 1)]
+        diagnosis.selected[:] = kept
+        diagnosis.steps[:] = steps + [fitter.refine(without)]
 
 
 def holdout_check(runs: Sequence[Run], vehicle: Vehicle, selected: Sequence[str],

@@ -165,9 +165,12 @@ def score_screen(residuals: RunResiduals, candidates: Sequence[str], reference: 
     candidates' columns are known (the reference fit's last exact Jacobian and
     :meth:`RunResiduals.linearisation`).
 
-    Effects whose fit starts away from neutral
+    An effect whose fit starts away from neutral
     (:data:`~odin_ocp.validation.fit_parameters.START`, the lag: its Jacobian
-    vanishes at neutral) cannot be screened this way and are left out.
+    vanishes at neutral) has no score there; it is screened from where its fit
+    starts instead: the residual there (one plain simulation) and the Gauss-Newton
+    decrease over every column give the RSS one step would reach, against the
+    reference's.
 
     Returns
     -------
@@ -178,7 +181,8 @@ def score_screen(residuals: RunResiduals, candidates: Sequence[str], reference: 
     reference_names = [n for n in reference.fitted_names if ":" not in n]
     columns_of = {e: [n for n in settings.fit_parameters(e) if n not in reference_names]
                   for e in settings.check(candidates)}
-    columns_of = {e: c for e, c in columns_of.items() if c and not any(n in START for n in c)}
+    started = {e: c for e, c in columns_of.items() if c and any(n in START for n in c)}
+    columns_of = {e: c for e, c in columns_of.items() if c and e not in started}
     names = reference_names + [n for c in columns_of.values() for n in c]
     with single_threaded_blas():
         res, jac, _, _ = residuals.linearisation(names, residuals.start(names, warm=reference))
@@ -196,4 +200,11 @@ def score_screen(residuals: RunResiduals, candidates: Sequence[str], reference: 
             remaining = max(rss - decrease, 1e-300)
             best = max(best, n * math.log(max(rss, 1e-300) / remaining) - len(group) * math.log(n))
         out[effect] = best
+    for effect, cols in started.items():
+        joint = reference_names + cols
+        with single_threaded_blas():
+            res, jac, _, _ = residuals.linearisation(joint, residuals.start(joint, warm=reference))
+        reached = float(res @ res) - least_squares.Projector(jac.T @ jac, jac.T @ res,
+                                                             np.arange(jac.shape[1])).fixed_decrease
+        out[effect] = n * math.log(max(reference.rss, 1e-300) / max(reached, 1e-300)) - len(cols) * math.log(n)
     return out

@@ -37,8 +37,17 @@ class Diagnosis:
     screened : list of dict
         For every stepwise round after the first: the candidates not refitted because
         Rao's score test gave them no BIC drop, with that estimate.
+    deferred : list of dict
+        For every stepwise round after the first: the candidates not refitted because
+        their estimate was under half the BIC drop a refitted candidate reached.
     implausible : list of Candidate
         Significant candidates not selected because their fit is not physics.
+    removed : list of (str, float)
+        Effects selected, then dropped once later ones were in, with the BIC rise
+        their removal cost (under the margin).
+    rivals : dict
+        Selected effect -> the significant candidates of its round whose BIC is within
+        the significance margin of it: the runs cannot tell them apart.
     holdout : dict or None
         With two or more runs: the held-out run and its RMSE before and after.
     adequacy : Adequacy or None
@@ -58,7 +67,10 @@ class Diagnosis:
     selected: list[str]
     rounds: list[list[Candidate]] = field(default_factory=list)
     screened: list[dict[str, float]] = field(default_factory=list)
+    deferred: list[dict[str, float]] = field(default_factory=list)
     implausible: list[Candidate] = field(default_factory=list)
+    rivals: dict[str, list[Candidate]] = field(default_factory=dict)
+    removed: list[tuple[str, float]] = field(default_factory=list)
     holdout: dict | None = None
     adequacy: Adequacy | None = None
     warnings: list[str] = field(default_factory=list)
@@ -104,6 +116,10 @@ class Diagnosis:
             text = self._explained_words(plural)
         else:
             text = self._unexplained_words(plural)
+        text += self._rival_words()
+        if self.removed:
+            text += " " + " ".join(f"{_capital(e)} was selected, then dropped: once the others were in, it "
+                                   f"lowered the BIC by only {cost:.1f}." for e, cost in self.removed)
         if self.implausible:
             text += " " + " ".join(
                 f"{_capital(c.effect)} would fit better, but only with {_join(c.flags)}: not physics, "
@@ -137,6 +153,20 @@ class Diagnosis:
             text += (" None of the candidate effects explains it: the missing physics is none of them "
                      "(write it as a user effect, --effect-file).")
         return text
+
+    def _rival_words(self) -> str:
+        words = []
+        for effect, rivals in self.rivals.items():
+            if not rivals or effect not in self.selected:
+                continue
+            step = self.steps[self.selected.index(effect)]
+            chosen = describe_effect(effect, step.params[effect], step.stderr[effect], self._units(effect))
+            others = _join([describe_effect(c.effect, c.fit.params[c.effect], c.fit.stderr[c.effect],
+                                            self._units(c.effect)) for c in rivals])
+            gap = max(c.fit.bic - step.bic for c in rivals)
+            words.append(f" These runs cannot tell {chosen} from {others} (BIC within {gap:.1f}): a run with "
+                         f"sharp command steps in a well-measured channel (heading, depth) tells them apart.")
+        return "".join(words)
 
     def _effects_words(self) -> str:
         final = self.final
