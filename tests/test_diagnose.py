@@ -20,6 +20,16 @@ RECTANGLE = "problems/rectangle_adhoc.yaml"
 SURGE = "problems/surge_15N.yaml"
 HEAVE = "problems/heave_30N.yaml"
 
+
+def yaw_steps():
+    """Yaw moment of +-3 N m switching every 2 s, then rest: sharp steps in a channel measured at
+    10 Hz to 0.2 deg, where a thruster delay and a lag differ (on smooth runs they fit alike)."""
+    from odin_ocp.model.schedule import Schedule
+
+    hold = load_vehicle().hold_force
+    wrenches = [[0, 0, hold, 0, 0, 3.0 if k % 2 == 0 else -3.0] for k in range(6)] + [[0, 0, hold, 0, 0, 0]]
+    return Schedule.from_wrenches([2.0] * 6 + [6.0], np.array(wrenches), name="yaw_steps")
+
 #: (hidden effects, schedule, seed) per case; sizes as the seed reports them.
 HIDDEN = {
     "drag": ({"drag": {"surge": 1.4, "sway": 1.4}}, RECTANGLE, 11),
@@ -28,17 +38,24 @@ HIDDEN = {
     "thruster_lag": ({"thruster_lag": {"tau": 0.5}}, RECTANGLE, 14),
     "buoyancy": ({"buoyancy": {"delta": 2.5}}, HEAVE, 15),
     "yaw_moment": ({"yaw_moment": {"n": 0.08}}, RECTANGLE, 16),
+    "trim": ({"trim": {"x": 0.001}}, RECTANGLE, 17),
+    "reverse_gain": ({"reverse_gain": {"r": 0.8}}, RECTANGLE, 18),
+    "added_mass": ({"added_mass": {"surge": 1.4, "sway": 1.4}}, RECTANGLE, 19),
+    "thruster_delay": ({"thruster_delay": {"d": 0.3}}, "yaw_steps", 20),
 }
 
 
 def within_tolerance(effect: str, name: str, fitted: float, true: float) -> bool:
-    """Issue 6's tolerances: 10 %, or 0.5 cm/s (current), 0.05 (gain), 0.1 s (lag), 0.5 N (buoyancy)."""
+    """Issue 6's tolerances: 10 %, or 0.5 cm/s (current), 0.05 (gain), 0.1 s (lag), 0.5 N (buoyancy);
+    for the newer built-ins 0.2 mm (trim), 0.05 (reverse gain), 0.1 s (delay)."""
     if effect == "current":
         return abs(fitted - true) <= 0.005
-    if effect == "thruster_gain":
+    if effect in ("thruster_gain", "reverse_gain"):
         return abs(fitted - true) <= 0.05
-    if effect == "thruster_lag":
+    if effect in ("thruster_lag", "thruster_delay"):
         return abs(fitted - true) <= 0.1
+    if effect == "trim":
+        return abs(fitted - true) <= 0.0002
     if effect == "buoyancy":
         return abs(fitted - true) <= 0.5
     return abs(fitted - true) <= 0.1 * abs(true)
@@ -59,27 +76,32 @@ def check_recovered(diagnosis, effects: dict) -> None:
             fitted = final.params[effect][name]
             assert within_tolerance(effect, name, fitted, true), (effect, name, fitted, true)
         # Parameters not hidden stay at neutral within the same tolerances.
-        from odin_ocp.model.parameters import neutral_value as neutral
+        settings = diagnosis.settings
         for name, fitted in final.params[effect].items():
             if name not in params:
-                assert within_tolerance(effect, name, fitted, neutral(f"{effect}.{name}")), (name, fitted)
+                neutral = settings.neutral(settings.full_name(effect, name))
+                assert within_tolerance(effect, name, fitted, neutral), (name, fitted)
 
 
 @pytest.mark.parametrize("effect", list(HIDDEN), ids=[f"hidden-{e}" for e in HIDDEN])
 def test_hidden_effect_ranks_first_is_recovered_and_error_falls(effect):
     effects, schedule, seed = HIDDEN[effect]
-    run, truth = synthesize(schedule, effects=effects, seed=seed)
+    run, truth = synthesize(yaw_steps() if schedule == "yaw_steps" else schedule, effects=effects, seed=seed)
     diagnosis = diagnose([run])
     assert diagnosis.candidates[0].effect == effect
     assert diagnosis.candidates[0].significant
     assert diagnosis.selected == [effect]
     check_recovered(diagnosis, effects)
-    before = model_position_error(diagnosis.baseline, run, truth)
-    after = model_position_error(diagnosis.final, run, truth)
-    assert after * 5 <= before, (before, after)
-    # Against the measurements the error falls to the sensor noise (3 cm x, y; 1 cm z).
-    assert diagnosis.final.position_rmse <= 0.05
-    assert diagnosis.baseline.position_rmse >= 1.5 * diagnosis.final.position_rmse
+    if schedule == "yaw_steps":  # the heading carries it: 0.2 deg of noise
+        assert diagnosis.baseline.rmse["psi"] >= 3 * diagnosis.final.rmse["psi"]
+        assert diagnosis.final.rmse["psi"] < 0.25
+    else:
+        before = model_position_error(diagnosis.baseline, run, truth)
+        after = model_position_error(diagnosis.final, run, truth)
+        assert after * 5 <= before, (before, after)
+        # Against the measurements the error falls to the sensor noise (3 cm x, y; 1 cm z).
+        assert diagnosis.final.position_rmse <= 0.05
+        assert diagnosis.baseline.position_rmse >= 1.5 * diagnosis.final.position_rmse
     report = diagnosis.report()
     assert report["selected"][0]["effect"] == effect
     assert report["explained"] is True and report["unexplained"] == []
@@ -239,6 +261,10 @@ def test_hidden_effect_matrix(case, seed):
     effect, effects, schedule = case
     run, truth = synthesize(schedule, effects=effects, seed=seed)
     diagnosis = diagnose([run])
+    if effect == "thruster_lag" and diagnosis.selected == ["thruster_delay"]:
+        # Smooth commands: a delay fits as well, and the verdict says the runs cannot tell.
+        assert "cannot tell a thruster delay" in diagnosis.verdict() and "thruster lag of" in diagnosis.verdict()
+        return
     assert diagnosis.candidates[0].effect == effect, [c.effect for c in diagnosis.candidates]
     assert diagnosis.selected == [effect]
     check_recovered(diagnosis, effects)
@@ -305,3 +331,77 @@ def test_candidates_the_score_test_screens_out_would_not_have_been_significant(s
             except IdentifiabilityError:
                 continue
             assert not assess(effect, fit, reference, problem.settings).significant, (round_index, effect)
+
+
+def test_a_delay_and_a_lag_are_told_apart_on_sharp_steps():
+    for hidden, other in (({"thruster_delay": {"d": 0.3}}, "thruster_lag"), ({"thruster_lag": {"tau": 0.3}}, "thruster_delay")):
+        run, _ = synthesize(yaw_steps(), effects=hidden, seed=51)
+        diagnosis = diagnose([run])
+        (effect,) = hidden
+        assert diagnosis.selected == [effect] and diagnosis.explained
+        bic = {c.effect: c.fit.bic for c in diagnosis.candidates}
+        assert bic[other] - bic[effect] > 100  # not a close call
+        assert "cannot tell" not in diagnosis.verdict()
+
+
+def test_a_delay_on_smooth_commands_is_named_beside_the_lag_it_looks_like():
+    run, _ = synthesize(RECTANGLE, effects={"thruster_delay": {"d": 0.3}}, seed=52)
+    diagnosis = diagnose([run])
+    assert diagnosis.selected[0] in ("thruster_lag", "thruster_delay")
+    assert "These runs cannot tell a thruster" in diagnosis.verdict()
+    assert "thruster lag of 0.3" in diagnosis.verdict() and "thruster delay of 0.3" in diagnosis.verdict()
+
+
+# ---------------------------------------------------------------- the newer built-ins, slow study
+NEW_CASES = [
+    ("trim", {"trim": {"x": 0.001}}, RECTANGLE),
+    ("trim", {"trim": {"x": -0.0008, "y": 0.0005}}, SURGE),
+    ("trim", {"trim": {"y": 0.001}}, HEAVE),
+    ("reverse_gain", {"reverse_gain": {"r": 0.8}}, RECTANGLE),
+    ("reverse_gain", {"reverse_gain": {"r": 0.75}}, SURGE),
+    ("reverse_gain", {"reverse_gain": {"r": 0.8}}, HEAVE),
+    ("added_mass", {"added_mass": {"surge": 1.4, "sway": 1.4}}, RECTANGLE),
+    ("added_mass", {"added_mass": {"heave": 1.5}}, HEAVE),
+    ("thruster_delay", {"thruster_delay": {"d": 0.3}}, "yaw_steps"),
+    ("thruster_delay", {"thruster_delay": {"d": 0.5}}, "yaw_steps"),
+]
+NEW_PARAMS = [(case, seed) for case in NEW_CASES for seed in (101, 202, 303)]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case,seed", NEW_PARAMS, ids=[_id(c, s) for c, s in NEW_PARAMS])
+def test_newer_builtin_matrix(case, seed):
+    effect, effects, schedule = case
+    run, _ = synthesize(yaw_steps() if schedule == "yaw_steps" else schedule, effects=effects, seed=seed)
+    diagnosis = diagnose([run])
+    assert diagnosis.selected == [effect], diagnosis.verdict()
+    check_recovered(diagnosis, effects)
+    assert diagnosis.explained, diagnosis.verdict()
+
+
+#: Pairs of effects, old and new, each on a schedule that separates them.
+PAIRS = [
+    ({"trim": {"x": 0.001}, "current": {"cx": 0.02, "cy": -0.01}}, RECTANGLE),
+    ({"trim": {"y": 0.0008}, "thruster_gain": {"g2": 0.85}}, RECTANGLE),
+    ({"added_mass": {"surge": 1.4, "sway": 1.4}, "current": {"cx": 0.02, "cy": 0.02}}, RECTANGLE),
+    ({"thruster_lag": {"tau": 0.4}, "buoyancy": {"delta": 1.5}}, HEAVE),
+    ({"thruster_delay": {"d": 0.3}, "yaw_moment": {"n": 0.05}}, "yaw_steps"),
+    ({"reverse_gain": {"r": 0.8}, "thruster_delay": {"d": 0.3}}, "yaw_steps"),
+]
+PAIR_PARAMS = [(pair, seed) for pair in PAIRS for seed in (1, 2)]
+
+
+def _pair_id(pair, seed):
+    effects, schedule = pair
+    return f"{'+'.join(effects)}-{schedule.split('/')[-1].split('.')[0]}-seed{seed}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pair,seed", PAIR_PARAMS, ids=[_pair_id(p, s) for p, s in PAIR_PARAMS])
+def test_pairs_of_effects(pair, seed):
+    effects, schedule = pair
+    run, _ = synthesize(yaw_steps() if schedule == "yaw_steps" else schedule, effects=effects, seed=seed)
+    diagnosis = diagnose([run])
+    assert sorted(diagnosis.selected) == sorted(effects), diagnosis.verdict()
+    check_recovered(diagnosis, effects)
+    assert diagnosis.explained, diagnosis.verdict()

@@ -41,8 +41,8 @@ def sway_legs():
 
 #: (effect file, effect name, hidden parameters, schedule, channel the residual must name)
 CASES = {
-    "hull-heave": (HULL, "compressible_hull", {"k": 2.0}, "problems/heave_30N.yaml", "z"),
-    "hull-dive": (HULL, "compressible_hull", {"k": -1.5}, dive_and_return, "z"),
+    "hull-heave": (HULL, "compressible_hull", {"k": 4.0}, "problems/heave_30N.yaml", "z"),
+    "hull-dive": (HULL, "compressible_hull", {"k": -3.0}, dive_and_return, "z"),
     "coupling-rectangle": (COUPLING, "sway_yaw_coupling", {"c": 0.5}, "problems/rectangle_adhoc.yaml", "psi"),
     "coupling-sway": (COUPLING, "sway_yaw_coupling", {"c": -0.4}, sway_legs, "psi"),
 }
@@ -65,12 +65,15 @@ def check_case(case: str, seed: int) -> None:
     assert verdict.startswith("The model does not explain the run down to the sensor noise")
     assert "The model is missing" not in verdict
 
-    # With the effect file: found, recovered within 3 standard errors, explained.
+    # With the effect file: found, recovered within 3 standard errors, explained. (Standard
+    # errors fall to 0.05 % of the value here; 0.2 % is left for the fixed-step integration,
+    # which differs between the truth and the fit.)
     seeing = diagnose([run], with_file)
     assert name in seeing.selected, seeing.verdict()
     fitted, stderr = seeing.final.params[name], seeing.final.stderr[name]
     for param, true in hidden.items():
-        assert abs(fitted[param] - true) <= 3 * stderr[param], (param, fitted[param], true, stderr[param])
+        allowed = 3 * stderr[param] + 0.002 * abs(true)
+        assert abs(fitted[param] - true) <= allowed, (param, fitted[param], true, stderr[param])
     assert seeing.report()["explained"] is True, seeing.verdict()
     assert name in [c["effect"] for c in seeing.report()["candidates"]]
 

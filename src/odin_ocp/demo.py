@@ -320,3 +320,181 @@ def summary_figure(result: DemoResult, plan, before, after, run, target):
     bar.grid(alpha=0.3, axis="y")
     fig.tight_layout()
     return fig
+
+
+# ---------------------------------------------------------------- chapter 2: a user effect
+#: The second chapter's problem: a dive of 2.3 m from the 1.5 m where pool runs start.
+DIVE_PROBLEM = {
+    "kind": "problem",
+    "name": "demo_dive_2p3m",
+    "description": "Pure heave from 1.5 m to 3.8 m deep, rest to rest, |F3| <= 30 N.",
+    "initial": {"z": 1.5},
+    "final": {"z": 3.8},
+    "pure": "heave",
+    "controls": {"type": "wrench", "box": {"F3": [-30, 30]}},
+    "transcription": {"intervals": 100, "substeps": 1},
+}
+#: The user effect of the second chapter, and its hidden size: the hull loses 3 N of
+#: buoyancy per metre below 1.5 m, physics that no built-in effect has.
+USER_EFFECT_FILE = "compressible_hull.py"
+USER_HIDDEN = {"compressible_hull": {"k": 3.0}}
+#: Rest after the dive in the pool run, s (the vehicle keeps sinking when it should hold).
+DIVE_REST = 10.0
+
+
+def _example(name: str) -> Path:
+    """A shipped example file: ``odin_ocp.examples`` when installed, else the checkout's problems/."""
+    from importlib import resources
+
+    try:
+        return Path(str(resources.files("odin_ocp.examples").joinpath(name)))
+    except ModuleNotFoundError:
+        return Path(__file__).resolve().parents[2] / "problems" / name
+
+
+def _dive_design(vehicle: Vehicle) -> tuple[Schedule, dict]:
+    from .common.errors import SolverError
+    from .design.pipeline import solve_single
+    from .design.problem import problem_from_dict
+
+    problem = problem_from_dict(DIVE_PROBLEM, "<demo>", vehicle)
+    report, _, switching = solve_single(problem, OdinModel(vehicle))
+    if report["status"] != "solved" or switching is None:
+        raise SolverError(f"demo: the design of '{problem.name}' failed: {report.get('failure', 'no schedule')}")
+    return switching.schedule, report
+
+
+def _dive_miss(schedule: Schedule, truth: Vehicle) -> tuple[float, object]:
+    x0 = np.zeros(12)
+    x0[2] = DIVE_PROBLEM["initial"]["z"]
+    trajectory = simulate(OdinModel(truth), schedule, x0=x0, method="cvodes")
+    return float(np.linalg.norm(trajectory.final_state[:3] - [0.0, 0.0, DIVE_PROBLEM["final"]["z"]])), trajectory
+
+
+def run_user_effect_demo(out: str | Path = "results/demo_user_effect", seed: int = SEED,
+                         progress: Callable[[str], None] | None = None) -> dict:
+    """The tutorial's second chapter: a run no built-in effect explains, a user effect, the redesign.
+
+    1. design the 2.3 m dive with the nominal model; 2. a pool run of it through a
+    truth with a compressible hull (:data:`USER_HIDDEN`, physics no built-in has);
+    3. diagnose with the built-in effects: "does not explain", and where; 4. the user
+    effect file (``problems/compressible_hull.py``, copied beside the results);
+    5. diagnose again with it: found, explained; 6. redesign with the fitted vehicle
+    (which records the effect file) and run both designs through the truth.
+
+    Returns the summary written to ``summary.json``.
+    """
+    import shutil
+
+    from .common.fileio import staged_directory, write_json, write_text
+    from .common.outputs import DEMO
+    from .validation.diagnose import diagnose
+    from .validation.diagnosis_figures import write_diagnosis
+    from .validation.identify import fitted_vehicle
+    from .validation.runs import write_run
+    from .validation.synth import synthesize
+
+    say = progress or (lambda text: None)
+    started = time.perf_counter()
+    shipped = load_vehicle()
+    out = Path(out)
+    with staged_directory(out, DEMO) as d:
+        original = _design_into(d, "original", lambda v, _: _dive_design(v), shipped, None)
+        say(f"1. design: minimum-time dive of 2.3 m with the nominal model: T = {original.total_duration:.3f} s")
+        shutil.copyfile(_example(USER_EFFECT_FILE), d / USER_EFFECT_FILE)
+        effect_file = d / USER_EFFECT_FILE
+        # The truth and the run: the hull loses buoyancy as it dives.
+        with_file = shipped.with_effect_files([effect_file])
+        pool = pool_schedule(original, shipped, DIVE_REST)
+        pool.save(d / "pool_schedule.yaml")
+        run, hidden = synthesize(pool, vehicle=with_file, effects=USER_HIDDEN, seed=seed, name="pool_run")
+        write_run(run, d / "pool_run.csv")
+        truth_doc = {k: v for k, v in hidden.items() if k != "true_states"}
+        write_text(d / "pool_run.truth.json", json.dumps(truth_doc, indent=2, default=str) + "\n")
+        say(f"2. pool run: {run.duration:.1f} s through a hidden truth the built-in effects do not have")
+
+        blind = diagnose([run], shipped)
+        (d / "diagnosis").mkdir()
+        write_diagnosis(blind, [run], d / "diagnosis")
+        say(f"3. diagnose (built-in effects): {blind.verdict()}")
+
+        seeing = diagnose([run], with_file)
+        (d / "diagnosis_with_effect").mkdir()
+        write_diagnosis(seeing, [run], d / "diagnosis_with_effect")
+        say(f"4. diagnose --effect-file {USER_EFFECT_FILE}: {seeing.verdict()}")
+
+        fitted = fitted_vehicle(with_file, seeing.final)
+        fitted.save(d / "fitted_vehicle.yaml")
+        redesigned = _design_into(d, "redesigned", lambda v, _: _dive_design(v), fitted, None)
+        say(f"5. redesign with the fitted vehicle: T = {redesigned.total_duration:.3f} s")
+
+        truth = with_file.with_effects(USER_HIDDEN)
+        miss_before, before = _dive_miss(original, truth)
+        miss_after, after = _dive_miss(redesigned, truth)
+        say(f"6. through the hidden truth: the original dive stops {miss_before:.3f} m from the target, "
+            f"the redesigned one {miss_after:.3f} m ({miss_before / max(miss_after, 1e-12):.0f} times closer)")
+        summary = {
+            "problem": DIVE_PROBLEM["name"], "hidden_effects": USER_HIDDEN, "effect_file": USER_EFFECT_FILE,
+            "builtin": {"explained": blind.explained, "selected": blind.selected,
+                        "unexplained": blind.adequacy.report(), "verdict": blind.verdict(),
+                        "position_rmse": {"before": blind.baseline.position_rmse,
+                                          "after": blind.final.position_rmse}},
+            "with_effect": {"explained": seeing.explained, "selected": seeing.selected,
+                            "fitted": seeing.final.values(),
+                            "stderr": {n: seeing.final.stderr[e][s] for n, (e, s, _) in
+                                       seeing.final.parameters.items()},
+                            "verdict": seeing.verdict(),
+                            "position_rmse": {"before": seeing.baseline.position_rmse,
+                                              "after": seeing.final.position_rmse},
+                            "z_rmse": {"builtin": blind.final.rmse["z"], "user": seeing.final.rmse["z"],
+                                       "noise": next(c.noise for c in seeing.adequacy.channels
+                                                     if c.channel == "z")}},
+            "original": {"final_time": original.total_duration, "miss_m": miss_before},
+            "redesigned": {"final_time": redesigned.total_duration, "miss_m": miss_after},
+            "miss_ratio": miss_before / max(miss_after, 1e-12),
+            "seconds": time.perf_counter() - started,
+        }
+        from .common.plots import save_figure
+
+        save_figure(_dive_figure(run, before, after, blind, seeing), d / "summary.png")
+        write_json(d / "summary.json", summary)
+        write_text(d / "summary.txt", "\n".join(
+            [f"hidden truth: {json.dumps(USER_HIDDEN)} (user effect {USER_EFFECT_FILE})",
+             f"built-in effects: {blind.verdict()}", f"with {USER_EFFECT_FILE}: {seeing.verdict()}",
+             f"original dive: T = {original.total_duration:.3f} s, stops {miss_before:.3f} m from the target",
+             f"redesigned dive: T = {redesigned.total_duration:.3f} s, stops {miss_after:.3f} m from the target"])
+            + "\n")
+    return summary
+
+
+def _dive_figure(run, before, after, blind, seeing):
+    """Depth over time: the run against both diagnoses' models, and both dives through the truth."""
+    from .common.plots import plt
+
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.2))
+    t = run.time - run.time[0]
+    z = run.measured["z"]
+    keep = np.isfinite(z)
+    noise = next(c.noise for c in seeing.adequacy.channels if c.channel == "z") / 100.0
+    ax.axhspan(-2 * noise * 100, 2 * noise * 100, color="0.85", label="+-2 noise levels")
+    for fit, style, color, label in ((blind.final, ".", "tab:red", "best built-in effects: not explained"),
+                                     (seeing.final, ".", "tab:green", "with the user effect: explained")):
+        residual = (z[keep] - fit.predictions[run.name][keep, 2]) * 100
+        ax.plot(t[keep], residual, style, markersize=2, color=color, label=label)
+    ax.axhline(0, color="k", linewidth=0.5)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("depth residual, measured - model (cm)")
+    ax.set_title("the pool run against each diagnosis's model")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    bx.plot(before.time, before.states[:, 2], color="tab:red", label="original dive (nominal model)")
+    bx.plot(after.time, after.states[:, 2], color="tab:green", label="redesigned dive (fitted model)")
+    bx.axhline(DIVE_PROBLEM["final"]["z"], color="k", linewidth=0.8)
+    bx.invert_yaxis()
+    bx.set_xlabel("t (s)")
+    bx.set_ylabel("z (m, down)")
+    bx.set_title("both dives through the hidden truth")
+    bx.grid(alpha=0.3)
+    bx.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

@@ -29,7 +29,9 @@ DEMO = (tuple(f"{stem}_{what}" for stem in ("original", "redesigned")
         + ("pool_schedule.yaml", "pool_run.csv", "pool_run.truth.json", "fitted_vehicle.yaml", "summary.png", "summary.json",
            "summary.txt")
         + tuple(f"compare/{name}" for name in COMPARE)
-        + tuple(f"diagnosis/{name}" for name in DIAGNOSE))
+        + tuple(f"diagnosis/{name}" for name in DIAGNOSE)
+        # demo --chapter user-effect (docs/tutorial.md, second chapter)
+        + ("compressible_hull.py",) + tuple(f"diagnosis_with_effect/{name}" for name in DIAGNOSE))
 
 #: The default sub-directories a problem's directory holds (``sensitivity --out`` default).
 _PROBLEM_SUBDIRS = (tuple(f"sensitivity/{name}" for name in SENSITIVITY)

@@ -118,8 +118,10 @@ class Diagnosis:
             text = self._unexplained_words(plural)
         text += self._rival_words()
         if self.removed:
-            text += " " + " ".join(f"{_capital(e)} was selected, then dropped: once the others were in, it "
-                                   f"lowered the BIC by only {cost:.1f}." for e, cost in self.removed)
+            text += " " + " ".join(
+                f"{_capital(e)} was selected, then dropped: once the others were in, the model is "
+                + (f"better without it (BIC {-cost:.1f} lower)." if cost < 0 else
+                   f"hardly better with it (BIC only {cost:.1f} lower).") for e, cost in self.removed)
         if self.implausible:
             text += " " + " ".join(
                 f"{_capital(c.effect)} would fit better, but only with {_join(c.flags)}: not physics, "
