@@ -169,3 +169,14 @@ def test_default_out_needs_a_writable_working_directory(tmp_path, capsys, monkey
     assert main(["simulate", SURGE]) == 1
     assert capsys.readouterr().err.strip() == "odin-ocp simulate: error: results: cannot create it, . is not writable"
     assert os.listdir(tmp_path) == []
+
+
+def test_a_directory_the_system_refuses_is_one_line(tmp_path, monkeypatch):
+    def refuse(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr("odin_ocp.common.fileio.tempfile.mkdtemp", refuse)
+    with pytest.raises(OutputError, match=r"new: cannot write in .* \(Permission denied\)"):
+        with staged_directory(tmp_path / "new", ["a.csv"]):
+            pass
+    assert os.listdir(tmp_path) == []

@@ -203,7 +203,10 @@ def staged_directory(path: str | os.PathLike, writes: Sequence[str],
     check_output_directory(final, writes, keeps)
     fresh = not final.exists()
     where = _nearest_existing(final.parent) if fresh else final
-    staging = Path(tempfile.mkdtemp(prefix=_STAGING_PREFIX, dir=where))
+    try:
+        staging = Path(tempfile.mkdtemp(prefix=_STAGING_PREFIX, dir=where))
+    except OSError as exc:
+        raise OutputError(f"{final}: cannot write in {where} ({exc.strerror or exc})") from None
     try:
         yield staging
         written = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file())
@@ -211,11 +214,14 @@ def staged_directory(path: str | os.PathLike, writes: Sequence[str],
         if unnamed:  # a programming error: every command names what it writes
             raise OutputError(f"{final}: internal error, '{unnamed[0]}' is not among the files "
                               "this command names")
-        if fresh:
-            final.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(staging, final)
-            return
-        _merge(staging, final, written, writes)
+        try:
+            if fresh:
+                final.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(staging, final)
+                return
+            _merge(staging, final, written, writes)
+        except OSError as exc:
+            raise OutputError(f"{final}: cannot write the results ({exc.strerror or exc})") from None
     finally:
         if staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
