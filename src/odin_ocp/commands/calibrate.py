@@ -22,7 +22,8 @@ import math
 import sys
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument, output_directory, positive_number
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
+                      output_directory, positive_number)
 
 ANGLES = ("phi", "theta", "psi", "p", "q", "r")
 
@@ -40,6 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bracket", default=None, metavar="LO:HI",
                         help="interval holding the answer (one parameter; default: found from a Newton step)")
     add_vehicle_argument(parser)
+    add_effect_file_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     add_out_argument(parser, None, "report and figure (default: none written)")
     parser.add_argument("--no-figures", action="store_true", help="with --out: write the report only")
@@ -89,12 +91,11 @@ def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import OdinModel
     from ..common.errors import OdinError
     from ..model.schedule import load_schedule
-    from ..model.vehicle import load_vehicle
 
     source = Path(args.source)
     if not source.exists():
         raise OdinError(f"{source}: no such file")
-    vehicle = load_vehicle(args.vehicle)
+    vehicle = load_vehicle_option(args)
     model = OdinModel(vehicle)
     bracket = None
     if args.bracket:

@@ -12,12 +12,14 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument, output_directory
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
+                      output_directory)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run", metavar="RUN", help="run file (CSV, docs/spec.md section 5)")
     add_vehicle_argument(parser)
+    add_effect_file_argument(parser)
     add_out_argument(parser, None, "report and figures (default: results/compare_<run name>)")
     parser.add_argument("--no-figures", action="store_true", help="write the JSON and CSV only")
     parser.add_argument("--no-signatures", action="store_true", help="skip the residual-signature checks")
@@ -28,9 +30,8 @@ def run(args: argparse.Namespace) -> int:
     from ..common.fileio import write_json
     from ..validation.runs import read_run
     from ..model.dynamics import OdinModel
-    from ..model.vehicle import load_vehicle
 
-    vehicle = load_vehicle(args.vehicle)
+    vehicle = load_vehicle_option(args)
     run_data = read_run(args.run)
     comparison = compare_run(run_data, vehicle, signatures=not args.no_signatures, model=OdinModel(vehicle))
     out = Path(args.out) if args.out else Path("results") / f"compare_{run_data.name}"

@@ -19,12 +19,14 @@ import json
 import sys
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument, output_directory
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
+                      output_directory)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("runs", metavar="RUN", nargs="+", help="run file(s) (CSV, docs/spec.md section 5)")
     add_vehicle_argument(parser)
+    add_effect_file_argument(parser)
     parser.add_argument("--effects", metavar="a,b,...", default=None,
                         help="candidate effects (default: all of drag, current, thruster_gain, "
                              "thruster_lag, buoyancy, yaw_moment)")
@@ -46,9 +48,8 @@ def run(args: argparse.Namespace) -> int:
     from ..common.fileio import write_json, write_text
     from ..validation.runs import read_run
     from ..model.dynamics import OdinModel
-    from ..model.vehicle import load_vehicle
 
-    vehicle = load_vehicle(args.vehicle)
+    vehicle = load_vehicle_option(args)
     runs = [read_run(path) for path in args.runs]
     effects = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else list(CANDIDATES)
     n_fits = 1 + len(effects) + len(effects) * (len(effects) - 1) // 2 + (1 if len(runs) > 1 else 0)

@@ -17,7 +17,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument, output_directory
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
+                      output_directory)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,13 +27,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="effect to fit (repeat for several): drag, current, thruster_gain, "
                              "thruster_lag, buoyancy, yaw_moment")
     add_vehicle_argument(parser)
+    add_effect_file_argument(parser)
     add_out_argument(parser, None, "fitted vehicle file DIR/fitted_vehicle.yaml "
                                    "(default: results/fit_<first run name>)")
 
 
 def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import OdinModel
-    from ..model.vehicle import load_vehicle
     from ..validation.diagnose import fit_named_effects
     from ..validation.fit_parameters import effect_names, implausibility, plausible_ranges
     from ..validation.identify import fitted_vehicle
@@ -44,7 +45,7 @@ def run(args: argparse.Namespace) -> int:
     for item in args.effect:
         effects += [e.strip() for e in item.split(",") if e.strip()]
     effects = effect_names(effects)
-    vehicle = load_vehicle(args.vehicle)
+    vehicle = load_vehicle_option(args)
     runs = [read_run(path) for path in args.runs]
     for run_data in runs:
         for warning in input_limit_warnings(run_data, vehicle):
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     fitted = fitted_vehicle(vehicle, fit)
     out = Path(args.out) if args.out else Path("results") / f"fit_{runs[0].name}"
     with output_directory(args, out) as stage:
-        fitted.save(stage / "fitted_vehicle.yaml")
+        fitted.save(stage / "fitted_vehicle.yaml", directory=out)
     for effect in fit.effects:
         values = ", ".join(f"{p} = {v:.4g} +- {fit.stderr[effect][p]:.2g}" for p, v in fit.params[effect].items())
         print(f"{effect}: {values}")

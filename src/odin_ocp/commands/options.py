@@ -15,6 +15,34 @@ def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
                         help="vehicle file (YAML); default: the shipped ODIN")
 
 
+def add_effect_file_argument(parser: argparse.ArgumentParser) -> None:
+    """The ``--effect-file FILE`` option (repeatable) of every model-based command (docs/spec.md section 11)."""
+    parser.add_argument("--effect-file", action="append", default=[], dest="effect_files", metavar="FILE",
+                        help="user effect file (Python, docs/effects.md); repeat for several; a vehicle "
+                             "file fitted with user effects records its own")
+
+
+def load_vehicle_option(args: argparse.Namespace):
+    """The vehicle of ``--vehicle`` (the shipped ODIN when omitted) with every ``--effect-file``."""
+    from ..model.vehicle import load_vehicle
+
+    return load_vehicle(args.vehicle).with_effect_files(getattr(args, "effect_files", None) or ())
+
+
+def problem_vehicle_option(args: argparse.Namespace):
+    """For commands reading a problem file: the ``--vehicle`` with every ``--effect-file``, or
+    None when neither is given (the problem's own vehicle). ``--effect-file`` alone adds the
+    user effects to the vehicle the problem names."""
+    files = getattr(args, "effect_files", None) or ()
+    if args.vehicle:
+        return load_vehicle_option(args)
+    if not files:
+        return None
+    from ..design.problem import load_problem
+
+    return load_problem(args.problem).vehicle.with_effect_files(files)
+
+
 def add_out_argument(parser: argparse.ArgumentParser, default: str | None, what: str = "results") -> None:
     """The ``--out DIR`` option: the directory a command writes its files into.
 

@@ -20,7 +20,8 @@ import json
 import sys
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument, output_directory
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, output_directory,
+                      problem_vehicle_option)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -53,15 +54,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-figures", action="store_true", help="write the data files only")
     add_vehicle_argument(parser)
+    add_effect_file_argument(parser)
     add_out_argument(parser, None, "results (default: results/<problem>/sensitivity or .../sweep)")
 
 
 def _load(args):
     from ..common.errors import OdinError
     from ..design.problem import load_problem
-    from ..model.vehicle import load_vehicle
 
-    vehicle = load_vehicle(args.vehicle) if args.vehicle else None
+    vehicle = problem_vehicle_option(args)
     problem = load_problem(args.problem, vehicle=vehicle)
     if not hasattr(problem, "controls"):
         raise OdinError(f"{args.problem}: sensitivity studies need a single problem (not legs)")

@@ -12,12 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .options import add_out_argument, add_vehicle_argument, output_directory, positive_number
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
+                      output_directory, positive_number)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("schedule", metavar="SCHEDULE", help="schedule file (YAML or CSV)")
     add_vehicle_argument(parser)
+    add_effect_file_argument(parser)
     add_out_argument(parser, None, "trajectory and figures (default: results/<schedule name>)")
     parser.add_argument("--dt", type=positive_number, default=0.05, help="output grid spacing, s (default 0.05)")
     parser.add_argument("--method", choices=("cvodes", "rk4"), default="cvodes",
@@ -30,9 +32,8 @@ def run(args: argparse.Namespace) -> int:
     from ..common.plots import Series, is_planar, save_figure, states_figure, xy_figure
     from ..model.schedule import load_schedule
     from ..model.simulate import simulate
-    from ..model.vehicle import load_vehicle
 
-    vehicle = load_vehicle(args.vehicle)
+    vehicle = load_vehicle_option(args)
     schedule = load_schedule(args.schedule)
     schedule.check_limits(vehicle)
     model = OdinModel(vehicle)

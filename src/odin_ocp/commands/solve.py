@@ -18,12 +18,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument, output_directory
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, output_directory,
+                      problem_vehicle_option)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("problem", metavar="PROBLEM", help="problem file (YAML, kind: problem)")
     add_vehicle_argument(parser)
+    add_effect_file_argument(parser)
     add_out_argument(parser, None, "results (default: results/<problem name>)")
     parser.add_argument("--intervals", type=int, default=None, help="override the problem's N")
     parser.add_argument("--no-schedule", action="store_true", help="stop after the direct solution")
@@ -35,9 +37,8 @@ def run(args: argparse.Namespace) -> int:
     from ..common.fileio import write_json
     from ..design.pipeline import nodes_csv, solve_single, write_figures
     from ..design.problem import LegsProblem, load_problem
-    from ..model.vehicle import load_vehicle
 
-    vehicle = load_vehicle(args.vehicle) if args.vehicle else None
+    vehicle = problem_vehicle_option(args)
     problem = load_problem(args.problem, vehicle)
     out = Path(args.out) if args.out else Path("results") / problem.name
 

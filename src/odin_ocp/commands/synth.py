@@ -12,14 +12,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument, output_directory, seed_number
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
+                      output_directory, seed_number)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("schedule", metavar="SCHEDULE", help="schedule file (YAML or CSV)")
     add_vehicle_argument(parser)
+    add_effect_file_argument(parser)
     parser.add_argument("--effect", action="append", default=[], metavar="NAME:param=value,...",
-                        help="hidden effect (docs/spec.md section 6 names), e.g. drag:surge=1.4 or "
+                        help="hidden effect (docs/spec.md section 6 names, or a user effect of --effect-file), e.g. drag:surge=1.4 or "
                              "thruster_gain:g3=0.8; repeat for several")
     parser.add_argument("--noise", choices=("default", "none"), default="default",
                         help="sensor noise (default: 3 cm video x, y; 1 cm depth; 0.2 deg attitude)")
@@ -37,13 +39,12 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.runs import write_run
     from ..model.schedule import load_schedule
     from ..validation.synth import parse_effect, synthesize, write_truth
-    from ..model.vehicle import load_vehicle
 
-    vehicle = load_vehicle(args.vehicle)
+    vehicle = load_vehicle_option(args)
     schedule = load_schedule(args.schedule)
     effects: dict[str, dict[str, float]] = {}
     for text in args.effect:
-        name, params = parse_effect(text)
+        name, params = parse_effect(text, vehicle)
         effects.setdefault(name, {}).update(params)
     loops = [f.strip() for f in args.feedback.split(",") if f.strip()]
     out = Path(args.out) if args.out else Path("results") / f"synth_{schedule.name}"

@@ -239,6 +239,7 @@ class DirectTranscription:
         self._parallel = ("serial",) if threads <= 1 else ("thread", int(threads))
         self.problem = problem
         self.model = model if model is not None else OdinModel(problem.vehicle)
+        self.model.refuse_delay("the direct transcription")
         self.n_intervals = problem.intervals
         self.reduced_states = tuple(DOF_STATES[problem.pure]) if problem.pure else tuple(range(N_STATES))
         self._options = {**DEFAULT_IPOPT, **(ipopt_options or {})}

@@ -26,6 +26,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from ..common.errors import OdinError
 from .effects import (Coefficients, Effect, builtin_effects, effect_views, parameter_table, rotation,
                       vehicle_coefficients)
 from .parameters import GRAVITY, MODEL_PARAMETERS
@@ -244,6 +245,15 @@ class OdinModel:
         """``thruster_delay.d`` of a parameter vector (symbolic or numeric)."""
         return p[self.index["thruster_delay.d"]]
 
+    def refuse_delay(self, what: str, p=None) -> None:
+        """Raise a one-line :class:`~odin_ocp.common.errors.OdinError` when the vehicle has a
+        thruster delay, which ``what`` (a stage that does not model one) would silently ignore."""
+        delay = float(self.transport_delay(self.p_nominal if p is None else np.asarray(p, float)))
+        if delay > 0.0:
+            raise OdinError(f"vehicle '{self.vehicle.name}' has a thruster delay of {delay:g} s (thruster_delay.d), "
+                            f"which {what} does not model; plan without it and check the schedule with "
+                            f"'odin-ocp simulate', which does")
+
     def lag_response(self, command, start_thrust, s, p):
         """Thrust ``s`` s into a constant-command arc after the first-order lag (symbolic).
 
@@ -304,6 +314,32 @@ class OdinModel:
         """(lower, upper) of an effect parameter (full name)."""
         parameter = self.parameter_info(name)[2]
         return float(parameter.lower), float(parameter.upper)
+
+    def rest_attitude(self, thrust, p=None, state=None) -> np.ndarray:
+        """Roll and pitch (rad) at which the vehicle rests with ``thrust`` delivered.
+
+        The angular accelerations of roll and pitch vanish there, with no rotation and
+        the velocity of ``state`` (12, default at rest); level unless something
+        (a ``trim``, a user moment) tilts the vehicle against its restoring moment.
+        """
+        p = self.p_nominal if p is None else np.asarray(p, float)
+        x = np.zeros(N_STATES) if state is None else np.asarray(state, float).copy()
+        x[9:12] = 0.0
+        thrust = np.asarray(thrust, float)
+        angles = x[3:5].copy()
+        for _ in range(50):
+            x[3:5] = angles
+            residual = self.evaluate(x, thrust, p)[9:11]
+            if np.max(np.abs(residual)) < 1e-13:
+                break
+            jac = np.empty((2, 2))
+            for j in range(2):
+                probe = x.copy()
+                probe[3 + j] += 1e-7
+                jac[:, j] = (self.evaluate(probe, thrust, p)[9:11] - residual) / 1e-7
+            step = np.linalg.solve(jac, -residual)
+            angles = angles + np.clip(step, -0.3, 0.3)
+        return angles
 
     def evaluate(self, x, thrust, p=None) -> np.ndarray:
         """Numeric state derivative (for tests and checks)."""

@@ -40,7 +40,7 @@ _LEGACY_ROWS = {"tcm_horizontal": ((0, 1, 5), slice(0, 4)), "tcm_vertical": ((2,
 #: Top-level fields of a vehicle file; any other key is refused (a misspelt field would
 #: otherwise be silently ignored and the default model used).
 VEHICLE_FIELDS = ("name", "description", "source", "mass", "buoyancy_force", "cb_offset", "added_mass",
-                  "inertia", "added_inertia", "drag", "thrusters", "effects", "fitted")
+                  "inertia", "added_inertia", "drag", "thrusters", "effects", "effect_files", "fitted")
 
 
 def default_vehicle_path() -> Path:
@@ -228,11 +228,19 @@ class Vehicle:
                                         for f in self.effect_files]
         return yaml.safe_dump(plain_data(document), sort_keys=False)
 
-    def save(self, path: str | Path) -> Path:
-        """Write the vehicle file atomically (user effect files recorded relative to it)."""
+    def save(self, path: str | Path, directory: str | Path | None = None) -> Path:
+        """Write the vehicle file atomically, user effect files recorded relative to it.
+
+        Parameters
+        ----------
+        path : path-like
+        directory : path-like, optional
+            The directory the file will finally live in, when ``path`` is in a staging
+            directory that is renamed later (the relative paths must hold from there).
+        """
         from ..common.fileio import write_text
 
-        return write_text(path, self.to_yaml(Path(path).parent))
+        return write_text(path, self.to_yaml(directory if directory is not None else Path(path).parent))
 
 
 def load_vehicle(path: str | Path | None = None) -> Vehicle:

@@ -38,6 +38,92 @@ def _slope(time, values):
     return float(coef[1]), float(r2)
 
 
+def _step_words(comparison, template) -> str:
+    """How much of a template's curvature (an acceleration deficit) follows the command steps."""
+    time = comparison.time
+    applied = comparison.post_thrusts
+    step_size = np.abs(np.diff(applied, axis=0)).sum(axis=1)
+    steps = time[1:][step_size > max(1.0, 5 * np.median(step_size))]
+    if not steps.size:
+        return "the residual follows the command changes with a delay"
+    after = np.zeros(len(time), bool)
+    for ts in steps:
+        after |= (time >= ts) & (time <= ts + 1.0)
+    weights = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
+    change = np.nansum(np.abs(np.diff(np.nan_to_num(template / weights), n=2, axis=0)), axis=1)
+    share_after = float(change[after[1:-1]].sum() / max(change.sum(), 1e-12))
+    return (f"{len(steps)} command step{'s' if len(steps) > 1 else ''}; {100 * share_after:.0f} % of the "
+            f"residual's curvature (an acceleration deficit) comes in the second after them "
+            f"({100 * after.mean():.0f} % of the run)")
+
+
+def _delay_words(names, values, pct, comparison, templates, residual) -> str:
+    d = values["thruster_delay.d"]
+    return (f"the response comes late by the same time after every command step, steady parts fine: "
+            f"{_step_words(comparison, templates['thruster_delay.d'])}; every command arriving about {d:.2f} s "
+            f"late (a transport delay) explains {pct} of the residual beyond noise")
+
+
+def _trim_words(names, values, pct, comparison, templates, residual) -> str:
+    time = comparison.time
+    settled = time >= time[0] + 3.0
+    parts = []
+    for name in names:
+        axis = name.rsplit(".", 1)[1]
+        j = 4 if axis == "x" else 3
+        channel = POSE_CHANNELS[j]
+        offset = np.degrees(np.nanmean(residual[settled, j]))
+        spread = np.degrees(np.nanstd(residual[settled, j]))
+        where = ("forward of" if values[name] > 0 else "aft of") if axis == "x" else \
+            ("to starboard of" if values[name] > 0 else "to port of")
+        parts.append(f"the {channel} residual is a steady offset of {offset:+.1f} deg (spread {spread:.1f} deg "
+                     f"about it, at rest and under way alike), as a weight off the centre tilts a vehicle whose "
+                     f"restoring moment is small; a centre of gravity {1000 * abs(values[name]):.2f} mm {where} "
+                     f"the centre of buoyancy")
+    return "; ".join(parts) + f" explains {pct} of the residual beyond noise"
+
+
+def _reverse_words(names, values, pct, comparison, templates, residual) -> str:
+    r = values["reverse_gain.r"]
+    applied = comparison.post_thrusts
+    total = np.sum(np.abs(applied))
+    reverse = float(np.sum(np.abs(applied[applied < -UNUSED_THRUST])) / total) if total > 0 else 0.0
+    vertical = applied[:, 4:8] if applied.shape[1] >= 8 else applied[:, :0]
+    hold_words = ""
+    if vertical.size and np.mean(vertical < -UNUSED_THRUST) > 0.9:
+        rate, _ = _slope(comparison.time, residual[:, 2])
+        hold_words = (f"; the vertical thrusters hold depth in reverse, and the vehicle "
+                      f"{'rises' if rate < 0 else 'sinks'} {100 * abs(rate):.1f} cm/s relative to the model")
+    return (f"the residual follows the sign of the thrust: what reverse thrust drives falls short "
+            f"({100 * reverse:.0f} % of the thrust commanded in this run is reverse thrust{hold_words}); every "
+            f"thruster delivering about {100 * r:.0f} % of its thrust in reverse explains {pct} of the residual "
+            f"beyond noise")
+
+
+def _added_mass_words(names, values, pct, comparison, templates, residual) -> str:
+    name = names[0]
+    template = templates.get(name)
+    factors = ", ".join(f"x{values[n]:.2f} in {'surge and sway' if n.endswith('horizontal') else n.rsplit('.', 1)[1]}"
+                        for n in names)
+    words = ""
+    if template is not None:
+        weights = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
+        model = comparison.post[:, :3]
+        acceleration = np.linalg.norm(np.gradient(np.gradient(model, comparison.time, axis=0),
+                                                  comparison.time, axis=0), axis=1)
+        busy = acceleration > 0.2 * np.max(acceleration) if np.max(acceleration) > 0 else np.zeros(len(model), bool)
+        change = np.nansum(np.abs(np.diff(np.nan_to_num(template / weights), n=2, axis=0)), axis=1)
+        share = float(change[busy[1:-1]].sum() / max(change.sum(), 1e-12))
+        words = (f": {100 * share:.0f} % of the residual's curvature comes while the model accelerates "
+                 f"({100 * busy.mean():.0f} % of the run), the coasting and steady parts fit")
+    return (f"residual in phase with the acceleration, steady speeds fine{words}; more added mass, about "
+            f"{factors}, explains {pct} of the residual beyond noise")
+
+
+_WORDS = {"thruster_delay": _delay_words, "trim": _trim_words, "reverse_gain": _reverse_words,
+          "added_mass": _added_mass_words}
+
+
 def effect_evidence(effect, names, values, share, comparison, templates, post) -> str:
     """Plain words for one fired effect (its kept parameter ``names`` and their ``values``)."""
     time = comparison.time
@@ -103,23 +189,11 @@ def effect_evidence(effect, names, values, share, comparison, templates, post) -
         return "; ".join(parts) + f"; the single-thruster response explains {pct} of the residual beyond noise"
     if effect == "thruster_lag":
         tau = values["thruster_lag.tau"]
-        applied = comparison.post_thrusts
-        step_size = np.abs(np.diff(applied, axis=0)).sum(axis=1)
-        steps = time[1:][step_size > max(1.0, 5 * np.median(step_size))]
-        after = np.zeros(len(time), bool)
-        for ts in steps:
-            after |= (time >= ts) & (time <= ts + 1.0)
-        template = templates["thruster_lag.tau"]
-        weights = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
-        # The lag's force deficit shows in the residual's curvature (an acceleration).
-        change = np.nansum(np.abs(np.diff(np.nan_to_num(template / weights), n=2, axis=0)), axis=1)
-        share_after = float(change[after[1:-1]].sum() / max(change.sum(), 1e-12)) if steps.size else 0.0
-        step_words = (f"{len(steps)} command step{'s' if len(steps) > 1 else ''}; {100 * share_after:.0f} % of the residual's curvature "
-                      f"(an acceleration deficit) comes in the second after them ({100 * after.mean():.0f} % "
-                      f"of the run)"
-                      if steps.size else "the residual follows the command changes with a delay")
         return (f"residual concentrated right after command steps, decaying within about a second, steady "
-                f"parts fine: {step_words}; a first-order lag of about {tau:.2f} s explains {pct} of the residual beyond noise")
+                f"parts fine: {_step_words(comparison, templates['thruster_lag.tau'])}; a first-order lag of "
+                f"about {tau:.2f} s explains {pct} of the residual beyond noise")
+    if effect in _WORDS:
+        return _WORDS[effect](names, values, pct, comparison, templates, residual)
     if effect == "buoyancy":
         delta = values["buoyancy.delta"]
         rate, r2 = _slope(time, residual[:, 2])

@@ -61,9 +61,14 @@ PROBES: dict[str, float] = {
     "trim.x": 0.001, "trim.y": 0.001,
     "reverse_gain.r": 0.7,
     **{f"added_mass.factor.{d}": 1.5 for d in DOFS[:3]},
+    "added_mass.factor.horizontal": 1.5,
     "thruster_delay.d": 0.3,
 }
-NEUTRAL = {name: neutral_value(name) for name in PROBES}
+#: Parameters moved together as one: unequal surge and sway added masses give a Munk
+#: moment (M_u - M_v) u v that turns a vehicle driven at an angle, so on a run with
+#: surge and sway legs one factor alone makes the model worse, both together do not.
+LINKED = {"added_mass.factor.horizontal": ("added_mass.factor.surge", "added_mass.factor.sway")}
+NEUTRAL = {name: neutral_value(LINKED.get(name, (name,))[0]) for name in PROBES}
 #: Sizes an effect may plausibly have; a fit outside them is not that effect's signature.
 PLAUSIBLE = {"drag": (0.3, 3.0), "current": (-0.5, 0.5), "thruster_gain": (0.5, 1.5),
              "thruster_lag": (0.02, 3.0), "buoyancy": (-50.0, 50.0), "yaw_moment": (-5.0, 5.0),
@@ -209,10 +214,14 @@ class _NonlinearFit:
         start[5] += values.get(START_HEADING, 0.0)
         water = np.array([values.get("current.cx", 0.0), values.get("current.cy", 0.0), 0.0])
         start[6:9] += drifting_velocity(start[3:6], water)
-        effects = {k: v for k, v in values.items() if k != START_HEADING}
+        effects = expand_linked({k: v for k, v in values.items() if k != START_HEADING})
+        p = self.model.parameters(effects)
+        if any(k.startswith("trim.") for k in effects):
+            # A trimmed vehicle starts at rest tilted (docs/spec.md section 6): not at the pose
+            # estimated for the untrimmed model, which sees it relax from the first sample on.
+            start[3:5] = self.model.rest_attitude(c.post_thrusts[0], p, start)
         try:
-            return simulate_run(c.run, c.vehicle, c.post_source, x0=start, p=self.model.parameters(effects),
-                                model=self.model, method="rk4")
+            return simulate_run(c.run, c.vehicle, c.post_source, x0=start, p=p, model=self.model, method="rk4")
         except OdinError:
             # A trial step far out (the fit probes it) may diverge: that is a bad fit, not an error.
             return np.full((len(c.time), 12), np.nan)
@@ -268,6 +277,15 @@ class _NonlinearFit:
             if not improved or relative < 1e-6:
                 break
         return values, sse
+
+
+def expand_linked(values: dict[str, float]) -> dict[str, float]:
+    """``values`` with every linked parameter (:data:`LINKED`) replaced by its members."""
+    out = {}
+    for name, value in values.items():
+        for member in LINKED.get(name, (name,)):
+            out[member] = value
+    return out
 
 
 @dataclass
@@ -350,6 +368,12 @@ def _stepwise(comparison, nonlinear, templates, forbidden=()) -> _Selection:
         name, gain, sse, fitted = best
         if gain < max(MIN_CHI2, MIN_SHARE * max(out.sse - floor, 0.0)):
             break
+        members = [m for m in LINKED.get(name, ()) if m in tried and gain - tried[m][0] < TWIN_MARGIN]
+        if members:
+            # One member explains as much as the linked set: the run says nothing of the others.
+            name = max(members, key=lambda m: tried[m][0])
+            gain, fitted = tried[name]
+            sse = out.sse - gain
         twin = TWINS.get(name)
         if twin in tried and gain - tried[twin][0] < TWIN_MARGIN:
             out.twins[effect_of(name)] = (twin, float(tried[twin][1][twin]), gain - tried[twin][0])
@@ -404,7 +428,7 @@ def _report(comparison, nonlinear, templates, found: _Selection) -> list[Signatu
     checks = []
     for effect, names in fired.items():
         share = min(sum(found.gains[n] for n in names if n in found.gains) / excess_start, 1.0)
-        params = {n.rsplit(".", 1)[1]: float(values[n]) for n in names}
+        params = {n.rsplit(".", 1)[1]: float(v) for n, v in expand_linked({n: values[n] for n in names}).items()}
         # The evidence is read off the partial residual: the model with every other
         # effect found, so that one effect's mark is not blurred by another's.
         others = {k: v for k, v in values.items() if effect_of(k) != effect}

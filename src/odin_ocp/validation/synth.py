@@ -108,7 +108,9 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         Start position, m; the vehicle starts at rest in the water (moving with
         any current).
     start_attitude : (phi, theta, psi)
-        Start attitude, deg (level, heading 0 by default). The plan is the
+        Start attitude, deg (heading 0 by default). With roll and pitch 0 the run starts
+        at the roll and pitch where the truth rests (level unless a ``trim`` or a user
+        moment tilts it: :meth:`~odin_ocp.model.dynamics.OdinModel.rest_attitude`). The plan is the
         schedule from heading 0, so a start heading is an error the yaw loop removes.
     name : str, optional
         Run name; ``synthetic_<schedule>`` by default.
@@ -168,6 +170,10 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     current = np.array([p_truth[truth_model.index[f"current.c{a}"]] for a in "xyz"])
     x[3:6] = np.radians(start_attitude)
     x[6:9] = drifting_velocity(x[3:6], current)  # at rest in the water
+    if start_attitude[0] == 0.0 and start_attitude[1] == 0.0:
+        # At rest means in equilibrium: a trim (or a user moment) tilts the vehicle before the run.
+        x[3:5] = truth_model.rest_attitude(planned_thrusts[0], p_truth, x)
+        x[6:9] = drifting_velocity(x[3:6], current)
     states = np.empty((n_ticks + 1, N_STATES))
     commands = np.empty((n_ticks + 1, truth_model.n_thrusters))
     measured_now = np.empty(6)
