@@ -35,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import OdinModel
     from ..common.fileio import write_json
-    from ..design.pipeline import nodes_csv, solve_single, write_figures
+    from ..design.pipeline import solve_single, write_figures
     from ..design.problem import LegsProblem, load_problem
 
     vehicle = problem_vehicle_option(args)
@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
         model = OdinModel(problem.vehicle)
         report, result, switching = solve_single(problem, model, not args.no_schedule, progress)
         with output_directory(args, out) as stage:
-            (stage / "nodes.csv").write_text(nodes_csv(result))
+            (stage / "nodes.csv").write_text(result.to_csv())
             if switching is not None:
                 switching.schedule.save(stage / "schedule.yaml")
             write_json(stage / "report.json", report)
@@ -77,6 +77,8 @@ def run(args: argparse.Namespace) -> int:
         s = report["schedule"]
         print(f"schedule: T = {s['final_time']:.6f} s, {s['arcs']} arcs, switchings {s['switchings']}, "
               f"re-simulation miss {s['resim_final_error']['position'] * 100:.3f} cm")
+    for warning in report.get("warnings", []):
+        print(f"odin-ocp solve: warning: {warning}", file=sys.stderr)
     print(f"wrote {out}/report.json")
     if report["status"] != "solved":
         print(f"odin-ocp solve: error: {report.get('failure', 'solution failed its checks')}", file=sys.stderr)
