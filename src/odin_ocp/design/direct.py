@@ -132,6 +132,7 @@ class DirectTranscription:
         self._parallel = ("serial",) if threads <= 1 else ("thread", int(threads))
         self.problem = problem
         self.model = model if model is not None else OdinModel(problem.vehicle)
+        self.model.refuse_delay("the direct transcription")
         self.parameterisation = Parameterisation(problem, self.model)
         self.n_intervals = problem.intervals
         self._options = {**DEFAULT_IPOPT, **(ipopt_options or {})}
