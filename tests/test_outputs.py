@@ -180,3 +180,26 @@ def test_a_directory_the_system_refuses_is_one_line(tmp_path, monkeypatch):
         with staged_directory(tmp_path / "new", ["a.csv"]):
             pass
     assert os.listdir(tmp_path) == []
+
+
+def test_examples_refuses_a_directory_of_other_files(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "thesis.tex").write_text("x")
+    assert main(["examples", str(out)]) == 1
+    assert "holds 'thesis.tex'" in capsys.readouterr().err
+    assert os.listdir(out) == ["thesis.tex"]
+    assert main(["examples", str(tmp_path / "f.txt")]) == 1
+    assert not (tmp_path / "f.txt").exists()
+
+
+def test_a_read_only_existing_directory_is_refused_not_replaced(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "ro"
+    out.mkdir()
+    (out / "trajectory.csv").write_text("earlier")
+    real_access = os.access
+    monkeypatch.setattr("odin_ocp.common.fileio.os.access",
+                        lambda path, mode: False if Path(path) == out else real_access(path, mode))
+    assert main(["simulate", SURGE, "--out", str(out)]) == 1
+    assert capsys.readouterr().err.strip() == f"odin-ocp simulate: error: {out}: directory is not writable"
+    assert (out / "trajectory.csv").read_text() == "earlier" and sorted(os.listdir(tmp_path)) == ["ro"]
