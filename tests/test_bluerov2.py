@@ -286,6 +286,12 @@ def test_hidden_effect_of_a_bluerov2_dive_is_diagnosed(effects, seed):
     assert report["explained"] is True
 
 
+def test_hidden_drag_of_a_bluerov2_rectangle_is_diagnosed():
+    effects = {"drag": {"surge": 1.4, "sway": 1.4}}
+    report = _diagnosed(RECTANGLE, effects, 11)
+    assert _recovered(report, effects) and report["explained"] is True, report["selected"]
+
+
 # Known limits on the BlueROV2 rectangle (docs/vehicle.md, "Diagnosis"). The rectangle spins the
 # vehicle slowly in yaw, and its roll has no linear damping (K_p = 0): the baseline starts from a
 # measured (noisy) attitude and its roll error grows to ~0.8 deg, which either stays as an
@@ -295,9 +301,8 @@ def test_hidden_effect_of_a_bluerov2_dive_is_diagnosed(effects, seed):
                           "thrust gain and drag confounded at terminal speed", strict=False)
 @pytest.mark.parametrize("effects, seed", [
     ({}, 31), ({"current": {"cx": -0.015, "cy": 0.025}}, 31), ({"thruster_lag": {"tau": 0.4}}, 31),
-    ({"yaw_moment": {"n": 0.05}}, 31), ({"drag": {"surge": 1.4, "sway": 1.4}}, 11),
-    ({"thruster_gain": {"g3": 0.82}}, 13),
-], ids=["nominal", "current", "thruster_lag", "yaw_moment", "drag", "thruster_gain"])
+    ({"yaw_moment": {"n": 0.05}}, 31), ({"thruster_gain": {"g3": 0.82}}, 13),
+], ids=["nominal", "current", "thruster_lag", "yaw_moment", "thruster_gain"])
 def test_hidden_effect_of_a_bluerov2_rectangle_is_diagnosed(effects, seed):
     report = _diagnosed(RECTANGLE, effects, seed)
     assert _recovered(report, effects) and report["explained"] is True, report["selected"]
