@@ -17,7 +17,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument, output_directory
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
+                      output_directory)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -26,13 +27,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="effect to fit (repeat for several): a built-in of docs/spec.md "
                              "section 6 (drag, current, thruster_gain, ...) or a user effect's name")
     add_vehicle_argument(parser)
+    add_effect_file_argument(parser)
     add_out_argument(parser, None, "fitted vehicle file DIR/fitted_vehicle.yaml "
                                    "(default: results/fit_<first run name>)")
 
 
 def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import OdinModel
-    from ..model.vehicle import load_vehicle
     from ..validation.diagnose import fit_named_effects
     from ..validation.fit_parameters import FitSettings
     from ..validation.identify import fitted_vehicle
@@ -43,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
     effects = []
     for item in args.effect:
         effects += [e.strip() for e in item.split(",") if e.strip()]
-    vehicle = load_vehicle(args.vehicle)
+    vehicle = load_vehicle_option(args)
     model = OdinModel(vehicle)
     settings = FitSettings(model, vehicle)
     effects = settings.check(effects)
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
     fitted = fitted_vehicle(vehicle, fit)
     out = Path(args.out) if args.out else Path("results") / f"fit_{runs[0].name}"
     with output_directory(args, out) as stage:
-        fitted.save(stage / "fitted_vehicle.yaml")
+        fitted.save(stage / "fitted_vehicle.yaml", directory=out)
     for effect in fit.effects:
         values = ", ".join(f"{p} = {v:.4g} +- {fit.stderr[effect][p]:.2g}" for p, v in fit.params[effect].items())
         print(f"{effect}: {values}")
