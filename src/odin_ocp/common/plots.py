@@ -79,11 +79,15 @@ def _points(ax, x: np.ndarray, y: np.ndarray, style, **kwargs) -> None:
     ax.plot(x, y, style, **kwargs)
 
 
-def save_figure(fig, path: str | Path, dpi: int = 110) -> Path:
-    """Save ``fig`` as PNG atomically and close it."""
+def save_figure(fig, path: str | Path, dpi: int = 110, tight: bool = True) -> Path:
+    """Save ``fig`` as PNG atomically and close it.
+
+    ``tight=False`` for a figure already laid out (``tight_layout``): ``bbox_inches="tight"``
+    draws the whole figure twice, once to measure it.
+    """
     path = Path(path)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight")
+        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight" if tight else None)
     plt.close(fig)
     return path
 

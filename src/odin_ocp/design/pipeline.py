@@ -39,10 +39,12 @@ def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=
         wrench = np.vstack([direct_result.wrench, direct_result.wrench[-1]])
         thrust_time = direct_result.time
         thrusts = np.vstack([direct_result.thrusts, direct_result.thrusts[-1]])
-    save_figure(states_figure(series, wrench_time, wrench, title=f"{name} ({vehicle.name})"), stage / "states.png")
-    save_figure(thrusts_figure(thrust_time, thrusts, limits, title=name), stage / "thrusts.png")
+    # Each figure is laid out by its maker (tight_layout): drawn once, when saved.
+    save_figure(states_figure(series, wrench_time, wrench, title=f"{name} ({vehicle.name})"), stage / "states.png",
+                tight=False)
+    save_figure(thrusts_figure(thrust_time, thrusts, limits, title=name), stage / "thrusts.png", tight=False)
     if any(is_planar(s.states) for s in series) or marks is not None:
-        save_figure(xy_figure(series, title=name, marks=marks), stage / "xy.png")
+        save_figure(xy_figure(series, title=name, marks=marks), stage / "xy.png", tight=False)
 
 
 #: Interval length (s) beyond which a solve is warned to be long: the motions the
