@@ -158,3 +158,13 @@ def test_matplotlib_is_configured_in_one_place():
             if isinstance(node, ast.Import) and any(a.name == "matplotlib.pyplot" for a in node.names):
                 configured.append(module.relative_to(SRC).as_posix())
     assert configured == ["common/plots.py", "common/plots.py"]
+
+
+def test_a_schedule_never_carries_a_field_its_reader_refuses(tmp_path):
+    from odin_ocp.model.schedule import Schedule
+
+    with pytest.raises(ScheduleError, match=r"metadata field 'owner' is not a schedule field"):
+        Schedule.from_wrenches([1.0], [[1, 0, 6.5, 0, 0, 0]], name="s", metadata={"owner": "me"})
+    kept = Schedule.from_wrenches([1.0], [[1, 0, 6.5, 0, 0, 0]], name="s",
+                                  metadata={"problem": "p", "source": "switching-time optimisation", "rest": 2})
+    assert load_schedule(kept.save(tmp_path / "s.yaml")).metadata == kept.metadata

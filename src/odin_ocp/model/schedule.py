@@ -81,6 +81,11 @@ class Schedule:
     def __post_init__(self):
         if not self.arcs:
             raise ScheduleError(f"schedule '{self.name}' has no arcs")
+        # What is written must read back: the reader refuses fields it does not know.
+        unknown = sorted(set(self.metadata) - set(SCHEDULE_FIELDS))
+        if unknown:
+            raise ScheduleError(f"schedule '{self.name}': metadata field '{unknown[0]}' is not a schedule "
+                                f"field (known: {', '.join(SCHEDULE_FIELDS)})")
 
     @classmethod
     def from_thrusts(cls, durations: Sequence[float], thrusts: np.ndarray, **kwargs) -> "Schedule":
