@@ -197,3 +197,41 @@ def test_solve_refuses_a_delay_it_does_not_model(tmp_path, vehicle, capsys, comm
     assert code == 1 and len(err) == 1
     assert "thruster delay of 0.3 s (thruster_delay.d), which the direct transcription does not model" in err[0]
     assert not (tmp_path / "out").exists()
+
+
+def _rest_to_rest_time(mass, distance=4.0, force=15.0, d1=35.789, d2=36.836):
+    """Bang-bang minimum time of the 1-DOF surge (docs/spec.md section 4), by shooting on the switch."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
+
+    def rhs(sign):
+        return lambda t, s: [s[1], (sign * force - d1 * s[1] - d2 * s[1] * abs(s[1])) / mass]
+
+    def stop(t, s):
+        return s[1]
+    stop.terminal, stop.direction = True, -1
+
+    def landing(switch):
+        first = solve_ivp(rhs(1), (0, switch), [0.0, 0.0], rtol=1e-12, atol=1e-12)
+        second = solve_ivp(rhs(-1), (0, 60), first.y[:, -1], events=stop, rtol=1e-12, atol=1e-12)
+        return second.y_events[0][0][0] - distance, switch + second.t_events[0][0]
+
+    switch = brentq(lambda s: landing(s)[0], 1.0, 40.0, xtol=1e-13)
+    return landing(switch)[1]
+
+
+def test_added_mass_sensitivity_of_the_minimum_time_is_the_closed_form_one(vehicle):
+    """d T* / d(added_mass.factor.surge) = M_uf d T* / d m of the 1-DOF optimum."""
+    from odin_ocp.design.problem import load_problem
+    from odin_ocp.studies.sensitivity import local_sensitivity
+
+    from .conftest import PROBLEMS
+
+    assert _rest_to_rest_time(196.55) == pytest.approx(17.957813, abs=2e-6)  # docs/spec.md section 4
+    slope = (_rest_to_rest_time(196.55 + 0.5) - _rest_to_rest_time(196.55 - 0.5)) / 1.0
+    result = local_sensitivity(load_problem(PROBLEMS / "surge_pure_4m.yaml"),
+                               parameters=["added_mass.factor.surge", "added_mass.surge"])
+    names = list(result.parameters)
+    derivative = result.d_final_time[names.index("added_mass.factor.surge")]
+    assert derivative == pytest.approx(ADDED * slope, rel=0.01)
+    assert derivative == pytest.approx(ADDED * result.d_final_time[names.index("added_mass.surge")], rel=1e-6)

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
 from ..common.errors import OdinError
-from ..model.parameters import INDEX, PARAMETERS, parameter_index
+from ..model.parameters import INDEX, PARAMETERS
 from ..model.schedule import Schedule
 from ..model.vehicle import N_THRUSTERS
 
@@ -35,11 +35,12 @@ DRAG_COEFFICIENTS: tuple[str, ...] = tuple(
 DRAG_FACTORS: tuple[str, ...] = tuple(f"drag.{d}" for d in ("surge", "sway", "heave", "roll", "pitch", "yaw"))
 
 
-def check_parameter_names(names: Sequence[str]) -> tuple[str, ...]:
-    """Validate parameter names; raise :class:`OdinError` naming the unknown one."""
+def check_parameter_names(names: Sequence[str], index=None) -> tuple[str, ...]:
+    """Validate parameter names (against a model's ``index``, default the built-in vector's);
+    raise :class:`OdinError` naming the unknown one."""
     names = tuple(names)
     for name in names:
-        if name not in INDEX:
+        if name not in (INDEX if index is None else index):
             raise OdinError(f"unknown parameter '{name}' (names as in docs/spec.md section 10, "
                             f"e.g. drag.linear.surge, drag.surge, current.cx)")
     if len(set(names)) != len(names):
@@ -138,10 +139,10 @@ class ScheduleSensitivity:
                  initial_thrust: np.ndarray | None = None, rtol: float = 1e-10, atol: float = 1e-10):
         self.model = model
         self.schedule = schedule
-        self.parameters = check_parameter_names(parameters)
+        self.parameters = check_parameter_names(parameters, model.index)
         base = np.array(model.p_nominal if p is None else p, float)
         self.base = base
-        indices = [parameter_index(n) for n in self.parameters]
+        indices = [model.index[n] for n in self.parameters]
         k = len(indices)
         select = np.zeros((model.n_params, k))
         select[indices, range(k)] = 1.0
@@ -166,7 +167,7 @@ class ScheduleSensitivity:
 
     def nominal_values(self) -> np.ndarray:
         """Base values of the chosen parameters."""
-        return np.array([self.base[INDEX[n]] for n in self.parameters])
+        return np.array([self.base[self.model.index[n]] for n in self.parameters])
 
     def final_state(self, values: Sequence[float] | None = None) -> np.ndarray:
         """Final state at the given parameter values (no derivatives)."""
@@ -438,15 +439,15 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
     from ..design.direct import DirectTranscription
     from ..common.errors import SolverError
 
-    parameters = check_parameter_names(parameters or DEFAULT_LOCAL_PARAMETERS)
     if transcription is None:
         transcription = DirectTranscription(problem, model)
     model = transcription.model
+    parameters = check_parameter_names(parameters or DEFAULT_LOCAL_PARAMETERS, model.index)
     result = transcription.solve()
     if not result.success:
         raise SolverError(f"problem '{problem.name}': the nominal solution failed its check "
                           f"(Ipopt {result.ipopt_status}, re-simulation miss {result.resim_final_error})")
-    indices = [INDEX[n] for n in parameters]
+    indices = [model.index[n] for n in parameters]
     values = result.p[indices].copy()
     d_final_time = np.asarray(result.time_sensitivity, float)[indices].copy()
     schedule, source, stage = nominal_stage(transcription, result, use_switching)
