@@ -207,3 +207,15 @@ def test_demo_takes_a_vehicle(tmp_path, capsys):
     assert _one_line(capsys, code) == f"odin-ocp demo: error: {broken}: field 'mass' must be a finite number, got 'heavy'"
     assert not (tmp_path / "d").exists()
 
+
+
+def test_installed_examples_are_found_in_the_namespace_package(tmp_path, monkeypatch):
+    """After `pip install .` the examples are odin_ocp.examples, a folder without __init__.py."""
+    from importlib.readers import MultiplexedPath
+
+    from odin_ocp.common import outputs
+
+    (tmp_path / "odin.yaml").write_text("name: x\n")
+    (tmp_path / "notes.txt").write_text("not an example")
+    monkeypatch.setattr(outputs.resources, "files", lambda package: MultiplexedPath(str(tmp_path)))
+    assert outputs.example_files() == {"odin.yaml": tmp_path / "odin.yaml"}

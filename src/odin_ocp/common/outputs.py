@@ -71,9 +71,12 @@ def example_files() -> dict[str, Path]:
     ``problems/``, see setup.py); a source checkout reads ``problems/`` itself.
     """
     try:
-        root = Path(str(resources.files("odin_ocp.examples")))
+        # A folder without __init__.py: a namespace package, whose files() is a
+        # MultiplexedPath; its entries are plain paths.
+        root = resources.files("odin_ocp.examples")
     except ModuleNotFoundError:
         root = Path(__file__).resolve().parents[3] / "problems"
     if not root.is_dir():
         return {}
-    return {p.name: p for p in sorted(root.iterdir()) if p.suffix in (".yaml", ".md") and p.is_file()}
+    entries = [Path(str(p)) for p in root.iterdir()]
+    return {p.name: p for p in sorted(entries) if p.suffix in (".yaml", ".md") and p.is_file()}
