@@ -194,7 +194,7 @@ def calibrate(model: OdinModel, schedule: Schedule, targets: Mapping[str, float]
     OdinError
         Unknown names, an under-determined problem, or no value that matches.
     """
-    parameters = check_parameter_names(parameters)
+    parameters = check_parameter_names(parameters, model.index)
     if not targets:
         raise OdinError("calibration needs at least one target (e.g. --target x=4)")
     for name, value in targets.items():
@@ -360,13 +360,12 @@ def calibration_figure(model: OdinModel, schedule: Schedule, result: Calibration
     changed and where the two models part.
     """
     from ..common.plots import plt
-    from ..model.parameters import INDEX
     from ..model.simulate import simulate
 
     schedule = truncate_schedule(schedule, result.end_time)
     calibrated = model.p_nominal.copy()
     for name, value in zip(result.parameters, result.values):
-        calibrated[INDEX[name]] = value
+        calibrated[model.index[name]] = value
     dt = max(result.end_time / 2000.0, 1e-3)
     before = simulate(model, schedule, x0=x0, dt=dt)
     after = simulate(model, schedule, x0=x0, p=calibrated, dt=dt)

@@ -141,9 +141,6 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     truth_vehicle = vehicle.with_effects(effects) if effects else vehicle
     truth_model = OdinModel(truth_vehicle)
     p_truth = truth_model.p_nominal
-    step = rk4_step(truth_model, substeps=substeps, lagged=True)
-    tau = float(truth_model.lag_time_constant(p_truth))
-    delay = float(truth_model.transport_delay(p_truth))
 
     n_ticks = check_sample_count(round(schedule.total_duration / dt_truth),
                                  f"a run of {schedule.total_duration:g} s at {1 / dt_truth:g} Hz",
@@ -160,7 +157,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     sensors = DEFAULT_SENSORS
     sigma = {c: (s.sigma if noise == "default" else 0.0) for c, s in sensors.items()}
 
-    controller = None
+    controller, reference = None, None
     if loops:
         # The loops track the plan: the nominal model's trajectory of the schedule.
         reference = simulate(OdinModel(vehicle), schedule, dt=dt_truth, method="cvodes",
@@ -168,47 +165,10 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         reference[:, :3] += np.asarray(start, float)
         controller = FeedbackController(vehicle, loops, dt=dt_truth)
 
-    x = np.zeros(N_STATES)
-    x[:3] = start
-    current = np.array([p_truth[truth_model.index[f"current.c{a}"]] for a in "xyz"])
-    x[3:6] = np.radians(start_attitude)
-    x[6:9] = drifting_velocity(x[3:6], current)  # at rest in the water
-    if start_attitude[0] == 0.0 and start_attitude[1] == 0.0:
-        # At rest means in equilibrium: a trim (or a user moment) tilts the vehicle before the run.
-        x[3:5] = truth_model.rest_attitude(planned_thrusts[0], p_truth, x)
-        x[6:9] = drifting_velocity(x[3:6], current)
-    states = np.empty((n_ticks + 1, N_STATES))
-    commands = np.empty((n_ticks + 1, truth_model.n_thrusters))
-    measured_now = np.empty(6)
-    delivered = None
-    for k in range(n_ticks + 1):
-        states[k] = x
-        for j, channel in enumerate(POSE_CHANNELS):
-            measured_now[j] = x[j] + sigma[channel] * rng.standard_normal()
-        command = planned_thrusts[k].copy()
-        if controller is not None:
-            correction = controller.correction(measured_now, x, reference[k])
-            command = command + wrench_to_thrusts(vehicle, correction)
-            command = np.clip(command, -vehicle.thrust_reverse, vehicle.thrust_forward)
-        commands[k] = command
-        if delivered is None:
-            delivered = command.copy()  # a run starts in equilibrium (docs/spec.md section 6)
-        if k == n_ticks:
-            break
-        for received, length in _received(commands, k, dt_truth, delay):
-            x = np.array(step(x, received, delivered, 0.0, p_truth, length)).ravel()
-            delivered = lag_end_thrust(received, delivered, length, tau)
-        if not np.all(np.isfinite(x)):
-            raise OdinError(f"synthetic run of '{schedule.name}' diverged at t = {time[k]:.1f} s")
-
-    measured: dict[str, np.ndarray] = {}
-    for j, channel in enumerate(POSE_CHANNELS):
-        sensor = sensors[channel]
-        every = max(1, int(round(sensor.period / dt_truth)))
-        values = np.full(len(time), np.nan)
-        picks = np.arange(0, len(time), every)
-        values[picks] = states[picks, j] + sigma[channel] * rng.standard_normal(len(picks))
-        measured[channel] = values
+    x = _start_state(truth_model, p_truth, start, start_attitude, planned_thrusts[0])
+    states, commands = _march(truth_model, p_truth, x, planned_thrusts, vehicle, dt_truth, substeps, sigma, rng,
+                              controller, reference, schedule.name)
+    measured = _sample_sensors(states, sensors, sigma, rng, dt_truth)
 
     run_name = name or f"synthetic_{schedule.name}"
     metadata = {
@@ -239,6 +199,70 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         "true_states": states,
     }
     return run, truth
+
+
+def _march(model: OdinModel, p: np.ndarray, x: np.ndarray, planned_thrusts: np.ndarray, vehicle: Vehicle,
+           dt: float, substeps: int, sigma: dict, rng, controller, reference, name: str):
+    """The truth, tick by tick: (states, commands), each (n_ticks + 1, ...).
+
+    The loops (if any) correct the plan from the noisy pose each tick; the thrusters
+    receive each command ``thruster_delay`` late and lag it (closed form).
+    """
+    step = rk4_step(model, substeps=substeps, lagged=True)
+    tau = float(model.lag_time_constant(p))
+    delay = float(model.transport_delay(p))
+    n_ticks = len(planned_thrusts) - 1
+    time = np.arange(n_ticks + 1) * dt
+    states = np.empty((n_ticks + 1, N_STATES))
+    commands = np.empty((n_ticks + 1, model.n_thrusters))
+    measured_now = np.empty(6)
+    delivered = None
+    for k in range(n_ticks + 1):
+        states[k] = x
+        for j, channel in enumerate(POSE_CHANNELS):
+            measured_now[j] = x[j] + sigma[channel] * rng.standard_normal()
+        command = planned_thrusts[k].copy()
+        if controller is not None:
+            correction = controller.correction(measured_now, x, reference[k])
+            command = command + wrench_to_thrusts(vehicle, correction)
+            command = np.clip(command, -vehicle.thrust_reverse, vehicle.thrust_forward)
+        commands[k] = command
+        if delivered is None:
+            delivered = command.copy()  # a run starts in equilibrium (docs/spec.md section 6)
+        if k == n_ticks:
+            break
+        for received, length in _received(commands, k, dt, delay):
+            x = np.array(step(x, received, delivered, 0.0, p, length)).ravel()
+            delivered = lag_end_thrust(received, delivered, length, tau)
+        if not np.all(np.isfinite(x)):
+            raise OdinError(f"synthetic run of '{name}' diverged at t = {time[k]:.1f} s")
+    return states, commands
+
+
+def _start_state(model: OdinModel, p: np.ndarray, start, start_attitude, first_thrust) -> np.ndarray:
+    """At rest in the water (drifting with any current) at ``start``; with roll and pitch 0
+    at the roll and pitch where the truth rests (a trim or a user moment tilts it)."""
+    x = np.zeros(N_STATES)
+    x[:3] = start
+    current = np.array([p[model.index[f"current.c{a}"]] for a in "xyz"])
+    x[3:6] = np.radians(start_attitude)
+    x[6:9] = drifting_velocity(x[3:6], current)
+    if start_attitude[0] == 0.0 and start_attitude[1] == 0.0:
+        x[3:5] = model.rest_attitude(first_thrust, p, x)
+        x[6:9] = drifting_velocity(x[3:6], current)
+    return x
+
+
+def _sample_sensors(states: np.ndarray, sensors, sigma, rng, dt: float) -> dict[str, np.ndarray]:
+    """Each pose channel sampled at its sensor's period with its noise (NaN between samples)."""
+    measured: dict[str, np.ndarray] = {}
+    for j, channel in enumerate(POSE_CHANNELS):
+        every = max(1, int(round(sensors[channel].period / dt)))
+        values = np.full(len(states), np.nan)
+        picks = np.arange(0, len(states), every)
+        values[picks] = states[picks, j] + sigma[channel] * rng.standard_normal(len(picks))
+        measured[channel] = values
+    return measured
 
 
 def _received(commands: np.ndarray, k: int, dt: float, delay: float):
