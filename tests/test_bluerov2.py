@@ -172,9 +172,7 @@ def test_pure_surge_schedule_is_the_closed_form_optimum(pure_surge_report):
     assert [a.wrench[0] for a in arcs.arcs] == [40, -40]
 
 
-@pytest.mark.slow
 def test_six_dof_surge_solves_resimulates_within_a_centimetre_and_exports(tmp_path):
-    """About a minute: the 12-state NLP with 150 intervals and a limited-memory Hessian."""
     out = tmp_path / "six"
     assert main(["solve", str(PROBLEMS / "bluerov2_surge_6dof.yaml"), "--out", str(out), "--no-figures"]) == 0
     report = json.loads((out / "report.json").read_text())
