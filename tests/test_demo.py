@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -56,8 +57,6 @@ TUTORIAL = "docs/tutorial.md"
 
 
 def _tutorial() -> str:
-    from pathlib import Path
-
     return Path(TUTORIAL).read_text()
 
 
@@ -109,3 +108,52 @@ def test_the_tutorials_fit_and_solve_give_its_numbers(demo_dir, tmp_path, capsys
     schedule = yaml.safe_load((tmp_path / "surge_fitted" / "schedule.yaml").read_text())
     durations = [arc["duration"] for arc in schedule["arcs"]]
     assert f"forward for {durations[0]:.3f} s, reverse for {durations[1]:.3f} s, T = {sum(durations):.3f} s" in text
+
+
+# ---------------------------------------------------------------- chapter 2: a user effect
+@pytest.fixture(scope="module")
+def user_effect_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo2") / "demo_user_effect"
+    assert main(["demo", "--chapter", "user-effect", "--out", str(out)]) == 0
+    return out
+
+
+def test_the_user_effect_chapter_closes_the_loop(user_effect_dir):
+    summary = json.loads((user_effect_dir / "summary.json").read_text())
+    # The built-in effects do not explain the run, and say where.
+    builtin = summary["builtin"]
+    assert builtin["explained"] is False
+    assert [u["channel"] for u in builtin["unexplained"]] == ["z"]
+    assert "does not explain" in builtin["verdict"] and "The model is missing" not in builtin["verdict"]
+    # With the effect file: found, within 3 standard errors of the hidden 3 N/m, explained.
+    found = summary["with_effect"]
+    assert found["explained"] is True and found["selected"] == ["compressible_hull"]
+    k, se = found["fitted"]["compressible_hull.k"], found["stderr"]["compressible_hull.k"]
+    assert abs(k - 3.0) <= 3 * se
+    assert found["z_rmse"]["user"] < 1.1 * found["z_rmse"]["noise"] < found["z_rmse"]["builtin"]
+    # The redesign with the fitted vehicle stops far closer through the hidden truth.
+    assert summary["redesigned"]["miss_m"] * 20 <= summary["original"]["miss_m"]
+    fitted = (user_effect_dir / "fitted_vehicle.yaml").read_text()
+    assert "compressible_hull.py" in fitted  # the vehicle records its effect file
+
+
+def test_the_tutorials_second_chapter_gives_the_demos_numbers(user_effect_dir):
+    text = _tutorial().split("# Chapter 2")[1]
+    summary = json.loads((user_effect_dir / "summary.json").read_text())
+    for key in ("original", "redesigned"):
+        assert f"T = {summary[key]['final_time']:.3f} s" in text
+    assert f"stops\n{summary['original']['miss_m']:.3f} m" in text or \
+        f"stops {summary['original']['miss_m']:.3f} m" in text.replace("\n", " ")
+    assert f"{summary['miss_ratio']:.0f} times closer" in text
+    found = summary["with_effect"]
+    assert f"k = {found['fitted']['compressible_hull.k']:.4g} N/m" in text.replace("\n> ", " ")
+    flat = " ".join(line.lstrip("> ").strip() for line in text.splitlines())
+    builtin = summary["builtin"]["verdict"]
+    assert builtin.split(": neither")[0] in flat
+    assert builtin.split("Of the candidate effects, ")[1].split(", but that")[0] in flat
+    assert found["verdict"] in flat
+    assert (user_effect_dir / "compressible_hull.py").read_text().split('"""', 2)[2].strip() in \
+        (Path("problems") / "compressible_hull.py").read_text()
+    code = text.split("```python\n")[1].split("```")[0].strip()
+    assert code in (user_effect_dir / "compressible_hull.py").read_text()
+    assert len(code.splitlines()) <= 15
