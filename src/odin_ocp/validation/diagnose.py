@@ -195,6 +195,12 @@ def _eliminate_backwards(fitter: EffectFitter, diagnosis: Diagnosis, tick: Calla
         final = diagnosis.final
         costs = {}
         for effect in diagnosis.selected[:-1]:
+            # One Gauss-Newton step estimates the cost from the final fit's own covariance
+            # (Wald ~ RSS rise over the residual variance): an effect clearly still
+            # needed is not refitted.
+            k = final.n_fitted([effect])
+            if final.n / max(final.n - final.k, 1) * final.wald([effect]) - k * math.log(final.n) > 3 * BIC_MARGIN:
+                continue
             kept = [e for e in diagnosis.selected if e != effect]
             tick(f"{' + '.join(kept)} (without {effect})")
             try:
