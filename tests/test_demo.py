@@ -157,3 +157,13 @@ def test_the_tutorials_second_chapter_gives_the_demos_numbers(user_effect_dir):
     code = text.split("```python\n")[1].split("```")[0].strip()
     assert code in (user_effect_dir / "compressible_hull.py").read_text()
     assert len(code.splitlines()) <= 15
+
+
+def test_the_second_chapters_diagnose_commands_give_the_demos_verdicts(user_effect_dir, tmp_path, capsys):
+    run = str(user_effect_dir / "pool_run.csv")
+    summary = json.loads((user_effect_dir / "summary.json").read_text())
+    assert main(["diagnose", run, "--no-figures", "--out", str(tmp_path / "a")]) == 0
+    assert summary["builtin"]["verdict"] in capsys.readouterr().out
+    assert main(["diagnose", run, "--effect-file", str(user_effect_dir / "compressible_hull.py"), "--no-figures",
+                 "--out", str(tmp_path / "b")]) == 0
+    assert summary["with_effect"]["verdict"] in capsys.readouterr().out
