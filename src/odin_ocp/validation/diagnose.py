@@ -195,11 +195,12 @@ def _eliminate_backwards(fitter: EffectFitter, diagnosis: Diagnosis, tick: Calla
         final = diagnosis.final
         costs = {}
         for effect in diagnosis.selected[:-1]:
-            # One Gauss-Newton step estimates the cost from the final fit's own covariance
-            # (Wald ~ RSS rise over the residual variance): an effect clearly still
-            # needed is not refitted.
+            # The final fit's own covariance estimates the cost (Wald ~ RSS rise over the
+            # residual variance), to first order: effects that confound nonlinearly (thrust
+            # gains and drag at terminal speed) cost far less than it says, so only an effect
+            # a thousand margins clear is kept without a refit.
             k = final.n_fitted([effect])
-            if final.n / max(final.n - final.k, 1) * final.wald([effect]) - k * math.log(final.n) > 3 * BIC_MARGIN:
+            if final.n / max(final.n - final.k, 1) * final.wald([effect]) - k * math.log(final.n) > 1000 * BIC_MARGIN:
                 continue
             kept = [e for e in diagnosis.selected if e != effect]
             tick(f"{' + '.join(kept)} (without {effect})")
