@@ -235,3 +235,22 @@ def test_added_mass_sensitivity_of_the_minimum_time_is_the_closed_form_one(vehic
     derivative = result.d_final_time[names.index("added_mass.factor.surge")]
     assert derivative == pytest.approx(ADDED * slope, rel=0.01)
     assert derivative == pytest.approx(ADDED * result.d_final_time[names.index("added_mass.surge")], rel=1e-6)
+
+
+@pytest.mark.parametrize("effects, mass", [({"added_mass": {"surge": 1.5}}, MASS + 1.5 * ADDED),
+                                           ({"trim": {"x": 0.001}}, MASS + ADDED)], ids=["added_mass", "trim"])
+def test_solve_with_a_new_effect_reaches_the_closed_form_optimum(tmp_path, vehicle, effects, mass):
+    """Pure surge of 4 m: more added mass is a heavier 1-DOF problem; a trim is held by the
+    vertical thrusters (the station-keeping wrench) and leaves the optimum."""
+    import json
+
+    from odin_ocp.cli import main
+
+    from .conftest import PROBLEMS
+
+    path = vehicle.with_effects(effects).save(tmp_path / "vehicle.yaml")
+    assert main(["solve", str(PROBLEMS / "surge_pure_4m.yaml"), "--vehicle", str(path), "--no-figures",
+                 "--out", str(tmp_path / "out")]) == 0
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["status"] == "solved"
+    assert report["schedule"]["final_time"] == pytest.approx(_rest_to_rest_time(mass), abs=1e-5)
