@@ -290,17 +290,18 @@ def test_hidden_drag_of_a_bluerov2_rectangle_is_diagnosed():
     assert _recovered(report, effects) and report["explained"] is True, report["selected"]
 
 
-# Known limits on the BlueROV2 rectangle (docs/vehicle.md, "Diagnosis"). The rectangle spins the
-# vehicle slowly in yaw, and its roll has no linear damping (K_p = 0): the baseline starts from a
-# measured (noisy) attitude and its roll error grows to ~0.8 deg, which either stays as an
-# "unexplained" phi or is absorbed by spurious vertical-thruster gains. Drag and thrust gains are
-# confounded at terminal speed, which this vehicle reaches within a second.
-@pytest.mark.xfail(reason="diagnosis on the BlueROV2 rectangle: roll ringing from the start attitude; "
-                          "thrust gain and drag confounded at terminal speed", strict=False)
+# The rectangle spins the vehicle slowly in yaw, and its roll has no linear damping (K_p = 0) but a
+# Munk moment: a start attitude taken from the first noisy samples (0.04 deg off) rings on to ~0.8 deg
+# of model roll error, so the initial roll and pitch are fitted with the run. A weak thruster turns
+# the vehicle round (the nominal heading is 119 deg out): the thrust gains are then chosen again near
+# the answer, not on the linearisation at the nominal model (that one picks g1, g2, g4 = 1.17).
 @pytest.mark.parametrize("effects, seed", [
-    ({}, 31), ({"current": {"cx": -0.015, "cy": 0.025}}, 31), ({"thruster_lag": {"tau": 0.4}}, 31),
-    ({"yaw_moment": {"n": 0.05}}, 31), ({"thruster_gain": {"g3": 0.82}}, 13),
-], ids=["nominal", "current", "thruster_lag", "yaw_moment", "thruster_gain"])
+    ({}, 31), ({}, 5), ({"current": {"cx": -0.015, "cy": 0.025}}, 31), ({"thruster_lag": {"tau": 0.4}}, 31),
+    ({"yaw_moment": {"n": 0.05}}, 31), ({"yaw_moment": {"n": -0.04}}, 6), ({"thruster_gain": {"g3": 0.82}}, 13),
+    ({"thruster_gain": {"g3": 0.82}}, 21), ({"thruster_gain": {"g2": 1.12}}, 7),
+    ({"drag": {"surge": 1.3, "sway": 1.3}}, 4), ({"buoyancy": {"delta": 1.5}}, 3),
+], ids=["nominal-s31", "nominal-s5", "current-s31", "thruster_lag-s31", "yaw_moment-s31", "yaw_moment-s6",
+        "gain-g3-s13", "gain-g3-s21", "gain-g2-s7", "drag-s4", "buoyancy-s3"])
 def test_hidden_effect_of_a_bluerov2_rectangle_is_diagnosed(effects, seed):
     report = _diagnosed(RECTANGLE, effects, seed)
     assert _recovered(report, effects) and report["explained"] is True, report["selected"]

@@ -20,8 +20,9 @@ def test_prediction_matches_the_synthetic_truth():
     run, truth = synthesize(RECTANGLE, effects=effects, noise="none", seed=1)
     vehicle = load_vehicle().with_effects(effects)
     problem = RunResiduals([run], vehicle)
-    theta = np.array([0.0, 0.0, 1.5, 0.0])  # the true start: x, y, z, psi
-    assert [name for _, name in problem.nuisance_names()] == ["initial.x", "initial.y", "initial.z", "initial.psi"]
+    theta = np.array([0.0, 0.0, 1.5, 0.0, 0.0, 0.0])  # the true start: x, y, z, phi, theta, psi
+    assert [name for _, name in problem.nuisance_names()] == ["initial.x", "initial.y", "initial.z", "initial.phi",
+                                                               "initial.theta", "initial.psi"]
     _, _, poses = problem.evaluate([], theta, jacobian=False)
     error = np.abs(poses[0] - truth["true_states"][:, :6])
     assert error[:, :3].max() < 1e-5  # m

@@ -50,7 +50,13 @@ FIT_BOUNDS: dict[str, tuple[float, float]] = {"thruster_lag": (0.01, 3.0)}
 START: dict[str, float] = {"thruster_lag.tau": 0.3}
 
 #: Initial-pose coordinates fitted as nuisance parameters of every run.
-NUISANCE_CHANNELS = ("x", "y", "z", "psi")
+NUISANCE_CHANNELS = ("x", "y", "z", "phi", "theta", "psi")
+#: The nuisance coordinates whose Jacobian columns come from the forward sensitivities
+#: (the position enters as a pure translation).
+ATTITUDE_NUISANCE = ("phi", "theta", "psi")
+#: How far the fitted initial roll and pitch may move from the mean of the first
+#: samples, in standard errors of that mean.
+INITIAL_TILT_REACH = 5.0
 
 #: What the physics allows the built-in parameters (absolute; buoyancy and the yaw moment
 #: scale with the vehicle, see :meth:`FitSettings.plausible`).

@@ -43,6 +43,7 @@ from ..common.blas import single_threaded_blas
 from ..common.errors import IdentifiabilityError
 from ..model.dynamics import OdinModel
 from ..model.vehicle import Vehicle
+from .fit_parameters import INITIAL_TILT_REACH
 from .fit_result import Fit, bic, position_rmse  # noqa: F401  (the fit's result types)
 from .residuals import RunResiduals
 from .runs import POSE_CHANNELS, Run
@@ -157,6 +158,7 @@ class EffectFitter:
                         f"the measured channels fix {best} {known}, it needs +-{resolution(best) / 3:.3g} "
                         f"(run too short or without the motion that excites it)")
             not_needed: dict[str, list[str]] = {}
+            sparse: dict[str, list[str]] = {}
             for effect in effects:
                 kept = [n for n in names if effect_of(n) == effect]
                 accepted = any(effect_of(n) == effect for n in keep)
@@ -165,13 +167,50 @@ class EffectFitter:
                     chosen = screening.sparse_subset(screen.linearisation, kept, others)
                     names = [n for n in names if effect_of(n) != effect or n in chosen]
                     not_needed[effect] = [settings.short(n) for n in kept if n not in chosen]
+                    sparse[effect] = kept
             if warm is not None:
                 for effect, params in warm.dropped.items():
                     dropped.setdefault(effect, list(params))
             fit = self._solve(effects, names, dropped, base, max_nfev, warm, final_jacobian)
             fit.not_needed = not_needed
+            for effect, kept in sparse.items():
+                fit = self._recheck_sparse(fit, effect, kept, screen.linearisation, base, max_nfev, final_jacobian)
             return fit
         return self._solve(effects, names, dropped, base, max_nfev, warm, final_jacobian)
+
+    def _recheck_sparse(self, fit: Fit, effect: str, kept: list[str], start: screening.Linearisation,
+                        base, max_nfev: int, final_jacobian: str) -> Fit:
+        """``fit`` or, where its start was too far from linear to choose by, a better subset.
+
+        The sparse subset of ``effect`` (among its identified parameters ``kept``) is
+        chosen on the linearisation at the start of the fit. A model far off there (a
+        weak thruster that turns the vehicle round, the heading tens of degrees out)
+        is not linear: when the fit's residual is far from what that linearisation
+        predicted, the subset is chosen again on the secant linearisation from the
+        fit of every identified parameter, near the answer, and the better of the two
+        subsets by BIC is kept.
+        """
+        names = list(fit.parameters)
+        chosen = [n for n in names if n in kept]
+        if len(chosen) == len(kept) or not screening.far_from_linear(start, names, fit.rss):
+            return fit
+        settings = self.settings
+        every = [n for n in names if n not in kept] + kept
+        full = self._solve(fit.effects, every, fit.dropped, base, max_nfev, fit, "exact")
+        res, jac, _ = self.residuals.evaluate(every, self.residuals.start(every, base, full), True, base)
+        values = full.values()
+        moved = {n: values[n] - settings.neutral(n) for n in kept}
+        secant = screening.secant_linearisation(every, res, jac, moved)
+        again = screening.sparse_subset(secant, kept, [n for n in every if n not in kept])
+        if sorted(again) == sorted(chosen):
+            return fit
+        refit = self._solve(fit.effects, [n for n in every if n not in kept or n in again], fit.dropped, base,
+                            max_nfev, full, final_jacobian)
+        if refit.bic >= fit.bic:
+            return fit
+        refit.not_needed = dict(fit.not_needed)
+        refit.not_needed[effect] = [settings.short(n) for n in kept if n not in again]
+        return refit
 
     def _solve(self, effects, names, dropped, base, max_nfev, warm=None, final_jacobian="exact") -> Fit:
         """Bounded Levenberg-Marquardt with Broyden-updated Jacobians (:func:`least_squares.solve`).
@@ -196,9 +235,16 @@ class EffectFitter:
             lo, hi = settings.bounds(name)
             lower.append(lo)
             upper.append(hi)
-        for _ in nuisance:
-            lower.append(-np.inf)
-            upper.append(np.inf)
+        for r, name in nuisance:
+            # Roll and pitch stay within what the first samples allow (a misfit model
+            # would otherwise tilt the start to absorb a depth drift); position and
+            # heading are free.
+            coordinate = name.split(".")[1]
+            channel = POSE_CHANNELS.index(coordinate)
+            pr = self.residuals.prepared[r]
+            reach = INITIAL_TILT_REACH * pr.initial_spread[channel] if coordinate in ("phi", "theta") else np.inf
+            lower.append(pr.initial_pose[channel] - reach)
+            upper.append(pr.initial_pose[channel] + reach)
         lower, upper = np.array(lower), np.array(upper)
         margin = np.where(np.isfinite(upper - lower), 1e-9 * (upper - lower), 0.0)
         lower, upper = lower + margin, upper - margin

@@ -21,7 +21,7 @@ from ..common.errors import OdinError
 from ..model.dynamics import LAG_FLOOR, OdinModel
 from ..model.thrusters import allocation_matrix
 from ..model.vehicle import Vehicle
-from .fit_parameters import NUISANCE_CHANNELS, START, FitSettings
+from .fit_parameters import ATTITUDE_NUISANCE, NUISANCE_CHANNELS, START, FitSettings
 from .run_sensitivities import predict, prepare_run
 from .runs import POSE_CHANNELS, Run, display_scale
 
@@ -107,9 +107,10 @@ class RunResiduals:
     def nuisance_names(self) -> list[tuple[int, str]]:
         """(run index, ``initial.<channel>``) of every nuisance parameter.
 
-        The initial position and heading of each run are fitted; roll and pitch are
-        taken from the first samples (the restoring moment makes their start matter
-        for a second or two only).
+        The initial position and attitude of each run are fitted. Roll and pitch are
+        fitted too, not taken from the first (noisy) samples: on a vehicle without
+        linear roll damping and with a Munk moment (the BlueROV2), a 0.04 deg start
+        error rings on and grows to most of a degree of model roll error.
         """
         return [(r, f"initial.{c}") for r, pr in enumerate(self.prepared)
                 for c in pr.channels if c in NUISANCE_CHANNELS]
@@ -156,8 +157,8 @@ class RunResiduals:
             directions: list[tuple[str, int]] = []
             if jacobian:
                 directions = [("p", self._index[n]) for n in effect_names]
-                if "psi" in pr.channels:
-                    directions.append(("pose", POSE_CHANNELS.index("psi")))
+                attitude = [c for c in ATTITUDE_NUISANCE if c in pr.channels]
+                directions += [("pose", POSE_CHANNELS.index(c)) for c in attitude]
                 self.evaluations += 1
             else:
                 self.plain_evaluations += 1
@@ -172,8 +173,8 @@ class RunResiduals:
                     if rr != r:
                         continue
                     channel = name.split(".")[1]
-                    if channel == "psi":
-                        jac[:, n_eff + j] = weighted[:, n_eff]
+                    if channel in attitude:
+                        jac[:, n_eff + j] = weighted[:, n_eff + attitude.index(channel)]
                     else:
                         jac[:, n_eff + j] = (pr.rows == POSE_CHANNELS.index(channel)) / pr.sigma
                 blocks.append(jac)

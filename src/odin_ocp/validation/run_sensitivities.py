@@ -92,6 +92,9 @@ class PreparedRun:
         Measured value and its noise, per finite measurement.
     initial_pose : numpy.ndarray, (6,)
         Initial pose estimated from the first samples (0 for unmeasured channels).
+    initial_spread : numpy.ndarray, (6,)
+        Standard error of that estimate (the channel's noise over the root of the
+        samples averaged; 0 for unmeasured channels).
     """
 
     run: Run
@@ -103,6 +106,7 @@ class PreparedRun:
     sigma: np.ndarray
     initial_pose: np.ndarray
     first_command: np.ndarray
+    initial_spread: np.ndarray
 
     @property
     def n_residuals(self) -> int:
@@ -138,7 +142,7 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
 
 
     rows, cols, targets, sigma = [], [], [], []
-    initial = np.zeros(6)
+    initial, spread = np.zeros(6), np.zeros(6)
     for channel in channels:
         row = POSE_CHANNELS.index(channel)
         values = np.asarray(run.measured[channel], float).copy()
@@ -146,6 +150,7 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         if channel == "psi" and len(finite) > 1:
             values[finite] = np.unwrap(values[finite])
         initial[row] = float(np.mean(values[finite[:_INITIAL_SAMPLES]])) if len(finite) else 0.0
+        spread[row] = float(sigma_of[channel]) / np.sqrt(max(min(len(finite), _INITIAL_SAMPLES), 1))
         rows.append(np.full(len(finite), row))
         cols.append(finite)
         targets.append(values[finite])
@@ -153,7 +158,7 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
     return PreparedRun(
         run=run, channels=channels, grid=integration_grid(time, thrusts, MAX_STEP), rows=np.concatenate(rows), cols=np.concatenate(cols),
         targets=np.concatenate(targets), sigma=np.concatenate(sigma), initial_pose=initial,
-        first_command=np.asarray(thrusts[0], float))
+        first_command=np.asarray(thrusts[0], float), initial_spread=spread)
 
 
 def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.ndarray,

@@ -152,6 +152,34 @@ def sparse_subset(linear: Linearisation, candidates: list[str], fixed_names: lis
     return [c for c in candidates if c in chosen_names]
 
 
+def far_from_linear(linear: Linearisation, fitted: Sequence[str], rss: float) -> bool:
+    """Whether a fit's residual sum of squares ``rss`` is far from what ``linear`` predicted.
+
+    ``linear`` is the linearisation at the start of the fit, ``fitted`` the fit's
+    effect parameters (all among its columns). Far: more than a tenth of ``rss``
+    and more than ``log n`` (a BIC unit) apart.
+    """
+    nuisance = np.arange(len(linear.names), len(linear.gram))
+    columns = np.r_[[linear.names.index(f) for f in fitted], nuisance].astype(int)
+    predicted = linear.rss - least_squares.Projector(linear.gram, linear.rhs, columns).fixed_decrease
+    return abs(predicted - rss) > max(0.1 * rss, math.log(max(linear.n, 2)))
+
+
+def secant_linearisation(names: Sequence[str], res: np.ndarray, jac: np.ndarray,
+                         moved: Mapping[str, float]) -> Linearisation:
+    """The residual with the ``moved`` parameters back at neutral, linearised near a fit.
+
+    ``res`` and ``jac`` are taken at a fit's solution (columns: ``names``, then the
+    nuisance parameters), and ``moved`` maps parameters to their departure from
+    neutral there: the residual at neutral is extrapolated along the Jacobian, so
+    that a choice among them is made on the linearisation near the answer, not at
+    a start too far from it to be linear.
+    """
+    names = list(names)
+    r0 = res - sum((jac[:, names.index(n)] * d for n, d in moved.items()), np.zeros_like(res))
+    return Linearisation(names=names, gram=jac.T @ jac, rhs=jac.T @ r0, rss=float(r0 @ r0), n=len(r0))
+
+
 def score_screen(residuals: RunResiduals, candidates: Sequence[str], reference: Fit) -> dict[str, float]:
     """Rao's score test of each candidate effect on top of ``reference``, without fitting.
 
