@@ -31,6 +31,12 @@ from .screening import score_screen
 from .significance import BIC_MARGIN, Candidate, assess
 from .verdict import Diagnosis
 
+#: A Wald statistic this many times its threshold decides significance on any Jacobian.
+WALD_CLEAR = 4.0
+#: First-round fits within this share of the best one's BIC drop (plus the margin) are in contention.
+CONTENTION = 0.25
+
+
 def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Sequence[str] | None = None,
              noise: Mapping[str, float] | None = None, holdout: bool = True,
              progress: Callable[[str], None] | None = None, exhaustive: bool = True,
@@ -87,12 +93,12 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     for effect in candidates:
         tick(effect)
         try:
-            # Reported with standard errors: exact Jacobian wherever the effect moved.
-            fit = fitter.fit([effect], warm=baseline, final_jacobian="moved")
+            fit = fitter.fit([effect], warm=baseline, final_jacobian="chord")
         except IdentifiabilityError as exc:
             not_identifiable[effect] = str(exc)
             continue
         first_round.append(assess(effect, fit, baseline, settings))
+    _refine_contenders(fitter, first_round, baseline)
     if not first_round:
         if len(candidates) == 1:
             raise IdentifiabilityError(not_identifiable[candidates[0]])
@@ -111,6 +117,35 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     diagnosis.adequacy = adequacy(runs, diagnosis.final.predictions, vehicle, noise)
     diagnosis.simulations = fitter.simulations
     return diagnosis
+
+
+def _refine_contenders(fitter: EffectFitter, first_round: list[Candidate], baseline: Fit) -> None:
+    """Continue to the exact Jacobian the first-round fits whose standard errors decide or are reported.
+
+    The first-round fits stop on their Broyden Jacobian. Continued to the exact one
+    at their solution (:meth:`EffectFitter.refine`, the same path a fit ending on the
+    exact Jacobian takes) are: every candidate whose Wald test is close enough to
+    decide its significance, the best significant plausible one (selected, its
+    standard errors reported), and every candidate whose BIC is within
+    :data:`BIC_MARGIN` plus :data:`CONTENTION` of the best one's BIC drop of it or
+    lower (its rivals, the implausible ones that fit better and are named in the
+    verdict, and any a Broyden Jacobian might have stopped short of them). The others
+    keep the Broyden covariance: their significance is not in doubt either way, and
+    no decision depends on their standard errors.
+    """
+    while True:
+        significant = [c for c in first_round if c.significant and c.plausible]
+        best = min((c.fit.bic for c in significant), default=math.inf)
+        # A Broyden Jacobian may stop a fit early: "within" reaches a quarter of the best's BIC drop.
+        reach = BIC_MARGIN + CONTENTION * max(baseline.bic - best, 0.0) if math.isfinite(best) else math.inf
+        todo = [i for i, c in enumerate(first_round) if c.fit.jacobian != "exact" and (
+            c.delta_bic >= BIC_MARGIN and c.largest_departure >= 0.5 and c.wald < WALD_CLEAR * c.wald_threshold
+            or c.delta_bic >= BIC_MARGIN and c.fit.bic < best + reach)]
+        if not todo:
+            return
+        for i in todo:
+            first_round[i] = assess(first_round[i].effect, fitter.refine(first_round[i].fit), baseline,
+                                    fitter.settings)
 
 
 def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: bool,

@@ -121,6 +121,8 @@ class EffectFitter:
             return fit
         names = [n for n in fit.fitted_names if ":" not in n]
         with single_threaded_blas():
+            # From the exact Jacobian at the solution, as a fit that ends on it goes on.
+            self.residuals.evaluate(names, self.residuals.start(names, base, fit), True, base)
             refined = self._solve(fit.effects, names, fit.dropped, base, max_nfev, warm=fit,
                                   final_jacobian="exact")
         refined.not_needed = fit.not_needed
