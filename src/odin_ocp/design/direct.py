@@ -284,9 +284,8 @@ class DirectTranscription:
         """Solve in two phases: :data:`QUASI_NEWTON` from the bang-bang guess, then the exact
         Hessian polished from its primal-dual point (:data:`POLISH`) to ``Solve_Succeeded``.
 
-        If the first phase does not converge, the exact Hessian starts from the bang-bang
-        guess instead. The result's ``iterations`` and ``solve_seconds`` cover both phases;
-        its ``method`` says what ran.
+        If the first phase does not converge, the exact Hessian starts from the guess instead.
+        ``iterations`` and ``solve_seconds`` cover both phases; ``method`` says what ran.
         """
         first = self.solve(p, initial_guess, resimulate=False, raise_on_failure=False, ipopt_options=QUASI_NEWTON)
         if first.ipopt_status not in acceptance.CONVERGED:
