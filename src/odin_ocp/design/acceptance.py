@@ -10,10 +10,18 @@ Both transcriptions accept a solution the same way:
    accurate CVODES simulator and measures the final-state miss (:func:`final_error`) and
    the attitude-bound excess between nodes (:func:`bound_violation`); a miss beyond the
    problem's tolerance (:func:`within_tolerance`) fails the solution.
+
+Solvers run inside :func:`solver_console`, which keeps CasADi's "NLP is overconstrained"
+warning off the console: fixed start and end states make some equality constraints
+redundant (consistent by construction), which CasADi counts as too many; Ipopt solves
+them, and its verdict above is what counts.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +35,42 @@ from .problem import Problem
 CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: The clean one.
 SUCCEEDED = "Solve_Succeeded"
+#: CasADi console lines that say nothing to a user of a fixed-end-state problem.
+MEANINGLESS_WARNINGS = ("NLP is overconstrained",)
+
+
+class _LineFilter(io.TextIOBase):
+    """A text stream that passes whole lines to ``target`` unless they hold a meaningless warning."""
+
+    def __init__(self, target):
+        self.target = target
+        self.pending = ""
+
+    def write(self, text: str) -> int:
+        # CasADi writes one warning in many small pieces: decide on whole lines.
+        self.pending += text
+        *lines, self.pending = self.pending.split("\n")
+        for line in lines:
+            if not any(w in line for w in MEANINGLESS_WARNINGS):
+                self.target.write(line + "\n")
+        return len(text)
+
+    def flush(self) -> None:
+        if self.pending and not any(w in self.pending for w in MEANINGLESS_WARNINGS):
+            self.target.write(self.pending)
+        self.pending = ""
+        self.target.flush()
+
+
+@contextlib.contextmanager
+def solver_console():
+    """Run a CasADi solver with :data:`MEANINGLESS_WARNINGS` kept off stderr (all else passes)."""
+    stream = _LineFilter(sys.stderr)
+    try:
+        with contextlib.redirect_stderr(stream):
+            yield
+    finally:
+        stream.flush()
 
 
 @dataclass(frozen=True)

@@ -345,7 +345,8 @@ class DirectTranscription:
             args["lam_x0"], args["lam_g0"] = guess["lam_x"], guess["lam_g"]
         solver = self.variant(ipopt_options) if ipopt_options else self.solver
         started = _time.perf_counter()
-        sol = solver(**args)
+        with acceptance.solver_console():
+            sol = solver(**args)
         seconds = _time.perf_counter() - started
         self.last_stats = solver.stats()
         outcome = acceptance.ipopt_outcome(self.last_stats, f"problem '{self.problem.name}': Ipopt",

@@ -200,7 +200,8 @@ class ScheduleNLP:
         """Solve from the direct ``result``; raises :class:`SolverError` when Ipopt does not converge."""
         x0, lbx, ubx = self.initial_guess(result, durations)
         started = _time.perf_counter()
-        sol = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0, p=p)
+        with acceptance.solver_console():
+            sol = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0, p=p)
         seconds = _time.perf_counter() - started
         outcome = acceptance.ipopt_outcome(self.solver.stats(), f"problem '{self.problem.name}': "
                                            f"switching-time NLP on {self.n_arcs} arcs")

@@ -1,0 +1,43 @@
+"""Library warnings that mean nothing to a user stay off the console; everything else reaches it."""
+
+import sys
+
+import casadi as ca
+
+from odin_ocp.design.acceptance import solver_console
+
+
+def _overconstrained_solver():
+    # Two consistent equalities on one variable: what fixed end states look like to CasADi.
+    x = ca.SX.sym("x")
+    return ca.nlpsol("two_equalities", "ipopt", {"x": x, "f": x ** 2, "g": ca.vertcat(x - 1, 2 * x - 2)},
+                     {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes"})
+
+
+def test_overconstrained_warning_is_kept_off_stderr_and_other_lines_pass(capsys):
+    solver = _overconstrained_solver()
+    with solver_console():
+        solver(x0=0, lbg=0, ubg=0)
+        print("thruster 3 at its limit", file=sys.stderr)
+        sys.stderr.write("an unfinished line")
+    err = capsys.readouterr().err
+    assert "overconstrained" not in err
+    assert "thruster 3 at its limit\n" in err
+    assert err.endswith("an unfinished line")
+
+
+def test_the_warning_is_there_without_the_filter(capsys):
+    # Guards the test above: CasADi does print it, so the filter is what removes it.
+    _overconstrained_solver()(x0=0, lbg=0, ubg=0)
+    assert "NLP is overconstrained" in capsys.readouterr().err
+
+
+def test_solve_command_prints_no_overconstrained_warning(tmp_path, capsys):
+    from odin_ocp.cli import main
+    from tests.conftest import PROBLEMS
+
+    assert main(["solve", str(PROBLEMS / "surge_pure_4m.yaml"), "--out", str(tmp_path / "out"),
+                 "--no-figures"]) == 0
+    captured = capsys.readouterr()
+    assert "overconstrained" not in captured.err + captured.out
+    assert "T = 17.957813 s" in captured.out
