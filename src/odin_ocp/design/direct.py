@@ -331,15 +331,7 @@ class DirectTranscription:
         """
         p = self.model.p_nominal if p is None else np.asarray(p, float)
         args = {"p": p, "lbx": self.lower_bounds, "ubx": self.upper_bounds, "lbg": 0.0, "ubg": 0.0}
-        if initial_guess is None:
-            guess = self.bang_bang_guess()
-        elif isinstance(initial_guess, DirectResult):
-            if len(initial_guess.raw["x"]) == len(self.lower_bounds) and initial_guess.problem is self.problem:
-                guess = dict(initial_guess.raw)
-            else:
-                guess = self.guess_from(initial_guess)
-        else:
-            guess = dict(initial_guess)
+        guess = _starting_point(self, initial_guess)
         args["x0"] = guess["x"]
         if "lam_x" in guess:
             args["lam_x0"], args["lam_g0"] = guess["lam_x"], guess["lam_g"]
@@ -391,3 +383,15 @@ class DirectTranscription:
 
 
 __all__ = ["DirectTranscription", "FAST_OPTIONS", "QUASI_NEWTON", "POLISH", "BACKENDS", "DEFAULT_IPOPT"]
+
+
+def _starting_point(transcription: DirectTranscription, initial_guess) -> dict:
+    """Ipopt's start: the bang-bang guess, a previous result (warm, or interpolated), or a dict."""
+    if initial_guess is None:
+        return transcription.bang_bang_guess()
+    if isinstance(initial_guess, DirectResult):
+        same_grid = len(initial_guess.raw["x"]) == len(transcription.lower_bounds)
+        if same_grid and initial_guess.problem is transcription.problem:
+            return dict(initial_guess.raw)
+        return transcription.guess_from(initial_guess)
+    return dict(initial_guess)
