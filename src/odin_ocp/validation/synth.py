@@ -129,41 +129,17 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     if not isinstance(schedule, Schedule):
         schedule = load_schedule(schedule)
     effects = check_effects(effects, vehicle)
-    loops = tuple(sorted(set(feedback)))
-    unknown = [f for f in loops if f not in FEEDBACK_LOOPS]
-    if unknown:
-        raise OdinError(f"unknown feedback loop '{unknown[0]}' (known: {', '.join(FEEDBACK_LOOPS)})")
-    if noise not in ("default", "none"):
-        raise OdinError(f"unknown noise model '{noise}' (default or none)")
-    if dt_truth <= 0:
-        raise OdinError("dt_truth must be positive")
+    loops = _check_options(feedback, noise, dt_truth)
 
     truth_vehicle = vehicle.with_effects(effects) if effects else vehicle
     truth_model = OdinModel(truth_vehicle)
     p_truth = truth_model.p_nominal
 
-    n_ticks = check_sample_count(round(schedule.total_duration / dt_truth),
-                                 f"a run of {schedule.total_duration:g} s at {1 / dt_truth:g} Hz",
-                                 "use a shorter schedule")
-    time = np.round(np.arange(n_ticks + 1) * dt_truth, 9)
-    # Commands are read at each tick (zero-order hold); the nudge keeps a tick that
-    # falls on an arc boundary in the new arc despite rounding.
-    arc_index = np.minimum(np.searchsorted(np.cumsum(schedule.durations), time + 1e-9, side="right"),
-                           len(schedule.arcs) - 1)
-    planned_thrusts = schedule.thrusts(vehicle)[arc_index]
-    planned_wrench = schedule.wrenches(vehicle)[arc_index]
-
+    time, planned_thrusts, planned_wrench = _tick_plan(schedule, vehicle, dt_truth)
     rng = np.random.default_rng(seed)
     sensors = DEFAULT_SENSORS
     sigma = {c: (s.sigma if noise == "default" else 0.0) for c, s in sensors.items()}
-
-    controller, reference = None, None
-    if loops:
-        # The loops track the plan: the nominal model's trajectory of the schedule.
-        reference = simulate(OdinModel(vehicle), schedule, dt=dt_truth, method="cvodes",
-                             rtol=1e-8, atol=1e-8).at(time)
-        reference[:, :3] += np.asarray(start, float)
-        controller = FeedbackController(vehicle, loops, dt=dt_truth)
+    controller, reference = _feedback_loops(schedule, vehicle, loops, time, dt_truth, start)
 
     x = _start_state(truth_model, p_truth, start, start_attitude, planned_thrusts[0])
     states, commands = _march(truth_model, p_truth, x, planned_thrusts, vehicle, dt_truth, substeps, sigma, rng,
@@ -188,8 +164,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         "effects": effects,
         **({"effect_files": [str(f) for f in vehicle.effect_files]} if vehicle.effect_files else {}),
         "seed": int(seed),
-        "noise": ({c: {"period_s": s.period, "sigma": float(s.sigma * display_scale(c)), "unit": display_unit(c)}
-                   for c, s in sensors.items()} if noise == "default" else "none"),
+        "noise": _noise_document(sensors) if noise == "default" else "none",
         "feedback": list(loops),
         "feedback_gains": controller.gains_dict() if controller is not None else {},
         "dt_truth": float(dt_truth),
@@ -199,6 +174,49 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         "true_states": states,
     }
     return run, truth
+
+
+def _check_options(feedback: Iterable[str], noise: str, dt_truth: float) -> tuple[str, ...]:
+    """The feedback loops, sorted, once the loops, noise model and tick are known to be valid."""
+    loops = tuple(sorted(set(feedback)))
+    unknown = [f for f in loops if f not in FEEDBACK_LOOPS]
+    if unknown:
+        raise OdinError(f"unknown feedback loop '{unknown[0]}' (known: {', '.join(FEEDBACK_LOOPS)})")
+    if noise not in ("default", "none"):
+        raise OdinError(f"unknown noise model '{noise}' (default or none)")
+    if dt_truth <= 0:
+        raise OdinError("dt_truth must be positive")
+    return loops
+
+
+def _tick_plan(schedule: Schedule, vehicle: Vehicle, dt: float):
+    """The control ticks and the plan held over them: (time, planned thrusts, planned wrench)."""
+    n_ticks = check_sample_count(round(schedule.total_duration / dt),
+                                 f"a run of {schedule.total_duration:g} s at {1 / dt:g} Hz",
+                                 "use a shorter schedule")
+    time = np.round(np.arange(n_ticks + 1) * dt, 9)
+    # Commands are read at each tick (zero-order hold); the nudge keeps a tick that
+    # falls on an arc boundary in the new arc despite rounding.
+    arc_index = np.minimum(np.searchsorted(np.cumsum(schedule.durations), time + 1e-9, side="right"),
+                           len(schedule.arcs) - 1)
+    return time, schedule.thrusts(vehicle)[arc_index], schedule.wrenches(vehicle)[arc_index]
+
+
+def _feedback_loops(schedule: Schedule, vehicle: Vehicle, loops: tuple[str, ...], time: np.ndarray, dt: float,
+                    start) -> tuple[FeedbackController | None, np.ndarray | None]:
+    """The loops' controller and the reference they track (the nominal model's trajectory
+    of the schedule, from ``start``), or ``(None, None)`` without loops."""
+    if not loops:
+        return None, None
+    reference = simulate(OdinModel(vehicle), schedule, dt=dt, method="cvodes", rtol=1e-8, atol=1e-8).at(time)
+    reference[:, :3] += np.asarray(start, float)
+    return FeedbackController(vehicle, loops, dt=dt), reference
+
+
+def _noise_document(sensors) -> dict:
+    """The sensors' noise model as the truth file records it (display units)."""
+    return {c: {"period_s": s.period, "sigma": float(s.sigma * display_scale(c)), "unit": display_unit(c)}
+            for c, s in sensors.items()}
 
 
 def _march(model: OdinModel, p: np.ndarray, x: np.ndarray, planned_thrusts: np.ndarray, vehicle: Vehicle,
