@@ -32,13 +32,14 @@ def _check(vehicle, schedule, effect, params, key, tolerance, channels, seed, fe
     # Well above noise in the channels that show the effect.
     assert max(rmse[c] / NOISE[c] for c in channels) > 2.5, rmse
     fired = {s.effect: s for s in comparison.signatures}
-    twin = {"thruster_lag": "thruster_delay", "thruster_delay": "thruster_lag"}.get(effect)
-    if twin in fired and len(fired) == 1:
-        # A run that cannot tell a lag from a delay must say so, with the right size.
-        assert "cannot tell a lag from a delay" in fired[twin].evidence
-        assert float(re.search(r"= ([0-9.]+) s fits almost as well", fired[twin].evidence).group(1)) == \
-            pytest.approx(params[key], abs=tolerance)
-        return fired[twin]
+    if _lag_or_delay_unresolved(fired, effect):
+        # A run that cannot tell a lag from a delay must say so and report both, each with its size.
+        signature = fired[effect]
+        assert signature.params[key] == pytest.approx(params[key], abs=tolerance)
+        assert signature.explained > 0.6
+        quiet = [s for s in comparison.checks if not s.fired]
+        assert len(quiet) == len(EFFECT_ORDER) - 2 and all(s.evidence.startswith("quiet") for s in quiet)
+        return signature
     assert set(fired) == {effect}, {e: s.evidence for e, s in fired.items()}
     signature = fired[effect]
     assert signature.params[key] == pytest.approx(params[key], abs=tolerance)
@@ -46,6 +47,18 @@ def _check(vehicle, schedule, effect, params, key, tolerance, channels, seed, fe
     quiet = [s for s in comparison.checks if not s.fired]
     assert len(quiet) == len(EFFECT_ORDER) - 1 and all(s.evidence.startswith("quiet") for s in quiet)
     return signature
+
+
+def _lag_or_delay_unresolved(fired, effect):
+    """Whether ``fired`` is the verdict "lag or delay, this run cannot tell" for a hidden lag or delay:
+    both fired, nothing else, each naming the other and saying the run cannot tell them apart."""
+    pair = {"thruster_lag", "thruster_delay"}
+    if effect not in pair or set(fired) != pair:
+        return False
+    for name, other in (("thruster_lag", "thruster_delay"), ("thruster_delay", "thruster_lag")):
+        assert "cannot tell a lag from a delay" in fired[name].evidence, fired[name].evidence
+        assert f"but {other} " in fired[name].evidence
+    return True
 
 
 @pytest.mark.parametrize("effect, params, key, tolerance, channels", CASES, ids=[c[0] for c in CASES])
@@ -130,7 +143,13 @@ def test_signature_sweep_over_seeds(vehicle, schedule, feedback, seed):
         cases["thruster_gain"] = {"thruster_gain": {f"g{rng.integers(1, 5)}": rng.uniform(0.8, 0.85)}}
     for expected, effects in cases.items():
         run, _ = synthesize(PROBLEMS / f"{schedule}.yaml", vehicle, effects=effects, seed=seed, feedback=feedback)
-        fired = {s.effect for s in compare_run(run, vehicle).signatures}
+        signatures = {s.effect: s for s in compare_run(run, vehicle).signatures}
+        if _lag_or_delay_unresolved(signatures, expected):
+            # Smooth commands: a lag and a delay fit within noise of each other; both are
+            # reported, and the lag's size is the hidden one.
+            assert signatures[expected].params["tau"] == pytest.approx(effects[expected]["tau"], abs=0.1)
+            continue
+        fired = set(signatures)
         assert fired == ({expected} if expected else set()), (expected, effects, fired)
 
 

@@ -29,6 +29,13 @@ the evidence is put in plain words from the partial residual (the model with
 the other effects found): travel overshoot, drift rate in the earth frame and
 at zero thrust, correlation with a thruster's command, share after command
 steps, heave and heading drift rates, with the rough size of the effect.
+
+A lag and a delay remove the same thrust impulse and differ only in the shape
+of the rise (:data:`TWINS`): on smooth or slow commands their fits come within
+noise of each other. When the one kept beats its twin by less than
+:data:`TWIN_MARGIN` in chi-square, both fire, each with its own size and words
+saying this run cannot tell them apart, rather than naming the one a coin
+toss of the noise favoured.
 """
 
 from __future__ import annotations
@@ -376,7 +383,7 @@ def _stepwise(comparison, nonlinear, templates, forbidden=()) -> _Selection:
             sse = out.sse - gain
         twin = TWINS.get(name)
         if twin in tried and gain - tried[twin][0] < TWIN_MARGIN:
-            out.twins[effect_of(name)] = (twin, float(tried[twin][1][twin]), gain - tried[twin][0])
+            out.twins[effect_of(name)] = (twin, tried[twin][1], gain - tried[twin][0])
         out.selected.append(name)
         out.values, out.gains[name], out.sse = fitted, gain, sse
     return out
@@ -434,19 +441,25 @@ def _report(comparison, nonlinear, templates, found: _Selection) -> list[Signatu
         others = {k: v for k, v in values.items() if effect_of(k) != effect}
         partial_model = nonlinear.states(others) if others else comparison.post
         evidence = effect_evidence(effect, names, values, share, comparison, templates, partial_model)
-        if effect in found.twins:
-            twin, value, margin = found.twins[effect]
-            evidence += (f"; but {effect_of(twin)} {twin.rsplit('.', 1)[1]} = {value:.2f} s fits almost as well "
-                         f"(chi-square only {margin:.1f} worse): this run cannot tell a lag from a delay "
-                         f"(fast steps, as of the yaw torque, can)")
+        twin = found.twins.get(effect)
+        if twin is not None and effect_of(twin[0]) in fired:
+            twin = None  # both kept: the run told them apart after all
+        if twin is not None:
+            other, fit, margin = twin
+            evidence += _twin_words(other, fit[other], f"almost as well (chi-square only {margin:.1f} worse)")
         checks.append(Signature(effect, True, evidence, params, float(share)))
+        if twin is not None:
+            # The runner-up is reported too: choosing on a margin the noise can give or
+            # take would name one of two equally good answers as the answer.
+            checks.append(_twin_signature(comparison, nonlinear, templates, found, names[0], twin, partial_model))
+    reported = [c.effect for c in checks]
     alone, at_noise = found.alone, found.at_noise
     for effect in EFFECT_ORDER:
-        if effect in fired:
+        if effect in reported:
             continue
-        names = ", ".join(fired)
-        verb = "explains" if len(fired) == 1 else "explain"
-        pronoun = "it" if len(fired) == 1 else "them"
+        names = ", ".join(reported)
+        verb = "explains" if len(reported) == 1 else "explain"
+        pronoun = "it" if len(reported) == 1 else "them"
         if effect not in alone and not at_noise:
             words = "quiet: this run gives it nothing to act on (e.g. the thrusters it concerns are never used)"
         elif at_noise:
@@ -466,3 +479,20 @@ def _report(comparison, nonlinear, templates, found: _Selection) -> list[Signatu
     return checks
 
 
+def _twin_words(other: str, value: float, how: str) -> str:
+    """The clause that names the twin fit (:data:`TWINS`) a run cannot tell apart; ``how`` it fits."""
+    return (f"; but {effect_of(other)} {other.rsplit('.', 1)[1]} = {value:.2f} s fits {how}: this run cannot "
+            f"tell a lag from a delay (a chi-square margin of {TWIN_MARGIN:g} would), so both are reported "
+            f"(fast steps, as of the yaw torque, can tell them)")
+
+
+def _twin_signature(comparison, nonlinear, templates, found: _Selection, kept: str, twin, partial_model) -> Signature:
+    """The signature of the twin of ``kept`` (its own fit, in place of ``kept``), fired, with
+    words naming ``kept`` as fitting slightly better."""
+    name, fitted, margin = twin
+    effect = effect_of(name)
+    excess_start = max(found.sse_start - found.floor, 1e-12)
+    share = min(max(found.gains[kept] - margin, 0.0) / excess_start, 1.0)
+    evidence = effect_evidence(effect, [name], fitted, share, comparison, templates, partial_model)
+    evidence += _twin_words(kept, found.values[kept], f"slightly better (chi-square {margin:.1f} lower)")
+    return Signature(effect, True, evidence, {name.rsplit(".", 1)[1]: float(fitted[name])}, float(share))
