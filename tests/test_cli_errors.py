@@ -184,8 +184,13 @@ def test_an_unexpected_exception_is_one_line_with_exit_2(monkeypatch, capsys, tm
 def test_examples_copies_the_shipped_files_and_keeps_edited_ones(tmp_path, capsys):
     out = tmp_path / "mine"
     assert main(["examples", str(out)]) == 0
-    shipped = sorted(p.name for p in PROBLEMS.iterdir() if p.suffix == ".yaml")
+    shipped = sorted(p.name for p in PROBLEMS.iterdir() if p.suffix in (".yaml", ".py"))
     assert sorted(p.name for p in out.iterdir()) == shipped
+    # The tutorial's user effect comes along, and loads from the copy.
+    assert "compressible_hull.py" in shipped
+    from odin_ocp.model.effect_files import load_effect_file
+
+    assert [e.name for e in load_effect_file(out / "compressible_hull.py")] == ["compressible_hull"]
     for name in shipped:
         assert (out / name).read_bytes() == (PROBLEMS / name).read_bytes()
     # A copied problem finds its vehicle beside it.

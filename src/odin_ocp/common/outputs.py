@@ -65,7 +65,7 @@ def command_outputs(command: str, local: bool = False, fmt: str = "csv") -> tupl
 
 
 def example_files() -> dict[str, Path]:
-    """The example vehicle, problem and schedule files shipped with the package, by name.
+    """The example vehicle, problem, schedule and user-effect files shipped with the package, by name.
 
     An installed package holds them as ``odin_ocp.examples`` (the repository's
     ``problems/``, see setup.py); a source checkout reads ``problems/`` itself.
@@ -79,4 +79,5 @@ def example_files() -> dict[str, Path]:
     if not root.is_dir():
         return {}
     entries = [Path(str(p)) for p in root.iterdir()]
-    return {p.name: p for p in sorted(entries) if p.suffix in (".yaml", ".md") and p.is_file()}
+    return {p.name: p for p in sorted(entries) if p.suffix in (".yaml", ".md", ".py") and p.is_file()
+            and not p.name.startswith("__")}
