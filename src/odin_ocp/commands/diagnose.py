@@ -1,15 +1,19 @@
 """Find which physical effect the model is missing, from one or more measured runs.
 
-Every candidate effect of docs/spec.md section 6 (drag, current, thruster_gain,
-thruster_lag, buoyancy, yaw_moment) is fitted on its own by weighted least squares
-of the simulated against the measured channels over all runs at once (exact
-Jacobians, bounds, standard errors; only the parameters the runs determine),
-ranked by BIC and marked significant or not; effects are then selected stepwise
-until nothing more is significant. With two or more runs the selection is checked
-on the last run, fitted without it. Prints a verdict in plain words (or, with
---json, only the docs/spec.md section 7 report on stdout) and writes DIR/diagnosis.json,
-DIR/verdict.txt, DIR/rmse_steps.png (the error falling with each added effect),
-DIR/trajectories_<run>.png and DIR/xy.png (before and after).
+Every candidate effect (the built-ins of docs/spec.md section 6 and any user effect of
+section 11) is fitted on its own by weighted least squares of the simulated against the
+measured channels over all runs at once (exact Jacobians, bounds, standard errors; only
+the parameters the runs determine), ranked by BIC and marked significant, and flagged
+IMPLAUSIBLE when a value sits at its bound or outside what the physics allows; effects
+are then selected stepwise until nothing more is significant. Then the final model is
+tested against each run's sensor noise (residual size, whiteness, correlation with the
+inputs): "explained" only when every measured channel is at the noise; otherwise the
+verdict names the channels, the windows and what the residual looks like, and does not
+present the selected effects as the whole answer. With two or more different runs the
+selection is checked on the last run, fitted without it. Prints a verdict in plain words
+(or, with --json, only the docs/spec.md section 7 report on stdout) and writes
+DIR/diagnosis.json, DIR/verdict.txt, DIR/rmse_steps.png (the error falling with each
+added effect), DIR/trajectories_<run>.png and DIR/xy.png (before and after).
 """
 
 from __future__ import annotations
