@@ -266,6 +266,9 @@ def _recovered(report, effects):
         return False
     tolerance = {"current": 0.005, "buoyancy": 0.5, "thruster_lag": 0.1, "thruster_gain": 0.05}
     for selected in report["selected"]:
+        # A weak thruster is one gain, not a pattern over several (no spurious +-1 % on others).
+        if selected["effect"] == "thruster_gain" and set(selected["params"]) != set(effects["thruster_gain"]):
+            return False
         for name, true in effects[selected["effect"]].items():
             fitted = selected["params"].get(name, float("nan"))
             allowed = tolerance.get(selected["effect"], 0.1 * abs(true))

@@ -85,9 +85,6 @@ class RunResiduals:
         #: starting Jacobian of the quasi-Newton fits (see :meth:`linearisation`).
         self._pool: dict[str, np.ndarray] = {}
         self._pool_nuisance: np.ndarray | None = None
-        #: (run, "phi" or "theta") -> the Jacobian column of the start roll or pitch,
-        #: from the run's first evaluation with sensitivities.
-        self._tilt_columns: dict[tuple[int, str], np.ndarray] = {}
 
     @property
     def simulations(self) -> int:
@@ -160,10 +157,7 @@ class RunResiduals:
             directions: list[tuple[str, int]] = []
             if jacobian:
                 directions = [("p", self._index[n]) for n in effect_names]
-                # The start roll and pitch only ring down (or on) on their own: their
-                # columns hardly depend on the effects, and are differentiated once per run.
-                attitude = [c for c in ATTITUDE_NUISANCE if c in pr.channels
-                            and (c == "psi" or (r, c) not in self._tilt_columns)]
+                attitude = [c for c in ATTITUDE_NUISANCE if c in pr.channels]
                 directions += [("pose", POSE_CHANNELS.index(c)) for c in attitude]
                 self.evaluations += 1
             else:
@@ -181,10 +175,6 @@ class RunResiduals:
                     channel = name.split(".")[1]
                     if channel in attitude:
                         jac[:, n_eff + j] = weighted[:, n_eff + attitude.index(channel)]
-                        if channel != "psi":
-                            self._tilt_columns[(r, channel)] = jac[:, n_eff + j].copy()
-                    elif (r, channel) in self._tilt_columns:
-                        jac[:, n_eff + j] = self._tilt_columns[(r, channel)]
                     else:
                         jac[:, n_eff + j] = (pr.rows == POSE_CHANNELS.index(channel)) / pr.sigma
                 blocks.append(jac)
