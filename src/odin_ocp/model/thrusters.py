@@ -168,19 +168,7 @@ def volts_to_thrust(vehicle: Vehicle, volts: np.ndarray) -> np.ndarray:
     ThrusterTableError
         If a voltage lies outside its thruster's table, or the vehicle has no tables.
     """
-    _voltage_tables(vehicle)
-    volts = np.asarray(volts, float)
-    out = np.empty_like(volts)
-    for i, table in enumerate(vehicle.thruster_tables):
-        column = volts[..., i]
-        bad = (column < table.volts[0] - 1e-9) | (column > table.volts[-1] + 1e-9)
-        if np.any(bad):
-            value = column[bad].flat[0]
-            raise ThrusterTableError(
-                f"thruster {i + 1}: {value:g} V is outside its table "
-                f"({table.volts[0]:g} V .. {table.volts[-1]:g} V)")
-        out[..., i] = np.interp(column, table.volts, table.thrust)
-    return out
+    return _through_tables(vehicle, volts, "volts", "thrust", "V")
 
 
 def thrust_to_volts(vehicle: Vehicle, thrust: np.ndarray) -> np.ndarray:
@@ -191,18 +179,21 @@ def thrust_to_volts(vehicle: Vehicle, thrust: np.ndarray) -> np.ndarray:
     ThrusterTableError
         If a thrust lies outside its thruster's table, or the vehicle has no tables.
     """
+    return _through_tables(vehicle, thrust, "thrust", "volts", "N")
+
+
+def _through_tables(vehicle: Vehicle, values, source: str, target: str, unit: str) -> np.ndarray:
+    """Each column of ``values`` read through its thruster's table, ``source`` -> ``target``."""
     _voltage_tables(vehicle)
-    thrust = np.asarray(thrust, float)
-    out = np.empty_like(thrust)
+    values = np.asarray(values, float)
+    out = np.empty_like(values)
     for i, table in enumerate(vehicle.thruster_tables):
-        column = thrust[..., i]
-        bad = (column < table.thrust[0] - 1e-9) | (column > table.thrust[-1] + 1e-9)
+        column, known = values[..., i], getattr(table, source)
+        bad = (column < known[0] - 1e-9) | (column > known[-1] + 1e-9)
         if np.any(bad):
-            value = column[bad].flat[0]
-            raise ThrusterTableError(
-                f"thruster {i + 1}: {value:g} N is outside its table "
-                f"({table.thrust[0]:g} N .. {table.thrust[-1]:g} N)")
-        out[..., i] = np.interp(column, table.thrust, table.volts)
+            raise ThrusterTableError(f"thruster {i + 1}: {column[bad].flat[0]:g} {unit} is outside its table "
+                                     f"({known[0]:g} {unit} .. {known[-1]:g} {unit})")
+        out[..., i] = np.interp(column, known, getattr(table, target))
     return out
 
 
