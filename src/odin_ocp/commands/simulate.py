@@ -8,6 +8,7 @@ planar motions, DIR/xy.png; prints the duration and the final state.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +38,12 @@ def run(args: argparse.Namespace) -> int:
     schedule = load_schedule(args.schedule)
     schedule.check_limits(vehicle)
     model = OdinModel(vehicle)
+    delay = float(model.transport_delay(model.p_nominal))
+    early = schedule.compensated_delay - delay
+    if abs(early) > 1e-9:
+        print(f"odin-ocp simulate: warning: schedule '{schedule.name}' was advanced for a thruster delay of "
+              f"{schedule.compensated_delay:g} s, vehicle {vehicle.name} has {delay:g} s (thruster_delay.d): "
+              f"its thrust arrives {abs(early):g} s {'early' if early > 0 else 'late'}", file=sys.stderr)
     trajectory = simulate(model, schedule, dt=args.dt, method=args.method)
     out = Path(args.out) if args.out else Path("results") / schedule.name
     with output_directory(args, out) as stage:

@@ -132,7 +132,6 @@ class DirectTranscription:
         self._parallel = ("serial",) if threads <= 1 else ("thread", int(threads))
         self.problem = problem
         self.model = model if model is not None else OdinModel(problem.vehicle)
-        self.model.refuse_delay("the direct transcription")
         self.parameterisation = Parameterisation(problem, self.model)
         self.n_intervals = problem.intervals
         self._options = {**DEFAULT_IPOPT, **(ipopt_options or {})}
@@ -367,13 +366,19 @@ class DirectTranscription:
             iterations=outcome.iterations, solve_seconds=seconds, objective=float(sol["f"]), lam_p=lam_p,
             time_sensitivity=-lam_p, p=p, problem=self.problem,
             raw={"x": x, "lam_x": np.array(sol["lam_x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel()},
-            max_gap=float(np.max(np.abs(g))) if len(g) else 0.0)
+            max_gap=float(np.max(np.abs(g))) if len(g) else 0.0,
+            thrust_maps_neutral=self.model.thrust_maps_neutral(p),
+            thruster_delay=float(self.model.transport_delay(p)))
 
     def check(self, result: DirectResult) -> DirectResult:
-        """Re-simulate ``result`` with CVODES; fill its error fields and ``success``."""
+        """Re-simulate ``result`` with CVODES; fill its error fields and ``success``.
+
+        A thruster delay is left out (:attr:`DirectResult.thruster_delay`): the controls are
+        the thrust the thrusters receive, which the delay does not change.
+        """
         dt = min(0.05, result.interval / 4)
-        check = acceptance.resimulate(self.problem, self.model, result.schedule(), result.states[0], result.p,
-                                      dt, controls=result.controls)
+        check = acceptance.resimulate(self.problem, self.model, result.schedule(), result.states[0],
+                                      self.model.without_delay(result.p), dt, controls=result.controls)
         result.resim = check.trajectory
         result.resim_final_error = check.final_error
         result.max_bound_violation = check.bound_violation

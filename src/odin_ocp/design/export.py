@@ -65,6 +65,9 @@ class ExportTable:
         Largest distance an arc boundary moved to fall on a tick (0 per arc), s.
     dropped_arcs : list of (int, float)
         Arcs (number, duration s) that no tick holds (per tick only).
+    thruster_delay : float or None
+        The thruster delay the schedule's commands were advanced for, s (its
+        ``delay_compensation``); None when it was not.
     """
 
     schedule_name: str
@@ -80,6 +83,7 @@ class ExportTable:
     pwm: np.ndarray | None = None
     voltage: float | None = None
     dropped_arcs: list = field(default_factory=list)
+    thruster_delay: float | None = None
 
     @property
     def columns(self) -> list[str]:
@@ -105,6 +109,9 @@ class ExportTable:
             buffer.write(f"# dropped_arcs: {listed}\n")
         if self.pwm is not None:
             buffer.write(f"# supply_voltage: {self.voltage:g} V\n")
+        if self.thruster_delay:
+            buffer.write(f"# delay_compensation: every command sent {self.thruster_delay:g} s early "
+                         f"(thruster_delay.d = {self.thruster_delay:g} s)\n")
         units = ["s", "N", "N m"] + (["V"] if self.volts is not None else []) + (["us"] if self.pwm is not None else [])
         buffer.write(f"# units: {', '.join(units)}\n")
         writer = csv.writer(buffer, lineterminator="\n")
@@ -136,6 +143,8 @@ class ExportTable:
                     "dropped_arcs": [{"arc": k, "duration": d} for k, d in self.dropped_arcs]}
         if self.pwm is not None:
             document["supply_voltage"] = self.voltage
+        if self.thruster_delay:
+            document["delay_compensation"] = {"thruster_delay": self.thruster_delay}
         document.update({"units": units, "rows": rows})
         return json.dumps(document, indent=2) + "\n"
 
@@ -187,15 +196,16 @@ def export_schedule(schedule: Schedule, vehicle: Vehicle, rate: float | None = N
     if voltage is not None:
         pwm = _per_arc(schedule, thrusts, lambda row: thrust_to_pwm(vehicle, row, voltage))
     wrench = thrusts_to_wrench(vehicle, thrusts)
+    delay = schedule.compensated_delay or None
     if rate is None:
         return ExportTable(schedule.name, vehicle.name, "arc", schedule.start_times, schedule.durations,
-                           wrench, thrusts, volts, pwm=pwm, voltage=voltage)
+                           wrench, thrusts, volts, pwm=pwm, voltage=voltage, thruster_delay=delay)
     starts, durations, index = tick_rows(schedule, rate)
     offset, dropped = boundary_moves(schedule, starts, index)
     pick = (lambda block: None if block is None else block[index])  # noqa: E731
     return ExportTable(schedule.name, vehicle.name, "tick", starts, durations, wrench[index], thrusts[index],
                        pick(volts), rate=rate, max_boundary_offset=offset, pwm=pick(pwm), voltage=voltage,
-                       dropped_arcs=dropped)
+                       dropped_arcs=dropped, thruster_delay=delay)
 
 
 def _per_arc(schedule: Schedule, thrusts: np.ndarray, convert) -> np.ndarray:

@@ -4,6 +4,9 @@ A problem file with ``legs`` (see :mod:`odin_ocp.design.problem`) gives each leg
 a leg starts, at rest, where the previous one ended. Every leg is solved on its own
 (direct solution, then switching-time schedule) and the schedules are joined with
 ``rest`` seconds of hold (the wrench that keeps the vehicle at rest) between them.
+With a thruster delay the joined schedule is advanced by it as a whole (the legs' own
+uploads are not joined: each one's extra last d s would hold a leg's last command
+into the rest).
 The joined schedule is re-simulated as one with CVODES from the first leg's start,
 so errors of early legs carry into later ones as they would on the vehicle; the
 report gives the miss at every corner (leg end).
@@ -32,9 +35,9 @@ from .acceptance import final_error
 from ..model.dynamics import station_keeping_wrench
 from .problem import LegsProblem
 from ..model.schedule import Arc, Schedule
-from ..model.simulate import Trajectory, simulate
-from .switching import count_switchings
-from ..model.thrusters import wrench_to_thrusts
+from ..model.simulate import Trajectory, delay_compensated, simulate
+from .switching import count_switchings, delay_report
+from ..model.thrusters import wrench_to_commands
 
 
 @dataclass
@@ -54,6 +57,9 @@ class LegsResult:
         ``final_error`` at the end of every leg.
     leg_end_arcs : list of int
         Index of the last arc of every leg in ``schedule``.
+    delivered_schedule : Schedule
+        The joined arcs the thrusters receive (``schedule`` before a thruster delay's
+        compensation, see :func:`odin_ocp.model.simulate.delay_compensated`).
     """
 
     problem: LegsProblem
@@ -63,6 +69,7 @@ class LegsResult:
     corner_errors: list
     leg_end_arcs: list
     direct_results: list = field(default_factory=list)
+    delivered_schedule: Schedule | None = None
 
     @property
     def success(self) -> bool:
@@ -99,6 +106,9 @@ class LegsResult:
             },
             "legs": self.reports,
         }
+        delay = self.schedule.compensated_delay
+        if delay > 0:
+            report["schedule"]["thruster_delay"] = delay_report(delay, self.delivered_schedule)
         return report
 
 
@@ -117,26 +127,30 @@ def solve_legs(problem: LegsProblem, model, progress=None) -> LegsResult:
         report, direct, switching = solve_single(leg, model, True, progress)
         reports.append(report)
         directs.append(direct)
-        pieces.append(switching.schedule if switching is not None else direct.schedule())
+        # What the thrusters must receive; a thruster delay is compensated on the joined schedule.
+        pieces.append(switching.delivered_schedule if switching is not None else direct.schedule())
     vehicle = problem.vehicle
-    all_wrench = all(leg.controls.type == "wrench" for leg in problem.legs)
+    all_wrench = all(arc.kind == "wrench" for piece in pieces for arc in piece.arcs)
     hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
     rest_arc = (Arc(problem.rest, wrench=hold) if all_wrench
-                else Arc(problem.rest, thrusts=wrench_to_thrusts(vehicle, hold)))
+                else Arc(problem.rest, thrusts=wrench_to_commands(vehicle, hold)))
     arcs, leg_end = [], []
     for k, piece in enumerate(pieces):
         arcs.extend(piece.arcs if all_wrench else piece.as_thrusts(vehicle).arcs)
         leg_end.append(len(arcs) - 1)
         if k < len(pieces) - 1 and problem.rest > 0:
             arcs.append(rest_arc)
-    schedule = Schedule(tuple(arcs), name=f"{problem.name}_schedule",
-                        description=problem.description,
-                        metadata={"problem": problem.name, "source": "concatenated legs",
-                                  "rest": problem.rest})
+    delivered = Schedule(tuple(arcs), name=f"{problem.name}_schedule",
+                         description=problem.description,
+                         metadata={"problem": problem.name, "source": "concatenated legs",
+                                   "rest": problem.rest})
+    schedule = delay_compensated(delivered, float(model.transport_delay(model.p_nominal)))
     x0 = problem.legs[0].initial
     trajectory = simulate(model, schedule, x0=x0, dt=0.05, method="cvodes")
-    corners = [final_error(leg, trajectory.arc_end_states[i]) for leg, i in zip(problem.legs, leg_end)]
-    return LegsResult(problem, reports, schedule, trajectory, corners, leg_end, directs)
+    # A leg ends when the thrusters stop receiving its last arc (d s late with a delay).
+    ends = trajectory.info.get("received_arc_end_states", trajectory.arc_end_states)
+    corners = [final_error(leg, ends[i]) for leg, i in zip(problem.legs, leg_end)]
+    return LegsResult(problem, reports, schedule, trajectory, corners, leg_end, directs, delivered)
 
 
 def write_legs_results(stage: Path, legs: LegsResult, figures: bool = True) -> None:

@@ -16,6 +16,9 @@ Both transcriptions of a problem, the direct multiple shooting
 
 Allocation goes through :mod:`odin_ocp.model.thrusters` (the model's allocation matrix and
 the minimum-norm pseudo-inverse), so any thruster layout a vehicle file gives flows through.
+A wrench control is the wrench the body receives: its commands invert the built-in thrust
+maps (``thruster_gain``, ``reverse_gain``), so a vehicle with weaker reverse thrust gets
+larger reverse commands, and the thrusters' limits apply to the commands.
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ import numpy as np
 
 from ..model.dynamics import N_STATES, OdinModel, rk4_step, station_keeping_wrench
 from ..model.parameters import DOFS
-from ..model.thrusters import allocation_pseudoinverse, wrench_to_thrusts
+from ..model.thrusters import allocation_pseudoinverse, commands_for_thrusts, wrench_to_commands
 from .problem import DOF_STATES, Problem
 
 
@@ -81,7 +84,16 @@ class Parameterisation:
                                   for j in range(6)])
         else:
             wrench = ca.vertcat(*[centre[j] + half[j] * v[j] if c.boxed[j] else hold[j] for j in range(6)])
-        return pinv @ wrench, wrench
+        # The wrench is the one the body receives: the minimum-norm allocation gives the
+        # delivered thrusts, the inverse thrust maps (gains, reverse gain) the commands.
+        return self.commands_for(pinv @ wrench, p), wrench
+
+    def commands_for(self, delivered, p):
+        """Commands (symbolic in ``p``) that make the thrusters deliver ``delivered``: the inverse
+        of the built-in thrust maps (:func:`odin_ocp.model.thrusters.commands_for_thrusts`)."""
+        index = self.model.index
+        gains = ca.vertcat(*[p[index[f"thruster_gain.g{i}"]] for i in range(1, self.model.n_thrusters + 1)])
+        return commands_for_thrusts(delivered, gains, p[index["reverse_gain.r"]])
 
     def control_function(self) -> ca.Function:
         """``controls(v, p) -> (thrusts, wrench)`` as a CasADi function (built once)."""
@@ -118,7 +130,7 @@ class Parameterisation:
         (thrusters: the minimum-norm allocation)."""
         wrench = np.atleast_2d(wrench)
         if self.problem.controls.type == "thrusters":
-            controls = wrench_to_thrusts(self.problem.vehicle, wrench)
+            controls = wrench_to_commands(self.problem.vehicle, wrench)
         else:
             controls = wrench
         return np.clip(self.scaled(controls), -1.0, 1.0)
@@ -135,16 +147,15 @@ class Parameterisation:
         """Held wrench components minus their hold values (pure motion with thrusters), else empty.
 
         With thrusters as controls, a pure motion keeps the other degrees of freedom at rest
-        through these equalities: the delivered wrench (thruster gains applied) on every
+        through these equalities: the delivered wrench (the thrust maps applied: gains,
+        reverse gain, user maps) on every
         component but the named one equals the station-keeping wrench.
         """
         prob = self.problem
         if not (prob.pure and prob.controls.type == "thrusters"):
             return ca.SX(0, 1)
         thrust, _ = self.control_to_thrust(v, p)
-        names = list(self.model.parameter_names)
-        gains = ca.vertcat(*[p[names.index(f"thruster_gain.g{i}")] for i in range(1, self.n_controls + 1)])
-        delivered = ca.DM(self.model.allocation) @ (gains * thrust)
+        delivered = ca.DM(self.model.allocation) @ self.model.deliver(thrust, p)
         hold = station_keeping_wrench(p)
         return ca.vertcat(*[delivered[j] - hold[j] for j in range(6) if j != self._named])
 

@@ -431,14 +431,16 @@ def _check_wrench_box(controls: Controls, vehicle: Vehicle, pure: str | None, fi
                       path: Path, name: str) -> None:
     """A wrench box must brake a rest-to-rest pure motion and lie within what the thrusters deliver.
 
-    Schedules in wrenches are flown through the minimum-norm allocation
-    (:func:`odin_ocp.model.thrusters.wrench_to_thrusts`); every corner of the box must need
-    no thruster beyond its forward or reverse limit, or the solve would design a schedule that
-    export and simulate then refuse.
+    The box bounds the wrench the body receives. Its thrusts come from the minimum-norm
+    allocation and its commands from the inverse of the vehicle's thrust maps
+    (:func:`odin_ocp.model.thrusters.wrench_to_commands`: a reverse gain r < 1 asks 1 / r
+    times the reverse command); every corner of the box must need no command beyond its
+    thruster's forward or reverse limit, or the solve would design a schedule that export
+    and simulate then refuse.
     """
     from itertools import product
 
-    from ..model.thrusters import wrench_to_thrusts
+    from ..model.thrusters import wrench_to_commands
 
     hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
     if pure is not None:
@@ -453,7 +455,7 @@ def _check_wrench_box(controls: Controls, vehicle: Vehicle, pure: str | None, fi
     for corner in product(*[(controls.lower[j], controls.upper[j]) for j in boxed]):
         wrench = hold.copy()
         wrench[boxed] = corner
-        thrusts = wrench_to_thrusts(vehicle, wrench)
+        thrusts = wrench_to_commands(vehicle, wrench)
         over = np.maximum(thrusts - vehicle.thrust_forward, -vehicle.thrust_reverse - thrusts)
         k = int(np.argmax(over))
         if over[k] > 1e-9:
@@ -461,7 +463,17 @@ def _check_wrench_box(controls: Controls, vehicle: Vehicle, pure: str | None, fi
             where = ", ".join(f"{WRENCH_NAMES[j]} = {wrench[j]:g}" for j in boxed)
             raise ProblemFileError(
                 f"{path}: field '{name}.box': {where} needs thruster {k + 1} at {thrusts[k]:.4g} N, beyond "
-                f"its {limit:g} N {'forward' if thrusts[k] > 0 else 'reverse'} limit")
+                f"its {limit:g} N {'forward' if thrusts[k] > 0 else 'reverse'} limit{_maps_note(vehicle)}")
+
+
+def _maps_note(vehicle: Vehicle) -> str:
+    """`` (commanded, with the vehicle's thruster_gain / reverse_gain)`` when they are not neutral."""
+    from ..model.thrusters import thrust_map_values
+
+    gains, reverse = thrust_map_values(vehicle)
+    named = [f"thruster_gain.g{i + 1} = {g:g}" for i, g in enumerate(gains) if g != 1.0]
+    named += [f"reverse_gain.r = {reverse:g}"] if reverse != 1.0 else []
+    return f" (the command that delivers it with {', '.join(named)})" if named else ""
 
 
 #: Wrench component driving each degree of freedom.

@@ -222,7 +222,7 @@ class ScheduleNLP:
         meta = {"problem": prob.name, "source": "switching-time optimisation",
                 "direct_final_time": float(result.final_time)}
         name = f"{prob.name}_schedule"
-        if prob.controls.type == "wrench":
+        if prob.controls.type == "wrench" and self.direct.model.thrust_maps_neutral(p):
             schedule = Schedule.from_wrenches(dur[keep], wrenches[keep], name=name, metadata=meta)
         else:
             schedule = Schedule.from_thrusts(dur[keep], thrusts[keep], name=name, metadata=meta)

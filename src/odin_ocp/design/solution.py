@@ -64,6 +64,13 @@ class DirectResult:
         Largest constraint residual of the NLP solution.
     method : str
         How Ipopt got there (Hessian, phases).
+    thrust_maps_neutral : bool
+        The built-in thrust maps of ``p`` are the identity: wrench controls are written as
+        wrench arcs (else as the commands that deliver them, see :meth:`schedule`).
+    thruster_delay : float
+        ``thruster_delay.d`` of ``p``, s. The controls are the thrust the thrusters receive;
+        ``resim`` integrates them without the delay (the grid's first interval is usually
+        shorter than it, so the grid cannot be advanced; the switching-time schedule is).
     """
 
     time: np.ndarray
@@ -88,6 +95,8 @@ class DirectResult:
     within_tolerance: bool = False
     max_gap: float = 0.0
     method: str = "exact Hessian"
+    thrust_maps_neutral: bool = True
+    thruster_delay: float = 0.0
 
     @property
     def interval(self) -> float:
@@ -95,11 +104,15 @@ class DirectResult:
         return self.final_time / (len(self.time) - 1)
 
     def schedule(self, name: str | None = None) -> Schedule:
-        """The piecewise-constant controls as a schedule of N equal arcs."""
+        """The piecewise-constant controls as a schedule of N equal arcs.
+
+        Wrench controls become wrench arcs, or, when thrust maps (gains, reverse gain) make
+        the commands differ from the wrench's plain allocation, the commands themselves.
+        """
         durations = np.full(len(self.controls), self.interval)
         meta = {"problem": self.problem.name, "source": "direct multiple shooting"}
         name = name or f"{self.problem.name}_direct"
-        if self.problem.controls.type == "wrench":
+        if self.problem.controls.type == "wrench" and self.thrust_maps_neutral:
             return Schedule.from_wrenches(durations, self.wrench, name=name, metadata=meta)
         return Schedule.from_thrusts(durations, self.thrusts, name=name, metadata=meta)
 
@@ -121,6 +134,9 @@ class DirectResult:
             "max_constraint_violation": self.max_gap,
             "within_tolerance": self.within_tolerance,
             "success": self.success,
+            **({"thruster_delay": {"d": self.thruster_delay, "resim": "without the delay (the thrust the "
+                                   "thrusters receive; the schedule stage advances its arcs by the delay)"}}
+               if self.thruster_delay > 0 else {}),
         }
 
     def to_csv(self) -> str:

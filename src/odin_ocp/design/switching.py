@@ -13,7 +13,11 @@
    direct transcription's compiled blocks. The guess is the direct solution's arcs. Arcs
    that shrink to zero are dropped.
 4. **Verify** (:mod:`odin_ocp.design.acceptance`). The schedule is re-simulated with CVODES;
-   its final-state error is reported (docs/spec.md section 8, ``schedule`` block).
+   its final-state error is reported (docs/spec.md section 8, ``schedule`` block). With a
+   thruster delay (``thruster_delay.d``) the optimised arcs are what the thrusters must
+   receive: the schedule to upload sends every command d s early
+   (:func:`odin_ocp.model.simulate.delay_compensated`: first arc shorter by d, last one
+   longer by d, same total), and that upload is re-simulated *with* the delay.
 
 If the structure read cannot reach the target (Ipopt fails), the stage retries with a
 richer structure (half the dwell, then every channel at a free level) before raising
@@ -29,7 +33,7 @@ import numpy as np
 
 from ..common.errors import SolverError
 from ..model.schedule import Schedule
-from ..model.simulate import Trajectory
+from ..model.simulate import Trajectory, delay_compensated
 from . import acceptance
 from .direct import DirectTranscription
 from .schedule_nlp import ScheduleNLP, merge_equal_arcs
@@ -63,6 +67,11 @@ class SwitchingResult:
     time_sensitivity : numpy.ndarray
         d T / d p of the schedule's own optimal time with its switching structure held, from
         the multipliers of the arc NLP (``-lam_p``), one entry per model parameter.
+    delivered_schedule : Schedule or None
+        The arcs the thrusters receive (``schedule`` before the delay compensation; the same
+        schedule without a thruster delay).
+    thruster_delay : float
+        The delay ``schedule`` was advanced for, s (0: none).
     """
 
     schedule: Schedule
@@ -79,6 +88,8 @@ class SwitchingResult:
     max_bound_violation: dict = field(default_factory=dict)
     attempts: list = field(default_factory=list)
     time_sensitivity: np.ndarray | None = None
+    delivered_schedule: Schedule | None = None
+    thruster_delay: float = 0.0
 
     @property
     def report(self) -> dict:
@@ -97,7 +108,17 @@ class SwitchingResult:
             "min_dwell": self.structure.min_dwell,
             "max_bound_violation": self.max_bound_violation,
             "success": self.success,
+            **({"thruster_delay": delay_report(self.thruster_delay, self.delivered_schedule)}
+               if self.thruster_delay > 0 else {}),
         }
+
+
+def delay_report(delay: float, delivered: Schedule) -> dict:
+    """The ``thruster_delay`` block of a report: the delay the upload was advanced for."""
+    return {"d": float(delay), "first_arc_shortened_by": float(delay), "last_arc_lengthened_by": float(delay),
+            "delivered_first_arc": float(delivered.durations[0]),
+            "note": "every command is sent d s early, so the delayed thrusters receive the optimised arcs; "
+                    "the minimum time is that of the vehicle without the delay"}
 
 
 # ------------------------------------------------------------- optimising
@@ -248,7 +269,9 @@ def switching_schedule(direct: DirectTranscription, result: DirectResult,
                       f"({len(attempts)} tried; last: {last_error})")
 
 
-def _verify(direct, result, schedule, info, structure, p, switchings, attempts) -> SwitchingResult:
+def _verify(direct, result, delivered, info, structure, p, switchings, attempts) -> SwitchingResult:
+    delay = float(direct.model.transport_delay(p))
+    schedule = delay_compensated(delivered, delay)
     check = acceptance.resimulate(direct.problem, direct.model, schedule, result.states[0], p, dt=0.02)
     return SwitchingResult(schedule=schedule, final_time=schedule.total_duration,
                            direct_final_time=result.final_time, switchings=switchings, resim=check.trajectory,
@@ -256,4 +279,5 @@ def _verify(direct, result, schedule, info, structure, p, switchings, attempts) 
                            ipopt_status=info["ipopt_status"], iterations=info["iterations"],
                            solve_seconds=info["solve_seconds"], structure=structure,
                            max_bound_violation=check.bound_violation, attempts=attempts,
-                           time_sensitivity=info["time_sensitivity"])
+                           time_sensitivity=info["time_sensitivity"], delivered_schedule=delivered,
+                           thruster_delay=delay)

@@ -26,7 +26,6 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..common.errors import OdinError
 from .effects import (Coefficients, Effect, builtin_effects, effect_views, parameter_table, rotation,
                       vehicle_coefficients)
 from .parameters import GRAVITY, MODEL_PARAMETERS
@@ -245,14 +244,22 @@ class OdinModel:
         """``thruster_delay.d`` of a parameter vector (symbolic or numeric)."""
         return p[self.index["thruster_delay.d"]]
 
-    def refuse_delay(self, what: str, p=None) -> None:
-        """Raise a one-line :class:`~odin_ocp.common.errors.OdinError` when the vehicle has a
-        thruster delay, which ``what`` (a stage that does not model one) would silently ignore."""
-        delay = float(self.transport_delay(self.p_nominal if p is None else np.asarray(p, float)))
-        if delay > 0.0:
-            raise OdinError(f"vehicle '{self.vehicle.name}' has a thruster delay of {delay:g} s (thruster_delay.d), "
-                            f"which {what} does not model; plan without it and check the schedule with "
-                            f"'odin-ocp simulate', which does")
+    def without_delay(self, p=None) -> np.ndarray:
+        """A copy of the parameter vector ``p`` (default the model's) with ``thruster_delay.d`` = 0.
+
+        A pure transport delay does not enter the right-hand side: the transcriptions design
+        the thrust the thrusters receive, and the upload is advanced by the delay
+        (:func:`odin_ocp.model.simulate.delay_compensated`).
+        """
+        neutral = np.array(self.p_nominal if p is None else p, float)
+        neutral[self.index["thruster_delay.d"]] = 0.0
+        return neutral
+
+    def thrust_maps_neutral(self, p=None) -> bool:
+        """Whether the built-in thrust maps of ``p`` (``thruster_gain``, ``reverse_gain``) are the identity."""
+        p = np.asarray(self.p_nominal if p is None else p, float)
+        names = [f"thruster_gain.g{i}" for i in range(1, self.n_thrusters + 1)] + ["reverse_gain.r"]
+        return bool(all(p[self.index[n]] == 1.0 for n in names))
 
     def lag_response(self, command, start_thrust, s, p):
         """Thrust ``s`` s into a constant-command arc after the first-order lag (symbolic).

@@ -37,8 +37,11 @@ from .vehicle import N_THRUSTERS, Vehicle
 
 
 #: Top-level fields of a schedule file: its name and description, the arcs, and the
-#: provenance the solver records (kept as :attr:`Schedule.metadata`). Others are refused.
-SCHEDULE_FIELDS = ("kind", "name", "description", "arcs", "problem", "source", "direct_final_time", "rest")
+#: provenance the solver records (kept as :attr:`Schedule.metadata`; ``delay_compensation``:
+#: the thruster delay the arcs were advanced for, see
+#: :func:`odin_ocp.model.simulate.delay_compensated`). Others are refused.
+SCHEDULE_FIELDS = ("kind", "name", "description", "arcs", "problem", "source", "direct_final_time", "rest",
+                   "delay_compensation")
 
 
 @dataclass(frozen=True)
@@ -110,6 +113,11 @@ class Schedule:
     @property
     def total_duration(self) -> float:
         return float(np.sum(self.durations))
+
+    @property
+    def compensated_delay(self) -> float:
+        """The thruster delay (s) its commands were sent early for (``delay_compensation``), else 0."""
+        return float(self.metadata.get("delay_compensation", {}).get("thruster_delay", 0.0))
 
     def thrusts(self, vehicle: Vehicle) -> np.ndarray:
         """Commanded thrusts per arc (n, 8); wrench arcs by minimum-norm allocation."""
@@ -242,6 +250,13 @@ def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedu
                 raise ScheduleError(f"{where}: field 'thrusts' must list {N_THRUSTERS} numbers")
             arcs.append(Arc(duration, thrusts=np.array(
                 [_number(v, f"{where}: field 'thrusts[{k + 1}]'") for k, v in enumerate(thrusts)])))
+    if "delay_compensation" in document:
+        entry = document["delay_compensation"]
+        if not isinstance(entry, dict) or "thruster_delay" not in entry:
+            raise ScheduleError(f"{path}: field 'delay_compensation' must map 'thruster_delay' to the delay (s) "
+                                f"the arcs were advanced for")
+        if _number(entry["thruster_delay"], f"{path}: field 'delay_compensation.thruster_delay'") < 0:
+            raise ScheduleError(f"{path}: field 'delay_compensation.thruster_delay' must not be negative")
     name = str(document.get("name", Path(str(path)).stem))
     metadata = {k: v for k, v in document.items() if k not in ("kind", "name", "description", "arcs")}
     return Schedule(tuple(arcs), name=name, description=str(document.get("description", "")),

@@ -14,7 +14,7 @@ from __future__ import annotations
 import io
 import math
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Callable
 
@@ -49,6 +49,10 @@ class Trajectory:
         Arc boundaries, s (starts, then the end).
     arc_end_states : numpy.ndarray, (n_arcs, 12)
         Exact state at the end of each arc.
+    info : dict
+        With a thruster delay, ``received_arc_end_states`` (n_arcs, 12): the exact state when
+        the thrusters stop receiving each arc's command (``delay`` s after its end, or the
+        end of the schedule).
     success : bool
         Whether every integration step succeeded.
     method : str
@@ -295,9 +299,10 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
     states = np.empty((len(grid), N_STATES))
     states[0] = x
     filled = 1
-    arc_end_states = []
+    arc_end_states, piece_ends = [], []
+    delay = float(model.transport_delay(p))
     try:
-        for command, t_arc, t_end, arc_end in delayed_segments(commands, durations, float(model.transport_delay(p))):
+        for command, t_arc, t_end, arc_end in delayed_segments(commands, durations, delay):
             # Uniform samples strictly inside (t_arc, t_end], the last one possibly at t_end.
             first = int(math.floor(t_arc / dt + _TIME_TOL)) + 1
             last = int(math.floor(t_end / dt + _TIME_TOL))
@@ -323,6 +328,7 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
                 raise OdinError(f"simulation of schedule '{schedule.name}' diverged (non-finite state)")
             if arc_end:
                 arc_end_states.append(x)
+            piece_ends.append((t_end, x))
             delivered = lag_end_thrust(command, delivered, t_end - t_arc, tau)
     except RuntimeError as exc:
         raise OdinError(f"integration failed in schedule '{schedule.name}': {exc}") from None
@@ -331,10 +337,25 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
 
     held = schedule.command_at(model.vehicle, grid)
     arc_times = np.concatenate([[0.0], np.cumsum(durations)])
+    info = {}
+    if delay > _TIME_TOL:
+        info["received_arc_end_states"] = _received_arc_ends(piece_ends, arc_times[1:], delay)
     return Trajectory(time=grid, states=states, thrusts=held,
                       wrench=thrusts_to_wrench(model.vehicle, held), arc_times=arc_times,
                       arc_end_states=np.array(arc_end_states), success=True, method=method,
-                      name=schedule.name)
+                      name=schedule.name, info=info)
+
+
+def _received_arc_ends(piece_ends, ends: np.ndarray, delay: float) -> np.ndarray:
+    """State (n_arcs, 12) when the thrusters stop receiving each arc's command: d s after
+    the arc's end, or at the end of the schedule (a delayed command change is a piece end)."""
+    times = np.array([t for t, _ in piece_ends])
+    total = float(ends[-1])
+    out = []
+    for end in ends:
+        k = int(np.argmin(np.abs(times - min(end + delay, total))))
+        out.append(piece_ends[k][1])
+    return np.array(out)
 
 
 def delayed_segments(commands: np.ndarray, durations: np.ndarray, delay: float):
@@ -345,20 +366,83 @@ def delayed_segments(commands: np.ndarray, durations: np.ndarray, delay: float):
     arc of the schedule. Before t = ``delay`` the first command is received (a run
     starts in equilibrium); commands later than the end of the schedule never arrive.
     """
+    for piece in delay_pieces(durations, delay):
+        yield commands[piece.command], piece.start, piece.end, piece.arc_end
+
+
+@dataclass(frozen=True)
+class DelayPiece:
+    """One constant-thrust piece of a delayed schedule (see :func:`delay_pieces`).
+
+    ``start`` and ``end`` are times (s); ``start_moves`` / ``end_moves`` say whether
+    that boundary is the arrival of a delayed command change (it moves one for one with
+    the delay) or an arc boundary of the schedule itself (fixed).
+    """
+
+    command: int
+    start: float
+    end: float
+    start_moves: bool
+    end_moves: bool
+    arc_end: bool
+
+
+def delay_pieces(durations: np.ndarray, delay: float) -> list[DelayPiece]:
+    """The pieces of :func:`delayed_segments`, with the index of the command each one
+    receives and which of its boundaries move with the delay (for derivatives in it)."""
+    durations = np.asarray(durations, float)
     ends = np.cumsum(durations)
-    total = float(ends[-1]) if len(ends) else 0.0
     if delay <= _TIME_TOL:
         starts = np.concatenate([[0.0], ends[:-1]])
-        for k in range(len(durations)):
-            yield commands[k], float(starts[k]), float(ends[k]), True
-        return
+        return [DelayPiece(k, float(starts[k]), float(ends[k]), False, False, True) for k in range(len(durations))]
+    total = float(ends[-1]) if len(ends) else 0.0
     arrivals = ends[:-1] + delay  # when each later command starts to arrive
-    cuts = np.unique(np.concatenate([ends, arrivals[arrivals < total - _TIME_TOL]]))
-    start = 0.0
-    for end in cuts:
+    # Boundaries: the arc ends (fixed) and the arrivals before the end (moving); an
+    # arrival that falls on an arc end is taken as the fixed end.
+    points = sorted([(float(e), False) for e in ends] + [(float(a), True) for a in arrivals if a < total - _TIME_TOL])
+    cuts: list[tuple[float, bool]] = []
+    for time, moves in points:
+        if cuts and time - cuts[-1][0] <= _TIME_TOL:
+            cuts[-1] = (cuts[-1][0], cuts[-1][1] and moves)
+            continue
+        cuts.append((time, moves))
+    pieces, start, start_moves = [], 0.0, False
+    for end, end_moves in cuts:
         if end - start <= _TIME_TOL:
             continue
         received = int(np.searchsorted(arrivals, start + _TIME_TOL, side="right"))
         arc_end = bool(np.min(np.abs(ends - end)) <= _TIME_TOL)
-        yield commands[received], float(start), float(end), arc_end
-        start = float(end)
+        pieces.append(DelayPiece(received, float(start), float(end), start_moves, end_moves, arc_end))
+        start, start_moves = float(end), end_moves
+    return pieces
+
+
+def delay_compensated(schedule: Schedule, delay: float) -> Schedule:
+    """The schedule to upload so that thrusters with a transport delay receive ``schedule``.
+
+    Every command is sent ``delay`` s early: the first arc is shortened by the delay and
+    the last one lengthened by it, so the total duration is unchanged. With the delay of
+    :func:`delayed_segments` (the first command is received before t = ``delay``) the
+    thrusters then receive exactly ``schedule``; the last ``delay`` s of the upload never
+    arrive. A pure transport delay therefore costs no time, as long as the first arc
+    lasts at least the delay: before t = ``delay`` nothing the schedule sends can arrive.
+
+    Raises
+    ------
+    ScheduleError
+        The first arc is shorter than the delay (delay and arc named).
+    """
+    if delay <= _TIME_TOL:
+        return schedule
+    arcs = list(schedule.arcs)
+    first = arcs[0].duration
+    if first < delay - _TIME_TOL:
+        raise ScheduleError(f"schedule '{schedule.name}': its first arc lasts {first:.6g} s, less than the thruster "
+                            f"delay of {delay:g} s (thruster_delay.d), so no upload can make the thrusters "
+                            f"follow it; the delay can only be compensated by a first arc of at least {delay:g} s")
+    arcs[0] = replace(arcs[0], duration=max(0.0, first - delay))
+    arcs[-1] = replace(arcs[-1], duration=arcs[-1].duration + delay)
+    metadata = {**schedule.metadata,
+                "delay_compensation": {"thruster_delay": float(delay), "first_arc_shortened_by": float(delay),
+                                       "last_arc_lengthened_by": float(delay)}}
+    return Schedule(tuple(arcs), schedule.name, schedule.description, metadata)

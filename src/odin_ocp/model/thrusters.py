@@ -88,24 +88,67 @@ def thrusts_to_wrench(vehicle: Vehicle, thrusts: np.ndarray) -> np.ndarray:
     return np.asarray(thrusts, float) @ allocation_matrix(vehicle).T
 
 
-def wrench_to_thrusts(vehicle: Vehicle, wrench: np.ndarray) -> np.ndarray:
+def wrench_to_thrusts(vehicle: Vehicle, wrench: np.ndarray, limits=None) -> np.ndarray:
     """Thrusts (..., n) that produce the body wrench (..., 6), by the vehicle's allocation.
 
     ``minimum_norm``: B's pseudo-inverse. ``within_limits``: the same where it keeps every
-    thruster within its limits; elsewhere the least-norm thrusts within the limits that
-    give the wrench exactly (a small quadratic programme), or, if none exists, the
-    minimum-norm thrusts (which the limit checks then refuse, naming the thruster).
+    thruster within its limits (``limits``: (low, high), default :func:`thrust_limits`);
+    elsewhere the least-norm thrusts within the limits that give the wrench exactly (a small
+    quadratic programme), or, if none exists, the minimum-norm thrusts (which the limit
+    checks then refuse, naming the thruster).
     """
     wrench = np.asarray(wrench, float)
     thrusts = wrench @ allocation_pseudoinverse(vehicle).T
     if vehicle.allocation != "within_limits":
         return thrusts
-    low, high = thrust_limits(vehicle)
+    low, high = thrust_limits(vehicle) if limits is None else limits
     flat = thrusts.reshape(-1, thrusts.shape[-1])
     rows = wrench.reshape(-1, 6)
     for k in np.flatnonzero(np.any((flat < low - 1e-9) | (flat > high + 1e-9), axis=1)):
         flat[k] = _allocate_within_limits(allocation_matrix(vehicle), rows[k], low, high, flat[k])
     return flat.reshape(thrusts.shape)
+
+
+def thrust_map_values(vehicle: Vehicle) -> tuple[np.ndarray, float]:
+    """The vehicle's built-in thrust maps: the gains ``thruster_gain.g1..`` (n) and ``reverse_gain.r``."""
+    gains = vehicle.effects.get("thruster_gain", {})
+    n = vehicle.n_thrusters
+    return (np.array([float(gains.get(f"g{i}", 1.0)) for i in range(1, n + 1)]),
+            float(vehicle.effects.get("reverse_gain", {}).get("r", 1.0)))
+
+
+def commands_for_thrusts(delivered, gains, reverse):
+    """The commands that make the thrusters deliver ``delivered``: the inverse of the built-in
+    thrust maps (docs/spec.md section 6; gain g, then reverse gain r), ``d / g`` where
+    ``d >= 0`` and ``d / (g r)`` where ``d < 0``.
+
+    Numeric (NumPy) or symbolic (CasADi) alike; ``gains`` has one entry per thruster.
+    At g = r = 1 it is the identity.
+    """
+    import casadi as ca
+
+    if isinstance(delivered, (ca.SX, ca.MX)) or isinstance(gains, (ca.SX, ca.MX)) \
+            or isinstance(reverse, (ca.SX, ca.MX)):
+        return (delivered + (1 / reverse - 1) * ca.fmin(delivered, 0)) / gains
+    delivered = np.asarray(delivered, float)
+    return (delivered + (1 / reverse - 1) * np.minimum(delivered, 0.0)) / np.asarray(gains, float)
+
+
+def wrench_to_commands(vehicle: Vehicle, wrench: np.ndarray) -> np.ndarray:
+    """Commands (..., n) with which the vehicle's thrusters *deliver* the body wrench (..., 6).
+
+    The allocation of :func:`wrench_to_thrusts` gives the delivered thrusts (for
+    ``within_limits``, within what each thruster delivers at its command limits); the
+    inverse of the vehicle's built-in thrust maps (:func:`commands_for_thrusts`) turns them
+    into commands. Without thrust maps (every gain 1) it is :func:`wrench_to_thrusts`.
+    The command limits (``thrusters.limits``) then apply to the result.
+    """
+    gains, reverse = thrust_map_values(vehicle)
+    if np.all(gains == 1.0) and reverse == 1.0:
+        return wrench_to_thrusts(vehicle, wrench)
+    low, high = thrust_limits(vehicle)
+    delivered = wrench_to_thrusts(vehicle, wrench, limits=(low * gains * reverse, high * gains))
+    return commands_for_thrusts(delivered, gains, reverse)
 
 
 def _allocate_within_limits(b: np.ndarray, wrench: np.ndarray, low: np.ndarray, high: np.ndarray,
@@ -233,6 +276,7 @@ def pwm_to_thrust(vehicle: Vehicle, pwm: np.ndarray, voltage: float) -> np.ndarr
 __all__ = [
     "WRENCH_NAMES", "THRUST_NAMES", "VOLT_NAMES", "PWM_NAMES", "n_thrusters", "allocation_matrix",
     "allocation_pseudoinverse", "thrust_limits", "thrusts_to_wrench", "wrench_to_thrusts",
+    "thrust_map_values", "commands_for_thrusts", "wrench_to_commands",
     "check_thrust_limits", "volts_to_thrust", "thrust_to_volts", "thrust_to_pwm", "pwm_to_thrust",
     "ScheduleError",
 ]

@@ -8,7 +8,9 @@ parameter, so ``d final_state / d parameter`` comes at the accuracy of the
 integrator rather than of a finite difference.
 
 The thruster lag (``thruster_lag.tau``) is carried across arcs symbolically, so it
-can be differentiated as well.
+can be differentiated as well; a thruster delay (``thruster_delay.d``) splits the arcs
+where each delayed command arrives, as the simulator does, and those boundaries move
+with the delay, so it too can be differentiated.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
 from ..common.errors import OdinError
 from ..model.parameters import INDEX, PARAMETERS
 from ..model.schedule import Schedule
+from ..model.simulate import DelayPiece, delay_pieces
 from ..model.vehicle import N_THRUSTERS
 
 #: Drag coefficient names of docs/spec.md section 10 (the default set of a study).
@@ -149,21 +152,58 @@ class ScheduleSensitivity:
         masked = base.copy()
         masked[indices] = 0.0
 
-        values = ca.MX.sym("values", k)
-        p_full = ca.DM(masked) + ca.DM(select) @ values
-        integrator = _arc_integrator(model, rtol, atol)
-        commands = schedule.thrusts(model.vehicle)
-        x = ca.DM(np.zeros(N_STATES) if x0 is None else np.asarray(x0, float))
-        delivered = ca.DM(commands[0] if initial_thrust is None else np.asarray(initial_thrust, float))
-        for command, duration in zip(commands, schedule.durations):
-            if duration <= 0:
+        self._select, self._masked = select, masked
+        self._x0 = np.zeros(N_STATES) if x0 is None else np.asarray(x0, float)
+        self._initial_thrust = initial_thrust
+        self._rtol, self._atol = rtol, atol
+        self._delay_position = self.parameters.index("thruster_delay.d") if "thruster_delay.d" in self.parameters \
+            else None
+        self._graphs: dict = {}
+        self._function, self._value_only = self._graph(self.nominal_values())
+
+    def _delay(self, values: np.ndarray) -> float:
+        if self._delay_position is not None:
+            return float(values[self._delay_position])
+        return float(self.base[self.model.index["thruster_delay.d"]])
+
+    def _graph(self, values: np.ndarray) -> tuple[ca.Function, ca.Function]:
+        """The final state (and its Jacobian) as CasADi functions of the parameter values.
+
+        With a thruster delay the schedule is integrated in the pieces the thrusters receive
+        (:func:`odin_ocp.model.simulate.delay_pieces`), and a piece boundary where a delayed
+        command arrives moves with ``thruster_delay.d``: the derivative in the delay is exact
+        while no arrival crosses an arc end. One graph per arrangement of the pieces.
+        """
+        pieces = delay_pieces(self.schedule.durations, self._delay(values))
+        if self._delay_position is not None and self._delay(values) <= 0:
+            pieces = _pieces_at_no_delay(self.schedule.durations)
+        key = tuple((q.command, q.start_moves, q.end_moves) for q in pieces)
+        if key in self._graphs:
+            return self._graphs[key]
+        model = self.model
+        symbols = ca.MX.sym("values", len(self.parameters))
+        p_full = ca.DM(self._masked) + ca.DM(self._select) @ symbols
+        delay = p_full[model.index["thruster_delay.d"]]
+        nominal_delay = self._delay(values)
+        integrator = _arc_integrator(model, self._rtol, self._atol)
+        commands = self.schedule.thrusts(model.vehicle)
+        x = ca.DM(self._x0)
+        delivered = ca.DM(commands[0] if self._initial_thrust is None else np.asarray(self._initial_thrust, float))
+        for piece in pieces:
+            # Boundaries where a delayed command arrives sit at (arc end + delay).
+            start = (piece.start - nominal_delay + delay) if piece.start_moves else piece.start
+            end = (piece.end - nominal_delay + delay) if piece.end_moves else piece.end
+            duration = end - start
+            if not piece.start_moves and not piece.end_moves and piece.end - piece.start <= 0:
                 continue
-            command_dm = ca.DM(command)
+            command_dm = ca.DM(commands[piece.command])
             x = integrator(x0=x, p=ca.vertcat(command_dm, delivered, duration, p_full))["xf"]
             delivered = OdinModel.delivered(command_dm, delivered, duration, p_full)
-        self._function = ca.Function("final_state_sensitivity", [values],
-                                     [x, ca.jacobian(x, values)], ["values"], ["xf", "jac"])
-        self._value_only = ca.Function("final_state", [values], [x], ["values"], ["xf"])
+        graphs = (ca.Function("final_state_sensitivity", [symbols], [x, ca.jacobian(x, symbols)],
+                              ["values"], ["xf", "jac"]),
+                  ca.Function("final_state", [symbols], [x], ["values"], ["xf"]))
+        self._graphs[key] = graphs
+        return graphs
 
     def nominal_values(self) -> np.ndarray:
         """Base values of the chosen parameters."""
@@ -173,7 +213,7 @@ class ScheduleSensitivity:
         """Final state at the given parameter values (no derivatives)."""
         values = self.nominal_values() if values is None else np.asarray(values, float)
         try:
-            return np.array(self._value_only(values)).ravel()
+            return np.array(self._graph(values)[1](values)).ravel()
         except RuntimeError as exc:
             raise OdinError(f"integration failed in schedule '{self.schedule.name}' at "
                             f"{dict(zip(self.parameters, values))}: {exc}") from None
@@ -182,7 +222,7 @@ class ScheduleSensitivity:
         """Final state and its Jacobian at the given parameter values."""
         values = self.nominal_values() if values is None else np.asarray(values, float)
         try:
-            out = self._function(values)
+            out = self._graph(values)[0](values)
         except RuntimeError as exc:
             raise OdinError(f"sensitivity integration failed in schedule '{self.schedule.name}' at "
                             f"{dict(zip(self.parameters, values))}: {exc}") from None
@@ -190,6 +230,20 @@ class ScheduleSensitivity:
         jac = np.array(out[1]).reshape(N_STATES, len(self.parameters))
         return FinalStateSensitivity(self.parameters, values.copy(), final, jac,
                                      success=bool(np.all(np.isfinite(jac))))
+
+
+def _pieces_at_no_delay(durations: np.ndarray) -> list[DelayPiece]:
+    """The pieces of a schedule at a delay of zero that is differentiated (from above):
+    after each arc end but the last, an empty piece that still receives that arc's
+    command and ends where the next command arrives (which moves with the delay)."""
+    ends = np.cumsum(durations)
+    pieces = []
+    for k, end in enumerate(ends):
+        start = float(ends[k - 1]) if k else 0.0
+        pieces.append(DelayPiece(k, start, float(end), k > 0, False, True))
+        if k < len(ends) - 1:
+            pieces.append(DelayPiece(k, float(end), float(end), False, True, False))
+    return pieces
 
 
 def final_state_sensitivity(model: OdinModel, schedule: Schedule, parameters: Sequence[str],
@@ -452,7 +506,11 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
     d_final_time = np.asarray(result.time_sensitivity, float)[indices].copy()
     schedule, source, stage = nominal_stage(transcription, result, use_switching)
     x0 = np.where(np.isfinite(problem.initial), problem.initial, 0.0)
-    final = ScheduleSensitivity(model, schedule, parameters, p=result.p, x0=x0).evaluate()
+    # The direct grid is the thrust the thrusters receive and cannot be advanced for a delay
+    # (its first interval is shorter): it is studied without the delay, as its check ran.
+    delay_neutral = source == "direct" and result.thruster_delay > 0
+    final = ScheduleSensitivity(model, schedule, parameters, p=model.without_delay(result.p) if delay_neutral
+                                else result.p, x0=x0).evaluate()
     fd = None
     if check:
         fd = np.empty(len(parameters))
@@ -466,6 +524,8 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
             fd[j] = (times[0] - times[1]) / (2 * step)
     study = LocalSensitivity(problem.name, parameters, values, float(result.final_time), d_final_time,
                              source, final, np.array(problem.final, float), fd, result, schedule)
+    if delay_neutral:
+        study.info["thruster_delay"] = "the direct schedule's final state is studied without the thruster delay"
     if stage is not None and stage.time_sensitivity is not None:
         study.schedule_final_time = float(stage.final_time)
         study.schedule_d_final_time = np.asarray(stage.time_sensitivity, float)[indices].copy()
