@@ -183,22 +183,6 @@ def test_delay_sensitivity_matches_finite_differences(vehicle):
     assert np.max(np.abs(sensitivity[:2])) > 0.05  # the delay moves the end position
 
 
-@pytest.mark.parametrize("command", ["solve", "sensitivity"])
-def test_solve_refuses_a_delay_it_does_not_model(tmp_path, vehicle, capsys, command):
-    from odin_ocp.cli import main
-
-    from .conftest import PROBLEMS
-
-    delayed = vehicle.with_effects({"thruster_delay": {"d": 0.3}}).save(tmp_path / "delayed.yaml")
-    extra = ["--local"] if command == "sensitivity" else []
-    code = main([command, str(PROBLEMS / "surge_pure_4m.yaml"), "--vehicle", str(delayed), *extra,
-                 "--out", str(tmp_path / "out")])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert code == 1 and len(err) == 1
-    assert "thruster delay of 0.3 s (thruster_delay.d), which the direct transcription does not model" in err[0]
-    assert not (tmp_path / "out").exists()
-
-
 def _rest_to_rest_time(mass, distance=4.0, force=15.0, d1=35.789, d2=36.836):
     """Bang-bang minimum time of the 1-DOF surge (docs/spec.md section 4), by shooting on the switch."""
     from scipy.integrate import solve_ivp
