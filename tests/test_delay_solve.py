@@ -157,3 +157,32 @@ def test_sweep_over_the_delay_keeps_the_time_and_shows_the_miss(delayed, tmp_pat
     np.testing.assert_allclose(result.final_time, result.nominal_time, rtol=1e-9)
     miss = result.miss_position
     assert miss[1] < 1e-3 and miss[0] > 0.02 and miss[2] > 0.02
+
+
+def test_calibrate_recovers_a_hidden_delay(vehicle):
+    """The final state is differentiable in the delay: calibrate finds it from the end point,
+    and a target only a negative delay would reach is refused."""
+    from odin_ocp.common.errors import OdinError
+    from odin_ocp.studies.calibrate import calibrate
+
+    schedule = load_schedule(PROBLEMS / "surge_15N.yaml")
+    hidden = OdinModel(vehicle.with_effects({"thruster_delay": {"d": 0.2}}))
+    observed = simulate(hidden, schedule).final_state[0]
+    result = calibrate(OdinModel(vehicle), schedule, {"x": observed}, ["thruster_delay.d"])
+    assert result.value == pytest.approx(0.2, abs=1e-7)
+    with pytest.raises(OdinError, match="no thruster_delay.d makes x reach 4.9 m"):
+        calibrate(OdinModel(vehicle), schedule, {"x": 4.9}, ["thruster_delay.d"])
+
+
+@pytest.mark.slow
+def test_delayed_six_dof_surge_keeps_its_time(delayed):
+    plain_problem = load_problem(PROBLEMS / "surge_6dof_4m.yaml")
+    _, _, plain = solve_single(plain_problem, OdinModel(plain_problem.vehicle))
+    problem = load_problem(PROBLEMS / "surge_6dof_4m.yaml", delayed)
+    model = OdinModel(problem.vehicle)
+    report, _, switching = solve_single(problem, model)
+    assert report["status"] == "solved"
+    assert switching.final_time == pytest.approx(plain.final_time, abs=1e-6)
+    assert switching.resim_final_error["position"] < 0.01
+    on_time = final_error(problem, simulate(model, switching.delivered_schedule).final_state)
+    assert on_time["position"] > 0.03

@@ -148,9 +148,15 @@ def truncate_schedule(schedule: Schedule, end_time: float) -> Schedule:
                     metadata=dict(schedule.metadata))
 
 
+#: Parameters that cannot be negative (a delay; the final state is differentiable from d = 0 up).
+_NONNEGATIVE_PREFIXES = ("thruster_delay.",)
+
+
 def _default_domain(name: str) -> tuple[float, float]:
     if name.startswith(_POSITIVE_PREFIXES):
         return 1e-6, math.inf
+    if name.startswith(_NONNEGATIVE_PREFIXES):
+        return 0.0, math.inf
     return -math.inf, math.inf
 
 
