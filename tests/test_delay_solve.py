@@ -80,6 +80,53 @@ def test_delayed_surge_takes_the_delay_free_time_and_lands(surge):
     assert report["direct"]["thruster_delay"]["d"] == DELAY   # the grid is checked without it
 
 
+def _short_surge(tmp_path):
+    text = (PROBLEMS / "surge_pure_4m.yaml").read_text().replace("final: {x: 4}", "final: {x: 0.2}")
+    path = tmp_path / "short_surge.yaml"
+    path.write_text(text.replace("name: surge_pure_4m", "name: short_surge"))
+    return path
+
+
+def _held_first_arc_time(hold, distance=0.2, brake=15.0, mass=196.55, d1=35.789, d2=36.836):
+    """Minimum time of the 1-DOF surge whose first ``hold`` s keep one force: the level that,
+    followed at once by full braking, comes to rest on the target (shooting on the level)."""
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
+
+    def rhs(force):
+        return lambda t, s: [s[1], (force - d1 * s[1] - d2 * s[1] * abs(s[1])) / mass]
+
+    def stop(t, s):
+        return s[1]
+    stop.terminal, stop.direction = True, -1
+
+    def landing(level):
+        first = solve_ivp(rhs(level), (0, hold), [0.0, 0.0], rtol=1e-12, atol=1e-13)
+        second = solve_ivp(rhs(-brake), (0, 30), first.y[:, -1], events=stop, rtol=1e-12, atol=1e-13)
+        return second.y_events[0][0][0] - distance, hold + second.t_events[0][0]
+
+    return landing(brentq(lambda f: landing(f)[0], 1.0, brake, xtol=1e-13))[1]
+
+
+def test_a_delay_longer_than_the_first_arc_holds_it_and_costs_time(vehicle, tmp_path):
+    """0.2 m of surge accelerates for 1.89 s; with d = 2 s nothing sent arrives before t = 2 s,
+    so the first arc is held 2 s at a lower force (the upload's first arc is empty)."""
+    path = _short_surge(tmp_path)
+    times, rates = [], []
+    for delay in (1.99, 2.0, 2.01):
+        problem = load_problem(path, vehicle.with_effects({"thruster_delay": {"d": delay}}))
+        model = OdinModel(problem.vehicle)
+        report, _, switching = solve_single(problem, model)
+        assert report["status"] == "solved" and switching.resim_final_error["position"] < 0.01
+        assert switching.delivered_schedule.durations[0] == pytest.approx(delay, abs=1e-9)
+        assert report["schedule"]["thruster_delay"]["first_arc_held_at_delay"]
+        times.append(switching.final_time)
+        rates.append(switching.time_sensitivity[model.index["thruster_delay.d"]])
+    assert times[1] == pytest.approx(_held_first_arc_time(2.0), abs=1e-6)
+    assert rates[1] == pytest.approx((times[2] - times[0]) / 0.02, rel=1e-3)
+    assert rates[1] > 0.5
+
+
 def test_solve_command_records_the_compensation_and_simulate_lands(tmp_path, delayed, capsys):
     vehicle_file = delayed.save(tmp_path / "delayed.yaml")
     out = tmp_path / "solved"

@@ -96,6 +96,8 @@ def _local(args) -> int:
     print(f"{problem.name}: T* = {study.final_time:.6f} s (N = {problem.intervals}); "
           f"final state of the {study.schedule_source} schedule")
     print(study.table())
+    for note in study.info.values():
+        print(f"note: {note}")
     print(f"wrote {out}/sensitivity.json, sensitivity.csv" + ("" if args.no_figures else ", tornado.png"))
     return 0
 

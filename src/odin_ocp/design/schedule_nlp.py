@@ -10,7 +10,9 @@ multiple-shooting chain like the direct one, and gets the same exact derivatives
 same compiled blocks (:mod:`odin_ocp.design.blocks`, nothing new to compile). The
 objective is ``sum(d_a)``; the model parameter vector is an NLP parameter, so the
 multiplier ``lam_p`` gives the derivative of the schedule's own optimal time with its
-switching structure held (``dT/dp = -lam_p``).
+switching structure held (``dT/dp = -lam_p``). A thruster delay d enters only as the lower
+bound d on the first arc (the thrusters receive the first command until at least t = d);
+its derivative is that bound's multiplier, zero while the first arc is longer.
 """
 
 from __future__ import annotations
@@ -199,6 +201,13 @@ class ScheduleNLP:
     def solve(self, result, durations: np.ndarray, p: np.ndarray) -> ArcSolution:
         """Solve from the direct ``result``; raises :class:`SolverError` when Ipopt does not converge."""
         x0, lbx, ubx = self.initial_guess(result, durations)
+        # With a thruster delay d the thrusters receive the first command from t = 0 to at
+        # least t = d (nothing sent arrives earlier): the first arc lasts at least d.
+        model = self.direct.model
+        delay = float(model.transport_delay(p))
+        first = self._duration_index[0]
+        lbx[first] = delay
+        x0[first] = max(x0[first], delay)
         started = _time.perf_counter()
         with acceptance.solver_console():
             sol = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0, p=p)
@@ -207,6 +216,7 @@ class ScheduleNLP:
                                            f"switching-time NLP on {self.n_arcs} arcs")
         x = np.array(sol["x"]).ravel()
         dur = x[self._duration_index]
+        dur[0] = max(dur[0], delay)  # Ipopt relaxes the bound by ~1e-8
         # Ipopt relaxes bounds by ~1e-8: a level at its bound comes back a hair beyond it.
         # Put it on the bound, so that arcs at the same bound join.
         levels = np.clip(x[self._level_index], -1.0, 1.0)
@@ -226,7 +236,10 @@ class ScheduleNLP:
             schedule = Schedule.from_wrenches(dur[keep], wrenches[keep], name=name, metadata=meta)
         else:
             schedule = Schedule.from_thrusts(dur[keep], thrusts[keep], name=name, metadata=meta)
-        return ArcSolution(merge_equal_arcs(schedule), outcome, seconds, -np.array(sol["lam_p"]).ravel(), dur)
+        sensitivity = -np.array(sol["lam_p"]).ravel()
+        # The delay enters only as that bound: dT/dd is its multiplier (zero while inactive).
+        sensitivity[model.index["thruster_delay.d"]] = -float(np.array(sol["lam_x"]).ravel()[first]) if delay > 0 else 0.0
+        return ArcSolution(merge_equal_arcs(schedule), outcome, seconds, sensitivity, dur)
 
 
 def merge_equal_arcs(schedule: Schedule, tolerance: float = 1e-9) -> Schedule:

@@ -17,7 +17,8 @@
    thruster delay (``thruster_delay.d``) the optimised arcs are what the thrusters must
    receive: the schedule to upload sends every command d s early
    (:func:`odin_ocp.model.simulate.delay_compensated`: first arc shorter by d, last one
-   longer by d, same total), and that upload is re-simulated *with* the delay.
+   longer by d, same total), and that upload is re-simulated *with* the delay. Nothing
+   sent arrives before t = d, so the arc NLP keeps the first arc at least d long.
 
 If the structure read cannot reach the target (Ipopt fails), the stage retries with a
 richer structure (half the dwell, then every channel at a free level) before raising
@@ -114,11 +115,15 @@ class SwitchingResult:
 
 
 def delay_report(delay: float, delivered: Schedule) -> dict:
-    """The ``thruster_delay`` block of a report: the delay the upload was advanced for."""
+    """The ``thruster_delay`` block of a report: the delay the upload was advanced for, and
+    whether the first arc had to be held at the delay (then the delay costs time)."""
+    held = bool(delivered.durations[0] <= delay + 1e-9)
     return {"d": float(delay), "first_arc_shortened_by": float(delay), "last_arc_lengthened_by": float(delay),
-            "delivered_first_arc": float(delivered.durations[0]),
+            "delivered_first_arc": float(delivered.durations[0]), "first_arc_held_at_delay": held,
             "note": "every command is sent d s early, so the delayed thrusters receive the optimised arcs; "
-                    "the minimum time is that of the vehicle without the delay"}
+                    + ("nothing sent arrives before t = d, so the first arc was held at d s and the delay "
+                       "costs time" if held else
+                       "the first arc is longer than d, so the delay costs no time")}
 
 
 # ------------------------------------------------------------- optimising

@@ -299,10 +299,10 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
     states = np.empty((len(grid), N_STATES))
     states[0] = x
     filled = 1
-    arc_end_states, piece_ends = [], []
+    piece_ends = [(0.0, x)]
     delay = float(model.transport_delay(p))
     try:
-        for command, t_arc, t_end, arc_end in delayed_segments(commands, durations, delay):
+        for command, t_arc, t_end, _ in delayed_segments(commands, durations, delay):
             # Uniform samples strictly inside (t_arc, t_end], the last one possibly at t_end.
             first = int(math.floor(t_arc / dt + _TIME_TOL)) + 1
             last = int(math.floor(t_end / dt + _TIME_TOL))
@@ -326,8 +326,6 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
                 x = advance(x, command, delivered, s, t_end - t, 1)[-1].copy()
             if not np.all(np.isfinite(x)):
                 raise OdinError(f"simulation of schedule '{schedule.name}' diverged (non-finite state)")
-            if arc_end:
-                arc_end_states.append(x)
             piece_ends.append((t_end, x))
             delivered = lag_end_thrust(command, delivered, t_end - t_arc, tau)
     except RuntimeError as exc:
@@ -339,23 +337,19 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
     arc_times = np.concatenate([[0.0], np.cumsum(durations)])
     info = {}
     if delay > _TIME_TOL:
-        info["received_arc_end_states"] = _received_arc_ends(piece_ends, arc_times[1:], delay)
+        info["received_arc_end_states"] = _states_at(piece_ends, np.minimum(arc_times[1:] + delay, total))
     return Trajectory(time=grid, states=states, thrusts=held,
                       wrench=thrusts_to_wrench(model.vehicle, held), arc_times=arc_times,
-                      arc_end_states=np.array(arc_end_states), success=True, method=method,
+                      arc_end_states=_states_at(piece_ends, arc_times[1:]), success=True, method=method,
                       name=schedule.name, info=info)
 
 
-def _received_arc_ends(piece_ends, ends: np.ndarray, delay: float) -> np.ndarray:
-    """State (n_arcs, 12) when the thrusters stop receiving each arc's command: d s after
-    the arc's end, or at the end of the schedule (a delayed command change is a piece end)."""
-    times = np.array([t for t, _ in piece_ends])
-    total = float(ends[-1])
-    out = []
-    for end in ends:
-        k = int(np.argmin(np.abs(times - min(end + delay, total))))
-        out.append(piece_ends[k][1])
-    return np.array(out)
+def _states_at(piece_ends, times: np.ndarray) -> np.ndarray:
+    """Exact states (len(times), 12) at piece boundaries: every arc end, and with a delay every
+    arrival of a delayed command change, is one (an empty arc ends where the one before does)."""
+    ends = np.array([t for t, _ in piece_ends])
+    last = np.searchsorted(ends, np.asarray(times, float) + _TIME_TOL, side="right") - 1
+    return np.array([piece_ends[k][1] for k in last])
 
 
 def delayed_segments(commands: np.ndarray, durations: np.ndarray, delay: float):

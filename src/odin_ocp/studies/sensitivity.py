@@ -398,6 +398,8 @@ class LocalSensitivity:
                                                zip(self.parameters, self.d_position_miss())}}
         if self.finite_difference is not None:
             out["finite_difference"] = {n: float(v) for n, v in zip(self.parameters, self.finite_difference)}
+        if self.info:
+            out["notes"] = dict(self.info)
         return out
 
     def to_csv(self) -> str:
@@ -526,6 +528,10 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
                              source, final, np.array(problem.final, float), fd, result, schedule)
     if delay_neutral:
         study.info["thruster_delay"] = "the direct schedule's final state is studied without the thruster delay"
+    if stage is not None and stage.thruster_delay > 0 and stage.delivered_schedule.durations[0] <= \
+            stage.thruster_delay + 1e-9:
+        study.info["thruster_delay"] = ("the schedule's first arc is held at the thruster delay, which costs time: "
+                                        "schedule.d_final_time has it; the direct optimum is the delay-free one")
     if stage is not None and stage.time_sensitivity is not None:
         study.schedule_final_time = float(stage.final_time)
         study.schedule_d_final_time = np.asarray(stage.time_sensitivity, float)[indices].copy()
