@@ -96,3 +96,18 @@ def test_rectangle_with_weaker_reverse_and_a_delay(vehicle):
     assert legs.success
     assert max(e["position"] for e in legs.corner_errors) < 0.01
     assert all(arc.kind == "thrusts" for arc in legs.schedule.arcs)
+
+
+def test_sensitivity_to_the_reverse_gain(vehicle):
+    """Thrusters as controls: dT/dr of the schedule is the closed form's; a wrench box within
+    reach: the delivered wrench does not depend on r, nor does T."""
+    from odin_ocp.studies.sensitivity import local_sensitivity
+
+    weak = vehicle.with_effects({"reverse_gain": {"r": 0.8}})
+    study = local_sensitivity(load_problem(PROBLEMS / "surge_pure_4m_thrusters.yaml", weak),
+                              parameters=["reverse_gain.r"])
+    step = 1e-4
+    closed = [_rest_to_rest_time(MASS, force=0.707 * (2 * 12.0 + 2 * r * 10.0)) for r in (0.8 - step, 0.8 + step)]
+    assert study.schedule_d_final_time[0] == pytest.approx((closed[1] - closed[0]) / (2 * step), rel=1e-5)
+    boxed = local_sensitivity(load_problem(PROBLEMS / "surge_pure_4m.yaml", weak), parameters=["reverse_gain.r"])
+    assert abs(boxed.spec_report()["d_final_time"]["reverse_gain.r"]) < 1e-12   # round-off of map and inverse

@@ -131,7 +131,9 @@ def commands_for_thrusts(delivered, gains, reverse):
             or isinstance(reverse, (ca.SX, ca.MX)):
         return (delivered + (1 / reverse - 1) * ca.fmin(delivered, 0)) / gains
     delivered = np.asarray(delivered, float)
-    return (delivered + (1 / reverse - 1) * np.minimum(delivered, 0.0)) / np.asarray(gains, float)
+    # np.where keeps forward thrust finite for r = 0 (a thruster without reverse thrust).
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(delivered < 0, delivered / np.float64(reverse), delivered) / np.asarray(gains, float)
 
 
 def wrench_to_commands(vehicle: Vehicle, wrench: np.ndarray) -> np.ndarray:

@@ -70,15 +70,17 @@ def parse_sweep(text: str) -> SweepAxis:
         raise OdinError(f"--sweep {text}: LOW and HIGH must be numbers") from None
     if not (math.isfinite(low) and math.isfinite(high)) or high <= low:
         raise OdinError(f"--sweep {text}: need LOW < HIGH, got {low:g} and {high:g}")
-    if name in _POSITIVE and low <= 0:
+    if (name in _POSITIVE or name.startswith(_POSITIVE_PREFIXES)) and low <= 0:
         raise OdinError(f"--sweep {text}: {name} must be positive, got LOW = {low:g}")
     if name.startswith(_NONNEGATIVE) and low < 0:
         raise OdinError(f"--sweep {text}: {name} must not be negative (non-physical), got LOW = {low:g}")
     return SweepAxis(name, low, high)
 
 
-#: Parameters a sweep may not take to zero or below (a body without mass or inertia).
+#: Parameters a sweep may not take to zero or below (a body without mass or inertia; a
+#: reverse gain, which a wrench's reverse commands are divided by).
 _POSITIVE = ("mass", "inertia.roll", "inertia.pitch", "inertia.yaw")
+_POSITIVE_PREFIXES = ("reverse_gain.",)
 #: Parameters a sweep may not take below zero, as a vehicle file refuses them: negative drag
 #: (coefficients or factors) feeds energy in, negative gains or lags have no physical meaning.
 _NONNEGATIVE = ("drag.", "added_mass.", "added_inertia.", "thruster_gain.", "thruster_lag.",
