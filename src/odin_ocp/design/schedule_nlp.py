@@ -238,7 +238,8 @@ class ScheduleNLP:
             schedule = Schedule.from_thrusts(dur[keep], thrusts[keep], name=name, metadata=meta)
         sensitivity = -np.array(sol["lam_p"]).ravel()
         # The delay enters only as that bound: dT/dd is its multiplier (zero while inactive).
-        sensitivity[model.index["thruster_delay.d"]] = -float(np.array(sol["lam_x"]).ravel()[first]) if delay > 0 else 0.0
+        bound = -float(np.array(sol["lam_x"]).ravel()[first])
+        sensitivity[model.index["thruster_delay.d"]] = bound if delay > 0 else 0.0
         return ArcSolution(merge_equal_arcs(schedule), outcome, seconds, sensitivity, dur)
 
 
