@@ -13,7 +13,9 @@ YAML form::
       - {duration: 15, wrench: {F3: 6.5445}}
       - {duration: 2, thrusts: [0, 0, 0, 0, -1.64, -1.64, -1.64, -1.64]}
 
-Wrench components left out are zero.
+Wrench components left out are zero. A schedule that ``solve`` wrote for a vehicle with a
+thruster delay says so, ``delay_compensation: {thruster_delay: 0.3, ...}``: its commands
+are sent that many seconds early (:func:`odin_ocp.model.simulate.delay_compensated`).
 """
 
 from __future__ import annotations
