@@ -233,3 +233,13 @@ def test_delayed_six_dof_surge_keeps_its_time(delayed):
     assert switching.resim_final_error["position"] < 0.01
     on_time = final_error(problem, simulate(model, switching.delivered_schedule).final_state)
     assert on_time["position"] > 0.03
+
+
+@pytest.mark.parametrize("entry, match", [("0.3", "must map 'thruster_delay' to the delay"),
+                                          ("{thruster_delay: -1}", "must not be negative")],
+                         ids=["not-a-mapping", "negative"])
+def test_a_bad_delay_compensation_field_is_one_line(tmp_path, entry, match):
+    path = tmp_path / "bad.yaml"
+    path.write_text(f"name: bad\ndelay_compensation: {entry}\narcs:\n  - {{duration: 1, wrench: {{F1: 1}}}}\n")
+    with pytest.raises(ScheduleError, match=match):
+        load_schedule(path)
