@@ -11,8 +11,9 @@ same compiled blocks (:mod:`odin_ocp.design.blocks`, nothing new to compile). Th
 objective is ``sum(d_a)``; the model parameter vector is an NLP parameter, so the
 multiplier ``lam_p`` gives the derivative of the schedule's own optimal time with its
 switching structure held (``dT/dp = -lam_p``). A thruster delay d enters only as the lower
-bound d on the first arc (the thrusters receive the first command until at least t = d);
-its derivative is that bound's multiplier, zero while the first arc is longer.
+bound d on the first arc (the thrusters receive the first command until at least t = d),
+imposed when the optimum's first arc is shorter; its derivative is that bound's multiplier,
+zero while the first arc is longer.
 """
 
 from __future__ import annotations
@@ -198,22 +199,33 @@ class ScheduleNLP:
         lbx[self._level_index], ubx[self._level_index] = -1.0, 1.0
         return x0, lbx, ubx
 
-    def solve(self, result, durations: np.ndarray, p: np.ndarray) -> ArcSolution:
-        """Solve from the direct ``result``; raises :class:`SolverError` when Ipopt does not converge."""
-        x0, lbx, ubx = self.initial_guess(result, durations)
-        # With a thruster delay d the thrusters receive the first command from t = 0 to at
-        # least t = d (nothing sent arrives earlier): the first arc lasts at least d.
-        model = self.direct.model
-        delay = float(model.transport_delay(p))
-        first = self._duration_index[0]
-        lbx[first] = delay
-        x0[first] = max(x0[first], delay)
+    def _run(self, x0, lbx, ubx, p):
+        """One Ipopt solve; (solution, outcome, seconds), :class:`SolverError` when it does not converge."""
         started = _time.perf_counter()
         with acceptance.solver_console():
             sol = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=0.0, ubg=0.0, p=p)
         seconds = _time.perf_counter() - started
         outcome = acceptance.ipopt_outcome(self.solver.stats(), f"problem '{self.problem.name}': "
                                            f"switching-time NLP on {self.n_arcs} arcs")
+        return sol, outcome, seconds
+
+    def solve(self, result, durations: np.ndarray, p: np.ndarray) -> ArcSolution:
+        """Solve from the direct ``result``; raises :class:`SolverError` when Ipopt does not converge.
+
+        With a thruster delay d the thrusters receive the first command from t = 0 until at
+        least t = d (nothing sent arrives earlier): an optimum whose first arc is shorter is
+        solved again with the first arc bounded below by d.
+        """
+        x0, lbx, ubx = self.initial_guess(result, durations)
+        model = self.direct.model
+        delay = float(model.transport_delay(p))
+        first = self._duration_index[0]
+        sol, outcome, seconds = self._run(x0, lbx, ubx, p)
+        held = delay > 0 and float(np.array(sol["x"]).ravel()[first]) < delay
+        if held:
+            lbx[first], x0[first] = delay, max(x0[first], delay)
+            sol, outcome, more = self._run(x0, lbx, ubx, p)
+            seconds += more
         x = np.array(sol["x"]).ravel()
         dur = x[self._duration_index]
         dur[0] = max(dur[0], delay)  # Ipopt relaxes the bound by ~1e-8
@@ -237,9 +249,8 @@ class ScheduleNLP:
         else:
             schedule = Schedule.from_thrusts(dur[keep], thrusts[keep], name=name, metadata=meta)
         sensitivity = -np.array(sol["lam_p"]).ravel()
-        # The delay enters only as that bound: dT/dd is its multiplier (zero while inactive).
-        bound = -float(np.array(sol["lam_x"]).ravel()[first])
-        sensitivity[model.index["thruster_delay.d"]] = bound if delay > 0 else 0.0
+        # The delay enters only as that bound: dT/dd is its multiplier (zero without it).
+        sensitivity[model.index["thruster_delay.d"]] = -float(np.array(sol["lam_x"]).ravel()[first]) if held else 0.0
         return ArcSolution(merge_equal_arcs(schedule), outcome, seconds, sensitivity, dur)
 
 
