@@ -6,19 +6,107 @@ A single degree of freedom with linear and quadratic drag,
 
 moved rest to rest over a distance ``d`` in minimum time, is bang-bang with one
 switch: full push until the switch, full brake until the vehicle stops at ``d``.
-:func:`bang_bang_1dof` finds that switch (to integrator accuracy, ~1e-10 s); the
-direct solver uses it, axis by axis, as its initial guess.
+The velocity stays non-negative along the motion, so each arc is a Riccati equation
+with constant coefficients, solved here in closed form (:class:`DragArc`);
+:func:`bang_bang_1dof` finds the switch on those closed forms to ~1e-12 s. The direct
+solver uses the motion, axis by axis, as its initial guess.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
 from ..model.parameters import DOFS, ROTATION
+
+
+@dataclass(frozen=True)
+class DragArc:
+    """Closed-form motion under a constant force with drag, from ``v0 >= 0`` while ``v >= 0``.
+
+    ``m v' = force - d1 v - d2 v**2``. With ``d2 > 0`` the right side factors over its roots
+    (real: the cross-ratio ``w = (v - a) / (v - b)`` decays as ``exp(-k t)``; complex: ``v``
+    follows a tangent); with ``d2 = 0`` it is exponential, without drag uniform acceleration.
+
+    Parameters
+    ----------
+    mass, d1, d2 : float
+        Mass (incl. added mass), linear and quadratic drag coefficients (>= 0).
+    force : float
+        Net force along the motion (negative: braking).
+    v0 : float
+        Initial velocity (>= 0).
+    """
+
+    mass: float
+    d1: float
+    d2: float
+    force: float
+    v0: float
+
+    def _roots(self):
+        disc = self.d1 ** 2 + 4.0 * self.d2 * self.force
+        scale = self.d1 ** 2 + 4.0 * self.d2 * abs(self.force)
+        return disc, scale
+
+    def _real_roots(self, root):
+        """Roots a > b of ``force - d1 v - d2 v**2``, without cancellation when d2 << d1."""
+        half = -0.5 * (self.d1 + root)
+        return -self.force / half, half / self.d2
+
+    def state(self, t):
+        """Position (from 0) and velocity at times ``t`` (s) into the arc."""
+        t = np.asarray(t, float)
+        m, d1, d2, f, v0 = self.mass, self.d1, self.d2, self.force, self.v0
+        if d2 <= 0.0:
+            if d1 <= 0.0:
+                return v0 * t + f * t ** 2 / (2 * m), v0 + f * t / m
+            terminal = f / d1
+            decay = np.exp(-d1 * t / m)
+            return terminal * t + (v0 - terminal) * (m / d1) * (1.0 - decay), terminal + (v0 - terminal) * decay
+        disc, scale = self._roots()
+        if abs(disc) <= 1e-14 * scale:
+            a = -d1 / (2 * d2)
+            growth = 1.0 + (d2 / m) * (v0 - a) * t
+            return a * t + (m / d2) * np.log(growth), a + (v0 - a) / growth
+        if disc > 0.0:
+            root = math.sqrt(disc)
+            a, b = self._real_roots(root)
+            w0 = (v0 - a) / (v0 - b)
+            w = w0 * np.exp(-(root / m) * t)
+            return a * t + (m / d2) * (np.log1p(-w) - math.log1p(-w0)), (a - b * w) / (1.0 - w)
+        q = math.sqrt(-disc) / (2 * d2)
+        theta0 = math.atan((v0 + d1 / (2 * d2)) / q)
+        theta = theta0 - (d2 * q / m) * t
+        # log(cos) as log1p(-2 sin^2(theta / 2)): cos is ~1 when the drag is small, and
+        # the difference of the two logs is then what carries the distance.
+        log_cos = np.log1p(-2.0 * np.sin(theta / 2) ** 2) - math.log1p(-2.0 * math.sin(theta0 / 2) ** 2)
+        return (m / d2) * log_cos - d1 * t / (2 * d2), q * np.tan(theta) - d1 / (2 * d2)
+
+    def stop_time(self) -> float:
+        """When a braking arc (``force < 0``) reaches ``v = 0``, s."""
+        m, d1, d2, f, v0 = self.mass, self.d1, self.d2, self.force, self.v0
+        if f >= 0.0:
+            raise ValueError("only a braking arc (negative force) stops")
+        if v0 <= 0.0:
+            return 0.0
+        if d2 <= 0.0:
+            if d1 <= 0.0:
+                return -v0 * m / f
+            return (m / d1) * math.log((d1 * v0 - f) / (-f))
+        disc, scale = self._roots()
+        if abs(disc) <= 1e-14 * scale:
+            a = -d1 / (2 * d2)
+            return (m / d2) * (-1.0 / a - 1.0 / (v0 - a))
+        if disc > 0.0:
+            root = math.sqrt(disc)
+            a, b = self._real_roots(root)
+            return math.log(((v0 - a) / (v0 - b)) / (a / b)) * m / root
+        q = math.sqrt(-disc) / (2 * d2)
+        return (math.atan((v0 + d1 / (2 * d2)) / q) - math.atan(d1 / (2 * d2 * q))) * m / (d2 * q)
 
 
 @dataclass(frozen=True)
@@ -43,7 +131,6 @@ class BangBang:
     mass: float
     d1: float
     d2: float
-    rtol: float = 1e-12
 
     def force(self, t: np.ndarray) -> np.ndarray:
         """Net force (signed, along the axis) at times ``t``."""
@@ -54,52 +141,23 @@ class BangBang:
         """Position and velocity (signed) at times ``t``."""
         t = np.clip(np.asarray(t, float), 0.0, self.final_time)
         sign = np.sign(self.distance) or 1.0
-        pos, vel = _profile(self.mass, self.d1, self.d2, self.push, self.brake, self.switch_time,
-                            self.final_time, t, self.rtol)
+        push = DragArc(self.mass, self.d1, self.d2, self.push, 0.0)
+        x1, v1 = (float(z) for z in push.state(self.switch_time))
+        brake = DragArc(self.mass, self.d1, self.d2, -self.brake, v1)
+        first = t < self.switch_time
+        pos_push, vel_push = push.state(np.where(first, t, 0.0))
+        pos_brake, vel_brake = brake.state(np.where(first, 0.0, t - self.switch_time))
+        pos = np.where(first, pos_push, x1 + pos_brake)
+        vel = np.where(first, vel_push, np.maximum(vel_brake, 0.0))
         return sign * pos, sign * vel
 
 
-def _rhs(mass, d1, d2, force):
-    def f(_t, y):
-        v = y[1]
-        return [v, (force - d1 * v - d2 * v * abs(v)) / mass]
-    return f
-
-
-def _accelerate(mass, d1, d2, push, t1, rtol=1e-12):
-    sol = solve_ivp(_rhs(mass, d1, d2, push), (0.0, t1), [0.0, 0.0], rtol=rtol, atol=rtol / 10,
-                    dense_output=True)
-    return sol
-
-
-def _stop(mass, d1, d2, brake, y1, rtol=1e-12):
-    stop = lambda _t, y: y[1]  # noqa: E731
-    stop.terminal, stop.direction = True, -1
-    horizon = 10.0 * mass / d1 + 100.0
-    return solve_ivp(_rhs(mass, d1, d2, -brake), (0.0, horizon), y1, rtol=rtol, atol=rtol / 10,
-                     events=stop, dense_output=True)
-
-
-def _distance_for_switch(mass, d1, d2, push, brake, t1, rtol=1e-12):
-    if t1 <= 0:
-        return 0.0, 0.0
-    acc = _accelerate(mass, d1, d2, push, t1, rtol)
-    dec = _stop(mass, d1, d2, brake, acc.y[:, -1], rtol)
-    return float(dec.y_events[0][0][0]), float(dec.t_events[0][0])
-
-
-def _profile(mass, d1, d2, push, brake, t1, total, t, rtol=1e-12):
-    acc = _accelerate(mass, d1, d2, push, max(t1, 1e-12), rtol)
-    dec = _stop(mass, d1, d2, brake, acc.y[:, -1], rtol)
-    pos = np.empty_like(t)
-    vel = np.empty_like(t)
-    first = t < t1
-    if np.any(first):
-        pos[first], vel[first] = acc.sol(t[first])
-    if np.any(~first):
-        later = np.minimum(t[~first] - t1, dec.t[-1])
-        pos[~first], vel[~first] = dec.sol(later)
-    return pos, vel
+def _travel(mass, d1, d2, push, brake, switch):
+    """(distance, braking time) of full push for ``switch`` s, then full brake to rest."""
+    x1, v1 = DragArc(mass, d1, d2, push, 0.0).state(switch)
+    arc = DragArc(mass, d1, d2, -brake, float(v1))
+    t_stop = arc.stop_time()
+    return float(x1) + float(arc.state(t_stop)[0]), t_stop
 
 
 def bang_bang_1dof(mass: float, d1: float, d2: float, push: float, brake: float,
@@ -117,9 +175,7 @@ def bang_bang_1dof(mass: float, d1: float, d2: float, push: float, brake: float,
     distance : float
         Signed displacement.
     rtol : float
-        Relative tolerance of the integrations (and of the switch time). The default
-        gives the exact optimum to ~1e-10 s; an initial guess needs far less (1e-6 is
-        ten times faster).
+        Relative tolerance of the switch time (bisection on the closed-form arcs).
 
     Returns
     -------
@@ -138,13 +194,21 @@ def bang_bang_1dof(mass: float, d1: float, d2: float, push: float, brake: float,
     d = abs(distance)
     if d == 0:
         return BangBang(0.0, 0.0, 0.0, push, brake, mass, d1, d2)
-    high = 1.0
-    while _distance_for_switch(mass, d1, d2, push, brake, high, rtol)[0] < d:
-        high *= 2.0
-    t1 = brentq(lambda t: _distance_for_switch(mass, d1, d2, push, brake, t, rtol)[0] - d, 0.0, high,
-                xtol=max(1e-13, rtol * 0.1), rtol=max(1e-14, rtol * 0.01), maxiter=200)
-    t_stop = _distance_for_switch(mass, d1, d2, push, brake, t1, rtol)[1]
-    return BangBang(t1 + t_stop, t1, float(distance), push, brake, mass, d1, d2, rtol)
+    low, high = 0.0, 1.0
+    while _travel(mass, d1, d2, push, brake, high)[0] < d:
+        low, high = high, high * 2.0
+    # The travelled distance grows monotonically with the switch time: bisect.
+    for _ in range(200):
+        if high - low <= max(rtol * high, 1e-14):
+            break
+        middle = 0.5 * (low + high)
+        if _travel(mass, d1, d2, push, brake, middle)[0] < d:
+            low = middle
+        else:
+            high = middle
+    switch = 0.5 * (low + high)
+    return BangBang(switch + _travel(mass, d1, d2, push, brake, switch)[1], switch, float(distance), push, brake,
+                    mass, d1, d2)
 
 
 def axis_inertia(values: dict, dof: str) -> tuple[float, float, float]:
@@ -169,8 +233,6 @@ def axis_force_range(problem, allocation: np.ndarray, hold: np.ndarray, dof: str
         The station-keeping wrench (:func:`odin_ocp.model.dynamics.station_keeping_wrench`).
     dof : str
     """
-    from scipy.optimize import linprog
-
     j = DOFS.index(dof)
     c = problem.controls
     if c.type == "wrench":
@@ -178,11 +240,17 @@ def axis_force_range(problem, allocation: np.ndarray, hold: np.ndarray, dof: str
             return c.upper[j] - hold[j], hold[j] - c.lower[j]
         return 1.0, 1.0
     others = [i for i in range(6) if i != j]
+    # CasADi's HiGHS interface rather than scipy's linprog: the same solver, without
+    # importing scipy.optimize (0.3 s) into every solve.
+    equalities = np.asarray(allocation[others], float)
+    lp = ca.conic("axis_force_range", "highs", {"a": ca.DM(equalities).sparsity()},
+                  {"highs": {"output_flag": False}, "error_on_fail": False, "verbose": False, "print_time": False})
     out = []
     for sign in (1.0, -1.0):
-        res = linprog(-sign * allocation[j], A_eq=allocation[others], b_eq=hold[others],
-                      bounds=list(zip(c.lower, c.upper)), method="highs")
-        out.append(sign * (allocation[j] @ res.x - hold[j]) if res.success else 1.0)
+        res = lp(g=-sign * allocation[j], a=equalities, lba=hold[others], uba=hold[others],
+                 lbx=c.lower, ubx=c.upper)
+        x = np.asarray(res["x"]).ravel()
+        out.append(sign * (allocation[j] @ x - hold[j]) if lp.stats()["success"] else 1.0)
     return max(out[0], 1e-3), max(out[1], 1e-3)
 
 
@@ -216,8 +284,7 @@ def bang_bang_motion(problem, allocation: np.ndarray, intervals: int):
         up, down = axis_force_range(problem, allocation, hold, dof)
         push, brake = (up, down) if d > 0 else (down, up)
         mass, d1, d2 = axis_inertia(values, dof)
-        # A guess needs no 1e-10 s accuracy: rtol 1e-6 is ten times faster.
-        profiles[dof] = bang_bang_1dof(mass, d1, d2, push, brake, d, rtol=1e-6)
+        profiles[dof] = bang_bang_1dof(mass, d1, d2, push, brake, d)
     total = max([bb.final_time for bb in profiles.values()], default=1.0)
     t_nodes = np.linspace(0, total, intervals + 1)
     t_mid = (t_nodes[:-1] + t_nodes[1:]) / 2
@@ -233,5 +300,5 @@ def bang_bang_motion(problem, allocation: np.ndarray, intervals: int):
     return t_nodes, states, wrench
 
 
-__all__ = ["BangBang", "bang_bang_1dof", "axis_inertia", "axis_force_range", "bang_bang_motion",
+__all__ = ["BangBang", "DragArc", "bang_bang_1dof", "axis_inertia", "axis_force_range", "bang_bang_motion",
            "DOFS"]
