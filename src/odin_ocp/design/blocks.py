@@ -195,16 +195,9 @@ def assemble(blocks: CompiledBlocks, layout: BlockLayout, g: ca.Function, n_para
 def local_inputs(layout: BlockLayout, w: ca.MX) -> ca.MX:
     """The local inputs (n_local, n_blocks) of every block as one MX: picks of ``w`` divided by
     their divisors, plus constants."""
-    from scipy.sparse import coo_matrix
-
     cols = layout.columns.ravel()         # block after block (CasADi reshapes column-major)
     picked = np.flatnonzero(cols >= 0)
-    n_entries = cols.size
-    select = coo_matrix((np.ones(len(picked)), (picked, cols[picked])),
-                        shape=(n_entries, layout.n_variables)).tocsc()
-    select.sort_indices()
-    select = ca.DM(ca.Sparsity(n_entries, layout.n_variables, select.indptr.tolist(), select.indices.tolist()),
-                   select.data)
+    select = _sparse_dm(picked, cols[picked], np.ones(len(picked)), cols.size, layout.n_variables)
     constants = np.where(cols >= 0, 0.0, layout.constants.ravel())
     flat = ca.mtimes(select, w)
     divisors = np.where(cols >= 0, layout.divisors.ravel(), 1.0)
@@ -218,16 +211,20 @@ def local_inputs(layout: BlockLayout, w: ca.MX) -> ca.MX:
 def _scatter(rows, cols, n_rows, n_cols, sources, n_sources, scale):
     """Global sparse pattern of the entries (rows, cols) and the sparse matrix that sums
     ``scale * source value`` of every entry into the pattern's (column-major) nonzeros."""
-    from scipy.sparse import coo_matrix
-
     keys, position = np.unique(np.asarray(cols) * n_rows + np.asarray(rows), return_inverse=True)
     pattern = ca.Sparsity.triplet(n_rows, n_cols, (keys % n_rows).tolist(), (keys // n_rows).tolist())
-    summing = coo_matrix((np.asarray(scale, float), (position, np.asarray(sources))),
-                         shape=(len(keys), n_sources)).tocsc()
-    summing.sort_indices()
-    summing = ca.DM(ca.Sparsity(len(keys), n_sources, summing.indptr.tolist(), summing.indices.tolist()),
-                    summing.data)
+    summing = _sparse_dm(position, np.asarray(sources), np.broadcast_to(np.asarray(scale, float), position.shape),
+                         len(keys), n_sources)
     return pattern, summing
+
+
+def _sparse_dm(rows, cols, values, n_rows: int, n_cols: int) -> ca.DM:
+    """A sparse DM from triplets, duplicates summed (scipy.sparse's coo -> csc, without
+    importing scipy into every solve)."""
+    keys, slot = np.unique(np.asarray(cols, np.int64) * n_rows + np.asarray(rows, np.int64), return_inverse=True)
+    data = np.bincount(slot.ravel(), weights=np.asarray(values, float).ravel(), minlength=len(keys))
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(keys // n_rows, minlength=n_cols))])
+    return ca.DM(ca.Sparsity(n_rows, n_cols, indptr.tolist(), (keys % n_rows).tolist()), data)
 
 
 def _nonzeros(matrix: ca.MX) -> ca.MX:
