@@ -4,9 +4,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tqdm import tqdm
 
 from odin_ocp.model.dynamics import OdinModel
 from odin_ocp.model.vehicle import load_vehicle
+
+# tqdm's monitor thread would otherwise outlive the first progress bar of the session and
+# keep odin_ocp.common.forked from forking (it never forks a threaded process), so that the
+# fork tests would skip in the full suite.
+tqdm.monitor_interval = 0
 
 REPO = Path(__file__).resolve().parents[1]
 PROBLEMS = REPO / "problems"

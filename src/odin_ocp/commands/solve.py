@@ -41,12 +41,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--intervals", type=interval_count, default=None, help="override the problem's N")
     parser.add_argument("--no-schedule", action="store_true", help="stop after the direct solution")
     parser.add_argument("--no-figures", action="store_true", help="write report, CSV and schedule only")
+    parser.add_argument("--serial", action="store_true",
+                        help="everything in this process (default: with two or more cores, the second local "
+                             "solve and the figures run in forked processes; same results)")
 
 
 def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import OdinModel
     from ..common.fileio import write_json
-    from ..design.pipeline import solve_single, write_figures
+    from ..design.pipeline import figure_worker, solve_single, write_figures
     from ..design.problem import LegsProblem, load_problem
 
     vehicle = problem_vehicle_option(args)
@@ -56,31 +59,35 @@ def run(args: argparse.Namespace) -> int:
     def progress(message):
         print(message, file=sys.stderr, flush=True)
 
-    if isinstance(problem, LegsProblem):
-        from ..design.legs import solve_legs, write_legs_results
+    parallel = not args.serial
+    # Started first, so that matplotlib is imported while the solver runs.
+    with figure_worker(parallel and not args.no_figures) as figures:
+        if isinstance(problem, LegsProblem):
+            from ..design.legs import solve_legs, write_legs_results
 
-        if args.intervals:
-            problem = LegsProblem(problem.name, tuple(leg.with_intervals(args.intervals) for leg in problem.legs),
-                                  problem.rest, problem.description, problem.source)
-        model = OdinModel(problem.vehicle)
-        legs = solve_legs(problem, model, progress=progress)
-        with output_directory(args, out) as stage:
-            write_legs_results(stage, legs, figures=not args.no_figures)
-        report = legs.report
-    else:
-        if args.intervals:
-            problem = problem.with_intervals(args.intervals)
-        model = OdinModel(problem.vehicle)
-        report, result, switching = solve_single(problem, model, not args.no_schedule, progress)
-        with output_directory(args, out) as stage:
-            (stage / "nodes.csv").write_text(result.to_csv())
-            if switching is not None:
-                switching.schedule.save(stage / "schedule.yaml")
-            write_json(stage / "report.json", report)
-            if not args.no_figures:
-                write_figures(stage, problem.name, problem.vehicle, result,
-                              switching.schedule if switching else None,
-                              switching.resim if switching else None)
+            if args.intervals:
+                problem = LegsProblem(problem.name, tuple(leg.with_intervals(args.intervals) for leg in problem.legs),
+                                      problem.rest, problem.description, problem.source)
+            model = OdinModel(problem.vehicle)
+            legs = solve_legs(problem, model, progress=progress, parallel=parallel)
+            with output_directory(args, out) as stage:
+                write_legs_results(stage, legs, figures=not args.no_figures, worker=figures)
+            report = legs.report
+        else:
+            if args.intervals:
+                problem = problem.with_intervals(args.intervals)
+            model = OdinModel(problem.vehicle)
+            report, result, switching = solve_single(problem, model, not args.no_schedule, progress,
+                                                      parallel=parallel)
+            with output_directory(args, out) as stage:
+                (stage / "nodes.csv").write_text(result.to_csv())
+                if switching is not None:
+                    switching.schedule.save(stage / "schedule.yaml")
+                write_json(stage / "report.json", report)
+                if not args.no_figures:
+                    write_figures(stage, problem.name, problem.vehicle, result,
+                                  switching.schedule if switching else None,
+                                  switching.resim if switching else None, worker=figures)
     direct = report["direct"]
     print(f"{report['problem']}: {report['status']}; direct T = {direct['final_time']:.6f} s "
           f"({direct['ipopt_status']}, {direct['iterations']} iterations, {direct['solve_seconds']:.2f} s)")

@@ -7,7 +7,6 @@ This is the one module that configures matplotlib: every stage's figures take
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -23,27 +22,13 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .fileio import atomic_path  # noqa: E402
+from .series import Series, is_planar  # noqa: E402,F401 (drawn here, built without matplotlib)
 
 #: Line styles of the seed's figures.
 SEED_STYLES = {"experimental": "-", "pre-theoretical": ":", "post-theoretical": "--"}
 
 _POSE = (("x", "m", 0, 1.0), ("y", "m", 1, 1.0), ("z", "m", 2, 1.0),
          ("φ", "deg", 3, 180 / np.pi), ("θ", "deg", 4, 180 / np.pi), ("ψ", "deg", 5, 180 / np.pi))
-
-
-@dataclass
-class Series:
-    """One trajectory to draw: times (n,), states (n, 12) in SI/radians.
-
-    ``states`` may hold NaN where a channel was not measured.
-    """
-
-    label: str
-    time: np.ndarray
-    states: np.ndarray
-    style: str = "-"
-    color: str | None = None
-    marker: str | None = None
 
 
 #: Thruster lines drawn widest first, each with its own dashes, so that lines on top of
@@ -82,7 +67,7 @@ def _points(ax, x: np.ndarray, y: np.ndarray, style, **kwargs) -> None:
 def save_figure(fig, path: str | Path, dpi: int = 110, tight: bool = True) -> Path:
     """Save ``fig`` as PNG atomically and close it.
 
-    ``tight=False`` for a figure already laid out (``tight_layout``): ``bbox_inches="tight"``
+    ``tight=False`` for a figure already laid out (:func:`fixed_layout`): ``bbox_inches="tight"``
     draws the whole figure twice, once to measure it.
     """
     path = Path(path)
@@ -90,6 +75,17 @@ def save_figure(fig, path: str | Path, dpi: int = 110, tight: bool = True) -> Pa
         fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight" if tight else None)
     plt.close(fig)
     return path
+
+
+def fixed_layout(fig, left: float = 0.8, right: float = 0.15, top: float = 0.2, bottom: float = 0.55,
+                 wspace: float = 0.3, hspace: float = 0.2) -> None:
+    """Margins in inches (the labels' size does not scale with the figure), gaps as
+    fractions of a panel. A fixed layout instead of ``tight_layout``, which draws every
+    text once more to measure it (a quarter of a figure's time); the margins fit tick
+    labels of up to seven characters."""
+    width, height = fig.get_size_inches()
+    fig.subplots_adjust(left=left / width, right=1 - right / width, top=1 - top / height,
+                        bottom=bottom / height, wspace=wspace, hspace=hspace)
 
 
 def states_figure(series: Sequence[Series], wrench_time: np.ndarray | None = None,
@@ -122,14 +118,22 @@ def states_figure(series: Sequence[Series], wrench_time: np.ndarray | None = Non
             ax.legend(fontsize=8, loc="best")
             ax.grid(alpha=0.3)
             ax.set_xlabel("t (s)")
+        # The sixth panel holds the legend of the trajectories; the panel above it shows
+        # its own time axis.
         axes[2, 2].axis("off")
+        axes[1, 2].tick_params(labelbottom=True)
+        axes[1, 2].set_xlabel("t (s)")
     for ax in axes[-1, :]:
         ax.set_xlabel("t (s)")
     if len(series) > 1 or series[0].label:
-        axes[0, 0].legend(fontsize=8, loc="best")
+        if wrench is not None:
+            handles, labels = axes[0, 0].get_legend_handles_labels()
+            axes[2, 2].legend(handles, labels, loc="center", fontsize=9, frameon=False)
+        else:
+            axes[0, 0].legend(fontsize=8, loc="best")
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
+    fixed_layout(fig, top=0.5 if title else 0.2, hspace=0.12 if wrench is None else 0.25)
     return fig
 
 
@@ -149,7 +153,7 @@ def xy_figure(series: Sequence[Series], title: str = "", marks: np.ndarray | Non
     ax.legend(fontsize=8, loc="best")
     if title:
         ax.set_title(title)
-    fig.tight_layout()
+    fixed_layout(fig, top=0.4 if title else 0.2)
     return fig
 
 
@@ -172,11 +176,7 @@ def thrusts_figure(time: np.ndarray, thrusts: np.ndarray, limits: tuple[np.ndarr
     axes[0].set_title("horizontal thrusters 1-4" if not title else f"{title}: horizontal thrusters 1-4")
     axes[1].set_title("vertical thrusters 5-8")
     axes[1].set_xlabel("t (s)")
-    fig.tight_layout()
+    fixed_layout(fig, top=0.35, hspace=0.3)
     return fig
 
 
-def is_planar(states: np.ndarray, tolerance: float = 0.05) -> bool:
-    """Whether a trajectory moves in x-y enough for an x-y figure to be worth drawing."""
-    span = np.nanmax(states[:, :2], axis=0) - np.nanmin(states[:, :2], axis=0)
-    return bool(np.nanmax(span) > tolerance)

@@ -112,7 +112,7 @@ class LegsResult:
         return report
 
 
-def solve_legs(problem: LegsProblem, model, progress=None) -> LegsResult:
+def solve_legs(problem: LegsProblem, model, progress=None, parallel: bool = False) -> LegsResult:
     """Solve every leg and join the schedules; see the module docstring.
 
     Raises
@@ -124,7 +124,7 @@ def solve_legs(problem: LegsProblem, model, progress=None) -> LegsResult:
 
     reports, pieces, directs = [], [], []
     for leg in problem.legs:
-        report, direct, switching = solve_single(leg, model, True, progress)
+        report, direct, switching = solve_single(leg, model, True, progress, parallel=parallel)
         reports.append(report)
         directs.append(direct)
         # What the thrusters must receive; a thruster delay is compensated on the joined schedule.
@@ -153,7 +153,7 @@ def solve_legs(problem: LegsProblem, model, progress=None) -> LegsResult:
     return LegsResult(problem, reports, schedule, trajectory, corners, leg_end, directs, delivered)
 
 
-def write_legs_results(stage: Path, legs: LegsResult, figures: bool = True) -> None:
+def write_legs_results(stage: Path, legs: LegsResult, figures: bool = True, worker=None) -> None:
     """report.json, schedule.yaml, trajectory.csv and figures of a concatenated motion."""
     from .pipeline import write_figures
     from ..common.fileio import write_json
@@ -166,12 +166,12 @@ def write_legs_results(stage: Path, legs: LegsResult, figures: bool = True) -> N
                          + [[legs.problem.legs[-1].final[0], legs.problem.legs[-1].final[1]]])
         extra = adhoc_series(legs)
         write_figures(stage, legs.problem.name, legs.problem.vehicle, None, legs.schedule, legs.resim,
-                      extra_series=extra, marks=marks)
+                      extra_series=extra, marks=marks, worker=worker)
 
 
 def adhoc_series(legs: LegsResult):
     """The seed's ad hoc rectangle, simulated, for the x-y figure of a rectangle problem."""
-    from ..common.plots import Series
+    from ..common.series import Series
     from ..model.schedule import load_schedule
 
     if "rectangle" not in legs.problem.name or legs.problem.source is None:

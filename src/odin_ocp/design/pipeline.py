@@ -9,16 +9,59 @@ figures the command leaves in its result directory (the node CSV is
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from ..common.series import Series, is_planar
 
-def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=None, trajectory=None,
-                  extra_series=(), marks=None) -> None:
-    """states.png, thrusts.png, xy.png of a direct result and/or a schedule's re-simulation."""
-    from ..common.plots import Series, is_planar, save_figure, states_figure, thrusts_figure, xy_figure
 
+@dataclass
+class SolutionFigures:
+    """What ``states.png``, ``thrusts.png`` and ``xy.png`` draw: plain arrays, so that a
+    figure process (:func:`figure_worker`) can be handed them."""
+
+    name: str
+    vehicle_name: str
+    series: list
+    wrench_time: np.ndarray
+    wrench: np.ndarray
+    thrust_time: np.ndarray
+    thrusts: np.ndarray
+    limits: tuple
+    marks: np.ndarray | None = None
+
+    def draw(self, stage: Path, parallel: bool = False) -> None:
+        """Write the figures into ``stage``; ``parallel``: the states figure, the slowest,
+        in a forked process beside the others."""
+        from ..common.forked import ForkedCall
+
+        states = ForkedCall(lambda: self._states(stage), parallel=parallel, what="states figure")
+        try:
+            self._thrusts_and_path(stage)
+        finally:
+            states.result()
+
+    def _states(self, stage: Path) -> None:
+        from ..common.plots import save_figure, states_figure
+
+        figure = states_figure(self.series, self.wrench_time, self.wrench,
+                               title=f"{self.name} ({self.vehicle_name})")
+        save_figure(figure, stage / "states.png", tight=False)
+
+    def _thrusts_and_path(self, stage: Path) -> None:
+        from ..common.plots import save_figure, thrusts_figure, xy_figure
+
+        save_figure(thrusts_figure(self.thrust_time, self.thrusts, self.limits, title=self.name),
+                    stage / "thrusts.png", tight=False)
+        if any(is_planar(s.states) for s in self.series) or self.marks is not None:
+            save_figure(xy_figure(self.series, title=self.name, marks=self.marks), stage / "xy.png", tight=False)
+
+
+def solution_figures(name: str, vehicle, direct_result=None, schedule=None, trajectory=None,
+                     extra_series=(), marks=None) -> SolutionFigures:
+    """The figures of a direct result and/or a schedule's re-simulation (nothing drawn yet)."""
     series = []
     if direct_result is not None:
         series.append(Series("direct (nodes)", direct_result.time, direct_result.states, style="-."))
@@ -28,7 +71,6 @@ def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=
     if trajectory is not None:
         series.append(Series("schedule, CVODES re-simulation", trajectory.time, trajectory.states, style="-"))
     series.extend(extra_series)
-    limits = (vehicle.thrust_forward, vehicle.thrust_reverse)
     if trajectory is not None:
         wrench_time, wrench = trajectory.time, trajectory.wrench
         thrust_time = np.append(schedule.start_times, schedule.total_duration)
@@ -39,12 +81,39 @@ def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=
         wrench = np.vstack([direct_result.wrench, direct_result.wrench[-1]])
         thrust_time = direct_result.time
         thrusts = np.vstack([direct_result.thrusts, direct_result.thrusts[-1]])
-    # Each figure is laid out by its maker (tight_layout): drawn once, when saved.
-    save_figure(states_figure(series, wrench_time, wrench, title=f"{name} ({vehicle.name})"), stage / "states.png",
-                tight=False)
-    save_figure(thrusts_figure(thrust_time, thrusts, limits, title=name), stage / "thrusts.png", tight=False)
-    if any(is_planar(s.states) for s in series) or marks is not None:
-        save_figure(xy_figure(series, title=name, marks=marks), stage / "xy.png", tight=False)
+    return SolutionFigures(name, vehicle.name, series, np.asarray(wrench_time), np.asarray(wrench),
+                           np.asarray(thrust_time), np.asarray(thrusts),
+                           (np.asarray(vehicle.thrust_forward), np.asarray(vehicle.thrust_reverse)), marks)
+
+
+def _import_plots() -> None:
+    from ..common import plots  # noqa: F401 - matplotlib's import is the slow part of a figure
+
+
+def _draw_in_worker(figures: SolutionFigures, stage: Path, parallel: bool) -> None:
+    figures.draw(stage, parallel=parallel)
+
+
+def figure_worker(parallel: bool = True):
+    """A :class:`~odin_ocp.common.forked.WarmWorker` that imports matplotlib now, while the
+    caller solves; hand it to :func:`write_figures`. Without ``parallel`` (or fork) a
+    stand-in that draws in the caller."""
+    from ..common.forked import WarmWorker
+
+    return WarmWorker(_import_plots, parallel=parallel, what="figure")
+
+
+def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=None, trajectory=None,
+                  extra_series=(), marks=None, worker=None) -> None:
+    """states.png, thrusts.png, xy.png of a direct result and/or a schedule's re-simulation.
+
+    With a :func:`figure_worker`, drawn there (two processes); otherwise here.
+    """
+    figures = solution_figures(name, vehicle, direct_result, schedule, trajectory, extra_series, marks)
+    if worker is None:
+        figures.draw(stage)
+    else:
+        worker.call(_draw_in_worker, figures, stage, worker.forked)
 
 
 #: Interval length (s) beyond which a solve is warned to be long: the motions the
@@ -52,7 +121,7 @@ def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=
 LONG_INTERVAL = 2.0
 
 
-def solve_single(problem, model, with_schedule: bool = True, progress=None):
+def solve_single(problem, model, with_schedule: bool = True, progress=None, parallel: bool = False):
     """Direct solution, and the switching-time schedule; returns (report, direct, switching).
 
     Pure motions (two states) solve with the exact Hessian from the bang-bang guess
@@ -62,7 +131,12 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None):
     Hessian from the same guess: two local optima, the better reported, the schedule read
     off both and the faster kept. All on the compiled derivative blocks (docs/solving.md). A stop at Ipopt's acceptable level is kept in the
     report (``ipopt_status``, ``warnings``) and never passes as a clean solve.
+
+    ``parallel=True`` runs the second local solve and its schedule in a forked process
+    beside the first (:class:`~odin_ocp.common.forked.ForkedCall`), with the same results;
+    only a caller that knows it runs no threads (the ``solve`` command) asks for it.
     """
+    from ..common.forked import ForkedCall
     from .direct import DirectTranscription
 
     started = time.perf_counter()
@@ -75,33 +149,38 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None):
             progress(f"{problem.name}: warning: the bang-bang guess takes {horizon:.4g} s, "
                      f"{horizon / problem.intervals:.3g} s per interval at N = {problem.intervals}: expect a "
                      f"long solve (minutes) or a failure; a shorter motion or more --intervals helps")
-    candidates = []
-    if problem.pure:
-        result = direct.solve(initial_guess=guess)
-    else:
-        result = direct.solve_quasi_newton_first(initial_guess=guess)
-    if progress:
-        progress(f"{problem.name}: direct T = {result.final_time:.6f} s ({result.ipopt_status}, "
-                 f"{result.iterations} iterations, {result.solve_seconds:.2f} s)")
     schedule_wanted = with_schedule and problem.schedule.enabled and problem.objective == "time"
-    candidates.append(result)
+    second = None
     if not problem.pure:
         # The NLP is not convex: the exact Hessian from the same guess reaches another local
         # optimum, better on surge_6dof_4m (10.4605 s against 10.4709 s), and its arcs can
         # carry the faster schedule (bench_surge_6dof: 17.3272 s against 17.3486 s;
         # docs/solving.md). Both are solved; the best direct optimum is reported, the
         # fastest schedule kept.
-        other = direct.solve(initial_guess=guess, raise_on_failure=False)
-        if other.success and other.ipopt_status == "Solve_Succeeded":
-            candidates.append(other)
-            if progress:
-                progress(f"{problem.name}: second direct optimum T = {other.final_time:.6f} s "
-                         f"({other.ipopt_status}, {other.iterations} iterations)")
-        clean = [c for c in candidates if c.success and c.ipopt_status == "Solve_Succeeded"] or candidates
+        second = ForkedCall(lambda: _second_optimum(direct, guess, schedule_wanted, problem.name, progress),
+                            parallel=parallel, what="second direct solve")
+    try:
+        if problem.pure:
+            result = direct.solve(initial_guess=guess)
+        else:
+            result = direct.solve_quasi_newton_first(initial_guess=guess)
+        if progress:
+            progress(f"{problem.name}: direct T = {result.final_time:.6f} s ({result.ipopt_status}, "
+                     f"{result.iterations} iterations, {result.solve_seconds:.2f} s)")
+        stages = [(result, _schedule_or_error(direct, result) if schedule_wanted else None)]
+    except BaseException:
+        if second is not None:
+            second.cancel()
+        raise
+    if second is not None:
+        other, other_stage = second.result()
+        if other is not None:
+            stages.append((other, other_stage))
+        clean = [c for c, _ in stages if c.success and c.ipopt_status == "Solve_Succeeded"] or [result]
         result = min(clean, key=lambda c: c.final_time)
     switching = None
     if schedule_wanted:
-        switching = _fastest_schedule(direct, candidates)
+        switching = _fastest_schedule([stage for _, stage in stages])
         switching.direct_final_time = result.final_time
         if progress:
             progress(f"{problem.name}: schedule T = {switching.final_time:.6f} s, "
@@ -125,22 +204,39 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None):
     return report, result, switching
 
 
-def _fastest_schedule(direct, candidates):
-    """The fastest successful switching-time schedule read off any of the direct results."""
+def _second_optimum(direct, guess, schedule_wanted: bool, name: str, progress):
+    """(direct result, schedule or SolverError) of the exact-Hessian solve, or (None, None)
+    when it does not reach Solve_Succeeded."""
+    other = direct.solve(initial_guess=guess, raise_on_failure=False)
+    if not (other.success and other.ipopt_status == "Solve_Succeeded"):
+        return None, None
+    if progress:
+        progress(f"{name}: second direct optimum T = {other.final_time:.6f} s "
+                 f"({other.ipopt_status}, {other.iterations} iterations)")
+    return other, _schedule_or_error(direct, other) if schedule_wanted else None
+
+
+def _schedule_or_error(direct, candidate):
+    """The switching-time schedule read off one direct result, or the SolverError it raised."""
     from ..common.errors import SolverError
     from .switching import switching_schedule
 
-    best, error = None, None
-    for candidate in candidates:
-        try:
-            stage = switching_schedule(direct, candidate)
-        except SolverError as exc:
-            error = exc
-            continue
-        if best is None or (stage.success, -stage.final_time) > (best.success, -best.final_time):
+    try:
+        return switching_schedule(direct, candidate)
+    except SolverError as exc:
+        return exc
+
+
+def _fastest_schedule(stages):
+    """The fastest successful schedule among ``stages`` (schedules or SolverErrors), ties to
+    the first; the last error when none was found."""
+    schedules = [stage for stage in stages if not isinstance(stage, Exception)]
+    if not schedules:
+        raise stages[-1]
+    best = schedules[0]
+    for stage in schedules[1:]:
+        if (stage.success, -stage.final_time) > (best.success, -best.final_time):
             best = stage
-    if best is None:
-        raise error
     return best
 
 

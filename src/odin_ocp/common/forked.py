@@ -1,0 +1,244 @@
+"""Work in forked processes: one call run beside the caller, and a worker warmed up early.
+
+``odin-ocp solve`` spends its time in two independent local solves and in drawing
+figures with a library that takes half a second to import. On a machine with more
+than one core, :class:`ForkedCall` runs the second solve beside the first, and
+:class:`WarmWorker` imports matplotlib while the solver runs, then draws.
+
+Both fork (POSIX only), so that the child starts with the caller's compiled CasADi
+functions and data instead of pickling them: only the result travels back, pickled,
+through a pipe. Forking a process that runs threads is unsafe, so the library never
+forks on its own: a caller asks for it (``parallel=True``), and :func:`can_fork`
+says whether it may. Without fork, both classes run their work in the caller, with
+the same results.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import struct
+import sys
+import threading
+from typing import Any, Callable
+
+
+def can_fork() -> bool:
+    """Whether forking is available and worth it: POSIX, more than one usable core, one thread."""
+    if not hasattr(os, "fork") or threading.active_count() > 1:
+        return False
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except AttributeError:
+        cores = os.cpu_count() or 1
+    return cores > 1
+
+
+def _send(fd: int, payload: Any) -> None:
+    data = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+    view = memoryview(struct.pack("<Q", len(data)) + data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
+def _receive(fd: int):
+    """The next payload from ``fd``, or raise EOFError when the writer closed without one."""
+    header = _read_exactly(fd, 8)
+    return pickle.loads(_read_exactly(fd, struct.unpack("<Q", header)[0]))
+
+
+def _read_exactly(fd: int, size: int) -> bytes:
+    chunks, left = [], size
+    while left:
+        chunk = os.read(fd, min(left, 1 << 20))
+        if not chunk:
+            raise EOFError
+        chunks.append(chunk)
+        left -= len(chunk)
+    return b"".join(chunks)
+
+
+def _outcome(fn: Callable, *args, **kwargs):
+    """``("ok", value)`` or ``("error", exception)``, picklable either way."""
+    try:
+        return "ok", fn(*args, **kwargs)
+    except BaseException as exc:  # noqa: BLE001 - every failure goes back to the caller
+        try:
+            pickle.dumps(exc)
+            return "error", exc
+        except Exception:  # noqa: BLE001
+            return "error", RuntimeError(f"{type(exc).__name__}: {exc}")
+
+
+def _unwrap(outcome):
+    status, value = outcome
+    if status == "error":
+        raise value
+    return value
+
+
+def _child_exit() -> None:
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001
+            pass
+    os._exit(0)
+
+
+def _fork() -> int:
+    # Buffered output written before the fork would otherwise be written twice.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    return os.fork()
+
+
+def _reap(pid: int, what: str, received: bool) -> None:
+    _, status = os.waitpid(pid, 0)
+    if not received:
+        if os.WIFSIGNALED(status):
+            cause = f"killed by signal {os.WTERMSIG(status)}"
+        else:
+            cause = f"exit status {os.waitstatus_to_exitcode(status)}"
+        raise RuntimeError(f"the {what} process ended without a result ({cause})")
+
+
+class ForkedCall:
+    """``fn()`` in a forked child, started at once; :meth:`result` waits for its value.
+
+    Parameters
+    ----------
+    fn : callable
+        Called without arguments in the child; its return value must pickle.
+    parallel : bool
+        Fork (when :func:`can_fork`); otherwise ``fn`` runs here, when :meth:`result` is called.
+    what : str
+        Names the work in the error raised when the child dies.
+    """
+
+    def __init__(self, fn: Callable[[], Any], parallel: bool = True, what: str = "background"):
+        self._what, self._pid, self._fn = what, None, None
+        if not (parallel and can_fork()):
+            self._fn = fn
+            return
+        read, write = os.pipe()
+        pid = _fork()
+        if pid == 0:
+            try:
+                os.close(read)
+                _send(write, _outcome(fn))
+            finally:  # the child never returns into the caller's code
+                _child_exit()
+        os.close(write)
+        self._pid, self._read = pid, read
+
+    def result(self):
+        """The child's return value (or its exception, raised here)."""
+        if self._pid is None:
+            if self._fn is not None:
+                self._outcome, self._fn = _outcome(self._fn), None
+            return _unwrap(self._outcome)
+        pid, self._pid = self._pid, None
+        received = False
+        try:
+            self._outcome = _receive(self._read)
+            received = True
+        except EOFError:
+            pass
+        finally:
+            os.close(self._read)
+            _reap(pid, self._what, received)
+        return _unwrap(self._outcome)
+
+    def cancel(self) -> None:
+        """Stop the child (when the caller no longer wants its result)."""
+        self._fn = None
+        if self._pid is not None:
+            pid, self._pid = self._pid, None
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+            os.close(self._read)
+            os.waitpid(pid, 0)
+            self._outcome = ("error", RuntimeError(f"the {self._what} process was cancelled"))
+
+
+class WarmWorker:
+    """A forked process that runs ``warm()`` at once, then one call sent to it later.
+
+    Parameters
+    ----------
+    warm : callable
+        Run in the child straight away (an import that takes a while).
+    parallel : bool
+        Fork (when :func:`can_fork`); otherwise ``warm`` and the call run here, when called.
+    what : str
+        Names the work in the error raised when the child dies.
+    """
+
+    def __init__(self, warm: Callable[[], Any], parallel: bool = True, what: str = "background"):
+        self._warm, self._what, self._pid = warm, what, None
+        if not (parallel and can_fork()):
+            return
+        jobs_read, jobs_write = os.pipe()
+        results_read, results_write = os.pipe()
+        pid = _fork()
+        if pid == 0:
+            try:
+                os.close(jobs_write)
+                os.close(results_read)
+                warmed = _outcome(warm)
+                fn, args, kwargs = _receive(jobs_read)
+                _send(results_write, _outcome(fn, *args, **kwargs) if warmed[0] == "ok" else warmed)
+            except (EOFError, BrokenPipeError):
+                pass  # the caller closed without a call, or went away
+            finally:  # the child never returns into the caller's code
+                _child_exit()
+        os.close(jobs_read)
+        os.close(results_write)
+        self._pid, self._jobs, self._results = pid, jobs_write, results_read
+
+    @property
+    def forked(self) -> bool:
+        """Whether the work runs in a child process (and may fork further there)."""
+        return self._pid is not None
+
+    def call(self, fn: Callable, *args, **kwargs):
+        """``fn(*args, **kwargs)`` in the warmed process (``fn`` and its arguments must pickle)."""
+        if self._pid is None:
+            self._warm()
+            return fn(*args, **kwargs)
+        pid, self._pid = self._pid, None
+        received = False
+        try:
+            try:
+                _send(self._jobs, (fn, args, kwargs))
+            finally:
+                os.close(self._jobs)
+            outcome = _receive(self._results)
+            received = True
+        except (EOFError, BrokenPipeError):
+            outcome = None
+        finally:
+            os.close(self._results)
+            _reap(pid, self._what, received)
+        return _unwrap(outcome)
+
+    def close(self) -> None:
+        """Let the child go without a call."""
+        if self._pid is not None:
+            pid, self._pid = self._pid, None
+            os.close(self._jobs)
+            os.close(self._results)
+            os.waitpid(pid, 0)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+__all__ = ["ForkedCall", "WarmWorker", "can_fork"]
