@@ -180,6 +180,14 @@ class Resimulation:
     ok: bool
 
 
+def history_neutral(model, p: np.ndarray) -> np.ndarray:
+    """``p`` without the command-history effects (``thruster_delay.d`` = ``thruster_lag.tau`` = 0):
+    what the direct stage's grid is checked with, since its NLP models neither."""
+    neutral = model.without_delay(p)
+    neutral[model.index["thruster_lag.tau"]] = 0.0
+    return neutral
+
+
 def resimulate(problem: Problem, model, schedule: Schedule, x0: np.ndarray, p: np.ndarray, dt: float,
                controls: np.ndarray | None = None) -> Resimulation:
     """Re-simulate ``schedule`` from ``x0`` with CVODES and check it against ``problem``.
@@ -198,4 +206,4 @@ def resimulate(problem: Problem, model, schedule: Schedule, x0: np.ndarray, p: n
 
 
 __all__ = ["CONVERGED", "SUCCEEDED", "IpoptOutcome", "ipopt_outcome", "final_error", "within_tolerance",
-           "bound_violation", "Resimulation", "resimulate"]
+           "bound_violation", "Resimulation", "resimulate", "history_neutral"]

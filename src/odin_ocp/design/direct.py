@@ -368,17 +368,20 @@ class DirectTranscription:
             raw={"x": x, "lam_x": np.array(sol["lam_x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel()},
             max_gap=float(np.max(np.abs(g))) if len(g) else 0.0,
             thrust_maps_neutral=self.model.thrust_maps_neutral(p),
-            thruster_delay=float(self.model.transport_delay(p)))
+            thruster_delay=float(self.model.transport_delay(p)),
+            thruster_lag=float(self.model.lag_time_constant(p)))
 
     def check(self, result: DirectResult) -> DirectResult:
         """Re-simulate ``result`` with CVODES; fill its error fields and ``success``.
 
         A thruster delay is left out (:attr:`DirectResult.thruster_delay`): the controls are
-        the thrust the thrusters receive, which the delay does not change.
+        the thrust the thrusters receive, which the delay does not change. So is a thruster
+        lag (:attr:`DirectResult.thruster_lag`), which this NLP does not model.
         """
         dt = min(0.05, result.interval / 4)
         check = acceptance.resimulate(self.problem, self.model, result.schedule(), result.states[0],
-                                      self.model.without_delay(result.p), dt, controls=result.controls)
+                                      acceptance.history_neutral(self.model, result.p), dt,
+                                      controls=result.controls)
         result.resim = check.trajectory
         result.resim_final_error = check.final_error
         result.max_bound_violation = check.bound_violation

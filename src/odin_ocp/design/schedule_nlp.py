@@ -14,6 +14,16 @@ switching structure held (``dT/dp = -lam_p``). A thruster delay d enters only as
 bound d on the first arc (the thrusters receive the first command until at least t = d),
 imposed when the optimum's first arc is shorter; its derivative is that bound's multiplier,
 zero while the first arc is longer.
+
+A thruster lag (``thruster_lag.tau``) makes the commanded thrust at a segment's start part
+of the state: every node carries it beside the vehicle's states, and a segment integrates
+the lag's closed form (:meth:`~odin_ocp.model.dynamics.OdinModel.lag_response`, the thrust
+at each RK4 stage from the segment's start thrust) and hands on its end value
+(:func:`lagged_interval_function`). So the lag keeps the multiple-shooting chain of blocks
+(the same compiled derivatives, on the longer state), the thrust is continuous across arc
+boundaries as on the vehicle, and one more equality pins the start thrust to the first
+arc's command (a run starts in equilibrium with it, docs/spec.md section 6). ``tau`` is
+symbolic, so ``lam_p`` gives dT/dtau as well.
 """
 
 from __future__ import annotations
@@ -25,6 +35,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from ..model.dynamics import LAG_FLOOR, lag_end_thrust, rk4_step
 from ..model.schedule import Schedule
 from . import acceptance
 from .blocks import BlockLayout, CompiledBlocks, assemble, local_inputs
@@ -66,6 +77,40 @@ def segment_counts(durations: np.ndarray, segment: float) -> list[int]:
     return [max(1, int(math.ceil(d / segment - 1e-9))) for d in durations]
 
 
+def lagged_interval_function(param, substeps: int) -> ca.Function:
+    """``interval(x, v, h, p) -> (x_end, held, effort)`` of a vehicle with a thruster lag.
+
+    ``x`` is the decision state followed by the commanded thrust the thrusters deliver at
+    the segment's start (one per thruster, before the thrust maps); under the constant
+    command of scaled control ``v`` the delivered thrust relaxes towards it in closed form,
+    evaluated at every RK4 stage, and ``x_end`` ends with its value after ``h`` s.
+    ``effort`` is zero (the arc NLP minimises time).
+    """
+    model = param.model
+    n, m = param.n_states, model.n_thrusters
+    x, v = ca.SX.sym("x", n + m), ca.SX.sym("v", param.n_controls)
+    h, p = ca.SX.sym("h"), ca.SX.sym("p", model.n_params)
+    command, _ = param.control_to_thrust(v, p)
+    start = x[n:]
+    end = rk4_step(model, substeps, lagged=True)(param.full_state(x[:n]), command, start, 0, p, h)
+    end = ca.vertcat(*[end[i] for i in param.reduced_states], model.lag_response(command, start, h, p))
+    held = param.held_wrench_residual(v, p)
+    return ca.Function("interval_lagged_h", [x, v, h, p], [end, held, ca.SX(1, 1)])
+
+
+#: Most RK4 steps per segment that a short lag asks for (below tau = segment / 16 the RK4
+#: stages take the thrust's fast rise as Simpson's rule does: an impulse error of at most
+#: the step / 6 times the thrust change, 0.3 mm of surge on ODIN at the default segment).
+MAX_LAG_SUBSTEPS = 16
+
+
+def lag_substeps(segment: float, tau: float, substeps: int) -> int:
+    """RK4 steps per segment with a lag: ``substeps``, or more so that no step is longer than
+    ``tau`` (the lag's transient after a switch is then integrated to ~2e-4 of its impulse),
+    at most :data:`MAX_LAG_SUBSTEPS`."""
+    return int(min(max(substeps, math.ceil(segment / tau - 1e-9)), max(substeps, MAX_LAG_SUBSTEPS)))
+
+
 class ScheduleNLP:
     """The switching-time NLP of one structure (built once, solved from a direct result).
 
@@ -79,23 +124,32 @@ class ScheduleNLP:
     segment : float
         Target segment length, s (default: the direct interval length).
     ipopt_options : dict, optional
+    lag : float
+        The thruster lag's time constant ``tau`` (s) the NLP is built for: above
+        :data:`~odin_ocp.model.dynamics.LAG_FLOOR` the nodes carry the delivered thrust
+        (:func:`lagged_interval_function`, ``tau`` itself stays a parameter), with RK4 steps
+        of at most ``tau`` (:func:`lag_substeps`).
     """
 
     def __init__(self, direct, structure: Structure, durations: np.ndarray, segment: float,
-                 ipopt_options: dict | None = None):
+                 ipopt_options: dict | None = None, lag: float = 0.0):
         self.direct = direct
         self.problem, self.param = direct.problem, direct.parameterisation
         self.structure = structure
         self.segments = segment_counts(durations, segment)
         self.n_arcs = structure.n_arcs
         self.n_levels = len(structure.level_guess)
+        self.lagged = bool(lag > LAG_FLOOR)
+        # Node state: the decision states, with a lag followed by the thrust delivered there.
+        self.nx = self.param.n_states + (direct.model.n_thrusters if self.lagged else 0)
         self._layout_variables()
-        interval = self.param.interval_function(self.problem.substeps)
+        interval = (lagged_interval_function(self.param, lag_substeps(segment, lag, self.problem.substeps))
+                    if self.lagged else self.param.interval_function(self.problem.substeps))
         self.layout = self._block_layout(interval.size1_out(1))
         w = ca.MX.sym("w", self.n_variables)
         p = ca.MX.sym("p", direct.model.n_params)
         local = local_inputs(self.layout, w)
-        nx, n_blocks = self.param.n_states, self.layout.n_blocks
+        nx, n_blocks = self.nx, self.layout.n_blocks
         n_local = self.layout.columns.shape[1]
         ends, helds, _ = interval.map(n_blocks)(local[:nx, :], local[nx:n_local - 1, :], local[n_local - 1, :], p)
         next_states = ca.horzcat(*[w[list(cols)] for cols in self.layout.next_state])
@@ -103,19 +157,41 @@ class ScheduleNLP:
         if self._held_blocks:
             g.append(ca.vec(helds[:, self._held_blocks]))
         g = ca.vertcat(*g)
-        self.n_constraints = g.numel()
-        objective = ca.sum1(w[self._duration_index.tolist()])
-        nlp = {"x": w, "p": p, "f": objective, "g": g}
         blocks = CompiledBlocks(interval, energy=False)
         self.compile_seconds = blocks.seconds
         g_fn = ca.Function("g", [w, p], [g])
         jac_g, hess_lag = assemble(blocks, self.layout, g_fn, direct.model.n_params)
+        if self.lagged:
+            g, jac_g, hess_lag = self._with_start_thrust(w, p, g, jac_g, hess_lag)
+        self.n_constraints = g.numel()
+        objective = ca.sum1(w[self._duration_index.tolist()])
+        nlp = {"x": w, "p": p, "f": objective, "g": g}
         options = {**SWITCHING_IPOPT, **(ipopt_options or {}), "jac_g": jac_g, "hess_lag": hess_lag}
         self.solver = ca.nlpsol("switching", "ipopt", nlp, options)
 
     # ------------------------------------------------------------ layout
+    def _with_start_thrust(self, w, p, g, jac_g, hess_lag):
+        """Append ``start thrust - first command = 0`` (a run starts in equilibrium with its
+        first command) to the block constraints and to their derivative callbacks."""
+        n = self.param.n_states
+        columns, constants = self._arc_control(0)
+        v0 = ca.vertcat(*[w[int(c)] if c >= 0 else float(k) for c, k in zip(columns, constants)])
+        command = self.param.control_function()(v0, p)[0]
+        start = self._state_index[0][0][n:]
+        extra = w[start.tolist()] - command
+        n_blocks_rows = g.numel()
+        values, jacobian = jac_g(w, p)
+        jac = ca.Function("nlp_jac_g", [w, p], [ca.vertcat(values, extra), ca.vertcat(jacobian, ca.jacobian(extra, w))],
+                          ["x", "p"], ["g", "jac_g_x"])
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_blocks_rows + extra.numel())
+        extra_hessian = ca.triu(ca.hessian(ca.dot(lam_g[n_blocks_rows:], extra), w)[0])
+        hess = ca.Function("nlp_hess_l", [w, p, lam_f, lam_g],
+                           [hess_lag(w, p, lam_f, lam_g[:n_blocks_rows]) + extra_hessian],
+                           ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+        return ca.vertcat(g, extra), jac, hess
+
     def _layout_variables(self):
-        nx = self.param.n_states
+        nx = self.nx
         self._state_index = []          # per arc, per segment start (then the final node)
         offset = 0
         for count in self.segments:
@@ -148,7 +224,7 @@ class ScheduleNLP:
         return columns, constants
 
     def _block_layout(self, n_held: int) -> BlockLayout:
-        nx, s = self.param.n_states, self.structure
+        nx, s = self.nx, self.structure
         columns, divisors, constants, next_state = [], [], [], []
         held_blocks, seen = [], set()
         for a in range(self.n_arcs):
@@ -177,10 +253,13 @@ class ScheduleNLP:
                            n_blocks * nx + len(held_blocks) * n_held)
 
     # ------------------------------------------------------------ solving
-    def initial_guess(self, result, durations: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def initial_guess(self, result, durations: np.ndarray, p: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x0, lbx, ubx): states at each segment start read off the direct nodes at the same
-        fraction of the arc, the given durations, the structure's level guesses."""
+        fraction of the arc, the given durations, the structure's level guesses; with a lag
+        the thrust at each node from its closed form along the guessed arcs."""
         param, s = self.param, self.structure
+        n = param.n_states
         x0, lbx, ubx = (np.zeros(self.n_variables) for _ in range(3))
         nodes = np.arange(len(result.states))
         b = s.boundaries
@@ -189,15 +268,38 @@ class ScheduleNLP:
                 lo, hi = param.node_bounds(first=a == 0 and k == 0)
                 at = b[a] + (b[a + 1] - b[a]) * k / len(self._state_index[a])
                 node = np.array([np.interp(at, nodes, result.states[:, i]) for i in param.reduced_states])
-                x0[index], lbx[index], ubx[index] = np.clip(node, lo, hi), lo, hi
+                x0[index[:n]], lbx[index[:n]], ubx[index[:n]] = np.clip(node, lo, hi), lo, hi
         lo, hi = param.node_bounds(last=True)
-        x0[self._final_index] = np.clip(param.reduce(result.states[-1]), lo, hi)
-        lbx[self._final_index], ubx[self._final_index] = lo, hi
+        final = self._final_index[:n]
+        x0[final] = np.clip(param.reduce(result.states[-1]), lo, hi)
+        lbx[final], ubx[final] = lo, hi
         x0[self._duration_index], lbx[self._duration_index] = durations, 0.0
         ubx[self._duration_index] = 10 * result.final_time + 10
         x0[self._level_index] = np.clip(s.level_guess, -1, 1)
         lbx[self._level_index], ubx[self._level_index] = -1.0, 1.0
+        if self.lagged:
+            self._guess_thrusts(x0, lbx, ubx, durations, result.p if p is None else p)
         return x0, lbx, ubx
+
+    def _arc_commands(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Commanded thrusts (n_arcs, n_thrusters) of every arc at the decision vector ``x``."""
+        scaled = []
+        for a in range(self.n_arcs):
+            cols, const = self._arc_control(a)
+            scaled.append(np.where(cols >= 0, x[np.maximum(cols, 0)], const))
+        return self.param.physical_controls(np.array(scaled), p)[0]
+
+    def _guess_thrusts(self, x0, lbx, ubx, durations, p) -> None:
+        """The delivered thrust at every node along the guessed arcs (closed form), unbounded."""
+        n, tau = self.param.n_states, float(self.direct.model.lag_time_constant(p))
+        commands = self._arc_commands(x0, p)
+        thrust = commands[0].copy()
+        for a in range(self.n_arcs):
+            for index in self._state_index[a]:
+                x0[index[n:]], lbx[index[n:]], ubx[index[n:]] = thrust, -np.inf, np.inf
+                thrust = lag_end_thrust(commands[a], thrust, durations[a] / len(self._state_index[a]), tau)
+        final = self._final_index[n:]
+        x0[final], lbx[final], ubx[final] = thrust, -np.inf, np.inf
 
     def _run(self, x0, lbx, ubx, p):
         """One Ipopt solve; (solution, outcome, seconds), :class:`SolverError` when it does not converge."""
@@ -216,7 +318,7 @@ class ScheduleNLP:
         least t = d (nothing sent arrives earlier): an optimum whose first arc is shorter is
         solved again with the first arc bounded below by d.
         """
-        x0, lbx, ubx = self.initial_guess(result, durations)
+        x0, lbx, ubx = self.initial_guess(result, durations, p)
         model = self.direct.model
         delay = float(model.transport_delay(p))
         first = self._duration_index[0]
@@ -269,4 +371,5 @@ def merge_equal_arcs(schedule: Schedule, tolerance: float = 1e-9) -> Schedule:
     return Schedule(tuple(out), schedule.name, schedule.description, dict(schedule.metadata))
 
 
-__all__ = ["ScheduleNLP", "merge_equal_arcs", "ArcSolution", "SWITCHING_IPOPT", "segment_counts"]
+__all__ = ["ScheduleNLP", "merge_equal_arcs", "ArcSolution", "SWITCHING_IPOPT", "segment_counts",
+           "lagged_interval_function", "lag_substeps", "LAG_FLOOR"]

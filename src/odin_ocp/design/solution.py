@@ -71,6 +71,9 @@ class DirectResult:
         ``thruster_delay.d`` of ``p``, s. The controls are the thrust the thrusters receive;
         ``resim`` integrates them without the delay (the grid's first interval is usually
         shorter than it, so the grid cannot be advanced; the switching-time schedule is).
+    thruster_lag : float
+        ``thruster_lag.tau`` of ``p``, s. The direct NLP does not model the lag: ``resim``
+        integrates the controls without it (the switching-time schedule models it).
     """
 
     time: np.ndarray
@@ -97,6 +100,7 @@ class DirectResult:
     method: str = "exact Hessian"
     thrust_maps_neutral: bool = True
     thruster_delay: float = 0.0
+    thruster_lag: float = 0.0
 
     @property
     def interval(self) -> float:
@@ -137,6 +141,10 @@ class DirectResult:
             **({"thruster_delay": {"d": self.thruster_delay, "resim": "without the delay (the thrust the "
                                    "thrusters receive; the schedule stage advances its arcs by the delay)"}}
                if self.thruster_delay > 0 else {}),
+            **({"thruster_lag": {"tau": self.thruster_lag, "modelled": False,
+                                 "resim": "without the lag (the direct stage does not model it; the "
+                                          "switching-time schedule does and is re-simulated with it)"}}
+               if self.thruster_lag > 0 else {}),
         }
 
     def to_csv(self) -> str:

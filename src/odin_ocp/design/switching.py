@@ -162,14 +162,16 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
     p = result.p if p is None else p
     durations = np.diff(structure.boundaries) * result.interval
     segment = segment_length(direct.problem, result)
+    lag = float(direct.model.lag_time_constant(p))
     try:
-        nlp = ScheduleNLP(direct, structure, durations, segment, {**MONOTONE_FIRST, **(ipopt_options or {})})
+        nlp = ScheduleNLP(direct, structure, durations, segment, {**MONOTONE_FIRST, **(ipopt_options or {})},
+                          lag=lag)
         arcs = nlp.solve(result, durations, p)
     except SolverError:
         # Measured on surge_6dof_4m: the monotone barrier from the direct arcs can stall on a
         # structure (300 iterations) that the adaptive one solves in ~100.
         nlp = ScheduleNLP(direct, structure, durations, segment,
-                          {"ipopt.mu_strategy": "adaptive", **(ipopt_options or {})})
+                          {"ipopt.mu_strategy": "adaptive", **(ipopt_options or {})}, lag=lag)
         arcs = nlp.solve(result, durations, p)
     return arcs.schedule, {"ipopt_status": arcs.outcome.status, "iterations": arcs.outcome.iterations,
                            "solve_seconds": arcs.solve_seconds, "acceptable": arcs.outcome.acceptable,
