@@ -180,6 +180,28 @@ class Resimulation:
     ok: bool
 
 
+def _miss(error: dict) -> str:
+    return f"{error['position']:.4g} m, {error['attitude']:.4g} deg, {error['velocity']:.4g} m/s"
+
+
+def failure_text(problem: Problem, direct, switching=None) -> str:
+    """One sentence naming the stage whose re-simulation decides the failure.
+
+    The switching-time schedule is what a user uploads (re-simulated with every effect,
+    the command-history ones included), so its miss is named first; the direct solution's
+    (checked without a thruster delay or lag, which its NLP does not model) follows when it
+    misses too, or stands alone when only it misses or there is no schedule.
+    """
+    tol = problem.tolerance
+    tolerance = f"(tolerance {tol.position:g} m, {tol.attitude:g} deg, {tol.velocity:g} m/s)"
+    if switching is None or switching.success:
+        return f"direct solution re-simulated misses the target: {_miss(direct.resim_final_error)} {tolerance}"
+    text = f"schedule re-simulated misses the target: {_miss(switching.resim_final_error)} {tolerance}"
+    if not direct.success:
+        text += f"; the direct solution misses it too: {_miss(direct.resim_final_error)}"
+    return text
+
+
 def history_neutral(model, p: np.ndarray) -> np.ndarray:
     """``p`` without the command-history effects (``thruster_delay.d`` = ``thruster_lag.tau`` = 0):
     what the direct stage's grid is checked with, since its NLP models neither."""
@@ -206,4 +228,5 @@ def resimulate(problem: Problem, model, schedule: Schedule, x0: np.ndarray, p: n
 
 
 __all__ = ["CONVERGED", "SUCCEEDED", "IpoptOutcome", "ipopt_outcome", "final_error", "within_tolerance",
-           "bound_violation", "Resimulation", "resimulate", "history_neutral"]
+           "bound_violation", "Resimulation", "resimulate", "history_neutral",
+           "failure_text"]

@@ -197,6 +197,8 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None, para
                 for stage, status in (("direct", result.ipopt_status),
                                       ("schedule", switching.ipopt_status if switching else None))
                 if status == "Solved_To_Acceptable_Level"]
+    if switching is None and result.unmodelled_lag_warning:
+        warnings.append(result.unmodelled_lag_warning)
     if warnings:
         report["warnings"] = warnings
     if not ok:
@@ -241,11 +243,6 @@ def _fastest_schedule(stages):
 
 
 def _failure_text(problem, result, switching) -> str:
-    tol = problem.tolerance
-    if not result.success:
-        e = result.resim_final_error
-        return (f"direct solution re-simulated misses the target: {e['position']:.4g} m, {e['attitude']:.4g} deg, "
-                f"{e['velocity']:.4g} m/s (tolerance {tol.position:g} m, {tol.attitude:g} deg, {tol.velocity:g} m/s)")
-    e = switching.resim_final_error
-    return (f"schedule re-simulated misses the target: {e['position']:.4g} m, {e['attitude']:.4g} deg, "
-            f"{e['velocity']:.4g} m/s (tolerance {tol.position:g} m, {tol.attitude:g} deg, {tol.velocity:g} m/s)")
+    from .acceptance import failure_text
+
+    return failure_text(problem, result, switching)

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..model.dynamics import LAG_FLOOR, lag_end_thrust, rk4_step
+from ..model.dynamics import LAG_FLOOR, lag_end_thrust
 from ..model.schedule import Schedule
 from . import acceptance
 from .blocks import BlockLayout, CompiledBlocks, assemble, local_inputs
@@ -77,14 +77,22 @@ def segment_counts(durations: np.ndarray, segment: float) -> list[int]:
     return [max(1, int(math.ceil(d / segment - 1e-9))) for d in durations]
 
 
-def lagged_interval_function(param, substeps: int) -> ca.Function:
+def lagged_interval_function(param, substeps: int, averaged: bool = False) -> ca.Function:
     """``interval(x, v, h, p) -> (x_end, held, effort)`` of a vehicle with a thruster lag.
 
     ``x`` is the decision state followed by the commanded thrust the thrusters deliver at
     the segment's start (one per thruster, before the thrust maps); under the constant
     command of scaled control ``v`` the delivered thrust relaxes towards it in closed form,
-    evaluated at every RK4 stage, and ``x_end`` ends with its value after ``h`` s.
-    ``effort`` is zero (the arc NLP minimises time).
+    and ``x_end`` ends with its value after ``h`` s. ``effort`` is zero (the arc NLP
+    minimises time).
+
+    Each RK4 stage takes the closed-form thrust at its time (``averaged=False``: fourth
+    order while the steps are no longer than ``tau``), or (``averaged=True``, for a lag
+    shorter than the steps) its closed-form mean over the stage's share of the step
+    (``[0, h/6]``, ``[h/6, 5h/6]``, ``[5h/6, h]``, RK4's weights), so that the thrust impulse
+    of every step is exact however fast the lag: pointwise stages would take a rise much
+    faster than the step as Simpson's rule does (an impulse error of up to step / 6 times
+    the thrust change).
     """
     model = param.model
     n, m = param.n_states, model.n_thrusters
@@ -92,23 +100,32 @@ def lagged_interval_function(param, substeps: int) -> ca.Function:
     h, p = ca.SX.sym("h"), ca.SX.sym("p", model.n_params)
     command, _ = param.control_to_thrust(v, p)
     start = x[n:]
-    end = rk4_step(model, substeps, lagged=True)(param.full_state(x[:n]), command, start, 0, p, h)
-    end = ca.vertcat(*[end[i] for i in param.reduced_states], model.lag_response(command, start, h, p))
+    tau = model.lag_time_constant(p)
+    lagging = tau > LAG_FLOOR
+    safe_tau = ca.fmax(tau, LAG_FLOOR)
+
+    def thrust(a, b):
+        """Delivered thrust of a stage on [a, b] into the segment (at b when not averaged)."""
+        if not averaged:
+            return model.lag_response(command, start, b, p)
+        # mean of exp(-s / tau) over [a, b] = tau exp(-a / tau) (1 - exp(-(b - a) / tau)) / (b - a)
+        mean = -safe_tau * ca.exp(-a / safe_tau) * ca.expm1(-(b - a) / safe_tau) / (b - a)
+        return ca.if_else(lagging, command + (start - command) * mean, command)
+
+    step = h / substeps
+    xk, sk = param.full_state(x[:n]), 0
+    for _ in range(substeps):
+        cuts = (sk, sk + step / 6, sk + 5 * step / 6, sk + step) if averaged else (sk, sk, sk + step / 2, sk + step)
+        k1 = model.xdot(xk, thrust(cuts[0], cuts[1]), p)
+        middle = thrust(cuts[1], cuts[2])
+        k2 = model.xdot(xk + step / 2 * k1, middle, p)
+        k3 = model.xdot(xk + step / 2 * k2, middle, p)
+        k4 = model.xdot(xk + step * k3, thrust(cuts[2], cuts[3]), p)
+        xk = xk + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        sk = sk + step
+    end = ca.vertcat(*[xk[i] for i in param.reduced_states], model.lag_response(command, start, h, p))
     held = param.held_wrench_residual(v, p)
     return ca.Function("interval_lagged_h", [x, v, h, p], [end, held, ca.SX(1, 1)])
-
-
-#: Most RK4 steps per segment that a short lag asks for (below tau = segment / 16 the RK4
-#: stages take the thrust's fast rise as Simpson's rule does: an impulse error of at most
-#: the step / 6 times the thrust change, 0.3 mm of surge on ODIN at the default segment).
-MAX_LAG_SUBSTEPS = 16
-
-
-def lag_substeps(segment: float, tau: float, substeps: int) -> int:
-    """RK4 steps per segment with a lag: ``substeps``, or more so that no step is longer than
-    ``tau`` (the lag's transient after a switch is then integrated to ~2e-4 of its impulse),
-    at most :data:`MAX_LAG_SUBSTEPS`."""
-    return int(min(max(substeps, math.ceil(segment / tau - 1e-9)), max(substeps, MAX_LAG_SUBSTEPS)))
 
 
 class ScheduleNLP:
@@ -127,8 +144,8 @@ class ScheduleNLP:
     lag : float
         The thruster lag's time constant ``tau`` (s) the NLP is built for: above
         :data:`~odin_ocp.model.dynamics.LAG_FLOOR` the nodes carry the delivered thrust
-        (:func:`lagged_interval_function`, ``tau`` itself stays a parameter), with RK4 steps
-        of at most ``tau`` (:func:`lag_substeps`).
+        (:func:`lagged_interval_function`, ``tau`` itself stays a parameter); a lag shorter
+        than the segment takes the stages' mean thrusts.
     """
 
     def __init__(self, direct, structure: Structure, durations: np.ndarray, segment: float,
@@ -143,7 +160,7 @@ class ScheduleNLP:
         # Node state: the decision states, with a lag followed by the thrust delivered there.
         self.nx = self.param.n_states + (direct.model.n_thrusters if self.lagged else 0)
         self._layout_variables()
-        interval = (lagged_interval_function(self.param, lag_substeps(segment, lag, self.problem.substeps))
+        interval = (lagged_interval_function(self.param, self.problem.substeps, averaged=lag < segment / self.problem.substeps)
                     if self.lagged else self.param.interval_function(self.problem.substeps))
         self.layout = self._block_layout(interval.size1_out(1))
         w = ca.MX.sym("w", self.n_variables)
@@ -372,4 +389,4 @@ def merge_equal_arcs(schedule: Schedule, tolerance: float = 1e-9) -> Schedule:
 
 
 __all__ = ["ScheduleNLP", "merge_equal_arcs", "ArcSolution", "SWITCHING_IPOPT", "segment_counts",
-           "lagged_interval_function", "lag_substeps", "LAG_FLOOR"]
+           "lagged_interval_function", "LAG_FLOOR"]

@@ -121,6 +121,15 @@ class DirectResult:
         return Schedule.from_thrusts(durations, self.thrusts, name=name, metadata=meta)
 
     @property
+    def unmodelled_lag_warning(self) -> str | None:
+        """With a thruster lag, the one line that says the direct stage does not model it (None without)."""
+        if self.thruster_lag <= 0:
+            return None
+        return (f"the direct stage does not model the thruster lag (thruster_lag.tau = {self.thruster_lag:g} s): "
+                f"its controls are checked without it; the switching-time schedule (without --no-schedule) "
+                f"is designed and checked with it")
+
+    @property
     def report(self) -> dict:
         """The ``direct`` block of the solve report (docs/spec.md section 8)."""
         return {

@@ -509,10 +509,16 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
     schedule, source, stage = nominal_stage(transcription, result, use_switching)
     x0 = np.where(np.isfinite(problem.initial), problem.initial, 0.0)
     # The direct grid is the thrust the thrusters receive and cannot be advanced for a delay
-    # (its first interval is shorter): it is studied without the delay, as its check ran.
+    # (its first interval is shorter), and its NLP does not model a lag: it is studied
+    # without either, as its check ran.
     delay_neutral = source == "direct" and result.thruster_delay > 0
-    final = ScheduleSensitivity(model, schedule, parameters, p=model.without_delay(result.p) if delay_neutral
-                                else result.p, x0=x0).evaluate()
+    lag_neutral = source == "direct" and result.thruster_lag > 0
+    studied = result.p
+    if delay_neutral or lag_neutral:
+        from ..design.acceptance import history_neutral
+
+        studied = history_neutral(model, result.p)
+    final = ScheduleSensitivity(model, schedule, parameters, p=studied, x0=x0).evaluate()
     fd = None
     if check:
         fd = np.empty(len(parameters))
@@ -532,6 +538,13 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
             stage.thruster_delay + 1e-9:
         study.info["thruster_delay"] = ("the schedule's first arc is held at the thruster delay, which costs time: "
                                         "schedule.d_final_time has it; the direct optimum is the delay-free one")
+    if lag_neutral:
+        study.info["thruster_lag"] = ("the direct stage does not model the thruster lag: d_final_time is the "
+                                      "lag-free optimum's and its schedule's final state is studied without the lag")
+    elif stage is not None and float(model.lag_time_constant(result.p)) > 0:
+        study.info["thruster_lag"] = ("the switching-time schedule models the thruster lag: schedule.d_final_time "
+                                      "(thruster_lag.tau included) is its optimum's; d_final_time is the lag-free "
+                                      "direct optimum's")
     if stage is not None and stage.time_sensitivity is not None:
         study.schedule_final_time = float(stage.final_time)
         study.schedule_d_final_time = np.asarray(stage.time_sensitivity, float)[indices].copy()
