@@ -416,9 +416,12 @@ class LocalSensitivity:
         return "\n".join(rows) + "\n"
 
     def table(self) -> str:
-        """Plain-text table sorted by influence."""
+        """Plain-text table sorted by influence; with a thruster lag (which only the
+        switching-time schedule models) also the schedule's ``dT/dp``."""
+        lagged = "thruster_lag" in self.info and self.schedule_d_final_time is not None
         lines = [f"{'parameter':<24}{'value':>12}{'dT*/dp':>14}{'elasticity':>12}"
-                 f"{'d|pos|/dp':>12}" + (f"{'FD dT*/dp':>14}" if self.finite_difference is not None else "")]
+                 f"{'d|pos|/dp':>12}" + (f"{'FD dT*/dp':>14}" if self.finite_difference is not None else "")
+                 + (f"{'schedule dT/dp':>16}" if lagged else "")]
         def shown(values):
             # Round-off (1e-20 and below) of parameters that play no role prints as 0.
             return np.where(np.abs(values) < 1e-12, 0.0, values)
@@ -431,6 +434,8 @@ class LocalSensitivity:
                    f"{elasticity[i]:>12.4f}{miss[i]:>12.4g}")
             if self.finite_difference is not None:
                 row += f"{self.finite_difference[i]:>14.6g}"
+            if lagged:
+                row += f"{shown(self.schedule_d_final_time)[i]:>16.6g}"
             lines.append(row)
         return "\n".join(lines)
 
