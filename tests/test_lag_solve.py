@@ -91,6 +91,7 @@ def test_direct_stage_is_checked_without_the_lag_and_says_so(surge):
     block = report["direct"]
     assert block["success"] and block["resim_final_error"]["position"] < 1e-5
     assert block["thruster_lag"]["tau"] == TAU and block["thruster_lag"]["modelled"] is False
+    assert report["schedule"]["thruster_lag"]["tau"] == TAU and report["schedule"]["thruster_lag"]["modelled"]
     assert "warnings" not in report
 
 

@@ -374,9 +374,8 @@ class DirectTranscription:
     def check(self, result: DirectResult) -> DirectResult:
         """Re-simulate ``result`` with CVODES; fill its error fields and ``success``.
 
-        A thruster delay is left out (:attr:`DirectResult.thruster_delay`): the controls are
-        the thrust the thrusters receive, which the delay does not change. So is a thruster
-        lag (:attr:`DirectResult.thruster_lag`), which this NLP does not model.
+        A thruster delay (the controls are the thrust the thrusters receive, which it does not
+        change) and a thruster lag (which this NLP does not model) are left out.
         """
         dt = min(0.05, result.interval / 4)
         check = acceptance.resimulate(self.problem, self.model, result.schedule(), result.states[0],

@@ -18,7 +18,8 @@ zero while the first arc is longer.
 A thruster lag (``thruster_lag.tau``) makes the commanded thrust at a segment's start part
 of the state: every node carries it beside the vehicle's states, and a segment integrates
 the lag's closed form (:meth:`~odin_ocp.model.dynamics.OdinModel.lag_response`, the thrust
-at each RK4 stage from the segment's start thrust) and hands on its end value
+at each RK4 stage from the segment's start thrust, or its mean over the stage for a lag
+shorter than the step) and hands on its end value
 (:func:`lagged_interval_function`). So the lag keeps the multiple-shooting chain of blocks
 (the same compiled derivatives, on the longer state), the thrust is continuous across arc
 boundaries as on the vehicle, and one more equality pins the start thrust to the first
@@ -298,13 +299,17 @@ class ScheduleNLP:
             self._guess_thrusts(x0, lbx, ubx, durations, result.p if p is None else p)
         return x0, lbx, ubx
 
-    def _arc_commands(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """Commanded thrusts (n_arcs, n_thrusters) of every arc at the decision vector ``x``."""
+    def _arc_scaled(self, x: np.ndarray) -> np.ndarray:
+        """Scaled controls (n_arcs, n_controls) of every arc at the decision vector ``x``."""
         scaled = []
         for a in range(self.n_arcs):
             cols, const = self._arc_control(a)
             scaled.append(np.where(cols >= 0, x[np.maximum(cols, 0)], const))
-        return self.param.physical_controls(np.array(scaled), p)[0]
+        return np.array(scaled)
+
+    def _arc_commands(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Commanded thrusts (n_arcs, n_thrusters) of every arc at the decision vector ``x``."""
+        return self.param.physical_controls(self._arc_scaled(x), p)[0]
 
     def _guess_thrusts(self, x0, lbx, ubx, durations, p) -> None:
         """The delivered thrust at every node along the guessed arcs (closed form), unbounded."""
@@ -353,11 +358,7 @@ class ScheduleNLP:
         levels = np.clip(x[self._level_index], -1.0, 1.0)
         levels[np.abs(np.abs(levels) - 1.0) < 1e-7] = np.sign(levels[np.abs(np.abs(levels) - 1.0) < 1e-7])
         x[self._level_index] = levels
-        scaled = []
-        for a in range(self.n_arcs):
-            cols, const = self._arc_control(a)
-            scaled.append(np.where(cols >= 0, x[np.maximum(cols, 0)], const))
-        thrusts, wrenches = self.param.physical_controls(np.array(scaled), p)
+        thrusts, wrenches = self.param.physical_controls(self._arc_scaled(x), p)
         keep = dur > 1e-7
         prob = self.problem
         meta = {"problem": prob.name, "source": "switching-time optimisation",

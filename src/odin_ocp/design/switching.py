@@ -11,14 +11,17 @@
    segments of about one direct interval, each integrated by the direct transcription's own
    RK4 interval with its start state a decision variable; the exact derivatives come from the
    direct transcription's compiled blocks. The guess is the direct solution's arcs. Arcs
-   that shrink to zero are dropped.
+   that shrink to zero are dropped. With a thruster lag (``thruster_lag.tau``) the nodes
+   also carry the delivered thrust and the arcs integrate the lag's closed form, so the
+   schedule is designed with the lag, which the direct stage leaves out.
 4. **Verify** (:mod:`odin_ocp.design.acceptance`). The schedule is re-simulated with CVODES;
    its final-state error is reported (docs/spec.md section 8, ``schedule`` block). With a
    thruster delay (``thruster_delay.d``) the optimised arcs are what the thrusters must
    receive: the schedule to upload sends every command d s early
    (:func:`odin_ocp.model.simulate.delay_compensated`: first arc shorter by d, last one
    longer by d, same total), and that upload is re-simulated *with* the delay. Nothing
-   sent arrives before t = d, so the arc NLP keeps the first arc at least d long.
+   sent arrives before t = d, so the arc NLP keeps the first arc at least d long. A lag is
+   re-simulated as it is (the first command delivered at t = 0).
 
 If the structure read cannot reach the target (Ipopt fails), the stage retries with a
 richer structure (half the dwell, then every channel at a free level) before raising
@@ -73,6 +76,8 @@ class SwitchingResult:
         schedule without a thruster delay).
     thruster_delay : float
         The delay ``schedule`` was advanced for, s (0: none).
+    thruster_lag : float
+        The lag ``tau`` the arcs were designed and re-simulated with, s (0: none).
     """
 
     schedule: Schedule
@@ -91,6 +96,7 @@ class SwitchingResult:
     time_sensitivity: np.ndarray | None = None
     delivered_schedule: Schedule | None = None
     thruster_delay: float = 0.0
+    thruster_lag: float = 0.0
 
     @property
     def report(self) -> dict:
@@ -111,6 +117,9 @@ class SwitchingResult:
             "success": self.success,
             **({"thruster_delay": delay_report(self.thruster_delay, self.delivered_schedule)}
                if self.thruster_delay > 0 else {}),
+            **({"thruster_lag": {"tau": float(self.thruster_lag), "modelled": True,
+                                 "resim": "with the lag (the first command delivered at t = 0)"}}
+               if self.thruster_lag > 0 else {}),
         }
 
 
@@ -287,4 +296,4 @@ def _verify(direct, result, delivered, info, structure, p, switchings, attempts)
                            solve_seconds=info["solve_seconds"], structure=structure,
                            max_bound_violation=check.bound_violation, attempts=attempts,
                            time_sensitivity=info["time_sensitivity"], delivered_schedule=delivered,
-                           thruster_delay=delay)
+                           thruster_delay=delay, thruster_lag=float(direct.model.lag_time_constant(p)))
