@@ -47,6 +47,13 @@ def test_synth_refuses_a_bad_seed(tmp_path, capsys, seed, message):
     assert not (tmp_path / "o").exists()
 
 
+def test_synth_names_the_effect_option_not_the_vehicle_file(tmp_path, capsys):
+    code = main(["synth", SURGE, "--effect", "drag:surge=-1", "--out", str(tmp_path / "o")])
+    assert _one_line(capsys, code) == ("odin-ocp synth: error: --effect: field 'effects.drag.surge' must not be "
+                                       "negative, got -1")
+    assert not (tmp_path / "o").exists()
+
+
 def test_huge_schedules_and_steps_are_refused_before_allocating(tmp_path, capsys, model):
     huge = tmp_path / "huge.yaml"
     huge.write_text("arcs:\n  - {duration: 1.0e+9, wrench: {F3: 6.5445}}\n")

@@ -166,7 +166,7 @@ class Vehicle:
         return replace(self, user_effects=tuple(classes), effect_files=tuple(paths))
 
     def with_effects(self, effects: Mapping[str, Mapping[str, float]],
-                     fitted: Mapping[str, Any] | None = None) -> "Vehicle":
+                     fitted: Mapping[str, Any] | None = None, origin: str | None = None) -> "Vehicle":
         """A copy of this vehicle with ``effects`` added (replacing same-named ones).
 
         Parameters
@@ -175,11 +175,14 @@ class Vehicle:
             Effect name -> {parameter: value}.
         fitted : mapping, optional
             Provenance to record in the file (``fitted:`` section), e.g. standard errors.
+        origin : str, optional
+            Where ``effects`` came from, for error messages (e.g. ``"--effect"``); default the
+            vehicle file.
         """
         merged = {k: dict(v) for k, v in self.effects.items()}
         catalogue = self.effect_catalogue()
         for effect, params in effects.items():
-            _check_effect(effect, params, self.source or Path("<effects>"), catalogue)
+            _check_effect(effect, params, origin or self.source or Path("<effects>"), catalogue)
             merged.setdefault(effect, {}).update({k: float(v) for k, v in params.items()})
         document = copy.deepcopy(self.document)
         document["effects"] = merged

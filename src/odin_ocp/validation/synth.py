@@ -131,7 +131,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     effects = check_effects(effects, vehicle)
     loops = _check_options(feedback, noise, dt_truth)
 
-    truth_vehicle = vehicle.with_effects(effects) if effects else vehicle
+    truth_vehicle = vehicle.with_effects(effects, origin="--effect") if effects else vehicle
     truth_model = OdinModel(truth_vehicle)
     p_truth = truth_model.p_nominal
 
