@@ -86,6 +86,15 @@ def test_lagged_schedule_lands_and_the_lag_free_one_misses(surge):
     assert missed[0] - DISTANCE > 0.05
 
 
+def test_report_gives_the_thrust_still_lagging_at_the_end(surge):
+    """The last arc brakes with F1 = -15 N for seconds (>> tau): each of ODIN's four horizontal
+    thrusters, at 45 deg, still delivers 15 / (4 cos 45 deg) N off its hold command of 0."""
+    _, _, report, _, _ = surge
+    block = report["schedule"]["thruster_lag"]
+    assert block["end_thrust_off_hold"] == pytest.approx(15 / (4 * np.cos(np.radians(45))), abs=1e-3)
+    assert "moves the vehicle on" in block["note"]
+
+
 def test_direct_stage_is_checked_without_the_lag_and_says_so(surge):
     _, _, report, direct, _ = surge
     block = report["direct"]

@@ -37,7 +37,9 @@ import numpy as np
 
 from ..common.errors import SolverError
 from ..model.schedule import Schedule
+from ..model.dynamics import lag_end_thrust
 from ..model.simulate import Trajectory, delay_compensated
+from ..model.thrusters import wrench_to_commands
 from . import acceptance
 from .direct import DirectTranscription
 from .schedule_nlp import ScheduleNLP, merge_equal_arcs
@@ -78,6 +80,10 @@ class SwitchingResult:
         The delay ``schedule`` was advanced for, s (0: none).
     thruster_lag : float
         The lag ``tau`` the arcs were designed and re-simulated with, s (0: none).
+    lag_end_offset : float
+        With a lag, the largest difference (N) at the end between the thrust delivered and
+        the commands that hold the vehicle at rest: what keeps pushing it once the schedule
+        hands over to the hold.
     """
 
     schedule: Schedule
@@ -97,6 +103,7 @@ class SwitchingResult:
     delivered_schedule: Schedule | None = None
     thruster_delay: float = 0.0
     thruster_lag: float = 0.0
+    lag_end_offset: float = 0.0
 
     @property
     def report(self) -> dict:
@@ -117,9 +124,7 @@ class SwitchingResult:
             "success": self.success,
             **({"thruster_delay": delay_report(self.thruster_delay, self.delivered_schedule)}
                if self.thruster_delay > 0 else {}),
-            **({"thruster_lag": {"tau": float(self.thruster_lag), "modelled": True,
-                                 "resim": "with the lag (the first command delivered at t = 0)"}}
-               if self.thruster_lag > 0 else {}),
+            **({"thruster_lag": lag_report(self.thruster_lag, self.lag_end_offset)} if self.thruster_lag > 0 else {}),
         }
 
 
@@ -133,6 +138,28 @@ def delay_report(delay: float, delivered: Schedule) -> dict:
                     + ("nothing sent arrives before t = d, so the first arc was held at d s and the delay "
                        "costs time" if held else
                        "the first arc is longer than d, so the delay costs no time")}
+
+
+def lag_report(tau: float, end_offset: float) -> dict:
+    """The ``thruster_lag`` block of a schedule report: the arcs are designed and re-simulated
+    with the lag, and at the end the delivered thrust is still ``end_offset`` N off the hold."""
+    return {"tau": float(tau), "modelled": True, "resim": "with the lag (the first command delivered at t = 0)",
+            "end_thrust_off_hold": float(end_offset),
+            "note": f"the target is met at the end, where the thrusters still deliver up to {end_offset:.3g} N "
+                    f"off the commands that hold the vehicle at rest: handed over to the hold, the lagging "
+                    f"thrust moves the vehicle on for a few tau"}
+
+
+def lag_end_offset(model, schedule: Schedule, p: np.ndarray) -> float:
+    """Largest |delivered - hold command| (N) at the end of ``schedule`` (the arcs the thrusters
+    receive, the first command delivered at t = 0) for a lag ``tau`` of ``p``."""
+    tau = float(model.lag_time_constant(p))
+    commands = schedule.thrusts(model.vehicle)
+    thrust = commands[0]
+    for command, duration in zip(commands, schedule.durations):
+        thrust = lag_end_thrust(command, thrust, duration, tau)
+    hold = wrench_to_commands(model.vehicle, np.array(model.hold(p)).ravel())
+    return float(np.max(np.abs(thrust - hold)))
 
 
 # ------------------------------------------------------------- optimising
@@ -296,4 +323,6 @@ def _verify(direct, result, delivered, info, structure, p, switchings, attempts)
                            solve_seconds=info["solve_seconds"], structure=structure,
                            max_bound_violation=check.bound_violation, attempts=attempts,
                            time_sensitivity=info["time_sensitivity"], delivered_schedule=delivered,
-                           thruster_delay=delay, thruster_lag=float(direct.model.lag_time_constant(p)))
+                           thruster_delay=delay, thruster_lag=float(direct.model.lag_time_constant(p)),
+                           lag_end_offset=lag_end_offset(direct.model, delivered, p)
+                           if float(direct.model.lag_time_constant(p)) > 0 else 0.0)
