@@ -200,3 +200,21 @@ def test_six_dof_surge_with_a_lag_lands_and_costs_time(vehicle):
     # The lag-free schedule re-simulated with the lag misses.
     missed = simulate(model, plain.schedule, p=result.p, dt=0.05).final_state
     assert np.linalg.norm(missed[:3] - [4.0, 0, 0]) > 0.02
+
+
+def test_rectangle_legs_settle_on_the_hold_and_meet_every_corner(vehicle):
+    """A leg that a rest follows ends with a settling arc: after full braking (F1 or F2 =
+    -13 N for seconds >> tau) a full reverse command crosses zero thrust after tau ln 2 s."""
+    from odin_ocp.design.legs import solve_legs
+
+    problem = load_problem(PROBLEMS / "rectangle_5x4.yaml", _lagged(vehicle, TAU))
+    legs = solve_legs(problem, OdinModel(problem.vehicle))
+    assert legs.success
+    assert max(e["position"] for e in legs.corner_errors) < 1e-5
+    for report in legs.reports[:-1]:
+        switches = report["schedule"]["switch_times"]
+        assert report["schedule"]["arcs"] == 3
+        assert report["schedule"]["final_time"] - switches[-1] == pytest.approx(TAU * np.log(2), abs=1e-4)
+        assert report["schedule"]["thruster_lag"]["end_thrust_off_hold"] < 1e-6
+    # The last leg is followed by nothing: its end thrust is free (full braking).
+    assert legs.reports[-1]["schedule"]["arcs"] == 2

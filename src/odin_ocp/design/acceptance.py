@@ -215,9 +215,11 @@ def resimulate(problem: Problem, model, schedule: Schedule, x0: np.ndarray, p: n
     """Re-simulate ``schedule`` from ``x0`` with CVODES and check it against ``problem``.
 
     ``controls`` (the decision controls, N / N m) are checked against the control bounds;
-    by default none are (a schedule's arcs are checked at export).
+    by default none are (a schedule's arcs are checked at export). With a lag the thrust
+    at t = 0 is ``problem.initial_thrust`` (default the first command).
     """
-    trajectory = simulate(model, schedule, x0=x0, p=p, dt=dt, method="cvodes")
+    trajectory = simulate(model, schedule, x0=x0, p=p, dt=dt, method="cvodes",
+                          initial_thrust=getattr(problem, "initial_thrust", None))
     error = final_error(problem, trajectory.final_state)
     if controls is None:
         controls = np.zeros((1, problem.controls.size)) + problem.controls.lower

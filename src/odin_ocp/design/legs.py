@@ -7,6 +7,10 @@ a leg starts, at rest, where the previous one ended. Every leg is solved on its 
 With a thruster delay the joined schedule is advanced by it as a whole (the legs' own
 uploads are not joined: each one's extra last d s would hold a leg's last command
 into the rest).
+With a thruster lag every leg but the last ends with a settling arc that brings the
+delivered thrust to the hold (so that the vehicle stays at its corner during the rest), and
+every leg after the first is designed from the thrust the legs and rests before it leave
+(:func:`thrust_after`), not from equilibrium with its own first command.
 The joined schedule is re-simulated as one with CVODES from the first leg's start,
 so errors of early legs carry into later ones as they would on the vehicle; the
 report gives the miss at every corner (leg end).
@@ -26,13 +30,13 @@ Example (``problems/rectangle_5x4.yaml``)::
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
 from .acceptance import final_error
-from ..model.dynamics import station_keeping_wrench
+from ..model.dynamics import LAG_FLOOR, lag_end_thrust, station_keeping_wrench
 from .problem import LegsProblem
 from ..model.schedule import Arc, Schedule
 from ..model.simulate import Trajectory, delay_compensated, simulate
@@ -123,15 +127,27 @@ def solve_legs(problem: LegsProblem, model, progress=None, parallel: bool = Fals
     from .pipeline import solve_single
 
     reports, pieces, directs = [], [], []
-    for leg in problem.legs:
+    vehicle = problem.vehicle
+    hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
+    tau = float(model.lag_time_constant(model.p_nominal))
+    carried = None
+    hold_commands = wrench_to_commands(vehicle, hold)
+    for k, leg in enumerate(problem.legs):
+        if tau > LAG_FLOOR and k + 1 < len(problem.legs):
+            # With a lag a leg that a rest follows must end on the hold thrust (else the
+            # lagging thrust moves the vehicle off its corner during the rest) ...
+            leg = replace(leg, final_thrust=hold_commands)
+        if carried is not None:
+            # ... and the next one starts from the thrust the rest (and the legs before) left.
+            leg = replace(leg, initial_thrust=carried)
         report, direct, switching = solve_single(leg, model, True, progress, parallel=parallel)
         reports.append(report)
         directs.append(direct)
         # What the thrusters must receive; a thruster delay is compensated on the joined schedule.
         pieces.append(switching.delivered_schedule if switching is not None else direct.schedule())
-    vehicle = problem.vehicle
+        if tau > LAG_FLOOR:
+            carried = thrust_after(pieces[-1], vehicle, leg.initial_thrust, tau, problem.rest, hold_commands)
     all_wrench = all(arc.kind == "wrench" for piece in pieces for arc in piece.arcs)
-    hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
     rest_arc = (Arc(problem.rest, wrench=hold) if all_wrench
                 else Arc(problem.rest, thrusts=wrench_to_commands(vehicle, hold)))
     arcs, leg_end = [], []
@@ -151,6 +167,16 @@ def solve_legs(problem: LegsProblem, model, progress=None, parallel: bool = Fals
     ends = trajectory.info.get("received_arc_end_states", trajectory.arc_end_states)
     corners = [final_error(leg, ends[i]) for leg, i in zip(problem.legs, leg_end)]
     return LegsResult(problem, reports, schedule, trajectory, corners, leg_end, directs, delivered)
+
+
+def thrust_after(piece: Schedule, vehicle, start, tau: float, rest: float, hold: np.ndarray) -> np.ndarray:
+    """Thrust that lagged thrusters deliver after ``piece`` (from ``start``; None: its first
+    command) and ``rest`` s of the ``hold`` commands (closed form, as the simulators carry it)."""
+    commands = piece.thrusts(vehicle)
+    thrust = commands[0] if start is None else np.asarray(start, float)
+    for command, duration in zip(commands, piece.durations):
+        thrust = lag_end_thrust(command, thrust, duration, tau)
+    return lag_end_thrust(hold, thrust, rest, tau) if rest > 0 else thrust
 
 
 def write_legs_results(stage: Path, legs: LegsResult, figures: bool = True, worker=None) -> None:

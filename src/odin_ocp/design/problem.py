@@ -143,6 +143,14 @@ class Problem:
     tolerance : Tolerance
     schedule : ScheduleOptions
     source : pathlib.Path or None
+    initial_thrust : numpy.ndarray or None
+        Commanded thrust the thrusters deliver at t = 0 with a thruster lag (a leg that
+        follows another: what the lag carries over); None: the first command (a run starts
+        in equilibrium, docs/spec.md section 6).
+    final_thrust : numpy.ndarray or None
+        With a thruster lag, the commanded thrust the thrusters must deliver at the end (a
+        leg followed by a rest: the hold, so that the vehicle stays at its corner); the
+        switching-time schedule then ends with a settling arc. None: free.
     """
 
     name: str
@@ -160,6 +168,8 @@ class Problem:
     tolerance: Tolerance = Tolerance()
     schedule: ScheduleOptions = ScheduleOptions()
     source: Path | None = None
+    initial_thrust: np.ndarray | None = None
+    final_thrust: np.ndarray | None = None
 
     @property
     def fixed_final(self) -> np.ndarray:

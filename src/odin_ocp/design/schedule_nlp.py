@@ -190,11 +190,13 @@ class ScheduleNLP:
     # ------------------------------------------------------------ layout
     def _with_start_thrust(self, w, p, g, jac_g, hess_lag):
         """Append ``start thrust - first command = 0`` (a run starts in equilibrium with its
-        first command) to the block constraints and to their derivative callbacks."""
+        first command), or ``- problem.initial_thrust`` when given, to the block constraints
+        and to their derivative callbacks."""
         n = self.param.n_states
         columns, constants = self._arc_control(0)
         v0 = ca.vertcat(*[w[int(c)] if c >= 0 else float(k) for c, k in zip(columns, constants)])
-        command = self.param.control_function()(v0, p)[0]
+        given = self.problem.initial_thrust
+        command = self.param.control_function()(v0, p)[0] if given is None else ca.DM(np.asarray(given, float))
         start = self._state_index[0][0][n:]
         extra = w[start.tolist()] - command
         n_blocks_rows = g.numel()
@@ -315,13 +317,17 @@ class ScheduleNLP:
         """The delivered thrust at every node along the guessed arcs (closed form), unbounded."""
         n, tau = self.param.n_states, float(self.direct.model.lag_time_constant(p))
         commands = self._arc_commands(x0, p)
-        thrust = commands[0].copy()
+        given = self.problem.initial_thrust
+        thrust = commands[0].copy() if given is None else np.asarray(given, float).copy()
         for a in range(self.n_arcs):
             for index in self._state_index[a]:
                 x0[index[n:]], lbx[index[n:]], ubx[index[n:]] = thrust, -np.inf, np.inf
                 thrust = lag_end_thrust(commands[a], thrust, durations[a] / len(self._state_index[a]), tau)
         final = self._final_index[n:]
         x0[final], lbx[final], ubx[final] = thrust, -np.inf, np.inf
+        if self.problem.final_thrust is not None:
+            # A settling arc (switching.settling_structure) ends on the required thrust.
+            x0[final] = lbx[final] = ubx[final] = np.asarray(self.problem.final_thrust, float)
 
     def _run(self, x0, lbx, ubx, p):
         """One Ipopt solve; (solution, outcome, seconds), :class:`SolverError` when it does not converge."""

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..common.errors import SolverError
 from ..model.schedule import Schedule
-from ..model.dynamics import lag_end_thrust
+from ..model.dynamics import LAG_FLOOR, lag_end_thrust
 from ..model.simulate import Trajectory, delay_compensated
 from ..model.thrusters import wrench_to_commands
 from . import acceptance
@@ -199,6 +199,8 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
     durations = np.diff(structure.boundaries) * result.interval
     segment = segment_length(direct.problem, result)
     lag = float(direct.model.lag_time_constant(p))
+    if lag > LAG_FLOOR and direct.problem.final_thrust is not None:
+        structure, durations = settling_structure(direct.parameterisation, structure, durations, lag)
     try:
         nlp = ScheduleNLP(direct, structure, durations, segment, {**MONOTONE_FIRST, **(ipopt_options or {})},
                           lag=lag)
@@ -212,6 +214,30 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
     return arcs.schedule, {"ipopt_status": arcs.outcome.status, "iterations": arcs.outcome.iterations,
                            "solve_seconds": arcs.solve_seconds, "acceptable": arcs.outcome.acceptable,
                            "time_sensitivity": arcs.time_sensitivity}
+
+
+def settling_structure(param, structure: Structure, durations: np.ndarray, tau: float
+                       ) -> tuple[Structure, np.ndarray]:
+    """``structure`` with one more arc at the end, every channel at a free level: with a lag
+    it brings the delivered thrust to ``problem.final_thrust`` as the motion ends (a
+    first-order lag only approaches a constant command; a command beyond the target reaches
+    it in finite time). Guessed at the mirror of the last arc's level about zero thrust, for
+    tau ln 2 s (the time a full reversal takes to cross zero)."""
+    if structure.fixed is not None:
+        raise SolverError(f"problem '{param.problem.name}': a settling arc for a lagged leg needs free levels "
+                          f"(a pure motion with thrusters fixes every arc's controls)")
+    zero = param.zero_scaled()
+    last = []
+    for i, cls in enumerate(structure.classes[-1]):
+        last.append({"U": 1.0, "L": -1.0, "Z": zero[i]}.get(cls, structure.level_guess[structure.level_index[-1][i]]
+                                                             if structure.level_index[-1][i] >= 0 else 0.0))
+    first = len(structure.level_guess)
+    guess = list(np.clip(2 * zero - np.array(last), -1.0, 1.0))
+    settled = Structure(list(structure.boundaries) + [structure.boundaries[-1]],
+                        [list(c) for c in structure.classes] + [["I"] * len(zero)],
+                        [list(k) for k in structure.level_index] + [list(range(first, first + len(zero)))],
+                        list(structure.level_guess) + guess, structure.min_dwell, None)
+    return settled, np.append(durations, tau * np.log(2.0))
 
 
 def count_switchings(schedule: Schedule, vehicle, tolerance: float = 1e-6) -> list[int]:
