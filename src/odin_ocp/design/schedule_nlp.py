@@ -161,8 +161,9 @@ class ScheduleNLP:
         # Node state: the decision states, with a lag followed by the thrust delivered there.
         self.nx = self.param.n_states + (direct.model.n_thrusters if self.lagged else 0)
         self._layout_variables()
-        interval = (lagged_interval_function(self.param, self.problem.substeps, averaged=lag < segment / self.problem.substeps)
-                    if self.lagged else self.param.interval_function(self.problem.substeps))
+        substeps = self.problem.substeps
+        interval = (lagged_interval_function(self.param, substeps, averaged=lag < segment / substeps)
+                    if self.lagged else self.param.interval_function(substeps))
         self.layout = self._block_layout(interval.size1_out(1))
         w = ca.MX.sym("w", self.n_variables)
         p = ca.MX.sym("p", direct.model.n_params)
