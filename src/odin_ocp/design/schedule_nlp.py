@@ -38,6 +38,19 @@ SWITCHING_IPOPT = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes
                    "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6}
 
 
+def cpu_budget(n_variables: int) -> float:
+    """CPU seconds an arc NLP may take before it counts as not converged on its structure.
+
+    Arc NLPs converge in 0.1-2 s. One that does not can crawl instead of failing: measured
+    on bluerov2_surge_6dof (1827 variables), a restoration phase whose Hessian needed
+    regularisation of 1e6-1e9 took 0.5 s per iteration, 127 s in all, before "Restoration
+    Failed". The budget (4 s, and 4 s more per 1000 variables: 11 s there) is six times the
+    slowest converging solve measured on the shipped problems (1.7 s, 160 iterations, on that
+    same problem); past it the next structure is tried.
+    """
+    return 4.0 + 4.0 * n_variables / 1000.0
+
+
 @dataclass
 class ArcSolution:
     """The optimised arcs of one structure.
@@ -110,7 +123,8 @@ class ScheduleNLP:
         self.compile_seconds = blocks.seconds
         g_fn = ca.Function("g", [w, p], [g])
         jac_g, hess_lag = assemble(blocks, self.layout, g_fn, direct.model.n_params)
-        options = {**SWITCHING_IPOPT, **(ipopt_options or {}), "jac_g": jac_g, "hess_lag": hess_lag}
+        options = {**SWITCHING_IPOPT, "ipopt.max_cpu_time": cpu_budget(self.n_variables), **(ipopt_options or {}),
+                   "jac_g": jac_g, "hess_lag": hess_lag}
         self.solver = ca.nlpsol("switching", "ipopt", nlp, options)
 
     # ------------------------------------------------------------ layout
@@ -269,4 +283,4 @@ def merge_equal_arcs(schedule: Schedule, tolerance: float = 1e-9) -> Schedule:
     return Schedule(tuple(out), schedule.name, schedule.description, dict(schedule.metadata))
 
 
-__all__ = ["ScheduleNLP", "merge_equal_arcs", "ArcSolution", "SWITCHING_IPOPT", "segment_counts"]
+__all__ = ["ScheduleNLP", "merge_equal_arcs", "ArcSolution", "SWITCHING_IPOPT", "cpu_budget", "segment_counts"]
