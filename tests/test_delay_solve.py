@@ -53,7 +53,9 @@ def test_compensated_upload_delivers_the_schedule():
     for command, start, end in received:
         lo, hi = joined.get(command, (start, end))
         joined[command] = (min(lo, start), max(hi, end))
-    assert joined == pytest.approx({0: (0.0, 2.0), 1: (2.0, 3.5), 2: (3.5, 4.2)})
+    assert sorted(joined) == [0, 1, 2]
+    for command, span in {0: (0.0, 2.0), 1: (2.0, 3.5), 2: (3.5, 4.2)}.items():
+        assert joined[command] == pytest.approx(span)
     assert upload.compensated_delay == pytest.approx(0.4)
 
 
