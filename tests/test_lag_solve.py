@@ -200,6 +200,15 @@ def test_six_dof_surge_with_a_lag_lands_and_costs_time(vehicle):
     # The lag-free schedule re-simulated with the lag misses.
     missed = simulate(model, plain.schedule, p=result.p, dt=0.05).final_state
     assert np.linalg.norm(missed[:3] - [4.0, 0, 0]) > 0.02
+    # dT/dtau from the arc NLP's multipliers against re-solves at tau +- 1 ms (same structure).
+    step, times = 1e-3, []
+    for sign in (1.0, -1.0):
+        p = result.p.copy()
+        p[model.index["thruster_lag.tau"]] += sign * step
+        times.append(switching_schedule(direct, result, p=p).final_time)
+    derivative = lagged.time_sensitivity[model.index["thruster_lag.tau"]]
+    assert derivative > 0
+    assert derivative == pytest.approx((times[0] - times[1]) / (2 * step), rel=1e-4)
 
 
 def test_rectangle_legs_settle_on_the_hold_and_meet_every_corner(vehicle):
