@@ -117,13 +117,17 @@ def test_unknown_parameter_exits_1(capsys):
 @pytest.mark.slow
 def test_six_dof_multipliers_match_large_step_central_difference():
     """surge_6dof_4m (all eight thrusters): its neighbouring local optima make small-step
-    differences noise, so the check uses a 1 % step (about a minute on this machine)."""
+    differences noise, so the check uses a 1 % step (about a minute on this machine).
+
+    Measured at the optimum 10.460450 s: dT*/d drag.surge 1.8941 against 1.8822, 1.8801 and
+    1.8797 for steps of 0.5, 1 and 2 %; dT*/d drag.pitch 0.3730 against 0.3541, 0.3634 and
+    0.3684. The pitch difference moves with the step by 4 %, so it is held to 3 %."""
     problem = load_problem(PROBLEMS / "surge_6dof_4m.yaml")
     study = local_sensitivity(problem, parameters=["drag.surge", "drag.pitch"], use_switching=False,
                               check=True, check_step=1e-2)
     assert study.final_time == pytest.approx(10.46, abs=0.02)
-    for j, name in enumerate(study.parameters):
-        assert study.d_final_time[j] == pytest.approx(study.finite_difference[j], rel=1e-2), name
+    for j, (name, tolerance) in enumerate(zip(study.parameters, (1e-2, 3e-2))):
+        assert study.d_final_time[j] == pytest.approx(study.finite_difference[j], rel=tolerance), name
 
 
 def test_csv_holds_plain_numbers_that_match_the_exact_optimum(study):
