@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
@@ -39,7 +39,8 @@ def test_arc_matches_integration(mass, d1, d2, force, v0):
 DRAG = st.one_of(st.just(0.0), st.floats(0.01, 60.0))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=100, deadline=None)
+@example(mass=494.0, d1=0.01171875, d2=0.0, push=19.0, brake=1.0, distance=0.125)  # light linear drag (CI)
 @given(mass=st.floats(5.0, 500.0), d1=DRAG, d2=DRAG,
        push=st.floats(0.5, 40.0), brake=st.floats(0.5, 40.0), distance=st.floats(0.05, 6.0))
 def test_bang_bang_stops_at_the_distance(mass, d1, d2, push, brake, distance):

@@ -64,9 +64,13 @@ class DragArc:
         if d2 <= 0.0:
             if d1 <= 0.0:
                 return v0 * t + f * t ** 2 / (2 * m), v0 + f * t / m
-            terminal = f / d1
-            decay = np.exp(-d1 * t / m)
-            return terminal * t + (v0 - terminal) * (m / d1) * (1.0 - decay), terminal + (v0 - terminal) * decay
+            terminal, rate = f / d1, d1 / m
+            y = rate * t
+            rise = -np.expm1(-y)  # 1 - exp(-y), exact for small y
+            # t - rise / rate = phi(y) / rate with phi(y) = y - 1 + exp(-y): its series where
+            # the two terms would cancel (light drag, short arcs).
+            phi = np.where(y < 1e-3, y ** 2 / 2 - y ** 3 / 6 + y ** 4 / 24, y - rise)
+            return v0 * rise / rate + terminal * phi / rate, terminal + (v0 - terminal) * (1.0 - rise)
         disc, scale = self._roots()
         if abs(disc) <= 1e-14 * scale:
             a = -d1 / (2 * d2)
