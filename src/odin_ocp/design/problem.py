@@ -467,7 +467,8 @@ def _check_wrench_box(controls: Controls, vehicle: Vehicle, pure: str | None, fi
         wrench[boxed] = corner
         thrusts = wrench_to_commands(vehicle, wrench)
         over = np.maximum(thrusts - vehicle.thrust_forward, -vehicle.thrust_reverse - thrusts)
-        k = int(np.argmax(over))
+        # Symmetric thrusters tie to rounding: name the lowest-numbered of the worst ones.
+        k = int(np.flatnonzero(over >= over.max() - 1e-9 * max(1.0, abs(over.max())))[0])
         if over[k] > 1e-9:
             limit = vehicle.thrust_forward[k] if thrusts[k] > 0 else vehicle.thrust_reverse[k]
             where = ", ".join(f"{WRENCH_NAMES[j]} = {wrench[j]:g}" for j in boxed)
