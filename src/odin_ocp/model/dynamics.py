@@ -361,6 +361,20 @@ def lag_end_thrust(command: np.ndarray, start_thrust: np.ndarray, duration: floa
     return command + (start_thrust - command) * np.exp(-duration / tau)
 
 
+def drifting_velocity(attitude, current) -> np.ndarray:
+    """Body velocity (u, v, w) of a vehicle at rest in the water: drifting with the current.
+
+    A run starts in equilibrium (docs/spec.md section 6): ``R(phi, theta, psi)^T v_c`` for the
+    earth-frame current ``v_c`` (the numeric twin of :func:`rotation_matrix`).
+    """
+    phi, theta, psi = attitude
+    cph, sph, cth, sth, cps, sps = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
+    body_to_earth = np.array([[cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth],
+                              [sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph],
+                              [-sth, cth * sph, cth * cph]])
+    return body_to_earth.T @ np.asarray(current, float)
+
+
 def rk4_step(model: OdinModel, substeps: int = 1, lagged: bool = False) -> ca.Function:
     """A fixed-step RK4 integrator over one interval of length ``h``.
 

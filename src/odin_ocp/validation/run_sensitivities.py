@@ -16,10 +16,9 @@ import casadi as ca
 import numpy as np
 
 from ..common.errors import IdentifiabilityError
-from ..model.dynamics import OdinModel
+from ..model.dynamics import OdinModel, drifting_velocity
 from ..model.vehicle import N_THRUSTERS, Vehicle
-from .run_simulation import (BLOCK, BLOCK_SIZES, N_AUG, StepGrid, drifting_velocity, integration_grid, march,
-                             model_cached)
+from .run_simulation import (BLOCK, BLOCK_SIZES, N_AUG, StepGrid, integration_grid, march, model_cached)
 from .runs import POSE_CHANNELS, Run
 from .sensors import SENSOR_NOISE
 

@@ -271,20 +271,6 @@ def march(model: OdinModel, grid: StepGrid, a0: np.ndarray, p: np.ndarray,
     return out[:len(grid.steps) + 1]
 
 
-def drifting_velocity(attitude, current) -> np.ndarray:
-    """Body velocity (u, v, w) of a vehicle at rest in the water: drifting with the current.
-
-    A run starts in equilibrium (docs/spec.md section 6): ``R(phi, theta, psi)^T v_c`` for the
-    earth-frame current ``v_c`` (the numeric twin of :func:`odin_ocp.model.dynamics.rotation_matrix`).
-    """
-    phi, theta, psi = attitude
-    cph, sph, cth, sth, cps, sps = np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta), np.cos(psi), np.sin(psi)
-    body_to_earth = np.array([[cps * cth, -sps * cph + cps * sth * sph, sps * sph + cps * cph * sth],
-                              [sps * cth, cps * cph + sph * sth * sps, -cps * sph + sth * sps * cph],
-                              [-sth, cth * sph, cth * cph]])
-    return body_to_earth.T @ np.asarray(current, float)
-
-
 def simulate_samples(model: OdinModel, time: np.ndarray, thrusts: np.ndarray, x0: np.ndarray,
                      p: np.ndarray, max_step: float) -> np.ndarray:
     """States (n, 12) at ``time`` from ``x0``, ``thrusts[k]`` held from ``time[k]`` on.

@@ -49,7 +49,7 @@ from .run_simulation import simulate_run
 from ..model.dynamics import OdinModel
 from ..common.errors import OdinError
 from ..model.parameters import DOFS, EFFECTS, effect_of, neutral_value
-from .run_simulation import drifting_velocity
+from ..model.dynamics import drifting_velocity
 from .runs import POSE_CHANNELS
 
 #: Fraction of what is left of the residual beyond noise a parameter must explain to be kept.

@@ -28,7 +28,7 @@ from ..common.errors import OdinError
 from .feedback import FEEDBACK_LOOPS, FeedbackController
 from ..common.checks import check_sample_count
 from ..common.fileio import plain_data, write_text
-from .run_simulation import drifting_velocity
+from ..model.dynamics import drifting_velocity
 from .runs import POSE_CHANNELS, Run, display_scale, display_unit
 from .sensors import DEFAULT_SENSORS
 from ..model.schedule import Schedule, load_schedule
