@@ -21,12 +21,12 @@ import time
 
 import numpy as np
 
-from odin_ocp.validation.diagnose import diagnose
+from odin_ocp.validation.diagnosis.diagnose import diagnose
 from odin_ocp.model.dynamics import OdinModel
-from odin_ocp.validation.identify import EffectFitter
+from odin_ocp.validation.fitting.effect_fitter import EffectFitter
 from odin_ocp.model.schedule import load_schedule
 from odin_ocp.model.simulate import simulate
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.runs.synthetic import synthesize
 from odin_ocp.model.vehicle import load_vehicle
 
 TARGET = 60.0

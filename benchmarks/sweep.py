@@ -23,7 +23,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def main(argv=None) -> int:
-    from odin_ocp.design.direct import DirectTranscription
+    from odin_ocp.design.direct.transcription import DirectTranscription
     from odin_ocp.model.dynamics import OdinModel
     from odin_ocp.design.problem import load_problem
     from odin_ocp.studies.sensitivity import nominal_schedule

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from odin_ocp.validation.adequacy import estimate_noise, input_correlation, ljung_box
-from odin_ocp.validation.diagnose import diagnose
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.diagnosis.adequacy import estimate_noise, input_correlation, ljung_box
+from odin_ocp.validation.diagnosis.diagnose import diagnose
+from odin_ocp.validation.runs.synthetic import synthesize
 
 RECTANGLE = "problems/rectangle_adhoc.yaml"
 SURGE = "problems/surge_15N.yaml"

@@ -253,8 +253,8 @@ RECTANGLE = str(PROBLEMS / "bluerov2_rectangle.yaml")
 
 
 def _diagnosed(schedule, effects, seed):
-    from odin_ocp.validation.diagnose import diagnose
-    from odin_ocp.validation.synth import synthesize
+    from odin_ocp.validation.diagnosis.diagnose import diagnose
+    from odin_ocp.validation.runs.synthetic import synthesize
 
     run, truth = synthesize(schedule, BLUEROV2, effects=effects, seed=seed)
     return diagnose([run], BLUEROV2).report()

@@ -12,8 +12,8 @@ from odin_ocp.common.errors import RunFileError, SizeError
 from odin_ocp.model.schedule import load_schedule
 from odin_ocp.model.simulate import simulate
 from odin_ocp.studies.calibrate import calibrate
-from odin_ocp.validation import runs
-from odin_ocp.validation.runs import read_run
+from odin_ocp.validation.runs import run_file as runs
+from odin_ocp.validation.runs.run_file import read_run
 
 from .conftest import PROBLEMS
 

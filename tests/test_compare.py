@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from odin_ocp.cli import main
-from odin_ocp.validation.compare import compare_run, estimate_initial_state
-from odin_ocp.validation.metrics import channel_metrics
-from odin_ocp.validation.runs import write_run
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.comparison.compare import compare_run, estimate_initial_state
+from odin_ocp.validation.comparison.metrics import channel_metrics
+from odin_ocp.validation.runs.run_file import write_run
+from odin_ocp.validation.runs.synthetic import synthesize
 
 from .conftest import PROBLEMS
 
@@ -106,7 +106,7 @@ def test_compare_command_writes_the_report(tmp_path, capsys, vehicle):
 def test_volts_only_and_plan_only_runs(vehicle):
     """Post-theoretical from volts through the thruster tables; a run holding only the
     plan compares the plan (post = pre); no plan, no pre-theoretical report."""
-    from odin_ocp.validation.runs import Run
+    from odin_ocp.validation.runs.run_file import Run
     from odin_ocp.model.thrusters import thrust_to_volts
 
     run, _ = synthesize(PROBLEMS / "surge_15N.yaml", vehicle, seed=8)
@@ -122,7 +122,7 @@ def test_volts_only_and_plan_only_runs(vehicle):
 
 def test_irregular_sample_times(vehicle):
     """A real log is not evenly sampled: the general simulator path is used."""
-    from odin_ocp.validation.runs import Run
+    from odin_ocp.validation.runs.run_file import Run
 
     run, _ = synthesize(PROBLEMS / "heave_30N.yaml", vehicle, seed=9, effects={"buoyancy": {"delta": 2.5}})
     keep = np.sort(np.random.default_rng(1).choice(np.arange(1, len(run.time)), 120, replace=False))

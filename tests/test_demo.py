@@ -82,7 +82,7 @@ def test_the_tutorials_numbers_are_the_demos(demo_dir):
 def test_the_tutorials_synth_command_makes_the_demos_pool_run(demo_dir, tmp_path):
     import shlex
 
-    from odin_ocp.validation.runs import read_run
+    from odin_ocp.validation.runs.run_file import read_run
 
     command = re.search(r"    odin-ocp (synth results/demo/pool_schedule\.yaml .*?)\s+#", _tutorial().replace("\\\n", " "),
                         re.S).group(1)

@@ -1,7 +1,7 @@
 """Diagnosis on synthetic pool runs with hidden effects (issue 6).
 
 Each run is generated inside the test (own seed, sensor noise on) by
-:func:`odin_ocp.validation.synth.synthesize`; the hidden truth is known only to the test.
+:func:`odin_ocp.validation.runs.synthetic.synthesize`; the hidden truth is known only to the test.
 """
 
 from __future__ import annotations
@@ -11,9 +11,9 @@ import json
 import numpy as np
 import pytest
 
-from odin_ocp.validation.diagnose import diagnose
+from odin_ocp.validation.diagnosis.diagnose import diagnose
 from odin_ocp.common.errors import IdentifiabilityError
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.runs.synthetic import synthesize
 from odin_ocp.model.vehicle import load_vehicle
 
 RECTANGLE = "problems/rectangle_adhoc.yaml"
@@ -178,7 +178,7 @@ def test_lag_on_a_run_without_command_steps_cannot_be_identified():
 
 
 def test_horizontal_gains_cannot_be_identified_from_a_heave_run():
-    from odin_ocp.validation.identify import EffectFitter
+    from odin_ocp.validation.fitting.effect_fitter import EffectFitter
 
     run, _ = synthesize(HEAVE, seed=28)
     with pytest.raises(IdentifiabilityError, match="effect 'thruster_gain' cannot be identified"):
@@ -198,7 +198,7 @@ def test_too_short_run_cannot_identify_a_current():
 
 def test_diagnose_json_is_exactly_the_report(tmp_path, capsys):
     from odin_ocp.cli import main
-    from odin_ocp.validation.runs import write_run
+    from odin_ocp.validation.runs.run_file import write_run
 
     run, _ = synthesize(SURGE, effects={"buoyancy": {"delta": -2.0}}, seed=27, name="surge_buoyancy")
     path = write_run(run, tmp_path / "surge_buoyancy.csv")
@@ -313,8 +313,8 @@ def test_effect_masked_by_another_is_still_found(seed):
 @pytest.mark.parametrize("seed", [41, 42, 43])
 def test_candidates_the_score_test_screens_out_would_not_have_been_significant(seed):
     """Rao's score test skips refits in the stepwise rounds: refitting them confirms the skip."""
-    from odin_ocp.validation.identify import EffectFitter
-    from odin_ocp.validation.significance import assess
+    from odin_ocp.validation.fitting.effect_fitter import EffectFitter
+    from odin_ocp.validation.diagnosis.significance import assess
 
     effects = {"drag": {"surge": 1.3, "sway": 1.3}, "current": {"cx": 0.015, "cy": -0.02}}
     run, _ = synthesize(RECTANGLE, effects=effects, seed=seed)

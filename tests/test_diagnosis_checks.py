@@ -11,9 +11,9 @@ import pytest
 from odin_ocp.cli import main
 from odin_ocp.common.errors import OdinError
 from odin_ocp.model.vehicle import load_vehicle
-from odin_ocp.validation.diagnose import diagnose, fit_named_effects
-from odin_ocp.validation.runs import write_run
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.diagnosis.diagnose import diagnose, fit_named_effects
+from odin_ocp.validation.runs.run_file import write_run
+from odin_ocp.validation.runs.synthetic import synthesize
 
 RECTANGLE = "problems/rectangle_adhoc.yaml"
 
@@ -65,7 +65,7 @@ def test_inputs_beyond_the_thruster_limits_are_warned_and_the_verdict_is_consist
 
 
 def test_the_verdict_says_rises_when_an_effect_trades_position_for_attitude():
-    from odin_ocp.validation.verdict import Diagnosis
+    from odin_ocp.validation.diagnosis.verdict import Diagnosis
 
     run, _ = synthesize(RECTANGLE, effects={"thruster_gain": {"g3": 0.82}}, seed=13)
     diagnosis = diagnose([run], effects=["thruster_gain"])

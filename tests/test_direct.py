@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from odin_ocp.design.direct import DirectTranscription
+from odin_ocp.design.direct.transcription import DirectTranscription
 from odin_ocp.model.dynamics import OdinModel
 from odin_ocp.common.errors import SolverError
-from odin_ocp.design.initial_guess import bang_bang_1dof
+from odin_ocp.design.direct.initial_guess import bang_bang_1dof
 from odin_ocp.model.parameters import INDEX
 from odin_ocp.design.problem import load_problem, problem_from_dict
 

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from odin_ocp.design.direct import DirectTranscription
+from odin_ocp.design.direct.transcription import DirectTranscription
 from odin_ocp.model.dynamics import OdinModel
 from odin_ocp.design.problem import load_problem
 

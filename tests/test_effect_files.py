@@ -15,7 +15,7 @@ from odin_ocp.model.parameters import INDEX, PARAMETERS
 from odin_ocp.model.schedule import Schedule
 from odin_ocp.model.simulate import simulate
 from odin_ocp.model.vehicle import load_vehicle
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.runs.synthetic import synthesize
 
 from .conftest import PROBLEMS, wrench
 

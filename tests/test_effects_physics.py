@@ -13,8 +13,8 @@ from odin_ocp.model.dynamics import OdinModel
 from odin_ocp.model.schedule import Schedule
 from odin_ocp.model.simulate import simulate
 from odin_ocp.model.thrusters import wrench_to_thrusts
-from odin_ocp.validation.run_simulation import simulate_samples
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.comparison.simulation import simulate_samples
+from odin_ocp.validation.runs.synthetic import synthesize
 
 from .conftest import wrench
 
@@ -160,7 +160,7 @@ def test_run_simulation_and_synth_agree_with_cvodes_on_a_delay(vehicle, delay):
 
 def test_delay_sensitivity_matches_finite_differences(vehicle):
     """d(state)/d(delay) from the fits' sensitivity step, against a central difference."""
-    from odin_ocp.validation.run_simulation import integration_grid, march
+    from odin_ocp.validation.comparison.simulation import integration_grid, march
 
     truth = vehicle.with_effects({"thruster_delay": {"d": 0.33}})
     model = OdinModel(truth)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from odin_ocp.cli import main
-from odin_ocp.validation.runs import write_run
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.runs.run_file import write_run
+from odin_ocp.validation.runs.synthetic import synthesize
 from odin_ocp.model.vehicle import load_vehicle
 
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from odin_ocp.common.errors import IdentifiabilityError
-from odin_ocp.validation.identify import EffectFitter, bic, fitted_vehicle
-from odin_ocp.validation.residuals import RunResiduals
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.fitting.effect_fitter import EffectFitter, bic, fitted_vehicle
+from odin_ocp.validation.fitting.residuals import RunResiduals
+from odin_ocp.validation.runs.synthetic import synthesize
 from odin_ocp.model.vehicle import load_vehicle
 
 RECTANGLE = "problems/rectangle_adhoc.yaml"

@@ -6,7 +6,7 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
-from odin_ocp.design.initial_guess import DragArc, bang_bang_1dof
+from odin_ocp.design.direct.initial_guess import DragArc, bang_bang_1dof
 
 
 def integrated(mass, d1, d2, force, v0, times):

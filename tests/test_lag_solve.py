@@ -18,10 +18,10 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from odin_ocp.cli import main
-from odin_ocp.design.direct import DirectTranscription
+from odin_ocp.design.direct.transcription import DirectTranscription
 from odin_ocp.design.pipeline import solve_single
 from odin_ocp.design.problem import load_problem
-from odin_ocp.design.switching import switching_schedule
+from odin_ocp.design.switching.schedule import switching_schedule
 from odin_ocp.model.dynamics import OdinModel
 from odin_ocp.model.simulate import simulate
 from odin_ocp.studies.sensitivity import local_sensitivity

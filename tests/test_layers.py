@@ -2,7 +2,10 @@
 
 Stages, lowest first: ``common`` (file I/O, errors, figures, compiled code) <- ``model``
 <- {``design``, ``validation``} <- ``studies`` <- ``demo`` <- ``commands`` <- ``cli``.
-``design`` and ``validation`` are siblings: neither imports the other. Every import counts,
+``design`` and ``validation`` are siblings: neither imports the other. Inside ``validation``
+the sub-stages follow a run, lowest first: ``runs`` <- ``comparison`` <- ``fitting`` <-
+``diagnosis``; inside ``design`` the direct transcription comes before the switching-time
+schedule built from its optimum. Every import counts,
 also one inside a function. The checks read the source with :mod:`ast`, so they also run on
 a package made up in a test, which is how the tests below show that they catch a
 back-import and a cycle.
@@ -21,6 +24,15 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "odin_ocp"
 #: stage or stages of a lower rank, and never a sibling stage of the same rank.
 RANKS = {"common": 0, "model": 1, "design": 2, "validation": 2, "studies": 3, "demo": 4,
          "commands": 5, "cli": 6}
+
+
+#: Sub-stages inside a stage -> rank, with the same rule one level down; modules directly in
+#: the stage's folder (its ``__init__`` and shared helpers) are not ranked.
+SUB_RANKS = {"validation": {"runs": 0, "comparison": 1, "fitting": 2, "diagnosis": 3},
+             "design": {"direct": 0, "switching": 1}}
+
+#: Most modules (``__init__`` aside) one folder may hold before a reader loses the thread.
+MAX_MODULES_PER_FOLDER = 12
 
 
 def module_name(package: Path, path: Path) -> str:
@@ -66,8 +78,13 @@ def stage(module: str) -> str | None:
     return parts[1] if len(parts) > 1 else None
 
 
+def sub_stage(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[2] if len(parts) > 2 else None
+
+
 def back_imports(graph: dict[str, set[str]]) -> list[str]:
-    """Imports that go up the stage order or across to the sibling stage."""
+    """Imports that go up the stage order (or a stage's sub-stage order) or across to a sibling."""
     found = []
     for module, targets in graph.items():
         here = stage(module)
@@ -75,9 +92,15 @@ def back_imports(graph: dict[str, set[str]]) -> list[str]:
             continue
         for target in sorted(targets):
             there = stage(target)
-            if there is None or there == here:
+            if there is None:
                 continue
-            if RANKS[there] >= RANKS[here]:
+            if there != here:
+                if RANKS[there] >= RANKS[here]:
+                    found.append(f"{module} imports {target}")
+                continue
+            ranks = SUB_RANKS.get(here, {})
+            mine, theirs = ranks.get(sub_stage(module)), ranks.get(sub_stage(target))
+            if mine is not None and theirs is not None and theirs > mine:
                 found.append(f"{module} imports {target}")
     return found
 
@@ -131,6 +154,21 @@ def test_no_import_cycles():
     assert cycles(import_graph(PACKAGE)) == []
 
 
+def test_every_sub_stage_is_a_folder_of_its_stage():
+    for stage_name, ranks in SUB_RANKS.items():
+        for name in ranks:
+            assert (PACKAGE / stage_name / name / "__init__.py").is_file(), f"{stage_name}/{name}/ is missing"
+
+
+def test_no_folder_holds_more_than_twelve_modules():
+    crowded = {}
+    for folder in [PACKAGE, *[p for p in PACKAGE.rglob("*") if p.is_dir() and p.name != "__pycache__"]]:
+        modules = [p for p in folder.glob("*.py") if p.name != "__init__.py"]
+        if len(modules) > MAX_MODULES_PER_FOLDER:
+            crowded[str(folder.relative_to(PACKAGE.parent))] = len(modules)
+    assert not crowded, f"folders with more than {MAX_MODULES_PER_FOLDER} modules: {crowded}"
+
+
 # The checks themselves, on made-up packages: they must fail on a back-import and a cycle.
 def make_package(tmp_path: Path, files: dict[str, str]) -> Path:
     package = tmp_path / "odin_ocp"
@@ -152,6 +190,28 @@ def make_package(tmp_path: Path, files: dict[str, str]) -> Path:
                  ["odin_ocp.design.legs imports odin_ocp.commands.solve"], id="lazy-import-of-a-command"),
     pytest.param({"validation/fit.py": "from odin_ocp.design import problem\n", "design/problem.py": ""},
                  ["odin_ocp.validation.fit imports odin_ocp.design.problem"], id="sibling-stage"),
+    pytest.param({"validation/runs/synthetic.py": "from ..comparison.simulation import simulate_run\n",
+                  "validation/comparison/simulation.py": "simulate_run = 1\n"},
+                 ["odin_ocp.validation.runs.synthetic imports odin_ocp.validation.comparison.simulation"],
+                 id="runs-imports-comparison"),
+    pytest.param({"validation/fitting/residuals.py": "def f():\n    from odin_ocp.validation.diagnosis import verdict\n",
+                  "validation/diagnosis/verdict.py": ""},
+                 ["odin_ocp.validation.fitting.residuals imports odin_ocp.validation.diagnosis.verdict"],
+                 id="lazy-fitting-imports-diagnosis"),
+    pytest.param({"validation/comparison/compare.py": "from ..fitting import EffectFitter\n",
+                  "validation/fitting/__init__.py": "EffectFitter = 1\n"},
+                 ["odin_ocp.validation.comparison.compare imports odin_ocp.validation.fitting"],
+                 id="comparison-imports-the-fitting-package"),
+    pytest.param({"design/direct/transcription.py": "from ..switching.schedule import X\n",
+                  "design/switching/schedule.py": "X = 1\n"},
+                 ["odin_ocp.design.direct.transcription imports odin_ocp.design.switching.schedule"],
+                 id="direct-imports-switching"),
+    pytest.param({"validation/diagnosis/diagnose.py": "from ..fitting.effect_fitter import F\n"
+                                                      "from ..runs.run_file import Run\n",
+                  "validation/fitting/effect_fitter.py": "from ..comparison.simulation import s\n",
+                  "validation/comparison/simulation.py": "from ..runs.run_file import Run\n",
+                  "validation/runs/run_file.py": "Run = 1\n"},
+                 [], id="down-the-sub-stages-is-fine"),
     pytest.param({"studies/sweep.py": "from ..design.direct import X\nfrom ..common import plots\n",
                   "design/direct.py": "X = 1\n", "common/plots.py": ""},
                  [], id="downward-is-fine"),

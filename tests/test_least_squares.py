@@ -5,7 +5,7 @@ import pytest
 import scipy.linalg
 from scipy.optimize import least_squares as scipy_least_squares
 
-from odin_ocp.validation import least_squares
+from odin_ocp.validation.fitting import least_squares
 
 
 def exponential_problem(seed=0, noise=0.05):

@@ -15,7 +15,7 @@ from odin_ocp.common.fileio import plain_data, write_json
 from odin_ocp.design.problem import load_problem
 from odin_ocp.model.schedule import load_schedule
 from odin_ocp.model.vehicle import default_vehicle_path, load_vehicle
-from odin_ocp.validation.runs import read_run
+from odin_ocp.validation.runs.run_file import read_run
 
 from .conftest import PROBLEMS
 

@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from odin_ocp.common.errors import RunFileError
-from odin_ocp.validation.runs import POSE_CHANNELS, Run, read_run, write_run
+from odin_ocp.validation.runs.run_file import POSE_CHANNELS, Run, read_run, write_run
 
 GOOD = """# name: pool_run_3
 # date: 2007-03-02

@@ -10,7 +10,7 @@ import json
 import pytest
 
 from odin_ocp.cli import main
-from odin_ocp.design.direct import DirectTranscription
+from odin_ocp.design.direct.transcription import DirectTranscription
 from odin_ocp.model.dynamics import OdinModel
 from odin_ocp.design.problem import load_problem
 from odin_ocp.studies.sensitivity import local_sensitivity, one_dof_min_time

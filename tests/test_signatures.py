@@ -6,10 +6,10 @@ import re
 import numpy as np
 import pytest
 
-from odin_ocp.validation.compare import compare_run
-from odin_ocp.validation.signatures import EFFECT_ORDER
+from odin_ocp.validation.comparison.compare import compare_run
+from odin_ocp.validation.comparison.signatures import EFFECT_ORDER
 from odin_ocp.model.schedule import Schedule
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.runs.synthetic import synthesize
 
 from .conftest import PROBLEMS
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from odin_ocp.model.schedule import Schedule
-from odin_ocp.validation.compare import compare_run
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.comparison.compare import compare_run
+from odin_ocp.validation.runs.synthetic import synthesize
 
 from .conftest import PROBLEMS, wrench
 

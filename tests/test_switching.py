@@ -5,11 +5,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from odin_ocp.design.direct import DirectTranscription
+from odin_ocp.design.direct.transcription import DirectTranscription
 from odin_ocp.model.dynamics import OdinModel
 from odin_ocp.design.problem import load_problem
-from odin_ocp.design.structure import PIECE_GAIN, _merge_short, _runs, classify, fitted_structure, piecewise_fit
-from odin_ocp.design.switching import count_switchings, switching_schedule
+from odin_ocp.design.switching.structure import PIECE_GAIN, _merge_short, _runs, classify, fitted_structure, piecewise_fit
+from odin_ocp.design.switching.schedule import count_switchings, switching_schedule
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 

@@ -6,8 +6,8 @@ import yaml
 
 from odin_ocp.cli import main
 from odin_ocp.common.errors import OdinError
-from odin_ocp.validation.runs import read_run
-from odin_ocp.validation.synth import parse_effect, read_truth, synthesize
+from odin_ocp.validation.runs.run_file import read_run
+from odin_ocp.validation.runs.synthetic import parse_effect, read_truth, synthesize
 
 from .conftest import PROBLEMS
 

@@ -15,8 +15,8 @@ import pytest
 
 from odin_ocp.model.schedule import Schedule
 from odin_ocp.model.vehicle import load_vehicle
-from odin_ocp.validation.diagnose import diagnose
-from odin_ocp.validation.synth import synthesize
+from odin_ocp.validation.diagnosis.diagnose import diagnose
+from odin_ocp.validation.runs.synthetic import synthesize
 
 PROBLEMS = Path(__file__).resolve().parent.parent / "problems"
 HULL = PROBLEMS / "compressible_hull.py"

@@ -5,7 +5,7 @@
    schedule the vehicle uploads.
 2. **Pool run.** Run the schedule, plus a rest after it, through a hidden truth:
    the model with a water current and more surge drag than the model has
-   (:data:`HIDDEN`), seen through the pool's noisy sensors (:func:`odin_ocp.validation.synth.synthesize`).
+   (:data:`HIDDEN`), seen through the pool's noisy sensors (:func:`odin_ocp.validation.runs.synthetic.synthesize`).
 3. **Compare** the model with the run, **diagnose** which effect is missing and
    **fit** it: a vehicle file with the fitted effects.
 4. **Redesign** the schedule with the fitted vehicle, run both schedules through
@@ -177,15 +177,15 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
         The model the loop starts from (the hidden truth adds :data:`HIDDEN` to it);
         the shipped ODIN when omitted.
     """
-    from .validation.compare import comparison_figures, compare_run
-    from .validation.diagnose import diagnose
-    from .validation.diagnosis_figures import write_diagnosis
+    from .validation.comparison.compare import comparison_figures, compare_run
+    from .validation.diagnosis.diagnose import diagnose
+    from .validation.diagnosis.figures import write_diagnosis
     from .common.fileio import staged_directory, write_json, write_text
     from .common.outputs import DEMO
-    from .validation.identify import fitted_vehicle
+    from .validation.fitting.effect_fitter import fitted_vehicle
     from .common.plots import save_figure
-    from .validation.runs import write_run
-    from .validation.synth import synthesize
+    from .validation.runs.run_file import write_run
+    from .validation.runs.synthetic import synthesize
 
     say = progress or (lambda text: None)
     started = time.perf_counter()
@@ -388,11 +388,11 @@ def run_user_effect_demo(out: str | Path = "results/demo_user_effect", seed: int
 
     from .common.fileio import staged_directory, write_json, write_text
     from .common.outputs import DEMO
-    from .validation.diagnose import diagnose
-    from .validation.diagnosis_figures import write_diagnosis
-    from .validation.identify import fitted_vehicle
-    from .validation.runs import write_run
-    from .validation.synth import synthesize
+    from .validation.diagnosis.diagnose import diagnose
+    from .validation.diagnosis.figures import write_diagnosis
+    from .validation.fitting.effect_fitter import fitted_vehicle
+    from .validation.runs.run_file import write_run
+    from .validation.runs.synthetic import synthesize
 
     say = progress or (lambda text: None)
     started = time.perf_counter()

@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     x0 = None
     end_time = args.at
     if is_run:
-        from ..validation.runs import read_run
+        from ..validation.runs.run_file import read_run
 
         recorded = read_run(source)
         measured, end_time, x0 = run_observation(recorded, list(targets), at=args.at)

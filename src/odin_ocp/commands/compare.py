@@ -26,9 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..validation.compare import comparison_figures, compare_run, metrics_csv, residuals_csv
+    from ..validation.comparison.compare import comparison_figures, compare_run, metrics_csv, residuals_csv
     from ..common.fileio import write_json
-    from ..validation.runs import read_run
+    from ..validation.runs.run_file import read_run
     from ..model.dynamics import OdinModel
 
     vehicle = load_vehicle_option(args)

@@ -47,10 +47,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..validation.diagnose import diagnose
-    from ..validation.diagnosis_figures import write_diagnosis
+    from ..validation.diagnosis.diagnose import diagnose
+    from ..validation.diagnosis.figures import write_diagnosis
     from ..common.fileio import write_json, write_text
-    from ..validation.runs import read_run
+    from ..validation.runs.run_file import read_run
     from ..model.dynamics import OdinModel
 
     vehicle = load_vehicle_option(args)

@@ -34,12 +34,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import OdinModel
-    from ..validation.diagnose import fit_named_effects
-    from ..validation.fit_parameters import FitSettings
-    from ..validation.identify import fitted_vehicle
-    from ..validation.run_checks import input_limit_warnings
-    from ..validation.runs import read_run
-    from ..validation.verdict import describe_effect
+    from ..validation.diagnosis.diagnose import fit_named_effects
+    from ..validation.fitting.parameters import FitSettings
+    from ..validation.fitting.effect_fitter import fitted_vehicle
+    from ..validation.runs.checks import input_limit_warnings
+    from ..validation.runs.run_file import read_run
+    from ..validation.diagnosis.verdict import describe_effect
 
     effects = []
     for item in args.effect:

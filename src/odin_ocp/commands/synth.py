@@ -36,9 +36,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from ..validation.runs import write_run
+    from ..validation.runs.run_file import write_run
     from ..model.schedule import load_schedule
-    from ..validation.synth import parse_effect, synthesize, write_truth
+    from ..validation.runs.synthetic import parse_effect, synthesize, write_truth
 
     vehicle = load_vehicle_option(args)
     schedule = load_schedule(args.schedule)

@@ -2,7 +2,7 @@
 
 Both transcriptions are chains of one interval function
 ``interval(x, v, h, p) -> (x_end, held, effort)``
-(:meth:`odin_ocp.design.parameterisation.Parameterisation.interval_function`): block ``k``
+(:meth:`odin_ocp.design.direct.parameterisation.Parameterisation.interval_function`): block ``k``
 adds the gap ``x_next_k - x_end(z_k)`` and the held-wrench rows ``held(z_k)`` to the
 constraints, where ``z_k = (x, v, h)`` are its local inputs. Each local input is one
 decision variable times a scale (``h = T / N`` in the direct transcription,

@@ -40,7 +40,7 @@ from ..model.dynamics import LAG_FLOOR, lag_end_thrust, station_keeping_wrench
 from .problem import LegsProblem
 from ..model.schedule import Arc, Schedule
 from ..model.simulate import Trajectory, delay_compensated, simulate
-from .switching import count_switchings, delay_report
+from .switching.schedule import count_switchings, delay_report
 from ..model.thrusters import wrench_to_commands
 
 

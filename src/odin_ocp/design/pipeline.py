@@ -3,7 +3,7 @@
 :func:`solve_single` is what ``odin-ocp solve`` runs for a problem without legs
 (:mod:`odin_ocp.design.legs` runs it once per leg); :func:`write_figures` draws the
 figures the command leaves in its result directory (the node CSV is
-:meth:`odin_ocp.design.solution.DirectResult.to_csv`).
+:meth:`odin_ocp.design.direct.solution.DirectResult.to_csv`).
 """
 
 from __future__ import annotations
@@ -126,7 +126,7 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None, para
 
     Pure motions (two states) solve with the exact Hessian from the bang-bang guess
     (~15 iterations). Full 12-state problems run
-    :meth:`~odin_ocp.design.direct.DirectTranscription.solve_quasi_newton_first` (a
+    :meth:`~odin_ocp.design.direct.transcription.DirectTranscription.solve_quasi_newton_first` (a
     limited-memory phase, then the exact Hessian to ``Solve_Succeeded``) and the exact
     Hessian from the same guess: two local optima, the better reported, the schedule read
     off both and the faster kept. All on the compiled derivative blocks (docs/solving.md). A stop at Ipopt's acceptable level is kept in the
@@ -137,7 +137,7 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None, para
     only a caller that knows it runs no threads (the ``solve`` command) asks for it.
     """
     from ..common.forked import ForkedCall
-    from .direct import DirectTranscription
+    from .direct.transcription import DirectTranscription
 
     started = time.perf_counter()
     direct = DirectTranscription(problem, model)
@@ -221,7 +221,7 @@ def _second_optimum(direct, guess, schedule_wanted: bool, name: str, progress):
 def _schedule_or_error(direct, candidate):
     """The switching-time schedule read off one direct result, or the SolverError it raised."""
     from ..common.errors import SolverError
-    from .switching import switching_schedule
+    from .switching.schedule import switching_schedule
 
     try:
         return switching_schedule(direct, candidate)

@@ -89,7 +89,7 @@ class Tolerance:
 
 @dataclass(frozen=True)
 class ScheduleOptions:
-    """Options of the switching-time stage (:mod:`odin_ocp.design.switching`)."""
+    """Options of the switching-time stage (:mod:`odin_ocp.design.switching.schedule`)."""
 
     enabled: bool = True
     max_arcs: int = 12

@@ -314,7 +314,7 @@ def run_observation(run, channels: Sequence[str], at: float | None = None) -> tu
 
     Parameters
     ----------
-    run : odin_ocp.validation.runs.Run
+    run : odin_ocp.validation.runs.run_file.Run
     channels : sequence of str
         Measured pose channels to match (``x``, ``psi``...).
     at : float, optional

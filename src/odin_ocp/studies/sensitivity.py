@@ -335,7 +335,7 @@ class LocalSensitivity:
     finite_difference : numpy.ndarray or None
         Central differences of re-solved problems (``check=True``).
     direct : object
-        The nominal :class:`~odin_ocp.design.solution.DirectResult`.
+        The nominal :class:`~odin_ocp.design.direct.solution.DirectResult`.
     schedule : Schedule
         The nominal schedule studied.
     schedule_final_time : float or None
@@ -443,7 +443,7 @@ class LocalSensitivity:
 def nominal_schedule(transcription, direct_result, use_switching: bool = True):
     """The schedule whose final state is studied.
 
-    The switching-time schedule (:func:`odin_ocp.design.switching.switching_schedule`) when the
+    The switching-time schedule (:func:`odin_ocp.design.switching.schedule.switching_schedule`) when the
     problem enables that stage and it succeeds; otherwise the direct solution's
     piecewise-constant controls.
 
@@ -457,14 +457,14 @@ def nominal_schedule(transcription, direct_result, use_switching: bool = True):
 
 
 def nominal_stage(transcription, direct_result, use_switching: bool = True):
-    """As :func:`nominal_schedule`, plus the :class:`~odin_ocp.design.switching.SwitchingResult`
+    """As :func:`nominal_schedule`, plus the :class:`~odin_ocp.design.switching.schedule.SwitchingResult`
     (None when the direct schedule is used)."""
     problem = transcription.problem
     options = getattr(problem, "schedule", None)
     if use_switching and options is not None and getattr(options, "enabled", False) \
             and problem.objective == "time":
         try:
-            from ..design.switching import switching_schedule
+            from ..design.switching.schedule import switching_schedule
 
             stage = switching_schedule(transcription, direct_result)
         except Exception:  # noqa: BLE001 - the direct schedule is always a valid fallback
@@ -497,7 +497,7 @@ def local_sensitivity(problem, model: OdinModel | None = None, parameters: Seque
     SolverError
         If the nominal problem does not solve.
     """
-    from ..design.direct import DirectTranscription
+    from ..design.direct.transcription import DirectTranscription
     from ..common.errors import SolverError
 
     if transcription is None:

@@ -166,7 +166,7 @@ def _worker_state(spec: SweepSpec):
         cache = _LOCAL.cache = {}
     state = cache.get(spec.key)
     if state is None:
-        from ..design.direct import DirectTranscription
+        from ..design.direct.transcription import DirectTranscription
         from ..model.dynamics import OdinModel
         from ..design.problem import load_problem
         from ..model.vehicle import load_vehicle
@@ -177,7 +177,7 @@ def _worker_state(spec: SweepSpec):
         state = cache[spec.key] = {"problem": problem, "model": model,
                                    "plain": DirectTranscription(problem, model)}
     if "warm" not in state:
-        from ..design.direct import DirectTranscription
+        from ..design.direct.transcription import DirectTranscription
 
         state["warm"] = DirectTranscription(state["problem"], state["model"], ipopt_options=WARM_IPOPT)
     return state
@@ -424,7 +424,7 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
     """Body of :func:`run_sweep` once the executor is known (``client`` for Dask)."""
     from tqdm import tqdm
 
-    from ..design.direct import DirectTranscription
+    from ..design.direct.transcription import DirectTranscription
     from ..model.dynamics import OdinModel
     from ..common.errors import SolverError
     from ..design.problem import load_problem

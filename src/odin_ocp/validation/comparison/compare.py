@@ -1,0 +1,367 @@
+"""Compare the model with a measured run, as the seed does (docs/spec.md section 9).
+
+Three trajectories are set side by side at the run's sample times:
+
+- experimental: the measured pose;
+- pre-theoretical: the model driven by the planned wrench (when the run has it);
+- post-theoretical: the model driven by the thrusts actually applied (volts
+  through the thruster model, or the commanded thrusts).
+
+All three start from the same initial state: at rest (unless the run gives
+velocities in ``u v w p q r`` columns) at a pose estimated from the first samples
+(see :func:`estimate_initial_state`). The fit % is MATLAB ``compare``'s, over the
+free-run horizon (a simulation from the initial state, not a one-step prediction).
+Reports give positions in m and angles in deg (docs/spec.md section 7).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ...common.fileio import plain_data
+from ...model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
+from .metrics import channel_metrics, failing_windows, noise_levels
+from ..runs.checks import check_run
+from .simulation import simulate_run
+from ..runs.run_file import POSE_CHANNELS, Run, display_scale, display_unit
+from ...model.vehicle import Vehicle
+
+#: Seconds of the run start used to estimate the initial pose (x, y come at 2 Hz).
+INITIAL_WINDOW = {"x": 2.0, "y": 2.0, "z": 1.0, "phi": 1.0, "theta": 1.0, "psi": 1.0}
+#: Run columns that give the initial body velocities (m/s, deg/s).
+VELOCITY_COLUMNS = STATE_NAMES[6:]
+
+
+def measured_matrix(run: Run) -> np.ndarray:
+    """Measured pose as an (n, 6) array, NaN where missing or not measured."""
+    out = np.full((len(run.time), 6), np.nan)
+    for j, channel in enumerate(POSE_CHANNELS):
+        if channel in run.measured:
+            out[:, j] = run.measured[channel]
+    return out
+
+
+def estimate_initial_state(run: Run, vehicle: Vehicle, model: OdinModel | None = None,
+                           source: str = "applied") -> np.ndarray:
+    """Initial state of a run: rest (or the run's velocities), pose from the first samples.
+
+    The first samples are noisy and the vehicle may already move, so each pose
+    channel is the mean, over its first :data:`INITIAL_WINDOW` seconds, of the
+    measurement minus the model's own motion from a zero pose in that window.
+    Channels the run does not measure start at 0.
+    """
+    model = model if model is not None else OdinModel(vehicle)
+    x0 = np.zeros(N_STATES)
+    for k, name in enumerate(VELOCITY_COLUMNS):
+        column = run.extra.get(name)
+        if column is not None and column.dtype != object and np.isfinite(column[0]):
+            x0[6 + k] = np.radians(column[0]) if k >= 3 else column[0]
+    relative = run.time - run.time[0]
+    measured = measured_matrix(run)
+
+    def offsets(shape: np.ndarray) -> np.ndarray:
+        pose = np.zeros(6)
+        for j, channel in enumerate(POSE_CHANNELS):
+            values = measured[:, j]
+            window = (relative <= INITIAL_WINDOW[channel] + 1e-9) & np.isfinite(values)
+            if not np.any(window):
+                valid = np.flatnonzero(np.isfinite(values))
+                window = np.zeros(len(values), bool)
+                window[valid[:3]] = True
+            if np.any(window):
+                pose[j] = np.mean(values[window] - shape[window, j])
+        return pose
+
+    # First pass: raw means (enough for the heading, which turns the motion);
+    # second pass: subtract the model's motion from that pose.
+    x0[:6] = offsets(np.zeros((len(relative), 6)))
+    start = x0.copy()
+    start[:3] = 0.0
+    shape = simulate_run(run, vehicle, source, x0=start, model=model, method="rk4")
+    shape[:, 3:6] -= start[3:6]
+    x0[:6] = offsets(shape[:, :6])
+    return x0
+
+
+
+# ------------------------------------------------------------------ comparison
+@dataclass
+class Comparison:
+    """The comparison of a run with the model (python-control style result object).
+
+    Attributes
+    ----------
+    run : Run
+    vehicle : Vehicle
+    time : numpy.ndarray
+        s from the run start.
+    initial_state : numpy.ndarray, (12,)
+    measured : numpy.ndarray, (n, 6)
+        Measured pose (SI, rad; NaN where missing).
+    post, pre : numpy.ndarray (n, 12) or None
+        Post-theoretical (applied thrusts) and pre-theoretical (planned wrench) states.
+    metrics : dict
+        ``{"post": {channel: ChannelMetrics}, "pre": {...}}``.
+    noise : dict
+        Estimated white-noise level per channel (SI, rad).
+    windows : list of FailingWindow
+        Where the post-theoretical model fails.
+    signatures : list of odin_ocp.validation.comparison.signatures.Signature
+        The residual signatures that fired.
+    checks : list of odin_ocp.validation.comparison.signatures.Signature
+        Every signature check, fired or not.
+    success : bool
+    post_source : str
+        Input family of the post-theoretical trajectory: ``applied`` (volts or
+        thrusts), or ``wrench`` when the run holds only the plan.
+    """
+
+    run: Run
+    vehicle: Vehicle
+    time: np.ndarray
+    initial_state: np.ndarray
+    measured: np.ndarray
+    post: np.ndarray
+    pre: np.ndarray | None
+    metrics: dict
+    noise: dict
+    windows: list = field(default_factory=list)
+    signatures: list = field(default_factory=list)
+    checks: list = field(default_factory=list)
+    success: bool = True
+    post_source: str = "applied"
+
+    @property
+    def post_thrusts(self) -> np.ndarray:
+        """The (n, 8) thrusts driving the post-theoretical trajectory."""
+        return self.run.inputs(self.vehicle, self.post_source)
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        return self.run.channels
+
+    def residual(self, which: str = "post") -> np.ndarray:
+        """measured - model, (n, 6), SI/rad, NaN where not measured."""
+        model = self.post if which == "post" else self.pre
+        if model is None:
+            raise ValueError(f"run '{self.run.name}' has no {which}-theoretical trajectory")
+        return self.measured - model[:, :6]
+
+    def rmse(self, which: str = "post") -> dict[str, float]:
+        return {c: m.rmse for c, m in self.metrics[which].items()}
+
+    def fit_percent(self, which: str = "post") -> dict[str, float]:
+        return {c: m.fit_percent for c, m in self.metrics[which].items()}
+
+    def to_dict(self) -> dict:
+        """The comparison report (docs/spec.md section 9 keys and more)."""
+        x0 = self.initial_state.copy()
+        x0[list(ANGLE_STATES)] = np.degrees(x0[list(ANGLE_STATES)])
+        out = {
+            "run": self.run.name,
+            "vehicle": self.vehicle.name,
+            "duration": float(self.time[-1]),
+            "units": {c: display_unit(c) for c in self.channels},
+            "horizon": "free run (simulation from the initial state), fit % as MATLAB compare",
+            "initial_state": {n: float(v) for n, v in zip(STATE_NAMES, x0)},
+            "noise": {c: float(v * display_scale(c)) for c, v in self.noise.items()},
+        }
+        for which in ("post", "pre"):
+            if which in self.metrics:
+                metrics = self.metrics[which]
+                out[which] = {
+                    "input": ("planned wrench" if which == "pre" or self.post_source == "wrench"
+                              else "applied volts" if self.run.volts is not None else "applied thrusts"),
+                    "rmse": {c: m.rmse for c, m in metrics.items()},
+                    "fit_percent": {c: m.fit_percent for c, m in metrics.items()},
+                    "max_error": {c: m.max_error for c, m in metrics.items()},
+                    "max_error_time": {c: m.max_error_time for c, m in metrics.items()},
+                    "final_error": {c: m.final_error for c, m in metrics.items()},
+                }
+        out["failing_windows"] = [w.to_dict() for w in self.windows]
+        out["signatures"] = [s.to_dict() for s in self.signatures]
+        out["signature_checks"] = [s.to_dict(full=True) for s in self.checks]
+        out["success"] = self.success
+        return plain_data(out, json_safe=True)
+
+    def summary(self) -> str:
+        """Plain-text summary for the terminal."""
+        lines = [f"run {self.run.name}: {self.time[-1]:g} s, {len(self.time)} samples, "
+                 f"vehicle {self.vehicle.name}"]
+        header = f"{'channel':8s} {'unit':4s} " + " ".join(f"{h:>10s}" for h in (
+            "post rmse", "post fit%", "pre rmse", "pre fit%", "max err", "at s", "final err"))
+        lines.append(header)
+        for c in self.channels:
+            post = self.metrics["post"][c]
+            pre = self.metrics.get("pre", {}).get(c)
+            cells = [f"{post.rmse:10.3f}", f"{post.fit_percent:10.1f}",
+                     f"{pre.rmse:10.3f}" if pre else f"{'-':>10s}",
+                     f"{pre.fit_percent:10.1f}" if pre else f"{'-':>10s}",
+                     f"{post.max_error:10.3f}", f"{post.max_error_time:10.1f}", f"{post.final_error:10.3f}"]
+            lines.append(f"{c:8s} {display_unit(c):4s} " + " ".join(cells))
+        lines.append("where the model fails (post-theoretical):")
+        lines += [f"  {w.words}" for w in self.windows] or ["  nowhere above the noise"]
+        lines.append("residual signatures:")
+        lines += [f"  {s.effect}: {s.evidence}" for s in self.signatures] or ["  none fired"]
+        return "\n".join(lines)
+
+
+def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = True,
+                model: OdinModel | None = None) -> Comparison:
+    """Compare a run with the model of ``vehicle`` (docs/spec.md section 9).
+
+    Parameters
+    ----------
+    run : Run
+    vehicle : Vehicle, optional
+        The model; the shipped ODIN when omitted.
+    signatures : bool
+        Also run the residual-signature checks (:mod:`odin_ocp.validation.comparison.signatures`).
+    model : OdinModel, optional
+        The vehicle's model, built once by the caller and handed down to every
+        simulation of the comparison (built here when omitted).
+
+    Returns
+    -------
+    Comparison
+
+    Raises
+    ------
+    OdinError
+        If the run is too short or its positions are not metres
+        (:func:`~odin_ocp.validation.runs.checks.check_run`).
+    """
+    from ...model.vehicle import load_vehicle
+
+    vehicle = vehicle if vehicle is not None else load_vehicle()
+    check_run(run)
+    model = model if model is not None else OdinModel(vehicle)
+    # Without applied thrusts or volts the plan is all there is: post = pre.
+    post_source = "applied" if (run.thrusts is not None or run.volts is not None) else "wrench"
+    x0 = estimate_initial_state(run, vehicle, model, source=post_source)
+    post = simulate_run(run, vehicle, post_source, x0=x0, model=model)
+    pre = simulate_run(run, vehicle, "wrench", x0=x0, model=model) if run.wrench is not None else None
+    time = run.time - run.time[0]
+    measured = measured_matrix(run)
+    metrics: dict = {}
+    for which, states in (("post", post), ("pre", pre)):
+        if states is None:
+            continue
+        metrics[which] = {c: channel_metrics(time, measured[:, j], states[:, j], c)
+                          for j, c in enumerate(POSE_CHANNELS) if c in run.measured}
+    noise = noise_levels(run)
+    windows = []
+    for j, c in enumerate(POSE_CHANNELS):
+        if c in run.measured:
+            windows += failing_windows(time, measured[:, j], post[:, j], c, noise[c])
+    success = bool(np.all(np.isfinite(post)) and (pre is None or np.all(np.isfinite(pre))))
+    comparison = Comparison(run=run, vehicle=vehicle, time=time, initial_state=x0, measured=measured,
+                            post=post, pre=pre, metrics=metrics, noise=noise, windows=windows,
+                            success=success, post_source=post_source)
+    if signatures:
+        from .signatures import check_signatures
+
+        comparison.checks = check_signatures(comparison, model=model)
+        comparison.signatures = [s for s in comparison.checks if s.fired]
+    return comparison
+
+
+# ------------------------------------------------------------------ files and figures
+def metrics_csv(comparison: Comparison) -> str:
+    """Per-channel metrics, one row per trajectory and channel (report units)."""
+    lines = ["trajectory,channel,unit,rmse,fit_percent,max_error,max_error_time_s,final_error,samples"]
+    for which in ("post", "pre"):
+        for channel, m in comparison.metrics.get(which, {}).items():
+            lines.append(f"{which},{channel},{display_unit(channel)},{m.rmse:.6g},{m.fit_percent:.6g},"
+                         f"{m.max_error:.6g},{m.max_error_time:.6g},{m.final_error:.6g},{m.samples}")
+    return "\n".join(lines) + "\n"
+
+
+def residuals_csv(comparison: Comparison) -> str:
+    """Measured, post- and pre-theoretical pose and the residuals (measured - model) per sample.
+
+    Columns: ``t``, then for each measured channel ``CH``, ``CH_post``, ``CH_pre``
+    (when there is a plan), ``CH_residual_post``, ``CH_residual_pre``; m and deg;
+    blank where the channel has no sample.
+    """
+    columns = ["t"]
+    data = [comparison.time]
+    for j, c in enumerate(POSE_CHANNELS):
+        if c not in comparison.run.measured:
+            continue
+        scale = display_scale(c)
+        columns += [c, f"{c}_post"]
+        data += [comparison.measured[:, j] * scale, comparison.post[:, j] * scale]
+        if comparison.pre is not None:
+            columns.append(f"{c}_pre")
+            data.append(comparison.pre[:, j] * scale)
+        columns.append(f"{c}_residual_post")
+        data.append((comparison.measured[:, j] - comparison.post[:, j]) * scale)
+        if comparison.pre is not None:
+            columns.append(f"{c}_residual_pre")
+            data.append((comparison.measured[:, j] - comparison.pre[:, j]) * scale)
+    table = np.column_stack(data)
+    lines = [",".join(columns)]
+    for row in table:
+        lines.append(",".join("" if not np.isfinite(v) else f"{v:.8g}" for v in row))
+    return "\n".join(lines) + "\n"
+
+
+def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> list:
+    """Write the seed-style figures into ``directory``; returns the paths.
+
+    ``states.png``: the six pose channels, experimental solid, pre-theoretical
+    dotted, post-theoretical dashed, and the applied wrench; ``inputs.png``: the
+    applied thrusts; ``residuals.png``: measured - model per channel with the
+    failing windows shaded; ``xy.png``: the x-y path.
+    """
+    from pathlib import Path
+
+    from ...common.plots import SEED_STYLES, plt, Series, save_figure, states_figure, thrusts_figure, xy_figure
+    from ...model.thrusters import thrusts_to_wrench
+
+    directory = Path(directory)
+    c = comparison
+    measured = np.full((len(c.time), 12), np.nan)
+    measured[:, :6] = c.measured
+    series = [Series("experimental", c.time, measured, style=SEED_STYLES["experimental"], color="k")]
+    if c.pre is not None:
+        series.append(Series("pre-theoretical", c.time, c.pre, style=SEED_STYLES["pre-theoretical"],
+                             color="tab:blue"))
+    series.append(Series("post-theoretical", c.time, c.post, style=SEED_STYLES["post-theoretical"],
+                         color="tab:red"))
+    applied = c.post_thrusts
+    paths = []
+    paths.append(save_figure(states_figure(series, c.time, thrusts_to_wrench(c.vehicle, applied),
+                                           title=f"{c.run.name}: experimental (solid), pre- (dotted), "
+                                                 f"post-theoretical (dashed)"), directory / "states.png", dpi=dpi))
+    paths.append(save_figure(thrusts_figure(c.time, applied, (c.vehicle.thrust_forward, c.vehicle.thrust_reverse),
+                                            title=f"{c.run.name}: applied thrusts"), directory / "inputs.png", dpi=dpi))
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+    for j, channel in enumerate(POSE_CHANNELS):
+        ax = axes[j // 3, j % 3]
+        scale = display_scale(channel)
+        if channel in c.run.measured:
+            valid = np.isfinite(c.measured[:, j])
+            ax.plot(c.time[valid], (c.measured[valid, j] - c.post[valid, j]) * scale, "--", color="tab:red",
+                    lw=1, label="measured - post")
+            if c.pre is not None:
+                ax.plot(c.time[valid], (c.measured[valid, j] - c.pre[valid, j]) * scale, ":", color="tab:blue",
+                        lw=1, label="measured - pre")
+            noise = c.noise.get(channel, 0.0) * scale
+            ax.axhspan(-2 * noise, 2 * noise, color="0.85", label="±2 noise")
+        for k, w in enumerate(w for w in c.windows if w.channel == channel):
+            ax.axvspan(w.start, w.end, color="tab:orange", alpha=0.2, label="model fails" if k == 0 else None)
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_ylabel(f"{channel} residual ({display_unit(channel)})")
+        ax.grid(alpha=0.3)
+    for ax in axes[-1, :]:
+        ax.set_xlabel("t (s)")
+    axes[0, 0].legend(fontsize=7, loc="best")
+    fig.suptitle(f"{c.run.name}: residuals, failing windows shaded")
+    fig.tight_layout()
+    paths.append(save_figure(fig, directory / "residuals.png", dpi=dpi))
+    paths.append(save_figure(xy_figure(series, title=f"{c.run.name}: x-y path"), directory / "xy.png", dpi=dpi))
+    return paths

@@ -1,0 +1,213 @@
+"""The plain words of each fired residual signature (docs/spec.md section 9 ``evidence``).
+
+Each function reads the partial residual of one effect (measured minus the model
+with every other effect found) and says what the field notes say to look for:
+travel overshoot, drift in the earth frame, correlation with one thruster's
+command, the share after command steps, heave and heading drift rates, a steady
+attitude offset, forward-reverse asymmetry, a residual in phase with the
+acceleration, with the rough size of the effect.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .metrics import running_mean
+from ..runs.run_file import POSE_CHANNELS, display_scale, display_unit
+
+#: Commands below this (N) count as "thruster unused".
+UNUSED_THRUST = 0.05
+
+
+def _smoothed(time, values, width=2.0):
+    """The finite samples' times and their centred running mean over ``width`` s."""
+    valid = np.isfinite(values)
+    return time[valid], running_mean(time[valid], values[valid], width)
+
+
+def _slope(time, values):
+    valid = np.isfinite(values)
+    if valid.sum() < 3:
+        return 0.0, 0.0
+    t, v = time[valid], values[valid]
+    a = np.column_stack([np.ones_like(t), t])
+    coef, *_ = np.linalg.lstsq(a, v, rcond=None)
+    fitted = a @ coef
+    spread = np.sum((v - v.mean()) ** 2)
+    r2 = 1 - np.sum((v - fitted) ** 2) / spread if spread > 0 else 0.0
+    return float(coef[1]), float(r2)
+
+
+def _step_words(comparison, template) -> str:
+    """How much of a template's curvature (an acceleration deficit) follows the command steps."""
+    time = comparison.time
+    applied = comparison.post_thrusts
+    step_size = np.abs(np.diff(applied, axis=0)).sum(axis=1)
+    steps = time[1:][step_size > max(1.0, 5 * np.median(step_size))]
+    if not steps.size:
+        return "the residual follows the command changes with a delay"
+    after = np.zeros(len(time), bool)
+    for ts in steps:
+        after |= (time >= ts) & (time <= ts + 1.0)
+    weights = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
+    change = np.nansum(np.abs(np.diff(np.nan_to_num(template / weights), n=2, axis=0)), axis=1)
+    share_after = float(change[after[1:-1]].sum() / max(change.sum(), 1e-12))
+    return (f"{len(steps)} command step{'s' if len(steps) > 1 else ''}; {100 * share_after:.0f} % of the "
+            f"residual's curvature (an acceleration deficit) comes in the second after them "
+            f"({100 * after.mean():.0f} % of the run)")
+
+
+def _delay_words(names, values, pct, comparison, templates, residual) -> str:
+    d = values["thruster_delay.d"]
+    return (f"the response comes late by the same time after every command step, steady parts fine: "
+            f"{_step_words(comparison, templates['thruster_delay.d'])}; every command arriving about {d:.2f} s "
+            f"late (a transport delay) explains {pct} of the residual beyond noise")
+
+
+def _trim_words(names, values, pct, comparison, templates, residual) -> str:
+    time = comparison.time
+    settled = time >= time[0] + 3.0
+    parts = []
+    for name in names:
+        axis = name.rsplit(".", 1)[1]
+        j = 4 if axis == "x" else 3
+        channel = POSE_CHANNELS[j]
+        offset = np.degrees(np.nanmean(residual[settled, j]))
+        spread = np.degrees(np.nanstd(residual[settled, j]))
+        where = ("forward of" if values[name] > 0 else "aft of") if axis == "x" else \
+            ("to starboard of" if values[name] > 0 else "to port of")
+        parts.append(f"the {channel} residual is a steady offset of {offset:+.1f} deg (spread {spread:.1f} deg "
+                     f"about it, at rest and under way alike), as a weight off the centre tilts a vehicle whose "
+                     f"restoring moment is small; a centre of gravity {1000 * abs(values[name]):.2f} mm {where} "
+                     f"the centre of buoyancy")
+    return "; ".join(parts) + f" explains {pct} of the residual beyond noise"
+
+
+def _reverse_words(names, values, pct, comparison, templates, residual) -> str:
+    r = values["reverse_gain.r"]
+    applied = comparison.post_thrusts
+    total = np.sum(np.abs(applied))
+    reverse = float(np.sum(np.abs(applied[applied < -UNUSED_THRUST])) / total) if total > 0 else 0.0
+    vertical = applied[:, 4:8] if applied.shape[1] >= 8 else applied[:, :0]
+    hold_words = ""
+    if vertical.size and np.mean(vertical < -UNUSED_THRUST) > 0.9:
+        rate, _ = _slope(comparison.time, residual[:, 2])
+        hold_words = (f"; the vertical thrusters hold depth in reverse, and the vehicle "
+                      f"{'rises' if rate < 0 else 'sinks'} {100 * abs(rate):.1f} cm/s relative to the model")
+    return (f"the residual follows the sign of the thrust: what reverse thrust drives falls short "
+            f"({100 * reverse:.0f} % of the thrust commanded in this run is reverse thrust{hold_words}); every "
+            f"thruster delivering about {100 * r:.0f} % of its thrust in reverse explains {pct} of the residual "
+            f"beyond noise")
+
+
+def _added_mass_words(names, values, pct, comparison, templates, residual) -> str:
+    name = names[0]
+    template = templates.get(name)
+    factors = ", ".join(f"x{values[n]:.2f} in {'surge and sway' if n.endswith('horizontal') else n.rsplit('.', 1)[1]}"
+                        for n in names)
+    words = ""
+    if template is not None:
+        weights = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
+        model = comparison.post[:, :3]
+        acceleration = np.linalg.norm(np.gradient(np.gradient(model, comparison.time, axis=0),
+                                                  comparison.time, axis=0), axis=1)
+        busy = acceleration > 0.2 * np.max(acceleration) if np.max(acceleration) > 0 else np.zeros(len(model), bool)
+        change = np.nansum(np.abs(np.diff(np.nan_to_num(template / weights), n=2, axis=0)), axis=1)
+        share = float(change[busy[1:-1]].sum() / max(change.sum(), 1e-12))
+        words = (f": {100 * share:.0f} % of the residual's curvature comes while the model accelerates "
+                 f"({100 * busy.mean():.0f} % of the run), the coasting and steady parts fit")
+    return (f"residual in phase with the acceleration, steady speeds fine{words}; more added mass, about "
+            f"{factors}, explains {pct} of the residual beyond noise")
+
+
+_WORDS = {"thruster_delay": _delay_words, "trim": _trim_words, "reverse_gain": _reverse_words,
+          "added_mass": _added_mass_words}
+
+
+def effect_evidence(effect, names, values, share, comparison, templates, post) -> str:
+    """Plain words for one fired effect (its kept parameter ``names`` and their ``values``)."""
+    time = comparison.time
+    residual = comparison.measured - post[:, :6]
+    pct = f"{100 * share:.0f} %"
+    if effect == "drag":
+        parts = []
+        for name in names:
+            dof = name.split(".")[1]
+            j = int(np.argmax([np.nansum(templates[name][:, k] ** 2) / comparison.noise.get(c, 1.0) ** 2
+                               for k, c in enumerate(POSE_CHANNELS)]))
+            channel = POSE_CHANNELS[j]
+            scale, unit = display_scale(channel), display_unit(channel)
+            _, measured = _smoothed(time, comparison.measured[:, j])
+            valid = np.isfinite(comparison.measured[:, j])
+            model_travel = np.ptp(post[valid, j]) * scale
+            measured_travel = np.ptp(measured) * scale
+            verb = "overshoots" if model_travel > measured_travel else "falls short of"
+            parts.append(f"{dof} drag about x{values[name]:.2f}: the residual of {channel} grows "
+                         f"with the {dof} speed and the model {verb} the distance ({model_travel:.2f} {unit} "
+                         f"of {channel} travel predicted, {measured_travel:.2f} {unit} measured)")
+        return "; ".join(parts) + f"; the speed-dependent drag response explains {pct} of the residual beyond noise"
+    if effect == "current":
+        vx, r2x = _slope(time, residual[:, 0])
+        vy, r2y = _slope(time, residual[:, 1])
+        speed = np.hypot(vx, vy)
+        heading = np.degrees(np.arctan2(vy, vx))
+        applied = comparison.post_thrusts
+        from ...model.thrusters import thrusts_to_wrench
+
+        wrench = thrusts_to_wrench(comparison.vehicle, applied)
+        idle = np.hypot(wrench[:, 0], wrench[:, 1]) < 0.5
+        idle_words = ""
+        if idle.sum() * np.median(np.diff(time)) >= 3.0:
+            ix, _ = _slope(time[idle], np.where(idle, residual[:, 0], np.nan)[idle])
+            iy, _ = _slope(time[idle], np.where(idle, residual[:, 1], np.nan)[idle])
+            idle_words = (f"; during the {idle.sum() * np.median(np.diff(time)):.0f} s with no horizontal "
+                          f"thrust it drifts at {100 * np.hypot(ix, iy):.1f} cm/s")
+        cx, cy = values.get("current.cx", 0.0), values.get("current.cy", 0.0)
+        return (f"the x-y residual drifts at {100 * speed:.1f} cm/s towards {round(heading) % 360:.0f} deg in the earth "
+                f"frame, linear in time (R^2 {max(r2x, r2y):.2f}){idle_words}; a current of about "
+                f"cx = {cx:.3f}, cy = {cy:.3f} m/s explains {pct} of the residual beyond noise")
+    if effect == "thruster_gain":
+        applied = comparison.post_thrusts
+        parts = []
+        for name in names:
+            i = int(name[-1])
+            gain = values[name]
+            off_axis = [3, 4, 5, 1] if i <= 4 else [3, 4]
+            j = max(off_axis, key=lambda k: np.nansum(templates[name][:, k] ** 2)
+                    / comparison.noise.get(POSE_CHANNELS[k], 1.0) ** 2)
+            channel = POSE_CHANNELS[j]
+            t, smooth = _smoothed(time, residual[:, j])
+            rate = np.gradient(smooth, t) if len(t) > 2 else np.zeros_like(t)
+            command = np.interp(t, time, applied[:, i - 1])
+            corr = float(np.corrcoef(rate, command)[0, 1]) if np.std(rate) > 0 and np.std(command) > 0 else 0.0
+            flips = np.min(applied[:, i - 1]) < -UNUSED_THRUST < UNUSED_THRUST < np.max(applied[:, i - 1])
+            flip_words = (" and flips sign with it" if flips else
+                          " (its command keeps one sign in this run)")
+            parts.append(f"thruster {i} delivers about {100 * gain:.0f} % of its command: the off-axis "
+                         f"{channel} residual follows thruster {i}'s command (correlation of its rate with "
+                         f"the command {corr:+.2f}){flip_words}")
+        return "; ".join(parts) + f"; the single-thruster response explains {pct} of the residual beyond noise"
+    if effect == "thruster_lag":
+        tau = values["thruster_lag.tau"]
+        return (f"residual concentrated right after command steps, decaying within about a second, steady "
+                f"parts fine: {_step_words(comparison, templates['thruster_lag.tau'])}; a first-order lag of "
+                f"about {tau:.2f} s explains {pct} of the residual beyond noise")
+    if effect in _WORDS:
+        return _WORDS[effect](names, values, pct, comparison, templates, residual)
+    if effect == "buoyancy":
+        delta = values["buoyancy.delta"]
+        rate, r2 = _slope(time, residual[:, 2])
+        motion = "rises" if rate < 0 else "sinks"
+        return (f"constant heave force residual: the vehicle {motion} {100 * abs(rate):.1f} cm/s relative to "
+                f"the model on average (z residual, R^2 {r2:.2f}), whatever the heading; about {delta:+.1f} N "
+                f"of extra net upward force explains {pct} of the residual beyond noise")
+    if effect == "yaw_moment":
+        n = values["yaw_moment.n"]
+        rate, r2 = _slope(time, residual[:, 5])
+        wrench_tau3 = comparison.run.wrench[:, 5] if comparison.run.wrench is not None else None
+        planned = ("with no yaw command in the plan" if wrench_tau3 is not None
+                   and np.max(np.abs(wrench_tau3)) < 1e-6 else "beyond what the yaw commands give")
+        return (f"heading drifts steadily at {np.degrees(rate):+.2f} deg/s relative to the model (linear in time, "
+                f"R^2 {r2:.2f}) {planned}; a constant yaw moment of about {n:+.2f} N m explains {pct} "
+                f"of the residual")
+    return f"explains {pct} of the residual beyond noise"

@@ -1,0 +1,348 @@
+"""Which physical effect is the model missing? Candidate fits, BIC ranking, stepwise selection.
+
+:func:`diagnose` fits every candidate effect of docs/spec.md section 6 on its own to the
+given runs (:mod:`odin_ocp.validation.fitting.effect_fitter`), ranks them by BIC, then selects effects
+stepwise: the best significant candidate is added, every remaining candidate is
+refitted on top of it (all selected effects refitted together, so a current and a
+drag factor, which confound each other, are always fitted jointly), until nothing
+more is significant. ``exhaustive=False`` refits only the candidates still
+significant in the round before: faster, but blind to an effect masked by another.
+With two or more runs the selected model is fitted without the last run and checked on it.
+
+When a candidate is significant: :mod:`odin_ocp.validation.diagnosis.significance`; the result
+and its words: :mod:`odin_ocp.validation.diagnosis.verdict`; its figures:
+:mod:`odin_ocp.validation.diagnosis.figures`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, Mapping, Sequence
+
+from ...common.errors import IdentifiabilityError
+from ...model.dynamics import OdinModel
+from ...model.vehicle import Vehicle, load_vehicle
+from .adequacy import adequacy
+from ..fitting.result import Fit
+from ..fitting.effect_fitter import EffectFitter
+from ..runs.checks import check_run, distinct_runs, input_limit_warnings
+from ..runs.run_file import Run
+from ..fitting.screening import score_screen
+from .significance import BIC_MARGIN, Candidate, assess
+from .verdict import Diagnosis
+
+#: A Wald statistic this many times its threshold decides significance on any Jacobian.
+WALD_CLEAR = 4.0
+#: First-round fits within this share of the best one's BIC drop (plus the margin) are in contention.
+CONTENTION = 0.25
+
+
+def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Sequence[str] | None = None,
+             noise: Mapping[str, float] | None = None, holdout: bool = True,
+             progress: Callable[[str], None] | None = None, exhaustive: bool = True,
+             model: OdinModel | None = None) -> Diagnosis:
+    """Find which effects the model of ``vehicle`` is missing, from ``runs``.
+
+    Parameters
+    ----------
+    runs : sequence of Run
+    vehicle : Vehicle, optional
+        The model to diagnose (the shipped ODIN by default); its own effects stay in.
+    effects : sequence of str, optional
+        Candidate effects (default: every effect of the vehicle's model: the built-ins of
+        docs/spec.md section 6, then its user effects).
+    noise : mapping, optional
+        Sensor noise per channel (SI, rad), overriding the defaults.
+    holdout : bool
+        With two or more runs, check the selection on the last run, fitted without it.
+    progress : callable, optional
+        Called with a short label before each fit (for a progress bar).
+    exhaustive : bool
+        Refit every remaining candidate in each stepwise round (the default), not only
+        those still significant in the round before. Pruning is faster but wrong when
+        one effect masks another: with a yaw loop, a weak thruster dominates the heading
+        residual so that a current is not significant on its own, yet it is the next
+        effect once the gain is in.
+    model : OdinModel, optional
+        The vehicle's model, built once by the caller (and shared by every fit).
+
+    Raises
+    ------
+    IdentifiabilityError
+        If none of the candidate effects can be identified from the runs.
+    """
+    vehicle = vehicle if vehicle is not None else load_vehicle()
+    tick = progress or (lambda label: None)
+    for run in runs:
+        check_run(run)
+    given = [r.name for r in runs]
+    runs, notes = distinct_runs(runs)
+    warnings = [w for run in runs for w in input_limit_warnings(run, vehicle)]
+    fitter = EffectFitter(runs, vehicle, noise, model)
+    settings = fitter.settings
+    candidates = settings.check(effects if effects else settings.effects)
+    tick("nominal model")
+    # Then one simulation with the sensitivities of every candidate, at the nominal
+    # fit: every candidate fit starts there, from these exact Jacobian columns (see
+    # EffectFitter._solve).
+    baseline = fitter.fit([], final_jacobian="exact")
+    fitter.residuals.prime(candidates, warm=baseline)
+
+    not_identifiable: dict[str, str] = {}
+    first_round: list[Candidate] = []
+    for effect in candidates:
+        tick(effect)
+        try:
+            fit = fitter.fit([effect], warm=baseline, final_jacobian="chord")
+        except IdentifiabilityError as exc:
+            not_identifiable[effect] = str(exc)
+            continue
+        first_round.append(assess(effect, fit, baseline, settings))
+    _refine_contenders(fitter, first_round, baseline)
+    if not first_round:
+        if len(candidates) == 1:
+            raise IdentifiabilityError(not_identifiable[candidates[0]])
+        raise IdentifiabilityError(
+            f"none of the effects {', '.join(candidates)} can be identified from run(s) {fitter.names}")
+    first_round.sort(key=lambda c: c.fit.bic)
+
+    diagnosis = Diagnosis(runs=[r.name for r in runs], baseline=baseline, candidates=first_round,
+                          not_identifiable=not_identifiable, steps=[], selected=[], rounds=[first_round],
+                          warnings=warnings, notes=notes, given_runs=given, settings=settings)
+    _select_stepwise(fitter, diagnosis, exhaustive, tick)
+    _eliminate_backwards(fitter, diagnosis, tick)
+    if holdout and len(runs) >= 2:
+        tick("hold-out check")
+        diagnosis.holdout = holdout_check(runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
+    diagnosis.adequacy = adequacy(runs, diagnosis.final.predictions, vehicle, noise)
+    diagnosis.simulations = fitter.simulations
+    return diagnosis
+
+
+def _refine_contenders(fitter: EffectFitter, first_round: list[Candidate], baseline: Fit) -> None:
+    """Continue to the exact Jacobian the first-round fits whose standard errors decide or are reported.
+
+    The first-round fits stop on their Broyden Jacobian. Continued to the exact one
+    at their solution (:meth:`EffectFitter.refine`, the same path a fit ending on the
+    exact Jacobian takes) are: every candidate whose Wald test is close enough to
+    decide its significance, the best significant plausible one (selected, its
+    standard errors reported), and every candidate whose BIC is within
+    :data:`BIC_MARGIN` plus :data:`CONTENTION` of the best one's BIC drop of it or
+    lower (its rivals, the implausible ones that fit better and are named in the
+    verdict, and any a Broyden Jacobian might have stopped short of them). The others
+    keep the Broyden covariance: their significance is not in doubt either way, and
+    no decision depends on their standard errors.
+    """
+    while True:
+        significant = [c for c in first_round if c.significant and c.plausible]
+        best = min((c.fit.bic for c in significant), default=math.inf)
+        # A Broyden Jacobian may stop a fit early: "within" reaches a quarter of the best's BIC drop.
+        reach = BIC_MARGIN + CONTENTION * max(baseline.bic - best, 0.0) if math.isfinite(best) else math.inf
+        todo = [i for i, c in enumerate(first_round) if c.fit.jacobian != "exact" and (
+            c.delta_bic >= BIC_MARGIN and c.largest_departure >= 0.5 and c.wald < WALD_CLEAR * c.wald_threshold
+            or c.delta_bic >= BIC_MARGIN and c.fit.bic < best + reach)]
+        if not todo:
+            return
+        for i in todo:
+            first_round[i] = assess(first_round[i].effect, fitter.refine(first_round[i].fit), baseline,
+                                    fitter.settings)
+
+
+def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: bool,
+                     tick: Callable[[str], None]) -> None:
+    """Add the best significant, plausible candidate while there is one (fills ``diagnosis``).
+
+    A significant candidate whose fit is not physics (a parameter at its bound or
+    outside what the physics allows) is not selected; it is kept in
+    ``diagnosis.implausible`` for the verdict.
+    """
+    selected, steps, rounds = diagnosis.selected, diagnosis.steps, diagnosis.rounds
+    current_round = rounds[0]
+    identifiable = [c.effect for c in current_round]
+    while True:
+        significant = [c for c in current_round if c.significant and c.plausible]
+        # Better fits that are not physics are reported, never selected.
+        beaten = min((c.fit.bic for c in significant), default=math.inf)
+        diagnosis.implausible += [c for c in current_round if c.significant and not c.plausible
+                                  and c.fit.bic < beaten and c.effect not in [i.effect for i in diagnosis.implausible]]
+        if not significant:
+            break
+        best = min(significant, key=lambda c: c.fit.bic)
+        selected.append(best.effect)
+        steps.append(best.fit)
+        # Candidates the runs cannot tell from the chosen one (a lag and a delay on
+        # smooth commands): named in the verdict, not hidden behind the choice.
+        diagnosis.rivals[best.effect] = [c for c in significant
+                                         if c is not best and c.fit.bic - best.fit.bic < BIC_MARGIN]
+        # Every remaining candidate is considered on top: one effect can mask another
+        # (a weak thruster under a yaw loop hides a current until the gain is in).
+        # Without ``exhaustive`` only the candidates significant in this round go on.
+        if exhaustive:
+            remaining = [e for e in identifiable if e not in selected]
+        else:
+            remaining = [c.effect for c in current_round if c.effect != best.effect and c.significant]
+        if not remaining:
+            break
+        # Rao's score test first (no simulation): a candidate that one Gauss-Newton
+        # step says cannot lower the BIC at all is not refitted; the others are
+        # refitted most promising first, and one whose estimate is under half the
+        # BIC drop a refitted significant candidate already reached cannot be this
+        # round's best (it is screened again in the next round).
+        scores = score_screen(fitter.residuals, remaining, best.fit)
+        diagnosis.screened.append({e: v for e, v in scores.items() if v <= 0.0})
+        diagnosis.deferred.append({})
+        next_round = []
+        reached = -math.inf
+        for effect in sorted(remaining, key=lambda e: -scores.get(e, math.inf)):
+            if scores.get(effect, math.inf) <= 0.0:
+                continue
+            if scores.get(effect, math.inf) < 0.5 * reached:
+                diagnosis.deferred[-1][effect] = scores[effect]
+                continue
+            tick(f"{' + '.join(selected)} + {effect}")
+            try:
+                fit = fitter.fit(selected + [effect], warm=best.fit, final_jacobian="chord")
+            except IdentifiabilityError:
+                continue
+            candidate = assess(effect, fit, best.fit, fitter.settings)
+            if candidate.delta_bic >= BIC_MARGIN and candidate.largest_departure >= 0.5:
+                # The Wald test decides this one: on the exact covariance.
+                candidate = assess(effect, fitter.refine(fit), best.fit, fitter.settings)
+            if candidate.significant and candidate.plausible:
+                reached = max(reached, candidate.delta_bic)
+            next_round.append(candidate)
+        next_round.sort(key=lambda c: c.fit.bic)
+        rounds.append(next_round)
+        current_round = next_round
+
+
+def _eliminate_backwards(fitter: EffectFitter, diagnosis: Diagnosis, tick: Callable[[str], None]) -> None:
+    """Drop a selected effect that the later ones made redundant (bidirectional stepwise).
+
+    An effect added early can stand in for part of one added later (a current for
+    part of a weak thruster's turn); once the later one is in, the first may no
+    longer lower the BIC by the margin. Each selected effect but the last is
+    refitted out of the final model; the one whose removal costs least is dropped
+    while that cost is under :data:`BIC_MARGIN`, and the steps are refitted in the
+    order of the effects kept (recorded in ``diagnosis.removed``).
+    """
+    while len(diagnosis.selected) >= 2:
+        final = diagnosis.final
+        costs = {}
+        for effect in diagnosis.selected[:-1]:
+            # The final fit's own covariance estimates the cost (Wald ~ RSS rise over the
+            # residual variance), to first order: effects that confound nonlinearly (thrust
+            # gains and drag at terminal speed) cost far less than it says, so only an effect
+            # a thousand margins clear is kept without a refit.
+            k = final.n_fitted([effect])
+            if final.n / max(final.n - final.k, 1) * final.wald([effect]) - k * math.log(final.n) > 1000 * BIC_MARGIN:
+                continue
+            kept = [e for e in diagnosis.selected if e != effect]
+            tick(f"{' + '.join(kept)} (without {effect})")
+            try:
+                without = fitter.fit(kept, warm=final, final_jacobian="chord")
+            except IdentifiabilityError:
+                continue
+            costs[effect] = (without.bic - final.bic, without)
+        if not costs:
+            return
+        effect, (cost, without) = min(costs.items(), key=lambda item: item[1][0])
+        if cost >= BIC_MARGIN:
+            return
+        diagnosis.removed.append((effect, cost))
+        kept = [e for e in diagnosis.selected if e != effect]
+        steps = [fitter.fit(kept[:i + 1], warm=without, final_jacobian="chord") for i in range(len(kept) - 1)]
+        diagnosis.selected[:] = kept
+        diagnosis.steps[:] = steps + [fitter.refine(without)]
+
+
+def holdout_check(runs: Sequence[Run], vehicle: Vehicle, selected: Sequence[str],
+                  noise: Mapping[str, float] | None, final: Fit, model: OdinModel | None = None) -> dict:
+    """Fit ``selected`` without the last run and predict it (only its start pose fitted).
+
+    Returns
+    -------
+    dict
+        ``run``, ``before`` / ``after`` (position RMSE, m, nominal / fitted effects),
+        ``rmse_before`` / ``rmse_after`` per channel, ``params`` and ``confirmed``
+        (the fitted effects at least halve the held-out position RMSE, or the
+        nominal model already fits it to noise level and stays there).
+    """
+    held, training = runs[-1], list(runs[:-1])
+    held_problem = EffectFitter([held], vehicle, noise, model)
+    nominal = held_problem.fit([])
+    values: dict[str, float] = {}
+    borrowed: list[str] = []
+    if selected:
+        train_problem = EffectFitter(training, vehicle, noise, model)
+        full = final.values()
+        try:
+            # Parameters the training runs cannot determine keep their values from
+            # the fit on all runs (listed as 'borrowed').
+            trained = train_problem.fit(selected, base=full)
+            values = dict(full)
+            values.update(trained.values())
+            borrowed = [n for n in full if n not in trained.values()]
+        except IdentifiabilityError:
+            values, borrowed = dict(full), list(full)
+    predicted = held_problem.fit([], base=values) if values else nominal
+    confirmed = (predicted.position_rmse <= 0.5 * nominal.position_rmse
+                 or predicted.position_rmse <= nominal.position_rmse * 1.05 and not selected)
+    return {"run": held.name, "before": nominal.position_rmse, "after": predicted.position_rmse,
+            "rmse_before": nominal.rmse, "rmse_after": predicted.rmse, "params": values,
+            "borrowed": borrowed, "confirmed": bool(confirmed)}
+
+
+
+def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
+                      noise: Mapping[str, float] | None = None, model: OdinModel | None = None,
+                      progress: Callable[[str], None] | None = None) -> tuple[Fit, Fit, list[str]]:
+    """Fit exactly ``effects``, added one at a time in the order a diagnosis adds them.
+
+    The effects are not fitted all at once from the nominal model: two that confound
+    each other (a current along the track and a drag factor) then split the
+    residual between them as the identifiability screen allows, so that the same
+    effects fitted by ``fit`` and selected by :func:`diagnose` would disagree. Here,
+    as in the stepwise selection, each round fits every remaining effect on top of
+    the ones already in and adds the one with the lowest BIC, whether significant or
+    not: with the effects a diagnosis selects, the result is the diagnosis's own fit.
+
+    Returns
+    -------
+    nominal, fit : Fit
+        The nominal model and the model with every effect of ``effects``, with exact
+        standard errors.
+    order : list of str
+        The order the effects were added in.
+
+    Raises
+    ------
+    IdentifiabilityError
+        If an effect cannot be identified from the runs, even with the others in.
+    """
+    tick = progress or (lambda label: None)
+    for run in runs:
+        check_run(run)
+    runs, _ = distinct_runs(runs)
+    fitter = EffectFitter(runs, vehicle, noise, model)
+    effects = fitter.settings.check(effects)
+    tick("nominal model")
+    nominal = fitter.fit([], final_jacobian="exact")
+    fitter.residuals.prime(effects, warm=nominal)
+    current, order = nominal, []
+    remaining = list(effects)
+    while remaining:
+        fits, failures = [], {}
+        for effect in remaining:
+            tick(" + ".join(order + [effect]))
+            try:
+                fits.append((fitter.fit(order + [effect], warm=current,
+                                        final_jacobian="moved" if not order else "chord"), effect))
+            except IdentifiabilityError as exc:
+                failures[effect] = exc
+        if not fits:
+            raise failures[remaining[0]]
+        current, effect = min(fits, key=lambda item: item[0].bic)
+        order.append(effect)
+        remaining.remove(effect)
+    return nominal, fitter.refine(current), order

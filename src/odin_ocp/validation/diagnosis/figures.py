@@ -1,0 +1,96 @@
+"""Figures of a diagnosis: the error after each added effect, the runs before and after."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ...common.fileio import write_json, write_text
+from ...common.plots import Series, plt, save_figure, states_figure, xy_figure
+from ..comparison.compare import measured_matrix
+from ..runs.run_file import Run
+from .verdict import Diagnosis, channel_names
+
+
+def rmse_figure(diagnosis: Diagnosis):
+    """RMSE per channel after each added effect (position in m, attitude in deg)."""
+    stages = [("nominal", diagnosis.baseline)]
+    for effect, step in zip(diagnosis.selected, diagnosis.steps):
+        stages.append(("+ " + effect.replace("_", " "), step))
+    channels = channel_names(diagnosis.baseline.rmse)
+    groups = [("position", [c for c in channels if c in "xyz"], "RMSE (m)"),
+              ("attitude", [c for c in channels if c not in "xyz"], "RMSE (deg)")]
+    groups = [g for g in groups if g[1]]
+    fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 3.8), squeeze=False)
+    width = 0.8 / len(stages)
+    for ax, (title, names, unit) in zip(axes[0], groups):
+        x = np.arange(len(names))
+        for i, (label, fit) in enumerate(stages):
+            ax.bar(x + (i - (len(stages) - 1) / 2) * width, [fit.rmse[c] for c in names], width, label=label)
+        ax.set_xticks(x, names)
+        ax.set_ylabel(unit)
+        ax.set_yscale("log")
+        ax.set_title(f"{title}: error after each added effect")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0, 0].legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def trajectory_figures(diagnosis: Diagnosis, runs: Sequence[Run]) -> dict[str, object]:
+    """Per run: measured (solid markers) against the nominal (dotted) and the final model (dashed)."""
+    figures = {}
+    for run in runs:
+        measured = np.full((len(run.time), 12), np.nan)
+        measured[:, :6] = measured_matrix(run)
+        t = run.time - run.time[0]
+        before = np.full((len(t), 12), np.nan)
+        after = np.full((len(t), 12), np.nan)
+        before[:, :6] = diagnosis.baseline.predictions[run.name]
+        after[:, :6] = diagnosis.final.predictions[run.name]
+        label = " + ".join(diagnosis.selected) if diagnosis.selected else "nominal (nothing selected)"
+        series = [Series("measured", t, measured, style="-", marker="."),
+                  Series("nominal model (start pose fitted)", t, before, style=":"),
+                  Series(f"with {label}", t, after, style="--")]
+        figures[run.name] = states_figure(series, title=f"{run.name}: before and after the diagnosis")
+    return figures
+
+
+
+def paths_figure(diagnosis: Diagnosis, runs: Sequence[Run]):
+    """The x-y path of every run: measured, nominal and final model."""
+    series = []
+    for run in runs:
+        if "x" not in run.measured or "y" not in run.measured:
+            continue
+        t = run.time - run.time[0]
+        measured = np.full((len(t), 12), np.nan)
+        measured[:, 0], measured[:, 1] = run.measured["x"], run.measured["y"]
+        before = np.full((len(t), 12), np.nan)
+        after = np.full((len(t), 12), np.nan)
+        before[:, :6] = diagnosis.baseline.predictions[run.name]
+        after[:, :6] = diagnosis.final.predictions[run.name]
+        series += [Series(f"{run.name} measured", t, measured, style="", marker="."),
+                   Series("nominal model", t, before, style=":"),
+                   Series("after diagnosis", t, after, style="--")]
+    return xy_figure(series)
+
+
+def write_diagnosis(diagnosis: Diagnosis, runs: Sequence[Run], directory) -> list[str]:
+    """Write ``diagnosis.json``, ``verdict.txt`` and the figures into ``directory``."""
+    directory = Path(directory)
+    written = []
+    write_json(directory / "diagnosis.json", diagnosis.report())
+    write_text(directory / "verdict.txt", diagnosis.verdict() + "\n\n" + "\n".join(diagnosis.summary_lines()) + "\n")
+    save_figure(rmse_figure(diagnosis), directory / "rmse_steps.png")
+    written += ["diagnosis.json", "verdict.txt", "rmse_steps.png"]
+    for name, fig in trajectory_figures(diagnosis, runs).items():
+        save_figure(fig, directory / f"trajectories_{name}.png")
+        written.append(f"trajectories_{name}.png")
+    if any("x" in r.measured and "y" in r.measured for r in runs):
+        save_figure(paths_figure(diagnosis, runs), directory / "xy.png")
+        written.append("xy.png")
+    return written
+

@@ -1,0 +1,349 @@
+"""The result of a diagnosis, and the diagnosis in words and as the docs/spec.md section 7 report."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from .adequacy import Adequacy
+from ..fitting.parameters import RESOLUTION, FitSettings
+from ..fitting.result import Fit
+from ..runs.run_file import ANGLE_CHANNELS, POSE_CHANNELS, display_unit
+from .significance import Candidate
+
+
+@dataclass
+class Diagnosis:
+    """The result of :func:`~odin_ocp.validation.diagnosis.diagnose.diagnose`.
+
+    Attributes
+    ----------
+    runs : list of str
+        The runs diagnosed (a run given twice counts once).
+    baseline : Fit
+        The nominal model (initial poses fitted, no effect).
+    candidates : list of Candidate
+        Every identifiable effect fitted on its own, best BIC first.
+    not_identifiable : dict
+        Effect -> the reason it could not be fitted.
+    steps : list of Fit
+        The fit after each stepwise addition (``steps[i]`` has the first i + 1 selected effects).
+    selected : list of str
+    rounds : list of list of Candidate
+        The candidates fitted in every stepwise round (round 0 is :attr:`candidates`).
+    screened : list of dict
+        For every stepwise round after the first: the candidates not refitted because
+        Rao's score test gave them no BIC drop, with that estimate.
+    deferred : list of dict
+        For every stepwise round after the first: the candidates not refitted because
+        their estimate was under half the BIC drop a refitted candidate reached.
+    implausible : list of Candidate
+        Significant candidates not selected because their fit is not physics.
+    removed : list of (str, float)
+        Effects selected, then dropped once later ones were in, with the BIC rise
+        their removal cost (under the margin).
+    rivals : dict
+        Selected effect -> the significant candidates of its round whose BIC is within
+        the significance margin of it: the runs cannot tell them apart.
+    holdout : dict or None
+        With two or more runs: the held-out run and its RMSE before and after.
+    adequacy : Adequacy or None
+        The residual tests of the final model (:mod:`odin_ocp.validation.diagnosis.adequacy`).
+    warnings, notes : list of str
+        What makes the runs suspect (inputs beyond the vehicle's limits), and how they
+        were taken (a run given twice).
+    given_runs : list of str
+        The runs as given.
+    """
+
+    runs: list[str]
+    baseline: Fit
+    candidates: list[Candidate]
+    not_identifiable: dict[str, str]
+    steps: list[Fit]
+    selected: list[str]
+    rounds: list[list[Candidate]] = field(default_factory=list)
+    screened: list[dict[str, float]] = field(default_factory=list)
+    deferred: list[dict[str, float]] = field(default_factory=list)
+    implausible: list[Candidate] = field(default_factory=list)
+    rivals: dict[str, list[Candidate]] = field(default_factory=dict)
+    removed: list[tuple[str, float]] = field(default_factory=list)
+    holdout: dict | None = None
+    adequacy: Adequacy | None = None
+    warnings: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+    given_runs: list[str] = field(default_factory=list)
+    settings: FitSettings | None = None
+    simulations: int = 0
+
+    @property
+    def final(self) -> Fit:
+        return self.steps[-1] if self.steps else self.baseline
+
+    @property
+    def explained(self) -> bool:
+        """The final model explains every run down to its sensor noise (docs/spec.md section 7)."""
+        return self.adequacy.explained if self.adequacy is not None else False
+
+    def report(self) -> dict:
+        """The diagnosis report of docs/spec.md section 7."""
+        def rounded(values: Mapping[str, float]) -> dict:
+            return {k: _round(v) for k, v in values.items()}
+
+        return {
+            "runs": list(self.runs),
+            "baseline": {"rmse": rounded(self.baseline.rmse)},
+            "candidates": [
+                {"effect": c.effect, "params": rounded(c.fit.params[c.effect]),
+                 "stderr": rounded(c.fit.stderr[c.effect]), "rmse": rounded(c.fit.rmse),
+                 "bic": _round(c.fit.bic), "significant": bool(c.significant), "plausible": c.plausible}
+                for c in self.candidates],
+            "selected": [
+                {"effect": effect, "params": rounded(step.params[effect]), "rmse": rounded(step.rmse)}
+                for effect, step in zip(self.selected, self.steps)],
+            "final": {"rmse": rounded(self.final.rmse)},
+            "explained": self.explained,
+            "unexplained": self.adequacy.report() if self.adequacy is not None else [],
+        }
+
+    def verdict(self) -> str:
+        """The diagnosis in plain words."""
+        plural = "s" if len(self.runs) > 1 else ""
+        if self.explained:
+            text = self._explained_words(plural)
+        else:
+            text = self._unexplained_words(plural)
+        text += self._rival_words()
+        if self.removed:
+            text += " " + " ".join(
+                f"{_capital(e)} was selected, then dropped: once the others were in, the model is "
+                + (f"better without it (BIC {-cost:.1f} lower)." if cost < 0 else
+                   f"hardly better with it (BIC only {cost:.1f} lower).") for e, cost in self.removed)
+        if self.implausible:
+            text += " " + " ".join(
+                f"{_capital(c.effect)} would fit better, but only with {_join(c.flags)}: not physics, "
+                f"so not selected." for c in self.implausible)
+        text += self._holdout_words()
+        if self.not_identifiable:
+            text += f" Not identifiable from these runs: {', '.join(sorted(self.not_identifiable))}."
+        return " ".join(["Warning: " + w + "." for w in self.warnings] + ["Note: " + n + "." for n in self.notes]
+                        + [text])
+
+    def _explained_words(self, plural: str) -> str:
+        if not self.selected:
+            text = (f"The nominal model explains the run{plural} to the sensor noise: no candidate effect "
+                    f"is significant (position RMSE {_m(self.baseline.position_rmse)}")
+            attitude = _worst_attitude(self.baseline.rmse)
+            if attitude:
+                text += f", {attitude[0]} {attitude[1]:.2f} deg"
+            return text + ")."
+        return (f"The model is missing {self._effects_words()}; with {'it' if len(self.selected) == 1 else 'them'} "
+                f"{self._change_words()}, and the model explains the run{plural} down to the sensor noise.")
+
+    def _unexplained_words(self, plural: str) -> str:
+        where = self.adequacy.words(len(self.runs)) if self.adequacy is not None else "not tested"
+        text = f"The model does not explain the run{plural} down to the sensor noise: {where}."
+        if self.selected:
+            text += (f" Of the candidate effects, {self._effects_words()} "
+                     f"{'helps' if len(self.selected) == 1 else 'help'} ({self._change_words()}), "
+                     f"but that is not the whole answer: physics that none of the candidates "
+                     f"covers is missing.")
+        else:
+            text += (" None of the candidate effects explains it: the missing physics is none of them "
+                     "(write it as a user effect, --effect-file).")
+        return text
+
+    def _rival_words(self) -> str:
+        words = []
+        for effect, rivals in self.rivals.items():
+            if not rivals or effect not in self.selected:
+                continue
+            step = self.steps[self.selected.index(effect)]
+            chosen = describe_effect(effect, step.params[effect], step.stderr[effect], self._units(effect))
+            others = _join([describe_effect(c.effect, c.fit.params[c.effect], c.fit.stderr[c.effect],
+                                            self._units(c.effect)) for c in rivals])
+            gap = max(c.fit.bic - step.bic for c in rivals)
+            words.append(f" These runs cannot tell {chosen} from {others} (BIC within {gap:.1f}): a run with "
+                         f"sharp command steps in a well-measured channel (heading, depth) tells them apart.")
+        return "".join(words)
+
+    def _effects_words(self) -> str:
+        final = self.final
+        return _join([describe_effect(e, final.params[e], final.stderr[e], self._units(e)) for e in self.selected])
+
+    def _units(self, effect: str) -> dict[str, str]:
+        if self.settings is None:
+            return {}
+        return {short: self.settings.unit(self.settings.full_name(effect, short))
+                for short in self.settings.model.effect(effect).parameters}
+
+    def _change_words(self) -> str:
+        """How the error changes from the nominal to the final model, without contradicting itself."""
+        before, after = self.baseline.position_rmse, self.final.position_rmse
+        verb = "falls" if after < before else "rises" if after > before else "stays"
+        text = f"the position RMSE {verb} from {_m(before)} to {_m(after)}"
+        worst = _worst_attitude(self.baseline.rmse)
+        if worst and worst[1] > 1.0:
+            channel = worst[0]
+            now = self.final.rmse[channel]
+            verb = "falls" if now < worst[1] else "rises" if now > worst[1] else "stays"
+            text += f" and the {channel} RMSE {verb} from {worst[1]:.2f} deg to {now:.2f} deg"
+        return text
+
+    def _holdout_words(self) -> str:
+        if self.holdout is None:
+            if self.notes and len(self.runs) < 2 <= len(self.given_runs):
+                return " No independent check: every run given is the same run."
+            return ""
+        h = self.holdout
+        if not self.selected:
+            return f" Run '{h['run']}' alone agrees: position RMSE {_m(h['before'])}."
+        text = (f" Checked on run '{h['run']}', which the fit did not use: position RMSE "
+                f"{_m(h['before'])} with the nominal model, {_m(h['after'])} with the fitted "
+                f"effects ({'confirmed' if h['confirmed'] else 'NOT confirmed'})")
+        if h.get("borrowed"):
+            text += (f"; {', '.join(h['borrowed'])} taken from the fit on all runs, "
+                     f"the other runs alone do not determine {'it' if len(h['borrowed']) == 1 else 'them'}")
+        return text + "."
+
+    def summary_lines(self) -> list[str]:
+        """A human-readable table of the candidates and the selection."""
+        lines = [f"runs: {', '.join(self.runs)}",
+                 f"baseline (nominal model): position RMSE {_m(self.baseline.position_rmse)}; "
+                 + _rmse_text(self.baseline.rmse),
+                 "candidates (each fitted on its own, best BIC first):"]
+        for c in self.candidates:
+            units = self._units(c.effect)
+            params = ", ".join(f"{k} = {_value(c.effect, k, v, units.get(k, ''))} "
+                               f"+- {_value(c.effect, k, c.fit.stderr[c.effect][k], units.get(k, ''))}"
+                               for k, v in c.fit.params[c.effect].items())
+            flag = "SIGNIFICANT" if c.significant else "not significant"
+            lines.append(f"  {c.effect:14s} BIC {c.fit.bic:10.1f}  pos RMSE {_m(c.fit.position_rmse):>8s}  "
+                         f"{flag:15s} [{c.why()}]  {params}")
+            if c.flags:
+                lines.append(f"  {'':14s} IMPLAUSIBLE: {_join(c.flags)}")
+        for effect, reason in self.not_identifiable.items():
+            lines.append(f"  {effect:14s} not identifiable: {reason}")
+        if self.selected:
+            lines.append("stepwise selection:")
+            for i, (effect, step) in enumerate(zip(self.selected, self.steps), start=1):
+                lines.append(f"  {i}. + {effect:12s} position RMSE {_m(step.position_rmse)}; "
+                             + _rmse_text(step.rmse))
+        else:
+            lines.append("stepwise selection: nothing selected")
+        if self.adequacy is not None:
+            lines.append("residual tests of the final model (RMSE / noise, Ljung-Box p, largest input correlation):")
+            for c in self.adequacy.channels:
+                lines.append(f"  {c.run if len(self.runs) > 1 else '':s}{' ' if len(self.runs) > 1 else ''}"
+                             f"{c.channel:6s} {c.ratio:6.2f}  p {c.whiteness_p:8.2g}  "
+                             f"{c.input_correlation:+.2f}  {'explained' if c.explained else 'NOT EXPLAINED'}")
+        return lines
+
+
+def _capital(effect: str) -> str:
+    text = effect.replace("_", " ")
+    return text[:1].upper() + text[1:]
+
+
+def _round(value: float, digits: int = 6) -> float:
+    if value is None or not math.isfinite(value):
+        return value
+    return float(f"{value:.{digits}g}")
+
+
+def _m(value: float) -> str:
+    return f"{value:.3f} m" if value < 10 else f"{value:.1f} m"
+
+
+def _rmse_text(rmse: Mapping[str, float]) -> str:
+    return ", ".join(f"{c} {v:.3f} {display_unit(c)}" for c, v in rmse.items())
+
+
+def _worst_attitude(rmse: Mapping[str, float]):
+    attitude = [(c, rmse[c]) for c in ANGLE_CHANNELS if c in rmse]
+    return max(attitude, key=lambda item: item[1]) if attitude else None
+
+
+def _join(parts: Sequence[str]) -> str:
+    if len(parts) <= 1:
+        return "".join(parts)
+    return ", ".join(parts[:-1]) + " and " + parts[-1]
+
+
+def _value(effect: str, name: str, value: float, unit: str = "") -> str:
+    if effect == "current":
+        return f"{value * 100:.2f} cm/s"
+    if effect in ("thruster_lag", "thruster_delay"):
+        return f"{value:.3f} s"
+    if effect == "buoyancy":
+        return f"{value:.2f} N"
+    if effect == "yaw_moment":
+        return f"{value:.3f} N m"
+    if effect == "trim":
+        return f"{value * 1000:.2f} mm"
+    if unit and unit != "1":
+        return f"{value:.4g} {unit}"
+    return f"{value:.3f}"
+
+
+def _factors(params: Mapping[str, float], resolution: float, what: str) -> str:
+    """Factors on several axes in words ("35 % more drag in surge and sway")."""
+    axes = [(d, f) for d, f in params.items() if abs(f - 1) >= resolution / 2] or list(params.items())
+    if max(f for _, f in axes) - min(f for _, f in axes) < 0.05:
+        change = (float(np.mean([f for _, f in axes])) - 1) * 100
+        return f"{abs(change):.0f} % {'more' if change > 0 else 'less'} {what} in {_join([d for d, _ in axes])}"
+    return f"{what} factors of " + _join([f"{f:.2f} in {d}" for d, f in axes])
+
+
+def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[str, float] | None = None,
+                    units: Mapping[str, str] | None = None) -> str:
+    """One effect in plain words ("a water current of 3.3 cm/s towards 69 deg").
+
+    A user effect (docs/spec.md section 11) is named with its fitted parameters, their
+    standard errors and ``units``.
+    """
+    stderr = stderr or {}
+    if effect == "current":
+        cx, cy = params.get("cx", 0.0), params.get("cy", 0.0)
+        speed = math.hypot(cx, cy)
+        heading = round(math.degrees(math.atan2(cy, cx))) % 360
+        return f"a water current of {speed * 100:.1f} cm/s towards {heading:.0f} deg"
+    if effect == "drag":
+        return _factors(params, RESOLUTION["drag"], "drag")
+    if effect == "added_mass":
+        return _factors(params, RESOLUTION["added_mass"], "added mass")
+    if effect == "thruster_gain":
+        off = [(k, g) for k, g in params.items() if abs(g - 1) >= RESOLUTION["thruster_gain"] / 2]
+        if not off:
+            off = [max(params.items(), key=lambda item: abs(item[1] - 1))]
+        return _join([f"thruster {k[1:]} delivering {g * 100:.0f} % of its command" for k, g in off])
+    if effect == "thruster_lag":
+        return f"a thruster lag of {params['tau']:.2f} s"
+    if effect == "thruster_delay":
+        return f"a thruster delay of {params['d']:.2f} s"
+    if effect == "reverse_gain":
+        return f"thrusters delivering {params['r'] * 100:.0f} % of their thrust in reverse"
+    if effect == "buoyancy":
+        delta = params["delta"]
+        return f"{abs(delta):.2f} N {'more' if delta > 0 else 'less'} buoyancy than the model has"
+    if effect == "yaw_moment":
+        return f"a constant yaw moment of {params['n']:.3f} N m"
+    if effect == "trim":
+        x, y = params.get("x", 0.0), params.get("y", 0.0)
+        parts = [f"{abs(v) * 1000:.1f} mm {(fwd if v > 0 else aft)}" for v, fwd, aft in
+                 ((x, "forward", "aft"), (y, "to starboard", "to port")) if abs(v) >= RESOLUTION["trim"] / 2]
+        return "the centre of gravity " + (_join(parts) or "at the body origin") + " of the body origin"
+    units = units or {}
+    values = ", ".join(f"{k} = {_value(effect, k, v, units.get(k, ''))}"
+                       + (f" +- {_value(effect, k, stderr[k], units.get(k, ''))}" if k in stderr else "")
+                       for k, v in params.items())
+    return f"the user effect '{effect}' with {values}"
+
+
+def channel_names(rmse: Mapping[str, float]) -> list[str]:
+    """Channels of an RMSE mapping in pose order."""
+    return [c for c in POSE_CHANNELS if c in rmse]
+

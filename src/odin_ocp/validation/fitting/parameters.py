@@ -1,0 +1,191 @@
+"""How each of a model's effects is fitted: its parameters, their resolution, bounds, start and plausible range.
+
+The candidates of a diagnosis are the effects of the vehicle's model: the built-ins
+of docs/spec.md section 6 and any user effects (section 11), each with its
+:class:`~odin_ocp.model.effects.Parameter` table. :class:`FitSettings` adds what a
+fit needs on top of it, shared by the evaluator (:mod:`odin_ocp.validation.fitting.residuals`),
+the screens (:mod:`odin_ocp.validation.fitting.screening`) and the fits
+(:mod:`odin_ocp.validation.fitting.effect_fitter`):
+
+- the *resolution* of each parameter: the size a departure from neutral must reach
+  to matter in practice, and a third of which the runs must fix for the parameter to
+  count as identified. For the built-ins it is set from what pool runs show
+  (:data:`RESOLUTION`); a user parameter gets 1/200 of its bounds' span;
+- the fit bounds (the effect's own, narrowed for a few built-ins, :data:`FIT_BOUNDS`);
+- where a fit starts when the neutral value has a zero gradient (:data:`START`);
+- what the physics allows (:meth:`FitSettings.plausible`): wider than any pool run
+  shows, narrower than the bounds.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Iterable
+
+import numpy as np
+
+from ...common.errors import OdinError
+from ...model.dynamics import OdinModel
+from ...model.parameters import GRAVITY
+
+#: Built-in parameters not fitted unless asked for (a vertical current looks like buoyancy).
+NOT_FITTED_BY_DEFAULT = ("current.cz",)
+
+#: Resolution of the built-in effects' parameters (per effect; see the module notes).
+RESOLUTION: dict[str, float] = {
+    "drag": 0.10, "current": 0.005, "thruster_gain": 0.05, "thruster_lag": 0.10,
+    "buoyancy": 0.5, "yaw_moment": 0.02, "trim": 0.0002, "reverse_gain": 0.05, "added_mass": 0.10,
+    "thruster_delay": 0.10,
+}
+
+#: Effects fitted with the fewest parameters that explain the runs (see screening.sparse_subset).
+SPARSE_EFFECTS = ("thruster_gain",)
+
+#: Fit bounds of built-in effects that differ from the effect's own: a lag starts at
+#: 10 ms (its sensitivity vanishes at zero).
+FIT_BOUNDS: dict[str, tuple[float, float]] = {"thruster_lag": (0.01, 3.0)}
+
+#: Where a fit starts when the vehicle has no value yet. The lag starts away from
+#: zero: at tau = 0 the delivered thrust does not depend on tau (zero gradient).
+START: dict[str, float] = {"thruster_lag.tau": 0.3}
+
+#: Initial-pose coordinates fitted as nuisance parameters of every run.
+NUISANCE_CHANNELS = ("x", "y", "z", "phi", "theta", "psi")
+#: The nuisance coordinates whose Jacobian columns come from the forward sensitivities
+#: (the position enters as a pure translation).
+ATTITUDE_NUISANCE = ("phi", "theta", "psi")
+#: How far the fitted initial roll and pitch may move from the mean of the first
+#: samples, in standard errors of that mean.
+INITIAL_TILT_REACH = 5.0
+
+#: What the physics allows the built-in parameters (absolute; buoyancy and the yaw moment
+#: scale with the vehicle, see :meth:`FitSettings.plausible`).
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    "drag": (0.4, 3.0), "current": (-0.3, 0.3), "thruster_gain": (0.5, 1.25), "thruster_lag": (0.0, 1.5),
+    "reverse_gain": (0.4, 1.1), "added_mass": (0.5, 3.0), "thruster_delay": (0.0, 1.0),
+}
+
+
+def nuisance_resolution(name: str) -> float:
+    """Resolution of an initial-pose coordinate: 1 cm, 0.2 deg."""
+    return 0.01 if name[-1] in "xyz" else math.radians(0.2)
+
+
+class FitSettings:
+    """The fitting settings of every effect of one model (see the module notes).
+
+    Parameters
+    ----------
+    model : OdinModel
+        The vehicle's model: its effects are the candidates.
+    vehicle : Vehicle, optional
+        The vehicle the plausible ranges scale with (default: the model's).
+    """
+
+    def __init__(self, model: OdinModel, vehicle=None):
+        self.model = model
+        self.vehicle = vehicle if vehicle is not None else model.vehicle
+        self._effect_of = {name: effect.name for effect in model.effects for name in effect.full_names}
+        self._short = {name: short for effect in model.effects
+                       for short, name in zip(effect.parameters, effect.full_names)}
+        self._builtin = {e.name for e in model.effects if type(e).__module__ == "odin_ocp.model.effects"}
+
+    @property
+    def effects(self) -> tuple[str, ...]:
+        """Every effect of the model, built-ins first (the default candidates)."""
+        return self.model.effect_names
+
+    def check(self, effects: Iterable[str]) -> list[str]:
+        """Validate effect names and return them as a list (order kept, duplicates dropped)."""
+        out: list[str] = []
+        for effect in effects:
+            if effect not in self.effects:
+                raise OdinError(f"unknown effect '{effect}' (known: {', '.join(self.effects)})")
+            if effect not in out:
+                out.append(effect)
+        return out
+
+    def effect_of(self, name: str) -> str:
+        """Effect of a full parameter name (``added_mass.factor.surge`` -> ``added_mass``)."""
+        return self._effect_of.get(name, name.split(".", 1)[0])
+
+    def short(self, name: str) -> str:
+        """Short name of a full parameter name (``added_mass.factor.surge`` -> ``surge``)."""
+        return self._short[name]
+
+    def full_name(self, effect: str, short: str) -> str:
+        return self.model.parameter_name(effect, short)
+
+    def fit_parameters(self, effect: str) -> tuple[str, ...]:
+        """Full names an effect fits by default."""
+        return tuple(n for n in self.model.effect_parameter_names(effect) if n not in NOT_FITTED_BY_DEFAULT)
+
+    def neutral(self, name: str) -> float:
+        return self.model.neutral(name)
+
+    def unit(self, name: str) -> str:
+        return self.model.parameter_info(name)[2].unit
+
+    def resolution(self, name: str) -> float:
+        """Resolution of a parameter (see the module notes); initial poses: 1 cm / 0.2 deg."""
+        if name.startswith("initial."):
+            return nuisance_resolution(name)
+        effect = self.effect_of(name)
+        if effect in self._builtin and effect in RESOLUTION:
+            return RESOLUTION[effect]
+        parameter = self.model.parameter_info(name)[2]
+        given = getattr(parameter, "resolution", None)
+        return float(given) if given else (float(parameter.upper) - float(parameter.lower)) / 200.0
+
+    def bounds(self, name: str) -> tuple[float, float]:
+        effect = self.effect_of(name)
+        if effect in self._builtin and effect in FIT_BOUNDS:
+            return FIT_BOUNDS[effect]
+        return self.model.bounds(name)
+
+    def sparse(self, effect: str) -> bool:
+        return effect in SPARSE_EFFECTS and effect in self._builtin
+
+    def plausible(self, effect: str) -> tuple[float, float]:
+        """What the physics allows every parameter of ``effect`` (the bounds for a user effect).
+
+        Buoyancy: a tenth of the vehicle's weight; yaw moment: a quarter of what its
+        thrusters make at full forward thrust; trim: an offset that would heel the
+        vehicle by at most 30 deg at rest.
+        """
+        if effect not in self._builtin:
+            return (-math.inf, math.inf)
+        vehicle = self.vehicle
+        if effect == "buoyancy":
+            weight = float(vehicle.values["mass"]) * GRAVITY
+            return (-0.1 * weight, 0.1 * weight)
+        if effect == "yaw_moment":
+            authority = float(np.abs(np.asarray(self.model.allocation, float)[5])
+                              @ np.asarray(vehicle.thrust_forward, float))
+            return (-0.25 * authority, 0.25 * authority)
+        if effect == "trim":
+            # tan(angle) = offset m g / (rho g V |z_B|) at rest.
+            restoring = float(vehicle.values["buoyancy_force"]) * abs(float(vehicle.values["cb_offset.z"]))
+            offset = restoring * math.tan(math.radians(30)) / (float(vehicle.values["mass"]) * GRAVITY)
+            return (-offset, offset)
+        return PLAUSIBLE.get(effect, (-math.inf, math.inf))
+
+    def implausibility(self, effect: str, params: dict[str, float]) -> list[str]:
+        """Why a fitted effect is not physics, in words (empty when it is plausible).
+
+        A parameter at its fit bound (the optimum lies beyond what the fit allows;
+        a bound at the neutral value excepted: a lag fitted to nothing ends there), or
+        outside the range the physics allows (:meth:`plausible`).
+        """
+        flags = []
+        low, high = self.plausible(effect)
+        for short, value in params.items():
+            name = self.full_name(effect, short)
+            lower, upper = self.bounds(name)
+            span, neutral, resolution = upper - lower, self.neutral(name), self.resolution(name)
+            if (value <= lower + 1e-3 * span and abs(lower - neutral) > resolution
+                    or value >= upper - 1e-3 * span and abs(upper - neutral) > resolution):
+                flags.append(f"{name} = {value:.4g}, at its bound [{lower:g}, {upper:g}]")
+            elif not low <= value <= high:
+                flags.append(f"{name} = {value:.4g}, outside what the physics allows [{low:.3g}, {high:.3g}]")
+        return flags

@@ -1,0 +1,282 @@
+"""The residuals of a set of runs as a function of the fitted parameters, evaluated sparingly.
+
+:class:`RunResiduals` is the evaluator every fit and screen of a diagnosis shares:
+the weighted residuals ``(predicted - measured) / sigma`` of all runs at a point
+(effect parameters, then the initial pose of every run as nuisance parameters),
+with or without their exact Jacobian (:func:`odin_ocp.validation.fitting.sensitivities.predict`).
+Points already evaluated are remembered, and the latest exact Jacobian column of
+every parameter is pooled: a fit or screen that needs a Jacobian near a known
+point takes it from there instead of simulating again (:meth:`RunResiduals.linearisation`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Mapping, Sequence
+
+import numpy as np
+
+from ...common.blas import single_threaded_blas
+from ...common.errors import OdinError
+from ...model.dynamics import LAG_FLOOR, OdinModel
+from ...model.thrusters import allocation_matrix
+from ...model.vehicle import Vehicle
+from .parameters import ATTITUDE_NUISANCE, NUISANCE_CHANNELS, START, FitSettings
+from .sensitivities import predict, prepare_run
+from ..runs.run_file import POSE_CHANNELS, Run, display_scale
+
+if TYPE_CHECKING:
+    from .result import Fit
+
+_GEOMETRY_MODELS: dict[tuple, OdinModel] = {}
+
+
+def _geometry_model(vehicle: Vehicle) -> OdinModel:
+    """A model with ``vehicle``'s thruster geometry, shared by every fit of that geometry.
+
+    The fits pass every parameter in explicitly (:attr:`RunResiduals.p_base`), and the
+    compiled steps are keyed by the allocation matrix: only the geometry of the
+    model matters here, and building the symbolic model again costs more than a
+    simulation.
+    """
+    key = (np.asarray(allocation_matrix(vehicle), float).tobytes(), vehicle.user_effects)
+    model = _GEOMETRY_MODELS.get(key)
+    if model is None:
+        model = _GEOMETRY_MODELS[key] = OdinModel(vehicle)
+    return model
+
+
+
+class RunResiduals:
+    """Weighted residuals of ``runs`` for one vehicle, with exact Jacobians on request.
+
+    Parameters
+    ----------
+    runs : sequence of Run
+    vehicle : Vehicle
+        The model to start from: its own effects stay in and are held fixed unless fitted.
+    noise : mapping, optional
+        Channel -> noise standard deviation (SI, radians), overriding
+        :data:`odin_ocp.validation.runs.sensors.SENSOR_NOISE`.
+    model : OdinModel, optional
+        The vehicle's model, built once by the caller; by default one shared by
+        every vehicle of the same thruster geometry.
+    """
+
+    def __init__(self, runs: Sequence[Run], vehicle: Vehicle, noise: Mapping[str, float] | None = None,
+                 model: OdinModel | None = None):
+        if not runs:
+            raise OdinError("no run to fit")
+        self.runs = list(runs)
+        self.vehicle = vehicle
+        self.model = model if model is not None else _geometry_model(vehicle)
+        #: How each of the model's effects is fitted.
+        self.settings = FitSettings(self.model, vehicle)
+        self._index = self.model.index
+        self.prepared = [prepare_run(run, vehicle, noise) for run in self.runs]
+        self.p_base = vehicle.parameter_vector()
+        #: Simulations with sensitivities, and plain simulations, run so far.
+        self.evaluations = 0
+        self.plain_evaluations = 0
+        # Exact evaluations (residuals, Jacobian columns) and plain ones, by point.
+        self._exact: dict[bytes, dict] = {}
+        self._plain: dict[bytes, tuple] = {}
+        #: The latest exact Jacobian column of every parameter (any point): the
+        #: starting Jacobian of the quasi-Newton fits (see :meth:`linearisation`).
+        self._pool: dict[str, np.ndarray] = {}
+        self._pool_nuisance: np.ndarray | None = None
+
+    @property
+    def simulations(self) -> int:
+        """Every simulation of the runs so far, with and without sensitivities."""
+        return self.evaluations + self.plain_evaluations
+
+    def forget_plain(self) -> None:
+        """Drop the remembered plain evaluations (finite-difference checks need fresh ones)."""
+        self._plain.clear()
+
+    @property
+    def n_residuals(self) -> int:
+        return sum(pr.n_residuals for pr in self.prepared)
+
+    @property
+    def names(self) -> str:
+        return ", ".join(f"'{r.name}'" for r in self.runs)
+
+    # -- parameter vector layout: effect parameters, then the initial pose of each run
+    def nuisance_names(self) -> list[tuple[int, str]]:
+        """(run index, ``initial.<channel>``) of every nuisance parameter.
+
+        The initial position and attitude of each run are fitted. Roll and pitch are
+        fitted too, not taken from the first (noisy) samples: on a vehicle without
+        linear roll damping and with a Munk moment (the BlueROV2), a 0.04 deg start
+        error rings on and grows to most of a degree of model roll error.
+        """
+        return [(r, f"initial.{c}") for r, pr in enumerate(self.prepared)
+                for c in pr.channels if c in NUISANCE_CHANNELS]
+
+    def unpack(self, effect_names, theta, base):
+        """Parameter vector and initial poses of every run at ``theta``."""
+        p = self.p_base.copy()
+        for name, value in (base or {}).items():
+            p[self._index[name]] = value
+        for name, value in zip(effect_names, theta[:len(effect_names)]):
+            p[self._index[name]] = value
+        pose0 = [pr.initial_pose.copy() for pr in self.prepared]
+        for (r, name), value in zip(self.nuisance_names(), theta[len(effect_names):]):
+            pose0[r][POSE_CHANNELS.index(name.split(".")[1])] = value
+        return p, pose0
+
+    def evaluate(self, effect_names: Sequence[str], theta: np.ndarray, jacobian: bool = True,
+                 base: Mapping[str, float] | None = None):
+        """Weighted residuals, their Jacobian (or None) and the predicted poses.
+
+        ``theta`` holds the values of ``effect_names`` then the nuisance parameters.
+        The initial position enters the prediction as a pure translation (the
+        dynamics do not depend on position), so its Jacobian columns are exact
+        indicators; every other column comes from the forward sensitivities.
+        """
+        p, pose0 = self.unpack(effect_names, theta, base)
+        nuisance = self.nuisance_names()
+        n_eff = len(effect_names)
+        # The Jacobian column of a parameter does not depend on which others are
+        # fitted: a point already evaluated (the identifiability screen, the end of
+        # a fit) is reused instead of simulated again.
+        key = self._key(p, pose0)
+        memo = self._exact.get(key)
+        if memo is not None and (not jacobian or all(n in memo["columns"] for n in effect_names)):
+            jac = None
+            if jacobian:
+                jac = np.column_stack([memo["columns"][n] for n in effect_names] + [memo["nuisance"]])
+            return memo["res"], jac, memo["poses"]
+        if not jacobian and key in self._plain:
+            res, poses = self._plain[key]
+            return res, None, poses
+        residuals, blocks, poses = [], [], []
+        for r, pr in enumerate(self.prepared):
+            directions: list[tuple[str, int]] = []
+            if jacobian:
+                directions = [("p", self._index[n]) for n in effect_names]
+                attitude = [c for c in ATTITUDE_NUISANCE if c in pr.channels]
+                directions += [("pose", POSE_CHANNELS.index(c)) for c in attitude]
+                self.evaluations += 1
+            else:
+                self.plain_evaluations += 1
+            pose, sens = predict(self.model, pr, p, pose0[r], directions)
+            poses.append(pose)
+            residuals.append((pose[pr.cols, pr.rows] - pr.targets) / pr.sigma)
+            if jacobian:
+                jac = np.zeros((pr.n_residuals, len(theta)))
+                weighted = sens[pr.cols, pr.rows, :] / pr.sigma[:, None]
+                jac[:, :n_eff] = weighted[:, :n_eff]
+                for j, (rr, name) in enumerate(nuisance):
+                    if rr != r:
+                        continue
+                    channel = name.split(".")[1]
+                    if channel in attitude:
+                        jac[:, n_eff + j] = weighted[:, n_eff + attitude.index(channel)]
+                    else:
+                        jac[:, n_eff + j] = (pr.rows == POSE_CHANNELS.index(channel)) / pr.sigma
+                blocks.append(jac)
+        res = np.concatenate(residuals)
+        if not np.all(np.isfinite(res)):
+            res = np.where(np.isfinite(res), res, 1e6)
+        jac = np.vstack(blocks) if jacobian else None
+        if jacobian:
+            columns = {n: jac[:, j] for j, n in enumerate(effect_names)}
+            self._remember(self._exact, key, {"res": res, "poses": poses, "nuisance": jac[:, n_eff:],
+                                              "columns": columns})
+            self._pool.update(columns)
+            self._pool_nuisance = jac[:, n_eff:]
+        else:
+            self._remember(self._plain, key, (res, poses))
+        return res, jac, poses
+
+    @staticmethod
+    def _key(p: np.ndarray, pose0: Sequence[np.ndarray]) -> bytes:
+        return p.tobytes() + b"".join(x.tobytes() for x in pose0)
+
+    @staticmethod
+    def _remember(memo: dict, key: bytes, value, size: int = 64) -> None:
+        memo.pop(key, None)
+        memo[key] = value
+        while len(memo) > size:
+            memo.pop(next(iter(memo)))
+
+    def linearisation(self, effect_names: Sequence[str], theta: np.ndarray,
+                      base: Mapping[str, float] | None = None):
+        """Residuals, a Jacobian and the poses at ``theta``, simulating as little as possible.
+
+        The Jacobian is exact when this point was evaluated with the columns needed;
+        otherwise each column is the latest exact one of that parameter (from another
+        point), and only a parameter never differentiated makes an exact evaluation.
+
+        Returns
+        -------
+        res, jac, poses, exact : the last True when ``jac`` is exact at ``theta``.
+        """
+        p, pose0 = self.unpack(effect_names, theta, base)
+        memo = self._exact.get(self._key(p, pose0))
+        if memo is not None and all(n in memo["columns"] for n in effect_names):
+            res, jac, poses = self.evaluate(effect_names, theta, True, base)
+            return res, jac, poses, True
+        known = memo["columns"] if memo is not None else {}
+        if self._pool_nuisance is None or any(n not in known and n not in self._pool for n in effect_names):
+            res, jac, poses = self.evaluate(effect_names, theta, True, base)
+            return res, jac, poses, True
+        res, _, poses = self.evaluate(effect_names, theta, False, base)
+        nuisance = memo["nuisance"] if memo is not None else self._pool_nuisance
+        jac = np.column_stack([known.get(n, self._pool.get(n)) for n in effect_names] + [nuisance])
+        return res, jac, poses, False
+
+    def prime(self, effects: Sequence[str], warm: "Fit | None" = None) -> None:
+        """Evaluate, once, the Jacobian of every parameter of ``effects`` at ``warm``.
+
+        Candidate fits that start from ``warm`` (the reference model, new effects at
+        neutral), or near it, then screen identifiability and take their first steps
+        without a simulation with sensitivities of their own.
+        """
+        names = list(warm.values()) if warm is not None else []
+        for effect in self.settings.check(effects):
+            # Parameters started away from neutral (the lag) move the point: not primed.
+            names += [n for n in self.settings.fit_parameters(effect) if n not in names and n not in START]
+        with single_threaded_blas():
+            self.evaluate(names, self.start(names, warm=warm))
+
+    def start(self, effect_names: Sequence[str], base: Mapping[str, float] | None = None,
+              warm: "Fit | None" = None) -> np.ndarray:
+        """Starting point: ``warm``'s values where it has them, else the vehicle's (or START)."""
+        known = warm.values() if warm is not None else {}
+        values = []
+        for name in effect_names:
+            value = known.get(name, (base or {}).get(name, self.p_base[self._index[name]]))
+            if name in START and value <= LAG_FLOOR:
+                value = START[name]
+            values.append(value)
+        nuisance = []
+        for r, n in self.nuisance_names():
+            pr = self.prepared[r]
+            pose = warm.initial_poses.get(pr.run.name, pr.initial_pose) if warm is not None else pr.initial_pose
+            nuisance.append(pose[POSE_CHANNELS.index(n.split(".")[1])])
+        return np.array(values + nuisance, float)
+
+
+    def rmse(self, poses) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
+        """RMSE per channel over all runs and per run (m, deg) of predicted ``poses``."""
+        squares: dict[str, float] = {}
+        counts: dict[str, int] = {}
+        per_run: dict[str, dict[str, float]] = {}
+        for pr, pose in zip(self.prepared, poses):
+            errors = pose[pr.cols, pr.rows] - pr.targets
+            per_run[pr.run.name] = {}
+            for channel in pr.channels:
+                row = POSE_CHANNELS.index(channel)
+                e = errors[pr.rows == row] * display_scale(channel)
+                total = float(e @ e)
+                per_run[pr.run.name][channel] = math.sqrt(total / len(e)) if len(e) else float("nan")
+                squares[channel] = squares.get(channel, 0.0) + total
+                counts[channel] = counts.get(channel, 0) + len(e)
+        rmse = {c: math.sqrt(squares[c] / counts[c]) if counts[c] else float("nan")
+                for c in POSE_CHANNELS if c in squares}
+        return rmse, per_run
+

@@ -1,0 +1,426 @@
+"""Runs (measurements): the data structure every validation stage shares.
+
+The run-file format is docs/spec.md section 5. Inside the code a :class:`Run` holds SI
+units and radians; files hold degrees.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ...common.errors import RunFileError
+from ...common.fileio import read_text, write_text
+from ...model.schedule import Schedule
+from ...model.thrusters import THRUST_NAMES, VOLT_NAMES, WRENCH_NAMES, volts_to_thrust, wrench_to_thrusts
+from ...model.vehicle import Vehicle
+
+#: Measured pose channels a run may hold, in state order.
+POSE_CHANNELS = ("x", "y", "z", "phi", "theta", "psi")
+ANGLE_CHANNELS = ("phi", "theta", "psi")
+INPUT_FAMILIES = ("thrusts", "volts", "wrench")
+
+
+def display_scale(channel: str) -> float:
+    """Factor from a pose channel's SI/rad value to its report unit (m, deg)."""
+    return float(np.degrees(1.0)) if channel in ANGLE_CHANNELS else 1.0
+
+
+def display_unit(channel: str) -> str:
+    """Report unit of a pose channel: ``deg`` for angles, ``m`` for positions."""
+    return "deg" if channel in ANGLE_CHANNELS else "m"
+
+
+@dataclass
+class Run:
+    """One measured run.
+
+    Attributes
+    ----------
+    name : str
+        Run name (file stem unless the metadata says otherwise).
+    time : numpy.ndarray, (n,)
+        Sample times, s, strictly increasing.
+    measured : dict
+        Pose channel -> (n,) samples in SI units and radians, NaN where missing.
+    thrusts : numpy.ndarray or None, (n, 8)
+        Commanded thrusts, held forward over missing cells.
+    volts : numpy.ndarray or None, (n, 8)
+        Applied voltages, held forward.
+    wrench : numpy.ndarray or None, (n, 6)
+        Planned body wrench (the pre-experiment plan), held forward.
+    metadata : dict
+        ``# key: value`` lines of the file.
+    extra : dict
+        Unknown columns, kept as read.
+    """
+
+    name: str
+    time: np.ndarray
+    measured: dict[str, np.ndarray]
+    thrusts: np.ndarray | None = None
+    volts: np.ndarray | None = None
+    wrench: np.ndarray | None = None
+    metadata: dict[str, str] = field(default_factory=dict)
+    extra: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def channels(self) -> tuple[str, ...]:
+        """Measured pose channels, in state order."""
+        return tuple(c for c in POSE_CHANNELS if c in self.measured)
+
+    @property
+    def duration(self) -> float:
+        return float(self.time[-1] - self.time[0])
+
+    def applied_thrusts(self, vehicle: Vehicle) -> np.ndarray:
+        """Thrusts actually applied (n, 8): the volts through the thruster model when
+        the run has volts, otherwise the commanded thrusts."""
+        if self.volts is not None:
+            return volts_to_thrust(vehicle, self.volts)
+        if self.thrusts is not None:
+            return self.thrusts
+        raise ValueError(f"run '{self.name}' has no applied thrusts or volts")
+
+    def inputs(self, vehicle: Vehicle, source: str = "applied") -> np.ndarray:
+        """The (n, 8) thrusts of one input family.
+
+        Parameters
+        ----------
+        source : {"applied", "thrusts", "volts", "wrench"}
+            ``applied``: volts if present, else thrusts (the post-theoretical input);
+            ``volts``: through the thruster model; ``wrench``: the minimum-norm
+            thrusts of the planned wrench (the pre-theoretical input).
+        """
+        if source == "applied":
+            return self.applied_thrusts(vehicle)
+        if source == "thrusts" and self.thrusts is not None:
+            return self.thrusts
+        if source == "volts" and self.volts is not None:
+            return volts_to_thrust(vehicle, self.volts)
+        if source == "wrench" and self.wrench is not None:
+            return wrench_to_thrusts(vehicle, self.wrench)
+        raise ValueError(f"run '{self.name}' has no {source} input")
+
+    def schedule(self, vehicle: Vehicle, source: str = "applied") -> Schedule:
+        """The run's inputs (:meth:`inputs`) as a piecewise-constant schedule from its first sample."""
+        return piecewise_constant_schedule(self.time - self.time[0], self.inputs(vehicle, source),
+                                           name=f"{self.name}:{source}")
+
+
+def piecewise_constant_schedule(time: np.ndarray, thrusts: np.ndarray, name: str = "run") -> Schedule:
+    """Schedule holding each row of ``thrusts`` from its sample to the next one.
+
+    Consecutive equal rows are merged into one arc. The schedule ends at the last
+    sample, so the last row only matters if it starts a change there (it then
+    gets no duration and is dropped).
+    """
+    time = np.asarray(time, float)
+    thrusts = np.asarray(thrusts, float)
+    change = np.ones(len(time), bool)
+    change[1:] = np.any(np.abs(np.diff(thrusts, axis=0)) > 0, axis=1)
+    starts = np.flatnonzero(change)
+    ends = np.append(time[starts[1:]], time[-1])
+    durations = ends - time[starts]
+    keep = durations > 0
+    if not np.any(keep):
+        durations, keep = np.array([max(time[-1] - time[0], 1e-9)]), np.array([True])
+    return Schedule.from_thrusts(durations[keep], thrusts[starts][keep], name=name)
+
+
+# ------------------------------------------------------------------ run files
+#: Units each column may carry in its header (``psi [deg]`` or ``psi (deg)``),
+#: as the factor that turns the value into the unit the file uses by default.
+_LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+_ANGLE_UNITS = {"deg": 1.0, "rad": 180.0 / np.pi}
+_FORCE_UNITS = {"N": 1.0}
+_MOMENT_UNITS = {"N m": 1.0, "Nm": 1.0, "N*m": 1.0, "N.m": 1.0}
+_VOLT_UNITS = {"V": 1.0}
+_TIME_UNITS = {"s": 1.0}
+
+
+def _column_units(name: str) -> dict[str, float] | None:
+    """Units a known column accepts (factor to the file's default unit); None if unknown column."""
+    if name == "t":
+        return _TIME_UNITS
+    if name in ("x", "y", "z"):
+        return _LENGTH_UNITS
+    if name in ANGLE_CHANNELS:
+        return _ANGLE_UNITS
+    if name in THRUST_NAMES or name in ("F1", "F2", "F3"):
+        return _FORCE_UNITS
+    if name in ("tau1", "tau2", "tau3"):
+        return _MOMENT_UNITS
+    if name in VOLT_NAMES:
+        return _VOLT_UNITS
+    return None
+
+
+#: Bounds of a run (a size that fits in memory, enough samples to compare a model with).
+MAX_RUN_SAMPLES = 1_000_000
+MIN_RUN_SAMPLES = 3
+_PROGRESS_ROWS = 200_000
+#: Largest plausible magnitude of a pose channel, in the file's units (after a header
+#: unit): 100 km of travel, a full turn of roll or pitch, 100 turns of heading.
+_PLAUSIBLE = ([(c, 1e5, "m") for c in ("x", "y", "z")] + [(c, 360.0, "deg") for c in ("phi", "theta")]
+              + [("psi", 36000.0, "deg")])
+
+_UNIT_PATTERN = re.compile(r"^\s*([^\[\(]+?)\s*(?:[\[\(]\s*([^\]\)]*?)\s*[\]\)])?\s*$")
+
+
+def read_run(path: str | Path) -> Run:
+    """Read a run file (docs/spec.md section 5).
+
+    Metadata lines ``# key: value`` come before the header; a header cell may
+    carry a unit (``psi [deg]``, ``x (cm)``). Blank cells are missing samples;
+    input columns hold their last value over blanks (before their first value
+    they take it). Unknown columns are kept in :attr:`Run.extra`.
+
+    Returns
+    -------
+    Run
+        SI units and radians.
+
+    Raises
+    ------
+    RunFileError
+        One line naming the file, the line, the column and the fault.
+    """
+    path = Path(path)
+    text = read_text(path, RunFileError, "run file")
+    lines = text.splitlines()
+    metadata: dict[str, str] = {}
+    index = 0
+    while index < len(lines) and (lines[index].startswith("#") or not lines[index].strip()):
+        line = lines[index]
+        if line.startswith("#"):
+            key, sep, value = line[1:].partition(":")
+            if sep and key.strip():
+                metadata[key.strip()] = value.strip()
+        index += 1
+    if index >= len(lines):
+        raise RunFileError(f"{path}: no header row (expected columns t, x, y, z, ...)")
+    header_line = index + 1
+    try:
+        header_cells = next(csv.reader([lines[index]]))
+    except csv.Error as exc:
+        raise RunFileError(f"{path}: line {header_line}: not a CSV header ({exc})") from None
+    columns: list[str] = []
+    factors: list[float] = []
+    for number, cell in enumerate(header_cells, start=1):
+        match = _UNIT_PATTERN.match(cell)
+        name = match.group(1).strip() if match else cell.strip()
+        unit = match.group(2) if match else None
+        if name in columns:
+            raise RunFileError(f"{path}: line {header_line}, column {number} ('{name}'): column appears twice")
+        allowed = _column_units(name)
+        factor = 1.0
+        if unit is not None and unit != "":
+            unit_key = " ".join(unit.split())
+            if allowed is None:
+                factor = 1.0  # unknown columns keep their values as written
+            elif unit_key not in allowed:
+                raise RunFileError(
+                    f"{path}: line {header_line}, column {number} ('{name}'): unknown unit '{unit}' "
+                    f"(expected {' or '.join(allowed)})")
+            else:
+                factor = allowed[unit_key]
+        columns.append(name)
+        factors.append(factor)
+    if "t" not in columns:
+        raise RunFileError(f"{path}: line {header_line}: column 't' (time, s) is missing")
+    if not any(c in columns for c in POSE_CHANNELS):
+        raise RunFileError(f"{path}: line {header_line}: no measured state column "
+                           f"(need at least one of {', '.join(POSE_CHANNELS)})")
+    families = {"thrusts": THRUST_NAMES, "volts": VOLT_NAMES, "wrench": WRENCH_NAMES}
+    present = {}
+    for family, names in families.items():
+        found = [n for n in names if n in columns]
+        if found:
+            missing = [n for n in names if n not in columns]
+            if missing and family != "wrench":
+                raise RunFileError(f"{path}: line {header_line}: input family '{family}' is incomplete "
+                                   f"(column '{missing[0]}' is missing)")
+            present[family] = names
+    if not present:
+        raise RunFileError(f"{path}: line {header_line}: no input columns (need thrust_1..thrust_8, "
+                           f"volt_1..volt_8 or F1..tau3)")
+
+    body = lines[index + 1:]
+    if len(body) > MAX_RUN_SAMPLES:
+        raise RunFileError(f"{path}: {len(body):,} lines of samples; at most {MAX_RUN_SAMPLES:,} are read "
+                           "(split the run, or resample it)")
+    values, extra, row_lines = _read_samples(body, columns, factors, header_line, path)
+    time = values["t"]
+    t_col = columns.index("t") + 1
+    blank = np.flatnonzero(np.isnan(time))
+    if len(blank):
+        raise RunFileError(f"{path}: line {row_lines[blank[0]]}, column {t_col} ('t'): time is blank")
+    backwards = np.flatnonzero(np.diff(time) <= 0) + 1
+    if len(backwards):
+        i = int(backwards[0])
+        raise RunFileError(f"{path}: line {row_lines[i]}, column {t_col} ('t'): time {time[i]:g} s "
+                           f"does not increase (previous {time[i - 1]:g} s)")
+    measured = {}
+    for channel in POSE_CHANNELS:
+        if channel in values:
+            column = values[channel]
+            measured[channel] = np.radians(column) if channel in ANGLE_CHANNELS else column
+    if all(np.all(np.isnan(m)) for m in measured.values()):
+        raise RunFileError(f"{path}: line {header_line}: the measured state columns hold no samples")
+    if len(time) < MIN_RUN_SAMPLES:
+        raise RunFileError(f"{path}: run too short: {len(time)} sample{'s' if len(time) != 1 else ''} "
+                           f"(at least {MIN_RUN_SAMPLES} are needed to compare or fit a model)")
+    _check_magnitudes(values, columns, row_lines, path)
+
+    inputs: dict[str, np.ndarray | None] = {"thrusts": None, "volts": None, "wrench": None}
+    for family, names in present.items():
+        block = np.column_stack([values[n] if n in values else np.zeros(len(time)) for n in names])
+        for j, name in enumerate(names):
+            if np.all(np.isnan(block[:, j])):
+                raise RunFileError(f"{path}: line {header_line}, column {columns.index(name) + 1} "
+                                   f"('{name}'): input column holds no value")
+        inputs[family] = _hold_forward(block)
+    name = metadata.pop("name", path.stem)
+    return Run(name=name, time=time, measured=measured, thrusts=inputs["thrusts"],
+               volts=inputs["volts"], wrench=inputs["wrench"], metadata=metadata, extra=extra)
+
+
+def _read_samples(body: list[str], columns: list[str], factors: list[float], header_line: int,
+                  path: Path) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], list[int]]:
+    """Parse the sample rows into one float column per known column (NaN for blanks).
+
+    Returns the known columns (in the file's units times their header factor), the
+    unknown columns as read, and the line number of every sample.
+    """
+    known = [k for k, c in enumerate(columns) if _column_units(c) is not None]
+    unknown = [k for k, c in enumerate(columns) if _column_units(c) is None]
+    table = np.full((len(body), len(known)), np.nan)
+    cells_of = {columns[k]: [] for k in unknown}
+    row_lines: list[int] = []
+    rows = enumerate(csv.reader(body), start=header_line + 1)
+    if len(body) > _PROGRESS_ROWS:
+        from tqdm import tqdm
+
+        rows = tqdm(rows, total=len(body), desc=f"reading {path.name}", unit=" rows", unit_scale=True,
+                    file=sys.stderr, leave=False, disable=None, mininterval=0.5)
+    line_number = header_line
+    try:
+        for line_number, row in rows:
+            if not row or all(not c.strip() for c in row):
+                continue
+            if len(row) > len(columns):
+                raise RunFileError(f"{path}: line {line_number}, column {len(columns) + 1}: "
+                                   f"more cells than header columns ({len(row)} > {len(columns)})")
+            n = len(row_lines)
+            for j, k in enumerate(known):
+                cell = row[k].strip() if k < len(row) else ""
+                if cell:
+                    table[n, j] = _cell_number(cell, path, line_number, k, columns[k])
+            for k in unknown:
+                cells_of[columns[k]].append(row[k].strip() if k < len(row) else "")
+            row_lines.append(line_number)
+    except csv.Error as exc:
+        raise RunFileError(f"{path}: line {line_number + 1}: not a CSV row ({exc})") from None
+    if not row_lines:
+        raise RunFileError(f"{path}: line {header_line}: no samples after the header")
+    table = table[:len(row_lines)]
+    values = {columns[k]: table[:, j] * factors[k] for j, k in enumerate(known)}
+    extra: dict[str, np.ndarray] = {}
+    for name, cells in cells_of.items():
+        try:
+            extra[name] = np.array([float(c) if c else np.nan for c in cells])
+        except ValueError:
+            extra[name] = np.array(cells, dtype=object)
+    return values, extra, row_lines
+
+
+def _cell_number(cell: str, path: Path, line_number: int, k: int, name: str) -> float:
+    try:
+        value = float(cell)
+    except ValueError:
+        raise RunFileError(f"{path}: line {line_number}, column {k + 1} ('{name}'): "
+                           f"not a number ({cell!r})") from None
+    if not math.isfinite(value):
+        raise RunFileError(f"{path}: line {line_number}, column {k + 1} ('{name}'): "
+                           f"not a finite number ({cell!r})")
+    return value
+
+
+def _check_magnitudes(values: dict[str, np.ndarray], columns: list[str], row_lines: list[int],
+                      path: Path) -> None:
+    """Refuse values no vehicle reaches: a wrong unit or a corrupted export, not a measurement."""
+    for name, limit, unit in _PLAUSIBLE:
+        if name not in values:
+            continue
+        beyond = np.flatnonzero(np.abs(np.nan_to_num(values[name])) > limit)
+        if len(beyond):
+            i = int(beyond[0])
+            raise RunFileError(f"{path}: line {row_lines[i]}, column {columns.index(name) + 1} ('{name}'): "
+                               f"{values[name][i]:.6g} {unit} is beyond any plausible value "
+                               f"(|{name}| <= {limit:g} {unit}); wrong unit?")
+
+
+def _hold_forward(block: np.ndarray) -> np.ndarray:
+    """Fill NaN cells with the last value above them (the first value before it)."""
+    block = block.copy()
+    for j in range(block.shape[1]):
+        column = block[:, j]
+        valid = np.flatnonzero(~np.isnan(column))
+        index = np.searchsorted(valid, np.arange(len(column)), side="right") - 1
+        block[:, j] = column[valid[np.maximum(index, 0)]]
+    return block
+
+
+def _format(value: float) -> str:
+    return "" if not np.isfinite(value) else repr(float(value))
+
+
+def write_run(run: Run, path: str | Path) -> Path:
+    """Write a run file (docs/spec.md section 5) atomically: angles in degrees, blanks for NaN.
+
+    The name goes in a ``# name:`` metadata line, followed by the run's metadata.
+    """
+    path = Path(path)
+    header = ["t"]
+    blocks = [run.time[:, None]]
+    for channel in POSE_CHANNELS:
+        if channel in run.measured:
+            header.append(channel)
+            column = run.measured[channel]
+            blocks.append((np.degrees(column) if channel in ANGLE_CHANNELS else column)[:, None])
+    for names, block in ((THRUST_NAMES, run.thrusts), (VOLT_NAMES, run.volts), (WRENCH_NAMES, run.wrench)):
+        if block is not None:
+            header.extend(names)
+            blocks.append(np.asarray(block, float))
+    table = np.hstack(blocks)
+    buffer = io.StringIO()
+    buffer.write(f"# name: {_one_line(run.name)}\n")
+    for key, value in run.metadata.items():
+        if key == "name":
+            continue
+        buffer.write(f"# {_one_line(key)}: {_one_line(value)}\n")
+    writer = csv.writer(buffer, lineterminator="\n")
+    extra_names = list(run.extra)
+    writer.writerow(header + extra_names)
+    for i, row in enumerate(table):
+        cells = [_format(v) for v in row]
+        for name in extra_names:
+            value = run.extra[name][i]
+            if isinstance(value, (float, np.floating)):
+                cells.append(_format(value))
+            else:
+                cells.append(str(value))
+        writer.writerow(cells)
+    return write_text(path, buffer.getvalue())
+
+
+def _one_line(value) -> str:
+    return " ".join(str(value).split())

@@ -1,0 +1,35 @@
+"""The pool's sensors: sample period and white-noise level of every measured channel.
+
+Both the synthetic runs (:mod:`odin_ocp.validation.runs.synthetic`) and the fits
+(:mod:`odin_ocp.validation.fitting.effect_fitter`, which weight each channel by its noise) read
+them here, after the seed's pool set-up: video x, y at 2 Hz with 3 cm noise, depth
+z at 10 Hz with 1 cm, attitude at 10 Hz with 0.2 deg.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """One measured channel: sample period (s) and white-noise standard deviation (SI, rad)."""
+
+    period: float
+    sigma: float
+
+
+#: The seed's pool sensors.
+DEFAULT_SENSORS: dict[str, Sensor] = {
+    "x": Sensor(0.5, 0.03),
+    "y": Sensor(0.5, 0.03),
+    "z": Sensor(0.1, 0.01),
+    "phi": Sensor(0.1, np.radians(0.2)),
+    "theta": Sensor(0.1, np.radians(0.2)),
+    "psi": Sensor(0.1, np.radians(0.2)),
+}
+
+#: Sensor noise (one standard deviation) per channel, SI / radians.
+SENSOR_NOISE: dict[str, float] = {channel: float(sensor.sigma) for channel, sensor in DEFAULT_SENSORS.items()}
