@@ -271,6 +271,71 @@ def read_text(path: str | os.PathLike, error: type[Exception], what: str) -> str
     return text
 
 
+class DuplicateKeyError(ValueError):
+    """A YAML mapping that holds the same key twice (see :class:`UniqueKeyLoader`)."""
+
+    def __init__(self, key: Any, first_line: int, second_line: int):
+        super().__init__(f"key {key!r} appears twice in one mapping (lines {first_line} and {second_line}); "
+                         "keep one")
+        self.key, self.first_line, self.second_line = key, first_line, second_line
+
+
+def _unique_key_loader():
+    """The SafeLoader subclass of :func:`parse_yaml` (built on first use: yaml is imported lazily)."""
+    global _UniqueKeyLoader
+    if _UniqueKeyLoader is None:
+        import yaml
+
+        class UniqueKeyLoader(yaml.SafeLoader):
+            """PyYAML's safe loader, refusing a key given twice in one mapping.
+
+            PyYAML keeps the last of two equal keys without a word, so ``mass: 13.5`` followed
+            later by ``mass: 99`` silently reads 99. A merge (``<<: *base``) may still be
+            overridden by the mapping's own keys: that is what merges are for.
+            """
+
+            def construct_mapping(self, node, deep=False):
+                if isinstance(node, yaml.MappingNode):
+                    seen: dict = {}
+                    for key_node, _ in node.value:
+                        if key_node.tag == "tag:yaml.org,2002:merge":
+                            continue
+                        key = self.construct_object(key_node, deep=True)
+                        try:
+                            first = seen.get(key)
+                        except TypeError:
+                            continue  # an unhashable key: SafeLoader refuses it itself
+                        line = key_node.start_mark.line + 1
+                        if first is not None:
+                            raise DuplicateKeyError(key, first, line)
+                        seen[key] = line
+                return super().construct_mapping(node, deep)
+
+        _UniqueKeyLoader = UniqueKeyLoader
+    return _UniqueKeyLoader
+
+
+_UniqueKeyLoader = None
+
+
+def parse_yaml(text: str) -> Any:
+    """``yaml.safe_load(text)``, except that a key given twice in one mapping is refused.
+
+    Every YAML file odin_ocp reads goes through here (vehicle, problem, schedule, a
+    synthetic run's truth, fitted vehicles), so none keeps the last of two equal keys.
+
+    Raises
+    ------
+    DuplicateKeyError
+        Naming the key and both lines (1-based).
+    yaml.YAMLError
+        Not valid YAML.
+    """
+    import yaml
+
+    return yaml.load(text, Loader=_unique_key_loader())  # noqa: S506 - a SafeLoader subclass
+
+
 def read_yaml(path: str | os.PathLike, error: type[Exception], what: str) -> Any:
     """Parse a YAML file, turning a read or syntax failure into one line of ``error``.
 
@@ -287,7 +352,9 @@ def read_yaml(path: str | os.PathLike, error: type[Exception], what: str) -> Any
 
     text = read_text(path, error, what)
     try:
-        return yaml.safe_load(text)
+        return parse_yaml(text)
+    except DuplicateKeyError as exc:
+        raise error(f"{path}: {exc}") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""

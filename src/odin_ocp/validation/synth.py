@@ -27,7 +27,7 @@ from ..model.dynamics import N_STATES, OdinModel, lag_end_thrust, rk4_step
 from ..common.errors import OdinError
 from .feedback import FEEDBACK_LOOPS, FeedbackController
 from ..common.checks import check_sample_count
-from ..common.fileio import plain_data, write_text
+from ..common.fileio import plain_data, read_yaml, write_text
 from .run_simulation import drifting_velocity
 from .runs import POSE_CHANNELS, Run, display_scale, display_unit
 from .sensors import DEFAULT_SENSORS
@@ -315,4 +315,4 @@ def write_truth(truth: dict, run_path: str | Path) -> Path:
 
 def read_truth(run_path: str | Path) -> dict:
     """Read the ``RUN.truth.yaml`` beside a synthetic run."""
-    return yaml.safe_load(truth_path(run_path).read_text())
+    return read_yaml(truth_path(run_path), OdinError, "synthetic run's truth")
