@@ -42,10 +42,20 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     tmp_path = Path(tmp)
     try:
         yield tmp_path
+        # mkstemp makes the file 0600 so that nobody reads it half-written; the result
+        # gets the mode any other tool would give it (0666 less the umask).
+        os.chmod(tmp_path, _mode_allowed_by_umask(0o666))
         os.replace(tmp_path, final)
     finally:
         if tmp_path.exists():
             tmp_path.unlink()
+
+
+def _mode_allowed_by_umask(mode: int) -> int:
+    """``mode`` less the process's umask: what ``open`` or ``mkdir`` would have given."""
+    umask = os.umask(0o022)  # reading the umask means setting it: set it straight back
+    os.umask(umask)
+    return mode & ~umask
 
 
 def write_text(path: str | os.PathLike, text: str) -> Path:
@@ -217,6 +227,8 @@ def staged_directory(path: str | os.PathLike, writes: Sequence[str],
         try:
             if fresh:
                 final.parent.mkdir(parents=True, exist_ok=True)
+                # mkdtemp's 0700 kept the stage private; the result is a normal directory.
+                os.chmod(staging, _mode_allowed_by_umask(0o777))
                 os.replace(staging, final)
                 return
             _merge(staging, final, written, writes)
