@@ -97,8 +97,35 @@ class Coefficients:
         Velocity of the water in the earth frame, m/s.
     """
 
+    #: Every coefficient there is; no other attribute may be set (a misspelt
+    #: ``c.drag_lineer = ...`` would otherwise change nothing without a word).
+    FIELDS: ClassVar[tuple[str, ...]] = ("mass", "added_mass", "inertia", "drag_linear", "drag_quadratic",
+                                         "buoyancy_force", "cb", "cg", "water_velocity")
+    __slots__ = FIELDS
+
     def __init__(self, **terms: Any):
-        self.__dict__.update(terms)
+        for name, value in terms.items():
+            setattr(self, name, value)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name not in self.FIELDS:
+            raise UnknownCoefficientError(name, "sets")
+        object.__setattr__(self, name, value)
+
+    def __getattr__(self, name: str):
+        # Only called when the normal lookup fails: an unknown name, or a field not yet set.
+        if name in type(self).FIELDS or name.startswith("__"):
+            raise AttributeError(name)
+        raise UnknownCoefficientError(name, "reads")
+
+
+class UnknownCoefficientError(AttributeError):
+    """An effect's ``coefficients`` hook set or read an attribute :class:`Coefficients` does not have."""
+
+    def __init__(self, name: str, action: str):
+        super().__init__(f"{action} c.{name}, which is not a coefficient (the coefficients are "
+                         f"{', '.join(Coefficients.FIELDS)})")
+        self.attribute, self.action = name, action
 
 
 def vehicle_coefficients(p, index, effects=(), views=None) -> Coefficients:
@@ -329,6 +356,6 @@ def parameter_table(effects) -> dict[str, tuple[Effect, str, Parameter]]:
     return table
 
 
-__all__ = ["Effect", "Parameter", "Coefficients", "rotation", "vehicle_coefficients", "effect_views",
+__all__ = ["Effect", "Parameter", "Coefficients", "UnknownCoefficientError", "rotation", "vehicle_coefficients", "effect_views",
            "DOFS", "TRANSLATION", "ROTATION", "builtin_effects", "effect_set",
            "parameter_table", "BUILTIN_EFFECT_TYPES", "BUILTIN_NAMES"]
