@@ -8,14 +8,17 @@ only when their command runs, so ``odin-ocp simulate`` does not pay for Dask.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import os
 import sys
 import traceback
+import warnings
 from pathlib import Path
 
 from .commands.options import check_out
-from .common.errors import OdinError
+from .common.errors import OdinError, OdinWarning
+from .common.interrupts import interrupts_remembered, raise_if_interrupted
 
 #: name -> one-line help. The order is the order of ``odin-ocp --help``.
 COMMANDS: dict[str, str] = {
@@ -66,29 +69,129 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "command", None):
         parser.print_help()
         return 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", OdinWarning)  # each distinct warning once
+        warnings.showwarning = _one_line_warning(args.command, warnings.showwarning)
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The command, every way it can end turned into an exit status and at most one line."""
+    name = args.command
+    stdout = sys.stdout
     try:
-        check_out(args)
-        return int(args._module.run(args) or 0)
-    except OdinError as exc:
-        message = " ".join(str(exc).split())
-        print(f"odin-ocp {args.command}: error: {message}", file=sys.stderr)
+        sys.stdout = _StdoutNamingItsErrors(stdout)
+        with interrupts_remembered():
+            check_out(args)
+            code = int(args._module.run(args) or 0)
+            raise_if_interrupted()  # Ctrl-C that a solver swallowed
+    except BaseException as exc:
+        return _ended_by(name, exc)
+    finally:
+        sys.stdout = stdout
+    try:
+        sys.stdout.flush()  # a broken pipe or a full device shows here, not at exit
+    except BrokenPipeError:
+        _discard_stdout()
+    except OSError as exc:
+        _discard_stdout()
+        print(f"odin-ocp {name}: error: cannot write to stdout: {exc.strerror or exc}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"odin-ocp {args.command}: interrupted", file=sys.stderr)
+    return code
+
+
+def _ended_by(name: str, exc: BaseException) -> int:
+    """The exit status of a command that raised ``exc``, after at most one line on stderr."""
+    if isinstance(exc, OdinError):
+        message = " ".join(str(exc).split())
+        print(f"odin-ocp {name}: error: {message}", file=sys.stderr)
+        return 1
+    if isinstance(exc, KeyboardInterrupt):
+        print(f"odin-ocp {name}: interrupted", file=sys.stderr)
         return 130
-    except MemoryError:
-        print(f"odin-ocp {args.command}: error: out of memory (the input asks for more samples or "
+    if isinstance(exc, MemoryError):
+        print(f"odin-ocp {name}: error: out of memory (the input asks for more samples or "
               "steps than this machine holds)", file=sys.stderr)
         return 1
-    except Exception as exc:  # the last line of defence: a bug, reported in one line
-        if os.environ.get("ODIN_OCP_DEBUG"):
+    if isinstance(exc, BrokenPipeError):
+        # The reader went away (``odin-ocp ... | head``): what it did not read is not
+        # wanted. Python's recommended handling: quiet, and stdout pointed at devnull so
+        # that the flush at exit does not fail again.
+        _discard_stdout()
+        return 0
+    if isinstance(exc, OSError) and exc.errno in _NO_SPACE:
+        what = "to stdout" if isinstance(exc, StdoutError) else (exc.filename or "the output")
+        _discard_stdout()
+        print(f"odin-ocp {name}: error: cannot write {what}: {exc.strerror or exc}", file=sys.stderr)
+        return 1
+    if isinstance(exc, Exception):  # the last line of defence: a bug, reported in one line
+        return _internal_error(name, exc)
+    raise exc  # SystemExit and the like go on as they are
+
+
+#: errno values of a device or quota that is full (``> /dev/full``).
+_NO_SPACE = (errno.ENOSPC, errno.EDQUOT, errno.EFBIG)
+
+
+def _internal_error(name: str, exc: Exception) -> int:
+    if os.environ.get("ODIN_OCP_DEBUG"):
+        raise exc
+    where = traceback.extract_tb(exc.__traceback__)[-1]
+    message = " ".join(str(exc).split()) or type(exc).__name__
+    print(f"odin-ocp {name}: internal error: {type(exc).__name__}: {message} "
+          f"(at {Path(where.filename).name}:{where.lineno}; please report it with the command "
+          "and its input files)", file=sys.stderr)
+    return 2
+
+
+class StdoutError(OSError):
+    """Writing to stdout failed (a full device); a broken pipe stays a BrokenPipeError."""
+
+
+class _StdoutNamingItsErrors:
+    """``sys.stdout`` during a command: a failed write says that it was stdout's."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def write(self, text):
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
             raise
-        where = traceback.extract_tb(exc.__traceback__)[-1]
-        message = " ".join(str(exc).split()) or type(exc).__name__
-        print(f"odin-ocp {args.command}: internal error: {type(exc).__name__}: {message} "
-              f"(at {Path(where.filename).name}:{where.lineno}; please report it with the command "
-              "and its input files)", file=sys.stderr)
-        return 2
+        except OSError as exc:
+            raise StdoutError(exc.errno, exc.strerror) from exc
+
+    def flush(self):
+        try:
+            return self._stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as exc:
+            raise StdoutError(exc.errno, exc.strerror) from exc
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _discard_stdout() -> None:
+    """Point stdout at devnull: its unwritten buffer cannot be written anyway."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # a stdout without a file descriptor
+        pass
+
+
+def _one_line_warning(name: str, fallback):
+    """``warnings.showwarning`` printing an :class:`OdinWarning` as ``odin-ocp NAME: warning: ...``."""
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, OdinWarning):
+            print(f"odin-ocp {name}: warning: {' '.join(str(message).split())}", file=sys.stderr)
+        else:
+            fallback(message, category, filename, lineno, file, line)
+    return show
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -71,6 +71,8 @@ def _parse_targets(items: list[str], need_values: bool) -> dict[str, float | Non
         name = name.strip()
         if name not in STATE_NAMES:
             raise OdinError(f"--target {item}: unknown state '{name}' (known: {' '.join(STATE_NAMES)})")
+        if name in targets:
+            raise OdinError(f"--target {item}: state '{name}' is given twice; give each target once")
         if not sep:
             if need_values:
                 raise OdinError(f"--target {item}: give STATE=VALUE (e.g. x=4) for a schedule")

@@ -81,9 +81,11 @@ def check_out(args: argparse.Namespace) -> None:
 def output_directory(args: argparse.Namespace, out: str | os.PathLike) -> Iterator[Path]:
     """The staging directory of the command's results; they land in ``out`` when complete."""
     from ..common.fileio import staged_directory
+    from ..common.interrupts import raise_if_interrupted
 
     with staged_directory(out, *_outputs(args)) as stage:
         yield stage
+        raise_if_interrupted()  # Ctrl-C during the work: nothing is moved into place
 
 
 def positive_number(text: str) -> float:

@@ -47,6 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..common.interrupts import raise_if_interrupted
     from ..model.dynamics import OdinModel
     from ..common.fileio import write_json
     from ..design.pipeline import figure_worker, solve_single, write_figures
@@ -57,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path("results") / problem.name
 
     def progress(message):
+        raise_if_interrupted()  # Ctrl-C that Ipopt swallowed ends the solve at its next stage
         print(message, file=sys.stderr, flush=True)
 
     parallel = not args.serial

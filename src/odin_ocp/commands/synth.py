@@ -36,6 +36,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from ..common.errors import OdinError
     from ..validation.runs import write_run
     from ..model.schedule import load_schedule
     from ..validation.synth import parse_effect, synthesize, write_truth
@@ -45,6 +46,10 @@ def run(args: argparse.Namespace) -> int:
     effects: dict[str, dict[str, float]] = {}
     for text in args.effect:
         name, params = parse_effect(text, vehicle)
+        again = sorted(set(params) & set(effects.get(name, {})))
+        if again:
+            raise OdinError(f"--effect '{text}': parameter '{again[0]}' of effect '{name}' is already given by an "
+                            f"earlier --effect; give each once")
         effects.setdefault(name, {}).update(params)
     loops = [f.strip() for f in args.feedback.split(",") if f.strip()]
     out = Path(args.out) if args.out else Path("results") / f"synth_{schedule.name}"

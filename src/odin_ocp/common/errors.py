@@ -44,3 +44,8 @@ class OutputError(OdinError, ValueError):
 
 class SizeError(OdinError, ValueError):
     """A job would make more samples than fit in memory (a huge duration, a tiny step)."""
+
+
+class OdinWarning(UserWarning):
+    """Something a user should look at that does not stop the work (a value far outside what
+    is plausible); the command line prints it as one line ``odin-ocp CMD: warning: ...``."""

@@ -23,6 +23,8 @@ import sys
 import threading
 from typing import Any, Callable
 
+from .interrupts import raise_if_interrupted
+
 
 def can_fork() -> bool:
     """Whether forking is available and worth it: POSIX, more than one usable core, one thread."""
@@ -71,6 +73,15 @@ def _outcome(fn: Callable, *args, **kwargs):
             return "error", RuntimeError(f"{type(exc).__name__}: {exc}")
 
 
+def _stop(pid: int) -> None:
+    """End a child whose result is no longer wanted, and reap it."""
+    try:
+        os.kill(pid, signal.SIGTERM)
+    except ProcessLookupError:
+        pass
+    os.waitpid(pid, 0)
+
+
 def _unwrap(outcome):
     status, value = outcome
     if status == "error":
@@ -78,13 +89,17 @@ def _unwrap(outcome):
     return value
 
 
-def _child_exit() -> None:
+#: A child's exit status when Ctrl-C stopped it outside its work (the shell's 128 + SIGINT).
+_INTERRUPTED = 130
+
+
+def _child_exit(code: int = 0) -> None:
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()
         except Exception:  # noqa: BLE001
             pass
-    os._exit(0)
+    os._exit(code)
 
 
 def _fork() -> int:
@@ -97,6 +112,9 @@ def _fork() -> int:
 def _reap(pid: int, what: str, received: bool) -> None:
     _, status = os.waitpid(pid, 0)
     if not received:
+        if (os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGINT) or (
+                os.WIFEXITED(status) and os.WEXITSTATUS(status) == _INTERRUPTED):
+            raise KeyboardInterrupt  # Ctrl-C reached the child too: the user stopped the work
         if os.WIFSIGNALED(status):
             cause = f"killed by signal {os.WTERMSIG(status)}"
         else:
@@ -125,11 +143,14 @@ class ForkedCall:
         read, write = os.pipe()
         pid = _fork()
         if pid == 0:
+            code = 0
             try:
                 os.close(read)
                 _send(write, _outcome(fn))
+            except KeyboardInterrupt:
+                code = _INTERRUPTED
             finally:  # the child never returns into the caller's code
-                _child_exit()
+                _child_exit(code)
         os.close(write)
         self._pid, self._read = pid, read
 
@@ -146,9 +167,15 @@ class ForkedCall:
             received = True
         except EOFError:
             pass
-        finally:
+        except BaseException:
+            # Interrupted while waiting (Ctrl-C): stop the child and let the interrupt
+            # through, rather than report that the child ended without a result.
             os.close(self._read)
-            _reap(pid, self._what, received)
+            _stop(pid)
+            raise
+        os.close(self._read)
+        _reap(pid, self._what, received)
+        raise_if_interrupted()  # the child's solver may have swallowed the same Ctrl-C
         return _unwrap(self._outcome)
 
     def cancel(self) -> None:
@@ -156,12 +183,8 @@ class ForkedCall:
         self._fn = None
         if self._pid is not None:
             pid, self._pid = self._pid, None
-            try:
-                os.kill(pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
             os.close(self._read)
-            os.waitpid(pid, 0)
+            _stop(pid)
             self._outcome = ("error", RuntimeError(f"the {self._what} process was cancelled"))
 
 
@@ -186,6 +209,7 @@ class WarmWorker:
         results_read, results_write = os.pipe()
         pid = _fork()
         if pid == 0:
+            code = 0
             try:
                 os.close(jobs_write)
                 os.close(results_read)
@@ -194,8 +218,10 @@ class WarmWorker:
                 _send(results_write, _outcome(fn, *args, **kwargs) if warmed[0] == "ok" else warmed)
             except (EOFError, BrokenPipeError):
                 pass  # the caller closed without a call, or went away
+            except KeyboardInterrupt:
+                code = _INTERRUPTED
             finally:  # the child never returns into the caller's code
-                _child_exit()
+                _child_exit(code)
         os.close(jobs_read)
         os.close(results_write)
         self._pid, self._jobs, self._results = pid, jobs_write, results_read
@@ -221,9 +247,13 @@ class WarmWorker:
             received = True
         except (EOFError, BrokenPipeError):
             outcome = None
-        finally:
+        except BaseException:  # interrupted while waiting: see ForkedCall.result
             os.close(self._results)
-            _reap(pid, self._what, received)
+            _stop(pid)
+            raise
+        os.close(self._results)
+        _reap(pid, self._what, received)
+        raise_if_interrupted()
         return _unwrap(outcome)
 
     def close(self) -> None:

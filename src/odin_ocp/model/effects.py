@@ -45,12 +45,22 @@ class Parameter:
         Bounds: fits stay within them. Required (a user effect without them is an error).
     unit : str
         Unit shown in reports (``"1"`` for a factor).
+    plausible : (float, float), optional
+        Values a real vehicle may have, wider than the fit bounds: a value given in a
+        vehicle file or with ``--effect`` outside it is taken but warned about (a delay
+        of 100 s, a drag factor of 1e9 are a unit or typing mistake, not physics).
+        None: no such range (user effects).
     """
 
     neutral: float
     lower: float | None = None
     upper: float | None = None
     unit: str = ""
+    plausible: tuple[float, float] | None = None
+
+    def implausible(self, value: float) -> bool:
+        """Whether ``value`` lies outside :attr:`plausible` (False when there is no range)."""
+        return self.plausible is not None and not self.plausible[0] <= value <= self.plausible[1]
 
     @property
     def bounded(self) -> bool:
@@ -213,7 +223,7 @@ class Drag(Effect):
     """Factor on both drag coefficients (linear and quadratic) of each degree of freedom."""
 
     name = "drag"
-    parameters = {d: Parameter(1.0, 0.2, 5.0, "1") for d in DOFS}
+    parameters = {d: Parameter(1.0, 0.2, 5.0, "1", plausible=(0.05, 20.0)) for d in DOFS}
 
     def coefficients(self, c, p):
         factor = _vector(p, DOFS)
@@ -226,7 +236,7 @@ class Current(Effect):
     velocity through the water, the kinematics the velocity over ground."""
 
     name = "current"
-    parameters = {a: Parameter(0.0, -0.5, 0.5, "m/s") for a in ("cx", "cy", "cz")}
+    parameters = {a: Parameter(0.0, -0.5, 0.5, "m/s", plausible=(-2.0, 2.0)) for a in ("cx", "cy", "cz")}
 
     def coefficients(self, c, p):
         c.water_velocity = c.water_velocity + _vector(p, ("cx", "cy", "cz"))
@@ -238,7 +248,9 @@ class ThrusterGain(Effect):
     name = "thruster_gain"
 
     def __init__(self, n_thrusters: int = 8):
-        self.parameters = {f"g{i}": Parameter(1.0, 0.3, 1.7, "1") for i in range(1, n_thrusters + 1)}
+        # 0 is a dead thruster: plausible.
+        self.parameters = {f"g{i}": Parameter(1.0, 0.3, 1.7, "1", plausible=(0.0, 3.0))
+                           for i in range(1, n_thrusters + 1)}
 
     def thrust(self, command, p):
         return command * _vector(p, list(self.parameters))
@@ -251,14 +263,14 @@ class ThrusterLag(Effect):
     """
 
     name = "thruster_lag"
-    parameters = {"tau": Parameter(0.0, 0.0, 3.0, "s")}
+    parameters = {"tau": Parameter(0.0, 0.0, 3.0, "s", plausible=(0.0, 10.0))}
 
 
 class Buoyancy(Effect):
     """Extra net upward force (earth frame), N."""
 
     name = "buoyancy"
-    parameters = {"delta": Parameter(0.0, -40.0, 40.0, "N")}
+    parameters = {"delta": Parameter(0.0, -40.0, 40.0, "N", plausible=(-200.0, 200.0))}
 
     def wrench(self, x, thrust, p):
         up = rotation(x[3], x[4], x[5]).T @ ca.vertcat(0, 0, -p["delta"])
@@ -269,7 +281,7 @@ class YawMoment(Effect):
     """Constant body-frame yaw moment (a tether, an asymmetry), N m."""
 
     name = "yaw_moment"
-    parameters = {"n": Parameter(0.0, -3.0, 3.0, "N m")}
+    parameters = {"n": Parameter(0.0, -3.0, 3.0, "N m", plausible=(-20.0, 20.0))}
 
     def wrench(self, x, thrust, p):
         return ca.vertcat(0, 0, 0, 0, 0, p["n"])
@@ -285,7 +297,7 @@ class Trim(Effect):
     """
 
     name = "trim"
-    parameters = {"x": Parameter(0.0, -0.01, 0.01, "m"), "y": Parameter(0.0, -0.01, 0.01, "m")}
+    parameters = {a: Parameter(0.0, -0.01, 0.01, "m", plausible=(-0.05, 0.05)) for a in ("x", "y")}
 
     def coefficients(self, c, p):
         c.cg = c.cg + ca.vertcat(p["x"], p["y"], 0)
@@ -301,7 +313,7 @@ class ReverseGain(Effect):
     """
 
     name = "reverse_gain"
-    parameters = {"r": Parameter(1.0, 0.2, 1.5, "1")}
+    parameters = {"r": Parameter(1.0, 0.2, 1.5, "1", plausible=(0.1, 2.0))}
 
     def thrust(self, command, p):
         return command + (p["r"] - 1) * ca.fmin(command, 0)
@@ -312,7 +324,7 @@ class AddedMass(Effect):
 
     name = "added_mass"
     prefix = "added_mass.factor"
-    parameters = {d: Parameter(1.0, 0.1, 5.0, "1") for d in TRANSLATION}
+    parameters = {d: Parameter(1.0, 0.1, 5.0, "1", plausible=(0.05, 20.0)) for d in TRANSLATION}
 
     def coefficients(self, c, p):
         c.added_mass = c.added_mass * _vector(p, TRANSLATION)
@@ -325,7 +337,7 @@ class ThrusterDelay(Effect):
     """
 
     name = "thruster_delay"
-    parameters = {"d": Parameter(0.0, 0.0, 2.0, "s")}
+    parameters = {"d": Parameter(0.0, 0.0, 2.0, "s", plausible=(0.0, 5.0))}
 
 
 #: The built-in effects in their docs/spec.md section 6 order (the order of the

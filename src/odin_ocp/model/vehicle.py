@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import os
+import warnings
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -20,7 +21,7 @@ import numpy as np
 import yaml
 
 from ..common.checks import finite_number, reject_unknown
-from ..common.errors import VehicleFileError
+from ..common.errors import OdinWarning, VehicleFileError
 from ..common.fileio import plain_data
 from .command_tables import CommandTable
 from .effects import effect_set, parameter_table
@@ -369,5 +370,11 @@ def _check_effect(effect: Any, params: Any, path: Path, catalogue) -> dict[str, 
         number = _check_number(value, f"effects.{effect}.{pname}", path)
         if effect in ("drag", "thruster_gain", "thruster_lag", "thruster_delay", "added_mass") and number < 0:
             raise VehicleFileError(f"{path}: field 'effects.{effect}.{pname}' must not be negative, got {number:g}")
+        parameter = table[pname]
+        if parameter.implausible(number):
+            low, high = parameter.plausible
+            unit = f" {parameter.unit}" if parameter.unit not in ("", "1") else ""
+            warnings.warn(f"{path}: field 'effects.{effect}.{pname}' = {number:g}{unit} is far outside its plausible "
+                          f"range ({low:g} to {high:g}{unit}); check the value and its unit", OdinWarning, stacklevel=2)
         checked[pname] = number
     return checked

@@ -72,6 +72,8 @@ def parse_effect(text: str, vehicle: Vehicle | None = None) -> tuple[str, dict[s
         key, eq, value = item.partition("=")
         if not eq:
             raise OdinError(f"--effect '{text}': '{item}' is not param=value")
+        if key.strip() in params:
+            raise OdinError(f"--effect '{text}': parameter '{key.strip()}' is given twice; give each once")
         try:
             params[key.strip()] = float(value)
         except ValueError:
