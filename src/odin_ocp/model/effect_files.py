@@ -413,5 +413,8 @@ def _changes(function, state, command, base, k, values, extra) -> bool:
         except Exception:  # noqa: BLE001 - a state the effect cannot take says nothing about k
             return False
         out = out if isinstance(out, (list, tuple)) else [out]
-        results.append(np.concatenate([np.array(r, float).ravel() for r in out]))
-    return any(not np.allclose(results[0], other, rtol=1e-12, atol=1e-12, equal_nan=True) for other in results[1:])
+        values = np.concatenate([np.array(r, float).ravel() for r in out])
+        if not np.all(np.isfinite(values)):
+            return False  # a state the effect cannot take (a root of a negative depth) says nothing
+        results.append(values)
+    return any(not np.allclose(results[0], other, rtol=1e-12, atol=1e-12) for other in results[1:])

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..common.compiled import compile_functions
 from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel, lag_end_thrust, rk4_step
+from .effects import BUILTIN_NAMES as _BUILTIN
 from ..common.checks import check_sample_count
 from ..common.errors import OdinError, ScheduleError
 from .schedule import Schedule
@@ -149,9 +150,13 @@ def _cvodes_chunk(model: OdinModel, n_out: int, rtol: float, atol: float,
     # and a thruster lag enters in closed form): Adams-Moulton takes half the steps of
     # BDF at the same tolerance, and fixed-point corrector iterations need no Jacobian.
     # Newton iterations remain as the fallback for a stiff vehicle.
+    # A failing step is reported once, by simulate() (the time, the state and the effect):
+    # CVODES's and CasADi's own warnings would print one line per rejected step (a model
+    # that is NaN in some states made 156,066 of them).
     options = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000,
                "linear_multistep_method": "adams",
-               "nonlinear_solver_iteration": "functional" if functional else "newton"}
+               "nonlinear_solver_iteration": "functional" if functional else "newton",
+               "disable_internal_warnings": True, "show_eval_warnings": False}
     return ca.integrator("odin_cvodes", "cvodes", dae, 0.0, grid, options)
 
 
@@ -219,10 +224,116 @@ def _cvodes_advance(model: OdinModel, p: np.ndarray, rtol: float, atol: float) -
         try:
             return _cvodes_call(model, n_out, rtol, atol)(x, parameters)
         except RuntimeError:
-            # Fixed-point iterations diverge on a stiff arc; Newton's do not.
+            # A model that is not finite somewhere on the way fails whatever the iteration;
+            # otherwise fixed-point iterations diverge on a stiff arc, Newton's do not.
+            _raise_if_not_finite(model, p, x, command, start, s0, length)
             return _cvodes_call(model, n_out, rtol, atol, functional=False)(x, parameters)
 
     return advance
+
+
+class NotFinite(Exception):
+    """The right-hand side is not finite at ``state``, ``offset`` s into a piece that starts
+    ``s0`` s into its arc (see :func:`_raise_if_not_finite`)."""
+
+    def __init__(self, offset: float, state: np.ndarray, thrust: np.ndarray):
+        super().__init__(f"not finite {offset:g} s into the piece")
+        self.offset, self.state, self.thrust = offset, state, thrust
+
+
+def _raise_if_not_finite(model: OdinModel, p, x, command, start, s0: float, length: float,
+                         step: float = 0.01) -> None:
+    """March the piece with RK4 and raise :class:`NotFinite` at the first state whose
+    derivative is not finite (every RK4 stage is checked); return if there is none.
+
+    Used only after an integrator failed, to say where and why: an effect that is NaN in
+    some states (a square root of a negative depth, a division by a speed) fails every
+    integrator there, and the state names the cause.
+    """
+    x = np.asarray(x, float)
+    n = max(1, int(math.ceil(length / step)))
+    h = length / n
+    tau = float(model.lag_time_constant(p))
+    rhs = model.lagged_rhs
+
+    def derivative(state, offset):
+        value = np.array(rhs(state, command, start, s0 + offset, p)).ravel()
+        if not np.all(np.isfinite(value)) or not np.all(np.isfinite(state)):
+            raise NotFinite(offset, state, lag_end_thrust(command, start, s0 + offset, tau))
+        return value
+
+    for k in range(n):
+        t = k * h
+        k1 = derivative(x, t)
+        k2 = derivative(x + h / 2 * k1, t + h / 2)
+        k3 = derivative(x + h / 2 * k2, t + h / 2)
+        k4 = derivative(x + h * k3, t + h)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def not_finite_explanation(model: OdinModel, p, x, command, start, length: float, t0: float,
+                           what: str) -> str | None:
+    """Why a simulation from ``x`` at ``t0`` over ``length`` s under ``command`` (lagged from
+    ``start``) failed, as one line naming the time, the state and the effect; None when the
+    model stays finite there (the failure is something else).
+
+    Parameters
+    ----------
+    what : str
+        What was simulated, to begin the line (``"synthetic run of 'surge'"``).
+    """
+    try:
+        _raise_if_not_finite(model, p, x, command, start, 0.0, length)
+    except NotFinite as failure:
+        return _not_finite_message(model, p, failure, t0 + failure.offset, what)
+    return None
+
+
+def _not_finite_message(model: OdinModel, p, failure: NotFinite, time: float, what: str) -> str:
+    """One line: when and where the model stopped being finite, and which effect made it so."""
+    state = failure.state
+    shown = state.copy()
+    shown[list(ANGLE_STATES)] = np.degrees(shown[list(ANGLE_STATES)])
+    shown = np.round(shown, 6) + 0.0  # no 4e-16 m, no -0
+    groups = ((0, 3, "m"), (3, 6, "deg"), (6, 9, "m/s"), (9, 12, "deg/s"))
+    where = ", ".join(" ".join(f"{STATE_NAMES[i]} = {shown[i]:.4g}" for i in range(a, b)) + f" {unit}"
+                      for a, b, unit in groups)
+    culprits = _effects_not_finite(model, p, state, failure.thrust)
+    cause = ("; ".join(culprits) if culprits
+             else "no effect is, the equations of motion are (a state or parameter beyond what they take)")
+    return (f"{what} stopped at t = {time:.6g} s: the model is not finite "
+            f"(NaN or infinite) in state {where}; {cause}")
+
+
+def _effects_not_finite(model: OdinModel, p, state: np.ndarray, thrust: np.ndarray) -> list[str]:
+    """``"effect 'a' (FILE): wrench() gives nan"`` for each effect whose output is not finite there."""
+    import inspect
+
+    from .effects import Coefficients, effect_views, vehicle_coefficients
+
+    x = ca.SX.sym("x", N_STATES)
+    delivered = ca.SX.sym("thrust", model.n_thrusters)
+    symbols = ca.SX.sym("p", model.n_params)
+    views = effect_views(model.effects, symbols, model.index)
+    found = []
+    for effect in model.effects:
+        outputs = {}
+        if effect.has_hook("wrench"):
+            outputs["wrench"] = effect.wrench(x, delivered, views[effect.name])
+        if effect.has_hook("thrust"):
+            outputs["thrust"] = effect.thrust(delivered, views[effect.name])
+        if effect.has_hook("coefficients"):
+            c = vehicle_coefficients(symbols, model.index, [effect], views)
+            outputs["coefficients"] = ca.vertcat(*[ca.reshape(ca.SX(getattr(c, f)), -1, 1) for f in Coefficients.FIELDS])
+        for hook, expression in outputs.items():
+            value = np.array(ca.Function("probe", [x, delivered, symbols], [ca.SX(expression)])(state, thrust, p)).ravel()
+            if not np.all(np.isfinite(value)):
+                try:
+                    origin = f" ({inspect.getsourcefile(type(effect))})" if effect.name not in _BUILTIN else ""
+                except TypeError:
+                    origin = ""
+                found.append(f"effect '{effect.name}'{origin}: {hook}() gives {value[~np.isfinite(value)][0]} there")
+    return found
 
 
 def _rk4_advance(model: OdinModel, p: np.ndarray, max_step: float) -> Advance:
@@ -301,8 +412,10 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
     filled = 1
     piece_ends = [(0.0, x)]
     delay = float(model.transport_delay(p))
+    t_arc = 0.0
     try:
         for command, t_arc, t_end, _ in delayed_segments(commands, durations, delay):
+            x_arc, delivered_arc = x.copy(), delivered.copy()
             # Uniform samples strictly inside (t_arc, t_end], the last one possibly at t_end.
             first = int(math.floor(t_arc / dt + _TIME_TOL)) + 1
             last = int(math.floor(t_end / dt + _TIME_TOL))
@@ -325,11 +438,16 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
             if t_end - t > _TIME_TOL:
                 x = advance(x, command, delivered, s, t_end - t, 1)[-1].copy()
             if not np.all(np.isfinite(x)):
+                _raise_if_not_finite(model, p, x_arc, command, delivered_arc, 0.0, t_end - t_arc)
                 raise OdinError(f"simulation of schedule '{schedule.name}' diverged (non-finite state)")
             piece_ends.append((t_end, x))
             delivered = lag_end_thrust(command, delivered, t_end - t_arc, tau)
+    except NotFinite as failure:
+        raise OdinError(_not_finite_message(model, p, failure, t_arc + failure.offset,
+                                            f"simulation of schedule '{schedule.name}'")) from None
     except RuntimeError as exc:
-        raise OdinError(f"integration failed in schedule '{schedule.name}': {exc}") from None
+        message = str(exc).splitlines()[-1] if str(exc).strip() else type(exc).__name__
+        raise OdinError(f"integration failed in schedule '{schedule.name}': {message}") from None
     if filled < len(grid):
         states[filled:] = x  # the final instant, off the uniform grid
 

@@ -32,7 +32,7 @@ from .run_simulation import drifting_velocity
 from .runs import POSE_CHANNELS, Run, display_scale, display_unit
 from .sensors import DEFAULT_SENSORS
 from ..model.schedule import Schedule, load_schedule
-from ..model.simulate import simulate
+from ..model.simulate import not_finite_explanation, simulate
 from ..model.thrusters import wrench_to_thrusts
 from ..model.vehicle import Vehicle, load_vehicle
 
@@ -251,11 +251,13 @@ def _march(model: OdinModel, p: np.ndarray, x: np.ndarray, planned_thrusts: np.n
             delivered = command.copy()  # a run starts in equilibrium (docs/spec.md section 6)
         if k == n_ticks:
             break
+        tick_start = (states[k], next(iter(_received(commands, k, dt, delay)))[0], delivered)
         for received, length in _received(commands, k, dt, delay):
             x = np.array(step(x, received, delivered, 0.0, p, length)).ravel()
             delivered = lag_end_thrust(received, delivered, length, tau)
         if not np.all(np.isfinite(x)):
-            raise OdinError(f"synthetic run of '{name}' diverged at t = {time[k]:.1f} s")
+            raise OdinError(not_finite_explanation(model, p, *tick_start, dt, time[k], f"synthetic run of '{name}'")
+                            or f"synthetic run of '{name}' diverged at t = {time[k]:.1f} s")
     return states, commands
 
 
