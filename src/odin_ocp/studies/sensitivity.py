@@ -65,8 +65,9 @@ def _arc_integrator(model: OdinModel, rtol: float, atol: float) -> ca.Function:
     tau = ca.SX.sym("tau_norm")
     ode = duration * model.lagged_rhs(x, command, start, duration * tau, p)
     dae = {"x": x, "p": ca.vertcat(command, start, duration, p), "t": tau, "ode": ode}
+    # No line per rejected step on stderr (see odin_ocp.model.simulate); a failure raises.
     options = {"abstol": atol, "reltol": rtol, "max_num_steps": 100000,
-               "fsens_err_con": True}
+               "fsens_err_con": True, "disable_internal_warnings": True, "show_eval_warnings": False}
     return ca.integrator("odin_arc_cvodes", "cvodes", dae, 0.0, 1.0, options)
 
 
