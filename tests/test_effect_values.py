@@ -52,7 +52,7 @@ def test_every_builtin_parameter_has_a_plausible_range_around_its_bounds():
 @pytest.mark.parametrize("effect, message", [
     ("thruster_delay:d=100", "field 'effects.thruster_delay.d' = 100 s is far outside its plausible range "
                                   "(0 to 5 s); check the value and its unit"),
-    ("reverse_gain:r=5", "field 'effects.reverse_gain.r' = 5 is far outside its plausible range (0.1 to 2); "
+    ("reverse_gain:r=5", "field 'effects.reverse_gain.r' = 5 is far outside its plausible range (0 to 2); "
                               "check the value and its unit"),
     ("current:cx=3", "field 'effects.current.cx' = 3 m/s is far outside its plausible range (-2 to 2 m/s); "
                            "check the value and its unit"),

@@ -11,6 +11,7 @@ import argparse
 import errno
 import importlib
 import os
+import re
 import sys
 import traceback
 import warnings
@@ -60,8 +61,28 @@ def _command_module(name: str):
         raise
 
 
+#: Options whose value may start with a minus sign (``--bracket -5:-1``); argparse takes
+#: such a value for an option unless it is written ``--bracket=-5:-1``.
+NEGATIVE_VALUE_OPTIONS = ("--bracket",)
+_NEGATIVE_VALUE = re.compile(r"-\.?\d.*")
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """``--bracket -5:-1`` as ``--bracket=-5:-1``, which argparse reads as meant."""
+    joined, i = [], 0
+    while i < len(argv):
+        if argv[i] in NEGATIVE_VALUE_OPTIONS and i + 1 < len(argv) and _NEGATIVE_VALUE.fullmatch(argv[i + 1]):
+            joined.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            joined.append(argv[i])
+            i += 1
+    return joined
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse has printed the usage and the error (or --help)

@@ -39,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--at", type=positive_number, default=None, metavar="T",
                         help="time of the observation, s (default: end of the schedule / last sample)")
     parser.add_argument("--bracket", default=None, metavar="LO:HI",
-                        help="interval holding the answer (one parameter; default: found from a Newton step)")
+                        help="interval holding the answer, e.g. 0.5:3 or -0.5:0.5 (one parameter; default: found "
+                             "from a Newton step)")
     add_vehicle_argument(parser)
     add_effect_file_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the report as JSON on stdout")

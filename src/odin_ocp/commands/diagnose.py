@@ -33,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_effect_file_argument(parser)
     parser.add_argument("--effects", metavar="a,b,...", default=None,
                         help="candidate effects (default: every effect of the vehicle's model: the "
-                             "built-ins of docs/spec.md section 6, then its user effects)")
+                             "built-ins of docs/spec.md section 6, then its user effects; an empty list is "
+                             "an error)")
     parser.add_argument("--json", action="store_true",
                         help="print only the diagnosis report (JSON) on stdout")
     add_out_argument(parser, None, "report and figures (default: results/diagnose/<first run>)")
@@ -42,6 +43,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="faster stepwise rounds: refit only the candidates still significant in "
                              "the round before (default: every remaining candidate, which finds "
                              "effects masked by another)")
+
+
+def candidate_effects(text: str | None, known) -> list[str]:
+    """The effects of ``--effects a,b,...``: every one of ``known`` when the option is not given.
+
+    An empty value names none, which is refused: it used to mean all of them, the
+    opposite of what it says.
+    """
+    from ..common.errors import OdinError
+
+    if text is None:
+        return list(known)
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise OdinError(f"--effects {text!r} names no effect; give a,b,... (known: {', '.join(known)}) or leave "
+                        "the option out for every effect")
+    return names
 
 
 def run(args: argparse.Namespace) -> int:
@@ -56,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     vehicle = load_vehicle_option(args)
     runs = [read_run(path) for path in args.runs]
     model = OdinModel(vehicle)
-    effects = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else list(model.effect_names)
+    effects = candidate_effects(args.effects, model.effect_names)
     n_fits = 1 + len(effects) + len(effects) * (len(effects) - 1) // 2 + (1 if len(runs) > 1 else 0)
     with tqdm(total=n_fits, desc="diagnose", unit="fit", file=sys.stderr, leave=False,
               disable=None) as bar:
@@ -83,5 +101,5 @@ def run(args: argparse.Namespace) -> int:
             print(line)
         print()
         print(diagnosis.verdict())
-        print(f"wrote {out}/diagnosis.json and figures")
+        print(f"wrote {out}/diagnosis.json, verdict.txt" + ("" if args.no_figures else " and figures"))
     return 0

@@ -68,9 +68,16 @@ def check_out(args: argparse.Namespace) -> None:
 
     from ..common.fileio import check_writable_below
 
+    from ..common.errors import OutputError
+
     out = getattr(args, "out", None)
     if not getattr(args, "command", None) or not hasattr(args, "out"):
         return
+    if out is not None and not str(out):
+        # Path("") is ".", so an empty value (an unset shell variable) would write into the
+        # working directory.
+        raise OutputError("--out '': an empty directory name; give a directory (e.g. --out results/run, "
+                          "or --out . for this one)")
     if out is not None:
         check_output_directory(out, *_outputs(args))
     elif args.command != "calibrate":  # the default results/<name>/ is named after the input

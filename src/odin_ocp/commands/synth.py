@@ -75,5 +75,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"{run_data.name}: {schedule.name}, {run_data.duration:g} s, {len(run_data.time)} samples, "
           f"feedback {','.join(loops) or 'none'}, noise {args.noise}, seed {args.seed}")
     print(f"hidden effects: {hidden or 'none'}")
-    print(f"wrote {out / 'run.csv'} and {out / 'run.truth.yaml'}")
+    print(f"wrote {out / 'run.csv'}" + (f", {out / 'run.truth.yaml'} and {out / 'run.png'}" if args.figure
+                                         else f" and {out / 'run.truth.yaml'}"))
     return 0

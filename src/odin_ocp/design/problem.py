@@ -471,6 +471,11 @@ def _check_wrench_box(controls: Controls, vehicle: Vehicle, pure: str | None, fi
         if over[k] > 1e-9:
             limit = vehicle.thrust_forward[k] if thrusts[k] > 0 else vehicle.thrust_reverse[k]
             where = ", ".join(f"{WRENCH_NAMES[j]} = {wrench[j]:g}" for j in boxed)
+            if not np.isfinite(thrusts[k]):  # a gain of 0 (r = 0: no reverse thrust at all)
+                raise ProblemFileError(
+                    f"{path}: field '{name}.box': {where} needs thruster {k + 1} to deliver "
+                    f"{'reverse ' if thrusts[k] < 0 else ''}thrust that no command gives"
+                    + _maps_note(vehicle).replace("the command that delivers it with", "with"))
             raise ProblemFileError(
                 f"{path}: field '{name}.box': {where} needs thruster {k + 1} at {thrusts[k]:.4g} N, beyond "
                 f"its {limit:g} N {'forward' if thrusts[k] > 0 else 'reverse'} limit{_maps_note(vehicle)}")

@@ -313,7 +313,7 @@ class ReverseGain(Effect):
     """
 
     name = "reverse_gain"
-    parameters = {"r": Parameter(1.0, 0.2, 1.5, "1", plausible=(0.1, 2.0))}
+    parameters = {"r": Parameter(1.0, 0.2, 1.5, "1", plausible=(0.0, 2.0))}  # 0: no reverse thrust
 
     def thrust(self, command, p):
         return command + (p["r"] - 1) * ca.fmin(command, 0)
