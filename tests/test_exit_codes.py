@@ -48,11 +48,13 @@ def test_ctrl_c_during_a_6dof_solve_says_interrupted_and_writes_nothing(tmp_path
                                start_new_session=True)
     first = process.stderr.readline()  # "...: NLP built (...), solving": both solves are under way
     assert "solving" in first, first
+    time.sleep(0.5)  # inside Ipopt, which swallows the interrupt (a 6-DOF solve takes seconds)
     os.killpg(process.pid, signal.SIGINT)  # as the terminal sends it: to the whole group
     out_text, err = process.communicate(timeout=300)
     assert process.returncode == 130, err
     assert err.strip().splitlines()[-1] == "odin-ocp solve: interrupted"
     assert "without a result" not in err and "Traceback" not in err
+    assert err.count("interrupted") == 1 and "second direct optimum" not in err  # the child said nothing
     assert out_text == "" and not out.exists()
 
 

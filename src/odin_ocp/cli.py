@@ -128,6 +128,9 @@ def _ended_by(name: str, exc: BaseException) -> int:
         print(f"odin-ocp {name}: error: {message}", file=sys.stderr)
         return 1
     if isinstance(exc, KeyboardInterrupt):
+        from .common.forked import stop_children
+
+        stop_children()  # a forked solve would otherwise finish and print after this line
         print(f"odin-ocp {name}: interrupted", file=sys.stderr)
         return 130
     if isinstance(exc, MemoryError):

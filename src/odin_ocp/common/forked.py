@@ -79,7 +79,10 @@ def _stop(pid: int) -> None:
         os.kill(pid, signal.SIGTERM)
     except ProcessLookupError:
         pass
-    os.waitpid(pid, 0)
+    try:
+        _wait(pid)
+    except ChildProcessError:
+        pass
 
 
 def _unwrap(outcome):
@@ -102,15 +105,59 @@ def _child_exit(code: int = 0) -> None:
     os._exit(code)
 
 
+#: Children forked here and not yet reaped (see :func:`stop_children`).
+_children: set[int] = set()
+
+
 def _fork() -> int:
     # Buffered output written before the fork would otherwise be written twice.
     sys.stdout.flush()
     sys.stderr.flush()
-    return os.fork()
+    # Ctrl-C is held while the child is made and recorded: an interrupt between the two
+    # would leave a child nobody knows of, solving on and printing into the shell after
+    # the command has said "interrupted". (A child does not inherit pending signals.)
+    # The child keeps it held until it is inside its own try (see _release_interrupts): a
+    # Ctrl-C just after the fork would otherwise unwind the child into the caller's code.
+    _hold_interrupts()
+    pid = -1
+    try:
+        pid = os.fork()
+        if pid:
+            _children.add(pid)
+        else:
+            _children.clear()
+    finally:
+        if pid != 0:
+            _release_interrupts()
+    return pid
+
+
+def _hold_interrupts() -> None:
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+
+
+def _release_interrupts() -> None:
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+def _wait(pid: int) -> int:
+    """``os.waitpid(pid, 0)``'s status; the child is forgotten."""
+    try:
+        return os.waitpid(pid, 0)[1]
+    finally:
+        _children.discard(pid)
+
+
+def stop_children() -> None:
+    """End every child forked here that has not been reaped (a command being interrupted)."""
+    for pid in sorted(_children):
+        _stop(pid)
 
 
 def _reap(pid: int, what: str, received: bool) -> None:
-    _, status = os.waitpid(pid, 0)
+    status = _wait(pid)
     if not received:
         if (os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGINT) or (
                 os.WIFEXITED(status) and os.WEXITSTATUS(status) == _INTERRUPTED):
@@ -145,6 +192,7 @@ class ForkedCall:
         if pid == 0:
             code = 0
             try:
+                _release_interrupts()
                 os.close(read)
                 _send(write, _outcome(fn))
             except KeyboardInterrupt:
@@ -211,6 +259,7 @@ class WarmWorker:
         if pid == 0:
             code = 0
             try:
+                _release_interrupts()
                 os.close(jobs_write)
                 os.close(results_read)
                 warmed = _outcome(warm)
@@ -262,7 +311,7 @@ class WarmWorker:
             pid, self._pid = self._pid, None
             os.close(self._jobs)
             os.close(self._results)
-            os.waitpid(pid, 0)
+            _wait(pid)
 
     def __enter__(self):
         return self
@@ -271,4 +320,4 @@ class WarmWorker:
         self.close()
 
 
-__all__ = ["ForkedCall", "WarmWorker", "can_fork"]
+__all__ = ["ForkedCall", "WarmWorker", "can_fork", "stop_children"]
