@@ -39,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--at", type=positive_number, default=None, metavar="T",
                         help="time of the observation, s (default: end of the schedule / last sample)")
     parser.add_argument("--bracket", default=None, metavar="LO:HI",
-                        help="interval holding the answer (one parameter; default: found from a Newton step)")
+                        help="interval holding the answer, e.g. 0.5:3 or -0.5:0.5 (one parameter; default: found "
+                             "from a Newton step)")
     add_vehicle_argument(parser)
     add_effect_file_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
@@ -71,6 +72,8 @@ def _parse_targets(items: list[str], need_values: bool) -> dict[str, float | Non
         name = name.strip()
         if name not in STATE_NAMES:
             raise OdinError(f"--target {item}: unknown state '{name}' (known: {' '.join(STATE_NAMES)})")
+        if name in targets:
+            raise OdinError(f"--target {item}: state '{name}' is given twice; give each target once")
         if not sep:
             if need_values:
                 raise OdinError(f"--target {item}: give STATE=VALUE (e.g. x=4) for a schedule")

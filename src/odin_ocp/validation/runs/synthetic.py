@@ -27,12 +27,12 @@ from ...model.dynamics import N_STATES, OdinModel, lag_end_thrust, rk4_step
 from ...common.errors import OdinError
 from .feedback import FEEDBACK_LOOPS, FeedbackController
 from ...common.checks import check_sample_count
-from ...common.fileio import plain_data, write_text
+from ...common.fileio import plain_data, read_yaml, write_text
 from ...model.dynamics import drifting_velocity
 from .run_file import POSE_CHANNELS, Run, display_scale, display_unit
 from .sensors import DEFAULT_SENSORS
 from ...model.schedule import Schedule, load_schedule
-from ...model.simulate import simulate
+from ...model.simulate import not_finite_explanation, simulate
 from ...model.thrusters import wrench_to_thrusts
 from ...model.vehicle import Vehicle, load_vehicle
 
@@ -72,6 +72,8 @@ def parse_effect(text: str, vehicle: Vehicle | None = None) -> tuple[str, dict[s
         key, eq, value = item.partition("=")
         if not eq:
             raise OdinError(f"--effect '{text}': '{item}' is not param=value")
+        if key.strip() in params:
+            raise OdinError(f"--effect '{text}': parameter '{key.strip()}' is given twice; give each once")
         try:
             params[key.strip()] = float(value)
         except ValueError:
@@ -249,11 +251,13 @@ def _march(model: OdinModel, p: np.ndarray, x: np.ndarray, planned_thrusts: np.n
             delivered = command.copy()  # a run starts in equilibrium (docs/spec.md section 6)
         if k == n_ticks:
             break
+        tick_start = (states[k], next(iter(_received(commands, k, dt, delay)))[0], delivered)
         for received, length in _received(commands, k, dt, delay):
             x = np.array(step(x, received, delivered, 0.0, p, length)).ravel()
             delivered = lag_end_thrust(received, delivered, length, tau)
         if not np.all(np.isfinite(x)):
-            raise OdinError(f"synthetic run of '{name}' diverged at t = {time[k]:.1f} s")
+            raise OdinError(not_finite_explanation(model, p, *tick_start, dt, time[k], f"synthetic run of '{name}'")
+                            or f"synthetic run of '{name}' diverged at t = {time[k]:.1f} s")
     return states, commands
 
 
@@ -315,4 +319,4 @@ def write_truth(truth: dict, run_path: str | Path) -> Path:
 
 def read_truth(run_path: str | Path) -> dict:
     """Read the ``RUN.truth.yaml`` beside a synthetic run."""
-    return yaml.safe_load(truth_path(run_path).read_text())
+    return read_yaml(truth_path(run_path), OdinError, "synthetic run's truth")
