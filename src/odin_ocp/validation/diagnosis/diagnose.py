@@ -111,6 +111,10 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
                           warnings=warnings, notes=notes, given_runs=given, settings=settings)
     _select_stepwise(fitter, diagnosis, exhaustive, tick)
     _eliminate_backwards(fitter, diagnosis, tick)
+    if diagnosis.steps:
+        # The final model is reported as fit writes it: at the optimum itself, not
+        # wherever this path's last fit stopped (docs/spec.md section 7).
+        diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
     if holdout and len(runs) >= 2:
         tick("hold-out check")
         diagnosis.holdout = holdout_check(runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
@@ -310,8 +314,8 @@ def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[s
     Returns
     -------
     nominal, fit : Fit
-        The nominal model and the model with every effect of ``effects``, with exact
-        standard errors.
+        The nominal model and the model with every effect of ``effects``, polished to
+        the optimum (:meth:`EffectFitter.polish`), with exact standard errors.
     order : list of str
         The order the effects were added in.
 
@@ -345,4 +349,5 @@ def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[s
         current, effect = min(fits, key=lambda item: item[0].bic)
         order.append(effect)
         remaining.remove(effect)
-    return nominal, fitter.refine(current), order
+    # At the optimum itself: a diagnosis selecting these effects reports the same values.
+    return nominal, fitter.polish(current), order

@@ -90,8 +90,8 @@ class Diagnosis:
 
     def report(self) -> dict:
         """The diagnosis report of docs/spec.md section 7."""
-        def rounded(values: Mapping[str, float]) -> dict:
-            return {k: _round(v) for k, v in values.items()}
+        def rounded(values: Mapping[str, float], digits: int = 6) -> dict:
+            return {k: _round(v, digits) for k, v in values.items()}
 
         return {
             "runs": list(self.runs),
@@ -101,8 +101,10 @@ class Diagnosis:
                  "stderr": rounded(c.fit.stderr[c.effect]), "rmse": rounded(c.fit.rmse),
                  "bic": _round(c.fit.bic), "significant": bool(c.significant), "plausible": c.plausible}
                 for c in self.candidates],
+            # The final model's values, to the digits fit writes them; rmse after each step.
             "selected": [
-                {"effect": effect, "params": rounded(step.params[effect]), "rmse": rounded(step.rmse)}
+                {"effect": effect, "params": rounded(self.final.params[effect], 12),
+                 "stderr": rounded(self.final.stderr[effect], 12), "rmse": rounded(step.rmse)}
                 for effect, step in zip(self.selected, self.steps)],
             "final": {"rmse": rounded(self.final.rmse)},
             "explained": self.explained,

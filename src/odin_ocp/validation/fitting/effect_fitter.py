@@ -229,27 +229,10 @@ class EffectFitter:
         decrease below a hundredth of the residual variance (the parameters are
         then within about a tenth of a standard error of the optimum).
         """
-        settings, resolution = self.settings, self.settings.resolution
+        resolution = self.settings.resolution
         theta0 = self.residuals.start(names, base, warm)
         nuisance = self.residuals.nuisance_names()
-        lower, upper = [], []
-        for name in names:
-            lo, hi = settings.bounds(name)
-            lower.append(lo)
-            upper.append(hi)
-        for r, name in nuisance:
-            # Roll and pitch stay within what the first samples allow (a misfit model
-            # would otherwise tilt the start to absorb a depth drift); position and
-            # heading are free.
-            coordinate = name.split(".")[1]
-            channel = POSE_CHANNELS.index(coordinate)
-            pr = self.residuals.prepared[r]
-            reach = INITIAL_TILT_REACH * pr.initial_spread[channel] if coordinate in ("phi", "theta") else np.inf
-            lower.append(pr.initial_pose[channel] - reach)
-            upper.append(pr.initial_pose[channel] + reach)
-        lower, upper = np.array(lower), np.array(upper)
-        margin = np.where(np.isfinite(upper - lower), 1e-9 * (upper - lower), 0.0)
-        lower, upper = lower + margin, upper - margin
+        lower, upper = self._limits(names)
         theta = np.clip(theta0, lower, upper)
         scale = np.array([resolution(n) for n in names] + [resolution(n) for _, n in nuisance])
         start_evals = self.residuals.evaluations
@@ -270,6 +253,59 @@ class EffectFitter:
         solution = least_squares.solve(plain, exact_jacobian, theta, res, jac, exact, poses, lower, upper,
                                        scale, final=final_jacobian, moved_rows=len(names),
                                        max_iterations=max_nfev, jacobian_scale=jacobian_scale)
+        return self._result(effects, names, dropped, solution, self.residuals.evaluations - start_evals)
+
+    def polish(self, fit: Fit, base: Mapping[str, float] | None = None) -> Fit:
+        """``fit`` taken to the least-squares optimum itself (:func:`least_squares.polish`).
+
+        The model two commands report for the same runs and effects (the final model
+        of a diagnosis, ``fit``'s) is polished, so that both give the same values and
+        standard errors whatever path their fits took.
+        """
+        names = [n for n in fit.fitted_names if ":" not in n]
+        nuisance = self.residuals.nuisance_names()
+        resolution = self.settings.resolution
+        lower, upper = self._limits(names)
+        scale = np.array([resolution(n) for n in names] + [resolution(n) for _, n in nuisance])
+        start_evals = self.residuals.evaluations
+        with single_threaded_blas():
+            theta = np.clip(self.residuals.start(names, base, fit), lower, upper)
+            solution = least_squares.polish(
+                lambda x: self.residuals.evaluate(names, x, jacobian=True, base=base), theta, lower, upper, scale)
+        if not fit.success:
+            solution.success, solution.message = False, fit.message
+        elif not solution.success:
+            # Converged by the fit's own test, only not to the polish's: still a success.
+            solution.success, solution.message = True, fit.message
+        polished = self._result(fit.effects, names, fit.dropped, solution, self.residuals.evaluations - start_evals)
+        polished.not_needed = fit.not_needed
+        return polished
+
+    def _limits(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the effect parameters ``names`` and of every nuisance parameter, just inside."""
+        lower, upper = [], []
+        for name in names:
+            lo, hi = self.settings.bounds(name)
+            lower.append(lo)
+            upper.append(hi)
+        for r, name in self.residuals.nuisance_names():
+            # Roll and pitch stay within what the first samples allow (a misfit model
+            # would otherwise tilt the start to absorb a depth drift); position and
+            # heading are free.
+            coordinate = name.split(".")[1]
+            channel = POSE_CHANNELS.index(coordinate)
+            pr = self.residuals.prepared[r]
+            reach = INITIAL_TILT_REACH * pr.initial_spread[channel] if coordinate in ("phi", "theta") else np.inf
+            lower.append(pr.initial_pose[channel] - reach)
+            upper.append(pr.initial_pose[channel] + reach)
+        lower, upper = np.array(lower), np.array(upper)
+        margin = np.where(np.isfinite(upper - lower), 1e-9 * (upper - lower), 0.0)
+        return lower + margin, upper - margin
+
+    def _result(self, effects, names, dropped, solution: least_squares.Solution, evaluations: int) -> Fit:
+        """The :class:`Fit` of a solution over ``names`` and the nuisance parameters."""
+        settings = self.settings
+        nuisance = self.residuals.nuisance_names()
         theta, res, jac, poses, exact = solution.x, solution.res, solution.jac, solution.payload, solution.exact
         success, message = solution.success, solution.message
         n, k = len(res), len(theta)
@@ -297,7 +333,7 @@ class EffectFitter:
                    bic=bic(rss, n, k), rss=rss, n=n, k=k, success=success,
                    message=message, dropped=dropped, predictions=predictions,
                    initial_poses=initial, correlation=corr, fitted_names=fitted_names,
-                   evaluations=self.residuals.evaluations - start_evals, covariance=cov,
+                   evaluations=evaluations, covariance=cov,
                    jacobian="exact" if exact else "chord", parameters=keys)
 
 

@@ -23,6 +23,10 @@ from scipy.linalg.blas import dger
 #: squares below this fraction of the residual variance ``max(1, RSS / (n - k))``
 #: (the parameters are then within about a tenth of a standard error of the optimum).
 TOLERANCE = 1e-2
+#: Convergence of :func:`polish`: the parameters within about a millionth of a
+#: standard error of the optimum, so that two fits from different starts agree to
+#: far better than 1e-6 relative.
+POLISH_TOLERANCE = 1e-12
 #: A Jacobian computed exactly stands for the exact one while the variables stay
 #: within this fraction of their scales of where it was computed (Broyden-updated).
 FRESH = 0.2
@@ -208,6 +212,45 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
         else:
             damping = max(4 * damping, 1.0)
     return Solution(x, res, scaled / scale, fresh(), payload, False, "iteration limit reached")
+
+
+def polish(jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, object]], x0: np.ndarray,
+           lower: np.ndarray, upper: np.ndarray, scale: np.ndarray, max_iterations: int = 8) -> Solution:
+    """Gauss-Newton on exact Jacobians from a converged ``x0`` to :data:`POLISH_TOLERANCE`.
+
+    :func:`solve` stops within about a tenth of a standard error of the optimum, where
+    it stops depending on where it started; a model reported by two commands (the
+    final model of a diagnosis, the same effects fitted by ``fit``) is polished from
+    there so that both give the optimum itself, and the covariance of the exact
+    Jacobian at it. Each iteration costs one evaluation with sensitivities; from a
+    converged start two or three suffice. ``success`` is False when the tolerance was
+    not reached (the best point is returned).
+    """
+    x = np.array(x0, float)
+    res, jac, payload = jacobian(x)
+    rss = float(res @ res)
+    damping = 0.0
+    for _ in range(max(max_iterations, 1)):
+        variance = max(1.0, rss / max(len(res) - len(x), 1))
+        scaled = jac * scale
+        gram, gradient = scaled.T @ scaled, scaled.T @ res
+        step = bounded_step(gram, gradient, (x - lower) / scale, (upper - x) / scale, damping)
+        predicted = -float(2 * gradient @ step + step @ gram @ step)
+        if predicted <= POLISH_TOLERANCE * variance:
+            return Solution(x, res, jac, True, payload, True, "converged: polished to the optimum")
+        trial = np.clip(x + step * scale, lower, upper)
+        res_trial, jac_trial, payload_trial = jacobian(trial)
+        with np.errstate(over="ignore", invalid="ignore"):
+            rss_trial = float(res_trial @ res_trial)
+        if math.isfinite(rss_trial) and rss_trial < rss:
+            x, res, jac, payload, rss = trial, res_trial, jac_trial, payload_trial, rss_trial
+            damping = damping / 4 if damping > 1e-3 else 0.0
+        elif damping > 0 and predicted <= TOLERANCE * variance:
+            # Even a damped step gains nothing: the optimum to rounding.
+            return Solution(x, res, jac, True, payload, True, "converged: polished to rounding")
+        else:
+            damping = max(4 * damping, 1.0)
+    return Solution(x, res, jac, True, payload, False, "polish: iteration limit reached")
 
 
 def covariance(jac: np.ndarray, res: np.ndarray) -> np.ndarray:
