@@ -10,11 +10,15 @@ A candidate is *significant* when all three hold:
 3. the departure matters in practice: at least one parameter is off its neutral
    value by half its resolution (:meth:`odin_ocp.validation.fitting.parameters.FitSettings.resolution`),
    so a statistically detectable but negligible effect (a 1 mm/s current) is not
-   reported as missing physics.
+   reported as missing physics. A user parameter has no resolution the tool could
+   know (its bounds are the user's guess, not a size that matters,
+   :meth:`~odin_ocp.validation.fitting.parameters.FitSettings.judged_by_runs`): any
+   departure the first two tests find counts.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -42,7 +46,8 @@ class Candidate:
         Wald statistic of the effect's parameters against neutral.
     wald_threshold : float
     largest_departure : float
-        Largest |value - neutral| / resolution over the effect's parameters.
+        Largest |value - neutral| / resolution over the effect's parameters (infinite
+        for a user parameter off neutral: it has no resolution, see the module notes).
     significant : bool
         Statistically significant (the three tests of the module notes).
     flags : list of str
@@ -69,7 +74,8 @@ class Candidate:
         checks = [f"BIC drop {self.delta_bic:.1f} (needs {BIC_MARGIN:g})",
                   f"Wald {self.wald:.1f} (needs {self.wald_threshold:.1f})" if self.wald < 1e6
                   else f"Wald {self.wald:.3g} (needs {self.wald_threshold:.1f})",
-                  f"departure {self.largest_departure:.2f} resolution (needs 0.5)"]
+                  f"departure {self.largest_departure:.2f} resolution (needs 0.5)"
+                  if math.isfinite(self.largest_departure) else "departure of a user parameter"]
         return ", ".join(checks)
 
 
@@ -87,7 +93,9 @@ def assess(effect: str, fit: Fit, reference: Fit, settings: FitSettings) -> Cand
     k = fit.n_fitted([effect])
     wald = fit.wald([effect])
     threshold = _wald_threshold(max(k, 1))
-    departures = [abs(v - neutral) / settings.resolution(name) for name, (e, short, neutral) in fit.parameters.items()
+    departures = [math.inf if settings.judged_by_runs(name) and v != neutral
+                  else abs(v - neutral) / settings.resolution(name)
+                  for name, (e, short, neutral) in fit.parameters.items()
                   for v in [fit.params[e][short]] if e == effect]
     largest = max(departures) if departures else 0.0
     delta_bic = reference.bic - fit.bic

@@ -10,7 +10,12 @@ the screens (:mod:`odin_ocp.validation.fitting.screening`) and the fits
 - the *resolution* of each parameter: the size a departure from neutral must reach
   to matter in practice, and a third of which the runs must fix for the parameter to
   count as identified. For the built-ins it is set from what pool runs show
-  (:data:`RESOLUTION`); a user parameter gets 1/200 of its bounds' span;
+  (:data:`RESOLUTION`). A user parameter has none the tool could know: it gets 1/200
+  of its bounds' span, at most :data:`USER_SCALE_CAP` (times its neutral value, if
+  larger), as the scale of its fit steps only; whether the runs determine it and
+  whether its departure matters is judged from the runs (:meth:`FitSettings.judged_by_runs`,
+  :func:`odin_ocp.validation.fitting.screening.identifiable`), so that the same
+  effect with tight or wide bounds is found alike;
 - the fit bounds (the effect's own, narrowed for a few built-ins, :data:`FIT_BOUNDS`);
 - where a fit starts when the neutral value has a zero gradient (:data:`START`);
 - what the physics allows (:meth:`FitSettings.plausible`): wider than any pool run
@@ -48,6 +53,10 @@ FIT_BOUNDS: dict[str, tuple[float, float]] = {"thruster_lag": (0.01, 3.0)}
 #: Where a fit starts when the vehicle has no value yet. The lag starts away from
 #: zero: at tau = 0 the delivered thrust does not depend on tau (zero gradient).
 START: dict[str, float] = {"thruster_lag.tau": 0.3}
+
+#: Largest step scale of a user parameter, in units of max(1, |neutral|): bounds of
+#: +-1e300 must not make a fit's steps (and its Gram matrices) overflow.
+USER_SCALE_CAP = 1.0
 
 #: Initial-pose coordinates fitted as nuisance parameters of every run.
 NUISANCE_CHANNELS = ("x", "y", "z", "phi", "theta", "psi")
@@ -135,7 +144,21 @@ class FitSettings:
             return RESOLUTION[effect]
         parameter = self.model.parameter_info(name)[2]
         given = getattr(parameter, "resolution", None)
-        return float(given) if given else (float(parameter.upper) - float(parameter.lower)) / 200.0
+        if given:
+            return float(given)
+        cap = USER_SCALE_CAP * max(1.0, abs(float(parameter.neutral)))
+        return min((float(parameter.upper) - float(parameter.lower)) / 200.0, cap)
+
+    def judged_by_runs(self, name: str) -> bool:
+        """Whether a parameter has no resolution of its own (a user parameter without one).
+
+        Its resolution (:meth:`resolution`) is then only a step scale made from its
+        bounds: it is identified when the runs fix it to a third of its own estimated
+        departure from neutral (or of that scale), and a departure of any size may matter.
+        """
+        if name.startswith("initial.") or self.effect_of(name) in self._builtin:
+            return False
+        return not getattr(self.model.parameter_info(name)[2], "resolution", None)
 
     def bounds(self, name: str) -> tuple[float, float]:
         effect = self.effect_of(name)

@@ -17,7 +17,7 @@ simulates when the Jacobian columns it needs are known.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -27,6 +27,12 @@ from ...common.blas import single_threaded_blas
 from .parameters import START
 from .result import Fit
 from .residuals import RunResiduals
+
+
+#: Share of a user parameter's column (norm squared, after the nuisance and the kept
+#: columns are projected out) that the better-determined candidates must leave for its
+#: own estimate to count: below it the column is collinear with theirs.
+INDEPENDENT = 1e-4
 
 
 @dataclass(frozen=True)
@@ -65,11 +71,14 @@ class Screen:
         nuisance, the kept and the better-determined candidates are fitted).
     linearisation : Linearisation
         Where the screen was made (the start of the fit).
+    needs : dict
+        Candidate -> the spread it had to reach to be identified.
     """
 
     names: list[str]
     spreads: dict[str, float]
     linearisation: Linearisation
+    needs: dict[str, float] = field(default_factory=dict)
 
 
 def identifiable(residuals: RunResiduals, effect_names: Sequence[str], keep: Sequence[str] = (),
@@ -77,7 +86,13 @@ def identifiable(residuals: RunResiduals, effect_names: Sequence[str], keep: Seq
     """Which of ``effect_names`` the runs determine, given ``keep`` (always fitted).
 
     A parameter is identified when the runs fix it to a third of its resolution
-    (:meth:`odin_ocp.validation.fitting.parameters.FitSettings.resolution`) or better. The
+    (:meth:`odin_ocp.validation.fitting.parameters.FitSettings.resolution`) or better. A
+    parameter without a resolution of its own (a user parameter,
+    :meth:`~odin_ocp.validation.fitting.parameters.FitSettings.judged_by_runs`) is judged
+    from the runs alone: identified also when its spread is a third of its estimated
+    departure from neutral or less (the one-step estimate given the columns before it),
+    provided its column is not collinear with those (at least :data:`INDEPENDENT` of its
+    norm squared left), so that the width of its bounds does not decide. The
     parameters of a sparse effect are screened one by one: which few of them
     explain the run is decided afterwards (:func:`sparse_subset`).
     """
@@ -98,12 +113,17 @@ def identifiable(residuals: RunResiduals, effect_names: Sequence[str], keep: Seq
     scales = np.array([settings.resolution(n) for n in names[n_keep:]])
     diag, piv = least_squares.pivoted_cholesky(projected * np.outer(scales, scales))
     spreads: dict[str, float] = {}
+    needs: dict[str, float] = {}
     chosen: list[str] = []
     for i, j in enumerate(piv):
         name = names[n_keep + j]
         spread = scales[j] / diag[i] if diag[i] > 0 else math.inf
         spreads[name] = spread
-        if spread <= scales[j] / 3.0:
+        needs[name] = scales[j] / 3.0
+        if (settings.judged_by_runs(name) and math.isfinite(spread)
+                and diag[i] ** 2 >= INDEPENDENT * projected[j, j] * scales[j] ** 2):
+            needs[name] = max(needs[name], _departure(gram, rhs, np.r_[fixed, n_keep + piv[:i]], n_keep + j) / 3.0)
+        if spread <= needs[name]:
             chosen.append(name)
     for j, name in enumerate(names[n_keep:]):
         if settings.sparse(settings.effect_of(name)) and name not in chosen:
@@ -113,7 +133,14 @@ def identifiable(residuals: RunResiduals, effect_names: Sequence[str], keep: Seq
             if spread <= scales[j] / 3.0:
                 chosen.append(name)
     ordered = [n for n in names[n_keep:] if n in chosen]
-    return Screen(list(keep) + ordered, spreads, linear)
+    return Screen(list(keep) + ordered, spreads, linear, needs)
+
+
+def _departure(gram: np.ndarray, rhs: np.ndarray, fixed: np.ndarray, column: int) -> float:
+    """|one Gauss-Newton step| of ``column`` with the ``fixed`` columns fitted too (its estimated departure)."""
+    projector = least_squares.Projector(gram, rhs, np.asarray(fixed, int))
+    g = float(projector.gram(np.array([column]))[0, 0])
+    return abs(float(projector.rhs(np.array([column]))[0])) / g if g > 0 else 0.0
 
 
 def sparse_subset(linear: Linearisation, candidates: list[str], fixed_names: list[str]) -> list[str]:
