@@ -29,7 +29,7 @@ def test_fit_writes_a_vehicle_with_the_effects(current_and_drag_run, capsys):
     assert vehicle.effects["current"]["cy"] == pytest.approx(0.025, abs=0.005)
     assert vehicle.effects["drag"]["surge"] == pytest.approx(1.3, rel=0.1)
     assert vehicle.effects["drag"]["sway"] == pytest.approx(1.3, rel=0.1)
-    fitted = vehicle.document["fitted"]
+    fitted = vehicle.document["fitted"][-1]
     assert set(fitted["values"]) == {"current.cx", "current.cy", "drag.surge", "drag.sway"}
     assert all(v > 0 for v in fitted["stderr"].values())
     assert fitted["runs"] == ["pool_run"]
@@ -53,7 +53,7 @@ def test_fit_unknown_effect_is_a_one_line_error(current_and_drag_run, capsys):
 
 
 def test_fit_unidentifiable_effect_is_refused(tmp_path, capsys):
-    run, _ = synthesize("problems/heave_30N.yaml", seed=32, name="heave_run")
+    run, _ = synthesize("problems/heave_30N.yaml", effects={"thruster_lag": {"tau": 0.4}}, seed=32, name="heave_run")
     path = write_run(run, tmp_path / "heave_run.csv")
     code = main(["fit", str(path), "--effect", "thruster_lag", "--out", str(tmp_path / "v")])
     # Heave steps excite the vertical thrusters: a lag is identifiable; a yaw moment with psi removed is not.

@@ -99,8 +99,9 @@ def test_fitted_vehicle_records_values_and_stderr(tmp_path):
     path = vehicle.save(tmp_path / "fitted.yaml")
     again = load_vehicle(path)
     assert again.effects["current"]["cx"] == pytest.approx(0.02, abs=0.002)
-    assert again.document["fitted"]["stderr"]["current.cx"] > 0
-    assert again.document["fitted"]["runs"] == [run.name]
+    record = again.document["fitted"][-1]
+    assert record["stderr"]["current.cx"] > 0
+    assert record["runs"] == [run.name]
 
 
 @pytest.mark.parametrize("effects, hidden", [

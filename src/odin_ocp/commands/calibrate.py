@@ -22,8 +22,8 @@ import math
 import sys
 from pathlib import Path
 
-from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
-                      output_directory, positive_number)
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_run_vehicle_option,
+                      load_vehicle_option, output_directory, positive_number)
 
 ANGLES = ("phi", "theta", "psi", "p", "q", "r")
 
@@ -95,7 +95,15 @@ def run(args: argparse.Namespace) -> int:
     source = Path(args.source)
     if not source.exists():
         raise OdinError(f"{source}: no such file")
-    vehicle = load_vehicle_option(args)
+    is_run = args.run or _is_run_file(source)
+    recorded = None
+    if is_run:
+        from ..validation.runs.run_file import read_run
+
+        recorded = read_run(source)
+        vehicle = load_run_vehicle_option(args, [recorded])
+    else:
+        vehicle = load_vehicle_option(args)
     model = OdinModel(vehicle)
     bracket = None
     if args.bracket:
@@ -104,14 +112,10 @@ def run(args: argparse.Namespace) -> int:
         except ValueError:
             raise OdinError(f"--bracket {args.bracket}: expected LO:HI") from None
         bracket = (lo, hi)
-    is_run = args.run or _is_run_file(source)
     targets = _parse_targets(args.target, need_values=not is_run)
     x0 = None
     end_time = args.at
     if is_run:
-        from ..validation.runs.run_file import read_run
-
-        recorded = read_run(source)
         measured, end_time, x0 = run_observation(recorded, list(targets), at=args.at)
         # An explicit value on the command line overrides the measurement.
         targets = {k: (v if v is not None else measured[k]) for k, v in targets.items()}

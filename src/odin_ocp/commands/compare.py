@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_run_vehicle_option,
                       output_directory)
 
 
@@ -31,8 +31,8 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.runs.run_file import read_run
     from ..model.dynamics import OdinModel
 
-    vehicle = load_vehicle_option(args)
     run_data = read_run(args.run)
+    vehicle = load_run_vehicle_option(args, [run_data])
     comparison = compare_run(run_data, vehicle, signatures=not args.no_signatures, model=OdinModel(vehicle))
     out = Path(args.out) if args.out else Path("results") / f"compare_{run_data.name}"
     with output_directory(args, out) as stage:

@@ -23,7 +23,7 @@ import json
 import sys
 from pathlib import Path
 
-from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_run_vehicle_option,
                       output_directory)
 
 
@@ -53,8 +53,8 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.runs.run_file import read_run
     from ..model.dynamics import OdinModel
 
-    vehicle = load_vehicle_option(args)
     runs = [read_run(path) for path in args.runs]
+    vehicle = load_run_vehicle_option(args, runs)
     model = OdinModel(vehicle)
     effects = [e.strip() for e in args.effects.split(",") if e.strip()] if args.effects else list(model.effect_names)
     n_fits = 1 + len(effects) + len(effects) * (len(effects) - 1) // 2 + (1 if len(runs) > 1 else 0)

@@ -4,11 +4,15 @@ The effects (docs/spec.md section 6 names) are fitted by weighted least squares 
 all the runs at once, on top of the vehicle given with --vehicle (whose own effects
 stay in), added one at a time in the order a diagnosis adds them, so that fit and
 diagnose give the same numbers for the same effects. Only the parameters the runs
-determine are fitted; the others keep their values and are listed. Inputs beyond the
-vehicle's limits and fitted values that are not physics (at a bound, or outside what
-the physics allows) are warned about on stderr. The vehicle file written holds the
-effects and, under 'fitted', the fitted values, their standard errors and the runs
-they come from; every other command takes it with --vehicle.
+determine are fitted; the others keep their values and are listed. An effect the runs
+do not support (it lowers the BIC by less than 10) is left out and named on stderr; a
+fit that stops before converging writes nothing (exit 1). Inputs beyond the vehicle's
+limits and fitted values that are not physics (at a bound, or outside what the physics
+allows) are warned about on stderr. The vehicle is the one the runs record (or
+--vehicle, which must be the same vehicle). The vehicle file written holds the effects
+and, under 'fitted', the list of fits that made it (the earlier ones of a refitted
+vehicle kept), each with its date, values, standard errors and runs; every other
+command takes it with --vehicle.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
+from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_run_vehicle_option,
                       output_directory)
 
 
@@ -34,9 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import OdinModel
-    from ..validation.diagnosis.diagnose import fit_named_effects
+    from ..validation.diagnosis.diagnose import fit_supported_effects
     from ..validation.fitting.parameters import FitSettings
-    from ..validation.fitting.effect_fitter import fitted_vehicle
+    from ..validation.fitting.effect_fitter import checked_fit, fitted_vehicle
     from ..validation.runs.checks import input_limit_warnings
     from ..validation.runs.run_file import read_run
     from ..validation.diagnosis.verdict import describe_effect
@@ -44,18 +48,17 @@ def run(args: argparse.Namespace) -> int:
     effects = []
     for item in args.effect:
         effects += [e.strip() for e in item.split(",") if e.strip()]
-    vehicle = load_vehicle_option(args)
+    runs = [read_run(path) for path in args.runs]
+    vehicle = load_run_vehicle_option(args, runs)
     model = OdinModel(vehicle)
     settings = FitSettings(model, vehicle)
     effects = settings.check(effects)
-    runs = [read_run(path) for path in args.runs]
     for run_data in runs:
         for warning in input_limit_warnings(run_data, vehicle):
             print(f"odin-ocp fit: warning: {warning}", file=sys.stderr)
     print(f"fitting {', '.join(effects)} to {len(runs)} run(s)...", file=sys.stderr)
-    nominal, fit, order = fit_named_effects(runs, vehicle, effects, model=model)
-    if not fit.success:
-        print(f"odin-ocp fit: warning: the optimiser stopped early ({fit.message})", file=sys.stderr)
+    nominal, fit, order, unsupported = fit_supported_effects(runs, vehicle, effects, model=model)
+    checked_fit(fit)
     flags = [flag for effect in fit.effects for flag in settings.implausibility(effect, fit.params[effect])]
     fitted = fitted_vehicle(vehicle, fit)
     out = Path(args.out) if args.out else Path("results") / f"fit_{runs[0].name}"
@@ -73,9 +76,8 @@ def run(args: argparse.Namespace) -> int:
     for flag in flags:
         print(f"odin-ocp fit: warning: not physics: {flag}; the fit is soaking up something else",
               file=sys.stderr)
-    if fit.bic > nominal.bic - 10:
-        print(f"odin-ocp fit: warning: the runs do not support {', '.join(effects)} "
-              f"(BIC {nominal.bic:.1f} -> {fit.bic:.1f}; a significant effect lowers it by 10 or more)",
-              file=sys.stderr)
+    for effect, drop in unsupported.items():
+        print(f"odin-ocp fit: warning: the runs do not support {effect} (it lowers the BIC by only "
+              f"{drop:.1f}; a significant effect lowers it by 10 or more): not written", file=sys.stderr)
     print(f"wrote {out / 'fitted_vehicle.yaml'}")
     return 0

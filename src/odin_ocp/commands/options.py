@@ -29,6 +29,29 @@ def load_vehicle_option(args: argparse.Namespace):
     return load_vehicle(args.vehicle).with_effect_files(getattr(args, "effect_files", None) or ())
 
 
+def load_run_vehicle_option(args: argparse.Namespace, runs):
+    """For commands reading runs: the vehicle the runs record, with every ``--effect-file``.
+
+    ``--vehicle`` must name the vehicle the runs were made with; without it the one they
+    record is used (said on stderr when it is not the shipped ODIN). Runs of two vehicles
+    are refused (:mod:`odin_ocp.validation.runs.recorded_vehicle`).
+    """
+    import sys
+
+    from ..model.vehicle import default_vehicle_path, load_vehicle
+    from ..validation.runs.recorded_vehicle import check_run_vehicle, run_vehicle
+
+    if args.vehicle:
+        vehicle = load_vehicle(args.vehicle)
+        check_run_vehicle(runs, vehicle, f"--vehicle {args.vehicle}")
+    else:
+        vehicle = run_vehicle(runs)
+        if vehicle.source is not None and Path(vehicle.source).resolve() != default_vehicle_path().resolve():
+            print(f"odin-ocp {args.command}: using the vehicle {vehicle.name} ({vehicle.source}), which the "
+                  f"{'runs record' if len(runs) > 1 else 'run records'}", file=sys.stderr)
+    return vehicle.with_effect_files(getattr(args, "effect_files", None) or ())
+
+
 def problem_vehicle_option(args: argparse.Namespace):
     """For commands reading a problem file: the ``--vehicle`` with every ``--effect-file``, or
     None when neither is given (the problem's own vehicle). ``--effect-file`` alone adds the

@@ -21,11 +21,12 @@ from typing import Callable, Mapping, Sequence
 
 from ...common.errors import IdentifiabilityError
 from ...model.dynamics import OdinModel
-from ...model.vehicle import Vehicle, load_vehicle
+from ...model.vehicle import Vehicle
 from .adequacy import adequacy
 from ..fitting.result import Fit
 from ..fitting.effect_fitter import EffectFitter
 from ..runs.checks import check_run, distinct_runs, input_limit_warnings
+from ..runs.recorded_vehicle import check_run_vehicle, run_vehicle
 from ..runs.run_file import Run
 from ..fitting.screening import score_screen
 from .significance import BIC_MARGIN, Candidate, assess
@@ -47,7 +48,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     ----------
     runs : sequence of Run
     vehicle : Vehicle, optional
-        The model to diagnose (the shipped ODIN by default); its own effects stay in.
+        The model to diagnose (default: the vehicle the runs record, else the shipped
+        ODIN); its own effects stay in. It must be the vehicle the runs record.
     effects : sequence of str, optional
         Candidate effects (default: every effect of the vehicle's model: the built-ins of
         docs/spec.md section 6, then its user effects).
@@ -70,8 +72,13 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     ------
     IdentifiabilityError
         If none of the candidate effects can be identified from the runs.
+    RunFileError
+        If the runs record two vehicles, or another vehicle than ``vehicle``.
     """
-    vehicle = vehicle if vehicle is not None else load_vehicle()
+    if vehicle is None:
+        vehicle = run_vehicle(runs)
+    else:
+        check_run_vehicle(runs, vehicle, "the vehicle given")
     tick = progress or (lambda label: None)
     for run in runs:
         check_run(run)
@@ -324,7 +331,56 @@ def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[s
     IdentifiabilityError
         If an effect cannot be identified from the runs, even with the others in.
     """
+    fitter, nominal, steps, order = _add_in_order(runs, vehicle, effects, noise, model, progress)
+    # At the optimum itself: a diagnosis selecting these effects reports the same values.
+    return nominal, fitter.polish(steps[-1] if steps else nominal), order
+
+
+def fit_supported_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
+                          noise: Mapping[str, float] | None = None, model: OdinModel | None = None,
+                          progress: Callable[[str], None] | None = None
+                          ) -> tuple[Fit, Fit, list[str], dict[str, float]]:
+    """:func:`fit_named_effects`, keeping only the effects the runs support.
+
+    An effect is supported when adding it, in the order :func:`fit_named_effects` adds
+    them, lowers the BIC by :data:`~odin_ocp.validation.diagnosis.significance.BIC_MARGIN`
+    or more. The others are left out and the supported ones fitted again without them:
+    what a vehicle file is given must be what the runs show.
+
+    Returns
+    -------
+    nominal, fit : Fit
+        The nominal model and the model with the supported effects (polished).
+    order : list of str
+        The order the supported effects were added in.
+    unsupported : dict
+        Effect left out -> the BIC drop it brought (under the margin).
+
+    Raises
+    ------
+    IdentifiabilityError
+        If an effect cannot be identified, or the runs support none of ``effects``.
+    """
+    fitter, nominal, steps, order = _add_in_order(runs, vehicle, effects, noise, model, progress)
+    bics = [nominal.bic] + [step.bic for step in steps]
+    drops = {effect: bics[i] - bics[i + 1] for i, effect in enumerate(order)}
+    unsupported = {e: drop for e, drop in drops.items() if drop < BIC_MARGIN}
+    if len(unsupported) == len(order):
+        raise IdentifiabilityError(
+            f"the runs {fitter.names} do not support {', '.join(order)} (BIC {nominal.bic:.1f} -> "
+            f"{steps[-1].bic:.1f}; an effect the runs show lowers it by {BIC_MARGIN:g} or more): "
+            f"nothing to write")
+    if not unsupported:
+        return nominal, fitter.polish(steps[-1]), order, {}
+    supported = [e for e in order if e not in unsupported]
+    fitter, nominal, steps, order = _add_in_order(runs, vehicle, supported, noise, model, progress)
+    return nominal, fitter.polish(steps[-1]), order, unsupported
+
+
+def _add_in_order(runs, vehicle, effects, noise, model, progress) -> tuple[EffectFitter, Fit, list[Fit], list[str]]:
+    """The fits of :func:`fit_named_effects`: the fitter, the nominal fit, the fit after each addition, the order."""
     tick = progress or (lambda label: None)
+    check_run_vehicle(runs, vehicle, "the vehicle given")
     for run in runs:
         check_run(run)
     runs, _ = distinct_runs(runs)
@@ -333,7 +389,7 @@ def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[s
     tick("nominal model")
     nominal = fitter.fit([], final_jacobian="exact")
     fitter.residuals.prime(effects, warm=nominal)
-    current, order = nominal, []
+    current, order, steps = nominal, [], []
     remaining = list(effects)
     while remaining:
         fits, failures = [], {}
@@ -348,6 +404,6 @@ def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[s
             raise failures[remaining[0]]
         current, effect = min(fits, key=lambda item: item[0].bic)
         order.append(effect)
+        steps.append(current)
         remaining.remove(effect)
-    # At the optimum itself: a diagnosis selecting these effects reports the same values.
-    return nominal, fitter.polish(current), order
+    return fitter, nominal, steps, order

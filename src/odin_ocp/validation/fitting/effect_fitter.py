@@ -27,20 +27,22 @@ Fitting (:func:`fit_effects`):
   nuisance (and already-accepted) columns, a pivoted QR of the Jacobian columns
   scaled by each parameter's resolution
   (:data:`~odin_ocp.validation.fitting.parameters.RESOLUTION`, :mod:`~odin_ocp.validation.fitting.screening`) keeps a parameter
-  only if the runs fix it to a third of its resolution or better. An effect with
+  only if the runs fix it to a third of its resolution or better (a user parameter:
+  or to a third of its estimated departure from neutral). An effect with
   no such parameter raises :class:`~odin_ocp.common.errors.IdentifiabilityError`.
 """
 
 from __future__ import annotations
 
 import math
+from datetime import datetime, timezone
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from . import least_squares, screening
 from ...common.blas import single_threaded_blas
-from ...common.errors import IdentifiabilityError
+from ...common.errors import IdentifiabilityError, SolverError
 from ...model.dynamics import OdinModel
 from ...model.vehicle import Vehicle
 from .parameters import INITIAL_TILT_REACH
@@ -152,12 +154,15 @@ class EffectFitter:
                 kept = [n for n in names if effect_of(n) == effect]
                 dropped[effect] = [settings.short(n) for n in mine if n not in kept]
                 if not kept:
-                    best = min(mine, key=lambda n: spreads.get(n, math.inf) / resolution(n))
+                    def need(n):
+                        return screen.needs.get(n, resolution(n) / 3)
+
+                    best = min(mine, key=lambda n: spreads.get(n, math.inf) / need(n))
                     spread = spreads.get(best, math.inf)
                     known = "not at all" if not math.isfinite(spread) else f"only to +-{spread:.3g}"
                     raise IdentifiabilityError(
                         f"effect '{effect}' cannot be identified from run(s) {self.names}: "
-                        f"the measured channels fix {best} {known}, it needs +-{resolution(best) / 3:.3g} "
+                        f"the measured channels fix {best} {known}, it needs +-{need(best):.3g} "
                         f"(run too short or without the motion that excites it)")
             not_needed: dict[str, list[str]] = {}
             sparse: dict[str, list[str]] = {}
@@ -274,7 +279,7 @@ class EffectFitter:
                 lambda x: self.residuals.evaluate(names, x, jacobian=True, base=base), theta, lower, upper, scale)
         if not fit.success:
             solution.success, solution.message = False, fit.message
-        elif not solution.success:
+        elif not solution.success and solution.message != least_squares.OVERFLOW:
             # Converged by the fit's own test, only not to the polish's: still a success.
             solution.success, solution.message = True, fit.message
         polished = self._result(fit.effects, names, fit.dropped, solution, self.residuals.evaluations - start_evals)
@@ -309,10 +314,11 @@ class EffectFitter:
         theta, res, jac, poses, exact = solution.x, solution.res, solution.jac, solution.payload, solution.exact
         success, message = solution.success, solution.message
         n, k = len(res), len(theta)
-        rss = float(res @ res)
-        cov = least_squares.covariance(jac, res)
-        se = np.sqrt(np.clip(np.diag(cov), 0, None))
-        with np.errstate(invalid="ignore", divide="ignore"):
+        # A fit stopped by an overflow still makes a (failed) result, without numpy's warnings.
+        with np.errstate(all="ignore"):
+            rss = float(res @ res)
+            cov = least_squares.covariance(jac, res)
+            se = np.sqrt(np.clip(np.diag(cov), 0, None))
             corr = cov / np.outer(se, se)
         params: dict[str, dict[str, float]] = {e: {} for e in effects}
         stderr: dict[str, dict[str, float]] = {e: {} for e in effects}
@@ -343,12 +349,46 @@ def fit_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
     return EffectFitter(runs, vehicle, noise).fit(effects)
 
 
-def fitted_vehicle(vehicle: Vehicle, fit: Fit) -> Vehicle:
-    """``vehicle`` with the fitted effects added and the fit recorded in its file."""
-    provenance = {
+def checked_fit(fit: Fit) -> Fit:
+    """``fit``, if it may be written: converged, with finite values and standard errors.
+
+    Raises
+    ------
+    SolverError
+        One line naming the effects (and the parameter that is not a number).
+    """
+    effects = ", ".join(fit.effects) or "the nominal model"
+    if not fit.success:
+        hint = " (bounds too wide for the fit's steps?)" if fit.message == least_squares.OVERFLOW else ""
+        raise SolverError(f"the fit of {effects} did not converge: {fit.message}{hint}; nothing written")
+    for name, (effect, short, _) in fit.parameters.items():
+        value, error = fit.params[effect][short], fit.stderr[effect][short]
+        if not (math.isfinite(value) and math.isfinite(error)):
+            raise SolverError(f"the fit of {effects} gives {name} = {value:g} +- {error:g}, not a number: "
+                              f"nothing written (check the bounds of {name})")
+    return fit
+
+
+def fitted_vehicle(vehicle: Vehicle, fit: Fit, date: str | None = None) -> Vehicle:
+    """``vehicle`` with the fitted effects added and the fit appended to its history.
+
+    The file's ``fitted:`` section is the list of every fit that made it, oldest
+    first, each with its ``date`` (UTC, ISO 8601), ``effects``, ``values``, ``stderr``
+    (by full parameter name), ``runs`` and ``rmse``: refitting a fitted vehicle keeps
+    the earlier fits' record. (A file written before the history holds one such record
+    as a mapping; it becomes the first entry.) Only the fitted parameters are written;
+    the others keep their values.
+    """
+    if date is None:
+        date = datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+    record = {
+        "date": date,
+        "effects": [e for e in fit.effects if fit.params.get(e)],
         "values": fit.values(),
         "stderr": {name: fit.stderr[effect][short] for name, (effect, short, _) in fit.parameters.items()},
         "runs": list(fit.run_rmse),
         "rmse": fit.rmse,
     }
-    return vehicle.with_effects(fit.params, fitted=provenance)
+    earlier = vehicle.document.get("fitted")
+    history = list(earlier) if isinstance(earlier, list) else [earlier] if isinstance(earlier, dict) else []
+    return vehicle.with_effects({e: p for e, p in fit.params.items() if p}, fitted=history + [record])

@@ -27,6 +27,8 @@ TOLERANCE = 1e-2
 #: standard error of the optimum, so that two fits from different starts agree to
 #: far better than 1e-6 relative.
 POLISH_TOLERANCE = 1e-12
+#: Why a fit stopped on a residual or Jacobian beyond floating point.
+OVERFLOW = "the residuals or their Jacobian overflowed"
 #: A Jacobian computed exactly stands for the exact one while the variables stay
 #: within this fraction of their scales of where it was computed (Broyden-updated).
 FRESH = 0.2
@@ -169,7 +171,11 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
 
     for _ in range(max(max_iterations, 1)):
         tolerance = TOLERANCE * max(1.0, rss / max(len(res) - len(x), 1))
-        gram, gradient = scaled.T @ scaled, scaled.T @ res
+        with np.errstate(over="ignore", invalid="ignore"):
+            gram, gradient = scaled.T @ scaled, scaled.T @ res
+        if not (np.all(np.isfinite(gram)) and np.all(np.isfinite(gradient))):
+            # Never a result from an overflow: the caller says which fit stopped.
+            return Solution(x, res, scaled / scale, False, payload, False, OVERFLOW)
         room = ((x - lower) / scale, (upper - x) / scale)
         scaled_step = bounded_step(gram, gradient, *room, damping)
         predicted = -float(2 * gradient @ scaled_step + scaled_step @ gram @ scaled_step)
@@ -232,8 +238,11 @@ def polish(jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, object
     damping = 0.0
     for _ in range(max(max_iterations, 1)):
         variance = max(1.0, rss / max(len(res) - len(x), 1))
-        scaled = jac * scale
-        gram, gradient = scaled.T @ scaled, scaled.T @ res
+        with np.errstate(over="ignore", invalid="ignore"):
+            scaled = jac * scale
+            gram, gradient = scaled.T @ scaled, scaled.T @ res
+        if not (np.all(np.isfinite(gram)) and np.all(np.isfinite(gradient))):
+            return Solution(x, res, jac, True, payload, False, OVERFLOW)
         step = bounded_step(gram, gradient, (x - lower) / scale, (upper - x) / scale, damping)
         predicted = -float(2 * gradient @ step + step @ gram @ step)
         if predicted <= POLISH_TOLERANCE * variance:
@@ -258,6 +267,8 @@ def covariance(jac: np.ndarray, res: np.ndarray) -> np.ndarray:
     n, k = jac.shape
     s2 = float(res @ res) / max(n - k, 1)
     gram = jac.T @ jac
+    if not (math.isfinite(s2) and np.all(np.isfinite(gram))):
+        return np.full((k, k), np.nan)  # an overflowed fit: no standard errors
     try:
         return s2 * np.linalg.inv(gram)
     except np.linalg.LinAlgError:

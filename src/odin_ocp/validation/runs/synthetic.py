@@ -35,6 +35,7 @@ from ...model.schedule import Schedule, load_schedule
 from ...model.simulate import simulate
 from ...model.thrusters import wrench_to_thrusts
 from ...model.vehicle import Vehicle, load_vehicle
+from .recorded_vehicle import vehicle_metadata
 
 #: Where a synthetic run starts (the seed stabilises ODIN at 1.5 m before each run).
 DEFAULT_START = (0.0, 0.0, 1.5)
@@ -150,7 +151,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
     metadata = {
         "source": "synthetic (odin-ocp synth)",
         "schedule": schedule.name,
-        "vehicle": vehicle.name,
+        **vehicle_metadata(vehicle),  # name, file and hash: what later commands find it by
         "feedback": ",".join(loops) if loops else "none",
         "sensors": "video x, y 2 Hz; depth z 10 Hz; attitude 10 Hz",
         "inputs": f"commanded thrusts at {1 / dt_truth:g} Hz; F1..tau3 = planned wrench",
