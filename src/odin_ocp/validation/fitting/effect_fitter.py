@@ -275,8 +275,10 @@ class EffectFitter:
         start_evals = self.residuals.evaluations
         with single_threaded_blas():
             theta = np.clip(self.residuals.start(names, base, fit), lower, upper)
+            res, jac, poses, exact = self.residuals.linearisation(names, theta, base)
             solution = least_squares.polish(
-                lambda x: self.residuals.evaluate(names, x, jacobian=True, base=base), theta, lower, upper, scale)
+                lambda x: self.residuals.evaluate(names, x, jacobian=True, base=base), theta, lower, upper, scale,
+                start=(res, jac, poses) if exact else None)
         if not fit.success:
             solution.success, solution.message = False, fit.message
         elif not solution.success and solution.message != least_squares.OVERFLOW:

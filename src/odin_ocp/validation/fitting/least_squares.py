@@ -221,7 +221,8 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
 
 
 def polish(jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, object]], x0: np.ndarray,
-           lower: np.ndarray, upper: np.ndarray, scale: np.ndarray, max_iterations: int = 8) -> Solution:
+           lower: np.ndarray, upper: np.ndarray, scale: np.ndarray, max_iterations: int = 8,
+           start: tuple[np.ndarray, np.ndarray, object] | None = None) -> Solution:
     """Gauss-Newton on exact Jacobians from a converged ``x0`` to :data:`POLISH_TOLERANCE`.
 
     :func:`solve` stops within about a tenth of a standard error of the optimum, where
@@ -229,11 +230,12 @@ def polish(jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, object
     final model of a diagnosis, the same effects fitted by ``fit``) is polished from
     there so that both give the optimum itself, and the covariance of the exact
     Jacobian at it. Each iteration costs one evaluation with sensitivities; from a
-    converged start two or three suffice. ``success`` is False when the tolerance was
+    converged start two or three suffice (``start``: the residuals, exact Jacobian and
+    payload at ``x0`` when already known). ``success`` is False when the tolerance was
     not reached (the best point is returned).
     """
     x = np.array(x0, float)
-    res, jac, payload = jacobian(x)
+    res, jac, payload = start if start is not None else jacobian(x)
     rss = float(res @ res)
     damping = 0.0
     for _ in range(max(max_iterations, 1)):
