@@ -27,20 +27,22 @@ Fitting (:func:`fit_effects`):
   nuisance (and already-accepted) columns, a pivoted QR of the Jacobian columns
   scaled by each parameter's resolution
   (:data:`~odin_ocp.validation.fitting.parameters.RESOLUTION`, :mod:`~odin_ocp.validation.fitting.screening`) keeps a parameter
-  only if the runs fix it to a third of its resolution or better. An effect with
+  only if the runs fix it to a third of its resolution or better (a user parameter:
+  or to a third of its estimated departure from neutral). An effect with
   no such parameter raises :class:`~odin_ocp.common.errors.IdentifiabilityError`.
 """
 
 from __future__ import annotations
 
 import math
+from datetime import datetime, timezone
 from typing import Mapping, Sequence
 
 import numpy as np
 
 from . import least_squares, screening
 from ...common.blas import single_threaded_blas
-from ...common.errors import IdentifiabilityError
+from ...common.errors import IdentifiabilityError, SolverError
 from ...model.dynamics import OdinModel
 from ...model.vehicle import Vehicle
 from .parameters import INITIAL_TILT_REACH
@@ -152,12 +154,15 @@ class EffectFitter:
                 kept = [n for n in names if effect_of(n) == effect]
                 dropped[effect] = [settings.short(n) for n in mine if n not in kept]
                 if not kept:
-                    best = min(mine, key=lambda n: spreads.get(n, math.inf) / resolution(n))
+                    def need(n):
+                        return screen.needs.get(n, resolution(n) / 3)
+
+                    best = min(mine, key=lambda n: spreads.get(n, math.inf) / need(n))
                     spread = spreads.get(best, math.inf)
                     known = "not at all" if not math.isfinite(spread) else f"only to +-{spread:.3g}"
                     raise IdentifiabilityError(
                         f"effect '{effect}' cannot be identified from run(s) {self.names}: "
-                        f"the measured channels fix {best} {known}, it needs +-{resolution(best) / 3:.3g} "
+                        f"the measured channels fix {best} {known}, it needs +-{need(best):.3g} "
                         f"(run too short or without the motion that excites it)")
             not_needed: dict[str, list[str]] = {}
             sparse: dict[str, list[str]] = {}
@@ -229,27 +234,10 @@ class EffectFitter:
         decrease below a hundredth of the residual variance (the parameters are
         then within about a tenth of a standard error of the optimum).
         """
-        settings, resolution = self.settings, self.settings.resolution
+        resolution = self.settings.resolution
         theta0 = self.residuals.start(names, base, warm)
         nuisance = self.residuals.nuisance_names()
-        lower, upper = [], []
-        for name in names:
-            lo, hi = settings.bounds(name)
-            lower.append(lo)
-            upper.append(hi)
-        for r, name in nuisance:
-            # Roll and pitch stay within what the first samples allow (a misfit model
-            # would otherwise tilt the start to absorb a depth drift); position and
-            # heading are free.
-            coordinate = name.split(".")[1]
-            channel = POSE_CHANNELS.index(coordinate)
-            pr = self.residuals.prepared[r]
-            reach = INITIAL_TILT_REACH * pr.initial_spread[channel] if coordinate in ("phi", "theta") else np.inf
-            lower.append(pr.initial_pose[channel] - reach)
-            upper.append(pr.initial_pose[channel] + reach)
-        lower, upper = np.array(lower), np.array(upper)
-        margin = np.where(np.isfinite(upper - lower), 1e-9 * (upper - lower), 0.0)
-        lower, upper = lower + margin, upper - margin
+        lower, upper = self._limits(names)
         theta = np.clip(theta0, lower, upper)
         scale = np.array([resolution(n) for n in names] + [resolution(n) for _, n in nuisance])
         start_evals = self.residuals.evaluations
@@ -270,13 +258,69 @@ class EffectFitter:
         solution = least_squares.solve(plain, exact_jacobian, theta, res, jac, exact, poses, lower, upper,
                                        scale, final=final_jacobian, moved_rows=len(names),
                                        max_iterations=max_nfev, jacobian_scale=jacobian_scale)
+        return self._result(effects, names, dropped, solution, self.residuals.evaluations - start_evals)
+
+    def polish(self, fit: Fit, base: Mapping[str, float] | None = None) -> Fit:
+        """``fit`` taken to the least-squares optimum itself (:func:`least_squares.polish`).
+
+        The model two commands report for the same runs and effects (the final model
+        of a diagnosis, ``fit``'s) is polished, so that both give the same values and
+        standard errors whatever path their fits took.
+        """
+        names = [n for n in fit.fitted_names if ":" not in n]
+        nuisance = self.residuals.nuisance_names()
+        resolution = self.settings.resolution
+        lower, upper = self._limits(names)
+        scale = np.array([resolution(n) for n in names] + [resolution(n) for _, n in nuisance])
+        start_evals = self.residuals.evaluations
+        with single_threaded_blas():
+            theta = np.clip(self.residuals.start(names, base, fit), lower, upper)
+            res, jac, poses, exact = self.residuals.linearisation(names, theta, base)
+            solution = least_squares.polish(
+                lambda x: self.residuals.evaluate(names, x, jacobian=True, base=base), theta, lower, upper, scale,
+                start=(res, jac, poses) if exact else None)
+        if not fit.success:
+            solution.success, solution.message = False, fit.message
+        elif not solution.success and solution.message != least_squares.OVERFLOW:
+            # Converged by the fit's own test, only not to the polish's: still a success.
+            solution.success, solution.message = True, fit.message
+        polished = self._result(fit.effects, names, fit.dropped, solution, self.residuals.evaluations - start_evals)
+        polished.not_needed = fit.not_needed
+        return polished
+
+    def _limits(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of the effect parameters ``names`` and of every nuisance parameter, just inside."""
+        lower, upper = [], []
+        for name in names:
+            lo, hi = self.settings.bounds(name)
+            lower.append(lo)
+            upper.append(hi)
+        for r, name in self.residuals.nuisance_names():
+            # Roll and pitch stay within what the first samples allow (a misfit model
+            # would otherwise tilt the start to absorb a depth drift); position and
+            # heading are free.
+            coordinate = name.split(".")[1]
+            channel = POSE_CHANNELS.index(coordinate)
+            pr = self.residuals.prepared[r]
+            reach = INITIAL_TILT_REACH * pr.initial_spread[channel] if coordinate in ("phi", "theta") else np.inf
+            lower.append(pr.initial_pose[channel] - reach)
+            upper.append(pr.initial_pose[channel] + reach)
+        lower, upper = np.array(lower), np.array(upper)
+        margin = np.where(np.isfinite(upper - lower), 1e-9 * (upper - lower), 0.0)
+        return lower + margin, upper - margin
+
+    def _result(self, effects, names, dropped, solution: least_squares.Solution, evaluations: int) -> Fit:
+        """The :class:`Fit` of a solution over ``names`` and the nuisance parameters."""
+        settings = self.settings
+        nuisance = self.residuals.nuisance_names()
         theta, res, jac, poses, exact = solution.x, solution.res, solution.jac, solution.payload, solution.exact
         success, message = solution.success, solution.message
         n, k = len(res), len(theta)
-        rss = float(res @ res)
-        cov = least_squares.covariance(jac, res)
-        se = np.sqrt(np.clip(np.diag(cov), 0, None))
-        with np.errstate(invalid="ignore", divide="ignore"):
+        # A fit stopped by an overflow still makes a (failed) result, without numpy's warnings.
+        with np.errstate(all="ignore"):
+            rss = float(res @ res)
+            cov = least_squares.covariance(jac, res)
+            se = np.sqrt(np.clip(np.diag(cov), 0, None))
             corr = cov / np.outer(se, se)
         params: dict[str, dict[str, float]] = {e: {} for e in effects}
         stderr: dict[str, dict[str, float]] = {e: {} for e in effects}
@@ -297,7 +341,7 @@ class EffectFitter:
                    bic=bic(rss, n, k), rss=rss, n=n, k=k, success=success,
                    message=message, dropped=dropped, predictions=predictions,
                    initial_poses=initial, correlation=corr, fitted_names=fitted_names,
-                   evaluations=self.residuals.evaluations - start_evals, covariance=cov,
+                   evaluations=evaluations, covariance=cov,
                    jacobian="exact" if exact else "chord", parameters=keys)
 
 
@@ -307,12 +351,46 @@ def fit_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
     return EffectFitter(runs, vehicle, noise).fit(effects)
 
 
-def fitted_vehicle(vehicle: Vehicle, fit: Fit) -> Vehicle:
-    """``vehicle`` with the fitted effects added and the fit recorded in its file."""
-    provenance = {
+def checked_fit(fit: Fit) -> Fit:
+    """``fit``, if it may be written: converged, with finite values and standard errors.
+
+    Raises
+    ------
+    SolverError
+        One line naming the effects (and the parameter that is not a number).
+    """
+    effects = ", ".join(fit.effects) or "the nominal model"
+    if not fit.success:
+        hint = " (bounds too wide for the fit's steps?)" if fit.message == least_squares.OVERFLOW else ""
+        raise SolverError(f"the fit of {effects} did not converge: {fit.message}{hint}; nothing written")
+    for name, (effect, short, _) in fit.parameters.items():
+        value, error = fit.params[effect][short], fit.stderr[effect][short]
+        if not (math.isfinite(value) and math.isfinite(error)):
+            raise SolverError(f"the fit of {effects} gives {name} = {value:g} +- {error:g}, not a number: "
+                              f"nothing written (check the bounds of {name})")
+    return fit
+
+
+def fitted_vehicle(vehicle: Vehicle, fit: Fit, date: str | None = None) -> Vehicle:
+    """``vehicle`` with the fitted effects added and the fit appended to its history.
+
+    The file's ``fitted:`` section is the list of every fit that made it, oldest
+    first, each with its ``date`` (UTC, ISO 8601), ``effects``, ``values``, ``stderr``
+    (by full parameter name), ``runs`` and ``rmse``: refitting a fitted vehicle keeps
+    the earlier fits' record. (A file written before the history holds one such record
+    as a mapping; it becomes the first entry.) Only the fitted parameters are written;
+    the others keep their values.
+    """
+    if date is None:
+        date = datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+    record = {
+        "date": date,
+        "effects": [e for e in fit.effects if fit.params.get(e)],
         "values": fit.values(),
         "stderr": {name: fit.stderr[effect][short] for name, (effect, short, _) in fit.parameters.items()},
         "runs": list(fit.run_rmse),
         "rmse": fit.rmse,
     }
-    return vehicle.with_effects(fit.params, fitted=provenance)
+    earlier = vehicle.document.get("fitted")
+    history = list(earlier) if isinstance(earlier, list) else [earlier] if isinstance(earlier, dict) else []
+    return vehicle.with_effects({e: p for e, p in fit.params.items() if p}, fitted=history + [record])
