@@ -122,8 +122,10 @@ BAD_SCHEDULES = [
      r"arc 1: needs exactly one of 'wrench' or 'thrusts'"),
     ("unknown_component", "arcs:\n  - {duration: 1}\n  - {duration: 2, wrench: {F4: 1}}\n",
      r"arc 1: needs exactly one|arc 2: field 'wrench.F4'"),
-    ("seven_thrusts", "arcs:\n  - {duration: 2, thrusts: [0,0,0,0,0,0,0]}\n",
-     r"arc 1: field 'thrusts' must list 8 numbers"),
+    ("uneven_thrusts", "arcs:\n  - {duration: 2, thrusts: [0,0,0,0,0,0,0,0]}\n  - {duration: 1, thrusts: [0,0,0,0,0,0,0]}\n",
+     r"arc 2: field 'thrusts' lists 7 numbers, an earlier arc 8"),
+    ("empty_thrusts", "arcs:\n  - {duration: 2, thrusts: []}\n",
+     r"arc 1: field 'thrusts' must list one number per thruster"),
     ("text_duration", "arcs:\n  - {duration: soon, wrench: {F1: 1}}\n",
      r"arc 1: field 'duration' must be a finite number, got 'soon'"),
     ("no_arcs", "name: empty\n", r"a schedule file needs an 'arcs' list"),
@@ -136,6 +138,14 @@ def test_bad_schedule_file(tmp_path, text, message):
     path.write_text(text)
     with pytest.raises(ScheduleError, match=message):
         load_schedule(path)
+
+
+def test_seven_thrusts_refused_on_an_eight_thruster_vehicle(tmp_path, vehicle):
+    path = tmp_path / "seven.yaml"
+    path.write_text("arcs:\n  - {duration: 2, thrusts: [0,0,0,0,0,0,0]}\n")
+    schedule = load_schedule(path)
+    with pytest.raises(ScheduleError, match=r"gives 7 thrusts per arc; vehicle ODIN has 8 thrusters"):
+        schedule.check_limits(vehicle)
 
 
 def test_schedule_csv_with_text_cell(tmp_path):

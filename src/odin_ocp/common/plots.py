@@ -159,9 +159,16 @@ def xy_figure(series: Sequence[Series], title: str = "", marks: np.ndarray | Non
 
 def thrusts_figure(time: np.ndarray, thrusts: np.ndarray, limits: tuple[np.ndarray, np.ndarray] | None = None,
                    title: str = ""):
-    """The eight thruster commands over time, horizontal and vertical groups."""
-    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
-    for group, ax in zip((range(4), range(4, 8)), axes):
+    """Every thruster's command over time, at most four thrusters a panel.
+
+    Eight thrusters (ODIN, the BlueROV2 Heavy) are drawn as their horizontal (1-4) and
+    vertical (5-8) groups; other counts in panels of thrusters 1-4, 5-8, ...
+    """
+    n = thrusts.shape[1]
+    groups = [range(k, min(k + 4, n)) for k in range(0, n, 4)]
+    fig, axes = plt.subplots(len(groups), 1, figsize=(9, 2.5 * max(len(groups), 2)), sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    for group, ax in zip(groups, axes):
         for k, i in enumerate(group):
             width, dashes = _THRUSTER_STYLES[k]
             ax.step(time, thrusts[:, i], where="post", label=f"γ{i + 1}", lw=width, linestyle=dashes,
@@ -173,9 +180,13 @@ def thrusts_figure(time: np.ndarray, thrusts: np.ndarray, limits: tuple[np.ndarr
         ax.set_ylabel("thrust (N)")
         ax.legend(fontsize=8, ncol=4, loc="best")
         ax.grid(alpha=0.3)
-    axes[0].set_title("horizontal thrusters 1-4" if not title else f"{title}: horizontal thrusters 1-4")
-    axes[1].set_title("vertical thrusters 5-8")
-    axes[1].set_xlabel("t (s)")
+    names = (["horizontal thrusters 1-4", "vertical thrusters 5-8"] if n == 8 else
+             [f"thrusters {g[0] + 1}-{g[-1] + 1}" if len(g) > 1 else f"thruster {g[0] + 1}" for g in groups])
+    for ax, name in zip(axes, names):
+        ax.set_title(name)
+    if title:
+        axes[0].set_title(f"{title}: {names[0]}")
+    axes[-1].set_xlabel("t (s)")
     fixed_layout(fig, top=0.35, hspace=0.3)
     return fig
 

@@ -36,8 +36,8 @@ import numpy as np
 
 from ..common.errors import ScheduleError, ThrusterTableError
 from ..model.schedule import Schedule
-from ..model.thrusters import (PWM_NAMES, THRUST_NAMES, VOLT_NAMES, WRENCH_NAMES, check_thrust_limits,
-                               thrust_to_pwm, thrust_to_volts, thrusts_to_wrench)
+from ..model.thrusters import (WRENCH_NAMES, check_thrust_limits, pwm_names, thrust_names, thrust_to_pwm,
+                               thrust_to_volts, thrusts_to_wrench, volt_names)
 from ..model.vehicle import Vehicle
 
 #: Most rows a per-tick export writes (a rate beyond this is a mistake, not a schedule).
@@ -88,11 +88,11 @@ class ExportTable:
     @property
     def columns(self) -> list[str]:
         n = self.thrusts.shape[1]
-        columns = [self.kind, "start", "duration", *WRENCH_NAMES, *THRUST_NAMES[:n]]
+        columns = [self.kind, "start", "duration", *WRENCH_NAMES, *thrust_names(n)]
         if self.volts is not None:
-            columns += VOLT_NAMES[:n]
+            columns += volt_names(n)
         if self.pwm is not None:
-            columns += PWM_NAMES[:n]
+            columns += pwm_names(n)
         return columns
 
     def _blocks(self) -> list[np.ndarray]:
@@ -297,9 +297,9 @@ def read_export(path: str | Path) -> dict:
     header = lines[0].split(",") if lines else []
     col = lambda names: np.array([[float(r[n]) for n in names] for r in rows])  # noqa: E731
     n = sum(1 for h in header if h.startswith("thrust_"))
-    optional = {key: (col(names[:n]) if names[0] in header else None)
-                for key, names in (("volts", VOLT_NAMES), ("pwm", PWM_NAMES))}
+    optional = {key: (col(names) if names[0] in header else None)
+                for key, names in (("volts", volt_names(n)), ("pwm", pwm_names(n)))}
     voltage = meta.get("supply_voltage")
-    return {"start": col(["start"])[:, 0], "duration": col(["duration"])[:, 0], "thrusts": col(THRUST_NAMES[:n]),
+    return {"start": col(["start"])[:, 0], "duration": col(["duration"])[:, 0], "thrusts": col(thrust_names(n)),
             "wrench": col(WRENCH_NAMES), "supply_voltage": float(voltage.split()[0]) if voltage else None,
             **optional}

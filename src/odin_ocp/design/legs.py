@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .acceptance import final_error
-from ..model.dynamics import LAG_FLOOR, lag_end_thrust, station_keeping_wrench
+from ..model.dynamics import LAG_FLOOR, lag_end_thrust, vehicle_hold_wrench
 from .problem import LegsProblem
 from ..model.schedule import Arc, Schedule
 from ..model.simulate import Trajectory, delay_compensated, simulate
@@ -128,7 +128,7 @@ def solve_legs(problem: LegsProblem, model, progress=None, parallel: bool = Fals
 
     reports, pieces, directs = [], [], []
     vehicle = problem.vehicle
-    hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
+    hold = vehicle_hold_wrench(vehicle)
     tau = float(model.lag_time_constant(model.p_nominal))
     carried = None
     hold_commands = wrench_to_commands(vehicle, hold)

@@ -26,8 +26,8 @@ Fields (all but ``kind`` optional):
     Components left out are 0 (rest at the origin by default); ``final``
     components left out are 0 as well, so a problem is rest to rest unless it says otherwise.
 ``controls``
-    ``type: thrusters`` (the eight thrusters; optional ``forward``/``reverse`` limits,
-    a number or eight numbers, within the vehicle's) or ``type: wrench`` with a ``box``
+    ``type: thrusters`` (the vehicle's n thrusters; optional ``forward``/``reverse`` limits,
+    a number or n numbers, within the vehicle's) or ``type: wrench`` with a ``box``
     mapping ``F1 .. tau3`` to ``[low, high]``. Wrench components outside the box are
     held at their hold value (F3 = the net buoyancy, others 0).
 ``attitude_bounds``
@@ -61,13 +61,13 @@ from typing import Any
 
 import numpy as np
 
-from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, station_keeping_wrench
+from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, vehicle_hold_wrench
 from ..common.checks import as_number, finite_number, reject_unknown
 from ..common.errors import ProblemFileError
 from ..common.fileio import read_yaml
 from ..model.parameters import DOFS
 from ..model.thrusters import WRENCH_NAMES
-from ..model.vehicle import N_THRUSTERS, Vehicle, load_vehicle
+from ..model.vehicle import Vehicle, load_vehicle
 
 #: Position state and velocity state of each degree of freedom.
 DOF_STATES = {dof: (i, i + 6) for i, dof in enumerate(DOFS)}
@@ -106,7 +106,7 @@ class Controls:
     ----------
     type : {"thrusters", "wrench"}
     lower, upper : numpy.ndarray
-        Bounds of the eight thrusts (``thrusters``) or the six wrench components (``wrench``).
+        Bounds of the n thrusts (``thrusters``) or the six wrench components (``wrench``).
     boxed : tuple of bool
         For ``wrench``: which components are free within the box (the rest are held).
     """
@@ -367,12 +367,12 @@ def _state(value: Any, path: Path, name: str, allow_free: bool) -> np.ndarray:
     return state
 
 
-def _limit_vector(value: Any, path: Path, name: str) -> np.ndarray:
+def _limit_vector(value: Any, path: Path, name: str, n: int) -> np.ndarray:
     if isinstance(value, list):
-        if len(value) != N_THRUSTERS:
-            raise ProblemFileError(f"{path}: field '{name}' must be one number or {N_THRUSTERS} numbers")
+        if len(value) != n:
+            raise ProblemFileError(f"{path}: field '{name}' must be one number or {n} numbers (one per thruster)")
         return np.array([_number(v, path, f"{name}[{k + 1}]", positive=True) for k, v in enumerate(value)])
-    return np.full(N_THRUSTERS, _number(value, path, name, positive=True))
+    return np.full(n, _number(value, path, name, positive=True))
 
 
 def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | None) -> Controls:
@@ -386,12 +386,12 @@ def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | N
         forward = vehicle.thrust_forward.astype(float).copy()
         reverse = vehicle.thrust_reverse.astype(float).copy()
         if "limit" in value:
-            forward = reverse = _limit_vector(value["limit"], path, f"{name}.limit")
+            forward = reverse = _limit_vector(value["limit"], path, f"{name}.limit", vehicle.n_thrusters)
         if "forward" in value:
-            forward = _limit_vector(value["forward"], path, f"{name}.forward")
+            forward = _limit_vector(value["forward"], path, f"{name}.forward", vehicle.n_thrusters)
         if "reverse" in value:
-            reverse = _limit_vector(value["reverse"], path, f"{name}.reverse")
-        for k in range(N_THRUSTERS):
+            reverse = _limit_vector(value["reverse"], path, f"{name}.reverse", vehicle.n_thrusters)
+        for k in range(vehicle.n_thrusters):
             if forward[k] > vehicle.thrust_forward[k] + 1e-12:
                 raise ProblemFileError(f"{path}: field '{name}': thruster {k + 1} forward limit {forward[k]:g} N "
                                        f"exceeds the vehicle's {vehicle.thrust_forward[k]:g} N")
@@ -406,7 +406,7 @@ def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | N
             raise ProblemFileError(f"{path}: field '{name}.box' must map wrench components "
                                    f"({', '.join(WRENCH_NAMES)}) to [low, high]")
         # The unboxed components hold the vehicle at rest (net weight, a current's drag ...).
-        hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
+        hold = vehicle_hold_wrench(vehicle)
         lower, upper = hold.copy(), hold.copy()
         boxed = [False] * 6
         for key, entry in box.items():
@@ -452,7 +452,7 @@ def _check_wrench_box(controls: Controls, vehicle: Vehicle, pure: str | None, fi
 
     from ..model.thrusters import wrench_to_commands
 
-    hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
+    hold = vehicle_hold_wrench(vehicle)
     if pure is not None:
         j = _PURE_WRENCH[pure]
         velocity = final[DOF_STATES[pure][1]]

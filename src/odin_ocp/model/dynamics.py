@@ -151,6 +151,14 @@ def station_keeping_wrench(p, effects=None, index=None):
     return -ca.vertcat(force, torque)
 
 
+def vehicle_hold_wrench(vehicle: Vehicle) -> np.ndarray:
+    """The numeric station-keeping wrench (6) of a vehicle at its parameter values, laid out
+    by its own effects (its thruster count and user effects)."""
+    effects = vehicle.effect_catalogue()
+    index = {name: i for i, name in enumerate(vehicle.parameter_names)}
+    return np.array(station_keeping_wrench(vehicle.parameter_vector(), effects, index)).ravel()
+
+
 class OdinModel:
     """The symbolic model of one vehicle and its effects, built once and then frozen.
 

@@ -1,7 +1,9 @@
 """Thrust schedules: a sequence of arcs, each a duration and a constant command.
 
 A command is either a body wrench ``(F1, F2, F3, tau1, tau2, tau3)`` (turned into
-thrusts by minimum-norm allocation) or the eight thrusts directly. Schedules are
+thrusts by minimum-norm allocation) or the n thrusts of the vehicle's thrusters directly
+(every ``thrusts`` list of a schedule has the same length; using the schedule with a
+vehicle of another thruster count is refused). Schedules are
 read and written as YAML and CSV.
 
 YAML form::
@@ -33,9 +35,8 @@ import yaml
 from ..common.checks import as_number, finite_number, reject_unknown
 from ..common.errors import ScheduleError
 from ..common.fileio import read_text, read_yaml, write_text
-from .thrusters import (THRUST_NAMES, WRENCH_NAMES, check_thrust_limits, thrusts_to_wrench,
-                        wrench_to_thrusts)
-from .vehicle import N_THRUSTERS, Vehicle
+from .thrusters import WRENCH_NAMES, check_thrust_limits, thrust_names, thrusts_to_wrench, wrench_to_thrusts
+from .vehicle import Vehicle
 
 
 #: Top-level fields of a schedule file: its name and description, the arcs, and the
@@ -48,7 +49,7 @@ SCHEDULE_FIELDS = ("kind", "name", "description", "arcs", "problem", "source", "
 
 @dataclass(frozen=True)
 class Arc:
-    """One constant-command arc: ``duration`` s of either ``wrench`` (6) or ``thrusts`` (8)."""
+    """One constant-command arc: ``duration`` s of either ``wrench`` (6) or ``thrusts`` (n)."""
 
     duration: float
     wrench: np.ndarray | None = None
@@ -94,7 +95,7 @@ class Schedule:
 
     @classmethod
     def from_thrusts(cls, durations: Sequence[float], thrusts: np.ndarray, **kwargs) -> "Schedule":
-        """Schedule of thrust arcs from durations (n,) and thrusts (n, 8)."""
+        """Schedule of thrust arcs from durations (arcs,) and thrusts (arcs, n_thrusters)."""
         thrusts = np.atleast_2d(np.asarray(thrusts, float))
         return cls(tuple(Arc(float(d), thrusts=t.copy()) for d, t in zip(durations, thrusts)), **kwargs)
 
@@ -121,13 +122,28 @@ class Schedule:
         """The thruster delay (s) its commands were sent early for (``delay_compensation``), else 0."""
         return float(self.metadata.get("delay_compensation", {}).get("thruster_delay", 0.0))
 
+    @property
+    def n_thrusters(self) -> int | None:
+        """Thrusts per ``thrusts`` arc, or None for a schedule of wrench arcs only."""
+        counts = {len(a.thrusts) for a in self.arcs if a.thrusts is not None}
+        return counts.pop() if counts else None
+
+    def check_vehicle(self, vehicle: Vehicle) -> None:
+        """Refuse a vehicle whose thruster count differs from the schedule's thrust arcs."""
+        n = self.n_thrusters
+        if n is not None and n != vehicle.n_thrusters:
+            raise ScheduleError(f"schedule '{self.name}' gives {n} thrusts per arc; vehicle {vehicle.name} has "
+                                f"{vehicle.n_thrusters} thrusters (pass the vehicle it was made for, --vehicle)")
+
     def thrusts(self, vehicle: Vehicle) -> np.ndarray:
-        """Commanded thrusts per arc (n, 8); wrench arcs by minimum-norm allocation."""
+        """Commanded thrusts per arc (arcs, n_thrusters); wrench arcs by minimum-norm allocation."""
+        self.check_vehicle(vehicle)
         return np.array([a.thrusts if a.thrusts is not None else wrench_to_thrusts(vehicle, a.wrench)
                          for a in self.arcs])
 
     def wrenches(self, vehicle: Vehicle) -> np.ndarray:
-        """Body wrench per arc (n, 6) as the thrusters produce it (no effects)."""
+        """Body wrench per arc (arcs, 6) as the thrusters produce it (no effects)."""
+        self.check_vehicle(vehicle)
         return np.array([a.wrench if a.wrench is not None else thrusts_to_wrench(vehicle, a.thrusts)
                          for a in self.arcs])
 
@@ -144,7 +160,7 @@ class Schedule:
         return Schedule(kept, self.name, self.description, dict(self.metadata))
 
     def command_at(self, vehicle: Vehicle, t: np.ndarray) -> np.ndarray:
-        """Thrusts held at times ``t`` (n,) -> (n, 8); past the end the last arc holds."""
+        """Thrusts held at times ``t`` (k,) -> (k, n_thrusters); past the end the last arc holds."""
         edges = np.cumsum(self.durations)
         index = np.minimum(np.searchsorted(edges, np.asarray(t, float), side="right"), len(self.arcs) - 1)
         return self.thrusts(vehicle)[index]
@@ -177,7 +193,7 @@ class Schedule:
         buffer.write(f"# name: {self.name}\n")
         if self.description:
             buffer.write(f"# description: {' '.join(self.description.split())}\n")
-        columns = list(WRENCH_NAMES) if kinds == {"wrench"} else list(THRUST_NAMES)
+        columns = list(WRENCH_NAMES) if kinds == {"wrench"} else list(thrust_names(self.n_thrusters or 0))
         writer.writerow(["arc", "start", "duration", *columns])
         for i, (start, arc) in enumerate(zip(self.start_times, self.arcs), start=1):
             if kinds == {"wrench"}:
@@ -192,7 +208,7 @@ class Schedule:
         return buffer.getvalue()
 
     def as_thrusts(self, vehicle: Vehicle) -> "Schedule":
-        """The same schedule with every arc given as eight thrusts."""
+        """The same schedule with every arc given as the vehicle's thrusts."""
         return Schedule.from_thrusts(self.durations, self.thrusts(vehicle), name=self.name,
                                      description=self.description, metadata=dict(self.metadata))
 
@@ -233,6 +249,7 @@ def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedu
     if not isinstance(arcs_doc, list) or not arcs_doc:
         raise ScheduleError(f"{path}: field 'arcs' must be a non-empty list")
     arcs = []
+    count = None    # thrusts per arc, fixed by the first thrust arc
     for i, entry in enumerate(arcs_doc, start=1):
         where = f"{path}: arc {i}"
         if not isinstance(entry, dict):
@@ -248,8 +265,12 @@ def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedu
             arcs.append(Arc(duration, wrench=_wrench(entry["wrench"], where)))
         else:
             thrusts = entry["thrusts"]
-            if not isinstance(thrusts, list) or len(thrusts) != N_THRUSTERS:
-                raise ScheduleError(f"{where}: field 'thrusts' must list {N_THRUSTERS} numbers")
+            if not isinstance(thrusts, list) or not thrusts:
+                raise ScheduleError(f"{where}: field 'thrusts' must list one number per thruster")
+            if count is not None and len(thrusts) != count:
+                raise ScheduleError(f"{where}: field 'thrusts' lists {len(thrusts)} numbers, an earlier arc "
+                                    f"{count} (one per thruster in every arc)")
+            count = len(thrusts)
             arcs.append(Arc(duration, thrusts=np.array(
                 [_number(v, f"{where}: field 'thrusts[{k + 1}]'") for k, v in enumerate(thrusts)])))
     if "delay_compensation" in document:
@@ -299,12 +320,15 @@ def _schedule_from_csv(text: str, path: Path) -> Schedule:
         raise ScheduleError(f"{path}: no header row") from None
     if "duration" not in header:
         raise ScheduleError(f"{path}: column 'duration' is missing")
-    if all(n in header for n in THRUST_NAMES):
-        columns, kind = THRUST_NAMES, "thrusts"
+    count = 0
+    while f"thrust_{count + 1}" in header:
+        count += 1
+    if count:
+        columns, kind = thrust_names(count), "thrusts"
     elif any(n in header for n in WRENCH_NAMES):
         columns, kind = WRENCH_NAMES, "wrench"
     else:
-        raise ScheduleError(f"{path}: needs columns {', '.join(WRENCH_NAMES)} or {', '.join(THRUST_NAMES)}")
+        raise ScheduleError(f"{path}: needs columns {', '.join(WRENCH_NAMES)} or thrust_1 .. thrust_n")
     arcs = []
     for row_number, row in enumerate(reader, start=body_start + 2):
         if not row or all(not c.strip() for c in row):

@@ -26,7 +26,7 @@ from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel, lag_end_th
 from ..common.checks import check_sample_count
 from ..common.errors import OdinError, ScheduleError
 from .schedule import Schedule
-from .thrusters import THRUST_NAMES, WRENCH_NAMES, thrusts_to_wrench
+from .thrusters import WRENCH_NAMES, thrust_names, thrusts_to_wrench
 
 _TIME_TOL = 1e-9
 
@@ -41,7 +41,7 @@ class Trajectory:
         Sample times, s (uniform grid plus the final instant).
     states : numpy.ndarray, (n, 12)
         States in SI units and radians, order :data:`STATE_NAMES`.
-    thrusts : numpy.ndarray, (n, 8)
+    thrusts : numpy.ndarray, (n, n_thrusters)
         Commanded thrusts in force at each sample, N.
     wrench : numpy.ndarray, (n, 6)
         Body wrench of the commanded thrusts (no effects), N and N m.
@@ -94,7 +94,7 @@ class Trajectory:
         columns = ["t", *STATE_NAMES]
         data = [self.time[:, None], self.display_states()]
         if include_inputs:
-            columns += [*THRUST_NAMES, *WRENCH_NAMES]
+            columns += [*thrust_names(self.thrusts.shape[1]), *WRENCH_NAMES]
             data += [self.thrusts, self.wrench]
         buffer = io.StringIO()
         buffer.write(",".join(columns) + "\n")
@@ -266,7 +266,7 @@ def simulate(model: OdinModel, schedule: Schedule, x0: np.ndarray | None = None,
         CVODES tolerances.
     rk4_step_size : float
         Largest RK4 step, s.
-    initial_thrust : array (8,), optional
+    initial_thrust : array (n_thrusters,), optional
         Thrust delivered at t = 0 (with a thruster lag); by default the first
         command, since a run starts in equilibrium (docs/spec.md section 6).
 

@@ -19,10 +19,11 @@ from ..common.checks import finite_number
 from ..common.errors import VehicleFileError
 from .command_tables import CommandTable, command_table_from_document
 
-#: Number of thrusters every vehicle has in this version (the parameter vector holds one
-#: ``thruster_gain`` per thruster, run files ``thrust_1 .. thrust_8``): vehicle files with
-#: another number are refused at load.
+#: ODIN's number of thrusters (deprecated: a vehicle has any number n >= 1, its
+#: ``Vehicle.n_thrusters``; kept importable for code that still names ODIN's eight).
 N_THRUSTERS = 8
+#: Thrusters of ODIN's legacy form (two 3 x 4 thrust control matrices).
+_LEGACY_THRUSTERS = 8
 #: Wrench rows of the configuration matrix.
 WRENCH_ROWS = ("F1", "F2", "F3", "tau1", "tau2", "tau3")
 #: Ways to turn a wrench into thrusts (``thrusters.allocation``).
@@ -63,13 +64,6 @@ def thruster_description(thrusters: dict, path: Path) -> dict[str, Any]:
                                f"(known: {', '.join(sorted(_THRUSTER_FIELDS - _NOTES))})")
     configuration = _configuration(thrusters, path)
     n = configuration.shape[1]
-    if n != N_THRUSTERS:
-        raise VehicleFileError(f"{path}: field 'thrusters': {n} thrusters; this version of odin_ocp supports "
-                               f"vehicles with {N_THRUSTERS} thrusters")
-    rank = np.linalg.matrix_rank(configuration, tol=1e-9)
-    if rank < 6:
-        raise VehicleFileError(f"{path}: field 'thrusters': the configuration matrix has rank {rank} < 6 "
-                               "(cannot allocate every wrench)")
     allocation = thrusters.get("allocation", "minimum_norm")
     if allocation not in ALLOCATIONS:
         raise VehicleFileError(f"{path}: field 'thrusters.allocation' must be one of {', '.join(ALLOCATIONS)}, "
@@ -131,9 +125,9 @@ def _configuration(thrusters: dict, path: Path) -> np.ndarray:
             if np.linalg.norm(directions[-1]) < 1e-9:
                 raise VehicleFileError(f"{path}: field '{where}.direction' must not be zero")
         return configuration_from_geometry(np.array(positions), np.array(directions))
-    configuration = np.zeros((6, N_THRUSTERS))
+    configuration = np.zeros((6, _LEGACY_THRUSTERS))
     for key, (rows, columns) in _LEGACY_ROWS.items():
-        configuration[np.ix_(rows, range(N_THRUSTERS)[columns])] = _matrix(thrusters, key, (3, 4), path)
+        configuration[np.ix_(rows, range(_LEGACY_THRUSTERS)[columns])] = _matrix(thrusters, key, (3, 4), path)
     return configuration
 
 
@@ -159,24 +153,41 @@ def _voltage_tables(model: Any, path: Path, forward: np.ndarray, reverse: np.nda
     return tuple(tables)
 
 def _command_tables(commands: Any, path: Path, forward: np.ndarray,
-                    reverse: np.ndarray) -> tuple[tuple[CommandTable, ...], float]:
+                    reverse: np.ndarray) -> tuple[tuple[CommandTable, ...], float | None]:
+    """The PWM command tables and the supply voltage the limits assume.
+
+    Tables at several voltages need ``thrusters.commands.voltage``; single measured curves
+    (``curve``) take it as the voltage they were measured at, or have none (None).
+    """
     tables_doc = _table_list(commands, "commands", {"tables", "voltage"}, len(forward), path)
-    if "voltage" not in commands:
+    curves = [isinstance(node, dict) and "curve" in node for node in tables_doc]
+    if any(curves) and not all(curves):
+        odd = curves.index(not curves[0]) + 1
+        raise VehicleFileError(f"{path}: field 'thrusters.commands.tables[{odd}]': a single measured curve "
+                               "beside tables at several voltages; give every thruster the same kind")
+    voltage = None
+    if "voltage" in commands and commands["voltage"] is not None:
+        voltage = _check_number(commands["voltage"], "thrusters.commands.voltage", path, positive=True)
+    elif not all(curves):
         raise VehicleFileError(f"{path}: field 'thrusters.commands.voltage' (the supply voltage the limits "
                                "assume) is missing")
-    voltage = _check_number(commands["voltage"], "thrusters.commands.voltage", path, positive=True)
     tables = []
     for i, node in enumerate(tables_doc, start=1):
         where = f"thrusters.commands.tables[{i}]"
-        table = command_table_from_document(node, path, where)
-        if not table.voltages[0] <= voltage <= table.voltages[-1]:
+        table = command_table_from_document(node, path, where, voltage if curves[i - 1] else None)
+        if not table.single_curve and not table.voltages[0] <= voltage <= table.voltages[-1]:
             raise VehicleFileError(f"{path}: field 'thrusters.commands.voltage' = {voltage:g} V is outside "
                                    f"thruster {i}'s tables ({table.voltages[0]:g} V .. {table.voltages[-1]:g} V)")
-        low, high = table.range_at(voltage)
+        if table.single_curve and table.stated_voltage is not None and voltage is not None \
+                and abs(table.stated_voltage - voltage) > 1e-9:
+            raise VehicleFileError(f"{path}: field 'thrusters.commands.voltage' = {voltage:g} V differs from "
+                                   f"thruster {i}'s only table ({table.stated_voltage:g} V)")
+        low, high = table.range_at(voltage if not table.single_curve else None)
+        at = f"at {voltage:g} V" if voltage is not None else "(its measured curve)"
         if forward[i - 1] > high + 1e-9 or reverse[i - 1] > -low + 1e-9:
             raise VehicleFileError(
                 f"{path}: field 'thrusters.limits': thruster {i}'s limits (-{reverse[i - 1]:g} N .. "
-                f"{forward[i - 1]:g} N) exceed its command table at {voltage:g} V ({low:.3f} N .. {high:.3f} N)")
+                f"{forward[i - 1]:g} N) exceed its command table {at} ({low:.3f} N .. {high:.3f} N)")
         tables.append(table)
     return tuple(tables), voltage
 
@@ -203,7 +214,7 @@ def _check_number(value: Any, field_name: str, path: Path, positive: bool = Fals
     return finite_number(value, VehicleFileError, f"{path}: field '{field_name}'", positive)
 
 
-def _vector(node: dict, key: str, path: Path, where: str, length: int | None = N_THRUSTERS,
+def _vector(node: dict, key: str, path: Path, where: str, length: int | None,
             positive: bool = False) -> np.ndarray:
     name = f"{where}.{key}"
     if key not in node:

@@ -18,9 +18,27 @@ from ..common.errors import ScheduleError, ThrusterTableError
 from .vehicle import N_THRUSTERS, Vehicle
 
 WRENCH_NAMES = ("F1", "F2", "F3", "tau1", "tau2", "tau3")
-THRUST_NAMES = tuple(f"thrust_{i}" for i in range(1, N_THRUSTERS + 1))
-VOLT_NAMES = tuple(f"volt_{i}" for i in range(1, N_THRUSTERS + 1))
-PWM_NAMES = tuple(f"pwm_{i}" for i in range(1, N_THRUSTERS + 1))
+
+
+def thrust_names(n: int) -> tuple[str, ...]:
+    """Column names ``thrust_1 .. thrust_n`` of a vehicle with ``n`` thrusters."""
+    return tuple(f"thrust_{i}" for i in range(1, n + 1))
+
+
+def volt_names(n: int) -> tuple[str, ...]:
+    """Column names ``volt_1 .. volt_n``."""
+    return tuple(f"volt_{i}" for i in range(1, n + 1))
+
+
+def pwm_names(n: int) -> tuple[str, ...]:
+    """Column names ``pwm_1 .. pwm_n``."""
+    return tuple(f"pwm_{i}" for i in range(1, n + 1))
+
+
+# ODIN's eight (deprecated: use thrust_names(vehicle.n_thrusters)); kept importable.
+THRUST_NAMES = thrust_names(N_THRUSTERS)
+VOLT_NAMES = volt_names(N_THRUSTERS)
+PWM_NAMES = pwm_names(N_THRUSTERS)
 
 
 def _cached(vehicle: Vehicle, key: str, build):
@@ -57,6 +75,30 @@ def allocation_pseudoinverse(vehicle: Vehicle) -> np.ndarray:
             a[np.ix_(columns, rows)] = np.linalg.pinv(b[np.ix_(rows, columns)])
         return a
     return _cached(vehicle, "_allocation_pseudoinverse", build)
+
+
+def configuration_rank(vehicle: Vehicle) -> int:
+    """Rank of the configuration matrix: below 6 the thrusters cannot produce every wrench."""
+    cached = vehicle.__dict__.get("_configuration_rank")
+    if cached is None:
+        cached = int(np.linalg.matrix_rank(allocation_matrix(vehicle), tol=1e-9))
+        object.__setattr__(vehicle, "_configuration_rank", cached)
+    return cached
+
+
+def _check_reachable(vehicle: Vehicle, wrench: np.ndarray, thrusts: np.ndarray) -> None:
+    """Refuse a wrench an under-actuated vehicle cannot produce: the pseudo-inverse would
+    silently give another one (the least-squares nearest)."""
+    produced = thrusts @ allocation_matrix(vehicle).T
+    miss = np.abs(produced - wrench).reshape(-1, 6)
+    scale = np.maximum(1.0, np.abs(wrench).reshape(-1, 6).max(axis=1))
+    bad = np.flatnonzero(miss.max(axis=1) > 1e-9 * scale)
+    if len(bad):
+        row = wrench.reshape(-1, 6)[bad[0]]
+        named = ", ".join(f"{n} = {v:g}" for n, v in zip(WRENCH_NAMES, row) if v != 0) or "zero"
+        raise ScheduleError(f"vehicle {vehicle.name}: its {vehicle.n_thrusters} thrusters (configuration rank "
+                            f"{configuration_rank(vehicle)} < 6) cannot produce the wrench {named}; "
+                            "give the thrusts instead")
 
 
 def _independent_blocks(b: np.ndarray) -> list[tuple[list[int], list[int]]]:
@@ -99,6 +141,8 @@ def wrench_to_thrusts(vehicle: Vehicle, wrench: np.ndarray, limits=None) -> np.n
     """
     wrench = np.asarray(wrench, float)
     thrusts = wrench @ allocation_pseudoinverse(vehicle).T
+    if configuration_rank(vehicle) < 6:
+        _check_reachable(vehicle, wrench, thrusts)
     if vehicle.allocation != "within_limits":
         return thrusts
     low, high = thrust_limits(vehicle) if limits is None else limits
@@ -242,9 +286,15 @@ def _through_tables(vehicle: Vehicle, values, source: str, target: str, unit: st
     return out
 
 
-def thrust_to_pwm(vehicle: Vehicle, thrust: np.ndarray, voltage: float) -> np.ndarray:
+def single_curve_tables(vehicle: Vehicle) -> bool:
+    """Whether the vehicle's command tables are single measured curves (no voltage needed)."""
+    return bool(vehicle.command_tables) and all(t.single_curve for t in vehicle.command_tables)
+
+
+def thrust_to_pwm(vehicle: Vehicle, thrust: np.ndarray, voltage: float | None = None) -> np.ndarray:
     """PWM pulse width (µs) that makes each thruster deliver ``thrust`` (..., n) at a supply
     voltage, by its command table (docs/spec.md section 12); 1500 µs for zero thrust.
+    ``voltage`` None: a single measured curve's (see :mod:`odin_ocp.model.command_tables`).
 
     Raises
     ------
@@ -266,8 +316,9 @@ def thrust_to_pwm(vehicle: Vehicle, thrust: np.ndarray, voltage: float) -> np.nd
     return out
 
 
-def pwm_to_thrust(vehicle: Vehicle, pwm: np.ndarray, voltage: float) -> np.ndarray:
-    """Thrust (N) of each thruster for PWM pulse widths (..., n) at a supply voltage."""
+def pwm_to_thrust(vehicle: Vehicle, pwm: np.ndarray, voltage: float | None = None) -> np.ndarray:
+    """Thrust (N) of each thruster for PWM pulse widths (..., n) at a supply voltage
+    (None: a single measured curve's)."""
     if not vehicle.command_tables:
         raise ThrusterTableError(f"vehicle {vehicle.name} has no PWM command tables (thrusters.commands)")
     pwm = np.asarray(pwm, float)
@@ -276,9 +327,10 @@ def pwm_to_thrust(vehicle: Vehicle, pwm: np.ndarray, voltage: float) -> np.ndarr
 
 
 __all__ = [
-    "WRENCH_NAMES", "THRUST_NAMES", "VOLT_NAMES", "PWM_NAMES", "n_thrusters", "allocation_matrix",
+    "WRENCH_NAMES", "THRUST_NAMES", "VOLT_NAMES", "PWM_NAMES", "thrust_names", "volt_names", "pwm_names",
+    "n_thrusters", "configuration_rank", "allocation_matrix",
     "allocation_pseudoinverse", "thrust_limits", "thrusts_to_wrench", "wrench_to_thrusts",
     "thrust_map_values", "commands_for_thrusts", "wrench_to_commands",
-    "check_thrust_limits", "volts_to_thrust", "thrust_to_volts", "thrust_to_pwm", "pwm_to_thrust",
+    "check_thrust_limits", "single_curve_tables", "volts_to_thrust", "thrust_to_volts", "thrust_to_pwm", "pwm_to_thrust",
     "ScheduleError",
 ]

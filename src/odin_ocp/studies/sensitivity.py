@@ -29,7 +29,6 @@ from ..common.errors import OdinError
 from ..model.parameters import INDEX, PARAMETERS
 from ..model.schedule import Schedule
 from ..model.simulate import DelayPiece, delay_pieces
-from ..model.vehicle import N_THRUSTERS
 
 #: Drag coefficient names of docs/spec.md section 10 (the default set of a study).
 DRAG_COEFFICIENTS: tuple[str, ...] = tuple(
@@ -55,11 +54,11 @@ def check_parameter_names(names: Sequence[str], index=None) -> tuple[str, ...]:
 def _arc_integrator(model: OdinModel, rtol: float, atol: float) -> ca.Function:
     """CVODES over one arc, time normalised to [0, 1].
 
-    Parameters of the integrator: command (8), start thrust (8), arc duration, p.
+    Parameters of the integrator: command (n_thrusters), start thrust (n_thrusters), arc duration, p.
     """
     x = ca.SX.sym("x", N_STATES)
-    command = ca.SX.sym("command", N_THRUSTERS)
-    start = ca.SX.sym("start", N_THRUSTERS)
+    command = ca.SX.sym("command", model.n_thrusters)
+    start = ca.SX.sym("start", model.n_thrusters)
     duration = ca.SX.sym("T")
     p = ca.SX.sym("p", model.n_params)
     tau = ca.SX.sym("tau_norm")

@@ -272,10 +272,10 @@ def bang_bang_motion(problem, allocation: np.ndarray, intervals: int):
     states : numpy.ndarray (intervals + 1, 12)
     wrench : numpy.ndarray (intervals, 6)
     """
-    from ...model.dynamics import station_keeping_wrench
+    from ...model.dynamics import vehicle_hold_wrench
     from ..problem import DOF_STATES
 
-    hold = np.array(station_keeping_wrench(problem.vehicle.parameter_vector())).ravel()
+    hold = vehicle_hold_wrench(problem.vehicle)
     values = problem.vehicle.values
     start = np.where(np.isfinite(problem.initial), problem.initial, 0.0)
     target = np.where(np.isfinite(problem.final), problem.final, start)

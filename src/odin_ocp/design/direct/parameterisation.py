@@ -26,7 +26,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ...model.dynamics import N_STATES, OdinModel, rk4_step, station_keeping_wrench
+from ...model.dynamics import N_STATES, OdinModel, rk4_step
 from ...model.parameters import DOFS
 from ...model.thrusters import allocation_pseudoinverse, commands_for_thrusts, wrench_to_commands
 from ..problem import DOF_STATES, Problem
@@ -77,7 +77,7 @@ class Parameterisation:
             thrust = ca.DM(centre) + ca.DM(half) * v
             return thrust, ca.DM(self.model.allocation) @ thrust
         pinv = ca.DM(allocation_pseudoinverse(self.problem.vehicle))
-        hold = station_keeping_wrench(p)
+        hold = self.model.hold_wrench(p)
         if self._named is not None:
             named = self._named
             wrench = ca.vertcat(*[centre[named] + half[named] * v[0] if j == named else hold[j]
@@ -156,14 +156,14 @@ class Parameterisation:
             return ca.SX(0, 1)
         thrust, _ = self.control_to_thrust(v, p)
         delivered = ca.DM(self.model.allocation) @ self.model.deliver(thrust, p)
-        hold = station_keeping_wrench(p)
+        hold = self.model.hold_wrench(p)
         return ca.vertcat(*[delivered[j] - hold[j] for j in range(6) if j != self._named])
 
     def _effort(self, thrust, wrench, p):
         """Squared control effort rate: thrusts (thrusters) or wrench off its hold value (wrench)."""
         if self.problem.controls.type == "thrusters":
             return ca.sumsqr(thrust)
-        return ca.sumsqr(wrench - station_keeping_wrench(p))
+        return ca.sumsqr(wrench - self.model.hold_wrench(p))
 
     # ----------------------------------------------------------- states
     def full_state(self, reduced):
