@@ -9,10 +9,27 @@ from pathlib import Path
 from typing import Iterator
 
 
-def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
+def add_vehicle_argument(parser: argparse.ArgumentParser, default: str = "the shipped ODIN") -> None:
     """The ``--vehicle FILE`` option every model-based command shares."""
     parser.add_argument("--vehicle", metavar="FILE", default=None,
-                        help="vehicle file (YAML); default: the shipped ODIN")
+                        help=f"vehicle file (YAML); default: {default}")
+
+
+#: ``--vehicle`` default of the commands that read a schedule (export, simulate).
+SCHEDULE_VEHICLE = "the vehicle the schedule was designed for (its designed_for record), else the shipped ODIN"
+
+
+def schedule_vehicle_option(args: argparse.Namespace, schedule):
+    """The vehicle for a schedule (:func:`odin_ocp.model.schedule.designed_vehicle`); its
+    warnings go to stderr, one line each."""
+    import sys
+
+    from ..model.schedule import designed_vehicle
+
+    vehicle, warnings = designed_vehicle(schedule, args.vehicle, getattr(args, "effect_files", None) or ())
+    for warning in warnings:
+        print(f"odin-ocp {args.command}: warning: {warning}", file=sys.stderr)
+    return vehicle
 
 
 def add_effect_file_argument(parser: argparse.ArgumentParser) -> None:

@@ -13,13 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
-                      output_directory, positive_number)
+from .options import (SCHEDULE_VEHICLE, add_effect_file_argument, add_out_argument, add_vehicle_argument,
+                      output_directory, positive_number, schedule_vehicle_option)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("schedule", metavar="SCHEDULE", help="schedule file (YAML or CSV)")
-    add_vehicle_argument(parser)
+    add_vehicle_argument(parser, SCHEDULE_VEHICLE)
     add_effect_file_argument(parser)
     add_out_argument(parser, None, "trajectory and figures (default: results/<schedule name>)")
     parser.add_argument("--dt", type=positive_number, default=0.05, help="output grid spacing, s (default 0.05)")
@@ -34,8 +34,8 @@ def run(args: argparse.Namespace) -> int:
     from ..model.schedule import load_schedule
     from ..model.simulate import simulate
 
-    vehicle = load_vehicle_option(args)
     schedule = load_schedule(args.schedule)
+    vehicle = schedule_vehicle_option(args, schedule)
     schedule.check_limits(vehicle)
     model = OdinModel(vehicle)
     delay = float(model.transport_delay(model.p_nominal))

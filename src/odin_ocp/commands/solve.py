@@ -10,6 +10,8 @@ Writes DIR (default results/<problem>): report.json (docs/spec.md section 8), no
 (node times, states in degrees, controls per interval), schedule.yaml, figures
 states.png, thrusts.png and xy.png. Exit 1, with report.json saying "failed", when a
 re-simulation misses the problem's tolerance; an Ipopt failure writes nothing.
+With --voltage V (or the problem's 'voltage:') the thrust limits are what the vehicle's
+command tables give at V, and the schedule records V for export.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import sys
 from pathlib import Path
 
 from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, output_directory,
-                      problem_vehicle_option)
+                      positive_number, problem_vehicle_option)
 
 
 def interval_count(text: str) -> int:
@@ -38,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_vehicle_argument(parser)
     add_effect_file_argument(parser)
     add_out_argument(parser, None, "results (default: results/<problem name>)")
+    parser.add_argument("--voltage", type=positive_number, default=None, metavar="V",
+                        help="battery supply voltage: thrust limits from the vehicle's command tables at V "
+                             "(at most the vehicle file's); overrides the problem's 'voltage'")
     parser.add_argument("--intervals", type=interval_count, default=None, help="override the problem's N")
     parser.add_argument("--no-schedule", action="store_true", help="stop after the direct solution")
     parser.add_argument("--no-figures", action="store_true", help="write report, CSV and schedule only")
@@ -53,7 +58,7 @@ def run(args: argparse.Namespace) -> int:
     from ..design.problem import LegsProblem, load_problem
 
     vehicle = problem_vehicle_option(args)
-    problem = load_problem(args.problem, vehicle)
+    problem = load_problem(args.problem, vehicle, voltage=args.voltage)
     out = Path(args.out) if args.out else Path("results") / problem.name
 
     def progress(message):

@@ -36,8 +36,8 @@ import numpy as np
 
 from ..common.errors import ScheduleError, ThrusterTableError
 from ..model.schedule import Schedule
-from ..model.thrusters import (WRENCH_NAMES, check_thrust_limits, pwm_names, thrust_names, thrust_to_pwm,
-                               thrust_to_volts, thrusts_to_wrench, volt_names)
+from ..model.thrusters import (WRENCH_NAMES, check_thrust_limits, pwm_names, single_curve_tables, thrust_names,
+                               thrust_to_pwm, thrust_to_volts, thrusts_to_wrench, volt_names)
 from ..model.vehicle import Vehicle
 
 #: Most rows a per-tick export writes (a rate beyond this is a mistake, not a schedule).
@@ -59,7 +59,7 @@ class ExportTable:
     pwm : numpy.ndarray (rows, n) or None
         PWM pulse widths at ``voltage``, µs (when a supply voltage was given).
     voltage : float or None
-        Supply voltage of the PWM columns, V.
+        Supply voltage of the PWM columns, V (None with single measured curves at no stated voltage).
     rate : float or None
     max_boundary_offset : float
         Largest distance an arc boundary moved to fall on a tick (0 per arc), s.
@@ -107,8 +107,10 @@ class ExportTable:
         if self.dropped_arcs:
             listed = ", ".join(f"{k} ({d:.4g} s)" for k, d in self.dropped_arcs)
             buffer.write(f"# dropped_arcs: {listed}\n")
-        if self.pwm is not None:
+        if self.pwm is not None and self.voltage is not None:
             buffer.write(f"# supply_voltage: {self.voltage:g} V\n")
+        elif self.pwm is not None:
+            buffer.write("# supply_voltage: not stated (single measured thrust curves)\n")
         if self.thruster_delay:
             buffer.write(f"# delay_compensation: every command sent {self.thruster_delay:g} s early "
                          f"(thruster_delay.d = {self.thruster_delay:g} s)\n")
@@ -142,7 +144,7 @@ class ExportTable:
                     "max_boundary_offset": self.max_boundary_offset,
                     "dropped_arcs": [{"arc": k, "duration": d} for k, d in self.dropped_arcs]}
         if self.pwm is not None:
-            document["supply_voltage"] = self.voltage
+            document["supply_voltage"] = self.voltage    # null: single curves at no stated voltage
         if self.thruster_delay:
             document["delay_compensation"] = {"thruster_delay": self.thruster_delay}
         document.update({"units": units, "rows": rows})
@@ -171,7 +173,9 @@ def export_schedule(schedule: Schedule, vehicle: Vehicle, rate: float | None = N
     rate : float, optional
         Control rate, Hz: one row per tick instead of one per arc.
     voltage : float, optional
-        Supply voltage, V: add the PWM pulse widths from the vehicle's command tables.
+        Supply voltage, V: add the PWM pulse widths from the vehicle's command tables. A
+        vehicle whose tables are single measured curves gets them without one (a voltage
+        must then be the curves' stated one; none when they state none).
 
     Raises
     ------
@@ -181,6 +185,7 @@ def export_schedule(schedule: Schedule, vehicle: Vehicle, rate: float | None = N
         A thrust lies outside a thruster's table, or beyond what its command table gives at
         ``voltage`` (arc and thruster named); the vehicle has no command tables.
     """
+    single = single_curve_tables(vehicle)
     if voltage is not None:
         if not vehicle.command_tables:
             raise ThrusterTableError(f"vehicle {vehicle.name} has no PWM command tables (thrusters.commands): "
@@ -193,7 +198,7 @@ def export_schedule(schedule: Schedule, vehicle: Vehicle, rate: float | None = N
         raise ScheduleError(f"schedule '{schedule.name}': {exc}") from None
     volts = _per_arc(schedule, thrusts, lambda row: thrust_to_volts(vehicle, row)) if vehicle.thruster_tables else None
     pwm = None
-    if voltage is not None:
+    if voltage is not None or single:
         pwm = _per_arc(schedule, thrusts, lambda row: thrust_to_pwm(vehicle, row, voltage))
     wrench = thrusts_to_wrench(vehicle, thrusts)
     delay = schedule.compensated_delay or None
@@ -219,6 +224,16 @@ def _per_arc(schedule: Schedule, thrusts: np.ndarray, convert) -> np.ndarray:
 
 
 def _check_voltage(vehicle: Vehicle, voltage: float) -> None:
+    if single_curve_tables(vehicle):
+        stated = {t.stated_voltage for t in vehicle.command_tables}
+        if stated == {None}:
+            raise ThrusterTableError(f"vehicle {vehicle.name}'s command tables are single measured curves at no "
+                                     f"stated supply voltage: export without --voltage (got {voltage:g} V)")
+        if any(s is None or abs(s - voltage) > 1e-9 for s in stated):
+            shown = ", ".join(sorted(f"{s:g} V" for s in stated if s is not None))
+            raise ThrusterTableError(f"vehicle {vehicle.name}'s command tables are single measured curves at "
+                                     f"{shown}: export at that voltage or without --voltage (got {voltage:g} V)")
+        return
     lows = [t.voltages[0] for t in vehicle.command_tables]
     highs = [t.voltages[-1] for t in vehicle.command_tables]
     if not (math.isfinite(voltage) and max(lows) - 1e-9 <= voltage <= min(highs) + 1e-9):
@@ -300,6 +315,7 @@ def read_export(path: str | Path) -> dict:
     optional = {key: (col(names) if names[0] in header else None)
                 for key, names in (("volts", volt_names(n)), ("pwm", pwm_names(n)))}
     voltage = meta.get("supply_voltage")
+    voltage = voltage if voltage and voltage.split()[0] != "not" else None
     return {"start": col(["start"])[:, 0], "duration": col(["duration"])[:, 0], "thrusts": col(thrust_names(n)),
             "wrench": col(WRENCH_NAMES), "supply_voltage": float(voltage.split()[0]) if voltage else None,
             **optional}

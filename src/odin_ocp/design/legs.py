@@ -160,7 +160,7 @@ def solve_legs(problem: LegsProblem, model, progress=None, parallel: bool = Fals
                          description=problem.description,
                          metadata={"problem": problem.name, "source": "concatenated legs",
                                    "rest": problem.rest})
-    schedule = delay_compensated(delivered, float(model.transport_delay(model.p_nominal)))
+    schedule = delay_compensated(delivered, float(model.transport_delay(model.p_nominal))).with_design(vehicle)
     x0 = problem.legs[0].initial
     trajectory = simulate(model, schedule, x0=x0, dt=0.05, method="cvodes")
     # A leg ends when the thrusters stop receiving its last arc (d s late with a delay).

@@ -21,6 +21,11 @@ Fields (all but ``kind`` optional):
     Strings; ``name`` defaults to the file's stem.
 ``vehicle``
     Vehicle file, relative to the problem file; default: the shipped ODIN.
+``voltage``
+    Battery supply voltage, V: the thrusters' limits become what their command tables give
+    at it (at most the vehicle file's; :meth:`odin_ocp.model.vehicle.Vehicle.at_voltage`),
+    and the schedule records it, so that ``export`` writes its PWM at that voltage.
+    ``solve --voltage V`` overrides it.
 ``initial``, ``final``
     State name (``x y z phi theta psi u v w p q r``) -> value or ``free``.
     Components left out are 0 (rest at the origin by default); ``final``
@@ -74,8 +79,8 @@ DOF_STATES = {dof: (i, i + 6) for i, dof in enumerate(DOFS)}
 DEFAULT_ATTITUDE_BOUND = math.radians(80.0)
 _TOP_FIELDS = {"kind", "name", "description", "vehicle", "initial", "final", "controls",
                "attitude_bounds", "pure", "objective", "duration", "transcription", "tolerance",
-               "schedule", "legs", "rest"}
-_LEG_FIELDS = _TOP_FIELDS - {"kind", "vehicle", "legs"}
+               "schedule", "legs", "rest", "voltage"}
+_LEG_FIELDS = _TOP_FIELDS - {"kind", "vehicle", "legs", "voltage"}
 
 
 @dataclass(frozen=True)
@@ -201,7 +206,8 @@ class LegsProblem:
         return self.legs[0].vehicle
 
 
-def load_problem(path: str | Path, vehicle: Vehicle | None = None) -> Problem | LegsProblem:
+def load_problem(path: str | Path, vehicle: Vehicle | None = None,
+                 voltage: float | None = None) -> Problem | LegsProblem:
     """Read and validate a problem file.
 
     Parameters
@@ -210,6 +216,8 @@ def load_problem(path: str | Path, vehicle: Vehicle | None = None) -> Problem | 
         YAML file with ``kind: problem``.
     vehicle : Vehicle, optional
         Overrides the file's ``vehicle`` field (the ``--vehicle`` option).
+    voltage : float, optional
+        Overrides the file's ``voltage`` field (the ``--voltage`` option), V.
 
     Raises
     ------
@@ -217,11 +225,11 @@ def load_problem(path: str | Path, vehicle: Vehicle | None = None) -> Problem | 
         One line naming the file and the field at fault.
     """
     path = Path(path)
-    return problem_from_dict(read_yaml(path, ProblemFileError, "problem file"), path, vehicle)
+    return problem_from_dict(read_yaml(path, ProblemFileError, "problem file"), path, vehicle, voltage)
 
 
 def problem_from_dict(document: Any, path: str | Path = "<problem>",
-                      vehicle: Vehicle | None = None) -> Problem | LegsProblem:
+                      vehicle: Vehicle | None = None, voltage: float | None = None) -> Problem | LegsProblem:
     """Validate a parsed problem document (see :func:`load_problem`)."""
     path = Path(str(path))
     if not isinstance(document, dict):
@@ -231,6 +239,7 @@ def problem_from_dict(document: Any, path: str | Path = "<problem>",
     _unknown(document, _TOP_FIELDS, path, "")
     if vehicle is None:
         vehicle = _vehicle(document.get("vehicle"), path)
+    vehicle = _at_voltage(vehicle, document, path, voltage)
     name = str(document.get("name", path.stem))
     description = " ".join(str(document.get("description", "")).split())
     if "legs" in document:
@@ -238,7 +247,7 @@ def problem_from_dict(document: Any, path: str | Path = "<problem>",
         if not isinstance(legs_doc, list) or not legs_doc:
             raise ProblemFileError(f"{path}: field 'legs' must be a non-empty list of sub-problems")
         defaults = {k: v for k, v in document.items() if k not in ("legs", "kind", "vehicle", "name",
-                                                                     "description", "rest", "initial")}
+                                                                     "description", "rest", "initial", "voltage")}
         rest = _number(document.get("rest", 0.0), path, "rest", nonnegative=True)
         legs = []
         start = _state(document.get("initial", {}), path, "initial", allow_free=False)
@@ -329,6 +338,23 @@ def _vehicle(value: Any, path: Path) -> Vehicle:
     if not candidate.exists():
         raise ProblemFileError(f"{path}: field 'vehicle': no file {candidate}")
     return load_vehicle(candidate)
+
+
+def _at_voltage(vehicle: Vehicle, document: dict, path: Path, override: float | None) -> Vehicle:
+    """The vehicle at the problem's supply voltage (``--voltage`` first, then ``voltage:``)."""
+    from ..common.errors import ThrusterTableError
+
+    if override is not None:
+        voltage, where = float(override), f"--voltage {float(override):g}"
+    elif document.get("voltage") is not None:
+        voltage = _number(document["voltage"], path, "voltage", positive=True)
+        where = f"field 'voltage' = {voltage:g} V"
+    else:
+        return vehicle
+    try:
+        return vehicle.at_voltage(voltage)
+    except ThrusterTableError as exc:
+        raise ProblemFileError(f"{path}: {where}: {exc}") from None
 
 
 def _number(value: Any, path: Path, name: str, positive: bool = False, nonnegative: bool = False) -> float:

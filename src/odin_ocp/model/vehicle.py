@@ -62,6 +62,8 @@ class Vehicle:
         PWM command tables, thrusters 1..n (empty when the file has none).
     command_voltage : float or None
         Supply voltage the limits assume, V (with command tables).
+    design_voltage : float or None
+        The supply voltage chosen for a design (:meth:`at_voltage`); None: the file's limits.
     effects : dict
         Effect name -> {parameter: value} for every effect the model includes.
     source : pathlib.Path or None
@@ -88,6 +90,7 @@ class Vehicle:
     command_voltage: float | None = None
     user_effects: tuple = ()
     effect_files: tuple = ()
+    design_voltage: float | None = None
 
     @property
     def n_thrusters(self) -> int:
@@ -138,6 +141,34 @@ class Vehicle:
                 raise KeyError(f"unknown parameter {name!r}")
             vector[index[name]] = value
         return vector
+
+    def at_voltage(self, voltage: float) -> "Vehicle":
+        """This vehicle at a battery's supply voltage: each thruster's limits become the smaller
+        of the vehicle file's and what its command table gives at ``voltage``.
+
+        A lower voltage only removes thrust; the file's limits stay the most a design may ask
+        (they may be an operator's choice below the table's). A single measured curve takes
+        only its own stated voltage (docs/vehicle.md).
+
+        Raises
+        ------
+        odin_ocp.common.errors.ThrusterTableError
+            No command tables, or a voltage outside them (or not a single curve's).
+        """
+        from ..common.errors import ThrusterTableError
+
+        if not self.command_tables:
+            raise ThrusterTableError(f"vehicle {self.name} has no PWM command tables (thrusters.commands): "
+                                     "a supply voltage cannot change its limits")
+        forward, reverse = self.thrust_forward.astype(float).copy(), self.thrust_reverse.astype(float).copy()
+        for i, table in enumerate(self.command_tables):
+            try:
+                low, high = table.range_at(voltage)
+            except ThrusterTableError as exc:
+                raise ThrusterTableError(f"vehicle {self.name}: thruster {i + 1}: {exc}") from None
+            forward[i], reverse[i] = min(forward[i], high), min(reverse[i], -low)
+        return replace(self, values=dict(self.values), thrust_forward=forward, thrust_reverse=reverse,
+                       design_voltage=float(voltage))
 
     def with_effect_files(self, files) -> "Vehicle":
         """A copy with the user effects of ``files`` added (a file already included is skipped).
