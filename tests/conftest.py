@@ -39,3 +39,17 @@ def wrench(**components):
     unknown = set(components) - set(names)
     assert not unknown, unknown
     return np.array([components.get(n, 0.0) for n in names], float)
+
+
+@pytest.fixture(scope="session")
+def shared_data():
+    """The shared data directory (``<clone>/../shared/data``, or ``$ODIN_OCP_SHARED_DATA``):
+    missing, a test fails in CI (``CI`` set) and skips elsewhere."""
+    import os
+
+    root = Path(os.environ.get("ODIN_OCP_SHARED_DATA") or REPO.parent / "shared" / "data")
+    if not root.is_dir():
+        if os.environ.get("CI"):
+            pytest.fail(f"shared data directory {root} is missing (CI is set)")
+        pytest.skip(f"shared data directory {root} is missing (set ODIN_OCP_SHARED_DATA)")
+    return root
