@@ -19,6 +19,7 @@ from odin_ocp.design.pipeline import solve_single
 from odin_ocp.design.problem import load_problem
 from odin_ocp.model.dynamics import OdinModel
 from odin_ocp.model.schedule import Schedule, load_schedule
+from odin_ocp.model.vehicle import default_vehicle_path
 from odin_ocp.model.simulate import delay_compensated, delay_pieces, simulate
 
 from .conftest import PROBLEMS
@@ -144,9 +145,15 @@ def test_solve_command_records_the_compensation_and_simulate_lands(tmp_path, del
     assert "warning" not in capsys.readouterr().err
     final = np.loadtxt(sim / "trajectory.csv", delimiter=",", skiprows=1)[-1]
     assert abs(final[1] - 4.0) < 0.01 and abs(final[7]) < 0.01
-    # The vehicle without the delay gets the thrust 0.3 s early, and is told so.
-    assert main(["simulate", str(out / "schedule.yaml"), "--out", str(tmp_path / "sim0"), "--no-figures"]) == 0
-    assert "advanced for a thruster delay of 0.3 s, vehicle ODIN has 0 s" in capsys.readouterr().err
+    # Without --vehicle the recorded (delayed) vehicle flies it: no warning.
+    assert main(["simulate", str(out / "schedule.yaml"), "--out", str(tmp_path / "sim1"), "--no-figures"]) == 0
+    assert "warning" not in capsys.readouterr().err
+    # The vehicle without the delay, asked for on purpose, gets the thrust 0.3 s early, and is told so.
+    assert main(["simulate", str(out / "schedule.yaml"), "--vehicle", str(default_vehicle_path()),
+                 "--out", str(tmp_path / "sim0"), "--no-figures"]) == 0
+    err = capsys.readouterr().err
+    assert "advanced for a thruster delay of 0.3 s, vehicle ODIN has 0 s" in err
+    assert "was designed for vehicle ODIN (" in err and "as asked" in err
 
 
 def test_exported_rows_land_with_the_delay(surge, tmp_path):

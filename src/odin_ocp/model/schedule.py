@@ -22,7 +22,7 @@ are sent that many seconds early (:func:`odin_ocp.model.simulate.delay_compensat
 A schedule that ``solve`` wrote also records what it was designed for (``designed_for``:
 the vehicle file's path and sha256, the user effect files', the thruster lag and delay and
 the supply voltage, :func:`design_record`); ``export`` and ``simulate`` use that vehicle
-by default (:func:`designed_vehicle`, the rules in docs/schedules.md).
+by default (:func:`designed_vehicle`, the rules in docs/export.md).
 """
 
 from __future__ import annotations
