@@ -7,6 +7,7 @@ import pytest
 import yaml
 
 from odin_ocp.cli import main
+from odin_ocp.design.problem import load_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = ROOT / "problems"
@@ -17,12 +18,12 @@ SCHEDULE_KEYS = {"final_time", "arcs", "switchings", "resim_final_error"}
 ERROR_KEYS = {"position", "attitude", "velocity"}
 
 
-def _check_report(report):
+def _check_report(report, n_thrusters=8):
     assert set(report) >= SPEC_KEYS
     assert set(report["direct"]) >= DIRECT_KEYS and set(report["schedule"]) >= SCHEDULE_KEYS
     assert set(report["direct"]["resim_final_error"]) >= ERROR_KEYS
     assert set(report["schedule"]["resim_final_error"]) >= ERROR_KEYS
-    assert len(report["schedule"]["switchings"]) == 8
+    assert len(report["schedule"]["switchings"]) == n_thrusters      # one count per thruster
 
 
 def test_solve_surge_pure_writes_the_results(tmp_path, capsys):
@@ -91,7 +92,7 @@ def test_every_problem_file_solves_end_to_end(path, tmp_path):
     out = tmp_path / path.stem
     assert main(["solve", str(path), "--out", str(out), "--no-figures"]) == 0
     report = json.loads((out / "report.json").read_text())
-    _check_report(report)
+    _check_report(report, load_problem(path).vehicle.n_thrusters)
     assert report["status"] == "solved"
     assert report["schedule"]["resim_final_error"]["position"] < 0.01
     assert report["direct"]["resim_final_error"]["position"] < 0.01
