@@ -21,13 +21,18 @@ Fields (all but ``kind`` optional):
     Strings; ``name`` defaults to the file's stem.
 ``vehicle``
     Vehicle file, relative to the problem file; default: the shipped ODIN.
+``voltage``
+    Battery supply voltage, V: the thrusters' limits become what their command tables give
+    at it (at most the vehicle file's; :meth:`odin_ocp.model.vehicle.Vehicle.at_voltage`),
+    and the schedule records it, so that ``export`` writes its PWM at that voltage.
+    ``solve --voltage V`` overrides it.
 ``initial``, ``final``
     State name (``x y z phi theta psi u v w p q r``) -> value or ``free``.
     Components left out are 0 (rest at the origin by default); ``final``
     components left out are 0 as well, so a problem is rest to rest unless it says otherwise.
 ``controls``
-    ``type: thrusters`` (the eight thrusters; optional ``forward``/``reverse`` limits,
-    a number or eight numbers, within the vehicle's) or ``type: wrench`` with a ``box``
+    ``type: thrusters`` (the vehicle's n thrusters; optional ``forward``/``reverse`` limits,
+    a number or n numbers, within the vehicle's) or ``type: wrench`` with a ``box``
     mapping ``F1 .. tau3`` to ``[low, high]``. Wrench components outside the box are
     held at their hold value (F3 = the net buoyancy, others 0).
 ``attitude_bounds``
@@ -61,21 +66,21 @@ from typing import Any
 
 import numpy as np
 
-from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, station_keeping_wrench
+from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, vehicle_hold_wrench
 from ..common.checks import as_number, finite_number, reject_unknown
 from ..common.errors import ProblemFileError
 from ..common.fileio import read_yaml
 from ..model.parameters import DOFS
 from ..model.thrusters import WRENCH_NAMES
-from ..model.vehicle import N_THRUSTERS, Vehicle, load_vehicle
+from ..model.vehicle import Vehicle, load_vehicle
 
 #: Position state and velocity state of each degree of freedom.
 DOF_STATES = {dof: (i, i + 6) for i, dof in enumerate(DOFS)}
 DEFAULT_ATTITUDE_BOUND = math.radians(80.0)
 _TOP_FIELDS = {"kind", "name", "description", "vehicle", "initial", "final", "controls",
                "attitude_bounds", "pure", "objective", "duration", "transcription", "tolerance",
-               "schedule", "legs", "rest"}
-_LEG_FIELDS = _TOP_FIELDS - {"kind", "vehicle", "legs"}
+               "schedule", "legs", "rest", "voltage"}
+_LEG_FIELDS = _TOP_FIELDS - {"kind", "vehicle", "legs", "voltage"}
 
 
 @dataclass(frozen=True)
@@ -106,7 +111,7 @@ class Controls:
     ----------
     type : {"thrusters", "wrench"}
     lower, upper : numpy.ndarray
-        Bounds of the eight thrusts (``thrusters``) or the six wrench components (``wrench``).
+        Bounds of the n thrusts (``thrusters``) or the six wrench components (``wrench``).
     boxed : tuple of bool
         For ``wrench``: which components are free within the box (the rest are held).
     """
@@ -201,7 +206,8 @@ class LegsProblem:
         return self.legs[0].vehicle
 
 
-def load_problem(path: str | Path, vehicle: Vehicle | None = None) -> Problem | LegsProblem:
+def load_problem(path: str | Path, vehicle: Vehicle | None = None,
+                 voltage: float | None = None) -> Problem | LegsProblem:
     """Read and validate a problem file.
 
     Parameters
@@ -210,6 +216,8 @@ def load_problem(path: str | Path, vehicle: Vehicle | None = None) -> Problem | 
         YAML file with ``kind: problem``.
     vehicle : Vehicle, optional
         Overrides the file's ``vehicle`` field (the ``--vehicle`` option).
+    voltage : float, optional
+        Overrides the file's ``voltage`` field (the ``--voltage`` option), V.
 
     Raises
     ------
@@ -217,11 +225,11 @@ def load_problem(path: str | Path, vehicle: Vehicle | None = None) -> Problem | 
         One line naming the file and the field at fault.
     """
     path = Path(path)
-    return problem_from_dict(read_yaml(path, ProblemFileError, "problem file"), path, vehicle)
+    return problem_from_dict(read_yaml(path, ProblemFileError, "problem file"), path, vehicle, voltage)
 
 
 def problem_from_dict(document: Any, path: str | Path = "<problem>",
-                      vehicle: Vehicle | None = None) -> Problem | LegsProblem:
+                      vehicle: Vehicle | None = None, voltage: float | None = None) -> Problem | LegsProblem:
     """Validate a parsed problem document (see :func:`load_problem`)."""
     path = Path(str(path))
     if not isinstance(document, dict):
@@ -231,6 +239,7 @@ def problem_from_dict(document: Any, path: str | Path = "<problem>",
     _unknown(document, _TOP_FIELDS, path, "")
     if vehicle is None:
         vehicle = _vehicle(document.get("vehicle"), path)
+    vehicle = _at_voltage(vehicle, document, path, voltage)
     name = str(document.get("name", path.stem))
     description = " ".join(str(document.get("description", "")).split())
     if "legs" in document:
@@ -238,7 +247,7 @@ def problem_from_dict(document: Any, path: str | Path = "<problem>",
         if not isinstance(legs_doc, list) or not legs_doc:
             raise ProblemFileError(f"{path}: field 'legs' must be a non-empty list of sub-problems")
         defaults = {k: v for k, v in document.items() if k not in ("legs", "kind", "vehicle", "name",
-                                                                     "description", "rest", "initial")}
+                                                                     "description", "rest", "initial", "voltage")}
         rest = _number(document.get("rest", 0.0), path, "rest", nonnegative=True)
         legs = []
         start = _state(document.get("initial", {}), path, "initial", allow_free=False)
@@ -331,6 +340,23 @@ def _vehicle(value: Any, path: Path) -> Vehicle:
     return load_vehicle(candidate)
 
 
+def _at_voltage(vehicle: Vehicle, document: dict, path: Path, override: float | None) -> Vehicle:
+    """The vehicle at the problem's supply voltage (``--voltage`` first, then ``voltage:``)."""
+    from ..common.errors import ThrusterTableError
+
+    if override is not None:
+        voltage, where = float(override), f"--voltage {float(override):g}"
+    elif document.get("voltage") is not None:
+        voltage = _number(document["voltage"], path, "voltage", positive=True)
+        where = f"field 'voltage' = {voltage:g} V"
+    else:
+        return vehicle
+    try:
+        return vehicle.at_voltage(voltage)
+    except ThrusterTableError as exc:
+        raise ProblemFileError(f"{path}: {where}: {exc}") from None
+
+
 def _number(value: Any, path: Path, name: str, positive: bool = False, nonnegative: bool = False) -> float:
     return finite_number(value, ProblemFileError, f"{path}: field '{name}'", positive, nonnegative)
 
@@ -367,12 +393,12 @@ def _state(value: Any, path: Path, name: str, allow_free: bool) -> np.ndarray:
     return state
 
 
-def _limit_vector(value: Any, path: Path, name: str) -> np.ndarray:
+def _limit_vector(value: Any, path: Path, name: str, n: int) -> np.ndarray:
     if isinstance(value, list):
-        if len(value) != N_THRUSTERS:
-            raise ProblemFileError(f"{path}: field '{name}' must be one number or {N_THRUSTERS} numbers")
+        if len(value) != n:
+            raise ProblemFileError(f"{path}: field '{name}' must be one number or {n} numbers (one per thruster)")
         return np.array([_number(v, path, f"{name}[{k + 1}]", positive=True) for k, v in enumerate(value)])
-    return np.full(N_THRUSTERS, _number(value, path, name, positive=True))
+    return np.full(n, _number(value, path, name, positive=True))
 
 
 def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | None) -> Controls:
@@ -386,12 +412,12 @@ def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | N
         forward = vehicle.thrust_forward.astype(float).copy()
         reverse = vehicle.thrust_reverse.astype(float).copy()
         if "limit" in value:
-            forward = reverse = _limit_vector(value["limit"], path, f"{name}.limit")
+            forward = reverse = _limit_vector(value["limit"], path, f"{name}.limit", vehicle.n_thrusters)
         if "forward" in value:
-            forward = _limit_vector(value["forward"], path, f"{name}.forward")
+            forward = _limit_vector(value["forward"], path, f"{name}.forward", vehicle.n_thrusters)
         if "reverse" in value:
-            reverse = _limit_vector(value["reverse"], path, f"{name}.reverse")
-        for k in range(N_THRUSTERS):
+            reverse = _limit_vector(value["reverse"], path, f"{name}.reverse", vehicle.n_thrusters)
+        for k in range(vehicle.n_thrusters):
             if forward[k] > vehicle.thrust_forward[k] + 1e-12:
                 raise ProblemFileError(f"{path}: field '{name}': thruster {k + 1} forward limit {forward[k]:g} N "
                                        f"exceeds the vehicle's {vehicle.thrust_forward[k]:g} N")
@@ -406,7 +432,7 @@ def _controls(value: Any, path: Path, vehicle: Vehicle, name: str, pure: str | N
             raise ProblemFileError(f"{path}: field '{name}.box' must map wrench components "
                                    f"({', '.join(WRENCH_NAMES)}) to [low, high]")
         # The unboxed components hold the vehicle at rest (net weight, a current's drag ...).
-        hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
+        hold = vehicle_hold_wrench(vehicle)
         lower, upper = hold.copy(), hold.copy()
         boxed = [False] * 6
         for key, entry in box.items():
@@ -452,7 +478,7 @@ def _check_wrench_box(controls: Controls, vehicle: Vehicle, pure: str | None, fi
 
     from ..model.thrusters import wrench_to_commands
 
-    hold = np.array(station_keeping_wrench(vehicle.parameter_vector())).ravel()
+    hold = vehicle_hold_wrench(vehicle)
     if pure is not None:
         j = _PURE_WRENCH[pure]
         velocity = final[DOF_STATES[pure][1]]

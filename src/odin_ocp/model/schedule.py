@@ -1,7 +1,9 @@
 """Thrust schedules: a sequence of arcs, each a duration and a constant command.
 
 A command is either a body wrench ``(F1, F2, F3, tau1, tau2, tau3)`` (turned into
-thrusts by minimum-norm allocation) or the eight thrusts directly. Schedules are
+thrusts by minimum-norm allocation) or the n thrusts of the vehicle's thrusters directly
+(every ``thrusts`` list of a schedule has the same length; using the schedule with a
+vehicle of another thruster count is refused). Schedules are
 read and written as YAML and CSV.
 
 YAML form::
@@ -16,11 +18,17 @@ YAML form::
 Wrench components left out are zero. A schedule that ``solve`` wrote for a vehicle with a
 thruster delay says so, ``delay_compensation: {thruster_delay: 0.3, ...}``: its commands
 are sent that many seconds early (:func:`odin_ocp.model.simulate.delay_compensated`).
+
+A schedule that ``solve`` wrote also records what it was designed for (``designed_for``:
+the vehicle file's path and sha256, the user effect files', the thruster lag and delay and
+the supply voltage, :func:`design_record`); ``export`` and ``simulate`` use that vehicle
+by default (:func:`designed_vehicle`, the rules in docs/export.md).
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import math
 from dataclasses import dataclass, field
@@ -33,9 +41,8 @@ import yaml
 from ..common.checks import as_number, finite_number, reject_unknown
 from ..common.errors import ScheduleError
 from ..common.fileio import read_text, read_yaml, write_text
-from .thrusters import (THRUST_NAMES, WRENCH_NAMES, check_thrust_limits, thrusts_to_wrench,
-                        wrench_to_thrusts)
-from .vehicle import N_THRUSTERS, Vehicle
+from .thrusters import WRENCH_NAMES, check_thrust_limits, thrust_names, thrusts_to_wrench, wrench_to_thrusts
+from .vehicle import Vehicle
 
 
 #: Top-level fields of a schedule file: its name and description, the arcs, and the
@@ -43,12 +50,15 @@ from .vehicle import N_THRUSTERS, Vehicle
 #: the thruster delay the arcs were advanced for, see
 #: :func:`odin_ocp.model.simulate.delay_compensated`). Others are refused.
 SCHEDULE_FIELDS = ("kind", "name", "description", "arcs", "problem", "source", "direct_final_time", "rest",
-                   "delay_compensation")
+                   "delay_compensation", "designed_for")
+#: Fields of a schedule's ``designed_for`` record (:func:`design_record`).
+DESIGN_FIELDS = ("vehicle", "vehicle_file", "vehicle_sha256", "effect_files", "thruster_lag", "thruster_delay",
+                 "voltage")
 
 
 @dataclass(frozen=True)
 class Arc:
-    """One constant-command arc: ``duration`` s of either ``wrench`` (6) or ``thrusts`` (8)."""
+    """One constant-command arc: ``duration`` s of either ``wrench`` (6) or ``thrusts`` (n)."""
 
     duration: float
     wrench: np.ndarray | None = None
@@ -94,7 +104,7 @@ class Schedule:
 
     @classmethod
     def from_thrusts(cls, durations: Sequence[float], thrusts: np.ndarray, **kwargs) -> "Schedule":
-        """Schedule of thrust arcs from durations (n,) and thrusts (n, 8)."""
+        """Schedule of thrust arcs from durations (arcs,) and thrusts (arcs, n_thrusters)."""
         thrusts = np.atleast_2d(np.asarray(thrusts, float))
         return cls(tuple(Arc(float(d), thrusts=t.copy()) for d, t in zip(durations, thrusts)), **kwargs)
 
@@ -121,13 +131,44 @@ class Schedule:
         """The thruster delay (s) its commands were sent early for (``delay_compensation``), else 0."""
         return float(self.metadata.get("delay_compensation", {}).get("thruster_delay", 0.0))
 
+    @property
+    def design(self) -> dict:
+        """The ``designed_for`` record (empty for a schedule written by hand or an older solve)."""
+        return dict(self.metadata.get("designed_for") or {})
+
+    @property
+    def design_voltage(self) -> float | None:
+        """The supply voltage the schedule was designed at (``designed_for.voltage``), V, or None."""
+        value = self.design.get("voltage")
+        return None if value is None else float(value)
+
+    def with_design(self, vehicle: Vehicle) -> "Schedule":
+        """The schedule with the ``designed_for`` record of ``vehicle`` (:func:`design_record`)."""
+        return Schedule(self.arcs, self.name, self.description,
+                        {**self.metadata, "designed_for": design_record(vehicle)})
+
+    @property
+    def n_thrusters(self) -> int | None:
+        """Thrusts per ``thrusts`` arc, or None for a schedule of wrench arcs only."""
+        counts = {len(a.thrusts) for a in self.arcs if a.thrusts is not None}
+        return counts.pop() if counts else None
+
+    def check_vehicle(self, vehicle: Vehicle) -> None:
+        """Refuse a vehicle whose thruster count differs from the schedule's thrust arcs."""
+        n = self.n_thrusters
+        if n is not None and n != vehicle.n_thrusters:
+            raise ScheduleError(f"schedule '{self.name}' gives {n} thrusts per arc; vehicle {vehicle.name} has "
+                                f"{vehicle.n_thrusters} thrusters (pass the vehicle it was made for, --vehicle)")
+
     def thrusts(self, vehicle: Vehicle) -> np.ndarray:
-        """Commanded thrusts per arc (n, 8); wrench arcs by minimum-norm allocation."""
+        """Commanded thrusts per arc (arcs, n_thrusters); wrench arcs by minimum-norm allocation."""
+        self.check_vehicle(vehicle)
         return np.array([a.thrusts if a.thrusts is not None else wrench_to_thrusts(vehicle, a.wrench)
                          for a in self.arcs])
 
     def wrenches(self, vehicle: Vehicle) -> np.ndarray:
-        """Body wrench per arc (n, 6) as the thrusters produce it (no effects)."""
+        """Body wrench per arc (arcs, 6) as the thrusters produce it (no effects)."""
+        self.check_vehicle(vehicle)
         return np.array([a.wrench if a.wrench is not None else thrusts_to_wrench(vehicle, a.thrusts)
                          for a in self.arcs])
 
@@ -144,7 +185,7 @@ class Schedule:
         return Schedule(kept, self.name, self.description, dict(self.metadata))
 
     def command_at(self, vehicle: Vehicle, t: np.ndarray) -> np.ndarray:
-        """Thrusts held at times ``t`` (n,) -> (n, 8); past the end the last arc holds."""
+        """Thrusts held at times ``t`` (k,) -> (k, n_thrusters); past the end the last arc holds."""
         edges = np.cumsum(self.durations)
         index = np.minimum(np.searchsorted(edges, np.asarray(t, float), side="right"), len(self.arcs) - 1)
         return self.thrusts(vehicle)[index]
@@ -177,7 +218,7 @@ class Schedule:
         buffer.write(f"# name: {self.name}\n")
         if self.description:
             buffer.write(f"# description: {' '.join(self.description.split())}\n")
-        columns = list(WRENCH_NAMES) if kinds == {"wrench"} else list(THRUST_NAMES)
+        columns = list(WRENCH_NAMES) if kinds == {"wrench"} else list(thrust_names(self.n_thrusters or 0))
         writer.writerow(["arc", "start", "duration", *columns])
         for i, (start, arc) in enumerate(zip(self.start_times, self.arcs), start=1):
             if kinds == {"wrench"}:
@@ -192,7 +233,7 @@ class Schedule:
         return buffer.getvalue()
 
     def as_thrusts(self, vehicle: Vehicle) -> "Schedule":
-        """The same schedule with every arc given as eight thrusts."""
+        """The same schedule with every arc given as the vehicle's thrusts."""
         return Schedule.from_thrusts(self.durations, self.thrusts(vehicle), name=self.name,
                                      description=self.description, metadata=dict(self.metadata))
 
@@ -201,6 +242,85 @@ class Schedule:
         path = Path(path)
         text = self.to_csv() if path.suffix.lower() == ".csv" else self.to_yaml()
         return write_text(path, text)
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex sha256 of a file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def design_record(vehicle: Vehicle) -> dict:
+    """What a schedule is designed for: the vehicle file (absolute path, sha256), the user
+    effect files (path, sha256), ``thruster_lag.tau`` and ``thruster_delay.d`` (s) and the
+    supply voltage of the design (V, or None: the vehicle file's limits)."""
+    record: dict[str, Any] = {"vehicle": vehicle.name}
+    if vehicle.source is not None and Path(vehicle.source).is_file():
+        record["vehicle_file"] = str(Path(vehicle.source).resolve())
+        record["vehicle_sha256"] = file_sha256(vehicle.source)
+    record["effect_files"] = [{"path": str(Path(f).resolve()), "sha256": file_sha256(f)}
+                              for f in vehicle.effect_files]
+    record["thruster_lag"] = float(vehicle.effects.get("thruster_lag", {}).get("tau", 0.0))
+    record["thruster_delay"] = float(vehicle.effects.get("thruster_delay", {}).get("d", 0.0))
+    record["voltage"] = vehicle.design_voltage
+    return record
+
+
+def designed_vehicle(schedule: Schedule, vehicle_file: str | Path | None = None,
+                     effect_files: Sequence = ()) -> tuple[Vehicle, list[str]]:
+    """The vehicle to export or simulate a schedule with, and one-line warnings.
+
+    * ``vehicle_file`` given (``--vehicle``): that vehicle; a warning when the schedule
+      records another vehicle file (path or content).
+    * else the recorded vehicle file with the recorded effect files: an error when a file
+      is missing (nothing else would be right), a warning when its content changed since
+      (it is used as it is now).
+    * else (a schedule without a record): the shipped ODIN.
+
+    ``effect_files`` (``--effect-file``) are added in every case. A thruster lag that differs
+    from the recorded one is a warning.
+
+    Raises
+    ------
+    ScheduleError
+        The recorded vehicle or effect file no longer exists.
+    """
+    from .vehicle import load_vehicle
+
+    record = schedule.design
+    recorded = record.get("vehicle_file")
+    warnings: list[str] = []
+    files: list = []
+    if vehicle_file is not None:
+        vehicle = load_vehicle(vehicle_file)
+        if recorded is not None and (Path(vehicle_file).resolve() != Path(recorded)
+                                     and file_sha256(vehicle_file) != record.get("vehicle_sha256")):
+            warnings.append(f"schedule '{schedule.name}' was designed for vehicle {record.get('vehicle')} "
+                            f"({recorded}); using --vehicle {vehicle_file} ({vehicle.name}) as asked")
+    elif recorded is not None:
+        if not Path(recorded).is_file():
+            raise ScheduleError(f"schedule '{schedule.name}' was designed for vehicle file {recorded}, which no "
+                                "longer exists; pass the vehicle with --vehicle FILE")
+        vehicle = load_vehicle(recorded)
+        if file_sha256(recorded) != record.get("vehicle_sha256"):
+            warnings.append(f"vehicle file {recorded} changed since schedule '{schedule.name}' was designed for "
+                            "it (sha256 differs); using it as it is now")
+        for entry in record.get("effect_files") or ():
+            path = Path(str(entry.get("path", "")))
+            if not path.is_file():
+                raise ScheduleError(f"schedule '{schedule.name}' was designed with effect file {path}, which no "
+                                    "longer exists; pass it with --effect-file FILE")
+            if file_sha256(path) != entry.get("sha256"):
+                warnings.append(f"effect file {path} changed since schedule '{schedule.name}' was designed with "
+                                "it (sha256 differs); using it as it is now")
+            files.append(path)
+    else:
+        vehicle = load_vehicle()
+    vehicle = vehicle.with_effect_files([*files, *effect_files])
+    lag = float(vehicle.effects.get("thruster_lag", {}).get("tau", 0.0))
+    if "thruster_lag" in record and abs(lag - float(record["thruster_lag"])) > 1e-12:
+        warnings.append(f"schedule '{schedule.name}' was designed for a thruster lag of {record['thruster_lag']:g} s, "
+                        f"vehicle {vehicle.name} has {lag:g} s (thruster_lag.tau)")
+    return vehicle, warnings
 
 
 def _clean(value: float) -> float | int:
@@ -233,6 +353,7 @@ def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedu
     if not isinstance(arcs_doc, list) or not arcs_doc:
         raise ScheduleError(f"{path}: field 'arcs' must be a non-empty list")
     arcs = []
+    count = None    # thrusts per arc, fixed by the first thrust arc
     for i, entry in enumerate(arcs_doc, start=1):
         where = f"{path}: arc {i}"
         if not isinstance(entry, dict):
@@ -248,8 +369,12 @@ def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedu
             arcs.append(Arc(duration, wrench=_wrench(entry["wrench"], where)))
         else:
             thrusts = entry["thrusts"]
-            if not isinstance(thrusts, list) or len(thrusts) != N_THRUSTERS:
-                raise ScheduleError(f"{where}: field 'thrusts' must list {N_THRUSTERS} numbers")
+            if not isinstance(thrusts, list) or not thrusts:
+                raise ScheduleError(f"{where}: field 'thrusts' must list one number per thruster")
+            if count is not None and len(thrusts) != count:
+                raise ScheduleError(f"{where}: field 'thrusts' lists {len(thrusts)} numbers, an earlier arc "
+                                    f"{count} (one per thruster in every arc)")
+            count = len(thrusts)
             arcs.append(Arc(duration, thrusts=np.array(
                 [_number(v, f"{where}: field 'thrusts[{k + 1}]'") for k, v in enumerate(thrusts)])))
     if "delay_compensation" in document:
@@ -259,10 +384,30 @@ def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedu
                                 f"the arcs were advanced for")
         if _number(entry["thruster_delay"], f"{path}: field 'delay_compensation.thruster_delay'") < 0:
             raise ScheduleError(f"{path}: field 'delay_compensation.thruster_delay' must not be negative")
+    if "designed_for" in document:
+        _check_design(document["designed_for"], path)
     name = str(document.get("name", Path(str(path)).stem))
     metadata = {k: v for k, v in document.items() if k not in ("kind", "name", "description", "arcs")}
     return Schedule(tuple(arcs), name=name, description=str(document.get("description", "")),
                     metadata=metadata)
+
+
+def _check_design(record: Any, path: str | Path) -> None:
+    """A ``designed_for`` record: known fields, a path and a hash as text, numbers where numbers go."""
+    if not isinstance(record, dict):
+        raise ScheduleError(f"{path}: field 'designed_for' must map {', '.join(DESIGN_FIELDS)}")
+    reject_unknown(record, DESIGN_FIELDS, ScheduleError, path, "designed_for.")
+    for key in ("vehicle_file", "vehicle_sha256"):
+        if key in record and not isinstance(record[key], str):
+            raise ScheduleError(f"{path}: field 'designed_for.{key}' must be text")
+    for key in ("thruster_lag", "thruster_delay"):
+        if key in record and _number(record[key], f"{path}: field 'designed_for.{key}'") < 0:
+            raise ScheduleError(f"{path}: field 'designed_for.{key}' must not be negative")
+    if record.get("voltage") is not None and _number(record["voltage"], f"{path}: field 'designed_for.voltage'") <= 0:
+        raise ScheduleError(f"{path}: field 'designed_for.voltage' must be a positive voltage or null")
+    files = record.get("effect_files") or []
+    if not isinstance(files, list) or not all(isinstance(f, dict) and isinstance(f.get("path"), str) for f in files):
+        raise ScheduleError(f"{path}: field 'designed_for.effect_files' must list {{path, sha256}} entries")
 
 
 def _number(value: Any, where: str) -> float:
@@ -299,12 +444,15 @@ def _schedule_from_csv(text: str, path: Path) -> Schedule:
         raise ScheduleError(f"{path}: no header row") from None
     if "duration" not in header:
         raise ScheduleError(f"{path}: column 'duration' is missing")
-    if all(n in header for n in THRUST_NAMES):
-        columns, kind = THRUST_NAMES, "thrusts"
+    count = 0
+    while f"thrust_{count + 1}" in header:
+        count += 1
+    if count:
+        columns, kind = thrust_names(count), "thrusts"
     elif any(n in header for n in WRENCH_NAMES):
         columns, kind = WRENCH_NAMES, "wrench"
     else:
-        raise ScheduleError(f"{path}: needs columns {', '.join(WRENCH_NAMES)} or {', '.join(THRUST_NAMES)}")
+        raise ScheduleError(f"{path}: needs columns {', '.join(WRENCH_NAMES)} or thrust_1 .. thrust_n")
     arcs = []
     for row_number, row in enumerate(reader, start=body_start + 2):
         if not row or all(not c.strip() for c in row):
