@@ -7,7 +7,7 @@
 #   allocation equations and lever arms) and parameterEstimation.tex, table "ResultEstimAngular",
 #   right column (the prediction-error estimate). The thrust curve is the thesis's
 #   Documents/Master/sections/measuredthrust.txt, embedded below (81 rows). What the thesis
-#   gives: ../shared/notes/bluerov-2016.md.
+#   gives: docs/vehicle.md, "The 2016 BlueROV files".
 #   The thesis writes damping as negative derivatives (K_p = -0.8842 ...); their magnitudes
 #   enter here, as every vehicle file's drag does (docs/spec.md section 2).
 #

@@ -64,6 +64,11 @@ def command_outputs(command: str, local: bool = False, fmt: str = "csv") -> tupl
     return table[command], ()
 
 
+#: Repository files the package does not ship (setup.py): the 2016 BlueROV files embed the
+#: thesis's measured thrust table, whose data come with no licence.
+NOT_SHIPPED_PREFIXES = ("bluerov_2016",)
+
+
 def example_files() -> dict[str, Path]:
     """The example vehicle, problem, schedule and user-effect files shipped with the package, by name.
 
@@ -80,4 +85,4 @@ def example_files() -> dict[str, Path]:
         return {}
     entries = [Path(str(p)) for p in root.iterdir()]
     return {p.name: p for p in sorted(entries) if p.suffix in (".yaml", ".md", ".py") and p.is_file()
-            and not p.name.startswith("__")}
+            and not p.name.startswith("__") and not p.name.startswith(NOT_SHIPPED_PREFIXES)}
