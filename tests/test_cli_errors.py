@@ -191,8 +191,11 @@ def test_an_unexpected_exception_is_one_line_with_exit_2(monkeypatch, capsys, tm
 def test_examples_copies_the_shipped_files_and_keeps_edited_ones(tmp_path, capsys):
     out = tmp_path / "mine"
     assert main(["examples", str(out)]) == 0
-    shipped = sorted(p.name for p in PROBLEMS.iterdir() if p.suffix in (".yaml", ".py"))
+    shipped = sorted(p.name for p in PROBLEMS.iterdir() if p.suffix in (".yaml", ".py")
+                     and not p.name.startswith("bluerov_2016"))
     assert sorted(p.name for p in out.iterdir()) == shipped
+    # The 2016 BlueROV files embed unlicensed measured data: repository only.
+    assert (PROBLEMS / "bluerov_2016.yaml").is_file() and not (out / "bluerov_2016.yaml").exists()
     # The tutorial's user effect comes along, and loads from the copy.
     assert "compressible_hull.py" in shipped
     from odin_ocp.model.effect_files import load_effect_file
