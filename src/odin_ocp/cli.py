@@ -14,7 +14,7 @@ import sys
 import traceback
 from pathlib import Path
 
-from .commands.options import check_out
+from .commands.options import check_out, out_locked
 from .common.errors import OdinError
 
 #: name -> one-line help. The order is the order of ``odin-ocp --help``.
@@ -67,8 +67,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     try:
-        check_out(args)
-        return int(args._module.run(args) or 0)
+        check_out(args)  # before the lock file's parent is made, and again under the lock
+        with out_locked(args):
+            check_out(args)
+            return int(args._module.run(args) or 0)
     except OdinError as exc:
         message = " ".join(str(exc).split())
         print(f"odin-ocp {args.command}: error: {message}", file=sys.stderr)

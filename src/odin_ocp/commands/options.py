@@ -78,6 +78,20 @@ def check_out(args: argparse.Namespace) -> None:
 
 
 @contextlib.contextmanager
+def out_locked(args: argparse.Namespace) -> Iterator[None]:
+    """Hold the lock of the command's ``--out`` (when given) from its checks to its last file:
+    a second command writing the same directory meanwhile is refused (common/locks.py)."""
+    from ..common.locks import output_lock
+
+    out = getattr(args, "out", None) if getattr(args, "command", None) else None
+    if out is None:
+        yield
+        return
+    with output_lock(out):
+        yield
+
+
+@contextlib.contextmanager
 def output_directory(args: argparse.Namespace, out: str | os.PathLike) -> Iterator[Path]:
     """The staging directory of the command's results; they land in ``out`` when complete."""
     from ..common.fileio import staged_directory

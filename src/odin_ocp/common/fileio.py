@@ -19,6 +19,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from .errors import OutputError
+from .locks import is_lock_file, output_lock
 
 
 @contextlib.contextmanager
@@ -107,6 +108,8 @@ def _foreign(directory: Path, patterns: Sequence[str], prefix: str = "") -> str 
         relative = prefix + entry.name
         if not prefix and entry.name.startswith(_STAGING_PREFIX):
             continue  # left by a command that was killed: ours
+        if is_lock_file(entry.name):
+            continue  # another output directory's lock (common.locks): ours
         if entry.is_dir() and not entry.is_symlink():
             if not _under(relative, patterns):
                 return relative + "/"
@@ -188,7 +191,9 @@ def staged_directory(path: str | os.PathLike, writes: Sequence[str],
     success a new ``path`` is the staging directory renamed; into an existing one each
     file written is moved over its earlier version, files this command wrote before
     and did not write now are removed, and every other file is left alone. ``path``
-    itself is never renamed or removed (``--out .`` works).
+    itself is never renamed or removed (``--out .`` works). The directory's lock
+    (:func:`odin_ocp.common.locks.output_lock`) is held throughout: a second command
+    writing the same directory at once is refused.
 
     Parameters
     ----------
@@ -200,6 +205,15 @@ def staged_directory(path: str | os.PathLike, writes: Sequence[str],
         Other commands' files that may share the directory (left alone).
     """
     final = Path(path)
+    check_output_directory(final, writes, keeps)  # before the lock makes a missing parent
+    with output_lock(final):
+        with _staged(final, writes, keeps) as staging:
+            yield staging
+
+
+@contextlib.contextmanager
+def _staged(final: Path, writes: Sequence[str], keeps: Sequence[str]) -> Iterator[Path]:
+    """:func:`staged_directory` once its directory's lock is held."""
     check_output_directory(final, writes, keeps)
     fresh = not final.exists()
     where = _nearest_existing(final.parent) if fresh else final
