@@ -128,3 +128,60 @@ def test_two_parameter_map_command(tmp_path, capsys):
     assert low < 17.96 < high
     assert (tmp_path / "map" / "sweep.png").stat().st_size > 5000
     assert "4 samples of drag.linear.surge, drag.quadratic.surge" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------ the time estimate (issue 22 item 17)
+def test_sample_count_without_making_the_samples():
+    from odin_ocp.studies.sweep import sample_count
+
+    two = [SweepAxis("drag.surge", 0.5, 1.5), SweepAxis("drag.sway", 0.5, 1.5)]
+    assert sample_count(AXES, samples=100_000_000) == 100_000_000
+    assert sample_count(two, grid=10_000) == 100_000_000
+    assert sample_count(two) == 21
+    # Two parameters without --samples: the 21 default samples (an internal error before).
+    assert sample_values(two).shape == (21, 2)
+    with pytest.raises(OdinError, match="--grid must be at least 1, got 0"):
+        sample_count(two, grid=0)
+
+
+def test_a_sweep_beyond_the_limit_is_refused_with_its_estimate(tmp_path, monkeypatch, capsys):
+    from odin_ocp.studies import sweep
+
+    monkeypatch.setattr(sweep, "SWEEP_TIME_LIMIT", 0.01)
+    out = tmp_path / "sweep"
+    code = main(["sensitivity", str(PROBLEM), "--sweep", "drag.surge=0.8:1.2", "--samples", "40",
+                 "--workers", "1", "--no-progress", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 1 and len(err) == 1 and not out.exists()
+    match = __import__("re").search(r"a sweep of 40 samples would take about ([\d.e+]+) (s|min) on 1 worker "
+                                    r"\(([\d.e+-]+) s a sample, timed on 4\), beyond the limit of 0\.01 s: .*"
+                                    r"\(--allow-long\)$", err[0])
+    assert match, err[0]
+    estimate = float(match.group(1)) * (60 if match.group(2) == "min" else 1)
+    # The four timed samples are kept: 36 left on one worker (two digits printed).
+    assert estimate == pytest.approx(36 * float(match.group(3)), rel=0.06)
+    code = main(["sensitivity", str(PROBLEM), "--sweep", "drag.surge=0.8:1.2", "--samples", "6",
+                 "--workers", "1", "--no-progress", "--no-figures", "--allow-long", "--out", str(out)])
+    assert code == 0 and (out / "sweep.csv").is_file()
+
+
+def test_a_hundred_million_samples_are_refused_before_they_are_made(tmp_path, capsys):
+    code = main(["sensitivity", str(PROBLEM), "--sweep", "drag.surge=0.5:1.5", "--samples", "100000000",
+                 "--workers", "2", "--no-progress", "--out", str(tmp_path / "sweep")])
+    err = capsys.readouterr().err
+    assert code == 1
+    match = __import__("re").search(r"about ([\d.e+]+) (days|years) on 2 workers \(([\d.e+-]+) s a sample", err)
+    assert match, err
+    days = float(match.group(1)) * (365.25 if match.group(2) == "years" else 1)
+    # 1e8 samples (the four timed ones were others: all are left) on two workers.
+    assert days * 86400 == pytest.approx(1e8 * float(match.group(3)) / 2, rel=0.06)
+
+
+def test_the_timed_first_chunk_is_the_sweeps_first_chunk(serial, monkeypatch):
+    """Timed for the estimate, the first chunk is kept: the numbers are those of a plain sweep."""
+    from odin_ocp.studies import sweep
+
+    monkeypatch.setattr(sweep, "_SAMPLE_COST_BOUND", 1e9)   # always time the first chunk
+    timed = run_sweep(PROBLEM, AXES, VALUES, workers=1, chunk=2, progress=False, time_limit=1e6)
+    assert len(timed.rows) == len(VALUES)
+    _same(serial, timed)

@@ -10,7 +10,8 @@ docs/spec.md section 10 report is printed: {"final_time": s, "d_final_time": {na
 --sweep NAME=LOW:HIGH (once or twice): re-solve the problem for every sample and
 re-simulate the nominal schedule under it; writes DIR/sweep.csv, DIR/sweep.json and
 DIR/sweep.png. Runs on a local process pool (--workers, default every core) or on a
-Dask cluster (--dask-scheduler tcp://host:8786).
+Dask cluster (--dask-scheduler tcp://host:8786). A sweep estimated to take over an hour
+(its first samples timed) is refused with the estimate, unless --allow-long.
 """
 
 from __future__ import annotations
@@ -52,6 +53,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="--sweep: run on this Dask distributed scheduler instead")
     parser.add_argument("--chunk", type=int, default=None, metavar="N",
                         help="--sweep: neighbouring samples per task (default 4)")
+    parser.add_argument("--allow-long", action="store_true",
+                        help="--sweep: run a sweep estimated to take over an hour (else refused with the "
+                             "estimate)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--no-figures", action="store_true", help="write the data files only")
     add_vehicle_argument(parser)
@@ -107,7 +111,8 @@ def _sweep(args) -> int:
 
     from ..common.errors import OdinError
     from ..common.plots import save_figure
-    from ..studies.sweep import DEFAULT_CHUNK, parse_sweep, run_sweep, sample_values, sweep_figure
+    from ..studies import sweep
+    from ..studies.sweep import DEFAULT_CHUNK, SweepSamples, parse_sweep, run_sweep, sweep_figure
 
     axes = [parse_sweep(text) for text in args.sweep]
     if len({a.name for a in axes}) != len(axes):
@@ -116,14 +121,17 @@ def _sweep(args) -> int:
         raise OdinError(f"--workers must be at least 1, got {args.workers}")
     if args.chunk is not None and args.chunk < 1:
         raise OdinError(f"--chunk must be at least 1, got {args.chunk}")
-    values = sample_values(axes, samples=args.samples, grid=args.grid)
+    values = SweepSamples(tuple(axes), samples=args.samples, grid=args.grid)
+    if values.count <= sweep.MADE_AHEAD:  # its checks, before any work
+        values = values.values()  # the samples timed for the estimate are then kept
     problem_path = args.problem
     if args.intervals:
         raise OdinError("--intervals is not supported with --sweep (set the problem's transcription)")
     result = run_sweep(problem_path, axes, values, vehicle_path=args.vehicle,
                        workers=args.workers if args.workers is not None else (os.cpu_count() or 1),
                        scheduler=args.dask_scheduler, chunk=args.chunk or DEFAULT_CHUNK,
-                       progress=not args.no_progress, use_switching=not args.direct_schedule)
+                       progress=not args.no_progress, use_switching=not args.direct_schedule,
+                       time_limit=None if args.allow_long else sweep.SWEEP_TIME_LIMIT)
     out = Path(args.out) if args.out else Path("results") / result.problem / "sweep"
     with output_directory(args, out) as stage:
         (stage / "sweep.csv").write_text(result.to_csv())

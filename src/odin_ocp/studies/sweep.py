@@ -109,9 +109,10 @@ def sample_values(axes: Sequence[SweepAxis], samples: int | None = None, grid: i
     low = np.array([a.low for a in axes])
     high = np.array([a.high for a in axes])
     if grid is None and (samples is None or k == 1):
-        n = samples if samples is not None else 21
+        n = samples if samples is not None else DEFAULT_SAMPLES
         if n < 1:
             raise OdinError(f"--samples must be at least 1, got {n}")
+        samples = n
         if k == 1:
             return np.linspace(low[0], high[0], n)[:, None] if n > 1 else np.array([[0.5 * (low[0] + high[0])]])
     if grid is not None:
@@ -137,6 +138,68 @@ def sample_values(axes: Sequence[SweepAxis], samples: int | None = None, grid: i
     band = np.minimum((unit[:, 0] * bands).astype(int), bands - 1)
     second = np.where(band % 2 == 0, unit[:, 1], -unit[:, 1])
     return points[np.lexsort((second, band))]
+
+
+#: Samples of a sweep given neither ``samples`` nor ``grid``.
+DEFAULT_SAMPLES = 21
+
+
+def sample_count(axes: Sequence[SweepAxis], samples: int | None = None, grid: int | None = None) -> int:
+    """How many samples :func:`sample_values` gives, without making them (and with its checks)."""
+    if len(axes) == 0:
+        raise OdinError("a sweep needs at least one --sweep NAME=LOW:HIGH")
+    if samples is not None and grid is not None:
+        raise OdinError("give either --samples or --grid, not both")
+    if grid is not None:
+        if grid < 1:
+            raise OdinError(f"--grid must be at least 1, got {grid}")
+        return int(grid) ** len(axes)
+    n = DEFAULT_SAMPLES if samples is None else int(samples)
+    if n < 1:
+        raise OdinError(f"--samples must be at least 1, got {n}")
+    return n
+
+
+@dataclass(frozen=True)
+class SweepSamples:
+    """The samples of a sweep, not made yet: :func:`run_sweep` estimates the sweep's time
+    from :attr:`count` before it makes (and holds) a hundred million of them."""
+
+    axes: tuple
+    samples: int | None = None
+    grid: int | None = None
+
+    @property
+    def count(self) -> int:
+        return sample_count(self.axes, self.samples, self.grid)
+
+    def values(self) -> np.ndarray:
+        return sample_values(self.axes, samples=self.samples, grid=self.grid)
+
+
+#: Sweeps of up to this many samples are made before the estimate (a few MB), so that the
+#: samples timed for it are the sweep's first ones; larger ones are timed on others.
+MADE_AHEAD = 100_000
+#: Longest sweep (s, estimated) that :func:`run_sweep` starts when given a ``time_limit``
+#: (the ``sensitivity`` command's default; ``--allow-long`` lifts it).
+SWEEP_TIME_LIMIT = 3600.0
+#: A sample costs at most this many nominal solves (a warm re-solve, its fallback and the
+#: re-simulation): below the limit at this cost, a sweep starts without timing samples.
+_SAMPLE_COST_BOUND = 3.0
+
+
+def _duration_text(seconds: float) -> str:
+    """``"42 s"``, ``"12 min"``, ``"3.1 h"``, ``"58 days"``, ``"2.3 years"``."""
+    for unit, size in (("years", 365.25 * 86400), ("days", 86400), ("h", 3600), ("min", 60)):
+        if seconds >= 2 * size or (unit == "h" and seconds >= size):
+            return f"{seconds / size:.2g} {unit}" if seconds / size < 100 else f"{seconds / size:.0f} {unit}"
+    return f"{seconds:.2g} s"
+
+
+def estimated_seconds(per_sample: float, count: int, workers: int, chunk: int) -> float:
+    """Wall time of ``count`` samples at ``per_sample`` s each on ``workers`` (chunks of ``chunk``)."""
+    tasks = math.ceil(count / max(1, chunk))
+    return per_sample * count / max(1, min(workers, tasks))
 
 
 @dataclass(frozen=True)
@@ -359,7 +422,8 @@ def _chunks(n: int, size: int) -> list[list[int]]:
 def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values: np.ndarray,
               vehicle_path: str | None = None, workers: int | None = 1, scheduler: str | None = None,
               client=None, chunk: int = DEFAULT_CHUNK, progress: bool = True,
-              nominal=None, connect_timeout: float = 20.0, use_switching: bool = True) -> SweepResult:
+              nominal=None, connect_timeout: float = 20.0, use_switching: bool = True,
+              time_limit: float | None = None) -> SweepResult:
     """Re-solve the minimum-time problem and re-simulate the nominal schedule per sample.
 
     Parameters
@@ -367,8 +431,9 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
     problem_path : path-like
         Problem file (workers read it themselves).
     axes : sequence of SweepAxis
-    values : numpy.ndarray (n, k)
-        Samples (:func:`sample_values`).
+    values : numpy.ndarray (n, k) or SweepSamples
+        Samples (:func:`sample_values`), or their description, made only once the
+        sweep's time is known to be within ``time_limit``.
     vehicle_path : str, optional
         Vehicle file overriding the problem's.
     workers : int or None
@@ -388,17 +453,24 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
     use_switching : bool
         Study the switching-time schedule (when the problem enables that stage) as the
         nominal schedule; otherwise the direct solution's piecewise-constant controls.
+    time_limit : float, optional
+        Refuse a sweep estimated to take longer (s, wall time). Unless it is clearly
+        shorter (every sample at a few nominal solves' cost), the first chunk is timed
+        here first (and kept as the first chunk's result when ``values`` are given).
 
     Raises
     ------
     SolverError
         If the nominal problem does not solve (no schedule to study).
+    OdinError
+        The estimate exceeds ``time_limit``: one line with the estimate.
     """
     problem_path = str(Path(problem_path).resolve())
     vehicle_path = str(Path(vehicle_path).resolve()) if vehicle_path else None
     names = tuple(a.name for a in axes)
-    values = np.atleast_2d(np.asarray(values, float))
-    if values.shape[1] != len(names):
+    if not isinstance(values, SweepSamples):
+        values = np.atleast_2d(np.asarray(values, float))
+    if not isinstance(values, SweepSamples) and values.shape[1] != len(names):
         raise OdinError(f"sample values have {values.shape[1]} columns for {len(names)} parameters")
     own_client = False
     if scheduler is not None and client is None:
@@ -413,14 +485,14 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
         own_client = True
     try:
         return _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progress,
-                    nominal, names, use_switching)
+                    nominal, names, use_switching, time_limit)
     finally:
         if own_client:
             client.close()
 
 
 def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progress, nominal, names,
-         use_switching):
+         use_switching, time_limit=None):
     """Body of :func:`run_sweep` once the executor is known (``client`` for Dask)."""
     from tqdm import tqdm
 
@@ -453,14 +525,18 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
                      warm_start={k: np.asarray(v) for k, v in result.raw.items()},
                      schedule=schedule.to_dict(),
                      x0=tuple(map(float, np.where(np.isfinite(problem.initial), problem.initial, 0.0))))
-    tasks = _chunks(len(values), max(1, int(chunk)))
     if client is None:
         # Build the warm-start solver here once: forked workers inherit it.
         _worker_state(spec)
+    chunk = max(1, int(chunk))
+    started = _time.perf_counter()
+    rows = _within_time_limit(spec, axes, values, result, client, workers, chunk, time_limit)
+    if isinstance(values, SweepSamples):
+        values = values.values()
+    tasks = _chunks(len(values), chunk)[1 if rows else 0:]
     bar = tqdm(total=len(values), desc=f"sweep {problem.name}", unit="sample", file=sys.stderr,
                disable=not progress, dynamic_ncols=True)
-    rows: list[dict] = []
-    started = _time.perf_counter()
+    bar.update(len(rows))
 
     def failed_rows(task, exc):
         return [{"index": i, **{n: float(v) for n, v in zip(names, values[i])}, "status": "failed",
@@ -485,7 +561,7 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
         workers = len(client.scheduler_info().get("workers", {}))
         futures = {client.submit(solve_chunk, spec, task, values[task], pure=False): task for task in tasks}
         collect(futures, as_completed)
-    elif workers == 1 or len(tasks) == 1:
+    elif workers == 1 or len(tasks) <= 1:
         executor, workers = "serial", 1
         for task in tasks:
             try:
@@ -510,6 +586,36 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
     rows.sort(key=lambda r: r["index"])
     return SweepResult(problem.name, names, values, rows, float(result.final_time), executor, int(workers),
                        _time.perf_counter() - started)
+
+
+def _within_time_limit(spec: SweepSpec, axes, values, nominal_result, client, workers, chunk: int,
+                       time_limit: float | None) -> list[dict]:
+    """Refuse a sweep estimated beyond ``time_limit`` s; the rows of its first chunk when they
+    were timed for the estimate (an empty list when the sweep is clearly short enough)."""
+    if time_limit is None:
+        return []
+    lazy = isinstance(values, SweepSamples)
+    count = values.count if lazy else len(values)
+    if client is not None:
+        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+    else:
+        n_workers = 1 if workers == 1 else (workers or os.cpu_count() or 1)
+    bound = _SAMPLE_COST_BOUND * max(float(nominal_result.solve_seconds), 1e-3)
+    if estimated_seconds(bound, count, n_workers, chunk) <= time_limit:
+        return []
+    # Time the first chunk (a plain solve, then warm-started ones, as every chunk runs).
+    probe = sample_values(axes, samples=min(chunk, count)) if lazy else values[:chunk]
+    timed = _time.perf_counter()
+    rows = solve_chunk(spec, list(range(len(probe))), probe)
+    per_sample = (_time.perf_counter() - timed) / len(probe)
+    remaining = count - (0 if lazy else len(probe))
+    estimate = estimated_seconds(per_sample, remaining, n_workers, chunk)
+    if estimate > time_limit:
+        raise OdinError(f"a sweep of {count} samples would take about {_duration_text(estimate)} on "
+                        f"{n_workers} worker{'s' if n_workers != 1 else ''} ({per_sample:.2g} s a sample, timed "
+                        f"on {len(probe)}), beyond the limit of {_duration_text(time_limit)}: sweep fewer "
+                        f"samples or on more workers, or allow it (--allow-long)")
+    return [] if lazy else rows
 
 
 def sweep_figure(result: SweepResult, grid: int | None = None):
