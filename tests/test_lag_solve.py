@@ -62,7 +62,8 @@ def _lagged(vehicle, tau, **more):
 def surge(vehicle):
     problem = load_problem(PROBLEMS / "surge_pure_4m.yaml", _lagged(vehicle, TAU))
     model = OdinModel(problem.vehicle)
-    report, direct, switching = solve_single(problem, model)
+    # The two-arc optimum the root search gives: handed over on its braking arc.
+    report, direct, switching = solve_single(problem, model, settle=False)
     return problem, model, report, direct, switching
 
 
@@ -107,7 +108,7 @@ def test_direct_stage_is_checked_without_the_lag_and_says_so(surge):
 @pytest.mark.parametrize("tau", [0.02, 1.0], ids=["tau=20ms(shorter than a step)", "tau=1s"])
 def test_lagged_time_against_the_root_search_for_short_and_long_lags(vehicle, tau):
     problem = load_problem(PROBLEMS / "surge_pure_4m.yaml", _lagged(vehicle, tau))
-    report, _, switching = solve_single(problem, OdinModel(problem.vehicle))
+    report, _, switching = solve_single(problem, OdinModel(problem.vehicle), settle=False)
     assert report["status"] == "solved"
     assert switching.final_time == pytest.approx(lagged_min_time(tau)[0], rel=1e-6)
     assert switching.resim_final_error["position"] < 1e-5
@@ -115,7 +116,7 @@ def test_lagged_time_against_the_root_search_for_short_and_long_lags(vehicle, ta
 
 def test_a_vanishing_lag_recovers_the_lag_free_optimum(vehicle):
     problem = load_problem(PROBLEMS / "surge_pure_4m.yaml", _lagged(vehicle, 0.001))
-    _, _, switching = solve_single(problem, OdinModel(problem.vehicle))
+    _, _, switching = solve_single(problem, OdinModel(problem.vehicle), settle=False)
     assert switching.final_time == pytest.approx(T_STAR, abs=2e-6)
     assert switching.final_time == pytest.approx(lagged_min_time(0.001)[0], rel=1e-6)
     # Second order in tau: the root search's cost of 0.1 s of lag is tau^2 / 4 to 2 %.
@@ -126,7 +127,7 @@ def test_a_vanishing_lag_recovers_the_lag_free_optimum(vehicle):
 def test_lag_and_delay_together(vehicle):
     """The delay is compensated on the lagged arcs: a first arc far longer than d costs nothing."""
     problem = load_problem(PROBLEMS / "surge_pure_4m.yaml", _lagged(vehicle, TAU, thruster_delay={"d": 0.3}))
-    report, _, switching = solve_single(problem, OdinModel(problem.vehicle))
+    report, _, switching = solve_single(problem, OdinModel(problem.vehicle), settle=False)
     assert report["status"] == "solved"
     assert switching.final_time == pytest.approx(lagged_min_time(TAU)[0], rel=1e-6)
     assert switching.schedule.compensated_delay == pytest.approx(0.3)
@@ -220,10 +221,51 @@ def test_rectangle_legs_settle_on_the_hold_and_meet_every_corner(vehicle):
     legs = solve_legs(problem, OdinModel(problem.vehicle))
     assert legs.success
     assert max(e["position"] for e in legs.corner_errors) < 1e-5
-    for report in legs.reports[:-1]:
+    # Every leg, the last one too (its end is handed over to the hold as well).
+    for report in legs.reports:
         switches = report["schedule"]["switch_times"]
         assert report["schedule"]["arcs"] == 3
         assert report["schedule"]["final_time"] - switches[-1] == pytest.approx(TAU * np.log(2), abs=1e-4)
         assert report["schedule"]["thruster_lag"]["end_thrust_off_hold"] < 1e-6
-    # The last leg is followed by nothing: its end thrust is free (full braking).
-    assert legs.reports[-1]["schedule"]["arcs"] == 2
+
+
+# ------------------------------------------------------------------ the hand-over (issue 22 item 22)
+@pytest.fixture(scope="module")
+def settled(vehicle):
+    problem = load_problem(PROBLEMS / "surge_pure_4m.yaml", _lagged(vehicle, TAU))
+    model = OdinModel(problem.vehicle)
+    report, _, switching = solve_single(problem, model)
+    return model, report, switching
+
+
+def _drift_after_hand_over(model, schedule, seconds=3.0):
+    """x and u after ``seconds`` of the hold commands (F1 = 0, F3 against the net weight)."""
+    from odin_ocp.model.schedule import Arc, Schedule
+
+    hold = np.array([0, 0, 6.5445, 0, 0, 0])
+    handed = Schedule(tuple(schedule.arcs) + (Arc(seconds, wrench=hold),), name="handed over")
+    trajectory = simulate(model, handed, dt=0.05, method="cvodes")
+    return trajectory.final_state[0], trajectory.final_state[6]
+
+
+def test_a_rest_to_rest_schedule_with_a_lag_ends_with_a_settling_arc(settled):
+    """After seconds of full braking (>> tau) the delivered thrust is -15 N; a full forward
+    command brings it to the hold (0) in tau ln 2, as the legs' settling arcs."""
+    _, report, switching = settled
+    arcs = switching.schedule.arcs
+    assert report["status"] == "solved" and len(arcs) == 3
+    assert [a.wrench[0] for a in arcs] == [15, -15, 15]
+    assert arcs[-1].duration == pytest.approx(TAU * np.log(2), rel=1e-4)
+    block = report["schedule"]["thruster_lag"]
+    assert block["end_thrust_off_hold"] < 1e-6 and "stays at the target" in block["note"]
+    # Settling costs time over the two-arc hand-over (17.981053 s), less than the arc itself.
+    assert lagged_min_time(TAU)[0] < switching.final_time < lagged_min_time(TAU)[0] + TAU * np.log(2)
+
+
+def test_handed_over_to_the_hold_the_settled_vehicle_stays_at_the_target(settled, surge):
+    model, _, switching = settled
+    x, u = _drift_after_hand_over(model, switching.schedule)
+    assert abs(x - DISTANCE) < 1e-5 and abs(u) < 1e-5
+    # Without the settling arc the lagging brake pulls it back by centimetres.
+    x_unsettled, _ = _drift_after_hand_over(surge[1], surge[4].schedule)
+    assert DISTANCE - x_unsettled > 0.03

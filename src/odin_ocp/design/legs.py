@@ -7,8 +7,9 @@ a leg starts, at rest, where the previous one ended. Every leg is solved on its 
 With a thruster delay the joined schedule is advanced by it as a whole (the legs' own
 uploads are not joined: each one's extra last d s would hold a leg's last command
 into the rest).
-With a thruster lag every leg but the last ends with a settling arc that brings the
-delivered thrust to the hold (so that the vehicle stays at its corner during the rest), and
+With a thruster lag every leg ends with a settling arc that brings the delivered thrust
+to the hold (so that the vehicle stays at its corner during the rest; the last leg's by
+:func:`odin_ocp.design.pipeline.settled_problem`, as a single motion's), and
 every leg after the first is designed from the thrust the legs and rests before it leave
 (:func:`thrust_after`), not from equilibrium with its own first command.
 The joined schedule is re-simulated as one with CVODES from the first leg's start,

@@ -121,8 +121,41 @@ def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=
 LONG_INTERVAL = 2.0
 
 
-def solve_single(problem, model, with_schedule: bool = True, progress=None, parallel: bool = False):
+def settled_problem(problem, model):
+    """``problem`` asking, with a thruster lag, to end on the hold thrust when it ends at rest.
+
+    A first-order lag only approaches a command: a rest-to-rest schedule that ends on its
+    braking arc hands the hold a thrust still braking, and the vehicle moves on for a few
+    tau. With ``final_thrust`` set to the hold commands the switching-time schedule ends
+    with a settling arc instead (:func:`odin_ocp.design.switching.schedule.settling_structure`,
+    as every leg a rest follows). Unchanged without a lag, with a given ``final_thrust``,
+    a final velocity left free or not zero, or a pure motion with thrusters (its arcs'
+    controls are fixed: no free level to settle with).
+    """
+    from dataclasses import replace
+
+    from ..model.dynamics import LAG_FLOOR, station_keeping_wrench
+    from ..model.thrusters import wrench_to_commands
+    from .problem import DOF_STATES
+
+    if float(model.lag_time_constant(model.p_nominal)) <= LAG_FLOOR or problem.final_thrust is not None:
+        return problem
+    if problem.pure and problem.controls.type == "thrusters":
+        return problem
+    velocities = [DOF_STATES[problem.pure][1]] if problem.pure else list(range(6, 12))
+    final = np.asarray(problem.final, float)[velocities]
+    if not (np.all(np.isfinite(final)) and np.all(final == 0)):
+        return problem
+    hold = np.array(station_keeping_wrench(problem.vehicle.parameter_vector())).ravel()
+    return replace(problem, final_thrust=wrench_to_commands(problem.vehicle, hold))
+
+
+def solve_single(problem, model, with_schedule: bool = True, progress=None, parallel: bool = False,
+                 settle: bool = True):
     """Direct solution, and the switching-time schedule; returns (report, direct, switching).
+
+    With a thruster lag a rest-to-rest schedule ends on the hold thrust (:func:`settled_problem`;
+    ``settle=False``: on its last arc, the thrust handed over still lagging).
 
     Pure motions (two states) solve with the exact Hessian from the bang-bang guess
     (~15 iterations). Full 12-state problems run
@@ -140,6 +173,8 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None, para
     from .direct.transcription import DirectTranscription
 
     started = time.perf_counter()
+    if settle and with_schedule:
+        problem = settled_problem(problem, model)
     direct = DirectTranscription(problem, model)
     guess = direct.bang_bang_guess()
     horizon = direct.guess_final_time(guess)

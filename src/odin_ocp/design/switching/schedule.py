@@ -143,11 +143,19 @@ def delay_report(delay: float, delivered: Schedule) -> dict:
 def lag_report(tau: float, end_offset: float) -> dict:
     """The ``thruster_lag`` block of a schedule report: the arcs are designed and re-simulated
     with the lag, and at the end the delivered thrust is still ``end_offset`` N off the hold."""
+    if end_offset <= SETTLED_THRUST:
+        note = ("the last arc settles the delivered thrust onto the commands that hold the vehicle at "
+                "rest: handed over to the hold, the vehicle stays at the target")
+    else:
+        note = (f"the target is met at the end, where the thrusters still deliver up to {end_offset:.3g} N "
+                f"off the commands that hold the vehicle at rest: handed over to the hold, the lagging "
+                f"thrust moves the vehicle on for a few tau")
     return {"tau": float(tau), "modelled": True, "resim": "with the lag (the first command delivered at t = 0)",
-            "end_thrust_off_hold": float(end_offset),
-            "note": f"the target is met at the end, where the thrusters still deliver up to {end_offset:.3g} N "
-                    f"off the commands that hold the vehicle at rest: handed over to the hold, the lagging "
-                    f"thrust moves the vehicle on for a few tau"}
+            "end_thrust_off_hold": float(end_offset), "note": note}
+
+
+#: Delivered thrust (N) off the hold commands below which a lagged schedule's end is settled.
+SETTLED_THRUST = 1e-6
 
 
 def lag_end_offset(model, schedule: Schedule, p: np.ndarray) -> float:
