@@ -269,3 +269,20 @@ def test_handed_over_to_the_hold_the_settled_vehicle_stays_at_the_target(settled
     # Without the settling arc the lagging brake pulls it back by centimetres.
     x_unsettled, _ = _drift_after_hand_over(surge[1], surge[4].schedule)
     assert DISTANCE - x_unsettled > 0.03
+
+
+def test_a_lag_sweep_gives_the_lagged_schedules_time(settled):
+    """The direct NLP does not model the lag: its T* stays 17.9595 s whatever tau. A sweep of
+    tau gives each sample's switching-time schedule, as `solve` designs it (settled)."""
+    from odin_ocp.studies.sweep import SweepAxis, run_sweep
+
+    _, _, switching = settled
+    axes = [SweepAxis("thruster_lag.tau", 0.1, TAU)]
+    result = run_sweep(PROBLEMS / "surge_pure_4m.yaml", axes, np.array([[0.1], [TAU]]), workers=1,
+                       progress=False)
+    direct = [row["direct_final_time"] for row in result.rows]
+    assert direct[0] == pytest.approx(direct[1], abs=1e-6)       # the lag-free optimum twice
+    assert [row["time_source"] for row in result.rows] == ["lagged schedule"] * 2
+    assert result.final_time[1] == pytest.approx(switching.final_time, rel=1e-6)
+    assert result.final_time[0] < result.final_time[1] - 0.05      # more lag, more time
+    assert result.final_time[0] > direct[0] + 0.02

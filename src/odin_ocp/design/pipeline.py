@@ -121,7 +121,7 @@ def write_figures(stage: Path, name: str, vehicle, direct_result=None, schedule=
 LONG_INTERVAL = 2.0
 
 
-def settled_problem(problem, model):
+def settled_problem(problem, model, whatever_the_lag: bool = False):
     """``problem`` asking, with a thruster lag, to end on the hold thrust when it ends at rest.
 
     A first-order lag only approaches a command: a rest-to-rest schedule that ends on its
@@ -130,7 +130,9 @@ def settled_problem(problem, model):
     with a settling arc instead (:func:`odin_ocp.design.switching.schedule.settling_structure`,
     as every leg a rest follows). Unchanged without a lag, with a given ``final_thrust``,
     a final velocity left free or not zero, or a pure motion with thrusters (its arcs'
-    controls are fixed: no free level to settle with).
+    controls are fixed: no free level to settle with). ``whatever_the_lag``: settle also
+    when the model's own lag is zero (a sweep that gives the lag other values; without a
+    lag the target thrust is ignored).
     """
     from dataclasses import replace
 
@@ -138,7 +140,8 @@ def settled_problem(problem, model):
     from ..model.thrusters import wrench_to_commands
     from .problem import DOF_STATES
 
-    if float(model.lag_time_constant(model.p_nominal)) <= LAG_FLOOR or problem.final_thrust is not None:
+    lagged = whatever_the_lag or float(model.lag_time_constant(model.p_nominal)) > LAG_FLOOR
+    if not lagged or problem.final_thrust is not None:
         return problem
     if problem.pure and problem.controls.type == "thrusters":
         return problem

@@ -213,6 +213,9 @@ class SweepSpec:
     warm_start: dict = field(compare=False, hash=False, repr=False)
     schedule: dict = field(compare=False, hash=False, repr=False)
     x0: tuple[float, ...] = ()
+    #: With a thruster lag, a sample's time is its switching-time schedule's (the direct NLP
+    #: does not model the lag, and its T* would not move with it).
+    use_switching: bool = True
 
     @property
     def key(self) -> tuple:
@@ -230,6 +233,7 @@ def _worker_state(spec: SweepSpec):
     state = cache.get(spec.key)
     if state is None:
         from ..design.direct.transcription import DirectTranscription
+        from ..design.pipeline import settled_problem
         from ..model.dynamics import OdinModel
         from ..design.problem import load_problem
         from ..model.vehicle import load_vehicle
@@ -237,6 +241,7 @@ def _worker_state(spec: SweepSpec):
         vehicle = load_vehicle(spec.vehicle_path) if spec.vehicle_path else None
         problem = load_problem(spec.problem_path, vehicle=vehicle)
         model = OdinModel(problem.vehicle)
+        problem = settled_problem(problem, model, whatever_the_lag=True)
         state = cache[spec.key] = {"problem": problem, "model": model,
                                    "plain": DirectTranscription(problem, model)}
     if "warm" not in state:
@@ -273,6 +278,7 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
     from ..model.schedule import schedule_from_dict
     from ..model.simulate import simulate
 
+    from ..model.dynamics import LAG_FLOOR
     from ..model.parameters import INDEX
 
     state = _worker_state(spec)
@@ -294,7 +300,11 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
             row.update(final_time=float(result.final_time), ipopt_status=result.ipopt_status,
                        iterations=iterations, solve_seconds=seconds,
                        resim_position=float(result.resim_final_error.get("position", math.nan)))
-            if result.success:
+            if result.success and spec.use_switching and float(model.lag_time_constant(p)) > LAG_FLOOR:
+                _lagged_time(state, result, row)
+            if row.get("status") == "failed":
+                row["final_time"] = math.nan
+            elif result.success:
                 row["status"] = "solved"
                 guess = dict(result.raw)
             else:
@@ -321,6 +331,25 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
         row["worker"] = os.getpid()
         rows.append(row)
     return rows
+
+
+def _lagged_time(state, result, row: dict) -> None:
+    """A lagged sample's time: its switching-time schedule's, which models the lag (and, at
+    rest to rest, settles onto the hold thrust, as ``solve``'s); the direct one is kept as
+    ``direct_final_time``."""
+    from ..design.switching.schedule import switching_schedule
+
+    row["direct_final_time"] = row["final_time"]
+    row["time_source"] = "lagged schedule"
+    try:
+        stage = switching_schedule(state["plain"], result)
+    except Exception as exc:  # noqa: BLE001 - one sample never kills the sweep
+        row.update(status="failed", message=f"lagged schedule: {' '.join(str(exc).split())[:250]}")
+        return
+    row["final_time"] = float(stage.final_time)
+    if not stage.success:
+        row.update(status="failed", message=f"lagged schedule misses the target by "
+                                            f"{stage.resim_final_error.get('position', math.nan):.3g} m")
 
 
 def _solve_sample(state, p, guess, first):
@@ -383,7 +412,8 @@ class SweepResult:
         return [r for r in self.rows if r["status"] != "solved"]
 
     COLUMNS = ("status", "final_time", "iterations", "solve_seconds", "miss_position", "miss_attitude",
-               "miss_velocity", "final_x", "final_y", "final_z", "ipopt_status", "message")
+               "miss_velocity", "final_x", "final_y", "final_z", "ipopt_status", "message",
+               "direct_final_time", "time_source")
 
     def to_csv(self) -> str:
         """CSV: ``index``, the swept parameters, then :attr:`COLUMNS`."""
@@ -497,7 +527,8 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
     from tqdm import tqdm
 
     from ..design.direct.transcription import DirectTranscription
-    from ..model.dynamics import OdinModel
+    from ..design.pipeline import settled_problem
+    from ..model.dynamics import LAG_FLOOR, OdinModel
     from ..common.errors import SolverError
     from ..design.problem import load_problem
     from .sensitivity import nominal_schedule
@@ -509,6 +540,8 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
         if not hasattr(problem, "controls"):
             raise OdinError(f"{problem_path}: sweeps need a single problem (not legs)")
         model = OdinModel(problem.vehicle)
+        # As the workers' (_worker_state): a lagged sample's schedule settles onto the hold.
+        problem = settled_problem(problem, model, whatever_the_lag=True)
         transcription = DirectTranscription(problem, model)
         result = transcription.solve(raise_on_failure=True)
     else:
@@ -518,13 +551,18 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
                           f"no nominal schedule to sweep")
     if nominal is not None and len(nominal) > 4:
         schedule = nominal[4]
+        source = "given"
     else:
-        schedule, _ = nominal_schedule(transcription, result, use_switching)
+        schedule, source = nominal_schedule(transcription, result, use_switching)
+    nominal_time = float(result.final_time)
+    if source == "switching" and float(model.lag_time_constant(result.p)) > LAG_FLOOR:
+        nominal_time = schedule.total_duration  # the lagged schedule's T, as its samples'
     prime_worker(problem_path, vehicle_path, problem, model, transcription)
     spec = SweepSpec(problem_path, vehicle_path, names, tuple(map(float, result.p)),
                      warm_start={k: np.asarray(v) for k, v in result.raw.items()},
                      schedule=schedule.to_dict(),
-                     x0=tuple(map(float, np.where(np.isfinite(problem.initial), problem.initial, 0.0))))
+                     x0=tuple(map(float, np.where(np.isfinite(problem.initial), problem.initial, 0.0))),
+                     use_switching=use_switching)
     if client is None:
         # Build the warm-start solver here once: forked workers inherit it.
         _worker_state(spec)
@@ -584,7 +622,7 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
             collect(futures, cf.as_completed)
     bar.close()
     rows.sort(key=lambda r: r["index"])
-    return SweepResult(problem.name, names, values, rows, float(result.final_time), executor, int(workers),
+    return SweepResult(problem.name, names, values, rows, nominal_time, executor, int(workers),
                        _time.perf_counter() - started)
 
 
