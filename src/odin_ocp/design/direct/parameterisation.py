@@ -28,7 +28,8 @@ import numpy as np
 
 from ...model.dynamics import N_STATES, OdinModel, rk4_step, station_keeping_wrench
 from ...model.parameters import DOFS
-from ...model.thrusters import allocation_pseudoinverse, commands_for_thrusts, wrench_to_commands
+from ...model.thrusters import (allocation_pseudoinverse, commands_for_thrusts, thrust_limits, wrench_to_commands,
+                                wrench_to_thrusts)
 from ..problem import DOF_STATES, Problem
 
 
@@ -104,15 +105,32 @@ class Parameterisation:
             self._functions["controls"] = ca.Function("controls", [v, p], [thrust, wrench])
         return self._functions["controls"]
 
-    def physical_controls(self, scaled: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Scaled controls (n, n_controls) -> (thrusts (n, n_thrusters), wrenches (n, 6))."""
+    def physical_controls(self, scaled: np.ndarray, p: np.ndarray,
+                          allocated: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled controls (n, n_controls) -> (thrusts (n, n_thrusters), wrenches (n, 6)).
+
+        ``allocated``: the commands a wrench control is sent as, by the vehicle's allocation
+        (``within_limits``: within every thruster's limits, where the NLP's symbolic
+        minimum-norm commands may not be; the same wrench, and for a box that needs it the
+        problem file has made sure the motion does not depend on the allocation). Else the
+        NLP's own commands.
+        """
         fn = self.control_function()
         thrusts, wrenches = [], []
         for v in np.atleast_2d(scaled):
             th, wr = fn(v, p)
             thrusts.append(np.array(th).ravel())
             wrenches.append(np.array(wr).ravel())
-        return np.array(thrusts), np.array(wrenches)
+        thrusts, wrenches = np.array(thrusts), np.array(wrenches)
+        vehicle = self.problem.vehicle
+        if allocated and self.problem.controls.type == "wrench" and vehicle.allocation == "within_limits":
+            index = self.model.index
+            gains = np.array([float(p[index[f"thruster_gain.g{i}"]]) for i in range(1, self.model.n_thrusters + 1)])
+            reverse = float(p[index["reverse_gain.r"]])
+            low, high = thrust_limits(vehicle)
+            delivered = wrench_to_thrusts(vehicle, wrenches, limits=(low * gains * reverse, high * gains))
+            thrusts = commands_for_thrusts(delivered, gains, reverse)
+        return thrusts, wrenches
 
     def scaled(self, controls: np.ndarray) -> np.ndarray:
         """Physical decision controls (n, n_u: thrusts or the six wrench components) -> scaled ones."""

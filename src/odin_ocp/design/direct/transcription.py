@@ -356,7 +356,7 @@ class DirectTranscription:
         for k in range(n + 1):
             states[k, list(param.reduced_states)] = x[self._x_index[k]]
         scaled = np.array([x[self._v_index[k]] for k in range(n)])
-        thrusts, wrenches = param.physical_controls(scaled, p)
+        thrusts, wrenches = param.physical_controls(scaled, p, allocated=True)
         controls = thrusts if self.problem.controls.type == "thrusters" else wrenches
         lam_p = np.array(sol["lam_p"]).ravel()
         g = np.array(sol["g"]).ravel()

@@ -379,7 +379,7 @@ class ScheduleNLP:
         levels = np.clip(x[self._level_index], -1.0, 1.0)
         levels[np.abs(np.abs(levels) - 1.0) < 1e-7] = np.sign(levels[np.abs(np.abs(levels) - 1.0) < 1e-7])
         x[self._level_index] = levels
-        thrusts, wrenches = self.param.physical_controls(self._arc_scaled(x), p)
+        thrusts, wrenches = self.param.physical_controls(self._arc_scaled(x), p, allocated=True)
         keep = dur > 1e-7
         prob = self.problem
         meta = {"problem": prob.name, "source": "switching-time optimisation",
