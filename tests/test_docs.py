@@ -1,0 +1,171 @@
+"""The numbers the docs quote are the program's (issue 22 item 20).
+
+Each check runs a documented command, parses the quoted numbers out of the markdown and the
+program's numbers out of its output, and compares them at the digits the docs print. Nothing
+here holds an expected value: when the program changes (e.g. the diagnosis's fits), a failure
+says which file quotes what and what the program gives, and the doc is realigned from that.
+Places checked carry ``<!-- checked: tests/test_docs.py ... -->`` in the markdown where a
+table is compared row by row. The demo-based checks (the tutorial's steps 3-4) are slow;
+the solve, export and example-file checks run by default.
+
+Times are not checked here: the docs say what a command prints about its time, not how
+long it takes (:func:`test_docs_quote_no_wall_times`).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+from odin_ocp.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+
+
+def _doc(name: str) -> str:
+    return (ROOT / name).read_text()
+
+
+def _quoted(name: str, pattern: str) -> tuple[str, ...]:
+    """The groups of ``pattern`` in doc ``name`` (whitespace in the doc may wrap lines)."""
+    match = re.search(pattern.replace(" ", r"\s+"), _doc(name))
+    assert match, f"{name}: the text the test reads is gone ({pattern!r}); realign the test with the doc"
+    return match.groups()
+
+
+def _same(name: str, quoted: str, value: float, what: str) -> None:
+    """``quoted`` (as the doc prints it) is ``value`` rounded to the quoted digits."""
+    digits = len(quoted.split(".")[1]) if "." in quoted else 0
+    printed = f"{value:.{digits}f}"
+    if printed in ("-0", "-0." + "0" * digits):
+        printed = printed[1:]
+    assert quoted.lstrip("-") == printed.lstrip("-") and (quoted.startswith("-") == printed.startswith("-")
+                                                          or float(printed) == 0.0), \
+        f"{name}: {what} quoted as {quoted}, the program gives {printed}"
+
+
+def _schedule(directory: Path) -> list[float]:
+    return [arc["duration"] for arc in yaml.safe_load((directory / "schedule.yaml").read_text())["arcs"]]
+
+
+# ------------------------------------------------------------------ fast: solve, export, examples
+@pytest.fixture(scope="module")
+def surge(tmp_path_factory):
+    """The tutorial's step 1, as written there."""
+    out = tmp_path_factory.mktemp("docs") / "surge"
+    assert main(["solve", str(ROOT / "problems" / "surge_pure_4m.yaml"), "--out", str(out), "--no-figures"]) == 0
+    assert main(["export", str(out / "schedule.yaml"), "--out", str(out)]) == 0
+    return out
+
+
+def test_tutorial_step_1_quotes_the_surge_schedule(surge):
+    push, brake, total = _quoted("docs/tutorial.md", r"full forward thrust for ([\d.]+) s, full reverse for "
+                                                     r"([\d.]+) s, T = ([\d.]+) s")
+    durations = _schedule(surge)
+    assert len(durations) == 2
+    _same("docs/tutorial.md", push, durations[0], "the push")
+    _same("docs/tutorial.md", brake, durations[1], "the brake")
+    _same("docs/tutorial.md", total, sum(durations), "T")
+
+
+def test_export_md_quotes_the_tick_offset(surge, tmp_path):
+    offset, switch = _quoted("docs/export.md", r"\(([\d.]+) s for the surge_pure_4m schedule at 10 Hz, "
+                                               r"whose switch at ([\d.]+) s")
+    assert main(["export", str(surge / "schedule.yaml"), "--rate", "10", "--out", str(tmp_path)]) == 0
+    header = (tmp_path / "export.csv").read_text()
+    measured = float(re.search(r"# max_boundary_offset: ([\d.e-]+) s", header).group(1))
+    _same("docs/export.md", offset, measured, "max_boundary_offset")
+    _same("docs/export.md", switch, _schedule(surge)[0], "the switch")
+
+
+def test_vehicle_md_quotes_the_bluerov2_surge(tmp_path):
+    total, switch = _quoted("docs/vehicle.md", r"`solve`: T = ([\d.]+) s, switch at ([\d.]+) s")
+    out = tmp_path / "bluerov2"
+    assert main(["solve", str(ROOT / "problems" / "bluerov2_surge_pure_4m.yaml"), "--out", str(out),
+                 "--no-figures"]) == 0
+    durations = _schedule(out)
+    _same("docs/vehicle.md", total, sum(durations), "T")
+    _same("docs/vehicle.md", switch, durations[0], "the switch")
+
+
+def test_readme_example_commands_run_outside_the_clone(tmp_path, monkeypatch, capsys):
+    """The README's example, literally, from a directory that holds nothing."""
+    line = next(l.strip() for l in _doc("README.md").splitlines() if l.strip().startswith("odin-ocp examples"))
+    monkeypatch.chdir(tmp_path)
+    for command in line.split("&&"):
+        words = command.split()
+        assert words[0] == "odin-ocp"
+        assert main(words[1:] + (["--no-figures"] if words[1] == "solve" else [])) == 0, command
+    printed = capsys.readouterr().out
+    (total,) = _quoted("docs/tutorial.md", r"full reverse for [\d.]+ s, T = ([\d.]+) s")
+    schedule_time = float(re.search(r"schedule: T = ([\d.]+) s", printed).group(1))
+    _same("docs/tutorial.md", total, schedule_time, "T (the README's example solve)")
+
+
+def test_docs_quote_no_wall_times():
+    """How long a command takes depends on the machine: no doc may promise it in seconds."""
+    promise = re.compile(r"(takes|in) about \d+(\.\d+)? s\b")
+    found = [f"{path.relative_to(ROOT)}:{n}" for path in [ROOT / "README.md", *sorted(DOCS.glob("*.md"))]
+             for n, line in enumerate(path.read_text().splitlines(), start=1) if promise.search(line)]
+    assert not found, f"wall-time promises: {found}"
+
+
+# ------------------------------------------------------------------ slow: the demo (tutorial steps 3-4)
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("docs") / "demo"
+    assert main(["demo", "--out", str(out)]) == 0
+    return out
+
+
+_CANDIDATE = re.compile(r"^  (\w+)\s+BIC\s+(-?[\d.]+)\s+pos RMSE\s+([\d.]+) m\s+(SIGNIFICANT|not significant)"
+                        r"\s+\[BIC drop (-?[\d.]+)")
+
+
+@pytest.mark.slow
+def test_tutorial_candidate_table_is_the_diagnosis(demo):
+    verdict = (demo / "diagnosis" / "verdict.txt").read_text()
+    program = [m.groups() for m in map(_CANDIDATE.match, verdict.splitlines()) if m]
+    implausible = {line.split()[0] for line, nxt in zip(verdict.splitlines(), verdict.splitlines()[1:])
+                   if _CANDIDATE.match(line) and nxt.strip().startswith("IMPLAUSIBLE")}
+    text = _doc("docs/tutorial.md")
+    table = text.split("<!-- checked: tests/test_docs.py compares every row with diagnosis/verdict.txt -->")[1]
+    lines = table.strip().splitlines()
+    block = lines[:next((i for i, line in enumerate(lines) if not line.startswith("|")), len(lines))]
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in block[2:]]
+    assert [r[0] for r in rows] == [p[0] for p in program], "docs/tutorial.md: candidates or their order"
+    for row, (name, bic, rmse, significant, _) in zip(rows, program):
+        _same("docs/tutorial.md", row[1], float(bic), f"{name}'s BIC")
+        _same("docs/tutorial.md", row[2].removesuffix(" m"), float(rmse), f"{name}'s position RMSE")
+        assert row[3].startswith("yes") == (significant == "SIGNIFICANT"), f"docs/tutorial.md: {name} significant"
+        assert ("implausible" in row[3]) == (name in implausible), f"docs/tutorial.md: {name} implausible"
+    (nominal,) = _quoted("docs/tutorial.md", r"\(nominal model: BIC ([\d.]+),")
+    name, bic, _, _, drop = program[0]
+    _same("docs/tutorial.md", nominal, float(bic) + float(drop), "the nominal BIC")
+
+
+@pytest.mark.slow
+def test_tutorial_steps_and_verdict_are_the_diagnosis(demo):
+    verdict = (demo / "diagnosis" / "verdict.txt").read_text()
+    baseline = re.search(r"baseline \(nominal model\): position RMSE ([\d.]+) m; x ([\d.]+) m", verdict).groups()
+    steps = dict((m.group(1), m.groups()[1:]) for m in
+                 re.finditer(r"^\s+\d+\. \+ (\w+)\s+position RMSE ([\d.]+) m; x ([\d.]+) m", verdict, re.M))
+    for label, (position, x) in [("nominal", baseline), *[(f"+ {k}", v) for k, v in steps.items()]]:
+        escaped = label.replace("+", "\\+")
+        quoted = _quoted("docs/tutorial.md", rf"\| {escaped} \| ([\d.]+) m \| ([\d.]+) m")
+        _same("docs/tutorial.md", quoted[0], float(position), f"step '{label}' position RMSE")
+        _same("docs/tutorial.md", quoted[1], float(x), f"step '{label}' x RMSE")
+    lines = _doc("docs/tutorial.md").splitlines()
+    start = lines.index("The verdict (`diagnosis/verdict.txt`):") + 1
+    quote = []
+    for line in lines[start:]:
+        if line.startswith(">"):
+            quote.append(line.lstrip(">").strip())
+        elif quote:
+            break
+    assert " ".join(" ".join(quote).split()) == " ".join(verdict.splitlines()[0].split()), \
+        "docs/tutorial.md: the verdict quote"
