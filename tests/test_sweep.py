@@ -145,7 +145,7 @@ def test_sample_count_without_making_the_samples():
 
 
 def test_a_sweep_beyond_the_limit_is_refused_with_its_estimate(tmp_path, monkeypatch, capsys):
-    from odin_ocp.studies import sweep
+    from odin_ocp.studies import sweep_budget as sweep
 
     monkeypatch.setattr(sweep, "SWEEP_TIME_LIMIT", 0.01)
     out = tmp_path / "sweep"
@@ -179,7 +179,7 @@ def test_a_hundred_million_samples_are_refused_before_they_are_made(tmp_path, ca
 
 def test_the_timed_first_chunk_is_the_sweeps_first_chunk(serial, monkeypatch):
     """Timed for the estimate, the first chunk is kept: the numbers are those of a plain sweep."""
-    from odin_ocp.studies import sweep
+    from odin_ocp.studies import sweep_budget as sweep
 
     monkeypatch.setattr(sweep, "_SAMPLE_COST_BOUND", 1e9)   # always time the first chunk
     timed = run_sweep(PROBLEM, AXES, VALUES, workers=1, chunk=2, progress=False, time_limit=1e6)

@@ -111,7 +111,7 @@ def _sweep(args) -> int:
 
     from ..common.errors import OdinError
     from ..common.plots import save_figure
-    from ..studies import sweep
+    from ..studies import sweep_budget
     from ..studies.sweep import DEFAULT_CHUNK, SweepSamples, parse_sweep, run_sweep, sweep_figure
 
     axes = [parse_sweep(text) for text in args.sweep]
@@ -122,7 +122,7 @@ def _sweep(args) -> int:
     if args.chunk is not None and args.chunk < 1:
         raise OdinError(f"--chunk must be at least 1, got {args.chunk}")
     values = SweepSamples(tuple(axes), samples=args.samples, grid=args.grid)
-    if values.count <= sweep.MADE_AHEAD:  # its checks, before any work
+    if values.count <= sweep_budget.MADE_AHEAD:  # its checks, before any work
         values = values.values()  # the samples timed for the estimate are then kept
     problem_path = args.problem
     if args.intervals:
@@ -131,7 +131,7 @@ def _sweep(args) -> int:
                        workers=args.workers if args.workers is not None else (os.cpu_count() or 1),
                        scheduler=args.dask_scheduler, chunk=args.chunk or DEFAULT_CHUNK,
                        progress=not args.no_progress, use_switching=not args.direct_schedule,
-                       time_limit=None if args.allow_long else sweep.SWEEP_TIME_LIMIT)
+                       time_limit=None if args.allow_long else sweep_budget.SWEEP_TIME_LIMIT)
     out = Path(args.out) if args.out else Path("results") / result.problem / "sweep"
     with output_directory(args, out) as stage:
         (stage / "sweep.csv").write_text(result.to_csv())

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..common.errors import OdinError
 from .sensitivity import check_parameter_names
+from .sweep_budget import DEFAULT_SAMPLES, SweepSamples, sample_count, sample_values, within_time_limit  # noqa: F401
 
 #: Samples per task (neighbours solved one after the other, warm-started).
 DEFAULT_CHUNK = 4
@@ -87,121 +88,6 @@ _NONNEGATIVE = ("drag.", "added_mass.", "added_inertia.", "thruster_gain.", "thr
                 "thruster_delay.", "buoyancy_force")
 
 
-def sample_values(axes: Sequence[SweepAxis], samples: int | None = None, grid: int | None = None,
-                  seed: int = 0) -> np.ndarray:
-    """Sample points (n, k), ordered so that consecutive samples are neighbours.
-
-    Parameters
-    ----------
-    axes : sequence of SweepAxis
-    samples : int, optional
-        Number of samples: evenly spaced for one axis, a Latin hypercube for several.
-    grid : int, optional
-        Points per axis of a full grid (``grid ** k`` samples, serpentine order).
-    seed : int
-        Seed of the Latin hypercube.
-    """
-    k = len(axes)
-    if k == 0:
-        raise OdinError("a sweep needs at least one --sweep NAME=LOW:HIGH")
-    if samples is not None and grid is not None:
-        raise OdinError("give either --samples or --grid, not both")
-    low = np.array([a.low for a in axes])
-    high = np.array([a.high for a in axes])
-    if grid is None and (samples is None or k == 1):
-        n = samples if samples is not None else DEFAULT_SAMPLES
-        if n < 1:
-            raise OdinError(f"--samples must be at least 1, got {n}")
-        samples = n
-        if k == 1:
-            return np.linspace(low[0], high[0], n)[:, None] if n > 1 else np.array([[0.5 * (low[0] + high[0])]])
-    if grid is not None:
-        if grid < 1:
-            raise OdinError(f"--grid must be at least 1, got {grid}")
-        lines = [np.linspace(lo, hi, grid) if grid > 1 else np.array([0.5 * (lo + hi)])
-                 for lo, hi in zip(low, high)]
-        points = [[]]
-        for axis, line in enumerate(lines):
-            new = []
-            for j, prefix in enumerate(points):
-                # Serpentine: every other row runs backwards, so neighbours stay adjacent.
-                ordered = line if j % 2 == 0 else line[::-1]
-                new.extend(prefix + [v] for v in ordered)
-            points = new
-        return np.array(points, float)
-    from scipy.stats import qmc
-
-    unit = qmc.LatinHypercube(d=k, seed=seed).random(samples)
-    points = qmc.scale(unit, low, high)
-    # Order along a serpentine of bands in the first axis, so that chunks hold neighbours.
-    bands = max(1, int(round(math.sqrt(samples))))
-    band = np.minimum((unit[:, 0] * bands).astype(int), bands - 1)
-    second = np.where(band % 2 == 0, unit[:, 1], -unit[:, 1])
-    return points[np.lexsort((second, band))]
-
-
-#: Samples of a sweep given neither ``samples`` nor ``grid``.
-DEFAULT_SAMPLES = 21
-
-
-def sample_count(axes: Sequence[SweepAxis], samples: int | None = None, grid: int | None = None) -> int:
-    """How many samples :func:`sample_values` gives, without making them (and with its checks)."""
-    if len(axes) == 0:
-        raise OdinError("a sweep needs at least one --sweep NAME=LOW:HIGH")
-    if samples is not None and grid is not None:
-        raise OdinError("give either --samples or --grid, not both")
-    if grid is not None:
-        if grid < 1:
-            raise OdinError(f"--grid must be at least 1, got {grid}")
-        return int(grid) ** len(axes)
-    n = DEFAULT_SAMPLES if samples is None else int(samples)
-    if n < 1:
-        raise OdinError(f"--samples must be at least 1, got {n}")
-    return n
-
-
-@dataclass(frozen=True)
-class SweepSamples:
-    """The samples of a sweep, not made yet: :func:`run_sweep` estimates the sweep's time
-    from :attr:`count` before it makes (and holds) a hundred million of them."""
-
-    axes: tuple
-    samples: int | None = None
-    grid: int | None = None
-
-    @property
-    def count(self) -> int:
-        return sample_count(self.axes, self.samples, self.grid)
-
-    def values(self) -> np.ndarray:
-        return sample_values(self.axes, samples=self.samples, grid=self.grid)
-
-
-#: Sweeps of up to this many samples are made before the estimate (a few MB), so that the
-#: samples timed for it are the sweep's first ones; larger ones are timed on others.
-MADE_AHEAD = 100_000
-#: Longest sweep (s, estimated) that :func:`run_sweep` starts when given a ``time_limit``
-#: (the ``sensitivity`` command's default; ``--allow-long`` lifts it).
-SWEEP_TIME_LIMIT = 3600.0
-#: A sample costs at most this many nominal solves (a warm re-solve, its fallback and the
-#: re-simulation): below the limit at this cost, a sweep starts without timing samples.
-_SAMPLE_COST_BOUND = 3.0
-
-
-def _duration_text(seconds: float) -> str:
-    """``"42 s"``, ``"12 min"``, ``"3.1 h"``, ``"58 days"``, ``"2.3 years"``."""
-    for unit, size in (("years", 365.25 * 86400), ("days", 86400), ("h", 3600), ("min", 60)):
-        if seconds >= 2 * size or (unit == "h" and seconds >= size):
-            return f"{seconds / size:.2g} {unit}" if seconds / size < 100 else f"{seconds / size:.0f} {unit}"
-    return f"{seconds:.2g} s"
-
-
-def estimated_seconds(per_sample: float, count: int, workers: int, chunk: int) -> float:
-    """Wall time of ``count`` samples at ``per_sample`` s each on ``workers`` (chunks of ``chunk``)."""
-    tasks = math.ceil(count / max(1, chunk))
-    return per_sample * count / max(1, min(workers, tasks))
-
-
 @dataclass(frozen=True)
 class SweepSpec:
     """Everything a worker needs, as plain (picklable) data."""
@@ -213,9 +99,7 @@ class SweepSpec:
     warm_start: dict = field(compare=False, hash=False, repr=False)
     schedule: dict = field(compare=False, hash=False, repr=False)
     x0: tuple[float, ...] = ()
-    #: With a thruster lag, a sample's time is its switching-time schedule's (the direct NLP
-    #: does not model the lag, and its T* would not move with it).
-    use_switching: bool = True
+    use_switching: bool = True  # with a lag, a sample's time is its lagged schedule's
 
     @property
     def key(self) -> tuple:
@@ -334,13 +218,11 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
 
 
 def _lagged_time(state, result, row: dict) -> None:
-    """A lagged sample's time: its switching-time schedule's, which models the lag (and, at
-    rest to rest, settles onto the hold thrust, as ``solve``'s); the direct one is kept as
-    ``direct_final_time``."""
+    """A lagged sample's time: its switching-time schedule's, as ``solve``'s (the direct NLP
+    does not model the lag); the direct one is kept as ``direct_final_time``."""
     from ..design.switching.schedule import switching_schedule
 
-    row["direct_final_time"] = row["final_time"]
-    row["time_source"] = "lagged schedule"
+    row.update(direct_final_time=row["final_time"], time_source="lagged schedule")
     try:
         stage = switching_schedule(state["plain"], result)
     except Exception as exc:  # noqa: BLE001 - one sample never kills the sweep
@@ -348,8 +230,8 @@ def _lagged_time(state, result, row: dict) -> None:
         return
     row["final_time"] = float(stage.final_time)
     if not stage.success:
-        row.update(status="failed", message=f"lagged schedule misses the target by "
-                                            f"{stage.resim_final_error.get('position', math.nan):.3g} m")
+        miss = stage.resim_final_error.get("position", math.nan)
+        row.update(status="failed", message=f"lagged schedule misses the target by {miss:.3g} m")
 
 
 def _solve_sample(state, p, guess, first):
@@ -462,8 +344,7 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
         Problem file (workers read it themselves).
     axes : sequence of SweepAxis
     values : numpy.ndarray (n, k) or SweepSamples
-        Samples (:func:`sample_values`), or their description, made only once the
-        sweep's time is known to be within ``time_limit``.
+        Samples (:func:`sample_values`), or their description (made once within ``time_limit``).
     vehicle_path : str, optional
         Vehicle file overriding the problem's.
     workers : int or None
@@ -484,9 +365,7 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
         Study the switching-time schedule (when the problem enables that stage) as the
         nominal schedule; otherwise the direct solution's piecewise-constant controls.
     time_limit : float, optional
-        Refuse a sweep estimated to take longer (s, wall time). Unless it is clearly
-        shorter (every sample at a few nominal solves' cost), the first chunk is timed
-        here first (and kept as the first chunk's result when ``values`` are given).
+        Refuse a sweep estimated to take longer (s, wall time; :mod:`.sweep_budget`).
 
     Raises
     ------
@@ -498,8 +377,7 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
     problem_path = str(Path(problem_path).resolve())
     vehicle_path = str(Path(vehicle_path).resolve()) if vehicle_path else None
     names = tuple(a.name for a in axes)
-    if not isinstance(values, SweepSamples):
-        values = np.atleast_2d(np.asarray(values, float))
+    values = values if isinstance(values, SweepSamples) else np.atleast_2d(np.asarray(values, float))
     if not isinstance(values, SweepSamples) and values.shape[1] != len(names):
         raise OdinError(f"sample values have {values.shape[1]} columns for {len(names)} parameters")
     own_client = False
@@ -550,13 +428,12 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
         raise SolverError(f"problem '{problem.name}': the nominal solution failed its check; "
                           f"no nominal schedule to sweep")
     if nominal is not None and len(nominal) > 4:
-        schedule = nominal[4]
-        source = "given"
+        schedule, source = nominal[4], "given"
     else:
         schedule, source = nominal_schedule(transcription, result, use_switching)
     nominal_time = float(result.final_time)
     if source == "switching" and float(model.lag_time_constant(result.p)) > LAG_FLOOR:
-        nominal_time = schedule.total_duration  # the lagged schedule's T, as its samples'
+        nominal_time = schedule.total_duration  # the lagged schedule's, as its samples'
     prime_worker(problem_path, vehicle_path, problem, model, transcription)
     spec = SweepSpec(problem_path, vehicle_path, names, tuple(map(float, result.p)),
                      warm_start={k: np.asarray(v) for k, v in result.raw.items()},
@@ -568,7 +445,8 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
         _worker_state(spec)
     chunk = max(1, int(chunk))
     started = _time.perf_counter()
-    rows = _within_time_limit(spec, axes, values, result, client, workers, chunk, time_limit)
+    rows = within_time_limit(lambda probe: solve_chunk(spec, list(range(len(probe))), probe), axes, values,
+                             result, client, workers, chunk, time_limit)
     if isinstance(values, SweepSamples):
         values = values.values()
     tasks = _chunks(len(values), chunk)[1 if rows else 0:]
@@ -624,36 +502,6 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
     rows.sort(key=lambda r: r["index"])
     return SweepResult(problem.name, names, values, rows, nominal_time, executor, int(workers),
                        _time.perf_counter() - started)
-
-
-def _within_time_limit(spec: SweepSpec, axes, values, nominal_result, client, workers, chunk: int,
-                       time_limit: float | None) -> list[dict]:
-    """Refuse a sweep estimated beyond ``time_limit`` s; the rows of its first chunk when they
-    were timed for the estimate (an empty list when the sweep is clearly short enough)."""
-    if time_limit is None:
-        return []
-    lazy = isinstance(values, SweepSamples)
-    count = values.count if lazy else len(values)
-    if client is not None:
-        n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-    else:
-        n_workers = 1 if workers == 1 else (workers or os.cpu_count() or 1)
-    bound = _SAMPLE_COST_BOUND * max(float(nominal_result.solve_seconds), 1e-3)
-    if estimated_seconds(bound, count, n_workers, chunk) <= time_limit:
-        return []
-    # Time the first chunk (a plain solve, then warm-started ones, as every chunk runs).
-    probe = sample_values(axes, samples=min(chunk, count)) if lazy else values[:chunk]
-    timed = _time.perf_counter()
-    rows = solve_chunk(spec, list(range(len(probe))), probe)
-    per_sample = (_time.perf_counter() - timed) / len(probe)
-    remaining = count - (0 if lazy else len(probe))
-    estimate = estimated_seconds(per_sample, remaining, n_workers, chunk)
-    if estimate > time_limit:
-        raise OdinError(f"a sweep of {count} samples would take about {_duration_text(estimate)} on "
-                        f"{n_workers} worker{'s' if n_workers != 1 else ''} ({per_sample:.2g} s a sample, timed "
-                        f"on {len(probe)}), beyond the limit of {_duration_text(time_limit)}: sweep fewer "
-                        f"samples or on more workers, or allow it (--allow-long)")
-    return [] if lazy else rows
 
 
 def sweep_figure(result: SweepResult, grid: int | None = None):
