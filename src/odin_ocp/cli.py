@@ -17,7 +17,7 @@ import traceback
 import warnings
 from pathlib import Path
 
-from .commands.options import check_out
+from .commands.options import check_out, out_locked
 from .common.errors import OdinError, OdinWarning
 from .common.interrupts import interrupts_remembered, raise_if_interrupted
 
@@ -103,8 +103,10 @@ def _run(args: argparse.Namespace) -> int:
     try:
         sys.stdout = _StdoutNamingItsErrors(stdout)
         with interrupts_remembered():
-            check_out(args)
-            code = int(args._module.run(args) or 0)
+            check_out(args)  # before the lock file's parent is made, and again under the lock
+            with out_locked(args):
+                check_out(args)
+                code = int(args._module.run(args) or 0)
             raise_if_interrupted()  # Ctrl-C that a solver swallowed
     except BaseException as exc:
         return _ended_by(name, exc)

@@ -31,6 +31,7 @@ import numpy as np
 
 from ..common.errors import OdinError
 from .sensitivity import check_parameter_names
+from .sweep_budget import DEFAULT_SAMPLES, SweepSamples, sample_count, sample_values, within_time_limit  # noqa: F401
 
 #: Samples per task (neighbours solved one after the other, warm-started).
 DEFAULT_CHUNK = 4
@@ -87,58 +88,6 @@ _NONNEGATIVE = ("drag.", "added_mass.", "added_inertia.", "thruster_gain.", "thr
                 "thruster_delay.", "buoyancy_force")
 
 
-def sample_values(axes: Sequence[SweepAxis], samples: int | None = None, grid: int | None = None,
-                  seed: int = 0) -> np.ndarray:
-    """Sample points (n, k), ordered so that consecutive samples are neighbours.
-
-    Parameters
-    ----------
-    axes : sequence of SweepAxis
-    samples : int, optional
-        Number of samples: evenly spaced for one axis, a Latin hypercube for several.
-    grid : int, optional
-        Points per axis of a full grid (``grid ** k`` samples, serpentine order).
-    seed : int
-        Seed of the Latin hypercube.
-    """
-    k = len(axes)
-    if k == 0:
-        raise OdinError("a sweep needs at least one --sweep NAME=LOW:HIGH")
-    if samples is not None and grid is not None:
-        raise OdinError("give either --samples or --grid, not both")
-    low = np.array([a.low for a in axes])
-    high = np.array([a.high for a in axes])
-    if grid is None and (samples is None or k == 1):
-        n = samples if samples is not None else 21
-        if n < 1:
-            raise OdinError(f"--samples must be at least 1, got {n}")
-        if k == 1:
-            return np.linspace(low[0], high[0], n)[:, None] if n > 1 else np.array([[0.5 * (low[0] + high[0])]])
-    if grid is not None:
-        if grid < 1:
-            raise OdinError(f"--grid must be at least 1, got {grid}")
-        lines = [np.linspace(lo, hi, grid) if grid > 1 else np.array([0.5 * (lo + hi)])
-                 for lo, hi in zip(low, high)]
-        points = [[]]
-        for axis, line in enumerate(lines):
-            new = []
-            for j, prefix in enumerate(points):
-                # Serpentine: every other row runs backwards, so neighbours stay adjacent.
-                ordered = line if j % 2 == 0 else line[::-1]
-                new.extend(prefix + [v] for v in ordered)
-            points = new
-        return np.array(points, float)
-    from scipy.stats import qmc
-
-    unit = qmc.LatinHypercube(d=k, seed=seed).random(samples)
-    points = qmc.scale(unit, low, high)
-    # Order along a serpentine of bands in the first axis, so that chunks hold neighbours.
-    bands = max(1, int(round(math.sqrt(samples))))
-    band = np.minimum((unit[:, 0] * bands).astype(int), bands - 1)
-    second = np.where(band % 2 == 0, unit[:, 1], -unit[:, 1])
-    return points[np.lexsort((second, band))]
-
-
 @dataclass(frozen=True)
 class SweepSpec:
     """Everything a worker needs, as plain (picklable) data."""
@@ -150,6 +99,7 @@ class SweepSpec:
     warm_start: dict = field(compare=False, hash=False, repr=False)
     schedule: dict = field(compare=False, hash=False, repr=False)
     x0: tuple[float, ...] = ()
+    use_switching: bool = True  # with a lag, a sample's time is its lagged schedule's
 
     @property
     def key(self) -> tuple:
@@ -167,6 +117,7 @@ def _worker_state(spec: SweepSpec):
     state = cache.get(spec.key)
     if state is None:
         from ..design.direct.transcription import DirectTranscription
+        from ..design.pipeline import settled_problem
         from ..model.dynamics import OdinModel
         from ..design.problem import load_problem
         from ..model.vehicle import load_vehicle
@@ -174,6 +125,7 @@ def _worker_state(spec: SweepSpec):
         vehicle = load_vehicle(spec.vehicle_path) if spec.vehicle_path else None
         problem = load_problem(spec.problem_path, vehicle=vehicle)
         model = OdinModel(problem.vehicle)
+        problem = settled_problem(problem, model, whatever_the_lag=True)
         state = cache[spec.key] = {"problem": problem, "model": model,
                                    "plain": DirectTranscription(problem, model)}
     if "warm" not in state:
@@ -210,6 +162,7 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
     from ..model.schedule import schedule_from_dict
     from ..model.simulate import simulate
 
+    from ..model.dynamics import LAG_FLOOR
     from ..model.parameters import INDEX
 
     state = _worker_state(spec)
@@ -231,7 +184,11 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
             row.update(final_time=float(result.final_time), ipopt_status=result.ipopt_status,
                        iterations=iterations, solve_seconds=seconds,
                        resim_position=float(result.resim_final_error.get("position", math.nan)))
-            if result.success:
+            if result.success and spec.use_switching and float(model.lag_time_constant(p)) > LAG_FLOOR:
+                _lagged_time(state, result, row)
+            if row.get("status") == "failed":
+                row["final_time"] = math.nan
+            elif result.success:
                 row["status"] = "solved"
                 guess = dict(result.raw)
             else:
@@ -258,6 +215,23 @@ def solve_chunk(spec: SweepSpec, indices: Sequence[int], values: np.ndarray) -> 
         row["worker"] = os.getpid()
         rows.append(row)
     return rows
+
+
+def _lagged_time(state, result, row: dict) -> None:
+    """A lagged sample's time: its switching-time schedule's, as ``solve``'s (the direct NLP
+    does not model the lag); the direct one is kept as ``direct_final_time``."""
+    from ..design.switching.schedule import switching_schedule
+
+    row.update(direct_final_time=row["final_time"], time_source="lagged schedule")
+    try:
+        stage = switching_schedule(state["plain"], result)
+    except Exception as exc:  # noqa: BLE001 - one sample never kills the sweep
+        row.update(status="failed", message=f"lagged schedule: {' '.join(str(exc).split())[:250]}")
+        return
+    row["final_time"] = float(stage.final_time)
+    if not stage.success:
+        miss = stage.resim_final_error.get("position", math.nan)
+        row.update(status="failed", message=f"lagged schedule misses the target by {miss:.3g} m")
 
 
 def _solve_sample(state, p, guess, first):
@@ -320,7 +294,8 @@ class SweepResult:
         return [r for r in self.rows if r["status"] != "solved"]
 
     COLUMNS = ("status", "final_time", "iterations", "solve_seconds", "miss_position", "miss_attitude",
-               "miss_velocity", "final_x", "final_y", "final_z", "ipopt_status", "message")
+               "miss_velocity", "final_x", "final_y", "final_z", "ipopt_status", "message",
+               "direct_final_time", "time_source")
 
     def to_csv(self) -> str:
         """CSV: ``index``, the swept parameters, then :attr:`COLUMNS`."""
@@ -359,7 +334,8 @@ def _chunks(n: int, size: int) -> list[list[int]]:
 def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values: np.ndarray,
               vehicle_path: str | None = None, workers: int | None = 1, scheduler: str | None = None,
               client=None, chunk: int = DEFAULT_CHUNK, progress: bool = True,
-              nominal=None, connect_timeout: float = 20.0, use_switching: bool = True) -> SweepResult:
+              nominal=None, connect_timeout: float = 20.0, use_switching: bool = True,
+              time_limit: float | None = None) -> SweepResult:
     """Re-solve the minimum-time problem and re-simulate the nominal schedule per sample.
 
     Parameters
@@ -367,8 +343,8 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
     problem_path : path-like
         Problem file (workers read it themselves).
     axes : sequence of SweepAxis
-    values : numpy.ndarray (n, k)
-        Samples (:func:`sample_values`).
+    values : numpy.ndarray (n, k) or SweepSamples
+        Samples (:func:`sample_values`), or their description (made once within ``time_limit``).
     vehicle_path : str, optional
         Vehicle file overriding the problem's.
     workers : int or None
@@ -388,17 +364,21 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
     use_switching : bool
         Study the switching-time schedule (when the problem enables that stage) as the
         nominal schedule; otherwise the direct solution's piecewise-constant controls.
+    time_limit : float, optional
+        Refuse a sweep estimated to take longer (s, wall time; :mod:`.sweep_budget`).
 
     Raises
     ------
     SolverError
         If the nominal problem does not solve (no schedule to study).
+    OdinError
+        The estimate exceeds ``time_limit``: one line with the estimate.
     """
     problem_path = str(Path(problem_path).resolve())
     vehicle_path = str(Path(vehicle_path).resolve()) if vehicle_path else None
     names = tuple(a.name for a in axes)
-    values = np.atleast_2d(np.asarray(values, float))
-    if values.shape[1] != len(names):
+    values = values if isinstance(values, SweepSamples) else np.atleast_2d(np.asarray(values, float))
+    if not isinstance(values, SweepSamples) and values.shape[1] != len(names):
         raise OdinError(f"sample values have {values.shape[1]} columns for {len(names)} parameters")
     own_client = False
     if scheduler is not None and client is None:
@@ -413,19 +393,20 @@ def run_sweep(problem_path: str | os.PathLike, axes: Sequence[SweepAxis], values
         own_client = True
     try:
         return _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progress,
-                    nominal, names, use_switching)
+                    nominal, names, use_switching, time_limit)
     finally:
         if own_client:
             client.close()
 
 
 def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progress, nominal, names,
-         use_switching):
+         use_switching, time_limit=None):
     """Body of :func:`run_sweep` once the executor is known (``client`` for Dask)."""
     from tqdm import tqdm
 
     from ..design.direct.transcription import DirectTranscription
-    from ..model.dynamics import OdinModel
+    from ..design.pipeline import settled_problem
+    from ..model.dynamics import LAG_FLOOR, OdinModel
     from ..common.errors import SolverError
     from ..design.problem import load_problem
     from .sensitivity import nominal_schedule
@@ -437,6 +418,8 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
         if not hasattr(problem, "controls"):
             raise OdinError(f"{problem_path}: sweeps need a single problem (not legs)")
         model = OdinModel(problem.vehicle)
+        # As the workers' (_worker_state): a lagged sample's schedule settles onto the hold.
+        problem = settled_problem(problem, model, whatever_the_lag=True)
         transcription = DirectTranscription(problem, model)
         result = transcription.solve(raise_on_failure=True)
     else:
@@ -445,22 +428,31 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
         raise SolverError(f"problem '{problem.name}': the nominal solution failed its check; "
                           f"no nominal schedule to sweep")
     if nominal is not None and len(nominal) > 4:
-        schedule = nominal[4]
+        schedule, source = nominal[4], "given"
     else:
-        schedule, _ = nominal_schedule(transcription, result, use_switching)
+        schedule, source = nominal_schedule(transcription, result, use_switching)
+    nominal_time = float(result.final_time)
+    if source == "switching" and float(model.lag_time_constant(result.p)) > LAG_FLOOR:
+        nominal_time = schedule.total_duration  # the lagged schedule's, as its samples'
     prime_worker(problem_path, vehicle_path, problem, model, transcription)
     spec = SweepSpec(problem_path, vehicle_path, names, tuple(map(float, result.p)),
                      warm_start={k: np.asarray(v) for k, v in result.raw.items()},
                      schedule=schedule.to_dict(),
-                     x0=tuple(map(float, np.where(np.isfinite(problem.initial), problem.initial, 0.0))))
-    tasks = _chunks(len(values), max(1, int(chunk)))
+                     x0=tuple(map(float, np.where(np.isfinite(problem.initial), problem.initial, 0.0))),
+                     use_switching=use_switching)
     if client is None:
         # Build the warm-start solver here once: forked workers inherit it.
         _worker_state(spec)
+    chunk = max(1, int(chunk))
+    started = _time.perf_counter()
+    rows = within_time_limit(lambda probe: solve_chunk(spec, list(range(len(probe))), probe), axes, values,
+                             result, client, workers, chunk, time_limit)
+    if isinstance(values, SweepSamples):
+        values = values.values()
+    tasks = _chunks(len(values), chunk)[1 if rows else 0:]
     bar = tqdm(total=len(values), desc=f"sweep {problem.name}", unit="sample", file=sys.stderr,
                disable=not progress, dynamic_ncols=True)
-    rows: list[dict] = []
-    started = _time.perf_counter()
+    bar.update(len(rows))
 
     def failed_rows(task, exc):
         return [{"index": i, **{n: float(v) for n, v in zip(names, values[i])}, "status": "failed",
@@ -485,7 +477,7 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
         workers = len(client.scheduler_info().get("workers", {}))
         futures = {client.submit(solve_chunk, spec, task, values[task], pure=False): task for task in tasks}
         collect(futures, as_completed)
-    elif workers == 1 or len(tasks) == 1:
+    elif workers == 1 or len(tasks) <= 1:
         executor, workers = "serial", 1
         for task in tasks:
             try:
@@ -508,7 +500,7 @@ def _run(problem_path, axes, values, vehicle_path, workers, client, chunk, progr
             collect(futures, cf.as_completed)
     bar.close()
     rows.sort(key=lambda r: r["index"])
-    return SweepResult(problem.name, names, values, rows, float(result.final_time), executor, int(workers),
+    return SweepResult(problem.name, names, values, rows, nominal_time, executor, int(workers),
                        _time.perf_counter() - started)
 
 
