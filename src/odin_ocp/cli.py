@@ -28,6 +28,7 @@ COMMANDS: dict[str, str] = {
     "fit": "fit named effects and write a vehicle file with them",
     "sensitivity": "sensitivity of the optimal time and the schedule to model parameters",
     "calibrate": "find the parameter value that makes the model match an observation",
+    "import": "turn a ROS bag or an ArduSub log into a run file",
     "demo": "the whole loop: solve, export, synthetic run, diagnose, fit, redesign",
     "examples": "copy the example vehicle, problem and schedule files into a directory",
 }
@@ -48,11 +49,16 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Commands whose module is not named after them (``import`` is a Python keyword).
+MODULES = {"import": "import_log"}
+
+
 def _command_module(name: str):
+    module = MODULES.get(name, name)
     try:
-        return importlib.import_module(f"odin_ocp.commands.{name}")
+        return importlib.import_module(f"odin_ocp.commands.{module}")
     except ModuleNotFoundError as exc:
-        if exc.name == f"odin_ocp.commands.{name}":
+        if exc.name == f"odin_ocp.commands.{module}":
             return None
         raise
 

@@ -9,10 +9,11 @@ from pathlib import Path
 from typing import Iterator
 
 
-def add_vehicle_argument(parser: argparse.ArgumentParser) -> None:
-    """The ``--vehicle FILE`` option every model-based command shares."""
+def add_vehicle_argument(parser: argparse.ArgumentParser, help: str | None = None) -> None:
+    """The ``--vehicle FILE`` option every model-based command shares (``help``: what a command
+    without a model, such as ``import``, takes it for)."""
     parser.add_argument("--vehicle", metavar="FILE", default=None,
-                        help="vehicle file (YAML); default: the shipped ODIN")
+                        help=help or "vehicle file (YAML); default: the shipped ODIN")
 
 
 def add_effect_file_argument(parser: argparse.ArgumentParser) -> None:

@@ -26,6 +26,15 @@ class RunFileError(OdinError, ValueError):
     """A run (measurement) file is malformed."""
 
 
+class LogFileError(OdinError, ValueError):
+    """A vehicle log (ROS bag, ArduSub log) cannot be read or does not fit its map: names the log
+    and the topic or message."""
+
+
+class MapFileError(OdinError, ValueError):
+    """A log map file (which run column comes from which topic) is malformed: names the file and field."""
+
+
 class ProblemFileError(OdinError, ValueError):
     """An optimal-control problem file is malformed."""
 

@@ -22,6 +22,7 @@ DIAGNOSE = ("diagnosis.json", "verdict.txt", "rmse_steps.png", "trajectories_*.p
 SENSITIVITY = ("sensitivity.json", "sensitivity.csv", "tornado.png")
 SWEEP = ("sweep.csv", "sweep.json", "sweep.png")
 SYNTH = ("run.csv", "run.truth.yaml", "run.png")
+IMPORT = ("run.csv",)
 FIT = ("fitted_vehicle.yaml",)
 CALIBRATE = ("calibration.json", "calibration.png")
 DEMO = (tuple(f"{stem}_{what}" for stem in ("original", "redesigned")
@@ -60,7 +61,7 @@ def command_outputs(command: str, local: bool = False, fmt: str = "csv") -> tupl
     if command == "sensitivity":
         return (SENSITIVITY, SWEEP) if local else (SWEEP, SENSITIVITY)
     table = {"compare": COMPARE, "diagnose": DIAGNOSE, "synth": SYNTH, "fit": FIT, "calibrate": CALIBRATE,
-             "demo": DEMO, "examples": tuple(sorted(example_files()))}
+             "demo": DEMO, "examples": tuple(sorted(example_files())), "import": IMPORT}
     return table[command], ()
 
 

@@ -1,0 +1,72 @@
+"""Turn a vehicle's own log into a run file (docs/spec.md section 13, docs/import.md).
+
+Reads ROS 1 and ROS 2 bags, ArduSub dataflash (.BIN) and telemetry (.tlog) logs, and CSV files
+written by rostopic echo -p (several at once, one topic each); the format is told from the
+content. A map file (YAML) names each run column's topic or message, field and unit; ArduSub
+logs need none (the built-in map). Commands are held between their messages, each measured
+channel keeps its own sample times; the run's metadata names the log (and its sha256), the
+map and the window. Writes DIR/run.csv and lists the channels it wrote. Example:
+odin-ocp import yaw_2.bag --map problems/bluerov_2016_map.yaml --out runs/yaw_2
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from .options import add_out_argument, add_vehicle_argument, output_directory
+
+
+def _seconds(text: str) -> float:
+    value = float(text) if text.strip() else float("nan")
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"must be a time in s from the log's start (0 or more), got {text!r}")
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("logs", nargs="+", metavar="LOG",
+                        help="the log: a ROS 1 bag, a ROS 2 bag (folder, .db3 or .mcap), an ArduSub .BIN or "
+                             ".tlog, or rostopic echo -p CSV files (one topic each, named after it)")
+    parser.add_argument("--map", metavar="MAP.yaml", default=None,
+                        help="map file: each run column's topic or message, field and unit (docs/import.md); "
+                             "default for ArduSub logs: the built-in map")
+    add_vehicle_argument(parser, help="vehicle file: its thruster count n gives pwm_1..pwm_n (default: the "
+                                      "map's, or the motors the ArduSub log assigns)")
+    parser.add_argument("--start", type=_seconds, default=None, metavar="S",
+                        help="start of the window, s from the log's start (default: its start)")
+    parser.add_argument("--end", type=_seconds, default=None, metavar="S",
+                        help="end of the window, s from the log's start (default: its end)")
+    parser.add_argument("--allow-truncated", action="store_true",
+                        help="import a MAVLink log whose last record is cut off, without that record")
+    add_out_argument(parser, None, "run file run.csv (default: results/<log name>)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..validation.runs.logs import import_log
+
+    vehicle = None
+    if args.vehicle:
+        from ..model.vehicle import load_vehicle
+
+        vehicle = load_vehicle(args.vehicle)
+    first = Path(args.logs[0])
+    out = Path(args.out) if args.out else Path("results") / (first.name if first.is_dir() else first.stem)
+    imported = import_log(args.logs, map_path=args.map, vehicle=vehicle, start=args.start, end=args.end,
+                          name=out.resolve().name, allow_truncated=args.allow_truncated)
+    with output_directory(args, out) as stage:
+        imported.write(stage / "run.csv")
+    metadata = imported.metadata
+    print(f"{metadata['source_log']} ({metadata['source_format']}), map {metadata['map'].split(' ')[0]}: "
+          f"{len(imported.time)} rows over {imported.time[-1]:.3f} s")
+    width = max(len(c.column) for c in imported.channels)
+    for channel in imported.channels:
+        rate = f"{channel.rate:8.2f} Hz" if channel.rate == channel.rate else "       - Hz"
+        role = "command, held" if channel.held else "measured"
+        print(f"  {channel.column:<{width}}  {channel.samples:7d} samples {rate}  {role:<13}  {channel.source}")
+    for key in ("dropped", "left_out", "truncated"):
+        if key in metadata:
+            print(f"note: {key.replace('_', ' ')}: {metadata[key]}")
+    print(f"wrote {out / 'run.csv'}")
+    return 0

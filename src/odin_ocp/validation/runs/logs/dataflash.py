@@ -1,0 +1,128 @@
+"""ArduSub dataflash logs (``.BIN``), read with ``pymavlink``'s DFReader.
+
+Every record carries ``TimeUS``, the autopilot's clock (µs since boot): that is the clock of
+the run. pymavlink indexes the file once and unpacks only the message types asked for. A
+log whose last record is cut off (the card pulled, the power lost mid-write) is refused as
+truncated unless the import is told to take what is complete.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ....common.errors import LogFileError
+from .formats import LogKind, log_library
+from .sources import OpenedLog, SourceData, missing_source, progress_bar, quiet
+
+
+#: Records written when something happens or at log close (parameters, text), not samples: their
+#: TimeUS (a PARM record minutes after the last sample) does not bound the log.
+_NOT_SAMPLES = {"FMT", "FMTU", "UNIT", "MULT", "PARM", "MSG", "MODE", "EV", "ARM", "ERR", "VER", "FILE"}
+
+
+class DataflashLog(OpenedLog):
+    """An open dataflash log (see :class:`OpenedLog`)."""
+
+    def __init__(self, path: Path, kind: LogKind, allow_truncated: bool = False) -> None:
+        DFReader = log_library("pymavlink.DFReader", path, kind)
+        try:
+            with quiet():
+                self._reader = DFReader.DFReader_binary(str(path), zero_time_base=False)
+        except Exception as exc:
+            message = " ".join(str(exc).split()) or type(exc).__name__
+            raise LogFileError(f"{path}: cannot read the dataflash log, truncated or damaged ({message})") from None
+        reader = self._reader
+        counts = {reader.id_to_name[i]: reader.counts[i] for i in reader.id_to_name if reader.counts[i]}
+        notes: dict[str, str] = {}
+        cut = _cut_record(reader)
+        if cut is not None:
+            name, offset, have, length = cut
+            if not allow_truncated:
+                raise LogFileError(f"{path}: truncated: the last record ({name} at byte {offset}) stops after "
+                                   f"{have} of its {length} bytes (--allow-truncated imports the complete ones)")
+            counts[name] -= 1
+            reader.offsets[reader.name_to_id[name]].pop()
+            reader.counts[reader.name_to_id[name]] -= 1
+            notes["truncated"] = f"the last record ({name} at byte {offset}) was cut off and is left out"
+        timed = [n for n in counts if "TimeUS" in reader.formats[reader.name_to_id[n]].columns
+                 and n not in _NOT_SAMPLES]
+        if not timed:
+            raise LogFileError(f"{path}: the dataflash log holds no timed records (no message with TimeUS)")
+        start, end = _first_and_last_time(reader, timed)
+        parameters = self._parameters() if "PARM" in counts else {}
+        super().__init__(path=path, kind=kind, clock="autopilot clock (TimeUS, since boot)", epoch=False,
+                         start_ns=start, end_ns=end, counts=counts, parameters=parameters, notes=notes,
+                         paths=(path,), message_fields={n: tuple(reader.formats[reader.name_to_id[n]].columns)
+                                                        for n in counts})
+
+    def _parameters(self) -> dict[str, float]:
+        values: dict[str, float] = {}
+        with quiet():
+            self._reader.rewind()
+            while (message := self._reader.recv_match(type="PARM")) is not None:
+                values[message.Name] = float(message.Value)
+        return values
+
+    def read(self, requests: dict[str, set[str]], progress: bool = True) -> dict[str, SourceData]:
+        for name in requests:
+            if name not in self.counts:
+                raise missing_source(self, name)
+            columns = self._reader.formats[self._reader.name_to_id[name]].columns
+            if "TimeUS" not in columns:
+                raise LogFileError(f"{self.path}: {name}: its records carry no TimeUS, so they cannot be placed "
+                                   "in time")
+            for field_name in requests[name]:
+                if field_name not in columns:
+                    raise LogFileError(f"{self.path}: {name}: no field {field_name} (it has {', '.join(columns)})")
+        stamps = {name: [] for name in requests}
+        values = {name: {f: [] for f in fields} for name, fields in requests.items()}
+        bar = progress_bar(sum(self.counts[n] for n in requests), self.path, " msgs", progress)
+        try:
+            with quiet():
+                self._reader.rewind()
+                wanted = list(requests)
+                while (message := self._reader.recv_match(type=wanted)) is not None:
+                    name = message.get_type()
+                    stamps[name].append(message.TimeUS)
+                    for field_name, column in values[name].items():
+                        column.append(getattr(message, field_name))
+                    if bar is not None:
+                        bar.update()
+        finally:
+            if bar is not None:
+                bar.close()
+        return {name: SourceData(name, np.asarray(stamps[name], np.int64) * 1000,
+                                 {f: np.asarray(v, float) if all(isinstance(x, (int, float)) for x in v) else v
+                                  for f, v in values[name].items()})
+                for name in requests}
+
+
+def _cut_record(reader) -> tuple[str, int, int, int] | None:
+    """``(type, byte offset, bytes present, record length)`` of a last record the file cuts off."""
+    last_offset, last_type = -1, None
+    for type_id, offsets in enumerate(reader.offsets):
+        if offsets and offsets[-1] > last_offset:
+            last_offset, last_type = offsets[-1], type_id
+    if last_type is None or last_type not in reader.formats:
+        return None
+    length = reader.formats[last_type].len
+    if last_offset + length <= reader.data_len:
+        return None
+    return reader.formats[last_type].name, last_offset, reader.data_len - last_offset, length
+
+
+def _first_and_last_time(reader, timed: list[str]) -> tuple[int, int]:
+    """The earliest and latest TimeUS (as ns) over the first and last record of each timed type."""
+    import struct
+
+    first, last = [], []
+    for name in timed:
+        fmt = reader.formats[reader.name_to_id[name]]
+        offsets = reader.offsets[fmt.type]
+        position = fmt.columns.index("TimeUS")
+        for offset, bucket in ((offsets[0], first), (offsets[-1], last)):
+            body = reader.data_map[offset + 3:offset + fmt.len]
+            bucket.append(struct.unpack(fmt.msg_struct, body)[position])
+    return int(min(first)) * 1000, int(max(last)) * 1000
