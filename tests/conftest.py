@@ -39,3 +39,19 @@ def wrench(**components):
     unknown = set(components) - set(names)
     assert not unknown, unknown
     return np.array([components.get(n, 0.0) for n in names], float)
+
+
+@pytest.fixture(scope="session")
+def shared_data():
+    """The shared data folder: ``../shared/data`` beside the clone, or ``$ODIN_OCP_SHARED_DATA``.
+
+    Missing, it fails the test under CI (which has it) and skips it elsewhere, saying why.
+    """
+    import os
+
+    path = Path(os.environ.get("ODIN_OCP_SHARED_DATA") or REPO.parent / "shared" / "data")
+    if not path.is_dir():
+        if os.environ.get("CI"):
+            pytest.fail(f"shared data missing at {path}: CI must provide ../shared/data")
+        pytest.skip(f"shared data not found at {path} (set ODIN_OCP_SHARED_DATA to its folder)")
+    return path

@@ -147,8 +147,9 @@ def pool_tlog(path: Path, version: int = 1, boot_times=None, motors: int = 6, pa
     _, camera = mavlink(1, 100, version)
     frames = []
 
-    def send(boot_ms, packer, message, extra_ms=0):
-        receive_us = T0 // 1000 + (boot_ms - 100_000 + DELAY_MS + extra_ms) * 1000
+    def send(sent_ms, packer, message, extra_ms=0):
+        """``sent_ms``: when the vehicle sent it, on a clock that reads 100 s at T0 (never reset)."""
+        receive_us = T0 // 1000 + (sent_ms - 100_000 + DELAY_MS + extra_ms) * 1000
         frames.append((receive_us, message.pack(packer)))
 
     send(0 + 100_000, ground, dialect.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))
@@ -159,17 +160,18 @@ def pool_tlog(path: Path, version: int = 1, boot_times=None, motors: int = 6, pa
                 f"SERVO{k}_FUNCTION".encode(), 32.0 + k, 9, motors, k))
     boot_times = boot_times or [100_000 + 100 * k for k in range(30)]
     for k, boot in enumerate(boot_times):
-        send(boot, vehicle, dialect.MAVLink_attitude_message(boot, 0.01 * k, 0.0, 0.0, 0.05, 0.0, 0.0),
+        sent = 100_000 + 100 * k
+        send(sent, vehicle, dialect.MAVLink_attitude_message(boot, 0.01 * k, 0.0, 0.0, 0.05, 0.0, 0.0),
              extra_ms=k % 3)
-        send(boot + 1, camera, dialect.MAVLink_attitude_message(boot, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0))
+        send(sent + 1, camera, dialect.MAVLink_attitude_message(boot, 9.0, 9.0, 9.0, 9.0, 9.0, 9.0))
         if k % 5 == 0:
             j = k // 5
             pulses = [1500 + 10 * j + i for i in range(1, 9)]
-            send(boot + 2, vehicle, dialect.MAVLink_servo_output_raw_message((boot + 2) * 1000, 0, *pulses),
+            send(sent + 2, vehicle, dialect.MAVLink_servo_output_raw_message((boot + 2) * 1000, 0, *pulses),
                  extra_ms=5)
         if k % 10 == 5:
             j = k // 10
-            send(boot + 3, vehicle, dialect.MAVLink_sys_status_message(
+            send(sent + 3, vehicle, dialect.MAVLink_sys_status_message(
                 0, 0, 0, 0, 65535 if j == 2 else 15000 + j, 0, 0, 0, 0, 0, 0, 0, 0), extra_ms=7)
     frames.sort(key=lambda f: f[0])
     return write_tlog(path, frames)
