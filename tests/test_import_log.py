@@ -110,6 +110,18 @@ def test_ros2_bags_read_as_the_ros1_bag(tmp_path, map_file, storage):
     np.testing.assert_array_equal(import_log([single], map_file).columns["phi"], reference.columns["phi"])
 
 
+def test_ros2_bag_without_message_definitions_reads_with_the_standard_ones(tmp_path, map_file):
+    import sqlite3
+
+    _, ros2 = typestores()
+    bag = write_ros2_bag(tmp_path / "old", pool_messages(ros2))
+    # Recorders before ROS 2 Iron stored no definitions in the bag.
+    with sqlite3.connect(next(bag.glob("*.db3"))) as database:
+        database.execute("DELETE FROM message_definitions")
+    run = import_log([bag], map_file)
+    np.testing.assert_allclose(run.columns["pwm_6"][[0, -1]], [1506, 1706])
+
+
 def test_window_counts_from_the_log_start_and_holds_the_earlier_command(tmp_path, map_file):
     bag = pool_bag(tmp_path / "pool.bag")
     run = import_log([bag], map_file, start=0.6, end=1.2)

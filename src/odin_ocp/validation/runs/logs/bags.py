@@ -23,10 +23,6 @@ class BagLog(OpenedLog):
 
     def __init__(self, path: Path, kind: LogKind) -> None:
         highlevel = log_library("rosbags.highlevel", path, kind)
-        typesys = log_library("rosbags.typesys", path, kind)
-        if not hasattr(typesys, "get_typestore"):
-            raise LogFileError(f"{path}: the installed rosbags is too old to read bags here (it has no type "
-                               "stores): pip install -U rosbags")
         self._reader = highlevel.AnyReader([path])
         try:
             try:
@@ -35,9 +31,15 @@ class BagLog(OpenedLog):
                 if "no type definitions" not in str(exc):
                     raise
                 # Building a type store costs half a second: only for a bag that lacks its own definitions.
+                typesys = log_library("rosbags.typesys", path, kind)
+                if not hasattr(typesys, "get_typestore"):
+                    raise LogFileError(f"{path}: the {kind.label} holds no message definitions, and the installed "
+                                       "rosbags has no type stores to read it with: pip install -U rosbags") from None
                 store = typesys.get_typestore(typesys.Stores.ROS2_HUMBLE)
                 self._reader = highlevel.AnyReader([path], default_typestore=store)
                 self._reader.open()
+        except LogFileError:
+            raise
         except Exception as exc:  # rosbags raises its own error types, and struct/OS errors
             message = " ".join(str(exc).split()) or type(exc).__name__
             raise LogFileError(f"{path}: cannot read the {kind.label}, truncated or damaged ({message})") from None
