@@ -122,6 +122,27 @@ def test_ros2_bag_without_message_definitions_reads_with_the_standard_ones(tmp_p
     np.testing.assert_allclose(run.columns["pwm_6"][[0, -1]], [1506, 1706])
 
 
+def test_multiarray_with_a_labelled_layout_reads_its_data(tmp_path):
+    ros1, _ = typestores()
+    types = ros1.types
+    layout = types["std_msgs/msg/MultiArrayLayout"](
+        dim=[types["std_msgs/msg/MultiArrayDimension"](label="thruster", size=6, stride=6)], data_offset=0)
+    thrusters = [(T0 + k * 100 * MS, types["std_msgs/msg/UInt16MultiArray"](
+        layout=layout, data=np.arange(1501, 1507, dtype=np.uint16) + k)) for k in range(4)]
+    topics = {"/thrusters": ("std_msgs/msg/UInt16MultiArray", thrusters),
+              "/state": pool_messages(ros1)["/state"]}
+    from .log_fixtures import write_ros1_bag
+
+    bag = write_ros1_bag(tmp_path / "labelled.bag", topics)
+    (tmp_path / "m.yaml").write_text("columns:\n  pwm_1: {topic: /thrusters, field: data, index: 0}\n"
+                                     "  pwm_2: {topic: /thrusters, field: data, index: 5}\n"
+                                     "  phi: {topic: /state, field: data, index: 0, unit: rad}\n")
+    run = import_log([bag], tmp_path / "m.yaml")
+    at = [np.flatnonzero(np.isclose(run.time, 0.1 * k))[0] for k in range(4)]
+    np.testing.assert_array_equal(run.columns["pwm_1"][at], [1501, 1502, 1503, 1504])
+    np.testing.assert_array_equal(run.columns["pwm_2"][at], [1506, 1507, 1508, 1509])
+
+
 def test_window_counts_from_the_log_start_and_holds_the_earlier_command(tmp_path, map_file):
     bag = pool_bag(tmp_path / "pool.bag")
     run = import_log([bag], map_file, start=0.6, end=1.2)

@@ -63,6 +63,8 @@ class ImportedRun:
     columns : dict
         Column -> values per row (NaN: a blank cell), in the run file's order.
     channels : list of ImportedChannel
+    map_name : str
+        The map's file name, or ``builtin-ardusub``.
     """
 
     name: str
@@ -70,6 +72,7 @@ class ImportedRun:
     time: np.ndarray
     columns: dict[str, np.ndarray]
     channels: list[ImportedChannel] = field(default_factory=list)
+    map_name: str = ""
 
     def text(self) -> str:
         """The run file: metadata lines, the header, one row per sample, blank cells for no sample."""
@@ -97,7 +100,24 @@ def _time_cells(time: np.ndarray) -> list[str]:
 
 
 def _value_cells(values: np.ndarray) -> list[str]:
+    order = np.argsort(values, kind="stable")
+    ordered = values[order]
+    first = np.ones(len(values), bool)
+    first[1:] = ordered[1:] != ordered[:-1]
+    if 4 * np.count_nonzero(first) < len(values):  # a held command: each level formatted once
+        texts = np.array(["" if v != v else f"{v:.10g}" for v in ordered[first].tolist()], dtype=object)
+        where = np.empty(len(values), np.int64)
+        where[order] = np.cumsum(first) - 1
+        return texts[where].tolist()
     return ["" if v != v else f"{v:.10g}" for v in values.tolist()]
+
+
+def _sorted_unique(values: np.ndarray) -> np.ndarray:
+    # not np.unique: its first call imports numpy.ma, a tenth of a second of every import
+    ordered = np.sort(values)
+    keep = np.ones(len(ordered), bool)
+    keep[1:] = ordered[1:] != ordered[:-1]
+    return ordered[keep]
 
 
 @dataclass
@@ -182,7 +202,7 @@ def assemble(path: Path, samples: dict[str, tuple[np.ndarray, np.ndarray]], sour
         first_command = max(first_command, int(stamps[0]))
     window.t0_ns = max(window.start_ns, first_command)
     early = [samples[c][0][(samples[c][0] >= window.start_ns) & (samples[c][0] < window.t0_ns)] for c in measured]
-    window.dropped = len(np.unique(np.concatenate(early))) if early else 0
+    window.dropped = len(_sorted_unique(np.concatenate(early))) if early else 0
     inside = {c: (samples[c][0] >= window.t0_ns) & (samples[c][0] <= window.end_ns) for c in samples}
     left_out = [c for c in measured if not inside[c].any()]
     measured = [c for c in measured if c not in left_out]
@@ -190,7 +210,7 @@ def assemble(path: Path, samples: dict[str, tuple[np.ndarray, np.ndarray]], sour
         raise LogFileError(f"{path}: no measured sample between the first command "
                            f"({seconds(window.t0_ns):.3f} s of the log) and the window's end "
                            f"({seconds(window.end_ns):.3f} s)")
-    rows = np.unique(np.concatenate([samples[c][0][inside[c]] for c in measured + inputs]))
+    rows = _sorted_unique(np.concatenate([samples[c][0][inside[c]] for c in measured + inputs]))
     if len(rows) < MIN_ROWS:
         raise LogFileError(f"{path}: the window holds {len(rows)} sample time{'s' if len(rows) != 1 else ''}; "
                            f"a run needs at least {MIN_ROWS}")

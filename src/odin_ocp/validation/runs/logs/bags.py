@@ -68,14 +68,20 @@ class BagLog(OpenedLog):
         values: dict[str, dict[str, list]] = {topic: {f: [] for f in fields} for topic, fields in requests.items()}
         bar = progress_bar(sum(self.counts[t] for t in requests), self.path, " msgs", progress)
         deserialize = self._reader.deserialize
+        fast = {} if self.kind.key != "ros1" else \
+            {c.id: decoder for c in connections if (decoder := ros1_data_decoder(c.msgtype, requests[c.topic]))}
         topic = "?"
         try:
             for connection, stamp, raw in self._reader.messages(connections=connections):
                 topic = connection.topic
-                message = deserialize(raw, connection.msgtype)
                 stamps[topic].append(stamp)
-                for name, column in values[topic].items():
-                    column.append(attribute(message, name))
+                decoder = fast.get(connection.id)
+                if decoder is not None:
+                    values[topic]["data"].append(decoder(raw))
+                else:
+                    message = deserialize(raw, connection.msgtype)
+                    for name, column in values[topic].items():
+                        column.append(attribute(message, name))
                 if bar is not None:
                     bar.update()
         except AttributeError as exc:
@@ -105,3 +111,38 @@ def _stacked(values: list):
     if isinstance(first, (int, float, np.number)) and not isinstance(first, bool):
         return np.asarray(values, float)
     return values
+
+
+#: Numbers of the std_msgs types that hold only ``data``, as numpy dtypes (ROS 1 is little-endian).
+_STD_NUMBERS = {"Float32": "<f4", "Float64": "<f8", "Int8": "<i1", "Int16": "<i2", "Int32": "<i4", "Int64": "<i8",
+                "UInt8": "<u1", "UInt16": "<u2", "UInt32": "<u4", "UInt64": "<u8"}
+
+
+def ros1_data_decoder(msgtype: str, fields: set[str]):
+    """A decoder of the raw ROS 1 bytes of a std_msgs number or ``*MultiArray``, when only its ``data``
+    is read: numpy reads the bytes where rosbags' deserialiser would build a message object per
+    message (a third of the time of a bag's import). None for every other type."""
+    if fields != {"data"} or not msgtype.startswith("std_msgs/msg/"):
+        return None
+    name = msgtype.rsplit("/", 1)[1]
+    if name in _STD_NUMBERS:
+        dtype = np.dtype(_STD_NUMBERS[name])
+        return lambda raw: float(np.frombuffer(raw, dtype, count=1)[0])
+    if name.endswith("MultiArray") and name[:-len("MultiArray")] in _STD_NUMBERS:
+        dtype = np.dtype(_STD_NUMBERS[name[:-len("MultiArray")]])
+        return lambda raw: np.frombuffer(raw, dtype, count=_uint32(raw, _data_offset(raw)),
+                                         offset=_data_offset(raw) + 4)
+    return None
+
+
+def _uint32(raw, offset: int) -> int:
+    return int.from_bytes(raw[offset:offset + 4], "little")
+
+
+def _data_offset(raw) -> int:
+    """Where a ROS 1 MultiArray's data length is: after the layout's dims (label, size, stride each)
+    and its data_offset."""
+    position = 4
+    for _ in range(_uint32(raw, 0)):
+        position += 4 + _uint32(raw, position) + 8
+    return position + 4

@@ -126,7 +126,7 @@ def import_log(paths: Sequence[str | Path], map_path: str | Path | None = None, 
     run_name = name or (log.paths[0].name if log.paths[0].is_dir() else log.paths[0].stem)
     metadata = _metadata(log, logmap, vehicle, window, channels, left_out)
     return ImportedRun(name=run_name, metadata=metadata, time=(rows - window.t0_ns) / 1e9, columns=columns,
-                       channels=channels)
+                       channels=channels, map_name=logmap.name)
 
 
 def _check_thruster_count(path: Path, logmap: LogMap, vehicle) -> None:

@@ -1,13 +1,4 @@
-"""Turn a vehicle's own log into a run file (docs/spec.md section 13, docs/import.md).
-
-Reads ROS 1 and ROS 2 bags, ArduSub dataflash (.BIN) and telemetry (.tlog) logs, and CSV files
-written by rostopic echo -p (several at once, one topic each); the format is told from the
-content. A map file (YAML) names each run column's topic or message, field and unit; ArduSub
-logs need none (the built-in map). Commands are held between their messages, each measured
-channel keeps its own sample times; the run's metadata names the log (and its sha256), the
-map and the window. Writes DIR/run.csv and lists the channels it wrote. Example:
-odin-ocp import yaw_2.bag --map problems/bluerov_2016_map.yaml --out runs/yaw_2
-"""
+"""The arguments of ``odin-ocp import`` and what it prints (the package docstring is its help)."""
 
 from __future__ import annotations
 
@@ -15,11 +6,15 @@ import argparse
 import math
 from pathlib import Path
 
-from .options import add_out_argument, add_vehicle_argument, output_directory
+from ..options import add_out_argument, add_vehicle_argument, output_directory
 
 
 def _seconds(text: str) -> float:
-    value = float(text) if text.strip() else float("nan")
+    """argparse type: a time from the log's start, s (0 or more)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
     if not math.isfinite(value) or value < 0:
         raise argparse.ArgumentTypeError(f"must be a time in s from the log's start (0 or more), got {text!r}")
     return value
@@ -44,11 +39,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..validation.runs.logs import import_log
+    from ...validation.runs.logs import import_log
 
     vehicle = None
     if args.vehicle:
-        from ..model.vehicle import load_vehicle
+        from ...model.vehicle import load_vehicle
 
         vehicle = load_vehicle(args.vehicle)
     first = Path(args.logs[0])
@@ -58,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     with output_directory(args, out) as stage:
         imported.write(stage / "run.csv")
     metadata = imported.metadata
-    print(f"{metadata['source_log']} ({metadata['source_format']}), map {metadata['map'].split(' ')[0]}: "
+    print(f"{metadata['source_log']} ({metadata['source_format']}), map {imported.map_name}: "
           f"{len(imported.time)} rows over {imported.time[-1]:.3f} s")
     width = max(len(c.column) for c in imported.channels)
     for channel in imported.channels:
