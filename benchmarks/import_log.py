@@ -11,8 +11,9 @@ The bag: ``pitch_roll_2_2016-04-18-13-25-02.bag`` (the largest of the six, 2.3 M
   deserialises every message, as a user converting the bag by hand would (no run written).
 
 Rounds interleave the three so that the other load on the machine falls on all of them; the
-median of each is printed, and ours against each baseline. Target (issue 20): under 2 s per
-bag. The imported run is checked (exit 1 if wrong): 14 columns, pwm within 1100-1900 us.
+median wall and CPU (user + system) time of each is printed, and ours against each baseline.
+Target (issue 20): under 2 s per bag; on a shared, loaded machine the wall time waits for a
+core, and the CPU time says what the import costs on a quiet one. The imported run is checked (exit 1 if wrong): 14 columns, pwm within 1100-1900 us.
 
 Run: ``python benchmarks/import_log.py [--rounds K] [--bag BAG]``.
 """
@@ -22,6 +23,7 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -44,10 +46,14 @@ def default_bag() -> Path:
     return shared / "bluerov-2016" / BAG
 
 
-def timed(command: list[str]) -> float:
+def timed(command: list[str]) -> tuple[float, float]:
+    """Wall time and CPU time (user + system) of one process."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def check(run_csv: Path) -> list[str]:
@@ -73,7 +79,7 @@ def main() -> int:
         print(f"no bag at {bag}: give --bag or set ODIN_OCP_SHARED_DATA", file=sys.stderr)
         return 2
     python = sys.executable
-    times: dict[str, list[float]] = {"ours": [], "start-up": [], "rosbags, every message": []}
+    times: dict[str, list[tuple[float, float]]] = {"ours": [], "start-up": [], "rosbags, every message": []}
     with tempfile.TemporaryDirectory() as scratch:
         for k in range(max(args.rounds, 1)):
             out = Path(scratch) / f"run{k}"
@@ -82,15 +88,21 @@ def main() -> int:
             times["start-up"].append(timed([python, "-c", "import odin_ocp"]))
             times["rosbags, every message"].append(timed([python, "-c", ROSBAGS_ALL, str(bag)]))
         problems = check(Path(scratch) / "run0" / "run.csv")
-    medians = {name: statistics.median(values) for name, values in times.items()}
-    print(f"odin-ocp import of {bag.name} ({bag.stat().st_size / 1e6:.1f} MB), {args.rounds} rounds, median wall time:")
+    medians = {name: statistics.median(w for w, _ in values) for name, values in times.items()}
+    cpu = {name: statistics.median(c for _, c in values) for name, values in times.items()}
+    print(f"odin-ocp import of {bag.name} ({bag.stat().st_size / 1e6:.1f} MB), {args.rounds} rounds, medians "
+          f"(os.getloadavg: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores):")
     for name, value in medians.items():
-        print(f"  {name:<24} {value:6.3f} s   (min {min(times[name]):.3f} s)")
+        print(f"  {name:<24} wall {value:6.3f} s (min {min(w for w, _ in times[name]):.3f} s), "
+              f"CPU {cpu[name]:6.3f} s")
     ours = medians["ours"]
-    print(f"ours / start-up: {ours / medians['start-up']:.2f}; the import beyond start-up: "
-          f"{ours - medians['start-up']:.3f} s")
-    print(f"ours / rosbags reading every message: {ours / medians['rosbags, every message']:.2f}")
-    print(f"target: under {TARGET:g} s per bag: {'met' if ours < TARGET else 'MISSED'} ({ours:.3f} s)")
+    print(f"ours / start-up: {ours / medians['start-up']:.2f} wall, {cpu['ours'] / cpu['start-up']:.2f} CPU; "
+          f"the import beyond start-up: {ours - medians['start-up']:.3f} s wall, {cpu['ours'] - cpu['start-up']:.3f} s CPU")
+    print(f"ours / rosbags reading every message: {ours / medians['rosbags, every message']:.2f} wall, "
+          f"{cpu['ours'] / cpu['rosbags, every message']:.2f} CPU")
+    # On a loaded machine a process waits for a core: its CPU time is what it costs on a quiet one.
+    print(f"target: under {TARGET:g} s per bag: wall {'met' if ours < TARGET else 'MISSED'} ({ours:.3f} s), "
+          f"CPU {'met' if cpu['ours'] < TARGET else 'MISSED'} ({cpu['ours']:.3f} s)")
     if problems:
         print("imported run is wrong: " + "; ".join(problems), file=sys.stderr)
         return 1
