@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import math
+import sys
 
 import numpy as np
 import pytest
@@ -262,3 +263,28 @@ def test_shipped_bluerov_2016_map_is_what_the_notes_describe():
             "z": ("/sensor_fusion/states", 9, "m")}
     # 1 m of water at the thesis's g is 9820 Pa of gauge pressure.
     assert logmap.columns["depth_pressure"].convert(np.array([9820.0]))[0] == pytest.approx(1.0, rel=1e-12)
+
+
+def test_a_large_log_shows_progress_and_gives_the_same_numbers(tmp_path, map_file, monkeypatch):
+    import tqdm
+
+    from odin_ocp.validation.runs.logs import sources
+
+    bag = pool_bag(tmp_path / "pool.bag")
+    plain = import_log([bag], map_file)
+    bars = []
+
+    class Recorder(tqdm.tqdm):
+        def __init__(self, *args, **kwargs):
+            bars.append(kwargs)
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(sources, "PROGRESS_MESSAGES", 100)
+    monkeypatch.setattr(tqdm, "tqdm", Recorder)
+    shown = import_log([bag], map_file)
+    # The three mapped topics hold 150 + 3 + 15 messages.
+    assert [(b["total"], b["desc"]) for b in bars] == [(168, "reading pool.bag")]
+    assert bars[0]["file"] is sys.stderr
+    for column in plain.columns:
+        np.testing.assert_array_equal(shown.columns[column], plain.columns[column])
+    assert import_log([bag], map_file, progress=False) and len(bars) == 1

@@ -16,6 +16,9 @@ from ....common.errors import LogFileError
 from .formats import LogKind, log_library
 from .sources import OpenedLog, SourceData, missing_source, progress_bar, quiet
 
+#: Size above which indexing a dataflash log shows progress on stderr.
+PROGRESS_BYTES = 20 << 20
+
 
 #: Records written when something happens or at log close (parameters, text), not samples: their
 #: TimeUS (a PARM record minutes after the last sample) does not bound the log.
@@ -25,14 +28,20 @@ _NOT_SAMPLES = {"FMT", "FMTU", "UNIT", "MULT", "PARM", "MSG", "MODE", "EV", "ARM
 class DataflashLog(OpenedLog):
     """An open dataflash log (see :class:`OpenedLog`)."""
 
-    def __init__(self, path: Path, kind: LogKind, allow_truncated: bool = False) -> None:
+    def __init__(self, path: Path, kind: LogKind, allow_truncated: bool = False, progress: bool = True) -> None:
         DFReader = log_library("pymavlink.DFReader", path, kind)
+        # pymavlink indexes the whole file first: on a large log that is the long part.
+        bar = progress_bar(100, path, "%", progress and path.stat().st_size >= PROGRESS_BYTES, threshold=0)
+        step = (lambda percent: bar.update(percent - bar.n)) if bar is not None else None
         try:
             with quiet():
-                self._reader = DFReader.DFReader_binary(str(path), zero_time_base=False)
+                self._reader = DFReader.DFReader_binary(str(path), zero_time_base=False, progress_callback=step)
         except Exception as exc:
             message = " ".join(str(exc).split()) or type(exc).__name__
             raise LogFileError(f"{path}: cannot read the dataflash log, truncated or damaged ({message})") from None
+        finally:
+            if bar is not None:
+                bar.close()
         reader = self._reader
         counts = {reader.id_to_name[i]: reader.counts[i] for i in reader.id_to_name if reader.counts[i]}
         notes: dict[str, str] = {}

@@ -59,7 +59,7 @@ def open_log(paths: Sequence[str | Path], allow_truncated: bool = False, progres
     if kind.key == "dataflash":
         from .dataflash import DataflashLog
 
-        return DataflashLog(path, kind, allow_truncated=allow_truncated)
+        return DataflashLog(path, kind, allow_truncated=allow_truncated, progress=progress)
     from .telemetry import TelemetryLog
 
     return TelemetryLog(path, kind, allow_truncated=allow_truncated, progress=progress)

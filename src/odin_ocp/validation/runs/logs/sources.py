@@ -213,10 +213,10 @@ def quiet() -> Iterator[None]:
         yield
 
 
-def progress_bar(total: int, path: Path, unit: str, enabled: bool, threshold: int = PROGRESS_MESSAGES):
-    """A tqdm bar on stderr for a large log: ``total`` at least ``threshold`` (None for a small
-    one or when disabled)."""
-    if not enabled or total < threshold:
+def progress_bar(total: int, path: Path, unit: str, enabled: bool, threshold: int | None = None):
+    """A tqdm bar on stderr for a large log: ``total`` at least ``threshold`` (default
+    :data:`PROGRESS_MESSAGES`); None for a small one or when disabled."""
+    if not enabled or total < (PROGRESS_MESSAGES if threshold is None else threshold):
         return None
     import sys
 
