@@ -266,3 +266,20 @@ def test_stamps_of_a_tlog_fixture_are_big_endian_microseconds(tmp_path):
         12, 3, 0, 0, 4, 3).pack(packer))])
     assert struct.unpack(">Q", tlog.read_bytes()[:8])[0] == 1_700_000_000_123_456
     assert np.uint8(tlog.read_bytes()[8]) in (0xFE, 0xFD)
+
+
+def test_an_out_directory_holding_a_users_file_is_refused_before_reading(tmp_path, capsys, map_file):
+    bag = pool_bag(tmp_path / "pool.bag")
+    out = tmp_path / "r"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine\n")
+    assert main(["import", str(bag), "--map", str(map_file), "--out", str(out)]) == 1
+    assert capsys.readouterr().err.strip() == (f"odin-ocp import: error: {out}: holds 'notes.txt', which this command "
+                                               "does not write; give a new or empty directory (nothing was changed)")
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+    # A directory holding only an earlier import is replaced.
+    (out / "notes.txt").unlink()
+    assert main(["import", str(bag), "--map", str(map_file), "--out", str(out)]) == 0
+    first = (out / "run.csv").read_text()
+    assert main(["import", str(bag), "--map", str(map_file), "--out", str(out), "--start", "1"]) == 0
+    assert (out / "run.csv").read_text() != first and sorted(p.name for p in out.iterdir()) == ["run.csv"]

@@ -288,3 +288,16 @@ def test_a_large_log_shows_progress_and_gives_the_same_numbers(tmp_path, map_fil
     for column in plain.columns:
         np.testing.assert_array_equal(shown.columns[column], plain.columns[column])
     assert import_log([bag], map_file, progress=False) and len(bars) == 1
+
+
+def test_a_measurement_without_samples_is_left_out_and_said_so(tmp_path, capsys):
+    (tmp_path / "m.yaml").write_text(
+        "columns:\n"
+        "  pwm_1: {message: SERVO_OUTPUT_RAW, field: servo1_raw}\n"
+        "  phi: {message: ATTITUDE, field: roll, unit: rad}\n"
+        "  theta: {message: ATTITUDE, field: pitch, unit: rad, where: {time_boot_ms: 1}}\n")
+    tlog = pool_tlog(tmp_path / "pool.tlog")
+    assert main(["import", str(tlog), "--map", str(tmp_path / "m.yaml"), "--out", str(tmp_path / "r")]) == 0
+    assert "note: left out: theta: no sample in the window" in capsys.readouterr().out
+    metadata, columns = parse(tmp_path / "r" / "run.csv")
+    assert "theta" not in columns and metadata["left_out"] == "theta: no sample in the window"

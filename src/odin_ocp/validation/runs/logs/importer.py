@@ -112,12 +112,12 @@ def import_log(paths: Sequence[str | Path], map_path: str | Path | None = None, 
         data = log.read(requests, progress=progress)
         samples = {}
         for column, mapped in logmap.columns.items():
-            source = data[mapped.source]
-            if not len(source.stamps):
-                kind = "no command samples" if input_family(column) else "no messages"
-                raise LogFileError(f"{log.source_path(mapped.source)}: {mapped.source}: {kind} (the map takes "
-                                   f"{column} from it)")
-            samples[column] = column_samples(log, source, mapped)
+            stamps, values = column_samples(log, data[mapped.source], mapped)
+            if input_family(column) and not len(stamps):
+                selected = " with " + " ".join(f"{k}={v}" for k, v in mapped.where) if mapped.where else ""
+                raise LogFileError(f"{log.source_path(mapped.source)}: {mapped.source}: no command samples"
+                                   f"{selected} (the map takes {column} from it)")
+            samples[column] = stamps, values  # a measurement without samples is left out, and said so
         rows, columns, channels, left_out = assemble(
             log.path, samples, {c: m.source for c, m in logmap.columns.items()},
             {c: m.describe() for c, m in logmap.columns.items()}, window, log.seconds)

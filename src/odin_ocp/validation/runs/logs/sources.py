@@ -140,6 +140,8 @@ def _field_column(log: OpenedLog, data: SourceData, column: MappedColumn, keep: 
     """The raw numbers of ``column``'s field (and index) in the messages ``keep`` selects."""
     path = log.source_path(data.source)
     values = data.fields[column.field]
+    if not keep.any():
+        return np.zeros(0)
     if isinstance(values, list):
         values = [v for v, k in zip(values, keep) if k]
         stamps = data.stamps[keep]
