@@ -301,3 +301,41 @@ def test_a_measurement_without_samples_is_left_out_and_said_so(tmp_path, capsys)
     assert "note: left out: theta: no sample in the window" in capsys.readouterr().out
     metadata, columns = parse(tmp_path / "r" / "run.csv")
     assert "theta" not in columns and metadata["left_out"] == "theta: no sample in the window"
+
+
+def test_sensor_msgs_with_nested_fields_in_a_ros2_bag(tmp_path):
+    _, ros2 = typestores()
+    types = ros2.types
+
+    def header(stamp):
+        return types["std_msgs/msg/Header"](stamp=types["builtin_interfaces/msg/Time"](sec=stamp // 10 ** 9,
+                                                                                       nanosec=stamp % 10 ** 9),
+                                            frame_id="base_link")
+
+    vector = types["geometry_msgs/msg/Vector3"]
+    imu = [(T0 + k * 20 * MS, types["sensor_msgs/msg/Imu"](
+        header=header(T0 + k * 20 * MS), orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0),
+        orientation_covariance=np.zeros(9), angular_velocity=vector(x=0.01 * k, y=0.0, z=-0.5),
+        angular_velocity_covariance=np.zeros(9), linear_acceleration=vector(x=0.0, y=0.0, z=9.81),
+        linear_acceleration_covariance=np.zeros(9))) for k in range(50)]
+    pressure = [(T0 + k * 100 * MS, types["sensor_msgs/msg/FluidPressure"](
+        header=header(T0 + k * 100 * MS), fluid_pressure=101325.0 + 10_000.0 * k, variance=0.0)) for k in range(10)]
+    thrust = ros2.types["std_msgs/msg/Float64MultiArray"](
+        layout=types["std_msgs/msg/MultiArrayLayout"](dim=[], data_offset=0), data=np.array([2.0, -2.0]))
+    bag = write_ros2_bag(tmp_path / "sensors", {
+        "/imu": ("sensor_msgs/msg/Imu", imu), "/depth": ("sensor_msgs/msg/FluidPressure", pressure),
+        "/thrust": ("std_msgs/msg/Float64MultiArray", [(T0, thrust)])})
+    (tmp_path / "m.yaml").write_text(
+        "columns:\n"
+        "  thrust_1: {topic: /thrust, field: data, index: 0}\n"
+        "  thrust_2: {topic: /thrust, field: data, index: 1}\n"
+        "  p: {topic: /imu, field: angular_velocity.x, unit: rad/s}\n"
+        "  r: {topic: /imu, field: angular_velocity.z, unit: rad/s}\n"
+        "  z: {topic: /depth, field: fluid_pressure, unit: Pa, rho: 1025, g: 9.81, surface_pressure: 101325}\n")
+    run = import_log([bag], tmp_path / "m.yaml")
+    p = ~np.isnan(run.columns["p"])
+    np.testing.assert_allclose(run.columns["p"][p], np.degrees(0.01 * np.arange(50)), rtol=1e-12)
+    np.testing.assert_allclose(run.columns["r"][p], np.degrees(-0.5), rtol=1e-12)
+    depth = run.columns["z"][~np.isnan(run.columns["z"])]
+    np.testing.assert_allclose(depth, 10_000.0 * np.arange(10) / (1025 * 9.81), rtol=1e-12)
+    assert run.columns["thrust_2"][-1] == -2.0

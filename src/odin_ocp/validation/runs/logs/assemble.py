@@ -149,6 +149,8 @@ def window_of(path: Path, log_start_ns: int, log_end_ns: int, start: float | Non
         A window that ends before it starts or lies beyond the log.
     """
     length = (log_end_ns - log_start_ns) / 1e9
+    if length <= 0:
+        raise LogFileError(f"{path}: the log spans no time (its messages share one stamp): no run to make")
     begin = 0.0 if start is None else float(start)
     finish = length if end is None else float(end)
     if begin >= length:
