@@ -1,7 +1,7 @@
 """Benchmark: ``odin-ocp import`` of a 2016 BlueROV bag, as a user runs it, against named baselines.
 
 The bag: ``pitch_roll_2_2016-04-18-13-25-02.bag`` (the largest of the six, 2.3 MB, 44 s,
-28,000 messages on five topics) from ``../shared/data/bluerov-2016/`` (or ``--bag``), with
+19,331 messages on five topics) from ``../shared/data/bluerov-2016/`` (or ``--bag``), with
 ``problems/bluerov_2016_map.yaml``. Every timing is the wall time of a fresh Python process:
 
 - **ours**: ``python -m odin_ocp.cli import BAG --map MAP --out DIR`` (detects the format,
