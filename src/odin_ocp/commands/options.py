@@ -9,10 +9,12 @@ from pathlib import Path
 from typing import Iterator
 
 
-def add_vehicle_argument(parser: argparse.ArgumentParser, default: str = "the shipped ODIN") -> None:
-    """The ``--vehicle FILE`` option every model-based command shares."""
+def add_vehicle_argument(parser: argparse.ArgumentParser, default: str = "the shipped ODIN",
+                         help: str | None = None) -> None:
+    """The ``--vehicle FILE`` option every model-based command shares (``help``: what a command
+    without a model, such as ``import``, takes it for)."""
     parser.add_argument("--vehicle", metavar="FILE", default=None,
-                        help=f"vehicle file (YAML); default: {default}")
+                        help=help or f"vehicle file (YAML); default: {default}")
 
 
 #: ``--vehicle`` default of the commands that read a schedule (export, simulate).
