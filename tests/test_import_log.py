@@ -49,7 +49,8 @@ def map_file(tmp_path):
 def test_ros1_bag_commands_are_held_and_measurements_keep_their_own_times(tmp_path, map_file):
     bag = pool_bag(tmp_path / "pool.bag")
     out = tmp_path / "run"
-    assert main(["import", str(bag), "--map", str(map_file), "--out", str(out)]) == 0
+    # --end past the log: the measurements after the last command (1050 ms) stay in.
+    assert main(["import", str(bag), "--map", str(map_file), "--end", "100", "--out", str(out)]) == 0
     metadata, columns = parse(out / "run.csv")
     assert list(columns) == ["t", "z", "phi", "p", "pwm_1", "pwm_2", "pwm_3", "pwm_4", "pwm_5", "pwm_6",
                              "depth_pressure"]
@@ -86,9 +87,22 @@ def test_ros1_bag_commands_are_held_and_measurements_keep_their_own_times(tmp_pa
     assert metadata["source.pwm_1"] == "/thrusters data[0], held between messages"
 
 
+def test_without_end_the_run_ends_at_the_last_command(tmp_path, map_file):
+    """After the last command message the log does not say what the thrusters did: the run stops there."""
+    bag = pool_bag(tmp_path / "pool.bag")
+    out = tmp_path / "run"
+    assert main(["import", str(bag), "--map", str(map_file), "--out", str(out)]) == 0
+    metadata, columns = parse(out / "run.csv")
+    t = np.array(columns["t"], float)
+    # Commands at 50, 550 and 1050 ms: t runs from 0 to 1.000 s; states every 10 ms (101 of them)
+    # and the pressures at 125 .. 1025 ms (10) in between.
+    assert t[-1] == pytest.approx(1.0, abs=1e-12) and len(t) == 101 + 10
+    assert "(the last command)" in metadata["window"]
+
+
 def test_cli_lists_each_channel_with_its_samples_and_rate(tmp_path, map_file, capsys):
     bag = pool_bag(tmp_path / "pool.bag")
-    assert main(["import", str(bag), "--map", str(map_file), "--out", str(tmp_path / "run")]) == 0
+    assert main(["import", str(bag), "--map", str(map_file), "--end", "100", "--out", str(tmp_path / "run")]) == 0
     lines = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()[1:] if line.startswith("  ")}
     assert lines["phi"].split()[1:4] == ["145", "samples", "100.00"]
     assert lines["depth_pressure"].split()[1:4] == ["14", "samples", "10.00"]
@@ -200,7 +214,7 @@ def test_rostopic_csv_files_read_as_the_bag(tmp_path, map_file):
 
 def test_telemetry_log_uses_the_vehicle_clock_and_only_the_autopilot(tmp_path):
     tlog = pool_tlog(tmp_path / "pool.tlog")
-    run = import_log([tlog])
+    run = import_log([tlog], end=1000)
     assert run.metadata["map"] == "builtin-ardusub"
     assert run.metadata["mavlink_source"] == "system 1, component 1 (the autopilot's heartbeat)"
     assert run.metadata["thrusters"].startswith("6, motors 1 on output 1,")
@@ -247,7 +261,7 @@ def test_map_units_scale_offset_and_where(tmp_path):
         "  pwm_1: {message: SERVO_OUTPUT_RAW, field: servo1_raw, where: {port: 0}}\n"
         "  theta: {message: ATTITUDE, field: roll, unit: rad, scale: 2, offset: 1}\n"
         "  voltage: {message: SYS_STATUS, field: voltage_battery, unit: mV, missing: 65535}\n")
-    run = import_log([pool_tlog(tmp_path / "pool.tlog")], tmp_path / "m.yaml")
+    run = import_log([pool_tlog(tmp_path / "pool.tlog")], tmp_path / "m.yaml", end=1000)
     theta = run.columns["theta"][~np.isnan(run.columns["theta"])]
     np.testing.assert_allclose(theta, 2 * np.degrees(0.01 * np.arange(1, 30)) + 1, rtol=1e-6)
     assert load_map(tmp_path / "m.yaml").columns["theta"].describe() == "ATTITUDE roll (rad -> deg, x 2, +1)"

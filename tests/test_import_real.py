@@ -42,8 +42,9 @@ def test_every_2016_bluerov_bag_imports_with_the_map(stem, shared_data, tmp_path
     assert 9 < rates["depth_pressure"] < 13 and 3.5 < rates["pwm_1"] < 6
     # Each measurement only at its own times: no row holds both a state and a pressure sample.
     assert not np.any(~np.isnan(run.columns["phi"]) & ~np.isnan(run.columns["depth_pressure"]))
-    # The fused depth (down) and the pressure sensor's agree within a few cm.
-    assert abs(np.median(measured(run, "z")) - np.median(measured(run, "depth_pressure"))) < 0.05
+    # The fused depth (down) and the pressure sensor's agree within a decimetre: they differ by a
+    # lever arm of about 0.15 m along the body x axis, which pitch turns into depth.
+    assert abs(np.median(measured(run, "z")) - np.median(measured(run, "depth_pressure"))) < 0.10
     assert (out / "run.csv").read_text().startswith(f"# name: {stem}\n# imported_by: odin-ocp import")
 
 

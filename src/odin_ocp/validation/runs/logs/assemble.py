@@ -6,7 +6,10 @@ value of its latest message, as the vehicle held it; a measurement fills only th
 its own samples and leaves the others blank, so that nothing is resampled. Rows before the
 first command are dropped (with no command there is nothing to simulate from): every row has
 a command. ``t`` counts from the start of the window, or from the first command when that
-comes later.
+comes later. Without ``--end`` the run ends at the last command message: a command is held
+until the next one, and after the last there is none, so what the thrusters did then is not
+in the log (on the 2016 BlueROV bags the vehicle behaves as if they went neutral there, while
+the log runs on for seconds).
 """
 
 from __future__ import annotations
@@ -130,6 +133,10 @@ class Window:
         From ``--start`` and ``--end`` (the whole log without them).
     t0_ns : int
         ``t = 0``: the window's start or the first command, whichever is later.
+    end_given : bool
+        Whether ``--end`` set ``end_ns``; otherwise the window ends at the last command.
+    ended_at_last_command : bool
+        Whether the last command message ended the window (set by :func:`assemble`).
     dropped : int
         Sample times of measured channels in the window before the first command (rows not written).
     """
@@ -138,6 +145,8 @@ class Window:
     end_ns: int
     t0_ns: int = 0
     dropped: int = 0
+    end_given: bool = False
+    ended_at_last_command: bool = False
 
 
 def window_of(path: Path, log_start_ns: int, log_end_ns: int, start: float | None, end: float | None) -> Window:
@@ -158,7 +167,7 @@ def window_of(path: Path, log_start_ns: int, log_end_ns: int, start: float | Non
     if finish <= begin:
         raise LogFileError(f"{path}: --end {finish:g} s is not after --start {begin:g} s")
     return Window(start_ns=log_start_ns + int(round(begin * 1e9)),
-                  end_ns=min(log_end_ns, log_start_ns + int(round(finish * 1e9))))
+                  end_ns=min(log_end_ns, log_start_ns + int(round(finish * 1e9))), end_given=end is not None)
 
 
 def assemble(path: Path, samples: dict[str, tuple[np.ndarray, np.ndarray]], sources: dict[str, str],
@@ -203,6 +212,10 @@ def assemble(path: Path, samples: dict[str, tuple[np.ndarray, np.ndarray]], sour
                                f"{seconds(window.start_ns):.3f}-{seconds(window.end_ns):.3f} s{after}")
         first_command = max(first_command, int(stamps[0]))
     window.t0_ns = max(window.start_ns, first_command)
+    if not window.end_given:
+        last_command = min(int(samples[c][0][samples[c][0] <= window.end_ns][-1]) for c in inputs)
+        if window.t0_ns < last_command < window.end_ns:
+            window.end_ns, window.ended_at_last_command = last_command, True
     early = [samples[c][0][(samples[c][0] >= window.start_ns) & (samples[c][0] < window.t0_ns)] for c in measured]
     window.dropped = len(_sorted_unique(np.concatenate(early))) if early else 0
     inside = {c: (samples[c][0] >= window.t0_ns) & (samples[c][0] <= window.end_ns) for c in samples}

@@ -156,8 +156,9 @@ def _metadata(log: OpenedLog, logmap: LogMap, vehicle, window, channels, left_ou
     metadata["time_source"] = log.clock
     metadata["start_time"] = _absolute(log, window.t0_ns)
     why = "the first command" if window.t0_ns > window.start_ns else "the window's start"
-    metadata["window"] = (f"{log.seconds(window.t0_ns):.6f} s ({why}, t = 0) to {log.seconds(window.end_ns):.6f} s "
-                          f"of the log, which is {log.seconds(log.end_ns):.3f} s long")
+    until = " (the last command)" if window.ended_at_last_command else ""
+    metadata["window"] = (f"{log.seconds(window.t0_ns):.6f} s ({why}, t = 0) to {log.seconds(window.end_ns):.6f} s"
+                          f"{until} of the log, which is {log.seconds(log.end_ns):.3f} s long")
     if window.dropped:
         metadata["dropped"] = (f"{window.dropped} row{'s' if window.dropped > 1 else ''} of measurements before the "
                                "first command (every row holds a command)")
