@@ -26,6 +26,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from . import attitude as quat  # (rk4_step has an argument named attitude)
 from .effects import (Coefficients, Effect, builtin_effects, effect_views, parameter_table, rotation,
                       vehicle_coefficients)
 from .parameters import GRAVITY, MODEL_PARAMETERS
@@ -80,13 +81,14 @@ def effect_wrench(x, thrust, effects, views):
     return total
 
 
-def _loads(x, c: Coefficients, wrench):
+def _loads(x, c: Coefficients, wrench, rot=None):
     """Body force and moment on the vehicle apart from the rigid-body terms in Omega x.
 
     Hydrodynamic drag and the Munk moment in the water-relative velocity, weight at
-    ``c.cg``, buoyancy at ``c.cb``, and ``wrench`` (thrusters and effects).
+    ``c.cg``, buoyancy at ``c.cb``, and ``wrench`` (thrusters and effects). ``rot`` is the
+    body-to-earth rotation (default R of the Euler angles in ``x``).
     """
-    rot = rotation(x[3], x[4], x[5])
+    rot = rotation(x[3], x[4], x[5]) if rot is None else rot
     nu_r = x[6:9] - rot.T @ c.water_velocity
     omega = x[9:12]
     k_body = rot.T @ ca.vertcat(0, 0, 1)
@@ -117,19 +119,59 @@ def equations_of_motion(x, thrust, p, allocation: np.ndarray, effects=None, inde
     index : dict, optional
         Parameter name -> position in ``p`` (default: the layout of ``effects``).
     """
+    nu_dot, omega_dot = body_accelerations(x, thrust, p, allocation, effects, index)
+    nu, omega = x[6:9], x[9:12]
+    eta_dot = ca.vertcat(rotation(x[3], x[4], x[5]) @ nu, euler_rate_matrix(x[3], x[4]) @ omega)
+    return ca.vertcat(eta_dot, nu_dot, omega_dot)
+
+
+def body_accelerations(x, thrust, p, allocation: np.ndarray, effects=None, index=None, rot=None):
+    """``(nu', Omega')`` of docs/spec.md section 2 with every effect (the arguments of
+    :func:`equations_of_motion`); ``rot`` is the body-to-earth rotation, by default R of the
+    Euler angles in ``x`` (effects see ``x`` either way)."""
     effects, index = _layout(effects, index)
     views = effect_views(effects, p, index)
     c = vehicle_coefficients(p, index, effects, views)
     delivered = delivered_thrust(thrust, effects, views)
     wrench = ca.DM(allocation) @ delivered + effect_wrench(x, delivered, effects, views)
-    force, torque, nu_r = _loads(x, c, wrench)
+    force, torque, nu_r = _loads(x, c, wrench, rot)
     nu, omega = x[6:9], x[9:12]
     # Rigid-body momentum moves with the ground velocity, added-mass momentum with the water.
     momentum = c.mass * nu + c.added_mass * nu_r
     nu_dot = (ca.cross(momentum, omega) + force) / (c.mass + c.added_mass)
     omega_dot = (ca.cross(c.inertia * omega, omega) + torque) / c.inertia
-    eta_dot = ca.vertcat(rotation(x[3], x[4], x[5]) @ nu, euler_rate_matrix(x[3], x[4]) @ omega)
-    return ca.vertcat(eta_dot, nu_dot, omega_dot)
+    return nu_dot, omega_dot
+
+
+def quaternion_equations_of_motion(xq, thrust, p, allocation: np.ndarray, effects=None, index=None):
+    """Symbolic derivative of the quaternion state ``x y z eta eps1 eps2 eps3 u v w p q r`` (13).
+
+    The same equations as :func:`equations_of_motion` with the attitude a quaternion
+    (:mod:`odin_ocp.model.attitude`): regular at every attitude, where the Euler rates
+    divide by cos(theta). The rotation comes from the normalised quaternion; effects see
+    the 12-state with the Euler angles of that rotation. The kinematics use ``q`` as it is,
+    so that |q| is a first integral of the exact flow.
+    """
+    q = xq[3:7]
+    rot = quat.rotation_from_quaternion(q / ca.norm_2(q))
+    x = ca.vertcat(xq[0:3], quat.euler_from_rotation(rot), xq[7:13])
+    nu_dot, omega_dot = body_accelerations(x, thrust, p, allocation, effects, index, rot)
+    return ca.vertcat(rot @ xq[7:10], quat.quaternion_rate(q, xq[10:13]), nu_dot, omega_dot)
+
+
+def to_quaternion_state(x):
+    """The quaternion state (13) of a 12-state (symbolic)."""
+    return ca.vertcat(x[0:3], quat.quaternion_from_euler(x[3], x[4], x[5]), x[6:12])
+
+
+def from_quaternion_state(xq, reference):
+    """The 12-state of a quaternion state, roll and yaw on the branch nearest ``reference``
+    (the Euler angles (3,) the integration started from: they stay continuous, as Euler
+    integration gave them; theta within [-90, 90] deg). Symbolic."""
+    angles = quat.euler_from_quaternion(xq[3:7] / ca.norm_2(xq[3:7]))
+    phi = quat.nearest_branch(angles[0], reference[0])
+    psi = quat.nearest_branch(angles[2], reference[2])
+    return ca.vertcat(xq[0:3], phi, angles[1], psi, xq[7:13])
 
 
 def station_keeping_wrench(p, effects=None, index=None):
@@ -231,6 +273,10 @@ class OdinModel:
     def xdot(self, x, thrust, p):
         """Symbolic state derivative with this model's effects (``thrust`` after delay and lag)."""
         return equations_of_motion(x, thrust, p, self.allocation, self.effects, self.index)
+
+    def quaternion_xdot(self, xq, thrust, p):
+        """Symbolic derivative of the quaternion state (13, :func:`quaternion_equations_of_motion`)."""
+        return quaternion_equations_of_motion(xq, thrust, p, self.allocation, self.effects, self.index)
 
     def hold_wrench(self, p):
         """Station-keeping wrench (6), symbolic or numeric in ``p`` (see :func:`station_keeping_wrench`)."""
@@ -375,7 +421,7 @@ def drifting_velocity(attitude, current) -> np.ndarray:
     return body_to_earth.T @ np.asarray(current, float)
 
 
-def rk4_step(model: OdinModel, substeps: int = 1, lagged: bool = False) -> ca.Function:
+def rk4_step(model: OdinModel, substeps: int = 1, lagged: bool = False, attitude: str = "euler") -> ca.Function:
     """A fixed-step RK4 integrator over one interval of length ``h``.
 
     Parameters
@@ -386,36 +432,61 @@ def rk4_step(model: OdinModel, substeps: int = 1, lagged: bool = False) -> ca.Fu
     lagged : bool
         If True the function takes ``(x, command, start_thrust, s0, p, h)`` and applies
         the thruster lag; otherwise ``(x, thrust, p, h)``.
+    attitude : {"euler", "quaternion"}
+        The attitude the RK4 stages integrate. ``"euler"`` steps the 12-state with the
+        Euler rates T(phi, theta) Omega, singular at pitch +-90 deg: the direct
+        transcription's form (its attitude is bounded; its optima stay as they were).
+        ``"quaternion"`` converts the start's Euler angles to a unit quaternion, takes the
+        stages on the quaternion state (:func:`quaternion_equations_of_motion`),
+        renormalises after every substep and returns Euler angles
+        (:func:`from_quaternion_state`): valid at every attitude, for simulating runs.
+        Both take and return the 12-state.
 
     Returns
     -------
     casadi.Function
         Maps the inputs to the state at the end of the interval.
     """
+    if attitude not in ("euler", "quaternion"):
+        raise ValueError(f"unknown attitude {attitude!r} (euler or quaternion)")
     x = ca.SX.sym("x", N_STATES)
     p = ca.SX.sym("p", model.n_params)
     h = ca.SX.sym("h")
     command = ca.SX.sym("command", model.n_thrusters)
+    quaternion = attitude == "quaternion"
     if lagged:
         start = ca.SX.sym("start_thrust", model.n_thrusters)
         s0 = ca.SX.sym("s0")
 
-        def f(xk, sk):
-            return model.lagged_rhs(xk, command, start, sk, p)
+        if quaternion:
+            def f(xk, sk):
+                return model.quaternion_xdot(xk, model.lag_response(command, start, sk, p), p)
+        else:
+            def f(xk, sk):
+                return model.lagged_rhs(xk, command, start, sk, p)
     else:
-        def f(xk, sk):
-            return model.rhs(xk, command, p)
+        if quaternion:
+            def f(xk, sk):
+                return model.quaternion_xdot(xk, command, p)
+        else:
+            def f(xk, sk):
+                return model.rhs(xk, command, p)
         s0 = 0
     step = h / substeps
-    xk, sk = x, s0
+    xk, sk = (to_quaternion_state(x) if quaternion else x), s0
     for _ in range(substeps):
         k1 = f(xk, sk)
         k2 = f(xk + step / 2 * k1, sk + step / 2)
         k3 = f(xk + step / 2 * k2, sk + step / 2)
         k4 = f(xk + step * k3, sk + step)
         xk = xk + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        if quaternion:
+            xk = ca.vertcat(xk[0:3], xk[3:7] / ca.norm_2(xk[3:7]), xk[7:13])
         sk = sk + step
+    if quaternion:
+        xk = from_quaternion_state(xk, x[3:6])
+    suffix = "_quaternion" if quaternion else ""
     if lagged:
-        return ca.Function("odin_rk4_lagged", [x, command, start, s0, p, h], [xk],
+        return ca.Function(f"odin_rk4_lagged{suffix}", [x, command, start, s0, p, h], [xk],
                            ["x", "command", "start_thrust", "s0", "p", "h"], ["xf"])
-    return ca.Function("odin_rk4", [x, command, p, h], [xk], ["x", "thrust", "p", "h"], ["xf"])
+    return ca.Function(f"odin_rk4{suffix}", [x, command, p, h], [xk], ["x", "thrust", "p", "h"], ["xf"])
