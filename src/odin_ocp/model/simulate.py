@@ -7,6 +7,11 @@ lag (``thruster_lag.tau``) is carried across arcs in closed form. A thruster del
 (``thruster_delay.d``) shifts every command change by d (before t = d the thrusters
 deliver the first command): the arcs are split where a delayed change falls, so the
 integration stays exact.
+
+Both integrate the attitude as a unit quaternion (:mod:`odin_ocp.model.attitude`), valid
+through pitch +-90 deg and any roll, and report ZYX Euler angles: theta within [-90, 90] deg,
+phi and psi continuous from sample to sample (whole turns are not wrapped away, as Euler
+integration gave them), jumping by 180 deg where the pitch passes +-90 deg.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from ..common.compiled import compile_functions
+from . import attitude
 from .dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel, lag_end_thrust, rk4_step
 from ..common.checks import check_sample_count
 from ..common.errors import OdinError, ScheduleError
@@ -29,6 +35,8 @@ from .schedule import Schedule
 from .thrusters import THRUST_NAMES, WRENCH_NAMES, thrusts_to_wrench
 
 _TIME_TOL = 1e-9
+#: The quaternion state CVODES integrates: x y z, q (4), u v w p q r.
+N_QUATERNION = N_STATES + 1
 
 
 @dataclass
@@ -79,9 +87,8 @@ class Trajectory:
         return self.states[:, STATE_NAMES.index(name)]
 
     def at(self, times: np.ndarray) -> np.ndarray:
-        """States linearly interpolated at ``times`` (n, 12)."""
-        times = np.asarray(times, float)
-        return np.column_stack([np.interp(times, self.time, self.states[:, i]) for i in range(N_STATES)])
+        """States linearly interpolated at ``times`` (n, 12), see :func:`interpolate_states`."""
+        return interpolate_states(times, self.time, self.states)
 
     def display_states(self) -> np.ndarray:
         """States with angles in degrees and rates in deg/s (for files and plots)."""
@@ -102,6 +109,34 @@ class Trajectory:
         return buffer.getvalue()
 
 
+def interpolate_states(times: np.ndarray, grid: np.ndarray, states: np.ndarray) -> np.ndarray:
+    """States (len(times), 12) between the samples ``states`` (n, 12) at ``grid``.
+
+    Linear in everything but the attitude, which is interpolated between the two
+    samples' rotations (normalised linear blend of their quaternions, the shorter way
+    round): exact at the samples, and right across a pitch of +-90 deg, where the Euler
+    angles of neighbouring samples jump by 180 deg.
+    """
+    times = np.asarray(times, float)
+    grid = np.asarray(grid, float)
+    out = np.column_stack([np.interp(times, grid, states[:, i]) for i in range(N_STATES)])
+    if len(grid) < 2:
+        return out
+    k = np.clip(np.searchsorted(grid, times, side="right") - 1, 0, len(grid) - 2)
+    share = (times - grid[k]) / (grid[k + 1] - grid[k])
+    between = (share > 0) & (share < 1)  # at a sample (or beyond the ends) the sample's angles stay
+    k, share = k[between], share[between, None]
+    q0 = attitude.quaternion_from_euler_np(states[k, 3:6])
+    q1 = attitude.quaternion_from_euler_np(states[k + 1, 3:6])
+    q1 = np.where(np.sum(q0 * q1, axis=1, keepdims=True) < 0, -q1, q1)
+    angles = attitude.euler_from_quaternion_np((1 - share) * q0 + share * q1)
+    # Roll and yaw on the branch the linear interpolation takes (continuous samples stay so).
+    angles[:, 0] = attitude.nearest_branch_np(angles[:, 0], out[between, 3])
+    angles[:, 2] = attitude.nearest_branch_np(angles[:, 2], out[between, 5])
+    out[between, 3:6] = angles
+    return out
+
+
 def _uniform_grid(total: float, dt: float) -> np.ndarray:
     n = int(math.floor(total / dt + _TIME_TOL))
     grid = np.arange(n + 1) * dt
@@ -112,23 +147,24 @@ def _uniform_grid(total: float, dt: float) -> np.ndarray:
 
 @lru_cache(maxsize=32)
 def _normalised_ode(model: OdinModel) -> ca.Function:
-    """``ode(x, [command, start, s0, T, p], tau) -> dx/dtau`` on an arc mapped to tau in [0, 1].
+    """``ode(xq, [command, start, s0, T, p], tau) -> dxq/dtau`` on an arc mapped to tau in [0, 1].
 
+    ``xq`` is the quaternion state (13, :func:`odin_ocp.model.dynamics.quaternion_equations_of_motion`).
     Compiled to C with its Jacobian (which CVODES asks for when it is built) and cached
     on disk: CVODES spends most of its time in this function, and compiled it runs
     about five times faster than in CasADi's virtual machine.
     """
-    x = ca.SX.sym("x", N_STATES)
+    x = ca.SX.sym("x", N_QUATERNION)
     command = ca.SX.sym("command", model.n_thrusters)
     start = ca.SX.sym("start", model.n_thrusters)
     s0 = ca.SX.sym("s0")
     duration = ca.SX.sym("T")
     p = ca.SX.sym("p", model.n_params)
     tau = ca.SX.sym("tau_norm")
-    ode = duration * model.lagged_rhs(x, command, start, s0 + duration * tau, p)
-    function = ca.Function("odin_cvodes_ode", [x, ca.vertcat(command, start, s0, duration, p), tau],
+    ode = duration * model.quaternion_xdot(x, model.lag_response(command, start, s0 + duration * tau, p), p)
+    function = ca.Function("odin_cvodes_quaternion_ode", [x, ca.vertcat(command, start, s0, duration, p), tau],
                            [ode], ["x", "p", "t"], ["ode"])
-    return compile_functions([function, function.jacobian()], "odin_cvodes_ode", flags=("-O2",))[0]
+    return compile_functions([function, function.jacobian()], "odin_cvodes_quaternion_ode", flags=("-O2",))[0]
 
 
 @lru_cache(maxsize=256)
@@ -140,7 +176,7 @@ def _cvodes_chunk(model: OdinModel, n_out: int, rtol: float, atol: float,
     number of uniform samples; cached, since a run has few distinct arc lengths.
     """
     ode = _normalised_ode(model)
-    x = ca.MX.sym("x", N_STATES)
+    x = ca.MX.sym("x", N_QUATERNION)
     p = ca.MX.sym("p", ode.size1_in(1))
     tau = ca.MX.sym("tau_norm")
     dae = {"x": x, "p": p, "t": tau, "ode": ode(x, p, tau)}
@@ -157,7 +193,7 @@ def _cvodes_chunk(model: OdinModel, n_out: int, rtol: float, atol: float,
 
 @lru_cache(maxsize=32)
 def _rk4_function(model: OdinModel) -> ca.Function:
-    return rk4_step(model, substeps=1, lagged=True)
+    return rk4_step(model, substeps=1, lagged=True, attitude="quaternion")
 
 
 Advance = Callable[[np.ndarray, np.ndarray, np.ndarray, float, float, int], np.ndarray]
@@ -175,21 +211,39 @@ class _CvodesCall:
 
     def __init__(self, chunk: ca.Function, n_out: int):
         self.chunk = chunk  # keeps the Function alive as long as its buffer
-        self.x0 = np.zeros(N_STATES)
+        self.x0 = np.zeros(N_QUATERNION)
         self.p = np.zeros(chunk.size1_in(2))
-        self.out = np.zeros((n_out, N_STATES))  # column-major 12 x n_out = C-order n_out x 12
+        self.out = np.zeros((n_out, N_QUATERNION))  # column-major 13 x n_out = C-order n_out x 13
         self.buffer, self.evaluate = chunk.buffer()
         self.buffer.set_arg(0, memoryview(self.x0))
         self.buffer.set_arg(2, memoryview(self.p))
         self.buffer.set_res(0, memoryview(self.out))
 
     def __call__(self, x, parameters):
-        self.x0[:] = x
+        """States (n_out, 12) from the 12-state ``x``: in and out through the quaternion state."""
+        self.x0[:3], self.x0[7:] = x[:3], x[6:]
+        self.x0[3:7] = attitude.quaternion_from_euler_np(x[3:6])
         self.p[:] = parameters
         self.evaluate()
         if self.buffer.ret() != 0:
             raise RuntimeError("CVODES failed")
-        return self.out
+        return from_quaternion_states(self.out, x[3:6])
+
+
+def from_quaternion_states(states: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """12-states (n, 12) of consecutive quaternion states (n, 13) after the Euler angles ``start``.
+
+    Roll and yaw continue from ``start`` and from sample to sample (each on the branch
+    nearest the one before); theta within [-90, 90] deg.
+    """
+    out = np.empty((len(states), N_STATES))
+    out[:, :3], out[:, 6:] = states[:, :3], states[:, 7:]
+    angles = attitude.euler_from_quaternion_np(states[:, 3:7])
+    for j in (0, 2):
+        # Samples are close in time: the unwrapped sequence from the start is the branch choice.
+        angles[:, j] = np.unwrap(np.concatenate([[start[j]], angles[:, j]]))[1:]
+    out[:, 3:6] = angles
+    return out
 
 
 def _cvodes_call(model: OdinModel, n_out: int, rtol: float, atol: float,
