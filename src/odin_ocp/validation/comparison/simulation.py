@@ -141,7 +141,7 @@ def lagged_step(model: OdinModel, z, inputs, h, p):
     x, delivered = z[:N_STATES], z[N_STATES:]
     c_a, c_b, base = inputs[:n], inputs[n:2 * n], inputs[2 * n]
     command = c_a + (model.transport_delay(p) - base) / ca.fmax(h, 1e-9) * (c_b - c_a)
-    x_next = rk4_step(model, substeps=1, lagged=True)(x, command, delivered, 0, p, h)
+    x_next = rk4_step(model, substeps=1, lagged=True, attitude="quaternion")(x, command, delivered, 0, p, h)
     tau = model.lag_time_constant(p)
     lagged = command + (delivered - command) * ca.exp(-h / ca.fmax(tau, LAG_FLOOR))
     d_next = ca.if_else(tau > LAG_FLOOR, lagged, command)

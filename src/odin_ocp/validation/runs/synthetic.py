@@ -226,7 +226,7 @@ def _march(model: OdinModel, p: np.ndarray, x: np.ndarray, planned_thrusts: np.n
     The loops (if any) correct the plan from the noisy pose each tick; the thrusters
     receive each command ``thruster_delay`` late and lag it (closed form).
     """
-    step = rk4_step(model, substeps=substeps, lagged=True)
+    step = rk4_step(model, substeps=substeps, lagged=True, attitude="quaternion")
     tau = float(model.lag_time_constant(p))
     delay = float(model.transport_delay(p))
     n_ticks = len(planned_thrusts) - 1
