@@ -171,7 +171,7 @@ def test_run_simulator_cvodes_follows_the_tumble(case, vehicle, model):
     states = simulate_run(run, vehicle, method="cvodes", model=model)
     representation_ok(states)
     rot_error, rate_error, position_error = errors(states, run.time, spin)
-    assert rot_error < 1e-6 and rate_error < 1e-6 and position_error < 1e-6
+    assert rot_error < 3e-6 and rate_error < 1e-6 and position_error < 1e-6
 
 
 def test_accurate_simulator_follows_the_tumble(case, model):

@@ -147,8 +147,8 @@ def quaternion_equations_of_motion(xq, thrust, p, allocation: np.ndarray, effect
     """Symbolic derivative of the quaternion state ``x y z eta eps1 eps2 eps3 u v w p q r`` (13).
 
     The same equations as :func:`equations_of_motion` with the attitude a quaternion
-    (:mod:`odin_ocp.model.attitude`): regular at every attitude, where the Euler rates
-    divide by cos(theta). The rotation comes from the normalised quaternion; effects see
+    (:mod:`odin_ocp.model.attitude`), regular at every attitude (the Euler rates divide
+    by cos(theta)). The rotation comes from the normalised quaternion; effects see
     the 12-state with the Euler angles of that rotation. The kinematics use ``q`` as it is,
     so that |q| is a first integral of the exact flow.
     """
