@@ -70,13 +70,20 @@ BAD = [
     ("blank_time", f"{HEADER}\n0,0,0,0,1,0,0,0,0,0\n,0,0,0,1,0,0,0,0,0\n",
      r"line 3, column 1 \('t'\): time is blank"),
     ("no_state", "t,F1,F3\n0,1,6.5\n", r"line 1: no measured state column"),
+    ("no_state_only_voltage", "t,voltage,pwm_1\n0,16,1500\n", r"line 1: no measured state column"),
+    ("no_input_rates_only", "t,p,q,r,voltage\n0,1,2,3,16\n", r"line 1: no input columns"),
     ("no_input", "t,x,z\n0,1,2\n", r"line 1: no input columns"),
     ("non_numeric", f"{HEADER}\n0,0,0,0,1,0,0,0,0,0\n1,0,abc,0,1,0,0,0,0,0\n",
      r"line 3, column 3 \('z'\): not a number \('abc'\)"),
     ("unknown_unit", "t,x [furlong],F1\n0,1,2\n", r"line 1, column 2 \('x'\): unknown unit 'furlong'"),
     ("angle_in_metres", "t,psi (m),F1\n0,1,2\n", r"line 1, column 2 \('psi'\): unknown unit 'm'"),
-    ("incomplete_thrusts", "t,x,thrust_1,thrust_2\n0,1,2,3\n",
-     r"line 1: input family 'thrusts' is incomplete \(column 'thrust_3' is missing\)"),
+    ("thruster_gap", "t,x,thrust_1,thrust_3\n0,1,2,3\n",
+     r"line 1: thruster columns thrust_1..thrust_3 have a gap: column 'thrust_2' is missing "
+     r"\(found thrust_1, thrust_3\)"),
+    ("families_disagree", "t,p,thrust_1,thrust_2,pwm_1\n0,1,2,3,1500\n",
+     r"line 1: input families name different numbers of thrusters \(thrust_1..thrust_2, pwm_1..pwm_1\)"),
+    ("pwm_not_a_pulse", "t,r,pwm_1\n0,1,1500\n1,1,0\n2,1,1500\n",
+     r"line 3, column 3 \('pwm_1'\): 0 us is not a servo pulse width"),
     ("empty_state", "t,x,F1\n0,,1\n1,,1\n", r"line 1: the measured state columns hold no samples"),
     ("no_rows", f"{HEADER}\n", r"line 1: no samples after the header"),
 ]
@@ -164,3 +171,83 @@ def test_write_is_atomic_and_leaves_no_temporary(tmp_path):
     assert [p.name for p in out.parent.iterdir()] == ["copy.csv"]
     again = read_run(out)
     np.testing.assert_array_equal(again.thrusts, run.thrusts)
+
+
+# ------------------------------------------------------------------ runs as real vehicles write them
+REAL = """# name: gyro_run
+# voltage: 16
+t,p,q,r [rad/s],z,psi,u,pwm_1,pwm_2,pwm_3,note
+0.000,1.0,2.0,0.1,,179.0,0.2,1500,1500,1600,a
+0.005,1.5,2.5,0.2,,,,,,,
+0.010,2.0,3.0,0.3,1.20,-179.0,,1700,1500,1600,
+0.015,2.5,3.5,0.4,,,0.3,,,,b
+"""
+
+
+def test_real_run_channels_at_their_own_times_and_pwm_held(tmp_path):
+    run = read_run(write(tmp_path, REAL))
+    assert run.channels == ("z", "psi", "u", "p", "q", "r")
+    # Rates in deg/s in the file (or a header unit), rad/s in the run.
+    np.testing.assert_allclose(run.measured["p"], np.radians([1.0, 1.5, 2.0, 2.5]), rtol=1e-15)
+    np.testing.assert_allclose(run.measured["r"], [0.1, 0.2, 0.3, 0.4], rtol=1e-15)
+    # Each channel keeps its own samples: depth once, heading twice, u twice.
+    assert np.isfinite(run.measured["z"]).sum() == 1 and run.measured["z"][2] == 1.2
+    np.testing.assert_array_equal(np.isfinite(run.measured["u"]), [True, False, False, True])
+    # Commands hold until their next sample; the raw pulse widths are kept.
+    np.testing.assert_array_equal(run.pwm[:, 0], [1500, 1500, 1700, 1700])
+    assert run.n_thrusters == 3 and run.thrusts is None and run.voltage is None
+    np.testing.assert_array_equal(run.supply_voltage(), [16.0] * 4)
+    assert list(run.extra) == ["note"]
+
+
+def test_pwm_through_the_t200_table_at_the_run_voltage(tmp_path):
+    from odin_ocp.model.vehicle import load_vehicle
+
+    heavy = load_vehicle(Path(__file__).resolve().parents[1] / "problems" / "bluerov2_heavy.yaml")
+    header = "t,r," + ",".join(f"pwm_{i}" for i in range(1, 9)) + ",voltage\n"
+    rows = "".join(f"{t},0,1900,1100,1500,1500,1500,1500,1500,1500,{v}\n"
+                   for t, v in ((0, 16), (1, 16), (2, 12), (3, 14)))
+    run = read_run(write(tmp_path, header + rows))
+    thrusts = run.inputs(heavy, "applied")
+    # The shipped T200 table at 16 V: 5.245 kgf forward at 1900 us, 4.069 kgf reverse at 1100 us
+    # (problems/bluerov2_heavy.yaml), no thrust at 1500 us.
+    assert thrusts[0, 0] == pytest.approx(5.245 * 9.80665, rel=2e-3)
+    assert thrusts[0, 1] == pytest.approx(-4.069 * 9.80665, rel=2e-3)
+    assert np.all(thrusts[:, 2:] == 0)
+    # A lower supply voltage gives less thrust at the same pulse width.
+    assert thrusts[2, 0] < thrusts[3, 0] < thrusts[0, 0]
+    from odin_ocp.model.thrusters import pwm_to_thrust
+
+    for k, volts in enumerate((16.0, 16.0, 12.0, 14.0)):
+        np.testing.assert_allclose(thrusts[k], pwm_to_thrust(heavy, run.pwm[k], volts), rtol=1e-12)
+
+
+def test_pwm_needs_a_voltage_and_a_vehicle_with_tables(tmp_path, vehicle):
+    from odin_ocp.model.vehicle import load_vehicle
+
+    heavy = load_vehicle(Path(__file__).resolve().parents[1] / "problems" / "bluerov2_heavy.yaml")
+    header = "t,r," + ",".join(f"pwm_{i}" for i in range(1, 9)) + "\n"
+    run = read_run(write(tmp_path, header + "".join(f"{t},0" + ",1500" * 8 + "\n" for t in range(3))))
+    with pytest.raises(RunFileError, match=r"run 'run' gives pwm_1..pwm_n without a supply voltage: add "
+                                           r"'# voltage: V' or a 'voltage' column \(vehicle .* 10..20 V\)"):
+        run.inputs(heavy)
+    with pytest.raises(RunFileError, match=r"has no PWM command tables"):
+        run.inputs(vehicle)
+
+
+def test_more_thruster_columns_than_the_vehicle_has(tmp_path, vehicle):
+    header = "t,z," + ",".join(f"thrust_{i}" for i in range(1, 10)) + "\n"
+    run = read_run(write(tmp_path, header + "".join(f"{t},1" + ",0" * 9 + "\n" for t in range(3))))
+    assert run.n_thrusters == 9
+    with pytest.raises(RunFileError, match=r"run 'run': columns thrust_1..thrust_9 name 9 thrusters, but "
+                                           r"vehicle ODIN.* has 8"):
+        run.inputs(vehicle)
+
+
+def test_wrapped_angle_difference():
+    from odin_ocp.validation.runs.run_file import channel_difference
+
+    difference = channel_difference(np.radians([179.0, -179.0, 10.0]), np.radians([-179.0, 179.0, 370.0]), "psi")
+    np.testing.assert_allclose(np.degrees(difference), [-2.0, 2.0, 0.0], atol=1e-12)
+    # Not an angle: no wrapping.
+    assert channel_difference(np.array([7.0]), np.array([0.0]), "z")[0] == 7.0

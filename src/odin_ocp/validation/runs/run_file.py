@@ -19,28 +19,65 @@ import numpy as np
 from ...common.errors import RunFileError
 from ...common.fileio import read_text, write_text
 from ...model.schedule import Schedule
-from ...model.thrusters import THRUST_NAMES, VOLT_NAMES, WRENCH_NAMES, volts_to_thrust, wrench_to_thrusts
+from ...model.thrusters import WRENCH_NAMES, volts_to_thrust, wrench_to_thrusts
 from ...model.vehicle import Vehicle
 
 #: Measured pose channels a run may hold, in state order.
 POSE_CHANNELS = ("x", "y", "z", "phi", "theta", "psi")
 ANGLE_CHANNELS = ("phi", "theta", "psi")
-INPUT_FAMILIES = ("thrusts", "volts", "wrench")
+#: Measured body velocities (a DVL) and body rates (a gyro).
+VELOCITY_CHANNELS = ("u", "v", "w")
+RATE_CHANNELS = ("p", "q", "r")
+#: Every channel a run may measure, in state order (docs/spec.md section 1): a channel's
+#: index here is its index in the 12-state.
+MEASURED_CHANNELS = POSE_CHANNELS + VELOCITY_CHANNELS + RATE_CHANNELS
+INPUT_FAMILIES = ("thrusts", "volts", "pwm", "wrench")
+#: Column prefix of each per-thruster input family (``thrust_1`` .. ``thrust_n``).
+THRUSTER_PREFIXES = {"thrusts": "thrust_", "volts": "volt_", "pwm": "pwm_"}
+_THRUSTER_COLUMN = re.compile(r"^(thrust|volt|pwm)_(\d+)$")
 
 
 def display_scale(channel: str) -> float:
-    """Factor from a pose channel's SI/rad value to its report unit (m, deg)."""
-    return float(np.degrees(1.0)) if channel in ANGLE_CHANNELS else 1.0
+    """Factor from a channel's SI/rad value to its report unit (m, deg, m/s, deg/s)."""
+    return float(np.degrees(1.0)) if channel in ANGLE_CHANNELS or channel in RATE_CHANNELS else 1.0
 
 
 def display_unit(channel: str) -> str:
-    """Report unit of a pose channel: ``deg`` for angles, ``m`` for positions."""
-    return "deg" if channel in ANGLE_CHANNELS else "m"
+    """Report unit of a channel: ``deg``, ``m``, ``m/s`` or ``deg/s``."""
+    if channel in ANGLE_CHANNELS:
+        return "deg"
+    if channel in RATE_CHANNELS:
+        return "deg/s"
+    return "m/s" if channel in VELOCITY_CHANNELS else "m"
+
+
+def wrapped(difference: np.ndarray) -> np.ndarray:
+    """An angle difference (rad) brought into [-pi, pi]: psi 179 deg against -179 deg is 2 deg.
+
+    A difference already within half a turn is returned bit for bit.
+    """
+    difference = np.asarray(difference, float)
+    turns = np.round(difference / (2 * np.pi))
+    return np.where(turns != 0, difference - 2 * np.pi * turns, difference)
+
+
+def channel_difference(measured: np.ndarray, model: np.ndarray, channel: str) -> np.ndarray:
+    """measured - model of one channel (SI, rad); the wrapped difference for an angle."""
+    difference = np.asarray(measured, float) - np.asarray(model, float)
+    return wrapped(difference) if channel in ANGLE_CHANNELS else difference
+
+
+def thruster_names(family: str, n: int) -> tuple[str, ...]:
+    """Run-file columns of a per-thruster input family for n thrusters (``pwm_1`` .. ``pwm_n``)."""
+    return tuple(f"{THRUSTER_PREFIXES[family]}{i}" for i in range(1, n + 1))
 
 
 @dataclass
 class Run:
     """One measured run.
+
+    Every channel keeps its own sample times: :attr:`time` is the union of all
+    sample times, and a channel is NaN at the times it has no sample.
 
     Attributes
     ----------
@@ -49,10 +86,11 @@ class Run:
     time : numpy.ndarray, (n,)
         Sample times, s, strictly increasing.
     measured : dict
-        Pose channel -> (n,) samples in SI units and radians, NaN where missing.
-    thrusts : numpy.ndarray or None, (n, 8)
-        Commanded thrusts, held forward over missing cells.
-    volts : numpy.ndarray or None, (n, 8)
+        Channel (:data:`MEASURED_CHANNELS`) -> (n,) samples in SI units and radians,
+        NaN where the channel has no sample.
+    thrusts : numpy.ndarray or None, (n, k)
+        Commanded thrusts of thrusters 1..k, held forward over missing cells.
+    volts : numpy.ndarray or None, (n, k)
         Applied voltages, held forward.
     wrench : numpy.ndarray or None, (n, 6)
         Planned body wrench (the pre-experiment plan), held forward.
@@ -60,6 +98,11 @@ class Run:
         ``# key: value`` lines of the file.
     extra : dict
         Unknown columns, kept as read.
+    pwm : numpy.ndarray or None, (n, k)
+        Commanded pulse widths, µs, held forward (turned into thrust where the vehicle is
+        known: :meth:`inputs`).
+    voltage : numpy.ndarray or None, (n,)
+        Measured supply voltage, V, held forward (the ``voltage`` column).
     """
 
     name: str
@@ -70,41 +113,101 @@ class Run:
     wrench: np.ndarray | None = None
     metadata: dict[str, str] = field(default_factory=dict)
     extra: dict[str, np.ndarray] = field(default_factory=dict)
+    pwm: np.ndarray | None = None
+    voltage: np.ndarray | None = None
 
     @property
     def channels(self) -> tuple[str, ...]:
-        """Measured pose channels, in state order."""
-        return tuple(c for c in POSE_CHANNELS if c in self.measured)
+        """Measured channels, in state order."""
+        return tuple(c for c in MEASURED_CHANNELS if c in self.measured)
 
     @property
     def duration(self) -> float:
         return float(self.time[-1] - self.time[0])
 
+    @property
+    def n_thrusters(self) -> int | None:
+        """Thrusters the run's per-thruster inputs name (None with only a wrench)."""
+        for block in (self.thrusts, self.volts, self.pwm):
+            if block is not None:
+                return int(np.shape(block)[1])
+        return None
+
+    @property
+    def has_applied(self) -> bool:
+        """Whether the run records what the thrusters were told (thrusts, volts or pwm)."""
+        return self.thrusts is not None or self.volts is not None or self.pwm is not None
+
+    def check_vehicle(self, vehicle: Vehicle) -> None:
+        """Refuse a run whose thruster columns do not fit ``vehicle``.
+
+        Raises
+        ------
+        RunFileError
+            The run names more (or fewer) thrusters than the vehicle has.
+        """
+        n = self.n_thrusters
+        if n is not None and n != vehicle.n_thrusters:
+            family = next(f for f in ("thrusts", "volts", "pwm") if getattr(self, f) is not None)
+            raise RunFileError(f"run '{self.name}': columns {THRUSTER_PREFIXES[family]}1..{THRUSTER_PREFIXES[family]}{n} "
+                               f"name {n} thrusters, but vehicle {vehicle.name} has {vehicle.n_thrusters}")
+
+    def supply_voltage(self) -> np.ndarray | None:
+        """Supply voltage per sample, V: the ``voltage`` column, else ``# voltage: V``, else None."""
+        if self.voltage is not None:
+            return self.voltage
+        text = self.metadata.get("voltage")
+        if text is None:
+            return None
+        try:
+            value = float(text.split()[0])
+        except (ValueError, IndexError):
+            raise RunFileError(f"run '{self.name}': metadata '# voltage: {text}' is not a number of volts") from None
+        if not (math.isfinite(value) and value > 0):
+            raise RunFileError(f"run '{self.name}': metadata '# voltage: {text}' is not a positive voltage")
+        return np.full(len(self.time), value)
+
+    def pwm_thrusts(self, vehicle: Vehicle) -> np.ndarray:
+        """The pulse widths through the vehicle's command tables (docs/spec.md section 12), N."""
+        if self.pwm is None:
+            raise ValueError(f"run '{self.name}' has no pwm input")
+        self.check_vehicle(vehicle)
+        return pwm_through_tables(vehicle, self.pwm, self.supply_voltage(), f"run '{self.name}'")
+
     def applied_thrusts(self, vehicle: Vehicle) -> np.ndarray:
-        """Thrusts actually applied (n, 8): the volts through the thruster model when
-        the run has volts, otherwise the commanded thrusts."""
+        """Thrusts actually applied (n, k): the volts through the thruster model when
+        the run has volts, otherwise the commanded thrusts, otherwise the pulse widths
+        through the command tables."""
+        self.check_vehicle(vehicle)
         if self.volts is not None:
             return volts_to_thrust(vehicle, self.volts)
         if self.thrusts is not None:
             return self.thrusts
-        raise ValueError(f"run '{self.name}' has no applied thrusts or volts")
+        if self.pwm is not None:
+            return self.pwm_thrusts(vehicle)
+        raise ValueError(f"run '{self.name}' has no applied thrusts, volts or pwm")
 
     def inputs(self, vehicle: Vehicle, source: str = "applied") -> np.ndarray:
-        """The (n, 8) thrusts of one input family.
+        """The (n, k) thrusts of one input family.
 
         Parameters
         ----------
-        source : {"applied", "thrusts", "volts", "wrench"}
-            ``applied``: volts if present, else thrusts (the post-theoretical input);
-            ``volts``: through the thruster model; ``wrench``: the minimum-norm
-            thrusts of the planned wrench (the pre-theoretical input).
+        source : {"applied", "thrusts", "volts", "pwm", "wrench"}
+            ``applied``: volts if present, else thrusts, else pwm (the
+            post-theoretical input); ``volts``: through the thruster model; ``pwm``:
+            through the command tables; ``wrench``: the minimum-norm thrusts of the
+            planned wrench (the pre-theoretical input).
         """
         if source == "applied":
             return self.applied_thrusts(vehicle)
         if source == "thrusts" and self.thrusts is not None:
+            self.check_vehicle(vehicle)
             return self.thrusts
         if source == "volts" and self.volts is not None:
+            self.check_vehicle(vehicle)
             return volts_to_thrust(vehicle, self.volts)
+        if source == "pwm" and self.pwm is not None:
+            return self.pwm_thrusts(vehicle)
         if source == "wrench" and self.wrench is not None:
             return wrench_to_thrusts(vehicle, self.wrench)
         raise ValueError(f"run '{self.name}' has no {source} input")
@@ -113,6 +216,46 @@ class Run:
         """The run's inputs (:meth:`inputs`) as a piecewise-constant schedule from its first sample."""
         return piecewise_constant_schedule(self.time - self.time[0], self.inputs(vehicle, source),
                                            name=f"{self.name}:{source}")
+
+
+def pwm_through_tables(vehicle: Vehicle, pwm: np.ndarray, voltage: np.ndarray | None, what: str) -> np.ndarray:
+    """Thrust (n, k) of pulse widths (µs) at a supply voltage per sample, by the command tables.
+
+    Linear in the pulse width within one voltage's table and linear in the voltage
+    between the two nearest tables (docs/spec.md section 12), vectorised over the
+    samples; a single-voltage table needs no voltage.
+
+    Raises
+    ------
+    RunFileError
+        No command tables, no voltage where the tables need one, or a voltage outside them.
+    """
+    tables = vehicle.command_tables
+    if not tables:
+        raise RunFileError(f"{what} gives pwm_1..pwm_n, but vehicle {vehicle.name} has no PWM command tables "
+                           f"(thrusters.commands)")
+    pwm = np.asarray(pwm, float)
+    out = np.empty_like(pwm)
+    for i, table in enumerate(tables):
+        v = np.asarray(table.voltages, float)
+        if len(v) == 1:
+            out[:, i] = np.interp(pwm[:, i], table.pwm[0], table.thrust[0])
+            continue
+        if voltage is None:
+            raise RunFileError(f"{what} gives pwm_1..pwm_n without a supply voltage: add '# voltage: V' or a "
+                               f"'voltage' column (vehicle {vehicle.name}'s tables span {v[0]:g}..{v[-1]:g} V)")
+        outside = (voltage < v[0] - 1e-9) | (voltage > v[-1] + 1e-9)
+        if np.any(outside):
+            raise RunFileError(f"{what}: supply voltage {voltage[outside][0]:g} V is outside vehicle "
+                               f"{vehicle.name}'s command tables ({v[0]:g}..{v[-1]:g} V)")
+        upper = np.clip(np.searchsorted(v, voltage), 1, len(v) - 1)
+        lower = upper - 1
+        share = np.clip((voltage - v[lower]) / (v[upper] - v[lower]), 0.0, 1.0)
+        curves = {k: np.interp(pwm[:, i], table.pwm[k], table.thrust[k]) for k in np.union1d(lower, upper)}
+        below = np.choose(np.searchsorted(sorted(curves), lower), [curves[k] for k in sorted(curves)])
+        above = np.choose(np.searchsorted(sorted(curves), upper), [curves[k] for k in sorted(curves)])
+        out[:, i] = (1 - share) * below + share * above
+    return out
 
 
 def piecewise_constant_schedule(time: np.ndarray, thrusts: np.ndarray, name: str = "run") -> Schedule:
@@ -144,6 +287,9 @@ _FORCE_UNITS = {"N": 1.0}
 _MOMENT_UNITS = {"N m": 1.0, "Nm": 1.0, "N*m": 1.0, "N.m": 1.0}
 _VOLT_UNITS = {"V": 1.0}
 _TIME_UNITS = {"s": 1.0}
+_RATE_UNITS = {"deg/s": 1.0, "rad/s": 180.0 / np.pi}
+_SPEED_UNITS = {"m/s": 1.0, "cm/s": 0.01}
+_PWM_UNITS = {"us": 1.0, "µs": 1.0, "μs": 1.0}
 
 
 def _column_units(name: str) -> dict[str, float] | None:
@@ -154,12 +300,19 @@ def _column_units(name: str) -> dict[str, float] | None:
         return _LENGTH_UNITS
     if name in ANGLE_CHANNELS:
         return _ANGLE_UNITS
-    if name in THRUST_NAMES or name in ("F1", "F2", "F3"):
+    if name in RATE_CHANNELS:
+        return _RATE_UNITS
+    if name in VELOCITY_CHANNELS:
+        return _SPEED_UNITS
+    if name in ("F1", "F2", "F3"):
         return _FORCE_UNITS
     if name in ("tau1", "tau2", "tau3"):
         return _MOMENT_UNITS
-    if name in VOLT_NAMES:
+    if name == "voltage":
         return _VOLT_UNITS
+    match = _THRUSTER_COLUMN.match(name)
+    if match and int(match.group(2)) >= 1:
+        return {"thrust": _FORCE_UNITS, "volt": _VOLT_UNITS, "pwm": _PWM_UNITS}[match.group(1)]
     return None
 
 
@@ -170,7 +323,10 @@ _PROGRESS_ROWS = 200_000
 #: Largest plausible magnitude of a pose channel, in the file's units (after a header
 #: unit): 100 km of travel, a full turn of roll or pitch, 100 turns of heading.
 _PLAUSIBLE = ([(c, 1e5, "m") for c in ("x", "y", "z")] + [(c, 360.0, "deg") for c in ("phi", "theta")]
-              + [("psi", 36000.0, "deg")])
+              + [("psi", 36000.0, "deg")] + [(c, 36000.0, "deg/s") for c in RATE_CHANNELS]
+              + [(c, 100.0, "m/s") for c in VELOCITY_CHANNELS] + [("voltage", 1000.0, "V")])
+#: Pulse widths a servo signal can have, µs.
+_PWM_RANGE = (500.0, 2500.0)
 
 _UNIT_PATTERN = re.compile(r"^\s*([^\[\(]+?)\s*(?:[\[\(]\s*([^\]\)]*?)\s*[\]\)])?\s*$")
 
@@ -236,22 +392,13 @@ def read_run(path: str | Path) -> Run:
         factors.append(factor)
     if "t" not in columns:
         raise RunFileError(f"{path}: line {header_line}: column 't' (time, s) is missing")
-    if not any(c in columns for c in POSE_CHANNELS):
+    if not any(c in columns for c in MEASURED_CHANNELS):
         raise RunFileError(f"{path}: line {header_line}: no measured state column "
-                           f"(need at least one of {', '.join(POSE_CHANNELS)})")
-    families = {"thrusts": THRUST_NAMES, "volts": VOLT_NAMES, "wrench": WRENCH_NAMES}
-    present = {}
-    for family, names in families.items():
-        found = [n for n in names if n in columns]
-        if found:
-            missing = [n for n in names if n not in columns]
-            if missing and family != "wrench":
-                raise RunFileError(f"{path}: line {header_line}: input family '{family}' is incomplete "
-                                   f"(column '{missing[0]}' is missing)")
-            present[family] = names
+                           f"(need at least one of {', '.join(MEASURED_CHANNELS)})")
+    present = _input_families(columns, path, header_line)
     if not present:
-        raise RunFileError(f"{path}: line {header_line}: no input columns (need thrust_1..thrust_8, "
-                           f"volt_1..volt_8 or F1..tau3)")
+        raise RunFileError(f"{path}: line {header_line}: no input columns (need thrust_1..thrust_n, "
+                           f"volt_1..volt_n, pwm_1..pwm_n or F1..tau3)")
 
     body = lines[index + 1:]
     if len(body) > MAX_RUN_SAMPLES:
@@ -269,10 +416,10 @@ def read_run(path: str | Path) -> Run:
         raise RunFileError(f"{path}: line {row_lines[i]}, column {t_col} ('t'): time {time[i]:g} s "
                            f"does not increase (previous {time[i - 1]:g} s)")
     measured = {}
-    for channel in POSE_CHANNELS:
+    for channel in MEASURED_CHANNELS:
         if channel in values:
             column = values[channel]
-            measured[channel] = np.radians(column) if channel in ANGLE_CHANNELS else column
+            measured[channel] = np.radians(column) if display_scale(channel) != 1.0 else column
     if all(np.all(np.isnan(m)) for m in measured.values()):
         raise RunFileError(f"{path}: line {header_line}: the measured state columns hold no samples")
     if len(time) < MIN_RUN_SAMPLES:
@@ -280,7 +427,7 @@ def read_run(path: str | Path) -> Run:
                            f"(at least {MIN_RUN_SAMPLES} are needed to compare or fit a model)")
     _check_magnitudes(values, columns, row_lines, path)
 
-    inputs: dict[str, np.ndarray | None] = {"thrusts": None, "volts": None, "wrench": None}
+    inputs: dict[str, np.ndarray | None] = {"thrusts": None, "volts": None, "pwm": None, "wrench": None}
     for family, names in present.items():
         block = np.column_stack([values[n] if n in values else np.zeros(len(time)) for n in names])
         for j, name in enumerate(names):
@@ -288,9 +435,53 @@ def read_run(path: str | Path) -> Run:
                 raise RunFileError(f"{path}: line {header_line}, column {columns.index(name) + 1} "
                                    f"('{name}'): input column holds no value")
         inputs[family] = _hold_forward(block)
+    voltage = None
+    if "voltage" in values and np.any(np.isfinite(values["voltage"])):
+        voltage = _hold_forward(values["voltage"][:, None])[:, 0]
     name = metadata.pop("name", path.stem)
     return Run(name=name, time=time, measured=measured, thrusts=inputs["thrusts"],
-               volts=inputs["volts"], wrench=inputs["wrench"], metadata=metadata, extra=extra)
+               volts=inputs["volts"], wrench=inputs["wrench"], metadata=metadata, extra=extra,
+               pwm=inputs["pwm"], voltage=voltage)
+
+
+def _input_families(columns: list[str], path: Path, header_line: int) -> dict[str, tuple[str, ...]]:
+    """The input families a header names, each as its columns in order.
+
+    A per-thruster family runs from 1 to its highest number without a gap, and every
+    per-thruster family names the same thrusters; a wrench family may name only some
+    of F1..tau3 (the others are zero).
+
+    Raises
+    ------
+    RunFileError
+        A gap in a family's thruster numbers, or families of different lengths.
+    """
+    numbers: dict[str, list[int]] = {}
+    for name in columns:
+        match = _THRUSTER_COLUMN.match(name)
+        if match:
+            family = {"thrust": "thrusts", "volt": "volts", "pwm": "pwm"}[match.group(1)]
+            numbers.setdefault(family, []).append(int(match.group(2)))
+    present: dict[str, tuple[str, ...]] = {}
+    for family in ("thrusts", "volts", "pwm"):
+        if family not in numbers:
+            continue
+        found = sorted(numbers[family])
+        prefix = THRUSTER_PREFIXES[family]
+        missing = [i for i in range(1, found[-1] + 1) if i not in found]
+        if missing or found[0] < 1:
+            shown = ", ".join(f"{prefix}{i}" for i in found)
+            raise RunFileError(f"{path}: line {header_line}: thruster columns {prefix}1..{prefix}{found[-1]} have a "
+                               f"gap: column '{prefix}{missing[0] if missing else 0}' is missing (found {shown})")
+        present[family] = thruster_names(family, found[-1])
+    counts = {family: len(names) for family, names in present.items()}
+    if len(set(counts.values())) > 1:
+        shown = ", ".join(f"{THRUSTER_PREFIXES[f]}1..{THRUSTER_PREFIXES[f]}{n}" for f, n in counts.items())
+        raise RunFileError(f"{path}: line {header_line}: input families name different numbers of thrusters "
+                           f"({shown})")
+    if any(n in columns for n in WRENCH_NAMES):
+        present["wrench"] = WRENCH_NAMES
+    return present
 
 
 def _read_samples(body: list[str], columns: list[str], factors: list[float], header_line: int,
@@ -366,6 +557,14 @@ def _check_magnitudes(values: dict[str, np.ndarray], columns: list[str], row_lin
             raise RunFileError(f"{path}: line {row_lines[i]}, column {columns.index(name) + 1} ('{name}'): "
                                f"{values[name][i]:.6g} {unit} is beyond any plausible value "
                                f"(|{name}| <= {limit:g} {unit}); wrong unit?")
+    low, high = _PWM_RANGE
+    for name in values:
+        if name.startswith("pwm_"):
+            beyond = np.flatnonzero((values[name] < low) | (values[name] > high))
+            if len(beyond):
+                i = int(beyond[0])
+                raise RunFileError(f"{path}: line {row_lines[i]}, column {columns.index(name) + 1} ('{name}'): "
+                                   f"{values[name][i]:.6g} us is not a servo pulse width ({low:g}..{high:g} us)")
 
 
 def _hold_forward(block: np.ndarray) -> np.ndarray:
@@ -391,15 +590,22 @@ def write_run(run: Run, path: str | Path) -> Path:
     path = Path(path)
     header = ["t"]
     blocks = [run.time[:, None]]
-    for channel in POSE_CHANNELS:
+    for channel in MEASURED_CHANNELS:
         if channel in run.measured:
             header.append(channel)
             column = run.measured[channel]
-            blocks.append((np.degrees(column) if channel in ANGLE_CHANNELS else column)[:, None])
-    for names, block in ((THRUST_NAMES, run.thrusts), (VOLT_NAMES, run.volts), (WRENCH_NAMES, run.wrench)):
+            blocks.append((column * display_scale(channel))[:, None])
+    for family in ("thrusts", "volts", "pwm"):
+        block = getattr(run, family)
         if block is not None:
-            header.extend(names)
+            header.extend(thruster_names(family, np.shape(block)[1]))
             blocks.append(np.asarray(block, float))
+    if run.wrench is not None:
+        header.extend(WRENCH_NAMES)
+        blocks.append(np.asarray(run.wrench, float))
+    if run.voltage is not None:
+        header.append("voltage")
+        blocks.append(np.asarray(run.voltage, float)[:, None])
     table = np.hstack(blocks)
     buffer = io.StringIO()
     buffer.write(f"# name: {_one_line(run.name)}\n")
