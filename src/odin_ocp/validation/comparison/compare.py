@@ -22,22 +22,26 @@ import numpy as np
 
 from ...common.fileio import plain_data
 from ...model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
+from .evidence import measured_residual
 from .metrics import channel_metrics, failing_windows, noise_levels
 from ..runs.checks import check_run
 from .simulation import simulate_run
-from ..runs.run_file import POSE_CHANNELS, Run, display_scale, display_unit
+from ..runs.run_file import (MEASURED_CHANNELS, POSE_CHANNELS, Run, channel_difference, display_scale,
+                             display_unit)
 from ...model.vehicle import Vehicle
 
 #: Seconds of the run start used to estimate the initial pose (x, y come at 2 Hz).
 INITIAL_WINDOW = {"x": 2.0, "y": 2.0, "z": 1.0, "phi": 1.0, "theta": 1.0, "psi": 1.0}
 #: Run columns that give the initial body velocities (m/s, deg/s).
 VELOCITY_COLUMNS = STATE_NAMES[6:]
+#: Seconds of the run start whose measured velocities and rates give the initial ones.
+INITIAL_RATE_WINDOW = 0.1
 
 
 def measured_matrix(run: Run) -> np.ndarray:
-    """Measured pose as an (n, 6) array, NaN where missing or not measured."""
-    out = np.full((len(run.time), 6), np.nan)
-    for j, channel in enumerate(POSE_CHANNELS):
+    """Measured channels as an (n, 12) array in state order, NaN where missing or not measured."""
+    out = np.full((len(run.time), len(MEASURED_CHANNELS)), np.nan)
+    for j, channel in enumerate(MEASURED_CHANNELS):
         if channel in run.measured:
             out[:, j] = run.measured[channel]
     return out
@@ -54,11 +58,17 @@ def estimate_initial_state(run: Run, vehicle: Vehicle, model: OdinModel | None =
     """
     model = model if model is not None else OdinModel(vehicle)
     x0 = np.zeros(N_STATES)
-    for k, name in enumerate(VELOCITY_COLUMNS):
-        column = run.extra.get(name)
-        if column is not None and column.dtype != object and np.isfinite(column[0]):
-            x0[6 + k] = np.radians(column[0]) if k >= 3 else column[0]
     relative = run.time - run.time[0]
+    for k, name in enumerate(VELOCITY_COLUMNS):
+        column = run.measured.get(name)
+        if column is None:
+            continue
+        # The first samples of a fast sensor (a gyro at 200 Hz) are averaged over a
+        # tenth of a second; a slow one gives its first sample.
+        finite = np.flatnonzero(np.isfinite(column))
+        if len(finite):
+            window = finite[relative[finite] <= relative[finite[0]] + INITIAL_RATE_WINDOW]
+            x0[6 + k] = float(np.mean(column[window]))
     measured = measured_matrix(run)
 
     def offsets(shape: np.ndarray) -> np.ndarray:
@@ -143,11 +153,11 @@ class Comparison:
         return self.run.channels
 
     def residual(self, which: str = "post") -> np.ndarray:
-        """measured - model, (n, 6), SI/rad, NaN where not measured."""
+        """measured - model, (n, 12) in state order, SI/rad, NaN where not measured (angles wrapped)."""
         model = self.post if which == "post" else self.pre
         if model is None:
             raise ValueError(f"run '{self.run.name}' has no {which}-theoretical trajectory")
-        return self.measured - model[:, :6]
+        return measured_residual(self.measured, model)
 
     def rmse(self, which: str = "post") -> dict[str, float]:
         return {c: m.rmse for c, m in self.metrics[which].items()}
@@ -173,7 +183,9 @@ class Comparison:
                 metrics = self.metrics[which]
                 out[which] = {
                     "input": ("planned wrench" if which == "pre" or self.post_source == "wrench"
-                              else "applied volts" if self.run.volts is not None else "applied thrusts"),
+                              else "applied volts" if self.run.volts is not None
+                              else "applied thrusts" if self.run.thrusts is not None
+                              else "pwm through the command tables"),
                     "rmse": {c: m.rmse for c, m in metrics.items()},
                     "fit_percent": {c: m.fit_percent for c, m in metrics.items()},
                     "max_error": {c: m.max_error for c, m in metrics.items()},
@@ -237,9 +249,10 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
 
     vehicle = vehicle if vehicle is not None else load_vehicle()
     check_run(run)
+    run.check_vehicle(vehicle)
     model = model if model is not None else OdinModel(vehicle)
-    # Without applied thrusts or volts the plan is all there is: post = pre.
-    post_source = "applied" if (run.thrusts is not None or run.volts is not None) else "wrench"
+    # Without applied thrusts, volts or pwm the plan is all there is: post = pre.
+    post_source = "applied" if run.has_applied else "wrench"
     x0 = estimate_initial_state(run, vehicle, model, source=post_source)
     post = simulate_run(run, vehicle, post_source, x0=x0, model=model)
     pre = simulate_run(run, vehicle, "wrench", x0=x0, model=model) if run.wrench is not None else None
@@ -250,10 +263,10 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
         if states is None:
             continue
         metrics[which] = {c: channel_metrics(time, measured[:, j], states[:, j], c)
-                          for j, c in enumerate(POSE_CHANNELS) if c in run.measured}
+                          for j, c in enumerate(MEASURED_CHANNELS) if c in run.measured}
     noise = noise_levels(run)
     windows = []
-    for j, c in enumerate(POSE_CHANNELS):
+    for j, c in enumerate(MEASURED_CHANNELS):
         if c in run.measured:
             windows += failing_windows(time, measured[:, j], post[:, j], c, noise[c])
     success = bool(np.all(np.isfinite(post)) and (pre is None or np.all(np.isfinite(pre))))
@@ -288,7 +301,9 @@ def residuals_csv(comparison: Comparison) -> str:
     """
     columns = ["t"]
     data = [comparison.time]
-    for j, c in enumerate(POSE_CHANNELS):
+    residual_post = comparison.residual("post")
+    residual_pre = comparison.residual("pre") if comparison.pre is not None else None
+    for j, c in enumerate(MEASURED_CHANNELS):
         if c not in comparison.run.measured:
             continue
         scale = display_scale(c)
@@ -298,10 +313,10 @@ def residuals_csv(comparison: Comparison) -> str:
             columns.append(f"{c}_pre")
             data.append(comparison.pre[:, j] * scale)
         columns.append(f"{c}_residual_post")
-        data.append((comparison.measured[:, j] - comparison.post[:, j]) * scale)
+        data.append(residual_post[:, j] * scale)
         if comparison.pre is not None:
             columns.append(f"{c}_residual_pre")
-            data.append((comparison.measured[:, j] - comparison.pre[:, j]) * scale)
+            data.append(residual_pre[:, j] * scale)
     table = np.column_stack(data)
     lines = [",".join(columns)]
     for row in table:
@@ -321,11 +336,11 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
 
     from ...common.plots import SEED_STYLES, plt, Series, save_figure, states_figure, thrusts_figure, xy_figure
     from ...model.thrusters import thrusts_to_wrench
+    from .panels import channel_axes, channels_figure, is_pose_run
 
     directory = Path(directory)
     c = comparison
-    measured = np.full((len(c.time), 12), np.nan)
-    measured[:, :6] = c.measured
+    measured = c.measured.copy()
     series = [Series("experimental", c.time, measured, style=SEED_STYLES["experimental"], color="k")]
     if c.pre is not None:
         series.append(Series("pre-theoretical", c.time, c.pre, style=SEED_STYLES["pre-theoretical"],
@@ -334,21 +349,33 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
                          color="tab:red"))
     applied = c.post_thrusts
     paths = []
-    paths.append(save_figure(states_figure(series, c.time, thrusts_to_wrench(c.vehicle, applied),
-                                           title=f"{c.run.name}: experimental (solid), pre- (dotted), "
-                                                 f"post-theoretical (dashed)"), directory / "states.png", dpi=dpi))
+    title = f"{c.run.name}: experimental (solid), pre- (dotted), post-theoretical (dashed)"
+    if is_pose_run(c.channels):
+        states = states_figure(series, c.time, thrusts_to_wrench(c.vehicle, applied), title=title)
+    else:
+        # A run without the six pose channels (a gyro, depth and attitude): its own channels.
+        states = channels_figure(series, c.channels, title=title)
+    paths.append(save_figure(states, directory / "states.png", dpi=dpi))
     paths.append(save_figure(thrusts_figure(c.time, applied, (c.vehicle.thrust_forward, c.vehicle.thrust_reverse),
                                             title=f"{c.run.name}: applied thrusts"), directory / "inputs.png", dpi=dpi))
-    fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
-    for j, channel in enumerate(POSE_CHANNELS):
-        ax = axes[j // 3, j % 3]
+    if is_pose_run(c.channels):
+        fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
+        panels = {channel: axes[j // 3, j % 3] for j, channel in enumerate(POSE_CHANNELS)}
+        for ax in axes[-1, :]:
+            ax.set_xlabel("t (s)")
+    else:
+        fig, panels = channel_axes(c.channels)
+    residual_post = c.residual("post")
+    residual_pre = c.residual("pre") if c.pre is not None else None
+    for channel, ax in panels.items():
+        j = MEASURED_CHANNELS.index(channel)
         scale = display_scale(channel)
         if channel in c.run.measured:
             valid = np.isfinite(c.measured[:, j])
-            ax.plot(c.time[valid], (c.measured[valid, j] - c.post[valid, j]) * scale, "--", color="tab:red",
+            ax.plot(c.time[valid], residual_post[valid, j] * scale, "--", color="tab:red",
                     lw=1, label="measured - post")
             if c.pre is not None:
-                ax.plot(c.time[valid], (c.measured[valid, j] - c.pre[valid, j]) * scale, ":", color="tab:blue",
+                ax.plot(c.time[valid], residual_pre[valid, j] * scale, ":", color="tab:blue",
                         lw=1, label="measured - pre")
             noise = c.noise.get(channel, 0.0) * scale
             ax.axhspan(-2 * noise, 2 * noise, color="0.85", label="±2 noise")
@@ -357,11 +384,11 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
         ax.axhline(0, color="k", lw=0.5)
         ax.set_ylabel(f"{channel} residual ({display_unit(channel)})")
         ax.grid(alpha=0.3)
-    for ax in axes[-1, :]:
-        ax.set_xlabel("t (s)")
-    axes[0, 0].legend(fontsize=7, loc="best")
+    next(iter(panels.values())).legend(fontsize=7, loc="best")
     fig.suptitle(f"{c.run.name}: residuals, failing windows shaded")
     fig.tight_layout()
     paths.append(save_figure(fig, directory / "residuals.png", dpi=dpi))
+    if "x" not in c.run.measured or "y" not in c.run.measured:
+        return paths
     paths.append(save_figure(xy_figure(series, title=f"{c.run.name}: x-y path"), directory / "xy.png", dpi=dpi))
     return paths

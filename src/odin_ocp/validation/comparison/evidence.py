@@ -13,10 +13,18 @@ from __future__ import annotations
 import numpy as np
 
 from .metrics import running_mean
-from ..runs.run_file import POSE_CHANNELS, display_scale, display_unit
+from ..runs.run_file import MEASURED_CHANNELS, POSE_CHANNELS, channel_difference, display_scale, display_unit
 
 #: Commands below this (N) count as "thruster unused".
 UNUSED_THRUST = 0.05
+
+
+def measured_residual(measured: np.ndarray, states: np.ndarray) -> np.ndarray:
+    """measured (n, 12) - model states (n, 12) in state order, the wrapped difference for the angles."""
+    out = measured - states[:, :len(MEASURED_CHANNELS)]
+    for j in (3, 4, 5):
+        out[:, j] = channel_difference(measured[:, j], states[:, j], MEASURED_CHANNELS[j])
+    return out
 
 
 def _smoothed(time, values, width=2.0):
@@ -49,8 +57,8 @@ def _step_words(comparison, template) -> str:
     after = np.zeros(len(time), bool)
     for ts in steps:
         after |= (time >= ts) & (time <= ts + 1.0)
-    weights = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
-    change = np.nansum(np.abs(np.diff(np.nan_to_num(template / weights), n=2, axis=0)), axis=1)
+    weights = np.array([comparison.noise.get(c, 1.0) for c in MEASURED_CHANNELS])
+    change = np.nansum(np.abs(np.diff(np.nan_to_num(template[:, :len(weights)] / weights), n=2, axis=0)), axis=1)
     share_after = float(change[after[1:-1]].sum() / max(change.sum(), 1e-12))
     return (f"{len(steps)} command step{'s' if len(steps) > 1 else ''}; {100 * share_after:.0f} % of the "
             f"residual's curvature (an acceleration deficit) comes in the second after them "
@@ -107,12 +115,13 @@ def _added_mass_words(names, values, pct, comparison, templates, residual) -> st
                         for n in names)
     words = ""
     if template is not None:
-        weights = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
+        weights = np.array([comparison.noise.get(c, 1.0) for c in MEASURED_CHANNELS])
         model = comparison.post[:, :3]
         acceleration = np.linalg.norm(np.gradient(np.gradient(model, comparison.time, axis=0),
                                                   comparison.time, axis=0), axis=1)
         busy = acceleration > 0.2 * np.max(acceleration) if np.max(acceleration) > 0 else np.zeros(len(model), bool)
-        change = np.nansum(np.abs(np.diff(np.nan_to_num(template / weights), n=2, axis=0)), axis=1)
+        change = np.nansum(np.abs(np.diff(np.nan_to_num(template[:, :len(weights)] / weights), n=2, axis=0)),
+                           axis=1)
         share = float(change[busy[1:-1]].sum() / max(change.sum(), 1e-12))
         words = (f": {100 * share:.0f} % of the residual's curvature comes while the model accelerates "
                  f"({100 * busy.mean():.0f} % of the run), the coasting and steady parts fit")
@@ -127,15 +136,16 @@ _WORDS = {"thruster_delay": _delay_words, "trim": _trim_words, "reverse_gain": _
 def effect_evidence(effect, names, values, share, comparison, templates, post) -> str:
     """Plain words for one fired effect (its kept parameter ``names`` and their ``values``)."""
     time = comparison.time
-    residual = comparison.measured - post[:, :6]
+    residual = measured_residual(comparison.measured, post)
+    measured_channels = comparison.run.channels
     pct = f"{100 * share:.0f} %"
     if effect == "drag":
         parts = []
         for name in names:
             dof = name.split(".")[1]
             j = int(np.argmax([np.nansum(templates[name][:, k] ** 2) / comparison.noise.get(c, 1.0) ** 2
-                               for k, c in enumerate(POSE_CHANNELS)]))
-            channel = POSE_CHANNELS[j]
+                               if c in measured_channels else -1.0 for k, c in enumerate(MEASURED_CHANNELS)]))
+            channel = MEASURED_CHANNELS[j]
             scale, unit = display_scale(channel), display_unit(channel)
             _, measured = _smoothed(time, comparison.measured[:, j])
             valid = np.isfinite(comparison.measured[:, j])
@@ -172,10 +182,11 @@ def effect_evidence(effect, names, values, share, comparison, templates, post) -
         for name in names:
             i = int(name[-1])
             gain = values[name]
-            off_axis = [3, 4, 5, 1] if i <= 4 else [3, 4]
+            off_axis = [3, 4, 5, 1, 9, 10, 11, 7] if i <= 4 else [3, 4, 9, 10]
+            off_axis = [k for k in off_axis if MEASURED_CHANNELS[k] in measured_channels] or off_axis
             j = max(off_axis, key=lambda k: np.nansum(templates[name][:, k] ** 2)
-                    / comparison.noise.get(POSE_CHANNELS[k], 1.0) ** 2)
-            channel = POSE_CHANNELS[j]
+                    / comparison.noise.get(MEASURED_CHANNELS[k], 1.0) ** 2)
+            channel = MEASURED_CHANNELS[j]
             t, smooth = _smoothed(time, residual[:, j])
             rate = np.gradient(smooth, t) if len(t) > 2 else np.zeros_like(t)
             command = np.interp(t, time, applied[:, i - 1])

@@ -9,14 +9,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..runs.run_file import Run, display_scale, display_unit
+from ..runs.run_file import ANGLE_CHANNELS, Run, channel_difference, display_scale, display_unit
 
 #: Smallest noise level assumed per channel (SI, rad), so that noiseless runs stay sane.
 NOISE_FLOOR = {"x": 1e-3, "y": 1e-3, "z": 1e-3, "phi": np.radians(0.01), "theta": np.radians(0.01),
-               "psi": np.radians(0.01)}
+               "psi": np.radians(0.01), "u": 1e-4, "v": 1e-4, "w": 1e-4, "p": np.radians(0.01),
+               "q": np.radians(0.01), "r": np.radians(0.01)}
 #: A failing window needs the residual above this much (SI, rad) as well as above 4 noise levels.
 WINDOW_FLOOR = {"x": 0.05, "y": 0.05, "z": 0.03, "phi": np.radians(0.5), "theta": np.radians(0.5),
-                "psi": np.radians(1.0)}
+                "psi": np.radians(1.0), "u": 0.01, "v": 0.01, "w": 0.01, "p": np.radians(0.5),
+                "q": np.radians(0.5), "r": np.radians(0.5)}
+
+
+def continuous(values: np.ndarray, channel: str) -> np.ndarray:
+    """A channel's samples with an angle's wraps through +-180 deg removed (NaN kept).
+
+    Unchanged where nothing wraps, so that a run that never wraps gives the same numbers.
+    """
+    values = np.asarray(values, float)
+    if channel not in ANGLE_CHANNELS:
+        return values
+    out = values.copy()
+    finite = np.isfinite(out)
+    if finite.sum() > 1:
+        out[finite] = np.unwrap(out[finite])
+    return out
 
 
 def noise_levels(run: Run) -> dict[str, float]:
@@ -29,7 +46,7 @@ def noise_levels(run: Run) -> dict[str, float]:
     """
     levels = {}
     for channel in run.channels:
-        values = run.measured[channel]
+        values = continuous(run.measured[channel], channel)
         valid = np.isfinite(values)
         y = values[valid]
         if len(y) < 5:
@@ -66,11 +83,16 @@ class ChannelMetrics:
 
 
 def channel_metrics(time: np.ndarray, measured: np.ndarray, model: np.ndarray, channel: str) -> ChannelMetrics:
-    """Metrics of one channel (inputs SI/rad; output in report units)."""
+    """Metrics of one channel at its own samples (inputs SI/rad; output in report units).
+
+    An angle's residual is the wrapped difference; its spread (the fit %'s reference)
+    is that of the unwrapped measurement.
+    """
     scale = display_scale(channel)
     valid = np.isfinite(measured) & np.isfinite(model)
-    y, yhat, t = measured[valid] * scale, model[valid] * scale, time[valid]
-    residual = y - yhat
+    y = continuous(measured[valid], channel)
+    residual = channel_difference(y, model[valid], channel) * scale
+    y, t = y * scale, time[valid]
     spread = np.linalg.norm(y - np.mean(y))
     # A channel that never moves (to rounding) has no fit %: reported as null.
     fit = (100.0 * (1.0 - np.linalg.norm(residual) / spread) if spread > 1e-9 * np.sqrt(len(y))
@@ -116,8 +138,19 @@ class FailingWindow:
                 "peak_time": self.peak_time, "growth_per_s": self.growth, "words": self.words}
 
 
+#: Runs up to this many samples get the running mean by direct sums.
+_DIRECT_MEAN = 5000
+
+
 def running_mean(time: np.ndarray, values: np.ndarray, width: float) -> np.ndarray:
     """Centred running mean over ``width`` seconds (values without NaN)."""
+    if len(time) > _DIRECT_MEAN:
+        # Long runs (a gyro at 200 Hz): prefix sums, linear in the samples rather than
+        # quadratic; short ones keep the direct sums (the same digits as ever).
+        low = np.searchsorted(time, time - width / 2 - 1e-12 * max(1.0, abs(width)), side="left")
+        high = np.searchsorted(time, time + width / 2 + 1e-12 * max(1.0, abs(width)), side="right")
+        sums = np.concatenate([[0.0], np.cumsum(values)])
+        return (sums[high] - sums[low]) / (high - low)
     out = np.empty_like(values)
     for i, t in enumerate(time):
         window = np.abs(time - t) <= width / 2
@@ -132,7 +165,7 @@ def failing_windows(time: np.ndarray, measured: np.ndarray, model: np.ndarray, c
     if valid.sum() < 3:
         return []
     t = time[valid]
-    residual = running_mean(t, measured[valid] - model[valid], 1.0)
+    residual = running_mean(t, channel_difference(measured[valid], model[valid], channel), 1.0)
     size = np.abs(residual)
     threshold = max(4 * noise, WINDOW_FLOOR[channel])
     if size.max() <= threshold:
@@ -148,9 +181,11 @@ def failing_windows(time: np.ndarray, measured: np.ndarray, model: np.ndarray, c
         else:
             merged.append(span)
     scale, unit = display_scale(channel), display_unit(channel)
-    start_model, start_measured = model[valid][0], measured[valid][0]
-    smooth_measured = running_mean(t, measured[valid], 1.0)
-    name = {"phi": "roll", "theta": "pitch", "psi": "heading"}.get(channel, channel)
+    start_model = model[valid][0]
+    smooth_measured = running_mean(t, continuous(measured[valid], channel), 1.0)
+    start_measured = continuous(measured[valid], channel)[0]
+    name = {"phi": "roll", "theta": "pitch", "psi": "heading", "p": "roll rate", "q": "pitch rate",
+            "r": "yaw rate", "u": "surge speed", "v": "sway speed", "w": "heave speed"}.get(channel, channel)
     windows = []
     for i, j in merged:
         if t[j] - t[i] < min_length and not (i == 0 and j == len(t) - 1):

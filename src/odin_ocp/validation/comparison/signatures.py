@@ -44,13 +44,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .evidence import UNUSED_THRUST, effect_evidence
+from .evidence import UNUSED_THRUST, effect_evidence, measured_residual
 from .simulation import simulate_run
 from ...model.dynamics import OdinModel
 from ...common.errors import OdinError
 from ...model.parameters import DOFS, EFFECTS, effect_of, neutral_value
 from ...model.dynamics import drifting_velocity
-from ..runs.run_file import POSE_CHANNELS
+from ..runs.run_file import MEASURED_CHANNELS, POSE_CHANNELS
 
 #: Fraction of what is left of the residual beyond noise a parameter must explain to be kept.
 MIN_SHARE = 0.2
@@ -153,7 +153,7 @@ def _templates_at(comparison, nonlinear, values: dict[str, float]):
             continue
         trial = dict(values)
         trial[name] = values.get(name, NEUTRAL[name]) + (probe - NEUTRAL[name])
-        templates[name] = nonlinear.states(trial)[:, :6] - base[:, :6]
+        templates[name] = nonlinear.states(trial) - base
     return base, templates
 
 
@@ -169,7 +169,9 @@ class _Regression:
         self.y = (residual * weights)[valid]
         self.columns = {name: (t * weights)[valid] for name, t in templates.items()}
         offsets = []
-        for j in range(residual.shape[1]):
+        # Offsets of the pose only (the start pose is estimated); a body velocity or
+        # rate starts where it is measured.
+        for j in range(min(residual.shape[1], len(POSE_CHANNELS))):
             column = np.zeros(residual.shape)
             column[:, j] = weights[j]
             if valid[:, j].any():
@@ -205,7 +207,7 @@ class _NonlinearFit:
     def __init__(self, comparison, model: OdinModel):
         self.comparison = comparison
         self.model = model
-        self.noise = np.array([comparison.noise.get(c, 1.0) for c in POSE_CHANNELS])
+        self.noise = np.array([comparison.noise.get(c, 1.0) for c in MEASURED_CHANNELS])
         self.measured = comparison.measured
         self.mask = np.isfinite(self.measured)
 
@@ -235,14 +237,16 @@ class _NonlinearFit:
 
     def residual(self, values: dict[str, float]) -> np.ndarray:
         states = self.states(values)
-        weighted = (self.measured - states[:, :6]) / self.noise
+        weighted = measured_residual(self.measured, states) / self.noise
         parts = []
-        for j in range(6):
+        for j in range(len(MEASURED_CHANNELS)):
             column = weighted[self.mask[:, j], j]
             if column.size:
                 # Constant offsets are free (the start pose is estimated), except the
-                # heading's: that is the start heading, which turns the whole path.
-                parts.append(column if POSE_CHANNELS[j] == "psi" else column - column.mean())
+                # heading's: that is the start heading, which turns the whole path;
+                # velocities and rates start where they are measured.
+                free = MEASURED_CHANNELS[j] in POSE_CHANNELS and MEASURED_CHANNELS[j] != "psi"
+                parts.append(column - column.mean() if free else column)
         out = np.concatenate(parts) if parts else np.zeros(0)
         return np.clip(np.where(np.isfinite(out), out, 1e6), -1e6, 1e6)
 
@@ -335,7 +339,7 @@ def _stepwise(comparison, nonlinear, templates, forbidden=()) -> _Selection:
         if out.selected:
             # Linearise about the effects found: their marks can be far from linear.
             base, local = _templates_at(comparison, nonlinear, out.values)
-            screen = _Regression(comparison.measured - base[:, :6], noise, local)
+            screen = _Regression(measured_residual(comparison.measured, base), noise, local)
         screen_sse = screen.fit([])[0]
         excess_now = max(out.sse - floor, 1e-12)
         linear = []
