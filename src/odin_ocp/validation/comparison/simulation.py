@@ -26,6 +26,7 @@ forward sensitivities in the same pass (:func:`odin_ocp.validation.fitting.effec
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import casadi as ca
 import numpy as np
@@ -245,30 +246,56 @@ def _runner(model: OdinModel, with_sensitivities: bool, block: int = BLOCK) -> _
 
 
 def march(model: OdinModel, grid: StepGrid, a0: np.ndarray, p: np.ndarray,
-          pdir: np.ndarray | None = None) -> np.ndarray:
+          pdir: np.ndarray | None = None, rows: np.ndarray | None = None,
+          columns: int | Sequence[int] | None = None) -> np.ndarray:
     """Augmented states at every grid point, (m + 1, n_a), from ``a0``.
 
     Parameters
     ----------
     a0 : numpy.ndarray
-        Augmented state (20,), or with ``pdir`` the state and its sensitivities
-        (20 + 20 B,) as :func:`sensitivity_step` stacks them.
+        Augmented state (12 + n,), or with ``pdir`` the state and its sensitivities
+        (12 + n + (12 + n) B,) as :func:`sensitivity_step` stacks them.
     p : numpy.ndarray
         Parameter vector.
     pdir : numpy.ndarray (B, np), optional
         Parameter directions of the sensitivities, C-order (CasADi's column-major
         (np x B) matrix).
+    rows, columns : optional
+        Keep only these grid points (sorted) and these entries of the augmented
+        state (a count keeps the first ones): a long run then needs memory for one
+        chunk of steps and the rows kept, not for every step of every sensitivity.
     """
     runner = _runner(model, pdir is not None, pdir.shape[0] if pdir is not None else BLOCK)
     commands, steps = grid.chunks(float(model.transport_delay(p)))
     n_chunks = len(steps)
-    out = np.empty((n_chunks * CHUNK + 1, len(a0)))
-    out[0] = a0
     runner.bind(np.ascontiguousarray(p, dtype=float), pdir)
+    if rows is None and columns is None:
+        out = np.empty((n_chunks * CHUNK + 1, len(a0)))
+        out[0] = a0
+        for k in range(n_chunks):
+            # Each chunk starts from the last row of the one before: a contiguous row of out.
+            runner(out[k * CHUNK], commands[k], steps[k], out[1 + k * CHUNK:1 + (k + 1) * CHUNK])
+        return out[:len(grid.steps) + 1]
+    rows = np.arange(len(grid.steps) + 1) if rows is None else np.asarray(rows, int)
+    keep = np.arange(columns) if isinstance(columns, (int, np.integer)) else (
+        np.arange(len(a0)) if columns is None else np.asarray(columns, int))
+    kept = np.empty((len(rows), len(keep)))
+    # scratch[0] holds the state a chunk starts from, scratch[1:] the chunk's steps.
+    scratch = np.empty((CHUNK + 1, len(a0)))
+    scratch[-1] = a0
+    done = 0
+    if len(rows) and rows[0] == 0:
+        kept[0] = np.asarray(a0, float)[keep]
+        done = 1
     for k in range(n_chunks):
-        # Each chunk starts from the last row of the one before: a contiguous row of out.
-        runner(out[k * CHUNK], commands[k], steps[k], out[1 + k * CHUNK:1 + (k + 1) * CHUNK])
-    return out[:len(grid.steps) + 1]
+        scratch[0] = scratch[-1]
+        runner(scratch[0], commands[k], steps[k], scratch[1:])
+        last = (k + 1) * CHUNK
+        stop = int(np.searchsorted(rows, last, side="right"))
+        if stop > done:
+            kept[done:stop] = scratch[rows[done:stop] - k * CHUNK][:, keep]
+            done = stop
+    return kept
 
 
 def simulate_samples(model: OdinModel, time: np.ndarray, thrusts: np.ndarray, x0: np.ndarray,

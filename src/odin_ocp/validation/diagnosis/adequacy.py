@@ -38,7 +38,7 @@ from scipy.stats import chi2
 from ...model.thrusters import thrusts_to_wrench
 from ...model.vehicle import Vehicle
 from ..comparison.metrics import NOISE_FLOOR, running_mean
-from ..runs.run_file import ANGLE_CHANNELS, POSE_CHANNELS, Run, display_scale, display_unit
+from ..runs.run_file import ANGLE_CHANNELS, MEASURED_CHANNELS, Run, display_scale, display_unit
 
 #: A channel whose residual is not white and whose RMS exceeds this many noise levels is
 #: unexplained (a systematic part of at least 0.75 noise levels, RMS).
@@ -53,7 +53,8 @@ SMOOTHING_SECONDS = 2.0
 WRENCH_NAMES = ("surge force F1", "sway force F2", "heave force F3",
                 "roll moment tau1", "pitch moment tau2", "yaw moment tau3")
 _CHANNEL_WORDS = {"x": "x", "y": "y", "z": "depth z", "phi": "roll phi", "theta": "pitch theta",
-                  "psi": "heading psi"}
+                  "psi": "heading psi", "u": "surge speed u", "v": "sway speed v", "w": "heave speed w",
+                  "p": "roll rate p", "q": "pitch rate q", "r": "yaw rate r"}
 
 
 @dataclass
@@ -267,7 +268,7 @@ def channel_adequacy(run: Run, channel: str, time: np.ndarray, residual: np.ndar
 
 def adequacy(runs: Sequence[Run], predictions: Mapping[str, np.ndarray], vehicle: Vehicle,
              noise: Mapping[str, float] | None = None) -> Adequacy:
-    """Residual tests of the model whose predicted poses are ``predictions`` (run name -> (n, 6), SI).
+    """Residual tests of the model whose predicted poses are ``predictions`` (run name -> (n, 12), SI).
 
     Parameters
     ----------
@@ -278,10 +279,10 @@ def adequacy(runs: Sequence[Run], predictions: Mapping[str, np.ndarray], vehicle
     for run in runs:
         predicted = predictions[run.name]
         time = np.asarray(run.time, float) - float(run.time[0])
-        source = "applied" if run.thrusts is not None or run.volts is not None else "wrench"
+        source = "applied" if run.has_applied else "wrench"
         wrench = thrusts_to_wrench(vehicle, np.asarray(run.inputs(vehicle, source), float))
         for channel in run.channels:
-            j = POSE_CHANNELS.index(channel)
+            j = MEASURED_CHANNELS.index(channel)
             measured = np.asarray(run.measured[channel], float)
             finite = np.flatnonzero(np.isfinite(measured) & np.isfinite(predicted[:, j]))
             if len(finite) < 5:

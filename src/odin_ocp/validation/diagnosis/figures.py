@@ -10,7 +10,8 @@ import numpy as np
 from ...common.fileio import write_json, write_text
 from ...common.plots import Series, plt, save_figure, states_figure, xy_figure
 from ..comparison.compare import measured_matrix
-from ..runs.run_file import Run
+from ..comparison.panels import channels_figure, is_pose_run
+from ..runs.run_file import RATE_CHANNELS, VELOCITY_CHANNELS, Run
 from .verdict import Diagnosis, channel_names
 
 
@@ -20,8 +21,10 @@ def rmse_figure(diagnosis: Diagnosis):
     for effect, step in zip(diagnosis.selected, diagnosis.steps):
         stages.append(("+ " + effect.replace("_", " "), step))
     channels = channel_names(diagnosis.baseline.rmse)
-    groups = [("position", [c for c in channels if c in "xyz"], "RMSE (m)"),
-              ("attitude", [c for c in channels if c not in "xyz"], "RMSE (deg)")]
+    groups = [("position", [c for c in channels if c in ("x", "y", "z")], "RMSE (m)"),
+              ("attitude", [c for c in channels if c in ("phi", "theta", "psi")], "RMSE (deg)"),
+              ("body velocity", [c for c in channels if c in VELOCITY_CHANNELS], "RMSE (m/s)"),
+              ("body rates", [c for c in channels if c in RATE_CHANNELS], "RMSE (deg/s)")]
     groups = [g for g in groups if g[1]]
     fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 3.8), squeeze=False)
     width = 0.8 / len(stages)
@@ -43,20 +46,26 @@ def trajectory_figures(diagnosis: Diagnosis, runs: Sequence[Run]) -> dict[str, o
     """Per run: measured (solid markers) against the nominal (dotted) and the final model (dashed)."""
     figures = {}
     for run in runs:
-        measured = np.full((len(run.time), 12), np.nan)
-        measured[:, :6] = measured_matrix(run)
+        measured = measured_matrix(run)
         t = run.time - run.time[0]
-        before = np.full((len(t), 12), np.nan)
-        after = np.full((len(t), 12), np.nan)
-        before[:, :6] = diagnosis.baseline.predictions[run.name]
-        after[:, :6] = diagnosis.final.predictions[run.name]
+        before = _states(diagnosis.baseline.predictions[run.name])
+        after = _states(diagnosis.final.predictions[run.name])
         label = " + ".join(diagnosis.selected) if diagnosis.selected else "nominal (nothing selected)"
         series = [Series("measured", t, measured, style="-", marker="."),
                   Series("nominal model (start pose fitted)", t, before, style=":"),
                   Series(f"with {label}", t, after, style="--")]
-        figures[run.name] = states_figure(series, title=f"{run.name}: before and after the diagnosis")
+        title = f"{run.name}: before and after the diagnosis"
+        figures[run.name] = (states_figure(series, title=title) if is_pose_run(run.channels)
+                             else channels_figure(series, run.channels, title=title))
     return figures
 
+
+
+def _states(predicted: np.ndarray) -> np.ndarray:
+    """A prediction as the 12 states the figures draw (a pose-only prediction padded with NaN)."""
+    out = np.full((len(predicted), 12), np.nan)
+    out[:, :predicted.shape[1]] = predicted
+    return out
 
 
 def paths_figure(diagnosis: Diagnosis, runs: Sequence[Run]):
@@ -68,10 +77,8 @@ def paths_figure(diagnosis: Diagnosis, runs: Sequence[Run]):
         t = run.time - run.time[0]
         measured = np.full((len(t), 12), np.nan)
         measured[:, 0], measured[:, 1] = run.measured["x"], run.measured["y"]
-        before = np.full((len(t), 12), np.nan)
-        after = np.full((len(t), 12), np.nan)
-        before[:, :6] = diagnosis.baseline.predictions[run.name]
-        after[:, :6] = diagnosis.final.predictions[run.name]
+        before = _states(diagnosis.baseline.predictions[run.name])
+        after = _states(diagnosis.final.predictions[run.name])
         series += [Series(f"{run.name} measured", t, measured, style="", marker="."),
                    Series("nominal model", t, before, style=":"),
                    Series("after diagnosis", t, after, style="--")]

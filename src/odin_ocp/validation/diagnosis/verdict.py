@@ -11,7 +11,7 @@ import numpy as np
 from .adequacy import Adequacy
 from ..fitting.parameters import RESOLUTION, FitSettings
 from ..fitting.result import Fit
-from ..runs.run_file import ANGLE_CHANNELS, POSE_CHANNELS, display_unit
+from ..runs.run_file import ANGLE_CHANNELS, MEASURED_CHANNELS, display_unit
 from .significance import Candidate
 
 
@@ -95,7 +95,7 @@ class Diagnosis:
 
         return {
             "runs": list(self.runs),
-            "baseline": {"rmse": rounded(self.baseline.rmse)},
+            "baseline": {"rmse": rounded(self.baseline.rmse), "fit_percent": rounded(self.baseline.fit_percent)},
             "candidates": [
                 {"effect": c.effect, "params": rounded(c.fit.params[c.effect]),
                  "stderr": rounded(c.fit.stderr[c.effect]), "rmse": rounded(c.fit.rmse),
@@ -104,7 +104,7 @@ class Diagnosis:
             "selected": [
                 {"effect": effect, "params": rounded(step.params[effect]), "rmse": rounded(step.rmse)}
                 for effect, step in zip(self.selected, self.steps)],
-            "final": {"rmse": rounded(self.final.rmse)},
+            "final": {"rmse": rounded(self.final.rmse), "fit_percent": rounded(self.final.fit_percent)},
             "explained": self.explained,
             "unexplained": self.adequacy.report() if self.adequacy is not None else [],
         }
@@ -344,6 +344,6 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
 
 
 def channel_names(rmse: Mapping[str, float]) -> list[str]:
-    """Channels of an RMSE mapping in pose order."""
-    return [c for c in POSE_CHANNELS if c in rmse]
+    """Channels of an RMSE mapping in state order."""
+    return [c for c in MEASURED_CHANNELS if c in rmse]
 

@@ -298,7 +298,8 @@ class EffectFitter:
                    message=message, dropped=dropped, predictions=predictions,
                    initial_poses=initial, correlation=corr, fitted_names=fitted_names,
                    evaluations=self.residuals.evaluations - start_evals, covariance=cov,
-                   jacobian="exact" if exact else "chord", parameters=keys)
+                   jacobian="exact" if exact else "chord", parameters=keys,
+                   fit_percent=self.residuals.fit_percent(poses))
 
 
 def fit_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],

@@ -23,12 +23,18 @@ from ...model.thrusters import allocation_matrix
 from ...model.vehicle import Vehicle
 from .parameters import ATTITUDE_NUISANCE, NUISANCE_CHANNELS, START, FitSettings
 from .sensitivities import predict, prepare_run
-from ..runs.run_file import POSE_CHANNELS, Run, display_scale
+from ..runs.run_file import MEASURED_CHANNELS, POSE_CHANNELS, Run, display_scale
 
 if TYPE_CHECKING:
     from .result import Fit
 
 _GEOMETRY_MODELS: dict[tuple, OdinModel] = {}
+#: Evaluations remembered (per kind) on short runs, and the memory they may take on long ones.
+MEMO_ENTRIES = 64
+MEMO_BYTES = 300_000_000
+#: Most measured samples (all runs, all channels) a fit takes: about 2 GB of memory at the
+#: widest Jacobian a diagnosis forms.
+MAX_FIT_SAMPLES = 2_000_000
 
 
 def _geometry_model(vehicle: Vehicle) -> OdinModel:
@@ -74,6 +80,10 @@ class RunResiduals:
         self.settings = FitSettings(self.model, vehicle)
         self._index = self.model.index
         self.prepared = [prepare_run(run, vehicle, noise) for run in self.runs]
+        if self.n_residuals > MAX_FIT_SAMPLES:
+            raise OdinError(f"run(s) {self.names}: {self.n_residuals:,} measured samples; a fit takes at most "
+                            f"{MAX_FIT_SAMPLES:,} (about 2 GB of memory): shorten the runs or thin the "
+                            f"fastest channels")
         self.p_base = vehicle.parameter_vector()
         #: Simulations with sensitivities, and plain simulations, run so far.
         self.evaluations = 0
@@ -164,10 +174,10 @@ class RunResiduals:
                 self.plain_evaluations += 1
             pose, sens = predict(self.model, pr, p, pose0[r], directions)
             poses.append(pose)
-            residuals.append((pose[pr.cols, pr.rows] - pr.targets) / pr.sigma)
+            residuals.append(pr.difference(pose[pr.cols, pr.rows]) / pr.sigma)
             if jacobian:
                 jac = np.zeros((pr.n_residuals, len(theta)))
-                weighted = sens[pr.cols, pr.rows, :] / pr.sigma[:, None]
+                weighted = sens / pr.sigma[:, None]
                 jac[:, :n_eff] = weighted[:, :n_eff]
                 for j, (rr, name) in enumerate(nuisance):
                     if rr != r:
@@ -185,12 +195,23 @@ class RunResiduals:
         if jacobian:
             columns = {n: jac[:, j] for j, n in enumerate(effect_names)}
             self._remember(self._exact, key, {"res": res, "poses": poses, "nuisance": jac[:, n_eff:],
-                                              "columns": columns})
-            self._pool.update(columns)
+                                              "columns": columns}, self._memo_size(jac.shape[1]))
+            # Copies: a view would keep the whole Jacobian of that point alive.
+            self._pool.update({n: c.copy() for n, c in columns.items()})
             self._pool_nuisance = jac[:, n_eff:]
         else:
-            self._remember(self._plain, key, (res, poses))
+            self._remember(self._plain, key, (res, poses), self._memo_size(0))
         return res, jac, poses
+
+    def _memo_size(self, columns: int) -> int:
+        """How many evaluations with ``columns`` Jacobian columns the memory budget keeps.
+
+        Short runs keep :data:`MEMO_ENTRIES` (the fits revisit points often); a long
+        run's Jacobian is hundreds of MB, so fewer are kept within :data:`MEMO_BYTES`.
+        """
+        samples = sum(len(pr.run.time) for pr in self.prepared)
+        entry = 8 * (self.n_residuals * (1 + columns) + samples * 12)
+        return int(max(2, min(MEMO_ENTRIES, MEMO_BYTES // max(entry, 1))))
 
     @staticmethod
     def _key(p: np.ndarray, pose0: Sequence[np.ndarray]) -> bytes:
@@ -267,16 +288,36 @@ class RunResiduals:
         counts: dict[str, int] = {}
         per_run: dict[str, dict[str, float]] = {}
         for pr, pose in zip(self.prepared, poses):
-            errors = pose[pr.cols, pr.rows] - pr.targets
+            errors = pr.difference(pose[pr.cols, pr.rows])
             per_run[pr.run.name] = {}
             for channel in pr.channels:
-                row = POSE_CHANNELS.index(channel)
+                row = MEASURED_CHANNELS.index(channel)
                 e = errors[pr.rows == row] * display_scale(channel)
                 total = float(e @ e)
                 per_run[pr.run.name][channel] = math.sqrt(total / len(e)) if len(e) else float("nan")
                 squares[channel] = squares.get(channel, 0.0) + total
                 counts[channel] = counts.get(channel, 0) + len(e)
         rmse = {c: math.sqrt(squares[c] / counts[c]) if counts[c] else float("nan")
-                for c in POSE_CHANNELS if c in squares}
+                for c in MEASURED_CHANNELS if c in squares}
         return rmse, per_run
+
+    def fit_percent(self, poses) -> dict[str, float]:
+        """MATLAB ``compare``'s fit % per channel over all runs: 100 (1 - |y - yhat| / |y - mean(y)|).
+
+        Each run's own mean is the reference of its samples (one run: exactly MATLAB's).
+        A channel that never moves has no fit % (NaN).
+        """
+        errors: dict[str, float] = {}
+        spread: dict[str, float] = {}
+        for pr, pose in zip(self.prepared, poses):
+            difference = pr.difference(pose[pr.cols, pr.rows])
+            for channel in pr.channels:
+                mine = pr.rows == MEASURED_CHANNELS.index(channel)
+                if not mine.any():
+                    continue
+                y = pr.targets[mine]
+                errors[channel] = errors.get(channel, 0.0) + float(difference[mine] @ difference[mine])
+                spread[channel] = spread.get(channel, 0.0) + float(np.sum((y - y.mean()) ** 2))
+        return {c: 100.0 * (1.0 - math.sqrt(errors[c] / spread[c])) if spread[c] > 1e-18 else float("nan")
+                for c in MEASURED_CHANNELS if c in errors}
 

@@ -23,7 +23,7 @@ class Fit:
     stderr : dict
         Effect -> {parameter: standard error}.
     rmse : dict
-        Channel -> RMSE over all runs (m, deg).
+        Channel -> RMSE over all runs (m, deg, m/s, deg/s).
     run_rmse : dict
         Run name -> {channel: RMSE}.
     bic, rss : float
@@ -51,6 +51,8 @@ class Fit:
     jacobian : str
         ``"exact"``: the covariance uses the exact Jacobian at the solution;
         ``"chord"``: the quasi-Newton one (see :meth:`odin_ocp.validation.fitting.effect_fitter.EffectFitter.fit`).
+    fit_percent : dict
+        Channel -> MATLAB ``compare``'s fit % over all runs (docs/spec.md section 7).
     """
 
     effects: list[str]
@@ -74,6 +76,7 @@ class Fit:
     covariance: np.ndarray | None = None
     jacobian: str = "exact"
     parameters: dict[str, tuple[str, str, float]] = field(default_factory=dict)
+    fit_percent: dict[str, float] = field(default_factory=dict)
 
     @property
     def position_rmse(self) -> float:

@@ -9,48 +9,56 @@ and initial-pose directions (CasADi forward mode).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping, Sequence
 
 import casadi as ca
 import numpy as np
 
 from ...common.errors import IdentifiabilityError
-from ...model.dynamics import OdinModel, drifting_velocity
-from ...model.vehicle import N_THRUSTERS, Vehicle
-from ..comparison.simulation import (BLOCK, BLOCK_SIZES, N_AUG, StepGrid, integration_grid, march, model_cached)
-from ..runs.run_file import POSE_CHANNELS, Run
-from ..runs.sensors import SENSOR_NOISE
+from ...model.dynamics import N_STATES, OdinModel, drifting_velocity
+from ...model.vehicle import Vehicle
+from ..comparison.metrics import continuous, noise_levels
+from ..comparison.simulation import BLOCK, BLOCK_SIZES, StepGrid, integration_grid, march, model_cached
+from ..runs.run_file import ANGLE_CHANNELS, MEASURED_CHANNELS, POSE_CHANNELS, Run
+from ..runs.sensors import SENSOR_NOISE, has_default_sensors
 
 #: Longest integration step, s: sample intervals longer than this are split.
 MAX_STEP = 0.1
 #: Samples averaged for the initial-pose estimate.
 _INITIAL_SAMPLES = 5
+#: Seconds of the first samples of a measured velocity or rate averaged for its start.
+INITIAL_RATE_WINDOW = 0.1
 
 
 # ---------------------------------------------------------------- initial state
 @model_cached
 def _initial_function(model: OdinModel, block: int = BLOCK) -> ca.Function:
-    """``init(pose0[6], command0[8], p, pdir[np x B], qdir[6 x B]) -> a0``.
+    """``init(pose0[6], command0[n], p, pdir[np x B], qdir[6 x B], velocity0[6], measured[6]) -> a0``.
 
     A run starts at rest in the water (the vehicle was holding station, so it drifts
     with any current): body velocity ``R^T v_c``, no rotation, thrusters already
-    delivering the first command (docs/spec.md section 6). The sensitivities start along the
-    parameter directions ``pdir`` and the initial-pose directions ``qdir``.
+    delivering the first command (docs/spec.md section 6); a body velocity or rate the
+    run measures (``measured`` 1) starts at its measured value ``velocity0`` instead.
+    The sensitivities start along the parameter directions ``pdir`` and the
+    initial-pose directions ``qdir``.
     """
     from ...model.dynamics import rotation_matrix
 
     pose = ca.SX.sym("pose0", 6)
-    command = ca.SX.sym("command0", N_THRUSTERS)
+    command = ca.SX.sym("command0", model.n_thrusters)
     p = ca.SX.sym("p", model.n_params)
     pdir = ca.SX.sym("pdir", model.n_params, block)
     qdir = ca.SX.sym("qdir", 6, block)
+    velocity = ca.SX.sym("velocity0", 6)
+    measured = ca.SX.sym("measured", 6)
     current = ca.vertcat(*[p[model.index[f"current.c{a}"]] for a in "xyz"])
-    nu0 = rotation_matrix(pose[3], pose[4], pose[5]).T @ current
-    z0 = ca.vertcat(pose, nu0, ca.SX.zeros(3), command)
+    nu0 = ca.vertcat(rotation_matrix(pose[3], pose[4], pose[5]).T @ current, ca.SX.zeros(3))
+    z0 = ca.vertcat(pose, measured * velocity + (1 - measured) * nu0, command)
     sens0 = ca.jacobian(z0, p) @ pdir + ca.jacobian(z0, pose) @ qdir
-    return ca.Function("odin_sens_init", [pose, command, p, pdir, qdir], [z0, ca.densify(ca.vertcat(z0, ca.vec(sens0)))],
-                       ["pose0", "command0", "p", "pdir", "qdir"], ["z0", "a0"])
+    return ca.Function("odin_sens_init", [pose, command, p, pdir, qdir, velocity, measured],
+                       [z0, ca.densify(ca.vertcat(z0, ca.vec(sens0)))],
+                       ["pose0", "command0", "p", "pdir", "qdir", "velocity0", "measured"], ["z0", "a0"])
 
 
 @model_cached
@@ -60,12 +68,14 @@ def _initial_buffer(model: OdinModel, block: int):
     return function, buffer, trigger, np.zeros(function.size1_out(1))
 
 
-def _initial_state(model: OdinModel, block: int, pose0, command0, p, pdir, qdir) -> np.ndarray:
+def _initial_state(model: OdinModel, block: int, pose0, command0, p, pdir, qdir, velocity0,
+                   measured) -> np.ndarray:
     """:func:`_initial_function`'s ``a0``, evaluated in place (no ``DM`` conversions)."""
     _, buffer, trigger, out = _initial_buffer(model, block)
     # Column-major CasADi matrices are the transposed C-order arrays.
     arrays = [np.ascontiguousarray(pose0, float), np.ascontiguousarray(command0, float),
-              np.ascontiguousarray(p, float), np.ascontiguousarray(pdir.T), np.ascontiguousarray(qdir.T)]
+              np.ascontiguousarray(p, float), np.ascontiguousarray(pdir.T), np.ascontiguousarray(qdir.T),
+              np.ascontiguousarray(velocity0, float), np.ascontiguousarray(measured, float)]
     for i, array in enumerate(arrays):
         buffer.set_arg(i, memoryview(array))
     buffer.set_res(1, memoryview(out))
@@ -82,11 +92,12 @@ class PreparedRun:
     ----------
     run : Run
     channels : tuple of str
-        Measured pose channels.
+        Measured channels (:data:`~odin_ocp.validation.runs.run_file.MEASURED_CHANNELS`).
     grid : StepGrid
         Integration grid: every sample interval split into steps of at most :data:`MAX_STEP`.
     rows, cols : numpy.ndarray
-        Pose row (0..5) and sample index of each finite measurement.
+        State row (0..11) and sample index of each finite measurement: every channel
+        is compared at its own sample times.
     targets, sigma : numpy.ndarray
         Measured value and its noise, per finite measurement.
     initial_pose : numpy.ndarray, (6,)
@@ -106,10 +117,21 @@ class PreparedRun:
     initial_pose: np.ndarray
     first_command: np.ndarray
     initial_spread: np.ndarray
+    initial_velocity: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    velocity_measured: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    angle: np.ndarray | None = None
 
     @property
     def n_residuals(self) -> int:
         return len(self.targets)
+
+    def difference(self, predicted: np.ndarray) -> np.ndarray:
+        """predicted - measured at every finite measurement, an angle's wrapped (SI, rad)."""
+        difference = predicted - self.targets
+        if self.angle is not None and self.angle.any():
+            turns = np.round(difference[self.angle] / (2 * np.pi))
+            difference[self.angle] -= 2 * np.pi * turns
+        return difference
 
     @property
     def sample_step(self) -> np.ndarray:
@@ -130,34 +152,57 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         raise IdentifiabilityError(f"run '{run.name}': a fit needs at least two samples, got {len(time)}")
     channels = run.channels
     if not channels:
-        raise IdentifiabilityError(f"run '{run.name}': no measured pose channel to fit")
-    # Without applied thrusts or volts the plan is all there is (its minimum-norm thrusts).
-    source = "applied" if run.thrusts is not None or run.volts is not None else "wrench"
+        raise IdentifiabilityError(f"run '{run.name}': no measured channel to fit")
+    # Without applied thrusts, volts or pwm the plan is all there is (its minimum-norm thrusts).
+    source = "applied" if run.has_applied else "wrench"
     if source == "wrench" and run.wrench is None:
         raise IdentifiabilityError(f"run '{run.name}': no input (thrusts, volts or wrench) to simulate")
     thrusts = np.asarray(run.inputs(vehicle, source), float)
-    sigma_of = dict(SENSOR_NOISE)
-    sigma_of.update(noise or {})
-
+    sigma_of = channel_noise(run, noise)
 
     rows, cols, targets, sigma = [], [], [], []
     initial, spread = np.zeros(6), np.zeros(6)
+    velocity, velocity_measured = np.zeros(6), np.zeros(6)
     for channel in channels:
-        row = POSE_CHANNELS.index(channel)
-        values = np.asarray(run.measured[channel], float).copy()
+        row = MEASURED_CHANNELS.index(channel)
+        # Angles unwrapped (the residual is the wrapped difference; the first samples'
+        # mean is then the start, also at +-180 deg).
+        values = continuous(run.measured[channel], channel)
         finite = np.flatnonzero(np.isfinite(values))
-        if channel == "psi" and len(finite) > 1:
-            values[finite] = np.unwrap(values[finite])
-        initial[row] = float(np.mean(values[finite[:_INITIAL_SAMPLES]])) if len(finite) else 0.0
-        spread[row] = float(sigma_of[channel]) / np.sqrt(max(min(len(finite), _INITIAL_SAMPLES), 1))
+        if row < 6:
+            initial[row] = float(np.mean(values[finite[:_INITIAL_SAMPLES]])) if len(finite) else 0.0
+            spread[row] = float(sigma_of[channel]) / np.sqrt(max(min(len(finite), _INITIAL_SAMPLES), 1))
+        elif len(finite):
+            window = finite[time[finite] <= time[finite[0]] + INITIAL_RATE_WINDOW]
+            velocity[row - 6], velocity_measured[row - 6] = float(np.mean(values[window])), 1.0
         rows.append(np.full(len(finite), row))
         cols.append(finite)
         targets.append(values[finite])
         sigma.append(np.full(len(finite), float(sigma_of[channel])))
+    rows = np.concatenate(rows)
     return PreparedRun(
-        run=run, channels=channels, grid=integration_grid(time, thrusts, MAX_STEP), rows=np.concatenate(rows), cols=np.concatenate(cols),
-        targets=np.concatenate(targets), sigma=np.concatenate(sigma), initial_pose=initial,
-        first_command=np.asarray(thrusts[0], float), initial_spread=spread)
+        run=run, channels=channels, grid=integration_grid(time, thrusts, MAX_STEP), rows=rows,
+        cols=np.concatenate(cols), targets=np.concatenate(targets), sigma=np.concatenate(sigma),
+        initial_pose=initial, first_command=np.asarray(thrusts[0], float), initial_spread=spread,
+        initial_velocity=velocity, velocity_measured=velocity_measured,
+        angle=np.isin(rows, [MEASURED_CHANNELS.index(c) for c in ANGLE_CHANNELS]))
+
+
+def channel_noise(run: Run, noise: Mapping[str, float] | None = None) -> dict[str, float]:
+    """Noise level (SI, rad) of each measured channel that weights its residuals.
+
+    The pool's sensor model (:data:`~odin_ocp.validation.runs.sensors.SENSOR_NOISE`) for
+    the pose of a run made with it (a synthetic run, or one that names no other
+    source); every other channel (body rates, velocities, a real log's channels) from
+    its own samples (:func:`~odin_ocp.validation.comparison.metrics.noise_levels`); ``noise``
+    overrides both.
+    """
+    estimated = noise_levels(run)
+    sigma_of = {c: estimated[c] for c in run.channels}
+    if has_default_sensors(run):
+        sigma_of.update({c: v for c, v in SENSOR_NOISE.items() if c in sigma_of})
+    sigma_of.update({c: float(v) for c, v in (noise or {}).items() if c in sigma_of})
+    return sigma_of
 
 
 def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.ndarray,
@@ -172,18 +217,24 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
 
     Returns
     -------
-    poses : numpy.ndarray, (n_samples, 6)
-        Predicted pose at every sample (SI, radians).
-    sens : numpy.ndarray, (n_samples, 6, len(directions))
-        d pose / d direction.
+    states : numpy.ndarray, (n_samples, 12)
+        Predicted state at every sample (SI, radians).
+    sens : numpy.ndarray, (n_residuals, len(directions))
+        d prediction / d direction at every finite measurement (``prepared.rows``,
+        ``prepared.cols``): only what the residuals need is kept, not the derivative
+        of every state at every sample.
     """
+    n = N_STATES
     if not directions:
         current = [p[model.index[f"current.c{a}"]] for a in "xyz"]
-        z0 = np.concatenate([pose0, drifting_velocity(pose0[3:6], current), np.zeros(3), prepared.first_command])
-        out = march(model, prepared.grid, z0, p)[prepared.sample_step, :6]
-        return out, np.zeros((len(out), 6, 0))
-    poses = None
-    sens = np.empty((len(prepared.sample_step), 6, len(directions)))
+        nu0 = np.concatenate([drifting_velocity(pose0[3:6], current), np.zeros(3)])
+        velocity = np.where(prepared.velocity_measured > 0, prepared.initial_velocity, nu0)
+        z0 = np.concatenate([pose0, velocity, prepared.first_command])
+        out = march(model, prepared.grid, z0, p, rows=prepared.sample_step, columns=n)
+        return out, np.zeros((prepared.n_residuals, 0))
+    states = None
+    sens = np.empty((prepared.n_residuals, len(directions)))
+    n_aug = n + model.n_thrusters
     first = 0
     while first < len(directions):
         remaining = len(directions) - first
@@ -192,12 +243,16 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
         pdir, qdir = np.zeros((model.n_params, width)), np.zeros((6, width))
         for j, (kind, index) in enumerate(block):
             (pdir if kind == "p" else qdir)[index, j] = 1.0
-        a0 = _initial_state(model, width, pose0, prepared.first_command, p, pdir, qdir)
+        a0 = _initial_state(model, width, pose0, prepared.first_command, p, pdir, qdir,
+                            prepared.initial_velocity, prepared.velocity_measured)
+        # Only the sensitivity of each measured state at its own samples is kept (the
+        # state-major layout of a: state, then B columns of n_aug entries).
+        wanted = [n_aug + j * n_aug + row for j in range(len(block)) for row in range(n)]
         # CasADi matrices are column-major: pdir (np x B) is the C-order (B, np) array.
-        out = march(model, prepared.grid, a0, p, np.ascontiguousarray(pdir.T))[prepared.sample_step]
-        poses = out[:, :6]
-        block_sens = out[:, N_AUG:].reshape(len(out), width, N_AUG)[:, :len(block), :6]
-        sens[:, :, first:first + len(block)] = np.transpose(block_sens, (0, 2, 1))
+        out = march(model, prepared.grid, a0, p, np.ascontiguousarray(pdir.T), rows=prepared.sample_step,
+                    columns=list(range(n)) + wanted)
+        states = out[:, :n]
+        block_sens = out[:, n:].reshape(len(out), len(block), n)
+        sens[:, first:first + len(block)] = block_sens[prepared.cols, :, prepared.rows]
         first += len(block)
-    return poses, sens
-
+    return states, sens

@@ -33,3 +33,14 @@ DEFAULT_SENSORS: dict[str, Sensor] = {
 
 #: Sensor noise (one standard deviation) per channel, SI / radians.
 SENSOR_NOISE: dict[str, float] = {channel: float(sensor.sigma) for channel, sensor in DEFAULT_SENSORS.items()}
+
+
+def has_default_sensors(run) -> bool:
+    """Whether a run's pose was measured by the pool sensors of :data:`DEFAULT_SENSORS`.
+
+    True for a synthetic run and for a run that names no source (a file written by
+    hand, as the seed's runs were); a run that names another source (an imported log)
+    has its noise estimated from its own samples.
+    """
+    source = str(run.metadata.get("source", "synthetic")).strip().lower()
+    return source.startswith("synthetic")
