@@ -28,6 +28,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=seed_number, default=0, help="noise seed (default 0)")
     parser.add_argument("--feedback", default="", metavar="LOOPS",
                         help="feedback loops in the truth: yaw, depth (depth, roll, pitch) or yaw,depth")
+    parser.add_argument("--channels", default=None, metavar="a,b,...",
+                        help="write only these channels, as a real vehicle logs them, e.g. p,q,r,z,phi,theta,psi "
+                             "(x y z phi theta psi u v w p q r; default: the six pose channels)")
+    parser.add_argument("--rates", default=None, metavar="CH=HZ,...",
+                        help="sample rate of some channels, Hz, e.g. p=200,q=200,r=200,z=10 (default: each "
+                             "sensor's: gyro p q r 200 Hz, DVL u v w 5 Hz, depth and attitude 10 Hz, video 2 Hz)")
+    parser.add_argument("--pwm-voltage", type=float, default=None, metavar="V",
+                        help="record the commands as pwm_1..pwm_n through the vehicle's command tables at "
+                             "this supply voltage (the vehicle needs thrusters.commands)")
     add_out_argument(parser, None, "run, its hidden truth and figure (default: results/synth_<schedule name>)")
     parser.add_argument("--figure", action="store_true",
                         help="also write DIR/run.png (measured and true states, the recorded wrench)")
@@ -38,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..validation.runs.run_file import write_run
     from ..model.schedule import load_schedule
-    from ..validation.runs.synthetic import parse_effect, synthesize, write_truth
+    from ..validation.runs.synthetic import parse_effect, parse_rates, synthesize, write_truth
 
     vehicle = load_vehicle_option(args)
     schedule = load_schedule(args.schedule)
@@ -47,9 +56,12 @@ def run(args: argparse.Namespace) -> int:
         name, params = parse_effect(text, vehicle)
         effects.setdefault(name, {}).update(params)
     loops = [f.strip() for f in args.feedback.split(",") if f.strip()]
+    channels = [c.strip() for c in args.channels.split(",") if c.strip()] if args.channels is not None else None
+    rates = parse_rates(args.rates) if args.rates is not None else None
     out = Path(args.out) if args.out else Path("results") / f"synth_{schedule.name}"
     run_data, truth = synthesize(schedule, vehicle, effects=effects, noise=args.noise, seed=args.seed,
-                                 feedback=loops, name=out.resolve().name)
+                                 feedback=loops, name=out.resolve().name, channels=channels, rates=rates,
+                                 pwm_voltage=args.pwm_voltage)
     with output_directory(args, out) as stage:
         write_run(run_data, stage / "run.csv")
         write_truth(truth, stage / "run.csv")
@@ -57,12 +69,13 @@ def run(args: argparse.Namespace) -> int:
             from ..common.plots import Series, save_figure, states_figure
             from ..model.thrusters import thrusts_to_wrench
 
-            measured = np.full((len(run_data.time), 12), np.nan)
-            for j, channel in enumerate(("x", "y", "z", "phi", "theta", "psi")):
-                measured[:, j] = run_data.measured[channel]
+            from ..validation.comparison.compare import measured_matrix
+
+            measured = measured_matrix(run_data)
             series = [Series("measured", run_data.time, measured, style="-", marker="."),
                       Series("truth", run_data.time, truth["true_states"], style="--")]
-            recorded = thrusts_to_wrench(vehicle, run_data.thrusts)  # the plan plus any loop's corrections
+            # The plan plus any loop's corrections.
+            recorded = thrusts_to_wrench(vehicle, run_data.inputs(vehicle, "applied"))
             save_figure(states_figure(series, run_data.time, recorded,
                                       title=f"{run_data.name}: synthetic run of {schedule.name}"),
                         stage / "run.png")

@@ -91,8 +91,12 @@ def channel_metrics(time: np.ndarray, measured: np.ndarray, model: np.ndarray, c
     scale = display_scale(channel)
     valid = np.isfinite(measured) & np.isfinite(model)
     y = continuous(measured[valid], channel)
-    residual = channel_difference(y, model[valid], channel) * scale
-    y, t = y * scale, time[valid]
+    yhat = model[valid]
+    if channel in ANGLE_CHANNELS:
+        # The model brought within half a turn of the measurement: the wrapped difference.
+        yhat = yhat + (y - yhat - channel_difference(y, yhat, channel))
+    y, yhat, t = y * scale, yhat * scale, time[valid]
+    residual = y - yhat
     spread = np.linalg.norm(y - np.mean(y))
     # A channel that never moves (to rounding) has no fit %: reported as null.
     fit = (100.0 * (1.0 - np.linalg.norm(residual) / spread) if spread > 1e-9 * np.sqrt(len(y))

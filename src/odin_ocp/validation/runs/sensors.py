@@ -31,6 +31,17 @@ DEFAULT_SENSORS: dict[str, Sensor] = {
     "psi": Sensor(0.1, np.radians(0.2)),
 }
 
+#: Sensors a synthetic run may add on request (``synth --channels``): a gyro's body
+#: rates at 200 Hz with 0.3 deg/s, a DVL's body velocities at 5 Hz with 5 mm/s.
+EXTRA_SENSORS: dict[str, Sensor] = {
+    "u": Sensor(0.2, 0.005),
+    "v": Sensor(0.2, 0.005),
+    "w": Sensor(0.2, 0.005),
+    "p": Sensor(0.005, np.radians(0.3)),
+    "q": Sensor(0.005, np.radians(0.3)),
+    "r": Sensor(0.005, np.radians(0.3)),
+}
+
 #: Sensor noise (one standard deviation) per channel, SI / radians.
 SENSOR_NOISE: dict[str, float] = {channel: float(sensor.sigma) for channel, sensor in DEFAULT_SENSORS.items()}
 

@@ -18,7 +18,7 @@ wrench and metadata; the hidden truth is returned separately (and written by
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Iterable, Mapping
+from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 import yaml
@@ -29,8 +29,8 @@ from .feedback import FEEDBACK_LOOPS, FeedbackController
 from ...common.checks import check_sample_count
 from ...common.fileio import plain_data, write_text
 from ...model.dynamics import drifting_velocity
-from .run_file import POSE_CHANNELS, Run, display_scale, display_unit
-from .sensors import DEFAULT_SENSORS
+from .run_file import MEASURED_CHANNELS, POSE_CHANNELS, Run, display_scale, display_unit
+from .sensors import DEFAULT_SENSORS, EXTRA_SENSORS, Sensor
 from ...model.schedule import Schedule, load_schedule
 from ...model.simulate import simulate
 from ...model.thrusters import wrench_to_thrusts
@@ -80,11 +80,29 @@ def parse_effect(text: str, vehicle: Vehicle | None = None) -> tuple[str, dict[s
     return name, params
 
 
+def parse_rates(text: str) -> dict[str, float]:
+    """Parse command-line sample rates ``CH=HZ,...`` (``p=200,q=200,z=10``)."""
+    rates = {}
+    for item in text.split(","):
+        if not item.strip():
+            continue
+        channel, eq, value = item.partition("=")
+        if not eq:
+            raise OdinError(f"--rates '{text}': '{item}' is not CHANNEL=HZ (e.g. p=200)")
+        try:
+            rates[channel.strip()] = float(value)
+        except ValueError:
+            raise OdinError(f"--rates '{text}': rate of '{channel.strip()}' is not a number ({value!r})") from None
+    return rates
+
+
 def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
                effects: Mapping[str, Mapping[str, float]] | None = None, noise: str = "default",
                seed: int = 0, feedback: Iterable[str] = (), dt_truth: float = 0.1,
                start: tuple[float, float, float] = DEFAULT_START, name: str | None = None,
-               substeps: int = 2, start_attitude: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> tuple[Run, dict]:
+               substeps: int = 2, start_attitude: tuple[float, float, float] = (0.0, 0.0, 0.0),
+               channels: Sequence[str] | None = None, rates: Mapping[str, float] | None = None,
+               pwm_voltage: float | None = None) -> tuple[Run, dict]:
     """Make a synthetic run of ``schedule`` on a vehicle with hidden effects.
 
     Parameters
@@ -117,6 +135,17 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         Run name; ``synthetic_<schedule>`` by default.
     substeps : int
         RK4 steps per tick.
+    channels : sequence of str, optional
+        Write only these channels (:data:`~odin_ocp.validation.runs.run_file.MEASURED_CHANNELS`:
+        also body velocities u v w from a DVL and rates p q r from a gyro,
+        :data:`~odin_ocp.validation.runs.sensors.EXTRA_SENSORS`), as a real vehicle's log has
+        them (depth, attitude and rates, no x and y). Default: the six pose channels.
+    rates : mapping, optional
+        Channel -> sample rate, Hz, instead of its sensor's (``{"p": 200, "z": 10}``); the
+        truth is then recorded finely enough for the fastest channel.
+    pwm_voltage : float, optional
+        Record the commands as pulse widths (``pwm_1`` .. ``pwm_n``, through the vehicle's
+        command tables at this supply voltage, written as ``# voltage:``) instead of thrusts.
 
     Returns
     -------
@@ -130,6 +159,12 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         schedule = load_schedule(schedule)
     effects = check_effects(effects, vehicle)
     loops = _check_options(feedback, noise, dt_truth)
+    shaped = channels is not None or rates is not None or pwm_voltage is not None
+    if shaped:
+        sensors, oversample = _chosen_sensors(channels, rates, dt_truth)
+        substeps = 1 if oversample > 1 else substeps
+    else:
+        sensors, oversample = DEFAULT_SENSORS, 1
 
     truth_vehicle = vehicle.with_effects(effects, origin="--effect") if effects else vehicle
     truth_model = OdinModel(truth_vehicle)
@@ -137,14 +172,21 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
 
     time, planned_thrusts, planned_wrench = _tick_plan(schedule, vehicle, dt_truth)
     rng = np.random.default_rng(seed)
-    sensors = DEFAULT_SENSORS
-    sigma = {c: (s.sigma if noise == "default" else 0.0) for c, s in sensors.items()}
+    sigma = {c: (s.sigma if noise == "default" else 0.0) for c, s in {**DEFAULT_SENSORS, **sensors}.items()}
     controller, reference = _feedback_loops(schedule, vehicle, loops, time, dt_truth, start)
 
     x = _start_state(truth_model, p_truth, start, start_attitude, planned_thrusts[0])
     states, commands = _march(truth_model, p_truth, x, planned_thrusts, vehicle, dt_truth, substeps, sigma, rng,
-                              controller, reference, schedule.name)
-    measured = _sample_sensors(states, sensors, sigma, rng, dt_truth)
+                              controller, reference, schedule.name, oversample=oversample)
+    pwm = None
+    if shaped:
+        time, states, commands, planned_wrench, measured = _shaped_samples(
+            states, commands, planned_wrench, sensors, sigma, rng, dt_truth, oversample)
+        if pwm_voltage is not None:
+            pwm = _pulse_widths(vehicle, commands, pwm_voltage)
+            commands = None
+    else:
+        measured = _sample_sensors(states, sensors, sigma, rng, dt_truth)
 
     run_name = name or f"synthetic_{schedule.name}"
     metadata = {
@@ -155,8 +197,14 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         "sensors": "video x, y 2 Hz; depth z 10 Hz; attitude 10 Hz",
         "inputs": f"commanded thrusts at {1 / dt_truth:g} Hz; F1..tau3 = planned wrench",
     }
+    if shaped:
+        metadata["sensors"] = "; ".join(f"{c} {1 / sensors[c].period:g} Hz" for c in sensors)
+        if pwm is not None:
+            metadata["inputs"] = (f"commanded pulse widths at {1 / dt_truth:g} Hz (command tables at "
+                                  f"{pwm_voltage:g} V); F1..tau3 = planned wrench")
+            metadata["voltage"] = f"{pwm_voltage:g}"
     run = Run(name=run_name, time=time, measured=measured, thrusts=commands,
-              wrench=planned_wrench, metadata=metadata)
+              wrench=planned_wrench, metadata=metadata, pwm=pwm)
     truth = {
         "run": run_name,
         "schedule": schedule.name,
@@ -165,6 +213,7 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         **({"effect_files": [str(f) for f in vehicle.effect_files]} if vehicle.effect_files else {}),
         "seed": int(seed),
         "noise": _noise_document(sensors) if noise == "default" else "none",
+        **({"channels": list(sensors), "pwm_voltage": pwm_voltage} if shaped else {}),
         "feedback": list(loops),
         "feedback_gains": controller.gains_dict() if controller is not None else {},
         "dt_truth": float(dt_truth),
@@ -220,23 +269,25 @@ def _noise_document(sensors) -> dict:
 
 
 def _march(model: OdinModel, p: np.ndarray, x: np.ndarray, planned_thrusts: np.ndarray, vehicle: Vehicle,
-           dt: float, substeps: int, sigma: dict, rng, controller, reference, name: str):
+           dt: float, substeps: int, sigma: dict, rng, controller, reference, name: str, oversample: int = 1):
     """The truth, tick by tick: (states, commands), each (n_ticks + 1, ...).
 
     The loops (if any) correct the plan from the noisy pose each tick; the thrusters
-    receive each command ``thruster_delay`` late and lag it (closed form).
+    receive each command ``thruster_delay`` late and lag it (closed form). With
+    ``oversample`` k > 1 the states are recorded k times a tick ((n_ticks k + 1, 12)),
+    for sensors faster than the control tick.
     """
     step = rk4_step(model, substeps=substeps, lagged=True)
     tau = float(model.lag_time_constant(p))
     delay = float(model.transport_delay(p))
     n_ticks = len(planned_thrusts) - 1
     time = np.arange(n_ticks + 1) * dt
-    states = np.empty((n_ticks + 1, N_STATES))
+    states = np.empty((n_ticks * oversample + 1, N_STATES))
     commands = np.empty((n_ticks + 1, model.n_thrusters))
     measured_now = np.empty(6)
     delivered = None
     for k in range(n_ticks + 1):
-        states[k] = x
+        states[k * oversample] = x
         for j, channel in enumerate(POSE_CHANNELS):
             measured_now[j] = x[j] + sigma[channel] * rng.standard_normal()
         command = planned_thrusts[k].copy()
@@ -249,9 +300,16 @@ def _march(model: OdinModel, p: np.ndarray, x: np.ndarray, planned_thrusts: np.n
             delivered = command.copy()  # a run starts in equilibrium (docs/spec.md section 6)
         if k == n_ticks:
             break
-        for received, length in _received(commands, k, dt, delay):
-            x = np.array(step(x, received, delivered, 0.0, p, length)).ravel()
-            delivered = lag_end_thrust(received, delivered, length, tau)
+        if oversample == 1:
+            for received, length in _received(commands, k, dt, delay):
+                x = np.array(step(x, received, delivered, 0.0, p, length)).ravel()
+                delivered = lag_end_thrust(received, delivered, length, tau)
+        else:
+            for received, length, record in _sub_ticks(_received(commands, k, dt, delay), dt / oversample):
+                x = np.array(step(x, received, delivered, 0.0, p, length)).ravel()
+                delivered = lag_end_thrust(received, delivered, length, tau)
+                if record is not None and record < oversample:
+                    states[k * oversample + record] = x
         if not np.all(np.isfinite(x)):
             raise OdinError(f"synthetic run of '{name}' diverged at t = {time[k]:.1f} s")
     return states, commands
@@ -281,6 +339,81 @@ def _sample_sensors(states: np.ndarray, sensors, sigma, rng, dt: float) -> dict[
         values[picks] = states[picks, j] + sigma[channel] * rng.standard_normal(len(picks))
         measured[channel] = values
     return measured
+
+
+def _sub_ticks(pieces, sub: float):
+    """The (command, length) pieces of a tick cut at every ``sub`` s: (command, length, record),
+    ``record`` the index of the sub-tick that ends with the piece (None inside one)."""
+    elapsed, index = 0.0, 1
+    for command, length in pieces:
+        left = length
+        while left > 1e-12:
+            boundary = index * sub - elapsed
+            if left >= boundary - 1e-12:
+                yield command, boundary, index
+                elapsed += boundary
+                left -= boundary
+                index += 1
+            else:
+                yield command, left, None
+                elapsed += left
+                left = 0.0
+
+
+def _chosen_sensors(channels, rates, dt: float) -> tuple[dict[str, Sensor], int]:
+    """The sensors of a run shaped like a real vehicle's, and the truth's recordings per tick."""
+    every = {**DEFAULT_SENSORS, **EXTRA_SENSORS}
+    chosen = list(channels) if channels is not None else list(POSE_CHANNELS)
+    unknown = [c for c in chosen if c not in every]
+    if unknown or not chosen:
+        raise OdinError(f"unknown channel '{unknown[0] if unknown else ''}' (known: {', '.join(MEASURED_CHANNELS)})")
+    rates = dict(rates or {})
+    for channel, rate in rates.items():
+        if channel not in chosen:
+            raise OdinError(f"a rate for channel '{channel}', which the run does not write "
+                            f"(channels: {', '.join(chosen)})")
+        if not (np.isfinite(rate) and 0 < rate <= 1000):
+            raise OdinError(f"rate of channel '{channel}' must be within 0..1000 Hz, got {rate:g}")
+    sensors = {c: Sensor(1.0 / rates[c] if c in rates else every[c].period, every[c].sigma)
+               for c in MEASURED_CHANNELS if c in chosen}
+    fastest = min(s.period for s in sensors.values())
+    return sensors, max(1, int(np.ceil(dt / fastest - 1e-9)))
+
+
+def _shaped_samples(states, commands, planned_wrench, sensors, sigma, rng, dt: float, oversample: int):
+    """Each chosen channel at its own rate and times, the commands held at the union of them.
+
+    Returns (time, states at those times, commands, planned wrench, measured channels).
+    """
+    fine = dt / oversample
+    picks = {}
+    for channel, sensor in sensors.items():
+        every = max(1, int(round(sensor.period / fine)))
+        picks[channel] = np.arange(0, len(states), every)
+    ticks = np.arange(0, len(states), oversample)  # the command samples
+    rows = np.unique(np.concatenate([ticks] + list(picks.values())))
+    measured = {}
+    for channel in sensors:
+        j = MEASURED_CHANNELS.index(channel)
+        values = np.full(len(rows), np.nan)
+        at = np.searchsorted(rows, picks[channel])
+        values[at] = states[picks[channel], j] + sigma[channel] * rng.standard_normal(len(at))
+        measured[channel] = values
+    tick_of = np.minimum(rows // oversample, len(commands) - 1)
+    time = np.round(rows * fine, 9)
+    return time, states[rows], commands[tick_of], planned_wrench[tick_of], measured
+
+
+def _pulse_widths(vehicle: Vehicle, commands: np.ndarray, voltage: float) -> np.ndarray:
+    """The commanded thrusts as pulse widths of the vehicle's command tables at ``voltage`` (µs)."""
+    from ...common.errors import ThrusterTableError
+    from ...model.thrusters import thrust_to_pwm
+
+    unique, inverse = np.unique(commands, axis=0, return_inverse=True)
+    try:
+        return thrust_to_pwm(vehicle, unique, voltage)[np.ravel(inverse)]
+    except ThrusterTableError as exc:  # a command beyond the table at that voltage
+        raise OdinError(f"synthetic pulse widths at {voltage:g} V: {exc}") from None
 
 
 def _received(commands: np.ndarray, k: int, dt: float, delay: float):
