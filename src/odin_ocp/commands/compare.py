@@ -10,6 +10,7 @@ DIR/states.png, inputs.png, residuals.png, xy.png. Positions in m, angles in deg
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_vehicle_option,
@@ -34,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
     vehicle = load_vehicle_option(args)
     run_data = read_run(args.run)
     comparison = compare_run(run_data, vehicle, signatures=not args.no_signatures, model=OdinModel(vehicle))
+    for warning in comparison.warnings:
+        print(f"odin-ocp compare: warning: {warning}", file=sys.stderr)
     out = Path(args.out) if args.out else Path("results") / f"compare_{run_data.name}"
     with output_directory(args, out) as stage:
         write_json(stage / "compare.json", comparison.to_dict())

@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.diagnosis.diagnose import fit_named_effects
     from ..validation.fitting.parameters import FitSettings
     from ..validation.fitting.effect_fitter import fitted_vehicle
-    from ..validation.runs.checks import input_limit_warnings
+    from ..validation.runs.checks import input_limit_warnings, pause_warnings
     from ..validation.runs.run_file import read_run
     from ..validation.diagnosis.verdict import describe_effect
 
@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     effects = settings.check(effects)
     runs = [read_run(path) for path in args.runs]
     for run_data in runs:
-        for warning in input_limit_warnings(run_data, vehicle):
+        for warning in input_limit_warnings(run_data, vehicle) + pause_warnings(run_data):
             print(f"odin-ocp fit: warning: {warning}", file=sys.stderr)
     print(f"fitting {', '.join(effects)} to {len(runs)} run(s)...", file=sys.stderr)
     nominal, fit, order = fit_named_effects(runs, vehicle, effects, model=model)

@@ -24,7 +24,7 @@ from ...common.fileio import plain_data
 from ...model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
 from .evidence import measured_residual
 from .metrics import channel_metrics, failing_windows, noise_levels
-from ..runs.checks import check_run
+from ..runs.checks import check_run, run_part, run_segments
 from .simulation import simulate_run
 from ..runs.run_file import (MEASURED_CHANNELS, POSE_CHANNELS, Run, channel_difference, display_scale,
                              display_unit)
@@ -124,8 +124,14 @@ class Comparison:
         Every signature check, fired or not.
     success : bool
     post_source : str
-        Input family of the post-theoretical trajectory: ``applied`` (volts or
-        thrusts), or ``wrench`` when the run holds only the plan.
+        Input family of the post-theoretical trajectory: ``applied`` (volts,
+        thrusts or pwm), or ``wrench`` when the run holds only the plan.
+    parts : list of (rows, initial state, Run) or None
+        A run that pauses (:func:`~odin_ocp.validation.runs.checks.run_segments`): each
+        part's rows, its own initial state and the part as a run; every trajectory is
+        simulated part by part, never through a pause. None for a run without pauses.
+    warnings : list of str
+        One line per pause found.
     """
 
     run: Run
@@ -142,6 +148,8 @@ class Comparison:
     checks: list = field(default_factory=list)
     success: bool = True
     post_source: str = "applied"
+    parts: list | None = None
+    warnings: list = field(default_factory=list)
 
     @property
     def post_thrusts(self) -> np.ndarray:
@@ -192,6 +200,11 @@ class Comparison:
                     "max_error_time": {c: m.max_error_time for c, m in metrics.items()},
                     "final_error": {c: m.final_error for c, m in metrics.items()},
                 }
+        if self.parts is not None:
+            out["segments"] = [{"start": float(self.time[rows[0]]), "end": float(self.time[rows[-1]]),
+                                "initial_state": {n: float(v) for n, v in zip(STATE_NAMES, start)}}
+                               for rows, start, _ in self.parts]
+            out["warnings"] = list(self.warnings)
         out["failing_windows"] = [w.to_dict() for w in self.windows]
         out["signatures"] = [s.to_dict() for s in self.signatures]
         out["signature_checks"] = [s.to_dict(full=True) for s in self.checks]
@@ -253,9 +266,25 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     model = model if model is not None else OdinModel(vehicle)
     # Without applied thrusts, volts or pwm the plan is all there is: post = pre.
     post_source = "applied" if run.has_applied else "wrench"
-    x0 = estimate_initial_state(run, vehicle, model, source=post_source)
-    post = simulate_run(run, vehicle, post_source, x0=x0, model=model)
-    pre = simulate_run(run, vehicle, "wrench", x0=x0, model=model) if run.wrench is not None else None
+    rows, warning = run_segments(run)
+    parts = None
+    if warning is None:
+        x0 = estimate_initial_state(run, vehicle, model, source=post_source)
+        post = simulate_run(run, vehicle, post_source, x0=x0, model=model)
+        pre = simulate_run(run, vehicle, "wrench", x0=x0, model=model) if run.wrench is not None else None
+    else:
+        # Each part from its own initial state: nothing is integrated through a pause.
+        parts = []
+        post = np.full((len(run.time), N_STATES), np.nan)
+        pre = np.full((len(run.time), N_STATES), np.nan) if run.wrench is not None else None
+        for k, part_rows in enumerate(rows, start=1):
+            part = run_part(run, part_rows, f"{run.name}_part{k}")
+            start = estimate_initial_state(part, vehicle, model, source=post_source)
+            post[part_rows] = simulate_run(part, vehicle, post_source, x0=start, model=model)
+            if pre is not None:
+                pre[part_rows] = simulate_run(part, vehicle, "wrench", x0=start, model=model)
+            parts.append((part_rows, start, part))
+        x0 = parts[0][1]
     time = run.time - run.time[0]
     measured = measured_matrix(run)
     metrics: dict = {}
@@ -269,10 +298,14 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     for j, c in enumerate(MEASURED_CHANNELS):
         if c in run.measured:
             windows += failing_windows(time, measured[:, j], post[:, j], c, noise[c])
-    success = bool(np.all(np.isfinite(post)) and (pre is None or np.all(np.isfinite(pre))))
+    simulated = np.zeros(len(run.time), bool)
+    for part_rows in rows:
+        simulated[part_rows] = True
+    success = bool(np.all(np.isfinite(post[simulated])) and (pre is None or np.all(np.isfinite(pre[simulated]))))
     comparison = Comparison(run=run, vehicle=vehicle, time=time, initial_state=x0, measured=measured,
                             post=post, pre=pre, metrics=metrics, noise=noise, windows=windows,
-                            success=success, post_source=post_source)
+                            success=success, post_source=post_source, parts=parts,
+                            warnings=[warning] if warning else [])
     if signatures:
         from .signatures import check_signatures
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .metrics import running_mean
+from .metrics import continuous, running_mean
 from ..runs.run_file import MEASURED_CHANNELS, POSE_CHANNELS, channel_difference, display_scale, display_unit
 
 #: Commands below this (N) count as "thruster unused".
@@ -147,7 +147,7 @@ def effect_evidence(effect, names, values, share, comparison, templates, post) -
                                if c in measured_channels else -1.0 for k, c in enumerate(MEASURED_CHANNELS)]))
             channel = MEASURED_CHANNELS[j]
             scale, unit = display_scale(channel), display_unit(channel)
-            _, measured = _smoothed(time, comparison.measured[:, j])
+            _, measured = _smoothed(time, continuous(comparison.measured[:, j], channel))
             valid = np.isfinite(comparison.measured[:, j])
             model_travel = np.ptp(post[valid, j]) * scale
             measured_travel = np.ptp(measured) * scale

@@ -219,21 +219,32 @@ class _NonlinearFit:
         the model is wrong from the start, and a wrong heading turns the whole path.
         """
         c = self.comparison
-        start = c.initial_state.copy()
+        effects = expand_linked({k: v for k, v in values.items() if k != START_HEADING})
+        p = self.model.parameters(effects)
+        if c.parts is None:
+            return self._simulate(c.run, c.initial_state, 0, values, effects, p)
+        # A run that pauses: part by part, each from its own start.
+        out = np.full((len(c.time), 12), np.nan)
+        for rows, start, part in c.parts:
+            out[rows] = self._simulate(part, start, rows[0], values, effects, p)
+        return out
+
+    def _simulate(self, run, initial_state, first_row: int, values, effects, p) -> np.ndarray:
+        """One run (or part) from ``initial_state`` with the effect values (see :meth:`states`)."""
+        c = self.comparison
+        start = initial_state.copy()
         start[5] += values.get(START_HEADING, 0.0)
         water = np.array([values.get("current.cx", 0.0), values.get("current.cy", 0.0), 0.0])
         start[6:9] += drifting_velocity(start[3:6], water)
-        effects = expand_linked({k: v for k, v in values.items() if k != START_HEADING})
-        p = self.model.parameters(effects)
         if any(k.startswith("trim.") for k in effects):
             # A trimmed vehicle starts at rest tilted (docs/spec.md section 6): not at the pose
             # estimated for the untrimmed model, which sees it relax from the first sample on.
-            start[3:5] = self.model.rest_attitude(c.post_thrusts[0], p, start)
+            start[3:5] = self.model.rest_attitude(c.post_thrusts[first_row], p, start)
         try:
-            return simulate_run(c.run, c.vehicle, c.post_source, x0=start, p=p, model=self.model, method="rk4")
+            return simulate_run(run, c.vehicle, c.post_source, x0=start, p=p, model=self.model, method="rk4")
         except OdinError:
             # A trial step far out (the fit probes it) may diverge: that is a bad fit, not an error.
-            return np.full((len(c.time), 12), np.nan)
+            return np.full((len(run.time), 12), np.nan)
 
     def residual(self, values: dict[str, float]) -> np.ndarray:
         states = self.states(values)

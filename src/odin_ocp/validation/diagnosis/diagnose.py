@@ -25,7 +25,7 @@ from ...model.vehicle import Vehicle, load_vehicle
 from .adequacy import adequacy
 from ..fitting.result import Fit
 from ..fitting.effect_fitter import EffectFitter
-from ..runs.checks import check_run, distinct_runs, input_limit_warnings
+from ..runs.checks import check_run, distinct_runs, input_limit_warnings, split_at_gaps
 from ..runs.run_file import Run
 from ..fitting.screening import score_screen
 from .significance import BIC_MARGIN, Candidate, assess
@@ -78,6 +78,9 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     given = [r.name for r in runs]
     runs, notes = distinct_runs(runs)
     warnings = [w for run in runs for w in input_limit_warnings(run, vehicle)]
+    # A run that pauses is fitted as separate parts, each from its own start.
+    runs, pauses = split_at_gaps(runs)
+    warnings += pauses
     fitter = EffectFitter(runs, vehicle, noise, model)
     settings = fitter.settings
     candidates = settings.check(effects if effects else settings.effects)
@@ -324,6 +327,7 @@ def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[s
     for run in runs:
         check_run(run)
     runs, _ = distinct_runs(runs)
+    runs, _ = split_at_gaps(runs)
     fitter = EffectFitter(runs, vehicle, noise, model)
     effects = fitter.settings.check(effects)
     tick("nominal model")

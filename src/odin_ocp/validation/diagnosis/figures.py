@@ -11,6 +11,7 @@ from ...common.fileio import write_json, write_text
 from ...common.plots import Series, plt, save_figure, states_figure, xy_figure
 from ..comparison.compare import measured_matrix
 from ..comparison.panels import channels_figure, is_pose_run
+from ..runs.checks import split_at_gaps
 from ..runs.run_file import RATE_CHANNELS, VELOCITY_CHANNELS, Run
 from .verdict import Diagnosis, channel_names
 
@@ -88,6 +89,7 @@ def paths_figure(diagnosis: Diagnosis, runs: Sequence[Run]):
 def write_diagnosis(diagnosis: Diagnosis, runs: Sequence[Run], directory) -> list[str]:
     """Write ``diagnosis.json``, ``verdict.txt`` and the figures into ``directory``."""
     directory = Path(directory)
+    runs, _ = split_at_gaps(runs)  # the parts the diagnosis fitted
     written = []
     write_json(directory / "diagnosis.json", diagnosis.report())
     write_text(directory / "verdict.txt", diagnosis.verdict() + "\n\n" + "\n".join(diagnosis.summary_lines()) + "\n")

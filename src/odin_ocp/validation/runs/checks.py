@@ -26,6 +26,9 @@ MAX_POSITION = 1000.0
 MAX_SPEED = 20.0
 #: Thrust beyond its limit by more than this fraction is reported.
 LIMIT_TOLERANCE = 0.02
+#: Longest pause a run may make, s: no sample of any channel, or no command, for longer
+#: than this splits the run into parts, each compared and fitted from its own start.
+GAP_LIMIT = 10.0
 
 
 def check_run(run: Run) -> None:
@@ -116,3 +119,73 @@ def input_limit_warnings(run: Run, vehicle: Vehicle) -> list[str]:
                             f"({int(high.sum() + low.sum())} of {len(column)} samples): the vehicle cannot "
                             f"have delivered it, and no fit of the model to this run can be trusted")
     return warnings
+
+
+def run_part(run: Run, rows: np.ndarray, name: str) -> Run:
+    """The samples ``rows`` (a contiguous range) of ``run`` as a run of their own."""
+    rows = np.asarray(rows, int)
+
+    def cut(block):
+        return None if block is None else np.asarray(block)[rows]
+
+    return Run(name=name, time=run.time[rows], measured={c: v[rows] for c, v in run.measured.items()},
+               thrusts=cut(run.thrusts), volts=cut(run.volts), wrench=cut(run.wrench),
+               metadata=dict(run.metadata), extra={k: v[rows] for k, v in run.extra.items()},
+               pwm=cut(run.pwm), voltage=cut(run.voltage), input_rows=cut(run.input_rows))
+
+
+def run_segments(run: Run, limit: float = GAP_LIMIT) -> tuple[list[np.ndarray], str | None]:
+    """The row ranges of a run's parts between its pauses, and a one-line warning (None without).
+
+    A pause is a time without a sample of any channel, or without a command, for
+    more than ``limit`` s. Samples more than ``limit`` after the last command (what
+    the vehicle was told is unknown) belong to no part, nor does a part with fewer
+    than :data:`MIN_SAMPLES` samples.
+    """
+    time = np.asarray(run.time, float)
+    commanded = np.ones(len(time), bool)
+    if run.input_rows is not None and np.any(run.input_rows):
+        command_times = time[np.asarray(run.input_rows, bool)]
+        last = command_times[np.maximum(np.searchsorted(command_times, time, side="right") - 1, 0)]
+        commanded = time - last <= limit
+    breaks = np.flatnonzero(np.diff(time) > limit) + 1
+    edges = np.flatnonzero(np.diff(commanded.astype(int)) != 0) + 1
+    cuts = np.unique(np.concatenate([[0], breaks, edges, [len(time)]]))
+    parts = [np.arange(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if commanded[a]]
+    if len(parts) == 1 and len(parts[0]) == len(time):
+        return parts, None
+    kept = [p for p in parts if len(p) >= MIN_SAMPLES]
+    pauses = []
+    for a, b in zip(cuts[1:-1] - 1, cuts[1:-1]):
+        if time[b] - time[a] > limit:
+            pauses.append(f"no sample for {time[b] - time[a]:.1f} s from {time[a] - time[0]:.1f} s")
+    if not commanded.all():
+        idle = float(np.sum(np.diff(time)[~commanded[1:]]))
+        pauses.append(f"no command for {idle:.1f} s in all")
+    warning = (f"run '{run.name}' pauses ({'; '.join(pauses)}; more than the {limit:g} s a run may pause): "
+               f"its {len(kept)} parts are compared and fitted as separate segments, each from its own "
+               f"initial state" + (f" ({len(parts) - len(kept)} part(s) under {MIN_SAMPLES} samples left out)"
+                                   if len(kept) < len(parts) else ""))
+    if not kept:
+        raise OdinError(f"run '{run.name}': no part between its pauses holds {MIN_SAMPLES} samples")
+    return kept, warning
+
+
+def split_at_gaps(runs: Sequence[Run], limit: float = GAP_LIMIT) -> tuple[list[Run], list[str]]:
+    """Every run cut at its pauses (:func:`run_segments`): the parts, named ``RUN_part1`` ..., and the warnings."""
+    parts: list[Run] = []
+    warnings: list[str] = []
+    for run in runs:
+        rows, warning = run_segments(run, limit)
+        if warning is None:
+            parts.append(run)
+            continue
+        warnings.append(warning)
+        parts += [run_part(run, r, f"{run.name}_part{k}") for k, r in enumerate(rows, start=1)]
+    return parts, warnings
+
+
+def pause_warnings(run: Run) -> list[str]:
+    """The one-line warning of a run that pauses (:func:`run_segments`), or nothing."""
+    _, warning = run_segments(run)
+    return [warning] if warning else []

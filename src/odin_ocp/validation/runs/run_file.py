@@ -103,6 +103,9 @@ class Run:
         known: :meth:`inputs`).
     voltage : numpy.ndarray or None, (n,)
         Measured supply voltage, V, held forward (the ``voltage`` column).
+    input_rows : numpy.ndarray or None, (n,)
+        Whether each row holds an input sample (a command, not a value held from the
+        row before); None: every row does.
     """
 
     name: str
@@ -115,6 +118,7 @@ class Run:
     extra: dict[str, np.ndarray] = field(default_factory=dict)
     pwm: np.ndarray | None = None
     voltage: np.ndarray | None = None
+    input_rows: np.ndarray | None = None
 
     @property
     def channels(self) -> tuple[str, ...]:
@@ -428,20 +432,25 @@ def read_run(path: str | Path) -> Run:
     _check_magnitudes(values, columns, row_lines, path)
 
     inputs: dict[str, np.ndarray | None] = {"thrusts": None, "volts": None, "pwm": None, "wrench": None}
+    input_rows = np.zeros(len(time), bool)
     for family, names in present.items():
         block = np.column_stack([values[n] if n in values else np.zeros(len(time)) for n in names])
         for j, name in enumerate(names):
             if np.all(np.isnan(block[:, j])):
                 raise RunFileError(f"{path}: line {header_line}, column {columns.index(name) + 1} "
                                    f"('{name}'): input column holds no value")
+        if family != "wrench":  # the plan is no command the vehicle received
+            input_rows |= np.any(np.isfinite(block), axis=1)
         inputs[family] = _hold_forward(block)
+    if not any(inputs[f] is not None for f in ("thrusts", "volts", "pwm")) or input_rows.all():
+        input_rows = None
     voltage = None
     if "voltage" in values and np.any(np.isfinite(values["voltage"])):
         voltage = _hold_forward(values["voltage"][:, None])[:, 0]
     name = metadata.pop("name", path.stem)
     return Run(name=name, time=time, measured=measured, thrusts=inputs["thrusts"],
                volts=inputs["volts"], wrench=inputs["wrench"], metadata=metadata, extra=extra,
-               pwm=inputs["pwm"], voltage=voltage)
+               pwm=inputs["pwm"], voltage=voltage, input_rows=input_rows)
 
 
 def _input_families(columns: list[str], path: Path, header_line: int) -> dict[str, tuple[str, ...]]:
@@ -599,7 +608,10 @@ def write_run(run: Run, path: str | Path) -> Path:
         block = getattr(run, family)
         if block is not None:
             header.extend(thruster_names(family, np.shape(block)[1]))
-            blocks.append(np.asarray(block, float))
+            block = np.array(block, float)
+            if run.input_rows is not None:
+                block[~np.asarray(run.input_rows, bool)] = np.nan  # held, not sampled: blank
+            blocks.append(block)
     if run.wrench is not None:
         header.extend(WRENCH_NAMES)
         blocks.append(np.asarray(run.wrench, float))

@@ -29,7 +29,7 @@ from .feedback import FEEDBACK_LOOPS, FeedbackController
 from ...common.checks import check_sample_count
 from ...common.fileio import plain_data, write_text
 from ...model.dynamics import drifting_velocity
-from .run_file import MEASURED_CHANNELS, POSE_CHANNELS, Run, display_scale, display_unit
+from .run_file import ANGLE_CHANNELS, MEASURED_CHANNELS, POSE_CHANNELS, Run, display_scale, display_unit, wrapped
 from .sensors import DEFAULT_SENSORS, EXTRA_SENSORS, Sensor
 from ...model.schedule import Schedule, load_schedule
 from ...model.simulate import simulate
@@ -180,13 +180,14 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
                               controller, reference, schedule.name, oversample=oversample)
     pwm = None
     if shaped:
-        time, states, commands, planned_wrench, measured = _shaped_samples(
+        time, states, commands, planned_wrench, measured, input_rows = _shaped_samples(
             states, commands, planned_wrench, sensors, sigma, rng, dt_truth, oversample)
         if pwm_voltage is not None:
             pwm = _pulse_widths(vehicle, commands, pwm_voltage)
             commands = None
     else:
         measured = _sample_sensors(states, sensors, sigma, rng, dt_truth)
+        input_rows = None
 
     run_name = name or f"synthetic_{schedule.name}"
     metadata = {
@@ -204,7 +205,8 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
                                   f"{pwm_voltage:g} V); F1..tau3 = planned wrench")
             metadata["voltage"] = f"{pwm_voltage:g}"
     run = Run(name=run_name, time=time, measured=measured, thrusts=commands,
-              wrench=planned_wrench, metadata=metadata, pwm=pwm)
+              wrench=planned_wrench, metadata=metadata, pwm=pwm,
+              input_rows=None if input_rows is None or input_rows.all() else input_rows)
     truth = {
         "run": run_name,
         "schedule": schedule.name,
@@ -383,7 +385,8 @@ def _chosen_sensors(channels, rates, dt: float) -> tuple[dict[str, Sensor], int]
 def _shaped_samples(states, commands, planned_wrench, sensors, sigma, rng, dt: float, oversample: int):
     """Each chosen channel at its own rate and times, the commands held at the union of them.
 
-    Returns (time, states at those times, commands, planned wrench, measured channels).
+    Returns (time, states at those times, commands, planned wrench, measured channels, and
+    whether each row holds a command sample).
     """
     fine = dt / oversample
     picks = {}
@@ -398,10 +401,11 @@ def _shaped_samples(states, commands, planned_wrench, sensors, sigma, rng, dt: f
         values = np.full(len(rows), np.nan)
         at = np.searchsorted(rows, picks[channel])
         values[at] = states[picks[channel], j] + sigma[channel] * rng.standard_normal(len(at))
-        measured[channel] = values
+        # Angles as a vehicle logs them: within +-180 deg.
+        measured[channel] = wrapped(values) if channel in ANGLE_CHANNELS else values
     tick_of = np.minimum(rows // oversample, len(commands) - 1)
     time = np.round(rows * fine, 9)
-    return time, states[rows], commands[tick_of], planned_wrench[tick_of], measured
+    return time, states[rows], commands[tick_of], planned_wrench[tick_of], measured, rows % oversample == 0
 
 
 def _pulse_widths(vehicle: Vehicle, commands: np.ndarray, voltage: float) -> np.ndarray:
