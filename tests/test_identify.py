@@ -24,9 +24,12 @@ def test_prediction_matches_the_synthetic_truth():
     assert [name for _, name in problem.nuisance_names()] == ["initial.x", "initial.y", "initial.z", "initial.phi",
                                                                "initial.theta", "initial.psi"]
     _, _, poses = problem.evaluate([], theta, jacobian=False)
-    error = np.abs(poses[0] - truth["true_states"][:, :6])
+    # The prediction holds every state: the pose, and the body velocities and rates.
+    error = np.abs(poses[0] - truth["true_states"])
     assert error[:, :3].max() < 1e-5  # m
-    assert np.degrees(error[:, 3:].max()) < 1e-4  # deg
+    assert np.degrees(error[:, 3:6].max()) < 1e-4  # deg
+    assert error[:, 6:9].max() < 1e-5  # m/s
+    assert np.degrees(error[:, 9:].max()) < 1e-4  # deg/s
 
 
 @pytest.mark.parametrize("names", [["drag.surge", "current.cx", "thruster_lag.tau"],

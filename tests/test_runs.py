@@ -244,10 +244,18 @@ def test_more_thruster_columns_than_the_vehicle_has(tmp_path, vehicle):
         run.inputs(vehicle)
 
 
-def test_wrapped_angle_difference():
+def test_angles_are_compared_as_angles():
     from odin_ocp.validation.runs.run_file import channel_difference
 
-    difference = channel_difference(np.radians([179.0, -179.0, 10.0]), np.radians([-179.0, 179.0, 370.0]), "psi")
-    np.testing.assert_allclose(np.degrees(difference), [-2.0, 2.0, 0.0], atol=1e-12)
-    # Not an angle: no wrapping.
+    # psi logged through +-180 deg against a model that turns on: 2 deg off, not 358.
+    logged = np.radians([170.0, 179.0, -179.0, -170.0])
+    model = np.radians([170.0, 179.0, 179.0, 190.0])
+    np.testing.assert_allclose(np.degrees(channel_difference(logged, model, "psi")), [0, 0, 2, 0], atol=1e-12)
+    # A model started a turn away is on the measurement's turn; one that turns a full turn too
+    # far is a full turn off (a pointwise wrap would call it right).
+    np.testing.assert_allclose(np.degrees(channel_difference(np.radians([10.0, 20.0]), np.radians([370.0, 380.0]),
+                                                              "phi")), [0, 0], atol=1e-12)
+    spinning = channel_difference(np.radians([0.0, 90.0, 180.0]), np.radians([0.0, 180.0, 540.0]), "psi")
+    np.testing.assert_allclose(np.degrees(spinning), [0, -90, -360], atol=1e-12)
+    # Not an angle: no unwrapping.
     assert channel_difference(np.array([7.0]), np.array([0.0]), "z")[0] == 7.0

@@ -26,7 +26,7 @@ from .evidence import measured_residual
 from .metrics import channel_metrics, failing_windows, noise_levels
 from ..runs.checks import check_run, run_part, run_segments
 from .simulation import simulate_run
-from ..runs.run_file import (MEASURED_CHANNELS, POSE_CHANNELS, Run, channel_difference, display_scale,
+from ..runs.run_file import (MEASURED_CHANNELS, POSE_CHANNELS, Run, channel_difference, display_scale, unwrapped,
                              display_unit)
 from ...model.vehicle import Vehicle
 
@@ -70,6 +70,8 @@ def estimate_initial_state(run: Run, vehicle: Vehicle, model: OdinModel | None =
             window = finite[relative[finite] <= relative[finite[0]] + INITIAL_RATE_WINDOW]
             x0[6 + k] = float(np.mean(column[window]))
     measured = measured_matrix(run)
+    for j in (3, 4, 5):
+        measured[:, j] = unwrapped(measured[:, j])  # a start at +-180 deg is not a start at 0
 
     def offsets(shape: np.ndarray) -> np.ndarray:
         pose = np.zeros(6)
@@ -161,7 +163,8 @@ class Comparison:
         return self.run.channels
 
     def residual(self, which: str = "post") -> np.ndarray:
-        """measured - model, (n, 12) in state order, SI/rad, NaN where not measured (angles wrapped)."""
+        """measured - model, (n, 12) in state order, SI/rad, NaN where not measured (angles compared
+        as angles: :func:`~odin_ocp.validation.runs.run_file.channel_difference`)."""
         model = self.post if which == "post" else self.pre
         if model is None:
             raise ValueError(f"run '{self.run.name}' has no {which}-theoretical trajectory")

@@ -20,7 +20,8 @@ UNUSED_THRUST = 0.05
 
 
 def measured_residual(measured: np.ndarray, states: np.ndarray) -> np.ndarray:
-    """measured (n, 12) - model states (n, 12) in state order, the wrapped difference for the angles."""
+    """measured (n, 12) - model states (n, 12) in state order, angles compared as angles
+    (:func:`~odin_ocp.validation.runs.run_file.channel_difference`)."""
     out = measured - states[:, :len(MEASURED_CHANNELS)]
     for j in (3, 4, 5):
         out[:, j] = channel_difference(measured[:, j], states[:, j], MEASURED_CHANNELS[j])

@@ -9,7 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..runs.run_file import ANGLE_CHANNELS, Run, channel_difference, display_scale, display_unit
+from ..runs.run_file import (ANGLE_CHANNELS, Run, aligned_measurement, channel_difference, display_scale,
+                             display_unit, unwrapped)
 
 #: Smallest noise level assumed per channel (SI, rad), so that noiseless runs stay sane.
 NOISE_FLOOR = {"x": 1e-3, "y": 1e-3, "z": 1e-3, "phi": np.radians(0.01), "theta": np.radians(0.01),
@@ -26,14 +27,7 @@ def continuous(values: np.ndarray, channel: str) -> np.ndarray:
 
     Unchanged where nothing wraps, so that a run that never wraps gives the same numbers.
     """
-    values = np.asarray(values, float)
-    if channel not in ANGLE_CHANNELS:
-        return values
-    out = values.copy()
-    finite = np.isfinite(out)
-    if finite.sum() > 1:
-        out[finite] = np.unwrap(out[finite])
-    return out
+    return unwrapped(values) if channel in ANGLE_CHANNELS else np.asarray(values, float)
 
 
 def noise_levels(run: Run) -> dict[str, float]:
@@ -90,11 +84,8 @@ def channel_metrics(time: np.ndarray, measured: np.ndarray, model: np.ndarray, c
     """
     scale = display_scale(channel)
     valid = np.isfinite(measured) & np.isfinite(model)
-    y = continuous(measured[valid], channel)
     yhat = model[valid]
-    if channel in ANGLE_CHANNELS:
-        # The model brought within half a turn of the measurement: the wrapped difference.
-        yhat = yhat + (y - yhat - channel_difference(y, yhat, channel))
+    y = aligned_measurement(measured[valid], yhat, channel)
     y, yhat, t = y * scale, yhat * scale, time[valid]
     residual = y - yhat
     spread = np.linalg.norm(y - np.mean(y))
@@ -186,8 +177,9 @@ def failing_windows(time: np.ndarray, measured: np.ndarray, model: np.ndarray, c
             merged.append(span)
     scale, unit = display_scale(channel), display_unit(channel)
     start_model = model[valid][0]
-    smooth_measured = running_mean(t, continuous(measured[valid], channel), 1.0)
-    start_measured = continuous(measured[valid], channel)[0]
+    aligned = aligned_measurement(measured[valid], model[valid], channel)
+    smooth_measured = running_mean(t, aligned, 1.0)
+    start_measured = aligned[0]
     name = {"phi": "roll", "theta": "pitch", "psi": "heading", "p": "roll rate", "q": "pitch rate",
             "r": "yaw rate", "u": "surge speed", "v": "sway speed", "w": "heave speed"}.get(channel, channel)
     windows = []

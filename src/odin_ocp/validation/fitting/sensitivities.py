@@ -20,7 +20,7 @@ from ...model.dynamics import N_STATES, OdinModel, drifting_velocity
 from ...model.vehicle import Vehicle
 from ..comparison.metrics import continuous, noise_levels
 from ..comparison.simulation import BLOCK, BLOCK_SIZES, StepGrid, integration_grid, march, model_cached
-from ..runs.run_file import ANGLE_CHANNELS, MEASURED_CHANNELS, POSE_CHANNELS, Run
+from ..runs.run_file import MEASURED_CHANNELS, POSE_CHANNELS, Run
 from ..runs.sensors import SENSOR_NOISE, has_default_sensors
 
 #: Longest integration step, s: sample intervals longer than this are split.
@@ -119,19 +119,18 @@ class PreparedRun:
     initial_spread: np.ndarray
     initial_velocity: np.ndarray = field(default_factory=lambda: np.zeros(6))
     velocity_measured: np.ndarray = field(default_factory=lambda: np.zeros(6))
-    angle: np.ndarray | None = None
 
     @property
     def n_residuals(self) -> int:
         return len(self.targets)
 
     def difference(self, predicted: np.ndarray) -> np.ndarray:
-        """predicted - measured at every finite measurement, an angle's wrapped (SI, rad)."""
-        difference = predicted - self.targets
-        if self.angle is not None and self.angle.any():
-            turns = np.round(difference[self.angle] / (2 * np.pi))
-            difference[self.angle] -= 2 * np.pi * turns
-        return difference
+        """predicted - measured at every finite measurement (SI, rad).
+
+        An angle's targets are its unwrapped series (:func:`prepare_run`), on the turn
+        the initial pose starts from: a model a full turn off is a full turn off.
+        """
+        return predicted - self.targets
 
     @property
     def sample_step(self) -> np.ndarray:
@@ -165,8 +164,8 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
     velocity, velocity_measured = np.zeros(6), np.zeros(6)
     for channel in channels:
         row = MEASURED_CHANNELS.index(channel)
-        # Angles unwrapped (the residual is the wrapped difference; the first samples'
-        # mean is then the start, also at +-180 deg).
+        # Angles unwrapped: a model a turn off is a turn off, and the first samples'
+        # mean is the start, also at +-180 deg.
         values = continuous(run.measured[channel], channel)
         finite = np.flatnonzero(np.isfinite(values))
         if row < 6:
@@ -184,8 +183,7 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         run=run, channels=channels, grid=integration_grid(time, thrusts, MAX_STEP), rows=rows,
         cols=np.concatenate(cols), targets=np.concatenate(targets), sigma=np.concatenate(sigma),
         initial_pose=initial, first_command=np.asarray(thrusts[0], float), initial_spread=spread,
-        initial_velocity=velocity, velocity_measured=velocity_measured,
-        angle=np.isin(rows, [MEASURED_CHANNELS.index(c) for c in ANGLE_CHANNELS]))
+        initial_velocity=velocity, velocity_measured=velocity_measured)
 
 
 def channel_noise(run: Run, noise: Mapping[str, float] | None = None) -> dict[str, float]:

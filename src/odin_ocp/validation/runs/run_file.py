@@ -52,19 +52,49 @@ def display_unit(channel: str) -> str:
 
 
 def wrapped(difference: np.ndarray) -> np.ndarray:
-    """An angle difference (rad) brought into [-pi, pi]: psi 179 deg against -179 deg is 2 deg.
-
-    A difference already within half a turn is returned bit for bit.
-    """
+    """An angle (rad) brought into [-pi, pi], as a vehicle logs it; within half a turn, bit for bit."""
     difference = np.asarray(difference, float)
     turns = np.round(difference / (2 * np.pi))
     return np.where(turns != 0, difference - 2 * np.pi * turns, difference)
 
 
+def unwrapped(values: np.ndarray) -> np.ndarray:
+    """A logged angle series (rad, NaN where missing) with its wraps through +-180 deg removed.
+
+    Unchanged, bit for bit, where nothing wraps.
+    """
+    out = np.array(values, float)
+    finite = np.isfinite(out)
+    if finite.sum() > 1:
+        out[finite] = np.unwrap(out[finite])
+    return out
+
+
+def aligned_measurement(measured: np.ndarray, model: np.ndarray, channel: str) -> np.ndarray:
+    """A channel's measured series as it is compared with the model's (SI, rad).
+
+    An angle is compared as an angle: its logged series is unwrapped and put on the
+    model's turn at its first sample, so that psi logged as -179 deg against a model at
+    181 deg is 2 deg off, and a model that turns once too often is a full turn off (a
+    pointwise wrap would call it right). Any other channel, and an angle that neither
+    wraps nor starts a turn away, is returned unchanged.
+    """
+    measured = np.asarray(measured, float)
+    if channel not in ANGLE_CHANNELS:
+        return measured
+    model = np.asarray(model, float)
+    measured = unwrapped(measured)
+    both = np.flatnonzero(np.isfinite(measured) & np.isfinite(model))
+    if len(both):
+        turns = np.round((model[both[0]] - measured[both[0]]) / (2 * np.pi))
+        if turns != 0:
+            measured = measured + 2 * np.pi * turns
+    return measured
+
+
 def channel_difference(measured: np.ndarray, model: np.ndarray, channel: str) -> np.ndarray:
-    """measured - model of one channel (SI, rad); the wrapped difference for an angle."""
-    difference = np.asarray(measured, float) - np.asarray(model, float)
-    return wrapped(difference) if channel in ANGLE_CHANNELS else difference
+    """measured - model of one channel's series (SI, rad; an angle's as in :func:`aligned_measurement`)."""
+    return aligned_measurement(measured, model, channel) - np.asarray(model, float)
 
 
 def thruster_names(family: str, n: int) -> tuple[str, ...]:
