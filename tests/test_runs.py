@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from odin_ocp.common.errors import RunFileError
-from odin_ocp.validation.runs.run_file import POSE_CHANNELS, Run, read_run, write_run
+from odin_ocp.validation.runs.run_file import MEASURED_CHANNELS, POSE_CHANNELS, Run, read_run, write_run
 
 GOOD = """# name: pool_run_3
 # date: 2007-03-02
@@ -113,20 +113,23 @@ def runs(draw):
     time = np.unique(time)
     assume(len(time) >= 3)
     n = len(time)
-    channels = draw(st.lists(st.sampled_from(POSE_CHANNELS), min_size=1, max_size=6, unique=True))
+    channels = draw(st.lists(st.sampled_from(MEASURED_CHANNELS), min_size=1, max_size=12, unique=True))
     measured = {}
     for channel in channels:
-        plausible = 1e5 if channel in "xyz" else 359.0  # m or deg (read_run refuses beyond)
+        plausible = {"x": 1e5, "y": 1e5, "z": 1e5, "u": 99.0, "v": 99.0, "w": 99.0}.get(channel, 359.0)
         values = np.array(draw(st.lists(st.floats(-plausible, plausible), min_size=n, max_size=n)))
         blanks = np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)))
         blanks[draw(st.integers(0, n - 1))] = False  # at least one sample
         values[blanks] = np.nan
-        if channel in ("phi", "theta", "psi"):
+        if channel in ("phi", "theta", "psi", "p", "q", "r"):
             values = np.radians(values)
         measured[channel] = values
-    families = draw(st.lists(st.sampled_from(["thrusts", "volts", "wrench"]), min_size=1, max_size=3, unique=True))
-    inputs = {f: np.array(draw(st.lists(st.lists(finite, min_size=8 if f != "wrench" else 6,
-                                                  max_size=8 if f != "wrench" else 6),
+    families = draw(st.lists(st.sampled_from(["thrusts", "volts", "pwm", "wrench"]), min_size=1, max_size=4,
+                             unique=True))
+    k = draw(st.integers(min_value=1, max_value=10))  # thrusters
+    pulse = st.floats(min_value=500.0, max_value=2500.0)
+    inputs = {f: np.array(draw(st.lists(st.lists(pulse if f == "pwm" else finite, min_size=k if f != "wrench" else 6,
+                                                  max_size=k if f != "wrench" else 6),
                                          min_size=n, max_size=n))) for f in families}
     metadata = draw(st.dictionaries(st.from_regex(r"[a-z][a-z0-9_]{0,10}", fullmatch=True).filter(
         lambda k: k != "name"), text, max_size=4))
@@ -135,7 +138,8 @@ def runs(draw):
         extra["extra_temperature"] = np.array(draw(st.lists(finite, min_size=n, max_size=n)))
     name = draw(st.from_regex(r"[A-Za-z][A-Za-z0-9_]{0,15}", fullmatch=True))
     return Run(name=name, time=time, measured=measured, thrusts=inputs.get("thrusts"),
-               volts=inputs.get("volts"), wrench=inputs.get("wrench"), metadata=metadata, extra=extra)
+               volts=inputs.get("volts"), wrench=inputs.get("wrench"), metadata=metadata, extra=extra,
+               pwm=inputs.get("pwm"))
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -152,9 +156,9 @@ def test_written_run_reads_back_identically(run):
         # Degrees in the file: radians come back to the last bit or two.
         np.testing.assert_allclose(back.measured[channel], run.measured[channel], rtol=1e-14, atol=0)
         np.testing.assert_array_equal(np.isnan(back.measured[channel]), np.isnan(run.measured[channel]))
-        if channel in ("x", "y", "z"):
+        if channel in ("x", "y", "z", "u", "v", "w"):
             np.testing.assert_array_equal(back.measured[channel], run.measured[channel])
-    for family in ("thrusts", "volts", "wrench"):
+    for family in ("thrusts", "volts", "pwm", "wrench"):
         original, read = getattr(run, family), getattr(back, family)
         assert (original is None) == (read is None)
         if original is not None:

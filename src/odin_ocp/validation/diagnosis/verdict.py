@@ -183,15 +183,19 @@ class Diagnosis:
     def _change_words(self) -> str:
         """How the error changes from the nominal to the final model, without contradicting itself."""
         before, after = self.baseline.position_rmse, self.final.position_rmse
-        verb = "falls" if after < before else "rises" if after > before else "stays"
-        text = f"the position RMSE {verb} from {_m(before)} to {_m(after)}"
+        pieces = []
+        if math.isfinite(before) and math.isfinite(after):  # a run without position says nothing of it
+            verb = "falls" if after < before else "rises" if after > before else "stays"
+            pieces.append(f"the position RMSE {verb} from {_m(before)} to {_m(after)}")
         worst = _worst_attitude(self.baseline.rmse)
-        if worst and worst[1] > 1.0:
-            channel = worst[0]
-            now = self.final.rmse[channel]
-            verb = "falls" if now < worst[1] else "rises" if now > worst[1] else "stays"
-            text += f" and the {channel} RMSE {verb} from {worst[1]:.2f} deg to {now:.2f} deg"
-        return text
+        rates = [(c, self.baseline.rmse[c]) for c in ("p", "q", "r") if c in self.baseline.rmse]
+        for found, unit in ((worst, "deg"), (max(rates, key=lambda cv: cv[1]) if rates else None, "deg/s")):
+            if found and (found[1] > 1.0 or not pieces):
+                channel = found[0]
+                now = self.final.rmse[channel]
+                verb = "falls" if now < found[1] else "rises" if now > found[1] else "stays"
+                pieces.append(f"the {channel} RMSE {verb} from {found[1]:.2f} {unit} to {now:.2f} {unit}")
+        return " and ".join(pieces)
 
     def _holdout_words(self) -> str:
         if self.holdout is None:
@@ -255,6 +259,8 @@ def _round(value: float, digits: int = 6) -> float:
 
 
 def _m(value: float) -> str:
+    if not math.isfinite(value):
+        return "-"  # the runs measure no position
     return f"{value:.3f} m" if value < 10 else f"{value:.1f} m"
 
 

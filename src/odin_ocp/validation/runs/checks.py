@@ -67,7 +67,7 @@ def _fingerprint(run: Run) -> str:
     for channel in sorted(run.measured):
         digest.update(channel.encode())
         digest.update(np.ascontiguousarray(run.measured[channel], float).tobytes())
-    for inputs in (run.thrusts, run.volts, run.wrench):
+    for inputs in (run.thrusts, run.volts, run.wrench) + ((run.pwm,) if run.pwm is not None else ()):
         digest.update(b"-" if inputs is None else np.ascontiguousarray(inputs, float).tobytes())
     return digest.hexdigest()
 
@@ -101,7 +101,7 @@ def distinct_runs(runs: Sequence[Run]) -> tuple[list[Run], list[str]]:
 
 def input_limit_warnings(run: Run, vehicle: Vehicle) -> list[str]:
     """Thrusts the run commands beyond what the vehicle's thrusters deliver, in words."""
-    if run.thrusts is None and run.volts is None:
+    if not run.has_applied:
         return []
     thrusts = np.asarray(run.inputs(vehicle, "applied"), float)
     forward = np.asarray(vehicle.thrust_forward, float)
