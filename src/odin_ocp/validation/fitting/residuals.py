@@ -34,7 +34,7 @@ MEMO_ENTRIES = 64
 MEMO_BYTES = 300_000_000
 #: Most measured samples (all runs, all channels) a fit takes: about 2 GB of memory at the
 #: widest Jacobian a diagnosis forms.
-MAX_FIT_SAMPLES = 2_000_000
+MAX_FIT_SAMPLES = 800_000
 
 
 def _geometry_model(vehicle: Vehicle) -> OdinModel:
@@ -177,7 +177,8 @@ class RunResiduals:
             residuals.append(pr.difference(pose[pr.cols, pr.rows]) / pr.sigma)
             if jacobian:
                 jac = np.zeros((pr.n_residuals, len(theta)))
-                weighted = sens / pr.sigma[:, None]
+                weighted = sens
+                weighted /= pr.sigma[:, None]  # in place: a long run's sensitivities are hundreds of MB
                 jac[:, :n_eff] = weighted[:, :n_eff]
                 for j, (rr, name) in enumerate(nuisance):
                     if rr != r:
@@ -191,7 +192,7 @@ class RunResiduals:
         res = np.concatenate(residuals)
         if not np.all(np.isfinite(res)):
             res = np.where(np.isfinite(res), res, 1e6)
-        jac = np.vstack(blocks) if jacobian else None
+        jac = (blocks[0] if len(blocks) == 1 else np.vstack(blocks)) if jacobian else None
         if jacobian:
             columns = {n: jac[:, j] for j, n in enumerate(effect_names)}
             self._remember(self._exact, key, {"res": res, "poses": poses, "nuisance": jac[:, n_eff:],

@@ -249,8 +249,9 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
         # CasADi matrices are column-major: pdir (np x B) is the C-order (B, np) array.
         out = march(model, prepared.grid, a0, p, np.ascontiguousarray(pdir.T), rows=prepared.sample_step,
                     columns=list(range(n)) + wanted)
-        states = out[:, :n]
-        block_sens = out[:, n:].reshape(len(out), len(block), n)
-        sens[:, first:first + len(block)] = block_sens[prepared.cols, :, prepared.rows]
+        states = out[:, :n].copy()  # not a view that keeps the whole block alive in the memo
+        for j in range(len(block)):
+            # Picked pairwise (sample, state entry): no copy of the whole block.
+            sens[:, first + j] = out[prepared.cols, n + j * n + prepared.rows]
         first += len(block)
     return states, sens
