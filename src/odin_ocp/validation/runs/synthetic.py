@@ -190,20 +190,8 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         input_rows = None
 
     run_name = name or f"synthetic_{schedule.name}"
-    metadata = {
-        "source": "synthetic (odin-ocp synth)",
-        "schedule": schedule.name,
-        "vehicle": vehicle.name,
-        "feedback": ",".join(loops) if loops else "none",
-        "sensors": "video x, y 2 Hz; depth z 10 Hz; attitude 10 Hz",
-        "inputs": f"commanded thrusts at {1 / dt_truth:g} Hz; F1..tau3 = planned wrench",
-    }
-    if shaped:
-        metadata["sensors"] = "; ".join(f"{c} {1 / sensors[c].period:g} Hz" for c in sensors)
-        if pwm is not None:
-            metadata["inputs"] = (f"commanded pulse widths at {1 / dt_truth:g} Hz (command tables at "
-                                  f"{pwm_voltage:g} V); F1..tau3 = planned wrench")
-            metadata["voltage"] = f"{pwm_voltage:g}"
+    metadata = _metadata(schedule, vehicle, loops, dt_truth, sensors if shaped else None,
+                         pwm_voltage if pwm is not None else None)
     run = Run(name=run_name, time=time, measured=measured, thrusts=commands,
               wrench=planned_wrench, metadata=metadata, pwm=pwm,
               input_rows=None if input_rows is None or input_rows.all() else input_rows)
@@ -225,6 +213,25 @@ def synthesize(schedule: Schedule | str | Path, vehicle: Vehicle | None = None,
         "true_states": states,
     }
     return run, truth
+
+
+def _metadata(schedule: Schedule, vehicle: Vehicle, loops, dt: float, sensors, pwm_voltage) -> dict[str, str]:
+    """The run's ``# key: value`` lines; ``sensors`` and ``pwm_voltage`` for a run shaped like a real log."""
+    metadata = {
+        "source": "synthetic (odin-ocp synth)",
+        "schedule": schedule.name,
+        "vehicle": vehicle.name,
+        "feedback": ",".join(loops) if loops else "none",
+        "sensors": "video x, y 2 Hz; depth z 10 Hz; attitude 10 Hz",
+        "inputs": f"commanded thrusts at {1 / dt:g} Hz; F1..tau3 = planned wrench",
+    }
+    if sensors is not None:
+        metadata["sensors"] = "; ".join(f"{c} {1 / sensors[c].period:g} Hz" for c in sensors)
+    if pwm_voltage is not None:
+        metadata["inputs"] = (f"commanded pulse widths at {1 / dt:g} Hz (command tables at {pwm_voltage:g} V); "
+                              f"F1..tau3 = planned wrench")
+        metadata["voltage"] = f"{pwm_voltage:g}"
+    return metadata
 
 
 def _check_options(feedback: Iterable[str], noise: str, dt_truth: float) -> tuple[str, ...]:
