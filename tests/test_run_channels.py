@@ -174,3 +174,24 @@ def test_march_keeping_only_the_sampled_rows_is_the_full_march(paused_run, model
     full = march(model, grid, z0, model.p_nominal)
     kept = march(model, grid, z0, model.p_nominal, rows=grid.sample_step, columns=[0, 5, 11])
     np.testing.assert_array_equal(kept, full[grid.sample_step][:, [0, 5, 11]])
+
+
+BAD_SYNTH = [
+    ("unknown_channel", ["--channels", "p,q,zz"], r"unknown channel 'zz' \(known: x, y, z, phi, theta, psi, u, v, w"),
+    ("rate_of_an_absent_channel", ["--channels", "p,psi", "--rates", "z=10"],
+     r"a rate for channel 'z', which the run does not write \(channels: p, psi\)"),
+    ("rate_not_a_number", ["--channels", "r", "--rates", "r=fast"], r"--rates 'r=fast': rate of 'r' is not a number"),
+    ("rate_too_high", ["--channels", "r", "--rates", "r=5000"], r"rate of channel 'r' must be within 0..1000 Hz"),
+    ("pwm_without_tables", ["--channels", "r", "--pwm-voltage", "16"],
+     r"synthetic pulse widths at 16 V: .*has no PWM command tables"),
+]
+
+
+@pytest.mark.parametrize("options, message", [b[1:] for b in BAD_SYNTH], ids=[b[0] for b in BAD_SYNTH])
+def test_bad_synth_channel_options_are_one_line_errors(options, message, tmp_path, capsys):
+    import re
+
+    code = main(["synth", str(REPO / "problems" / "surge_15N.yaml"), "--out", str(tmp_path / "run")] + options)
+    err = capsys.readouterr().err.strip()
+    assert code == 1 and len(err.splitlines()) == 1 and re.search(message, err), err
+    assert not (tmp_path / "run").exists()

@@ -5,6 +5,10 @@ commanded thrusts at 10 Hz, the planned wrench; the run is named after DIR) and,
 it, DIR/run.truth.yaml with the hidden truth (effects, seed, noise, feedback); never the
 truth in the run. Example: odin-ocp synth problems/surge_15N.yaml --effect drag:surge=1.4
 --effect current:cx=0.02,cy=-0.01 --feedback yaw --seed 3 --out runs/surge
+
+--channels, --rates and --pwm-voltage shape the run like a real vehicle's log: e.g. body rates
+at 200 Hz, depth and attitude at 10 Hz, no x and y, the commands as pulse widths
+(docs/validation.md section 8).
 """
 
 from __future__ import annotations
