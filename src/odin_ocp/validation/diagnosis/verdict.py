@@ -11,7 +11,7 @@ import numpy as np
 from .adequacy import Adequacy
 from ..fitting.parameters import RESOLUTION, FitSettings
 from ..fitting.result import Fit
-from ..runs.run_file import ANGLE_CHANNELS, POSE_CHANNELS, display_unit
+from ..runs.run_file import ANGLE_CHANNELS, MEASURED_CHANNELS, display_unit
 from .significance import Candidate
 
 
@@ -95,7 +95,7 @@ class Diagnosis:
 
         return {
             "runs": list(self.runs),
-            "baseline": {"rmse": rounded(self.baseline.rmse)},
+            "baseline": {"rmse": rounded(self.baseline.rmse), "fit_percent": rounded(self.baseline.fit_percent)},
             "candidates": [
                 {"effect": c.effect, "params": rounded(c.fit.params[c.effect]),
                  "stderr": rounded(c.fit.stderr[c.effect]), "rmse": rounded(c.fit.rmse),
@@ -106,7 +106,7 @@ class Diagnosis:
                 {"effect": effect, "params": rounded(self.final.params[effect], 12),
                  "stderr": rounded(self.final.stderr[effect], 12), "rmse": rounded(step.rmse)}
                 for effect, step in zip(self.selected, self.steps)],
-            "final": {"rmse": rounded(self.final.rmse)},
+            "final": {"rmse": rounded(self.final.rmse), "fit_percent": rounded(self.final.fit_percent)},
             "explained": self.explained,
             "unexplained": self.adequacy.report() if self.adequacy is not None else [],
         }
@@ -185,15 +185,19 @@ class Diagnosis:
     def _change_words(self) -> str:
         """How the error changes from the nominal to the final model, without contradicting itself."""
         before, after = self.baseline.position_rmse, self.final.position_rmse
-        verb = "falls" if after < before else "rises" if after > before else "stays"
-        text = f"the position RMSE {verb} from {_m(before)} to {_m(after)}"
+        pieces = []
+        if math.isfinite(before) and math.isfinite(after):  # a run without position says nothing of it
+            verb = "falls" if after < before else "rises" if after > before else "stays"
+            pieces.append(f"the position RMSE {verb} from {_m(before)} to {_m(after)}")
         worst = _worst_attitude(self.baseline.rmse)
-        if worst and worst[1] > 1.0:
-            channel = worst[0]
-            now = self.final.rmse[channel]
-            verb = "falls" if now < worst[1] else "rises" if now > worst[1] else "stays"
-            text += f" and the {channel} RMSE {verb} from {worst[1]:.2f} deg to {now:.2f} deg"
-        return text
+        rates = [(c, self.baseline.rmse[c]) for c in ("p", "q", "r") if c in self.baseline.rmse]
+        for found, unit in ((worst, "deg"), (max(rates, key=lambda cv: cv[1]) if rates else None, "deg/s")):
+            if found and (found[1] > 1.0 or not pieces):
+                channel = found[0]
+                now = self.final.rmse[channel]
+                verb = "falls" if now < found[1] else "rises" if now > found[1] else "stays"
+                pieces.append(f"the {channel} RMSE {verb} from {found[1]:.2f} {unit} to {now:.2f} {unit}")
+        return " and ".join(pieces)
 
     def _holdout_words(self) -> str:
         if self.holdout is None:
@@ -257,6 +261,8 @@ def _round(value: float, digits: int = 6) -> float:
 
 
 def _m(value: float) -> str:
+    if not math.isfinite(value):
+        return "-"  # the runs measure no position
     return f"{value:.3f} m" if value < 10 else f"{value:.1f} m"
 
 
@@ -346,6 +352,6 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
 
 
 def channel_names(rmse: Mapping[str, float]) -> list[str]:
-    """Channels of an RMSE mapping in pose order."""
-    return [c for c in POSE_CHANNELS if c in rmse]
+    """Channels of an RMSE mapping in state order."""
+    return [c for c in MEASURED_CHANNELS if c in rmse]
 
