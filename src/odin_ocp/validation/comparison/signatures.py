@@ -149,8 +149,11 @@ def _templates_at(comparison, nonlinear, values: dict[str, float]):
     applied = comparison.post_thrusts
     templates = {}
     for name, probe in PROBES.items():
-        if name.startswith("thruster_gain.") and np.max(np.abs(applied[:, int(name[-1]) - 1])) < UNUSED_THRUST:
-            continue
+        if name.startswith("thruster_gain."):
+            thruster = int(name.rpartition("g")[2]) - 1
+            # A vehicle with fewer thrusters has no such gain; an unused thruster shows nothing.
+            if thruster >= applied.shape[1] or np.max(np.abs(applied[:, thruster])) < UNUSED_THRUST:
+                continue
         trial = dict(values)
         trial[name] = values.get(name, NEUTRAL[name]) + (probe - NEUTRAL[name])
         templates[name] = nonlinear.states(trial) - base

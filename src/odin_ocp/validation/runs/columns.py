@@ -117,7 +117,7 @@ def pwm_through_tables(vehicle: Vehicle, pwm: np.ndarray, voltage: np.ndarray | 
     out = np.empty_like(pwm)
     for i, table in enumerate(tables):
         v = np.asarray(table.voltages, float)
-        if len(v) == 1:
+        if table.single_curve:  # one measured curve, at a stated voltage or at none
             out[:, i] = np.interp(pwm[:, i], table.pwm[0], table.thrust[0])
             continue
         if voltage is None:
