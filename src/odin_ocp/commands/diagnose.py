@@ -23,8 +23,8 @@ import json
 import sys
 from pathlib import Path
 
-from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_run_vehicle_option,
-                      output_directory)
+from .options import (add_channel_arguments, add_effect_file_argument, add_out_argument, add_vehicle_argument,
+                      load_run_vehicle_option, output_directory)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,6 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="faster stepwise rounds: refit only the candidates still significant in "
                              "the round before (default: every remaining candidate, which finds "
                              "effects masked by another)")
+    add_channel_arguments(parser)
 
 
 def candidate_effects(text: str | None, known) -> list[str]:
@@ -69,9 +70,11 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.diagnosis.figures import write_diagnosis
     from ..common.fileio import write_json, write_text
     from ..validation.runs.run_file import read_run
+    from ..validation.comparison.sensor_checks import parse_channels
     from ..model.dynamics import OdinModel
 
     runs = [read_run(path) for path in args.runs]
+    channels = parse_channels(args.channels)
     vehicle = load_run_vehicle_option(args, runs)
     model = OdinModel(vehicle)
     effects = candidate_effects(args.effects, model.effect_names)
@@ -83,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
             bar.update(1)
 
         diagnosis = diagnose(runs, vehicle, effects, progress=progress, exhaustive=not args.significant_only,
-                             model=model)
+                             model=model, trust_all=args.trust_all, channels=channels)
     for warning in diagnosis.warnings:
         print(f"odin-ocp diagnose: warning: {warning}", file=sys.stderr)
     out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name

@@ -21,8 +21,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_run_vehicle_option,
-                      output_directory)
+from .options import (add_channel_arguments, add_effect_file_argument, add_out_argument, add_vehicle_argument,
+                      load_run_vehicle_option, output_directory)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,6 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_effect_file_argument(parser)
     add_out_argument(parser, None, "fitted vehicle file DIR/fitted_vehicle.yaml "
                                    "(default: results/fit_<first run name>)")
+    add_channel_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,6 +44,7 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.fitting.effect_fitter import checked_fit, fitted_vehicle
     from ..validation.runs.checks import input_limit_warnings, pause_warnings
     from ..validation.runs.run_file import read_run
+    from ..validation.comparison.sensor_checks import parse_channels, trusted_runs
     from ..validation.diagnosis.verdict import describe_effect
 
     effects = []
@@ -56,6 +58,10 @@ def run(args: argparse.Namespace) -> int:
     for run_data in runs:
         for warning in input_limit_warnings(run_data, vehicle) + pause_warnings(run_data):
             print(f"odin-ocp fit: warning: {warning}", file=sys.stderr)
+    runs, sensor_checks = trusted_runs(runs, args.trust_all, parse_channels(args.channels))
+    for checks in sensor_checks:
+        for words in checks.words():
+            print(f"odin-ocp fit: sensor check: {words}", file=sys.stderr)
     print(f"fitting {', '.join(effects)} to {len(runs)} run(s)...", file=sys.stderr)
     nominal, fit, order, unsupported = fit_supported_effects(runs, vehicle, effects, model=model)
     checked_fit(fit)

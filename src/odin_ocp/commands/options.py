@@ -41,6 +41,16 @@ def add_effect_file_argument(parser: argparse.ArgumentParser) -> None:
                              "file fitted with user effects records its own")
 
 
+def add_channel_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--trust-all`` and ``--channels``: override which channels the sensor checks leave in the fit."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--trust-all", action="store_true",
+                       help="fit every measured channel, also those the sensor checks distrust "
+                            "(docs/validation.md, \"Sensor checks\"); the checks are still reported")
+    group.add_argument("--channels", metavar="a,b,...", default=None,
+                       help="fit exactly these measured channels (e.g. z,p,q,r), whatever the sensor checks say")
+
+
 def load_vehicle_option(args: argparse.Namespace):
     """The vehicle of ``--vehicle`` (the shipped ODIN when omitted) with every ``--effect-file``."""
     from ..model.vehicle import load_vehicle

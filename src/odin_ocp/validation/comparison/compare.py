@@ -26,6 +26,7 @@ from .evidence import measured_residual
 from .metrics import channel_metrics, failing_windows, noise_levels
 from ..runs.checks import check_run, run_part, run_segments
 from .simulation import simulate_run
+from .sensor_checks import check_sensors
 from ..runs.run_file import (MEASURED_CHANNELS, POSE_CHANNELS, Run, channel_difference, display_scale, unwrapped,
                              display_unit)
 from ...model.vehicle import Vehicle
@@ -134,6 +135,8 @@ class Comparison:
         simulated part by part, never through a pause. None for a run without pauses.
     warnings : list of str
         One line per pause found.
+    sensor_checks : odin_ocp.validation.comparison.sensor_checks.SensorChecks or None
+        The run's channels checked against each other (:mod:`~odin_ocp.validation.comparison.sensor_checks`).
     """
 
     run: Run
@@ -152,6 +155,7 @@ class Comparison:
     post_source: str = "applied"
     parts: list | None = None
     warnings: list = field(default_factory=list)
+    sensor_checks: object = None
 
     @property
     def post_thrusts(self) -> np.ndarray:
@@ -211,6 +215,8 @@ class Comparison:
         out["failing_windows"] = [w.to_dict() for w in self.windows]
         out["signatures"] = [s.to_dict() for s in self.signatures]
         out["signature_checks"] = [s.to_dict(full=True) for s in self.checks]
+        if self.sensor_checks is not None:
+            out["sensor_checks"] = self.sensor_checks.to_dict()
         out["success"] = self.success
         return plain_data(out, json_safe=True)
 
@@ -233,6 +239,9 @@ class Comparison:
         lines += [f"  {w.words}" for w in self.windows] or ["  nowhere above the noise"]
         lines.append("residual signatures:")
         lines += [f"  {s.effect}: {s.evidence}" for s in self.signatures] or ["  none fired"]
+        if self.sensor_checks is not None:
+            lines.append("sensor checks:")
+            lines += [f"  {c.words}" for c in self.sensor_checks.checks] or ["  none possible"]
         return "\n".join(lines)
 
 
@@ -309,6 +318,7 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
                             post=post, pre=pre, metrics=metrics, noise=noise, windows=windows,
                             success=success, post_source=post_source, parts=parts,
                             warnings=[warning] if warning else [])
+    comparison.sensor_checks = check_sensors(run)
     if signatures:
         from .signatures import check_signatures
 

@@ -28,6 +28,7 @@ from ..fitting.effect_fitter import EffectFitter
 from ..runs.checks import check_run, distinct_runs, input_limit_warnings, split_at_gaps
 from ..runs.recorded_vehicle import check_run_vehicle, run_vehicle
 from ..runs.run_file import Run
+from ..comparison.sensor_checks import trusted_runs
 from ..fitting.screening import score_screen
 from .significance import BIC_MARGIN, Candidate, assess
 from .verdict import Diagnosis
@@ -41,7 +42,8 @@ CONTENTION = 0.25
 def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Sequence[str] | None = None,
              noise: Mapping[str, float] | None = None, holdout: bool = True,
              progress: Callable[[str], None] | None = None, exhaustive: bool = True,
-             model: OdinModel | None = None) -> Diagnosis:
+             model: OdinModel | None = None, trust_all: bool = False,
+             channels: Sequence[str] | None = None) -> Diagnosis:
     """Find which effects the model of ``vehicle`` is missing, from ``runs``.
 
     Parameters
@@ -67,6 +69,9 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         effect once the gain is in.
     model : OdinModel, optional
         The vehicle's model, built once by the caller (and shared by every fit).
+    trust_all, channels : optional
+        Fit every measured channel, or exactly ``channels``, instead of leaving out those the
+        sensor checks distrust (:mod:`odin_ocp.validation.comparison.sensor_checks`).
 
     Raises
     ------
@@ -82,6 +87,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     tick = progress or (lambda label: None)
     for run in runs:
         check_run(run)
+    # Channels that contradict the others are left out (docs/spec.md section 7 "sensor_checks").
+    runs, sensor_checks = trusted_runs(runs, trust_all, channels)
     given = [r.name for r in runs]
     runs, notes = distinct_runs(runs)
     warnings = [w for run in runs for w in input_limit_warnings(run, vehicle)]
@@ -118,7 +125,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
 
     diagnosis = Diagnosis(runs=[r.name for r in runs], baseline=baseline, candidates=first_round,
                           not_identifiable=not_identifiable, steps=[], selected=[], rounds=[first_round],
-                          warnings=warnings, notes=notes, given_runs=given, settings=settings)
+                          warnings=warnings, notes=notes, given_runs=given, settings=settings,
+                          sensor_checks=sensor_checks)
     _select_stepwise(fitter, diagnosis, exhaustive, tick)
     _eliminate_backwards(fitter, diagnosis, tick)
     if diagnosis.steps:

@@ -78,6 +78,9 @@ class Diagnosis:
     given_runs: list[str] = field(default_factory=list)
     settings: FitSettings | None = None
     simulations: int = 0
+    #: Per run given: the sensor checks and the channels fitted
+    #: (:class:`~odin_ocp.validation.comparison.sensor_checks.SensorChecks`).
+    sensor_checks: list = field(default_factory=list)
 
     @property
     def final(self) -> Fit:
@@ -109,6 +112,7 @@ class Diagnosis:
             "final": {"rmse": rounded(self.final.rmse), "fit_percent": rounded(self.final.fit_percent)},
             "explained": self.explained,
             "unexplained": self.adequacy.report() if self.adequacy is not None else [],
+            "sensor_checks": [checks.to_dict() for checks in self.sensor_checks],
         }
 
     def verdict(self) -> str:
@@ -131,8 +135,9 @@ class Diagnosis:
         text += self._holdout_words()
         if self.not_identifiable:
             text += f" Not identifiable from these runs: {', '.join(sorted(self.not_identifiable))}."
+        sensors = ["Sensor check: " + w + "." for checks in self.sensor_checks for w in checks.words()]
         return " ".join(["Warning: " + w + "." for w in self.warnings] + ["Note: " + n + "." for n in self.notes]
-                        + [text])
+                        + sensors + [text])
 
     def _explained_words(self, plural: str) -> str:
         if not self.selected:
