@@ -36,11 +36,19 @@ noise of each other. When the one kept beats its twin by less than
 :data:`TWIN_MARGIN` in chi-square, both fire, each with its own size and words
 saying this run cannot tell them apart, rather than naming the one a coin
 toss of the noise favoured.
+
+A fast-sampled channel (a gyro at 200 Hz, a navigation filter's output at every sensor
+message) adds simulation time but no evidence a slower sample of it would not give: the
+signature checks see each channel at most :data:`SIGNATURE_RATE` samples a second (the
+first sample of each 1 / :data:`SIGNATURE_RATE` s, every command change kept), each sample
+weighted as the samples it stands for, so that chi-square and its noise floor keep their
+scale (:func:`thinned_comparison`). A run no channel of which is faster is checked on all
+its samples, as before; the fit % and the RMSE of ``compare`` always are.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -94,6 +102,10 @@ START_HEADING = "start.psi"
 PROBES_NUISANCE = {START_HEADING: np.radians(2.0)}
 #: docs/spec.md section 6 order.
 EFFECT_ORDER = tuple(EFFECTS)
+#: Samples a second of one channel the signature checks use (module text), Hz: twice the seed's pool
+#: sensors' rate. Only a channel sampled more than :data:`THIN_MARGIN` times faster is thinned.
+SIGNATURE_RATE = 20.0
+THIN_MARGIN = 1.5
 
 
 @dataclass
@@ -164,7 +176,8 @@ def _templates_at(comparison, nonlinear, values: dict[str, float]):
 class _Regression:
     """Noise-weighted least squares of the residual on templates plus per-channel offsets."""
 
-    def __init__(self, residual: np.ndarray, noise: np.ndarray, templates: dict[str, np.ndarray]):
+    def __init__(self, residual: np.ndarray, noise: np.ndarray, templates: dict[str, np.ndarray],
+                 counts: np.ndarray | None = None):
         valid = np.isfinite(residual)
         self.mask = valid
         templates = {name: t for name, t in templates.items() if np.all(np.isfinite(t[valid]))}
@@ -180,7 +193,8 @@ class _Regression:
             if valid[:, j].any():
                 offsets.append(column[valid])
         self.offsets = np.column_stack(offsets) if offsets else np.zeros((len(self.y), 0))
-        self.n = len(self.y)
+        # Samples the weighted ones stand for (:func:`thinned_comparison`): the noise floor.
+        self.n = len(self.y) if counts is None else float(np.sum(np.where(valid, counts[None, :], 0.0)))
         # Normal equations once; every subset fit is then a tiny solve.
         self.names = list(self.columns)
         full = np.column_stack([self.offsets] + [self.columns[n][:, None] for n in self.names])
@@ -207,10 +221,14 @@ class _Regression:
 class _NonlinearFit:
     """Weighted residual of the model with given effect values, offsets removed, by simulation."""
 
-    def __init__(self, comparison, model: OdinModel):
+    def __init__(self, comparison, model: OdinModel, counts: np.ndarray | None = None):
         self.comparison = comparison
         self.model = model
+        self.counts = counts
         self.noise = np.array([comparison.noise.get(c, 1.0) for c in MEASURED_CHANNELS])
+        if counts is not None:
+            # A sample standing for k samples weighs as k of them.
+            self.noise = self.noise / np.sqrt(counts)
         self.measured = comparison.measured
         self.mask = np.isfinite(self.measured)
 
@@ -341,7 +359,7 @@ def _stepwise(comparison, nonlinear, templates, forbidden=()) -> _Selection:
     """Explain the residual one parameter at a time (module docstring); ``forbidden``
     effects are not tried."""
     noise = nonlinear.noise
-    screen = _Regression(comparison.residual("post"), noise, templates)
+    screen = _Regression(comparison.residual("post"), noise, templates, nonlinear.counts)
     # The start heading is refitted first (see _NonlinearFit.states): the baseline.
     values, sse_start = nonlinear.refine({}, [])
     # What noise alone leaves: about one per weighted sample. Shares are of the excess.
@@ -353,7 +371,7 @@ def _stepwise(comparison, nonlinear, templates, forbidden=()) -> _Selection:
         if out.selected:
             # Linearise about the effects found: their marks can be far from linear.
             base, local = _templates_at(comparison, nonlinear, out.values)
-            screen = _Regression(measured_residual(comparison.measured, base), noise, local)
+            screen = _Regression(measured_residual(comparison.measured, base), noise, local, nonlinear.counts)
         screen_sse = screen.fit([])[0]
         excess_now = max(out.sse - floor, 1e-12)
         linear = []
@@ -428,7 +446,8 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
         fired ones first in the order they were found.
     """
     model = model if model is not None else OdinModel(comparison.vehicle)
-    nonlinear = _NonlinearFit(comparison, model)
+    comparison, counts = thinned_comparison(comparison)
+    nonlinear = _NonlinearFit(comparison, model, counts)
     _, templates = _templates_at(comparison, nonlinear, {})
     found = _stepwise(comparison, nonlinear, templates)
     if found.selected and not found.left_at_noise:
@@ -437,6 +456,64 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
             retry.alone = found.alone  # shares alone are of the first round, every effect tried
             found = retry
     return _report(comparison, nonlinear, templates, found)
+
+
+def thinned_comparison(comparison, rate: float = SIGNATURE_RATE):
+    """The comparison as the signature checks see it: each channel at most ``rate`` samples a second.
+
+    Returns
+    -------
+    comparison : Comparison
+        ``comparison`` itself when no channel is faster (or the run pauses), else its rows
+        that keep the first sample of each channel in every 1 / ``rate`` s and every command
+        change, the other samples of the thinned channels blank.
+    counts : numpy.ndarray (12,) or None
+        Samples of each channel (state order) per sample kept; None with ``comparison`` itself.
+    """
+    run = comparison.run
+    if comparison.parts is not None:
+        return comparison, None
+    time = comparison.time
+    keep = np.zeros(len(time), bool)
+    keep[[0, -1]] = True
+    chosen, counts = {}, np.ones(len(MEASURED_CHANNELS))
+    for j, channel in enumerate(MEASURED_CHANNELS):
+        if channel not in run.measured:
+            continue
+        finite = np.flatnonzero(np.isfinite(run.measured[channel]))
+        if len(finite) > 2 and (time[finite[-1]] - time[finite[0]]) * rate * THIN_MARGIN < len(finite) - 1:
+            bucket = np.floor(time[finite] * rate)
+            first = finite[np.concatenate([[True], np.diff(bucket) > 0])]
+            counts[j] = len(finite) / len(first)
+            finite = first
+        chosen[channel] = finite
+        keep[finite] = True
+    if np.all(counts == 1.0):
+        return comparison, None
+    for block in (run.thrusts, run.volts, run.pwm, run.wrench, run.voltage):
+        if block is not None:
+            values = np.asarray(block, float).reshape(len(time), -1)
+            keep[1:] |= np.any(values[1:] != values[:-1], axis=1)
+    rows = np.flatnonzero(keep)
+    measured = {}
+    for channel, samples in chosen.items():
+        column = np.full(len(time), np.nan)
+        column[samples] = run.measured[channel][samples]
+        measured[channel] = column[rows]
+
+    def cut(block):
+        return None if block is None else np.asarray(block)[rows]
+
+    thin = replace(run, time=run.time[rows], measured=measured, thrusts=cut(run.thrusts), volts=cut(run.volts),
+                   wrench=cut(run.wrench), extra={k: v[rows] for k, v in run.extra.items()}, pwm=cut(run.pwm),
+                   voltage=cut(run.voltage), input_rows=cut(run.input_rows))
+    matrix = np.full((len(rows), len(MEASURED_CHANNELS)), np.nan)
+    for j, channel in enumerate(MEASURED_CHANNELS):
+        if channel in measured:
+            matrix[:, j] = measured[channel]
+    return replace(comparison, run=thin, time=time[rows], measured=matrix, post=comparison.post[rows],
+                   pre=None if comparison.pre is None else comparison.pre[rows], windows=[], checks=[],
+                   signatures=[]), counts
 
 
 def _report(comparison, nonlinear, templates, found: _Selection) -> list[Signature]:
