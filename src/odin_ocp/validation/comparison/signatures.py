@@ -446,7 +446,7 @@ def check_signatures(comparison, model: OdinModel | None = None) -> list[Signatu
         fired ones first in the order they were found.
     """
     model = model if model is not None else OdinModel(comparison.vehicle)
-    comparison, counts = thinned_comparison(comparison)
+    comparison, counts = thinned_comparison(comparison, SIGNATURE_RATE)
     nonlinear = _NonlinearFit(comparison, model, counts)
     _, templates = _templates_at(comparison, nonlinear, {})
     found = _stepwise(comparison, nonlinear, templates)
