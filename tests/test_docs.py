@@ -169,3 +169,117 @@ def test_tutorial_steps_and_verdict_are_the_diagnosis(demo):
             break
     assert " ".join(" ".join(quote).split()) == " ".join(verdict.splitlines()[0].split()), \
         "docs/tutorial.md: the verdict quote"
+
+
+# ------------------------------------------------------------------ the 2016 BlueROV runs (tutorial chapter 3)
+BLUEROV_MAP = ROOT / "problems" / "bluerov_2016_map.yaml"
+
+
+@pytest.fixture(scope="module")
+def bluerov_runs(shared_data, tmp_path_factory):
+    """The tutorial's chapter 3 step 1, as written there: every bag imported with the map."""
+    out = tmp_path_factory.mktemp("bluerov_2016")
+    runs = {}
+    for bag in sorted((shared_data / "bluerov-2016").glob("*.bag")):
+        name = bag.stem.split("_2016-")[0]
+        assert main(["import", str(bag), "--map", str(BLUEROV_MAP), "--out", str(out / name)]) == 0
+        runs[name] = out / name / "run.csv"
+    assert len(runs) == 6
+    return runs
+
+
+def _table_after(name: str, marker: str) -> dict[str, list[str]]:
+    """The rows (first cell -> the other cells) of the markdown table after ``marker`` in doc ``name``."""
+    text = _doc(name)
+    assert marker in text, f"{name}: the marker {marker!r} is gone; realign the test with the doc"
+    rows = {}
+    for line in text.split(marker, 1)[1].lstrip().splitlines():
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if cells[0] not in ("run", "") and not set(cells[0]) <= set("-"):
+            rows[cells[0]] = cells[1:]
+    assert rows, f"{name}: no table after {marker!r}"
+    return rows
+
+
+def test_validation_md_sensor_check_table(bluerov_runs):
+    from odin_ocp.validation.comparison.sensor_checks import check_sensors
+    from odin_ocp.validation.runs.run_file import read_run
+
+    doc = "docs/validation.md"
+    rows = _table_after(doc, "<!-- checked: tests/test_docs.py test_validation_md_sensor_check_table -->")
+    assert set(rows) == set(bluerov_runs)
+    for name, cells in rows.items():
+        checks = check_sensors(read_run(bluerov_runs[name]))
+        attitude = next(c for c in checks.checks if c.check == "attitude vs rates")
+        depth = next(c for c in checks.checks if c.check == "depth vs depth_pressure")
+        for k, channel in enumerate(("phi", "theta", "psi")):
+            _same(doc, cells[k], attitude.size[channel], f"{name} {channel}")
+        assert cells[3] == (", ".join(checks.distrusted) or "none"), f"{doc}: {name} left out {cells[3]!r}"
+        before, after = (c.strip() for c in cells[4].split("/"))
+        _same(doc, before, depth.extra["std_before_lever_arm"], f"{name} depth std before")
+        _same(doc, after, depth.size["z"], f"{name} depth std after")
+        _same(doc, cells[5], depth.extra["lever_arm_x"], f"{name} lever arm")
+
+
+def test_tutorial_chapter_3_quotes_the_sensor_check(bluerov_runs):
+    from odin_ocp.validation.comparison.sensor_checks import check_sensors
+    from odin_ocp.validation.runs.run_file import read_run
+
+    doc = "docs/tutorial.md"
+    checks = check_sensors(read_run(bluerov_runs["yaw_2"]))
+    attitude = next(c for c in checks.checks if c.check == "attitude vs rates")
+    phi, theta, psi, windows, noise = _quoted(doc, r"> phi, theta, psi: the fused attitude drifts ([\d.]+), ([\d.]+), "
+                                                   r"([\d.]+) deg per 2 s from the integral of > p, q, r \(median of "
+                                                   r"(\d+) windows restarted from the measured attitude; the noise "
+                                                   r"explains ([\d.]+) deg")
+    for quoted, channel in zip((phi, theta, psi), ("phi", "theta", "psi")):
+        _same(doc, quoted, attitude.size[channel], f"yaw_2 {channel} drift")
+    assert int(windows) == attitude.windows
+    _same(doc, noise, max(attitude.explained.values()), "the noise explained")
+    assert checks.distrusted == ("phi", "theta", "psi")
+    arm, = _quoted(doc, r"a lever arm of ([\d.]+) m along the body x axis is allowed")
+    depth = next(c for c in checks.checks if c.check == "depth vs depth_pressure")
+    _same(doc, arm, depth.extra["lever_arm_x"], "the lever arm")
+
+
+@pytest.mark.slow
+def test_tutorial_chapter_3_fit_table_is_compare(bluerov_runs):
+    from odin_ocp.model.vehicle import load_vehicle
+    from odin_ocp.validation.comparison.compare import compare_run
+    from odin_ocp.validation.runs.run_file import read_run
+
+    doc = "docs/tutorial.md"
+    rows = _table_after(doc, "<!-- checked: tests/test_docs.py test_tutorial_chapter_3_fit_table_is_compare -->")
+    assert set(rows) == set(bluerov_runs)
+    vehicle = load_vehicle(ROOT / "problems" / "bluerov_2016.yaml")
+    for name, cells in rows.items():
+        # The fit % does not depend on the signatures: the same numbers as compare prints.
+        fit = compare_run(read_run(bluerov_runs[name]), vehicle, signatures=False).fit_percent("post")
+        for quoted, channel in zip(cells, ("z", "phi", "theta", "psi", "p", "q", "r")):
+            _same(doc, quoted, fit[channel], f"{name} fit % of {channel}")
+
+
+@pytest.mark.slow
+def test_tutorial_chapter_3_yaw_turn_times(tmp_path):
+    import json
+
+    doc = "docs/tutorial.md"
+    problem = str(ROOT / "problems" / "bluerov_2016_yaw_180.yaml")
+    assert main(["solve", problem, "--out", str(tmp_path / "published"), "--no-figures"]) == 0
+    assert main(["solve", problem, "--vehicle", str(ROOT / "problems" / "bluerov_2016_pem.yaml"),
+                 "--out", str(tmp_path / "pem"), "--no-figures"]) == 0
+    published = json.loads((tmp_path / "published" / "report.json").read_text())["schedule"]["final_time"]
+    pem = json.loads((tmp_path / "pem" / "report.json").read_text())["schedule"]["final_time"]
+    quoted, push, brake = _quoted(doc, r"With the published final values the turn takes T = ([\d.]+) s: full yaw "
+                                       r"torque for ([\d.]+) s, then full reverse for ([\d.]+) s")
+    durations = _schedule(tmp_path / "published")
+    _same(doc, quoted, published, "T with the published final values")
+    _same(doc, push, durations[0], "the push")
+    _same(doc, brake, durations[-1], "the brake")
+    assert len(durations) == 3 and durations[1] < 1e-6
+    quoted, = _quoted(doc, r"prediction-error estimate, whose yaw damping is two to three times larger, T = ([\d.]+) s")
+    _same(doc, quoted, pem, "T with the PEM estimate")
+    share, = _quoted(doc, r"disagree by (\d+) % on the time")
+    _same(doc, share, 100 * (pem / published - 1), "the disagreement")
