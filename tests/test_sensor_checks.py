@@ -227,3 +227,12 @@ def test_the_tumbling_runs_fused_attitude_disagrees_with_the_rates(stem, shared_
     assert depth.disagrees == ()
     assert depth.extra["lever_arm_x"] == pytest.approx(0.145, abs=0.02)
     assert depth.extra["std_before_lever_arm"] > 2 * depth.size["z"]
+
+
+def test_the_verdict_does_not_judge_the_start_samples_of_a_distrusted_channel(heavy, tmp_path):
+    """A distrusted channel keeps its first second for the start pose; the adequacy tests, which
+    judge the model against what is measured, leave it out."""
+    path = _corrupt(_synthetic(heavy, tmp_path, 12, plan=HOVER), tmp_path / "drifting.csv", _add_drift("phi", 2.0))
+    report = diagnose([read_run(path)], heavy, ["drag"], holdout=False).report()
+    assert report["sensor_checks"][0]["distrusted"] == ["phi"]
+    assert all(u["channel"] != "phi" for u in report["unexplained"])

@@ -211,7 +211,9 @@ def _rotation_vector(rot: np.ndarray) -> np.ndarray:
     axis = np.array([rot[2, 1] - rot[1, 2], rot[0, 2] - rot[2, 0], rot[1, 0] - rot[0, 1]])
     if angle < 1e-9:
         return 0.5 * axis
-    return angle / (2.0 * np.sin(angle)) * axis if angle < np.pi - 1e-6 else angle * axis / max(np.linalg.norm(axis), 1e-300)
+    if angle < np.pi - 1e-6:
+        return angle / (2.0 * np.sin(angle)) * axis
+    return angle * axis / max(np.linalg.norm(axis), 1e-300)
 
 
 def _window_starts(time: np.ndarray, window: float) -> list[tuple[int, int]]:
@@ -452,7 +454,25 @@ def trusted_run(run: Run, used) -> Run:
         measured[c] = column
     from dataclasses import replace
 
-    return replace(run, measured=measured)
+    # Named in the metadata, which every part of the run keeps (:func:`fitted_channels_only`).
+    return replace(run, measured=measured, metadata={**run.metadata, START_ONLY: ",".join(dropped)})
+
+
+#: Metadata key of a trusted run (:func:`trusted_run`) naming the channels kept for the start only.
+START_ONLY = "sensor_checks.start_only"
+
+
+def fitted_channels_only(run: Run) -> Run:
+    """``run`` without the channels :func:`trusted_run` kept for the start pose only.
+
+    Their first second is no measurement to judge a model by (the adequacy tests).
+    """
+    names = [c for c in run.metadata.get(START_ONLY, "").split(",") if c in run.measured]
+    if not names or len(names) == len(run.channels):
+        return run
+    from dataclasses import replace
+
+    return replace(run, measured={c: v for c, v in run.measured.items() if c not in names})
 
 
 def parse_channels(text: str | None):

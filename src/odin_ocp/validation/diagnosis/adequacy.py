@@ -210,7 +210,8 @@ def input_correlation(residual: np.ndarray, inputs: np.ndarray, lags: int) -> tu
         u_norm = float(np.linalg.norm(u))
         if u_norm <= 1e-9 * max(1.0, float(np.abs(inputs[:, j]).max())):
             continue
-        for k in range(0, max(lags, 0) + 1):
+        # A channel sampled for less than the lags (a distrusted channel's first second) stops at its length.
+        for k in range(0, min(max(lags, 0), len(e) - 1) + 1):
             rho = float(e[k:] @ u[:len(u) - k]) / (e_norm * u_norm)
             if abs(rho) > abs(best_rho):
                 best, best_rho = j, rho

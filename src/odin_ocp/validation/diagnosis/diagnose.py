@@ -28,7 +28,7 @@ from ..fitting.effect_fitter import EffectFitter
 from ..runs.checks import check_run, distinct_runs, input_limit_warnings, split_at_gaps
 from ..runs.recorded_vehicle import check_run_vehicle, run_vehicle
 from ..runs.run_file import Run
-from ..comparison.sensor_checks import trusted_runs
+from ..comparison.sensor_checks import fitted_channels_only, trusted_runs
 from ..fitting.screening import score_screen
 from .significance import BIC_MARGIN, Candidate, assess
 from .verdict import Diagnosis
@@ -136,7 +136,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     if holdout and len(runs) >= 2:
         tick("hold-out check")
         diagnosis.holdout = holdout_check(runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
-    diagnosis.adequacy = adequacy(runs, diagnosis.final.predictions, vehicle, noise)
+    diagnosis.adequacy = adequacy([fitted_channels_only(r) for r in runs], diagnosis.final.predictions, vehicle, noise)
     diagnosis.simulations = fitter.simulations
     return diagnosis
 
