@@ -1,5 +1,9 @@
 """Find which physical effect the model is missing, from one or more measured runs.
 
+First the runs' channels are checked against each other (attitude against the integral of
+the body rates, depth against vertical motion and a second depth column): a channel that
+disagrees is named and left out of the fit (--trust-all or --channels override that).
+
 Every candidate effect (the built-ins of docs/spec.md section 6 and any user effect of
 section 11) is fitted on its own by weighted least squares of the simulated against the
 measured channels over all runs at once (exact Jacobians, bounds, standard errors; only

@@ -4,7 +4,9 @@ The effects (docs/spec.md section 6 names) are fitted by weighted least squares 
 all the runs at once, on top of the vehicle given with --vehicle (whose own effects
 stay in), added one at a time in the order a diagnosis adds them, so that fit and
 diagnose give the same numbers for the same effects. Only the parameters the runs
-determine are fitted; the others keep their values and are listed. An effect the runs
+determine are fitted; the others keep their values and are listed. Channels the sensor
+checks distrust (a fused attitude the rates do not integrate to) are left out, as diagnose
+leaves them out, and named on stderr (--trust-all, --channels). An effect the runs
 do not support (it lowers the BIC by less than 10) is left out and named on stderr; a
 fit that stops before converging writes nothing (exit 1). Inputs beyond the vehicle's
 limits and fitted values that are not physics (at a bound, or outside what the physics
