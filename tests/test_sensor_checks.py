@@ -47,8 +47,8 @@ def heavy():
     return load_vehicle(HEAVY)
 
 
-def _synthetic(heavy, directory: Path, seed: int, channels=GYRO_RUN, plan=TELEGRAPH) -> Path:
-    run, _ = synthesize(schedule_from_dict(plan), heavy, seed=seed, channels=channels, rates=RATES,
+def _synthetic(heavy, directory: Path, seed: int, channels=GYRO_RUN, plan=TELEGRAPH, effects=None) -> Path:
+    run, _ = synthesize(schedule_from_dict(plan), heavy, effects=effects, seed=seed, channels=channels, rates=RATES,
                         name=f"telegraph_{seed}")
     return write_run(run, directory / f"run_{seed}.csv")
 
@@ -236,3 +236,18 @@ def test_the_verdict_does_not_judge_the_start_samples_of_a_distrusted_channel(he
     report = diagnose([read_run(path)], heavy, ["drag"], holdout=False).report()
     assert report["sensor_checks"][0]["distrusted"] == ["phi"]
     assert all(u["channel"] != "phi" for u in report["unexplained"])
+
+
+def test_fit_names_the_distrusted_channel_and_trust_all_fits_it_all_the_same(heavy, tmp_path, capsys):
+    run = _synthetic(heavy, tmp_path, 13, plan=HOVER, effects={"drag": {"roll": 1.5}})
+    path = _corrupt(run, tmp_path / "drifting.csv", _add_drift("phi", 2.0))
+    assert main(["fit", str(path), "--vehicle", str(HEAVY), "--effect", "drag", "--out", str(tmp_path / "f")]) == 0
+    err = capsys.readouterr().err
+    import re
+
+    size = re.search(r"sensor check: telegraph_13: phi: the fused attitude drifts ([\d.]+) deg per 2 s", err)
+    assert size and float(size.group(1)) == pytest.approx(2.0 * WINDOW, rel=0.1)
+    assert main(["fit", str(path), "--vehicle", str(HEAVY), "--effect", "drag", "--trust-all",
+                 "--out", str(tmp_path / "g")]) == 0
+    err = capsys.readouterr().err
+    assert "telegraph_13: trust-all: the fit uses z, phi, theta, psi, p, q, r all the same" in err
