@@ -13,8 +13,12 @@
 #
 # ASSUMPTIONS (the thesis gives no translational model: it identifies the angular rates only,
 # and the real runs check only p, q, r and depth). To make the model complete:
-#   added_mass: the BlueROV2 Heavy's (problems/bluerov2_heavy.yaml) scaled by the mass ratio
-#     6.621 / 13.5 = 0.4904 (added mass goes with the displaced volume);
+#   added_mass: the mean of the BlueROV2 Heavy's three (problems/bluerov2_heavy.yaml) scaled by
+#     the mass ratio 6.621 / 13.5 = 0.4904 (added mass goes with the displaced volume), 5.258 kg,
+#     EQUAL in every axis: the thesis's angular model has no coupling from translation, and with
+#     equal added masses the Munk moment M nu x nu of docs/spec.md section 2 vanishes, so the
+#     rotation follows the thesis's equations exactly. (The Heavy's unequal 3.1 / 3.5 / 9.2 kg
+#     moved the all-thruster runs' pitch-rate fit 3-6 points below the published model's.)
 #   drag (surge, sway, heave): the BlueROV2 Heavy's scaled by the frontal-area ratio
 #     0.4904^(2/3) = 0.6220.
 # Gravity: the thesis uses g = 9.82 m/s^2, odin_ocp g = 9.81 (docs/spec.md section 2). The
@@ -35,7 +39,7 @@ cb_offset: {z: -0.042}       # m, z_B: the CB 4.2 cm above the CG (thesis)
 # 'inertia', none in 'added_inertia'.
 inertia: {roll: 0.8337, pitch: 0.7987, yaw: 1.125}    # kg m^2 (A_p, B_q, C_r)
 added_inertia: {roll: 0.0, pitch: 0.0, yaw: 0.0}
-added_mass: {surge: 3.119, sway: 3.492, heave: 9.162}         # kg, ASSUMPTION (header)
+added_mass: {surge: 5.258, sway: 5.258, heave: 5.258}         # kg, ASSUMPTION (header): equal in every axis
 drag:
   linear:      # N s/m (surge, sway, heave: ASSUMPTION, header); N m s (|K_p|, |M_q|, |N_r|, thesis)
     {surge: 8.52, sway: 0.0, heave: 20.52, roll: 0.8842, pitch: 0.8547, yaw: 1.028}
