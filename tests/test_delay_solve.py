@@ -20,7 +20,8 @@ from odin_ocp.design.problem import load_problem
 from odin_ocp.model.dynamics import OdinModel
 from odin_ocp.model.schedule import Schedule, load_schedule
 from odin_ocp.model.vehicle import default_vehicle_path
-from odin_ocp.model.simulate import delay_compensated, delay_pieces, simulate
+from odin_ocp.model.schedule import delay_compensated, delay_pieces
+from odin_ocp.model.simulate import simulate
 
 from .conftest import PROBLEMS
 

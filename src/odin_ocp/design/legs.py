@@ -40,7 +40,8 @@ from .acceptance import final_error
 from ..model.dynamics import LAG_FLOOR, lag_end_thrust, vehicle_hold_wrench
 from .problem import LegsProblem
 from ..model.schedule import Arc, Schedule
-from ..model.simulate import Trajectory, delay_compensated, simulate
+from ..model.schedule import delay_compensated
+from ..model.simulate import Trajectory, simulate
 from .switching.schedule import count_switchings, delay_report
 from ..model.thrusters import wrench_to_commands
 
@@ -64,7 +65,7 @@ class LegsResult:
         Index of the last arc of every leg in ``schedule``.
     delivered_schedule : Schedule
         The joined arcs the thrusters receive (``schedule`` before a thruster delay's
-        compensation, see :func:`odin_ocp.model.simulate.delay_compensated`).
+        compensation, see :func:`odin_ocp.model.schedule.delay_compensated`).
     """
 
     problem: LegsProblem

@@ -73,6 +73,7 @@ from ..common.fileio import read_yaml
 from ..model.parameters import DOFS
 from ..model.thrusters import WRENCH_NAMES
 from ..model.vehicle import Vehicle, load_vehicle
+from .box_limits import maps_note, within_limits_only
 
 #: Position state and velocity state of each degree of freedom.
 DOF_STATES = {dof: (i, i + 6) for i, dof in enumerate(DOFS)}
@@ -491,7 +492,7 @@ def _check_wrench_box(controls: Controls, vehicle: Vehicle, pure: str | None, fi
     for corner in product(*[(controls.lower[j], controls.upper[j]) for j in boxed]):
         wrench = hold.copy()
         wrench[boxed] = corner
-        _within_limits_only(vehicle, wrench, boxed, path, name)
+        within_limits_only(vehicle, wrench, boxed, path, name)
         thrusts = wrench_to_commands(vehicle, wrench)
         over = np.maximum(thrusts - vehicle.thrust_forward, -vehicle.thrust_reverse - thrusts)
         # Symmetric thrusters tie to rounding: name the lowest-numbered of the worst ones.
@@ -505,50 +506,10 @@ def _check_wrench_box(controls: Controls, vehicle: Vehicle, pure: str | None, fi
                 raise ProblemFileError(
                     f"{path}: field '{name}.box': {where} needs thruster {k + 1} to deliver "
                     f"{'reverse ' if thrusts[k] < 0 else ''}thrust that no command gives"
-                    + _maps_note(vehicle).replace("the command that delivers it with", "with"))
+                    + maps_note(vehicle).replace("the command that delivers it with", "with"))
             raise ProblemFileError(
                 f"{path}: field '{name}.box': {where} needs thruster {k + 1} at {thrusts[k]:.4g} N, beyond "
-                f"its {limit:g} N {'forward' if thrusts[k] > 0 else 'reverse'} limit{_maps_note(vehicle)}")
-
-
-def _within_limits_only(vehicle: Vehicle, wrench: np.ndarray, boxed: list, path: Path, name: str) -> None:
-    """Refuse a box corner that only ``allocation: within_limits`` keeps within the limits when
-    the motion would depend on the allocation.
-
-    The optimiser's commands are the minimum-norm ones; the schedule is sent with the
-    within-limits ones (the same wrench). That is the same motion unless user effects see
-    the thrusts, or a thruster lag acts before thrust maps (gains, reverse gain) that are
-    not neutral (each thruster's lagged thrust is then mapped on its own).
-    """
-    from ..model.thrusters import allocation_pseudoinverse, commands_for_thrusts, thrust_map_values
-
-    if vehicle.allocation != "within_limits":
-        return
-    gains, reverse = thrust_map_values(vehicle)
-    lag = float(vehicle.effects.get("thruster_lag", {}).get("tau", 0.0))
-    neutral = bool(np.all(gains == 1.0) and reverse == 1.0)
-    if not vehicle.user_effects and (neutral or lag <= 0):
-        return
-    plain = commands_for_thrusts(allocation_pseudoinverse(vehicle) @ wrench, gains, reverse)
-    over = np.maximum(plain - vehicle.thrust_forward, -vehicle.thrust_reverse - plain)
-    if over.max() > 1e-9:
-        k = int(np.argmax(over))
-        where = ", ".join(f"{WRENCH_NAMES[j]} = {wrench[j]:g}" for j in boxed)
-        why = "user effects see the thrusts" if vehicle.user_effects else "a thruster lag acts before its thrust maps"
-        raise ProblemFileError(
-            f"{path}: field '{name}.box': {where} keeps thruster {k + 1} within its limits only by "
-            f"allocation: within_limits, and {why}, so the motion would depend on the allocation the "
-            f"optimiser does not model: give a smaller box or controls: {{type: thrusters}}")
-
-
-def _maps_note(vehicle: Vehicle) -> str:
-    """`` (commanded, with the vehicle's thruster_gain / reverse_gain)`` when they are not neutral."""
-    from ..model.thrusters import thrust_map_values
-
-    gains, reverse = thrust_map_values(vehicle)
-    named = [f"thruster_gain.g{i + 1} = {g:g}" for i, g in enumerate(gains) if g != 1.0]
-    named += [f"reverse_gain.r = {reverse:g}"] if reverse != 1.0 else []
-    return f" (the command that delivers it with {', '.join(named)})" if named else ""
+                f"its {limit:g} N {'forward' if thrusts[k] > 0 else 'reverse'} limit{maps_note(vehicle)}")
 
 
 #: Wrench component driving each degree of freedom.

@@ -303,7 +303,7 @@ class OdinModel:
 
         A pure transport delay does not enter the right-hand side: the transcriptions design
         the thrust the thrusters receive, and the upload is advanced by the delay
-        (:func:`odin_ocp.model.simulate.delay_compensated`).
+        (:func:`odin_ocp.model.schedule.delay_compensated`).
         """
         neutral = np.array(self.p_nominal if p is None else p, float)
         neutral[self.index["thruster_delay.d"]] = 0.0

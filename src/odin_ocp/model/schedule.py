@@ -17,7 +17,7 @@ YAML form::
 
 Wrench components left out are zero. A schedule that ``solve`` wrote for a vehicle with a
 thruster delay says so, ``delay_compensation: {thruster_delay: 0.3, ...}``: its commands
-are sent that many seconds early (:func:`odin_ocp.model.simulate.delay_compensated`).
+are sent that many seconds early (:func:`odin_ocp.model.schedule.delay_compensated`).
 
 A schedule that ``solve`` wrote also records what it was designed for (``designed_for``:
 the vehicle file's path and sha256, the user effect files', the thruster lag and delay and
@@ -31,7 +31,7 @@ import csv
 import hashlib
 import io
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -48,7 +48,7 @@ from .vehicle import Vehicle
 #: Top-level fields of a schedule file: its name and description, the arcs, and the
 #: provenance the solver records (kept as :attr:`Schedule.metadata`; ``delay_compensation``:
 #: the thruster delay the arcs were advanced for, see
-#: :func:`odin_ocp.model.simulate.delay_compensated`). Others are refused.
+#: :func:`odin_ocp.model.schedule.delay_compensated`). Others are refused.
 SCHEDULE_FIELDS = ("kind", "name", "description", "arcs", "problem", "source", "direct_final_time", "rest",
                    "delay_compensation", "designed_for")
 #: Fields of a schedule's ``designed_for`` record (:func:`design_record`).
@@ -477,3 +477,98 @@ def _schedule_from_csv(text: str, path: Path) -> Schedule:
     if not arcs:
         raise ScheduleError(f"{path}: no arcs")
     return Schedule(tuple(arcs), name=meta.get("name", path.stem), description=meta.get("description", ""))
+
+
+# ------------------------------------------------------------------ transport delays
+#: Times closer than this (s) count as one piece boundary.
+_DELAY_TOL = 1e-9
+
+
+def delayed_segments(commands: np.ndarray, durations: np.ndarray, delay: float):
+    """Constant-thrust pieces of a schedule whose commands arrive ``delay`` s late.
+
+    Yields ``(thrust, start, end, arc_end)``: the thrust the thrusters receive (after
+    the delay, before any lag) from ``start`` to ``end``, and whether ``end`` closes an
+    arc of the schedule. Before t = ``delay`` the first command is received (a run
+    starts in equilibrium); commands later than the end of the schedule never arrive.
+    """
+    for piece in delay_pieces(durations, delay):
+        yield commands[piece.command], piece.start, piece.end, piece.arc_end
+
+
+@dataclass(frozen=True)
+class DelayPiece:
+    """One constant-thrust piece of a delayed schedule (see :func:`delay_pieces`).
+
+    ``start`` and ``end`` are times (s); ``start_moves`` / ``end_moves`` say whether
+    that boundary is the arrival of a delayed command change (it moves one for one with
+    the delay) or an arc boundary of the schedule itself (fixed).
+    """
+
+    command: int
+    start: float
+    end: float
+    start_moves: bool
+    end_moves: bool
+    arc_end: bool
+
+
+def delay_pieces(durations: np.ndarray, delay: float) -> list[DelayPiece]:
+    """The pieces of :func:`delayed_segments`, with the index of the command each one
+    receives and which of its boundaries move with the delay (for derivatives in it)."""
+    durations = np.asarray(durations, float)
+    ends = np.cumsum(durations)
+    if delay <= _DELAY_TOL:
+        starts = np.concatenate([[0.0], ends[:-1]])
+        return [DelayPiece(k, float(starts[k]), float(ends[k]), False, False, True) for k in range(len(durations))]
+    total = float(ends[-1]) if len(ends) else 0.0
+    arrivals = ends[:-1] + delay  # when each later command starts to arrive
+    # Boundaries: the arc ends (fixed) and the arrivals before the end (moving); an
+    # arrival that falls on an arc end is taken as the fixed end.
+    points = sorted([(float(e), False) for e in ends] + [(float(a), True) for a in arrivals if a < total - _DELAY_TOL])
+    cuts: list[tuple[float, bool]] = []
+    for time, moves in points:
+        if cuts and time - cuts[-1][0] <= _DELAY_TOL:
+            cuts[-1] = (cuts[-1][0], cuts[-1][1] and moves)
+            continue
+        cuts.append((time, moves))
+    pieces, start, start_moves = [], 0.0, False
+    for end, end_moves in cuts:
+        if end - start <= _DELAY_TOL:
+            continue
+        received = int(np.searchsorted(arrivals, start + _DELAY_TOL, side="right"))
+        arc_end = bool(np.min(np.abs(ends - end)) <= _DELAY_TOL)
+        pieces.append(DelayPiece(received, float(start), float(end), start_moves, end_moves, arc_end))
+        start, start_moves = float(end), end_moves
+    return pieces
+
+
+def delay_compensated(schedule: Schedule, delay: float) -> Schedule:
+    """The schedule to upload so that thrusters with a transport delay receive ``schedule``.
+
+    Every command is sent ``delay`` s early: the first arc is shortened by the delay and
+    the last one lengthened by it, so the total duration is unchanged. With the delay of
+    :func:`delayed_segments` (the first command is received before t = ``delay``) the
+    thrusters then receive exactly ``schedule``; the last ``delay`` s of the upload never
+    arrive. A pure transport delay therefore costs no time, as long as the first arc
+    lasts at least the delay: before t = ``delay`` nothing the schedule sends can arrive.
+
+    Raises
+    ------
+    ScheduleError
+        The first arc is shorter than the delay (delay and arc named).
+    """
+    if delay <= _DELAY_TOL:
+        return schedule
+    arcs = list(schedule.arcs)
+    first = arcs[0].duration
+    if first < delay - _DELAY_TOL:
+        raise ScheduleError(f"schedule '{schedule.name}': its first arc lasts {first:.6g} s, less than the thruster "
+                            f"delay of {delay:g} s (thruster_delay.d), so no upload can make the thrusters "
+                            f"follow it; the delay can only be compensated by a first arc of at least {delay:g} s")
+    arcs[0] = replace(arcs[0], duration=max(0.0, first - delay))
+    arcs[-1] = replace(arcs[-1], duration=arcs[-1].duration + delay)
+    metadata = {**schedule.metadata,
+                "delay_compensation": {"thruster_delay": float(delay), "first_arc_shortened_by": float(delay),
+                                       "last_arc_lengthened_by": float(delay)}}
+    return Schedule(tuple(arcs), schedule.name, schedule.description, metadata)

@@ -28,7 +28,7 @@ from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
 from ..common.errors import OdinError
 from ..model.parameters import INDEX, PARAMETERS
 from ..model.schedule import Schedule
-from ..model.simulate import DelayPiece, delay_pieces
+from ..model.schedule import DelayPiece, delay_pieces
 
 #: Drag coefficient names of docs/spec.md section 10 (the default set of a study).
 DRAG_COEFFICIENTS: tuple[str, ...] = tuple(
@@ -170,7 +170,7 @@ class ScheduleSensitivity:
         """The final state (and its Jacobian) as CasADi functions of the parameter values.
 
         With a thruster delay the schedule is integrated in the pieces the thrusters receive
-        (:func:`odin_ocp.model.simulate.delay_pieces`), and a piece boundary where a delayed
+        (:func:`odin_ocp.model.schedule.delay_pieces`), and a piece boundary where a delayed
         command arrives moves with ``thruster_delay.d``: the derivative in the delay is exact
         while no arrival crosses an arc end. One graph per arrangement of the pieces.
         """

@@ -18,7 +18,7 @@
    its final-state error is reported (docs/spec.md section 8, ``schedule`` block). With a
    thruster delay (``thruster_delay.d``) the optimised arcs are what the thrusters must
    receive: the schedule to upload sends every command d s early
-   (:func:`odin_ocp.model.simulate.delay_compensated`: first arc shorter by d, last one
+   (:func:`odin_ocp.model.schedule.delay_compensated`: first arc shorter by d, last one
    longer by d, same total), and that upload is re-simulated *with* the delay. Nothing
    sent arrives before t = d, so the arc NLP keeps the first arc at least d long. A lag is
    re-simulated as it is (the first command delivered at t = 0).
@@ -38,7 +38,8 @@ import numpy as np
 from ...common.errors import SolverError
 from ...model.schedule import Schedule
 from ...model.dynamics import LAG_FLOOR, lag_end_thrust
-from ...model.simulate import Trajectory, delay_compensated
+from ...model.schedule import delay_compensated
+from ...model.simulate import Trajectory
 from ...model.thrusters import wrench_to_commands
 from .. import acceptance
 from ..direct.transcription import DirectTranscription
