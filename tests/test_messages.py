@@ -61,3 +61,16 @@ def test_an_empty_out_is_refused_not_taken_as_here(tmp_path, capsys, monkeypatch
         "odin-ocp simulate: error: --out '': an empty directory name; give a directory (e.g. --out results/run, "
         "or --out . for this one)")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_feedback_none_is_the_word_the_summaries_print(tmp_path, capsys):
+    """Every summary and run file says "feedback none"; the option takes the same word."""
+    out = tmp_path / "run"
+    assert main(["synth", SURGE,
+                     "--feedback", "none", "--seed", "2", "--out", str(out)]) == 0
+    assert "feedback none" in capsys.readouterr().out
+    assert "# feedback: none" in (out / "run.csv").read_text()
+    code = main(["synth", SURGE,
+                     "--feedback", "none,yaw", "--out", str(tmp_path / "both")])
+    err = capsys.readouterr().err.strip()
+    assert code == 1 and err == "odin-ocp synth: error: feedback 'none' cannot be combined with loops (yaw)"

@@ -31,7 +31,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="sensor noise (default: 3 cm video x, y; 1 cm depth; 0.2 deg attitude)")
     parser.add_argument("--seed", type=seed_number, default=0, help="noise seed (default 0)")
     parser.add_argument("--feedback", default="", metavar="LOOPS",
-                        help="feedback loops in the truth: yaw, depth (depth, roll, pitch) or yaw,depth")
+                        help="feedback loops in the truth: none (the default), yaw, depth (depth, roll, pitch) "
+                             "or yaw,depth")
     parser.add_argument("--channels", default=None, metavar="a,b,...",
                         help="write only these channels, as a real vehicle logs them, e.g. p,q,r,z,phi,theta,psi "
                              "(x y z phi theta psi u v w p q r; default: the six pose channels)")

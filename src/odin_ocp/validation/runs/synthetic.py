@@ -240,9 +240,13 @@ def _metadata(schedule: Schedule, vehicle: Vehicle, loops, dt: float, sensors, p
 def _check_options(feedback: Iterable[str], noise: str, dt_truth: float) -> tuple[str, ...]:
     """The feedback loops, sorted, once the loops, noise model and tick are known to be valid."""
     loops = tuple(sorted(set(feedback)))
+    if "none" in loops:  # the word every summary and run file prints for no loop
+        if len(loops) > 1:
+            raise OdinError(f"feedback 'none' cannot be combined with loops ({', '.join(l for l in loops if l != 'none')})")
+        loops = ()
     unknown = [f for f in loops if f not in FEEDBACK_LOOPS]
     if unknown:
-        raise OdinError(f"unknown feedback loop '{unknown[0]}' (known: {', '.join(FEEDBACK_LOOPS)})")
+        raise OdinError(f"unknown feedback loop '{unknown[0]}' (known: none, {', '.join(FEEDBACK_LOOPS)})")
     if noise not in ("default", "none"):
         raise OdinError(f"unknown noise model '{noise}' (default or none)")
     if dt_truth <= 0:
