@@ -1,5 +1,6 @@
 """Library warnings that mean nothing to a user stay off the console; everything else reaches it."""
 
+from pathlib import Path
 import sys
 
 import casadi as ca
@@ -41,3 +42,22 @@ def test_solve_command_prints_no_overconstrained_warning(tmp_path, capsys):
     captured = capsys.readouterr()
     assert "overconstrained" not in captured.err + captured.out
     assert "T = 17.957813 s" in captured.out
+
+
+def test_numpy_on_casadi_symbols_in_a_user_effect_gives_no_casadi_notice(tmp_path, capsys):
+    """CasADi maps np.sin on a symbol and says so in a FutureWarning: noise on a user's console."""
+    from odin_ocp.cli import main
+
+    effect = tmp_path / "wobble.py"
+    effect.write_text(
+        "import numpy as np\nimport casadi as ca\nfrom odin_ocp import Effect, Parameter\n\n\n"
+        "class Wobble(Effect):\n    \"\"\"A yaw moment that follows the roll angle.\"\"\"\n\n"
+        "    name = \"wobble\"\n"
+        "    parameters = {\"k\": Parameter(neutral=0.0, lower=-5.0, upper=5.0, unit=\"N m\")}\n\n"
+        "    def wrench(self, x, thrust, p):\n"
+        "        return ca.vertcat(0, 0, 0, 0, 0, p[\"k\"] * np.sin(x[3]))\n")
+    problems = Path(__file__).resolve().parents[1] / "problems"
+    assert main(["simulate", str(problems / "surge_15N.yaml"), "--effect-file", str(effect),
+                 "--no-figures", "--out", str(tmp_path / "sim")]) == 0
+    err = capsys.readouterr().err
+    assert "numpy function" not in err and "FutureWarning" not in err

@@ -98,6 +98,10 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     with warnings.catch_warnings():
         warnings.simplefilter("default", OdinWarning)  # each distinct warning once
+        # A user effect's np.sin on a CasADi symbol works (CasADi maps it); its notice about
+        # a future numpy mode means nothing to a user of the command line.
+        warnings.filterwarnings("ignore", message=r"\s*casadi: a numpy function was called on a casadi value",
+                                category=FutureWarning)
         warnings.showwarning = _one_line_warning(args.command, warnings.showwarning)
         return _run(args)
 
