@@ -206,8 +206,11 @@ def test_diagnose_json_is_exactly_the_report(tmp_path, capsys):
                  "--out", str(tmp_path / "out")])
     assert code == 0
     report = json.loads(capsys.readouterr().out)
-    assert set(report) == {"runs", "baseline", "candidates", "selected", "final", "explained", "unexplained"}
+    assert set(report) == {"runs", "baseline", "candidates", "selected", "final", "explained", "unexplained",
+                           "sensor_checks"}
     assert report["explained"] is True and report["unexplained"] == []
+    # A pose run measures no rate: nothing to check the attitude against, every channel fitted.
+    assert report["sensor_checks"][0]["checks"] == [] and report["sensor_checks"][0]["distrusted"] == []
     assert report["runs"] == ["surge_buoyancy"]
     assert set(report["baseline"]["rmse"]) == {"x", "y", "z", "phi", "theta", "psi"}
     first = report["candidates"][0]
