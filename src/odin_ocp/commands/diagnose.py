@@ -14,6 +14,13 @@ selection is checked on the last run, fitted without it. Prints a verdict in pla
 (or, with --json, only the docs/spec.md section 7 report on stdout) and writes
 DIR/diagnosis.json, DIR/verdict.txt, DIR/rmse_steps.png (the error falling with each
 added effect), DIR/trajectories_<run>.png and DIR/xy.png (before and after).
+
+Real runs (docs/validation.md, "Real runs"): --param NAME / --grey-box add the vehicle's
+own parameters as candidates (grey box, docs/spec.md section 10), --segments S fits
+segments of about S s restarted from the measured state (multiple shooting) and reports
+the free-run fit % of the whole runs, --loss huber weighs outliers linearly, --channels
+picks the channels fitted, and --validate RUN... simulates runs left out of the fit
+(docs/spec.md section 7, ``validation``).
 """
 
 from __future__ import annotations
@@ -23,8 +30,8 @@ import json
 import sys
 from pathlib import Path
 
-from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_run_vehicle_option,
-                      output_directory)
+from .options import (add_effect_file_argument, add_fit_arguments, add_out_argument, add_vehicle_argument,
+                      fit_options, grey_parameters, load_run_vehicle_option, output_directory)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,6 +50,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="faster stepwise rounds: refit only the candidates still significant in "
                              "the round before (default: every remaining candidate, which finds "
                              "effects masked by another)")
+    add_fit_arguments(parser, "as a candidate")
+    parser.add_argument("--refine", metavar="a,b,...", action="append", default=[],
+                        help="effects or vehicle parameters fitted in every model before any candidate is "
+                             "tried, never dropped (the model structure you fix, as MATLAB's greyest frees "
+                             "parameters); 'grey-box' stands for the --grey-box parameters")
 
 
 def candidate_effects(text: str | None, known) -> list[str]:
@@ -70,11 +82,21 @@ def run(args: argparse.Namespace) -> int:
     from ..common.fileio import write_json, write_text
     from ..validation.runs.run_file import read_run
     from ..model.dynamics import OdinModel
+    from ..validation.fitting.parameters import GREY_BOX
 
     runs = [read_run(path) for path in args.runs]
     vehicle = load_run_vehicle_option(args, runs)
     model = OdinModel(vehicle)
     effects = candidate_effects(args.effects, model.effect_names)
+    refine = []
+    for item in args.refine:
+        for name in (n.strip() for n in item.split(",") if n.strip()):
+            refine += list(GREY_BOX) if name == "grey-box" else [name]
+    refine = list(dict.fromkeys(refine))
+    effects += [name for name in grey_parameters(args) if name not in effects]
+    effects = [name for name in effects if name not in refine]
+    options = fit_options(args)
+    validate = [read_run(path) for path in args.validate]
     n_fits = 1 + len(effects) + len(effects) * (len(effects) - 1) // 2 + (1 if len(runs) > 1 else 0)
     with tqdm(total=n_fits, desc="diagnose", unit="fit", file=sys.stderr, leave=False,
               disable=None) as bar:
@@ -83,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
             bar.update(1)
 
         diagnosis = diagnose(runs, vehicle, effects, progress=progress, exhaustive=not args.significant_only,
-                             model=model)
+                             model=model, validate=validate, refine=refine, **options)
     for warning in diagnosis.warnings:
         print(f"odin-ocp diagnose: warning: {warning}", file=sys.stderr)
     out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name
@@ -92,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
             write_json(stage / "diagnosis.json", diagnosis.report())
             write_text(stage / "verdict.txt", diagnosis.verdict() + "\n")
         else:
-            write_diagnosis(diagnosis, runs, stage)
+            write_diagnosis(diagnosis, runs + validate, stage)
     if args.json:
         print(json.dumps(diagnosis.report(), indent=2))
         print(f"wrote {out}", file=sys.stderr)

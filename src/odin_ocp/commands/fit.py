@@ -13,6 +13,15 @@ allows) are warned about on stderr. The vehicle is the one the runs record (or
 and, under 'fitted', the list of fits that made it (the earlier ones of a refitted
 vehicle kept), each with its date, values, standard errors and runs; every other
 command takes it with --vehicle.
+
+Grey box (docs/validation.md, "Real runs"): --param NAME fits a vehicle parameter by its
+docs/spec.md section 10 name (drag.linear.roll, inertia.pitch, cb_offset.z ...) from the
+vehicle's value, --grey-box every one the rotational equations depend on; the parameters
+are refined together first, then the effects added on top, and the fitted values are
+written into the vehicle's own fields. --segments S fits segments of about S s restarted
+from the measured state (multiple shooting), --loss huber weighs outliers linearly,
+--channels picks the channels fitted; with --segments or --validate RUN... the free-run
+fit % of the fitted and the left-out runs is printed.
 """
 
 from __future__ import annotations
@@ -21,15 +30,17 @@ import argparse
 import sys
 from pathlib import Path
 
-from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_run_vehicle_option,
-                      output_directory)
+from .options import (add_effect_file_argument, add_fit_arguments, add_out_argument, add_vehicle_argument,
+                      fit_options, grey_parameters, load_run_vehicle_option, output_directory)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("runs", metavar="RUN", nargs="+", help="run file(s) (CSV, docs/spec.md section 5)")
-    parser.add_argument("--effect", metavar="NAME", action="append", required=True,
+    parser.add_argument("--effect", metavar="NAME", action="append", default=[],
                         help="effect to fit (repeat for several): a built-in of docs/spec.md "
-                             "section 6 (drag, current, thruster_gain, ...) or a user effect's name")
+                             "section 6 (drag, current, thruster_gain, ...) or a user effect's name; "
+                             "--effect, --param or --grey-box is required")
+    add_fit_arguments(parser, "fitted")
     add_vehicle_argument(parser)
     add_effect_file_argument(parser)
     add_out_argument(parser, None, "fitted vehicle file DIR/fitted_vehicle.yaml "
@@ -44,20 +55,27 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.runs.checks import input_limit_warnings, pause_warnings
     from ..validation.runs.run_file import read_run
     from ..validation.diagnosis.verdict import describe_effect
+    from ..validation.diagnosis.free_run import free_runs, table_lines
+    from ..common.errors import OdinError
 
     effects = []
     for item in args.effect:
         effects += [e.strip() for e in item.split(",") if e.strip()]
+    grey = grey_parameters(args)
+    if not effects and not grey:
+        raise OdinError("fit needs something to fit: --effect NAME, --param NAME or --grey-box")
+    options = fit_options(args)
     runs = [read_run(path) for path in args.runs]
+    validate = [read_run(path) for path in args.validate]
     vehicle = load_run_vehicle_option(args, runs)
     model = OdinModel(vehicle)
     settings = FitSettings(model, vehicle)
-    effects = settings.check(effects)
+    effects = grey + settings.check(effects)
     for run_data in runs:
         for warning in input_limit_warnings(run_data, vehicle) + pause_warnings(run_data):
             print(f"odin-ocp fit: warning: {warning}", file=sys.stderr)
     print(f"fitting {', '.join(effects)} to {len(runs)} run(s)...", file=sys.stderr)
-    nominal, fit, order, unsupported = fit_supported_effects(runs, vehicle, effects, model=model)
+    nominal, fit, order, unsupported = fit_supported_effects(runs, vehicle, effects, model=model, **options)
     checked_fit(fit)
     flags = [flag for effect in fit.effects for flag in settings.implausibility(effect, fit.params[effect])]
     fitted = fitted_vehicle(vehicle, fit)
@@ -70,9 +88,23 @@ def run(args: argparse.Namespace) -> int:
         if fit.dropped.get(effect):
             print(f"  not determined by these runs (kept as they were): {', '.join(fit.dropped[effect])}")
         units = {short: settings.unit(settings.full_name(effect, short)) for short in fit.params[effect]}
+        if effect in grey:
+            print(f"  (the vehicle file has {settings.neutral(effect):.4g} {units['value']}; written into its own field)")
+            continue
         print(f"  = {describe_effect(effect, fit.params[effect], fit.stderr[effect], units)}")
+    left_out = [name for name in fit.dropped if name not in fit.effects]
+    if left_out:
+        print(f"not determined by these runs (kept at the vehicle's values): {', '.join(left_out)}")
     print(f"position RMSE {nominal.position_rmse:.3f} m -> {fit.position_rmse:.3f} m "
           f"(BIC {nominal.bic:.1f} -> {fit.bic:.1f}; effects added in the order {', '.join(order)})")
+    if options["segments"] or validate:
+        values = fit.values()
+        lines = table_lines(free_runs(runs, vehicle, values, model=model, channels=options["channels"]),
+                            "free runs of the fitted runs (nominal -> fitted):")
+        if validate:
+            lines += table_lines(free_runs(validate, vehicle, values, model=model, channels=options["channels"]),
+                                 "validation runs left out of the fit (nominal -> fitted):")
+        print("\n".join(lines))
     for flag in flags:
         print(f"odin-ocp fit: warning: not physics: {flag}; the fit is soaking up something else",
               file=sys.stderr)

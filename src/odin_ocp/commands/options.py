@@ -170,3 +170,70 @@ def seed_number(text: str) -> int:
     if not 0 <= value < 2 ** 32:
         raise argparse.ArgumentTypeError(f"must lie between 0 and {2 ** 32 - 1}, got {value}")
     return value
+
+
+def add_fit_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """The grey-box, multiple-shooting, loss, channel and validation options of ``fit`` and ``diagnose``.
+
+    ``what`` says what a ``--param`` is to the command ("fitted" / "a candidate").
+    """
+    parser.add_argument("--param", metavar="NAME", action="append", default=[], dest="params",
+                        help=f"a vehicle parameter {what} by name (grey box, docs/spec.md section 10: "
+                             "drag.linear.roll, drag.quadratic.yaw, inertia.pitch, added_mass.heave, "
+                             "cb_offset.z, mass ...), from the vehicle's value; repeat for several")
+    parser.add_argument("--grey-box", action="store_true",
+                        help="add every vehicle parameter the rotational equations depend on (cb_offset.z, "
+                             "drag.linear/quadratic.roll/pitch/yaw, inertia.roll/pitch/yaw, added_mass.*) "
+                             f"as --param")
+    parser.add_argument("--segments", metavar="S", type=non_negative_number, default=0.0,
+                        help="multiple shooting: fit segments of about S s, each restarted from its measured "
+                             "state (rates, attitude); the free-run fit %% of the whole runs is reported "
+                             "(default 0: fit the free runs)")
+    parser.add_argument("--loss", choices=("l2", "huber"), default="l2",
+                        help="l2 (default) or huber: residuals beyond 3 noise levels weigh linearly")
+    parser.add_argument("--channels", metavar="a,b,...", default=None,
+                        help="measured channels to fit (default: every one the runs have), e.g. p,q,r when "
+                             "a fused attitude is not trusted; the others still give each run's start")
+    parser.add_argument("--validate", metavar="RUN", nargs="+", action="extend", default=[],
+                        help="runs left out of the fit: each simulated free from its measured start with the "
+                             "nominal and the fitted model, fit %% per channel (docs/spec.md section 7)")
+
+
+def fit_options(args: argparse.Namespace) -> dict:
+    """``segments``, ``loss`` and ``channels`` of :func:`add_fit_arguments` for the fitting calls."""
+    from ..common.errors import OdinError
+
+    channels = None
+    if args.channels is not None:
+        channels = tuple(c.strip() for c in args.channels.split(",") if c.strip())
+        if not channels:
+            raise OdinError(f"--channels {args.channels!r} names no channel; give a,b,... or leave it out")
+    return {"segments": args.segments, "loss": args.loss, "channels": channels}
+
+
+def grey_parameters(args: argparse.Namespace) -> list[str]:
+    """The vehicle parameters of ``--param`` (comma lists allowed) and ``--grey-box``, checked."""
+    from ..common.errors import OdinError
+    from ..model.parameters import MODEL_PARAMETERS
+    from ..validation.fitting.parameters import GREY_BOX
+
+    names = []
+    for item in args.params:
+        names += [n.strip() for n in item.split(",") if n.strip()]
+    for name in names:
+        if name not in MODEL_PARAMETERS:
+            raise OdinError(f"--param {name}: not a vehicle parameter (docs/spec.md section 10: "
+                            f"{', '.join(MODEL_PARAMETERS)})")
+    if args.grey_box:
+        names += [n for n in GREY_BOX if n not in names]
+    return list(dict.fromkeys(names))
+
+
+def non_negative_number(text: str) -> float:
+    """argparse type: a finite number of zero or more (``--segments``)."""
+    from ..common.checks import as_number
+
+    value = as_number(text)
+    if value is None or not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a number of zero or more, got {text!r}")
+    return value

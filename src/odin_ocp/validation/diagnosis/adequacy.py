@@ -241,7 +241,8 @@ def channel_adequacy(run: Run, channel: str, time: np.ndarray, residual: np.ndar
     sigma = float(noise) if noise is not None else max(estimate_noise(residual), NOISE_FLOOR[channel])
     rmse = float(np.sqrt(np.mean(residual ** 2)))
     spacing = float(np.median(np.diff(time))) if len(time) > 1 else 1.0
-    lags = max(1, int(round(WHITENESS_SECONDS / max(spacing, 1e-9))))
+    # At most one lag short of the samples (a short segment of a multiple-shooting fit).
+    lags = min(max(1, int(round(WHITENESS_SECONDS / max(spacing, 1e-9)))), max(len(time) - 1, 1))
     q, p = ljung_box(residual, lags)
     which, rho = input_correlation(residual, inputs, lags)
     drift = float(np.polyfit(time, residual, 1)[0]) if len(time) > 2 else 0.0
@@ -267,13 +268,15 @@ def channel_adequacy(run: Run, channel: str, time: np.ndarray, residual: np.ndar
 
 
 def adequacy(runs: Sequence[Run], predictions: Mapping[str, np.ndarray], vehicle: Vehicle,
-             noise: Mapping[str, float] | None = None) -> Adequacy:
+             noise: Mapping[str, float] | None = None, fitted: Sequence[str] | None = None) -> Adequacy:
     """Residual tests of the model whose predicted poses are ``predictions`` (run name -> (n, 12), SI).
 
     Parameters
     ----------
     noise : mapping, optional
         Channel -> noise level (SI, rad); channels not given are estimated from the residual.
+    fitted : sequence of str, optional
+        The channels tested (default: every channel of each run).
     """
     channels = []
     for run in runs:
@@ -282,6 +285,8 @@ def adequacy(runs: Sequence[Run], predictions: Mapping[str, np.ndarray], vehicle
         source = "applied" if run.has_applied else "wrench"
         wrench = thrusts_to_wrench(vehicle, np.asarray(run.inputs(vehicle, source), float))
         for channel in run.channels:
+            if fitted is not None and channel not in fitted:
+                continue
             j = MEASURED_CHANNELS.index(channel)
             measured = np.asarray(run.measured[channel], float)
             finite = np.flatnonzero(np.isfinite(measured) & np.isfinite(predicted[:, j]))

@@ -23,9 +23,11 @@ from ...common.errors import IdentifiabilityError
 from ...model.dynamics import OdinModel
 from ...model.vehicle import Vehicle
 from .adequacy import adequacy
+from .free_run import free_runs
 from ..fitting.result import Fit
 from ..fitting.effect_fitter import EffectFitter
-from ..runs.checks import check_run, distinct_runs, input_limit_warnings, split_at_gaps
+from ..fitting.parameters import GREY_SHORT, is_grey
+from ..runs.checks import check_run, distinct_runs, input_limit_warnings, split_at_gaps, split_into_segments
 from ..runs.recorded_vehicle import check_run_vehicle, run_vehicle
 from ..runs.run_file import Run
 from ..fitting.screening import score_screen
@@ -41,7 +43,9 @@ CONTENTION = 0.25
 def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Sequence[str] | None = None,
              noise: Mapping[str, float] | None = None, holdout: bool = True,
              progress: Callable[[str], None] | None = None, exhaustive: bool = True,
-             model: OdinModel | None = None) -> Diagnosis:
+             model: OdinModel | None = None, segments: float | None = None, loss: str = "l2",
+             channels: Sequence[str] | None = None, validate: Sequence[Run] = (),
+             refine: Sequence[str] = ()) -> Diagnosis:
     """Find which effects the model of ``vehicle`` is missing, from ``runs``.
 
     Parameters
@@ -67,6 +71,29 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         effect once the gain is in.
     model : OdinModel, optional
         The vehicle's model, built once by the caller (and shared by every fit).
+    segments : float, optional
+        Multiple shooting: fit segments of about this many seconds, each restarted from
+        its measured state (:func:`~odin_ocp.validation.runs.checks.split_into_segments`);
+        0 or None fits the whole runs (free run). The report adds the free-run fit % of
+        the fitted model on the whole runs (``estimation``).
+    loss : {"l2", "huber"}
+        The fits' loss (:class:`~odin_ocp.validation.fitting.residuals.RunResiduals`).
+    channels : sequence of str, optional
+        The measured channels fitted and tested (default: every one the runs have).
+    validate : sequence of Run
+        Runs left out of the fit: each simulated free from its measured initial state
+        with the nominal and the fitted model (``validation`` in the report).
+
+    refine : sequence of str
+        Effects or vehicle parameters fitted in every model before any candidate is
+        tried (the model structure the user fixes, as MATLAB's ``greyest`` frees its
+        parameters): refined together from the nominal model, then every candidate is
+        fitted on top with them refitted. They are reported first among ``selected``,
+        are never dropped, and their values are not judged for significance.
+
+    Candidate names may also be the vehicle's own parameters (docs/spec.md section 10,
+    ``drag.linear.roll``, ``inertia.pitch`` ...): grey-box parameters, fitted from the
+    vehicle's value, which is their neutral value.
 
     Raises
     ------
@@ -88,7 +115,9 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     # A run that pauses is fitted as separate parts, each from its own start.
     runs, pauses = split_at_gaps(runs)
     warnings += pauses
-    fitter = EffectFitter(runs, vehicle, noise, model)
+    whole = runs
+    runs = split_into_segments(runs, segments)
+    fitter = EffectFitter(runs, vehicle, noise, model, channels=channels, loss=loss)
     settings = fitter.settings
     candidates = settings.check(effects if effects else settings.effects)
     tick("nominal model")
@@ -96,19 +125,28 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     # fit: every candidate fit starts there, from these exact Jacobian columns (see
     # EffectFitter._solve).
     baseline = fitter.fit([], final_jacobian="exact")
-    fitter.residuals.prime(candidates, warm=baseline)
+    refine = settings.check(refine)
+    candidates = [c for c in candidates if c not in refine]
+    reference = baseline
+    if refine:
+        tick(" + ".join(refine))
+        reference, left_out = fit_identifiable(fitter, refine, baseline, max_nfev=100)
+        reference = fitter.refine(reference)
+        refine = [n for n in refine if n not in left_out]
+        warnings += [f"{name} is not refined: {why}" for name, why in left_out.items()]
+    fitter.residuals.prime(candidates, warm=reference)
 
     not_identifiable: dict[str, str] = {}
     first_round: list[Candidate] = []
     for effect in candidates:
         tick(effect)
         try:
-            fit = fitter.fit([effect], warm=baseline, final_jacobian="chord")
+            fit = fitter.fit(refine + [effect], warm=reference, final_jacobian="chord")
         except IdentifiabilityError as exc:
             not_identifiable[effect] = str(exc)
             continue
-        first_round.append(assess(effect, fit, baseline, settings))
-    _refine_contenders(fitter, first_round, baseline)
+        first_round.append(_assess(effect, fit, reference, settings, refine))
+    _refine_contenders(fitter, first_round, reference, refine)
     if not first_round:
         if len(candidates) == 1:
             raise IdentifiabilityError(not_identifiable[candidates[0]])
@@ -117,23 +155,68 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     first_round.sort(key=lambda c: c.fit.bic)
 
     diagnosis = Diagnosis(runs=[r.name for r in runs], baseline=baseline, candidates=first_round,
-                          not_identifiable=not_identifiable, steps=[], selected=[], rounds=[first_round],
-                          warnings=warnings, notes=notes, given_runs=given, settings=settings)
+                          not_identifiable=not_identifiable, steps=[reference] * len(refine),
+                          selected=list(refine), rounds=[first_round],
+                          warnings=warnings, notes=notes, given_runs=given, settings=settings,
+                          refined=list(refine))
     _select_stepwise(fitter, diagnosis, exhaustive, tick)
     _eliminate_backwards(fitter, diagnosis, tick)
     if diagnosis.steps:
         # The final model is reported as fit writes it: at the optimum itself, not
         # wherever this path's last fit stopped (docs/spec.md section 7).
         diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
-    if holdout and len(runs) >= 2:
+    # The hold-out check leaves out the last run; with runs left out on purpose
+    # (validate) or segments (the last one is no run), those say more.
+    if holdout and len(runs) >= 2 and not validate and not segments:
         tick("hold-out check")
         diagnosis.holdout = holdout_check(runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
-    diagnosis.adequacy = adequacy(runs, diagnosis.final.predictions, vehicle, noise)
+    if segments or validate:
+        tick("free runs")
+        values = diagnosis.final.values()
+        diagnosis.estimation = free_runs(whole, vehicle, values, noise, model, channels)
+        diagnosis.validation = free_runs(list(validate), vehicle, values, noise, model, channels)
+    if segments:
+        # What the model is for: the whole runs, free from their measured start.
+        free = {e["run"]: e["predictions"][1] for e in diagnosis.estimation}
+        diagnosis.adequacy = adequacy(whole, free, vehicle, noise, fitted=channels)
+    else:
+        diagnosis.adequacy = adequacy(runs, diagnosis.final.predictions, vehicle, noise, fitted=channels)
     diagnosis.simulations = fitter.simulations
     return diagnosis
 
 
-def _refine_contenders(fitter: EffectFitter, first_round: list[Candidate], baseline: Fit) -> None:
+def fit_identifiable(fitter: EffectFitter, names: Sequence[str], warm: Fit, **options) -> tuple[Fit, dict[str, str]]:
+    """Fit ``names`` together, leaving out those the runs cannot identify (one at a time).
+
+    Returns
+    -------
+    fit : Fit
+    left_out : dict
+        Name -> why the runs do not determine it.
+    """
+    names, left_out = list(names), {}
+    while True:
+        try:
+            return fitter.fit(names, warm=warm, **options), left_out
+        except IdentifiabilityError as exc:
+            culprit = next((n for n in names if f"effect '{n}' cannot" in str(exc)), None)
+            if culprit is None or len(names) == 1:
+                raise
+            names.remove(culprit)
+            left_out[culprit] = str(exc).split(": ", 1)[-1]
+
+
+def _assess(effect: str, fit: Fit, reference: Fit, settings, refine: Sequence[str] = ()) -> Candidate:
+    """:func:`assess`, without the flags of the refined parameters (``refine``: not on trial)."""
+    candidate = assess(effect, fit, reference, settings)
+    if refine:
+        fixed = tuple(f"{name}." for name in refine) + tuple(f"{name} " for name in refine)
+        candidate.flags = [flag for flag in candidate.flags if not flag.startswith(fixed)]
+    return candidate
+
+
+def _refine_contenders(fitter: EffectFitter, first_round: list[Candidate], baseline: Fit,
+                       refine: Sequence[str] = ()) -> None:
     """Continue to the exact Jacobian the first-round fits whose standard errors decide or are reported.
 
     The first-round fits stop on their Broyden Jacobian. Continued to the exact one
@@ -158,8 +241,8 @@ def _refine_contenders(fitter: EffectFitter, first_round: list[Candidate], basel
         if not todo:
             return
         for i in todo:
-            first_round[i] = assess(first_round[i].effect, fitter.refine(first_round[i].fit), baseline,
-                                    fitter.settings)
+            first_round[i] = _assess(first_round[i].effect, fitter.refine(first_round[i].fit), baseline,
+                                     fitter.settings, refine)
 
 
 def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: bool,
@@ -171,6 +254,7 @@ def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: boo
     ``diagnosis.implausible`` for the verdict.
     """
     selected, steps, rounds = diagnosis.selected, diagnosis.steps, diagnosis.rounds
+    refine = diagnosis.refined
     current_round = rounds[0]
     identifiable = [c.effect for c in current_round]
     while True:
@@ -218,10 +302,10 @@ def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: boo
                 fit = fitter.fit(selected + [effect], warm=best.fit, final_jacobian="chord")
             except IdentifiabilityError:
                 continue
-            candidate = assess(effect, fit, best.fit, fitter.settings)
+            candidate = _assess(effect, fit, best.fit, fitter.settings, refine)
             if candidate.delta_bic >= BIC_MARGIN and candidate.largest_departure >= 0.5:
                 # The Wald test decides this one: on the exact covariance.
-                candidate = assess(effect, fitter.refine(fit), best.fit, fitter.settings)
+                candidate = _assess(effect, fitter.refine(fit), best.fit, fitter.settings, refine)
             if candidate.significant and candidate.plausible:
                 reached = max(reached, candidate.delta_bic)
             next_round.append(candidate)
@@ -240,10 +324,12 @@ def _eliminate_backwards(fitter: EffectFitter, diagnosis: Diagnosis, tick: Calla
     while that cost is under :data:`BIC_MARGIN`, and the steps are refitted in the
     order of the effects kept (recorded in ``diagnosis.removed``).
     """
-    while len(diagnosis.selected) >= 2:
+    while len(diagnosis.selected) - len(diagnosis.refined) >= 2:
         final = diagnosis.final
         costs = {}
         for effect in diagnosis.selected[:-1]:
+            if effect in diagnosis.refined:
+                continue
             # The final fit's own covariance estimates the cost (Wald ~ RSS rise over the
             # residual variance), to first order: effects that confound nonlinearly (thrust
             # gains and drag at terminal speed) cost far less than it says, so only an effect
@@ -265,7 +351,9 @@ def _eliminate_backwards(fitter: EffectFitter, diagnosis: Diagnosis, tick: Calla
             return
         diagnosis.removed.append((effect, cost))
         kept = [e for e in diagnosis.selected if e != effect]
-        steps = [fitter.fit(kept[:i + 1], warm=without, final_jacobian="chord") for i in range(len(kept) - 1)]
+        n_refined = len(diagnosis.refined)
+        steps = diagnosis.steps[:n_refined] + [fitter.fit(kept[:i + 1], warm=without, final_jacobian="chord")
+                                               for i in range(n_refined, len(kept) - 1)]
         diagnosis.selected[:] = kept
         diagnosis.steps[:] = steps + [fitter.refine(without)]
 
@@ -341,9 +429,13 @@ def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[s
 
 def fit_supported_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
                           noise: Mapping[str, float] | None = None, model: OdinModel | None = None,
-                          progress: Callable[[str], None] | None = None
+                          progress: Callable[[str], None] | None = None, segments: float | None = None,
+                          loss: str = "l2", channels: Sequence[str] | None = None
                           ) -> tuple[Fit, Fit, list[str], dict[str, float]]:
     """:func:`fit_named_effects`, keeping only the effects the runs support.
+
+    ``segments``, ``loss`` and ``channels`` as in :func:`diagnose`; ``effects`` may
+    name vehicle parameters (grey box).
 
     An effect is supported when adding it, in the order :func:`fit_named_effects` adds
     them, lowers the BIC by :data:`~odin_ocp.validation.diagnosis.significance.BIC_MARGIN`
@@ -364,23 +456,33 @@ def fit_supported_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequen
     IdentifiabilityError
         If an effect cannot be identified, or the runs support none of ``effects``.
     """
-    fitter, nominal, steps, order = _add_in_order(runs, vehicle, effects, noise, model, progress)
+    options = dict(segments=segments, loss=loss, channels=channels)
+    fitter, nominal, steps, order = _add_in_order(runs, vehicle, effects, noise, model, progress, **options)
     bics = [nominal.bic] + [step.bic for step in steps]
     drops = {effect: bics[i] - bics[i + 1] for i, effect in enumerate(order)}
+    grey = [e for e in order if is_grey(e)]
+    if grey:
+        # Refined together: the block's drop is each one's (a grey box is kept whole).
+        drops.update({e: nominal.bic - steps[len(grey) - 1].bic for e in grey})
     unsupported = {e: drop for e, drop in drops.items() if drop < BIC_MARGIN}
     if len(unsupported) == len(order):
         raise IdentifiabilityError(
             f"the runs {fitter.names} do not support {', '.join(order)} (BIC {nominal.bic:.1f} -> "
             f"{steps[-1].bic:.1f}; an effect the runs show lowers it by {BIC_MARGIN:g} or more): "
             f"nothing to write")
-    if not unsupported:
-        return nominal, fitter.polish(steps[-1]), order, {}
-    supported = [e for e in order if e not in unsupported]
-    fitter, nominal, steps, order = _add_in_order(runs, vehicle, supported, noise, model, progress)
-    return nominal, fitter.polish(steps[-1]), order, unsupported
+    if unsupported:
+        supported = [e for e in order if e not in unsupported]
+        left_out = getattr(fitter, "left_out", {})
+        fitter, nominal, steps, order = _add_in_order(runs, vehicle, supported, noise, model, progress, **options)
+        fitter.left_out = left_out
+    final = fitter.polish(steps[-1])
+    # Vehicle parameters the runs do not determine: kept at the file's values, listed.
+    final.dropped.update({name: [GREY_SHORT] for name in getattr(fitter, "left_out", {})})
+    return nominal, final, order, unsupported
 
 
-def _add_in_order(runs, vehicle, effects, noise, model, progress) -> tuple[EffectFitter, Fit, list[Fit], list[str]]:
+def _add_in_order(runs, vehicle, effects, noise, model, progress, segments=None, loss="l2",
+                  channels=None) -> tuple[EffectFitter, Fit, list[Fit], list[str]]:
     """The fits of :func:`fit_named_effects`: the fitter, the nominal fit, the fit after each addition, the order."""
     tick = progress or (lambda label: None)
     check_run_vehicle(runs, vehicle, "the vehicle given")
@@ -388,13 +490,24 @@ def _add_in_order(runs, vehicle, effects, noise, model, progress) -> tuple[Effec
         check_run(run)
     runs, _ = distinct_runs(runs)
     runs, _ = split_at_gaps(runs)
-    fitter = EffectFitter(runs, vehicle, noise, model)
+    runs = split_into_segments(runs, segments)
+    fitter = EffectFitter(runs, vehicle, noise, model, channels=channels, loss=loss)
     effects = fitter.settings.check(effects)
     tick("nominal model")
     nominal = fitter.fit([], final_jacobian="exact")
     fitter.residuals.prime(effects, warm=nominal)
     current, order, steps = nominal, [], []
     remaining = list(effects)
+    # The vehicle's own parameters (grey box) are refined together first, as MATLAB's
+    # greyest does; the effects are then added on top one at a time.
+    grey = [e for e in remaining if is_grey(e)]
+    if grey:
+        tick(" + ".join(grey))
+        current, left_out = fit_identifiable(fitter, grey, current, final_jacobian="moved", max_nfev=100)
+        fitter.left_out = left_out
+        remaining = [e for e in remaining if e not in grey]
+        grey = [e for e in grey if e not in left_out]
+        order, steps = list(grey), [current] * len(grey)
     while remaining:
         fits, failures = [], {}
         for effect in remaining:

@@ -46,11 +46,17 @@ def rmse_figure(diagnosis: Diagnosis):
 def trajectory_figures(diagnosis: Diagnosis, runs: Sequence[Run]) -> dict[str, object]:
     """Per run: measured (solid markers) against the nominal (dotted) and the final model (dashed)."""
     figures = {}
+    free = {e["run"]: e["predictions"] for e in diagnosis.estimation + diagnosis.validation}
     for run in runs:
         measured = measured_matrix(run)
         t = run.time - run.time[0]
-        before = _states(diagnosis.baseline.predictions[run.name])
-        after = _states(diagnosis.final.predictions[run.name])
+        if run.name in free:  # fitted over segments, or left out: the free runs
+            before, after = (_states(p) for p in free[run.name])
+        elif run.name in diagnosis.final.predictions:
+            before = _states(diagnosis.baseline.predictions[run.name])
+            after = _states(diagnosis.final.predictions[run.name])
+        else:
+            continue
         label = " + ".join(diagnosis.selected) if diagnosis.selected else "nominal (nothing selected)"
         series = [Series("measured", t, measured, style="-", marker="."),
                   Series("nominal model (start pose fitted)", t, before, style=":"),
@@ -78,6 +84,8 @@ def paths_figure(diagnosis: Diagnosis, runs: Sequence[Run]):
         t = run.time - run.time[0]
         measured = np.full((len(t), 12), np.nan)
         measured[:, 0], measured[:, 1] = run.measured["x"], run.measured["y"]
+        if run.name not in diagnosis.final.predictions:
+            continue
         before = _states(diagnosis.baseline.predictions[run.name])
         after = _states(diagnosis.final.predictions[run.name])
         series += [Series(f"{run.name} measured", t, measured, style="", marker="."),

@@ -9,7 +9,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from .adequacy import Adequacy
-from ..fitting.parameters import RESOLUTION, FitSettings
+from ..fitting.parameters import GREY_SHORT, RESOLUTION, FitSettings, is_grey
 from ..fitting.result import Fit
 from ..runs.run_file import ANGLE_CHANNELS, MEASURED_CHANNELS, display_unit
 from .significance import Candidate
@@ -78,6 +78,11 @@ class Diagnosis:
     given_runs: list[str] = field(default_factory=list)
     settings: FitSettings | None = None
     simulations: int = 0
+    #: Free runs of the whole fitted runs and of the runs left out (:func:`~odin_ocp.validation.diagnosis.free_run.free_runs`).
+    estimation: list[dict] = field(default_factory=list)
+    #: Effects and vehicle parameters refined in every model (``diagnose(refine=...)``), first in :attr:`selected`.
+    refined: list[str] = field(default_factory=list)
+    validation: list[dict] = field(default_factory=list)
 
     @property
     def final(self) -> Fit:
@@ -109,6 +114,9 @@ class Diagnosis:
             "final": {"rmse": rounded(self.final.rmse), "fit_percent": rounded(self.final.fit_percent)},
             "explained": self.explained,
             "unexplained": self.adequacy.report() if self.adequacy is not None else [],
+            **({"estimation": [_free_entry(e) for e in self.estimation]} if self.estimation else {}),
+            **({"validation": [_free_entry(e) for e in self.validation]} if self.validation else {}),
+            **({"refined": list(self.refined)} if self.refined else {}),
         }
 
     def verdict(self) -> str:
@@ -128,7 +136,10 @@ class Diagnosis:
             text += " " + " ".join(
                 f"{_capital(c.effect)} would fit better, but only with {_join(c.flags)}: not physics, "
                 f"so not selected." for c in self.implausible)
+        if self.refined:
+            text += (f" Refined in every model (not on trial): {', '.join(self.refined)}.")
         text += self._holdout_words()
+        text += self._validation_words()
         if self.not_identifiable:
             text += f" Not identifiable from these runs: {', '.join(sorted(self.not_identifiable))}."
         return " ".join(["Warning: " + w + "." for w in self.warnings] + ["Note: " + n + "." for n in self.notes]
@@ -179,6 +190,8 @@ class Diagnosis:
     def _units(self, effect: str) -> dict[str, str]:
         if self.settings is None:
             return {}
+        if is_grey(effect):
+            return {GREY_SHORT: self.settings.unit(effect)}
         return {short: self.settings.unit(self.settings.full_name(effect, short))
                 for short in self.settings.model.effect(effect).parameters}
 
@@ -215,6 +228,25 @@ class Diagnosis:
                      f"the other runs alone do not determine {'it' if len(h['borrowed']) == 1 else 'them'}")
         return text + "."
 
+    def _validation_words(self) -> str:
+        """Whether the runs left out are explained too (never a run fitted far above its noise)."""
+        if not self.validation:
+            return ""
+        gains = []
+        for entry in self.validation:
+            cells = [f"{c} {entry['baseline']['fit_percent'].get(c, math.nan):.1f} -> {v:.1f} %"
+                     for c, v in entry["final"]["fit_percent"].items() if math.isfinite(v)]
+            gains.append(f"'{entry['run']}' ({', '.join(cells)})")
+        text = f" On the runs left out, simulated free from their measured start, the fit % goes {_join(gains)}"
+        explained = [e["run"] for e in self.validation if e["explained"]]
+        if len(explained) == len(self.validation):
+            return text + ": the validation runs are explained too, down to their noise."
+        missing = [e for e in self.validation if not e["explained"]]
+        words = "; ".join(f"run '{e['run']}': " + "; ".join(e["unexplained"][:3]) for e in missing)
+        return (text + f". The validation run{'s' if len(missing) > 1 else ''} "
+                f"{_join([repr(e['run']) for e in missing])} {'are' if len(missing) > 1 else 'is'} NOT explained "
+                f"down to the noise: {words}.")
+
     def summary_lines(self) -> list[str]:
         """A human-readable table of the candidates and the selection."""
         lines = [f"runs: {', '.join(self.runs)}",
@@ -240,6 +272,12 @@ class Diagnosis:
                              + _rmse_text(step.rmse))
         else:
             lines.append("stepwise selection: nothing selected")
+        from .free_run import table_lines
+
+        if self.estimation:
+            lines += table_lines(self.estimation, "free runs of the fitted runs (nominal -> fitted):")
+        if self.validation:
+            lines += table_lines(self.validation, "validation runs left out of the fit (nominal -> fitted):")
         if self.adequacy is not None:
             lines.append("residual tests of the final model (RMSE / noise, Ljung-Box p, largest input correlation):")
             for c in self.adequacy.channels:
@@ -345,10 +383,22 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
                  ((x, "forward", "aft"), (y, "to starboard", "to port")) if abs(v) >= RESOLUTION["trim"] / 2]
         return "the centre of gravity " + (_join(parts) or "at the body origin") + " of the body origin"
     units = units or {}
+    if is_grey(effect) and GREY_SHORT in params:
+        unit = units.get(GREY_SHORT, "")
+        error = f" +- {stderr[GREY_SHORT]:.2g}" if GREY_SHORT in stderr else ""
+        return f"{effect} = {params[GREY_SHORT]:.4g}{error} {unit}".rstrip()
     values = ", ".join(f"{k} = {_value(effect, k, v, units.get(k, ''))}"
                        + (f" +- {_value(effect, k, stderr[k], units.get(k, ''))}" if k in stderr else "")
                        for k, v in params.items())
     return f"the user effect '{effect}' with {values}"
+
+
+def _free_entry(entry: dict) -> dict:
+    """A free-run entry as the report writes it (docs/spec.md section 7 ``validation``)."""
+    return {"run": entry["run"],
+            "baseline": {k: {c: _round(v) for c, v in entry["baseline"][k].items()} for k in ("rmse", "fit_percent")},
+            "final": {k: {c: _round(v) for c, v in entry["final"][k].items()} for k in ("rmse", "fit_percent")},
+            "explained": entry["explained"]}
 
 
 def channel_names(rmse: Mapping[str, float]) -> list[str]:

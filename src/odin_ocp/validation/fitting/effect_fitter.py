@@ -34,7 +34,9 @@ Fitting (:func:`fit_effects`):
 
 from __future__ import annotations
 
+import copy
 import math
+from dataclasses import replace
 from datetime import datetime, timezone
 from typing import Mapping, Sequence
 
@@ -45,7 +47,7 @@ from ...common.blas import single_threaded_blas
 from ...common.errors import IdentifiabilityError, SolverError
 from ...model.dynamics import OdinModel
 from ...model.vehicle import Vehicle
-from .parameters import INITIAL_TILT_REACH
+from .parameters import GREY_SHORT, INITIAL_TILT_REACH, is_grey
 from .result import Fit, bic, position_rmse  # noqa: F401  (the fit's result types)
 from .residuals import RunResiduals
 from ..runs.run_file import POSE_CHANNELS, Run
@@ -67,11 +69,16 @@ class EffectFitter:
         :data:`~odin_ocp.validation.runs.sensors.SENSOR_NOISE`.
     model : OdinModel, optional
         The vehicle's model, built once by the caller.
+    channels : sequence of str, optional
+        The measured channels fitted (default: every one the runs have); see
+        :class:`~odin_ocp.validation.fitting.residuals.RunResiduals`.
+    loss : {"l2", "huber"}
+        The loss of the weighted residuals (see :class:`~odin_ocp.validation.fitting.residuals.RunResiduals`).
     """
 
     def __init__(self, runs: Sequence[Run], vehicle: Vehicle, noise: Mapping[str, float] | None = None,
-                 model: OdinModel | None = None):
-        self.residuals = RunResiduals(runs, vehicle, noise, model)
+                 model: OdinModel | None = None, channels: Sequence[str] | None = None, loss: str = "l2"):
+        self.residuals = RunResiduals(runs, vehicle, noise, model, channels=channels, loss=loss)
         #: How each of the model's effects is fitted (its candidates, resolutions, bounds).
         self.settings = self.residuals.settings
 
@@ -255,6 +262,10 @@ class EffectFitter:
         # degrees, not over the 0.2 deg resolution).
         jacobian_scale = np.array([resolution(n) for n in names]
                                   + [np.inf if n[-1] in "xyz" else 5 * resolution(n) for _, n in nuisance])
+        if not len(theta):
+            # Nothing free (no effect, and no pose channel fitted): the model as it is.
+            solution = least_squares.Solution(theta, res, jac, exact, poses, True, "nothing to fit")
+            return self._result(effects, names, dropped, solution, self.residuals.evaluations - start_evals)
         solution = least_squares.solve(plain, exact_jacobian, theta, res, jac, exact, poses, lower, upper,
                                        scale, final=final_jacobian, moved_rows=len(names),
                                        max_iterations=max_nfev, jacobian_scale=jacobian_scale)
@@ -394,4 +405,32 @@ def fitted_vehicle(vehicle: Vehicle, fit: Fit, date: str | None = None) -> Vehic
     }
     earlier = vehicle.document.get("fitted")
     history = list(earlier) if isinstance(earlier, list) else [earlier] if isinstance(earlier, dict) else []
-    return vehicle.with_effects({e: p for e, p in fit.params.items() if p}, fitted=history + [record])
+    grey = {e: p[GREY_SHORT] for e, p in fit.params.items() if p and is_grey(e)}
+    if grey:
+        record["parameters"] = sorted(grey)
+        record["effects"] = [e for e in record["effects"] if not is_grey(e)]
+    fitted = vehicle.with_effects({e: p for e, p in fit.params.items() if p and not is_grey(e)},
+                                  fitted=history + [record])
+    return with_parameters(fitted, grey)
+
+
+def with_parameters(vehicle: Vehicle, values: Mapping[str, float]) -> Vehicle:
+    """``vehicle`` with its own parameters (docs/spec.md section 10 names) set to ``values``.
+
+    The values go into the vehicle's own fields (``drag: linear: roll:`` ...), not into
+    its effects: the file reads as the vehicle with these values.
+    """
+    if not values:
+        return vehicle
+    document = copy.deepcopy(vehicle.document)
+    merged = dict(vehicle.values)
+    for name, value in values.items():
+        if not is_grey(name):
+            raise KeyError(f"{name!r} is not a vehicle parameter (docs/spec.md section 10)")
+        merged[name] = float(value)
+        keys = name.split(".")
+        node = document
+        for key in keys[:-1]:
+            node = node.setdefault(key, {})
+        node[keys[-1]] = float(value)
+    return replace(vehicle, values=merged, document=document)

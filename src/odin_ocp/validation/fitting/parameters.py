@@ -31,7 +31,7 @@ import numpy as np
 
 from ...common.errors import OdinError
 from ...model.dynamics import OdinModel
-from ...model.parameters import GRAVITY
+from ...model.parameters import GRAVITY, MODEL_PARAMETERS
 
 #: Built-in parameters not fitted unless asked for (a vertical current looks like buoyancy).
 NOT_FITTED_BY_DEFAULT = ("current.cz",)
@@ -75,6 +75,35 @@ PLAUSIBLE: dict[str, tuple[float, float]] = {
 }
 
 
+#: A vehicle parameter fitted by name (grey box, docs/spec.md section 10): its short name
+#: in a fit's ``params`` (``params["drag.linear.roll"]["value"]``).
+GREY_SHORT = "value"
+#: Resolution of a grey-box parameter, relative to its value in the vehicle file.
+GREY_RESOLUTION = 0.05
+#: Smallest resolution of a grey-box parameter (SI) by its kind, for a value of zero.
+GREY_FLOOR = {"mass": 0.05, "buoyancy_force": 0.5, "added_mass": 0.05, "inertia": 0.005,
+              "added_inertia": 0.005, "drag": 0.005, "cb_offset": 0.001}
+#: Units of the grey-box parameters by kind (rotational ones in N m s ... when the name ends so).
+GREY_UNITS = {"mass": "kg", "buoyancy_force": "N", "added_mass": "kg", "inertia": "kg m^2",
+              "added_inertia": "kg m^2", "cb_offset": "m"}
+#: The vehicle's angular parameters (``diagnose --grey-box``): what the 2016 BlueROV thesis
+#: identified (docs/validation.md, "Real runs").
+ANGULAR_PARAMETERS = ("cb_offset.z", *(f"drag.linear.{d}" for d in ("roll", "pitch", "yaw")),
+                      *(f"drag.quadratic.{d}" for d in ("roll", "pitch", "yaw")),
+                      *(f"inertia.{d}" for d in ("roll", "pitch", "yaw")))
+#: ``--grey-box``: every vehicle parameter the rotational equations depend on that the runs
+#: can tell apart: the angular ones, and the added masses (their Munk moments turn the
+#: vehicle; a file's added masses are often an assumption). Left out: added inertia (only
+#: the total with the inertia enters), mass and buoyancy (only their product with the CB
+#: offset).
+GREY_BOX = ANGULAR_PARAMETERS + tuple(f"added_mass.{d}" for d in ("surge", "sway", "heave"))
+
+
+def is_grey(name: str) -> bool:
+    """Whether ``name`` is one of the vehicle's own parameters (docs/spec.md section 10)."""
+    return name in MODEL_PARAMETERS
+
+
 def nuisance_resolution(name: str) -> float:
     """Resolution of an initial-pose coordinate: 1 cm, 0.2 deg."""
     return 0.01 if name[-1] in "xyz" else math.radians(0.2)
@@ -108,37 +137,62 @@ class FitSettings:
         """Validate effect names and return them as a list (order kept, duplicates dropped)."""
         out: list[str] = []
         for effect in effects:
-            if effect not in self.effects:
-                raise OdinError(f"unknown effect '{effect}' (known: {', '.join(self.effects)})")
+            if effect not in self.effects and not is_grey(effect):
+                raise OdinError(f"unknown effect '{effect}' (known: {', '.join(self.effects)}; or a vehicle "
+                                f"parameter of docs/spec.md section 10: {', '.join(MODEL_PARAMETERS)})")
             if effect not in out:
                 out.append(effect)
         return out
 
     def effect_of(self, name: str) -> str:
-        """Effect of a full parameter name (``added_mass.factor.surge`` -> ``added_mass``)."""
+        """Effect of a full parameter name (``added_mass.factor.surge`` -> ``added_mass``).
+
+        A vehicle parameter fitted by name is its own (pseudo-)effect.
+        """
+        if is_grey(name):
+            return name
         return self._effect_of.get(name, name.split(".", 1)[0])
 
     def short(self, name: str) -> str:
         """Short name of a full parameter name (``added_mass.factor.surge`` -> ``surge``)."""
+        if is_grey(name):
+            return GREY_SHORT
         return self._short[name]
 
     def full_name(self, effect: str, short: str) -> str:
+        if is_grey(effect):
+            return effect
         return self.model.parameter_name(effect, short)
 
     def fit_parameters(self, effect: str) -> tuple[str, ...]:
-        """Full names an effect fits by default."""
+        """Full names an effect fits by default (a vehicle parameter: itself)."""
+        if is_grey(effect):
+            return (effect,)
         return tuple(n for n in self.model.effect_parameter_names(effect) if n not in NOT_FITTED_BY_DEFAULT)
 
     def neutral(self, name: str) -> float:
+        """Neutral value: an effect's, or a vehicle parameter's value in the vehicle file."""
+        if is_grey(name):
+            return float(self.vehicle.values[name])
         return self.model.neutral(name)
 
     def unit(self, name: str) -> str:
+        if is_grey(name):
+            kind = name.split(".")[0]
+            if kind == "drag":
+                rotational = name.split(".")[-1] in ("roll", "pitch", "yaw")
+                if name.split(".")[1] == "linear":
+                    return "N m s" if rotational else "N s/m"
+                return "N m s^2" if rotational else "N s^2/m^2"
+            return GREY_UNITS.get(kind, "")
         return self.model.parameter_info(name)[2].unit
 
     def resolution(self, name: str) -> float:
         """Resolution of a parameter (see the module notes); initial poses: 1 cm / 0.2 deg."""
         if name.startswith("initial."):
             return nuisance_resolution(name)
+        if is_grey(name):
+            return max(GREY_RESOLUTION * abs(self.neutral(name)), GREY_FLOOR[name.split(".")[0]])
         effect = self.effect_of(name)
         if effect in self._builtin and effect in RESOLUTION:
             return RESOLUTION[effect]
@@ -156,11 +210,21 @@ class FitSettings:
         bounds: it is identified when the runs fix it to a third of its own estimated
         departure from neutral (or of that scale), and a departure of any size may matter.
         """
-        if name.startswith("initial.") or self.effect_of(name) in self._builtin:
+        if name.startswith("initial.") or is_grey(name) or self.effect_of(name) in self._builtin:
             return False
         return not getattr(self.model.parameter_info(name)[2], "resolution", None)
 
     def bounds(self, name: str) -> tuple[float, float]:
+        """Fit bounds; a vehicle parameter's: a tenth to ten times its value (drag down to 0,
+        the CB offset on either side of the CG)."""
+        if is_grey(name):
+            value = self.neutral(name)
+            floor = 100 * GREY_FLOOR[name.split(".")[0]]
+            if name == "cb_offset.z":
+                reach = max(10 * abs(value), floor)
+                return (-reach, reach)
+            high = max(10 * value, floor)
+            return (0.0 if name.startswith(("drag.", "added_")) else value / 10, high)
         effect = self.effect_of(name)
         if effect in self._builtin and effect in FIT_BOUNDS:
             return FIT_BOUNDS[effect]
@@ -176,6 +240,8 @@ class FitSettings:
         thrusters make at full forward thrust; trim: an offset that would heel the
         vehicle by at most 30 deg at rest.
         """
+        if is_grey(effect):
+            return self.bounds(effect)
         if effect not in self._builtin:
             return (-math.inf, math.inf)
         vehicle = self.vehicle

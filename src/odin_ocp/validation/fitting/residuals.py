@@ -35,6 +35,29 @@ MEMO_BYTES = 300_000_000
 #: Most measured samples (all runs, all channels) a fit takes: about 2 GB of memory at the
 #: widest Jacobian a diagnosis forms.
 MAX_FIT_SAMPLES = 800_000
+#: The losses a fit may minimise (see :class:`RunResiduals`).
+LOSSES = ("l2", "huber")
+#: Huber's threshold, in units of a residual's noise: beyond it a residual weighs linearly.
+HUBER_K = 3.0
+
+
+def huber(res: np.ndarray, jac: np.ndarray | None, k: float = HUBER_K):
+    """Residuals (and Jacobian) whose sum of squares is Huber's loss of ``res``.
+
+    ``r -> sign(r) sqrt(2 k |r| - k^2)`` beyond ``k`` (identity within), the Jacobian's
+    rows scaled by the derivative ``k / sqrt(2 k |r| - k^2)``.
+    """
+    size = np.abs(res)
+    outer = size > k
+    if not outer.any():
+        return res, jac
+    root = np.sqrt(2 * k * size[outer] - k * k)
+    out = res.copy()
+    out[outer] = np.sign(res[outer]) * root
+    if jac is not None:
+        jac = jac.copy()
+        jac[outer] *= (k / root)[:, None]
+    return out, jac
 
 
 def _geometry_model(vehicle: Vehicle) -> OdinModel:
@@ -67,19 +90,32 @@ class RunResiduals:
     model : OdinModel, optional
         The vehicle's model, built once by the caller; by default one shared by
         every vehicle of the same thruster geometry.
+    channels : sequence of str, optional
+        The measured channels fitted (default: every one the runs have). A pose channel
+        left out still gives each run's initial pose (the mean of its first samples,
+        then not fitted): ``("p", "q", "r")`` fits the body rates of a vehicle whose
+        fused attitude is not trusted, started from that attitude.
+    loss : {"l2", "huber"}
+        ``"huber"``: each weighted residual ``r`` enters as ``sign(r) sqrt(rho(r))`` with
+        Huber's ``rho`` (``r^2`` up to :data:`HUBER_K`, then ``2 k |r| - k^2``), so that
+        the least-squares machinery minimises Huber's loss: outliers (a fused-state kick,
+        a model error in one window) weigh linearly, not quadratically.
     """
 
     def __init__(self, runs: Sequence[Run], vehicle: Vehicle, noise: Mapping[str, float] | None = None,
-                 model: OdinModel | None = None):
+                 model: OdinModel | None = None, channels: Sequence[str] | None = None, loss: str = "l2"):
         if not runs:
             raise OdinError("no run to fit")
+        if loss not in LOSSES:
+            raise OdinError(f"unknown loss '{loss}' (known: {', '.join(LOSSES)})")
+        self.loss = loss
         self.runs = list(runs)
         self.vehicle = vehicle
         self.model = model if model is not None else _geometry_model(vehicle)
         #: How each of the model's effects is fitted.
         self.settings = FitSettings(self.model, vehicle)
         self._index = self.model.index
-        self.prepared = [prepare_run(run, vehicle, noise) for run in self.runs]
+        self.prepared = [prepare_run(run, vehicle, noise, channels) for run in self.runs]
         if self.n_residuals > MAX_FIT_SAMPLES:
             raise OdinError(f"run(s) {self.names}: {self.n_residuals:,} measured samples; a fit takes at most "
                             f"{MAX_FIT_SAMPLES:,} (about 2 GB of memory): shorten the runs or thin the "
@@ -193,6 +229,8 @@ class RunResiduals:
         if not np.all(np.isfinite(res)):
             res = np.where(np.isfinite(res), res, 1e6)
         jac = (blocks[0] if len(blocks) == 1 else np.vstack(blocks)) if jacobian else None
+        if self.loss == "huber":
+            res, jac = huber(res, jac)
         if jacobian:
             columns = {n: jac[:, j] for j, n in enumerate(effect_names)}
             self._remember(self._exact, key, {"res": res, "poses": poses, "nuisance": jac[:, n_eff:],

@@ -138,8 +138,12 @@ class PreparedRun:
         return self.grid.sample_step
 
 
-def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = None) -> PreparedRun:
+def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = None,
+                fitted: Sequence[str] | None = None) -> PreparedRun:
     """Turn a :class:`Run` into the arrays the fit needs.
+
+    ``fitted`` (default: every channel of the run) are the channels compared; a pose
+    channel not among them still gives the initial pose, then held (not a nuisance).
 
     Raises
     ------
@@ -162,6 +166,17 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
     rows, cols, targets, sigma = [], [], [], []
     initial, spread = np.zeros(6), np.zeros(6)
     velocity, velocity_measured = np.zeros(6), np.zeros(6)
+    if fitted is not None:
+        unknown = [c for c in fitted if c not in MEASURED_CHANNELS]
+        if unknown:
+            raise IdentifiabilityError(f"unknown channel(s) {', '.join(unknown)} to fit (known: "
+                                       f"{', '.join(MEASURED_CHANNELS)})")
+        compared = tuple(c for c in channels if c in fitted)
+        if not compared:
+            raise IdentifiabilityError(f"run '{run.name}' measures none of the channels {', '.join(fitted)} "
+                                       f"to fit (it has {', '.join(channels)})")
+    else:
+        compared = channels
     for channel in channels:
         row = MEASURED_CHANNELS.index(channel)
         # Angles unwrapped: a model a turn off is a turn off, and the first samples'
@@ -174,13 +189,15 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         elif len(finite):
             window = finite[time[finite] <= time[finite[0]] + INITIAL_RATE_WINDOW]
             velocity[row - 6], velocity_measured[row - 6] = float(np.mean(values[window])), 1.0
+        if channel not in compared:
+            continue
         rows.append(np.full(len(finite), row))
         cols.append(finite)
         targets.append(values[finite])
         sigma.append(np.full(len(finite), float(sigma_of[channel])))
     rows = np.concatenate(rows)
     return PreparedRun(
-        run=run, channels=channels, grid=integration_grid(time, thrusts, MAX_STEP), rows=rows,
+        run=run, channels=compared, grid=integration_grid(time, thrusts, MAX_STEP), rows=rows,
         cols=np.concatenate(cols), targets=np.concatenate(targets), sigma=np.concatenate(sigma),
         initial_pose=initial, first_command=np.asarray(thrusts[0], float), initial_spread=spread,
         initial_velocity=velocity, velocity_measured=velocity_measured)

@@ -189,3 +189,69 @@ def pause_warnings(run: Run) -> list[str]:
     """The one-line warning of a run that pauses (:func:`run_segments`), or nothing."""
     _, warning = run_segments(run)
     return [warning] if warning else []
+
+
+def _command_changes(run: Run) -> np.ndarray:
+    """Times at which any of the run's inputs changes (empty without inputs)."""
+    time = np.asarray(run.time, float)
+    for block in (run.pwm, run.thrusts, run.volts, run.wrench):
+        if block is None:
+            continue
+        values = np.nan_to_num(np.asarray(block, float), nan=0.0)
+        changed = np.flatnonzero(np.any(np.diff(values, axis=0) != 0, axis=1)) + 1
+        return time[changed]
+    return np.zeros(0)
+
+
+def segment_rows(run: Run, seconds: float) -> list[np.ndarray]:
+    """The row ranges of ``run`` cut into segments of about ``seconds`` s.
+
+    Each cut lies within a third of ``seconds`` of its nominal time, where the command
+    has been constant longest: a segment restarted there carries no thruster delay or
+    lag history it does not know (the model starts with the thrusters delivering the
+    first command). A last piece shorter than half ``seconds`` joins the one before.
+    """
+    time = np.asarray(run.time, float)
+    duration = float(time[-1] - time[0])
+    pieces = int(round(duration / seconds)) if seconds > 0 else 1
+    if pieces <= 1:
+        return [np.arange(len(time))]
+    step = duration / pieces
+    changes = np.concatenate([[time[0]], _command_changes(run)])
+    since = time - changes[np.maximum(np.searchsorted(changes, time, side="right") - 1, 0)]
+    cuts = [0]
+    for k in range(1, pieces):
+        nominal = time[0] + k * step
+        window = np.flatnonzero(np.abs(time - nominal) <= step / 3)
+        if not len(window):
+            continue
+        row = int(window[np.argmax(since[window])])
+        if row - cuts[-1] >= MIN_SAMPLES:
+            cuts.append(row)
+    cuts.append(len(time))
+    return [np.arange(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b - a >= MIN_SAMPLES]
+
+
+def split_into_segments(runs: Sequence[Run], seconds: float | None) -> list[Run]:
+    """Every run cut into segments of about ``seconds`` s (:func:`segment_rows`), named ``RUN_seg1`` ...
+
+    Multiple shooting: each segment is simulated from its own measured start (rates,
+    attitude), so that a fit of a long run of a tumbling vehicle does not depend on
+    where the free run of its first seconds has drifted to. ``seconds`` of 0 or None
+    leaves the runs whole.
+    """
+    if not seconds:
+        return list(runs)
+    if seconds < 0:
+        raise OdinError(f"--segments {seconds:g}: a segment length must be positive seconds (0: whole runs)")
+    out: list[Run] = []
+    for run in runs:
+        rows = segment_rows(run, seconds)
+        if len(rows) == 1:
+            out.append(run)
+            continue
+        for k, r in enumerate(rows, start=1):
+            part = run_part(run, r, f"{run.name}_seg{k}")
+            part.metadata["segment_of"] = run.name
+            out.append(part)
+    return out
