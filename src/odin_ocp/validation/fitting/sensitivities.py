@@ -164,6 +164,8 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
     sigma_of = channel_noise(run, noise)
 
     rows, cols, targets, sigma = [], [], [], []
+    # A segment of a multiple-shooting fit starts in motion: its start is read off a line.
+    segment = "segment_of" in run.metadata
     initial, spread = np.zeros(6), np.zeros(6)
     velocity, velocity_measured = np.zeros(6), np.zeros(6)
     if fitted is not None:
@@ -184,11 +186,12 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         values = continuous(run.measured[channel], channel)
         finite = np.flatnonzero(np.isfinite(values))
         if row < 6:
-            initial[row] = float(np.mean(values[finite[:_INITIAL_SAMPLES]])) if len(finite) else 0.0
+            first = finite[:_INITIAL_SAMPLES]
+            initial[row] = _start_value(time[first], values[first], segment) if len(finite) else 0.0
             spread[row] = float(sigma_of[channel]) / np.sqrt(max(min(len(finite), _INITIAL_SAMPLES), 1))
         elif len(finite):
             window = finite[time[finite] <= time[finite[0]] + INITIAL_RATE_WINDOW]
-            velocity[row - 6], velocity_measured[row - 6] = float(np.mean(values[window])), 1.0
+            velocity[row - 6], velocity_measured[row - 6] = _start_value(time[window], values[window], segment), 1.0
         if channel not in compared:
             continue
         rows.append(np.full(len(finite), row))
@@ -201,6 +204,19 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         cols=np.concatenate(cols), targets=np.concatenate(targets), sigma=np.concatenate(sigma),
         initial_pose=initial, first_command=np.asarray(thrusts[0], float), initial_spread=spread,
         initial_velocity=velocity, velocity_measured=velocity_measured)
+
+
+def _start_value(time: np.ndarray, values: np.ndarray, in_motion: bool) -> float:
+    """A channel's value at the run's start from its first samples.
+
+    Their mean for a run that starts at rest (every whole run); for a segment that starts
+    in motion, the least-squares line through them at t = 0 (a mean would lag by half the
+    window: at 1 rad/s^2 and 0.1 s, 0.05 rad/s).
+    """
+    if not in_motion or len(values) < 3 or np.ptp(time) <= 0:
+        return float(np.mean(values))
+    slope, intercept = np.polyfit(time - time[0], values, 1)
+    return float(intercept - slope * time[0])
 
 
 def channel_noise(run: Run, noise: Mapping[str, float] | None = None) -> dict[str, float]:
