@@ -10,6 +10,7 @@ numbers are the independent reproduction of the real-logs issue (issue 20), not 
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -79,9 +80,8 @@ def test_fit_predicts_the_validation_runs_better_than_the_published_model(import
     table = text.split("validation runs left out of the fit (nominal -> fitted):")[1].splitlines()[1:4]
     fit_percent = {}
     for line in table:
-        words = line.split()
-        cells = line.split("fit %")[1].split("  ")
-        fit_percent[words[0]] = {c.split()[0]: float(c.split()[-1]) for c in cells if "->" in c}
+        cells = re.findall(r"(\w+)\s+(-?[\d.]+)\s+->\s+(-?[\d.]+)", line.split("fit %")[1])
+        fit_percent[line.split()[0]] = {channel: float(after) for channel, _, after in cells}
     _check_beats_published(fit_percent)
     # The fitted vehicle file works in compare: fit % per channel on a validation run.
     assert main(["compare", imported["yaw_2"], "--vehicle", str(out / "fitted_vehicle.yaml"), "--out",
