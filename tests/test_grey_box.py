@@ -161,3 +161,32 @@ def test_fit_needs_something_to_fit(tumble_runs, tmp_path, capsys):
 def test_unknown_candidate_names_the_vehicle_parameters(bluerov, tumble_runs):
     with pytest.raises(OdinError, match="or a vehicle parameter of docs/spec.md section 10"):
         diagnose(tumble_runs[0][:1], bluerov, effects=["drag.linear.spin"])
+
+
+def test_inertia_effect_divides_the_angular_acceleration(bluerov):
+    """The inertia factor scales the total moment of inertia: from rest, p' = K / (f (I + J_f))."""
+    from odin_ocp.model.dynamics import OdinModel
+
+    x = np.zeros(12)
+    thrust = np.array([5.0, -5.0, 0, 0, 0, 0])      # thrusters 1, 2: roll moment 0.11 * 10 = 1.1 N m
+    for factor in (1.0, 2.5):
+        model = OdinModel(bluerov.with_effects({"inertia": {"roll": factor}}))
+        rates = model.evaluate(x, thrust)[9:12]
+        assert rates[0] == pytest.approx(1.1 / (factor * 0.8337), rel=1e-9)
+        assert rates[1] == pytest.approx(0.0, abs=1e-12) and rates[2] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_trim_z_lowers_the_cg_and_stiffens_roll(bluerov):
+    """The CG z lower adds the restoring moment -z m g sin(phi) to the CB's (a tilted vehicle at rest)."""
+    from odin_ocp.model.dynamics import OdinModel
+
+    x = np.zeros(12)
+    x[3] = np.radians(20)
+    rest = OdinModel(bluerov).evaluate(x, np.zeros(6))[9]
+    lower = OdinModel(bluerov.with_effects({"trim": {"z": 0.01}})).evaluate(x, np.zeros(6))[9]
+    extra = -0.01 * 6.621 * 9.81 * np.sin(np.radians(20)) / 0.8337
+    assert lower - rest == pytest.approx(extra, rel=1e-6)
+    # Not fitted unless asked: trim's default fit parameters are x and y.
+    from odin_ocp.validation.fitting.parameters import FitSettings
+
+    assert FitSettings(OdinModel(bluerov)).fit_parameters("trim") == ("trim.x", "trim.y")

@@ -288,19 +288,21 @@ class YawMoment(Effect):
 
 
 class Trim(Effect):
-    """Horizontal offset of the centre of gravity: the weight m g acting at
-    r_G = (x, y, 0) adds the body moment r_G x R^T (m g k).
+    """Offset of the centre of gravity: the weight m g acting at r_G = (x, y, z) adds the
+    body moment r_G x R^T (m g k).
 
     ODIN's restoring moment is only rho g V |z_B| = 12.5 N m per unit sine of the
     angle, and m g = 1241 N: at rest tan(theta) = -x m g / (rho g V |z_B|), so 1 mm of
-    offset trims it by 5.7 deg and 1 cm by 45 deg.
+    offset trims it by 5.7 deg and 1 cm by 45 deg. ``z`` (optional, not fitted unless
+    asked): the CG lies z lower than the vehicle file says (positive z stiffens roll and
+    pitch, as a larger CB offset would).
     """
 
     name = "trim"
-    parameters = {a: Parameter(0.0, -0.01, 0.01, "m", plausible=(-0.05, 0.05)) for a in ("x", "y")}
+    parameters = {a: Parameter(0.0, -0.01, 0.01, "m", plausible=(-0.05, 0.05)) for a in ("x", "y", "z")}
 
     def coefficients(self, c, p):
-        c.cg = c.cg + ca.vertcat(p["x"], p["y"], 0)
+        c.cg = c.cg + ca.vertcat(p["x"], p["y"], p["z"])
 
 
 class ReverseGain(Effect):
@@ -340,11 +342,22 @@ class ThrusterDelay(Effect):
     parameters = {"d": Parameter(0.0, 0.0, 2.0, "s", plausible=(0.0, 5.0))}
 
 
+class Inertia(Effect):
+    """Factor on the total moment of inertia (rigid body + added) about each rotation axis (1 = nominal)."""
+
+    name = "inertia"
+    prefix = "inertia.factor"
+    parameters = {d: Parameter(1.0, 0.2, 5.0, "1", plausible=(0.05, 20.0)) for d in ROTATION}
+
+    def coefficients(self, c, p):
+        c.inertia = c.inertia * _vector(p, ROTATION)
+
+
 #: The built-in effects in their docs/spec.md section 6 order (the order of the
 #: parameter vector; the thrust maps apply in it: gain, then reverse gain).
 BUILTIN_EFFECT_TYPES: tuple[type[Effect], ...] = (
     Drag, Current, ThrusterGain, ThrusterLag, Buoyancy, YawMoment,
-    Trim, ReverseGain, AddedMass, ThrusterDelay,
+    Trim, ReverseGain, AddedMass, ThrusterDelay, Inertia,
 )
 BUILTIN_NAMES: tuple[str, ...] = tuple(t.name for t in BUILTIN_EFFECT_TYPES)
 

@@ -137,7 +137,12 @@ class Diagnosis:
                 f"{_capital(c.effect)} would fit better, but only with {_join(c.flags)}: not physics, "
                 f"so not selected." for c in self.implausible)
         if self.refined:
-            text += (f" Refined in every model (not on trial): {', '.join(self.refined)}.")
+            text += f" Refined in every model (not on trial): {', '.join(self.refined)}."
+            flags = [flag for name in self.refined if self.settings is not None and name in self.final.params
+                     for flag in self.settings.implausibility(name, self.final.params[name])]
+            if flags:
+                text += (f" Of these, {_join(flags)}: not physics; {'it stands' if len(flags) == 1 else 'they stand'} "
+                         f"for something no effect covers.")
         text += self._holdout_words()
         text += self._validation_words()
         if self.not_identifiable:
@@ -361,6 +366,8 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
         return _factors(params, RESOLUTION["drag"], "drag")
     if effect == "added_mass":
         return _factors(params, RESOLUTION["added_mass"], "added mass")
+    if effect == "inertia":
+        return _factors(params, RESOLUTION["inertia"], "moment of inertia")
     if effect == "thruster_gain":
         off = [(k, g) for k, g in params.items() if abs(g - 1) >= RESOLUTION["thruster_gain"] / 2]
         if not off:

@@ -33,14 +33,15 @@ from ...common.errors import OdinError
 from ...model.dynamics import OdinModel
 from ...model.parameters import GRAVITY, MODEL_PARAMETERS
 
-#: Built-in parameters not fitted unless asked for (a vertical current looks like buoyancy).
-NOT_FITTED_BY_DEFAULT = ("current.cz",)
+#: Built-in parameters not fitted unless asked for (a vertical current looks like buoyancy; a CG
+#: lower than the file says looks like a larger CB offset).
+NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z")
 
 #: Resolution of the built-in effects' parameters (per effect; see the module notes).
 RESOLUTION: dict[str, float] = {
     "drag": 0.10, "current": 0.005, "thruster_gain": 0.05, "thruster_lag": 0.10,
     "buoyancy": 0.5, "yaw_moment": 0.02, "trim": 0.0002, "reverse_gain": 0.05, "added_mass": 0.10,
-    "thruster_delay": 0.10,
+    "thruster_delay": 0.10, "inertia": 0.10,
 }
 
 #: Effects fitted with the fewest parameters that explain the runs (see screening.sparse_subset).
@@ -71,7 +72,7 @@ INITIAL_TILT_REACH = 5.0
 #: scale with the vehicle, see :meth:`FitSettings.plausible`).
 PLAUSIBLE: dict[str, tuple[float, float]] = {
     "drag": (0.4, 3.0), "current": (-0.3, 0.3), "thruster_gain": (0.5, 1.25), "thruster_lag": (0.0, 1.5),
-    "reverse_gain": (0.4, 1.1), "added_mass": (0.5, 3.0), "thruster_delay": (0.0, 1.0),
+    "reverse_gain": (0.4, 1.1), "added_mass": (0.5, 3.0), "thruster_delay": (0.0, 1.0), "inertia": (0.5, 2.0),
 }
 
 
