@@ -16,7 +16,8 @@ built (what any fit pays per evaluation), and the start-up of a process (``impor
 Prints the fit table (published final, published PEM, ours, per run and channel; estimation
 runs marked ``est``, validation runs ``val``; the published sets as this tool simulates them,
 and in brackets the independent reproduction of issue 20 for the validation cells) and the
-times. Target: the chain under 60 s on the 2-core machine.
+times (wall, and the CPU time of the processes: what the chain costs on a quiet machine).
+Target: the chain under 60 s on the 2-core machine.
 
 Run: ``python benchmarks/realdata.py [--out DIR]``.
 """
@@ -26,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -49,6 +51,12 @@ REPRODUCED = {("yaw_2", "r"): (49.5, 63.2), ("pitch_roll_2", "p"): (54.4, 48.9),
 OPTIONS = ["--refine", "grey-box,thruster_delay,reverse_gain", "--segments", "3", "--loss", "huber",
            "--channels", "p,q,r"]
 TARGET = 60.0
+
+
+def cpu_children() -> float:
+    """CPU time (user + system) of every finished child process so far, s."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
 
 
 def odin(*args: str) -> float:
@@ -108,7 +116,7 @@ def main() -> int:
     subprocess.run([sys.executable, "-c", "import odin_ocp"], env=dict(os.environ, PYTHONPATH=str(ROOT / "src")),
                    check=True)
     startup = time.perf_counter() - startup
-    chain = time.perf_counter()
+    chain, chain_cpu = time.perf_counter(), cpu_children()
     imports = 0.0
     runs = {}
     for name, stem in BAGS.items():
@@ -118,7 +126,7 @@ def main() -> int:
     diagnose = odin("diagnose", *(str(runs[n]) for n in ESTIMATION), "--validate", *(str(runs[n]) for n in VALIDATION),
                     "--vehicle", str(PROBLEMS / "bluerov_2016.yaml"), *OPTIONS, "--no-figures",
                     "--out", str(diagnosis_dir))
-    chain = time.perf_counter() - chain
+    chain, chain_cpu = time.perf_counter() - chain, cpu_children() - chain_cpu
     report = json.loads((diagnosis_dir / "diagnosis.json").read_text())
     ours = {e["run"]: e["final"]["fit_percent"] for e in report["estimation"] + report["validation"]}
     simulation = baseline_simulation(runs["pitch_roll_2"])
@@ -141,8 +149,9 @@ def main() -> int:
             print(cell)
     print(f"validation channels: ours - best published, mean {sum(gains) / len(gains):+.1f}, worst {min(gains):+.1f}")
     print()
-    print(f"chain (import 6 bags + diagnose 3 + validate 3): {chain:.1f} s "
-          f"(target {TARGET:.0f} s: {'met' if chain < TARGET else 'NOT met'})")
+    print(f"chain (import 6 bags + diagnose 3 + validate 3): {chain:.1f} s wall, {chain_cpu:.1f} s CPU "
+          f"(target {TARGET:.0f} s: {'met' if chain < TARGET else 'NOT met'}; load average "
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)")
     print(f"  import, 6 processes: {imports:.1f} s; diagnose with --validate: {diagnose:.1f} s")
     print(f"baseline: one free-run simulation of pitch_roll_2: {simulation * 1000:.1f} ms; "
           f"process start-up: {startup:.2f} s")
