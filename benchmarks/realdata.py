@@ -106,7 +106,8 @@ def baseline_simulation(path: Path) -> float:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default=None, help="directory for the runs and the diagnosis (default: a temporary one)")
+    parser.add_argument("--out", default=None,
+                        help="directory for the runs and the diagnosis (default: a temporary one)")
     args = parser.parse_args()
     shared = Path(os.environ.get("ODIN_OCP_SHARED_DATA") or ROOT.parent / "shared" / "data") / "bluerov-2016"
     if not shared.is_dir():

@@ -190,3 +190,17 @@ def test_trim_z_lowers_the_cg_and_stiffens_roll(bluerov):
     from odin_ocp.validation.fitting.parameters import FitSettings
 
     assert FitSettings(OdinModel(bluerov)).fit_parameters("trim") == ("trim.x", "trim.y")
+
+
+def test_refined_parameters_are_in_every_model_and_never_on_trial(bluerov, tumble_runs):
+    runs, _ = tumble_runs
+    diagnosis = diagnose(runs[:1], bluerov, effects=["yaw_moment"], refine=list(HIDDEN), channels=("p", "q", "r"))
+    report = diagnosis.report()
+    assert report["refined"] == list(HIDDEN)
+    assert [s["effect"] for s in report["selected"]][:2] == list(HIDDEN)
+    # The truth has no yaw moment: with the hidden values refined, nothing else is selected.
+    assert diagnosis.selected == list(HIDDEN)
+    assert [c.effect for c in diagnosis.candidates] == ["yaw_moment"] and not diagnosis.candidates[0].significant
+    for name, truth in HIDDEN.items():
+        assert diagnosis.final.params[name]["value"] == pytest.approx(truth, rel=0.01)
+    assert "Refined in every model (not on trial): drag.linear.roll, inertia.pitch." in diagnosis.verdict()

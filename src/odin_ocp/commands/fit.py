@@ -89,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"  not determined by these runs (kept as they were): {', '.join(fit.dropped[effect])}")
         units = {short: settings.unit(settings.full_name(effect, short)) for short in fit.params[effect]}
         if effect in grey:
-            print(f"  (the vehicle file has {settings.neutral(effect):.4g} {units['value']}; written into its own field)")
+            print(f"  (the vehicle file has {settings.neutral(effect):.4g} {units['value']}; "
+                  f"written into its own field)")
             continue
         print(f"  = {describe_effect(effect, fit.params[effect], fit.stderr[effect], units)}")
     left_out = [name for name in fit.dropped if name not in fit.effects]

@@ -72,28 +72,19 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     model : OdinModel, optional
         The vehicle's model, built once by the caller (and shared by every fit).
     segments : float, optional
-        Multiple shooting: fit segments of about this many seconds, each restarted from
-        its measured state (:func:`~odin_ocp.validation.runs.checks.split_into_segments`);
-        0 or None fits the whole runs (free run). The report adds the free-run fit % of
-        the fitted model on the whole runs (``estimation``).
-    loss : {"l2", "huber"}
-        The fits' loss (:class:`~odin_ocp.validation.fitting.residuals.RunResiduals`).
-    channels : sequence of str, optional
-        The measured channels fitted and tested (default: every one the runs have).
+        Multiple shooting over segments of about this many seconds (0 or None: whole runs;
+        :func:`~odin_ocp.validation.runs.checks.split_into_segments`); the report adds the
+        whole runs' free-run fit % (``estimation``).
+    loss, channels : optional
+        "l2" or "huber", and the channels fitted (default: all; see
+        :class:`~odin_ocp.validation.fitting.residuals.RunResiduals`).
     validate : sequence of Run
-        Runs left out of the fit: each simulated free from its measured initial state
-        with the nominal and the fitted model (``validation`` in the report).
-
+        Runs left out, simulated free from their measured start (``validation`` in the report).
     refine : sequence of str
-        Effects or vehicle parameters fitted in every model before any candidate is
-        tried (the model structure the user fixes, as MATLAB's ``greyest`` frees its
-        parameters): refined together from the nominal model, then every candidate is
-        fitted on top with them refitted. They are reported first among ``selected``,
-        are never dropped, and their values are not judged for significance.
-
-    Candidate names may also be the vehicle's own parameters (docs/spec.md section 10,
-    ``drag.linear.roll``, ``inertia.pitch`` ...): grey-box parameters, fitted from the
-    vehicle's value, which is their neutral value.
+        Effects or vehicle parameters refined together in every model before any candidate
+        is tried (the structure the user fixes, as ``greyest`` frees parameters): first in
+        ``selected``, never dropped, not on trial. Candidates may be vehicle parameters
+        too (grey box: ``drag.linear.roll`` ..., neutral at the vehicle's value).
 
     Raises
     ------
@@ -127,13 +118,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     baseline = fitter.fit([], final_jacobian="exact")
     refine = settings.check(refine)
     candidates = [c for c in candidates if c not in refine]
-    reference = baseline
-    if refine:
-        tick(" + ".join(refine))
-        reference, left_out = fit_identifiable(fitter, refine, baseline, max_nfev=100)
-        reference = fitter.refine(reference)
-        refine = [n for n in refine if n not in left_out]
-        warnings += [f"{name} is not refined: {why}" for name, why in left_out.items()]
+    reference, refine = _refined(fitter, baseline, refine, warnings, tick)
     fitter.residuals.prime(candidates, warm=reference)
 
     not_identifiable: dict[str, str] = {}
@@ -170,19 +155,37 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     if holdout and len(runs) >= 2 and not validate and not segments:
         tick("hold-out check")
         diagnosis.holdout = holdout_check(runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
+    _judge(diagnosis, runs, whole, vehicle, noise, model, channels, segments, validate, tick)
+    diagnosis.simulations = fitter.simulations
+    return diagnosis
+
+
+def _refined(fitter: EffectFitter, baseline: Fit, refine: list[str], warnings: list[str],
+             tick) -> tuple[Fit, list[str]]:
+    """The model with ``refine`` fitted (``baseline`` without), and the names the runs determine."""
+    if not refine:
+        return baseline, refine
+    tick(" + ".join(refine))
+    reference, left_out = fit_identifiable(fitter, refine, baseline, max_nfev=100)
+    warnings += [f"{name} is not refined: {why}" for name, why in left_out.items()]
+    return fitter.refine(reference), [n for n in refine if n not in left_out]
+
+
+def _judge(diagnosis: Diagnosis, runs, whole, vehicle, noise, model, channels, segments, validate, tick) -> None:
+    """The free runs (``estimation``, ``validation``) and the residual tests of the final model.
+
+    Over segments the tests judge what the model is for: the whole runs, free from their start.
+    """
     if segments or validate:
         tick("free runs")
         values = diagnosis.final.values()
         diagnosis.estimation = free_runs(whole, vehicle, values, noise, model, channels)
         diagnosis.validation = free_runs(list(validate), vehicle, values, noise, model, channels)
     if segments:
-        # What the model is for: the whole runs, free from their measured start.
         free = {e["run"]: e["predictions"][1] for e in diagnosis.estimation}
         diagnosis.adequacy = adequacy(whole, free, vehicle, noise, fitted=channels)
     else:
         diagnosis.adequacy = adequacy(runs, diagnosis.final.predictions, vehicle, noise, fitted=channels)
-    diagnosis.simulations = fitter.simulations
-    return diagnosis
 
 
 def fit_identifiable(fitter: EffectFitter, names: Sequence[str], warm: Fit, **options) -> tuple[Fit, dict[str, str]]:

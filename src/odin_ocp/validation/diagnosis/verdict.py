@@ -78,7 +78,8 @@ class Diagnosis:
     given_runs: list[str] = field(default_factory=list)
     settings: FitSettings | None = None
     simulations: int = 0
-    #: Free runs of the whole fitted runs and of the runs left out (:func:`~odin_ocp.validation.diagnosis.free_run.free_runs`).
+    #: Free runs of the whole fitted runs and of the runs left out
+    #: (:func:`~odin_ocp.validation.diagnosis.free_run.free_runs`).
     estimation: list[dict] = field(default_factory=list)
     #: Effects and vehicle parameters refined in every model (``diagnose(refine=...)``), first in :attr:`selected`.
     refined: list[str] = field(default_factory=list)

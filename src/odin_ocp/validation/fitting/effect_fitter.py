@@ -69,11 +69,9 @@ class EffectFitter:
         :data:`~odin_ocp.validation.runs.sensors.SENSOR_NOISE`.
     model : OdinModel, optional
         The vehicle's model, built once by the caller.
-    channels : sequence of str, optional
-        The measured channels fitted (default: every one the runs have); see
+    channels, loss : optional
+        The measured channels fitted (default: all) and the loss ("l2", "huber"): see
         :class:`~odin_ocp.validation.fitting.residuals.RunResiduals`.
-    loss : {"l2", "huber"}
-        The loss of the weighted residuals (see :class:`~odin_ocp.validation.fitting.residuals.RunResiduals`).
     """
 
     def __init__(self, runs: Sequence[Run], vehicle: Vehicle, noise: Mapping[str, float] | None = None,
@@ -262,13 +260,12 @@ class EffectFitter:
         # degrees, not over the 0.2 deg resolution).
         jacobian_scale = np.array([resolution(n) for n in names]
                                   + [np.inf if n[-1] in "xyz" else 5 * resolution(n) for _, n in nuisance])
-        if not len(theta):
-            # Nothing free (no effect, and no pose channel fitted): the model as it is.
+        if not len(theta):  # nothing free (no effect, no pose channel fitted): the model as it is
             solution = least_squares.Solution(theta, res, jac, exact, poses, True, "nothing to fit")
-            return self._result(effects, names, dropped, solution, self.residuals.evaluations - start_evals)
-        solution = least_squares.solve(plain, exact_jacobian, theta, res, jac, exact, poses, lower, upper,
-                                       scale, final=final_jacobian, moved_rows=len(names),
-                                       max_iterations=max_nfev, jacobian_scale=jacobian_scale)
+        else:
+            solution = least_squares.solve(plain, exact_jacobian, theta, res, jac, exact, poses, lower, upper,
+                                           scale, final=final_jacobian, moved_rows=len(names),
+                                           max_iterations=max_nfev, jacobian_scale=jacobian_scale)
         return self._result(effects, names, dropped, solution, self.residuals.evaluations - start_evals)
 
     def polish(self, fit: Fit, base: Mapping[str, float] | None = None) -> Fit:
