@@ -99,7 +99,7 @@ def test_vehicle_with_effects_round_trips(tmp_path, vehicle):
     path = fitted.save(tmp_path / "fitted.yaml")
     again = load_vehicle(path)
     assert again.effects == {"current": {"cx": 0.02, "cy": -0.01}}
-    assert again.parameter_vector()[-1] == 0.0
+    assert again.parameter_vector()[list(again.parameter_names).index("thruster_delay.d")] == 0.0
     np.testing.assert_allclose(again.parameter_vector(), fitted.parameter_vector())
     assert yaml.safe_load(path.read_text())["fitted"]["stderr"]["current.cx"] == 0.001
 
