@@ -489,6 +489,19 @@ def parse_channels(text: str | None):
     return names
 
 
+def fitted_channels(checks, channels=None, trust_all: bool = False):
+    """The channels every fit of these runs uses: ``channels`` when given, else those no run's
+    sensor checks distrust (None: every measured one). The runs keep every channel, so that
+    multiple-shooting segments still start from the measured attitude."""
+    if channels is not None or trust_all:
+        return tuple(channels) if channels is not None else None
+    distrusted = set().union(*[set(c.distrusted) for c in checks])
+    if not distrusted:
+        return None
+    measured = set().union(*[set(c.used) | set(c.distrusted) for c in checks])
+    return tuple(c for c in MEASURED_CHANNELS if c in measured and c not in distrusted)
+
+
 def trusted_runs(runs, trust_all: bool = False, channels=None) -> tuple[list[Run], list[SensorChecks]]:
     """Every run checked (:func:`check_sensors`) and as the fit takes it (:func:`trusted_run`).
 
