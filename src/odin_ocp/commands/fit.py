@@ -60,6 +60,7 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.diagnosis.verdict import describe_effect
     from ..validation.diagnosis.free_run import free_runs, table_lines
     from ..common.errors import OdinError
+    import numpy as np
 
     effects = []
     for item in args.effect:
@@ -105,8 +106,10 @@ def run(args: argparse.Namespace) -> int:
     left_out = [name for name in fit.dropped if name not in fit.effects]
     if left_out:
         print(f"not determined by these runs (kept at the vehicle's values): {', '.join(left_out)}")
-    print(f"position RMSE {nominal.position_rmse:.3f} m -> {fit.position_rmse:.3f} m "
-          f"(BIC {nominal.bic:.1f} -> {fit.bic:.1f}; effects added in the order {', '.join(order)})")
+    # Runs without position (a real vehicle's rates and depth) have no position RMSE to give.
+    change = (f"position RMSE {nominal.position_rmse:.3f} m -> {fit.position_rmse:.3f} m; "
+              if np.isfinite(nominal.position_rmse) and np.isfinite(fit.position_rmse) else "")
+    print(f"{change}BIC {nominal.bic:.1f} -> {fit.bic:.1f}; effects added in the order {', '.join(order)}")
     if options["segments"] or validate:
         values = fit.values()
         lines = table_lines(free_runs(runs, vehicle, values, model=model, channels=options["channels"]),

@@ -482,8 +482,10 @@ def parse_channels(text: str | None):
     if text is None:
         return None
     names = tuple(n.strip() for n in text.split(",") if n.strip())
+    if not names:
+        raise OdinError(f"--channels {text!r} names no channel; give a,b,... or leave it out")
     unknown = [n for n in names if n not in MEASURED_CHANNELS]
-    if unknown or not names:
+    if unknown:
         raise OdinError(f"--channels {text!r}: {', '.join(unknown) or 'no channel'} is not a measured channel "
                         f"({' '.join(MEASURED_CHANNELS)})")
     return names

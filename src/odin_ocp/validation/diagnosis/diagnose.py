@@ -98,25 +98,9 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     RunFileError
         If the runs record two vehicles, or another vehicle than ``vehicle``.
     """
-    if vehicle is None:
-        vehicle = run_vehicle(runs)
-    else:
-        check_run_vehicle(runs, vehicle, "the vehicle given")
+    vehicle, prepared = _prepared_runs(runs, vehicle, trust_all, channels, segments)
+    runs, whole, given, notes, warnings, sensor_checks, channels = prepared
     tick = progress or (lambda label: None)
-    for run in runs:
-        check_run(run)
-    # Channels that contradict the others are left out of the fit (docs/spec.md section 7
-    # "sensor_checks"); the runs keep them, to start each run and segment from.
-    sensor_checks = [check_sensors(run, trust_all, channels) for run in runs]
-    channels = fitted_channels(sensor_checks, channels, trust_all)
-    given = [r.name for r in runs]
-    runs, notes = distinct_runs(runs)
-    warnings = [w for run in runs for w in input_limit_warnings(run, vehicle)]
-    # A run that pauses is fitted as separate parts, each from its own start.
-    runs, pauses = split_at_gaps(runs)
-    warnings += pauses
-    whole = runs
-    runs = split_into_segments(runs, segments)
     fitter = EffectFitter(runs, vehicle, noise, model, channels=channels, loss=loss)
     settings = fitter.settings
     candidates = settings.check(effects if effects else settings.effects)
@@ -167,6 +151,32 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     _judge(diagnosis, runs, whole, vehicle, noise, model, channels, segments, validate, tick)
     diagnosis.simulations = fitter.simulations
     return diagnosis
+
+
+def _prepared_runs(runs, vehicle, trust_all, channels, segments):
+    """The vehicle, and the runs as the fits take them.
+
+    Returns ``vehicle, (runs, whole, given, notes, warnings, sensor_checks, channels)``: the
+    runs fitted (parts of pausing runs, cut into segments), the whole runs before the cut,
+    the names given, the notes and warnings, each run's sensor checks and the channels fitted.
+    """
+    if vehicle is None:
+        vehicle = run_vehicle(runs)
+    else:
+        check_run_vehicle(runs, vehicle, "the vehicle given")
+    for run in runs:
+        check_run(run)
+    # Channels that contradict the others are left out of the fit (docs/spec.md section 7
+    # "sensor_checks"); the runs keep them, to start each run and segment from.
+    sensor_checks = [check_sensors(run, trust_all, channels) for run in runs]
+    channels = fitted_channels(sensor_checks, channels, trust_all)
+    given = [r.name for r in runs]
+    runs, notes = distinct_runs(runs)
+    warnings = [w for run in runs for w in input_limit_warnings(run, vehicle)]
+    # A run that pauses is fitted as separate parts, each from its own start.
+    runs, pauses = split_at_gaps(runs)
+    warnings += pauses
+    return vehicle, (split_into_segments(runs, segments), runs, given, notes, warnings, sensor_checks, channels)
 
 
 def _refined(fitter: EffectFitter, baseline: Fit, refine: list[str], warnings: list[str],
