@@ -33,6 +33,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from processes import shared_bag, timed
+
 ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "problems" / "bluerov_2016_map.yaml"
 VEHICLE = ROOT / "problems" / "bluerov_2016.yaml"
@@ -43,18 +45,7 @@ EVERY_SAMPLE = ("import sys; import odin_ocp.validation.comparison.signatures as
 
 
 def default_bag() -> Path:
-    shared = Path(os.environ.get("ODIN_OCP_SHARED_DATA") or ROOT.parent / "shared" / "data")
-    return shared / "bluerov-2016" / BAG
-
-
-def timed(command: list[str]) -> tuple[float, float]:
-    """Wall time and CPU time (user + system) of one process."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
-    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return shared_bag(BAG)
 
 
 def main() -> int:

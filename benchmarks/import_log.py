@@ -31,6 +31,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from processes import shared_bag, timed
+
 ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "problems" / "bluerov_2016_map.yaml"
 BAG = "pitch_roll_2_2016-04-18-13-25-02.bag"
@@ -42,18 +44,7 @@ ROSBAGS_ALL = ("import sys; from pathlib import Path; from rosbags.highlevel imp
 
 
 def default_bag() -> Path:
-    shared = Path(os.environ.get("ODIN_OCP_SHARED_DATA") or ROOT.parent / "shared" / "data")
-    return shared / "bluerov-2016" / BAG
-
-
-def timed(command: list[str]) -> tuple[float, float]:
-    """Wall time and CPU time (user + system) of one process."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
-    subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return shared_bag(BAG)
 
 
 def check(run_csv: Path) -> list[str]:
