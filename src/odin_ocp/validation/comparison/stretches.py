@@ -1,0 +1,308 @@
+"""Stretches of a run no model can be asked to explain, found from the data (docs/spec.md section 7 ``left_out``).
+
+Real logs hold stretches where the log is not what the vehicle did:
+
+- **commands the thrusters did not act on** (a lead-in): a controller or a topside program
+  logs large commands while the thrusters are not yet armed, or not yet in the water. Over
+  every :data:`WINDOW` s from the run's start, the vehicle's model is simulated from the
+  measured state at the window's start with the logged commands: where the model says the
+  commands must move a measured rate (or velocity) well beyond its noise and the measured
+  channels stay at a small part of that (pooled over the channels that tell, so that the one
+  the commands drive hardest decides), the thrusters did not act. The stretch runs from
+  the start to the end of the last window without a response before the first with one.
+- **contact** with the pool's bottom (or a wall): the depth stops at the deepest the run goes
+  while the model, from the measured state, says the commands drive the vehicle deeper, for
+  at least :data:`CONTACT_SECONDS`; the stretch runs to the run's end or until the vehicle
+  rises again.
+- **a channel that is not what its name says**: a depth above the surface (below
+  :data:`SURFACE_TOLERANCE`) or moving faster than :data:`MAX_DEPTH_RATE`; only that
+  channel's samples are set aside.
+
+A model built from a vehicle file that is far from the truth could see any stretch as "not
+acting"; the tests are one-sided on purpose (the measured response must be under
+:data:`NOT_ACTING_SHARE` of the predicted one, root-sum-square over the channels, with the predicted one beyond both
+:data:`EXCURSION_NOISE` noise levels and a floor), so that a model a few tens of per cent off
+never flags a run whose thrusters act.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from ...model.dynamics import N_STATES, OdinModel
+from ...model.vehicle import Vehicle
+from ..runs.checks import MIN_SAMPLES, run_part
+from ..runs.columns import MEASURED_CHANNELS, unwrapped
+from ..runs.run_file import Run
+from .metrics import noise_levels
+from .simulation import RK4_MAX_STEP, simulate_samples
+
+#: Length of the windows the model is simulated over, s, and their spacing.
+WINDOW = 1.0
+WINDOW_STEP = 0.5
+#: A measured response under this share of the predicted one is no response.
+NOT_ACTING_SHARE = 0.2
+#: A predicted excursion must exceed this many noise levels, and the floor below, to tell.
+EXCURSION_NOISE = 6.0
+#: Smallest predicted excursion (RMS of the change over a window) that tells, per channel (SI).
+EXCURSION_FLOOR = {"p": np.radians(3.0), "q": np.radians(3.0), "r": np.radians(3.0),
+                   "u": 0.05, "v": 0.05, "w": 0.05}
+#: A lead-in is left out only when it lasts at least this long, s.
+LEAD_IN_SECONDS = 1.0
+#: Contact: the depth stays within this much of the run's deepest, m, and moves less than
+#: CONTACT_MOTION over a window while the model says it would sink by more than
+#: CONTACT_PUSH, for at least CONTACT_SECONDS.
+CONTACT_BAND = 0.03
+CONTACT_MOTION = 0.02
+CONTACT_PUSH = 0.06
+CONTACT_SECONDS = 1.0
+#: A depth this far above the surface is not a depth, m (a pressure sensor's offset allows less).
+SURFACE_TOLERANCE = -0.10
+#: Faster than this no pool vehicle changes depth, m/s.
+MAX_DEPTH_RATE = 3.0
+#: Length of the stretches whose median a depth sample is compared with, s.
+SPIKE_WINDOW = 0.5
+
+RESPONSE_CHANNELS = ("u", "v", "w", "p", "q", "r")
+
+
+@dataclass(frozen=True)
+class LeftOut:
+    """A stretch of a run set aside (docs/spec.md section 7 ``left_out``).
+
+    Attributes
+    ----------
+    start, end : float
+        s of the run file (its ``t`` column).
+    why : str
+        Plain words.
+    kind : str
+        ``"lead-in"``, ``"contact"`` or ``"channel"``.
+    channels : tuple of str
+        For ``"channel"``: the channels whose samples are set aside (the rest of the run is kept).
+    """
+
+    start: float
+    end: float
+    why: str
+    kind: str
+    channels: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict:
+        return {"from": round(float(self.start), 3), "to": round(float(self.end), 3), "why": self.why}
+
+
+@dataclass
+class RunWindow:
+    """The part of a run a model is asked to explain, and what was set aside.
+
+    Attributes
+    ----------
+    run : Run
+        The run cut to :attr:`window`, with the samples of channel stretches removed.
+    window : (float, float)
+        s of the run file.
+    left_out : list of LeftOut
+    """
+
+    run: Run
+    window: tuple[float, float]
+    left_out: list[LeftOut] = field(default_factory=list)
+
+
+def _measured_state(run: Run, row: int) -> np.ndarray:
+    """The state at sample ``row`` from the nearest finite samples of each channel (0 where none)."""
+    x = np.zeros(N_STATES)
+    time = run.time
+    for channel, values in run.measured.items():
+        k = MEASURED_CHANNELS.index(channel)
+        finite = np.flatnonzero(np.isfinite(values))
+        if not len(finite):
+            continue
+        series = unwrapped(values[finite]) if k in (3, 4, 5) else values[finite]
+        x[k] = float(np.interp(time[row], time[finite], series))
+    x[0] = x[1] = 0.0
+    return x
+
+
+def _excursions(run: Run, vehicle: Vehicle, model: OdinModel, rows: np.ndarray, thrusts: np.ndarray,
+                channels: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """Per channel over ``rows``: (predicted, measured) RMS of the change from the window's start."""
+    x0 = _measured_state(run, int(rows[0]))
+    time = run.time[rows] - run.time[rows[0]]
+    states = simulate_samples(model, time, thrusts[rows], x0, model.p_nominal, RK4_MAX_STEP)
+    out = {}
+    for channel in channels:
+        k = MEASURED_CHANNELS.index(channel)
+        values = run.measured[channel][rows]
+        finite = np.isfinite(values)
+        if finite.sum() < MIN_SAMPLES:
+            continue
+        predicted = states[finite, k] - x0[k]
+        measured = values[finite] - x0[k]
+        out[channel] = (float(np.sqrt(np.mean(predicted ** 2))), float(np.sqrt(np.mean(measured ** 2))))
+    return out
+
+
+def _windows(run: Run) -> list[np.ndarray]:
+    time = run.time - run.time[0]
+    starts = np.arange(0.0, max(time[-1] - WINDOW, 0.0) + 1e-9, WINDOW_STEP)
+    return [rows for rows in (np.flatnonzero((time >= s) & (time < s + WINDOW)) for s in starts)
+            if len(rows) >= MIN_SAMPLES]
+
+
+def find_lead_in(run: Run, vehicle: Vehicle, model: OdinModel | None = None,
+                 thrusts: np.ndarray | None = None) -> LeftOut | None:
+    """The stretch at the start of ``run`` whose commands the thrusters did not act on, or None."""
+    channels = [c for c in RESPONSE_CHANNELS if c in run.measured]
+    if not channels or len(run.time) < 2 * MIN_SAMPLES:
+        return None
+    model = model if model is not None else OdinModel(vehicle)
+    thrusts = run.inputs(vehicle) if thrusts is None else thrusts
+    noise = noise_levels(run)
+    not_acting_until = None
+    for rows in _windows(run):
+        excursions = _excursions(run, vehicle, model, rows, thrusts, channels)
+        telling = {c: (pred, meas) for c, (pred, meas) in excursions.items()
+                   if pred > max(EXCURSION_NOISE * noise[c], EXCURSION_FLOOR[c])}
+        if not telling:
+            continue  # small commands: no evidence either way
+        # Pooled over the channels that tell: the channel the commands drive hardest decides,
+        # a vehicle rocking a little in the others does not.
+        predicted = sum(pred ** 2 for pred, _ in telling.values())
+        measured = sum(meas ** 2 for _, meas in telling.values())
+        if measured < NOT_ACTING_SHARE ** 2 * predicted:
+            not_acting_until = float(run.time[rows[-1]])
+            continue
+        break
+    if not_acting_until is None:
+        return None
+    # Cut where the last window without a response ends: a model restarted there from the
+    # measured state loses at most a fraction of a window of executed commands.
+    end = not_acting_until
+    if end - float(run.time[0]) < LEAD_IN_SECONDS:
+        return None
+    largest = _largest_command(run, thrusts, end)
+    why = (f"commands the thrusters did not act on: up to {largest} logged while the measured "
+           f"{'/'.join(channels)} stayed at their noise")
+    return LeftOut(float(run.time[0]), end, why, "lead-in")
+
+
+def _largest_command(run: Run, thrusts: np.ndarray, end: float) -> str:
+    rows = run.time <= end
+    if run.pwm is not None:
+        return f"{float(np.max(np.abs(run.pwm[rows] - 1500.0))):.0f} us from neutral"
+    return f"{float(np.max(np.abs(thrusts[rows]))):.1f} N"
+
+
+def find_bad_depth(run: Run) -> list[LeftOut]:
+    """Depth samples that are no depth: above the surface, or moving faster than a vehicle can."""
+    if "z" not in run.measured:
+        return []
+    values = run.measured["z"]
+    finite = np.flatnonzero(np.isfinite(values))
+    if len(finite) < MIN_SAMPLES:
+        return []
+    time = run.time[finite]
+    z = values[finite]
+    bad = z < SURFACE_TOLERANCE
+    # A sample the vehicle cannot have reached: farther from the median of its neighbours
+    # (the samples of the same SPIKE_WINDOW s) than it could move in that time. Sample-to-sample rates are no
+    # test: a fused depth logged at 200 Hz with jittering stamps has intervals of microseconds.
+    bins = np.floor((time - time[0]) / SPIKE_WINDOW).astype(int)
+    edges = np.flatnonzero(np.diff(bins)) + 1
+    for rows in np.split(np.arange(len(z)), edges):
+        bad[rows] |= np.abs(z[rows] - float(np.median(z[rows]))) > MAX_DEPTH_RATE * SPIKE_WINDOW
+    out = []
+    for start, stop in _runs_of(bad):
+        t0, t1 = float(time[start]), float(time[stop - 1])
+        deepest = float(np.max(np.abs(z[start:stop])))
+        why = (f"depth {float(np.min(z[start:stop])):+.2f} m is above the surface" if np.min(z[start:stop]) < SURFACE_TOLERANCE
+               else f"depth jumps to {deepest:.2f} m, away from its neighbours faster than {MAX_DEPTH_RATE:g} m/s: no "
+                    f"vehicle moves so")
+        out.append(LeftOut(t0, t1, why + ": the depth samples there are set aside", "channel", ("z",)))
+    return out
+
+
+def _runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) of every stretch of True in ``mask``."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
+    return list(zip(edges[::2], edges[1::2]))
+
+
+def find_stretches(run: Run, vehicle: Vehicle, model: OdinModel | None = None) -> RunWindow:
+    """Every stretch of ``run`` to leave out, and the run without them (:class:`RunWindow`)."""
+    model = model if model is not None else OdinModel(vehicle)
+    left_out: list[LeftOut] = []
+    start, end = float(run.time[0]), float(run.time[-1])
+    # Only thrusts the vehicle was given can be found not acting (a planned wrench is a plan).
+    if any(x is not None for x in (run.volts, run.thrusts, run.pwm)):
+        thrusts = run.inputs(vehicle)
+        lead_in = find_lead_in(run, vehicle, model, thrusts)
+        if lead_in is not None:
+            left_out.append(lead_in)
+            start = lead_in.end
+        contact = find_contact(run, vehicle, model, thrusts, start)
+        if contact is not None:
+            left_out.append(contact)
+            end = contact.start
+    left_out += [s for s in find_bad_depth(run) if s.end >= start and s.start <= end]
+    if not left_out:
+        return RunWindow(run, (start, end), [])
+    rows = np.flatnonzero((run.time >= start) & (run.time <= end))
+    kept = run_part(run, rows, run.name)
+    for stretch in (s for s in left_out if s.kind == "channel"):
+        for channel in stretch.channels:
+            inside = (kept.time >= stretch.start) & (kept.time <= stretch.end)
+            kept.measured[channel] = np.where(inside, np.nan, kept.measured[channel])
+    kept.metadata["window"] = f"{start:.6f} s to {end:.6f} s of the run file (stretches left out)"
+    return RunWindow(kept, (start, end), left_out)
+
+
+def find_contact(run: Run, vehicle: Vehicle, model: OdinModel, thrusts: np.ndarray,
+                 after: float) -> LeftOut | None:
+    """The stretch at the end of ``run`` where it rests on the bottom, or None.
+
+    Contact is only looked for at the run's end (from ``after`` on): a vehicle that
+    rests on the bottom and then rises again would make two runs of one, which this
+    does not do.
+    """
+    if "z" not in run.measured:
+        return None
+    values = run.measured["z"]
+    finite = np.isfinite(values)
+    if finite.sum() < 2 * MIN_SAMPLES:
+        return None
+    deepest = float(np.max(values[finite]))
+    contact = []
+    for rows in _windows(run):
+        if run.time[rows[0]] < after:
+            continue
+        z = values[rows]
+        ok = np.isfinite(z)
+        if ok.sum() < MIN_SAMPLES:
+            contact.append(False)
+            continue
+        resting = np.ptp(z[ok]) < CONTACT_MOTION and float(np.min(z[ok])) > deepest - CONTACT_BAND
+        if not resting:
+            contact.append(False)
+            continue
+        x0 = _measured_state(run, int(rows[0]))
+        time = run.time[rows] - run.time[rows[0]]
+        states = simulate_samples(model, time, thrusts[rows], x0, model.p_nominal, RK4_MAX_STEP)
+        contact.append(bool(states[-1, 2] - x0[2] > CONTACT_PUSH))
+    windows = [rows for rows in _windows(run) if run.time[rows[0]] >= after]
+    if not contact or not contact[-1]:
+        return None
+    first = len(contact) - 1
+    while first > 0 and contact[first - 1]:
+        first -= 1
+    start = float(run.time[windows[first][0]])
+    if float(run.time[-1]) - start < CONTACT_SECONDS:
+        return None
+    return LeftOut(start, float(run.time[-1]),
+                   f"resting on the bottom: depth stays at {deepest:.2f} m, the deepest of the run, while the "
+                   f"commands push it down", "contact")

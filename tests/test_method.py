@@ -1,0 +1,148 @@
+"""The diagnosis chooses its own method, folds and left-out stretches (issue 25, docs/spec.md section 7).
+
+Synthetic runs with known answers: a lead-in whose commands the truth never executed (where it
+ends is known), a depth sample no vehicle can reach, logged runs of two days, and the scores of
+the cross-validation by hand.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from odin_ocp.model.schedule import Arc, Schedule
+from odin_ocp.model.vehicle import load_vehicle
+from odin_ocp.validation.comparison.stretches import find_bad_depth, find_lead_in, find_stretches
+from odin_ocp.validation.diagnosis.cross_validation import CV_MARGIN, SCORE_FLOOR, ScoredModel, chosen, folds, score
+from odin_ocp.validation.diagnosis.method import SEGMENT_S, choose_method, run_day
+from odin_ocp.validation.runs.synthetic import synthesize
+
+SURGE = "problems/surge_15N.yaml"
+RATES = ("x", "y", "z", "phi", "theta", "psi", "p", "q", "r")
+#: Length of the synthetic lead-in, s.
+LEAD_IN = 3.0
+
+
+def _yaw_telegraph(vehicle, lead_in: float = 0.0, periods: int = 6) -> Schedule:
+    """Alternating yaw moments of 40 % of the thrusters' yaw authority, 1.5 s each (after ``lead_in`` s of nothing)."""
+    from odin_ocp.model.thrusters import allocation_matrix
+
+    authority = float(np.abs(allocation_matrix(vehicle))[5] @ np.asarray(vehicle.thrust_forward, float))
+    arcs = [Arc(lead_in, wrench=np.zeros(6))] if lead_in else []
+    for k in range(periods):
+        arcs.append(Arc(1.5, wrench=np.array([0, 0, 0, 0, 0, (0.4 if k % 2 == 0 else -0.4) * authority])))
+    return Schedule(tuple(arcs), name="yaw telegraph")
+
+
+def _logged(run, day: str):
+    """``run`` as an imported log of ``day`` records it."""
+    run = dataclasses.replace(run, metadata={**run.metadata, "source_log": f"{run.name}.bag",
+                                             "start_time": f"1.0 s Unix time ({day}T10:00:00Z)"})
+    return run
+
+
+@pytest.fixture(scope="module")
+def odin():
+    return load_vehicle()
+
+
+@pytest.fixture(scope="module")
+def lead_in_run(odin):
+    """A yaw telegraph whose thrusters start only after LEAD_IN s, with the telegraph's first command
+    logged over the lead-in (what a log of disarmed thrusters holds)."""
+    run, _ = synthesize(_yaw_telegraph(odin, lead_in=LEAD_IN), seed=3, channels=RATES, name="lead_in")
+    early = run.time < LEAD_IN
+    first = run.thrusts[np.argmax(run.time >= LEAD_IN + 0.05)]
+    thrusts = run.thrusts.copy()
+    thrusts[early] = first
+    return dataclasses.replace(run, thrusts=thrusts, wrench=None)
+
+
+def test_commands_the_thrusters_did_not_act_on_are_found_and_end_where_the_truth_starts(lead_in_run, odin):
+    stretch = find_lead_in(lead_in_run, odin)
+    assert stretch is not None and stretch.kind == "lead-in"
+    assert stretch.start == pytest.approx(0.0)
+    # Windows of 1 s every 0.5 s: the cut lies within a window of the truth's start.
+    assert LEAD_IN - 1.0 <= stretch.end <= LEAD_IN + 0.5, stretch
+    window = find_stretches(lead_in_run, odin)
+    assert window.window[0] == stretch.end
+    assert window.run.time[0] >= stretch.end
+    assert [s.to_dict()["why"].startswith("commands the thrusters did not act on") for s in window.left_out] == [True]
+
+
+@pytest.mark.parametrize("seed", [1, 2, 5], ids=lambda s: f"seed{s}")
+def test_runs_whose_thrusters_act_from_the_start_have_no_lead_in(odin, seed):
+    run, _ = synthesize(_yaw_telegraph(odin), seed=seed, channels=RATES, name=f"acting{seed}",
+                        effects={"drag": {"yaw": 1.4}, "thruster_lag": {"tau": 0.2}})
+    # A model 40 % off in yaw drag, with a lag it does not have, is no reason to call thrusters idle.
+    assert find_lead_in(run, odin) is None
+    window = find_stretches(run, odin)
+    assert window.left_out == [] and window.run is run
+
+
+def test_a_lead_in_without_commands_is_no_evidence(odin):
+    run, _ = synthesize(_yaw_telegraph(odin, lead_in=LEAD_IN), seed=4, channels=RATES, name="quiet start")
+    assert find_lead_in(run, odin) is None
+
+
+def test_depth_samples_no_vehicle_reaches_are_set_aside_alone(odin):
+    run, _ = synthesize(SURGE, seed=8, name="flipped")
+    z = run.measured["z"].copy()
+    rows = np.flatnonzero(np.isfinite(z))
+    spike, above = rows[len(rows) // 3], rows[2 * len(rows) // 3]
+    z[spike] = 47.3  # a one-byte flip
+    z[above] = -0.6  # above the surface
+    run = dataclasses.replace(run, measured={**run.measured, "z": z})
+    stretches = find_bad_depth(run)
+    times = sorted(round(float(run.time[r]), 6) for r in (spike, above))
+    assert sorted(round(s.start, 6) for s in stretches) == times
+    assert all(s.kind == "channel" and s.channels == ("z",) for s in stretches)
+    window = find_stretches(run, odin)
+    assert np.isnan(window.run.measured["z"][spike]) and np.isnan(window.run.measured["z"][above])
+    assert np.isfinite(window.run.measured["x"]).sum() == np.isfinite(run.measured["x"]).sum()
+
+
+def test_runs_of_the_pool_sensor_model_are_fitted_whole_and_selected_by_bic(odin):
+    run, _ = synthesize(SURGE, seed=1, name="surge")
+    method = choose_method([run], None)
+    assert (method.segments_s, method.loss, method.parameters, method.selection, method.kind) == \
+        (None, "l2", [], "bic", "pool sensors")
+
+
+def test_logged_runs_get_segments_huber_the_structure_and_cross_validation(odin):
+    runs = [_logged(synthesize(_yaw_telegraph(odin), seed=s, channels=RATES, name=f"log{s}")[0], "2016-04-18")
+            for s in (1, 2)]
+    method = choose_method(runs, None)
+    assert method.kind == "logged" and method.selection == "cross-validation"
+    assert method.segments_s == SEGMENT_S and method.loss == "huber"
+    assert {"inertia.yaw", "drag.linear.yaw", "thruster_lag", "reverse_gain"} <= set(method.parameters)
+    assert "drag.linear.heave" in method.parameters  # z is measured: the heave parameters too
+    assert method.overridden == []
+    # An option overrides its choice and is named.
+    mine = choose_method(runs, None, loss="l2", segments=0.0)
+    assert (mine.loss, mine.segments_s, mine.overridden) == ("l2", 0.0, ["segments", "loss"])
+    assert "set by the user: segments, loss" in mine.why
+    # One logged run: nothing to cross-validate on.
+    assert choose_method(runs[:1], None).selection == "bic"
+
+
+def test_folds_hold_out_a_day_when_the_runs_come_from_several(odin):
+    base, _ = synthesize(SURGE, seed=1, name="a")
+    runs = [_logged(dataclasses.replace(base, name=n), d)
+            for n, d in (("a", "2016-04-18"), ("b", "2016-03-21"), ("c", "2016-04-18"))]
+    assert run_day(runs[1]) == "2016-03-21"
+    assert folds(runs) == ([["b"], ["a", "c"]], "day")
+    same_day = [_logged(dataclasses.replace(base, name=n), "2016-04-18") for n in "abc"]
+    assert folds(same_day) == ([["a"], ["b"], ["c"]], "run")
+
+
+def test_a_score_clips_a_lost_run_and_a_more_complex_model_must_gain_the_margin():
+    assert score({"a": {"p": -500.0, "q": 50.0}, "b": {"r": 30.0}}) == pytest.approx((SCORE_FLOOR + 50 + 30) / 3)
+    given = ScoredModel([], None, 10.0)
+    slightly = ScoredModel(["trim"], None, 10.0 + CV_MARGIN / 2)
+    clearly = ScoredModel(["trim", "drag"], None, 10.0 + 2 * CV_MARGIN)
+    assert chosen([given, slightly]) == 0
+    assert chosen([given, slightly, clearly]) == 2
+    assert chosen([given, dataclasses.replace(clearly, failed=["a"])]) == 0
