@@ -92,6 +92,9 @@ GREY_UNITS = {"mass": "kg", "buoyancy_force": "N", "added_mass": "kg", "inertia"
 ANGULAR_PARAMETERS = ("cb_offset.z", *(f"drag.linear.{d}" for d in ("roll", "pitch", "yaw")),
                       *(f"drag.quadratic.{d}" for d in ("roll", "pitch", "yaw")),
                       *(f"inertia.{d}" for d in ("roll", "pitch", "yaw")))
+#: The vehicle's heave parameters: what a depth record depends on besides the thrust and the
+#: net buoyancy (the ``buoyancy`` effect, which changes from day to day).
+HEAVE_PARAMETERS = ("drag.linear.heave", "drag.quadratic.heave", "added_mass.heave")
 #: ``--grey-box``: every vehicle parameter the rotational equations depend on that the runs
 #: can tell apart: the angular ones, and the added masses (their Munk moments turn the
 #: vehicle; a file's added masses are often an assumption). Left out: added inertia (only

@@ -1,0 +1,197 @@
+"""Choosing a model by how well it predicts runs it was not fitted on (cross-validation by run).
+
+On logged runs the residuals of every model are far from white (a filter's drifts, physics
+no model has), so a likelihood criterion such as BIC, which counts every sample as an
+independent piece of evidence, keeps whatever lowers the residual by a hair ("BIC drops of
+thousands"). What a user needs of a model is that it predicts the next run. So each model
+on the diagnosis's path (the vehicle given, the refined structure, then every effect the
+stepwise selection adds) is fitted again without the runs of one fold and judged on them,
+simulated free from their measured start (:func:`~odin_ocp.validation.diagnosis.free_run.simulate_free`):
+
+- the folds hold out one **day** each when the runs come from two days or more (the honest
+  test of "another day": net buoyancy, trim and the tether change between days), else one
+  **run** each, at most :data:`MAX_FOLDS` folds (runs dealt round-robin);
+- a model's score is the mean, over the held-out runs and their excited channels
+  (:func:`~odin_ocp.validation.diagnosis.method.excited_channels`), of the free-run fit %,
+  each clipped to [:data:`SCORE_FLOOR`, 100] so that one run a model loses entirely does not
+  outweigh everything else;
+- the model kept is the best-scoring one, a more complex one only when it gains at least
+  :data:`CV_MARGIN` points on the best simpler one; a model whose fit on a fold fails is not
+  kept; the vehicle given is the answer when nothing beats it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from ...common.errors import IdentifiabilityError
+from ...model.dynamics import OdinModel
+from ...model.vehicle import Vehicle
+from .free_run import simulate_free
+from .method import excited_channels, run_day
+from ..fitting.effect_fitter import EffectFitter
+from ..fitting.result import Fit
+from ..runs.run_file import Run
+
+#: Most folds a cross-validation makes (runs are dealt round-robin beyond).
+MAX_FOLDS = 6
+#: A fit % below this counts as this much in a score.
+SCORE_FLOOR = -100.0
+#: A more complex model must gain this many points of score on the one before.
+CV_MARGIN = 0.5
+#: Iterations of a fold's fit (it starts from the fit on every run, close to its answer).
+FOLD_NFEV = 25
+
+
+@dataclass
+class ScoredModel:
+    """One model of the path with its cross-validated score.
+
+    Attributes
+    ----------
+    structure : list of str
+        The effects and vehicle parameters fitted (empty: the vehicle given).
+    fit : Fit or None
+        The fit on every run (None for the vehicle given).
+    score : float
+        Mean clipped free-run fit % on the held-out runs' excited channels.
+    held_out : dict
+        Run -> channel -> free-run fit % when that run was held out.
+    failed : list of str
+        Folds whose fit did not converge or could not be made (named by their runs).
+    """
+
+    structure: list[str]
+    fit: Fit | None
+    score: float
+    held_out: dict[str, dict[str, float]] = field(default_factory=dict)
+    failed: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"structure": list(self.structure), "score": _round(self.score),
+                "held_out": {run: {c: _round(v) for c, v in cells.items()} for run, cells in self.held_out.items()},
+                **({"failed": list(self.failed)} if self.failed else {})}
+
+
+def folds(runs: Sequence[Run]) -> tuple[list[list[str]], str]:
+    """The runs held out in each fold (their names), and ``"day"`` or ``"run"``."""
+    days = [run_day(run) for run in runs]
+    names = [run.name for run in runs]
+    if None not in days and len(set(days)) >= 2:
+        by_day: dict[str, list[str]] = {}
+        for name, day in zip(names, days):
+            by_day.setdefault(day, []).append(name)
+        return [by_day[d] for d in sorted(by_day)], "day"
+    k = min(MAX_FOLDS, len(names))
+    return [names[i::k] for i in range(k)], "run"
+
+
+def score(cells: Mapping[str, Mapping[str, float]]) -> float:
+    """Mean clipped fit % over every (run, channel) cell (NaN cells skipped)."""
+    values = [min(100.0, max(SCORE_FLOOR, v)) for run in cells.values() for v in run.values() if math.isfinite(v)]
+    return float(np.mean(values)) if values else -math.inf
+
+
+def cross_validate(path: Sequence[tuple[list[str], Fit | None]], whole: Sequence[Run],
+                   parts: Mapping[str, Sequence[Run]], vehicle: Vehicle, model: OdinModel | None,
+                   noise: Mapping[str, float] | None, channels: Sequence[str] | None, loss: str,
+                   tick: Callable[[str], None] | None = None) -> tuple[list[ScoredModel], str]:
+    """Score every model of ``path`` by the runs held out of each fold.
+
+    Parameters
+    ----------
+    path : sequence of (structure, fit)
+        The models to score: their structures and fits on every run (the first, with an
+        empty structure and no fit, the vehicle given).
+    whole : sequence of Run
+        The runs (each judged whole, free from its measured start, when held out).
+    parts : mapping
+        Run name -> the pieces it is fitted as (segments, parts between pauses).
+
+    Returns
+    -------
+    scored : list of ScoredModel
+    kind : str
+        ``"day"`` or ``"run"``: what a fold holds out.
+    """
+    tick = tick or (lambda label: None)
+    held, kind = folds(whole)
+    by_name = {run.name: run for run in whole}
+    fitted = list(channels) if channels is not None else None
+    excited = {run.name: excited_channels(run, vehicle, fitted or run.channels) for run in whole}
+    out = []
+    for structure, full in path:
+        cells: dict[str, dict[str, float]] = {}
+        failed: list[str] = []
+        for names in held:
+            training = [piece for run in whole if run.name not in names for piece in parts[run.name]]
+            values: dict[str, float] = {}
+            if structure:
+                tick(f"cross-validation: {' + '.join(structure) or 'vehicle given'} without {', '.join(names)}")
+                try:
+                    fitter = EffectFitter(training, vehicle, noise, model, channels=fitted, loss=loss)
+                    fold = fitter.fit(structure, warm=full, max_nfev=FOLD_NFEV, final_jacobian="chord")
+                except IdentifiabilityError:
+                    failed.append(", ".join(names))
+                    continue
+                if not fold.success:
+                    failed.append(", ".join(names))
+                values = fold.values()
+            for name in names:
+                run = by_name[name]
+                residuals, poses = simulate_free([run], vehicle, values, noise, model, fitted)
+                percent = residuals.fit_percent(poses)
+                cells[name] = {c: float(percent[c]) for c in excited[name] if c in percent}
+        out.append(ScoredModel(list(structure), full, score(cells), cells, failed))
+    return out, kind
+
+
+def chosen(scored: Sequence[ScoredModel]) -> int:
+    """Index of the model kept (see the module notes): 0, the vehicle given, unless one beats it."""
+    best = 0
+    for i in range(1, len(scored)):
+        if scored[i].failed:
+            continue
+        if scored[i].score >= scored[best].score + CV_MARGIN:
+            best = i
+    return best
+
+
+def _round(value: float) -> float:
+    return float(f"{value:.4g}") if math.isfinite(value) else value
+
+
+def select_by_cross_validation(diagnosis, fitter: EffectFitter, whole: Sequence[Run],
+                               parts: Mapping[str, Sequence[Run]], vehicle: Vehicle, model: OdinModel | None,
+                               noise: Mapping[str, float] | None, channels: Sequence[str] | None, loss: str,
+                               tick: Callable[[str], None] | None = None) -> None:
+    """Cut ``diagnosis``'s selection back to the model of its path that predicts held-out runs best.
+
+    The path: the vehicle given, the refined structure, then each effect in the order the
+    stepwise selection added it (:class:`~odin_ocp.validation.diagnosis.verdict.Diagnosis`
+    ``selected`` and ``steps``). Fills ``diagnosis.cross_validation``.
+    """
+    n_refined = len(diagnosis.refined)
+    path: list[tuple[list[str], Fit | None]] = [([], None)]
+    if n_refined:
+        path.append((list(diagnosis.selected[:n_refined]), diagnosis.steps[n_refined - 1]))
+    for k in range(n_refined, len(diagnosis.selected)):
+        path.append((list(diagnosis.selected[:k + 1]), diagnosis.steps[k]))
+    scored, kind = cross_validate(path, whole, parts, vehicle, model, noise, channels, loss, tick)
+    best = chosen(scored)
+    keep = len(path[best][0])
+    if keep < len(diagnosis.selected):
+        dropped = diagnosis.selected[keep:]
+        diagnosis.selected[:] = diagnosis.selected[:keep]
+        diagnosis.steps[:] = diagnosis.steps[:keep]
+        diagnosis.refined[:] = [n for n in diagnosis.refined if n in diagnosis.selected]
+        diagnosis.cross_validation_dropped = list(dropped)
+        if diagnosis.steps:
+            diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
+    diagnosis.cross_validation = scored
+    diagnosis.cross_validation_kind = kind
+    diagnosis.cross_validation_chosen = best
