@@ -60,7 +60,7 @@ def test_a_run_whose_effect_is_not_a_candidate_is_not_explained_and_says_where()
     assert first["run"] == "yawing" and first["rmse"] > 10 * first["noise"]
     assert 0.15 < first["noise"] < 0.25  # deg: the 0.2 deg sensor noise, estimated from the run
     assert all(0 <= a < b <= run.duration + 1e-9 for a, b in first["windows"])
-    verdict = diagnosis.verdict()
+    verdict = diagnosis.details()
     assert verdict.startswith("The model does not explain the run down to the sensor noise: heading psi at")
     assert "The model is missing" not in verdict
     assert "not the whole answer" in verdict or "None of the candidate effects explains it" in verdict

@@ -74,7 +74,8 @@ def test_the_tutorials_numbers_are_the_demos(demo_dir):
     (current,) = [s["evidence"] for s in compare["signatures"] if s["effect"] == "current"]
     quoted = re.search(r"drifts at [0-9.]+ cm/s towards -?\d+ deg", current).group(0)
     assert quoted in text  # "towards 180 deg", as compare prints it
-    verdict = (demo_dir / "diagnosis" / "verdict.txt").read_text().split("\n\n")[0]
+    # verdict.txt: the headline, then the verdict's details, then the summary table.
+    verdict = (demo_dir / "diagnosis" / "verdict.txt").read_text().split("\n\n")[1]
     assert " ".join(line.lstrip("> ").strip() for line in text.split("The verdict (`diagnosis/verdict.txt`):")[1]
                     .split("\n\n")[1].splitlines()) in verdict
 

@@ -207,7 +207,7 @@ def test_diagnose_json_is_exactly_the_report(tmp_path, capsys):
     assert code == 0
     report = json.loads(capsys.readouterr().out)
     assert set(report) == {"runs", "baseline", "candidates", "selected", "final", "explained", "unexplained",
-                           "sensor_checks"}
+                           "sensor_checks", "estimation", "method", "headline"}
     assert report["explained"] is True and report["unexplained"] == []
     # A pose run measures no rate: nothing to check the attitude against, every channel fitted.
     assert report["sensor_checks"][0]["checks"] == [] and report["sensor_checks"][0]["distrusted"] == []

@@ -47,7 +47,9 @@ def test_inputs_beyond_the_thruster_limits_are_warned_and_the_verdict_is_consist
     run.thrusts = run.thrusts.copy()
     run.thrusts[:, 0] = 500.0
     diagnosis = diagnose([run], vehicle)
-    verdict = diagnosis.verdict()
+    # The verdict opens with its headline; the details open with the warning.
+    assert diagnosis.verdict().startswith("\n".join(diagnosis.headline()))
+    verdict = diagnosis.details()
     limit = f"{vehicle.thrust_forward[0]:.3g} N forward limit"
     assert verdict.startswith(f"Warning: run 'overdriven' commands thruster 1 up to 500 N, beyond its {limit}")
     rmse_changes_agree_with_their_verbs(verdict)

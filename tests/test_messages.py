@@ -42,8 +42,8 @@ def test_no_figures_does_not_say_figures(tmp_path, capsys):
     capsys.readouterr()
     out = tmp_path / "d"
     assert main(["diagnose", str(run / "run.csv"), "--effects", "drag", "--no-figures", "--out", str(out)]) == 0
-    assert capsys.readouterr().out.strip().splitlines()[-1] == f"wrote {out}/diagnosis.json, verdict.txt"
-    assert sorted(p.name for p in out.iterdir()) == ["diagnosis.json", "verdict.txt"]
+    assert capsys.readouterr().out.strip().splitlines()[-1] == f"wrote {out}/diagnosis.json, verdict.txt, fitted_vehicle.yaml"
+    assert sorted(p.name for p in out.iterdir()) == ["diagnosis.json", "fitted_vehicle.yaml", "verdict.txt"]
 
 
 @pytest.mark.parametrize("bracket", [["--bracket", "-0.5:0.5"], ["--bracket=-0.5:0.5"]], ids=["space", "equals"])

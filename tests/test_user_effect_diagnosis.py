@@ -61,7 +61,8 @@ def check_case(case: str, seed: int) -> None:
     assert report["explained"] is False, blind.verdict()
     named = [u["channel"] for u in report["unexplained"]]
     assert channel in named, (named, blind.verdict())
-    verdict = blind.verdict()
+    assert any("fitted is NOT explained down to its noise" in line for line in blind.headline()), blind.headline()
+    verdict = blind.details()
     assert verdict.startswith("The model does not explain the run down to the sensor noise")
     assert "The model is missing" not in verdict
 

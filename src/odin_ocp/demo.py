@@ -228,7 +228,7 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
         diagnosis = diagnose([run], vehicle)
         (d / "diagnosis").mkdir()
         write_diagnosis(diagnosis, [run], d / "diagnosis")
-        verdict = diagnosis.verdict()
+        verdict = diagnosis.details()
         say(f"4. diagnose: {verdict}")
         t0 = stage("diagnose", t0)
 
@@ -416,12 +416,12 @@ def run_user_effect_demo(out: str | Path = "results/demo_user_effect", seed: int
         blind = diagnose([run], shipped)
         (d / "diagnosis").mkdir()
         write_diagnosis(blind, [run], d / "diagnosis")
-        say(f"3. diagnose (built-in effects): {blind.verdict()}")
+        say(f"3. diagnose (built-in effects): {blind.details()}")
 
         seeing = diagnose([run], with_file)
         (d / "diagnosis_with_effect").mkdir()
         write_diagnosis(seeing, [run], d / "diagnosis_with_effect")
-        say(f"4. diagnose --effect-file {USER_EFFECT_FILE}: {seeing.verdict()}")
+        say(f"4. diagnose --effect-file {USER_EFFECT_FILE}: {seeing.details()}")
 
         fitted = fitted_vehicle(with_file, seeing.final)
         fitted.save(d / "fitted_vehicle.yaml")
@@ -436,14 +436,14 @@ def run_user_effect_demo(out: str | Path = "results/demo_user_effect", seed: int
         summary = {
             "problem": DIVE_PROBLEM["name"], "hidden_effects": USER_HIDDEN, "effect_file": USER_EFFECT_FILE,
             "builtin": {"explained": blind.explained, "selected": blind.selected,
-                        "unexplained": blind.adequacy.report(), "verdict": blind.verdict(),
+                        "unexplained": blind.adequacy.report(), "verdict": blind.details(),
                         "position_rmse": {"before": blind.baseline.position_rmse,
                                           "after": blind.final.position_rmse}},
             "with_effect": {"explained": seeing.explained, "selected": seeing.selected,
                             "fitted": seeing.final.values(),
                             "stderr": {n: seeing.final.stderr[e][s] for n, (e, s, _) in
                                        seeing.final.parameters.items()},
-                            "verdict": seeing.verdict(),
+                            "verdict": seeing.details(),
                             "position_rmse": {"before": seeing.baseline.position_rmse,
                                               "after": seeing.final.position_rmse},
                             "z_rmse": {"builtin": blind.final.rmse["z"], "user": seeing.final.rmse["z"],
@@ -460,7 +460,7 @@ def run_user_effect_demo(out: str | Path = "results/demo_user_effect", seed: int
         write_json(d / "summary.json", summary)
         write_text(d / "summary.txt", "\n".join(
             [f"hidden truth: {json.dumps(USER_HIDDEN)} (user effect {USER_EFFECT_FILE})",
-             f"built-in effects: {blind.verdict()}", f"with {USER_EFFECT_FILE}: {seeing.verdict()}",
+             f"built-in effects: {blind.details()}", f"with {USER_EFFECT_FILE}: {seeing.details()}",
              f"original dive: T = {original.total_duration:.3f} s, stops {miss_before:.3f} m from the target",
              f"redesigned dive: T = {redesigned.total_duration:.3f} s, stops {miss_after:.3f} m from the target"])
             + "\n")

@@ -55,10 +55,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "the round before (default: every remaining candidate, which finds "
                              "effects masked by another)")
     add_fit_arguments(parser, "as a candidate")
-    parser.add_argument("--refine", metavar="a,b,...", action="append", default=[],
+    parser.add_argument("--refine", metavar="a,b,...", action="append", default=None,
                         help="effects or vehicle parameters fitted in every model before any candidate is "
-                             "tried, never dropped (the model structure you fix, as MATLAB's greyest frees "
-                             "parameters); 'grey-box' stands for the --grey-box parameters")
+                             "tried (the model structure you fix, as MATLAB's greyest frees parameters); "
+                             "'grey-box' stands for the --grey-box parameters; 'none' refines nothing "
+                             "(default: chosen from the runs, docs/validation.md 'The method')")
 
 
 def candidate_effects(text: str | None, known) -> list[str]:
@@ -86,19 +87,21 @@ def run(args: argparse.Namespace) -> int:
     from ..common.fileio import write_json, write_text
     from ..validation.runs.run_file import read_run
     from ..model.dynamics import OdinModel
-    from ..validation.fitting.parameters import GREY_BOX
+    from ..validation.diagnosis.method import grey_box_parameters
 
     runs = [read_run(path) for path in args.runs]
     vehicle = load_run_vehicle_option(args, runs)
     model = OdinModel(vehicle)
     effects = candidate_effects(args.effects, model.effect_names)
-    refine = []
-    for item in args.refine:
-        for name in (n.strip() for n in item.split(",") if n.strip()):
-            refine += list(GREY_BOX) if name == "grey-box" else [name]
-    refine = list(dict.fromkeys(refine))
-    effects += [name for name in grey_parameters(args) if name not in effects]
-    effects = [name for name in effects if name not in refine]
+    refine = None
+    if args.refine is not None:
+        refine = []
+        for item in args.refine:
+            for name in (n.strip() for n in item.split(",") if n.strip()):
+                refine += grey_box_parameters(runs) if name == "grey-box" else [] if name == "none" else [name]
+        refine = list(dict.fromkeys(refine))
+    effects += [name for name in grey_parameters(args, runs) if name not in effects]
+    effects = [name for name in effects if name not in (refine or [])]
     options = fit_options(args)
     validate = [read_run(path) for path in args.validate]
     n_fits = 1 + len(effects) + len(effects) * (len(effects) - 1) // 2 + (1 if len(runs) > 1 else 0)
@@ -113,19 +116,24 @@ def run(args: argparse.Namespace) -> int:
     for warning in diagnosis.warnings:
         print(f"odin-ocp diagnose: warning: {warning}", file=sys.stderr)
     out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name
+    fitted = diagnosis.fitted_vehicle()
+    written = str(out / "fitted_vehicle.yaml") if fitted is not None else None
     with output_directory(args, out) as stage:
+        if fitted is not None:
+            fitted.save(stage / "fitted_vehicle.yaml", directory=out)
         if args.no_figures:
-            write_json(stage / "diagnosis.json", diagnosis.report())
-            write_text(stage / "verdict.txt", diagnosis.verdict() + "\n")
+            write_json(stage / "diagnosis.json", diagnosis.report(written))
+            write_text(stage / "verdict.txt", diagnosis.verdict(written) + "\n")
         else:
-            write_diagnosis(diagnosis, runs + validate, stage)
+            write_diagnosis(diagnosis, runs + validate, stage, written)
     if args.json:
-        print(json.dumps(diagnosis.report(), indent=2))
+        print(json.dumps(diagnosis.report(written), indent=2))
         print(f"wrote {out}", file=sys.stderr)
     else:
+        print(diagnosis.verdict(written))
+        print()
         for line in diagnosis.summary_lines():
             print(line)
-        print()
-        print(diagnosis.verdict())
-        print(f"wrote {out}/diagnosis.json, verdict.txt" + ("" if args.no_figures else " and figures"))
+        print(f"wrote {out}/diagnosis.json, verdict.txt" + ("" if args.no_figures else " and figures")
+              + (", fitted_vehicle.yaml" if fitted is not None else ""))
     return 0

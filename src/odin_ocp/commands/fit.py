@@ -65,11 +65,11 @@ def run(args: argparse.Namespace) -> int:
     effects = []
     for item in args.effect:
         effects += [e.strip() for e in item.split(",") if e.strip()]
-    grey = grey_parameters(args)
-    if not effects and not grey:
+    if not effects and not args.params and not args.grey_box:
         raise OdinError("fit needs something to fit: --effect NAME, --param NAME or --grey-box")
     options = fit_options(args)
     runs = [read_run(path) for path in args.runs]
+    grey = grey_parameters(args, runs)
     validate = [read_run(path) for path in args.validate]
     vehicle = load_run_vehicle_option(args, runs)
     model = OdinModel(vehicle)
@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     change = (f"position RMSE {nominal.position_rmse:.3f} m -> {fit.position_rmse:.3f} m; "
               if np.isfinite(nominal.position_rmse) and np.isfinite(fit.position_rmse) else "")
     print(f"{change}BIC {nominal.bic:.1f} -> {fit.bic:.1f}; effects added in the order {', '.join(order)}")
-    if options["segments"] or validate:
+    if options["segments"] != 0 or validate:
         values = fit.values()
         lines = table_lines(free_runs(runs, vehicle, values, model=model, channels=options["channels"]),
                             "free runs of the fitted runs (nominal -> fitted):")

@@ -193,15 +193,16 @@ def add_fit_arguments(parser: argparse.ArgumentParser, what: str) -> None:
                              "drag.linear.roll, drag.quadratic.yaw, inertia.pitch, added_mass.heave, "
                              "cb_offset.z, mass ...), from the vehicle's value; repeat for several")
     parser.add_argument("--grey-box", action="store_true",
-                        help="add every vehicle parameter the rotational equations depend on (cb_offset.z, "
-                             "drag.linear/quadratic.roll/pitch/yaw, inertia.roll/pitch/yaw, added_mass.*) "
-                             f"as --param")
-    parser.add_argument("--segments", metavar="S", type=non_negative_number, default=0.0,
+                        help="add every vehicle parameter the runs' measured channels depend on as --param "
+                             "(rates: cb_offset.z, drag.linear/quadratic.roll/pitch/yaw, inertia.roll/pitch/yaw; "
+                             "depth: drag.linear/quadratic.heave, added_mass.heave)")
+    parser.add_argument("--segments", metavar="S", type=non_negative_number, default=None,
                         help="multiple shooting: fit segments of about S s, each restarted from its measured "
-                             "state (rates, attitude); the free-run fit %% of the whole runs is reported "
-                             "(default 0: fit the free runs)")
-    parser.add_argument("--loss", choices=("l2", "huber"), default="l2",
-                        help="l2 (default) or huber: residuals beyond 3 noise levels weigh linearly")
+                             "state (rates, attitude); 0: fit the whole runs free (default: chosen from the "
+                             "runs, docs/validation.md 'The method': 3 s for logged runs, whole runs otherwise)")
+    parser.add_argument("--loss", choices=("l2", "huber"), default=None,
+                        help="l2 or huber (residuals beyond 3 noise levels weigh linearly); default: chosen "
+                             "from the runs (huber for logged runs, l2 otherwise)")
     add_channel_arguments(parser)
     parser.add_argument("--validate", metavar="RUN", nargs="+", action="extend", default=[],
                         help="runs left out of the fit: each simulated free from its measured start with the "
@@ -216,11 +217,15 @@ def fit_options(args: argparse.Namespace) -> dict:
             "trust_all": args.trust_all}
 
 
-def grey_parameters(args: argparse.Namespace) -> list[str]:
-    """The vehicle parameters of ``--param`` (comma lists allowed) and ``--grey-box``, checked."""
+def grey_parameters(args: argparse.Namespace, runs=None) -> list[str]:
+    """The vehicle parameters of ``--param`` (comma lists allowed) and ``--grey-box``, checked.
+
+    ``--grey-box`` stands for every vehicle parameter the measured channels of ``runs``
+    depend on (:func:`~odin_ocp.validation.diagnosis.method.grey_box_parameters`).
+    """
     from ..common.errors import OdinError
     from ..model.parameters import MODEL_PARAMETERS
-    from ..validation.fitting.parameters import GREY_BOX
+    from ..validation.diagnosis.method import grey_box_parameters
 
     names = []
     for item in args.params:
@@ -230,7 +235,7 @@ def grey_parameters(args: argparse.Namespace) -> list[str]:
             raise OdinError(f"--param {name}: not a vehicle parameter (docs/spec.md section 10: "
                             f"{', '.join(MODEL_PARAMETERS)})")
     if args.grey_box:
-        names += [n for n in GREY_BOX if n not in names]
+        names += [n for n in grey_box_parameters(runs or []) if n not in names]
     return list(dict.fromkeys(names))
 
 

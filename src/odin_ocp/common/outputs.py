@@ -18,7 +18,7 @@ SOLVE = ("report.json", "nodes.csv", "schedule.yaml", "trajectory.csv", "states.
 EXPORT = ("export.csv", "export.json")
 COMPARE = ("compare.json", "metrics.csv", "residuals.csv", "states.png", "inputs.png", "residuals.png",
            "xy.png")
-DIAGNOSE = ("diagnosis.json", "verdict.txt", "rmse_steps.png", "trajectories_*.png", "xy.png")
+DIAGNOSE = ("diagnosis.json", "verdict.txt", "fitted_vehicle.yaml", "rmse_steps.png", "trajectories_*.png", "xy.png")
 SENSITIVITY = ("sensitivity.json", "sensitivity.csv", "tornado.png")
 SWEEP = ("sweep.csv", "sweep.json", "sweep.png")
 SYNTH = ("run.csv", "run.truth.yaml", "run.png")

@@ -27,11 +27,12 @@ from .free_run import free_runs
 from ..fitting.result import Fit
 from ..fitting.effect_fitter import EffectFitter
 from ..fitting.parameters import GREY_SHORT, is_grey
-from ..runs.checks import check_run, distinct_runs, input_limit_warnings, split_at_gaps, split_into_segments
-from ..runs.recorded_vehicle import check_run_vehicle, run_vehicle
 from ..runs.run_file import Run
-from ..comparison.sensor_checks import check_sensors, fitted_channels
 from ..fitting.screening import score_screen
+from .cross_validation import select_by_cross_validation
+from .method import choose_method
+from .per_run import fit_per_run, values_for
+from .preparation import cut_into_segments, prepare_runs, prepare_validation
 from .significance import BIC_MARGIN, Candidate, assess
 from .verdict import Diagnosis
 
@@ -45,9 +46,13 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
              noise: Mapping[str, float] | None = None, holdout: bool = True,
              progress: Callable[[str], None] | None = None, exhaustive: bool = True,
              model: OdinModel | None = None, trust_all: bool = False, segments: float | None = None,
-             loss: str = "l2", channels: Sequence[str] | None = None, validate: Sequence[Run] = (),
-             refine: Sequence[str] = ()) -> Diagnosis:
+             loss: str | None = None, channels: Sequence[str] | None = None, validate: Sequence[Run] = (),
+             refine: Sequence[str] | None = None) -> Diagnosis:
     """Find which effects the model of ``vehicle`` is missing, from ``runs``.
+
+    How the runs are fitted is chosen from the runs themselves
+    (:func:`~odin_ocp.validation.diagnosis.method.choose_method`, the report's ``method``):
+    ``segments``, ``loss``, ``channels`` and ``refine`` override a choice when given.
 
     Parameters
     ----------
@@ -61,7 +66,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     noise : mapping, optional
         Sensor noise per channel (SI, rad), overriding the defaults.
     holdout : bool
-        With two or more runs, check the selection on the last run, fitted without it.
+        With two or more runs selected by BIC, check the selection on the last run, fitted
+        without it.
     progress : callable, optional
         Called with a short label before each fit (for a progress bar).
     exhaustive : bool
@@ -76,20 +82,21 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         Fit every measured channel, also those the sensor checks distrust
         (:mod:`odin_ocp.validation.comparison.sensor_checks`).
     segments : float, optional
-        Multiple shooting over segments of about this many seconds (0 or None: whole runs;
-        :func:`~odin_ocp.validation.runs.checks.split_into_segments`); the report adds the
-        whole runs' free-run fit % (``estimation``).
-    loss, channels : optional
-        "l2" or "huber", and the channels fitted (default: every one the sensor checks trust;
-        the others still give each run's start, see
-        :class:`~odin_ocp.validation.fitting.residuals.RunResiduals`).
+        Multiple shooting over segments of about this many seconds (0: whole runs;
+        :func:`~odin_ocp.validation.runs.checks.split_into_segments`); None: chosen.
+    loss : {"l2", "huber"}, optional
+        None: chosen.
+    channels : sequence of str, optional
+        The channels fitted (default: every one the sensor checks trust; the others still
+        give each run's start, see :class:`~odin_ocp.validation.fitting.residuals.RunResiduals`).
     validate : sequence of Run
         Runs left out, simulated free from their measured start (``validation`` in the report).
-    refine : sequence of str
+    refine : sequence of str, optional
         Effects or vehicle parameters refined together in every model before any candidate
         is tried (the structure the user fixes, as ``greyest`` frees parameters): first in
-        ``selected``, never dropped, not on trial. Candidates may be vehicle parameters
-        too (grey box: ``drag.linear.roll`` ..., neutral at the vehicle's value).
+        ``selected``, not on trial. None: chosen (on logged runs, the vehicle parameters the
+        measured channels depend on and the thruster effects). Candidates may be vehicle
+        parameters too (grey box: ``drag.linear.roll`` ..., neutral at the vehicle's value).
 
     Raises
     ------
@@ -98,10 +105,16 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     RunFileError
         If the runs record two vehicles, or another vehicle than ``vehicle``.
     """
-    vehicle, prepared = _prepared_runs(runs, vehicle, trust_all, channels, segments)
-    runs, whole, given, notes, warnings, sensor_checks, channels = prepared
+    prepared = prepare_runs(runs, vehicle, model, trust_all, channels)
+    vehicle = prepared.vehicle
+    model = model if model is not None else OdinModel(vehicle)
+    method = choose_method(prepared.runs, prepared.channels, segments=segments, loss=loss, refine=refine,
+                           channels_given=channels is not None or trust_all)
+    validate, validation_windows = prepare_validation(validate, vehicle, model)
+    parts = cut_into_segments(prepared.runs, method.segments_s)
+    fitted_runs = [piece for run in prepared.runs for piece in parts[run.name]]
     tick = progress or (lambda label: None)
-    fitter = EffectFitter(runs, vehicle, noise, model, channels=channels, loss=loss)
+    fitter = EffectFitter(fitted_runs, vehicle, noise, model, channels=prepared.channels, loss=method.loss)
     settings = fitter.settings
     candidates = settings.check(effects if effects else settings.effects)
     tick("nominal model")
@@ -109,97 +122,116 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     # fit: every candidate fit starts there, from these exact Jacobian columns (see
     # EffectFitter._solve).
     baseline = fitter.fit([], final_jacobian="exact")
-    refine = settings.check(refine)
-    candidates = [c for c in candidates if c not in refine]
-    reference, refine = _refined(fitter, baseline, refine, warnings, tick)
+    structure = settings.check(method.parameters)
+    candidates = [c for c in candidates if c not in structure]
+    reference, structure = _refined(fitter, baseline, structure, prepared.warnings, tick)
+    method.parameters = list(structure)
     fitter.residuals.prime(candidates, warm=reference)
 
-    not_identifiable: dict[str, str] = {}
-    first_round: list[Candidate] = []
-    for effect in candidates:
-        tick(effect)
-        try:
-            fit = fitter.fit(refine + [effect], warm=reference, final_jacobian="chord")
-        except IdentifiabilityError as exc:
-            not_identifiable[effect] = str(exc)
-            continue
-        first_round.append(_assess(effect, fit, reference, settings, refine))
-    _refine_contenders(fitter, first_round, reference, refine)
-    if not first_round:
+    first_round, not_identifiable = _first_round(fitter, candidates, reference, structure, tick)
+    if not first_round and not structure:
         if len(candidates) == 1:
             raise IdentifiabilityError(not_identifiable[candidates[0]])
         raise IdentifiabilityError(
             f"none of the effects {', '.join(candidates)} can be identified from run(s) {fitter.names}")
     first_round.sort(key=lambda c: c.fit.bic)
 
-    diagnosis = Diagnosis(runs=[r.name for r in runs], baseline=baseline, candidates=first_round,
-                          not_identifiable=not_identifiable, steps=[reference] * len(refine),
-                          selected=list(refine), rounds=[first_round],
-                          warnings=warnings, notes=notes, given_runs=given, settings=settings,
-                          refined=list(refine), sensor_checks=sensor_checks)
+    diagnosis = Diagnosis(runs=[r.name for r in prepared.runs], baseline=baseline, candidates=first_round,
+                          not_identifiable=not_identifiable, steps=[reference] * len(structure),
+                          selected=list(structure), rounds=[first_round],
+                          warnings=prepared.warnings, notes=prepared.notes, given_runs=prepared.given,
+                          settings=settings, refined=list(structure), sensor_checks=prepared.sensor_checks,
+                          method=method, windows={**prepared.windows, **validation_windows})
     _select_stepwise(fitter, diagnosis, exhaustive, tick)
     _eliminate_backwards(fitter, diagnosis, tick)
     if diagnosis.steps:
         # The final model is reported as fit writes it: at the optimum itself, not
         # wherever this path's last fit stopped (docs/spec.md section 7).
         diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
+    if method.selection == "cross-validation":
+        select_by_cross_validation(diagnosis, fitter, prepared.runs, parts, vehicle, model, noise,
+                                   prepared.channels, method.loss, tick)
     # The hold-out check leaves out the last run; with runs left out on purpose
-    # (validate) or segments (the last one is no run), those say more.
-    if holdout and len(runs) >= 2 and not validate and not segments:
+    # (validate), segments (the last one is no run) or a cross-validation, those say more.
+    if holdout and len(prepared.runs) >= 2 and not validate and not method.segments_s and method.selection == "bic":
         tick("hold-out check")
-        diagnosis.holdout = holdout_check(runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
-    _judge(diagnosis, runs, whole, vehicle, noise, model, channels, segments, validate, tick)
+        diagnosis.holdout = holdout_check(prepared.runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
+    _judge(diagnosis, fitted_runs, prepared.runs, parts, vehicle, noise, model, prepared.channels, method,
+           validate, tick)
     diagnosis.simulations = fitter.simulations
     return diagnosis
 
 
-def _prepared_runs(runs, vehicle, trust_all, channels, segments):
-    """The vehicle, and the runs as the fits take them.
-
-    Returns ``vehicle, (runs, whole, given, notes, warnings, sensor_checks, channels)``: the
-    runs fitted (parts of pausing runs, cut into segments), the whole runs before the cut,
-    the names given, the notes and warnings, each run's sensor checks and the channels fitted.
-    """
-    if vehicle is None:
-        vehicle = run_vehicle(runs)
-    else:
-        check_run_vehicle(runs, vehicle, "the vehicle given")
-    for run in runs:
-        check_run(run)
-    # Channels that contradict the others are left out of the fit (docs/spec.md section 7
-    # "sensor_checks"); the runs keep them, to start each run and segment from.
-    sensor_checks = [check_sensors(run, trust_all, channels) for run in runs]
-    channels = fitted_channels(sensor_checks, channels, trust_all)
-    given = [r.name for r in runs]
-    runs, notes = distinct_runs(runs)
-    warnings = [w for run in runs for w in input_limit_warnings(run, vehicle)]
-    # A run that pauses is fitted as separate parts, each from its own start.
-    runs, pauses = split_at_gaps(runs)
-    warnings += pauses
-    return vehicle, (split_into_segments(runs, segments), runs, given, notes, warnings, sensor_checks, channels)
+def _first_round(fitter: EffectFitter, candidates: list[str], reference: Fit, structure: list[str],
+                 tick) -> tuple[list[Candidate], dict[str, str]]:
+    """Every candidate fitted on its own on top of ``structure``, from ``reference``; the
+    contenders refitted to convergence. Also the candidates that cannot be identified, why."""
+    not_identifiable: dict[str, str] = {}
+    first_round: list[Candidate] = []
+    for effect in candidates:
+        tick(effect)
+        try:
+            fit = fitter.fit(structure + [effect], warm=reference, final_jacobian="chord")
+        except IdentifiabilityError as exc:
+            not_identifiable[effect] = str(exc)
+            continue
+        first_round.append(_assess(effect, fit, reference, fitter.settings, structure))
+    _refine_contenders(fitter, first_round, reference, structure)
+    return first_round, not_identifiable
 
 
 def _refined(fitter: EffectFitter, baseline: Fit, refine: list[str], warnings: list[str],
              tick) -> tuple[Fit, list[str]]:
-    """The model with ``refine`` fitted (``baseline`` without), and the names the runs determine."""
+    """The model with ``refine`` fitted (``baseline`` without), and the names kept.
+
+    Kept are the names the runs determine and whose fit is physics: a parameter that ends
+    at its bound or outside what the physics allows (a quadratic damping at 0, a reverse
+    gain at its upper bound) stands for something else the model lacks, and a model built
+    on it predicts other runs badly; it is held at the vehicle's value and the rest fitted
+    again.
+    """
     if not refine:
         return baseline, refine
     tick(" + ".join(refine))
     reference, left_out = fit_identifiable(fitter, refine, baseline, max_nfev=100)
-    warnings += [f"{name} is not refined: {why}" for name, why in left_out.items()]
-    return fitter.refine(reference), [n for n in refine if n not in left_out]
+    if left_out:
+        warnings.append("not refined, the runs do not determine them: "
+                        + "; ".join(f"{name} ({why})" for name, why in left_out.items()))
+    names = [n for n in refine if n not in left_out]
+    for _ in range(len(names)):
+        flags = {name: fitter.settings.implausibility(name, reference.params[name])
+                 for name in names if name in reference.params}
+        flags = {name: f for name, f in flags.items() if f}
+        if not flags:
+            break
+        warnings.append("not refined, their fit is not physics (held at the vehicle's value): "
+                        + "; ".join(", ".join(f) for f in flags.values()))
+        names = [n for n in names if n not in flags]
+        if not names:
+            return baseline, []
+        tick(" + ".join(names))
+        reference, more = fit_identifiable(fitter, names, baseline, max_nfev=100)
+        names = [n for n in names if n not in more]
+    return fitter.refine(reference), names
 
 
-def _judge(diagnosis: Diagnosis, runs, whole, vehicle, noise, model, channels, segments, validate, tick) -> None:
-    """The free runs (``estimation``, ``validation``) and the residual tests of the final model.
+def _judge(diagnosis: Diagnosis, runs, whole, parts, vehicle, noise, model, channels, method, validate,
+           tick) -> None:
+    """The per-run values, the free runs (``estimation``, ``validation``) and the residual tests of the final model.
 
     Over segments the tests judge what the model is for: the whole runs, free from their start.
     """
-    if segments or validate:
-        tick("free runs")
-        values = diagnosis.final.values()
-        diagnosis.estimation = free_runs(whole, vehicle, values, noise, model, channels)
-        diagnosis.validation = free_runs(list(validate), vehicle, values, noise, model, channels)
+    segments = method.segments_s
+    values = diagnosis.final.values()
+    if method.kind == "logged" and diagnosis.selected and diagnosis.final.success:
+        tick("per-run values")
+        diagnosis.per_run = fit_per_run(whole, parts, vehicle, values, noise, model, channels, method.loss)
+    tick("free runs")
+    # Each run with its own per-run values (a run left out: its day's), one run at a time.
+    diagnosis.estimation = [entry for run in whole for entry in free_runs(
+        [run], vehicle, values_for(run, values, diagnosis.per_run), noise, model, channels)]
+    diagnosis.validation = [entry for run in validate for entry in free_runs(
+        [run], vehicle, values_for(run, values, diagnosis.per_run), noise, model, channels)]
     if segments:
         free = {e["run"]: e["predictions"][1] for e in diagnosis.estimation}
         diagnosis.adequacy = adequacy(whole, free, vehicle, noise, fitted=channels)
@@ -452,7 +484,7 @@ def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[s
 def fit_supported_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
                           noise: Mapping[str, float] | None = None, model: OdinModel | None = None,
                           progress: Callable[[str], None] | None = None, segments: float | None = None,
-                          loss: str = "l2", channels: Sequence[str] | None = None
+                          loss: str | None = None, channels: Sequence[str] | None = None
                           ) -> tuple[Fit, Fit, list[str], dict[str, float]]:
     """:func:`fit_named_effects`, keeping only the effects the runs support.
 
@@ -503,16 +535,20 @@ def fit_supported_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequen
     return nominal, final, order, unsupported
 
 
-def _add_in_order(runs, vehicle, effects, noise, model, progress, segments=None, loss="l2",
+def _add_in_order(runs, vehicle, effects, noise, model, progress, segments=None, loss=None,
                   channels=None) -> tuple[EffectFitter, Fit, list[Fit], list[str]]:
-    """The fits of :func:`fit_named_effects`: the fitter, the nominal fit, the fit after each addition, the order."""
+    """The fits of :func:`fit_named_effects`: the fitter, the nominal fit, the fit after each addition, the order.
+
+    The runs are prepared as :func:`diagnose` prepares them (stretches left out, pauses
+    split) and fitted by the method :func:`~odin_ocp.validation.diagnosis.method.choose_method`
+    chooses for them (``segments`` and ``loss`` override it).
+    """
     tick = progress or (lambda label: None)
-    check_run_vehicle(runs, vehicle, "the vehicle given")
-    for run in runs:
-        check_run(run)
-    runs, _ = distinct_runs(runs)
-    runs, _ = split_at_gaps(runs)
-    runs = split_into_segments(runs, segments)
+    prepared = prepare_runs(runs, vehicle, model, channels=channels)
+    channels = channels if channels is not None else prepared.channels
+    method = choose_method(prepared.runs, channels, segments=segments, loss=loss, refine=())
+    runs = [piece for pieces in cut_into_segments(prepared.runs, method.segments_s).values() for piece in pieces]
+    loss = method.loss
     fitter = EffectFitter(runs, vehicle, noise, model, channels=channels, loss=loss)
     effects = fitter.settings.check(effects)
     tick("nominal model")

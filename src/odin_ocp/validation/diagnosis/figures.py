@@ -19,7 +19,11 @@ from .verdict import Diagnosis, channel_names
 def rmse_figure(diagnosis: Diagnosis):
     """RMSE per channel after each added effect (position in m, attitude in deg)."""
     stages = [("nominal", diagnosis.baseline)]
-    for effect, step in zip(diagnosis.selected, diagnosis.steps):
+    n_refined = len([n for n in diagnosis.refined if n in diagnosis.selected])
+    if n_refined:
+        # The refined block is one fit: one bar, not one per parameter.
+        stages.append((f"+ {n_refined} refined", diagnosis.steps[n_refined - 1]))
+    for effect, step in list(zip(diagnosis.selected, diagnosis.steps))[n_refined:]:
         stages.append(("+ " + effect.replace("_", " "), step))
     channels = channel_names(diagnosis.baseline.rmse)
     groups = [("position", [c for c in channels if c in ("x", "y", "z")], "RMSE (m)"),
@@ -38,8 +42,12 @@ def rmse_figure(diagnosis: Diagnosis):
         ax.set_yscale("log")
         ax.set_title(f"{title}: error after each added effect")
         ax.grid(alpha=0.3, axis="y")
-    axes[0, 0].legend(fontsize=8)
-    fig.tight_layout()
+    # Below the panels, in columns: a long path of effects never squeezes the bars.
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    columns = min(len(labels), 6)
+    rows = -(-len(labels) // columns)
+    fig.legend(handles, labels, loc="lower center", ncol=columns, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.06 * rows, 1, 1))
     return fig
 
 
@@ -50,6 +58,9 @@ def trajectory_figures(diagnosis: Diagnosis, runs: Sequence[Run]) -> dict[str, o
     for run in runs:
         measured = measured_matrix(run)
         t = run.time - run.time[0]
+        window = diagnosis.windows.get(run.name)
+        # Predictions cover the part of the run the model was asked to explain.
+        tp = (window.run.time - run.time[0]) if window is not None else t
         if run.name in free:  # fitted over segments, or left out: the free runs
             before, after = (_states(p) for p in free[run.name])
         elif run.name in diagnosis.final.predictions:
@@ -57,15 +68,42 @@ def trajectory_figures(diagnosis: Diagnosis, runs: Sequence[Run]) -> dict[str, o
             after = _states(diagnosis.final.predictions[run.name])
         else:
             continue
-        label = " + ".join(diagnosis.selected) if diagnosis.selected else "nominal (nothing selected)"
+        if len(tp) != len(after):
+            continue  # a run cut at its pauses: its parts are drawn under their own names
+        label = _model_label(diagnosis)
         series = [Series("measured", t, measured, style="-", marker="."),
-                  Series("nominal model (start pose fitted)", t, before, style=":"),
-                  Series(f"with {label}", t, after, style="--")]
+                  Series("nominal model (start pose fitted)", tp, before, style=":"),
+                  Series(f"with {label}", tp, after, style="--")]
         title = f"{run.name}: before and after the diagnosis"
-        figures[run.name] = (states_figure(series, title=title) if is_pose_run(run.channels)
-                             else channels_figure(series, run.channels, title=title))
+        fig = (states_figure(series, title=title) if is_pose_run(run.channels)
+               else channels_figure(series, run.channels, title=title))
+        if window is not None:
+            _shade_left_out(fig, window, float(run.time[0]))
+        figures[run.name] = fig
     return figures
 
+
+def _model_label(diagnosis: Diagnosis) -> str:
+    """The final model in a few words (a long list of refined parameters is counted, not listed)."""
+    refined = [n for n in diagnosis.refined if n in diagnosis.selected]
+    effects = [e for e in diagnosis.selected if e not in refined]
+    parts = ([f"{len(refined)} refined parameters"] if refined else []) + effects
+    return " + ".join(parts) if parts else "nominal (nothing selected)"
+
+
+def _shade_left_out(fig, window, t0: float) -> None:
+    """Grey bands over the stretches left out (docs/spec.md section 7 ``left_out``), labelled once."""
+    labelled = False
+    for stretch in window.left_out:
+        for ax in fig.axes:
+            if not ax.has_data():
+                continue
+            if stretch.kind == "channel" and stretch.channels and \
+                    not any(c in (ax.get_ylabel() or "") for c in stretch.channels):
+                continue
+            ax.axvspan(stretch.start - t0, stretch.end - t0, color="0.85", zorder=0,
+                       label=None if labelled else f"left out ({stretch.kind})")
+            labelled = True
 
 
 def _states(predicted: np.ndarray) -> np.ndarray:
@@ -88,19 +126,25 @@ def paths_figure(diagnosis: Diagnosis, runs: Sequence[Run]):
             continue
         before = _states(diagnosis.baseline.predictions[run.name])
         after = _states(diagnosis.final.predictions[run.name])
+        first = not series
+        # The models' styles are named once: a legend of every run's three lines fills the figure.
         series += [Series(f"{run.name} measured", t, measured, style="", marker="."),
-                   Series("nominal model", t, before, style=":"),
-                   Series("after diagnosis", t, after, style="--")]
+                   Series("nominal model" if first else "_nolegend_", t, before, style=":"),
+                   Series("after diagnosis" if first else "_nolegend_", t, after, style="--")]
     return xy_figure(series)
 
 
-def write_diagnosis(diagnosis: Diagnosis, runs: Sequence[Run], directory) -> list[str]:
-    """Write ``diagnosis.json``, ``verdict.txt`` and the figures into ``directory``."""
+def write_diagnosis(diagnosis: Diagnosis, runs: Sequence[Run], directory, vehicle_file: str | None = None) -> list[str]:
+    """Write ``diagnosis.json``, ``verdict.txt`` and the figures into ``directory``.
+
+    ``vehicle_file``: the fitted vehicle file the command writes beside them (named in the headline).
+    """
     directory = Path(directory)
     runs, _ = split_at_gaps(runs)  # the parts the diagnosis fitted
     written = []
-    write_json(directory / "diagnosis.json", diagnosis.report())
-    write_text(directory / "verdict.txt", diagnosis.verdict() + "\n\n" + "\n".join(diagnosis.summary_lines()) + "\n")
+    write_json(directory / "diagnosis.json", diagnosis.report(vehicle_file))
+    write_text(directory / "verdict.txt",
+               diagnosis.verdict(vehicle_file) + "\n\n" + "\n".join(diagnosis.summary_lines()) + "\n")
     save_figure(rmse_figure(diagnosis), directory / "rmse_steps.png")
     written += ["diagnosis.json", "verdict.txt", "rmse_steps.png"]
     for name, fig in trajectory_figures(diagnosis, runs).items():

@@ -87,6 +87,19 @@ class Diagnosis:
     #: Effects and vehicle parameters refined in every model (``diagnose(refine=...)``), first in :attr:`selected`.
     refined: list[str] = field(default_factory=list)
     validation: list[dict] = field(default_factory=list)
+    #: How the runs were fitted (:class:`~odin_ocp.validation.diagnosis.method.DiagnosisMethod`).
+    method: object | None = None
+    #: Run name -> its :class:`~odin_ocp.validation.comparison.stretches.RunWindow` (fitted and validation runs).
+    windows: dict = field(default_factory=dict)
+    #: The models of the path scored by cross-validation
+    #: (:class:`~odin_ocp.validation.diagnosis.cross_validation.ScoredModel`), what a fold held
+    #: out (``"day"``, ``"run"``), the index of the model kept and what that cut off.
+    cross_validation: list = field(default_factory=list)
+    #: Parameters fitted per run (:mod:`odin_ocp.validation.diagnosis.per_run`).
+    per_run: list = field(default_factory=list)
+    cross_validation_kind: str = ""
+    cross_validation_chosen: int = 0
+    cross_validation_dropped: list[str] = field(default_factory=list)
 
     @property
     def final(self) -> Fit:
@@ -97,35 +110,40 @@ class Diagnosis:
         """The final model explains every run down to its sensor noise (docs/spec.md section 7)."""
         return self.adequacy.explained if self.adequacy is not None else False
 
-    def report(self) -> dict:
-        """The diagnosis report of docs/spec.md section 7."""
-        def rounded(values: Mapping[str, float], digits: int = 6) -> dict:
-            return {k: _round(v, digits) for k, v in values.items()}
+    def fitted_vehicle(self):
+        """The vehicle with the final model's values, to be written; None when the answer is the vehicle given.
 
-        return {
-            "runs": list(self.runs),
-            "baseline": {"rmse": rounded(self.baseline.rmse), "fit_percent": rounded(self.baseline.fit_percent)},
-            "candidates": [
-                {"effect": c.effect, "params": rounded(c.fit.params[c.effect]),
-                 "stderr": rounded(c.fit.stderr[c.effect]), "rmse": rounded(c.fit.rmse),
-                 "bic": _round(c.fit.bic), "significant": bool(c.significant), "plausible": c.plausible}
-                for c in self.candidates],
-            # The final model's values, to the digits fit writes them; rmse after each step.
-            "selected": [
-                {"effect": effect, "params": rounded(self.final.params[effect], 12),
-                 "stderr": rounded(self.final.stderr[effect], 12), "rmse": rounded(step.rmse)}
-                for effect, step in zip(self.selected, self.steps)],
-            "final": {"rmse": rounded(self.final.rmse), "fit_percent": rounded(self.final.fit_percent)},
-            "explained": self.explained,
-            "unexplained": self.adequacy.report() if self.adequacy is not None else [],
-            "sensor_checks": [checks.to_dict() for checks in self.sensor_checks],
-            **({"estimation": [_free_entry(e) for e in self.estimation]} if self.estimation else {}),
-            **({"validation": [_free_entry(e) for e in self.validation]} if self.validation else {}),
-            **({"refined": list(self.refined)} if self.refined else {}),
-        }
+        Nothing is written when nothing was kept, when the fitted model predicts the
+        validation runs worse than the vehicle given, or when its fit did not converge.
+        """
+        from ..fitting.effect_fitter import fitted_vehicle
 
-    def verdict(self) -> str:
-        """The diagnosis in plain words."""
+        if not self.selected or self.settings is None or not self.final.success:
+            return None
+        if any(line.startswith("WORSE") for line in self.headline()):
+            return None
+        return fitted_vehicle(self.settings.vehicle, self.final)
+
+    def report(self, written: str | None = None) -> dict:
+        """The diagnosis report of docs/spec.md section 7 (``written``: the fitted vehicle file, if any)."""
+        return _report(self, written)
+
+    def _channels(self) -> list[str]:
+        """The channels the fits used (those of the final fit's residuals)."""
+        return [c for c in MEASURED_CHANNELS if c in self.final.rmse]
+
+    def headline(self, written: str | None = None) -> list[str]:
+        """At most 10 lines: what the verdict says first (docs/spec.md section 7 ``headline``)."""
+        from .headline import headline_lines
+
+        return headline_lines(self, written)
+
+    def verdict(self, written: str | None = None) -> str:
+        """The diagnosis in plain words: the headline (:meth:`headline`), then the details."""
+        return "\n".join(self.headline(written)) + "\n\n" + self.details()
+
+    def details(self) -> str:
+        """The diagnosis in plain words, after the headline."""
         plural = "s" if len(self.runs) > 1 else ""
         if self.explained:
             text = self._explained_words(plural)
@@ -298,6 +316,50 @@ class Diagnosis:
         return lines
 
 
+def _report(diagnosis: Diagnosis, written: str | None) -> dict:
+    """:meth:`Diagnosis.report`."""
+    def rounded(values: Mapping[str, float], digits: int = 6) -> dict:
+        return {k: _round(v, digits) for k, v in values.items()}
+
+    return {
+        "runs": list(diagnosis.runs),
+        "baseline": {"rmse": rounded(diagnosis.baseline.rmse), "fit_percent": rounded(diagnosis.baseline.fit_percent)},
+        "candidates": [
+            {"effect": c.effect, "params": rounded(c.fit.params[c.effect]),
+             "stderr": rounded(c.fit.stderr[c.effect]), "rmse": rounded(c.fit.rmse),
+             "bic": _round(c.fit.bic), "significant": bool(c.significant), "plausible": c.plausible}
+            for c in diagnosis.candidates],
+        # The final model's values, to the digits fit writes them; rmse after each step.
+        "selected": [
+            {"effect": effect, "params": rounded(diagnosis.final.params[effect], 12),
+             "stderr": rounded(diagnosis.final.stderr[effect], 12), "rmse": rounded(step.rmse)}
+            for effect, step in zip(diagnosis.selected, diagnosis.steps)],
+        "final": {"rmse": rounded(diagnosis.final.rmse), "fit_percent": rounded(diagnosis.final.fit_percent)},
+        "explained": diagnosis.explained,
+        "unexplained": diagnosis.adequacy.report() if diagnosis.adequacy is not None else [],
+        "sensor_checks": [checks.to_dict() for checks in diagnosis.sensor_checks],
+        **({"estimation": [_window_entry(diagnosis, e) for e in diagnosis.estimation]} if diagnosis.estimation else {}),
+        **({"validation": [_window_entry(diagnosis, e) for e in diagnosis.validation]} if diagnosis.validation else {}),
+        **({"refined": list(diagnosis.refined)} if diagnosis.refined else {}),
+        **({"method": diagnosis.method.to_dict(diagnosis._channels())} if diagnosis.method is not None else {}),
+        **({"cross_validation": {"folds": diagnosis.cross_validation_kind,
+                                 "models": [m.to_dict() for m in diagnosis.cross_validation],
+                                 "chosen": diagnosis.cross_validation_chosen}} if diagnosis.cross_validation else {}),
+        **({"per_run": [found.to_dict() for found in diagnosis.per_run]} if diagnosis.per_run else {}),
+        "headline": diagnosis.headline(written),
+    }
+
+
+def _window_entry(diagnosis: Diagnosis, entry: dict) -> dict:
+    """A free-run entry as the report writes it (docs/spec.md section 7 ``validation``)."""
+    out = _free_entry(entry)
+    window = diagnosis.windows.get(entry["run"])
+    if window is not None:
+        out["window"] = [_round(window.window[0]), _round(window.window[1])]
+        out["left_out"] = [s.to_dict() for s in window.left_out]
+    return out
+
+
 def _capital(effect: str) -> str:
     text = effect.replace("_", " ")
     return text[:1].upper() + text[1:]
@@ -408,10 +470,15 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
 
 def _free_entry(entry: dict) -> dict:
     """A free-run entry as the report writes it (docs/spec.md section 7 ``validation``)."""
+    keys = ("rmse", "fit_percent", "horizon_fit_percent")
     return {"run": entry["run"],
-            "baseline": {k: {c: _round(v) for c, v in entry["baseline"][k].items()} for k in ("rmse", "fit_percent")},
-            "final": {k: {c: _round(v) for c, v in entry["final"][k].items()} for k in ("rmse", "fit_percent")},
-            "explained": entry["explained"]}
+            "baseline": {k: {c: _round(v) for c, v in entry["baseline"][k].items()} for k in keys if k in entry["baseline"]},
+            "final": {k: {c: _round(v) for c, v in entry["final"][k].items()} for k in keys if k in entry["final"]},
+            "explained": entry["explained"],
+            **({"horizon_s": entry["horizon_s"],
+                "horizon_fit_percent": {c: _round(v) for c, v in entry["horizon_fit_percent"].items()},
+                "hold_fit_percent": {c: _round(v) for c, v in entry["hold_fit_percent"].items()}}
+               if "horizon_s" in entry else {})}
 
 
 def channel_names(rmse: Mapping[str, float]) -> list[str]:

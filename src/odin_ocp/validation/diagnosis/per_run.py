@@ -1,0 +1,150 @@
+"""Parameters fitted per run: what changes from one day to the next (docs/spec.md section 6).
+
+A vehicle's net buoyancy is not the same two days running (a battery, a float, the water's
+temperature): one shared value leaves each day's depth drifting its own way. After the model
+is chosen, each run's value of :data:`PER_RUN` is fitted on that run alone, everything else
+held at the chosen model's values; a day's value is the inverse-variance mean of its runs'.
+A run left out of the fit (``--validate``) is predicted with its day's value when the fit saw
+that day, else with the mean over every day (a new day's buoyancy cannot be known in advance:
+the report says which was used). The spread of the values says whether the parameter
+changes from run to run at all.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from ...common.errors import IdentifiabilityError, OdinError
+from ...model.dynamics import OdinModel
+from ...model.vehicle import Vehicle
+from ..fitting.effect_fitter import EffectFitter
+from ..runs.run_file import Run
+from .method import run_day
+
+#: The parameters fitted per run (effect, parameter): net buoyancy.
+PER_RUN = (("buoyancy", "delta"),)
+UNITS = {"buoyancy.delta": "N"}
+
+
+@dataclass
+class PerRunValues:
+    """Per-run values of one parameter, and what each run (fitted or left out) is predicted with.
+
+    Attributes
+    ----------
+    name : str
+        ``effect.parameter``.
+    runs : dict
+        Fitted run -> (value, standard error).
+    days : dict
+        Day -> inverse-variance mean of its runs' values (runs without a day are their own day).
+    used : dict
+        Every run judged -> (value used, where it comes from: ``"its own fit"``, ``"day
+        YYYY-MM-DD"`` or ``"mean of every day"``).
+    """
+
+    name: str
+    runs: dict[str, tuple[float, float]] = field(default_factory=dict)
+    days: dict[str, float] = field(default_factory=dict)
+    day_of: dict[str, str] = field(default_factory=dict)
+    used: dict[str, tuple[float, str]] = field(default_factory=dict)
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(list(self.days.values())))
+
+    @property
+    def spread(self) -> float:
+        """Standard deviation of the runs' values."""
+        values = [v for v, _ in self.runs.values()]
+        return float(np.std(values)) if len(values) > 1 else 0.0
+
+    def value_for(self, run: Run) -> tuple[float, str]:
+        """The value ``run`` is predicted with, and where it comes from."""
+        if run.name in self.runs:
+            return self.runs[run.name][0], "its own fit"
+        day = _day(run)
+        if day in self.days:
+            return self.days[day], f"day {day}"
+        return self.mean, "mean of every day"
+
+    def to_dict(self) -> dict:
+        return {"parameter": self.name,
+                "runs": {r: {"value": _round(v), "stderr": _round(s), "day": self.day_of[r]}
+                         for r, (v, s) in self.runs.items()},
+                "days": {d: _round(v) for d, v in self.days.items()},
+                "spread": _round(self.spread),
+                "used": {r: {"value": _round(v), "from": why} for r, (v, why) in self.used.items()}}
+
+    def words(self) -> str:
+        unit = UNITS.get(self.name, "")
+        days = ", ".join(f"{d} {v:+.2f}" for d, v in sorted(self.days.items()))
+        return (f"{self.name} spreads {self.spread:.2f} {unit} over {len(self.runs)} run(s); by day {days} {unit}"
+                .replace("  ", " ").rstrip())
+
+
+def fit_per_run(whole: Sequence[Run], parts: Mapping[str, Sequence[Run]], vehicle: Vehicle,
+                values: Mapping[str, float], noise: Mapping[str, float] | None, model: OdinModel | None,
+                channels: Sequence[str] | None, loss: str) -> list[PerRunValues]:
+    """Each run's value of every :data:`PER_RUN` parameter its channels determine, the rest at ``values``.
+
+    Only runs that measure depth are fitted (the net buoyancy shows nowhere else); a run
+    whose fit does not determine the value is left to its day's.
+    """
+    out = []
+    for effect, short in PER_RUN:
+        name = f"{effect}.{short}"
+        found = PerRunValues(name)
+        base = {k: v for k, v in values.items() if k != name}
+        for run in whole:
+            if "z" not in run.measured or (channels is not None and "z" not in channels):
+                continue
+            try:
+                fitter = EffectFitter(list(parts[run.name]), vehicle, noise, model, channels=channels, loss=loss)
+                fit = fitter.fit([effect], parameters={effect: [short]}, base=base, max_nfev=20,
+                                 final_jacobian="chord")
+            except (IdentifiabilityError, OdinError):
+                continue
+            if not fit.success or short not in fit.params.get(effect, {}):
+                continue
+            value, error = fit.params[effect][short], fit.stderr[effect].get(short, math.nan)
+            found.runs[run.name] = (float(value), float(error))
+            found.day_of[run.name] = _day(run)
+        if not found.runs:
+            continue
+        found.days = _day_means(found)
+        out.append(found)
+    return out
+
+
+def _day(run: Run) -> str:
+    return run_day(run) or f"run {run.name}"
+
+
+def _day_means(found: PerRunValues) -> dict[str, float]:
+    by_day: dict[str, list[tuple[float, float]]] = {}
+    for run, (value, error) in found.runs.items():
+        by_day.setdefault(found.day_of[run], []).append((value, error))
+    means = {}
+    for day, cells in by_day.items():
+        weights = [1.0 / e ** 2 if math.isfinite(e) and e > 0 else 1.0 for _, e in cells]
+        means[day] = float(np.average([v for v, _ in cells], weights=weights))
+    return means
+
+
+def values_for(run: Run, values: Mapping[str, float], per_run: Sequence[PerRunValues]) -> dict[str, float]:
+    """``values`` with ``run``'s own per-run values (recorded in each :attr:`PerRunValues.used`)."""
+    out = dict(values)
+    for found in per_run:
+        value, why = found.value_for(run)
+        out[found.name] = value
+        found.used[run.name] = (value, why)
+    return out
+
+
+def _round(value: float) -> float:
+    return float(f"{value:.4g}") if math.isfinite(value) else value
