@@ -212,7 +212,7 @@ def test_a_window_beyond_the_log(tmp_path, capsys, map_file):
 @pytest.mark.parametrize("text, expected", [
     pytest.param("columns: [unclosed\n", "not valid YAML at line 2", id="yaml"),
     pytest.param("- a\n", "a log map is a mapping with 'columns' (docs/import.md)", id="not-a-mapping"),
-    pytest.param("colums: {}\n", "unknown field 'colums' (expected kind, name, description, columns)", id="top-key"),
+    pytest.param("colums: {}\n", "unknown field 'colums' (expected kind, name, description, topics, columns)", id="top-key"),
     pytest.param("kind: vehicle\ncolumns: {}\n", "field 'kind' is 'vehicle', a log map has kind: log_map", id="kind"),
     pytest.param("columns: {}\n", "field 'columns' must map run columns to their sources", id="no-columns"),
     pytest.param("columns:\n  phi: {topic: /s, field: data, idx: 0}\n",
@@ -232,9 +232,9 @@ def test_a_window_beyond_the_log(tmp_path, capsys, map_file):
                  "columns.z.scale: must be a finite number, got 'big'", id="scale"),
     pytest.param("columns:\n  t: {topic: /s, field: data}\n", "columns.t: t is the run's time", id="t"),
     pytest.param("columns:\n  pwm_1: {topic: /c, field: data, index: 0}\n  pwm_3: {topic: /c, field: data, index: 2}\n"
-                 "  phi: {topic: /s, field: data, index: 0}\n",
+                 "  phi: {topic: /s, field: data, index: 0, unit: rad}\n",
                  "field 'columns': pwm_2 is missing (the map gives pwm_1..pwm_3 but not all of them)", id="gap"),
-    pytest.param("columns:\n  phi: {topic: /s, field: data, index: 0}\n", "field 'columns': no input column",
+    pytest.param("columns:\n  phi: {topic: /s, field: data, index: 0, unit: rad}\n", "field 'columns': no input column",
                  id="no-input"),
     pytest.param("columns:\n  pwm_1: {topic: /c, field: data, index: 0}\n", "field 'columns': no measured column",
                  id="no-measurement"),

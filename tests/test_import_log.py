@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import sys
 
 import numpy as np
@@ -84,7 +85,7 @@ def test_ros1_bag_commands_are_held_and_measurements_keep_their_own_times(tmp_pa
     import hashlib
 
     assert metadata["source_sha256"] == hashlib.sha256(bag.read_bytes()).hexdigest()
-    assert metadata["source.pwm_1"] == "/thrusters data[0], held between messages"
+    assert metadata["source.pwm_1"] == "/thrusters data[0] (no unit: taken as us), held between messages"
 
 
 def test_without_end_the_run_ends_at_the_last_command(tmp_path, map_file):
@@ -182,7 +183,9 @@ def test_output_reads_back_with_read_run_where_it_has_thrust_columns(tmp_path):
     (tmp_path / "m.yaml").write_text("columns:\n" + entries
                                      + "  psi: {topic: /state, field: data, index: 0, unit: rad}\n"
                                      + "  z: {topic: /pressure, field: data, unit: Pa, rho: 1000, g: 9.81}\n")
-    assert main(["import", str(bag), "--map", str(tmp_path / "m.yaml"), "--out", str(tmp_path / "r")]) == 0
+    # One command message: held to --end (without it the import refuses: docs/import.md).
+    assert main(["import", str(bag), "--map", str(tmp_path / "m.yaml"), "--end", "1.49", "--out",
+                 str(tmp_path / "r")]) == 0
     run = read_run(tmp_path / "r" / "run.csv")
     assert run.name == "r"
     np.testing.assert_array_equal(run.thrusts[0], np.arange(1.0, 9.0))
@@ -241,7 +244,7 @@ def test_telemetry_mavlink2_frames_and_the_thruster_count_of_the_vehicle(tmp_pat
     run = import_log([tlog])
     assert [c for c in run.columns if c.startswith("pwm")] == [f"pwm_{i}" for i in range(1, 9)]
     heavy = load_vehicle(PROBLEMS / "bluerov2_heavy.yaml")
-    assert import_log([tlog], vehicle=heavy).metadata["vehicle"] == "BlueROV2 Heavy (8 thrusters)"
+    assert import_log([tlog], vehicle=heavy).metadata["vehicle"] == "BlueROV2 Heavy"
     six = pool_tlog(tmp_path / "six.tlog", motors=6)
     with pytest.raises(LogFileError, match=r"six\.tlog: the vehicle has 8 thrusters but the log's SERVOn_FUNCTION "
                                         r"parameters assign motors 1\.\.6 only"):
@@ -290,7 +293,7 @@ def test_a_large_log_shows_progress_and_gives_the_same_numbers(tmp_path, map_fil
 
     class Recorder(tqdm.tqdm):
         def __init__(self, *args, **kwargs):
-            bars.append(kwargs)
+            bars.append(dict(kwargs, on_stderr=os.path.sameopenfile(kwargs["file"].fileno(), sys.stderr.fileno())))
             super().__init__(*args, **kwargs)
 
     monkeypatch.setattr(sources, "PROGRESS_MESSAGES", 100)
@@ -298,7 +301,8 @@ def test_a_large_log_shows_progress_and_gives_the_same_numbers(tmp_path, map_fil
     shown = import_log([bag], map_file)
     # The three mapped topics hold 150 + 3 + 15 messages.
     assert [(b["total"], b["desc"]) for b in bars] == [(168, "reading pool.bag")]
-    assert bars[0]["file"] is sys.stderr
+    # On stderr: a copy of its descriptor, which the silencing of the log libraries leaves alone.
+    assert bars[0]["on_stderr"] and bars[0]["file"].closed  # closed with the bar
     for column in plain.columns:
         np.testing.assert_array_equal(shown.columns[column], plain.columns[column])
     assert import_log([bag], map_file, progress=False) and len(bars) == 1
@@ -346,7 +350,7 @@ def test_sensor_msgs_with_nested_fields_in_a_ros2_bag(tmp_path):
         "  p: {topic: /imu, field: angular_velocity.x, unit: rad/s}\n"
         "  r: {topic: /imu, field: angular_velocity.z, unit: rad/s}\n"
         "  z: {topic: /depth, field: fluid_pressure, unit: Pa, rho: 1025, g: 9.81, surface_pressure: 101325}\n")
-    run = import_log([bag], tmp_path / "m.yaml")
+    run = import_log([bag], tmp_path / "m.yaml", end=1.0)
     p = ~np.isnan(run.columns["p"])
     np.testing.assert_allclose(run.columns["p"][p], np.degrees(0.01 * np.arange(50)), rtol=1e-12)
     np.testing.assert_allclose(run.columns["r"][p], np.degrees(-0.5), rtol=1e-12)

@@ -10,6 +10,7 @@ import fnmatch
 import json
 import math
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -337,6 +338,13 @@ def _unique_key_loader():
                         seen[key] = line
                 return super().construct_mapping(node, deep)
 
+        # YAML 1.2 (and every YAML user) reads 1e-3, 1e3 and 1.5e3 as numbers; PyYAML follows
+        # YAML 1.1, where an exponent needs a dot and a sign (1.0e-3), and hands the others on
+        # as strings, which a file's checks then refuse as "not a number".
+        UniqueKeyLoader.add_implicit_resolver(
+            "tag:yaml.org,2002:float",
+            re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+            list("-+0123456789."))
         _UniqueKeyLoader = UniqueKeyLoader
     return _UniqueKeyLoader
 

@@ -56,8 +56,8 @@ def check_one_vehicle(runs: Sequence[Run]) -> str | None:
     names: dict[str, str] = {}
     for run in runs:
         name = recorded_name(run)
-        if name is not None:
-            names.setdefault(name, run.name)
+        if name is not None and not any(same_name(name, known) for known in names):
+            names[name] = run.name
     if len(names) > 1:
         (first, a), (second, b) = list(names.items())[:2]
         raise RunFileError(f"runs of two vehicles: '{a}' was made with {first}, '{b}' with {second}; "
@@ -74,8 +74,8 @@ def check_run_vehicle(runs: Sequence[Run], vehicle: Vehicle, given: str = "--veh
         One line naming the run, the vehicle it records and the one given.
     """
     name = check_one_vehicle(runs)
-    if name is not None and name != vehicle.name:
-        run = next(r for r in runs if recorded_name(r) == name)
+    if name is not None and not same_name(name, vehicle.name):
+        run = next(r for r in runs if same_name(recorded_name(r) or "", name))
         source = f" ({vehicle.source})" if vehicle.source is not None else ""
         raise RunFileError(f"run '{run.name}' was made with the vehicle '{name}', not '{vehicle.name}' "
                            f"of {given}{source}: give the vehicle the run was made with")
@@ -92,12 +92,12 @@ def run_vehicle(runs: Sequence[Run]) -> Vehicle:
     name = check_one_vehicle(runs)
     if name is None:
         return load_vehicle()
-    run = next(r for r in runs if recorded_name(r) == name)
+    run = next(r for r in runs if same_name(recorded_name(r) or "", name))
     recorded_file, recorded_hash = run.metadata.get(FILE_KEY, "").strip(), run.metadata.get(HASH_KEY, "").strip()
     if recorded_file and Path(recorded_file).is_file():
         if not recorded_hash or file_sha256(recorded_file) == recorded_hash:
             vehicle = load_vehicle(recorded_file)
-            if vehicle.name == name:
+            if same_name(vehicle.name, name):
                 return vehicle
     shipped = shipped_vehicles()
     if recorded_hash:
@@ -105,11 +105,18 @@ def run_vehicle(runs: Sequence[Run]) -> Vehicle:
             if file_sha256(path) == recorded_hash:
                 return load_vehicle(path)
     for path, shipped_name in shipped.items():
-        if shipped_name == name:
+        if same_name(shipped_name, name):
             return load_vehicle(path)
     where = f" (file {recorded_file}, not found or changed)" if recorded_file else ""
+    names = ", ".join(f"'{n}'" for n in dict.fromkeys(shipped.values()))
     raise RunFileError(f"run '{run.name}' was made with the vehicle '{name}'{where}, which is not a shipped "
-                       f"vehicle: give its file with --vehicle FILE")
+                       f"vehicle (those are {names}): give its file with --vehicle FILE")
+
+
+def same_name(a: str, b: str) -> bool:
+    """Whether two vehicle names are one: without case and surrounding or repeated blanks
+    (``odin`` is ``ODIN``)."""
+    return " ".join(a.split()).casefold() == " ".join(b.split()).casefold()
 
 
 def shipped_vehicles() -> dict[Path, str]:

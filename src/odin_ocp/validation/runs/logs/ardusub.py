@@ -13,8 +13,9 @@ run column                dataflash (``.BIN``)                           telemet
 ========================  =============================================  ==========================================
 
 Which output drives thruster i: the output k whose ``SERVOk_FUNCTION`` parameter is Motor i
-(33-40 for motors 1-8, 82-85 for 9-12), as ArduSub itself assigns them; n is the vehicle's
-thruster count with ``--vehicle``, else the number of motors the parameters assign. A log
+(33-40 for motors 1-8, 82-85 for 9-12), as ArduSub itself assigns them; n is the number of
+motors the parameters assign, and a ``--vehicle`` with another thruster count is refused (a
+motor left out would be a thruster the run does not record). A log
 without those parameters drives thruster i from output i, and n is then the number of leading
 outputs that carry a pulse (non-zero) in every message.
 
@@ -54,7 +55,8 @@ def builtin_map(log: OpenedLog, thrusters: int | None = None) -> LogMap:
     Raises
     ------
     LogFileError
-        When the log does not hold the commands, or assigns fewer motors than the vehicle has.
+        When the log does not hold the commands, or assigns another number of motors than the vehicle
+        has thrusters.
     """
     dataflash = log.kind.key == "dataflash"
     command = "RCOU" if dataflash else "SERVO_OUTPUT_RAW"
@@ -90,7 +92,11 @@ def _motor_outputs(log: OpenedLog, command: str, thrusters: int | None, dataflas
         if thrusters is not None and thrusters > len(assigned):
             raise LogFileError(f"{log.path}: the vehicle has {thrusters} thrusters but the log's SERVOn_FUNCTION "
                                f"parameters assign motors 1..{len(assigned)} only")
-        outputs = assigned[:thrusters] if thrusters else assigned
+        if thrusters is not None and thrusters < len(assigned):
+            raise LogFileError(f"{log.path}: the log's SERVOn_FUNCTION parameters assign motors 1..{len(assigned)} "
+                               f"but the vehicle has {thrusters} thrusters: the run would drop motors "
+                               f"{thrusters + 1}..{len(assigned)} (give the vehicle the log was made with)")
+        outputs = assigned
         pairs = ", ".join(f"{i} on output {k}" for i, k in enumerate(outputs, start=1))
         return outputs, f"motors {pairs} (the log's SERVOn_FUNCTION parameters)"
     if thrusters:

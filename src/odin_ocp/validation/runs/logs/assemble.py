@@ -139,6 +139,8 @@ class Window:
         Whether the last command message ended the window (set by :func:`assemble`).
     dropped : int
         Sample times of measured channels in the window before the first command (rows not written).
+    held_note : str
+        Said when ``--end`` holds the last command beyond its message (set by :func:`assemble`).
     """
 
     start_ns: int
@@ -147,6 +149,7 @@ class Window:
     dropped: int = 0
     end_given: bool = False
     ended_at_last_command: bool = False
+    held_note: str = ""
 
 
 def window_of(path: Path, log_start_ns: int, log_end_ns: int, start: float | None, end: float | None) -> Window:
@@ -212,10 +215,23 @@ def assemble(path: Path, samples: dict[str, tuple[np.ndarray, np.ndarray]], sour
                                f"{seconds(window.start_ns):.3f}-{seconds(window.end_ns):.3f} s{after}")
         first_command = max(first_command, int(stamps[0]))
     window.t0_ns = max(window.start_ns, first_command)
+    lasts = {c: int(samples[c][0][samples[c][0] <= window.end_ns][-1]) for c in inputs}
+    last_command = min(lasts.values())
     if not window.end_given:
-        last_command = min(int(samples[c][0][samples[c][0] <= window.end_ns][-1]) for c in inputs)
-        if window.t0_ns < last_command < window.end_ns:
+        if last_command <= window.t0_ns:
+            # One message (or none after the one held into the window) would hold for the whole run.
+            column = min(lasts, key=lasts.get)
+            raise LogFileError(f"{path}: {sources[column]}: no command message after the one at "
+                               f"{seconds(last_command):.3f} s of the log within the window: a command holds "
+                               "until the next, and after the last one the log does not say what the thrusters did "
+                               "(give --end S to hold it to S)")
+        if last_command < window.end_ns:
             window.end_ns, window.ended_at_last_command = last_command, True
+    elif last_command < window.end_ns:
+        column = min(lasts, key=lasts.get)
+        window.held_note = (f"the last command of {sources[column]} (at {seconds(last_command):.3f} s of the log) is "
+                            f"held for the last {(window.end_ns - max(last_command, window.t0_ns)) / 1e9:.3f} s, to "
+                            "--end: the log has no later command")
     early = [samples[c][0][(samples[c][0] >= window.start_ns) & (samples[c][0] < window.t0_ns)] for c in measured]
     window.dropped = len(_sorted_unique(np.concatenate(early))) if early else 0
     inside = {c: (samples[c][0] >= window.t0_ns) & (samples[c][0] <= window.end_ns) for c in samples}

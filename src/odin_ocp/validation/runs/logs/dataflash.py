@@ -102,10 +102,22 @@ class DataflashLog(OpenedLog):
         finally:
             if bar is not None:
                 bar.close()
-        return {name: SourceData(name, np.asarray(stamps[name], np.int64) * 1000,
+        return {name: SourceData(name, self._stamps(name, stamps[name]),
                                  {f: np.asarray(v, float) if all(isinstance(x, (int, float)) for x in v) else v
                                   for f, v in values[name].items()})
                 for name in requests}
+
+    def _stamps(self, name: str, times_us: list[int]) -> np.ndarray:
+        """TimeUS as ns; a time no clock since boot reaches (beyond 100 years: a damaged record) is refused."""
+        bad = next((k for k, t in enumerate(times_us) if not 0 <= t < _MAX_TIME_US), None)
+        if bad is not None:
+            raise LogFileError(f"{self.path}: {name}: record {bad + 1} has TimeUS {times_us[bad]}, no time since "
+                               "boot (a damaged record?)")
+        return np.asarray(times_us, np.int64) * 1000
+
+
+#: 100 years in µs: a TimeUS beyond it is no autopilot's time since boot.
+_MAX_TIME_US = 100 * 365 * 86400 * 10 ** 6
 
 
 def _cut_record(reader) -> tuple[str, int, int, int] | None:

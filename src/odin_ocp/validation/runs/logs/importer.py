@@ -14,13 +14,17 @@ import hashlib
 from pathlib import Path
 from typing import Sequence
 
+import numpy as np
+
 from ....common.errors import LogFileError, MapFileError
 from .ardusub import NAME as BUILTIN_NAME
 from .ardusub import builtin_map
 from .assemble import ImportedRun, assemble, window_of
 from .formats import ROSTOPIC_CSV, detect_kind
 from .maps import LogMap, check_columns, input_family, load_map
+from .plausible import implausible_samples
 from .sources import OpenedLog, column_samples
+from .timing import retimed, stamped_times
 
 
 def open_log(paths: Sequence[str | Path], allow_truncated: bool = False, progress: bool = True) -> OpenedLog:
@@ -105,28 +109,63 @@ def import_log(paths: Sequence[str | Path], map_path: str | Path | None = None, 
             raise LogFileError(f"{log.path}: {'a' if log.kind.label[0] not in 'aeiou' else 'an'} {log.kind.label} "
                                "needs --map MAP.yaml naming each run column's topic (the built-in map is for "
                                "ArduSub logs); see docs/import.md")
-        window = window_of(log.path, log.start_ns, log.end_ns, start, end)
+        if logmap.times and log.kind.is_mavlink:
+            raise LogFileError(f"{log.path}: the map's topics: name times of topics, and a {log.kind.label} has "
+                               "messages on the vehicle's clock already")
+        names = log.resolve(logmap.sources)
         requests: dict[str, set[str]] = {}
         for column in logmap.columns.values():
-            requests.setdefault(column.source, set()).update({column.field, *(k for k, _ in column.where)})
+            requests.setdefault(names[column.source], set()).update({column.field, *(k for k, _ in column.where)})
+        for source in logmap.sources:
+            topic_time = logmap.topic_time(source)
+            if topic_time is not None and topic_time.stamp is not None:
+                requests[names[source]].add(topic_time.stamp)
         data = log.read(requests, progress=progress)
+        times = _message_times(log, logmap, names, data)
         samples = {}
         for column, mapped in logmap.columns.items():
-            stamps, values = column_samples(log, data[mapped.source], mapped)
+            stamps, values = column_samples(log, data[names[mapped.source]], mapped)
             if input_family(column) and not len(stamps):
                 selected = " with " + " ".join(f"{k}={v}" for k, v in mapped.where) if mapped.where else ""
-                raise LogFileError(f"{log.source_path(mapped.source)}: {mapped.source}: no command samples"
-                                   f"{selected} (the map takes {column} from it)")
+                raise LogFileError(f"{log.source_path(names[mapped.source])}: {names[mapped.source]}: no command "
+                                   f"samples{selected} (the map takes {column} from it)")
             samples[column] = stamps, values  # a measurement without samples is left out, and said so
+        _span_of_samples(log, samples)
+        window = window_of(log.path, log.start_ns, log.end_ns, start, end)
+        implausible = _implausible(log, samples, {c: names[m.source] for c, m in logmap.columns.items()})
         rows, columns, channels, left_out = assemble(
-            log.path, samples, {c: m.source for c, m in logmap.columns.items()},
+            log.path, samples, {c: names[m.source] for c, m in logmap.columns.items()},
             {c: m.describe() for c, m in logmap.columns.items()}, window, log.seconds)
     finally:
         log.close()
     run_name = name or (log.paths[0].name if log.paths[0].is_dir() else log.paths[0].stem)
-    metadata = _metadata(log, logmap, vehicle, window, channels, left_out)
+    metadata = _metadata(log, logmap, vehicle, window, channels, left_out, times, implausible)
     return ImportedRun(name=run_name, metadata=metadata, time=(rows - window.t0_ns) / 1e9, columns=columns,
                        channels=channels, map_name=logmap.name)
+
+
+def _message_times(log: OpenedLog, logmap: LogMap, names: dict[str, str], data: dict) -> dict[str, str]:
+    """Give the topics the map names a time for (``topics:``) that time; their metadata lines."""
+    words = {}
+    for source in logmap.sources:
+        topic_time = logmap.topic_time(source)
+        if topic_time is None or names[source] in words:
+            continue
+        topic = data[names[source]]
+        if topic_time.stamp is not None:
+            topic.stamps, words[names[source]] = stamped_times(log, topic, topic_time)
+        else:
+            topic.stamps, words[names[source]] = retimed(log, topic, topic_time)
+    return words
+
+
+def _span_of_samples(log: OpenedLog, samples: dict[str, tuple[np.ndarray, np.ndarray]]) -> None:
+    """The log's first and last message on the times the run uses: a stamp or a re-timed tick may
+    come before the first receive time (messages that waited in a queue)."""
+    firsts = [int(s[0]) for s, _ in samples.values() if len(s)]
+    lasts = [int(s[-1]) for s, _ in samples.values() if len(s)]
+    if firsts:
+        log.start_ns, log.end_ns = min(log.start_ns, min(firsts)), max(log.end_ns, max(lasts))
 
 
 def _check_thruster_count(path: Path, logmap: LogMap, vehicle) -> None:
@@ -140,8 +179,25 @@ def _check_thruster_count(path: Path, logmap: LogMap, vehicle) -> None:
                                f"{vehicle.name} has {vehicle.n_thrusters} thrusters")
 
 
-def _metadata(log: OpenedLog, logmap: LogMap, vehicle, window, channels, left_out) -> dict[str, str]:
+def _implausible(log: OpenedLog, samples: dict, sources: dict[str, str]) -> list[str]:
+    """Leave out the samples of measured columns that the vehicle cannot have reached (a spike no
+    vehicle makes, from a damaged byte); their words for the metadata."""
+    words = []
+    for column, (stamps, values) in list(samples.items()):
+        if input_family(column) or not len(stamps):
+            continue
+        keep, said = implausible_samples(column, stamps, values, log.seconds, f"{log.source_path(sources[column])}: "
+                                         f"{sources[column]}")
+        if said:
+            samples[column] = stamps[keep], values[keep]
+            words.append(said)
+    return words
+
+
+def _metadata(log: OpenedLog, logmap: LogMap, vehicle, window, channels, left_out, times: dict[str, str],
+              implausible: list[str]) -> dict[str, str]:
     from .... import __version__
+    from ..recorded_vehicle import vehicle_metadata
 
     files = [p for p in log.paths]
     metadata = {
@@ -152,13 +208,20 @@ def _metadata(log: OpenedLog, logmap: LogMap, vehicle, window, channels, left_ou
         "map": logmap.name if logmap.sha256 is None else f"{logmap.name} (sha256 {logmap.sha256})",
     }
     if vehicle is not None:
-        metadata["vehicle"] = f"{vehicle.name} ({vehicle.n_thrusters} thrusters)"
-    metadata["time_source"] = log.clock
+        # What compare, diagnose and fit look up (docs/spec.md section 5): the name, file and hash.
+        metadata.update(vehicle_metadata(vehicle))
+    if logmap.commanded_by_wrench:
+        metadata["command"] = "wrench"
+    metadata["time_source"] = log.clock + ("; per topic as below" if times else "")
+    for topic, words in times.items():
+        metadata[f"time.{topic}"] = words
     metadata["start_time"] = _absolute(log, window.t0_ns)
     why = "the first command" if window.t0_ns > window.start_ns else "the window's start"
     until = " (the last command)" if window.ended_at_last_command else ""
     metadata["window"] = (f"{log.seconds(window.t0_ns):.6f} s ({why}, t = 0) to {log.seconds(window.end_ns):.6f} s"
                           f"{until} of the log, which is {log.seconds(log.end_ns):.3f} s long")
+    if window.held_note:
+        metadata["held"] = window.held_note
     if window.dropped:
         metadata["dropped"] = (f"{window.dropped} row{'s' if window.dropped > 1 else ''} of measurements before the "
                                "first command (every row holds a command)")
@@ -168,6 +231,8 @@ def _metadata(log: OpenedLog, logmap: LogMap, vehicle, window, channels, left_ou
         metadata[f"source.{channel.column}"] = channel.source + (", held between messages" if channel.held else "")
     if left_out:
         metadata["left_out"] = f"{', '.join(left_out)}: no sample in the window"
+    if implausible:
+        metadata["implausible"] = "; ".join(implausible)
     return metadata
 
 

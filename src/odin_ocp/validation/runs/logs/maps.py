@@ -12,8 +12,15 @@ A map is YAML (docs/import.md)::
 Each column's value is ``scale * converted + offset``, where ``converted`` is the raw value
 turned from the map's ``unit`` into the unit the run file uses for that column (docs/spec.md
 section 5: deg, deg/s, m, m/s, V, µs, N, N m); a pressure becomes a depth (m) with the
-water density ``rho`` and gravity ``g`` given. Columns the run format does not know are kept
-under their own name (a depth from a second sensor, an earth-frame velocity).
+water density ``rho`` and gravity ``g`` given. An angle or a rate needs its ``unit`` (degrees
+and radians differ 57-fold and both are common); any other column without one is taken as
+already in the run's unit, and the listing says so. Columns the run format does not know are
+kept under their own name (a depth from a second sensor, an earth-frame velocity).
+
+A map may say, per topic, which time its messages get (``topics:``): the receive time (the
+default), a stamp field of the message (``time: header.stamp``), or, for a fixed-rate source
+whose messages arrive in bursts, its rate (``rate: 50``: re-timed onto a regular grid,
+:mod:`.timing`). A topic is the same with or without its leading ``/``.
 """
 
 from __future__ import annotations
@@ -50,7 +57,11 @@ _QUANTITIES = {
 #: Pressures a map may give for a depth (factor to Pa).
 _PRESSURES = {"Pa": 1.0, "hPa": 100.0, "mbar": 100.0, "kPa": 1000.0, "bar": 1e5}
 _KEYS = ("topic", "message", "field", "index", "unit", "scale", "offset", "rho", "g", "surface_pressure",
-         "where", "missing")
+         "where", "missing", "changes_only")
+_TOPIC_KEYS = ("time", "rate")
+#: A run column's name: one cell of the run file's CSV header (no comma, quote or unit bracket).
+_COLUMN_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
+_FIELD_PATH = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 
 
 def column_quantity(column: str) -> str | None:
@@ -122,6 +133,10 @@ class MappedColumn:
         Only messages whose fields hold these values (an ArduSub sensor instance ``I: 1``).
     missing : float or None
         A raw value that means "no sample" (65535 in ``SYS_STATUS.voltage_battery``).
+    changes_only : bool
+        Keep only the messages whose value differs from the message before: a sensor slower
+        than its topic (a DVL at 6 Hz in a 15 Hz state message) repeats its last value, which
+        is no new sample.
     """
 
     column: str
@@ -136,6 +151,7 @@ class MappedColumn:
     surface_pressure: float = 0.0
     where: tuple[tuple[str, Any], ...] = ()
     missing: float | None = None
+    changes_only: bool = False
 
     @property
     def is_input(self) -> bool:
@@ -167,10 +183,16 @@ class MappedColumn:
             target = _QUANTITIES[_unit_quantity(self.unit)][0]
             if target != self.unit:
                 notes.append(f"{self.unit} -> {target}")
+        elif column_quantity(self.column) is not None:
+            notes.append(f"no unit: taken as {_QUANTITIES[column_quantity(self.column)][0]}")
+        else:
+            notes.append("no unit: kept as logged")
         if self.scale != 1.0:
             notes.append("negated" if self.scale == -1.0 else f"x {self.scale:g}")
         if self.offset:
             notes.append(f"{self.offset:+g}")
+        if self.changes_only:
+            notes.append("changes only")
         return text + (f" ({', '.join(notes)})" if notes else "")
 
 
@@ -183,6 +205,37 @@ def _unit_quantity(unit: str) -> str | None:
 
 def _factor(unit: str) -> float:
     return _QUANTITIES[_unit_quantity(unit)][1][unit]
+
+
+@dataclass(frozen=True)
+class TopicTime:
+    """Which time one topic's messages get in the run (the map's ``topics:`` entry).
+
+    Attributes
+    ----------
+    topic : str
+    stamp : str or None
+        A field of the message that holds its time (``header.stamp``: ns in a rostopic CSV, a
+        ROS time in a bag); None for the receive time.
+    rate : float or None
+        Hz of a fixed-rate source: its messages are re-timed onto a regular grid (:mod:`.timing`).
+    """
+
+    topic: str
+    stamp: str | None = None
+    rate: float | None = None
+
+    def describe(self) -> str:
+        if self.stamp is not None:
+            return f"{self.topic}: its messages' {self.stamp}"
+        if self.rate is not None:
+            return f"{self.topic}: receive times re-timed onto its {self.rate:g} Hz"
+        return f"{self.topic}: receive time"
+
+
+def same_topic(a: str, b: str) -> bool:
+    """A topic is the same with or without its leading ``/`` (docs/spec.md section 13)."""
+    return a.lstrip("/") == b.lstrip("/")
 
 
 @dataclass
@@ -199,12 +252,25 @@ class LogMap:
         Of the map file.
     notes : dict
         Metadata lines the map adds to the run (which depth sensor the built-in map chose).
+    times : dict
+        Topic -> :class:`TopicTime`, for the topics whose time is not their receive time.
     """
 
     name: str
     columns: dict[str, MappedColumn]
     sha256: str | None = None
     notes: dict[str, str] = field(default_factory=dict)
+    times: dict[str, TopicTime] = field(default_factory=dict)
+
+    def topic_time(self, source: str) -> TopicTime | None:
+        """The ``topics:`` entry of a column's source (with or without its leading ``/``), or None."""
+        return next((t for name, t in self.times.items() if same_topic(name, source)), None)
+
+    @property
+    def commanded_by_wrench(self) -> bool:
+        """The map's only input is a body wrench (F1..tau3): the run is commanded by it."""
+        families = {input_family(c) for c in self.columns} - {None}
+        return families == {"wrench"}
 
     @property
     def sources(self) -> list[str]:
@@ -227,9 +293,10 @@ def load_map(path: str | Path) -> LogMap:
     document = read_yaml(path, MapFileError, "log map")
     if not isinstance(document, dict):
         raise MapFileError(f"{path}: a log map is a mapping with 'columns' (docs/import.md)")
-    unknown = sorted(set(document) - {"kind", "name", "description", "columns"})
+    unknown = sorted(set(document) - {"kind", "name", "description", "topics", "columns"})
     if unknown:
-        raise MapFileError(f"{path}: unknown field '{unknown[0]}' (expected kind, name, description, columns)")
+        raise MapFileError(f"{path}: unknown field '{unknown[0]}' (expected kind, name, description, topics, "
+                           "columns)")
     if document.get("kind", "log_map") != "log_map":
         raise MapFileError(f"{path}: field 'kind' is {document['kind']!r}, a log map has kind: log_map")
     columns = document.get("columns")
@@ -238,8 +305,43 @@ def load_map(path: str | Path) -> LogMap:
                            "(e.g. phi: {topic: /imu, field: data, index: 0, unit: rad})")
     mapped = {str(name): _column(path, str(name), entry) for name, entry in columns.items()}
     check_columns(path, mapped)
+    times = _topic_times(path, document.get("topics", {}), mapped)
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    return LogMap(name=path.name, columns=mapped, sha256=digest)
+    return LogMap(name=path.name, columns=mapped, sha256=digest, times=times)
+
+
+def _topic_times(path: Path, topics: Any, columns: dict[str, MappedColumn]) -> dict[str, TopicTime]:
+    """The map's ``topics:``: per topic, a stamp field or a fixed rate."""
+    if not isinstance(topics, dict):
+        raise MapFileError(f"{path}: field 'topics' must map topics to their time, e.g. "
+                           "{navigation_state: {time: header.stamp}, wrench: {rate: 50}}")
+    times = {}
+    for topic, entry in topics.items():
+        here = f"{path}: topics.{topic}"
+        topic = str(topic).strip()
+        if not isinstance(entry, dict):
+            raise MapFileError(f"{here}: must be a mapping such as {{time: header.stamp}} or {{rate: 50}}")
+        unknown = sorted(set(entry) - set(_TOPIC_KEYS))
+        if unknown:
+            raise MapFileError(f"{here}: unknown key '{unknown[0]}' (expected {', '.join(_TOPIC_KEYS)})")
+        if not any(same_topic(topic, c.source) for c in columns.values()):
+            raise MapFileError(f"{here}: no column of the map reads this topic")
+        time = entry.get("time", "receive")
+        if not isinstance(time, str) or not (time == "receive" or _FIELD_PATH.fullmatch(time.removeprefix("field."))):
+            raise MapFileError(f"{here}.time: must be 'receive' or a stamp field of the message (header.stamp), "
+                               f"got {time!r}")
+        stamp = None if time == "receive" else time.removeprefix("field.")
+        rate = None
+        if "rate" in entry:
+            rate = _number(here, "rate", entry["rate"])
+            if not rate > 0:
+                raise MapFileError(f"{here}.rate: must be the source's rate in Hz, above 0, got {entry['rate']!r}")
+            if stamp is not None:
+                raise MapFileError(f"{here}: give time: {stamp} or rate: {rate:g}, not both (a stamped message "
+                                   "keeps its stamp; a rate re-times receive times)")
+        if stamp is not None or rate is not None:
+            times[topic] = TopicTime(topic, stamp, rate)
+    return times
 
 
 def check_columns(where: Path | str, columns: dict[str, MappedColumn]) -> None:
@@ -271,6 +373,9 @@ def _column(path: Path, name: str, entry: Any) -> MappedColumn:
     here = f"{path}: columns.{name}"
     if name == "t":
         raise MapFileError(f"{here}: t is the run's time, made from the log's stamps; it is not mapped")
+    if not _COLUMN_NAME.match(name):
+        raise MapFileError(f"{path}: columns: {name!r} is not a run column name (letters, digits, _ . -, "
+                           "starting with a letter: it is a cell of the run file's CSV header)")
     if not isinstance(entry, dict):
         raise MapFileError(f"{here}: must be a mapping such as {{topic: /imu, field: data, index: 0}}")
     unknown = sorted(set(entry) - set(_KEYS))
@@ -283,16 +388,24 @@ def _column(path: Path, name: str, entry: Any) -> MappedColumn:
     if not isinstance(source, str) or not source.strip():
         raise MapFileError(f"{here}.{'topic' if 'topic' in entry else 'message'}: must be a name, got {source!r}")
     field_name = entry.get("field")
-    if not isinstance(field_name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*",
-                                                            field_name):
+    if not isinstance(field_name, str) or not _FIELD_PATH.fullmatch(field_name):
         raise MapFileError(f"{here}.field: must be a field name (data, orientation.x, roll), got {field_name!r}")
     index = entry.get("index")
     if index is not None and (isinstance(index, bool) or not isinstance(index, int) or index < 0):
         raise MapFileError(f"{here}.index: must be a whole number >= 0, got {index!r}")
     numbers = {key: _number(here, key, entry[key]) for key in ("scale", "offset", "rho", "g", "surface_pressure",
                                                                 "missing") if key in entry}
+    if numbers.get("scale") == 0:
+        raise MapFileError(f"{here}.scale: must not be 0 (every sample of {name} would read 0)")
     unit = entry.get("unit")
     quantity = column_quantity(name)
+    if unit is None and quantity in ("angle", "rate"):
+        units = ", ".join(_QUANTITIES[quantity][1])
+        raise MapFileError(f"{here}.unit: give the unit the log holds {name} in ({units}): degrees and radians "
+                           "differ 57-fold, and a map without the unit would guess")
+    changes_only = entry.get("changes_only", False)
+    if not isinstance(changes_only, bool):
+        raise MapFileError(f"{here}.changes_only: must be true or false, got {changes_only!r}")
     if unit is not None:
         unit = str(unit)
         if unit in _PRESSURES:
@@ -318,7 +431,8 @@ def _column(path: Path, name: str, entry: Any) -> MappedColumn:
                         scale=numbers.get("scale", 1.0), offset=numbers.get("offset", 0.0),
                         rho=numbers.get("rho"), g=numbers.get("g"),
                         surface_pressure=numbers.get("surface_pressure", 0.0),
-                        where=tuple((str(k), v) for k, v in where.items()), missing=numbers.get("missing"))
+                        where=tuple((str(k), v) for k, v in where.items()), missing=numbers.get("missing"),
+                        changes_only=changes_only)
 
 
 def _number(here: str, key: str, value: Any) -> float:

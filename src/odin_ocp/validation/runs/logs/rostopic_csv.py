@@ -2,9 +2,11 @@
 
 The header is ``%time,field.data0,field.data1,...``: ``%time`` is the receive time (ns, Unix
 time), nested fields are dotted (``field.header.stamp``) and array elements numbered
-(``field.data3``). A file stands for the topic its name spells with ``_`` for ``/``:
-``rovio_thrusters.csv`` holds ``/rovio/thrusters``, so a map written for the bag reads the
-CSV files made from it.
+(``field.data3``: element 3, whatever other columns are missing). A file stands for the topic
+its name spells with ``_`` for ``/``, also with a run number: ``rovio_thrusters.csv`` holds
+``/rovio/thrusters``, ``wrench_3.csv`` the topic ``wrench`` (docs/spec.md section 13), so a map
+written for the bag reads the CSV files made from it, and one map reads every run. The files
+of one import must be of one run (one number).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import numpy as np
 from ....common.errors import LogFileError
 from ....common.fileio import read_text
 from .formats import ROSTOPIC_CSV
-from .sources import OpenedLog, SourceData
+from .sources import NumberedColumns, OpenedLog, SourceData
 
 
 def topic_file_stem(topic: str) -> str:
@@ -31,6 +33,7 @@ class RostopicCsvLog(OpenedLog):
 
     def __init__(self, paths: list[Path]) -> None:
         self._tables: dict[str, tuple[Path, list[str], list[list[str]]]] = {}
+        self._files: dict[str, str] = {}  # topic -> the stem of its file (set by resolve)
         counts: dict[str, int] = {}
         first, last = [], []
         for path in paths:
@@ -51,13 +54,45 @@ class RostopicCsvLog(OpenedLog):
                          start_ns=min(first), end_ns=max(last), counts=counts, paths=tuple(paths))
 
     def source_path(self, source: str) -> Path:
-        entry = self._tables.get(topic_file_stem(source))
+        entry = self._tables.get(self._files.get(source, topic_file_stem(source)))
         return entry[0] if entry else self.path
+
+    def resolve(self, sources: list[str]) -> dict[str, str]:
+        """Each topic's file: ``rovio_thrusters.csv`` for ``/rovio/thrusters``, or with a run number,
+        ``wrench_3.csv`` for ``wrench``; every numbered file of one run.
+
+        Raises
+        ------
+        LogFileError
+            No file for a topic, two files for one, or files of two runs.
+        """
+        numbers: dict[str, str] = {}
+        for topic in sources:
+            stem = topic_file_stem(topic)
+            if stem in self._tables:
+                self._files[topic] = stem
+                continue
+            numbered = sorted(s for s in self._tables if re.fullmatch(rf"{re.escape(stem)}_(\d+)", s))
+            if not numbered:
+                given = ", ".join(p.name for p, _, _ in self._tables.values())
+                raise LogFileError(f"{self.path}: no file for topic {topic} (expected {stem}.csv, or {stem}_N.csv "
+                                   f"with a run number N; given {given})")
+            if len(numbered) > 1:
+                raise LogFileError(f"{self._tables[numbered[1]][0]}: a second file for topic {topic} (also "
+                                   f"{self._tables[numbered[0]][0].name}): give the files of one run")
+            self._files[topic] = numbered[0]
+            numbers[numbered[0]] = numbered[0].rsplit("_", 1)[1]
+        runs = sorted(set(numbers.values()), key=int)
+        if len(runs) > 1:
+            first, second = (next(s for s, k in numbers.items() if k == run) for run in runs[:2])
+            raise LogFileError(f"{self._tables[second][0]}: run {runs[1]}, but {self._tables[first][0].name} is of "
+                               f"run {runs[0]}: give the files of one run")
+        return {topic: topic for topic in sources}
 
     def read(self, requests: dict[str, set[str]], progress: bool = True) -> dict[str, SourceData]:
         result = {}
         for topic, fields in requests.items():
-            stem = topic_file_stem(topic)
+            stem = self._files.get(topic) or topic_file_stem(topic)
             if stem not in self._tables:
                 given = ", ".join(p.name for p, _, _ in self._tables.values())
                 raise LogFileError(f"{self.path}: no file for topic {topic} (expected {stem}.csv; given {given})")
@@ -92,24 +127,32 @@ def _stamp(path: Path, cell: str, line: int) -> int:
 
 
 def _field(path: Path, topic: str, header: list[str], rows: list[list[str]], name: str):
-    """A field's numbers: one column for a number, the numbered columns of an array as (n, k)."""
+    """A field's numbers: one column for a number (integers exactly, as int64: a stamp in ns needs
+    all its digits), the numbered columns of an array by their own numbers."""
     if f"field.{name}" in header:
-        columns = [header.index(f"field.{name}")]
-        scalar = True
-    else:
-        pattern = re.compile(rf"^field\.{re.escape(name)}(\d+)$")
-        numbered = sorted((int(m.group(1)), k) for k, h in enumerate(header) if (m := pattern.match(h)))
-        if not numbered:
-            fields = sorted({re.sub(r"\d+$", "", h[6:]) for h in header if h.startswith("field.")})
-            raise LogFileError(f"{path}: {topic}: no field {name} (it has {', '.join(fields) or 'none'})")
-        columns = [k for _, k in numbered]
-        scalar = False
-    values = np.empty((len(rows), len(columns)))
-    for n, row in enumerate(rows):
-        for j, k in enumerate(columns):
-            try:
-                values[n, j] = float(row[k])
-            except ValueError:
-                raise LogFileError(f"{path}: line {n + 2}, column {k + 1} ({header[k]}): {row[k]!r} is not a "
-                                   "number") from None
-    return values[:, 0] if scalar else values
+        k = header.index(f"field.{name}")
+        cells = [row[k] for row in rows]
+        try:
+            return np.array(cells, dtype=np.int64) if cells else np.zeros(0)
+        except (ValueError, OverflowError):
+            return _numbers(path, header, cells, k)
+    pattern = re.compile(rf"^field\.{re.escape(name)}(\d+)$")
+    numbered = sorted((int(m.group(1)), k) for k, h in enumerate(header) if (m := pattern.match(h)))
+    if not numbered:
+        fields = sorted({re.sub(r"\d+$", "", h[6:]) for h in header if h.startswith("field.")})
+        raise LogFileError(f"{path}: {topic}: no field {name} (it has {', '.join(fields) or 'none'})")
+    values = np.full((len(rows), numbered[-1][0] + 1), np.nan)
+    for number, k in numbered:
+        values[:, number] = _numbers(path, header, [row[k] for row in rows], k)
+    return NumberedColumns(f"field.{name}", values, tuple(number for number, _ in numbered))
+
+
+def _numbers(path: Path, header: list[str], cells: list[str], k: int) -> np.ndarray:
+    values = np.empty(len(cells))
+    for n, cell in enumerate(cells):
+        try:
+            values[n] = float(cell)
+        except ValueError:
+            raise LogFileError(f"{path}: line {n + 2}, column {k + 1} ({header[k]}): {cell!r} is not a "
+                               "number") from None
+    return values

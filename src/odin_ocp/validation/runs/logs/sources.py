@@ -19,7 +19,7 @@ import numpy as np
 
 from ....common.errors import LogFileError
 from .formats import LogKind
-from .maps import MappedColumn
+from .maps import MappedColumn, same_topic
 
 #: Messages (of the topics a map reads) above which reading shows progress on stderr.
 PROGRESS_MESSAGES = 50_000
@@ -43,6 +43,36 @@ class SourceData:
     source: str
     stamps: np.ndarray
     fields: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class NumberedColumns:
+    """An array field a CSV file writes as numbered columns (``field.data0``, ``field.data1`` ...).
+
+    Attributes
+    ----------
+    prefix : str
+        The columns' name before the number (``field.data``).
+    values : numpy.ndarray, (n, k)
+        Column j holds the file's column ``prefix + j`` (NaN where the file has no such column).
+    present : tuple of int
+        The numbers the file has: a column missing from the middle shifts no other.
+    """
+
+    prefix: str
+    values: np.ndarray
+    present: tuple[int, ...]
+
+    def listing(self) -> str:
+        """``field.data0..field.data2, field.data4..field.data9``: the numbered columns the file has."""
+        runs, start = [], None
+        for k, number in enumerate(self.present):
+            if start is None:
+                start = number
+            if k + 1 == len(self.present) or self.present[k + 1] != number + 1:
+                runs.append(f"{self.prefix}{start}" + (f"..{self.prefix}{number}" if number != start else ""))
+                start = None
+        return ", ".join(runs)
 
 
 @dataclass
@@ -85,8 +115,29 @@ class OpenedLog:
     message_fields: dict[str, tuple[str, ...]] = field(default_factory=dict)
 
     def read(self, requests: dict[str, set[str]], progress: bool = True) -> dict[str, SourceData]:
-        """The fields ``requests`` names (source -> field paths) of every message of those sources."""
+        """The fields ``requests`` names (source -> field paths) of every message of those sources
+        (the log's names of them, :meth:`resolve`)."""
         raise NotImplementedError
+
+    def resolve(self, sources: list[str]) -> dict[str, str]:
+        """The log's name of each source a map names: a topic is the same with or without its
+        leading ``/`` (a MAVLink message type is matched as it is).
+
+        Raises
+        ------
+        LogFileError
+            A source the log does not hold, naming what it holds.
+        """
+        names = {}
+        for source in sources:
+            if source in self.counts:
+                names[source] = source
+                continue
+            found = [] if self.kind.is_mavlink else [t for t in self.counts if same_topic(t, source)]
+            if not found:
+                raise missing_source(self, source)
+            names[source] = found[0]
+        return names
 
     def close(self) -> None:
         """Release the file (a reader that holds one open overrides this)."""
@@ -127,6 +178,10 @@ def column_samples(log: OpenedLog, data: SourceData, column: MappedColumn) -> tu
     if column.missing is not None:
         present = raw != column.missing
         stamps, raw = stamps[present], raw[present]
+    if column.changes_only and len(raw) > 1:
+        fresh = np.ones(len(raw), bool)
+        fresh[1:] = raw[1:] != raw[:-1]
+        stamps, raw = stamps[fresh], raw[fresh]
     bad = np.flatnonzero(~np.isfinite(raw))
     if len(bad):
         what = f"{column.field}[{column.index}]" if column.index is not None else column.field
@@ -142,6 +197,14 @@ def _field_column(log: OpenedLog, data: SourceData, column: MappedColumn, keep: 
     values = data.fields[column.field]
     if not keep.any():
         return np.zeros(0)
+    if isinstance(values, NumberedColumns):
+        if column.index is None:
+            raise LogFileError(f"{path}: {data.source}: field {column.field} is an array ({values.listing()}): "
+                               "give the map an index")
+        if column.index not in values.present:
+            raise LogFileError(f"{path}: {data.source}: column {values.prefix}{column.index} missing (the map reads "
+                               f"{column.field}[{column.index}]; the file has {values.listing()})")
+        return values.values[keep, column.index].astype(float)
     if isinstance(values, list):
         values = [v for v, k in zip(values, keep) if k]
         stamps = data.stamps[keep]
@@ -209,20 +272,54 @@ def missing_source(log: OpenedLog, source: str) -> LogFileError:
 
 @contextlib.contextmanager
 def quiet() -> Iterator[None]:
-    """Keep a log library's own prints (pymavlink's "bad header at ...") off the terminal: the
-    import reports faults itself, in one line."""
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        yield
+    """Keep a log library's own prints (pymavlink's "bad header at ...", some from its C
+    indexer straight to the process's stderr) off the terminal: the import reports faults
+    itself, in one line."""
+    import os
+    import sys
+    import tempfile
+
+    saved = []
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            stream.flush()
+        for fd in (1, 2):
+            try:
+                saved.append((fd, os.dup(fd)))
+            except OSError:  # no such descriptor (an embedding without a terminal)
+                continue
+        with tempfile.TemporaryFile() as sink:
+            for fd, _ in saved:
+                os.dup2(sink.fileno(), fd)
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+                yield
+    finally:
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
 
 
 def progress_bar(total: int, path: Path, unit: str, enabled: bool, threshold: int | None = None):
     """A tqdm bar on stderr for a large log: ``total`` at least ``threshold`` (default
-    :data:`PROGRESS_MESSAGES`); None for a small one or when disabled."""
+    :data:`PROGRESS_MESSAGES`); None for a small one or when disabled. The bar writes to a
+    copy of the stderr descriptor, so that :func:`quiet` silences the library, not the bar."""
     if not enabled or total < (PROGRESS_MESSAGES if threshold is None else threshold):
         return None
+    import os
     import sys
 
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=f"reading {path.name}", unit=unit, unit_scale=True, file=sys.stderr,
-                leave=False, disable=None, mininterval=0.5)
+    try:
+        stream = os.fdopen(os.dup(sys.stderr.fileno()), "w")
+    except (AttributeError, OSError, ValueError, io.UnsupportedOperation):
+        stream = None
+
+    class Bar(tqdm):
+        def close(self) -> None:
+            super().close()
+            if stream is not None:
+                stream.close()
+
+    return Bar(total=total, desc=f"reading {path.name}", unit=unit, unit_scale=True, file=stream or sys.stderr,
+               leave=False, disable=None, mininterval=0.5)
