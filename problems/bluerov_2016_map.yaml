@@ -10,6 +10,9 @@
 #   /sensor_fusion/states       std_msgs/Float64MultiArray at about 210 Hz: roll, pitch, yaw (rad),
 #                               p, q, r (rad/s, bias-corrected gyro), three gyro biases, depth (m, down)
 #   /rovio/water_pressure/data  std_msgs/Float32, gauge pressure (Pa), about 11 Hz
+# The same map reads the bags of 2016-05-25 (the same layout; their topics are written without the
+# leading slash, rovio/thrusters, which is the same topic). The other days have their own maps:
+# bluerov_2016_map_0321.yaml, bluerov_2016_map_0404.yaml.
 # Every column is stamped with the bag's receive time. Usage:
 #   odin-ocp import yaw_2_2016-04-18-13-46-47.bag --map problems/bluerov_2016_map.yaml --out runs/yaw_2
 kind: log_map

@@ -1,0 +1,102 @@
+"""The 2016 BlueROV bags of the other days (../shared/data/bluerov-2016-days, its README gives each
+day's layout) import with the maps in problems/, and a run imported with --vehicle goes through
+compare, diagnose and fit with and without --vehicle (issue 25 item 7)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from odin_ocp.cli import main
+from odin_ocp.validation.runs.logs import import_log
+from odin_ocp.validation.runs.run_file import read_run
+
+from .conftest import PROBLEMS
+
+pytest.importorskip("rosbags")
+
+VEHICLE = PROBLEMS / "bluerov_2016.yaml"
+MAPS = {"03-21": "bluerov_2016_map_0321.yaml", "04-04": "bluerov_2016_map_0404.yaml",
+        "05-25": "bluerov_2016_map.yaml"}
+# bag, the thrusters whose command varies (README: "thrusters commanded"; the May controller
+# keeps thruster 6 still), command messages a second.
+DAYS = [
+    ("act_3_4_test_2_2016-03-21-15-06-06", [3, 4], 2.3),
+    ("act_1_2_5_6_test_1_2016-03-21-15-23-37", [1, 2, 5, 6], 2.3),
+    ("test1_t3_t4_2016-04-04-14-57-52", [3, 4], 4.9),
+    ("test1_roll_pitch_2016-04-04-15-11-53", [1, 2, 5, 6], 4.9),
+    ("test1_all_2016-04-04-15-23-32", [1, 2, 3, 4, 5, 6], 4.9),
+    ("sinPA1F05_2016-05-25-08-24-36", [1, 2, 3, 4, 5], 95),
+    ("sinQA1F05_2016-05-25-08-26-38", [1, 2, 3, 4, 5], 95),
+    ("sinRA1F05_2016-05-25-08-30-43", [1, 2, 3, 4, 5], 95),
+    ("stepAllAttitude_2016-05-25-09-15-24", [1, 2, 3, 4, 5], 95),
+    ("sinDepthA05F01_2016-05-25-09-37-41", [1, 2, 3, 4, 5, 6], 95),
+]
+
+
+def day_map(stem: str):
+    return PROBLEMS / next(m for day, m in MAPS.items() if f"2016-{day}" in stem)
+
+
+def measured(run, column):
+    values = run.columns[column]
+    return values[~np.isnan(values)]
+
+
+@pytest.mark.parametrize("stem, commanded, rate", DAYS, ids=[d[0].split("_2016")[0] for d in DAYS])
+def test_every_day_imports_with_its_map(stem, commanded, rate, shared_data, tmp_path):
+    bag = shared_data / "bluerov-2016-days" / f"{stem}.bag"
+    out = tmp_path / stem
+    assert main(["import", str(bag), "--map", str(day_map(stem)), "--vehicle", str(VEHICLE), "--out", str(out)]) == 0
+    run = import_log([bag], day_map(stem))
+    pwm = np.column_stack([run.columns[f"pwm_{i}"] for i in range(1, 7)])
+    assert [i + 1 for i in range(6) if np.ptp(pwm[:, i]) > 20] == commanded
+    assert np.all((pwm >= 1100) & (pwm <= 1900))
+    rates = {c.column: c.rate for c in run.channels}
+    assert abs(rates["pwm_1"] / rate - 1) < 0.05 if rate < 10 else 90 < rates["pwm_1"] < 100
+    assert 160 < rates["phi"] < 230 and rates["phi"] == rates["r"] == rates["z"]
+    # Angles in degrees whatever the day's unit (03-21 logs degrees, the others radians): a map
+    # with the wrong unit would give angles beyond +-180 deg or a heading that hardly moves.
+    for angle in ("phi", "theta", "psi"):
+        assert np.all(np.abs(measured(run, angle)) <= 180.0)
+    assert np.ptp(measured(run, "psi")) > 20
+    # A yaw run turns mostly about z, a roll-pitch run about x and y (the 03-21 order: yaw first).
+    peak = {c: np.max(np.abs(measured(run, c))) for c in ("p", "q", "r")}
+    if commanded == [3, 4]:
+        assert peak["r"] > 1.4 * max(peak["p"], peak["q"]), peak
+    if commanded == [1, 2, 5, 6]:
+        assert max(peak["p"], peak["q"]) > 2 * peak["r"], peak
+    assert 0.1 < np.median(measured(run, "z")) < 4.0  # m below the surface, in the pool
+    assert "implausible" not in run.metadata
+    text = (out / "run.csv").read_text()
+    assert "\n# vehicle: BlueROV 2016\n" in text and "\n# vehicle_sha256: " in text
+
+
+def test_the_may_logs_topics_without_the_slash_are_the_maps_topics(shared_data):
+    run = import_log([shared_data / "bluerov-2016-days" / "sinRA1F05_2016-05-25-08-30-43.bag"],
+                     PROBLEMS / "bluerov_2016_map.yaml")
+    # The map's /rovio/thrusters is the log's rovio/thrusters: 2,237 commands at about 97 a second.
+    assert len(run.time) == 7408 and np.count_nonzero(np.diff(run.columns["pwm_1"])) > 1000
+    # The pressure sensor's depth and the fused one agree within a decimetre, as on 04-18.
+    assert abs(np.median(measured(run, "z")) - np.median(measured(run, "depth_pressure"))) < 0.10
+
+
+def test_import_with_vehicle_then_compare_diagnose_and_fit(shared_data, tmp_path, capsys):
+    bag = shared_data / "bluerov-2016-days" / "test1_t3_t4_2016-04-04-14-57-52.bag"
+    out = tmp_path / "t3_t4"
+    assert main(["import", str(bag), "--map", str(day_map(bag.stem)), "--vehicle", str(VEHICLE),
+                 "--out", str(out)]) == 0
+    run = out / "run.csv"
+    assert read_run(run).metadata["vehicle"] == "BlueROV 2016"
+    capsys.readouterr()
+    for given in ([], ["--vehicle", str(VEHICLE)]):
+        assert main(["compare", str(run), *given, "--out", str(tmp_path / f"c{len(given)}")]) == 0, \
+            capsys.readouterr().err
+    assert main(["diagnose", str(run), "--no-figures", "--out", str(tmp_path / "d")]) == 0, capsys.readouterr().err
+    assert main(["fit", str(run), "--effect", "buoyancy", "--out", str(tmp_path / "f")]) == 0
+    fitted = capsys.readouterr().out
+    # The run sinks against the published model: about 3.2 N less buoyancy (issue 25's day 04-04).
+    delta = float(fitted.split("buoyancy: delta = ")[1].split()[0])
+    assert -4.0 < delta < -2.5, fitted
+    assert main(["fit", str(run), "--effect", "buoyancy", "--vehicle", str(VEHICLE), "--out",
+                 str(tmp_path / "g")]) == 0
