@@ -398,7 +398,10 @@ class OdinModel:
                 probe = x.copy()
                 probe[3 + j] += 1e-7
                 jac[:, j] = (self.evaluate(probe, thrust, p)[9:11] - residual) / 1e-7
-            step = np.linalg.solve(jac, -residual)
+            try:
+                step = np.linalg.solve(jac, -residual)
+            except np.linalg.LinAlgError:
+                break  # nothing rights roll or pitch (the CB at the CG): no rest attitude, keep the given one
             angles = angles + np.clip(step, -0.3, 0.3)
         return angles
 

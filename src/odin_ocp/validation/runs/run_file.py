@@ -48,7 +48,9 @@ class Run:
     volts : numpy.ndarray or None, (n, k)
         Applied voltages, held forward.
     wrench : numpy.ndarray or None, (n, 6)
-        Planned body wrench (the pre-experiment plan), held forward.
+        Body wrench F1..tau3, held forward: the planned wrench (the pre-experiment plan), or,
+        in a run commanded by a body wrench (``# command: wrench``, :attr:`commanded_by_wrench`),
+        the wrench the vehicle was commanded, its applied input.
     metadata : dict
         ``# key: value`` lines of the file.
     extra : dict
@@ -93,9 +95,31 @@ class Run:
         return None
 
     @property
+    def commanded_by_wrench(self) -> bool:
+        """Whether the vehicle was commanded by the body wrench F1..tau3 (``# command: wrench``):
+        then the wrench is the run's applied input, not a plan (docs/spec.md section 5)."""
+        return self.wrench is not None and is_wrench_command(self.metadata)
+
+    @property
+    def plan(self) -> np.ndarray | None:
+        """The planned wrench (the pre-theoretical input), None when the run has none."""
+        return None if self.commanded_by_wrench else self.wrench
+
+    @property
     def has_applied(self) -> bool:
-        """Whether the run records what the thrusters were told (thrusts, volts or pwm)."""
-        return self.thrusts is not None or self.volts is not None or self.pwm is not None
+        """Whether the run records what the vehicle was told: thrusts, volts, pwm, or a commanded wrench."""
+        return self.thrusts is not None or self.volts is not None or self.pwm is not None or self.commanded_by_wrench
+
+    @property
+    def applied_input(self) -> str:
+        """The applied input in words (for reports)."""
+        if self.volts is not None:
+            return "applied volts"
+        if self.thrusts is not None:
+            return "applied thrusts"
+        if self.pwm is not None:
+            return "pwm through the command tables"
+        return "commanded wrench" if self.commanded_by_wrench else "planned wrench"
 
     def check_vehicle(self, vehicle: Vehicle) -> None:
         """Refuse a run whose thruster columns do not fit ``vehicle``.
@@ -136,7 +160,8 @@ class Run:
     def applied_thrusts(self, vehicle: Vehicle) -> np.ndarray:
         """Thrusts actually applied (n, k): the volts through the thruster model when
         the run has volts, otherwise the commanded thrusts, otherwise the pulse widths
-        through the command tables."""
+        through the command tables, otherwise the commanded wrench through the vehicle's
+        allocation."""
         self.check_vehicle(vehicle)
         if self.volts is not None:
             return volts_to_thrust(vehicle, self.volts)
@@ -144,7 +169,9 @@ class Run:
             return self.thrusts
         if self.pwm is not None:
             return self.pwm_thrusts(vehicle)
-        raise ValueError(f"run '{self.name}' has no applied thrusts, volts or pwm")
+        if self.commanded_by_wrench:
+            return wrench_to_thrusts(vehicle, self.wrench)
+        raise ValueError(f"run '{self.name}' has no applied thrusts, volts, pwm or commanded wrench")
 
     def inputs(self, vehicle: Vehicle, source: str = "applied") -> np.ndarray:
         """The (n, k) thrusts of one input family.
@@ -152,10 +179,10 @@ class Run:
         Parameters
         ----------
         source : {"applied", "thrusts", "volts", "pwm", "wrench"}
-            ``applied``: volts if present, else thrusts, else pwm (the
-            post-theoretical input); ``volts``: through the thruster model; ``pwm``:
-            through the command tables; ``wrench``: the minimum-norm thrusts of the
-            planned wrench (the pre-theoretical input).
+            ``applied``: volts if present, else thrusts, else pwm, else a commanded
+            wrench (the post-theoretical input); ``volts``: through the thruster model;
+            ``pwm``: through the command tables; ``wrench``: the minimum-norm thrusts of
+            the wrench (the planned one: the pre-theoretical input).
         """
         if source == "applied":
             return self.applied_thrusts(vehicle)
@@ -175,6 +202,30 @@ class Run:
         """The run's inputs (:meth:`inputs`) as a piecewise-constant schedule from its first sample."""
         return piecewise_constant_schedule(self.time - self.time[0], self.inputs(vehicle, source),
                                            name=f"{self.name}:{source}")
+
+
+#: ``# command: wrench``: the run was commanded by its body wrench F1..tau3 (docs/spec.md section 5).
+COMMAND_KEY = "command"
+
+
+def is_wrench_command(metadata: dict[str, str]) -> bool:
+    """Whether run metadata says the vehicle was commanded by its body wrench."""
+    return metadata.get(COMMAND_KEY, "").strip().lower() == "wrench"
+
+
+def _wrench_command(metadata: dict[str, str], present: dict, path: Path, header_line: int) -> bool:
+    """Whether the file says it was commanded by its wrench (``# command: wrench``), checked
+    against its columns."""
+    command = metadata.get(COMMAND_KEY, "").strip()
+    if command and command.lower() != "wrench":
+        raise RunFileError(f"{path}: metadata '# {COMMAND_KEY}: {command}': the one command a run file names is "
+                           "'wrench' (the vehicle was commanded by F1..tau3); thruster inputs need no such line")
+    if command and ("wrench" not in present or len(present) > 1):
+        others = ", ".join(f"{THRUSTER_PREFIXES[f]}1.." for f in present if f != "wrench")
+        raise RunFileError(f"{path}: line {header_line}: '# {COMMAND_KEY}: wrench' needs the wrench columns F1..tau3 "
+                           + (f"and no thruster columns (found {others}): which commanded the vehicle?" if others
+                              else "(none found)"))
+    return bool(command)
 
 
 def piecewise_constant_schedule(time: np.ndarray, thrusts: np.ndarray, name: str = "run") -> Schedule:
@@ -346,6 +397,7 @@ def read_run(path: str | Path) -> Run:
                            f"(at least {MIN_RUN_SAMPLES} are needed to compare or fit a model)")
     _check_magnitudes(values, columns, row_lines, path)
 
+    command = _wrench_command(metadata, present, path, header_line)
     inputs: dict[str, np.ndarray | None] = {"thrusts": None, "volts": None, "pwm": None, "wrench": None}
     input_rows = np.zeros(len(time), bool)
     for family, names in present.items():
@@ -354,10 +406,10 @@ def read_run(path: str | Path) -> Run:
             if np.all(np.isnan(block[:, j])):
                 raise RunFileError(f"{path}: line {header_line}, column {columns.index(name) + 1} "
                                    f"('{name}'): input column holds no value")
-        if family != "wrench":  # the plan is no command the vehicle received
+        if family != "wrench" or command:  # a plan is no command the vehicle received
             input_rows |= np.any(np.isfinite(block), axis=1)
         inputs[family] = _hold_forward(block)
-    if not any(inputs[f] is not None for f in ("thrusts", "volts", "pwm")) or input_rows.all():
+    if not (command or any(inputs[f] is not None for f in ("thrusts", "volts", "pwm"))) or input_rows.all():
         input_rows = None
     voltage = None
     if "voltage" in values and np.any(np.isfinite(values["voltage"])):
@@ -489,7 +541,10 @@ def write_run(run: Run, path: str | Path) -> Path:
             blocks.append(block)
     if run.wrench is not None:
         header.extend(WRENCH_NAMES)
-        blocks.append(np.asarray(run.wrench, float))
+        block = np.array(run.wrench, float)
+        if run.commanded_by_wrench and run.input_rows is not None:
+            block[~np.asarray(run.input_rows, bool)] = np.nan  # held, not sampled: blank
+        blocks.append(block)
     if run.voltage is not None:
         header.append("voltage")
         blocks.append(np.asarray(run.voltage, float)[:, None])
