@@ -11,6 +11,7 @@ setup(
     package_data={"odin_ocp": ["data/*.yaml", "data/t200/*.csv", "data/t200/README.md"],
                   "odin_ocp.examples": ["*.yaml", "*.md"]},
     # The 2016 BlueROV files embed the thesis's measured thrust table, whose data come with
-    # no licence: they stay in the repository and are not shipped in the package.
-    exclude_package_data={"odin_ocp.examples": ["bluerov_2016*"]},
+    # no licence, and the Tartan AUV files the team's parameters from a repository without one:
+    # they stay in the repository and are not shipped in the package.
+    exclude_package_data={"odin_ocp.examples": ["bluerov_2016*", "tauv_2022*"]},
 )

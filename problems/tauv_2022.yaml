@@ -19,8 +19,8 @@
 #     48.76 N forward, 37.96 N reverse (the driver's own clamps, 60 / 45 N, lie beyond them).
 #   The state estimator's DVL offset (state_estimation.yaml of the same commit), for a model of the
 #     DVL's velocity: (-0.16256, 0, 0.110236) m from the origin; not a field of this file.
-# The run data come with no licence (../shared/data/tauv-2022/README.md); this file holds only the
-# team's published parameters, with their source.
+# Neither the run data (../shared/data/tauv-2022/README.md) nor the team's repository states a
+# licence: this file stays in odin_ocp's repository and is not shipped in the package (setup.py).
 #
 # ASSUMED (the team's set does not say):
 #   - the body frame's origin, where TAM.yaml's moments are taken, is the centre of gravity

@@ -180,3 +180,12 @@ def test_a_recorded_vehicle_name_matches_without_case_and_the_message_lists_the_
     with pytest.raises(RunFileError, match=r"'Nautilus', which is not a shipped vehicle \(those are 'ODIN', .*"
                                            r"'BlueROV2 Heavy'.*\): give its file with --vehicle FILE"):
         run_vehicle([read_run(tmp_path / "nautilus" / "run.csv")])
+
+
+def test_a_run_imported_with_the_old_vehicle_line_still_finds_its_vehicle(tmp_path):
+    # issue 25: import wrote "# vehicle: BlueROV 2016 (6 thrusters)", which no command accepted.
+    files, map_path = csv_run(tmp_path)
+    run = import_log(files, map_path, end=1.4)
+    run.metadata["vehicle"] = "BlueROV2 Heavy (8 thrusters)"
+    run.write(tmp_path / "old" / "run.csv")
+    assert run_vehicle([read_run(tmp_path / "old" / "run.csv")]).name == "BlueROV2 Heavy"

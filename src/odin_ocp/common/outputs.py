@@ -66,8 +66,9 @@ def command_outputs(command: str, local: bool = False, fmt: str = "csv") -> tupl
 
 
 #: Repository files the package does not ship (setup.py): the 2016 BlueROV files embed the
-#: thesis's measured thrust table, whose data come with no licence.
-NOT_SHIPPED_PREFIXES = ("bluerov_2016",)
+#: thesis's measured thrust table, whose data come with no licence; the Tartan AUV files come
+#: from a repository without one.
+NOT_SHIPPED_PREFIXES = ("bluerov_2016", "tauv_2022")
 
 
 def example_files() -> dict[str, Path]:

@@ -13,6 +13,7 @@ else is refused in one line.
 from __future__ import annotations
 
 import hashlib
+import re
 from pathlib import Path
 from typing import Sequence
 
@@ -40,8 +41,9 @@ def vehicle_metadata(vehicle: Vehicle) -> dict[str, str]:
 
 
 def recorded_name(run: Run) -> str | None:
-    """The name of the vehicle ``run`` records, or None."""
-    name = run.metadata.get(NAME_KEY, "").strip()
+    """The name of the vehicle ``run`` records, or None. ``odin-ocp import`` once wrote
+    ``NAME (6 thrusters)``: that is the vehicle NAME."""
+    name = re.sub(r"\s*\(\d+ thrusters\)$", "", run.metadata.get(NAME_KEY, "").strip())
     return name or None
 
 
