@@ -23,16 +23,19 @@ def _seconds(text: str) -> float:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("logs", nargs="+", metavar="LOG",
                         help="the log: a ROS 1 bag, a ROS 2 bag (folder, .db3 or .mcap), an ArduSub .BIN or "
-                             ".tlog, or rostopic echo -p CSV files (one topic each, named after it)")
+                             ".tlog, or rostopic echo -p CSV files (one topic each, named after it, also with a run "
+                             "number: wrench_3.csv)")
     parser.add_argument("--map", metavar="MAP.yaml", default=None,
                         help="map file: each run column's topic or message, field and unit (docs/import.md); "
                              "default for ArduSub logs: the built-in map")
-    add_vehicle_argument(parser, help="vehicle file: its thruster count n gives pwm_1..pwm_n (default: the "
-                                      "map's, or the motors the ArduSub log assigns)")
+    add_vehicle_argument(parser, help="vehicle file, recorded in the run (its name, file and sha256) for compare, "
+                                      "diagnose and fit; its thruster count n must be the map's or the number of "
+                                      "motors the ArduSub log assigns (default: none recorded)")
     parser.add_argument("--start", type=_seconds, default=None, metavar="S",
                         help="start of the window, s from the log's start (default: its start)")
     parser.add_argument("--end", type=_seconds, default=None, metavar="S",
-                        help="end of the window, s from the log's start (default: its end)")
+                        help="end of the window, s from the log's start; the last command is held to it (default: "
+                             "the last command message)")
     parser.add_argument("--allow-truncated", action="store_true",
                         help="import a MAVLink log whose last record is cut off, without that record")
     add_out_argument(parser, None, "run file run.csv (default: results/<log name>)")
