@@ -168,6 +168,28 @@ def test_a_damaged_dataflash_log_is_one_line(tmp_path, capfd, shared_data):
         "(a damaged record?)"]
 
 
+def test_a_damaged_stretch_is_named_and_a_log_whose_records_stop_early_is_refused(tmp_path, capfd, shared_data):
+    source = (shared_data / "ardusub-logs" / "small.BIN").read_bytes()
+    # 100 bytes of zeros where records were: the reader skips them byte by byte, and the run says so.
+    zeroed = tmp_path / "zeroed.BIN"
+    zeroed.write_bytes(source[:200_017] + bytes(100) + source[200_117:])
+    assert main(["import", str(zeroed), "--out", str(tmp_path / "z")]) == 0
+    captured = capfd.readouterr()
+    assert "bad header" not in captured.err + captured.out
+    damaged = [line for line in (tmp_path / "z" / "run.csv").read_text().splitlines() if line.startswith("# damaged:")]
+    assert damaged == ["# damaged: 122 bytes without a record header (bytes 200017..200138) skipped: the records "
+                       "there are unreadable and left out"]
+    # A record of an unknown type at byte 200017 (a flipped type byte): the reader stops there.
+    stopped = tmp_path / "stopped.BIN"
+    stopped.write_bytes(source[:200_019] + bytes([29]) + source[200_020:])
+    assert main(["import", str(stopped), "--out", str(tmp_path / "s")]) == 1
+    assert capfd.readouterr().err.strip().splitlines() == [
+        f"odin-ocp import: error: {stopped}: damaged: the records stop at byte 200017 of 294039: the last 94022 bytes "
+        "hold no record the reader can read (--allow-truncated imports the ones before)"]
+    assert main(["import", str(stopped), "--allow-truncated", "--out", str(tmp_path / "t")]) == 0
+    assert "# truncated: the records stop at byte 200017 of 294039" in (tmp_path / "t" / "run.csv").read_text()
+
+
 # ---------------------------------------------------------------- item 21: vehicle names without case
 def test_a_recorded_vehicle_name_matches_without_case_and_the_message_lists_the_shipped_ones(tmp_path):
     files, map_path = csv_run(tmp_path)

@@ -63,7 +63,7 @@ def run(args: argparse.Namespace) -> int:
         rate = f"{channel.rate:8.2f} Hz" if channel.rate == channel.rate else "       - Hz"
         role = "command, held" if channel.held else "measured"
         print(f"  {channel.column:<{width}}  {channel.samples:7d} samples {rate}  {role:<13}  {channel.source}")
-    for key in ("dropped", "left_out", "held", "implausible", "truncated"):
+    for key in ("dropped", "left_out", "held", "implausible", "truncated", "damaged"):
         if key in metadata:
             print(f"note: {key.replace('_', ' ')}: {metadata[key]}")
     print(f"wrote {out / 'run.csv'}")

@@ -33,8 +33,9 @@ class DataflashLog(OpenedLog):
         # pymavlink indexes the whole file first: on a large log that is the long part.
         bar = progress_bar(100, path, "%", progress and path.stat().st_size >= PROGRESS_BYTES, threshold=0)
         step = (lambda percent: bar.update(percent - bar.n)) if bar is not None else None
+        heard: list[str] = []
         try:
-            with quiet():
+            with quiet(heard):
                 self._reader = DFReader.DFReader_binary(str(path), zero_time_base=False, progress_callback=step)
         except Exception as exc:
             message = " ".join(str(exc).split()) or type(exc).__name__
@@ -45,6 +46,12 @@ class DataflashLog(OpenedLog):
         reader = self._reader
         counts = {reader.id_to_name[i]: reader.counts[i] for i in reader.id_to_name if reader.counts[i]}
         notes: dict[str, str] = {}
+        skipped = [line for line in heard if line.startswith("bad header")]
+        if skipped:
+            where = [line.rsplit(" at ", 1)[-1] for line in (skipped[0], skipped[-1])]
+            notes["damaged"] = (f"{len(skipped)} byte{'s' if len(skipped) > 1 else ''} without a record header "
+                                f"(bytes {where[0]}..{where[1]}) skipped: the records there are unreadable and "
+                                "left out")
         cut = _cut_record(reader)
         if cut is not None:
             name, offset, have, length = cut
@@ -55,6 +62,14 @@ class DataflashLog(OpenedLog):
             reader.offsets[reader.name_to_id[name]].pop()
             reader.counts[reader.name_to_id[name]] -= 1
             notes["truncated"] = f"the last record ({name} at byte {offset}) was cut off and is left out"
+        tail = _unread_tail(reader) if cut is None else None
+        if tail is not None:
+            end, size = tail
+            if not allow_truncated:
+                raise LogFileError(f"{path}: damaged: the records stop at byte {end} of {size}: the last "
+                                   f"{size - end} bytes hold no record the reader can read (--allow-truncated "
+                                   "imports the ones before)")
+            notes["truncated"] = f"the records stop at byte {end} of {size}: the last {size - end} bytes are left out"
         timed = [n for n in counts if "TimeUS" in reader.formats[reader.name_to_id[n]].columns
                  and n not in _NOT_SAMPLES]
         if not timed:
@@ -132,6 +147,21 @@ def _cut_record(reader) -> tuple[str, int, int, int] | None:
     if last_offset + length <= reader.data_len:
         return None
     return reader.formats[last_type].name, last_offset, reader.data_len - last_offset, length
+
+
+#: Bytes a complete log may hold after its last record (block logging pads to 256-byte pages;
+#: pymavlink's own rule for a trailing gap it does not report).
+_TRAILING_SLACK = 528
+
+
+def _unread_tail(reader) -> tuple[int, int] | None:
+    """``(end of the last record read, file size)`` when the reader stopped well before the end
+    (an unknown record type in a damaged stretch ends its index there)."""
+    ends = [offsets[-1] + reader.formats[t].len for t, offsets in enumerate(reader.offsets)
+            if offsets and t in reader.formats]
+    if not ends or max(ends) >= reader.data_len - _TRAILING_SLACK:
+        return None
+    return max(ends), reader.data_len
 
 
 def _first_and_last_time(reader, timed: list[str]) -> tuple[int, int]:

@@ -271,10 +271,10 @@ def missing_source(log: OpenedLog, source: str) -> LogFileError:
 
 
 @contextlib.contextmanager
-def quiet() -> Iterator[None]:
+def quiet(heard: list[str] | None = None) -> Iterator[None]:
     """Keep a log library's own prints (pymavlink's "bad header at ...", some from its C
     indexer straight to the process's stderr) off the terminal: the import reports faults
-    itself, in one line."""
+    itself, in one line. ``heard``, when given, receives the lines the library printed."""
     import os
     import sys
     import tempfile
@@ -291,8 +291,14 @@ def quiet() -> Iterator[None]:
         with tempfile.TemporaryFile() as sink:
             for fd, _ in saved:
                 os.dup2(sink.fileno(), fd)
-            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-                yield
+            said = io.StringIO()
+            try:
+                with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+                    yield
+            finally:
+                if heard is not None:
+                    sink.seek(0)
+                    heard.extend(sink.read().decode(errors="replace").splitlines() + said.getvalue().splitlines())
     finally:
         for fd, copy in saved:
             os.dup2(copy, fd)
