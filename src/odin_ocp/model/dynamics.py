@@ -81,6 +81,23 @@ def effect_wrench(x, thrust, effects, views):
     return total
 
 
+def thruster_position_wrench(delivered, allocation: np.ndarray, views):
+    """The moment of thrusters that sit lower than the allocation says (effect ``thruster_position``).
+
+    Thruster i pushing ``f_i`` along ``d_i`` (its column's force part) from z_i lower adds
+    (0, 0, z_i) x (d_i f_i) = z_i f_i (-d_y, d_x, 0).
+    """
+    offsets = views.get("thruster_position")
+    if not offsets:
+        return ca.DM.zeros(6)
+    n = allocation.shape[1]
+    lever = ca.vertcat(*[offsets[f"z{i + 1}"] for i in range(n)]) * delivered
+    directions = np.asarray(allocation, float)[:3, :]
+    roll = -ca.mtimes(ca.DM(directions[1:2, :]), lever)
+    pitch = ca.mtimes(ca.DM(directions[0:1, :]), lever)
+    return ca.vertcat(0, 0, 0, roll, pitch, 0)
+
+
 def _loads(x, c: Coefficients, wrench, rot=None):
     """Body force and moment on the vehicle apart from the rigid-body terms in Omega x.
 
@@ -133,7 +150,8 @@ def body_accelerations(x, thrust, p, allocation: np.ndarray, effects=None, index
     views = effect_views(effects, p, index)
     c = vehicle_coefficients(p, index, effects, views)
     delivered = delivered_thrust(thrust, effects, views)
-    wrench = ca.DM(allocation) @ delivered + effect_wrench(x, delivered, effects, views)
+    wrench = (ca.DM(allocation) @ delivered + effect_wrench(x, delivered, effects, views)
+              + thruster_position_wrench(delivered, allocation, views))
     force, torque, nu_r = _loads(x, c, wrench, rot)
     nu, omega = x[6:9], x[9:12]
     # Rigid-body momentum moves with the ground velocity, added-mass momentum with the water.
@@ -310,9 +328,9 @@ class OdinModel:
         return neutral
 
     def thrust_maps_neutral(self, p=None) -> bool:
-        """Whether the built-in thrust maps of ``p`` (``thruster_gain``, ``reverse_gain``) are the identity."""
+        """Whether the built-in thrust maps of ``p`` (``thruster_gain``, ``reverse_gain``, ``thrust_scale``) are the identity."""
         p = np.asarray(self.p_nominal if p is None else p, float)
-        names = [f"thruster_gain.g{i}" for i in range(1, self.n_thrusters + 1)] + ["reverse_gain.r"]
+        names = [f"thruster_gain.g{i}" for i in range(1, self.n_thrusters + 1)] + ["reverse_gain.r", "thrust_scale.k"]
         return bool(all(p[self.index[n]] == 1.0 for n in names))
 
     def lag_response(self, command, start_thrust, s, p):

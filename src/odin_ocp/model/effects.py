@@ -256,6 +256,23 @@ class ThrusterGain(Effect):
         return command * _vector(p, list(self.parameters))
 
 
+class ThrusterPosition(Effect):
+    """How much lower each thruster sits than the vehicle file's allocation says, m (z down).
+
+    A thruster pushing along d from the point r + (0, 0, z) adds the moment
+    (0, 0, z) x (d f) = z f (-d_y, d_x, 0): a surge pair mounted below the centre of gravity
+    pitches the vehicle nose up as it pushes forward (the 2016 BlueROV's pitch rate follows
+    its surge force). A vertical thruster's height changes nothing: the runs never determine
+    it. Applied with the allocation (:func:`odin_ocp.model.dynamics.body_accelerations`).
+    """
+
+    name = "thruster_position"
+
+    def __init__(self, n_thrusters: int = 8):
+        self.parameters = {f"z{i}": Parameter(0.0, -0.3, 0.3, "m", plausible=(-1.0, 1.0))
+                           for i in range(1, n_thrusters + 1)}
+
+
 class ThrusterLag(Effect):
     """First-order lag of every thruster (time constant ``tau``); applied by the simulators.
 
@@ -321,6 +338,21 @@ class ReverseGain(Effect):
         return command + (p["r"] - 1) * ca.fmin(command, 0)
 
 
+class ThrustScale(Effect):
+    """Every thruster delivers ``k`` times its thrust (1 = nominal).
+
+    What a supply voltage does to a thruster's whole curve: one factor for all, which
+    changes from day to day with the battery (fitted per run, docs/spec.md section 6),
+    where ``thruster_gain`` tells the thrusters apart.
+    """
+
+    name = "thrust_scale"
+    parameters = {"k": Parameter(1.0, 0.5, 1.5, "1", plausible=(0.2, 3.0))}
+
+    def thrust(self, command, p):
+        return command * p["k"]
+
+
 class AddedMass(Effect):
     """Factor on the added mass M_f of each translation axis (1 = nominal)."""
 
@@ -357,14 +389,16 @@ class Inertia(Effect):
 #: parameter vector; the thrust maps apply in it: gain, then reverse gain).
 BUILTIN_EFFECT_TYPES: tuple[type[Effect], ...] = (
     Drag, Current, ThrusterGain, ThrusterLag, Buoyancy, YawMoment,
-    Trim, ReverseGain, AddedMass, ThrusterDelay, Inertia,
+    Trim, ReverseGain, AddedMass, ThrusterDelay, Inertia, ThrusterPosition, ThrustScale,
 )
+#: The built-ins with one parameter per thruster (built for the vehicle's thruster count).
+PER_THRUSTER_TYPES: tuple[type[Effect], ...] = (ThrusterGain, ThrusterPosition)
 BUILTIN_NAMES: tuple[str, ...] = tuple(t.name for t in BUILTIN_EFFECT_TYPES)
 
 
 def builtin_effects(n_thrusters: int = 8) -> tuple[Effect, ...]:
     """One instance of every built-in effect for a vehicle with ``n_thrusters``."""
-    return tuple(t(n_thrusters) if t is ThrusterGain else t() for t in BUILTIN_EFFECT_TYPES)
+    return tuple(t(n_thrusters) if t in PER_THRUSTER_TYPES else t() for t in BUILTIN_EFFECT_TYPES)
 
 
 def effect_set(user_types=(), n_thrusters: int = 8) -> tuple[Effect, ...]:

@@ -12,9 +12,10 @@ simulated free from their measured start (:func:`~odin_ocp.validation.diagnosis.
   test of "another day": net buoyancy, trim and the tether change between days), else one
   **run** each, at most :data:`MAX_FOLDS` folds (runs dealt round-robin);
 - a model's score is the mean, over the held-out runs and their excited channels
-  (:func:`~odin_ocp.validation.diagnosis.method.excited_channels`), of the free-run fit %,
-  each clipped to [:data:`SCORE_FLOOR`, 100] so that one run a model loses entirely does not
-  outweigh everything else;
+  (:func:`~odin_ocp.validation.diagnosis.method.excited_channels`), of the free-run fit %
+  (depth: its 5-s horizon fit %, since a whole run's depth drifts with a net buoyancy that
+  changes from run to run), each clipped to [:data:`SCORE_FLOOR`, 100] so that one run a
+  model loses entirely does not outweigh everything else;
 - the model kept is the best-scoring one, a more complex one only when it gains at least
   :data:`CV_MARGIN` points on the best simpler one; a model whose fit on a fold fails is not
   kept; the vehicle given is the answer when nothing beats it.
@@ -31,7 +32,7 @@ import numpy as np
 from ...common.errors import IdentifiabilityError
 from ...model.dynamics import OdinModel
 from ...model.vehicle import Vehicle
-from .free_run import simulate_free
+from .free_run import horizon_fit, simulate_free
 from .method import excited_channels, run_day
 from ..fitting.effect_fitter import EffectFitter
 from ..fitting.result import Fit
@@ -145,6 +146,10 @@ def cross_validate(path: Sequence[tuple[list[str], Fit | None]], whole: Sequence
                 run = by_name[name]
                 residuals, poses = simulate_free([run], vehicle, values, noise, model, fitted)
                 percent = residuals.fit_percent(poses)
+                if "z" in excited[name] and "z" in percent:
+                    # Depth by its 5-s horizon: a whole run's depth drifts with a net buoyancy
+                    # that changes from run to run and that no shared model holds.
+                    percent["z"] = horizon_fit(run, vehicle, values, noise, model, fitted)[0].get("z", math.nan)
                 cells[name] = {c: float(percent[c]) for c in excited[name] if c in percent}
         out.append(ScoredModel(list(structure), full, score(cells), cells, failed))
     return out, kind
@@ -194,4 +199,42 @@ def select_by_cross_validation(diagnosis, fitter: EffectFitter, whole: Sequence[
             diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
     diagnosis.cross_validation = scored
     diagnosis.cross_validation_kind = kind
+    diagnosis.cross_validation_folds = len(folds(whole)[0])
     diagnosis.cross_validation_chosen = best
+
+
+def holdout_check(runs: Sequence[Run], vehicle: Vehicle, selected: Sequence[str],
+                  noise: Mapping[str, float] | None, final: Fit, model: OdinModel | None = None) -> dict:
+    """Fit ``selected`` without the last run and predict it (only its start pose fitted).
+
+    Returns
+    -------
+    dict
+        ``run``, ``before`` / ``after`` (position RMSE, m, nominal / fitted effects),
+        ``rmse_before`` / ``rmse_after`` per channel, ``params`` and ``confirmed``
+        (the fitted effects at least halve the held-out position RMSE, or the
+        nominal model already fits it to noise level and stays there).
+    """
+    held, training = runs[-1], list(runs[:-1])
+    held_problem = EffectFitter([held], vehicle, noise, model)
+    nominal = held_problem.fit([])
+    values: dict[str, float] = {}
+    borrowed: list[str] = []
+    if selected:
+        train_problem = EffectFitter(training, vehicle, noise, model)
+        full = final.values()
+        try:
+            # Parameters the training runs cannot determine keep their values from
+            # the fit on all runs (listed as 'borrowed').
+            trained = train_problem.fit(selected, base=full)
+            values = dict(full)
+            values.update(trained.values())
+            borrowed = [n for n in full if n not in trained.values()]
+        except IdentifiabilityError:
+            values, borrowed = dict(full), list(full)
+    predicted = held_problem.fit([], base=values) if values else nominal
+    confirmed = (predicted.position_rmse <= 0.5 * nominal.position_rmse
+                 or predicted.position_rmse <= nominal.position_rmse * 1.05 and not selected)
+    return {"run": held.name, "before": nominal.position_rmse, "after": predicted.position_rmse,
+            "rmse_before": nominal.rmse, "rmse_after": predicted.rmse, "params": values,
+            "borrowed": borrowed, "confirmed": bool(confirmed)}

@@ -29,7 +29,7 @@ from ..fitting.effect_fitter import EffectFitter
 from ..fitting.parameters import GREY_SHORT, is_grey
 from ..runs.run_file import Run
 from ..fitting.screening import score_screen
-from .cross_validation import select_by_cross_validation
+from .cross_validation import holdout_check, select_by_cross_validation
 from .method import choose_method
 from .per_run import fit_per_run, values_for
 from .preparation import cut_into_segments, prepare_runs, prepare_validation
@@ -38,6 +38,12 @@ from .verdict import Diagnosis
 
 #: A Wald statistic this many times its threshold decides significance on any Jacobian.
 WALD_CLEAR = 4.0
+#: Effects that are no default candidate: one thrust factor for every thruster trades off
+#: against the inertias and drags exactly; it is fitted per run (per_run), where it tells days apart.
+PER_RUN_ONLY = ("thrust_scale",)
+#: Most effects a diagnosis of logged runs adds on top of the refined structure (the
+#: cross-validation then keeps as many of them as predict held-out runs better).
+LOGGED_PATH = 3
 #: First-round fits within this share of the best one's BIC drop (plus the margin) are in contention.
 CONTENTION = 0.25
 
@@ -116,7 +122,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     tick = progress or (lambda label: None)
     fitter = EffectFitter(fitted_runs, vehicle, noise, model, channels=prepared.channels, loss=method.loss)
     settings = fitter.settings
-    candidates = settings.check(effects if effects else settings.effects)
+    candidates = settings.check(effects if effects else [e for e in settings.effects if e not in PER_RUN_ONLY])
     tick("nominal model")
     # Then one simulation with the sensitivities of every candidate, at the nominal
     # fit: every candidate fit starts there, from these exact Jacobian columns (see
@@ -142,15 +148,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
                           warnings=prepared.warnings, notes=prepared.notes, given_runs=prepared.given,
                           settings=settings, refined=list(structure), sensor_checks=prepared.sensor_checks,
                           method=method, windows={**prepared.windows, **validation_windows})
-    _select_stepwise(fitter, diagnosis, exhaustive, tick)
-    _eliminate_backwards(fitter, diagnosis, tick)
-    if diagnosis.steps:
-        # The final model is reported as fit writes it: at the optimum itself, not
-        # wherever this path's last fit stopped (docs/spec.md section 7).
-        diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
-    if method.selection == "cross-validation":
-        select_by_cross_validation(diagnosis, fitter, prepared.runs, parts, vehicle, model, noise,
-                                   prepared.channels, method.loss, tick)
+    _select(fitter, diagnosis, method, exhaustive, tick, (prepared.runs, parts, vehicle, model, noise,
+                                                          prepared.channels))
     # The hold-out check leaves out the last run; with runs left out on purpose
     # (validate), segments (the last one is no run) or a cross-validation, those say more.
     if holdout and len(prepared.runs) >= 2 and not validate and not method.segments_s and method.selection == "bic":
@@ -160,6 +159,25 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
            validate, tick)
     diagnosis.simulations = fitter.simulations
     return diagnosis
+
+
+def _select(fitter: EffectFitter, diagnosis: Diagnosis, method, exhaustive: bool, tick, data) -> None:
+    """Stepwise selection, then (logged runs) the cross-validation that cuts the path back.
+
+    ``data``: (whole runs, their pieces, vehicle, model, noise, channels) for the cross-validation.
+    """
+    logged = method.selection == "cross-validation"
+    # Cross-validation judges the path: a short one, each round refitting only the
+    # candidates still significant (on logged runs nearly all are), and no backward pass.
+    _select_stepwise(fitter, diagnosis, exhaustive and not logged, tick, LOGGED_PATH if logged else None)
+    if not logged:
+        _eliminate_backwards(fitter, diagnosis, tick)
+    if diagnosis.steps:
+        # The final model is reported as fit writes it: at the optimum itself, not
+        # wherever this path's last fit stopped (docs/spec.md section 7).
+        diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
+    if method.selection == "cross-validation":
+        select_by_cross_validation(diagnosis, fitter, *data, method.loss, tick)
 
 
 def _first_round(fitter: EffectFitter, candidates: list[str], reference: Fit, structure: list[str],
@@ -300,8 +318,10 @@ def _refine_contenders(fitter: EffectFitter, first_round: list[Candidate], basel
 
 
 def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: bool,
-                     tick: Callable[[str], None]) -> None:
+                     tick: Callable[[str], None], limit: int | None = None) -> None:
     """Add the best significant, plausible candidate while there is one (fills ``diagnosis``).
+
+    ``limit``: at most this many effects on top of the refined structure.
 
     A significant candidate whose fit is not physics (a parameter at its bound or
     outside what the physics allows) is not selected; it is kept in
@@ -322,6 +342,8 @@ def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: boo
         best = min(significant, key=lambda c: c.fit.bic)
         selected.append(best.effect)
         steps.append(best.fit)
+        if limit is not None and len(selected) - len(refine) >= limit:
+            break
         # Candidates the runs cannot tell from the chosen one (a lag and a delay on
         # smooth commands): named in the verdict, not hidden behind the choice.
         diagnosis.rivals[best.effect] = [c for c in significant
@@ -410,44 +432,6 @@ def _eliminate_backwards(fitter: EffectFitter, diagnosis: Diagnosis, tick: Calla
                                                for i in range(n_refined, len(kept) - 1)]
         diagnosis.selected[:] = kept
         diagnosis.steps[:] = steps + [fitter.refine(without)]
-
-
-def holdout_check(runs: Sequence[Run], vehicle: Vehicle, selected: Sequence[str],
-                  noise: Mapping[str, float] | None, final: Fit, model: OdinModel | None = None) -> dict:
-    """Fit ``selected`` without the last run and predict it (only its start pose fitted).
-
-    Returns
-    -------
-    dict
-        ``run``, ``before`` / ``after`` (position RMSE, m, nominal / fitted effects),
-        ``rmse_before`` / ``rmse_after`` per channel, ``params`` and ``confirmed``
-        (the fitted effects at least halve the held-out position RMSE, or the
-        nominal model already fits it to noise level and stays there).
-    """
-    held, training = runs[-1], list(runs[:-1])
-    held_problem = EffectFitter([held], vehicle, noise, model)
-    nominal = held_problem.fit([])
-    values: dict[str, float] = {}
-    borrowed: list[str] = []
-    if selected:
-        train_problem = EffectFitter(training, vehicle, noise, model)
-        full = final.values()
-        try:
-            # Parameters the training runs cannot determine keep their values from
-            # the fit on all runs (listed as 'borrowed').
-            trained = train_problem.fit(selected, base=full)
-            values = dict(full)
-            values.update(trained.values())
-            borrowed = [n for n in full if n not in trained.values()]
-        except IdentifiabilityError:
-            values, borrowed = dict(full), list(full)
-    predicted = held_problem.fit([], base=values) if values else nominal
-    confirmed = (predicted.position_rmse <= 0.5 * nominal.position_rmse
-                 or predicted.position_rmse <= nominal.position_rmse * 1.05 and not selected)
-    return {"run": held.name, "before": nominal.position_rmse, "after": predicted.position_rmse,
-            "rmse_before": nominal.rmse, "rmse_after": predicted.rmse, "params": values,
-            "borrowed": borrowed, "confirmed": bool(confirmed)}
-
 
 
 def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],

@@ -84,7 +84,7 @@ def headline_lines(diagnosis, written: str | None = None) -> list[str]:
         else:
             lines.append(f"The fitted model predicts runs left out of its fit better than the vehicle given: mean "
                          f"fit % {best.score:.1f} against {given.score:.1f} (cross-validation by "
-                         f"{diagnosis.cross_validation_kind}, {len(_folds(best))} folds).")
+                         f"{diagnosis.cross_validation_kind}, {diagnosis.cross_validation_folds} folds).")
     plural, verb, their = ("s", "are", "their") if len(diagnosis.runs) > 1 else ("", "is", "its")
     if diagnosis.explained:
         lines.append(f"The run{plural} fitted {verb} explained down to {their} noise.")
@@ -125,10 +125,6 @@ def headline_lines(diagnosis, written: str | None = None) -> list[str]:
     if missing:
         lines.append(missing)
     return lines[:MAX_LINES]
-
-
-def _folds(scored) -> set:
-    return set(scored.held_out) if scored.held_out else set()
 
 
 def _missing(diagnosis) -> str:

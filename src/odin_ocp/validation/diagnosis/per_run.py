@@ -1,7 +1,8 @@
 """Parameters fitted per run: what changes from one day to the next (docs/spec.md section 6).
 
-A vehicle's net buoyancy is not the same two days running (a battery, a float, the water's
-temperature): one shared value leaves each day's depth drifting its own way. After the model
+A vehicle's net buoyancy is not the same two days running (a float, the water's temperature),
+nor is its thrust (the battery's voltage): one shared value leaves each day's depth drifting its
+own way and each day's rates too fast or too slow. After the model
 is chosen, each run's value of :data:`PER_RUN` is fitted on that run alone, everything else
 held at the chosen model's values; a day's value is the inverse-variance mean of its runs'.
 A run left out of the fit (``--validate``) is predicted with its day's value when the fit saw
@@ -25,9 +26,10 @@ from ..fitting.effect_fitter import EffectFitter
 from ..runs.run_file import Run
 from .method import run_day
 
-#: The parameters fitted per run (effect, parameter): net buoyancy.
-PER_RUN = (("buoyancy", "delta"),)
-UNITS = {"buoyancy.delta": "N"}
+#: The parameters fitted per run (effect, parameter): the net buoyancy and the thrust scale
+#: (what a battery's voltage does to every thruster).
+PER_RUN = (("buoyancy", "delta"), ("thrust_scale", "k"))
+UNITS = {"buoyancy.delta": "N", "thrust_scale.k": ""}
 
 
 @dataclass
@@ -90,35 +92,47 @@ class PerRunValues:
 def fit_per_run(whole: Sequence[Run], parts: Mapping[str, Sequence[Run]], vehicle: Vehicle,
                 values: Mapping[str, float], noise: Mapping[str, float] | None, model: OdinModel | None,
                 channels: Sequence[str] | None, loss: str) -> list[PerRunValues]:
-    """Each run's value of every :data:`PER_RUN` parameter its channels determine, the rest at ``values``.
+    """Each run's values of the :data:`PER_RUN` parameters its channels show, the rest at ``values``.
 
-    Only runs that measure depth are fitted (the net buoyancy shows nowhere else); a run
-    whose fit does not determine the value is left to its day's.
+    The net buoyancy shows only in depth: it is fitted on runs that measure it. The thrust
+    scale is fitted on every run given thrusts, volts or pulse widths. Both are fitted
+    together on each run alone; a run whose fit fails or does not determine a value leaves
+    it to its day's.
     """
-    out = []
-    for effect, short in PER_RUN:
-        name = f"{effect}.{short}"
-        found = PerRunValues(name)
-        base = {k: v for k, v in values.items() if k != name}
-        for run in whole:
-            if "z" not in run.measured or (channels is not None and "z" not in channels):
-                continue
-            try:
-                fitter = EffectFitter(list(parts[run.name]), vehicle, noise, model, channels=channels, loss=loss)
-                fit = fitter.fit([effect], parameters={effect: [short]}, base=base, max_nfev=20,
-                                 final_jacobian="chord")
-            except (IdentifiabilityError, OdinError):
-                continue
-            if not fit.success or short not in fit.params.get(effect, {}):
-                continue
-            value, error = fit.params[effect][short], fit.stderr[effect].get(short, math.nan)
-            found.runs[run.name] = (float(value), float(error))
-            found.day_of[run.name] = _day(run)
-        if not found.runs:
+    found = {f"{effect}.{short}": PerRunValues(f"{effect}.{short}") for effect, short in PER_RUN}
+    for run in whole:
+        shows = [(effect, short) for effect, short in PER_RUN if _shows(run, effect, channels)]
+        if not shows:
             continue
-        found.days = _day_means(found)
-        out.append(found)
+        base = {k: v for k, v in values.items() if k not in {f"{e}.{q}" for e, q in shows}}
+        try:
+            fitter = EffectFitter(list(parts[run.name]), vehicle, noise, model, channels=channels, loss=loss)
+            fit = fitter.fit([e for e, _ in shows], parameters={e: [q] for e, q in shows}, base=base,
+                             max_nfev=20, final_jacobian="chord")
+        except (IdentifiabilityError, OdinError):
+            continue
+        if not fit.success:
+            continue
+        for effect, short in shows:
+            if short not in fit.params.get(effect, {}):
+                continue
+            entry = found[f"{effect}.{short}"]
+            entry.runs[run.name] = (float(fit.params[effect][short]),
+                                    float(fit.stderr[effect].get(short, math.nan)))
+            entry.day_of[run.name] = _day(run)
+    out = []
+    for entry in found.values():
+        if entry.runs:
+            entry.days = _day_means(entry)
+            out.append(entry)
     return out
+
+
+def _shows(run: Run, effect: str, channels: Sequence[str] | None) -> bool:
+    """Whether ``run``'s fitted channels show ``effect`` (see :func:`fit_per_run`)."""
+    if effect == "buoyancy":
+        return "z" in run.measured and (channels is None or "z" in channels)
+    return run.has_applied
 
 
 def _day(run: Run) -> str:

@@ -100,6 +100,7 @@ class Diagnosis:
     cross_validation_kind: str = ""
     cross_validation_chosen: int = 0
     cross_validation_dropped: list[str] = field(default_factory=list)
+    cross_validation_folds: int = 0
 
     @property
     def final(self) -> Fit:

@@ -41,7 +41,7 @@ NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z")
 RESOLUTION: dict[str, float] = {
     "drag": 0.10, "current": 0.005, "thruster_gain": 0.05, "thruster_lag": 0.10,
     "buoyancy": 0.5, "yaw_moment": 0.02, "trim": 0.0002, "reverse_gain": 0.05, "added_mass": 0.10,
-    "thruster_delay": 0.10, "inertia": 0.10,
+    "thruster_delay": 0.10, "inertia": 0.10, "thruster_position": 0.005, "thrust_scale": 0.02,
 }
 
 #: Effects fitted with the fewest parameters that explain the runs (see screening.sparse_subset).

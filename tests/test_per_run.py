@@ -1,0 +1,64 @@
+"""Parameters fitted per run: net buoyancy and thrust scale by day (issue 25 item 3, docs/spec.md sections 6-7).
+
+Three synthetic runs of two days with different hidden values: each run's values are recovered, a
+day's value is the mean of its runs', and a run left out is predicted with its own day's value (a day
+never seen: the mean of every day).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from odin_ocp.model.vehicle import load_vehicle
+from odin_ocp.validation.diagnosis.per_run import fit_per_run, values_for
+from odin_ocp.validation.runs.synthetic import synthesize
+
+SURGE = "problems/surge_15N.yaml"
+#: Hidden values per day: (buoyancy.delta N, thrust_scale.k).
+DAYS = {"2016-04-18": (-2.0, 1.0), "2016-05-25": (1.5, 0.85)}
+
+
+def _run(day: str, seed: int, name: str):
+    delta, k = DAYS[day]
+    run, _ = synthesize(SURGE, seed=seed, name=name,
+                        effects={"buoyancy": {"delta": delta}, "thrust_scale": {"k": k}})
+    return dataclasses.replace(run, metadata={**run.metadata, "start_time": f"1 s Unix time ({day}T09:00:00Z)"})
+
+
+@pytest.fixture(scope="module")
+def per_run():
+    vehicle = load_vehicle()
+    runs = [_run("2016-04-18", 1, "a1"), _run("2016-04-18", 2, "a2"), _run("2016-05-25", 3, "b1")]
+    found = fit_per_run(runs, {r.name: [r] for r in runs}, vehicle, {}, None, None, None, "l2")
+    return {f.name: f for f in found}
+
+
+def test_each_runs_buoyancy_and_thrust_scale_are_recovered(per_run):
+    assert sorted(per_run) == ["buoyancy.delta", "thrust_scale.k"]
+    for name, (day_values, tolerance) in (("buoyancy.delta", (0, 0.15)), ("thrust_scale.k", (1, 0.02))):
+        found = per_run[name]
+        for run, day in (("a1", "2016-04-18"), ("a2", "2016-04-18"), ("b1", "2016-05-25")):
+            value, error = found.runs[run]
+            truth = DAYS[day][day_values]
+            assert value == pytest.approx(truth, abs=max(3 * error, tolerance)), (name, run, value, error)
+            assert found.day_of[run] == day
+        assert found.days["2016-05-25"] == pytest.approx(found.runs["b1"][0])
+        low, high = sorted(v for v, _ in (found.runs["a1"], found.runs["a2"]))
+        assert low <= found.days["2016-04-18"] <= high
+
+
+def test_a_run_left_out_takes_its_days_value_and_a_new_day_the_mean(per_run):
+    found = per_run["buoyancy.delta"]
+    later = _run("2016-05-25", 9, "b2")
+    assert found.value_for(later) == (found.days["2016-05-25"], "day 2016-05-25")
+    unseen = dataclasses.replace(later, name="c1", metadata={**later.metadata,
+                                                            "start_time": "1 s Unix time (2016-06-01T09:00:00Z)"})
+    value, why = found.value_for(unseen)
+    assert why == "mean of every day"
+    assert value == pytest.approx((found.days["2016-04-18"] + found.days["2016-05-25"]) / 2)
+    # values_for records what each run was predicted with, for the report.
+    values = values_for(later, {"drag.surge": 1.2}, list(per_run.values()))
+    assert values["drag.surge"] == 1.2 and values["buoyancy.delta"] == found.days["2016-05-25"]
+    assert found.to_dict()["used"]["b2"]["from"] == "day 2016-05-25"
