@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     from ..validation.diagnosis.diagnose import fit_supported_effects
     from ..validation.fitting.parameters import FitSettings
     from ..validation.fitting.effect_fitter import checked_fit, fitted_vehicle
-    from ..validation.runs.checks import input_limit_warnings, pause_warnings
+    from ..validation.runs.checks import check_left_out, input_limit_warnings, pause_warnings
     from ..validation.runs.run_file import read_run
     from ..validation.comparison.sensor_checks import check_sensors, fitted_channels
     from ..validation.diagnosis.verdict import describe_effect
@@ -72,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     runs = [read_run(path) for path in args.runs]
     validate = [read_run(path) for path in args.validate]
     vehicle = load_run_vehicle_option(args, runs)
+    check_left_out(runs, validate, vehicle)
     model = OdinModel(vehicle)
     settings = FitSettings(model, vehicle)
     effects = grey + settings.check(effects)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Mapping, Sequence
 
-from ...common.errors import IdentifiabilityError
+from ...common.errors import IdentifiabilityError, OdinError
 from ...model.dynamics import OdinModel
 from ...model.vehicle import Vehicle
 from .adequacy import adequacy
@@ -27,7 +27,7 @@ from .free_run import free_runs
 from ..fitting.result import Fit
 from ..fitting.effect_fitter import EffectFitter
 from ..fitting.parameters import GREY_SHORT, is_grey
-from ..runs.checks import check_run, distinct_runs, input_limit_warnings, split_at_gaps, split_into_segments
+from ..runs.checks import check_left_out, check_run, distinct_runs, input_limit_warnings, split_at_gaps, split_into_segments
 from ..runs.recorded_vehicle import check_run_vehicle, run_vehicle
 from ..runs.run_file import Run
 from ..comparison.sensor_checks import check_sensors, fitted_channels
@@ -99,18 +99,23 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         If the runs record two vehicles, or another vehicle than ``vehicle``.
     """
     vehicle, prepared = _prepared_runs(runs, vehicle, trust_all, channels, segments)
+    check_left_out(runs, validate, vehicle)
     runs, whole, given, notes, warnings, sensor_checks, channels = prepared
     tick = progress or (lambda label: None)
     fitter = EffectFitter(runs, vehicle, noise, model, channels=channels, loss=loss)
     settings = fitter.settings
-    candidates = settings.check(effects if effects else settings.effects)
+    candidates = settings.check(effects if effects is not None else settings.effects)
+    refine = settings.check(refine)
+    candidates = [c for c in candidates if c not in refine]
+    if not candidates:
+        raise OdinError(f"every candidate of --effects is refined ({', '.join(refine)}): no effect is left to "
+                        f"try; name other candidates, or fit the refined ones with fit"
+                        if refine else "no candidate effect to try (--effects names none)")
     tick("nominal model")
     # Then one simulation with the sensitivities of every candidate, at the nominal
     # fit: every candidate fit starts there, from these exact Jacobian columns (see
     # EffectFitter._solve).
     baseline = fitter.fit([], final_jacobian="exact")
-    refine = settings.check(refine)
-    candidates = [c for c in candidates if c not in refine]
     reference, refine = _refined(fitter, baseline, refine, warnings, tick)
     fitter.residuals.prime(candidates, warm=reference)
 

@@ -10,13 +10,15 @@ words for the verdict.
 from __future__ import annotations
 
 import hashlib
+import math
 from typing import Sequence
 
 import numpy as np
 
 from ...common.errors import OdinError
 from ...model.vehicle import Vehicle
-from .run_file import Run
+from .recorded_vehicle import check_run_vehicle
+from .run_file import RATE_CHANNELS, VELOCITY_CHANNELS, Run
 
 #: Fewest samples a comparison or diagnosis works on.
 MIN_SAMPLES = 5
@@ -26,6 +28,17 @@ MAX_POSITION = 1000.0
 MAX_SPEED = 20.0
 #: Thrust beyond its limit by more than this fraction is reported.
 LIMIT_TOLERANCE = 0.02
+#: Shortest run left out of a fit that can judge it, s: the residual tests look for
+#: structure over lags of up to 2 s (``WHITENESS_SECONDS`` of the diagnosis).
+MIN_LEFT_OUT_SECONDS = 2.0
+#: A run left out sharing at least this share of its samples with a fitted run is no check of it.
+SHARED_LIMIT = 0.5
+#: A segment (and a run) starts from the mean or line through its first samples: rates and
+#: velocities over this many seconds, the pose over this many samples.
+START_RATE_WINDOW = 0.1
+START_SAMPLES = 5
+#: A segment is at least this many times as long as the samples its start is estimated from.
+SEGMENT_START_RATIO = 4.0
 #: Longest pause a run may make, s: no sample of any channel, or no command, for longer
 #: than this splits the run into parts, each compared and fitted from its own start.
 GAP_LIMIT = 10.0
@@ -97,6 +110,61 @@ def distinct_runs(runs: Sequence[Run]) -> tuple[list[Run], list[str]]:
         seen[key] = run
         kept.append(run)
     return kept, notes
+
+
+def _sample_rows(run: Run, channels: Sequence[str]) -> np.ndarray:
+    """The distinct rows of ``channels``' samples (rows with at least one), as bytes to compare."""
+    rows = np.column_stack([np.asarray(run.measured[c], float) for c in channels])
+    rows = np.ascontiguousarray(rows[np.isfinite(rows).any(axis=1)])
+    return np.unique(rows.view(np.dtype((np.void, rows.dtype.itemsize * rows.shape[1]))).ravel())
+
+
+def check_left_out(runs: Sequence[Run], left_out: Sequence[Run], vehicle: Vehicle) -> None:
+    """Refuse runs given as left out of a fit (``--validate``) that cannot check it.
+
+    Each is checked as a fitted run is (:func:`check_run`, the vehicle it records, its
+    thruster columns), before anything is fitted; and it must be another run: not a
+    fitted run, a copy of one or a piece of one (half or more of its samples in a fitted
+    run, as a log imported twice over overlapping windows), and long enough for the
+    residual tests to judge (:data:`MIN_LEFT_OUT_SECONDS`).
+
+    Raises
+    ------
+    OdinError
+        One line naming the run left out and the cause.
+    """
+    left_out = list(left_out)
+    if not left_out:
+        return
+    check_run_vehicle(left_out, vehicle, "the fitted runs")
+    fingerprints = {_fingerprint(run): run.name for run in runs}
+    for run in left_out:
+        check_run(run)
+        run.check_vehicle(vehicle)
+        where = f"run '{run.name}' left out of the fit"
+        if run.duration < MIN_LEFT_OUT_SECONDS:
+            raise OdinError(f"run '{run.name}' left out lasts {run.duration:.2g} s ({len(run.time)} samples): "
+                            f"too short to judge a model on (at least {MIN_LEFT_OUT_SECONDS:g} s, the residual "
+                            f"tests' longest lag)")
+        key = _fingerprint(run)
+        if key in fingerprints:
+            raise OdinError(f"{where} holds the same samples as the fitted run '{fingerprints[key]}': a run "
+                            f"the fit saw is no check of it (leave it out of --validate or of the fitted runs)")
+        for fitted in runs:
+            channels = sorted(set(run.measured) & set(fitted.measured))
+            if not channels:
+                continue
+            mine = _sample_rows(run, channels)
+            if len(mine) < MIN_SAMPLES:
+                continue
+            share = float(np.isin(mine, _sample_rows(fitted, channels)).mean())
+            if share >= SHARED_LIMIT:
+                raise OdinError(f"run '{run.name}' left out shares {100 * share:.0f} % of its samples with the "
+                                f"fitted run '{fitted.name}' (a piece or an overlapping import of it): no "
+                                f"check of a fit that saw them")
+    _, repeats = distinct_runs(left_out)
+    if repeats:
+        raise OdinError(f"runs left out: {repeats[0].split(': used once')[0]}: give each run once")
 
 
 def input_limit_warnings(run: Run, vehicle: Vehicle) -> list[str]:
@@ -232,6 +300,22 @@ def segment_rows(run: Run, seconds: float) -> list[np.ndarray]:
     return [np.arange(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b - a >= MIN_SAMPLES]
 
 
+def start_window(run: Run) -> float:
+    """Seconds of samples a segment's start is estimated from: :data:`START_RATE_WINDOW` of the
+    rates and velocities, :data:`START_SAMPLES` samples of each pose channel (at its typical spacing)."""
+    time = np.asarray(run.time, float)
+    window = 0.0
+    for channel, values in run.measured.items():
+        finite = np.flatnonzero(np.isfinite(values))
+        if len(finite) < 2:
+            continue
+        if channel in RATE_CHANNELS or channel in VELOCITY_CHANNELS:
+            window = max(window, START_RATE_WINDOW)
+        else:
+            window = max(window, (START_SAMPLES - 1) * float(np.median(np.diff(time[finite]))))
+    return window
+
+
 def split_into_segments(runs: Sequence[Run], seconds: float | None) -> list[Run]:
     """Every run cut into segments of about ``seconds`` s (:func:`segment_rows`), named ``RUN_seg1`` ...
 
@@ -244,6 +328,16 @@ def split_into_segments(runs: Sequence[Run], seconds: float | None) -> list[Run]
         return list(runs)
     if seconds < 0:
         raise OdinError(f"--segments {seconds:g}: a segment length must be positive seconds (0: whole runs)")
+    for run in runs:
+        start = start_window(run)
+        shortest = SEGMENT_START_RATIO * start
+        if seconds < shortest * (1 - 1e-6):
+            digits = 10 ** (math.floor(math.log10(shortest)) - 1)  # two digits, rounded up: the advice holds
+            raise OdinError(f"--segments {seconds:g}: run '{run.name}' starts each segment from its first "
+                            f"{start:.2g} s of samples (rates over {START_RATE_WINDOW:g} s, the pose over "
+                            f"{START_SAMPLES} samples); shorter segments than {SEGMENT_START_RATIO:g} times that "
+                            f"leave the fit little but their starts to explain: give --segments "
+                            f"{math.ceil(shortest / digits * (1 - 1e-6)) * digits:.2g} or more")
     out: list[Run] = []
     for run in runs:
         rows = segment_rows(run, seconds)
