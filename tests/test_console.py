@@ -61,3 +61,29 @@ def test_numpy_on_casadi_symbols_in_a_user_effect_gives_no_casadi_notice(tmp_pat
                  "--no-figures", "--out", str(tmp_path / "sim")]) == 0
     err = capsys.readouterr().err
     assert "numpy function" not in err and "FutureWarning" not in err
+
+
+def test_numerical_libraries_warnings_stay_off_the_console_and_a_users_own_reach_it(tmp_path):
+    """numpy's "Mean of empty slice" means nothing to a user (issue 27, item 11); a warning the
+    user's own effect file gives is theirs, and shown."""
+    effect = tmp_path / "noisy.py"
+    effect.write_text(
+        "import warnings\nimport numpy as np\nimport casadi as ca\nfrom odin_ocp import Effect, Parameter\n\n"
+        "np.mean(np.zeros(0))\n"
+        "warnings.warn(\"noisy: k is a guess\", UserWarning)\n\n\n"
+        "class Noisy(Effect):\n    \"\"\"A constant yaw moment.\"\"\"\n\n"
+        "    name = \"noisy\"\n"
+        "    parameters = {\"k\": Parameter(neutral=0.0, lower=-5.0, upper=5.0, unit=\"N m\")}\n\n"
+        "    def wrench(self, x, thrust, p):\n"
+        "        return ca.vertcat(0, 0, 0, 0, 0, p[\"k\"])\n")
+    import os
+    import subprocess
+
+    repo = Path(__file__).resolve().parents[1]
+    # A process of its own: inside pytest every warning is pytest's to record, none reaches stderr.
+    done = subprocess.run([sys.executable, "-m", "odin_ocp.cli", "simulate", str(repo / "problems" / "surge_15N.yaml"),
+                           "--effect-file", str(effect), "--no-figures", "--out", str(tmp_path / "sim")],
+                          capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(repo / "src")})
+    assert done.returncode == 0, done.stderr
+    assert "Mean of empty slice" not in done.stderr and "RuntimeWarning" not in done.stderr, done.stderr
+    assert "noisy: k is a guess" in done.stderr

@@ -220,12 +220,35 @@ def _discard_stdout() -> None:
         pass
 
 
+#: Packages whose own warnings (numpy's "Mean of empty slice", matplotlib's layout notes) mean
+#: nothing to a user: kept off the console unless ODIN_OCP_DEBUG is set. odin_ocp is one of them:
+#: what it has to say is an OdinWarning.
+_QUIET_PACKAGES = ("numpy", "scipy", "matplotlib", "casadi", "odin_ocp", "yaml", "tqdm")
+
+
+def _quiet_directories() -> tuple[str, ...]:
+    import importlib.util
+
+    found = []
+    for package in _QUIET_PACKAGES:
+        spec = importlib.util.find_spec(package)
+        if spec is not None and spec.submodule_search_locations:
+            found += [str(Path(location).resolve()) + os.sep for location in spec.submodule_search_locations]
+    return tuple(found)
+
+
 def _one_line_warning(name: str, fallback):
-    """``warnings.showwarning`` printing an :class:`OdinWarning` as ``odin-ocp NAME: warning: ...``."""
+    """``warnings.showwarning`` printing an :class:`OdinWarning` as ``odin-ocp NAME: warning: ...``.
+
+    A warning raised in a numerical library (or in odin_ocp's own use of one) is dropped; any
+    other (a user effect file's own) goes to ``fallback``.
+    """
+    quiet = _quiet_directories()
+
     def show(message, category, filename, lineno, file=None, line=None):
         if issubclass(category, OdinWarning):
             print(f"odin-ocp {name}: warning: {' '.join(str(message).split())}", file=sys.stderr)
-        else:
+        elif os.environ.get("ODIN_OCP_DEBUG") or not str(Path(filename).resolve()).startswith(quiet):
             fallback(message, category, filename, lineno, file, line)
     return show
 

@@ -73,22 +73,42 @@ def _delay_words(names, values, pct, comparison, templates, residual) -> str:
             f"late (a transport delay) explains {pct} of the residual beyond noise")
 
 
+def _settled(time: np.ndarray) -> np.ndarray:
+    """The samples after the first 3 s (half the run, if shorter): past a start's transient."""
+    return time >= time[0] + min(3.0, 0.5 * (time[-1] - time[0]))
+
+
+def _showing_channel(comparison, template: np.ndarray | None) -> str:
+    """The measured channel in which ``template`` (an effect's response) stands out most against the noise."""
+    measured = comparison.run.channels
+    if template is None:
+        return measured[0]
+    return max(measured, key=lambda c: np.nansum(template[:, MEASURED_CHANNELS.index(c)] ** 2)
+               / comparison.noise.get(c, 1.0) ** 2)
+
+
 def _trim_words(names, values, pct, comparison, templates, residual) -> str:
     time = comparison.time
-    settled = time >= time[0] + 3.0
+    settled = _settled(time)
     parts = []
     for name in names:
         axis = name.rsplit(".", 1)[1]
         j = 4 if axis == "x" else 3
         channel = POSE_CHANNELS[j]
-        offset = np.degrees(np.nanmean(residual[settled, j]))
-        spread = np.degrees(np.nanstd(residual[settled, j]))
         where = ("forward of" if values[name] > 0 else "aft of") if axis == "x" else \
             ("to starboard of" if values[name] > 0 else "to port of")
+        centre = f"a centre of gravity {1000 * abs(values[name]):.2f} mm {where} the centre of buoyancy"
+        if channel not in comparison.run.channels:
+            shown = _showing_channel(comparison, templates.get(name))
+            said = any(part.startswith("the attitude is not measured") for part in parts)
+            parts.append(centre if said else f"the attitude is not measured: the tilt shows in the {shown} "
+                                             f"residual; {centre}")
+            continue
+        offset = np.degrees(np.nanmean(residual[settled, j]))
+        spread = np.degrees(np.nanstd(residual[settled, j]))
         parts.append(f"the {channel} residual is a steady offset of {offset:+.1f} deg (spread {spread:.1f} deg "
                      f"about it, at rest and under way alike), as a weight off the centre tilts a vehicle whose "
-                     f"restoring moment is small; a centre of gravity {1000 * abs(values[name]):.2f} mm {where} "
-                     f"the centre of buoyancy")
+                     f"restoring moment is small; {centre}")
     return "; ".join(parts) + f" explains {pct} of the residual beyond noise"
 
 
@@ -152,11 +172,22 @@ def effect_evidence(effect, names, values, share, comparison, templates, post) -
             valid = np.isfinite(comparison.measured[:, j])
             model_travel = np.ptp(post[valid, j]) * scale
             measured_travel = np.ptp(measured) * scale
-            verb = "overshoots" if model_travel > measured_travel else "falls short of"
+            if channel in POSE_CHANNELS:
+                verb = "overshoots" if model_travel > measured_travel else "falls short of"
+                how = (f"the model {verb} the distance ({model_travel:.2f} {unit} of {channel} travel predicted, "
+                       f"{measured_travel:.2f} {unit} measured)")
+            else:  # a speed or a rate: its range, not a distance travelled
+                verb = "wider" if model_travel > measured_travel else "narrower"
+                how = (f"the model's {channel} swings {verb} than measured ({model_travel:.2f} {unit} from its "
+                       f"lowest to its highest predicted, {measured_travel:.2f} {unit} measured)")
             parts.append(f"{dof} drag about x{values[name]:.2f}: the residual of {channel} grows "
-                         f"with the {dof} speed and the model {verb} the distance ({model_travel:.2f} {unit} "
-                         f"of {channel} travel predicted, {measured_travel:.2f} {unit} measured)")
+                         f"with the {dof} speed and {how}")
         return "; ".join(parts) + f"; the speed-dependent drag response explains {pct} of the residual beyond noise"
+    if effect == "current" and not {"x", "y"} <= set(measured_channels):
+        cx, cy = values.get("current.cx", 0.0), values.get("current.cy", 0.0)
+        shown = _showing_channel(comparison, templates.get("current.cx", templates.get("current.cy")))
+        return (f"the x-y position is not measured: the drift shows in the {shown} residual; a current of "
+                f"about cx = {cx:.3f}, cy = {cy:.3f} m/s explains {pct} of the residual beyond noise")
     if effect == "current":
         vx, r2x = _slope(time, residual[:, 0])
         vy, r2y = _slope(time, residual[:, 1])
@@ -184,7 +215,8 @@ def effect_evidence(effect, names, values, share, comparison, templates, post) -
             i = int(name[-1])
             gain = values[name]
             off_axis = [3, 4, 5, 1, 9, 10, 11, 7] if i <= 4 else [3, 4, 9, 10]
-            off_axis = [k for k in off_axis if MEASURED_CHANNELS[k] in measured_channels] or off_axis
+            off_axis = ([k for k in off_axis if MEASURED_CHANNELS[k] in measured_channels]
+                        or [MEASURED_CHANNELS.index(_showing_channel(comparison, templates[name]))])
             j = max(off_axis, key=lambda k: np.nansum(templates[name][:, k] ** 2)
                     / comparison.noise.get(MEASURED_CHANNELS[k], 1.0) ** 2)
             channel = MEASURED_CHANNELS[j]
@@ -208,18 +240,33 @@ def effect_evidence(effect, names, values, share, comparison, templates, post) -
         return _WORDS[effect](names, values, pct, comparison, templates, residual)
     if effect == "buoyancy":
         delta = values["buoyancy.delta"]
-        rate, r2 = _slope(time, residual[:, 2])
+        size = f"about {delta:+.1f} N of extra net upward force explains {pct} of the residual beyond noise"
+        if "z" in measured_channels:
+            rate, r2 = _slope(time, residual[:, 2])
+            how = f"(z residual, R^2 {r2:.2f})"
+        elif "w" in measured_channels:  # the heave speed's mean: the sinking rate of a level vehicle
+            rate, how = float(np.nanmean(residual[_settled(time), 8])), "(heave speed w residual; z not measured)"
+        else:
+            shown = _showing_channel(comparison, templates.get("buoyancy.delta"))
+            return f"the depth is not measured: a constant heave force shows in the {shown} residual; {size}"
         motion = "rises" if rate < 0 else "sinks"
         return (f"constant heave force residual: the vehicle {motion} {100 * abs(rate):.1f} cm/s relative to "
-                f"the model on average (z residual, R^2 {r2:.2f}), whatever the heading; about {delta:+.1f} N "
-                f"of extra net upward force explains {pct} of the residual beyond noise")
+                f"the model on average {how}, whatever the heading; {size}")
     if effect == "yaw_moment":
         n = values["yaw_moment.n"]
-        rate, r2 = _slope(time, residual[:, 5])
         wrench_tau3 = comparison.run.wrench[:, 5] if comparison.run.wrench is not None else None
         planned = ("with no yaw command in the plan" if wrench_tau3 is not None
                    and np.max(np.abs(wrench_tau3)) < 1e-6 else "beyond what the yaw commands give")
-        return (f"heading drifts steadily at {np.degrees(rate):+.2f} deg/s relative to the model (linear in time, "
-                f"R^2 {r2:.2f}) {planned}; a constant yaw moment of about {n:+.2f} N m explains {pct} "
-                f"of the residual")
+        size = f"a constant yaw moment of about {n:+.2f} N m explains {pct} of the residual"
+        if "psi" in measured_channels:
+            rate, r2 = _slope(time, residual[:, 5])
+            return (f"heading drifts steadily at {np.degrees(rate):+.2f} deg/s relative to the model (linear in "
+                    f"time, R^2 {r2:.2f}) {planned}; {size}")
+        if "r" in measured_channels:  # a steady heading drift is a yaw rate off by its rate
+            rate = np.degrees(np.nanmean(residual[_settled(time), 11]))
+            return (f"the yaw rate runs {abs(rate):.2f} deg/s {'above' if rate > 0 else 'below'} the model on "
+                    f"average after the first seconds (a steady heading drift; the heading is not measured) "
+                    f"{planned}; {size}")
+        shown = _showing_channel(comparison, templates.get("yaw_moment.n"))
+        return f"neither heading nor yaw rate is measured: a steady yaw moment shows in the {shown} residual; {size}"
     return f"explains {pct} of the residual beyond noise"

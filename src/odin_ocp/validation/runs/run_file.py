@@ -336,10 +336,11 @@ def read_run(path: str | Path) -> Run:
                            f"does not increase (previous {time[i - 1]:g} s)")
     measured = {}
     for channel in MEASURED_CHANNELS:
-        if channel in values:
+        # A column of blanks (a sensor that logged nothing) is no channel: not compared, not fitted.
+        if channel in values and np.isfinite(values[channel]).any():
             column = values[channel]
             measured[channel] = np.radians(column) if display_scale(channel) != 1.0 else column
-    if all(np.all(np.isnan(m)) for m in measured.values()):
+    if not measured:
         raise RunFileError(f"{path}: line {header_line}: the measured state columns hold no samples")
     if len(time) < MIN_RUN_SAMPLES:
         raise RunFileError(f"{path}: run too short: {len(time)} sample{'s' if len(time) != 1 else ''} "
