@@ -86,6 +86,10 @@ BAD = [
      r"line 3, column 3 \('pwm_1'\): 0 us is not a servo pulse width"),
     ("empty_state", "t,x,F1\n0,,1\n1,,1\n", r"line 1: the measured state columns hold no samples"),
     ("no_rows", f"{HEADER}\n", r"line 1: no samples after the header"),
+    ("short_row", f"{HEADER}\n0,0,0,0,1,0,0,0,0,0\n1,0,0\n2,0,0,0,1,0,0,0,0,0\n",
+     r"run\.csv: line 3: 3 cells, the header names 10 columns \(a row cut short, or cells lost\)"),
+    ("cut_in_a_row", f"{HEADER}\n0,0,0,0,1,0,0,0,0,0\n1,0.2,-40.",
+     r"run\.csv: line 3: 3 cells, the header names 10 columns"),
 ]
 
 
@@ -263,3 +267,20 @@ def test_angles_are_compared_as_angles():
     np.testing.assert_allclose(np.degrees(spinning), [0, -90, -360], atol=1e-12)
     # Not an angle: no unwrapping.
     assert channel_difference(np.array([7.0]), np.array([0.0]), "z")[0] == 7.0
+
+
+def test_a_last_row_without_a_line_end_is_read_with_a_warning(tmp_path):
+    """A file cut while it was written ends without a line end; a whole last row cut in its
+    last cell cannot be told from a whole one, so it is read and named."""
+    import warnings
+
+    from odin_ocp.common.errors import OdinWarning
+
+    path = write(tmp_path, f"{HEADER}\n0,0,0,0,1,0,0,0,0,0\n1,0,0,0,1,0,0,0,0,0\n2,0,0,0,1,0,0,0,0,-4")
+    with pytest.warns(OdinWarning, match=r"run\.csv: line 4, the last, has no line end: if the file was cut "):
+        run = read_run(path)
+    assert len(run.time) == 3
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        read_run(write(tmp_path, f"{HEADER}\n0,0,0,0,1,0,0,0,0,0\n1,0,0,0,1,0,0,0,0,0\n2,0,0,0,1,0,0,0,0,-4\n",
+                           name="whole.csv"))

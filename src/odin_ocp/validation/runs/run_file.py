@@ -11,12 +11,13 @@ import io
 import math
 import re
 import sys
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ...common.errors import RunFileError
+from ...common.errors import OdinWarning, RunFileError
 from ...common.fileio import read_text, write_text
 from ...model.schedule import Schedule
 from ...model.thrusters import WRENCH_NAMES, volts_to_thrust, wrench_to_thrusts
@@ -320,6 +321,7 @@ def read_run(path: str | Path) -> Run:
                            f"volt_1..volt_n, pwm_1..pwm_n or F1..tau3)")
 
     body = lines[index + 1:]
+    _warn_if_cut(text, lines, index + 1, path)
     if len(body) > MAX_RUN_SAMPLES:
         raise RunFileError(f"{path}: {len(body):,} lines of samples; at most {MAX_RUN_SAMPLES:,} are read "
                            "(split the run, or resample it)")
@@ -369,6 +371,19 @@ def read_run(path: str | Path) -> Run:
                pwm=inputs["pwm"], voltage=voltage, input_rows=input_rows)
 
 
+def _warn_if_cut(text: str, lines: list[str], first_sample: int, path: Path) -> None:
+    """Warn when the last sample row has no line end (a file cut while it was written).
+
+    A row cut in its last cell has all its cells (``-40.`` from ``-40.63``), so it
+    cannot be told from a whole row; it is read, and the warning names it.
+    """
+    last = len(lines) - next((k for k, line in enumerate(reversed(lines)) if line.strip()), 0)
+    if last > first_sample and not text.endswith(("\n", "\r")):
+        warnings.warn(f"{path}: line {last}, the last, has no line end: if the file was cut while it was "
+                      f"written, that row's last cell is cut too (end the file with a line break if it is whole)",
+                      OdinWarning, stacklevel=3)
+
+
 def _read_samples(body: list[str], columns: list[str], factors: list[float], header_line: int,
                   path: Path) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], list[int]]:
     """Parse the sample rows into one float column per known column (NaN for blanks).
@@ -395,13 +410,18 @@ def _read_samples(body: list[str], columns: list[str], factors: list[float], hea
             if len(row) > len(columns):
                 raise RunFileError(f"{path}: line {line_number}, column {len(columns) + 1}: "
                                    f"more cells than header columns ({len(row)} > {len(columns)})")
+            if len(row) < len(columns):
+                # Its cells cannot be told apart: a file cut while written, or cells lost
+                # (a blank sample is an empty cell between commas).
+                raise RunFileError(f"{path}: line {line_number}: {len(row)} cell{'s' if len(row) != 1 else ''}, "
+                                   f"the header names {len(columns)} columns (a row cut short, or cells lost)")
             n = len(row_lines)
             for j, k in enumerate(known):
-                cell = row[k].strip() if k < len(row) else ""
+                cell = row[k].strip()
                 if cell:
                     table[n, j] = _cell_number(cell, path, line_number, k, columns[k])
             for k in unknown:
-                cells_of[columns[k]].append(row[k].strip() if k < len(row) else "")
+                cells_of[columns[k]].append(row[k].strip())
             row_lines.append(line_number)
     except csv.Error as exc:
         raise RunFileError(f"{path}: line {line_number + 1}: not a CSV row ({exc})") from None
