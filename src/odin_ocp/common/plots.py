@@ -57,6 +57,18 @@ def readable_limits(ax, values: np.ndarray, unit_floor: float = 1e-6) -> None:
         ax.ticklabel_format(axis="y", useOffset=False)
 
 
+#: Points an axes may draw for a legend placed where it hides the least (matplotlib's
+#: ``best``): it tests every point against every place (35 s for the legends of a
+#: 1,000,000-sample run).
+LEGEND_BEST_POINTS = 50_000
+
+
+def legend_location(ax) -> str:
+    """``"best"`` for an axes of at most :data:`LEGEND_BEST_POINTS` points, else ``"upper right"``."""
+    points = sum(len(line.get_xdata()) for line in ax.get_lines())
+    return "best" if points <= LEGEND_BEST_POINTS else "upper right"
+
+
 def _points(ax, x: np.ndarray, y: np.ndarray, style, **kwargs) -> None:
     """``ax.plot`` that still shows a single sample (a marker instead of an invisible line)."""
     if len(x) < 2 and kwargs.get("marker") is None:
@@ -115,7 +127,7 @@ def states_figure(series: Sequence[Series], wrench_time: np.ndarray | None = Non
                         linestyle=dashes)
             readable_limits(ax, wrench[:, 3 * j:3 * j + 3])
             ax.set_ylabel(f"wrench ({unit})")
-            ax.legend(fontsize=8, loc="best")
+            ax.legend(fontsize=8, loc=legend_location(ax))
             ax.grid(alpha=0.3)
             ax.set_xlabel("t (s)")
         # The sixth panel holds the legend of the trajectories; the panel above it shows
@@ -130,7 +142,7 @@ def states_figure(series: Sequence[Series], wrench_time: np.ndarray | None = Non
             handles, labels = axes[0, 0].get_legend_handles_labels()
             axes[2, 2].legend(handles, labels, loc="center", fontsize=9, frameon=False)
         else:
-            axes[0, 0].legend(fontsize=8, loc="best")
+            axes[0, 0].legend(fontsize=8, loc=legend_location(axes[0, 0]))
     if title:
         fig.suptitle(title)
     fixed_layout(fig, top=0.5 if title else 0.2, hspace=0.12 if wrench is None else 0.25)
@@ -150,7 +162,7 @@ def xy_figure(series: Sequence[Series], title: str = "", marks: np.ndarray | Non
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
+    ax.legend(fontsize=8, loc=legend_location(ax))
     if title:
         ax.set_title(title)
     fixed_layout(fig, top=0.4 if title else 0.2)
@@ -178,7 +190,7 @@ def thrusts_figure(time: np.ndarray, thrusts: np.ndarray, limits: tuple[np.ndarr
             ax.axhline(max(limits[0][list(group)]), color="k", lw=0.5, ls="--")
             ax.axhline(-max(limits[1][list(group)]), color="k", lw=0.5, ls="--")
         ax.set_ylabel("thrust (N)")
-        ax.legend(fontsize=8, ncol=4, loc="best")
+        ax.legend(fontsize=8, ncol=4, loc=legend_location(ax))
         ax.grid(alpha=0.3)
     names = (["horizontal thrusters 1-4", "vertical thrusters 5-8"] if n == 8 else
              [f"thrusters {g[0] + 1}-{g[-1] + 1}" if len(g) > 1 else f"thruster {g[0] + 1}" for g in groups])

@@ -365,7 +365,7 @@ def calibration_figure(model: OdinModel, schedule: Schedule, result: Calibration
     The observation is marked at its time, so the figure shows what the calibration
     changed and where the two models part.
     """
-    from ..common.plots import plt
+    from ..common.plots import legend_location, plt
     from ..model.simulate import simulate
 
     schedule = truncate_schedule(schedule, result.end_time)
@@ -386,7 +386,7 @@ def calibration_figure(model: OdinModel, schedule: Schedule, result: Calibration
         ax.plot([result.end_time], [result.targets[name] * scale], "k+", markersize=12, label="observation")
         ax.set_ylabel(f"{name} ({_unit(name)})")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
+        ax.legend(fontsize=8, loc=legend_location(ax))
     axes[-1, 0].set_xlabel("t (s)")
     axes[0, 0].set_title(f"calibration of {', '.join(result.parameters)} on {result.source or schedule.name}")
     fig.tight_layout()

@@ -16,6 +16,7 @@ Reports give positions in m and angles in deg (docs/spec.md section 7).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,6 +32,8 @@ from ..runs.run_file import (MEASURED_CHANNELS, POSE_CHANNELS, Run, channel_diff
                              display_unit)
 from ...model.vehicle import Vehicle
 
+#: A cell of a residuals CSV row that %-formatting wrote for a NaN or an infinity.
+_NON_FINITE_CELL = re.compile(r"(^|,)-?(?:nan|inf)(?=,|$)", re.MULTILINE)
 #: Seconds of the run start used to estimate the initial pose (x, y come at 2 Hz).
 INITIAL_WINDOW = {"x": 2.0, "y": 2.0, "z": 1.0, "phi": 1.0, "theta": 1.0, "psi": 1.0}
 #: Run columns that give the initial body velocities (m/s, deg/s).
@@ -364,10 +367,12 @@ def residuals_csv(comparison: Comparison) -> str:
             columns.append(f"{c}_residual_pre")
             data.append(residual_pre[:, j] * scale)
     table = np.column_stack(data)
-    lines = [",".join(columns)]
-    for row in table:
-        lines.append(",".join("" if not np.isfinite(v) else f"{v:.8g}" for v in row))
-    return "\n".join(lines) + "\n"
+    # One %-format a row, then the non-finite cells blanked: a 1,000,000-row run in
+    # seconds, not half a minute of one f-string a cell.
+    row = ",".join(["%.8g"] * table.shape[1])
+    body = "\n".join(row % tuple(values) for values in table.tolist())
+    body = _NON_FINITE_CELL.sub(r"\1", body)
+    return ",".join(columns) + "\n" + body + "\n"
 
 
 def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> list:
@@ -380,7 +385,8 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
     """
     from pathlib import Path
 
-    from ...common.plots import SEED_STYLES, plt, Series, save_figure, states_figure, thrusts_figure, xy_figure
+    from ...common.plots import (SEED_STYLES, Series, legend_location, plt, save_figure, states_figure,
+                                 thrusts_figure, xy_figure)
     from ...model.thrusters import thrusts_to_wrench
     from .panels import channel_axes, channels_figure, is_pose_run
 
@@ -430,7 +436,8 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
         ax.axhline(0, color="k", lw=0.5)
         ax.set_ylabel(f"{channel} residual ({display_unit(channel)})")
         ax.grid(alpha=0.3)
-    next(iter(panels.values())).legend(fontsize=7, loc="best")
+    first = next(iter(panels.values()))
+    first.legend(fontsize=7, loc=legend_location(first))
     fig.suptitle(f"{c.run.name}: residuals, failing windows shaded")
     fig.tight_layout()
     paths.append(save_figure(fig, directory / "residuals.png", dpi=dpi))

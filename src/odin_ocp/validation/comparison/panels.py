@@ -13,7 +13,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ...common.plots import Series, plt, readable_limits
+from ...common.plots import Series, legend_location, plt, readable_limits
 from ..runs.run_file import MEASURED_CHANNELS, POSE_CHANNELS, RATE_CHANNELS, VELOCITY_CHANNELS, display_scale, \
     display_unit
 
@@ -72,7 +72,7 @@ def channels_figure(series: Sequence[Series], channels: Sequence[str], title: st
         ax.grid(alpha=0.3)
     first = next(iter(axes.values()))
     if len(series) > 1 or series[0].label:
-        first.legend(fontsize=8, loc="best")
+        first.legend(fontsize=8, loc=legend_location(first))
     if title:
         fig.suptitle(title)
     fig.tight_layout()

@@ -311,6 +311,42 @@ def simulate_samples(model: OdinModel, time: np.ndarray, thrusts: np.ndarray, x0
 
 #: Longest RK4 step of the fast simulation (``method="rk4"``), s.
 RK4_MAX_STEP = 0.05
+#: Shortest output step of the accurate simulation (``method="cvodes"``), s: runs sampled
+#: faster are interpolated between outputs this far apart.
+MIN_OUTPUT_STEP = 0.005
+
+
+def model_grid(relative: np.ndarray, thrusts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The simulation grid of an unevenly sampled run, and the commands held on it.
+
+    The grid's points are the instants the command changes and an even grid of
+    :data:`RK4_MAX_STEP`: the step follows the model, not the log's row spacing (a
+    dataflash log's rows come 62.5 us apart, and most of them carry no new command),
+    and every command change falls on a grid point, at its own time.
+
+    Parameters
+    ----------
+    relative : numpy.ndarray, (n,)
+        Sample times from the run's start, s, increasing.
+    thrusts : numpy.ndarray, (n, k)
+        Command held from each sample on.
+
+    Returns
+    -------
+    grid : numpy.ndarray, (m,)
+        Increasing times from 0 to ``relative[-1]``.
+    held : numpy.ndarray, (m, k)
+        The command in force at each grid point.
+    """
+    thrusts = np.asarray(thrusts, float)
+    changed = np.concatenate([[True], np.any(thrusts[1:] != thrusts[:-1], axis=1)])
+    even = np.arange(int(np.floor(relative[-1] / RK4_MAX_STEP + 1e-9)) + 1) * RK4_MAX_STEP
+    grid = np.union1d(np.concatenate([even, relative[changed], relative[-1:]]), [])
+    # A point closer than a microsecond to the next one is the same instant (even grid and a change).
+    grid = grid[np.concatenate([np.diff(grid) > 1e-6, [True]])]
+    grid[-1] = relative[-1]
+    held = thrusts[np.clip(np.searchsorted(relative, grid + 1e-12, side="right") - 1, 0, len(relative) - 1)]
+    return grid, held
 
 
 # ------------------------------------------------------------------ simulation
@@ -335,9 +371,9 @@ def simulate_run(run: Run, vehicle: Vehicle, source: str = "applied", x0: np.nda
     method : {"cvodes", "rk4"}
         ``rk4``: fixed-step RK4 (steps of at most :data:`RK4_MAX_STEP`) on the
         run's sample grid in compiled code (:mod:`odin_ocp.validation.comparison.simulation`), some
-        100x faster than CVODES and accurate to well below sensor noise for ODIN; on
-        unevenly sampled runs the inputs are held on an even grid (switch instants
-        move by less than a step).
+        100x faster than CVODES and accurate to well below sensor noise for ODIN; an
+        unevenly sampled run is simulated on the grid of :func:`model_grid` (its command
+        changes and steps of :data:`RK4_MAX_STEP`) and interpolated at its samples.
 
     Returns
     -------
@@ -354,16 +390,14 @@ def simulate_run(run: Run, vehicle: Vehicle, source: str = "applied", x0: np.nda
         h = float(np.median(spacing))
         if np.max(np.abs(spacing - h)) < 1e-6 * max(h, 1.0):
             return simulate_samples(model, np.arange(len(relative)) * h, thrusts, x0, p, RK4_MAX_STEP)
-        # Uneven samples: hold the inputs on an even grid of at most RK4_MAX_STEP
-        # (switch instants move by less than a step), then interpolate at the samples.
-        h = min(RK4_MAX_STEP, h)
-        grid = np.arange(int(np.ceil(relative[-1] / h - 1e-9)) + 1) * h
-        held = thrusts[np.clip(np.searchsorted(relative, grid + 1e-12, side="right") - 1, 0, len(relative) - 1)]
+        grid, held = model_grid(relative, thrusts)
         states = simulate_samples(model, grid, held, x0, p, RK4_MAX_STEP)
         return np.column_stack([np.interp(relative, grid, states[:, i]) for i in range(N_STATES)])
     schedule = run.schedule(vehicle, source)
+    # Reported on a grid the model needs, not the log's row spacing (a dataflash log's rows
+    # are 62.5 us apart: 377,599 outputs for 23.6 s), then interpolated at the samples.
     spacing = float(np.median(np.diff(relative))) if len(relative) > 1 else 0.1
-    dt = min(0.1, spacing)
+    dt = min(0.1, max(spacing, MIN_OUTPUT_STEP))
     kwargs = {"rtol": 1e-8, "atol": 1e-8} if method == "cvodes" else {"rk4_step_size": RK4_MAX_STEP}
     trajectory = simulate(model, schedule, x0=x0, p=p, dt=dt, method=method, **kwargs)
     return trajectory.at(relative)
