@@ -87,3 +87,93 @@ def test_numerical_libraries_warnings_stay_off_the_console_and_a_users_own_reach
     assert done.returncode == 0, done.stderr
     assert "Mean of empty slice" not in done.stderr and "RuntimeWarning" not in done.stderr, done.stderr
     assert "noisy: k is a guess" in done.stderr
+
+
+_ROOT_OF_MINUS = (
+    "import casadi as ca\nfrom odin_ocp import Effect, Parameter\n\n\n"
+    "class RootDrag(Effect):\n    \"\"\"A surge force that is NaN beyond x = 3 m (the root of a negative number).\"\"\"\n\n"
+    "    name = \"root_drag\"\n"
+    "    parameters = {\"k\": Parameter(neutral=0.0, lower=0.0, upper=2.0, unit=\"N\")}\n\n"
+    "    def wrench(self, x, thrust, p):\n"
+    "        return ca.vertcat(-p[\"k\"] * ca.sqrt(3.0 - x[0]), 0, 0, 0, 0, 0)\n")
+
+
+def test_a_model_nan_where_the_solver_looks_is_one_line_without_casadis(tmp_path, capsys):
+    """Issue 27 item 24: solve with an effect that is NaN beyond x = 3 m printed CasADi's
+    'nlp_jac_g failed: NaN detected' and 'Failed to calculate multipliers' lines."""
+    from odin_ocp.cli import main
+    from tests.conftest import PROBLEMS
+
+    (tmp_path / "root.py").write_text(_ROOT_OF_MINUS)
+    vehicle = (PROBLEMS / "odin.yaml").read_text().replace(
+        "effects: {}", "effects: {root_drag: {k: 1.0}}\neffect_files: [root.py]")
+    assert "root_drag" in vehicle
+    (tmp_path / "vehicle.yaml").write_text(vehicle)
+    assert main(["solve", str(PROBLEMS / "surge_pure_4m.yaml"), "--vehicle", str(tmp_path / "vehicle.yaml"),
+                 "--out", str(tmp_path / "out"), "--no-figures"]) == 1
+    err = capsys.readouterr().err
+    assert "CasADi" not in err and "WARNING" not in err, err
+    assert err.splitlines()[-1] == (
+        "odin-ocp solve: error: problem 'surge_pure_4m': Ipopt did not converge (status Invalid_Number_Detected, "
+        "0 iterations): the model gives NaN or infinity where the solver looked (an effect outside the states it "
+        "is defined for?)")
+    assert not (tmp_path / "out").exists()
+
+
+class _Full:
+    """A stream on a full device (``> /dev/full``)."""
+
+    def write(self, text):
+        import errno
+
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    def flush(self):
+        self.write("")
+
+    def isatty(self):
+        return False
+
+
+def test_a_full_stderr_loses_the_progress_lines_not_the_results(tmp_path, monkeypatch, capsys):
+    """Issue 27 item 24: ``solve ... 2> /dev/full`` failed half-way, with no word."""
+    from odin_ocp.cli import main
+    from tests.conftest import PROBLEMS
+
+    monkeypatch.setattr(sys, "stderr", _Full())
+    assert main(["solve", str(PROBLEMS / "surge_pure_4m.yaml"), "--out", str(tmp_path / "out"), "--no-figures"]) == 0
+    assert "T = 17.957813 s" in capsys.readouterr().out
+    assert (tmp_path / "out" / "schedule.yaml").is_file()
+
+
+def test_a_report_that_cannot_be_written_leaves_no_results(tmp_path, monkeypatch):
+    """Issue 27 item 24: ``diagnose --json --out DIR > /dev/full`` failed with status 1 and left
+    DIR behind, where the README says a failed command leaves nothing; a reader that stops
+    early (``| head``) still gets the results."""
+    import io
+
+    from odin_ocp.cli import main
+    from odin_ocp.validation.runs.run_file import write_run
+    from odin_ocp.validation.runs.synthetic import synthesize
+    from tests.conftest import PROBLEMS
+
+    run, _ = synthesize(PROBLEMS / "surge_15N.yaml", seed=1)
+    write_run(run, tmp_path / "run.csv")
+    arguments = ["diagnose", str(tmp_path / "run.csv"), "--effects", "buoyancy", "--no-figures", "--json"]
+    err = io.StringIO()
+    monkeypatch.setattr(sys, "stderr", err)
+    monkeypatch.setattr(sys, "stdout", _Full())
+    assert main(arguments + ["--out", str(tmp_path / "full")]) == 1
+    assert err.getvalue().strip().endswith("error: cannot write to stdout: No space left on device")
+    assert not (tmp_path / "full").exists()
+
+    class _GoneAfterAWord(io.StringIO):
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def fileno(self):
+            raise OSError("no descriptor")
+
+    monkeypatch.setattr(sys, "stdout", _GoneAfterAWord())
+    assert main(arguments + ["--out", str(tmp_path / "piped")]) == 0
+    assert (tmp_path / "piped" / "diagnosis.json").is_file()

@@ -19,6 +19,7 @@ from pathlib import Path
 
 from .commands.options import check_out, out_locked
 from .common.errors import OdinError, OdinWarning
+from .common.fileio import results_held
 from .common.interrupts import interrupts_remembered, raise_if_interrupted
 
 #: name -> one-line help. The order is the order of ``odin-ocp --help``.
@@ -109,19 +110,24 @@ def main(argv: list[str] | None = None) -> int:
 def _run(args: argparse.Namespace) -> int:
     """The command, every way it can end turned into an exit status and at most one line."""
     name = args.command
-    stdout = sys.stdout
+    stdout, stderr = sys.stdout, sys.stderr
     try:
         sys.stdout = _StdoutNamingItsErrors(stdout)
+        sys.stderr = _QuietStderr(stderr)
         with interrupts_remembered():
             check_out(args)  # before the lock file's parent is made, and again under the lock
             with out_locked(args):
                 check_out(args)
-                code = int(args._module.run(args) or 0)
+                # The results are moved into place once the report is out: a stdout that
+                # cannot be written (a full device) fails the command and leaves nothing.
+                with results_held(keep_on=(BrokenPipeError,)):
+                    code = int(args._module.run(args) or 0)
+                    sys.stdout.flush()
             raise_if_interrupted()  # Ctrl-C that a solver swallowed
     except BaseException as exc:
         return _ended_by(name, exc)
     finally:
-        sys.stdout = stdout
+        sys.stdout, sys.stderr = stdout, stderr
     try:
         sys.stdout.flush()  # a broken pipe or a full device shows here, not at exit
     except BrokenPipeError:
@@ -205,6 +211,58 @@ class _StdoutNamingItsErrors:
             raise
         except OSError as exc:
             raise StdoutError(exc.errno, exc.strerror) from exc
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+class _QuietStderr:
+    """``sys.stderr`` during a command: CasADi's own warning lines dropped, a full device ignored.
+
+    CasADi prints a line per failed evaluation (``CasADi - ... WARNING("nlp_jac_g failed: NaN
+    detected ...")``) through Python's stderr, in pieces; odin_ocp says what went wrong once,
+    in its error. Progress and warnings on a stderr that cannot be written (``2> /dev/full``)
+    are lost, and the command goes on. ``ODIN_OCP_DEBUG`` keeps CasADi's lines.
+    """
+
+    _PREFIX = "CasADi - "
+
+    def __init__(self, stream):
+        self._stream = stream
+        self._line = ""  # a CasADi line being written, held until its end
+        self._debug = bool(os.environ.get("ODIN_OCP_DEBUG"))
+
+    def write(self, text):
+        if self._debug:
+            return self._write(text)
+        self._line += text
+        while self._line:
+            held = self._line
+            if not (held.startswith(self._PREFIX) or self._PREFIX.startswith(held)):
+                self._line = ""
+                self._write(held)
+            elif "\n" not in held:
+                break  # the rest of a CasADi line (or of its prefix) comes in the next pieces
+            else:
+                line, _, self._line = held.partition("\n")
+                if " WARNING(" not in line:
+                    self._write(line + "\n")
+        return len(text)
+
+    def _write(self, text):
+        try:
+            return self._stream.write(text)
+        except OSError as exc:
+            if exc.errno in _NO_SPACE:
+                return len(text)
+            raise
+
+    def flush(self):
+        try:
+            return self._stream.flush()
+        except OSError as exc:
+            if exc.errno not in _NO_SPACE:
+                raise
 
     def __getattr__(self, name):
         return getattr(self._stream, name)

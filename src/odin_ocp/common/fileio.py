@@ -6,6 +6,7 @@ A command that fails half-way never leaves a half-written result behind.
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import fnmatch
 import json
 import math
@@ -231,6 +232,7 @@ def _staged(final: Path, writes: Sequence[str], keeps: Sequence[str]) -> Iterato
         staging = Path(tempfile.mkdtemp(prefix=_STAGING_PREFIX, dir=where))
     except OSError as exc:
         raise OutputError(f"{final}: cannot write in {where} ({exc.strerror or exc})") from None
+    held = False
     try:
         yield staging
         written = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file())
@@ -238,19 +240,70 @@ def _staged(final: Path, writes: Sequence[str], keeps: Sequence[str]) -> Iterato
         if unnamed:  # a programming error: every command names what it writes
             raise OutputError(f"{final}: internal error, '{unnamed[0]}' is not among the files "
                               "this command names")
-        try:
-            if fresh:
-                final.parent.mkdir(parents=True, exist_ok=True)
-                # mkdtemp's 0700 kept the stage private; the result is a normal directory.
-                os.chmod(staging, _mode_allowed_by_umask(0o777))
-                os.replace(staging, final)
-                return
-            _merge(staging, final, written, writes)
-        except OSError as exc:
-            raise OutputError(f"{final}: cannot write the results ({exc.strerror or exc})") from None
+        pending = _HELD.get()
+        if pending is not None:  # moved into place when the whole command has succeeded
+            pending.append((staging, lambda: _move_into_place(staging, final, fresh, written, writes)))
+            held = True
+            return
+        _move_into_place(staging, final, fresh, written, writes)
+    finally:
+        if not held and staging.exists():
+            shutil.rmtree(staging, ignore_errors=True)
+
+
+def _move_into_place(staging: Path, final: Path, fresh: bool, written: list[str], writes: Sequence[str]) -> None:
+    """A staged directory's files into ``final`` (:func:`staged_directory`)."""
+    try:
+        if fresh:
+            final.parent.mkdir(parents=True, exist_ok=True)
+            # mkdtemp's 0700 kept the stage private; the result is a normal directory.
+            os.chmod(staging, _mode_allowed_by_umask(0o777))
+            os.replace(staging, final)
+            return
+        _merge(staging, final, written, writes)
+    except OSError as exc:
+        raise OutputError(f"{final}: cannot write the results ({exc.strerror or exc})") from None
     finally:
         if staging.exists():
             shutil.rmtree(staging, ignore_errors=True)
+
+
+#: The staged directories of :func:`results_held` waiting to be moved into place (None: none held).
+_HELD: contextvars.ContextVar = contextvars.ContextVar("odin_ocp_held_results", default=None)
+
+
+@contextlib.contextmanager
+def results_held(keep_on: tuple[type[BaseException], ...] = ()) -> Iterator[None]:
+    """Hold every :func:`staged_directory` completed in the block until the block ends.
+
+    A command prints its report after its files are staged; when that report cannot be
+    written (``--json > /dev/full``) the command fails, and its files must not be left
+    behind. In this block a completed staged directory is moved into place only when
+    the whole block succeeds, or raises one of ``keep_on`` (a reader of stdout that went
+    away early: the results are whole); on any other exception it is removed.
+    """
+    pending: list = []
+    token = _HELD.set(pending)
+    keep = False
+    try:
+        yield
+        keep = True
+    except keep_on:
+        keep = True
+        raise
+    finally:
+        _HELD.reset(token)
+        failure = None
+        for staging, move in pending:
+            if not keep:
+                shutil.rmtree(staging, ignore_errors=True)
+                continue
+            try:
+                move()
+            except OutputError as exc:
+                failure = failure or exc
+        if failure is not None:
+            raise failure
 
 
 def _merge(staging: Path, final: Path, written: list[str], writes: Sequence[str]) -> None:

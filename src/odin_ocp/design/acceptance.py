@@ -116,7 +116,9 @@ def ipopt_outcome(stats: dict, what: str, raise_on_failure: bool = True) -> Ipop
     iterations = int(stats.get("iter_count", -1))
     converged = bool(stats.get("success", False)) or status in CONVERGED
     if not converged and raise_on_failure:
-        raise SolverError(f"{what} did not converge (status {status}, {iterations} iterations)")
+        cause = (": the model gives NaN or infinity where the solver looked (an effect outside the states "
+                 "it is defined for?)" if status == "Invalid_Number_Detected" else "")
+        raise SolverError(f"{what} did not converge (status {status}, {iterations} iterations){cause}")
     return IpoptOutcome(status, iterations, converged)
 
 

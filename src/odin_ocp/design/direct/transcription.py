@@ -66,6 +66,9 @@ DEFAULT_IPOPT = {
     "ipopt.mu_strategy": "monotone",
     "ipopt.sb": "yes",
     "print_time": False,
+    # A model that is NaN somewhere (a user effect) is reported once, in the error:
+    # CasADi's own lines ("nlp_jac_g failed: NaN detected") would reach the console.
+    "show_eval_warnings": False,
 }
 
 #: Options for full 6-DOF problems with the "map" backend: a limited-memory Hessian needs

@@ -47,7 +47,8 @@ from .structure import Structure
 SWITCHING_IPOPT = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
                    "ipopt.tol": 1e-12, "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 300,
                    "ipopt.mu_strategy": "monotone", "ipopt.mu_init": 1e-4,
-                   "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6}
+                   "ipopt.bound_push": 1e-6, "ipopt.bound_frac": 1e-6,
+                   "show_eval_warnings": False}  # a NaN is reported once, in the error
 
 
 def cpu_budget(n_variables: int) -> float:
