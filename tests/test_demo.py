@@ -52,6 +52,30 @@ def test_fitted_vehicle_from_the_demo_is_accepted_by_other_commands(demo_dir, tm
     assert code == 0
 
 
+def test_simulate_of_the_redesigned_schedule_reproduces_its_design(demo_dir, tmp_path, capsys):
+    """Issue 27 item 15: redesigned_schedule.yaml named the shipped ODIN file and not the moving
+    start it was designed from: simulate gave 5.61 m without --vehicle, 4.106 m with the fitted
+    vehicle. It records the fitted vehicle file beside it and its initial state (the fitted current)."""
+    import hashlib
+
+    from odin_ocp.model.schedule import load_schedule
+
+    schedule = load_schedule(demo_dir / "redesigned_schedule.yaml")
+    fitted = demo_dir / "fitted_vehicle.yaml"
+    assert schedule.design["vehicle_file"] == str(fitted.resolve())
+    assert schedule.design["vehicle_sha256"] == hashlib.sha256(fitted.read_bytes()).hexdigest()
+    summary = json.loads((demo_dir / "summary.json").read_text())
+    # The design starts moving with the fitted current, u = cx (m/s).
+    assert schedule.design["initial"]["u"] == pytest.approx(summary["fitted"]["current.cx"], abs=1e-12)
+    capsys.readouterr()
+    assert main(["simulate", str(demo_dir / "redesigned_schedule.yaml"), "--no-figures",
+                 "--out", str(tmp_path / "sim")]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ""  # the recorded vehicle, unchanged: no warning
+    final_x = float(re.search(r"final state: x = ([-\d.]+) m", captured.out).group(1))
+    assert final_x == pytest.approx(4.0, abs=0.0005)  # the target of the design, 4 m
+
+
 # ---------------------------------------------------------------- the tutorial against the program
 TUTORIAL = "docs/tutorial.md"
 

@@ -6,6 +6,7 @@ voltage by default; a designed-at voltage sets the thrust limits from the comman
 """
 
 import csv
+import re
 import json
 
 import numpy as np
@@ -230,3 +231,32 @@ def test_6dof_surge_at_14_8_volts_is_longer_and_exports_without_vehicle(tmp_path
     assert times["14.8"] > times["16"]
     assert main(["export", str(tmp_path / "14.8" / "schedule.yaml"), "--out", str(tmp_path / "exp")]) == 0
     assert "# supply_voltage: 14.8 V\n" in (tmp_path / "exp" / "export.csv").read_text()
+
+
+def test_a_schedule_records_its_initial_state_and_simulate_starts_there(tmp_path, capsys):
+    """Issue 27 item 15: simulate started every schedule at rest at the origin, whatever state it
+    was designed from (here a dive from 1.5 m deep ends 1.5 m short of 3.8 m)."""
+    problem = tmp_path / "dive.yaml"
+    problem.write_text("kind: problem\nname: dive\ninitial: {z: 1.5}\nfinal: {z: 3.8}\npure: heave\n"
+                       "controls: {type: wrench, box: {F3: [-30, 30]}}\ntranscription: {intervals: 40}\n")
+    assert main(["solve", str(problem), "--out", str(tmp_path / "solve"), "--no-figures", "--serial"]) == 0
+    schedule = load_schedule(tmp_path / "solve" / "schedule.yaml")
+    assert schedule.design["initial"] == {**{n: 0.0 for n in "x y z phi theta psi u v w p q r".split()}, "z": 1.5}
+    np.testing.assert_allclose(schedule.initial_state, [0, 0, 1.5] + [0] * 9)
+    capsys.readouterr()
+    assert main(["simulate", str(tmp_path / "solve" / "schedule.yaml"), "--no-figures",
+                 "--out", str(tmp_path / "sim")]) == 0
+    final_z = float(re.search(r"z = ([-\d.]+) m", capsys.readouterr().out).group(1))
+    assert final_z == pytest.approx(3.8, abs=0.001)
+
+
+@pytest.mark.parametrize("record, message", [
+    ("{initial: 3}", r"field 'designed_for.initial' must map x, y, z"),
+    ("{initial: {depth: 1}}", r"designed_for.initial.depth"),
+    ("{initial: {z: deep}}", r"designed_for.initial.z"),
+])
+def test_a_bad_initial_state_record_is_refused(tmp_path, record, message):
+    path = tmp_path / "s.yaml"
+    path.write_text(f"designed_for: {record}\narcs:\n  - {{duration: 1, wrench: {{F1: 1}}}}\n")
+    with pytest.raises(ScheduleError, match=message):
+        load_schedule(path)

@@ -237,7 +237,8 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
         say(f"5. fit: wrote fitted_vehicle.yaml ({', '.join(diagnosis.selected) or 'no effect'})")
         t0 = stage("fit", t0)
 
-        redesigned = _design_into(d, "redesigned", design, fitted, at_rest_in_water(fitted))
+        redesigned = _design_into(d, "redesigned", design, fitted, at_rest_in_water(fitted),
+                                  written=(d / "fitted_vehicle.yaml", out))
         say(f"6. redesign with the fitted vehicle: T = {redesigned.total_duration:.3f} s")
         t0 = stage("redesign", t0)
 
@@ -262,14 +263,26 @@ def run_demo(out: str | Path = "results/demo", seed: int = SEED,
 
 
 def _design_into(directory: Path, stem: str, design: Callable[..., tuple[Schedule, dict]], vehicle: Vehicle,
-                 initial_velocity: np.ndarray | None) -> Schedule:
+                 initial_velocity: np.ndarray | None, written: tuple[Path, Path] | None = None) -> Schedule:
     """Design a schedule for ``vehicle`` and write ``STEM_schedule.yaml``, the upload
-    file ``STEM_upload.csv`` and the solve report ``STEM_solve.json``."""
+    file ``STEM_upload.csv`` and the solve report ``STEM_solve.json``.
+
+    ``written``: ``(vehicle file in directory, directory's final place)`` for a vehicle
+    written beside the schedule (the fitted one): the schedule's ``designed_for`` then names
+    that file where it will be, with the initial state the schedule was designed from, so
+    that ``simulate`` of it reproduces the design."""
     from .design.export import export_schedule
     from .common.fileio import write_json
 
     schedule, report = design(vehicle, initial_velocity)
     schedule = dataclasses.replace(schedule, name=f"{stem}_schedule")
+    if written is not None:
+        initial = schedule.initial_state
+        if initial is None:  # a design callable that records none: the demo's start
+            initial = np.zeros(12)
+            initial[6:9] = 0.0 if initial_velocity is None else initial_velocity
+        schedule = schedule.with_design(vehicle, initial=initial, vehicle_file=written[0],
+                                        moved=(directory, written[1]))
     schedule.save(directory / f"{stem}_schedule.yaml")
     export_schedule(schedule, vehicle).save(directory / f"{stem}_upload.csv")
     write_json(directory / f"{stem}_solve.json", report)
@@ -425,7 +438,8 @@ def run_user_effect_demo(out: str | Path = "results/demo_user_effect", seed: int
 
         fitted = fitted_vehicle(with_file, seeing.final)
         fitted.save(d / "fitted_vehicle.yaml")
-        redesigned = _design_into(d, "redesigned", lambda v, _: _dive_design(v), fitted, None)
+        redesigned = _design_into(d, "redesigned", lambda v, _: _dive_design(v), fitted, None,
+                                  written=(d / "fitted_vehicle.yaml", out))
         say(f"5. redesign with the fitted vehicle: T = {redesigned.total_duration:.3f} s")
 
         truth = with_file.with_effects(USER_HIDDEN)

@@ -2,7 +2,9 @@
 
 Writes DIR/trajectory.csv (t x y z phi theta psi u v w p q r; angles in degrees,
 rates in deg/s), DIR/states.png (six states and the applied wrench) and, for
-planar motions, DIR/xy.png; prints the duration and the final state.
+planar motions, DIR/xy.png; prints the duration and the final state. A schedule
+that solve wrote is flown from the state it was designed from (designed_for.initial),
+any other from rest at the origin.
 """
 
 from __future__ import annotations
@@ -44,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"odin-ocp simulate: warning: schedule '{schedule.name}' was advanced for a thruster delay of "
               f"{schedule.compensated_delay:g} s, vehicle {vehicle.name} has {delay:g} s (thruster_delay.d): "
               f"its thrust arrives {abs(early):g} s {'early' if early > 0 else 'late'}", file=sys.stderr)
-    trajectory = simulate(model, schedule, dt=args.dt, method=args.method)
+    # From the state it was designed from (a solved schedule records it), else at rest at the origin.
+    trajectory = simulate(model, schedule, x0=schedule.initial_state, dt=args.dt, method=args.method)
     out = Path(args.out) if args.out else Path("results") / schedule.name
     with output_directory(args, out) as stage:
         (stage / "trajectory.csv").write_text(trajectory.to_csv())

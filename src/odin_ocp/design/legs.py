@@ -162,8 +162,9 @@ def solve_legs(problem: LegsProblem, model, progress=None, parallel: bool = Fals
                          description=problem.description,
                          metadata={"problem": problem.name, "source": "concatenated legs",
                                    "rest": problem.rest})
-    schedule = delay_compensated(delivered, float(model.transport_delay(model.p_nominal))).with_design(vehicle)
     x0 = problem.legs[0].initial
+    schedule = delay_compensated(delivered, float(model.transport_delay(model.p_nominal))).with_design(vehicle,
+                                                                                                    initial=x0)
     trajectory = simulate(model, schedule, x0=x0, dt=0.05, method="cvodes")
     # A leg ends when the thrusters stop receiving its last arc (d s late with a delay).
     ends = trajectory.info.get("received_arc_end_states", trajectory.arc_end_states)

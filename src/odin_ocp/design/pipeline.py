@@ -220,8 +220,9 @@ def solve_single(problem, model, with_schedule: bool = True, progress=None, para
     if schedule_wanted:
         switching = _fastest_schedule([stage for _, stage in stages])
         switching.direct_final_time = result.final_time
-        # export and simulate take the vehicle (and voltage) it was designed for from the file.
-        switching.schedule = switching.schedule.with_design(problem.vehicle)
+        # export and simulate take the vehicle (and voltage) it was designed for from the file,
+        # simulate the initial state.
+        switching.schedule = switching.schedule.with_design(problem.vehicle, initial=problem.initial)
         if progress:
             progress(f"{problem.name}: schedule T = {switching.final_time:.6f} s, "
                      f"{len(switching.schedule.arcs)} arcs ({switching.ipopt_status}, "

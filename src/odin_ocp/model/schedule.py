@@ -28,7 +28,6 @@ by default (:func:`designed_vehicle`, the rules in docs/export.md).
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import math
 from dataclasses import dataclass, field, replace
@@ -41,6 +40,8 @@ import yaml
 from ..common.checks import as_number, finite_number, reject_unknown
 from ..common.errors import ScheduleError
 from ..common.fileio import read_text, read_yaml, write_text
+from .design_record import (DESIGN_FIELDS, _ANGLES, _STATES, check_design, design_record,  # noqa: F401 (re-exported)
+                            designed_vehicle, file_sha256)
 from .thrusters import WRENCH_NAMES, check_thrust_limits, thrust_names, thrusts_to_wrench, wrench_to_thrusts
 from .vehicle import Vehicle
 
@@ -51,9 +52,6 @@ from .vehicle import Vehicle
 #: :func:`odin_ocp.model.schedule.delay_compensated`). Others are refused.
 SCHEDULE_FIELDS = ("kind", "name", "description", "arcs", "problem", "source", "direct_final_time", "rest",
                    "delay_compensation", "designed_for")
-#: Fields of a schedule's ``designed_for`` record (:func:`design_record`).
-DESIGN_FIELDS = ("vehicle", "vehicle_file", "vehicle_sha256", "effect_files", "thruster_lag", "thruster_delay",
-                 "voltage")
 
 
 @dataclass(frozen=True)
@@ -142,10 +140,21 @@ class Schedule:
         value = self.design.get("voltage")
         return None if value is None else float(value)
 
-    def with_design(self, vehicle: Vehicle) -> "Schedule":
+    @property
+    def initial_state(self) -> np.ndarray | None:
+        """The state (12, SI and rad) the schedule was designed from (``designed_for.initial``), or None."""
+        initial = self.design.get("initial")
+        if initial is None:
+            return None
+        state = np.array([float(initial.get(n, 0.0)) for n in _STATES])
+        state[list(_ANGLES)] = np.radians(state[list(_ANGLES)])
+        return state
+
+    def with_design(self, vehicle: Vehicle, initial: np.ndarray | None = None, vehicle_file: str | Path | None = None,
+                    moved: tuple[Path, Path] | None = None) -> "Schedule":
         """The schedule with the ``designed_for`` record of ``vehicle`` (:func:`design_record`)."""
         return Schedule(self.arcs, self.name, self.description,
-                        {**self.metadata, "designed_for": design_record(vehicle)})
+                        {**self.metadata, "designed_for": design_record(vehicle, initial, vehicle_file, moved)})
 
     @property
     def n_thrusters(self) -> int | None:
@@ -244,85 +253,6 @@ class Schedule:
         return write_text(path, text)
 
 
-def file_sha256(path: str | Path) -> str:
-    """Hex sha256 of a file's bytes."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def design_record(vehicle: Vehicle) -> dict:
-    """What a schedule is designed for: the vehicle file (absolute path, sha256), the user
-    effect files (path, sha256), ``thruster_lag.tau`` and ``thruster_delay.d`` (s) and the
-    supply voltage of the design (V, or None: the vehicle file's limits)."""
-    record: dict[str, Any] = {"vehicle": vehicle.name}
-    if vehicle.source is not None and Path(vehicle.source).is_file():
-        record["vehicle_file"] = str(Path(vehicle.source).resolve())
-        record["vehicle_sha256"] = file_sha256(vehicle.source)
-    record["effect_files"] = [{"path": str(Path(f).resolve()), "sha256": file_sha256(f)}
-                              for f in vehicle.effect_files]
-    record["thruster_lag"] = float(vehicle.effects.get("thruster_lag", {}).get("tau", 0.0))
-    record["thruster_delay"] = float(vehicle.effects.get("thruster_delay", {}).get("d", 0.0))
-    record["voltage"] = vehicle.design_voltage
-    return record
-
-
-def designed_vehicle(schedule: Schedule, vehicle_file: str | Path | None = None,
-                     effect_files: Sequence = ()) -> tuple[Vehicle, list[str]]:
-    """The vehicle to export or simulate a schedule with, and one-line warnings.
-
-    * ``vehicle_file`` given (``--vehicle``): that vehicle; a warning when the schedule
-      records another vehicle file (path or content).
-    * else the recorded vehicle file with the recorded effect files: an error when a file
-      is missing (nothing else would be right), a warning when its content changed since
-      (it is used as it is now).
-    * else (a schedule without a record): the shipped ODIN.
-
-    ``effect_files`` (``--effect-file``) are added in every case. A thruster lag that differs
-    from the recorded one is a warning.
-
-    Raises
-    ------
-    ScheduleError
-        The recorded vehicle or effect file no longer exists.
-    """
-    from .vehicle import load_vehicle
-
-    record = schedule.design
-    recorded = record.get("vehicle_file")
-    warnings: list[str] = []
-    files: list = []
-    if vehicle_file is not None:
-        vehicle = load_vehicle(vehicle_file)
-        if recorded is not None and (Path(vehicle_file).resolve() != Path(recorded)
-                                     and file_sha256(vehicle_file) != record.get("vehicle_sha256")):
-            warnings.append(f"schedule '{schedule.name}' was designed for vehicle {record.get('vehicle')} "
-                            f"({recorded}); using --vehicle {vehicle_file} ({vehicle.name}) as asked")
-    elif recorded is not None:
-        if not Path(recorded).is_file():
-            raise ScheduleError(f"schedule '{schedule.name}' was designed for vehicle file {recorded}, which no "
-                                "longer exists; pass the vehicle with --vehicle FILE")
-        vehicle = load_vehicle(recorded)
-        if file_sha256(recorded) != record.get("vehicle_sha256"):
-            warnings.append(f"vehicle file {recorded} changed since schedule '{schedule.name}' was designed for "
-                            "it (sha256 differs); using it as it is now")
-        for entry in record.get("effect_files") or ():
-            path = Path(str(entry.get("path", "")))
-            if not path.is_file():
-                raise ScheduleError(f"schedule '{schedule.name}' was designed with effect file {path}, which no "
-                                    "longer exists; pass it with --effect-file FILE")
-            if file_sha256(path) != entry.get("sha256"):
-                warnings.append(f"effect file {path} changed since schedule '{schedule.name}' was designed with "
-                                "it (sha256 differs); using it as it is now")
-            files.append(path)
-    else:
-        vehicle = load_vehicle()
-    vehicle = vehicle.with_effect_files([*files, *effect_files])
-    lag = float(vehicle.effects.get("thruster_lag", {}).get("tau", 0.0))
-    if "thruster_lag" in record and abs(lag - float(record["thruster_lag"])) > 1e-12:
-        warnings.append(f"schedule '{schedule.name}' was designed for a thruster lag of {record['thruster_lag']:g} s, "
-                        f"vehicle {vehicle.name} has {lag:g} s (thruster_lag.tau)")
-    return vehicle, warnings
-
-
 def _clean(value: float) -> float | int:
     value = float(value)
     return int(value) if value.is_integer() and abs(value) < 1e15 else value
@@ -385,29 +315,11 @@ def schedule_from_dict(document: Any, path: str | Path = "<schedule>") -> Schedu
         if _number(entry["thruster_delay"], f"{path}: field 'delay_compensation.thruster_delay'") < 0:
             raise ScheduleError(f"{path}: field 'delay_compensation.thruster_delay' must not be negative")
     if "designed_for" in document:
-        _check_design(document["designed_for"], path)
+        check_design(document["designed_for"], path)
     name = str(document.get("name", Path(str(path)).stem))
     metadata = {k: v for k, v in document.items() if k not in ("kind", "name", "description", "arcs")}
     return Schedule(tuple(arcs), name=name, description=str(document.get("description", "")),
                     metadata=metadata)
-
-
-def _check_design(record: Any, path: str | Path) -> None:
-    """A ``designed_for`` record: known fields, a path and a hash as text, numbers where numbers go."""
-    if not isinstance(record, dict):
-        raise ScheduleError(f"{path}: field 'designed_for' must map {', '.join(DESIGN_FIELDS)}")
-    reject_unknown(record, DESIGN_FIELDS, ScheduleError, path, "designed_for.")
-    for key in ("vehicle_file", "vehicle_sha256"):
-        if key in record and not isinstance(record[key], str):
-            raise ScheduleError(f"{path}: field 'designed_for.{key}' must be text")
-    for key in ("thruster_lag", "thruster_delay"):
-        if key in record and _number(record[key], f"{path}: field 'designed_for.{key}'") < 0:
-            raise ScheduleError(f"{path}: field 'designed_for.{key}' must not be negative")
-    if record.get("voltage") is not None and _number(record["voltage"], f"{path}: field 'designed_for.voltage'") <= 0:
-        raise ScheduleError(f"{path}: field 'designed_for.voltage' must be a positive voltage or null")
-    files = record.get("effect_files") or []
-    if not isinstance(files, list) or not all(isinstance(f, dict) and isinstance(f.get("path"), str) for f in files):
-        raise ScheduleError(f"{path}: field 'designed_for.effect_files' must list {{path, sha256}} entries")
 
 
 def _number(value: Any, where: str) -> float:
