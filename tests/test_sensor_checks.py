@@ -251,3 +251,81 @@ def test_fit_names_the_distrusted_channel_and_trust_all_fits_it_all_the_same(hea
                  "--out", str(tmp_path / "g")]) == 0
     err = capsys.readouterr().err
     assert "telegraph_13: trust-all: the fit uses z, phi, theta, psi, p, q, r all the same" in err
+
+
+# ---------------------------------------------------------------- the trusted sensors checked too (issue 27 item 20)
+def _scale(channel: str, factor: float):
+    def change(run):
+        run.measured[channel] = run.measured[channel] * factor
+    return change
+
+
+#: Up and down by a metre or so (a DVL's w then shows a sign).
+BOB = {"name": "bob", "arcs": [{"duration": 2, "wrench": {"F3": 0}}, {"duration": 4, "wrench": {"F3": 25}},
+                               {"duration": 4, "wrench": {"F3": -25}}, {"duration": 4, "wrench": {"F3": 25}},
+                               {"duration": 4, "wrench": {"F3": -25}}]}
+
+
+@pytest.mark.parametrize("factor, words", [(-1.0, "the opposite sign"),
+                                           (np.degrees(1.0), "deg/s written under a rad/s header")])
+def test_a_gyro_axis_with_a_sign_or_unit_mistake_is_blamed_not_the_attitude(heavy, tmp_path, factor, words):
+    """It blamed the fused attitude for the gyro's mistake, and left phi, theta, psi out of the fit."""
+    path = _corrupt(_synthetic(heavy, tmp_path, 4), tmp_path / "gyro.csv", _scale("p", factor))
+    checks = check_sensors(read_run(path))
+    attitude = next(c for c in checks.checks if c.check == "attitude vs rates")
+    assert checks.distrusted == ("p",), attitude.words
+    assert checks.used == ("z", "phi", "theta", "psi", "q", "r")
+    assert attitude.extra["rate_mistake"]["factor"] == pytest.approx(factor)
+    assert max(attitude.extra["rate_mistake"]["sizes_undone"].values()) < 0.5  # the noise, undone
+    assert attitude.words.startswith("p: the gyro's rate disagrees with the fused attitude (phi")
+    assert f"p divided by {factor:+.4g} agrees to" in attitude.words
+    assert attitude.words.endswith(f"as with {words} in p: p left out of the fit, phi, theta, psi kept")
+
+
+def test_a_drift_with_a_scaled_gyro_axis_elsewhere_still_blames_the_attitude(heavy, tmp_path):
+    """A drift is no sign or unit mistake: no gyro axis undone makes the attitude agree."""
+    path = _corrupt(_synthetic(heavy, tmp_path, 4, plan=HOVER), tmp_path / "drift.csv", _add_drift("phi", 2.0))
+    checks = check_sensors(read_run(path))
+    assert checks.distrusted == ("phi",)
+    assert "rate_mistake" not in checks.checks[0].extra
+
+
+def test_a_dvl_with_the_opposite_sign_is_blamed_not_the_depth(heavy, tmp_path):
+    path = _corrupt(_synthetic(heavy, tmp_path, 6, channels=GYRO_RUN + ["u", "v", "w"], plan=BOB),
+                    tmp_path / "dvl.csv", _scale("w", -1.0))
+    checks = check_sensors(read_run(path))
+    motion = next(c for c in checks.checks if c.check == "depth vs vertical motion")
+    assert motion.disagrees == ("z",) and checks.distrusted == ("w",), motion.words
+    assert motion.extra["gain"] == pytest.approx(-1.0, rel=0.1)
+    assert motion.words.startswith("w: the vertical speed disagrees with z: the depth changes -")
+    assert "as with the opposite sign in w: w left out of the fit, z kept" in motion.words
+
+
+@pytest.mark.parametrize("factor, words", [(100.0, "cm written as m"), (-1.0, "the opposite sign")])
+def test_a_pressure_depth_in_cm_or_of_the_other_sign_is_named_and_z_kept(heavy, tmp_path, factor, words):
+    run = read_run(_synthetic(heavy, tmp_path, 5))
+    rng = np.random.default_rng(0)
+    pressure = run.measured["z"] * factor + 0.01 * rng.standard_normal(len(run.time))
+    run.extra["depth_pressure"] = pressure
+    checks = check_sensors(read_run(write_run(run, tmp_path / "pressure.csv")))
+    depth = next(c for c in checks.checks if c.check == "depth vs depth_pressure")
+    assert depth.disagrees == ("z",) and checks.distrusted == () and "z" in checks.used, depth.words
+    assert depth.extra["gain"] == pytest.approx(1 / factor, rel=0.05)
+    assert depth.words.startswith(f"depth_pressure: disagrees with z: z reads {depth.extra['gain']:+.4g} times "
+                                  f"depth_pressure, as with {words} in depth_pressure")
+
+
+def test_a_lever_arm_no_vehicle_has_is_not_accepted(heavy, tmp_path):
+    """A 72 m lever arm was accepted: the difference of the two depths followed the pitch 72 times over."""
+    run = read_run(_synthetic(heavy, tmp_path, 5))
+    finite = np.isfinite(run.measured["z"]) & np.isfinite(run.measured["phi"])
+    angles = np.column_stack([run.measured[c][finite] for c in ("phi", "theta", "psi")])
+    down_x = rotation_from_quaternion_np(quaternion_from_euler_np(angles))[:, 2, 0]
+    pressure = np.full(len(run.time), np.nan)
+    pressure[finite] = run.measured["z"][finite] - 72.0 * down_x
+    run.extra["depth_pressure"] = pressure
+    checks = check_sensors(read_run(write_run(run, tmp_path / "arm.csv")))
+    depth = next(c for c in checks.checks if c.check == "depth vs depth_pressure")
+    assert depth.extra["lever_arm_x"] == pytest.approx(72.0, rel=0.02)
+    assert depth.disagrees == ("z",) and checks.distrusted == ()
+    assert "the two agree only with a lever arm of 72 m, which no sensor on a vehicle has" in depth.words

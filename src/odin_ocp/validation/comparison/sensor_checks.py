@@ -33,7 +33,8 @@ directly; a fused attitude is the gyro's integral moved by accelerometer and mag
 corrections, which shift the attitude without a rotation, and it is the attitude the
 kinematics cannot follow), a pressure sensor over a fused ``z`` (it measures depth directly),
 and a DVL's velocities over ``z`` by the same rule (the velocities are measured, ``z``
-may be fused). A distrusted channel is left out of the fit, except for its samples in the
+may be fused). The trusted ones are checked too: a disagreement whose gain is a sign or a
+unit mistake of the trusted sensor blames that sensor (:mod:`~odin_ocp.validation.comparison.sensor_plausibility`). A distrusted channel is left out of the fit, except for its samples in the
 first :data:`START_WINDOW` s, which give the start pose (:func:`trusted_run`).
 """
 
@@ -46,6 +47,7 @@ import numpy as np
 from ...model.attitude import quaternion_from_euler_np, rotation_from_quaternion_np
 from ..runs.columns import ANGLE_CHANNELS, MEASURED_CHANNELS, RATE_CHANNELS, unwrapped
 from ..runs.run_file import Run
+from . import sensor_plausibility as plausibility
 from .metrics import noise_levels
 
 #: Length of each integration window, s (the integration restarts from the measured attitude).
@@ -249,13 +251,18 @@ def attitude_check(run: Run, noise: dict, window: float = WINDOW) -> SensorCheck
         return None
     quaternions = quaternion_from_euler_np(angles)
     rotations = rotation_from_quaternion_np(quaternions)
-    errors = []
-    for i, j in pairs:
-        q = _integrate(quaternions[i], a_time[i], a_time[j], r_time, omega)
-        # The integral seen from the measured attitude, about its body axes.
-        errors.append(_rotation_vector(rotations[j].T @ rotation_from_quaternion_np(q)))
-    errors = np.degrees(np.abs(np.asarray(errors)))
-    size = {c: float(np.median(errors[:, k])) for k, c in enumerate(ANGLE_CHANNELS)}
+
+    def drift_of(omega: np.ndarray, first: int | None = None) -> dict:
+        """Per angle, the median over the (``first``) windows of the drift from the integral of ``omega``, deg."""
+        errors = []
+        for i, j in pairs[:first]:
+            q = _integrate(quaternions[i], a_time[i], a_time[j], r_time, omega)
+            # The integral seen from the measured attitude, about its body axes.
+            errors.append(_rotation_vector(rotations[j].T @ rotation_from_quaternion_np(q)))
+        errors = np.degrees(np.abs(np.asarray(errors)))
+        return {c: float(np.median(errors[:, k])) for k, c in enumerate(ANGLE_CHANNELS)}
+
+    size = drift_of(omega)
     mean_step = float(np.median(np.diff(r_time)))
     explained = {}
     for k, c in enumerate(ANGLE_CHANNELS):
@@ -277,6 +284,9 @@ def attitude_check(run: Run, noise: dict, window: float = WINDOW) -> SensorCheck
     else:
         check.words = (f"phi, theta, psi agree with the integral of p, q, r to "
                        f"{max(size.values()):.2f} deg per {window:g} s ({tolerance:g} deg tolerated)")
+    if disagrees:  # the gyro checked too: a sign or a unit mistake of its own
+        limits = {c: max(NOISE_FACTOR * explained[c], tolerance) for c in ANGLE_CHANNELS}
+        plausibility.blame_rates(check, plausibility.rate_mistake(drift_of, omega, limits), ANGLE_CHANNELS, RATE_CHANNELS)
     return check
 
 
@@ -328,6 +338,7 @@ def depth_motion_check(run: Run, noise: dict, window: float = WINDOW) -> SensorC
     else:
         check.words = (f"z agrees with the integral of the vertical speed from {_names(against)} to "
                        f"{size['z']:.3f} m per {window:g} s")
+    plausibility.blame_velocity(check, plausibility.gain(measured, travelled), against)
     return check
 
 
@@ -374,6 +385,10 @@ def second_depth_check(run: Run, noise: dict, column: str) -> SensorCheck | None
     else:
         check.words = (f"z agrees with {column} to {size['z']:.3f} m (standard deviation, {raw:.3f} m before an "
                        f"offset {coef[0]:+.3f} m{arm})")
+    # The pressure sensor checked too: z = a + k other (+ lever arm), k near 1.
+    scaled = np.linalg.lstsq(np.column_stack([design[:, :1], other[inside], design[:, 1:]]),
+                             np.interp(t, z_time, z), rcond=None)[0]
+    plausibility.blame_second_depth(check, column, float(scaled[1]), tuple(coef[1:]))
     return check
 
 
