@@ -106,6 +106,39 @@ def test_readme_example_commands_run_outside_the_clone(tmp_path, monkeypatch, ca
     _same("docs/tutorial.md", total, schedule_time, "T (the README's example solve)")
 
 
+def test_import_md_listing_is_the_programs(shared_data, tmp_path, monkeypatch, capsys):
+    """docs/import.md's listing of yaw_2 (it showed 5,271 rows over 23.088 s; issue 27 item 27)."""
+    text = _doc("docs/import.md")
+    command = "$ odin-ocp import yaw_2_2016-04-18-13-46-47.bag --map problems/bluerov_2016_map.yaml --out runs/yaw_2"
+    assert command in text, "docs/import.md: the yaw_2 listing is gone; realign the test with the doc"
+    quoted = []
+    for line in text.split(command, 1)[1].splitlines()[1:]:
+        if not line.startswith("    "):
+            break
+        quoted.append(line[4:].rstrip())
+    monkeypatch.chdir(tmp_path)
+    assert main(["import", str(shared_data / "bluerov-2016" / "yaw_2_2016-04-18-13-46-47.bag"), "--map",
+                 str(BLUEROV_MAP), "--out", "runs/yaw_2"]) == 0
+    captured = capsys.readouterr()
+    printed = [line.rstrip() for line in (captured.out + captured.err).splitlines()]
+    printed = [line.replace(BLUEROV_MAP.name, "bluerov_2016_map.yaml") for line in printed]
+    missing = [line for line in quoted if line.strip() != "..." and line not in printed]
+    assert not missing, f"docs/import.md quotes lines the program does not print: {missing}; it prints {printed}"
+    elided = [line for line in printed if line not in quoted]
+    assert all(re.match(r"  pwm_[2-5] ", line) for line in elided), f"docs/import.md leaves out {elided}"
+
+
+@pytest.mark.parametrize("command", ["compare", "calibrate"])
+def test_help_says_a_run_brings_its_vehicle(command, capsys):
+    """The --vehicle default of a command reading a run is the vehicle the run records
+    (docs/spec.md section 5); the help said "the shipped ODIN" (issue 27 item 27)."""
+    assert main([command, "--help"]) == 0
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert re.search(r"--vehicle FILE [^-]*default: (for a run, )?the vehicle (the run|it) records", help_text), help_text
+    spec = " ".join(_doc("docs/spec.md").split())
+    assert re.search(rf"`{command}`[^.]*use that vehicle when `--vehicle` is not given", spec)
+
+
 def test_docs_quote_no_wall_times():
     """How long a command takes depends on the machine: no doc may promise it in seconds."""
     promise = re.compile(r"(takes|in) about \d+(\.\d+)? s\b")

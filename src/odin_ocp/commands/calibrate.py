@@ -41,7 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--bracket", default=None, metavar="LO:HI",
                         help="interval holding the answer, e.g. 0.5:3 or -0.5:0.5 (one parameter; default: found "
                              "from a Newton step)")
-    add_vehicle_argument(parser)
+    add_vehicle_argument(parser, "for a run, the vehicle it records (# vehicle: and # vehicle_file:, docs/spec.md "
+                                 "section 5), else the shipped ODIN")
     add_effect_file_argument(parser)
     parser.add_argument("--json", action="store_true", help="print the report as JSON on stdout")
     add_out_argument(parser, None, "report and figure (default: none written)")

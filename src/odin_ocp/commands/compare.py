@@ -17,9 +17,14 @@ from .options import (add_effect_file_argument, add_out_argument, add_vehicle_ar
                       output_directory)
 
 
+#: ``--vehicle`` default of the commands that read a run (docs/spec.md section 5).
+RUN_VEHICLE = ("the vehicle the run records (# vehicle: and # vehicle_file:, docs/spec.md section 5), "
+               "else the shipped ODIN")
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("run", metavar="RUN", help="run file (CSV, docs/spec.md section 5)")
-    add_vehicle_argument(parser)
+    add_vehicle_argument(parser, RUN_VEHICLE)
     add_effect_file_argument(parser)
     add_out_argument(parser, None, "report and figures (default: results/compare_<run name>)")
     parser.add_argument("--no-figures", action="store_true", help="write the JSON and CSV only")
