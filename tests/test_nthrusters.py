@@ -221,6 +221,47 @@ def test_one_thruster_vehicle_simulates_and_refuses_wrenches_it_cannot_make(tmp_
         wrench_to_thrusts(vehicle, [0, 3, 0, 0, 0, 0])
 
 
+@pytest.mark.parametrize("pure", [True, False], ids=["pure surge", "every state"])
+def test_one_thruster_vehicle_solves_a_thruster_controls_problem(tmp_path, capsys, pure):
+    """docs/vehicle.md: give a vehicle of rank below 6 `controls: {type: thrusters}` problems. They
+    failed: the initial guess's wrench was refused as one the thrusters cannot make, and a pure
+    motion held components no thruster acts on (0 = 0: Not_Enough_Degrees_Of_Freedom; issue 27 item 27)."""
+    document = yaml.safe_load(BLUEROV.read_text())
+    document["thrusters"] = {"geometry": [{"position": [0, 0, 0], "direction": [1, 0, 0]}],
+                             "limits": {"forward": [10], "reverse": [10], "assumption": "test"}}
+    if not pure:  # every state fixed at the end: z too, which a sinking vehicle cannot hold
+        document["buoyancy_force"] = document["mass"] * 9.81
+    (tmp_path / "one.yaml").write_text(yaml.safe_dump(document))
+    problem = tmp_path / "surge.yaml"
+    problem.write_text("kind: problem\nname: one_surge\nvehicle: one.yaml\nfinal: {x: 2}\n"
+                       + ("pure: surge\n" if pure else "") + "controls: {type: thrusters}\ntranscription: {intervals: 40}\n")
+    assert main(["solve", str(problem), "--out", str(tmp_path / "out"), "--no-figures", "--serial"]) == 0, \
+        capsys.readouterr().err
+    vehicle = load_vehicle(tmp_path / "one.yaml")
+    # 10 N forward, then 10 N back: m_total u' = +-10 - 8.52 u - 87.69 u|u|, rest to rest over 2 m.
+    switch, total = yaw_bang_bang(vehicle.values["mass"] + vehicle.values["added_mass.surge"], 8.52, 87.69, 10.0,
+                                  angle=2.0)
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["schedule"]["final_time"] == pytest.approx(total, rel=1e-4)
+    arcs = [a for a in load_schedule(tmp_path / "out" / "schedule.yaml").arcs if a.duration > 1e-3]
+    assert arcs[0].duration == pytest.approx(switch, rel=1e-3)
+
+
+def test_a_pure_motion_that_needs_a_hold_no_thruster_gives_is_one_line(tmp_path, capsys):
+    document = yaml.safe_load(BLUEROV.read_text())
+    document["thrusters"] = {"geometry": [{"position": [0, 0, 0], "direction": [1, 0, 0]}],
+                             "limits": {"forward": [10], "reverse": [10], "assumption": "test"}}
+    document["buoyancy_force"] = 60.0  # 5 N heavy: only a vertical thruster could hold the depth
+    (tmp_path / "heavy.yaml").write_text(yaml.safe_dump(document))
+    problem = tmp_path / "surge.yaml"
+    problem.write_text("kind: problem\nname: sinking\nvehicle: heavy.yaml\nfinal: {x: 2}\npure: surge\n"
+                       "controls: {type: thrusters}\ntranscription: {intervals: 20}\n")
+    assert main(["solve", str(problem), "--out", str(tmp_path / "out"), "--no-figures", "--serial"]) == 1
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        "odin-ocp solve: error: problem 'sinking': pure surge: no thruster of vehicle BlueROV 2016 acts on F3, "
+        "which must hold -4.952 N (the net buoyancy) to keep the other degrees of freedom at rest")
+
+
 # ------------------------------------------------------------------ 1-DOF yaw reference
 def yaw_bang_bang(inertia, linear, quadratic, moment, angle=math.pi):
     """(switch time, final time) of the rest-to-rest bang-bang turn by ``angle`` of

@@ -114,10 +114,14 @@ def ipopt_outcome(stats: dict, what: str, raise_on_failure: bool = True) -> Ipop
     """
     status = str(stats.get("return_status", "unknown"))
     iterations = int(stats.get("iter_count", -1))
+    if not 0 <= iterations < 10 ** 7:  # Ipopt stopped before its first iteration: no count
+        iterations = 0
     converged = bool(stats.get("success", False)) or status in CONVERGED
     if not converged and raise_on_failure:
-        cause = (": the model gives NaN or infinity where the solver looked (an effect outside the states "
-                 "it is defined for?)" if status == "Invalid_Number_Detected" else "")
+        cause = {"Invalid_Number_Detected": ": the model gives NaN or infinity where the solver looked (an effect "
+                                            "outside the states it is defined for?)",
+                 "Not_Enough_Degrees_Of_Freedom": ": more equalities than the controls can meet (the problem "
+                                                  "fixes what the thrusters cannot move?)"}.get(status, "")
         raise SolverError(f"{what} did not converge (status {status}, {iterations} iterations){cause}")
     return IpoptOutcome(status, iterations, converged)
 

@@ -28,10 +28,15 @@ import numpy as np
 
 from ...model.dynamics import N_STATES, OdinModel, rk4_step
 from ...model.parameters import DOFS
-from ...model.thrusters import (allocation_pseudoinverse, commands_for_thrusts, thrust_limits, wrench_to_commands,
+from ...model.thrusters import (WRENCH_NAMES, allocation_pseudoinverse, commands_for_thrusts, configuration_rank,
+                                thrust_limits, wrench_to_commands,
                                 wrench_to_thrusts)
 from ..problem import DOF_STATES, Problem
 
+
+#: A hold value (N, N m) no thruster acts on that still counts as none: the 2016 BlueROV's
+#: file gives its buoyancy to the gram, 1e-5 N off its weight.
+HOLD_FLOOR = 1e-3
 
 class Parameterisation:
     """Decision states and scaled controls of one problem (built once, read-only).
@@ -148,7 +153,13 @@ class Parameterisation:
         (thrusters: the minimum-norm allocation)."""
         wrench = np.atleast_2d(wrench)
         if self.problem.controls.type == "thrusters":
-            controls = wrench_to_commands(self.problem.vehicle, wrench)
+            vehicle = self.problem.vehicle
+            if configuration_rank(vehicle) < 6:
+                # A guess: the thrusts nearest to the wrench (least squares) where the thrusters
+                # cannot make it all (rank below 6); the solver then finds what they can do.
+                controls = wrench @ allocation_pseudoinverse(vehicle).T
+            else:
+                controls = wrench_to_commands(vehicle, wrench)
         else:
             controls = wrench
         return np.clip(self.scaled(controls), -1.0, 1.0)
@@ -175,7 +186,35 @@ class Parameterisation:
         thrust, _ = self.control_to_thrust(v, p)
         delivered = ca.DM(self.model.allocation) @ self.model.deliver(thrust, p)
         hold = self.model.hold_wrench(p)
-        return ca.vertcat(*[delivered[j] - hold[j] for j in range(6) if j != self._named])
+        return ca.vertcat(*[delivered[j] - hold[j] for j in self.held_rows()])
+
+    def held_rows(self) -> list[int]:
+        """The wrench components a pure motion with thrusters holds: every one but the named one
+        that some thruster acts on (no thruster acting on it, its hold value must be 0, to within
+        :data:`HOLD_FLOOR`, and stays so: an equality ``0 = 0`` would leave Ipopt too few degrees
+        of freedom).
+
+        Raises
+        ------
+        ProblemFileError
+            A component no thruster acts on must hold a nonzero value (the net buoyancy).
+        """
+        from ...common.errors import ProblemFileError
+
+        allocation = np.asarray(self.model.allocation, float)
+        hold = np.asarray(ca.DM(self.model.hold_wrench(self.model.p_nominal))).ravel()
+        rows = []
+        for j in range(6):
+            if j == self._named:
+                continue
+            if np.any(np.abs(allocation[j]) > 0):
+                rows.append(j)
+            elif abs(hold[j]) > HOLD_FLOOR:
+                raise ProblemFileError(
+                    f"problem '{self.problem.name}': pure {self.problem.pure}: no thruster of vehicle "
+                    f"{self.problem.vehicle.name} acts on {WRENCH_NAMES[j]}, which must hold {hold[j]:.4g} "
+                    f"{'N' if j < 3 else 'N m'} (the net buoyancy) to keep the other degrees of freedom at rest")
+        return rows
 
     def _effort(self, thrust, wrench, p):
         """Squared control effort rate: thrusts (thrusters) or wrench off its hold value (wrench)."""
