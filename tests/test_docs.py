@@ -141,7 +141,7 @@ def test_help_says_a_run_brings_its_vehicle(command, capsys):
 
 def test_docs_quote_no_wall_times():
     """How long a command takes depends on the machine: no doc may promise it in seconds."""
-    promise = re.compile(r"(takes|in) about \d+(\.\d+)? s\b")
+    promise = re.compile(r"(takes|in) about \d+(\.\d+)? s\b|about (half )?a minute|about \d+ minutes")
     found = [f"{path.relative_to(ROOT)}:{n}" for path in [ROOT / "README.md", *sorted(DOCS.glob("*.md"))]
              for n, line in enumerate(path.read_text().splitlines(), start=1) if promise.search(line)]
     assert not found, f"wall-time promises: {found}"

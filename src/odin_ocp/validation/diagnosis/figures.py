@@ -13,14 +13,13 @@ from ..comparison.compare import measured_matrix
 from ..comparison.panels import channels_figure, is_pose_run
 from ..runs.checks import split_at_gaps
 from ..runs.run_file import RATE_CHANNELS, VELOCITY_CHANNELS, Run
+from .stages import diagnosis_stages, model_label  # noqa: F401 (the figures' labels)
 from .verdict import Diagnosis, channel_names
 
 
 def rmse_figure(diagnosis: Diagnosis):
     """RMSE per channel after each added effect (position in m, attitude in deg)."""
-    stages = [("nominal", diagnosis.baseline)]
-    for effect, step in zip(diagnosis.selected, diagnosis.steps):
-        stages.append(("+ " + effect.replace("_", " "), step))
+    stages = diagnosis_stages(diagnosis)
     channels = channel_names(diagnosis.baseline.rmse)
     groups = [("position", [c for c in channels if c in ("x", "y", "z")], "RMSE (m)"),
               ("attitude", [c for c in channels if c in ("phi", "theta", "psi")], "RMSE (deg)"),
@@ -38,8 +37,10 @@ def rmse_figure(diagnosis: Diagnosis):
         ax.set_yscale("log")
         ax.set_title(f"{title}: error after each added effect")
         ax.grid(alpha=0.3, axis="y")
-    axes[0, 0].legend(fontsize=8)
-    fig.tight_layout()
+    # One legend below the panels, over none of the bars.
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.06 * (1 + (len(labels) - 1) // 4), 1, 1))
     return fig
 
 
@@ -57,7 +58,7 @@ def trajectory_figures(diagnosis: Diagnosis, runs: Sequence[Run]) -> dict[str, o
             after = _states(diagnosis.final.predictions[run.name])
         else:
             continue
-        label = " + ".join(diagnosis.selected) if diagnosis.selected else "nominal (nothing selected)"
+        label = model_label(diagnosis)
         series = [Series("measured", t, measured, style="-", marker="."),
                   Series("nominal model (start pose fitted)", t, before, style=":"),
                   Series(f"with {label}", t, after, style="--")]
