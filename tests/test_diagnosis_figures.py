@@ -24,22 +24,12 @@ def refined_diagnosis():
     return diagnose([run], vehicle, effects=["buoyancy", "yaw_moment"], refine=REFINED, holdout=False)
 
 
-def test_the_refined_parameters_are_one_stage_of_the_error_figure(refined_diagnosis):
-    from odin_ocp.validation.diagnosis.stages import diagnosis_stages, model_label
+def test_the_refined_parameters_are_one_model_in_the_trajectory_legend(refined_diagnosis):
+    from odin_ocp.validation.diagnosis.figures import _model_label
 
     d = refined_diagnosis
-    refined = [n for n in d.refined if n in d.selected]
-    assert refined == REFINED and d.selected[:len(refined)] == refined
-    stages = diagnosis_stages(d)
-    # It drew one bar (and one legend entry) per refined name, each the same model.
-    assert [label for label, _ in stages] == (["nominal", f"refined: {len(refined)} together ({refined[0]}, "
-                                                           f"{refined[1]}, ...)"] if len(refined) > 3 else
-                                              ["nominal", "refined: " + ", ".join(refined)]) + \
-        ["+ " + e.replace("_", " ") for e in d.selected[len(refined):]]
-    assert "buoyancy" in d.selected[len(refined):]
-    assert stages[1][1] is d.steps[len(refined) - 1]
-    assert stages[-1][1] is d.final
-    assert model_label(d).endswith(" + buoyancy")
+    assert d.selected[:len(REFINED)] == REFINED and d.selected[len(REFINED):] == ["buoyancy"]
+    assert _model_label(d) == "4 refined parameters + buoyancy"
 
 
 def test_the_error_figures_legend_sits_below_the_panels(refined_diagnosis):
@@ -52,7 +42,6 @@ def test_the_error_figures_legend_sits_below_the_panels(refined_diagnosis):
     box = legend.get_window_extent()
     assert all(box.y1 <= ax.get_window_extent().y0 + 1 for ax in fig.axes)  # below every panel
     # nominal, the refined model, + buoyancy: three entries, not one per refined name.
-    assert [t.get_text() for t in legend.get_texts()] == ["nominal", "refined: 4 together (drag, current, ...)",
-                                                          "+ buoyancy"]
+    assert [t.get_text() for t in legend.get_texts()] == ["nominal", "+ 4 refined", "+ buoyancy"]
     assert np.isfinite([t.get_position()[0] for t in legend.get_texts()]).all()
     plt.close(fig)
