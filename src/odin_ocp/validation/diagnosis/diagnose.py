@@ -119,10 +119,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     fitter = EffectFitter(fitted_runs, vehicle, noise, model, channels=prepared.channels, loss=method.loss)
     settings = fitter.settings
     candidates = settings.check(effects if effects is not None else settings.effects)
-    refined = settings.check(method.parameters)
-    if not [c for c in candidates if c not in refined]:  # issue 27 item 5
-        raise OdinError(f"every candidate of --effects is refined ({', '.join(refined)}): no effect is left to "
-                        f"try; name other candidates, or fit the refined ones with fit")
+    _some_candidate_left(candidates, settings.check(method.parameters))
     tick("nominal model")
     # Then one simulation with the sensitivities of every candidate, at the nominal
     # fit: every candidate fit starts there, from these exact Jacobian columns (see
@@ -184,6 +181,13 @@ def _first_round(fitter: EffectFitter, candidates: list[str], reference: Fit, st
         first_round.append(_assess(effect, fit, reference, fitter.settings, structure))
     _refine_contenders(fitter, first_round, reference, structure)
     return first_round, not_identifiable
+
+
+def _some_candidate_left(candidates: Sequence[str], refined: Sequence[str]) -> None:
+    """Refuse candidates that are all refined: nothing left to try (issue 27 item 5; it tried every effect)."""
+    if not [c for c in candidates if c not in refined]:
+        raise OdinError(f"every candidate of --effects is refined ({', '.join(refined)}): no effect is left to "
+                        f"try; name other candidates, or fit the refined ones with fit")
 
 
 def _refined(fitter: EffectFitter, baseline: Fit, refine: list[str], warnings: list[str],
