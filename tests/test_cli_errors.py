@@ -103,7 +103,9 @@ def test_positions_beyond_any_pool_are_refused(tmp_path):
     # In centimetres, as the header says, the same numbers are fine.
     path.write_text(_run_text(10).replace("t,x,", "t,x [cm],"))
     assert read_run(path).measured["x"][9] == pytest.approx(0.0009)
-    path.write_text(_run_text(5).replace("t,x,", "t,x,phi,").replace(",1,1,1,1,", ",720,1,1,1,1,", 1))
+    # phi is 720 deg on the first row, blank (an empty cell) on the others.
+    path.write_text(_run_text(5).replace("t,x,", "t,x,phi,").replace(",1,1,1,1,", ",,1,1,1,1,")
+                    .replace(",,1,1,1,1,", ",720,1,1,1,1,", 1))
     with pytest.raises(RunFileError, match=r"column 3 \('phi'\): 720 deg is beyond"):
         read_run(path)
 
