@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from typing import Callable, Mapping, Sequence
 
-from ...common.errors import IdentifiabilityError
+from ...common.errors import IdentifiabilityError, OdinError
 from ...model.dynamics import OdinModel
 from ...model.vehicle import Vehicle
 from .adequacy import adequacy
@@ -27,6 +27,7 @@ from .free_run import free_runs
 from ..fitting.result import Fit
 from ..fitting.effect_fitter import EffectFitter
 from ..fitting.parameters import GREY_SHORT, is_grey
+from ..runs.checks import check_left_out
 from ..runs.run_file import Run
 from ..fitting.screening import score_screen
 from .cross_validation import holdout_check, select_by_cross_validation
@@ -113,6 +114,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     """
     prepared = prepare_runs(runs, vehicle, model, trust_all, channels)
     vehicle = prepared.vehicle
+    check_left_out(runs, validate, vehicle)  # as fitted runs are, before any fit (issue 27 items 3, 4, 12)
     model = model if model is not None else OdinModel(vehicle)
     method = choose_method(prepared.runs, prepared.channels, segments=segments, loss=loss, refine=refine,
                            channels_given=channels is not None or trust_all)
@@ -122,7 +124,9 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     tick = progress or (lambda label: None)
     fitter = EffectFitter(fitted_runs, vehicle, noise, model, channels=prepared.channels, loss=method.loss)
     settings = fitter.settings
-    candidates = settings.check(effects if effects else [e for e in settings.effects if e not in PER_RUN_ONLY])
+    candidates = settings.check(effects if effects is not None
+                                else [e for e in settings.effects if e not in PER_RUN_ONLY])
+    _some_candidate_left(candidates, settings.check(method.parameters))
     tick("nominal model")
     # Then one simulation with the sensitivities of every candidate, at the nominal
     # fit: every candidate fit starts there, from these exact Jacobian columns (see
@@ -196,6 +200,13 @@ def _first_round(fitter: EffectFitter, candidates: list[str], reference: Fit, st
         first_round.append(_assess(effect, fit, reference, fitter.settings, structure))
     _refine_contenders(fitter, first_round, reference, structure)
     return first_round, not_identifiable
+
+
+def _some_candidate_left(candidates: Sequence[str], refined: Sequence[str]) -> None:
+    """Refuse candidates that are all refined: nothing left to try (issue 27 item 5; it tried every effect)."""
+    if not [c for c in candidates if c not in refined]:
+        raise OdinError(f"every candidate of --effects is refined ({', '.join(refined)}): no effect is left to "
+                        f"try; name other candidates, or fit the refined ones with fit")
 
 
 def _refined(fitter: EffectFitter, baseline: Fit, refine: list[str], warnings: list[str],
