@@ -16,7 +16,10 @@ The built-in effects below are written with this same API. Two of them,
 instantaneous hook can express: they are effects for their parameters (names,
 bounds, vehicle files, fits) and the simulators apply them
 (:meth:`odin_ocp.model.dynamics.OdinModel.lag_time_constant`,
-:meth:`~odin_ocp.model.dynamics.OdinModel.transport_delay`).
+:meth:`~odin_ocp.model.dynamics.OdinModel.transport_delay`). A third, ``sensor_offset``,
+moves no water: it says where the depth sensor and the DVL sit, and so changes what the
+measured channels are compared with (:mod:`odin_ocp.validation.comparison.readings`), not
+the motion.
 """
 
 from __future__ import annotations
@@ -353,11 +356,39 @@ class Inertia(Effect):
         c.inertia = c.inertia * _vector(p, ROTATION)
 
 
+class BodyForce(Effect):
+    """Constant body-frame force (a tether, a mis-trimmed float), N."""
+
+    name = "body_force"
+    parameters = {a: Parameter(0.0, -30.0, 30.0, "N", plausible=(-200.0, 200.0)) for a in ("fx", "fy", "fz")}
+
+    def wrench(self, x, thrust, p):
+        return ca.vertcat(p["fx"], p["fy"], p["fz"], 0, 0, 0)
+
+
+#: The sensors whose position :class:`SensorOffset` gives, and the channels each one reads.
+OFFSET_SENSORS = {"depth": ("z",), "dvl": ("u", "v", "w")}
+
+
+class SensorOffset(Effect):
+    """Where a sensor sits in the body frame, m (0: at the centre of gravity).
+
+    A depth sensor at r_s reads the depth of that point, ``z + (R r_s)_z``; a DVL at r_s
+    reads the velocity of that point, ``nu + Omega x r_s``. It changes what the measured
+    channels are compared with, not the motion: no hook, the comparison of measured
+    channels applies it (:mod:`odin_ocp.validation.comparison.readings`).
+    """
+
+    name = "sensor_offset"
+    parameters = {f"{sensor}.{a}": Parameter(0.0, -1.0, 1.0, "m", plausible=(-3.0, 3.0))
+                  for sensor in OFFSET_SENSORS for a in "xyz"}
+
+
 #: The built-in effects in their docs/spec.md section 6 order (the order of the
 #: parameter vector; the thrust maps apply in it: gain, then reverse gain).
 BUILTIN_EFFECT_TYPES: tuple[type[Effect], ...] = (
     Drag, Current, ThrusterGain, ThrusterLag, Buoyancy, YawMoment,
-    Trim, ReverseGain, AddedMass, ThrusterDelay, Inertia,
+    Trim, ReverseGain, AddedMass, ThrusterDelay, Inertia, BodyForce, SensorOffset,
 )
 BUILTIN_NAMES: tuple[str, ...] = tuple(t.name for t in BUILTIN_EFFECT_TYPES)
 
@@ -383,4 +414,4 @@ def parameter_table(effects) -> dict[str, tuple[Effect, str, Parameter]]:
 
 __all__ = ["Effect", "Parameter", "Coefficients", "UnknownCoefficientError", "rotation", "vehicle_coefficients", "effect_views",
            "DOFS", "TRANSLATION", "ROTATION", "builtin_effects", "effect_set",
-           "parameter_table", "BUILTIN_EFFECT_TYPES", "BUILTIN_NAMES"]
+           "parameter_table", "BUILTIN_EFFECT_TYPES", "BUILTIN_NAMES", "OFFSET_SENSORS"]

@@ -35,13 +35,13 @@ from ...model.parameters import GRAVITY, MODEL_PARAMETERS
 
 #: Built-in parameters not fitted unless asked for (a vertical current looks like buoyancy; a CG
 #: lower than the file says looks like a larger CB offset).
-NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z")
+NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z", "body_force.fz")
 
 #: Resolution of the built-in effects' parameters (per effect; see the module notes).
 RESOLUTION: dict[str, float] = {
     "drag": 0.10, "current": 0.005, "thruster_gain": 0.05, "thruster_lag": 0.10,
     "buoyancy": 0.5, "yaw_moment": 0.02, "trim": 0.0002, "reverse_gain": 0.05, "added_mass": 0.10,
-    "thruster_delay": 0.10, "inertia": 0.10,
+    "thruster_delay": 0.10, "inertia": 0.10, "body_force": 0.5, "sensor_offset": 0.01,
 }
 
 #: Effects fitted with the fewest parameters that explain the runs (see screening.sparse_subset).
@@ -73,6 +73,7 @@ INITIAL_TILT_REACH = 5.0
 PLAUSIBLE: dict[str, tuple[float, float]] = {
     "drag": (0.4, 3.0), "current": (-0.3, 0.3), "thruster_gain": (0.5, 1.25), "thruster_lag": (0.0, 1.5),
     "reverse_gain": (0.4, 1.1), "added_mass": (0.5, 3.0), "thruster_delay": (0.0, 1.0), "inertia": (0.5, 2.0),
+    "sensor_offset": (-1.0, 1.0),
 }
 
 
@@ -98,6 +99,71 @@ ANGULAR_PARAMETERS = ("cb_offset.z", *(f"drag.linear.{d}" for d in ("roll", "pit
 #: the total with the inertia enters), mass and buoyancy (only their product with the CB
 #: offset).
 GREY_BOX = ANGULAR_PARAMETERS + tuple(f"added_mass.{d}" for d in ("surge", "sway", "heave"))
+
+
+#: The vehicle's translational parameters: what the translational equations depend on that the
+#: runs can tell apart from a commanded wrench. Left out: the mass (only the total with the added
+#: mass enters, and the weight only less the buoyancy).
+TRANSLATIONAL_PARAMETERS = (*(f"added_mass.{d}" for d in ("surge", "sway", "heave")),
+                            *(f"drag.linear.{d}" for d in ("surge", "sway", "heave")),
+                            *(f"drag.quadratic.{d}" for d in ("surge", "sway", "heave")), "buoyancy_force")
+#: Physical ceilings of the translational parameters, from the vehicle's displaced volume V
+#: (``buoyancy_force / (rho g)``; :func:`translational_bounds`). Quadratic drag 1/2 rho C_d A is at
+#: most that of a flat plate (C_d = 2) of six times the face of a cube of volume V
+#: (C_d A <= DRAG_AREA V^(2/3); an open frame's outline is several times its displaced volume):
+#: the published BlueROV2 Heavy's sway drag reaches 64 % of it, ODIN's 2.4 %.
+DRAG_AREA = 12.0
+#: The linear drag stands for the quadratic one at pool speeds, below this (m/s): its ceiling is
+#: the quadratic ceiling times it.
+REFERENCE_SPEED = 1.0
+#: The added mass of any axis is at most this many times the displaced water's mass (a sphere has
+#: 0.5, a cylinder broadside 1; the published BlueROV2 Heavy's heave 1.4).
+ADDED_MASS_CEILING = 3.0
+#: The buoyancy within this share of the weight (a vehicle that floats 25 % light or heavy is
+#: not trimmed for a pool).
+BUOYANCY_REACH = 0.25
+WATER_DENSITY = 1000.0
+#: Resolution of a translational parameter, at least this share of its ceiling (a file value
+#: of 0, the quadratic drag of a vehicle that was given none, has no 5 % of its own).
+CEILING_RESOLUTION = 0.005
+
+
+def translational_bounds(name: str, values) -> tuple[float, float] | None:
+    """Physical bounds of a translational vehicle parameter (None for any other name).
+
+    ``values``: the vehicle's parameter values. Drag and added mass from 0 to the ceilings above
+    (never below 1.5 times the file's own value), the buoyancy within :data:`BUOYANCY_REACH` of
+    the weight.
+    """
+    if name not in TRANSLATIONAL_PARAMETERS:
+        return None
+    weight = float(values["mass"]) * GRAVITY
+    if name == "buoyancy_force":
+        return ((1 - BUOYANCY_REACH) * weight, (1 + BUOYANCY_REACH) * weight)
+    volume = float(values["buoyancy_force"]) / (WATER_DENSITY * GRAVITY)
+    if name.startswith("added_mass."):
+        ceiling = ADDED_MASS_CEILING * WATER_DENSITY * volume
+    else:
+        ceiling = 0.5 * WATER_DENSITY * DRAG_AREA * volume ** (2 / 3)
+        if name.startswith("drag.linear."):
+            ceiling *= REFERENCE_SPEED
+    return (0.0, max(ceiling, 1.5 * float(values[name])))
+
+
+def grey_box_parameters(channels) -> tuple[str, ...]:
+    """The vehicle parameters ``--grey-box`` refines for runs compared on ``channels``.
+
+    Those the compared channels depend on: the angular ones (:data:`GREY_BOX`) for a rate or
+    an angle, the translational ones (:data:`TRANSLATIONAL_PARAMETERS`) for a position or a
+    body velocity; both for both.
+    """
+    channels = set(channels)
+    names: tuple[str, ...] = ()
+    if channels & {"phi", "theta", "psi", "p", "q", "r"}:
+        names += GREY_BOX
+    if channels & {"x", "y", "z", "u", "v", "w"}:
+        names += tuple(n for n in TRANSLATIONAL_PARAMETERS if n not in names)
+    return names
 
 
 def is_grey(name: str) -> bool:
@@ -193,7 +259,13 @@ class FitSettings:
         if name.startswith("initial."):
             return nuisance_resolution(name)
         if is_grey(name):
-            return max(GREY_RESOLUTION * abs(self.neutral(name)), GREY_FLOOR[name.split(".")[0]])
+            resolution = max(GREY_RESOLUTION * abs(self.neutral(name)), GREY_FLOOR[name.split(".")[0]])
+            physical = translational_bounds(name, self.vehicle.values)
+            if name == "buoyancy_force":
+                return RESOLUTION["buoyancy"]  # what matters is the net force, a few newtons
+            if physical is not None:
+                resolution = max(resolution, CEILING_RESOLUTION * physical[1])
+            return resolution
         effect = self.effect_of(name)
         if effect in self._builtin and effect in RESOLUTION:
             return RESOLUTION[effect]
@@ -216,9 +288,13 @@ class FitSettings:
         return not getattr(self.model.parameter_info(name)[2], "resolution", None)
 
     def bounds(self, name: str) -> tuple[float, float]:
-        """Fit bounds; a vehicle parameter's: a tenth to ten times its value (drag down to 0,
-        the CB offset on either side of the CG)."""
+        """Fit bounds; a translational vehicle parameter's from the physics
+        (:func:`translational_bounds`), another's a tenth to ten times its value (drag down
+        to 0, the CB offset on either side of the CG)."""
         if is_grey(name):
+            physical = translational_bounds(name, self.vehicle.values)
+            if physical is not None:
+                return physical
             value = self.neutral(name)
             floor = 100 * GREY_FLOOR[name.split(".")[0]]
             if name == "cb_offset.z":
@@ -237,7 +313,7 @@ class FitSettings:
     def plausible(self, effect: str) -> tuple[float, float]:
         """What the physics allows every parameter of ``effect`` (the bounds for a user effect).
 
-        Buoyancy: a tenth of the vehicle's weight; yaw moment: a quarter of what its
+        Buoyancy and a body force: a tenth of the vehicle's weight; yaw moment: a quarter of what its
         thrusters make at full forward thrust; trim: an offset that would heel the
         vehicle by at most 30 deg at rest.
         """
@@ -246,7 +322,7 @@ class FitSettings:
         if effect not in self._builtin:
             return (-math.inf, math.inf)
         vehicle = self.vehicle
-        if effect == "buoyancy":
+        if effect in ("buoyancy", "body_force"):
             weight = float(vehicle.values["mass"]) * GRAVITY
             return (-0.1 * weight, 0.1 * weight)
         if effect == "yaw_moment":

@@ -19,6 +19,8 @@ from ...common.errors import IdentifiabilityError
 from ...model.dynamics import N_STATES, OdinModel, drifting_velocity
 from ...model.vehicle import Vehicle
 from ..comparison.metrics import continuous, noise_levels
+from ..comparison.measured_attitude import ANGULAR_CHANNELS, AttitudeTrack, drives_attitude, driven_grid
+from ..comparison.readings import SensorReadings
 from ..comparison.simulation import BLOCK, BLOCK_SIZES, StepGrid, integration_grid, march, model_cached
 from ..runs.run_file import MEASURED_CHANNELS, POSE_CHANNELS, Run
 from ..runs.sensors import SENSOR_NOISE, has_default_sensors
@@ -39,7 +41,8 @@ def _initial_function(model: OdinModel, block: int = BLOCK) -> ca.Function:
     A run starts at rest in the water (the vehicle was holding station, so it drifts
     with any current): body velocity ``R^T v_c``, no rotation, thrusters already
     delivering the first command (docs/spec.md section 6); a body velocity or rate the
-    run measures (``measured`` 1) starts at its measured value ``velocity0`` instead.
+    run measures (``measured`` 1) starts at its measured value ``velocity0`` instead (a
+    velocity less ``Omega x r`` of a DVL at ``sensor_offset.dvl``).
     The sensitivities start along the parameter directions ``pdir`` and the
     initial-pose directions ``qdir``.
     """
@@ -54,7 +57,11 @@ def _initial_function(model: OdinModel, block: int = BLOCK) -> ca.Function:
     measured = ca.SX.sym("measured", 6)
     current = ca.vertcat(*[p[model.index[f"current.c{a}"]] for a in "xyz"])
     nu0 = ca.vertcat(rotation_matrix(pose[3], pose[4], pose[5]).T @ current, ca.SX.zeros(3))
-    z0 = ca.vertcat(pose, measured * velocity + (1 - measured) * nu0, command)
+    start = measured * velocity + (1 - measured) * nu0
+    # A DVL away from the CG reads nu + Omega x r: the state starts at what it read, less that.
+    dvl = ca.vertcat(*[p[model.index[f"sensor_offset.dvl.{a}"]] for a in "xyz"])
+    start = ca.vertcat(start[0:3] - measured[0:3] * ca.cross(start[3:6], dvl), start[3:6])
+    z0 = ca.vertcat(pose, start, command)
     sens0 = ca.jacobian(z0, p) @ pdir + ca.jacobian(z0, pose) @ qdir
     return ca.Function("odin_sens_init", [pose, command, p, pdir, qdir, velocity, measured],
                        [z0, ca.densify(ca.vertcat(z0, ca.vec(sens0)))],
@@ -179,6 +186,13 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
                                        f"to fit (it has {', '.join(channels)})")
     else:
         compared = channels
+    driven = drives_attitude(run)
+    if driven:
+        # The attitude is an input (docs/spec.md section 14): the angular channels are not compared.
+        compared = tuple(c for c in compared if c not in ANGULAR_CHANNELS)
+        if not compared:
+            raise IdentifiabilityError(f"run '{run.name}': with the measured attitude as input, no translational "
+                                       f"channel is left to fit (it has {', '.join(channels)})")
     for channel in channels:
         row = MEASURED_CHANNELS.index(channel)
         # Angles unwrapped: a model a turn off is a turn off, and the first samples'
@@ -199,8 +213,15 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         targets.append(values[finite])
         sigma.append(np.full(len(finite), float(sigma_of[channel])))
     rows = np.concatenate(rows)
+    grid = integration_grid(time, thrusts, MAX_STEP)
+    if driven:
+        track = AttitudeTrack(run)
+        grid = driven_grid(grid, track)
+        start = track.at(np.zeros(1))[0]
+        initial[3:6], spread[3:6] = start[:3], 0.0
+        velocity[3:6], velocity_measured[3:6] = start[3:], 1.0
     return PreparedRun(
-        run=run, channels=compared, grid=integration_grid(time, thrusts, MAX_STEP), rows=rows,
+        run=run, channels=compared, grid=grid, rows=rows,
         cols=np.concatenate(cols), targets=np.concatenate(targets), sigma=np.concatenate(sigma),
         initial_pose=initial, first_command=np.asarray(thrusts[0], float), initial_spread=spread,
         initial_velocity=velocity, velocity_measured=velocity_measured)
@@ -256,13 +277,15 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
         of every state at every sample.
     """
     n = N_STATES
+    readings = SensorReadings(model, p)
     if not directions:
         current = [p[model.index[f"current.c{a}"]] for a in "xyz"]
         nu0 = np.concatenate([drifting_velocity(pose0[3:6], current), np.zeros(3)])
         velocity = np.where(prepared.velocity_measured > 0, prepared.initial_velocity, nu0)
+        velocity[0:3] -= prepared.velocity_measured[0:3] * np.cross(velocity[3:6], readings.dvl)
         z0 = np.concatenate([pose0, velocity, prepared.first_command])
         out = march(model, prepared.grid, z0, p, rows=prepared.sample_step, columns=n)
-        return out, np.zeros((prepared.n_residuals, 0))
+        return readings.apply(out), np.zeros((prepared.n_residuals, 0))
     states = None
     sens = np.empty((prepared.n_residuals, len(directions)))
     n_aug = n + model.n_thrusters
@@ -283,8 +306,12 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
         out = march(model, prepared.grid, a0, p, np.ascontiguousarray(pdir.T), rows=prepared.sample_step,
                     columns=list(range(n)) + wanted)
         states = out[:, :n].copy()  # not a view that keeps the whole block alive in the memo
-        for j in range(len(block)):
+        at_samples = states[prepared.cols]
+        for j, (kind, index) in enumerate(block):
             # Picked pairwise (sample, state entry): no copy of the whole block.
-            sens[:, first + j] = out[prepared.cols, n + j * n + prepared.rows]
+            column = out[prepared.cols, n + j * n + prepared.rows]
+            sens[:, first + j] = readings.sensitivity(
+                column, prepared.rows, at_samples, lambda k, j=j: out[prepared.cols, n + j * n + k],
+                index if kind == "p" else None)
         first += len(block)
-    return states, sens
+    return readings.apply(states), sens
