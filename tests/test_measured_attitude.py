@@ -1,0 +1,144 @@
+"""Translation driven by the measured attitude (docs/spec.md section 14), the sensors where they sit
+(``sensor_offset``), a constant body force and the translational grey box with bounds from the
+physics (docs/spec.md sections 6 and 10): on synthetic runs of the shipped ODIN whose truth is known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from odin_ocp.model.dynamics import OdinModel
+from odin_ocp.model.vehicle import load_vehicle
+from odin_ocp.validation.comparison.attitude_choice import choose_attitude, torque_at_limit
+from odin_ocp.validation.comparison.measured_attitude import AttitudeTrack, drives_attitude, with_attitude
+from odin_ocp.validation.comparison.readings import SensorReadings
+from odin_ocp.validation.comparison.simulation import simulate_run
+from odin_ocp.validation.diagnosis.diagnose import fit_supported_effects
+from odin_ocp.validation.fitting.parameters import (TRANSLATIONAL_PARAMETERS, grey_box_parameters,
+                                                   translational_bounds)
+from odin_ocp.validation.runs.run_file import Run
+
+DT = 0.02
+CHANNELS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+
+
+@pytest.fixture(scope="module")
+def odin():
+    return load_vehicle()
+
+
+def _thrusts(seed: int, duration: float = 40.0, hold: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+    """Random piecewise-constant thrusts of the eight thrusters (+-15 N, a new level every ``hold`` s)."""
+    rng = np.random.default_rng(seed)
+    time = np.arange(0.0, duration + DT / 2, DT)
+    levels = rng.uniform(-15.0, 15.0, size=(int(duration / hold) + 1, 8))
+    return time, levels[(time / hold).astype(int)]
+
+
+def _truth_run(vehicle, p, seed: int, name: str, channels=CHANNELS) -> Run:
+    """A run whose measurements are the model's own readings with parameter vector ``p`` (no noise)."""
+    time, thrusts = _thrusts(seed)
+    blank = Run(name, time, {"z": np.zeros(len(time))}, thrusts=thrusts)
+    states = simulate_run(blank, vehicle, p=p, method="rk4")
+    measured = {c: states[:, CHANNELS.index(c)] for c in channels}
+    return Run(name, time, measured, thrusts=thrusts)
+
+
+def test_driven_translation_reproduces_the_free_one(odin):
+    """Fed a free run's own attitude and rates, the driven translation is that run's translation."""
+    model = OdinModel(odin)
+    run = _truth_run(odin, model.p_nominal, 3, "free")
+    assert np.ptp(run.measured["phi"]) > 0.2 and np.ptp(run.measured["psi"]) > 1.0  # it does turn
+    driven = with_attitude(run, "measured")
+    assert drives_attitude(driven) and not drives_attitude(run)
+    states = simulate_run(driven, odin, model=model)
+    for k, channel in ((0, "x"), (1, "y"), (2, "z"), (6, "u"), (7, "v"), (8, "w")):
+        error = np.max(np.abs(states[:, k] - run.measured[channel]))
+        assert error < 2e-3 * max(1.0, np.ptp(run.measured[channel])), (channel, error)
+
+
+def test_rates_from_the_attitude_slope(odin):
+    """Without measured rates, Omega = T^-1 d(Euler)/dt of the attitude recovers the true rates."""
+    model = OdinModel(odin)
+    run = _truth_run(odin, model.p_nominal, 4, "no_rates", channels=CHANNELS[:9])
+    truth = _truth_run(odin, model.p_nominal, 4, "truth")
+    track = AttitudeTrack(run)
+    inner = slice(50, -50)
+    rates = track.rates(run.time - run.time[0])[inner]
+    for k, channel in enumerate(("p", "q", "r")):
+        reference = truth.measured[channel][inner]
+        assert np.sqrt(np.mean((rates[:, k] - reference) ** 2)) < 0.05 * np.std(reference) + 1e-3, channel
+
+
+def test_dvl_and_depth_read_at_their_offset(odin):
+    """A DVL at r reads nu + Omega x r, a depth sensor z + (R r)_z: typed in, not taken from the code."""
+    model = OdinModel(odin)
+    p = model.p_nominal.copy()
+    r_dvl, r_depth = np.array([-0.16, 0.02, 0.11]), np.array([0.3, 0.0, -0.2])
+    for a, value in zip("xyz", r_dvl):
+        p[model.index[f"sensor_offset.dvl.{a}"]] = value
+    for a, value in zip("xyz", r_depth):
+        p[model.index[f"sensor_offset.depth.{a}"]] = value
+    state = np.zeros((1, 12))
+    state[0, 3:6] = [0.0, np.radians(30.0), 0.7]  # pitched 30 deg nose up
+    state[0, 6:9] = [0.5, 0.0, 0.1]
+    state[0, 9:12] = [0.1, -0.2, 0.3]
+    read = SensorReadings(model, p).apply(state)[0]
+    p_, q_, r_ = 0.1, -0.2, 0.3
+    rx, ry, rz = r_dvl
+    assert read[6:9] == pytest.approx([0.5 + q_ * rz - r_ * ry, 0.0 + r_ * rx - p_ * rz, 0.1 + p_ * ry - q_ * rx])
+    # Pitch up 30 deg: a point 0.3 m forward is 0.15 m higher (z down), 0.2 m above the CG 0.173 m higher.
+    assert read[2] == pytest.approx(-0.3 * 0.5 - 0.2 * np.cos(np.radians(30.0)))
+
+
+HIDDEN = {"drag.linear.surge": 2.0, "drag.linear.sway": 0.6, "added_mass.heave": 1.5}
+
+
+def test_driven_fit_recovers_hidden_translational_values(odin):
+    """Drag, added mass, the DVL's lever arm, a body force and the delay, fitted on driven runs."""
+    model = OdinModel(odin)
+    truth = model.p_nominal.copy()
+    hidden = {name: factor * truth[model.index[name]] for name, factor in HIDDEN.items()}
+    hidden.update({"sensor_offset.dvl.x": -0.16, "sensor_offset.dvl.z": 0.11, "body_force.fy": 3.0,
+                   "thruster_delay.d": 0.2})
+    for name, value in hidden.items():
+        truth[model.index[name]] = value
+    runs = [with_attitude(_truth_run(odin, truth, seed, f"hidden_{seed}", channels=CHANNELS[2:9]), "measured")
+            for seed in (5, 6)]
+    effects = list(HIDDEN) + ["sensor_offset", "body_force", "thruster_delay"]
+    _, fit, _, _ = fit_supported_effects(runs, odin, effects, model=model, channels=("z", "u", "v", "w"))
+    values = fit.values()
+    for name, value in hidden.items():
+        assert values[name] == pytest.approx(value, rel=0.03, abs=0.01), name
+
+
+def test_auto_chooses_measured_for_torques_at_a_limit(odin):
+    time, thrusts = _thrusts(7)
+    model = OdinModel(odin)
+    run = _truth_run(odin, model.p_nominal, 7, "limited", channels=CHANNELS[:9])
+    assert choose_attitude([run], odin, model=model).mode == "simulated"  # nothing runs away, no limit
+    wrench = np.zeros((len(time), 6))
+    wrench[:, 0] = 10.0 * np.sin(time)
+    wrench[:, 3] = np.clip(5.0 * np.sin(0.3 * time), -1.0, 1.0)  # clipped at 1 N m most of the run
+    commanded = Run("limited", time, run.measured, wrench=wrench)
+    assert "tau1 sits at its limit 1 N m" in torque_at_limit(commanded, odin)
+    choice = choose_attitude([commanded], odin, model=model)
+    assert choice.mode == "measured" and "cannot be simulated" in choice.why
+    assert choice.to_dict()["chosen_by"] == "auto"
+    assert choose_attitude([commanded], odin, "simulated", model=model).mode == "simulated"
+
+
+def test_translational_bounds_follow_the_physics():
+    """TAUV 2022's file (30 kg, 304.11 N of buoyancy: V = 0.031 m^3): the ceilings are physics, not
+    ten times the file's 10 N s/m, which stopped sway and heave drag at 100 N s/m."""
+    values = {"mass": 30.0, "buoyancy_force": 304.11, "drag.linear.sway": 10.0, "drag.quadratic.sway": 0.0,
+              "added_mass.surge": 10.0}
+    volume = 304.11 / (1000.0 * 9.81)
+    assert translational_bounds("added_mass.surge", values) == pytest.approx((0.0, 3 * 1000 * volume))
+    plate = 0.5 * 1000 * 12 * volume ** (2 / 3)
+    assert translational_bounds("drag.quadratic.sway", values) == pytest.approx((0.0, plate))
+    assert translational_bounds("drag.linear.sway", values)[1] == pytest.approx(plate) and plate > 500
+    assert translational_bounds("buoyancy_force", values) == pytest.approx((0.75 * 294.3, 1.25 * 294.3))
+    assert translational_bounds("drag.linear.roll", values) is None
+    assert set(grey_box_parameters(["u", "v", "w"])) == set(TRANSLATIONAL_PARAMETERS)
+    assert "inertia.roll" in grey_box_parameters(["p", "z"]) and "drag.linear.surge" in grey_box_parameters(["p", "z"])
