@@ -13,8 +13,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_run_vehicle_option,
-                      output_directory)
+from .options import (add_attitude_argument, add_effect_file_argument, add_out_argument, add_vehicle_argument,
+                      load_run_vehicle_option, output_directory)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,6 +24,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_out_argument(parser, None, "report and figures (default: results/compare_<run name>)")
     parser.add_argument("--no-figures", action="store_true", help="write the JSON and CSV only")
     parser.add_argument("--no-signatures", action="store_true", help="skip the residual-signature checks")
+    add_attitude_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,7 +35,8 @@ def run(args: argparse.Namespace) -> int:
 
     run_data = read_run(args.run)
     vehicle = load_run_vehicle_option(args, [run_data])
-    comparison = compare_run(run_data, vehicle, signatures=not args.no_signatures, model=OdinModel(vehicle))
+    comparison = compare_run(run_data, vehicle, signatures=not args.no_signatures, model=OdinModel(vehicle),
+                             attitude=args.attitude)
     for warning in comparison.warnings:
         print(f"odin-ocp compare: warning: {warning}", file=sys.stderr)
     out = Path(args.out) if args.out else Path("results") / f"compare_{run_data.name}"

@@ -242,3 +242,12 @@ def non_negative_number(text: str) -> float:
     if value is None or not value >= 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be a number of zero or more, got {text!r}")
     return value
+
+
+def add_attitude_argument(parser: argparse.ArgumentParser) -> None:
+    """``--attitude measured|simulated|auto`` (docs/spec.md section 14) of ``compare``, ``diagnose`` and ``fit``."""
+    parser.add_argument("--attitude", choices=("auto", "measured", "simulated"), default="auto",
+                        help="measured: drive the translation with the run's measured attitude (the angular "
+                             "channels are not compared); simulated: simulate the rotation too; auto (default): "
+                             "measured when the rotation cannot be simulated (torque commands at a controller's "
+                             "limit, a simulated roll or pitch that runs away), said in the report")

@@ -25,6 +25,7 @@ from ...model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
 from .evidence import measured_residual
 from .metrics import channel_metrics, failing_windows, noise_levels
 from ..runs.checks import check_run, run_part, run_segments
+from .measured_attitude import ANGULAR_CHANNELS, drives_attitude
 from .simulation import simulate_run
 from .sensor_checks import check_sensors
 from ..runs.run_file import (MEASURED_CHANNELS, POSE_CHANNELS, Run, channel_difference, display_scale, unwrapped,
@@ -137,6 +138,9 @@ class Comparison:
         One line per pause found.
     sensor_checks : odin_ocp.validation.comparison.sensor_checks.SensorChecks or None
         The run's channels checked against each other (:mod:`~odin_ocp.validation.comparison.sensor_checks`).
+    attitude : dict or None
+        The ``--attitude`` decision (:meth:`~odin_ocp.validation.comparison.attitude_choice.AttitudeChoice.to_dict`):
+        with ``measured`` the translation was driven by the measured attitude, the angular channels not compared.
     """
 
     run: Run
@@ -156,6 +160,7 @@ class Comparison:
     parts: list | None = None
     warnings: list = field(default_factory=list)
     sensor_checks: object = None
+    attitude: dict | None = None
 
     @property
     def post_thrusts(self) -> np.ndarray:
@@ -164,7 +169,8 @@ class Comparison:
 
     @property
     def channels(self) -> tuple[str, ...]:
-        return self.run.channels
+        """The channels compared (not the angular ones of a run driven by its measured attitude)."""
+        return tuple(c for c in self.run.channels if c in self.metrics.get("post", {}))
 
     def residual(self, which: str = "post") -> np.ndarray:
         """measured - model, (n, 12) in state order, SI/rad, NaN where not measured (angles compared
@@ -193,6 +199,8 @@ class Comparison:
             "initial_state": {n: float(v) for n, v in zip(STATE_NAMES, x0)},
             "noise": {c: float(v * display_scale(c)) for c, v in self.noise.items()},
         }
+        if self.attitude is not None:
+            out["attitude"] = self.attitude
         for which in ("post", "pre"):
             if which in self.metrics:
                 metrics = self.metrics[which]
@@ -224,6 +232,8 @@ class Comparison:
         """Plain-text summary for the terminal."""
         lines = [f"run {self.run.name}: {self.time[-1]:g} s, {len(self.time)} samples, "
                  f"vehicle {self.vehicle.name}"]
+        if self.attitude is not None and self.attitude["attitude"] == "measured":
+            lines.append(self.attitude["why"])
         header = f"{'channel':8s} {'unit':4s} " + " ".join(f"{h:>10s}" for h in (
             "post rmse", "post fit%", "pre rmse", "pre fit%", "max err", "at s", "final err"))
         lines.append(header)
@@ -246,7 +256,7 @@ class Comparison:
 
 
 def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = True,
-                model: OdinModel | None = None) -> Comparison:
+                model: OdinModel | None = None, attitude: str = "auto") -> Comparison:
     """Compare a run with the model of ``vehicle`` (docs/spec.md section 9).
 
     Parameters
@@ -259,6 +269,10 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     model : OdinModel, optional
         The vehicle's model, built once by the caller and handed down to every
         simulation of the comparison (built here when omitted).
+    attitude : {"auto", "measured", "simulated"}
+        ``measured``: the translation is driven by the run's measured attitude and the angular
+        channels are not compared (docs/spec.md section 14); ``auto`` chooses
+        (:func:`~odin_ocp.validation.comparison.attitude_choice.choose_attitude`).
 
     Returns
     -------
@@ -276,6 +290,11 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     check_run(run)
     run.check_vehicle(vehicle)
     model = model if model is not None else OdinModel(vehicle)
+    from .attitude_choice import choose_attitude
+
+    choice = choose_attitude([run], vehicle, attitude, model)
+    run = choice.apply([run])[0]
+    skipped = ANGULAR_CHANNELS if drives_attitude(run) else ()
     # Without applied thrusts, volts or pwm the plan is all there is: post = pre.
     post_source = "applied" if run.has_applied else "wrench"
     rows, warning = run_segments(run)
@@ -304,11 +323,11 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
         if states is None:
             continue
         metrics[which] = {c: channel_metrics(time, measured[:, j], states[:, j], c)
-                          for j, c in enumerate(MEASURED_CHANNELS) if c in run.measured}
+                          for j, c in enumerate(MEASURED_CHANNELS) if c in run.measured and c not in skipped}
     noise = noise_levels(run)
     windows = []
     for j, c in enumerate(MEASURED_CHANNELS):
-        if c in run.measured:
+        if c in run.measured and c not in skipped:
             windows += failing_windows(time, measured[:, j], post[:, j], c, noise[c])
     simulated = np.zeros(len(run.time), bool)
     for part_rows in rows:
@@ -317,7 +336,7 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     comparison = Comparison(run=run, vehicle=vehicle, time=time, initial_state=x0, measured=measured,
                             post=post, pre=pre, metrics=metrics, noise=noise, windows=windows,
                             success=success, post_source=post_source, parts=parts,
-                            warnings=[warning] if warning else [])
+                            warnings=[warning] if warning else [], attitude=choice.to_dict())
     comparison.sensor_checks = check_sensors(run)
     if signatures:
         from .signatures import check_signatures
