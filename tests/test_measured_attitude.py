@@ -141,4 +141,5 @@ def test_translational_bounds_follow_the_physics():
     assert translational_bounds("buoyancy_force", values) == pytest.approx((0.75 * 294.3, 1.25 * 294.3))
     assert translational_bounds("drag.linear.roll", values) is None
     assert set(grey_box_parameters(["u", "v", "w"])) == set(TRANSLATIONAL_PARAMETERS)
-    assert "inertia.roll" in grey_box_parameters(["p", "z"]) and "drag.linear.surge" in grey_box_parameters(["p", "z"])
+    assert "inertia.roll" in grey_box_parameters(["p", "z"]) and "drag.linear.surge" not in grey_box_parameters(["p", "z"])
+    assert "drag.linear.surge" in grey_box_parameters(["p", "u"]) and "buoyancy_force" in grey_box_parameters(["z"])

@@ -86,21 +86,26 @@ def run(args: argparse.Namespace) -> int:
     from ..common.fileio import write_json, write_text
     from ..validation.runs.run_file import read_run
     from ..model.dynamics import OdinModel
-    from ..validation.fitting.parameters import GREY_BOX
+    from ..validation.fitting.parameters import GREY_BOX, grey_box_parameters
+
+    from ..validation.fitting.translational import translational_plan
 
     runs = [read_run(path) for path in args.runs]
     vehicle = load_run_vehicle_option(args, runs)
     model = OdinModel(vehicle)
-    effects = candidate_effects(args.effects, model.effect_names)
+    options = fit_options(args)
+    validate = [read_run(path) for path in args.validate]
+    # The attitude decision first: --grey-box is what the channels compared then depend on.
+    plan = translational_plan(runs, vehicle, args.attitude, validate, model, options["channels"])
+    effects = candidate_effects(args.effects, model.effect_names) if args.effects or not plan.driven else []
     refine = []
     for item in args.refine:
         for name in (n.strip() for n in item.split(",") if n.strip()):
-            refine += list(GREY_BOX) if name == "grey-box" else [name]
+            grey_box = list(grey_box_parameters(plan.channels)) if plan.channels else list(GREY_BOX)
+            refine += grey_box if name == "grey-box" else [name]
     refine = list(dict.fromkeys(refine))
-    effects += [name for name in grey_parameters(args) if name not in effects]
+    effects += [name for name in grey_parameters(args, plan.channels) if name not in effects]
     effects = [name for name in effects if name not in refine]
-    options = fit_options(args)
-    validate = [read_run(path) for path in args.validate]
     n_fits = 1 + len(effects) + len(effects) * (len(effects) - 1) // 2 + (1 if len(runs) > 1 else 0)
     with tqdm(total=n_fits, desc="diagnose", unit="fit", file=sys.stderr, leave=False,
               disable=None) as bar:
@@ -109,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
             bar.update(1)
 
         diagnosis = diagnose(runs, vehicle, effects, progress=progress, exhaustive=not args.significant_only,
-                             model=model, validate=validate, refine=refine, **options)
+                             model=model, validate=validate, refine=refine, attitude=plan.attitude, **options)
     for warning in diagnosis.warnings:
         print(f"odin-ocp diagnose: warning: {warning}", file=sys.stderr)
     out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name

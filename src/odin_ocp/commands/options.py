@@ -193,13 +193,17 @@ def add_fit_arguments(parser: argparse.ArgumentParser, what: str) -> None:
                              "drag.linear.roll, drag.quadratic.yaw, inertia.pitch, added_mass.heave, "
                              "cb_offset.z, mass ...), from the vehicle's value; repeat for several")
     parser.add_argument("--grey-box", action="store_true",
-                        help="add every vehicle parameter the rotational equations depend on (cb_offset.z, "
-                             "drag.linear/quadratic.roll/pitch/yaw, inertia.roll/pitch/yaw, added_mass.*) "
-                             f"as --param")
-    parser.add_argument("--segments", metavar="S", type=non_negative_number, default=0.0,
+                        help="add every vehicle parameter the measured channels depend on as --param: for "
+                             "rates and angles the rotational ones (cb_offset.z, drag.linear/quadratic.roll/pitch/yaw, "
+                             "inertia.roll/pitch/yaw, added_mass.*), for body velocities and positions the "
+                             "translational ones (added_mass.*, drag.linear/quadratic.surge/sway/heave, "
+                             "buoyancy_force)")
+    add_attitude_argument(parser)
+    parser.add_argument("--segments", metavar="S", type=non_negative_number, default=None,
                         help="multiple shooting: fit segments of about S s, each restarted from its measured "
                              "state (rates, attitude); the free-run fit %% of the whole runs is reported "
-                             "(default 0: fit the free runs)")
+                             "(default 0: fit the free runs; 10 when the translation is driven by the measured "
+                             "attitude)")
     parser.add_argument("--loss", choices=("l2", "huber"), default="l2",
                         help="l2 (default) or huber: residuals beyond 3 noise levels weigh linearly")
     add_channel_arguments(parser)
@@ -216,11 +220,15 @@ def fit_options(args: argparse.Namespace) -> dict:
             "trust_all": args.trust_all}
 
 
-def grey_parameters(args: argparse.Namespace) -> list[str]:
-    """The vehicle parameters of ``--param`` (comma lists allowed) and ``--grey-box``, checked."""
+def grey_parameters(args: argparse.Namespace, channels=None) -> list[str]:
+    """The vehicle parameters of ``--param`` (comma lists allowed) and ``--grey-box``, checked.
+
+    ``channels``: the channels fitted; ``--grey-box`` adds the parameters they depend on
+    (:func:`~odin_ocp.validation.fitting.parameters.grey_box_parameters`; None: the rotational ones).
+    """
     from ..common.errors import OdinError
     from ..model.parameters import MODEL_PARAMETERS
-    from ..validation.fitting.parameters import GREY_BOX
+    from ..validation.fitting.parameters import GREY_BOX, grey_box_parameters
 
     names = []
     for item in args.params:
@@ -230,7 +238,7 @@ def grey_parameters(args: argparse.Namespace) -> list[str]:
             raise OdinError(f"--param {name}: not a vehicle parameter (docs/spec.md section 10: "
                             f"{', '.join(MODEL_PARAMETERS)})")
     if args.grey_box:
-        names += [n for n in GREY_BOX if n not in names]
+        names += [n for n in (GREY_BOX if channels is None else grey_box_parameters(channels)) if n not in names]
     return list(dict.fromkeys(names))
 
 

@@ -104,13 +104,16 @@ def rotation_runs_away(run: Run, vehicle, model: OdinModel | None = None) -> str
 
 def choose_attitude(runs: Sequence[Run], vehicle, mode: str = "auto", model: OdinModel | None = None
                     ) -> AttitudeChoice:
-    """The ``--attitude`` decision for ``runs`` (docs/spec.md section 14).
+    """The ``--attitude`` decision for ``runs`` (docs/spec.md section 14); ``mode`` an
+    :class:`AttitudeChoice` already made is returned as it is.
 
     ``auto`` chooses ``measured`` when every run measures its attitude and some translation,
     and the rotation of a run cannot be simulated: its torque commands sit at a controller's
     limit (:func:`torque_at_limit`), or, on a run without body rates, the model's rotation
     runs away from the measured one (:func:`rotation_runs_away`). Otherwise ``simulated``.
     """
+    if isinstance(mode, AttitudeChoice):
+        return mode  # decided already (a command that needed it before the fit)
     if mode not in ATTITUDE_MODES:
         raise OdinError(f"--attitude {mode}: not one of {', '.join(ATTITUDE_MODES)}")
     if mode == "simulated":

@@ -32,6 +32,7 @@ from ..runs.recorded_vehicle import check_run_vehicle, run_vehicle
 from ..runs.run_file import Run
 from ..comparison.sensor_checks import check_sensors, fitted_channels
 from ..fitting.screening import score_screen
+from ..fitting.translational import correlated_parameters, translational_plan
 from .significance import BIC_MARGIN, Candidate, assess
 from .verdict import Diagnosis
 
@@ -46,7 +47,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
              progress: Callable[[str], None] | None = None, exhaustive: bool = True,
              model: OdinModel | None = None, trust_all: bool = False, segments: float | None = None,
              loss: str = "l2", channels: Sequence[str] | None = None, validate: Sequence[Run] = (),
-             refine: Sequence[str] = ()) -> Diagnosis:
+             refine: Sequence[str] = (), attitude: str = "auto") -> Diagnosis:
     """Find which effects the model of ``vehicle`` is missing, from ``runs``.
 
     Parameters
@@ -90,6 +91,11 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         is tried (the structure the user fixes, as ``greyest`` frees parameters): first in
         ``selected``, never dropped, not on trial. Candidates may be vehicle parameters
         too (grey box: ``drag.linear.roll`` ..., neutral at the vehicle's value).
+    attitude : {"auto", "measured", "simulated"}
+        ``measured`` drives the translation with the runs' measured attitude (docs/spec.md
+        section 14); ``auto`` chooses (:func:`~odin_ocp.validation.fitting.translational.translational_plan`),
+        and then, unless given, refines the translational parameters, tries the translational
+        effects as candidates, fits 10-s segments; ``method`` in the report says which.
 
     Raises
     ------
@@ -98,6 +104,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     RunFileError
         If the runs record two vehicles, or another vehicle than ``vehicle``.
     """
+    plan, (runs, validate, refine, effects, segments, channels) = _planned(
+        runs, vehicle, attitude, validate, model, (refine, effects, segments, channels))
     vehicle, prepared = _prepared_runs(runs, vehicle, trust_all, channels, segments)
     runs, whole, given, notes, warnings, sensor_checks, channels = prepared
     tick = progress or (lambda label: None)
@@ -150,7 +158,22 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         diagnosis.holdout = holdout_check(runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
     _judge(diagnosis, runs, whole, vehicle, noise, model, channels, segments, validate, tick)
     diagnosis.simulations = fitter.simulations
+    diagnosis.method, diagnosis.trade_offs = plan.method(), correlated_parameters(diagnosis.final)
     return diagnosis
+
+
+def _planned(runs, vehicle, attitude, validate, model, given):
+    """The attitude decision and what it fits (:func:`translational_plan`), the user's ``given``
+    ``(refine, effects, segments, channels)`` kept where given: the plan, and
+    ``(runs, validate, refine, effects, segments, channels)``."""
+    refine, effects, segments, channels = given
+    plan = translational_plan(runs, vehicle if vehicle is not None else run_vehicle(runs), attitude, validate,
+                              model, channels)
+    if plan.driven:
+        refine = list(refine) or plan.refine
+        effects = [e for e in effects or () if e not in refine] or plan.effects
+        segments, channels = segments if segments is not None else plan.segments, channels or plan.channels
+    return plan, (plan.runs, plan.validate, refine, effects, segments, channels)
 
 
 def _prepared_runs(runs, vehicle, trust_all, channels, segments):

@@ -11,6 +11,7 @@ import numpy as np
 from .adequacy import Adequacy
 from ..fitting.parameters import GREY_SHORT, RESOLUTION, FitSettings, is_grey
 from ..fitting.result import Fit
+from ..fitting.translational import trade_off_words
 from ..runs.run_file import ANGLE_CHANNELS, MEASURED_CHANNELS, display_unit
 from .significance import Candidate
 
@@ -87,6 +88,11 @@ class Diagnosis:
     #: Effects and vehicle parameters refined in every model (``diagnose(refine=...)``), first in :attr:`selected`.
     refined: list[str] = field(default_factory=list)
     validation: list[dict] = field(default_factory=list)
+    #: What the diagnosis chose by itself for these runs (the attitude, the translational fit:
+    #: :meth:`~odin_ocp.validation.fitting.translational.TranslationalPlan.method`).
+    method: dict = field(default_factory=dict)
+    #: Fitted parameters the runs cannot tell apart (:func:`~odin_ocp.validation.fitting.translational.correlated_parameters`).
+    trade_offs: list[dict] = field(default_factory=list)
 
     @property
     def final(self) -> Fit:
@@ -122,6 +128,9 @@ class Diagnosis:
             **({"estimation": [_free_entry(e) for e in self.estimation]} if self.estimation else {}),
             **({"validation": [_free_entry(e) for e in self.validation]} if self.validation else {}),
             **({"refined": list(self.refined)} if self.refined else {}),
+            **({"method": dict(self.method)} if self.method else {}),
+            **({"trade_offs": [dict(p, correlation=_round(p["correlation"], 4)) for p in self.trade_offs]}
+               if self.trade_offs else {}),
         }
 
     def verdict(self) -> str:
@@ -148,6 +157,13 @@ class Diagnosis:
             if flags:
                 text += (f" Of these, {_join(flags)}: not physics; {'it stands' if len(flags) == 1 else 'they stand'} "
                          f"for something no effect covers.")
+        if self.method.get("attitude") == "measured":
+            why = self.method["attitude_why"]
+            text += f" {why[:1].upper()}{why[1:]}."
+        if self.trade_offs:
+            text += " " + " ".join(trade_off_words(self.trade_offs))
+        if self.method.get("translational"):
+            text += " " + self.method["translational"]["trade_off"]
         text += self._holdout_words()
         text += self._validation_words()
         if self.not_identifiable:
@@ -390,6 +406,14 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
         return f"{abs(delta):.2f} N {'more' if delta > 0 else 'less'} buoyancy than the model has"
     if effect == "yaw_moment":
         return f"a constant yaw moment of {params['n']:.3f} N m"
+    if effect == "body_force":
+        return "a constant body force of " + _join([f"{v:+.2f} N along {a[1]}" for a, v in params.items()])
+    if effect == "sensor_offset":
+        sensors = {}
+        for name, value in params.items():
+            sensors.setdefault(name.split(".")[0], []).append(f"{name[-1]} {value:+.3f} m")
+        return _join([f"the {'DVL' if s == 'dvl' else 'depth sensor'} at {', '.join(v)} from the centre of gravity"
+                      for s, v in sensors.items()])
     if effect == "trim":
         x, y = params.get("x", 0.0), params.get("y", 0.0)
         parts = [f"{abs(v) * 1000:.1f} mm {(fwd if v > 0 else aft)}" for v, fwd, aft in

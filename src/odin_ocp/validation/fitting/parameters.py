@@ -154,14 +154,16 @@ def grey_box_parameters(channels) -> tuple[str, ...]:
     """The vehicle parameters ``--grey-box`` refines for runs compared on ``channels``.
 
     Those the compared channels depend on: the angular ones (:data:`GREY_BOX`) for a rate or
-    an angle, the translational ones (:data:`TRANSLATIONAL_PARAMETERS`) for a position or a
-    body velocity; both for both.
+    an angle, the translational ones (:data:`TRANSLATIONAL_PARAMETERS`) for a body velocity or
+    a horizontal position, or a depth without any angular channel; both for both (a depth beside
+    the rotation says too little of the translation to refine it).
     """
     channels = set(channels)
+    angular = channels & {"phi", "theta", "psi", "p", "q", "r"}
     names: tuple[str, ...] = ()
-    if channels & {"phi", "theta", "psi", "p", "q", "r"}:
+    if angular:
         names += GREY_BOX
-    if channels & {"x", "y", "z", "u", "v", "w"}:
+    if channels & {"x", "y", "u", "v", "w"} or ("z" in channels and not angular):
         names += tuple(n for n in TRANSLATIONAL_PARAMETERS if n not in names)
     return names
 

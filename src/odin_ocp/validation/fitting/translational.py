@@ -1,0 +1,152 @@
+"""What a fit of the translation needs, chosen from the runs (docs/spec.md sections 6, 7 and 14).
+
+Runs whose rotation cannot be simulated (:func:`~odin_ocp.validation.comparison.attitude_choice.choose_attitude`)
+are fitted with the translation driven by the measured attitude; what the translational
+equations then depend on is refined by name (:data:`~odin_ocp.validation.fitting.parameters.TRANSLATIONAL_PARAMETERS`:
+added mass, linear and quadratic drag per axis, the buoyancy, within bounds from the physics),
+and the effects that a real vehicle's translation shows are its candidates
+(:data:`TRANSLATIONAL_EFFECTS`: the command delay, a constant body force, the DVL's and depth
+sensor's offsets), over segments of :data:`TRANSLATIONAL_SEGMENTS_S` restarted from the measured
+velocity. :func:`translational_plan` is that choice, :meth:`TranslationalPlan.method` its words
+for the report's ``method``; :func:`correlated_parameters` names the parameters a fit cannot
+tell apart (from a commanded wrench alone, the mass, the drag and the delivered share of the
+command trade off).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from ...model.dynamics import OdinModel
+from ...model.vehicle import Vehicle
+from ..comparison.attitude_choice import AttitudeChoice, choose_attitude
+from ..comparison.measured_attitude import ANGULAR_CHANNELS, TRANSLATIONAL_CHANNELS
+from ..runs.run_file import Run
+from .parameters import grey_box_parameters
+
+#: Candidate effects of a driven translation fit: what a commanded wrench does not say.
+TRANSLATIONAL_EFFECTS = ("thruster_delay", "body_force", "sensor_offset")
+#: Segments of a driven translation fit, s: long enough for the drag to show (several of the
+#: velocity's time constants), short enough that the dead reckoning of a free run does not drift.
+TRANSLATIONAL_SEGMENTS_S = 10.0
+#: Correlation beyond which two fitted parameters are said to trade off (the linear and quadratic
+#: drag of one axis on pool runs: about 0.75).
+CORRELATION_LIMIT = 0.7
+#: Why a commanded wrench cannot fix the scale of the translational parameters (said whenever they are fitted).
+SCALE_WORDS = ("From a commanded wrench alone, the mass, the drag and the share of the command the thrusters "
+               "deliver trade off: all scaled by one factor they give the same motion, so the fitted values are "
+               "per newton commanded (a run with a known force, or measured thrust, separates them).")
+
+
+@dataclass
+class TranslationalPlan:
+    """What a diagnosis or fit of ``runs`` does by itself (docs/spec.md section 7 ``method``).
+
+    Attributes
+    ----------
+    attitude : AttitudeChoice
+    runs, validate : list of Run
+        The runs, marked with the attitude mode (:func:`~odin_ocp.validation.comparison.measured_attitude.with_attitude`).
+    refine : list of str
+        Vehicle parameters refined in every model (empty when the rotation is simulated).
+    effects : list of str
+        Candidate effects (empty: the caller's default).
+    segments : float or None
+        Multiple shooting segments, s (None: the caller's default).
+    channels : tuple of str or None
+        Channels fitted (None: the caller's default).
+    """
+
+    attitude: AttitudeChoice
+    runs: list
+    validate: list = field(default_factory=list)
+    refine: list = field(default_factory=list)
+    effects: list = field(default_factory=list)
+    segments: float | None = None
+    channels: tuple | None = None
+
+    @property
+    def driven(self) -> bool:
+        return self.attitude.mode == "measured"
+
+    def method(self) -> dict:
+        """The plan's part of the report's ``method``: the attitude and why, in words."""
+        out = {"attitude": self.attitude.mode, "attitude_why": self.attitude.why,
+               "attitude_chosen_by": "user" if self.attitude.given else "auto"}
+        if self.driven:
+            out["translational"] = {
+                "parameters": list(self.refine), "effects": list(self.effects), "segments_s": self.segments,
+                "channels": list(self.channels or ()),
+                "why": ("the translation is fitted on its own: added mass, linear and quadratic drag per axis "
+                        "and the buoyancy refined within bounds from the physics, with the command delay, a "
+                        f"constant body force and the sensors' offsets as candidates, over {self.segments:g}-s "
+                        "segments restarted from the measured velocity"),
+                "trade_off": SCALE_WORDS}
+        return out
+
+
+def translational_plan(runs: Sequence[Run], vehicle: Vehicle, attitude: str = "auto",
+                       validate: Sequence[Run] = (), model: OdinModel | None = None,
+                       channels: Sequence[str] | None = None) -> TranslationalPlan:
+    """The ``--attitude`` decision for ``runs`` and, when it drives the translation, the fit it needs.
+
+    Parameters
+    ----------
+    runs, validate : sequence of Run
+        Fitted and left-out runs (both marked alike).
+    attitude : {"auto", "measured", "simulated"}
+    channels : sequence of str, optional
+        The channels the user asked to fit (None: every translational one the runs measure).
+
+    Returns
+    -------
+    TranslationalPlan
+    """
+    model = model if model is not None else OdinModel(vehicle)
+    choice = choose_attitude(list(runs) + list(validate), vehicle, attitude, model)
+    plan = TranslationalPlan(choice, choice.apply(runs), choice.apply(validate))
+    if not plan.driven:
+        return plan
+    measured = [c for c in TRANSLATIONAL_CHANNELS if any(c in run.measured for run in runs)]
+    plan.channels = tuple(c for c in (channels or measured) if c not in ANGULAR_CHANNELS)
+    plan.refine = list(grey_box_parameters(plan.channels))
+    plan.effects = [e for e in TRANSLATIONAL_EFFECTS if e in model.effect_names]
+    plan.segments = TRANSLATIONAL_SEGMENTS_S
+    return plan
+
+
+def correlated_parameters(fit, limit: float = CORRELATION_LIMIT) -> list[dict]:
+    """The pairs of fitted parameters the runs cannot tell apart: |correlation| of ``limit`` or more.
+
+    Returns
+    -------
+    list of dict
+        ``{"parameters": [a, b], "correlation": r, "words": "..."}``, strongest first (initial
+        poses and per-segment nuisances left out).
+    """
+    if fit.correlation is None or not fit.fitted_names:
+        return []
+    names = list(fit.fitted_names)
+    correlation = np.asarray(fit.correlation, float)
+    keep = [i for i, n in enumerate(names) if ":" not in n and not n.startswith("initial.")]
+    pairs = []
+    for a_pos, i in enumerate(keep):
+        for j in keep[a_pos + 1:]:
+            r = float(correlation[i, j])
+            if np.isfinite(r) and abs(r) >= limit:
+                pairs.append({"parameters": [names[i], names[j]], "correlation": r,
+                              "words": f"{names[i]} and {names[j]} trade off (correlation {r:+.2f}): the runs "
+                                       f"determine a combination of them, not each one"})
+    return sorted(pairs, key=lambda p: -abs(p["correlation"]))
+
+
+def trade_off_words(pairs: Sequence[dict], most: int = 5) -> list[str]:
+    """The verdict's sentences for :func:`correlated_parameters`: the strongest ``most`` pairs, and why."""
+    if not pairs:
+        return []
+    lines = ["Parameters the runs cannot tell apart: " + "; ".join(p["words"] for p in pairs[:most])
+             + (f"; and {len(pairs) - most} more pair(s)." if len(pairs) > most else ".")]
+    return lines
