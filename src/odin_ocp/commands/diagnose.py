@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     from ..common.fileio import write_json, write_text
     from ..validation.runs.run_file import read_run
     from ..model.dynamics import OdinModel
-    from ..validation.fitting.parameters import GREY_BOX, grey_box_parameters
+    from ..validation.fitting.parameters import GREY_BOX, default_candidates, grey_box_parameters
 
     from ..validation.fitting.translational import translational_plan
 
@@ -97,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     validate = [read_run(path) for path in args.validate]
     # The attitude decision first: --grey-box is what the channels compared then depend on.
     plan = translational_plan(runs, vehicle, args.attitude, validate, model, options["channels"])
-    effects = candidate_effects(args.effects, model.effect_names) if args.effects or not plan.driven else []
+    known = default_candidates(model.effect_names)
+    effects = candidate_effects(args.effects, known) if args.effects or not plan.driven else []
     refine = []
     for item in args.refine:
         for name in (n.strip() for n in item.split(",") if n.strip()):

@@ -18,7 +18,10 @@ command takes it with --vehicle.
 
 Grey box (docs/validation.md, "Real runs"): --param NAME fits a vehicle parameter by its
 docs/spec.md section 10 name (drag.linear.roll, inertia.pitch, cb_offset.z ...) from the
-vehicle's value, --grey-box every one the rotational equations depend on; the parameters
+vehicle's value, --grey-box every one the fitted channels depend on (rates and angles: the
+rotational ones; body velocities and positions: the translational ones, docs/spec.md section 14:
+with --attitude auto, runs whose rotation cannot be simulated are fitted with the translation
+driven by the measured attitude, over 10-s segments); the parameters
 are refined together first, then the effects added on top, and the fitted values are
 written into the vehicle's own fields. --segments S fits segments of about S s restarted
 from the measured state (multiple shooting), --loss huber weighs outliers linearly,
@@ -62,17 +65,26 @@ def run(args: argparse.Namespace) -> int:
     from ..common.errors import OdinError
     import numpy as np
 
+    from ..validation.fitting.translational import translational_plan
+
     effects = []
     for item in args.effect:
         effects += [e.strip() for e in item.split(",") if e.strip()]
-    grey = grey_parameters(args)
-    if not effects and not grey:
+    if not effects and not args.params and not args.grey_box:
         raise OdinError("fit needs something to fit: --effect NAME, --param NAME or --grey-box")
     options = fit_options(args)
     runs = [read_run(path) for path in args.runs]
     validate = [read_run(path) for path in args.validate]
     vehicle = load_run_vehicle_option(args, runs)
     model = OdinModel(vehicle)
+    # The attitude decision (docs/spec.md section 14): a driven translation fits its own channels over segments.
+    plan = translational_plan(runs, vehicle, args.attitude, validate, model, options["channels"])
+    runs, validate = plan.runs, plan.validate
+    if plan.driven:
+        print(f"odin-ocp fit: {plan.attitude.why}", file=sys.stderr)
+        options["channels"] = plan.channels
+        options["segments"] = plan.segments if options["segments"] is None else options["segments"]
+    grey = grey_parameters(args, plan.channels)
     settings = FitSettings(model, vehicle)
     effects = grey + settings.check(effects)
     for run_data in runs:

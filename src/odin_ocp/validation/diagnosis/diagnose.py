@@ -26,7 +26,7 @@ from .adequacy import adequacy
 from .free_run import free_runs
 from ..fitting.result import Fit
 from ..fitting.effect_fitter import EffectFitter
-from ..fitting.parameters import GREY_SHORT, is_grey
+from ..fitting.parameters import GREY_SHORT, default_candidates, is_grey
 from ..runs.checks import check_run, distinct_runs, input_limit_warnings, split_at_gaps, split_into_segments
 from ..runs.recorded_vehicle import check_run_vehicle, run_vehicle
 from ..runs.run_file import Run
@@ -111,7 +111,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     tick = progress or (lambda label: None)
     fitter = EffectFitter(runs, vehicle, noise, model, channels=channels, loss=loss)
     settings = fitter.settings
-    candidates = settings.check(effects if effects else settings.effects)
+    candidates = settings.check(effects if effects else default_candidates(settings.effects))
     tick("nominal model")
     # Then one simulation with the sensitivities of every candidate, at the nominal
     # fit: every candidate fit starts there, from these exact Jacobian columns (see
@@ -158,7 +158,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         diagnosis.holdout = holdout_check(runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
     _judge(diagnosis, runs, whole, vehicle, noise, model, channels, segments, validate, tick)
     diagnosis.simulations = fitter.simulations
-    diagnosis.method, diagnosis.trade_offs = plan.method(), correlated_parameters(diagnosis.final)
+    if plan.driven:  # the rest of method is the diagnosis's own (docs/spec.md section 7)
+        diagnosis.method, diagnosis.trade_offs = plan.method(), correlated_parameters(diagnosis.final)
     return diagnosis
 
 

@@ -37,6 +37,18 @@ from ...model.parameters import GRAVITY, MODEL_PARAMETERS
 #: lower than the file says looks like a larger CB offset).
 NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z", "body_force.fz")
 
+#: Built-in effects that are no default candidate of a diagnosis: a body force looks like a current
+#: or a trim on a vehicle whose rotation is simulated, and a sensor offset matters only for a DVL
+#: or a depth sensor away from the CG; they are candidates when named (--effects) and in a fit
+#: of the translation (:mod:`~odin_ocp.validation.fitting.translational`).
+NOT_CANDIDATES_BY_DEFAULT = ("body_force", "sensor_offset")
+
+
+def default_candidates(effect_names) -> list[str]:
+    """The default candidate effects of a diagnosis among ``effect_names`` (a model's)."""
+    return [e for e in effect_names if e not in NOT_CANDIDATES_BY_DEFAULT]
+
+
 #: Resolution of the built-in effects' parameters (per effect; see the module notes).
 RESOLUTION: dict[str, float] = {
     "drag": 0.10, "current": 0.005, "thruster_gain": 0.05, "thruster_lag": 0.10,
