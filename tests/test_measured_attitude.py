@@ -143,3 +143,42 @@ def test_translational_bounds_follow_the_physics():
     assert set(grey_box_parameters(["u", "v", "w"])) == set(TRANSLATIONAL_PARAMETERS)
     assert "inertia.roll" in grey_box_parameters(["p", "z"]) and "drag.linear.surge" not in grey_box_parameters(["p", "z"])
     assert "drag.linear.surge" in grey_box_parameters(["p", "u"]) and "buoyancy_force" in grey_box_parameters(["z"])
+
+
+# ---------------------------------------------------------------- the commands, on a commanded wrench
+def _wrench_run(vehicle, p, name: str = "commanded") -> Run:
+    """A run commanded by a body wrench whose roll torque sits at a 1 N m limit, measured as a pool AUV
+    is (depth, attitude, DVL; no rates), the truth simulated with parameter vector ``p``."""
+    time = np.arange(0.0, 40.0 + DT / 2, DT)
+    wrench = np.column_stack([20.0 * np.sin(0.4 * time), 10.0 * np.cos(0.3 * time),
+                              6.5445 + 5.0 * np.sin(0.5 * time), np.clip(3.0 * np.sin(0.2 * time), -1.0, 1.0),
+                              np.zeros(len(time)), 2.0 * np.sin(0.25 * time)])
+    blank = Run(name, time, {"z": np.zeros(len(time))}, wrench=wrench)
+    states = simulate_run(blank, vehicle, "wrench", p=p, method="rk4")
+    channels = ("z", "phi", "theta", "psi", "u", "v", "w")
+    return Run(name, time, {c: states[:, CHANNELS.index(c)] for c in channels}, wrench=wrench)
+
+
+def test_compare_and_fit_commands_drive_the_translation(odin, tmp_path):
+    """``compare`` and ``fit --grey-box`` with no --attitude: the tool chooses the measured attitude
+    (the roll torque sits at its limit), and the grey box refines the translational parameters."""
+    import json
+
+    import yaml
+
+    from odin_ocp.cli import main
+    from odin_ocp.validation.runs.run_file import write_run
+
+    model = OdinModel(odin)
+    truth = model.p_nominal.copy()
+    truth[model.index["drag.linear.surge"]] *= 2.0
+    path = write_run(_wrench_run(odin, truth), tmp_path / "commanded.csv")
+    assert main(["compare", str(path), "--out", str(tmp_path / "cmp"), "--no-figures", "--no-signatures"]) == 0
+    report = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    assert report["attitude"]["attitude"] == "measured" and report["attitude"]["chosen_by"] == "auto"
+    assert "phi" not in report["post"]["fit_percent"] and report["post"]["fit_percent"]["u"] < 99.0
+    assert main(["fit", str(path), "--grey-box", "--out", str(tmp_path / "fit")]) == 0
+    fitted = yaml.safe_load((tmp_path / "fit" / "fitted_vehicle.yaml").read_text())
+    nominal = model.p_nominal[model.index["drag.linear.surge"]]
+    assert fitted["drag"]["linear"]["surge"] == pytest.approx(2.0 * nominal, rel=0.05)
+    assert fitted["inertia"]["roll"] == pytest.approx(model.p_nominal[model.index["inertia.roll"]])  # rotation left alone
