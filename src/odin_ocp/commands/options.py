@@ -202,7 +202,7 @@ def add_fit_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     parser.add_argument("--segments", metavar="S", type=non_negative_number, default=None,
                         help="multiple shooting: fit segments of about S s, each restarted from its measured "
                              "state (rates, attitude); the free-run fit %% of the whole runs is reported "
-                             "(default 0: fit the free runs; 10 when the translation is driven by the measured "
+                             "(default 0: fit the free runs; 20 when the translation is driven by the measured "
                              "attitude)")
     parser.add_argument("--loss", choices=("l2", "huber"), default="l2",
                         help="l2 (default) or huber: residuals beyond 3 noise levels weigh linearly")

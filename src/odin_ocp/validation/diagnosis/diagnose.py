@@ -95,7 +95,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         ``measured`` drives the translation with the runs' measured attitude (docs/spec.md
         section 14); ``auto`` chooses (:func:`~odin_ocp.validation.fitting.translational.translational_plan`),
         and then, unless given, refines the translational parameters, tries the translational
-        effects as candidates, fits 10-s segments; ``method`` in the report says which.
+        effects as candidates, fits 20-s segments; ``method`` in the report says which.
 
     Raises
     ------

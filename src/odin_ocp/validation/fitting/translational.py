@@ -29,9 +29,12 @@ from .parameters import grey_box_parameters
 
 #: Candidate effects of a driven translation fit: what a commanded wrench does not say.
 TRANSLATIONAL_EFFECTS = ("thruster_delay", "body_force", "sensor_offset")
-#: Segments of a driven translation fit, s: long enough for the drag to show (several of the
-#: velocity's time constants), short enough that the dead reckoning of a free run does not drift.
-TRANSLATIONAL_SEGMENTS_S = 10.0
+#: Segments of a driven translation fit, s: long enough for the drag to show (many of the
+#: velocity's time constants, about a second), short enough that a wrong start or a slow drift
+#: does not weigh on a whole run. On the TAUV 2022 runs (four fitted, four left out) the left-out
+#: runs' mean fit % of u, v, w was 17.8 / 44.6 / 32.1 with 10 s, 24.6 / 44.5 / 34.7 with 20 s,
+#: 25.5 / 42.9 / 34.4 with 30 s and 24.7 / 40.9 / 37.3 with whole runs.
+TRANSLATIONAL_SEGMENTS_S = 20.0
 #: Correlation beyond which two fitted parameters are said to trade off (the linear and quadratic
 #: drag of one axis on pool runs: about 0.75).
 CORRELATION_LIMIT = 0.7

@@ -1,0 +1,90 @@
+"""The TAUV 2022 pool runs (issue 26; ``shared/data/tauv-2022/``): the tutorial's chapter 4 as written.
+
+The runs are imported with ``problems/tauv_2022_map.yaml`` onto ``problems/tauv_2022.yaml`` (the team's
+test-day parameters); compare drives the translation with the measured attitude by itself, the
+grey-box fit of the translation predicts the left-out runs where the file's parameters predict
+nothing, and the 4 m surge at 30 N takes about three times as long on the fitted vehicle. Every
+number the tutorial quotes is compared with the program's at the digits it prints.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+import yaml
+
+from odin_ocp.cli import main
+
+from .test_docs import ROOT, _quoted, _same
+
+MAP, VEHICLE = ROOT / "problems" / "tauv_2022_map.yaml", ROOT / "problems" / "tauv_2022.yaml"
+SURGE = ROOT / "problems" / "tauv_2022_surge_4m.yaml"
+FITTED, LEFT_OUT = (0, 2, 4, 6), (8, 10, 12, 14)
+DOC = "docs/tutorial.md"
+
+
+@pytest.fixture(scope="module")
+def runs(shared_data, tmp_path_factory):
+    """The eight runs, imported as the tutorial's step 1 does."""
+    if not MAP.is_file() or not VEHICLE.is_file():
+        pytest.skip(f"{MAP.name} and {VEHICLE.name} come with the TAUV importer (issue 26 items 1-2)")
+    data = shared_data / "tauv-2022"
+    out = tmp_path_factory.mktemp("tauv")
+    paths = {}
+    for n in FITTED + LEFT_OUT:
+        assert main(["import", str(data / f"wrench_{n}.csv"), str(data / f"navigation_state_{n}.csv"), "--map",
+                     str(MAP), "--vehicle", str(VEHICLE), "--out", str(out / f"tauv_{n}")]) == 0
+        paths[n] = str(out / f"tauv_{n}" / "run.csv")
+    return out, paths
+
+
+def test_tutorial_chapter_4(runs, capsys):
+    out, paths = runs
+    # Step 2: compare with the test-day parameters, the attitude measured by the tool's own choice.
+    assert main(["compare", paths[2], "--vehicle", str(VEHICLE), "--out", str(out / "compare"),
+                 "--no-figures", "--no-signatures"]) == 0
+    report = json.loads((out / "compare" / "compare.json").read_text())
+    assert report["attitude"]["attitude"] == "measured" and report["attitude"]["chosen_by"] == "auto"
+    assert "phi" not in report["post"]["fit_percent"]
+    quoted = _quoted(DOC, r"predict the DVL's velocity at a fit % of u ([-\d.]+), v ([-\d.]+) and w ([-\d.]+):")
+    for channel, value in zip("uvw", quoted):
+        _same(DOC, value, report["post"]["fit_percent"][channel], f"compare fit % of {channel}")
+    # Step 4: the grey-box fit of the translation, validated on the runs left out.
+    capsys.readouterr()
+    assert main(["fit", *(paths[n] for n in FITTED), "--vehicle", str(VEHICLE), "--grey-box", "--effect",
+                 "thruster_delay,body_force,sensor_offset", "--validate", *(paths[n] for n in LEFT_OUT),
+                 "--out", str(out / "fit")]) == 0
+    printed = capsys.readouterr().out
+    vehicle = yaml.safe_load((out / "fit" / "fitted_vehicle.yaml").read_text())
+    for name, pattern in (("drag.linear.surge", r"`drag.linear.surge: value = ([\d.]+)`"),
+                          ("drag.quadratic.surge", r"`drag.quadratic.surge: value = ([\d.]+)`")):
+        quoted, = _quoted(DOC, pattern)
+        kind, axis = name.split(".")[1:]
+        _same(DOC, quoted, vehicle["drag"][kind][axis], name)
+    quoted, = _quoted(DOC, r"a command delay of ([\d.]+) s")
+    _same(DOC, quoted, vehicle["effects"]["thruster_delay"]["d"], "the delay")
+    dvl_x, dvl_z = _quoted(DOC, r"the DVL at x ([-\d.]+) m, z \+([\d.]+) m from the centre of gravity")
+    _same(DOC, dvl_x, vehicle["effects"]["sensor_offset"]["dvl.x"], "the DVL's x")
+    _same(DOC, dvl_z, vehicle["effects"]["sensor_offset"]["dvl.z"], "the DVL's z")
+    table = printed.split("validation runs left out of the fit")[1]
+    for n in LEFT_OUT:
+        row = re.search(rf"tauv_{n}\s+fit %(.*)", table).group(1)
+        program = {c: (float(a), float(b)) for c, a, b in re.findall(r"(\w) ([-\d.]+) -> +([-\d.]+)", row)}
+        quoted = _quoted(DOC, rf"\| tauv_{n} \| ([-\d.]+) \| ([-\d.]+) \| ([-\d.]+) \|")
+        for channel, value in zip("uvw", quoted):
+            _same(DOC, value, program[channel][1], f"tauv_{n} fit % of {channel}")
+            assert program[channel][0] < -400.0  # the test-day parameters predict nothing
+    # Step 5: the 4 m surge at 30 N with each model; the fitted model's re-simulation confirms its own.
+    assert main(["solve", str(SURGE), "--out", str(out / "published"), "--no-figures"]) == 0
+    assert main(["solve", str(SURGE), "--vehicle", str(out / "fit" / "fitted_vehicle.yaml"),
+                 "--out", str(out / "surge_fitted"), "--no-figures"]) == 0
+    published = json.loads((out / "published" / "report.json").read_text())["schedule"]
+    surge = json.loads((out / "surge_fitted" / "report.json").read_text())["schedule"]
+    quoted, = _quoted(DOC, r"With the test-day parameters the surge takes T = ([\d.]+) s")
+    _same(DOC, quoted, published["final_time"], "T with the test-day parameters")
+    quoted, = _quoted(DOC, r"With the fitted vehicle it takes T = ([\d.]+) s")
+    _same(DOC, quoted, surge["final_time"], "T with the fitted vehicle")
+    assert surge["resim_final_error"]["position"] < 1e-5
+    assert 2.5 * published["final_time"] < surge["final_time"] < 4.0 * published["final_time"]
