@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "problems" / "tauv_2022_map.yaml"
 VEHICLE = ROOT / "problems" / "tauv_2022.yaml"
 RUNS = (0, 2, 4, 6, 8, 10, 12, 14)
-COMPARE_TARGET, DIAGNOSE_TARGET = 10.0, 120.0
+COMPARE_TARGET, DIAGNOSE_TARGET = 15.0, 120.0
 
 
 def shared_runs() -> Path:

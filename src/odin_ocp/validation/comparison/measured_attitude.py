@@ -184,6 +184,33 @@ def driven_grid(grid: StepGrid, track: AttitudeTrack) -> DrivenGrid:
                       attitude=np.ascontiguousarray(np.hstack(stages)))
 
 
+#: The last runs' attitude inputs (:func:`run_driven_grid`): a comparison simulates one run many
+#: times (the signature templates), and the attitude is the run's, whatever the model.
+_RECENT: list = []
+RECENT_RUNS = 4
+
+
+def run_driven_grid(run: Run, grid: StepGrid) -> tuple[DrivenGrid, np.ndarray]:
+    """:func:`driven_grid` of ``run``'s own attitude, and its attitude and rates at the start (6,).
+
+    The grids of the last :data:`RECENT_RUNS` runs are kept (by identity of the run, and its grid's
+    steps and commands; the delayed commands cached with them), so that simulating one run again
+    costs the integration alone.
+    """
+    for k, (cached_run, driven, start) in enumerate(_RECENT):
+        if cached_run is run and np.array_equal(driven.steps, grid.steps):
+            if not np.array_equal(driven.commands, grid.commands):  # another model's thrusts: same attitude
+                driven = DrivenGrid(steps=grid.steps, commands=grid.commands, sample_step=grid.sample_step,
+                                    attitude=driven.attitude)
+                _RECENT[k] = (run, driven, start)
+            return driven, start
+    track = AttitudeTrack(run)
+    driven, start = driven_grid(grid, track), track.at(np.zeros(1))[0]
+    _RECENT.insert(0, (run, driven, start))
+    del _RECENT[RECENT_RUNS:]
+    return driven, start
+
+
 def driven_step(model: OdinModel, z, inputs, h, p):
     """One RK4 step of the augmented state ``z`` (state, delivered thrust) with the attitude given.
 

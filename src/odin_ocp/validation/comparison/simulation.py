@@ -31,7 +31,7 @@ from ...model.dynamics import N_STATES, OdinModel
 from ...model.simulate import simulate
 from ...model.vehicle import Vehicle
 from ..runs.run_file import Run
-from .measured_attitude import AttitudeTrack, drives_attitude, driven_grid
+from .measured_attitude import drives_attitude, run_driven_grid
 from .readings import SensorReadings
 # The engine (re-exported: the fits and tests take it from here).
 from .stepping import (BLOCK, BLOCK_SIZES, CHUNK, N_AUG, StepGrid, integration_grid, lagged_step,  # noqa: F401
@@ -90,10 +90,8 @@ def _simulate_driven(run: Run, vehicle: Vehicle, source: str, x0, p, model: Odin
     relative = run.time - run.time[0]
     thrusts = run.inputs(vehicle, source)
     p = model.p_nominal if p is None else np.asarray(p, float)
-    track = AttitudeTrack(run)
-    grid = driven_grid(integration_grid(relative, thrusts, RK4_MAX_STEP), track)
+    grid, start = run_driven_grid(run, integration_grid(relative, thrusts, RK4_MAX_STEP))
     x0 = np.zeros(N_STATES) if x0 is None else np.array(x0, float)
-    start = track.at(np.zeros(1))[0]
     x0[3:6], x0[9:12] = start[:3], start[3:]
     z0 = np.concatenate([x0, np.asarray(thrusts[0], float)])
     return march(model, grid, z0, p)[grid.sample_step, :N_STATES]
