@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"odin-ocp fit: {plan.attitude.why}", file=sys.stderr)
         options["channels"] = plan.channels
         options["segments"] = plan.segments if options["segments"] is None else options["segments"]
-    grey = grey_parameters(args, plan.channels)
+    grey = grey_parameters(args, runs)
     settings = FitSettings(model, vehicle)
     effects = grey + settings.check(effects)
     for run_data in runs:
@@ -122,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     change = (f"position RMSE {nominal.position_rmse:.3f} m -> {fit.position_rmse:.3f} m; "
               if np.isfinite(nominal.position_rmse) and np.isfinite(fit.position_rmse) else "")
     print(f"{change}BIC {nominal.bic:.1f} -> {fit.bic:.1f}; effects added in the order {', '.join(order)}")
-    if options["segments"] or validate:
+    if options["segments"] != 0 or validate:
         values = fit.values()
         lines = table_lines(free_runs(runs, vehicle, values, model=model, channels=options["channels"]),
                             "free runs of the fitted runs (nominal -> fitted):")

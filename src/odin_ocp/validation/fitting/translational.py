@@ -75,6 +75,25 @@ class TranslationalPlan:
     def driven(self) -> bool:
         return self.attitude.mode == "measured"
 
+    def drive(self, method, effects, segments, refine):
+        """A driven plan's choices put into a diagnosis ``method``
+        (:class:`~odin_ocp.validation.diagnosis.method.DiagnosisMethod`) where the user made none:
+        the segments, the parameters refined; returns the candidate effects (``effects`` when given)."""
+        if not self.driven:
+            return effects
+        if segments is None:
+            method.segments_s = self.segments
+        if refine is None:
+            method.parameters = list(self.refine)
+        method.why += f"; {self.attitude.why}; the translational parameters refined, over {method.segments_s:g}-s segments"
+        return [e for e in effects or () if e not in method.parameters] or list(self.effects)
+
+    def report(self, fit) -> dict:
+        """What a diagnosis reports of the plan, with its final ``fit``: ``{"method": :meth:`method`,
+        "trade_offs": :func:`correlated_parameters`}`` (empty when the rotation is simulated:
+        ``method`` is then the diagnosis's own)."""
+        return {"method": self.method(), "trade_offs": correlated_parameters(fit)} if self.driven else {}
+
     def method(self) -> dict:
         """The plan's part of the report's ``method``: the attitude and why, in words."""
         out = {"attitude": self.attitude.mode, "attitude_why": self.attitude.why,
