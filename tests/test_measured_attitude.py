@@ -134,7 +134,7 @@ def test_translational_bounds_follow_the_physics():
     values = {"mass": 30.0, "buoyancy_force": 304.11, "drag.linear.sway": 10.0, "drag.quadratic.sway": 0.0,
               "added_mass.surge": 10.0}
     volume = 304.11 / (1000.0 * 9.81)
-    assert translational_bounds("added_mass.surge", values) == pytest.approx((0.0, 3 * 1000 * volume))
+    assert translational_bounds("added_mass.surge", values) == pytest.approx((0.0, 10 * 1000 * volume))
     plate = 0.5 * 1000 * 12 * volume ** (2 / 3)
     assert translational_bounds("drag.quadratic.sway", values) == pytest.approx((0.0, plate))
     assert translational_bounds("drag.linear.sway", values)[1] == pytest.approx(plate) and plate > 500

@@ -131,9 +131,11 @@ DRAG_AREA = 12.0
 #: The linear drag stands for the quadratic one at pool speeds, below this (m/s): its ceiling is
 #: the quadratic ceiling times it.
 REFERENCE_SPEED = 1.0
-#: The added mass of any axis is at most this many times the displaced water's mass (a sphere has
-#: 0.5, a cylinder broadside 1; the published BlueROV2 Heavy's heave 1.4).
-ADDED_MASS_CEILING = 3.0
+#: The added mass of any axis is at most this many times the displaced water's mass. A sphere has
+#: 0.5, a cylinder broadside 1, the published BlueROV2 Heavy's heave 1.4; but a fit from commanded
+#: forces finds the added mass per newton commanded, and a vehicle whose thrusters deliver 40 % of
+#: the command looks 2.5 times heavier (TAUV 2022's surge, sway and heave all end at 3).
+ADDED_MASS_CEILING = 10.0
 #: The buoyancy within this share of the weight (a vehicle that floats 25 % light or heavy is
 #: not trimmed for a pool).
 BUOYANCY_REACH = 0.25

@@ -31,7 +31,7 @@ from .parameters import grey_box_parameters
 TRANSLATIONAL_EFFECTS = ("thruster_delay", "body_force", "sensor_offset")
 #: Segments of a driven translation fit, s: long enough for the drag to show (many of the
 #: velocity's time constants, about a second), short enough that a wrong start or a slow drift
-#: does not weigh on a whole run. On the TAUV 2022 runs (four fitted, four left out) the left-out
+#: does not weigh on a whole run. On the TAUV 2022 runs (four fitted, four left out; least squares) the left-out
 #: runs' mean fit % of u, v, w was 17.8 / 44.6 / 32.1 with 10 s, 24.6 / 44.5 / 34.7 with 20 s,
 #: 25.5 / 42.9 / 34.4 with 30 s and 24.7 / 40.9 / 37.3 with whole runs.
 TRANSLATIONAL_SEGMENTS_S = 20.0
@@ -85,7 +85,16 @@ class TranslationalPlan:
             method.segments_s = self.segments
         if refine is None:
             method.parameters = list(self.refine)
-        method.why += f"; {self.attitude.why}; the translational parameters refined, over {method.segments_s:g}-s segments"
+        method.why = "; ".join([
+            f"{method.kind} runs", self.attitude.why,
+            f"fitted over {method.segments_s:g}-s segments restarted from the measured velocity"
+            if method.segments_s else "fitted as whole runs",
+            "Huber's loss" if method.loss == "huber" else "least squares",
+            f"the vehicle's {', '.join(method.parameters)} refined in every model" if method.parameters
+            else "nothing refined in every model",
+            "effects kept only as far as they predict runs left out of each fit (cross-validation)"
+            if method.selection == "cross-validation" else "effects selected by BIC"]) + (
+            f" (set by the user: {', '.join(method.overridden)})" if method.overridden else "")
         return [e for e in effects or () if e not in method.parameters] or list(self.effects)
 
     def report(self, fit) -> dict:
