@@ -192,7 +192,7 @@ def test_examples_copies_the_shipped_files_and_keeps_edited_ones(tmp_path, capsy
     out = tmp_path / "mine"
     assert main(["examples", str(out)]) == 0
     shipped = sorted(p.name for p in PROBLEMS.iterdir() if p.suffix in (".yaml", ".py")
-                     and not p.name.startswith("bluerov_2016"))
+                     and not p.name.startswith(("bluerov_2016", "tauv_2022")))
     assert sorted(p.name for p in out.iterdir()) == shipped
     # The 2016 BlueROV files embed unlicensed measured data: repository only.
     assert (PROBLEMS / "bluerov_2016.yaml").is_file() and not (out / "bluerov_2016.yaml").exists()
