@@ -14,7 +14,7 @@ import pytest
 
 from odin_ocp.model.schedule import Arc, Schedule
 from odin_ocp.model.vehicle import load_vehicle
-from odin_ocp.validation.comparison.stretches import find_bad_depth, find_lead_in, find_stretches
+from odin_ocp.validation.fitting.stretches import find_bad_depth, find_lead_in, find_stretches
 from odin_ocp.validation.diagnosis.cross_validation import CV_MARGIN, SCORE_FLOOR, ScoredModel, chosen, folds, score
 from odin_ocp.validation.diagnosis.method import SEGMENT_S, choose_method, run_day
 from odin_ocp.validation.runs.synthetic import synthesize

@@ -25,6 +25,13 @@ segments of about S s restarted from the measured state (multiple shooting) and 
 the free-run fit % of the whole runs, --loss huber weighs outliers linearly, --channels
 picks the channels fitted, and --validate RUN... simulates runs left out of the fit
 (docs/spec.md section 7, ``validation``).
+
+Runs whose rotation cannot be simulated (torque commands at a controller's limit, a simulated
+roll or pitch that runs away; --attitude auto, the default) are diagnosed with the translation
+driven by the measured attitude (docs/spec.md section 14): the translational vehicle parameters
+refined, the command delay, a body force and the sensors' offsets as candidates, 20-s segments,
+unless options say otherwise; ``method`` in the report says so, and the verdict names the fitted
+parameters the runs cannot tell apart.
 """
 
 from __future__ import annotations
@@ -89,10 +96,19 @@ def run(args: argparse.Namespace) -> int:
     from ..model.dynamics import OdinModel
     from ..validation.diagnosis.method import grey_box_parameters
 
+    from ..validation.fitting.parameters import default_candidates
+    from ..validation.fitting.translational import translational_plan
+
     runs = [read_run(path) for path in args.runs]
     vehicle = load_run_vehicle_option(args, runs)
     model = OdinModel(vehicle)
-    effects = candidate_effects(args.effects, model.effect_names)
+    options = fit_options(args)
+    validate = [read_run(path) for path in args.validate]
+    # The attitude decision first (docs/spec.md section 14): --grey-box is what the compared channels depend on.
+    plan = translational_plan(runs, vehicle, args.attitude, validate, model, options["channels"])
+    runs, validate = plan.runs, plan.validate
+    known = default_candidates(model.effect_names)
+    effects = candidate_effects(args.effects, known) if args.effects or not plan.driven else []
     refine = None
     if args.refine is not None:
         refine = []
@@ -102,8 +118,6 @@ def run(args: argparse.Namespace) -> int:
         refine = list(dict.fromkeys(refine))
     effects += [name for name in grey_parameters(args, runs) if name not in effects]
     effects = [name for name in effects if name not in (refine or [])]
-    options = fit_options(args)
-    validate = [read_run(path) for path in args.validate]
     n_fits = 1 + len(effects) + len(effects) * (len(effects) - 1) // 2 + (1 if len(runs) > 1 else 0)
     with tqdm(total=n_fits, desc="diagnose", unit="fit", file=sys.stderr, leave=False,
               disable=None) as bar:
@@ -112,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
             bar.update(1)
 
         diagnosis = diagnose(runs, vehicle, effects, progress=progress, exhaustive=not args.significant_only,
-                             model=model, validate=validate, refine=refine, **options)
+                             model=model, validate=validate, refine=refine, attitude=plan.attitude, **options)
     for warning in diagnosis.warnings:
         print(f"odin-ocp diagnose: warning: {warning}", file=sys.stderr)
     out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name

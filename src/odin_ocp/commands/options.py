@@ -195,11 +195,15 @@ def add_fit_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     parser.add_argument("--grey-box", action="store_true",
                         help="add every vehicle parameter the runs' measured channels depend on as --param "
                              "(rates: cb_offset.z, drag.linear/quadratic.roll/pitch/yaw, inertia.roll/pitch/yaw; "
-                             "depth: drag.linear/quadratic.heave, added_mass.heave)")
+                             "depth: drag.linear/quadratic.heave, added_mass.heave; with the attitude measured, "
+                             "docs/spec.md section 14, the translational ones: added_mass.*, "
+                             "drag.linear/quadratic.surge/sway/heave, buoyancy_force)")
+    add_attitude_argument(parser)
     parser.add_argument("--segments", metavar="S", type=non_negative_number, default=None,
                         help="multiple shooting: fit segments of about S s, each restarted from its measured "
                              "state (rates, attitude); 0: fit the whole runs free (default: chosen from the "
-                             "runs, docs/validation.md 'The method': 3 s for logged runs, whole runs otherwise)")
+                             "runs, docs/validation.md 'The method': 3 s for logged runs, 20 s with the attitude "
+                             "measured, whole runs otherwise)")
     parser.add_argument("--loss", choices=("l2", "huber"), default=None,
                         help="l2 or huber (residuals beyond 3 noise levels weigh linearly); default: chosen "
                              "from the runs (huber for logged runs, l2 otherwise)")
@@ -247,3 +251,12 @@ def non_negative_number(text: str) -> float:
     if value is None or not value >= 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"must be a number of zero or more, got {text!r}")
     return value
+
+
+def add_attitude_argument(parser: argparse.ArgumentParser) -> None:
+    """``--attitude measured|simulated|auto`` (docs/spec.md section 14) of ``compare``, ``diagnose`` and ``fit``."""
+    parser.add_argument("--attitude", choices=("auto", "measured", "simulated"), default="auto",
+                        help="measured: drive the translation with the run's measured attitude (the angular "
+                             "channels are not compared); simulated: simulate the rotation too; auto (default): "
+                             "measured when the rotation cannot be simulated (torque commands at a controller's "
+                             "limit, a simulated roll or pitch that runs away), said in the report")

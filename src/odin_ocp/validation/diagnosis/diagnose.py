@@ -26,10 +26,12 @@ from .adequacy import adequacy
 from .free_run import free_runs
 from ..fitting.result import Fit
 from ..fitting.effect_fitter import EffectFitter
-from ..fitting.parameters import GREY_SHORT, is_grey
+from ..fitting.parameters import GREY_SHORT, default_candidates, is_grey
 from ..runs.checks import check_left_out
 from ..runs.run_file import Run
 from ..fitting.screening import score_screen
+from ..fitting.translational import translational_plan
+from ..runs.recorded_vehicle import run_vehicle
 from .cross_validation import holdout_check, select_by_cross_validation
 from .method import choose_method
 from .per_run import fit_per_run, values_for
@@ -54,7 +56,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
              progress: Callable[[str], None] | None = None, exhaustive: bool = True,
              model: OdinModel | None = None, trust_all: bool = False, segments: float | None = None,
              loss: str | None = None, channels: Sequence[str] | None = None, validate: Sequence[Run] = (),
-             refine: Sequence[str] | None = None) -> Diagnosis:
+             refine: Sequence[str] | None = None, attitude="auto") -> Diagnosis:
     """Find which effects the model of ``vehicle`` is missing, from ``runs``.
 
     How the runs are fitted is chosen from the runs themselves
@@ -104,6 +106,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         ``selected``, not on trial. None: chosen (on logged runs, the vehicle parameters the
         measured channels depend on and the thruster effects). Candidates may be vehicle
         parameters too (grey box: ``drag.linear.roll`` ..., neutral at the vehicle's value).
+    attitude : {"auto", "measured", "simulated"} or AttitudeChoice
+        The measured attitude as input (docs/spec.md section 14; :func:`translational_plan`).
 
     Raises
     ------
@@ -112,12 +116,12 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     RunFileError
         If the runs record two vehicles, or another vehicle than ``vehicle``.
     """
-    prepared = prepare_runs(runs, vehicle, model, trust_all, channels)
-    vehicle = prepared.vehicle
-    check_left_out(runs, validate, vehicle)  # as fitted runs are, before any fit (issue 27 items 3, 4, 12)
+    left_out = validate
+    plan, prepared, method, effects = _planned(runs, vehicle, attitude, validate, model, trust_all, channels,
+                                               dict(segments=segments, loss=loss, refine=refine), effects)
+    validate, vehicle = plan.validate, prepared.vehicle
+    check_left_out(runs, left_out, vehicle)  # as fitted runs are, before any fit (issue 27 items 3, 4, 12)
     model = model if model is not None else OdinModel(vehicle)
-    method = choose_method(prepared.runs, prepared.channels, segments=segments, loss=loss, refine=refine,
-                           channels_given=channels is not None or trust_all)
     validate, validation_windows = prepare_validation(validate, vehicle, model)
     parts = cut_into_segments(prepared.runs, method.segments_s)
     fitted_runs = [piece for run in prepared.runs for piece in parts[run.name]]
@@ -125,7 +129,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     fitter = EffectFitter(fitted_runs, vehicle, noise, model, channels=prepared.channels, loss=method.loss)
     settings = fitter.settings
     candidates = settings.check(effects if effects is not None
-                                else [e for e in settings.effects if e not in PER_RUN_ONLY])
+                                else [e for e in default_candidates(settings.effects) if e not in PER_RUN_ONLY])
     _some_candidate_left(candidates, settings.check(method.parameters))
     tick("nominal model")
     # Then one simulation with the sensitivities of every candidate, at the nominal
@@ -162,6 +166,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     _judge(diagnosis, fitted_runs, prepared.runs, parts, vehicle, noise, model, prepared.channels, method,
            validate, tick)
     diagnosis.simulations = fitter.simulations
+    diagnosis.attitude = plan.report(diagnosis.final)
     return diagnosis
 
 
@@ -182,6 +187,17 @@ def _select(fitter: EffectFitter, diagnosis: Diagnosis, method, exhaustive: bool
         diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
     if method.selection == "cross-validation":
         select_by_cross_validation(diagnosis, fitter, *data, method.loss, tick)
+
+
+def _planned(runs, vehicle, attitude, validate, model, trust_all, channels, given, effects):
+    """The attitude decision for ``runs`` and ``validate`` (:func:`translational_plan`), the marked
+    runs prepared (on a driven plan's channels when the user chose none), the method chosen for
+    them (``given``: the user's segments, loss and refine) and the candidate effects."""
+    plan = translational_plan(runs, vehicle if vehicle is not None else run_vehicle(runs), attitude, validate,
+                              model, channels)
+    prepared = prepare_runs(plan.runs, vehicle, model, trust_all, plan.channels if plan.driven else channels)
+    method = choose_method(prepared.runs, prepared.channels, **given, channels_given=channels is not None or trust_all)
+    return plan, prepared, method, plan.drive(method, effects, given["segments"], given["refine"])
 
 
 def _first_round(fitter: EffectFitter, candidates: list[str], reference: Fit, structure: list[str],

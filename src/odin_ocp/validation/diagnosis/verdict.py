@@ -11,6 +11,7 @@ import numpy as np
 from .adequacy import Adequacy
 from ..fitting.parameters import GREY_SHORT, RESOLUTION, FitSettings, is_grey
 from ..fitting.result import Fit
+from ..fitting.translational import trade_off_words
 from ..runs.run_file import ANGLE_CHANNELS, MEASURED_CHANNELS, display_unit
 from .significance import Candidate
 
@@ -89,18 +90,18 @@ class Diagnosis:
     validation: list[dict] = field(default_factory=list)
     #: How the runs were fitted (:class:`~odin_ocp.validation.diagnosis.method.DiagnosisMethod`).
     method: object | None = None
-    #: Run name -> its :class:`~odin_ocp.validation.comparison.stretches.RunWindow` (fitted and validation runs).
+    #: Run name -> its :class:`~odin_ocp.validation.fitting.stretches.RunWindow` (fitted and validation runs).
     windows: dict = field(default_factory=dict)
     #: The models of the path scored by cross-validation
     #: (:class:`~odin_ocp.validation.diagnosis.cross_validation.ScoredModel`), what a fold held
     #: out (``"day"``, ``"run"``), the index of the model kept and what that cut off.
     cross_validation: list = field(default_factory=list)
-    #: Parameters fitted per run (:mod:`odin_ocp.validation.diagnosis.per_run`).
-    per_run: list = field(default_factory=list)
+    per_run: list = field(default_factory=list)  # fitted per run: odin_ocp.validation.diagnosis.per_run
     cross_validation_kind: str = ""
     cross_validation_chosen: int = 0
     cross_validation_dropped: list[str] = field(default_factory=list)
     cross_validation_folds: int = 0
+    attitude: dict = field(default_factory=dict)  # the attitude decision: see _attitude_words
 
     @property
     def final(self) -> Fit:
@@ -167,6 +168,7 @@ class Diagnosis:
             if flags:
                 text += (f" Of these, {_join(flags)}: not physics; {'it stands' if len(flags) == 1 else 'they stand'} "
                          f"for something no effect covers.")
+        text += _attitude_words(self.attitude.get("method", {}), self.attitude.get("trade_offs", []))
         text += self._holdout_words()
         text += self._validation_words()
         if self.not_identifiable:
@@ -342,13 +344,36 @@ def _report(diagnosis: Diagnosis, written: str | None) -> dict:
         **({"estimation": [_window_entry(diagnosis, e) for e in diagnosis.estimation]} if diagnosis.estimation else {}),
         **({"validation": [_window_entry(diagnosis, e) for e in diagnosis.validation]} if diagnosis.validation else {}),
         **({"refined": list(diagnosis.refined)} if diagnosis.refined else {}),
-        **({"method": diagnosis.method.to_dict(diagnosis._channels())} if diagnosis.method is not None else {}),
+        **({"method": {**diagnosis.method.to_dict(diagnosis._channels()), **diagnosis.attitude.get("method", {})}}
+           if diagnosis.method is not None else {}),
+        **({"trade_offs": [dict(p, correlation=_round(p["correlation"], 4)) for p in diagnosis.attitude["trade_offs"]]}
+           if diagnosis.attitude.get("trade_offs") else {}),
         **({"cross_validation": {"folds": diagnosis.cross_validation_kind,
                                  "models": [m.to_dict() for m in diagnosis.cross_validation],
                                  "chosen": diagnosis.cross_validation_chosen}} if diagnosis.cross_validation else {}),
         **({"per_run": [found.to_dict() for found in diagnosis.per_run]} if diagnosis.per_run else {}),
         "headline": diagnosis.headline(written),
     }
+
+
+def _attitude_words(attitude: dict, trade_offs: Sequence[dict]) -> str:
+    """The verdict's words on the measured attitude as input (docs/spec.md section 14).
+
+    ``attitude``: ``Diagnosis.attitude["method"]``, the decision and the translational fit it called
+    for (:meth:`~odin_ocp.validation.fitting.translational.TranslationalPlan.method`; the whole
+    ``Diagnosis.attitude`` is empty when the rotation is simulated); ``trade_offs``:
+    ``Diagnosis.attitude["trade_offs"]``, the fitted parameters the runs cannot tell apart
+    (:func:`~odin_ocp.validation.fitting.translational.correlated_parameters`).
+    """
+    text = ""
+    if attitude.get("attitude") == "measured":
+        why = attitude["attitude_why"]
+        text += f" {why[:1].upper()}{why[1:]}."
+    if trade_offs:
+        text += " " + " ".join(trade_off_words(trade_offs))
+    if attitude.get("translational"):
+        text += " " + attitude["translational"]["trade_off"]
+    return text
 
 
 def _window_entry(diagnosis: Diagnosis, entry: dict) -> dict:
@@ -453,6 +478,14 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
         return f"{abs(delta):.2f} N {'more' if delta > 0 else 'less'} buoyancy than the model has"
     if effect == "yaw_moment":
         return f"a constant yaw moment of {params['n']:.3f} N m"
+    if effect == "body_force":
+        return "a constant body force of " + _join([f"{v:+.2f} N along {a[1]}" for a, v in params.items()])
+    if effect == "sensor_offset":
+        sensors = {}
+        for name, value in params.items():
+            sensors.setdefault(name.split(".")[0], []).append(f"{name[-1]} {value:+.3f} m")
+        return _join([f"the {'DVL' if s == 'dvl' else 'depth sensor'} at {', '.join(v)} from the centre of gravity"
+                      for s, v in sensors.items()])
     if effect == "trim":
         x, y = params.get("x", 0.0), params.get("y", 0.0)
         parts = [f"{abs(v) * 1000:.1f} mm {(fwd if v > 0 else aft)}" for v, fwd, aft in

@@ -37,8 +37,8 @@ from ...model.vehicle import Vehicle
 from ..runs.checks import MIN_SAMPLES, run_part
 from ..runs.columns import MEASURED_CHANNELS, unwrapped
 from ..runs.run_file import Run
-from .metrics import noise_levels
-from .simulation import RK4_MAX_STEP, simulate_samples
+from ..comparison.metrics import noise_levels
+from ..comparison.simulation import RK4_MAX_STEP, simulate_samples
 
 #: Length of the windows the model is simulated over, s, and their spacing.
 WINDOW = 1.0
