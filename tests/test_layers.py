@@ -1,7 +1,9 @@
 """The package reads as its pipeline: imports only go down the stage order, and never in a circle.
 
 Stages, lowest first: ``common`` (file I/O, errors, figures, compiled code) <- ``model``
-<- {``design``, ``validation``} <- ``studies`` <- ``demo`` <- ``commands`` <- ``cli``.
+<- {``design``, ``validation``} <- ``studies`` <- ``demo`` <- ``api`` (the Python API of
+docs/api.md: one function per command) <- ``commands`` <- ``cli``. The package's own
+``__init__`` is no stage: it names the core types and, imported on first use, the API.
 ``design`` and ``validation`` are siblings: neither imports the other. Inside ``validation``
 the sub-stages follow a run, lowest first: ``runs`` <- ``comparison`` <- ``fitting`` <-
 ``diagnosis``; inside ``design`` the direct transcription comes before the switching-time
@@ -23,7 +25,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "odin_ocp"
 #: Stage of each top-level part of the package -> rank; a module may import only its own
 #: stage or stages of a lower rank, and never a sibling stage of the same rank.
 RANKS = {"common": 0, "model": 1, "design": 2, "validation": 2, "studies": 3, "demo": 4,
-         "commands": 5, "cli": 6}
+         "api": 5, "commands": 6, "cli": 7}
 
 
 #: Sub-stages inside a stage -> rank, with the same rule one level down; modules directly in
@@ -212,6 +214,11 @@ def make_package(tmp_path: Path, files: dict[str, str]) -> Path:
                   "validation/comparison/simulation.py": "from ..runs.run_file import Run\n",
                   "validation/runs/run_file.py": "Run = 1\n"},
                  [], id="down-the-sub-stages-is-fine"),
+    pytest.param({"api/design.py": "from ..commands.solve import run\n", "commands/solve.py": "run = 1\n"},
+                 ["odin_ocp.api.design imports odin_ocp.commands.solve"], id="api-imports-a-command"),
+    pytest.param({"commands/solve.py": "from ..api import solve\n", "api/__init__.py": "solve = 1\n",
+                  "demo.py": "def f():\n    from .api import fit\n"},
+                 ["odin_ocp.demo imports odin_ocp.api"], id="commands-call-the-api-the-demo-does-not"),
     pytest.param({"studies/sweep.py": "from ..design.direct import X\nfrom ..common import plots\n",
                   "design/direct.py": "X = 1\n", "common/plots.py": ""},
                  [], id="downward-is-fine"),

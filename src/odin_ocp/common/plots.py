@@ -64,6 +64,15 @@ def _points(ax, x: np.ndarray, y: np.ndarray, style, **kwargs) -> None:
     ax.plot(x, y, style, **kwargs)
 
 
+def axes_of(ax=None):
+    """``(figure, ax)``: ``ax`` and its figure, or a new figure with one axes when ``ax`` is None
+    (what every result's ``.plot(ax=None)`` shares, docs/api.md)."""
+    if ax is not None:
+        return ax.figure, ax
+    fig, ax = plt.subplots(figsize=(8, 4))
+    return fig, ax
+
+
 def save_figure(fig, path: str | Path, dpi: int = 110, tight: bool = True) -> Path:
     """Save ``fig`` as PNG atomically and close it.
 

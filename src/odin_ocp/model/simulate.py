@@ -97,6 +97,73 @@ class Trajectory:
         shown[:, ANGLE_STATES] = np.degrees(shown[:, ANGLE_STATES])
         return shown
 
+    def __getitem__(self, name: str) -> np.ndarray:
+        """A column by name in docs/spec.md units (``t``; states in m, deg, m/s, deg/s; ``T1``..; ``F1``..)."""
+        columns = self._columns()
+        if name not in columns:
+            raise KeyError(f"{name!r}: not a column of the trajectory (columns: {' '.join(columns)})")
+        return columns[name]
+
+    def _columns(self) -> dict[str, np.ndarray]:
+        shown = self.display_states()
+        columns = {"t": self.time, **{n: shown[:, k] for k, n in enumerate(STATE_NAMES)}}
+        columns.update(zip(thrust_names(self.thrusts.shape[1]), self.thrusts.T))
+        columns.update(zip(WRENCH_NAMES, self.wrench.T))
+        return columns
+
+    def to_pandas(self):
+        """A pandas.DataFrame, one row per sample: ``t``, states (m, deg, m/s, deg/s), thrusts, wrench."""
+        from ..common.series import data_frame
+
+        return data_frame(self._columns())
+
+    def to_dict(self) -> dict:
+        """The columns of ``trajectory.csv`` (and the inputs) as lists, in docs/spec.md units."""
+        return {"name": self.name, "method": self.method, "success": bool(self.success),
+                "columns": {n: v.tolist() for n, v in self._columns().items()}}
+
+    def summary(self) -> str:
+        """What ``odin-ocp simulate`` prints: the schedule, its vehicle and the final state."""
+        final = self.final_state.copy()
+        final[list(ANGLE_STATES)] = np.degrees(final[list(ANGLE_STATES)])
+        units = ["m"] * 3 + ["deg"] * 3 + ["m/s"] * 3 + ["deg/s"] * 3
+        info = self.info
+        head = (f"{info.get('schedule', self.name)}: {info.get('arcs', len(self.arc_times) - 1)} arcs, "
+                f"{info.get('duration', self.time[-1]):g} s, vehicle {info.get('vehicle', '?')}")
+        return head + "\nfinal state: " + ", ".join(f"{n} = {v:.4f} {u}"
+                                                     for n, v, u in zip(STATE_NAMES, final, units))
+
+    def plot(self, ax=None, states=("x", "y", "z")):
+        """The figure (returned): the pose and wrench panels, or with ``ax`` the ``states`` on that axes."""
+        from ..common.plots import Series, states_figure
+        from ..common.plots import axes_of
+
+        if ax is None:
+            return states_figure([Series(self.name, self.time, self.states)], self.time, self.wrench,
+                                 title=f"{self.info.get('schedule', self.name)} ({self.info.get('vehicle', '')})")
+        fig, ax = axes_of(ax)
+        for name in states:
+            ax.plot(self.time, self[name], label=name)
+        ax.set_xlabel("t (s)")
+        ax.legend()
+        return fig
+
+    def save(self, directory, figures: bool = True) -> None:
+        """Write ``trajectory.csv`` (and ``states.png``, ``xy.png`` when planar) into ``directory``."""
+        from pathlib import Path
+
+        from ..common.fileio import write_text
+
+        directory = Path(directory)
+        write_text(directory / "trajectory.csv", self.to_csv())
+        if figures:
+            from ..common.plots import Series, is_planar, save_figure, xy_figure
+
+            save_figure(self.plot(), directory / "states.png")
+            if is_planar(self.states):
+                name = self.info.get("schedule", self.name)
+                save_figure(xy_figure([Series(name, self.time, self.states)], title=name), directory / "xy.png")
+
     def to_csv(self, include_inputs: bool = False) -> str:
         """CSV text: ``t x y z phi theta psi u v w p q r`` (degrees), optionally inputs."""
         columns = ["t", *STATE_NAMES]

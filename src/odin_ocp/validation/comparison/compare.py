@@ -137,6 +137,8 @@ class Comparison:
         One line per pause found.
     sensor_checks : odin_ocp.validation.comparison.sensor_checks.SensorChecks or None
         The run's channels checked against each other (:mod:`~odin_ocp.validation.comparison.sensor_checks`).
+    notes : list of str
+        How the vehicle was chosen (the one the run records, when not the shipped ODIN).
     """
 
     run: Run
@@ -156,6 +158,7 @@ class Comparison:
     parts: list | None = None
     warnings: list = field(default_factory=list)
     sensor_checks: object = None
+    notes: list = field(default_factory=list)
 
     @property
     def post_thrusts(self) -> np.ndarray:
@@ -219,6 +222,42 @@ class Comparison:
             out["sensor_checks"] = self.sensor_checks.to_dict()
         out["success"] = self.success
         return plain_data(out, json_safe=True)
+
+    def to_pandas(self):
+        """A pandas.DataFrame, one row per model (``post``, ``pre``) and channel: its metrics (m, deg, s)."""
+        from ...common.series import data_frame
+
+        rows = [{"model": which, "channel": c, "unit": display_unit(c), **m.to_dict()}
+                for which in ("post", "pre") for c, m in self.metrics.get(which, {}).items()]
+        return data_frame(rows)
+
+    def plot(self, ax=None, channel: str | None = None):
+        """``states.png`` of ``odin-ocp compare`` (returned); with ``ax``, one ``channel`` on that axes."""
+        if ax is None:
+            return comparison_states_figure(self)
+        channel = channel or self.channels[0]
+        j, scale = MEASURED_CHANNELS.index(channel), display_scale(channel)
+        valid = np.isfinite(self.measured[:, j])
+        ax.plot(self.time[valid], self.measured[valid, j] * scale, "k.", markersize=2, label="experimental")
+        for which, model, style in (("pre", self.pre, ":"), ("post", self.post, "--")):
+            if model is not None:
+                ax.plot(self.time, model[:, j] * scale, style, label=f"{which}-theoretical")
+        ax.set(xlabel="t (s)", ylabel=f"{channel} ({display_unit(channel)})")
+        ax.legend()
+        return ax.figure
+
+    def save(self, directory, figures: bool = True) -> None:
+        """Write what ``odin-ocp compare`` writes: compare.json, metrics.csv, residuals.csv, the figures."""
+        from pathlib import Path
+
+        from ...common.fileio import write_json, write_text
+
+        directory = Path(directory)
+        write_json(directory / "compare.json", self.to_dict())
+        write_text(directory / "metrics.csv", metrics_csv(self))
+        write_text(directory / "residuals.csv", residuals_csv(self))
+        if figures:
+            comparison_figures(self, directory)
 
     def summary(self) -> str:
         """Plain-text summary for the terminal."""
@@ -380,28 +419,13 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
     """
     from pathlib import Path
 
-    from ...common.plots import SEED_STYLES, plt, Series, save_figure, states_figure, thrusts_figure, xy_figure
-    from ...model.thrusters import thrusts_to_wrench
-    from .panels import channel_axes, channels_figure, is_pose_run
+    from ...common.plots import plt, save_figure, thrusts_figure, xy_figure
+    from .panels import channel_axes, is_pose_run
 
     directory = Path(directory)
     c = comparison
-    measured = c.measured.copy()
-    series = [Series("experimental", c.time, measured, style=SEED_STYLES["experimental"], color="k")]
-    if c.pre is not None:
-        series.append(Series("pre-theoretical", c.time, c.pre, style=SEED_STYLES["pre-theoretical"],
-                             color="tab:blue"))
-    series.append(Series("post-theoretical", c.time, c.post, style=SEED_STYLES["post-theoretical"],
-                         color="tab:red"))
+    paths = [save_figure(comparison_states_figure(c), directory / "states.png", dpi=dpi)]
     applied = c.post_thrusts
-    paths = []
-    title = f"{c.run.name}: experimental (solid), pre- (dotted), post-theoretical (dashed)"
-    if is_pose_run(c.channels):
-        states = states_figure(series, c.time, thrusts_to_wrench(c.vehicle, applied), title=title)
-    else:
-        # A run without the six pose channels (a gyro, depth and attitude): its own channels.
-        states = channels_figure(series, c.channels, title=title)
-    paths.append(save_figure(states, directory / "states.png", dpi=dpi))
     paths.append(save_figure(thrusts_figure(c.time, applied, (c.vehicle.thrust_forward, c.vehicle.thrust_reverse),
                                             title=f"{c.run.name}: applied thrusts"), directory / "inputs.png", dpi=dpi))
     if is_pose_run(c.channels):
@@ -436,5 +460,35 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
     paths.append(save_figure(fig, directory / "residuals.png", dpi=dpi))
     if "x" not in c.run.measured or "y" not in c.run.measured:
         return paths
-    paths.append(save_figure(xy_figure(series, title=f"{c.run.name}: x-y path"), directory / "xy.png", dpi=dpi))
+    paths.append(save_figure(xy_figure(comparison_series(c), title=f"{c.run.name}: x-y path"), directory / "xy.png", dpi=dpi))
     return paths
+
+
+def comparison_states_figure(comparison: Comparison):
+    """The pose channels (or the run's own channels), experimental solid, pre- dotted, post-theoretical
+    dashed, and the applied wrench: ``states.png`` of ``odin-ocp compare``."""
+    from ...common.plots import states_figure
+    from ...model.thrusters import thrusts_to_wrench
+    from .panels import channels_figure, is_pose_run
+
+    c, series = comparison, comparison_series(comparison)
+    title = f"{c.run.name}: experimental (solid), pre- (dotted), post-theoretical (dashed)"
+    if is_pose_run(c.channels):
+        return states_figure(series, c.time, thrusts_to_wrench(c.vehicle, c.post_thrusts), title=title)
+    # A run without the six pose channels (a gyro, depth and attitude): its own channels.
+    return channels_figure(series, c.channels, title=title)
+
+
+def comparison_series(comparison: Comparison) -> list:
+    """Experimental, pre- and post-theoretical trajectories as figure series, in the seed's styles."""
+    from ...common.plots import SEED_STYLES, Series
+
+    c = comparison
+    measured = c.measured.copy()
+    series = [Series("experimental", c.time, measured, style=SEED_STYLES["experimental"], color="k")]
+    if c.pre is not None:
+        series.append(Series("pre-theoretical", c.time, c.pre, style=SEED_STYLES["pre-theoretical"],
+                             color="tab:blue"))
+    series.append(Series("post-theoretical", c.time, c.post, style=SEED_STYLES["post-theoretical"],
+                         color="tab:red"))
+    return series

@@ -8,47 +8,13 @@ from typing import Sequence
 import numpy as np
 
 from ...common.fileio import write_json, write_text
-from ...common.plots import Series, plt, save_figure, states_figure, xy_figure
+from ...common.plots import Series, save_figure, states_figure, xy_figure
 from ..comparison.compare import measured_matrix
 from ..comparison.panels import channels_figure, is_pose_run
 from ..runs.checks import split_at_gaps
-from ..runs.run_file import RATE_CHANNELS, VELOCITY_CHANNELS, Run
-from .verdict import Diagnosis, channel_names
-
-
-def rmse_figure(diagnosis: Diagnosis):
-    """RMSE per channel after each added effect (position in m, attitude in deg)."""
-    stages = [("nominal", diagnosis.baseline)]
-    n_refined = len([n for n in diagnosis.refined if n in diagnosis.selected])
-    if n_refined:
-        # The refined block is one fit: one bar, not one per parameter.
-        stages.append((f"+ {n_refined} refined", diagnosis.steps[n_refined - 1]))
-    for effect, step in list(zip(diagnosis.selected, diagnosis.steps))[n_refined:]:
-        stages.append(("+ " + effect.replace("_", " "), step))
-    channels = channel_names(diagnosis.baseline.rmse)
-    groups = [("position", [c for c in channels if c in ("x", "y", "z")], "RMSE (m)"),
-              ("attitude", [c for c in channels if c in ("phi", "theta", "psi")], "RMSE (deg)"),
-              ("body velocity", [c for c in channels if c in VELOCITY_CHANNELS], "RMSE (m/s)"),
-              ("body rates", [c for c in channels if c in RATE_CHANNELS], "RMSE (deg/s)")]
-    groups = [g for g in groups if g[1]]
-    fig, axes = plt.subplots(1, len(groups), figsize=(5.5 * len(groups), 3.8), squeeze=False)
-    width = 0.8 / len(stages)
-    for ax, (title, names, unit) in zip(axes[0], groups):
-        x = np.arange(len(names))
-        for i, (label, fit) in enumerate(stages):
-            ax.bar(x + (i - (len(stages) - 1) / 2) * width, [fit.rmse[c] for c in names], width, label=label)
-        ax.set_xticks(x, names)
-        ax.set_ylabel(unit)
-        ax.set_yscale("log")
-        ax.set_title(f"{title}: error after each added effect")
-        ax.grid(alpha=0.3, axis="y")
-    # Below the panels, in columns: a long path of effects never squeezes the bars.
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    columns = min(len(labels), 6)
-    rows = -(-len(labels) // columns)
-    fig.legend(handles, labels, loc="lower center", ncol=columns, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.06 * rows, 1, 1))
-    return fig
+from ..runs.run_file import Run
+from .views import rmse_figure  # noqa: F401 (re-exported)
+from .verdict import Diagnosis
 
 
 def trajectory_figures(diagnosis: Diagnosis, runs: Sequence[Run]) -> dict[str, object]:

@@ -13,10 +13,11 @@ from ..fitting.parameters import GREY_SHORT, RESOLUTION, FitSettings, is_grey
 from ..fitting.result import Fit
 from ..runs.run_file import ANGLE_CHANNELS, MEASURED_CHANNELS, display_unit
 from .significance import Candidate
+from .views import DiagnosisViews
 
 
 @dataclass
-class Diagnosis:
+class Diagnosis(DiagnosisViews):
     """The result of :func:`~odin_ocp.validation.diagnosis.diagnose.diagnose`.
 
     Attributes

@@ -25,10 +25,11 @@ from .columns import (ANGLE_CHANNELS, INPUT_FAMILIES, MEASURED_CHANNELS, POSE_CH
                       RATE_CHANNELS, THRUSTER_PREFIXES, VELOCITY_CHANNELS, _THRUSTER_COLUMN, aligned_measurement,
                       channel_difference, display_scale, display_unit, input_families, pwm_through_tables,
                       thruster_names, unwrapped, wrapped)
+from .views import RunViews
 
 
 @dataclass
-class Run:
+class Run(RunViews):
     """One measured run.
 
     Every channel keeps its own sample times: :attr:`time` is the union of all

@@ -93,6 +93,22 @@ class ImportedRun:
         return write_text(path, self.text())
 
 
+def summary_lines(imported: ImportedRun) -> list[str]:
+    """What ``odin-ocp import`` prints of an imported run: its log, one line per channel, the notes."""
+    metadata = imported.metadata
+    lines = [f"{metadata['source_log']} ({metadata['source_format']}), map {imported.map_name}: "
+             f"{len(imported.time)} rows over {imported.time[-1]:.3f} s"]
+    width = max(len(c.column) for c in imported.channels)
+    for channel in imported.channels:
+        rate = f"{channel.rate:8.2f} Hz" if channel.rate == channel.rate else "       - Hz"
+        role = "command, held" if channel.held else "measured"
+        lines.append(f"  {channel.column:<{width}}  {channel.samples:7d} samples {rate}  {role:<13}  {channel.source}")
+    for key in ("dropped", "left_out", "held", "implausible", "truncated", "damaged"):
+        if key in metadata:
+            lines.append(f"note: {key.replace('_', ' ')}: {metadata[key]}")
+    return lines
+
+
 def _one_line(value) -> str:
     return " ".join(str(value).split())
 
