@@ -12,7 +12,7 @@ from typing import Callable, Sequence
 
 from ..model.schedule import Schedule
 from ..model.simulate import Trajectory
-from .inputs import as_vehicle
+from .inputs import as_vehicle, warn
 
 
 @dataclass
@@ -223,8 +223,8 @@ def simulate(schedule, vehicle=None, *, dt: float = 0.05, method: str = "cvodes"
     -------
     Trajectory
         Indexed by column (``trajectory["x"]``, docs/spec.md units); ``.info["warnings"]``
-        holds what the command prints as warnings (another vehicle than designed for, a
-        thruster delay the schedule was not advanced for).
+        holds the warnings, each also issued as an :class:`~odin_ocp.common.errors.OdinWarning`
+        (another vehicle than designed for, a thruster delay the schedule was not advanced for).
 
     Raises
     ------
@@ -241,6 +241,7 @@ def simulate(schedule, vehicle=None, *, dt: float = 0.05, method: str = "cvodes"
         chosen, warnings = as_vehicle(vehicle, effect_files), []
     else:
         chosen, warnings = designed_vehicle(schedule, vehicle, effect_files)
+    warn(*warnings)
     schedule.check_limits(chosen)
     model = OdinModel(chosen)
     delay = float(model.transport_delay(model.p_nominal))
@@ -249,6 +250,7 @@ def simulate(schedule, vehicle=None, *, dt: float = 0.05, method: str = "cvodes"
         warnings.append(f"schedule '{schedule.name}' was advanced for a thruster delay of "
                         f"{schedule.compensated_delay:g} s, vehicle {chosen.name} has {delay:g} s (thruster_delay.d): "
                         f"its thrust arrives {abs(early):g} s {'early' if early > 0 else 'late'}")
+        warn(warnings[-1])
     trajectory = simulate_schedule(model, schedule, dt=dt, method=method)
     trajectory.info.update(schedule=schedule.name, arcs=len(schedule.arcs), duration=schedule.total_duration,
                            vehicle=chosen.name, warnings=warnings)

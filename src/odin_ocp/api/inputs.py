@@ -49,3 +49,14 @@ def run_vehicle(vehicle, runs: Sequence[Run], effect_files: Sequence = ()) -> tu
             notes.append(f"using the vehicle {chosen.name} ({chosen.source}), which the "
                          f"{'runs record' if len(runs) > 1 else 'run records'}")
     return chosen.with_effect_files(effect_files), notes
+
+
+def warn(*messages: str) -> None:
+    """Issue each message as an :class:`~odin_ocp.common.errors.OdinWarning` (a command prints it as
+    ``odin-ocp NAME: warning: ...``, a notebook shows it)."""
+    import warnings
+
+    from ..common.errors import OdinWarning
+
+    for message in messages:
+        warnings.warn(message, OdinWarning, stacklevel=3)

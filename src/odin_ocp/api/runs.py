@@ -9,7 +9,7 @@ from typing import Mapping, Sequence
 
 from ..validation.comparison.compare import Comparison
 from ..validation.runs.run_file import Run
-from .inputs import as_run, as_vehicle, run_vehicle
+from .inputs import as_run, as_vehicle, run_vehicle, warn
 
 
 def read_run(path) -> Run:
@@ -151,6 +151,15 @@ def write_synthetic(run: Run, directory, vehicle, figure: bool = False, schedule
     return ["run.csv", "run.truth.yaml", "run.png"]
 
 
+def synthetic_summary(run: Run) -> str:
+    """What ``odin-ocp synth`` prints of a synthetic run: schedule, samples, loops, noise, seed, hidden effects."""
+    truth = run.truth
+    hidden = ", ".join(f"{e}({', '.join(f'{k}={v:g}' for k, v in p.items())})" for e, p in truth["effects"].items())
+    return (f"{run.name}: {truth['schedule']}, {run.duration:g} s, {len(run.time)} samples, feedback "
+            f"{','.join(truth['feedback']) or 'none'}, noise {'none' if truth['noise'] == 'none' else 'default'}, "
+            f"seed {truth['seed']}\nhidden effects: {hidden or 'none'}")
+
+
 def compare(run, vehicle=None, *, signatures: bool = True, effect_files: Sequence = ()) -> Comparison:
     """Compare the model with a measured run (``odin-ocp compare``, docs/spec.md section 9).
 
@@ -171,8 +180,9 @@ def compare(run, vehicle=None, *, signatures: bool = True, effect_files: Sequenc
     Comparison
         Per-channel RMSE and fit % of the post- and pre-theoretical models (``.to_pandas()``),
         where the model fails, the signatures that fired; ``.summary()`` and ``.to_dict()`` are
-        what the command prints and writes (compare.json); ``.warnings`` holds its warnings and
-        notes.
+        what the command prints and writes (compare.json); ``.warnings`` holds its warnings
+        (each also issued as an :class:`~odin_ocp.common.errors.OdinWarning`), ``.notes`` how the
+        vehicle was chosen.
     """
     from ..model.dynamics import OdinModel
     from ..validation.comparison.compare import compare_run
@@ -181,4 +191,5 @@ def compare(run, vehicle=None, *, signatures: bool = True, effect_files: Sequenc
     chosen, notes = run_vehicle(vehicle, [run], effect_files)
     comparison = compare_run(run, chosen, signatures=signatures, model=OdinModel(chosen))
     comparison.notes = notes
+    warn(*comparison.warnings)
     return comparison

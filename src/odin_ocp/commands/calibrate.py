@@ -16,7 +16,6 @@ states over time, nominal and calibrated, with the observation marked).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import math
 import sys
@@ -48,20 +47,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-figures", action="store_true", help="with --out: write the report only")
 
 
-def _is_run_file(path: Path) -> bool:
-    from ..common.errors import RunFileError
-    from ..common.fileio import read_text
-
-    if path.suffix.lower() != ".csv":
-        return False
-    for line in read_text(path, RunFileError, "run or schedule file").splitlines():
-        if line.startswith("#") or not line.strip():
-            continue
-        header = [h.strip() for h in next(csv.reader([line]))]
-        return "t" in header and "duration" not in header
-    return False
-
-
 def _parse_targets(items: list[str], need_values: bool) -> dict[str, float | None]:
     from ..common.errors import OdinError
     from ..model.dynamics import STATE_NAMES
@@ -89,74 +74,47 @@ def _parse_targets(items: list[str], need_values: bool) -> dict[str, float | Non
     return targets
 
 
-def run(args: argparse.Namespace) -> int:
-    from ..studies.calibrate import calibrate, run_observation
-    from ..model.dynamics import OdinModel
+def _bracket(text: str | None) -> tuple[float, float] | None:
+    """``--bracket LO:HI`` as a pair of numbers."""
     from ..common.errors import OdinError
-    from ..model.schedule import load_schedule
+
+    if not text:
+        return None
+    try:
+        lo, hi = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise OdinError(f"--bracket {text}: expected LO:HI") from None
+    return lo, hi
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..api.studies import calibrate, is_run_file
+    from ..common.errors import OdinError
 
     source = Path(args.source)
     if not source.exists():
         raise OdinError(f"{source}: no such file")
-    is_run = args.run or _is_run_file(source)
-    recorded = None
+    is_run = args.run or is_run_file(source)
+    targets = _parse_targets(args.target, need_values=not is_run)
     if is_run:
         from ..validation.runs.run_file import read_run
 
         recorded = read_run(source)
-        vehicle = load_run_vehicle_option(args, [recorded])
+        calibration = calibrate(recorded, args.param, targets, load_run_vehicle_option(args, [recorded]),
+                                at=args.at, bracket=_bracket(args.bracket))
     else:
-        vehicle = load_vehicle_option(args)
-    model = OdinModel(vehicle)
-    bracket = None
-    if args.bracket:
-        try:
-            lo, hi = (float(v) for v in args.bracket.split(":"))
-        except ValueError:
-            raise OdinError(f"--bracket {args.bracket}: expected LO:HI") from None
-        bracket = (lo, hi)
-    targets = _parse_targets(args.target, need_values=not is_run)
-    x0 = None
-    end_time = args.at
-    if is_run:
-        measured, end_time, x0 = run_observation(recorded, list(targets), at=args.at)
-        # An explicit value on the command line overrides the measurement.
-        targets = {k: (v if v is not None else measured[k]) for k, v in targets.items()}
-        schedule = recorded.schedule(vehicle)
-        label = f"run {recorded.name} at t = {end_time:g} s"
-    else:
-        schedule = load_schedule(source)
-        label = f"schedule {schedule.name}"
-    result = calibrate(model, schedule, targets, args.param, x0=x0, end_time=end_time,
-                       bracket=bracket, source=label)
-    report = result.to_dict()
+        calibration = calibrate(source, args.param, targets, load_vehicle_option(args), at=args.at,
+                                bracket=_bracket(args.bracket), run=False)
     if args.json:
-        json.dump(report, sys.stdout, indent=2)
+        json.dump(calibration.to_dict(), sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
-        def unit(name):
-            return "deg" if name in ANGLES else "m" if name in "xyz" else "m/s"
-
-        print(f"calibration of {', '.join(result.parameters)} on {label} ({vehicle.name})")
-        for name in result.targets:
-            print(f"  {name}: observed {report['targets'][name]:.6g} {unit(name)}, nominal model "
-                  f"{report['nominal_achieved'][name]:.6g}, calibrated {report['achieved'][name]:.6g}")
-        for name in result.parameters:
-            print(f"  {name} = {report['parameters'][name]:.6f}  (nominal {report['nominal'][name]:g})")
-        for name, slope in report["d_parameter_d_observation"].items():
-            print(f"  the answer moves by {slope:+.4g} per {unit(name)} of error in the observed {name}")
-        print(f"  {result.method}, {result.evaluations} simulations")
+        print(calibration.summary())
     if args.out is not None:
-        from ..common.fileio import write_json
-        from ..common.plots import save_figure
-        from ..studies.calibrate import calibration_figure
-
         with output_directory(args, args.out) as stage:
-            write_json(stage / "calibration.json", report)
-            if not args.no_figures:
-                save_figure(calibration_figure(model, schedule, result, x0), stage / "calibration.png")
+            calibration.save(stage, figures=not args.no_figures)
         print(f"wrote {args.out}/calibration.json" + ("" if args.no_figures else " and calibration.png"),
               file=sys.stderr if args.json else sys.stdout)
-    if not result.success:
-        raise OdinError(f"calibration did not converge ({result.method})")
+    if not calibration.result.success:
+        raise OdinError(f"calibration did not converge ({calibration.result.method})")
     return 0

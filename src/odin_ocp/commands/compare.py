@@ -10,7 +10,6 @@ DIR/states.png, inputs.png, residuals.png, xy.png. Positions in m, angles in deg
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, load_run_vehicle_option,
@@ -27,23 +26,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..validation.comparison.compare import comparison_figures, compare_run, metrics_csv, residuals_csv
-    from ..common.fileio import write_json
+    from ..api import compare
     from ..validation.runs.run_file import read_run
-    from ..model.dynamics import OdinModel
 
     run_data = read_run(args.run)
     vehicle = load_run_vehicle_option(args, [run_data])
-    comparison = compare_run(run_data, vehicle, signatures=not args.no_signatures, model=OdinModel(vehicle))
-    for warning in comparison.warnings:
-        print(f"odin-ocp compare: warning: {warning}", file=sys.stderr)
+    comparison = compare(run_data, vehicle, signatures=not args.no_signatures)
     out = Path(args.out) if args.out else Path("results") / f"compare_{run_data.name}"
     with output_directory(args, out) as stage:
-        write_json(stage / "compare.json", comparison.to_dict())
-        (stage / "metrics.csv").write_text(metrics_csv(comparison))
-        (stage / "residuals.csv").write_text(residuals_csv(comparison))
-        if not args.no_figures:
-            comparison_figures(comparison, stage)
+        comparison.save(stage, figures=not args.no_figures)
     print(comparison.summary())
     print(f"wrote {out}/compare.json, metrics.csv, residuals.csv" + ("" if args.no_figures else " and figures"))
     return 0 if comparison.success else 1

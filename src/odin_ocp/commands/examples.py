@@ -9,7 +9,7 @@ odin-ocp examples my_problems && odin-ocp solve my_problems/surge_pure_4m.yaml
 from __future__ import annotations
 
 import argparse
-import shutil
+from pathlib import Path
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -18,24 +18,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
+    from ..common.outputs import copy_examples
 
-    from ..common.errors import OdinError
-    from ..common.fileio import staged_directory
-    from ..common.outputs import example_files
-
-    files = example_files()
-    if not files:
-        raise OdinError("this installation ships no example files (reinstall odin_ocp)")
-    out = Path(args.out)
-    # A copy the user has edited is theirs now: left as it is, never overwritten.
-    edited = [name for name, source in files.items()
-              if (out / name).is_file() and (out / name).read_bytes() != source.read_bytes()]
-    fresh = {name: source for name, source in files.items() if name not in edited}
-    with staged_directory(out, tuple(fresh), keeps=tuple(edited)) as stage:
-        for name, source in fresh.items():
-            shutil.copyfile(source, stage / name)
-    print(f"wrote {len(fresh)} example files to {out}: {', '.join(fresh)}")
+    fresh, edited = copy_examples(args.out)
+    print(f"wrote {len(fresh)} example files to {Path(args.out)}: {', '.join(fresh)}")
     if edited:
         print(f"kept your edited {', '.join(edited)} (delete them to get the shipped ones back)")
     return 0

@@ -106,13 +106,11 @@ def _local(args) -> int:
     return 0
 
 
-def _sweep(args) -> int:
-    import os
-
+def _sweep_samples(args):
+    """The axes of ``--sweep`` and their samples, the options checked before any work."""
     from ..common.errors import OdinError
-    from ..common.plots import save_figure
     from ..studies import sweep_budget
-    from ..studies.sweep import DEFAULT_CHUNK, SweepSamples, parse_sweep, run_sweep, sweep_figure
+    from ..studies.sweep import SweepSamples, parse_sweep
 
     axes = [parse_sweep(text) for text in args.sweep]
     if len({a.name for a in axes}) != len(axes):
@@ -124,10 +122,20 @@ def _sweep(args) -> int:
     values = SweepSamples(tuple(axes), samples=args.samples, grid=args.grid)
     if values.count <= sweep_budget.MADE_AHEAD:  # its checks, before any work
         values = values.values()  # the samples timed for the estimate are then kept
-    problem_path = args.problem
     if args.intervals:
         raise OdinError("--intervals is not supported with --sweep (set the problem's transcription)")
-    result = run_sweep(problem_path, axes, values, vehicle_path=args.vehicle,
+    return axes, values
+
+
+def _sweep(args) -> int:
+    import os
+
+    from ..common.plots import save_figure
+    from ..studies import sweep_budget
+    from ..studies.sweep import DEFAULT_CHUNK, run_sweep, sweep_figure
+
+    axes, values = _sweep_samples(args)
+    result = run_sweep(args.problem, axes, values, vehicle_path=args.vehicle,
                        workers=args.workers if args.workers is not None else (os.cpu_count() or 1),
                        scheduler=args.dask_scheduler, chunk=args.chunk or DEFAULT_CHUNK,
                        progress=not args.no_progress, use_switching=not args.direct_schedule,

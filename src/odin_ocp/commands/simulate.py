@@ -8,13 +8,10 @@ planar motions, DIR/xy.png; prints the duration and the final state.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
-import numpy as np
-
 from .options import (SCHEDULE_VEHICLE, add_effect_file_argument, add_out_argument, add_vehicle_argument,
-                      output_directory, positive_number, schedule_vehicle_option)
+                      output_directory, positive_number)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,35 +26,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..model.dynamics import STATE_NAMES, OdinModel
-    from ..common.plots import Series, is_planar, save_figure, states_figure, xy_figure
-    from ..model.schedule import load_schedule
-    from ..model.simulate import simulate
+    from ..api import simulate
 
-    schedule = load_schedule(args.schedule)
-    vehicle = schedule_vehicle_option(args, schedule)
-    schedule.check_limits(vehicle)
-    model = OdinModel(vehicle)
-    delay = float(model.transport_delay(model.p_nominal))
-    early = schedule.compensated_delay - delay
-    if abs(early) > 1e-9:
-        print(f"odin-ocp simulate: warning: schedule '{schedule.name}' was advanced for a thruster delay of "
-              f"{schedule.compensated_delay:g} s, vehicle {vehicle.name} has {delay:g} s (thruster_delay.d): "
-              f"its thrust arrives {abs(early):g} s {'early' if early > 0 else 'late'}", file=sys.stderr)
-    trajectory = simulate(model, schedule, dt=args.dt, method=args.method)
-    out = Path(args.out) if args.out else Path("results") / schedule.name
+    trajectory = simulate(args.schedule, args.vehicle, dt=args.dt, method=args.method, effect_files=args.effect_files)
+    out = Path(args.out) if args.out else Path("results") / trajectory.info["schedule"]
     with output_directory(args, out) as stage:
-        (stage / "trajectory.csv").write_text(trajectory.to_csv())
-        if not args.no_figures:
-            series = [Series(schedule.name, trajectory.time, trajectory.states)]
-            save_figure(states_figure(series, trajectory.time, trajectory.wrench,
-                                      title=f"{schedule.name} ({vehicle.name})"), stage / "states.png")
-            if is_planar(trajectory.states):
-                save_figure(xy_figure(series, title=schedule.name), stage / "xy.png")
-    final = trajectory.final_state.copy()
-    final[[3, 4, 5, 9, 10, 11]] = np.degrees(final[[3, 4, 5, 9, 10, 11]])
-    print(f"{schedule.name}: {len(schedule.arcs)} arcs, {schedule.total_duration:g} s, vehicle {vehicle.name}")
-    units = ["m"] * 3 + ["deg"] * 3 + ["m/s"] * 3 + ["deg/s"] * 3
-    print("final state: " + ", ".join(f"{n} = {v:.4f} {u}" for n, v, u in zip(STATE_NAMES, final, units)))
+        trajectory.save(stage, figures=not args.no_figures)
+    print(trajectory.summary())
     print(f"wrote {out}/trajectory.csv")
     return 0

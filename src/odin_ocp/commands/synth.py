@@ -48,51 +48,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from ..common.errors import OdinError
-    from ..validation.runs.run_file import write_run
+    from ..api.runs import synthesize, synthetic_summary, write_synthetic
     from ..model.schedule import load_schedule
-    from ..validation.runs.synthetic import parse_effect, parse_rates, synthesize, write_truth
+    from ..validation.runs.synthetic import parse_effects, parse_rates
 
     vehicle = load_vehicle_option(args)
     schedule = load_schedule(args.schedule)
-    effects: dict[str, dict[str, float]] = {}
-    for text in args.effect:
-        name, params = parse_effect(text, vehicle)
-        again = sorted(set(params) & set(effects.get(name, {})))
-        if again:
-            raise OdinError(f"--effect '{text}': parameter '{again[0]}' of effect '{name}' is already given by an "
-                            f"earlier --effect; give each once")
-        effects.setdefault(name, {}).update(params)
+    effects = parse_effects(args.effect, vehicle)
     loops = [f.strip() for f in args.feedback.split(",") if f.strip()]
     channels = [c.strip() for c in args.channels.split(",") if c.strip()] if args.channels is not None else None
-    rates = parse_rates(args.rates) if args.rates is not None else None
     out = Path(args.out) if args.out else Path("results") / f"synth_{schedule.name}"
-    run_data, truth = synthesize(schedule, vehicle, effects=effects, noise=args.noise, seed=args.seed,
-                                 feedback=loops, name=out.resolve().name, channels=channels, rates=rates,
-                                 pwm_voltage=args.pwm_voltage)
+    run_data = synthesize(schedule, vehicle, effects=effects, noise=args.noise, seed=args.seed, feedback=loops,
+                          name=out.resolve().name, channels=channels, pwm_voltage=args.pwm_voltage,
+                          rates=parse_rates(args.rates) if args.rates is not None else None)
     with output_directory(args, out) as stage:
-        write_run(run_data, stage / "run.csv")
-        write_truth(truth, stage / "run.csv")
-        if args.figure:
-            from ..common.plots import Series, save_figure, states_figure
-            from ..model.thrusters import thrusts_to_wrench
-
-            from ..validation.comparison.compare import measured_matrix
-
-            measured = measured_matrix(run_data)
-            series = [Series("measured", run_data.time, measured, style="-", marker="."),
-                      Series("truth", run_data.time, truth["true_states"], style="--")]
-            # The plan plus any loop's corrections.
-            recorded = thrusts_to_wrench(vehicle, run_data.inputs(vehicle, "applied"))
-            save_figure(states_figure(series, run_data.time, recorded,
-                                      title=f"{run_data.name}: synthetic run of {schedule.name}"),
-                        stage / "run.png")
-    hidden = ", ".join(f"{e}({', '.join(f'{k}={v:g}' for k, v in p.items())})" for e, p in effects.items())
-    print(f"{run_data.name}: {schedule.name}, {run_data.duration:g} s, {len(run_data.time)} samples, "
-          f"feedback {','.join(loops) or 'none'}, noise {args.noise}, seed {args.seed}")
-    print(f"hidden effects: {hidden or 'none'}")
-    print(f"wrote {out / 'run.csv'}" + (f", {out / 'run.truth.yaml'} and {out / 'run.png'}" if args.figure
-                                         else f" and {out / 'run.truth.yaml'}"))
+        written = write_synthetic(run_data, stage, vehicle, figure=args.figure, schedule_name=schedule.name)
+    print(synthetic_summary(run_data))
+    print(f"wrote {', '.join(str(out / name) for name in written[:-1])} and {out / written[-1]}")
     return 0

@@ -88,3 +88,31 @@ def example_files() -> dict[str, Path]:
     entries = [Path(str(p)) for p in root.iterdir()]
     return {p.name: p for p in sorted(entries) if p.suffix in (".yaml", ".md", ".py") and p.is_file()
             and not p.name.startswith("__") and not p.name.startswith(NOT_SHIPPED_PREFIXES)}
+
+
+def copy_examples(out: str | Path) -> tuple[list[str], list[str]]:
+    """Copy :func:`example_files` into ``out`` (``odin-ocp examples``): the names written and those kept.
+
+    A copy the user has edited is theirs now: left as it is, never overwritten.
+
+    Raises
+    ------
+    OdinError
+        The installation ships no example files.
+    """
+    import shutil
+
+    from .errors import OdinError
+    from .fileio import staged_directory
+
+    files = example_files()
+    if not files:
+        raise OdinError("this installation ships no example files (reinstall odin_ocp)")
+    out = Path(out)
+    edited = [name for name, source in files.items()
+              if (out / name).is_file() and (out / name).read_bytes() != source.read_bytes()]
+    fresh = {name: source for name, source in files.items() if name not in edited}
+    with staged_directory(out, tuple(fresh), keeps=tuple(edited)) as stage:
+        for name, source in fresh.items():
+            shutil.copyfile(source, stage / name)
+    return list(fresh), edited

@@ -42,29 +42,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ...validation.runs.logs import import_log
+    from ...api import import_log
 
-    vehicle = None
-    if args.vehicle:
-        from ...model.vehicle import load_vehicle
-
-        vehicle = load_vehicle(args.vehicle)
     first = Path(args.logs[0])
     out = Path(args.out) if args.out else Path("results") / (first.name if first.is_dir() else first.stem)
-    imported = import_log(args.logs, map_path=args.map, vehicle=vehicle, start=args.start, end=args.end,
+    imported = import_log(args.logs, map=args.map, vehicle=args.vehicle, start=args.start, end=args.end,
                           name=out.resolve().name, allow_truncated=args.allow_truncated)
     with output_directory(args, out) as stage:
-        imported.write(stage / "run.csv")
-    metadata = imported.metadata
-    print(f"{metadata['source_log']} ({metadata['source_format']}), map {imported.map_name}: "
-          f"{len(imported.time)} rows over {imported.time[-1]:.3f} s")
-    width = max(len(c.column) for c in imported.channels)
-    for channel in imported.channels:
-        rate = f"{channel.rate:8.2f} Hz" if channel.rate == channel.rate else "       - Hz"
-        role = "command, held" if channel.held else "measured"
-        print(f"  {channel.column:<{width}}  {channel.samples:7d} samples {rate}  {role:<13}  {channel.source}")
-    for key in ("dropped", "left_out", "held", "implausible", "truncated", "damaged"):
-        if key in metadata:
-            print(f"note: {key.replace('_', ' ')}: {metadata[key]}")
+        imported.source_log.write(stage / "run.csv")
+    print(imported.summary())
     print(f"wrote {out / 'run.csv'}")
     return 0

@@ -83,6 +83,19 @@ def parse_effect(text: str, vehicle: Vehicle | None = None) -> tuple[str, dict[s
     return name, params
 
 
+def parse_effects(texts: Iterable[str], vehicle: Vehicle | None = None) -> dict[str, dict[str, float]]:
+    """Several ``--effect NAME:param=value,...`` merged by effect; a parameter given twice is an error."""
+    effects: dict[str, dict[str, float]] = {}
+    for text in texts:
+        name, params = parse_effect(text, vehicle)
+        again = sorted(set(params) & set(effects.get(name, {})))
+        if again:
+            raise OdinError(f"--effect '{text}': parameter '{again[0]}' of effect '{name}' is already given by an "
+                            f"earlier --effect; give each once")
+        effects.setdefault(name, {}).update(params)
+    return effects
+
+
 def parse_rates(text: str) -> dict[str, float]:
     """Parse command-line sample rates ``CH=HZ,...`` (``p=200,q=200,z=10``)."""
     rates = {}
