@@ -347,6 +347,7 @@ class OdinModel:
 
     @property
     def effect_names(self) -> tuple[str, ...]:
+        """Names of the model's effects: the built-ins, then the user effects."""
         return tuple(e.name for e in self.effects)
 
     def effect_parameter_names(self, effect: str) -> tuple[str, ...]:

@@ -204,6 +204,7 @@ class Effect:
 
     @property
     def full_names(self) -> tuple[str, ...]:
+        """The parameters' full names (``effect.parameter``)."""
         return tuple(self.full_name(q) for q in self.parameters)
 
     def has_hook(self, hook: str) -> bool:

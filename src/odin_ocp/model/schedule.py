@@ -72,6 +72,7 @@ class Arc:
 
     @property
     def kind(self) -> str:
+        """``wrench`` (a body-wrench arc) or ``thrusts`` (per-thruster thrusts)."""
         return "wrench" if self.wrench is not None else "thrusts"
 
 
@@ -116,14 +117,17 @@ class Schedule:
 
     @property
     def durations(self) -> np.ndarray:
+        """Arc durations, s."""
         return np.array([a.duration for a in self.arcs])
 
     @property
     def start_times(self) -> np.ndarray:
+        """Arc start times, s from the schedule's start."""
         return np.concatenate([[0.0], np.cumsum(self.durations)[:-1]])
 
     @property
     def total_duration(self) -> float:
+        """The schedule's duration, s."""
         return float(np.sum(self.durations))
 
     @property
@@ -192,6 +196,7 @@ class Schedule:
 
     # ----------------------------------------------------------------- files
     def to_dict(self) -> dict:
+        """The schedule file's document (docs/spec.md section 4)."""
         arcs = []
         for arc in self.arcs:
             entry: dict[str, Any] = {"duration": _clean(arc.duration)}
@@ -208,6 +213,7 @@ class Schedule:
         return out
 
     def to_yaml(self) -> str:
+        """The schedule file's text (YAML)."""
         return yaml.safe_dump(self.to_dict(), sort_keys=False, default_flow_style=None)
 
     def to_csv(self) -> str:

@@ -81,6 +81,7 @@ class Trajectory:
 
     @property
     def final_state(self) -> np.ndarray:
+        """The exact state at the end of the schedule (SI, radians)."""
         return self.arc_end_states[-1]
 
     def state(self, name: str) -> np.ndarray:

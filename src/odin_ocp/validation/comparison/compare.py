@@ -167,6 +167,7 @@ class Comparison:
 
     @property
     def channels(self) -> tuple[str, ...]:
+        """The run's measured channels, in state order."""
         return self.run.channels
 
     def residual(self, which: str = "post") -> np.ndarray:
@@ -178,9 +179,11 @@ class Comparison:
         return measured_residual(self.measured, model)
 
     def rmse(self, which: str = "post") -> dict[str, float]:
+        """Channel -> RMSE of the ``post``- or ``pre``-theoretical model (m, deg, m/s, deg/s)."""
         return {c: m.rmse for c, m in self.metrics[which].items()}
 
     def fit_percent(self, which: str = "post") -> dict[str, float]:
+        """Channel -> fit % (MATLAB compare) of the ``post``- or ``pre``-theoretical model."""
         return {c: m.fit_percent for c, m in self.metrics[which].items()}
 
     def to_dict(self) -> dict:

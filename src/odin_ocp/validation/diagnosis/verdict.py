@@ -104,6 +104,7 @@ class Diagnosis(DiagnosisViews):
 
     @property
     def final(self) -> Fit:
+        """The final model: the last stepwise fit (the nominal one when nothing was selected)."""
         return self.steps[-1] if self.steps else self.baseline
 
     @property

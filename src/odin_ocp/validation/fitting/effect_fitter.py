@@ -261,7 +261,7 @@ class EffectFitter:
         jacobian_scale = np.array([resolution(n) for n in names]
                                   + [np.inf if n[-1] in "xyz" else 5 * resolution(n) for _, n in nuisance])
         if not len(theta):  # nothing free (no effect, no pose channel fitted): the model as it is
-            solution = least_squares.Solution(theta, res, jac, exact, poses, True, "nothing to fit")
+            solution = least_squares.LeastSquaresSolution(theta, res, jac, exact, poses, True, "nothing to fit")
         else:
             solution = least_squares.solve(plain, exact_jacobian, theta, res, jac, exact, poses, lower, upper,
                                            scale, final=final_jacobian, moved_rows=len(names),
@@ -317,7 +317,7 @@ class EffectFitter:
         margin = np.where(np.isfinite(upper - lower), 1e-9 * (upper - lower), 0.0)
         return lower + margin, upper - margin
 
-    def _result(self, effects, names, dropped, solution: least_squares.Solution, evaluations: int) -> Fit:
+    def _result(self, effects, names, dropped, solution: least_squares.LeastSquaresSolution, evaluations: int) -> Fit:
         """The :class:`Fit` of a solution over ``names`` and the nuisance parameters."""
         settings = self.settings
         nuisance = self.residuals.nuisance_names()

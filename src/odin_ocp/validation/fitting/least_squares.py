@@ -35,7 +35,7 @@ FRESH = 0.2
 
 
 @dataclass
-class Solution:
+class LeastSquaresSolution:
     """Result of :func:`solve`.
 
     Attributes
@@ -62,6 +62,10 @@ class Solution:
     payload: object
     success: bool
     message: str
+
+
+#: The earlier name (the API's :class:`odin_ocp.Solution` is a solved minimum-time problem).
+Solution = LeastSquaresSolution
 
 
 def bounded_step(gram: np.ndarray, gradient: np.ndarray, room_below: np.ndarray,
@@ -116,7 +120,7 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
           x0: np.ndarray, res0: np.ndarray, jac0: np.ndarray, exact0: bool, payload0: object,
           lower: np.ndarray, upper: np.ndarray, scale: np.ndarray, final: str = "exact",
           moved_rows: int | None = None, max_iterations: int = 40,
-          jacobian_scale: np.ndarray | None = None) -> Solution:
+          jacobian_scale: np.ndarray | None = None) -> LeastSquaresSolution:
     """Minimise ``|r(x)|^2`` within ``lower <= x <= upper``.
 
     Parameters
@@ -175,7 +179,7 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
             gram, gradient = scaled.T @ scaled, scaled.T @ res
         if not (np.all(np.isfinite(gram)) and np.all(np.isfinite(gradient))):
             # Never a result from an overflow: the caller says which fit stopped.
-            return Solution(x, res, scaled / scale, False, payload, False, OVERFLOW)
+            return LeastSquaresSolution(x, res, scaled / scale, False, payload, False, OVERFLOW)
         room = ((x - lower) / scale, (upper - x) / scale)
         scaled_step = bounded_step(gram, gradient, *room, damping)
         predicted = -float(2 * gradient @ scaled_step + scaled_step @ gram @ scaled_step)
@@ -187,14 +191,14 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
             if not current:
                 refresh()
                 continue
-            return Solution(x, res, scaled / scale, True, payload, True,
+            return LeastSquaresSolution(x, res, scaled / scale, True, payload, True,
                             "converged: no step lowers the residual further")
         if predicted <= tolerance:
             moved = n_moved > 0 and float(np.max(np.abs(x - x0)[:n_moved] / scale[:n_moved])) > 0.5
             if not current and (final == "exact" or final == "moved" and moved):
                 refresh()
                 continue
-            return Solution(x, res, scaled / scale, current, payload, True,
+            return LeastSquaresSolution(x, res, scaled / scale, current, payload, True,
                             "converged: the Gauss-Newton step predicts no further decrease")
         trial = x + scaled_step * scale
         res_trial, payload_trial = residual(trial)
@@ -217,12 +221,12 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
             refresh()
         else:
             damping = max(4 * damping, 1.0)
-    return Solution(x, res, scaled / scale, fresh(), payload, False, "iteration limit reached")
+    return LeastSquaresSolution(x, res, scaled / scale, fresh(), payload, False, "iteration limit reached")
 
 
 def polish(jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, object]], x0: np.ndarray,
            lower: np.ndarray, upper: np.ndarray, scale: np.ndarray, max_iterations: int = 8,
-           start: tuple[np.ndarray, np.ndarray, object] | None = None) -> Solution:
+           start: tuple[np.ndarray, np.ndarray, object] | None = None) -> LeastSquaresSolution:
     """Gauss-Newton on exact Jacobians from a converged ``x0`` to :data:`POLISH_TOLERANCE`.
 
     :func:`solve` stops within about a tenth of a standard error of the optimum, where
@@ -244,11 +248,11 @@ def polish(jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, object
             scaled = jac * scale
             gram, gradient = scaled.T @ scaled, scaled.T @ res
         if not (np.all(np.isfinite(gram)) and np.all(np.isfinite(gradient))):
-            return Solution(x, res, jac, True, payload, False, OVERFLOW)
+            return LeastSquaresSolution(x, res, jac, True, payload, False, OVERFLOW)
         step = bounded_step(gram, gradient, (x - lower) / scale, (upper - x) / scale, damping)
         predicted = -float(2 * gradient @ step + step @ gram @ step)
         if predicted <= POLISH_TOLERANCE * variance:
-            return Solution(x, res, jac, True, payload, True, "converged: polished to the optimum")
+            return LeastSquaresSolution(x, res, jac, True, payload, True, "converged: polished to the optimum")
         trial = np.clip(x + step * scale, lower, upper)
         res_trial, jac_trial, payload_trial = jacobian(trial)
         with np.errstate(over="ignore", invalid="ignore"):
@@ -258,10 +262,10 @@ def polish(jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, object
             damping = damping / 4 if damping > 1e-3 else 0.0
         elif damping > 0 and predicted <= TOLERANCE * variance:
             # Even a damped step gains nothing: the optimum to rounding.
-            return Solution(x, res, jac, True, payload, True, "converged: polished to rounding")
+            return LeastSquaresSolution(x, res, jac, True, payload, True, "converged: polished to rounding")
         else:
             damping = max(4 * damping, 1.0)
-    return Solution(x, res, jac, True, payload, False, "polish: iteration limit reached")
+    return LeastSquaresSolution(x, res, jac, True, payload, False, "polish: iteration limit reached")
 
 
 def covariance(jac: np.ndarray, res: np.ndarray) -> np.ndarray:

@@ -85,6 +85,7 @@ class Run(RunViews):
 
     @property
     def duration(self) -> float:
+        """Time from the first to the last sample, s."""
         return float(self.time[-1] - self.time[0])
 
     @property
