@@ -283,3 +283,43 @@ def test_tutorial_chapter_3_yaw_turn_times(tmp_path):
     _same(doc, quoted, pem, "T with the PEM estimate")
     share, = _quoted(doc, r"disagree by (\d+) % on the time")
     _same(doc, share, 100 * (pem / published - 1), "the disagreement")
+
+
+# ------------------------------------------------------------------ docs/api.md: the Python API's worked example
+def _api_example():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("examples_build", ROOT / "examples" / "build.py")
+    build = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(build)
+    return build
+
+
+def test_api_md_example_prints_what_it_quotes_and_the_demos_fit(shared_data, tmp_path, monkeypatch, capsys):
+    """Every python block of docs/api.md's example, in order, in a directory holding only problems/;
+    every line of its text blocks is printed, and the fit is what docs/tutorial.md quotes of the demo."""
+    build = _api_example()
+    doc = _doc("docs/api.md")
+    (tmp_path / "problems").symlink_to(ROOT / "problems")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("ODIN_OCP_SHARED_DATA", str(shared_data))
+    namespace: dict = {}
+    for block in build.python_blocks(doc):
+        exec(compile(block, "docs/api.md", "exec"), namespace)  # noqa: S102 (the doc's own code)
+    printed = capsys.readouterr().out.splitlines()
+    quoted = [line for kind, text in build.parts(doc) if kind == "text" for line in text.splitlines()]
+    assert quoted and [line for line in quoted if line not in printed] == []
+    assert (tmp_path / "api_tour.png").is_file()
+    # The fitted values the tutorial quotes of the demo (odin-ocp fit of its pool run).
+    cx, cy, surge = _quoted("docs/tutorial.md", r"current cx = (-?[\d.]+), cy = (-?[\d.]+) m/s; drag surge = ([\d.]+)")
+    params = namespace["result"].params
+    _same("docs/tutorial.md", cx, params["current"]["cx"], "current cx (docs/api.md's fit)")
+    _same("docs/tutorial.md", cy, params["current"]["cy"], "current cy (docs/api.md's fit)")
+    _same("docs/tutorial.md", surge, params["drag"]["surge"], "drag surge (docs/api.md's fit)")
+
+
+def test_the_examples_folder_holds_the_api_md_example():
+    build = _api_example()
+    doc = _doc("docs/api.md")
+    assert (ROOT / "examples" / "api_tour.py").read_text() == build.script(doc), "run python examples/build.py"
+    assert (ROOT / "examples" / "api_tour.ipynb").read_text() == build.notebook(doc), "run python examples/build.py"

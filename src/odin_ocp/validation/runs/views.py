@@ -24,7 +24,7 @@ class RunViews:
     truth = None
 
     def columns(self) -> dict[str, np.ndarray]:
-        """Column name -> values per row, in run-file units (``t``, channels, inputs; NaN: no sample)."""
+        """Column name -> values per row, in run-file units (``t``, channels, inputs, other columns; NaN: no sample)."""
         columns = {"t": self.time}
         columns.update((c, self.measured[c] * display_scale(c)) for c in MEASURED_CHANNELS if c in self.measured)
         for family, prefix in THRUSTER_PREFIXES.items():
@@ -35,6 +35,7 @@ class RunViews:
             columns.update(zip(WRENCH_NAMES, self.wrench.T))
         if self.voltage is not None:
             columns["voltage"] = self.voltage
+        columns.update(self.extra)  # columns the reader does not know (``depth_pressure``), as read
         return columns
 
     def __getitem__(self, name: str) -> np.ndarray:
