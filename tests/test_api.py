@@ -199,3 +199,21 @@ def test_help_documents_every_argument(name):
     missing = [p for p in inspect.signature(function).parameters if p not in documented]
     assert missing == [], f"odin_ocp.{name}: arguments without a description: {missing}"
     assert "Returns\n-------" in doc
+
+
+def test_warnings_are_odin_warnings_and_the_command_prints_them_as_before(solution, tmp_path, capsys):
+    """Without the rest after the push a current cannot be told from drag: the fit warns, in a
+    notebook as an OdinWarning, on the command line as ``odin-ocp fit: warning: ...``."""
+    from odin_ocp.common.errors import OdinWarning
+    from odin_ocp.validation.runs.run_file import write_run
+
+    run = odin_ocp.synthesize(solution.schedule, effects=HIDDEN, seed=3, name="no_rest")
+    write_run(run, tmp_path / "no_rest.csv")
+    with pytest.warns(OdinWarning, match="the runs do not support current") as caught:
+        result = odin_ocp.fit(run, effects=["current", "drag"])
+    assert result.warnings == [str(w.message) for w in caught] and "current" not in result.params
+    assert main(["fit", str(tmp_path / "no_rest.csv"), "--effect", "current", "--effect", "drag",
+                 "--out", str(tmp_path / "f")]) == 0
+    printed = capsys.readouterr()
+    assert f"odin-ocp fit: warning: {result.warnings[0]}" in printed.err.splitlines()
+    assert printed.out == result.summary() + f"\nwrote {tmp_path / 'f' / 'fitted_vehicle.yaml'}\n"

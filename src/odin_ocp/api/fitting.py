@@ -32,7 +32,10 @@ class FitResult:
     estimation, validation : list of dict
         Free runs of the fitted runs and of the runs left out (docs/spec.md section 7).
     warnings : list of str
-        What the command prints on stderr (``warning: ...``, ``sensor check: ...``).
+        The warnings (inputs beyond the vehicle's limits, pauses, values that are not physics,
+        effects the runs do not support), each also issued as an ``OdinWarning``.
+    sensor_notes : list of str
+        Channels the sensor checks distrust and leave out (the command's ``sensor check:`` lines).
     runs : list of str
         The runs fitted.
     """
@@ -47,6 +50,7 @@ class FitResult:
     estimation: list[dict] = field(default_factory=list)
     validation: list[dict] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    sensor_notes: list[str] = field(default_factory=list)
     runs: list[str] = field(default_factory=list)
 
     @property

@@ -12,7 +12,7 @@ from typing import Callable, Sequence
 
 from ..common.errors import OdinError
 from ..validation.diagnosis.verdict import Diagnosis
-from .inputs import as_runs, run_vehicle
+from .inputs import as_runs, run_vehicle, warn
 from .fitting import FitResult
 
 
@@ -162,13 +162,16 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
     effect_files : sequence of path
         User effect files (docs/spec.md section 11).
     progress : callable, optional
-        Called with one line before the fit starts.
+        Called with each line the command prints on stderr before the fit: ``sensor check: ...``
+        (a channel left out), then ``fitting ... to N run(s)...``.
 
     Returns
     -------
     FitResult
         ``.params``, ``.stderr``, ``.covariance`` (with ``.fitted_names``), ``.vehicle`` (the
-        fitted vehicle, ``.save(path)``), ``.warnings``; ``.summary()`` is what the command prints.
+        fitted vehicle, ``.save(path)``), ``.warnings`` (each also issued as an
+        :class:`~odin_ocp.common.errors.OdinWarning`), ``.sensor_notes``; ``.summary()`` is what
+        the command prints.
 
     Raises
     ------
@@ -194,12 +197,15 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
     model = OdinModel(chosen)
     settings = FitSettings(model, chosen)
     names = grey + settings.check(names)
-    warnings = [f"warning: {w}" for run in runs for w in input_limit_warnings(run, chosen) + pause_warnings(run)]
+    warnings = [w for run in runs for w in input_limit_warnings(run, chosen) + pause_warnings(run)]
+    warn(*warnings)
     checks = [check_sensors(run, trust_all, _channels(channels)) for run in runs]
     fitted = fitted_channels(checks, _channels(channels), trust_all)
-    warnings += [f"sensor check: {words}" for run_checks in checks for words in run_checks.words()]
-    if progress is not None:
-        progress(f"fitting {', '.join(names)} to {len(runs)} run(s)...")
+    sensor_notes = [words for run_checks in checks for words in run_checks.words()]
+    for line in [f"sensor check: {words}" for words in sensor_notes] + [f"fitting {', '.join(names)} to "
+                                                                        f"{len(runs)} run(s)..."]:
+        if progress is not None:
+            progress(line)
     nominal, result, order, unsupported = fit_supported_effects(runs, chosen, names, model=model, segments=segments,
                                                                 loss=loss, channels=fitted)
     checked_fit(result)
@@ -208,9 +214,11 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
     if segments != 0 or validate:
         estimation = free_runs(runs, chosen, result.values(), model=model, channels=fitted)
         validation = free_runs(validate, chosen, result.values(), model=model, channels=fitted) if validate else []
-    warnings += [f"warning: not physics: {flag}; the fit is soaking up something else" for flag in flags]
-    warnings += [f"warning: the runs do not support {effect} (it lowers the BIC by only {drop:.1f}; a significant "
-                 "effect lowers it by 10 or more): not written" for effect, drop in unsupported.items()]
+    late = [f"not physics: {flag}; the fit is soaking up something else" for flag in flags]
+    late += [f"the runs do not support {effect} (it lowers the BIC by only {drop:.1f}; a significant "
+             "effect lowers it by 10 or more): not written" for effect, drop in unsupported.items()]
+    warn(*late)
     return FitResult(fit=result, nominal=nominal, vehicle=fitted_vehicle(chosen, result), order=order,
                      unsupported=unsupported, grey=grey, settings=settings, estimation=estimation,
-                     validation=validation, warnings=warnings, runs=[run.name for run in runs])
+                     validation=validation, warnings=warnings + late, sensor_notes=sensor_notes,
+                     runs=[run.name for run in runs])
