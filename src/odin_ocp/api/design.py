@@ -172,7 +172,10 @@ def solve(problem, vehicle=None, *, voltage: float | None = None, intervals: int
     Returns
     -------
     Solution
-        ``.final_time`` (T*, s), ``.schedule``, ``.trajectory``, ``.report``.
+        ``.final_time`` (T*, s), ``.schedule``, ``.trajectory``, ``.report``; ``.success`` is
+        False (and ``.report["failure"]`` says why) when a re-simulation misses the problem's
+        tolerance, which the command reports with exit status 1. The report's ``warnings``
+        are also issued as :class:`~odin_ocp.common.errors.OdinWarning`.
 
     Raises
     ------
@@ -194,10 +197,12 @@ def solve(problem, vehicle=None, *, voltage: float | None = None, intervals: int
         from ..design.legs import solve_legs
 
         legs = solve_legs(loaded, model, progress=progress, parallel=parallel)
+        warn(*legs.report.get("warnings", []))
         return Solution(loaded, legs.report, legs=legs)
     from ..design.pipeline import solve_single
 
     report, direct, switching = solve_single(loaded, model, schedule, progress, parallel=parallel)
+    warn(*report.get("warnings", []))
     return Solution(loaded, report, direct=direct, switching=switching)
 
 

@@ -92,7 +92,8 @@ def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None =
         ``.selected`` (the effects kept), ``.validation`` (free runs of the left-out runs),
         ``.headline()`` (at most 10 lines), ``.method`` (how the runs were fitted),
         ``.fitted_vehicle()`` (None when the answer is the vehicle given); ``.summary()`` and
-        ``.to_dict()`` are what the command prints and writes (diagnosis.json).
+        ``.to_dict()`` are what the command prints and writes (diagnosis.json); its ``.warnings``
+        are also issued as :class:`~odin_ocp.common.errors.OdinWarning`.
 
     Raises
     ------
@@ -118,9 +119,11 @@ def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None =
         fixed = list(dict.fromkeys(fixed))
     candidates += [name for name in grey_parameters(params, grey_box, runs) if name not in candidates]
     candidates = [name for name in candidates if name not in (fixed or [])]
-    return diagnose_runs(runs, chosen, candidates, progress=progress, exhaustive=not significant_only, model=model,
-                         validate=as_runs(validate) if validate else [], refine=fixed, segments=segments,
-                         loss=loss, channels=_channels(channels), trust_all=trust_all)
+    diagnosis = diagnose_runs(runs, chosen, candidates, progress=progress, exhaustive=not significant_only,
+                              model=model, validate=as_runs(validate) if validate else [], refine=fixed,
+                              segments=segments, loss=loss, channels=_channels(channels), trust_all=trust_all)
+    warn(*diagnosis.warnings)
+    return diagnosis
 
 
 def diagnosis_fits(runs, effects, params: Sequence[str] = ()) -> int:
