@@ -109,8 +109,8 @@ def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None =
     model = OdinModel(chosen)
     candidates = list(model.effect_names) if effects is None else names_of(effects)
     if not candidates:
-        raise OdinError(f"effects {effects!r} names no effect; give a,b,... (known: {', '.join(model.effect_names)}) "
-                        "or leave it out for every effect")
+        raise OdinError(f"--effects {effects!r} names no effect; give a,b,... (known: {', '.join(model.effect_names)}) "
+                        "or leave the option out for every effect")
     fixed = None
     if refine is not None:
         fixed = []
