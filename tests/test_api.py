@@ -125,6 +125,7 @@ def test_diagnose_with_validation_finds_the_hidden_effects_as_the_command(pool_r
     assert report["selected"] == diagnosis.to_dict()["selected"]
     frame = diagnosis.to_pandas()
     assert (frame.rmse_fitted < frame.rmse_nominal).any() and set(frame.run) == {"pool_a"}
+    _plots(diagnosis)
 
 
 def test_fit_recovers_the_hidden_effects_prints_as_the_command_and_saves_its_vehicle(pool_runs, tmp_path, capsys):
@@ -143,19 +144,25 @@ def test_fit_recovers_the_hidden_effects_prints_as_the_command_and_saves_its_veh
     frame = result.to_pandas()
     assert frame.set_index("name").value["drag.surge"] == result.params["drag"]["surge"]
     json.dumps(result.to_dict())
+    _plots(result)
 
 
-def test_results_plot_and_return_their_figure(solution, pool_runs):
+def _plots(*results) -> None:
+    """Each result's ``plot()`` returns a figure, and ``plot(ax=ax)`` the figure of ``ax``."""
     import matplotlib.pyplot as plt
     from matplotlib.figure import Figure
 
-    run = odin_ocp.read_run(pool_runs[0])
-    results = [solution, solution.trajectory, run, odin_ocp.compare(run)]
     for result in results:
         assert isinstance(result.plot(), Figure)
         fig, ax = plt.subplots()
         assert result.plot(ax=ax) is fig
     plt.close("all")
+
+
+def test_results_plot_and_return_their_figure(solution, pool_runs):
+    run = odin_ocp.read_run(pool_runs[0])
+    _plots(solution, solution.trajectory, run, odin_ocp.compare(run),
+           odin_ocp.calibrate(ROOT / "problems" / "surge_15N.yaml", ["drag.surge"], {"x": 4.0}))
 
 
 def test_to_pandas_without_pandas_says_how_to_get_it(solution, monkeypatch):
@@ -217,3 +224,13 @@ def test_warnings_are_odin_warnings_and_the_command_prints_them_as_before(soluti
     printed = capsys.readouterr()
     assert f"odin-ocp fit: warning: {result.warnings[0]}" in printed.err.splitlines()
     assert printed.out == result.summary() + f"\nwrote {tmp_path / 'f' / 'fitted_vehicle.yaml'}\n"
+
+
+def test_calibrate_is_the_command(tmp_path, capsys):
+    """The seed's surge question: which surge drag makes the 15 N push end at x = 4 m."""
+    schedule = ROOT / "problems" / "surge_15N.yaml"
+    calibration = odin_ocp.calibrate(schedule, ["drag.surge"], {"x": 4.0})
+    assert calibration.result.achieved["x"] == pytest.approx(4.0, abs=1e-6)
+    assert main(["calibrate", str(schedule), "--param", "drag.surge", "--target", "x=4"]) == 0
+    assert capsys.readouterr().out == calibration.summary() + "\n"
+    assert calibration.to_pandas().value.item() == pytest.approx(calibration.values["drag.surge"])

@@ -76,11 +76,23 @@ class Calibration:
                            for n in self.result.parameters])
 
     def plot(self, ax=None):
-        """``calibration.png`` (returned): the target states over time, nominal and calibrated."""
-        from ..studies.calibrate import calibration_figure
+        """``calibration.png`` (returned): the target states over time, nominal and calibrated.
 
-        fig = calibration_figure(self.model, self.schedule, self.result, self.x0)
-        return fig
+        With ``ax``: each target's observed, nominal and calibrated value as bars on that axes.
+        """
+        if ax is None:
+            from ..studies.calibrate import calibration_figure
+
+            return calibration_figure(self.model, self.schedule, self.result, self.x0)
+        report = self.to_dict()
+        names = list(self.result.targets)
+        x = np.arange(len(names))
+        for offset, key, label in ((-0.25, "targets", "observed"), (0.0, "nominal_achieved", "nominal model"),
+                                   (0.25, "achieved", "calibrated")):
+            ax.bar(x + offset, [report[key][n] for n in names], 0.25, label=label)
+        ax.set_xticks(x, names)
+        ax.legend()
+        return ax.figure
 
     def save(self, directory, figures: bool = True) -> None:
         """Write ``calibration.json`` (and ``calibration.png``) into ``directory``."""
