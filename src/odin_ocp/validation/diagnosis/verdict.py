@@ -14,10 +14,11 @@ from ..fitting.result import Fit
 from ..fitting.translational import trade_off_words
 from ..runs.run_file import ANGLE_CHANNELS, MEASURED_CHANNELS, display_unit
 from .significance import Candidate
+from .views import DiagnosisViews
 
 
 @dataclass
-class Diagnosis:
+class Diagnosis(DiagnosisViews):
     """The result of :func:`~odin_ocp.validation.diagnosis.diagnose.diagnose`.
 
     Attributes
@@ -79,8 +80,7 @@ class Diagnosis:
     given_runs: list[str] = field(default_factory=list)
     settings: FitSettings | None = None
     simulations: int = 0
-    #: Per run given: the sensor checks and the channels fitted
-    #: (:class:`~odin_ocp.validation.comparison.sensor_checks.SensorChecks`).
+    #: Per run given: the sensor checks (:class:`~odin_ocp.validation.comparison.sensor_checks.SensorChecks`).
     sensor_checks: list = field(default_factory=list)
     #: Free runs of the whole fitted runs and of the runs left out
     #: (:func:`~odin_ocp.validation.diagnosis.free_run.free_runs`).
@@ -105,6 +105,7 @@ class Diagnosis:
 
     @property
     def final(self) -> Fit:
+        """The final model: the last stepwise fit (the nominal one when nothing was selected)."""
         return self.steps[-1] if self.steps else self.baseline
 
     @property
