@@ -10,9 +10,8 @@ from pathlib import Path
 COMMANDS = Path(__file__).resolve().parents[1] / "src" / "odin_ocp" / "commands"
 MAX_LINES = 40
 
-#: Commands still to be moved onto odin_ocp.api by the integrator (other branches edit them):
-#: solve.py (--uncertainty/--robust), diagnose.py and fit.py. Remove each as it is moved.
-NOT_YET = {"solve.py", "diagnose.py", "fit.py"}
+#: Commands still to be moved onto odin_ocp.api (none: branch api-commands moved solve, diagnose, fit).
+NOT_YET: set[str] = set()
 
 
 def long_functions(folder: Path, skip=frozenset()) -> list[str]:

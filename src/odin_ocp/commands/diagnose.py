@@ -35,7 +35,7 @@ import sys
 from pathlib import Path
 
 from .options import (add_effect_file_argument, add_fit_arguments, add_out_argument, add_vehicle_argument,
-                      fit_options, grey_parameters, load_run_vehicle_option, output_directory)
+                      load_run_vehicle_option, output_directory)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -82,40 +82,41 @@ def candidate_effects(text: str | None, known) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from ..validation.diagnosis.diagnose import diagnose
-    from ..validation.diagnosis.figures import write_diagnosis
-    from ..common.fileio import write_json, write_text
-    from ..validation.runs.run_file import read_run
+    from ..api import diagnose
+    from ..api.identify import diagnosis_fits
     from ..model.dynamics import OdinModel
-    from ..validation.diagnosis.method import grey_box_parameters
+    from ..validation.runs.run_file import read_run
 
     runs = [read_run(path) for path in args.runs]
     vehicle = load_run_vehicle_option(args, runs)
-    model = OdinModel(vehicle)
-    effects = candidate_effects(args.effects, model.effect_names)
-    refine = None
-    if args.refine is not None:
-        refine = []
-        for item in args.refine:
-            for name in (n.strip() for n in item.split(",") if n.strip()):
-                refine += grey_box_parameters(runs) if name == "grey-box" else [] if name == "none" else [name]
-        refine = list(dict.fromkeys(refine))
-    effects += [name for name in grey_parameters(args, runs) if name not in effects]
-    effects = [name for name in effects if name not in (refine or [])]
-    options = fit_options(args)
     validate = [read_run(path) for path in args.validate]
-    n_fits = 1 + len(effects) + len(effects) * (len(effects) - 1) // 2 + (1 if len(runs) > 1 else 0)
-    with tqdm(total=n_fits, desc="diagnose", unit="fit", file=sys.stderr, leave=False,
-              disable=None) as bar:
+    effects = candidate_effects(args.effects, OdinModel(vehicle).effect_names)
+    total = diagnosis_fits(runs, effects, args.params)
+    with tqdm(total=total, desc="diagnose", unit="fit", file=sys.stderr, leave=False, disable=None) as bar:
         def progress(label: str) -> None:
             bar.set_postfix_str(label)
             bar.update(1)
 
-        diagnosis = diagnose(runs, vehicle, effects, progress=progress, exhaustive=not args.significant_only,
-                             model=model, validate=validate, refine=refine, **options)
-    for warning in diagnosis.warnings:
-        print(f"odin-ocp diagnose: warning: {warning}", file=sys.stderr)
+        diagnosis = diagnose(runs, validate, vehicle, effects=effects, params=args.params, grey_box=args.grey_box,
+                             refine=args.refine, segments=args.segments, loss=args.loss, channels=args.channels,
+                             trust_all=args.trust_all, significant_only=args.significant_only, progress=progress)
     out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name
+    written = _write(args, out, diagnosis, runs + validate)
+    if args.json:
+        print(json.dumps(diagnosis.report(written), indent=2))
+        print(f"wrote {out}", file=sys.stderr)
+        return 0
+    print(diagnosis.summary(written))
+    print(f"wrote {out}/diagnosis.json, verdict.txt" + ("" if args.no_figures else " and figures")
+          + (", fitted_vehicle.yaml" if written is not None else ""))
+    return 0
+
+
+def _write(args: argparse.Namespace, out: Path, diagnosis, runs) -> str | None:
+    """Write the diagnosis's files into ``out``; returns the fitted vehicle file written, if any."""
+    from ..common.fileio import write_json, write_text
+    from ..validation.diagnosis.figures import write_diagnosis
+
     fitted = diagnosis.fitted_vehicle()
     written = str(out / "fitted_vehicle.yaml") if fitted is not None else None
     with output_directory(args, out) as stage:
@@ -125,15 +126,5 @@ def run(args: argparse.Namespace) -> int:
             write_json(stage / "diagnosis.json", diagnosis.report(written))
             write_text(stage / "verdict.txt", diagnosis.verdict(written) + "\n")
         else:
-            write_diagnosis(diagnosis, runs + validate, stage, written)
-    if args.json:
-        print(json.dumps(diagnosis.report(written), indent=2))
-        print(f"wrote {out}", file=sys.stderr)
-    else:
-        print(diagnosis.verdict(written))
-        print()
-        for line in diagnosis.summary_lines():
-            print(line)
-        print(f"wrote {out}/diagnosis.json, verdict.txt" + ("" if args.no_figures else " and figures")
-              + (", fitted_vehicle.yaml" if fitted is not None else ""))
-    return 0
+            write_diagnosis(diagnosis, runs, stage, written)
+    return written

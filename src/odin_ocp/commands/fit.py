@@ -33,7 +33,7 @@ import sys
 from pathlib import Path
 
 from .options import (add_effect_file_argument, add_fit_arguments, add_out_argument, add_vehicle_argument,
-                      fit_options, grey_parameters, load_run_vehicle_option, output_directory)
+                      load_run_vehicle_option, output_directory)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -50,79 +50,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..model.dynamics import OdinModel
-    from ..validation.diagnosis.diagnose import fit_supported_effects
-    from ..validation.fitting.parameters import FitSettings
-    from ..validation.fitting.effect_fitter import checked_fit, fitted_vehicle
-    from ..validation.runs.checks import input_limit_warnings, pause_warnings
+    from ..api import fit
     from ..validation.runs.run_file import read_run
-    from ..validation.comparison.sensor_checks import check_sensors, fitted_channels
-    from ..validation.diagnosis.verdict import describe_effect
-    from ..validation.diagnosis.free_run import free_runs, table_lines
-    from ..common.errors import OdinError
-    import numpy as np
 
-    effects = []
-    for item in args.effect:
-        effects += [e.strip() for e in item.split(",") if e.strip()]
-    if not effects and not args.params and not args.grey_box:
-        raise OdinError("fit needs something to fit: --effect NAME, --param NAME or --grey-box")
-    options = fit_options(args)
     runs = [read_run(path) for path in args.runs]
-    grey = grey_parameters(args, runs)
-    validate = [read_run(path) for path in args.validate]
     vehicle = load_run_vehicle_option(args, runs)
-    model = OdinModel(vehicle)
-    settings = FitSettings(model, vehicle)
-    effects = grey + settings.check(effects)
-    for run_data in runs:
-        for warning in input_limit_warnings(run_data, vehicle) + pause_warnings(run_data):
-            print(f"odin-ocp fit: warning: {warning}", file=sys.stderr)
-    trust_all = options.pop("trust_all")
-    sensor_checks = [check_sensors(run, trust_all, options["channels"]) for run in runs]
-    options["channels"] = fitted_channels(sensor_checks, options["channels"], trust_all)
-    for checks in sensor_checks:
-        for words in checks.words():
-            print(f"odin-ocp fit: sensor check: {words}", file=sys.stderr)
-    print(f"fitting {', '.join(effects)} to {len(runs)} run(s)...", file=sys.stderr)
-    nominal, fit, order, unsupported = fit_supported_effects(runs, vehicle, effects, model=model, **options)
-    checked_fit(fit)
-    flags = [flag for effect in fit.effects for flag in settings.implausibility(effect, fit.params[effect])]
-    fitted = fitted_vehicle(vehicle, fit)
+    result = fit(runs, effects=args.effect, params=args.params, vehicle=vehicle, validate=args.validate,
+                 grey_box=args.grey_box, segments=args.segments, loss=args.loss, channels=args.channels,
+                 trust_all=args.trust_all, progress=lambda line: print(f"odin-ocp fit: {line}", file=sys.stderr))
     out = Path(args.out) if args.out else Path("results") / f"fit_{runs[0].name}"
     with output_directory(args, out) as stage:
-        fitted.save(stage / "fitted_vehicle.yaml", directory=out)
-    for effect in fit.effects:
-        values = ", ".join(f"{p} = {v:.4g} +- {fit.stderr[effect][p]:.2g}" for p, v in fit.params[effect].items())
-        print(f"{effect}: {values}")
-        if fit.dropped.get(effect):
-            print(f"  not determined by these runs (kept as they were): {', '.join(fit.dropped[effect])}")
-        units = {short: settings.unit(settings.full_name(effect, short)) for short in fit.params[effect]}
-        if effect in grey:
-            print(f"  (the vehicle file has {settings.neutral(effect):.4g} {units['value']}; "
-                  f"written into its own field)")
-            continue
-        print(f"  = {describe_effect(effect, fit.params[effect], fit.stderr[effect], units)}")
-    left_out = [name for name in fit.dropped if name not in fit.effects]
-    if left_out:
-        print(f"not determined by these runs (kept at the vehicle's values): {', '.join(left_out)}")
-    # Runs without position (a real vehicle's rates and depth) have no position RMSE to give.
-    change = (f"position RMSE {nominal.position_rmse:.3f} m -> {fit.position_rmse:.3f} m; "
-              if np.isfinite(nominal.position_rmse) and np.isfinite(fit.position_rmse) else "")
-    print(f"{change}BIC {nominal.bic:.1f} -> {fit.bic:.1f}; effects added in the order {', '.join(order)}")
-    if options["segments"] != 0 or validate:
-        values = fit.values()
-        lines = table_lines(free_runs(runs, vehicle, values, model=model, channels=options["channels"]),
-                            "free runs of the fitted runs (nominal -> fitted):")
-        if validate:
-            lines += table_lines(free_runs(validate, vehicle, values, model=model, channels=options["channels"]),
-                                 "validation runs left out of the fit (nominal -> fitted):")
-        print("\n".join(lines))
-    for flag in flags:
-        print(f"odin-ocp fit: warning: not physics: {flag}; the fit is soaking up something else",
-              file=sys.stderr)
-    for effect, drop in unsupported.items():
-        print(f"odin-ocp fit: warning: the runs do not support {effect} (it lowers the BIC by only "
-              f"{drop:.1f}; a significant effect lowers it by 10 or more): not written", file=sys.stderr)
+        result.save(stage / "fitted_vehicle.yaml", directory=out)
+    print(result.summary())
     print(f"wrote {out / 'fitted_vehicle.yaml'}")
     return 0

@@ -52,60 +52,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..api.design import load, solve
     from ..common.interrupts import raise_if_interrupted
-    from ..model.dynamics import OdinModel
-    from ..common.fileio import write_json
-    from ..design.pipeline import figure_worker, solve_single, write_figures
-    from ..design.problem import LegsProblem, load_problem
+    from ..design.pipeline import figure_worker
 
-    vehicle = problem_vehicle_option(args)
-    problem = load_problem(args.problem, vehicle, voltage=args.voltage)
+    problem = load(args.problem, problem_vehicle_option(args), voltage=args.voltage, intervals=args.intervals)
     out = Path(args.out) if args.out else Path("results") / problem.name
 
     def progress(message):
         raise_if_interrupted()  # Ctrl-C that Ipopt swallowed ends the solve at its next stage
         print(message, file=sys.stderr, flush=True)
 
-    parallel = not args.serial
     # Started first, so that matplotlib is imported while the solver runs.
-    with figure_worker(parallel and not args.no_figures) as figures:
-        if isinstance(problem, LegsProblem):
-            from ..design.legs import solve_legs, write_legs_results
-
-            if args.intervals:
-                problem = LegsProblem(problem.name, tuple(leg.with_intervals(args.intervals) for leg in problem.legs),
-                                      problem.rest, problem.description, problem.source)
-            model = OdinModel(problem.vehicle)
-            legs = solve_legs(problem, model, progress=progress, parallel=parallel)
-            with output_directory(args, out) as stage:
-                write_legs_results(stage, legs, figures=not args.no_figures, worker=figures)
-            report = legs.report
-        else:
-            if args.intervals:
-                problem = problem.with_intervals(args.intervals)
-            model = OdinModel(problem.vehicle)
-            report, result, switching = solve_single(problem, model, not args.no_schedule, progress,
-                                                      parallel=parallel)
-            with output_directory(args, out) as stage:
-                (stage / "nodes.csv").write_text(result.to_csv())
-                if switching is not None:
-                    switching.schedule.save(stage / "schedule.yaml")
-                write_json(stage / "report.json", report)
-                if not args.no_figures:
-                    write_figures(stage, problem.name, problem.vehicle, result,
-                                  switching.schedule if switching else None,
-                                  switching.resim if switching else None, worker=figures)
-    direct = report["direct"]
-    print(f"{report['problem']}: {report['status']}; direct T = {direct['final_time']:.6f} s "
-          f"({direct['ipopt_status']}, {direct['iterations']} iterations, {direct['solve_seconds']:.2f} s)")
-    if "schedule" in report:
-        s = report["schedule"]
-        print(f"schedule: T = {s['final_time']:.6f} s, {s['arcs']} arcs, switchings {s['switchings']}, "
-              f"re-simulation miss {s['resim_final_error']['position'] * 100:.3f} cm")
-    for warning in report.get("warnings", []):
-        print(f"odin-ocp solve: warning: {warning}", file=sys.stderr)
+    with figure_worker(not args.serial and not args.no_figures) as figures:
+        solution = solve(problem, schedule=not args.no_schedule, parallel=not args.serial, progress=progress)
+        with output_directory(args, out) as stage:
+            solution.save(stage, figures=not args.no_figures, worker=figures)
+    print(solution.summary())
     print(f"wrote {out}/report.json")
-    if report["status"] != "solved":
-        print(f"odin-ocp solve: error: {report.get('failure', 'solution failed its checks')}", file=sys.stderr)
+    if not solution.success:
+        print(f"odin-ocp solve: error: {solution.report.get('failure', 'solution failed its checks')}", file=sys.stderr)
         return 1
     return 0
