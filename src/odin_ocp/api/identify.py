@@ -47,7 +47,7 @@ def _channels(channels):
 def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None = None, params: Sequence[str] = (),
              grey_box: bool = False, refine: Sequence[str] | None = None, segments: float | None = None,
              loss: str | None = None, channels: Sequence[str] | str | None = None, trust_all: bool = False,
-             significant_only: bool = False, effect_files: Sequence = (),
+             significant_only: bool = False, effect_files: Sequence = (), attitude: str = "auto",
              progress: Callable[[str], None] | None = None) -> Diagnosis:
     """Find which physical effect the model is missing, from measured runs (``odin-ocp diagnose``).
 
@@ -83,6 +83,9 @@ def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None =
         Faster stepwise rounds: refit only the candidates still significant.
     effect_files : sequence of path
         User effect files (docs/spec.md section 11).
+    attitude : {"auto", "measured", "simulated"}
+        Drive the translation by the runs' measured attitude, simulate the rotation, or choose
+        (``--attitude``, docs/spec.md section 14).
     progress : callable, optional
         Called with a label after every fit (the command draws a progress bar).
 
@@ -102,26 +105,35 @@ def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None =
     """
     from ..model.dynamics import OdinModel
     from ..validation.diagnosis.diagnose import diagnose as diagnose_runs
+    from ..validation.fitting.parameters import default_candidates
+    from ..validation.fitting.translational import translational_plan
     from ..validation.diagnosis.method import grey_box_parameters
 
     runs = as_runs(runs)
     chosen, _ = run_vehicle(vehicle, runs, effect_files)
     model = OdinModel(chosen)
-    candidates = list(model.effect_names) if effects is None else names_of(effects)
-    if not candidates:
+    validate = as_runs(validate) if validate else []
+    # The attitude decision first (docs/spec.md section 14): --grey-box is what the compared channels depend on.
+    plan = translational_plan(runs, chosen, attitude, validate, model, _channels(channels))
+    runs, validate = plan.runs, plan.validate
+    candidates = None if effects is None else names_of(effects)
+    if candidates is not None and not candidates:
         raise OdinError(f"--effects {effects!r} names no effect; give a,b,... (known: {', '.join(model.effect_names)}) "
                         "or leave the option out for every effect")
+    if candidates is None and (params or grey_box or refine is not None):
+        candidates = [e for e in default_candidates(model.effect_names) if not plan.driven]
     fixed = None
     if refine is not None:
         fixed = []
         for name in names_of(refine):
             fixed += grey_box_parameters(runs) if name == "grey-box" else [] if name == "none" else [name]
         fixed = list(dict.fromkeys(fixed))
-    candidates += [name for name in grey_parameters(params, grey_box, runs) if name not in candidates]
-    candidates = [name for name in candidates if name not in (fixed or [])]
+    if candidates is not None:
+        candidates += [name for name in grey_parameters(params, grey_box, runs) if name not in candidates]
+        candidates = [name for name in candidates if name not in (fixed or [])]
     diagnosis = diagnose_runs(runs, chosen, candidates, progress=progress, exhaustive=not significant_only,
-                              model=model, validate=as_runs(validate) if validate else [], refine=fixed,
-                              segments=segments, loss=loss, channels=_channels(channels), trust_all=trust_all)
+                              model=model, validate=validate, refine=fixed, segments=segments, loss=loss,
+                              channels=_channels(channels), trust_all=trust_all, attitude=plan.attitude)
     warn(*diagnosis.warnings)
     return diagnosis
 
@@ -135,7 +147,7 @@ def diagnosis_fits(runs, effects, params: Sequence[str] = ()) -> int:
 def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=None, validate=(), *,
         grey_box: bool = False, segments: float | None = None, loss: str | None = None,
         channels: Sequence[str] | str | None = None, trust_all: bool = False, effect_files: Sequence = (),
-        progress: Callable[[str], None] | None = None) -> FitResult:
+        attitude: str = "auto", progress: Callable[[str], None] | None = None) -> FitResult:
     """Fit named effects and vehicle parameters to measured runs (``odin-ocp fit``).
 
     Parameters
@@ -164,6 +176,9 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
         Fit every measured channel, also those the sensor checks distrust.
     effect_files : sequence of path
         User effect files (docs/spec.md section 11).
+    attitude : {"auto", "measured", "simulated"}
+        Drive the translation by the runs' measured attitude (a driven fit fits its own channels
+        over segments), simulate the rotation, or choose (``--attitude``, docs/spec.md section 14).
     progress : callable, optional
         Called with each line the command prints on stderr before the fit: ``sensor check: ...``
         (a channel left out), then ``fitting ... to N run(s)...``.
@@ -188,22 +203,33 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
     from ..validation.diagnosis.free_run import free_runs
     from ..validation.fitting.effect_fitter import checked_fit, fitted_vehicle
     from ..validation.fitting.parameters import FitSettings
-    from ..validation.runs.checks import input_limit_warnings, pause_warnings
+    from ..validation.fitting.translational import translational_plan
+    from ..validation.runs.checks import check_left_out, input_limit_warnings, pause_warnings
 
     names = names_of(effects)
     if not names and not names_of(params) and not grey_box:
         raise OdinError("fit needs something to fit: --effect NAME, --param NAME or --grey-box")
     runs = as_runs(runs)
-    grey = grey_parameters(params, grey_box, runs)
     validate = as_runs(validate) if validate else []
     chosen, _ = run_vehicle(vehicle, runs, effect_files)
+    check_left_out(runs, validate, chosen)
     model = OdinModel(chosen)
+    channels = _channels(channels)
+    # The attitude decision (docs/spec.md section 14): a driven translation fits its own channels over segments.
+    plan = translational_plan(runs, chosen, attitude, validate, model, channels)
+    runs, validate = plan.runs, plan.validate
+    if plan.driven:
+        if progress is not None:
+            progress(plan.attitude.why)
+        channels = plan.channels
+        segments = plan.segments if segments is None else segments
+    grey = grey_parameters(params, grey_box, runs)
     settings = FitSettings(model, chosen)
     names = grey + settings.check(names)
     warnings = [w for run in runs for w in input_limit_warnings(run, chosen) + pause_warnings(run)]
     warn(*warnings)
-    checks = [check_sensors(run, trust_all, _channels(channels)) for run in runs]
-    fitted = fitted_channels(checks, _channels(channels), trust_all)
+    checks = [check_sensors(run, trust_all, channels) for run in runs]
+    fitted = fitted_channels(checks, channels, trust_all)
     sensor_notes = [words for run_checks in checks for words in run_checks.words()]
     for line in [f"sensor check: {words}" for words in sensor_notes] + [f"fitting {', '.join(names)} to "
                                                                         f"{len(runs)} run(s)..."]:
