@@ -95,8 +95,10 @@ def test_import_with_vehicle_then_compare_diagnose_and_fit(shared_data, tmp_path
     assert main(["diagnose", str(run), "--no-figures", "--out", str(tmp_path / "d")]) == 0, capsys.readouterr().err
     assert main(["fit", str(run), "--effect", "buoyancy", "--out", str(tmp_path / "f")]) == 0
     fitted = capsys.readouterr().out
-    # The run sinks against the published model: about 3.2 N less buoyancy (issue 25's day 04-04).
+    # The run sinks against the published model (0.5 m in its 10 s with no vertical thrust): a net
+    # buoyancy of -1.5 to -4 N (fitted over 3-s segments with Huber's loss, the method chosen
+    # for a logged run, -2.2 N; whole-run least squares -3.2 N).
     delta = float(fitted.split("buoyancy: delta = ")[1].split()[0])
-    assert -4.0 < delta < -2.5, fitted
+    assert -4.0 < delta < -1.5, fitted
     assert main(["fit", str(run), "--effect", "buoyancy", "--vehicle", str(VEHICLE), "--out",
                  str(tmp_path / "g")]) == 0

@@ -1,4 +1,4 @@
-"""The TAUV 2022 pool runs (issue 26; ``shared/data/tauv-2022/``): the tutorial's chapter 4 as written.
+"""The TAUV 2022 pool runs (issue 26; ``shared/data/tauv-2022/``): the tutorial's chapter 5 as written.
 
 The runs are imported with ``problems/tauv_2022_map.yaml`` onto ``problems/tauv_2022.yaml`` (the team's
 test-day parameters); compare drives the translation with the measured attitude by itself, the
@@ -40,7 +40,7 @@ def runs(shared_data, tmp_path_factory):
     return out, paths
 
 
-def test_tutorial_chapter_4(runs, capsys):
+def test_tutorial_chapter_5(runs, capsys):
     out, paths = runs
     # Step 2: compare with the test-day parameters, the attitude measured by the tool's own choice.
     assert main(["compare", paths[2], "--vehicle", str(VEHICLE), "--out", str(out / "compare"),

@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     vehicle = load_run_vehicle_option(args, runs)
     validate = [read_run(path) for path in args.validate]
     known = OdinModel(vehicle).effect_names
-    effects = candidate_effects(args.effects, known) if args.effects else None  # None: the diagnosis chooses
+    effects = candidate_effects(args.effects, known) if args.effects is not None else None  # None: chosen
     total = diagnosis_fits(runs, effects if effects is not None else default_candidates(known), args.params)
     with tqdm(total=total, desc="diagnose", unit="fit", file=sys.stderr, leave=False, disable=None) as bar:
         def progress(label: str) -> None:
