@@ -14,7 +14,7 @@ from pathlib import Path
 
 SIMULATE = ("trajectory.csv", "states.png", "xy.png")
 SOLVE = ("report.json", "nodes.csv", "schedule.yaml", "trajectory.csv", "states.png", "thrusts.png",
-         "xy.png")
+         "xy.png", "uncertainty.png")
 EXPORT = ("export.csv", "export.json")
 COMPARE = ("compare.json", "metrics.csv", "residuals.csv", "states.png", "inputs.png", "residuals.png",
            "xy.png")

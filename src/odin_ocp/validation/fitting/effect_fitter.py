@@ -385,7 +385,8 @@ def fitted_vehicle(vehicle: Vehicle, fit: Fit, date: str | None = None) -> Vehic
 
     The file's ``fitted:`` section is the list of every fit that made it, oldest
     first, each with its ``date`` (UTC, ISO 8601), ``effects``, ``values``, ``stderr``
-    (by full parameter name), ``runs`` and ``rmse``: refitting a fitted vehicle keeps
+    and ``correlation`` (by full parameter name; the covariance is
+    ``stderr_i stderr_j correlation_ij``), ``runs`` and ``rmse``: refitting a fitted vehicle keeps
     the earlier fits' record. (A file written before the history holds one such record
     as a mapping; it becomes the first entry.) Only the fitted parameters are written;
     the others keep their values.
@@ -397,6 +398,7 @@ def fitted_vehicle(vehicle: Vehicle, fit: Fit, date: str | None = None) -> Vehic
         "effects": [e for e in fit.effects if fit.params.get(e)],
         "values": fit.values(),
         "stderr": {name: fit.stderr[effect][short] for name, (effect, short, _) in fit.parameters.items()},
+        "correlation": fit.parameter_correlation(),
         "runs": list(fit.run_rmse),
         "rmse": fit.rmse,
     }

@@ -87,6 +87,21 @@ class Fit:
         """Fitted effect parameters by full name (``current.cx``)."""
         return {name: self.params[effect][short] for name, (effect, short, _) in self.parameters.items()}
 
+    def parameter_correlation(self) -> dict[str, dict[str, float]]:
+        """Correlations of the fitted effect and vehicle parameters by full name (the nuisance
+        initial poses marginalised out: the submatrix), as the ``fitted:`` record holds them."""
+        names = list(self.parameters)
+        if self.covariance is None or not names:
+            return {}
+        index = [self.fitted_names.index(n) for n in names]
+        cov = np.asarray(self.covariance, float)[np.ix_(index, index)]
+        se = np.sqrt(np.clip(np.diag(cov), 0, None))
+        with np.errstate(all="ignore"):
+            corr = np.where(np.outer(se, se) > 0, cov / np.outer(se, se), 0.0)
+        np.fill_diagonal(corr, 1.0)
+        corr = np.clip((corr + corr.T) / 2, -1.0, 1.0)
+        return {a: {b: float(corr[i, j]) for j, b in enumerate(names)} for i, a in enumerate(names)}
+
     def wald(self, effects: Sequence[str] | None = None) -> float:
         """Wald statistic of the fitted parameters of ``effects`` (default: all) against neutral."""
         names = [n for n in self.fitted_names

@@ -1,0 +1,227 @@
+"""``solve --robust P``: a schedule that still arrives, with probability P, under the fit's distribution.
+
+The scenarios are the nominal model and the points ``mean +- r L v_i`` on the fit's
+covariance ellipsoid (``L L^T = S``, :meth:`~odin_ocp.model.fitted.FittedDistribution.square_root`),
+where ``v_i`` are the right singular vectors of ``W J L``: ``J`` the first-order end-state
+derivative of the nominal schedule on the target's fixed components (of the NLP's states: a
+pure motion's two), ``W`` one over their
+tolerance. Only the directions whose singular value is at least :data:`SEEN` are kept: one
+standard deviation along the others moves the end state by less than 5 % of the tolerance,
+and their scenarios would nearly repeat the nominal one and make the NLP degenerate (on the
+demo's fit one direction of three is kept: singular values 1.82, 0.011, 0). They all share one schedule
+(:func:`odin_ocp.design.robust.solve_scenarios`): every scenario ends within the problem's
+tolerance. The radius starts at ``r = Phi^-1((1 + P) / 2)`` (the two-sided quantile of one
+normal: enough when one direction dominates the miss). The back-off: a Monte Carlo of the
+design on its own samples (seed ``seed + 1``); while fewer than P of them arrive the radius
+grows by a quarter and the scenarios are solved again (at most :data:`MAX_ROUNDS` rounds, and
+only while the share grows: the best round is kept),
+each warm from the last (when the NLP stalls from the nominal optimum it walks out to the
+radius in four steps). The NLP is not convex: its local optima differ by seconds.
+The price is then measured on fresh samples (seed ``seed + 2``), the same ones for the robust
+and the nominal schedule.
+
+A distribution with no variance gives the nominal schedule itself.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .uncertainty import monte_carlo, monte_carlo_summary
+
+#: Most scenario solves of one robust design (the radius grows by GROWTH between them).
+MAX_ROUNDS = 5
+GROWTH = 1.25
+#: Smallest singular value (end-state move per standard deviation, in tolerances) of a scenario direction.
+SEEN = 0.05
+#: Monte Carlo samples the design checks itself on (not those of the report).
+DESIGN_SAMPLES = 300
+
+
+def seen_directions(problem, jacobian: np.ndarray, distribution) -> np.ndarray:
+    """Columns ``L v_i`` (k, m) of the parameter directions the end state sees (see the module)."""
+    from ..design.problem import DOF_STATES
+
+    target = np.asarray(problem.final, float)
+    reduced = DOF_STATES[problem.pure] if problem.pure else range(len(target))
+    rows = [i for i in reduced if np.isfinite(target[i])]
+    width = _full_widths(problem)[rows]
+    root = distribution.square_root()
+    whitened = (jacobian[rows] / width[:, None]) @ root
+    _, singular, vt = np.linalg.svd(whitened, full_matrices=False)
+    keep = singular >= SEEN
+    return root @ vt[keep].T
+
+
+def _full_widths(problem) -> np.ndarray:
+    tol = problem.tolerance
+    return np.array([tol.position] * 3 + [np.radians(tol.attitude)] * 3 + [tol.velocity] * 3 + [tol.velocity] * 3)
+
+
+def scenario_vectors(model, p: np.ndarray, distribution, radius: float, directions: np.ndarray) -> np.ndarray:
+    """The nominal ``p`` and ``p`` with the distribution's parameters at ``mean +- radius d`` for
+    every column ``d`` of ``directions``."""
+    index = [model.index[n] for n in distribution.names]
+    vectors = [np.array(p, float)]
+    for d in np.asarray(directions).T:
+        for sign in (1.0, -1.0):
+            q = np.array(p, float)
+            q[index] = distribution.mean + sign * radius * d
+            vectors.append(q)
+    return np.array(vectors)
+
+
+def robust_design(problem, model, result, nominal_schedule, distribution, probability: float,
+                  samples: int = 1000, seed: int = 0, workers=1, client=None) -> tuple[dict, object, dict]:
+    """The ``robust`` block, the robust schedule, and the fresh samples' end states of both schedules.
+
+    Parameters
+    ----------
+    problem, model
+    result : DirectResult
+        The nominal direct optimum (the guess of every scenario).
+    nominal_schedule : Schedule
+        The nominal design the price is measured against.
+    distribution : FittedDistribution
+    probability : float
+        P in (0, 1).
+    samples : int
+        Fresh Monte Carlo samples of the report.
+
+    Raises
+    ------
+    SolverError
+        A scenario NLP does not converge.
+    """
+    from scipy.stats import norm
+
+    from .uncertainty import end_state_sensitivity
+
+    started = time.perf_counter()
+    radius = float(norm.ppf((1 + probability) / 2))
+    rounds, design_p, solution = 0, None, None
+    schedule, scenarios, status = nominal_schedule, 1, "nominal (no variance)"
+    directions = np.zeros((len(distribution.names), 0))
+    if np.any(distribution.stderr > 0):
+        at = end_state_sensitivity(problem, model, nominal_schedule, distribution, result.p).evaluate()
+        directions = seen_directions(problem, at.jacobian, distribution)
+    if directions.shape[1]:
+        best = None
+        while rounds < MAX_ROUNDS:
+            rounds += 1
+            solution = _solve_at(problem, model, result, distribution, radius, directions, solution)
+            candidate = solution.schedule.with_design(problem.vehicle)
+            finals, _ = monte_carlo(problem, model, candidate, distribution, result.p, DESIGN_SAMPLES, seed + 1,
+                                    workers, client)
+            share = monte_carlo_summary(problem, finals, 0.0)["p_within_tolerance"]
+            if best is not None and share <= best[0]:
+                break  # a wider radius no longer helps: the miss it leaves is not the scenarios'
+            best = (share, candidate, solution, radius)
+            if share >= probability:
+                break
+            radius *= GROWTH
+        design_p, schedule, solution, radius = best
+        scenarios, status = solution.scenarios, solution.ipopt_status
+    solve_seconds = time.perf_counter() - started
+    fresh_robust, info = monte_carlo(problem, model, schedule, distribution, result.p, samples, seed + 2,
+                                     workers, client)
+    fresh_nominal, _ = monte_carlo(problem, model, nominal_schedule, distribution, result.p, samples, seed + 2,
+                                   workers, client)
+    robust = monte_carlo_summary(problem, fresh_robust, info["seconds"])
+    nominal = monte_carlo_summary(problem, fresh_nominal, 0.0)
+    block = {"probability": float(probability), "final_time": float(schedule.total_duration),
+             "nominal_final_time": float(nominal_schedule.total_duration),
+             "p_within_tolerance": robust["p_within_tolerance"],
+             "nominal_p_within_tolerance": nominal["p_within_tolerance"], "samples": int(samples),
+             "scenarios": int(scenarios), "solve_seconds": float(solve_seconds), "radius": radius if rounds else 0.0,
+             "rounds": rounds, "design_p_within_tolerance": design_p, "ipopt_status": status,
+             "arcs": len(schedule.arcs), "position_std": robust["position_std"],
+             "nominal_position_std": nominal["position_std"], "seed": int(seed + 2)}
+    return block, schedule, {"robust": fresh_robust, "nominal": fresh_nominal}
+
+
+def _solve_at(problem, model, result, distribution, radius, directions, last):
+    """The scenario NLP at ``radius``: warm from the last round's solution, or from the nominal
+    optimum; when that stalls, walked out from the nominal in quarters of the radius."""
+    from ..common.errors import SolverError
+    from ..design.robust import solve_scenarios
+
+    options = {"ipopt.max_iter": 3000, "ipopt.max_cpu_time": 120.0}
+    try:
+        return solve_scenarios(problem, model, result, scenario_vectors(model, result.p, distribution, radius,
+                                                                        directions), options, warm=last)
+    except SolverError:
+        solution = None
+        for step in (0.25, 0.5, 0.75, 1.0):
+            vectors = scenario_vectors(model, result.p, distribution, step * radius, directions)
+            solution = solve_scenarios(problem, model, result, vectors, options, warm=solution)
+        return solution
+
+
+def uncertainty_report(problem, model, result, switching, samples: int, seed: int = 0, robust: float | None = None,
+                       workers=1, client=None) -> tuple[dict, object, dict]:
+    """What ``solve --uncertainty`` / ``--robust P`` add to the report of a solved problem.
+
+    Returns ``({"uncertainty": ...[, "robust": ...]}, the schedule to write, end points)``:
+    the schedule is the robust one with ``robust``, else the nominal; the end points
+    (``{"nominal": (n, 12)[, "robust": (n, 12)]}``) are what :func:`end_points_figure` draws.
+
+    Raises
+    ------
+    VehicleFileError
+        The vehicle file has no fit with standard errors.
+    SolverError
+        A scenario NLP does not converge.
+    """
+    from ..design.direct.transcription import DirectTranscription
+    from ..design.pipeline import settled_problem
+    from ..model.fitted import fitted_distribution
+    from .uncertainty import design_uncertainty
+
+    distribution = fitted_distribution(problem.vehicle)
+    problem = settled_problem(problem, model)
+    block, finals = design_uncertainty(problem, model, DirectTranscription(problem, model), result, switching,
+                                       distribution, samples, seed, workers, client)
+    out, schedule, points = {"uncertainty": block}, switching.schedule, {"nominal": finals}
+    if robust is not None:
+        robust_block, schedule, fresh = robust_design(problem, model, result, switching.schedule, distribution,
+                                                      robust, samples, seed, workers, client)
+        out["robust"] = robust_block
+        points = fresh
+    return out, schedule, points
+
+
+def end_points_figure(problem, points: dict, title: str):
+    """End positions of the Monte Carlo samples (x, y about the target) and their distances,
+    for each schedule in ``points``, with the position tolerance."""
+    from ..common.plots import plt
+
+    target = np.nan_to_num(np.asarray(problem.final, float)[:3])
+    tol = problem.tolerance.position
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.4))
+    colours = {"nominal": "tab:red", "robust": "tab:green"}
+    for name, finals in points.items():
+        offset = finals[:, :3] - target
+        distance = np.linalg.norm(offset, axis=1)
+        share = np.mean(distance <= tol)
+        ax.scatter(100 * offset[:, 0], 100 * offset[:, 1], s=6, alpha=0.5, color=colours.get(name),
+                   label=f"{name} schedule ({share:.0%} within {100 * tol:g} cm)")
+        bx.hist(100 * distance, bins=40, alpha=0.5, color=colours.get(name), label=f"{name} schedule")
+    circle = np.linspace(0, 2 * np.pi, 200)
+    ax.plot(100 * tol * np.cos(circle), 100 * tol * np.sin(circle), "k--", lw=1, label="tolerance")
+    ax.set_xlabel("end x - target (cm)")
+    ax.set_ylabel("end y - target (cm)")
+    bx.axvline(100 * tol, color="k", ls="--", lw=1)
+    bx.set_xlabel("distance of the end point from the target (cm)")
+    bx.set_ylabel("samples")
+    for axis in (ax, bx):
+        axis.grid(alpha=0.3)
+        axis.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+__all__ = ["uncertainty_report", "end_points_figure", "robust_design", "scenario_vectors", "seen_directions", "MAX_ROUNDS", "DESIGN_SAMPLES"]
