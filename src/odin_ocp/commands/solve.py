@@ -100,6 +100,13 @@ def run(args: argparse.Namespace) -> int:
     vehicle = problem_vehicle_option(args)
     problem = load_problem(args.problem, vehicle, voltage=args.voltage)
     out = Path(args.out) if args.out else Path("results") / problem.name
+    if args.uncertainty or args.robust is not None:
+        from ..common.errors import OdinError
+        from ..model.fitted import fitted_distribution
+
+        if isinstance(problem, LegsProblem):
+            raise OdinError(f"{args.problem}: --uncertainty and --robust take a problem without legs")
+        fitted_distribution(problem.vehicle)  # before solving: a vehicle without a fit is refused at once
 
     def progress(message):
         raise_if_interrupted()  # Ctrl-C that Ipopt swallowed ends the solve at its next stage

@@ -20,7 +20,11 @@ radius in four steps). The NLP is not convex: its local optima differ by seconds
 The price is then measured on fresh samples (seed ``seed + 2``), the same ones for the robust
 and the nominal schedule.
 
-A distribution with no variance gives the nominal schedule itself.
+A distribution with no variance gives the nominal schedule itself, and so does a scenario
+design that arrives in no more of the design samples than the nominal schedule (the report's
+``note`` says so, ``scenario_final_time`` keeps its time): a longer schedule can miss more,
+when part of the miss grows with the time and no scenario can remove it (a pure motion's
+held components drift with an uncertain cross current).
 """
 
 from __future__ import annotations
@@ -101,7 +105,7 @@ def robust_design(problem, model, result, nominal_schedule, distribution, probab
 
     started = time.perf_counter()
     radius = float(norm.ppf((1 + probability) / 2))
-    rounds, design_p, solution = 0, None, None
+    rounds, design_p, solution, note = 0, None, None, None
     schedule, scenarios, status = nominal_schedule, 1, "nominal (no variance)"
     directions = np.zeros((len(distribution.names), 0))
     if np.any(distribution.stderr > 0):
@@ -124,6 +128,13 @@ def robust_design(problem, model, result, nominal_schedule, distribution, probab
             radius *= GROWTH
         design_p, schedule, solution, radius = best
         scenarios, status = solution.scenarios, solution.ipopt_status
+        finals, _ = monte_carlo(problem, model, nominal_schedule, distribution, result.p, DESIGN_SAMPLES, seed + 1,
+                                workers, client)
+        nominal_share = monte_carlo_summary(problem, finals, 0.0)["p_within_tolerance"]
+        if design_p <= nominal_share:
+            note = (f"the scenario design ({solution.final_time:.4g} s) arrives in no more of the design samples "
+                    f"({design_p:.1%}) than the nominal schedule ({nominal_share:.1%}): the nominal schedule is kept")
+            schedule, status = nominal_schedule, f"nominal kept ({status})"
     solve_seconds = time.perf_counter() - started
     fresh_robust, info = monte_carlo(problem, model, schedule, distribution, result.p, samples, seed + 2,
                                      workers, client)
@@ -138,7 +149,9 @@ def robust_design(problem, model, result, nominal_schedule, distribution, probab
              "scenarios": int(scenarios), "solve_seconds": float(solve_seconds), "radius": radius if rounds else 0.0,
              "rounds": rounds, "design_p_within_tolerance": design_p, "ipopt_status": status,
              "arcs": len(schedule.arcs), "position_std": robust["position_std"],
-             "nominal_position_std": nominal["position_std"], "seed": int(seed + 2)}
+             "nominal_position_std": nominal["position_std"], "seed": int(seed + 2),
+             **({"scenario_final_time": float(solution.final_time)} if solution is not None else {}),
+             **({"note": note} if note else {})}
     return block, schedule, {"robust": fresh_robust, "nominal": fresh_nominal}
 
 

@@ -67,7 +67,8 @@ def monte_carlo_summary(problem, finals: np.ndarray, seconds: float) -> dict:
     out = {}
     for channel in CHANNELS:
         rows = fixed_rows(problem, channel)
-        spread = np.cov(finals[:, rows].T, ddof=1).reshape(len(rows), len(rows)) if rows and len(finals) > 1 \
+        # About the first sample (the covariance does not change): identical samples give 0 exactly.
+        spread = np.cov((finals[:, rows] - finals[0, rows]).T, ddof=1).reshape(len(rows), len(rows)) if rows and len(finals) > 1 \
             else np.zeros((0, 0))
         out[f"{channel}_std"] = _scale(channel) * float(np.sqrt(max(np.trace(spread), 0.0)))
     out["position_rms"] = float(np.sqrt(np.mean(distance ** 2)))
@@ -88,13 +89,14 @@ def variance_ranking(names, problem, jacobian: np.ndarray, covariance: np.ndarra
 
 
 def switch_time_jacobian(direct, result, switching, distribution) -> np.ndarray | None:
-    """``d switch_times / d parameter`` (n_switches, k) of the structure-held optimum (central
-    differences of re-solved arc NLPs); None when a re-solve changes the arc count."""
+    """``d (switch_times, T) / d parameter`` (n_switches + 1, k) of the structure-held optimum
+    (central differences of re-solved arc NLPs; the last row is the final time's, which the
+    multipliers give exactly); None when a re-solve changes the arc count."""
     from ..design.switching.schedule import optimise
 
     model = direct.model
     base = switching.delivered_schedule or switching.schedule
-    jac = np.zeros((len(base.arcs) - 1, len(distribution.names)))
+    jac = np.zeros((len(base.arcs), len(distribution.names)))
     for j, (name, se) in enumerate(zip(distribution.names, distribution.stderr)):
         if se == 0:
             continue
@@ -106,7 +108,7 @@ def switch_time_jacobian(direct, result, switching, distribution) -> np.ndarray 
             schedule, _ = optimise(direct, result, switching.structure, p)
             if len(schedule.arcs) != len(base.arcs):
                 return None
-            times.append(schedule.start_times[1:])
+            times.append(np.append(schedule.start_times[1:], schedule.total_duration))
         jac[:, j] = (times[0] - times[1]) / (2 * step)
     return jac
 
@@ -165,8 +167,8 @@ def design_uncertainty(problem, model, direct, result, switching, distribution, 
              "final_time": _value_std(schedule.total_duration, gradient, covariance)}
     switches = switch_time_jacobian(direct, result, switching, distribution)
     times = schedule.start_times[1:]
-    if switches is not None and len(switches) == len(times):
-        block["switch_times"] = [_value_std(t, row, covariance) for t, row in zip(times, switches)]
+    if switches is not None and len(switches) == len(times) + 1:
+        block["switch_times"] = [_value_std(t, row, covariance) for t, row in zip(times, switches[:-1])]
     else:
         block["switch_times"] = [{"value": float(t), "std": None} for t in times]
         block["notes"] = ["a switching time's derivative is not defined here: a re-solve near the optimum "
