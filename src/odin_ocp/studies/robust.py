@@ -79,7 +79,8 @@ def scenario_vectors(model, p: np.ndarray, distribution, radius: float, directio
 
 def robust_design(problem, model, result, nominal_schedule, distribution, probability: float,
                   samples: int = 1000, seed: int = 0, workers=1, client=None) -> tuple[dict, object, dict]:
-    """The ``robust`` block, the robust schedule, and the fresh samples' end states of both schedules.
+    """The ``robust`` block, the robust schedule, and the fresh samples' end states of both schedules
+    (``{"nominal", "robust"}``; ``{"nominal", "scenario design (not kept)"}`` when the nominal is kept).
 
     Parameters
     ----------
@@ -105,7 +106,7 @@ def robust_design(problem, model, result, nominal_schedule, distribution, probab
 
     started = time.perf_counter()
     radius = float(norm.ppf((1 + probability) / 2))
-    rounds, design_p, solution, note = 0, None, None, None
+    rounds, design_p, solution, note, scenario_schedule = 0, None, None, None, None
     schedule, scenarios, status = nominal_schedule, 1, "nominal (no variance)"
     directions = np.zeros((len(distribution.names), 0))
     if np.any(distribution.stderr > 0):
@@ -134,12 +135,16 @@ def robust_design(problem, model, result, nominal_schedule, distribution, probab
         if design_p <= nominal_share:
             note = (f"the scenario design ({solution.final_time:.4g} s) arrives in no more of the design samples "
                     f"({design_p:.1%}) than the nominal schedule ({nominal_share:.1%}): the nominal schedule is kept")
-            schedule, status = nominal_schedule, f"nominal kept ({status})"
+            scenario_schedule, schedule, status = schedule, nominal_schedule, f"nominal kept ({status})"
     solve_seconds = time.perf_counter() - started
     fresh_robust, info = monte_carlo(problem, model, schedule, distribution, result.p, samples, seed + 2,
                                      workers, client)
     fresh_nominal, _ = monte_carlo(problem, model, nominal_schedule, distribution, result.p, samples, seed + 2,
                                    workers, client)
+    points = {"nominal": fresh_nominal, "robust": fresh_robust}
+    if scenario_schedule is not None:
+        points = {"nominal": fresh_nominal, "scenario design (not kept)": monte_carlo(
+            problem, model, scenario_schedule, distribution, result.p, samples, seed + 2, workers, client)[0]}
     robust = monte_carlo_summary(problem, fresh_robust, info["seconds"])
     nominal = monte_carlo_summary(problem, fresh_nominal, 0.0)
     block = {"probability": float(probability), "final_time": float(schedule.total_duration),
@@ -152,7 +157,7 @@ def robust_design(problem, model, result, nominal_schedule, distribution, probab
              "nominal_position_std": nominal["position_std"], "seed": int(seed + 2),
              **({"scenario_final_time": float(solution.final_time)} if solution is not None else {}),
              **({"note": note} if note else {})}
-    return block, schedule, {"robust": fresh_robust, "nominal": fresh_nominal}
+    return block, schedule, points
 
 
 def _solve_at(problem, model, result, distribution, radius, directions, last):
@@ -214,7 +219,7 @@ def end_points_figure(problem, points: dict, title: str):
     target = np.nan_to_num(np.asarray(problem.final, float)[:3])
     tol = problem.tolerance.position
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.4))
-    colours = {"nominal": "tab:red", "robust": "tab:green"}
+    colours = {"nominal": "tab:red", "robust": "tab:green", "scenario design (not kept)": "tab:blue"}
     for name, finals in points.items():
         offset = finals[:, :3] - target
         distance = np.linalg.norm(offset, axis=1)
