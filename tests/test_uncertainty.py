@@ -154,28 +154,32 @@ def test_process_pool_and_dask_give_the_serial_numbers(solved):
 
 
 def test_fit_writes_the_correlation_beside_the_standard_errors(tmp_path, capsys):
-    """Item 1: the fitted: record holds the correlation of the fitted parameters, symmetric, unit
-    diagonal, and fitted_distribution reads it back as the fit's covariance."""
+    """Item 1: the fitted: record holds the correlation of the fitted parameters, effect and
+    grey-box vehicle parameters alike, symmetric with a unit diagonal, and fitted_distribution
+    reads it back as the fit's covariance about the values written."""
     from odin_ocp.cli import main
     from odin_ocp.validation.runs.run_file import write_run
     from odin_ocp.validation.runs.synthetic import synthesize
 
-    run, _ = synthesize(str(PROBLEMS / "rectangle_adhoc.yaml"), effects={"current": {"cx": 0.02, "cy": -0.015}},
-                        seed=64, name="run")
+    run, _ = synthesize(str(PROBLEMS / "rectangle_adhoc.yaml"),
+                        effects={"current": {"cx": 0.02, "cy": -0.015}, "drag": {"surge": 1.5}}, seed=64, name="run")
     path = write_run(run, tmp_path / "run.csv")
-    assert main(["fit", str(path), "--effect", "current", "--out", str(tmp_path / "fit")]) == 0
+    assert main(["fit", str(path), "--effect", "current", "--param", "drag.linear.surge",
+                 "--out", str(tmp_path / "fit")]) == 0
     capsys.readouterr()
     vehicle = load_vehicle(tmp_path / "fit" / "fitted_vehicle.yaml")
     record = vehicle.document["fitted"][-1]
     names = list(record["stderr"])
-    assert names == ["current.cx", "current.cy"]
+    assert names == ["drag.linear.surge", "current.cx", "current.cy"]
     corr = np.array([[record["correlation"][a][b] for b in names] for a in names])
-    assert np.diag(corr) == pytest.approx([1.0, 1.0]) and corr == pytest.approx(corr.T)
-    assert 0 < abs(corr[0, 1]) < 1
+    assert np.diag(corr) == pytest.approx([1.0, 1.0, 1.0]) and corr == pytest.approx(corr.T)
+    assert 0.05 < abs(corr[0, 1]) < 1  # the surge drag trades with the current along the track
     d = fitted_distribution(vehicle)
-    assert d.covariance[0, 1] == pytest.approx(corr[0, 1] * record["stderr"]["current.cx"]
-                                               * record["stderr"]["current.cy"], rel=1e-12)
+    assert d.covariance[0, 1] == pytest.approx(corr[0, 1] * record["stderr"]["drag.linear.surge"]
+                                               * record["stderr"]["current.cx"], rel=1e-12)
     assert d.mean == pytest.approx([record["values"][n] for n in names], rel=1e-12)
+    # The run had 50 % more surge drag: the linear coefficient alone takes it (35.789 shipped).
+    assert d.mean[0] == vehicle.values["drag.linear.surge"] > 1.3 * 35.789
 
 
 def test_solve_uncertainty_writes_the_spec_block_and_robust_the_price(tmp_path, capsys):
