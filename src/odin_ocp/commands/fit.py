@@ -13,7 +13,8 @@ limits and fitted values that are not physics (at a bound, or outside what the p
 allows) are warned about on stderr. The vehicle is the one the runs record (or
 --vehicle, which must be the same vehicle). The vehicle file written holds the effects
 and, under 'fitted', the list of fits that made it (the earlier ones of a refitted
-vehicle kept), each with its date, values, standard errors and runs; every other
+vehicle kept), each with its date, values, standard errors, their correlation (what
+solve --uncertainty reads, docs/spec.md section 8) and runs; every other
 command takes it with --vehicle.
 
 Grey box (docs/validation.md, "Real runs"): --param NAME fits a vehicle parameter by its
