@@ -38,6 +38,9 @@ from .uncertainty import monte_carlo, monte_carlo_summary
 #: Most scenario solves of one robust design (the radius grows by GROWTH between them).
 MAX_ROUNDS = 5
 GROWTH = 1.25
+#: Wall seconds after which no further round starts (the best so far is kept); each scenario
+#: NLP has CPU_BUDGET CPU seconds.
+BUDGET, CPU_BUDGET = 240.0, 60.0
 #: Smallest singular value (end-state move per standard deviation, in tolerances) of a scenario direction.
 SEEN = 0.05
 #: Monte Carlo samples the design checks itself on (not those of the report).
@@ -114,7 +117,7 @@ def robust_design(problem, model, result, nominal_schedule, distribution, probab
         directions = seen_directions(problem, at.jacobian, distribution)
     if directions.shape[1]:
         best = None
-        while rounds < MAX_ROUNDS:
+        while rounds < MAX_ROUNDS and (best is None or time.perf_counter() - started < BUDGET):
             rounds += 1
             solution = _solve_at(problem, model, result, distribution, radius, directions, solution)
             candidate = solution.schedule.with_design(problem.vehicle)
@@ -166,7 +169,7 @@ def _solve_at(problem, model, result, distribution, radius, directions, last):
     from ..common.errors import SolverError
     from ..design.robust import solve_scenarios
 
-    options = {"ipopt.max_iter": 3000, "ipopt.max_cpu_time": 120.0}
+    options = {"ipopt.max_iter": 3000, "ipopt.max_cpu_time": CPU_BUDGET}
     try:
         return solve_scenarios(problem, model, result, scenario_vectors(model, result.p, distribution, radius,
                                                                         directions), options, warm=last)
