@@ -37,7 +37,7 @@ def main() -> int:
     from odin_ocp.design.pipeline import solve_single
     from odin_ocp.design.problem import load_problem
     from odin_ocp.model.dynamics import OdinModel
-    from odin_ocp.model.fitted import fitted_distribution
+    from odin_ocp.studies.fitted import fitted_distribution
     from odin_ocp.model.vehicle import load_vehicle
     from odin_ocp.studies.uncertainty import monte_carlo
     from tests.test_uncertainty import SURGE, fitted_file

@@ -103,7 +103,9 @@ def test_positions_beyond_any_pool_are_refused(tmp_path):
     # In centimetres, as the header says, the same numbers are fine.
     path.write_text(_run_text(10).replace("t,x,", "t,x [cm],"))
     assert read_run(path).measured["x"][9] == pytest.approx(0.0009)
-    path.write_text(_run_text(5).replace("t,x,", "t,x,phi,").replace(",1,1,1,1,", ",720,1,1,1,1,", 1))
+    # phi is 720 deg on the first row, blank (an empty cell) on the others.
+    path.write_text(_run_text(5).replace("t,x,", "t,x,phi,").replace(",1,1,1,1,", ",,1,1,1,1,")
+                    .replace(",,1,1,1,1,", ",720,1,1,1,1,", 1))
     with pytest.raises(RunFileError, match=r"column 3 \('phi'\): 720 deg is beyond"):
         read_run(path)
 
@@ -192,7 +194,7 @@ def test_examples_copies_the_shipped_files_and_keeps_edited_ones(tmp_path, capsy
     out = tmp_path / "mine"
     assert main(["examples", str(out)]) == 0
     shipped = sorted(p.name for p in PROBLEMS.iterdir() if p.suffix in (".yaml", ".py")
-                     and not p.name.startswith("bluerov_2016"))
+                     and not p.name.startswith(("bluerov_2016", "tauv_2022")))
     assert sorted(p.name for p in out.iterdir()) == shipped
     # The 2016 BlueROV files embed unlicensed measured data: repository only.
     assert (PROBLEMS / "bluerov_2016.yaml").is_file() and not (out / "bluerov_2016.yaml").exists()

@@ -106,9 +106,42 @@ def test_readme_example_commands_run_outside_the_clone(tmp_path, monkeypatch, ca
     _same("docs/tutorial.md", total, schedule_time, "T (the README's example solve)")
 
 
+def test_import_md_listing_is_the_programs(shared_data, tmp_path, monkeypatch, capsys):
+    """docs/import.md's listing of yaw_2 (it showed 5,271 rows over 23.088 s; issue 27 item 27)."""
+    text = _doc("docs/import.md")
+    command = "$ odin-ocp import yaw_2_2016-04-18-13-46-47.bag --map problems/bluerov_2016_map.yaml --out runs/yaw_2"
+    assert command in text, "docs/import.md: the yaw_2 listing is gone; realign the test with the doc"
+    quoted = []
+    for line in text.split(command, 1)[1].splitlines()[1:]:
+        if not line.startswith("    "):
+            break
+        quoted.append(line[4:].rstrip())
+    monkeypatch.chdir(tmp_path)
+    assert main(["import", str(shared_data / "bluerov-2016" / "yaw_2_2016-04-18-13-46-47.bag"), "--map",
+                 str(BLUEROV_MAP), "--out", "runs/yaw_2"]) == 0
+    captured = capsys.readouterr()
+    printed = [line.rstrip() for line in (captured.out + captured.err).splitlines()]
+    printed = [line.replace(BLUEROV_MAP.name, "bluerov_2016_map.yaml") for line in printed]
+    missing = [line for line in quoted if line.strip() != "..." and line not in printed]
+    assert not missing, f"docs/import.md quotes lines the program does not print: {missing}; it prints {printed}"
+    elided = [line for line in printed if line not in quoted]
+    assert all(re.match(r"  pwm_[2-5] ", line) for line in elided), f"docs/import.md leaves out {elided}"
+
+
+@pytest.mark.parametrize("command", ["compare", "calibrate"])
+def test_help_says_a_run_brings_its_vehicle(command, capsys):
+    """The --vehicle default of a command reading a run is the vehicle the run records
+    (docs/spec.md section 5); the help said "the shipped ODIN" (issue 27 item 27)."""
+    assert main([command, "--help"]) == 0
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert re.search(r"--vehicle FILE [^-]*default: (for a run, )?the vehicle (the run|it) records", help_text), help_text
+    spec = " ".join(_doc("docs/spec.md").split())
+    assert re.search(rf"`{command}`[^.]*use that vehicle when `--vehicle` is not given", spec)
+
+
 def test_docs_quote_no_wall_times():
     """How long a command takes depends on the machine: no doc may promise it in seconds."""
-    promise = re.compile(r"(takes|in) about \d+(\.\d+)? s\b")
+    promise = re.compile(r"(takes|in) about \d+(\.\d+)? s\b|about (half )?a minute|about \d+ minutes")
     found = [f"{path.relative_to(ROOT)}:{n}" for path in [ROOT / "README.md", *sorted(DOCS.glob("*.md"))]
              for n, line in enumerate(path.read_text().splitlines(), start=1) if promise.search(line)]
     assert not found, f"wall-time promises: {found}"
@@ -283,3 +316,43 @@ def test_tutorial_chapter_3_yaw_turn_times(tmp_path):
     _same(doc, quoted, pem, "T with the PEM estimate")
     share, = _quoted(doc, r"disagree by (\d+) % on the time")
     _same(doc, share, 100 * (pem / published - 1), "the disagreement")
+
+
+# ------------------------------------------------------------------ docs/api.md: the Python API's worked example
+def _api_example():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("examples_build", ROOT / "examples" / "build.py")
+    build = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(build)
+    return build
+
+
+def test_api_md_example_prints_what_it_quotes_and_the_demos_fit(shared_data, tmp_path, monkeypatch, capsys):
+    """Every python block of docs/api.md's example, in order, in a directory holding only problems/;
+    every line of its text blocks is printed, and the fit is what docs/tutorial.md quotes of the demo."""
+    build = _api_example()
+    doc = _doc("docs/api.md")
+    (tmp_path / "problems").symlink_to(ROOT / "problems")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("ODIN_OCP_SHARED_DATA", str(shared_data))
+    namespace: dict = {}
+    for block in build.python_blocks(doc):
+        exec(compile(block, "docs/api.md", "exec"), namespace)  # noqa: S102 (the doc's own code)
+    printed = capsys.readouterr().out.splitlines()
+    quoted = [line for kind, text in build.parts(doc) if kind == "text" for line in text.splitlines()]
+    assert quoted and [line for line in quoted if line not in printed] == []
+    assert (tmp_path / "api_tour.png").is_file()
+    # The fitted values the tutorial quotes of the demo (odin-ocp fit of its pool run).
+    cx, cy, surge = _quoted("docs/tutorial.md", r"current cx = (-?[\d.]+), cy = (-?[\d.]+) m/s; drag surge = ([\d.]+)")
+    params = namespace["result"].params
+    _same("docs/tutorial.md", cx, params["current"]["cx"], "current cx (docs/api.md's fit)")
+    _same("docs/tutorial.md", cy, params["current"]["cy"], "current cy (docs/api.md's fit)")
+    _same("docs/tutorial.md", surge, params["drag"]["surge"], "drag surge (docs/api.md's fit)")
+
+
+def test_the_examples_folder_holds_the_api_md_example():
+    build = _api_example()
+    doc = _doc("docs/api.md")
+    assert (ROOT / "examples" / "api_tour.py").read_text() == build.script(doc), "run python examples/build.py"
+    assert (ROOT / "examples" / "api_tour.ipynb").read_text() == build.notebook(doc), "run python examples/build.py"

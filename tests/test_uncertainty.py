@@ -18,7 +18,7 @@ import yaml
 from odin_ocp.design.pipeline import solve_single
 from odin_ocp.design.problem import load_problem
 from odin_ocp.model.dynamics import OdinModel
-from odin_ocp.model.fitted import fitted_distribution
+from odin_ocp.studies.fitted import fitted_distribution
 from odin_ocp.model.vehicle import load_vehicle
 
 from .conftest import PROBLEMS

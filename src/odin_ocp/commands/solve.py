@@ -91,111 +91,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..api.design import load, solve
     from ..common.interrupts import raise_if_interrupted
-    from ..model.dynamics import OdinModel
-    from ..common.fileio import write_json
-    from ..design.pipeline import figure_worker, solve_single, write_figures
-    from ..design.problem import LegsProblem, load_problem
+    from ..design.pipeline import figure_worker
 
-    vehicle = problem_vehicle_option(args)
-    problem = load_problem(args.problem, vehicle, voltage=args.voltage)
+    problem = load(args.problem, problem_vehicle_option(args), voltage=args.voltage, intervals=args.intervals)
     out = Path(args.out) if args.out else Path("results") / problem.name
-    if args.uncertainty or args.robust is not None:
-        from ..common.errors import OdinError
-        from ..model.fitted import fitted_distribution
-
-        if isinstance(problem, LegsProblem):
-            raise OdinError(f"{args.problem}: --uncertainty and --robust take a problem without legs")
-        fitted_distribution(problem.vehicle)  # before solving: a vehicle without a fit is refused at once
 
     def progress(message):
         raise_if_interrupted()  # Ctrl-C that Ipopt swallowed ends the solve at its next stage
         print(message, file=sys.stderr, flush=True)
 
-    parallel = not args.serial
     # Started first, so that matplotlib is imported while the solver runs.
-    with figure_worker(parallel and not args.no_figures) as figures:
-        if isinstance(problem, LegsProblem):
-            from ..design.legs import solve_legs, write_legs_results
-
-            if args.intervals:
-                problem = LegsProblem(problem.name, tuple(leg.with_intervals(args.intervals) for leg in problem.legs),
-                                      problem.rest, problem.description, problem.source)
-            model = OdinModel(problem.vehicle)
-            legs = solve_legs(problem, model, progress=progress, parallel=parallel)
-            with output_directory(args, out) as stage:
-                write_legs_results(stage, legs, figures=not args.no_figures, worker=figures)
-            report = legs.report
-        else:
-            if args.intervals:
-                problem = problem.with_intervals(args.intervals)
-            model = OdinModel(problem.vehicle)
-            report, result, switching = solve_single(problem, model, not args.no_schedule, progress,
-                                                      parallel=parallel)
-            uncertain = _uncertainty(args, problem, model, report, result, switching, parallel, progress)
-            with output_directory(args, out) as stage:
-                (stage / "nodes.csv").write_text(result.to_csv())
-                if switching is not None:
-                    (uncertain[0] if uncertain else switching.schedule).save(stage / "schedule.yaml")
-                write_json(stage / "report.json", report)
-                if uncertain and not args.no_figures:
-                    from ..common.plots import save_figure
-                    from ..studies.robust import end_points_figure
-
-                    save_figure(end_points_figure(problem, uncertain[1], f"{problem.name}: end points of "
-                                                  f"{report['uncertainty']['samples']} parameter samples"),
-                                stage / "uncertainty.png")
-                if not args.no_figures:
-                    write_figures(stage, problem.name, problem.vehicle, result,
-                                  switching.schedule if switching else None,
-                                  switching.resim if switching else None, worker=figures)
-    direct = report["direct"]
-    print(f"{report['problem']}: {report['status']}; direct T = {direct['final_time']:.6f} s "
-          f"({direct['ipopt_status']}, {direct['iterations']} iterations, {direct['solve_seconds']:.2f} s)")
-    if "schedule" in report:
-        s = report["schedule"]
-        print(f"schedule: T = {s['final_time']:.6f} s, {s['arcs']} arcs, switchings {s['switchings']}, "
-              f"re-simulation miss {s['resim_final_error']['position'] * 100:.3f} cm")
-    _print_uncertainty(report)
-    for warning in report.get("warnings", []):
-        print(f"odin-ocp solve: warning: {warning}", file=sys.stderr)
+    with figure_worker(not args.serial and not args.no_figures) as figures:
+        solution = solve(problem, schedule=not args.no_schedule, parallel=not args.serial, progress=progress,
+                         uncertainty=args.uncertainty, samples=args.samples, seed=args.seed, robust=args.robust)
+        with output_directory(args, out) as stage:
+            solution.save(stage, figures=not args.no_figures, worker=figures)
+    print(solution.summary())
     print(f"wrote {out}/report.json")
-    if report["status"] != "solved":
-        print(f"odin-ocp solve: error: {report.get('failure', 'solution failed its checks')}", file=sys.stderr)
+    if not solution.success:
+        print(f"odin-ocp solve: error: {solution.report.get('failure', 'solution failed its checks')}", file=sys.stderr)
         return 1
     return 0
-
-
-def _uncertainty(args, problem, model, report, result, switching, parallel: bool, progress):
-    """(schedule to write, end points) of --uncertainty / --robust, their blocks put in ``report``;
-    None without either."""
-    from ..common.errors import OdinError
-
-    if not (args.uncertainty or args.robust is not None):
-        return None
-    if switching is None or report["status"] != "solved":
-        raise OdinError(f"{args.problem}: --uncertainty and --robust need a solved switching-time schedule "
-                        f"(not --no-schedule, and the solve must succeed)")
-    from ..studies.robust import uncertainty_report
-
-    samples = args.samples or (1000 if args.robust is not None else 300)
-    progress(f"{problem.name}: uncertainty from the fit's covariance, {samples} Monte Carlo samples")
-    blocks, schedule, points = uncertainty_report(problem, model, result, switching, samples, args.seed,
-                                                  args.robust, workers=None if parallel else 1)
-    report.update(blocks)
-    return schedule, points
-
-
-def _print_uncertainty(report: dict) -> None:
-    block = report.get("uncertainty")
-    if block:
-        t, miss, mc = block["final_time"], block["miss"]["position"], block["monte_carlo"]
-        print(f"uncertainty: T = {t['value']:.4f} +- {t['std']:.4f} s; end position std {miss['std'] * 100:.3f} cm "
-              f"(first order), {mc['position_std'] * 100:.3f} cm (Monte Carlo, {block['samples']} samples, "
-              f"{mc['seconds']:.2f} s); within tolerance {mc['p_within_tolerance']:.1%}")
-    robust = report.get("robust")
-    if robust:
-        print(f"robust (P = {robust['probability']:g}): T = {robust['final_time']:.4f} s against "
-              f"{robust['nominal_final_time']:.4f} s; within tolerance {robust['p_within_tolerance']:.1%} against "
-              f"{robust['nominal_p_within_tolerance']:.1%} ({robust['samples']} fresh samples, "
-              f"{robust['scenarios']} scenarios, {robust['solve_seconds']:.1f} s)")

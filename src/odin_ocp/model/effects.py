@@ -16,7 +16,10 @@ The built-in effects below are written with this same API. Two of them,
 instantaneous hook can express: they are effects for their parameters (names,
 bounds, vehicle files, fits) and the simulators apply them
 (:meth:`odin_ocp.model.dynamics.OdinModel.lag_time_constant`,
-:meth:`~odin_ocp.model.dynamics.OdinModel.transport_delay`).
+:meth:`~odin_ocp.model.dynamics.OdinModel.transport_delay`). A third, ``sensor_offset``,
+moves no water: it says where the depth sensor and the DVL sit, and so changes what the
+measured channels are compared with (:mod:`odin_ocp.validation.comparison.readings`), not
+the motion.
 """
 
 from __future__ import annotations
@@ -204,6 +207,7 @@ class Effect:
 
     @property
     def full_names(self) -> tuple[str, ...]:
+        """The parameters' full names (``effect.parameter``)."""
         return tuple(self.full_name(q) for q in self.parameters)
 
     def has_hook(self, hook: str) -> bool:
@@ -254,6 +258,23 @@ class ThrusterGain(Effect):
 
     def thrust(self, command, p):
         return command * _vector(p, list(self.parameters))
+
+
+class ThrusterPosition(Effect):
+    """How much lower each thruster sits than the vehicle file's allocation says, m (z down).
+
+    A thruster pushing along d from the point r + (0, 0, z) adds the moment
+    (0, 0, z) x (d f) = z f (-d_y, d_x, 0): a surge pair mounted below the centre of gravity
+    pitches the vehicle nose up as it pushes forward (the 2016 BlueROV's pitch rate follows
+    its surge force). A vertical thruster's height changes nothing: the runs never determine
+    it. Applied with the allocation (:func:`odin_ocp.model.dynamics.body_accelerations`).
+    """
+
+    name = "thruster_position"
+
+    def __init__(self, n_thrusters: int = 8):
+        self.parameters = {f"z{i}": Parameter(0.0, -0.3, 0.3, "m", plausible=(-1.0, 1.0))
+                           for i in range(1, n_thrusters + 1)}
 
 
 class ThrusterLag(Effect):
@@ -321,6 +342,21 @@ class ReverseGain(Effect):
         return command + (p["r"] - 1) * ca.fmin(command, 0)
 
 
+class ThrustScale(Effect):
+    """Every thruster delivers ``k`` times its thrust (1 = nominal).
+
+    What a supply voltage does to a thruster's whole curve: one factor for all, which
+    changes from day to day with the battery (fitted per run, docs/spec.md section 6),
+    where ``thruster_gain`` tells the thrusters apart.
+    """
+
+    name = "thrust_scale"
+    parameters = {"k": Parameter(1.0, 0.5, 1.5, "1", plausible=(0.2, 3.0))}
+
+    def thrust(self, command, p):
+        return command * p["k"]
+
+
 class AddedMass(Effect):
     """Factor on the added mass M_f of each translation axis (1 = nominal)."""
 
@@ -353,18 +389,49 @@ class Inertia(Effect):
         c.inertia = c.inertia * _vector(p, ROTATION)
 
 
+class BodyForce(Effect):
+    """Constant body-frame force (a tether, a mis-trimmed float), N."""
+
+    name = "body_force"
+    parameters = {a: Parameter(0.0, -30.0, 30.0, "N", plausible=(-200.0, 200.0)) for a in ("fx", "fy", "fz")}
+
+    def wrench(self, x, thrust, p):
+        return ca.vertcat(p["fx"], p["fy"], p["fz"], 0, 0, 0)
+
+
+#: The sensors whose position :class:`SensorOffset` gives, and the channels each one reads.
+OFFSET_SENSORS = {"depth": ("z",), "dvl": ("u", "v", "w")}
+
+
+class SensorOffset(Effect):
+    """Where a sensor sits in the body frame, m (0: at the centre of gravity).
+
+    A depth sensor at r_s reads the depth of that point, ``z + (R r_s)_z``; a DVL at r_s
+    reads the velocity of that point, ``nu + Omega x r_s``. It changes what the measured
+    channels are compared with, not the motion: no hook, the comparison of measured
+    channels applies it (:mod:`odin_ocp.validation.comparison.readings`).
+    """
+
+    name = "sensor_offset"
+    parameters = {f"{sensor}.{a}": Parameter(0.0, -1.0, 1.0, "m", plausible=(-3.0, 3.0))
+                  for sensor in OFFSET_SENSORS for a in "xyz"}
+
+
 #: The built-in effects in their docs/spec.md section 6 order (the order of the
 #: parameter vector; the thrust maps apply in it: gain, then reverse gain).
 BUILTIN_EFFECT_TYPES: tuple[type[Effect], ...] = (
     Drag, Current, ThrusterGain, ThrusterLag, Buoyancy, YawMoment,
-    Trim, ReverseGain, AddedMass, ThrusterDelay, Inertia,
+    Trim, ReverseGain, AddedMass, ThrusterDelay, Inertia, BodyForce, SensorOffset, ThrusterPosition,
+    ThrustScale,
 )
+#: The built-ins with one parameter per thruster (built for the vehicle's thruster count).
+PER_THRUSTER_TYPES: tuple[type[Effect], ...] = (ThrusterGain, ThrusterPosition)
 BUILTIN_NAMES: tuple[str, ...] = tuple(t.name for t in BUILTIN_EFFECT_TYPES)
 
 
 def builtin_effects(n_thrusters: int = 8) -> tuple[Effect, ...]:
     """One instance of every built-in effect for a vehicle with ``n_thrusters``."""
-    return tuple(t(n_thrusters) if t is ThrusterGain else t() for t in BUILTIN_EFFECT_TYPES)
+    return tuple(t(n_thrusters) if t in PER_THRUSTER_TYPES else t() for t in BUILTIN_EFFECT_TYPES)
 
 
 def effect_set(user_types=(), n_thrusters: int = 8) -> tuple[Effect, ...]:
@@ -383,4 +450,4 @@ def parameter_table(effects) -> dict[str, tuple[Effect, str, Parameter]]:
 
 __all__ = ["Effect", "Parameter", "Coefficients", "UnknownCoefficientError", "rotation", "vehicle_coefficients", "effect_views",
            "DOFS", "TRANSLATION", "ROTATION", "builtin_effects", "effect_set",
-           "parameter_table", "BUILTIN_EFFECT_TYPES", "BUILTIN_NAMES"]
+           "parameter_table", "BUILTIN_EFFECT_TYPES", "BUILTIN_NAMES", "OFFSET_SENSORS"]

@@ -1,7 +1,7 @@
 """``solve --robust P``: a schedule that still arrives, with probability P, under the fit's distribution.
 
 The scenarios are the nominal model and the points ``mean +- r L v_i`` on the fit's
-covariance ellipsoid (``L L^T = S``, :meth:`~odin_ocp.model.fitted.FittedDistribution.square_root`),
+covariance ellipsoid (``L L^T = S``, :meth:`~odin_ocp.studies.fitted.FittedDistribution.square_root`),
 where ``v_i`` are the right singular vectors of ``W J L``: ``J`` the first-order end-state
 derivative of the nominal schedule on the target's fixed components (of the NLP's states: a
 pure motion's two), ``W`` one over their
@@ -198,7 +198,7 @@ def uncertainty_report(problem, model, result, switching, samples: int, seed: in
     """
     from ..design.direct.transcription import DirectTranscription
     from ..design.pipeline import settled_problem
-    from ..model.fitted import fitted_distribution
+    from .fitted import fitted_distribution
     from .uncertainty import design_uncertainty
 
     distribution = fitted_distribution(problem.vehicle)

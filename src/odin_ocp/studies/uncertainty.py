@@ -1,7 +1,7 @@
 """Error bars on a designed schedule from the fit's covariance (the ``uncertainty`` block, docs/spec.md section 8).
 
 The parameters a fit estimated are Gaussian with the covariance of the vehicle file's
-newest ``fitted:`` record (:func:`odin_ocp.model.fitted.fitted_distribution`). To first order:
+newest ``fitted:`` record (:func:`odin_ocp.studies.fitted.fitted_distribution`). To first order:
 
 * the schedule's optimal time moves by ``g^T dp`` with ``g = dT/dp`` from the multipliers of
   its switching-time NLP (``-lam_p``, its switching structure held), so its standard

@@ -16,6 +16,7 @@ Reports give positions in m and angles in deg (docs/spec.md section 7).
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,12 +26,15 @@ from ...model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
 from .evidence import measured_residual
 from .metrics import channel_metrics, failing_windows, noise_levels
 from ..runs.checks import check_run, run_part, run_segments
+from .measured_attitude import ANGULAR_CHANNELS, drives_attitude
 from .simulation import simulate_run
 from .sensor_checks import check_sensors
 from ..runs.run_file import (MEASURED_CHANNELS, POSE_CHANNELS, Run, channel_difference, display_scale, unwrapped,
                              display_unit)
 from ...model.vehicle import Vehicle
 
+#: A cell of a residuals CSV row that %-formatting wrote for a NaN or an infinity.
+_NON_FINITE_CELL = re.compile(r"(^|,)-?(?:nan|inf)(?=,|$)", re.MULTILINE)
 #: Seconds of the run start used to estimate the initial pose (x, y come at 2 Hz).
 INITIAL_WINDOW = {"x": 2.0, "y": 2.0, "z": 1.0, "phi": 1.0, "theta": 1.0, "psi": 1.0}
 #: Run columns that give the initial body velocities (m/s, deg/s).
@@ -137,6 +141,11 @@ class Comparison:
         One line per pause found.
     sensor_checks : odin_ocp.validation.comparison.sensor_checks.SensorChecks or None
         The run's channels checked against each other (:mod:`~odin_ocp.validation.comparison.sensor_checks`).
+    attitude : dict or None
+        The ``--attitude`` decision (:meth:`~odin_ocp.validation.comparison.attitude_choice.AttitudeChoice.to_dict`):
+        with ``measured`` the translation was driven by the measured attitude, the angular channels not compared.
+    notes : list of str
+        How the vehicle was chosen (the one the run records, when not the shipped ODIN).
     """
 
     run: Run
@@ -156,6 +165,8 @@ class Comparison:
     parts: list | None = None
     warnings: list = field(default_factory=list)
     sensor_checks: object = None
+    attitude: dict | None = None
+    notes: list = field(default_factory=list)
 
     @property
     def post_thrusts(self) -> np.ndarray:
@@ -164,7 +175,8 @@ class Comparison:
 
     @property
     def channels(self) -> tuple[str, ...]:
-        return self.run.channels
+        """The channels compared (not the angular ones of a run driven by its measured attitude)."""
+        return tuple(c for c in self.run.channels if c in self.metrics.get("post", {}))
 
     def residual(self, which: str = "post") -> np.ndarray:
         """measured - model, (n, 12) in state order, SI/rad, NaN where not measured (angles compared
@@ -175,9 +187,11 @@ class Comparison:
         return measured_residual(self.measured, model)
 
     def rmse(self, which: str = "post") -> dict[str, float]:
+        """Channel -> RMSE of the ``post``- or ``pre``-theoretical model (m, deg, m/s, deg/s)."""
         return {c: m.rmse for c, m in self.metrics[which].items()}
 
     def fit_percent(self, which: str = "post") -> dict[str, float]:
+        """Channel -> fit % (MATLAB compare) of the ``post``- or ``pre``-theoretical model."""
         return {c: m.fit_percent for c, m in self.metrics[which].items()}
 
     def to_dict(self) -> dict:
@@ -193,6 +207,8 @@ class Comparison:
             "initial_state": {n: float(v) for n, v in zip(STATE_NAMES, x0)},
             "noise": {c: float(v * display_scale(c)) for c, v in self.noise.items()},
         }
+        if self.attitude is not None:
+            out["attitude"] = self.attitude
         for which in ("post", "pre"):
             if which in self.metrics:
                 metrics = self.metrics[which]
@@ -220,10 +236,48 @@ class Comparison:
         out["success"] = self.success
         return plain_data(out, json_safe=True)
 
+    def to_pandas(self):
+        """A pandas.DataFrame, one row per model (``post``, ``pre``) and channel: its metrics (m, deg, s)."""
+        from ...common.series import data_frame
+
+        rows = [{"model": which, "channel": c, "unit": display_unit(c), **m.to_dict()}
+                for which in ("post", "pre") for c, m in self.metrics.get(which, {}).items()]
+        return data_frame(rows)
+
+    def plot(self, ax=None, channel: str | None = None):
+        """``states.png`` of ``odin-ocp compare`` (returned); with ``ax``, one ``channel`` on that axes."""
+        if ax is None:
+            return comparison_states_figure(self)
+        channel = channel or self.channels[0]
+        j, scale = MEASURED_CHANNELS.index(channel), display_scale(channel)
+        valid = np.isfinite(self.measured[:, j])
+        ax.plot(self.time[valid], self.measured[valid, j] * scale, "k.", markersize=2, label="experimental")
+        for which, model, style in (("pre", self.pre, ":"), ("post", self.post, "--")):
+            if model is not None:
+                ax.plot(self.time, model[:, j] * scale, style, label=f"{which}-theoretical")
+        ax.set(xlabel="t (s)", ylabel=f"{channel} ({display_unit(channel)})")
+        ax.legend()
+        return ax.figure
+
+    def save(self, directory, figures: bool = True) -> None:
+        """Write what ``odin-ocp compare`` writes: compare.json, metrics.csv, residuals.csv, the figures."""
+        from pathlib import Path
+
+        from ...common.fileio import write_json, write_text
+
+        directory = Path(directory)
+        write_json(directory / "compare.json", self.to_dict())
+        write_text(directory / "metrics.csv", metrics_csv(self))
+        write_text(directory / "residuals.csv", residuals_csv(self))
+        if figures:
+            comparison_figures(self, directory)
+
     def summary(self) -> str:
         """Plain-text summary for the terminal."""
         lines = [f"run {self.run.name}: {self.time[-1]:g} s, {len(self.time)} samples, "
                  f"vehicle {self.vehicle.name}"]
+        if self.attitude is not None and self.attitude["attitude"] == "measured":
+            lines.append(self.attitude["why"])
         header = f"{'channel':8s} {'unit':4s} " + " ".join(f"{h:>10s}" for h in (
             "post rmse", "post fit%", "pre rmse", "pre fit%", "max err", "at s", "final err"))
         lines.append(header)
@@ -246,7 +300,7 @@ class Comparison:
 
 
 def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = True,
-                model: OdinModel | None = None) -> Comparison:
+                model: OdinModel | None = None, attitude: str = "auto") -> Comparison:
     """Compare a run with the model of ``vehicle`` (docs/spec.md section 9).
 
     Parameters
@@ -259,6 +313,10 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     model : OdinModel, optional
         The vehicle's model, built once by the caller and handed down to every
         simulation of the comparison (built here when omitted).
+    attitude : {"auto", "measured", "simulated"}
+        ``measured``: the translation is driven by the run's measured attitude and the angular
+        channels are not compared (docs/spec.md section 14); ``auto`` chooses
+        (:func:`~odin_ocp.validation.comparison.attitude_choice.choose_attitude`).
 
     Returns
     -------
@@ -276,6 +334,11 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     check_run(run)
     run.check_vehicle(vehicle)
     model = model if model is not None else OdinModel(vehicle)
+    from .attitude_choice import choose_attitude
+
+    choice = choose_attitude([run], vehicle, attitude, model)
+    run = choice.apply([run])[0]
+    skipped = ANGULAR_CHANNELS if drives_attitude(run) else ()
     # Without applied thrusts, volts or pwm the plan is all there is: post = pre.
     post_source = "applied" if run.has_applied else "wrench"
     rows, warning = run_segments(run)
@@ -304,11 +367,11 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
         if states is None:
             continue
         metrics[which] = {c: channel_metrics(time, measured[:, j], states[:, j], c)
-                          for j, c in enumerate(MEASURED_CHANNELS) if c in run.measured}
+                          for j, c in enumerate(MEASURED_CHANNELS) if c in run.measured and c not in skipped}
     noise = noise_levels(run)
     windows = []
     for j, c in enumerate(MEASURED_CHANNELS):
-        if c in run.measured:
+        if c in run.measured and c not in skipped:
             windows += failing_windows(time, measured[:, j], post[:, j], c, noise[c])
     simulated = np.zeros(len(run.time), bool)
     for part_rows in rows:
@@ -317,7 +380,7 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     comparison = Comparison(run=run, vehicle=vehicle, time=time, initial_state=x0, measured=measured,
                             post=post, pre=pre, metrics=metrics, noise=noise, windows=windows,
                             success=success, post_source=post_source, parts=parts,
-                            warnings=[warning] if warning else [])
+                            warnings=[warning] if warning else [], attitude=choice.to_dict())
     comparison.sensor_checks = check_sensors(run)
     if signatures:
         from .signatures import check_signatures
@@ -364,10 +427,12 @@ def residuals_csv(comparison: Comparison) -> str:
             columns.append(f"{c}_residual_pre")
             data.append(residual_pre[:, j] * scale)
     table = np.column_stack(data)
-    lines = [",".join(columns)]
-    for row in table:
-        lines.append(",".join("" if not np.isfinite(v) else f"{v:.8g}" for v in row))
-    return "\n".join(lines) + "\n"
+    # One %-format a row, then the non-finite cells blanked: a 1,000,000-row run in
+    # seconds, not half a minute of one f-string a cell.
+    row = ",".join(["%.8g"] * table.shape[1])
+    body = "\n".join(row % tuple(values) for values in table.tolist())
+    body = _NON_FINITE_CELL.sub(r"\1", body)
+    return ",".join(columns) + "\n" + body + "\n"
 
 
 def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> list:
@@ -380,28 +445,13 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
     """
     from pathlib import Path
 
-    from ...common.plots import SEED_STYLES, plt, Series, save_figure, states_figure, thrusts_figure, xy_figure
-    from ...model.thrusters import thrusts_to_wrench
-    from .panels import channel_axes, channels_figure, is_pose_run
+    from ...common.plots import legend_location, plt, save_figure, thrusts_figure, xy_figure
+    from .panels import channel_axes, is_pose_run
 
     directory = Path(directory)
     c = comparison
-    measured = c.measured.copy()
-    series = [Series("experimental", c.time, measured, style=SEED_STYLES["experimental"], color="k")]
-    if c.pre is not None:
-        series.append(Series("pre-theoretical", c.time, c.pre, style=SEED_STYLES["pre-theoretical"],
-                             color="tab:blue"))
-    series.append(Series("post-theoretical", c.time, c.post, style=SEED_STYLES["post-theoretical"],
-                         color="tab:red"))
+    paths = [save_figure(comparison_states_figure(c), directory / "states.png", dpi=dpi)]
     applied = c.post_thrusts
-    paths = []
-    title = f"{c.run.name}: experimental (solid), pre- (dotted), post-theoretical (dashed)"
-    if is_pose_run(c.channels):
-        states = states_figure(series, c.time, thrusts_to_wrench(c.vehicle, applied), title=title)
-    else:
-        # A run without the six pose channels (a gyro, depth and attitude): its own channels.
-        states = channels_figure(series, c.channels, title=title)
-    paths.append(save_figure(states, directory / "states.png", dpi=dpi))
     paths.append(save_figure(thrusts_figure(c.time, applied, (c.vehicle.thrust_forward, c.vehicle.thrust_reverse),
                                             title=f"{c.run.name}: applied thrusts"), directory / "inputs.png", dpi=dpi))
     if is_pose_run(c.channels):
@@ -430,11 +480,42 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
         ax.axhline(0, color="k", lw=0.5)
         ax.set_ylabel(f"{channel} residual ({display_unit(channel)})")
         ax.grid(alpha=0.3)
-    next(iter(panels.values())).legend(fontsize=7, loc="best")
+    first = next(iter(panels.values()))
+    first.legend(fontsize=7, loc=legend_location(first))
     fig.suptitle(f"{c.run.name}: residuals, failing windows shaded")
     fig.tight_layout()
     paths.append(save_figure(fig, directory / "residuals.png", dpi=dpi))
     if "x" not in c.run.measured or "y" not in c.run.measured:
         return paths
-    paths.append(save_figure(xy_figure(series, title=f"{c.run.name}: x-y path"), directory / "xy.png", dpi=dpi))
+    paths.append(save_figure(xy_figure(comparison_series(c), title=f"{c.run.name}: x-y path"), directory / "xy.png", dpi=dpi))
     return paths
+
+
+def comparison_states_figure(comparison: Comparison):
+    """The pose channels (or the run's own channels), experimental solid, pre- dotted, post-theoretical
+    dashed, and the applied wrench: ``states.png`` of ``odin-ocp compare``."""
+    from ...common.plots import states_figure
+    from ...model.thrusters import thrusts_to_wrench
+    from .panels import channels_figure, is_pose_run
+
+    c, series = comparison, comparison_series(comparison)
+    title = f"{c.run.name}: experimental (solid), pre- (dotted), post-theoretical (dashed)"
+    if is_pose_run(c.channels):
+        return states_figure(series, c.time, thrusts_to_wrench(c.vehicle, c.post_thrusts), title=title)
+    # A run without the six pose channels (a gyro, depth and attitude): its own channels.
+    return channels_figure(series, c.channels, title=title)
+
+
+def comparison_series(comparison: Comparison) -> list:
+    """Experimental, pre- and post-theoretical trajectories as figure series, in the seed's styles."""
+    from ...common.plots import SEED_STYLES, Series
+
+    c = comparison
+    measured = c.measured.copy()
+    series = [Series("experimental", c.time, measured, style=SEED_STYLES["experimental"], color="k")]
+    if c.pre is not None:
+        series.append(Series("pre-theoretical", c.time, c.pre, style=SEED_STYLES["pre-theoretical"],
+                             color="tab:blue"))
+    series.append(Series("post-theoretical", c.time, c.post, style=SEED_STYLES["post-theoretical"],
+                         color="tab:red"))
+    return series

@@ -19,17 +19,20 @@ from __future__ import annotations
 import math
 from typing import Callable, Mapping, Sequence
 
-from ...common.errors import IdentifiabilityError
+from ...common.errors import IdentifiabilityError, OdinError
 from ...model.dynamics import OdinModel
 from ...model.vehicle import Vehicle
 from .adequacy import adequacy
 from .free_run import free_runs
 from ..fitting.result import Fit
 from ..fitting.effect_fitter import EffectFitter
-from ..fitting.parameters import GREY_SHORT, is_grey
+from ..fitting.parameters import GREY_SHORT, default_candidates, is_grey
+from ..runs.checks import check_left_out
 from ..runs.run_file import Run
 from ..fitting.screening import score_screen
-from .cross_validation import select_by_cross_validation
+from ..fitting.translational import translational_plan
+from ..runs.recorded_vehicle import run_vehicle
+from .cross_validation import holdout_check, select_by_cross_validation
 from .method import choose_method
 from .per_run import fit_per_run, values_for
 from .preparation import cut_into_segments, prepare_runs, prepare_validation
@@ -38,6 +41,12 @@ from .verdict import Diagnosis
 
 #: A Wald statistic this many times its threshold decides significance on any Jacobian.
 WALD_CLEAR = 4.0
+#: Effects that are no default candidate: one thrust factor for every thruster trades off
+#: against the inertias and drags exactly; it is fitted per run (per_run), where it tells days apart.
+PER_RUN_ONLY = ("thrust_scale",)
+#: Most effects a diagnosis of logged runs adds on top of the refined structure (the
+#: cross-validation then keeps as many of them as predict held-out runs better).
+LOGGED_PATH = 3
 #: First-round fits within this share of the best one's BIC drop (plus the margin) are in contention.
 CONTENTION = 0.25
 
@@ -47,7 +56,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
              progress: Callable[[str], None] | None = None, exhaustive: bool = True,
              model: OdinModel | None = None, trust_all: bool = False, segments: float | None = None,
              loss: str | None = None, channels: Sequence[str] | None = None, validate: Sequence[Run] = (),
-             refine: Sequence[str] | None = None) -> Diagnosis:
+             refine: Sequence[str] | None = None, attitude="auto") -> Diagnosis:
     """Find which effects the model of ``vehicle`` is missing, from ``runs``.
 
     How the runs are fitted is chosen from the runs themselves
@@ -97,6 +106,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         ``selected``, not on trial. None: chosen (on logged runs, the vehicle parameters the
         measured channels depend on and the thruster effects). Candidates may be vehicle
         parameters too (grey box: ``drag.linear.roll`` ..., neutral at the vehicle's value).
+    attitude : {"auto", "measured", "simulated"} or AttitudeChoice
+        The measured attitude as input (docs/spec.md section 14; :func:`translational_plan`).
 
     Raises
     ------
@@ -105,18 +116,21 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     RunFileError
         If the runs record two vehicles, or another vehicle than ``vehicle``.
     """
-    prepared = prepare_runs(runs, vehicle, model, trust_all, channels)
-    vehicle = prepared.vehicle
+    left_out = validate
+    plan, prepared, method, effects = _planned(runs, vehicle, attitude, validate, model, trust_all, channels,
+                                               dict(segments=segments, loss=loss, refine=refine), effects)
+    validate, vehicle = plan.validate, prepared.vehicle
+    check_left_out(runs, left_out, vehicle)  # as fitted runs are, before any fit (issue 27 items 3, 4, 12)
     model = model if model is not None else OdinModel(vehicle)
-    method = choose_method(prepared.runs, prepared.channels, segments=segments, loss=loss, refine=refine,
-                           channels_given=channels is not None or trust_all)
     validate, validation_windows = prepare_validation(validate, vehicle, model)
     parts = cut_into_segments(prepared.runs, method.segments_s)
     fitted_runs = [piece for run in prepared.runs for piece in parts[run.name]]
     tick = progress or (lambda label: None)
     fitter = EffectFitter(fitted_runs, vehicle, noise, model, channels=prepared.channels, loss=method.loss)
     settings = fitter.settings
-    candidates = settings.check(effects if effects else settings.effects)
+    candidates = settings.check(effects if effects is not None
+                                else [e for e in default_candidates(settings.effects) if e not in PER_RUN_ONLY])
+    _some_candidate_left(candidates, settings.check(method.parameters))
     tick("nominal model")
     # Then one simulation with the sensitivities of every candidate, at the nominal
     # fit: every candidate fit starts there, from these exact Jacobian columns (see
@@ -142,15 +156,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
                           warnings=prepared.warnings, notes=prepared.notes, given_runs=prepared.given,
                           settings=settings, refined=list(structure), sensor_checks=prepared.sensor_checks,
                           method=method, windows={**prepared.windows, **validation_windows})
-    _select_stepwise(fitter, diagnosis, exhaustive, tick)
-    _eliminate_backwards(fitter, diagnosis, tick)
-    if diagnosis.steps:
-        # The final model is reported as fit writes it: at the optimum itself, not
-        # wherever this path's last fit stopped (docs/spec.md section 7).
-        diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
-    if method.selection == "cross-validation":
-        select_by_cross_validation(diagnosis, fitter, prepared.runs, parts, vehicle, model, noise,
-                                   prepared.channels, method.loss, tick)
+    _select(fitter, diagnosis, method, exhaustive, tick, (prepared.runs, parts, vehicle, model, noise,
+                                                          prepared.channels))
     # The hold-out check leaves out the last run; with runs left out on purpose
     # (validate), segments (the last one is no run) or a cross-validation, those say more.
     if holdout and len(prepared.runs) >= 2 and not validate and not method.segments_s and method.selection == "bic":
@@ -159,7 +166,38 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     _judge(diagnosis, fitted_runs, prepared.runs, parts, vehicle, noise, model, prepared.channels, method,
            validate, tick)
     diagnosis.simulations = fitter.simulations
+    diagnosis.attitude = plan.report(diagnosis.final)
     return diagnosis
+
+
+def _select(fitter: EffectFitter, diagnosis: Diagnosis, method, exhaustive: bool, tick, data) -> None:
+    """Stepwise selection, then (logged runs) the cross-validation that cuts the path back.
+
+    ``data``: (whole runs, their pieces, vehicle, model, noise, channels) for the cross-validation.
+    """
+    logged = method.selection == "cross-validation"
+    # Cross-validation judges the path: a short one, each round refitting only the
+    # candidates still significant (on logged runs nearly all are), and no backward pass.
+    _select_stepwise(fitter, diagnosis, exhaustive and not logged, tick, LOGGED_PATH if logged else None)
+    if not logged:
+        _eliminate_backwards(fitter, diagnosis, tick)
+    if diagnosis.steps:
+        # The final model is reported as fit writes it: at the optimum itself, not
+        # wherever this path's last fit stopped (docs/spec.md section 7).
+        diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
+    if method.selection == "cross-validation":
+        select_by_cross_validation(diagnosis, fitter, *data, method.loss, tick)
+
+
+def _planned(runs, vehicle, attitude, validate, model, trust_all, channels, given, effects):
+    """The attitude decision for ``runs`` and ``validate`` (:func:`translational_plan`), the marked
+    runs prepared (on a driven plan's channels when the user chose none), the method chosen for
+    them (``given``: the user's segments, loss and refine) and the candidate effects."""
+    plan = translational_plan(runs, vehicle if vehicle is not None else run_vehicle(runs), attitude, validate,
+                              model, channels)
+    prepared = prepare_runs(plan.runs, vehicle, model, trust_all, plan.channels if plan.driven else channels)
+    method = choose_method(prepared.runs, prepared.channels, **given, channels_given=channels is not None or trust_all)
+    return plan, prepared, method, plan.drive(method, effects, given["segments"], given["refine"])
 
 
 def _first_round(fitter: EffectFitter, candidates: list[str], reference: Fit, structure: list[str],
@@ -178,6 +216,13 @@ def _first_round(fitter: EffectFitter, candidates: list[str], reference: Fit, st
         first_round.append(_assess(effect, fit, reference, fitter.settings, structure))
     _refine_contenders(fitter, first_round, reference, structure)
     return first_round, not_identifiable
+
+
+def _some_candidate_left(candidates: Sequence[str], refined: Sequence[str]) -> None:
+    """Refuse candidates that are all refined: nothing left to try (issue 27 item 5; it tried every effect)."""
+    if not [c for c in candidates if c not in refined]:
+        raise OdinError(f"every candidate of --effects is refined ({', '.join(refined)}): no effect is left to "
+                        f"try; name other candidates, or fit the refined ones with fit")
 
 
 def _refined(fitter: EffectFitter, baseline: Fit, refine: list[str], warnings: list[str],
@@ -300,8 +345,10 @@ def _refine_contenders(fitter: EffectFitter, first_round: list[Candidate], basel
 
 
 def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: bool,
-                     tick: Callable[[str], None]) -> None:
+                     tick: Callable[[str], None], limit: int | None = None) -> None:
     """Add the best significant, plausible candidate while there is one (fills ``diagnosis``).
+
+    ``limit``: at most this many effects on top of the refined structure.
 
     A significant candidate whose fit is not physics (a parameter at its bound or
     outside what the physics allows) is not selected; it is kept in
@@ -322,6 +369,8 @@ def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: boo
         best = min(significant, key=lambda c: c.fit.bic)
         selected.append(best.effect)
         steps.append(best.fit)
+        if limit is not None and len(selected) - len(refine) >= limit:
+            break
         # Candidates the runs cannot tell from the chosen one (a lag and a delay on
         # smooth commands): named in the verdict, not hidden behind the choice.
         diagnosis.rivals[best.effect] = [c for c in significant
@@ -410,44 +459,6 @@ def _eliminate_backwards(fitter: EffectFitter, diagnosis: Diagnosis, tick: Calla
                                                for i in range(n_refined, len(kept) - 1)]
         diagnosis.selected[:] = kept
         diagnosis.steps[:] = steps + [fitter.refine(without)]
-
-
-def holdout_check(runs: Sequence[Run], vehicle: Vehicle, selected: Sequence[str],
-                  noise: Mapping[str, float] | None, final: Fit, model: OdinModel | None = None) -> dict:
-    """Fit ``selected`` without the last run and predict it (only its start pose fitted).
-
-    Returns
-    -------
-    dict
-        ``run``, ``before`` / ``after`` (position RMSE, m, nominal / fitted effects),
-        ``rmse_before`` / ``rmse_after`` per channel, ``params`` and ``confirmed``
-        (the fitted effects at least halve the held-out position RMSE, or the
-        nominal model already fits it to noise level and stays there).
-    """
-    held, training = runs[-1], list(runs[:-1])
-    held_problem = EffectFitter([held], vehicle, noise, model)
-    nominal = held_problem.fit([])
-    values: dict[str, float] = {}
-    borrowed: list[str] = []
-    if selected:
-        train_problem = EffectFitter(training, vehicle, noise, model)
-        full = final.values()
-        try:
-            # Parameters the training runs cannot determine keep their values from
-            # the fit on all runs (listed as 'borrowed').
-            trained = train_problem.fit(selected, base=full)
-            values = dict(full)
-            values.update(trained.values())
-            borrowed = [n for n in full if n not in trained.values()]
-        except IdentifiabilityError:
-            values, borrowed = dict(full), list(full)
-    predicted = held_problem.fit([], base=values) if values else nominal
-    confirmed = (predicted.position_rmse <= 0.5 * nominal.position_rmse
-                 or predicted.position_rmse <= nominal.position_rmse * 1.05 and not selected)
-    return {"run": held.name, "before": nominal.position_rmse, "after": predicted.position_rmse,
-            "rmse_before": nominal.rmse, "rmse_after": predicted.rmse, "params": values,
-            "borrowed": borrowed, "confirmed": bool(confirmed)}
-
 
 
 def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],

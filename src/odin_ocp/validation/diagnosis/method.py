@@ -29,7 +29,9 @@ from typing import Sequence
 
 import numpy as np
 
+from ..comparison.measured_attitude import ANGULAR_CHANNELS, drives_attitude
 from ..fitting.parameters import GREY_BOX, HEAVE_PARAMETERS
+from ..fitting.parameters import grey_box_parameters as translational_grey_box
 from ..runs.columns import MEASURED_CHANNELS, RATE_CHANNELS
 from ..runs.run_file import Run
 from ..runs.sensors import has_default_sensors
@@ -108,8 +110,11 @@ def structure_parameters(channels: Sequence[str], has_commands: bool) -> list[st
 
 def grey_box_parameters(runs: Sequence[Run]) -> list[str]:
     """``--grey-box``: every vehicle parameter the measured channels of ``runs`` depend on
-    (the rotational ones when no run is given)."""
+    (the rotational ones when no run is given; the translational ones of runs driven by their
+    measured attitude, :func:`~odin_ocp.validation.fitting.parameters.grey_box_parameters`)."""
     measured = [c for c in MEASURED_CHANNELS if any(c in run.measured for run in runs)] or ["p"]
+    if runs and all(drives_attitude(run) for run in runs):
+        return list(translational_grey_box([c for c in measured if c not in ANGULAR_CHANNELS]))
     return [n for n in structure_parameters(measured, False)]
 
 

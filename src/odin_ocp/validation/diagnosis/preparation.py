@@ -7,7 +7,7 @@
 - the sensor checks (docs/spec.md section 7 ``sensor_checks``): the channels that contradict the
   others are left out of the fit (the runs keep them, to start each run and segment from);
 - the stretches no model can be asked to explain (docs/spec.md section 7 ``left_out``:
-  :mod:`odin_ocp.validation.comparison.stretches`), cut off;
+  :mod:`odin_ocp.validation.fitting.stretches`), cut off;
 - a run that pauses, split into parts.
 
 The cut into multiple-shooting segments is the method's (:mod:`odin_ocp.validation.diagnosis.method`)
@@ -22,7 +22,7 @@ from typing import Sequence
 from ...model.dynamics import OdinModel
 from ...model.vehicle import Vehicle
 from ..comparison.sensor_checks import check_sensors, fitted_channels
-from ..comparison.stretches import RunWindow, find_stretches
+from ..fitting.stretches import RunWindow, find_stretches
 from ..runs.checks import check_run, distinct_runs, input_limit_warnings, split_at_gaps, split_into_segments
 from ..runs.recorded_vehicle import check_run_vehicle, run_vehicle
 from ..runs.run_file import Run
@@ -45,7 +45,7 @@ class PreparedRuns:
     channels : tuple of str or None
         The channels every fit uses (None: every measured one).
     windows : dict
-        Run name (as given) -> its :class:`~odin_ocp.validation.comparison.stretches.RunWindow`.
+        Run name (as given) -> its :class:`~odin_ocp.validation.fitting.stretches.RunWindow`.
     """
 
     vehicle: Vehicle

@@ -35,13 +35,26 @@ from ...model.parameters import GRAVITY, MODEL_PARAMETERS
 
 #: Built-in parameters not fitted unless asked for (a vertical current looks like buoyancy; a CG
 #: lower than the file says looks like a larger CB offset).
-NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z")
+NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z", "body_force.fz")
+
+#: Built-in effects that are no default candidate of a diagnosis: a body force looks like a current
+#: or a trim on a vehicle whose rotation is simulated, and a sensor offset matters only for a DVL
+#: or a depth sensor away from the CG; they are candidates when named (--effects) and in a fit
+#: of the translation (:mod:`~odin_ocp.validation.fitting.translational`).
+NOT_CANDIDATES_BY_DEFAULT = ("body_force", "sensor_offset")
+
+
+def default_candidates(effect_names) -> list[str]:
+    """The default candidate effects of a diagnosis among ``effect_names`` (a model's)."""
+    return [e for e in effect_names if e not in NOT_CANDIDATES_BY_DEFAULT]
+
 
 #: Resolution of the built-in effects' parameters (per effect; see the module notes).
 RESOLUTION: dict[str, float] = {
     "drag": 0.10, "current": 0.005, "thruster_gain": 0.05, "thruster_lag": 0.10,
     "buoyancy": 0.5, "yaw_moment": 0.02, "trim": 0.0002, "reverse_gain": 0.05, "added_mass": 0.10,
-    "thruster_delay": 0.10, "inertia": 0.10,
+    "thruster_delay": 0.10, "inertia": 0.10, "body_force": 0.5, "sensor_offset": 0.01,
+    "thruster_position": 0.005, "thrust_scale": 0.02,
 }
 
 #: Effects fitted with the fewest parameters that explain the runs (see screening.sparse_subset).
@@ -73,6 +86,7 @@ INITIAL_TILT_REACH = 5.0
 PLAUSIBLE: dict[str, tuple[float, float]] = {
     "drag": (0.4, 3.0), "current": (-0.3, 0.3), "thruster_gain": (0.5, 1.25), "thruster_lag": (0.0, 1.5),
     "reverse_gain": (0.4, 1.1), "added_mass": (0.5, 3.0), "thruster_delay": (0.0, 1.0), "inertia": (0.5, 2.0),
+    "sensor_offset": (-1.0, 1.0),
 }
 
 
@@ -101,6 +115,75 @@ HEAVE_PARAMETERS = ("drag.linear.heave", "drag.quadratic.heave", "added_mass.hea
 #: the total with the inertia enters), mass and buoyancy (only their product with the CB
 #: offset).
 GREY_BOX = ANGULAR_PARAMETERS + tuple(f"added_mass.{d}" for d in ("surge", "sway", "heave"))
+
+
+#: The vehicle's translational parameters: what the translational equations depend on that the
+#: runs can tell apart from a commanded wrench. Left out: the mass (only the total with the added
+#: mass enters, and the weight only less the buoyancy).
+TRANSLATIONAL_PARAMETERS = (*(f"added_mass.{d}" for d in ("surge", "sway", "heave")),
+                            *(f"drag.linear.{d}" for d in ("surge", "sway", "heave")),
+                            *(f"drag.quadratic.{d}" for d in ("surge", "sway", "heave")), "buoyancy_force")
+#: Physical ceilings of the translational parameters, from the vehicle's displaced volume V
+#: (``buoyancy_force / (rho g)``; :func:`translational_bounds`). Quadratic drag 1/2 rho C_d A is at
+#: most that of a flat plate (C_d = 2) of six times the face of a cube of volume V
+#: (C_d A <= DRAG_AREA V^(2/3); an open frame's outline is several times its displaced volume):
+#: the published BlueROV2 Heavy's sway drag reaches 64 % of it, ODIN's 2.4 %.
+DRAG_AREA = 12.0
+#: The linear drag stands for the quadratic one at pool speeds, below this (m/s): its ceiling is
+#: the quadratic ceiling times it.
+REFERENCE_SPEED = 1.0
+#: The added mass of any axis is at most this many times the displaced water's mass. A sphere has
+#: 0.5, a cylinder broadside 1, the published BlueROV2 Heavy's heave 1.4; but a fit from commanded
+#: forces finds the added mass per newton commanded, and a vehicle whose thrusters deliver 40 % of
+#: the command looks 2.5 times heavier (TAUV 2022's surge, sway and heave all end at 3).
+ADDED_MASS_CEILING = 10.0
+#: The buoyancy within this share of the weight (a vehicle that floats 25 % light or heavy is
+#: not trimmed for a pool).
+BUOYANCY_REACH = 0.25
+WATER_DENSITY = 1000.0
+#: Resolution of a translational parameter, at least this share of its ceiling (a file value
+#: of 0, the quadratic drag of a vehicle that was given none, has no 5 % of its own).
+CEILING_RESOLUTION = 0.005
+
+
+def translational_bounds(name: str, values) -> tuple[float, float] | None:
+    """Physical bounds of a translational vehicle parameter (None for any other name).
+
+    ``values``: the vehicle's parameter values. Drag and added mass from 0 to the ceilings above
+    (never below 1.5 times the file's own value), the buoyancy within :data:`BUOYANCY_REACH` of
+    the weight.
+    """
+    if name not in TRANSLATIONAL_PARAMETERS:
+        return None
+    weight = float(values["mass"]) * GRAVITY
+    if name == "buoyancy_force":
+        return ((1 - BUOYANCY_REACH) * weight, (1 + BUOYANCY_REACH) * weight)
+    volume = float(values["buoyancy_force"]) / (WATER_DENSITY * GRAVITY)
+    if name.startswith("added_mass."):
+        ceiling = ADDED_MASS_CEILING * WATER_DENSITY * volume
+    else:
+        ceiling = 0.5 * WATER_DENSITY * DRAG_AREA * volume ** (2 / 3)
+        if name.startswith("drag.linear."):
+            ceiling *= REFERENCE_SPEED
+    return (0.0, max(ceiling, 1.5 * float(values[name])))
+
+
+def grey_box_parameters(channels) -> tuple[str, ...]:
+    """The vehicle parameters ``--grey-box`` refines for runs compared on ``channels``.
+
+    Those the compared channels depend on: the angular ones (:data:`GREY_BOX`) for a rate or
+    an angle, the translational ones (:data:`TRANSLATIONAL_PARAMETERS`) for a body velocity or
+    a horizontal position, or a depth without any angular channel; both for both (a depth beside
+    the rotation says too little of the translation to refine it).
+    """
+    channels = set(channels)
+    angular = channels & {"phi", "theta", "psi", "p", "q", "r"}
+    names: tuple[str, ...] = ()
+    if angular:
+        names += GREY_BOX
+    if channels & {"x", "y", "u", "v", "w"} or ("z" in channels and not angular):
+        names += tuple(n for n in TRANSLATIONAL_PARAMETERS if n not in names)
+    return names
 
 
 def is_grey(name: str) -> bool:
@@ -196,7 +279,13 @@ class FitSettings:
         if name.startswith("initial."):
             return nuisance_resolution(name)
         if is_grey(name):
-            return max(GREY_RESOLUTION * abs(self.neutral(name)), GREY_FLOOR[name.split(".")[0]])
+            resolution = max(GREY_RESOLUTION * abs(self.neutral(name)), GREY_FLOOR[name.split(".")[0]])
+            physical = translational_bounds(name, self.vehicle.values)
+            if name == "buoyancy_force":
+                return RESOLUTION["buoyancy"]  # what matters is the net force, a few newtons
+            if physical is not None:
+                resolution = max(resolution, CEILING_RESOLUTION * physical[1])
+            return resolution
         effect = self.effect_of(name)
         if effect in self._builtin and effect in RESOLUTION:
             return RESOLUTION[effect]
@@ -219,9 +308,13 @@ class FitSettings:
         return not getattr(self.model.parameter_info(name)[2], "resolution", None)
 
     def bounds(self, name: str) -> tuple[float, float]:
-        """Fit bounds; a vehicle parameter's: a tenth to ten times its value (drag down to 0,
-        the CB offset on either side of the CG)."""
+        """Fit bounds; a translational vehicle parameter's from the physics
+        (:func:`translational_bounds`), another's a tenth to ten times its value (drag down
+        to 0, the CB offset on either side of the CG)."""
         if is_grey(name):
+            physical = translational_bounds(name, self.vehicle.values)
+            if physical is not None:
+                return physical
             value = self.neutral(name)
             floor = 100 * GREY_FLOOR[name.split(".")[0]]
             if name == "cb_offset.z":
@@ -240,7 +333,7 @@ class FitSettings:
     def plausible(self, effect: str) -> tuple[float, float]:
         """What the physics allows every parameter of ``effect`` (the bounds for a user effect).
 
-        Buoyancy: a tenth of the vehicle's weight; yaw moment: a quarter of what its
+        Buoyancy and a body force: a tenth of the vehicle's weight; yaw moment: a quarter of what its
         thrusters make at full forward thrust; trim: an offset that would heel the
         vehicle by at most 30 deg at rest.
         """
@@ -249,7 +342,7 @@ class FitSettings:
         if effect not in self._builtin:
             return (-math.inf, math.inf)
         vehicle = self.vehicle
-        if effect == "buoyancy":
+        if effect in ("buoyancy", "body_force"):
             weight = float(vehicle.values["mass"]) * GRAVITY
             return (-0.1 * weight, 0.1 * weight)
         if effect == "yaw_moment":

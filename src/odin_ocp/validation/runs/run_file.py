@@ -11,12 +11,13 @@ import io
 import math
 import re
 import sys
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ...common.errors import RunFileError
+from ...common.errors import OdinWarning, RunFileError
 from ...common.fileio import read_text, write_text
 from ...model.schedule import Schedule
 from ...model.thrusters import WRENCH_NAMES, volts_to_thrust, wrench_to_thrusts
@@ -25,10 +26,11 @@ from .columns import (ANGLE_CHANNELS, INPUT_FAMILIES, MEASURED_CHANNELS, POSE_CH
                       RATE_CHANNELS, THRUSTER_PREFIXES, VELOCITY_CHANNELS, _THRUSTER_COLUMN, aligned_measurement,
                       channel_difference, display_scale, display_unit, input_families, pwm_through_tables,
                       thruster_names, unwrapped, wrapped)
+from .views import RunViews
 
 
 @dataclass
-class Run:
+class Run(RunViews):
     """One measured run.
 
     Every channel keeps its own sample times: :attr:`time` is the union of all
@@ -84,6 +86,7 @@ class Run:
 
     @property
     def duration(self) -> float:
+        """Time from the first to the last sample, s."""
         return float(self.time[-1] - self.time[0])
 
     @property
@@ -371,6 +374,7 @@ def read_run(path: str | Path) -> Run:
                            f"volt_1..volt_n, pwm_1..pwm_n or F1..tau3)")
 
     body = lines[index + 1:]
+    _warn_if_cut(text, lines, index + 1, path)
     if len(body) > MAX_RUN_SAMPLES:
         raise RunFileError(f"{path}: {len(body):,} lines of samples; at most {MAX_RUN_SAMPLES:,} are read "
                            "(split the run, or resample it)")
@@ -387,10 +391,11 @@ def read_run(path: str | Path) -> Run:
                            f"does not increase (previous {time[i - 1]:g} s)")
     measured = {}
     for channel in MEASURED_CHANNELS:
-        if channel in values:
+        # A column of blanks (a sensor that logged nothing) is no channel: not compared, not fitted.
+        if channel in values and np.isfinite(values[channel]).any():
             column = values[channel]
             measured[channel] = np.radians(column) if display_scale(channel) != 1.0 else column
-    if all(np.all(np.isnan(m)) for m in measured.values()):
+    if not measured:
         raise RunFileError(f"{path}: line {header_line}: the measured state columns hold no samples")
     if len(time) < MIN_RUN_SAMPLES:
         raise RunFileError(f"{path}: run too short: {len(time)} sample{'s' if len(time) != 1 else ''} "
@@ -420,6 +425,19 @@ def read_run(path: str | Path) -> Run:
                pwm=inputs["pwm"], voltage=voltage, input_rows=input_rows)
 
 
+def _warn_if_cut(text: str, lines: list[str], first_sample: int, path: Path) -> None:
+    """Warn when the last sample row has no line end (a file cut while it was written).
+
+    A row cut in its last cell has all its cells (``-40.`` from ``-40.63``), so it
+    cannot be told from a whole row; it is read, and the warning names it.
+    """
+    last = len(lines) - next((k for k, line in enumerate(reversed(lines)) if line.strip()), 0)
+    if last > first_sample and not text.endswith(("\n", "\r")):
+        warnings.warn(f"{path}: line {last}, the last, has no line end: if the file was cut while it was "
+                      f"written, that row's last cell is cut too (end the file with a line break if it is whole)",
+                      OdinWarning, stacklevel=3)
+
+
 def _read_samples(body: list[str], columns: list[str], factors: list[float], header_line: int,
                   path: Path) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], list[int]]:
     """Parse the sample rows into one float column per known column (NaN for blanks).
@@ -446,13 +464,18 @@ def _read_samples(body: list[str], columns: list[str], factors: list[float], hea
             if len(row) > len(columns):
                 raise RunFileError(f"{path}: line {line_number}, column {len(columns) + 1}: "
                                    f"more cells than header columns ({len(row)} > {len(columns)})")
+            if len(row) < len(columns):
+                # Its cells cannot be told apart: a file cut while written, or cells lost
+                # (a blank sample is an empty cell between commas).
+                raise RunFileError(f"{path}: line {line_number}: {len(row)} cell{'s' if len(row) != 1 else ''}, "
+                                   f"the header names {len(columns)} columns (a row cut short, or cells lost)")
             n = len(row_lines)
             for j, k in enumerate(known):
-                cell = row[k].strip() if k < len(row) else ""
+                cell = row[k].strip()
                 if cell:
                     table[n, j] = _cell_number(cell, path, line_number, k, columns[k])
             for k in unknown:
-                cells_of[columns[k]].append(row[k].strip() if k < len(row) else "")
+                cells_of[columns[k]].append(row[k].strip())
             row_lines.append(line_number)
     except csv.Error as exc:
         raise RunFileError(f"{path}: line {line_number + 1}: not a CSV row ({exc})") from None
