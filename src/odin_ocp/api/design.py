@@ -31,6 +31,10 @@ class Solution:
         The switching-time schedule and its re-simulation (None with ``schedule=False``).
     legs : LegsResult or None
         A problem with legs: every leg, the joined schedule and its re-simulation.
+    robust_schedule : Schedule or None
+        With ``robust=P``: the schedule written (the robust one, or the nominal one kept).
+    end_points : dict or None
+        With ``uncertainty``: the Monte Carlo samples' end states by schedule (``uncertainty.png``).
     """
 
     problem: object
@@ -38,6 +42,8 @@ class Solution:
     direct: object | None = None
     switching: object | None = None
     legs: object | None = None
+    robust_schedule: Schedule | None = None
+    end_points: dict | None = None
 
     @property
     def final_time(self) -> float:
@@ -50,6 +56,8 @@ class Solution:
         """The implementable thrust schedule (``schedule.yaml``), or None."""
         if self.legs is not None:
             return self.legs.schedule
+        if self.robust_schedule is not None:
+            return self.robust_schedule
         return self.switching.schedule if self.switching is not None else None
 
     @property
@@ -73,6 +81,7 @@ class Solution:
             s = self.report["schedule"]
             lines.append(f"schedule: T = {s['final_time']:.6f} s, {s['arcs']} arcs, switchings {s['switchings']}, "
                          f"re-simulation miss {s['resim_final_error']['position'] * 100:.3f} cm")
+        lines.extend(_uncertainty_lines(self.report))
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
@@ -107,11 +116,17 @@ class Solution:
             return
         write_text(directory / "nodes.csv", self.direct.to_csv())
         if self.switching is not None:
-            self.switching.schedule.save(directory / "schedule.yaml")
+            self.schedule.save(directory / "schedule.yaml")
         write_json(directory / "report.json", self.report)
         if figures:
-            write_figures(directory, self.problem.name, self.problem.vehicle, self.direct, self.schedule,
-                          self.trajectory, worker=worker)
+            write_figures(directory, self.problem.name, self.problem.vehicle, self.direct, self.switching.schedule
+                          if self.switching is not None else None, self.trajectory, worker=worker)
+        if figures and self.end_points:
+            from ..common.plots import save_figure
+            from ..studies.robust import end_points_figure
+
+            title = f"{self.problem.name}: end points of {self.report['uncertainty']['samples']} parameter samples"
+            save_figure(end_points_figure(self.problem, self.end_points, title), directory / "uncertainty.png")
 
 
 def load(problem, vehicle=None, voltage: float | None = None, intervals: int | None = None,
@@ -145,7 +160,8 @@ def _document(problem, vehicle, voltage=None):
 
 def solve(problem, vehicle=None, *, voltage: float | None = None, intervals: int | None = None,
           schedule: bool = True, effect_files: Sequence = (), parallel: bool = False,
-          progress: Callable[[str], None] | None = None) -> Solution:
+          progress: Callable[[str], None] | None = None, uncertainty: bool = False, samples: int | None = None,
+          seed: int = 0, robust: float | None = None) -> Solution:
     """Solve a minimum-time problem and derive its implementable schedule (``odin-ocp solve``).
 
     Parameters
@@ -168,6 +184,14 @@ def solve(problem, vehicle=None, *, voltage: float | None = None, intervals: int
         the same results).
     progress : callable, optional
         Called with one line per stage (the command prints them on stderr).
+    uncertainty : bool
+        Add the ``uncertainty`` block (docs/spec.md section 8, ``--uncertainty``) from the fit's
+        covariance in the vehicle file's ``fitted:`` record.
+    samples, seed : int, optional
+        Monte Carlo samples (default 300; 1000 with ``robust``) and their seed (``--samples``, ``--seed``).
+    robust : float, optional
+        P: also design a schedule that arrives with probability P (``--robust P``; the ``robust``
+        block; :attr:`Solution.schedule` is then that schedule).
 
     Returns
     -------
@@ -193,6 +217,14 @@ def solve(problem, vehicle=None, *, voltage: float | None = None, intervals: int
 
     loaded = load(problem, vehicle, voltage, intervals, effect_files)
     model = OdinModel(loaded.vehicle)
+    wanted = uncertainty or robust is not None
+    if wanted:
+        from ..common.errors import OdinError
+        from ..studies.fitted import fitted_distribution
+
+        if isinstance(loaded, LegsProblem):
+            raise OdinError(f"{loaded.name}: --uncertainty and --robust take a problem without legs")
+        fitted_distribution(loaded.vehicle)  # before solving: a vehicle without a fit is refused at once
     if isinstance(loaded, LegsProblem):
         from ..design.legs import solve_legs
 
@@ -203,7 +235,47 @@ def solve(problem, vehicle=None, *, voltage: float | None = None, intervals: int
 
     report, direct, switching = solve_single(loaded, model, schedule, progress, parallel=parallel)
     warn(*report.get("warnings", []))
-    return Solution(loaded, report, direct=direct, switching=switching)
+    solution = Solution(loaded, report, direct=direct, switching=switching)
+    if wanted:
+        _add_uncertainty(solution, model, samples, seed, robust, parallel, progress)
+    return solution
+
+
+def _add_uncertainty(solution: Solution, model, samples, seed: int, robust, parallel: bool, progress) -> None:
+    """The ``uncertainty`` (and ``robust``) blocks, the schedule to write and the end points."""
+    from ..common.errors import OdinError
+    from ..studies.robust import uncertainty_report
+
+    if solution.switching is None or not solution.success:
+        raise OdinError(f"{solution.problem.name}: --uncertainty and --robust need a solved switching-time "
+                        f"schedule (not --no-schedule, and the solve must succeed)")
+    samples = samples or (1000 if robust is not None else 300)
+    if progress:
+        progress(f"{solution.problem.name}: uncertainty from the fit's covariance, {samples} Monte Carlo samples")
+    blocks, schedule, points = uncertainty_report(solution.problem, model, solution.direct, solution.switching,
+                                                  samples, seed, robust, workers=None if parallel else 1)
+    solution.report.update(blocks)
+    solution.end_points = points
+    if robust is not None:
+        solution.robust_schedule = schedule
+
+
+def _uncertainty_lines(report: dict) -> list[str]:
+    lines = []
+    block = report.get("uncertainty")
+    if block:
+        t, miss, mc = block["final_time"], block["miss"]["position"], block["monte_carlo"]
+        lines.append(f"uncertainty: T = {t['value']:.4f} +- {t['std']:.4f} s; end position std "
+                     f"{miss['std'] * 100:.3f} cm (first order), {mc['position_std'] * 100:.3f} cm (Monte Carlo, "
+                     f"{block['samples']} samples, {mc['seconds']:.2f} s); within tolerance "
+                     f"{mc['p_within_tolerance']:.1%}")
+    robust = report.get("robust")
+    if robust:
+        lines.append(f"robust (P = {robust['probability']:g}): T = {robust['final_time']:.4f} s against "
+                     f"{robust['nominal_final_time']:.4f} s; within tolerance {robust['p_within_tolerance']:.1%} "
+                     f"against {robust['nominal_p_within_tolerance']:.1%} ({robust['samples']} fresh samples, "
+                     f"{robust['scenarios']} scenarios, {robust['solve_seconds']:.1f} s)")
+    return lines
 
 
 def simulate(schedule, vehicle=None, *, dt: float = 0.05, method: str = "cvodes",

@@ -12,6 +12,14 @@ states.png, thrusts.png and xy.png. Exit 1, with report.json saying "failed", wh
 re-simulation misses the problem's tolerance; an Ipopt failure writes nothing.
 With --voltage V (or the problem's 'voltage:') the thrust limits are what the vehicle's
 command tables give at V, and the schedule records V for export.
+
+With --uncertainty (a vehicle whose file has a fit's 'fitted:' record) the report adds the
+"uncertainty" block (docs/spec.md section 8): the optimal time and switching times +- their
+standard deviations, the end-state miss of the schedule held, first order and by a Monte
+Carlo of --samples draws of the fit's distribution, and the parameters ranked by their share
+of the miss variance; DIR/uncertainty.png draws the samples' end points. With --robust P the
+report adds the "robust" block and schedule.yaml is the robust schedule: one set of commands
+that reaches the tolerance with probability P (docs/solving.md).
 """
 
 from __future__ import annotations
@@ -35,6 +43,28 @@ def interval_count(text: str) -> int:
     return value
 
 
+def sample_count(text: str) -> int:
+    """``--samples N``: an integer of at least 10 (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer of at least 10, got {text!r}") from None
+    if value < 10:
+        raise argparse.ArgumentTypeError(f"must be an integer of at least 10, got {value}")
+    return value
+
+
+def probability(text: str) -> float:
+    """``--robust P``: a probability strictly between 0 and 1 (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a probability between 0 and 1, got {text!r}") from None
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"must be a probability between 0 and 1 (exclusive), got {value:g}")
+    return value
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("problem", metavar="PROBLEM", help="problem file (YAML, kind: problem)")
     add_vehicle_argument(parser)
@@ -46,6 +76,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--intervals", type=interval_count, default=None, help="override the problem's N")
     parser.add_argument("--no-schedule", action="store_true", help="stop after the direct solution")
     parser.add_argument("--no-figures", action="store_true", help="write report, CSV and schedule only")
+    parser.add_argument("--uncertainty", action="store_true",
+                        help="error bars from the vehicle file's fit (its 'fitted:' covariance): first order and "
+                             "Monte Carlo (report 'uncertainty', uncertainty.png)")
+    parser.add_argument("--samples", type=sample_count, default=None, metavar="N",
+                        help="Monte Carlo samples of --uncertainty / --robust (default 300; --robust: 1000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the Monte Carlo samples (default 0)")
+    parser.add_argument("--robust", type=probability, default=None, metavar="P",
+                        help="design one schedule that reaches the tolerance with probability P under the fit's "
+                             "distribution (implies --uncertainty; schedule.yaml is the robust one)")
     parser.add_argument("--serial", action="store_true",
                         help="everything in this process (default: with two or more cores, the second local "
                              "solve and the figures run in forked processes; same results)")
@@ -65,7 +104,8 @@ def run(args: argparse.Namespace) -> int:
 
     # Started first, so that matplotlib is imported while the solver runs.
     with figure_worker(not args.serial and not args.no_figures) as figures:
-        solution = solve(problem, schedule=not args.no_schedule, parallel=not args.serial, progress=progress)
+        solution = solve(problem, schedule=not args.no_schedule, parallel=not args.serial, progress=progress,
+                         uncertainty=args.uncertainty, samples=args.samples, seed=args.seed, robust=args.robust)
         with output_directory(args, out) as stage:
             solution.save(stage, figures=not args.no_figures, worker=figures)
     print(solution.summary())
