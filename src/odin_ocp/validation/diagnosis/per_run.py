@@ -30,6 +30,8 @@ from .method import run_day
 #: (what a battery's voltage does to every thruster).
 PER_RUN = (("buoyancy", "delta"), ("thrust_scale", "k"))
 UNITS = {"buoyancy.delta": "N", "thrust_scale.k": ""}
+#: Iterations of one run's fit (it starts at the chosen model, close to its answer).
+PER_RUN_NFEV = 40
 
 
 @dataclass
@@ -108,13 +110,14 @@ def fit_per_run(whole: Sequence[Run], parts: Mapping[str, Sequence[Run]], vehicl
         try:
             fitter = EffectFitter(list(parts[run.name]), vehicle, noise, model, channels=channels, loss=loss)
             fit = fitter.fit([e for e, _ in shows], parameters={e: [q] for e, q in shows}, base=base,
-                             max_nfev=20, final_jacobian="chord")
+                             max_nfev=PER_RUN_NFEV, final_jacobian="chord")
         except (IdentifiabilityError, OdinError):
             continue
         if not fit.success:
             continue
         for effect, short in shows:
-            if short not in fit.params.get(effect, {}):
+            # A value at its bound or outside physics stands for something else: the run keeps its day's.
+            if short not in fit.params.get(effect, {}) or fitter.settings.implausibility(effect, fit.params[effect]):
                 continue
             entry = found[f"{effect}.{short}"]
             entry.runs[run.name] = (float(fit.params[effect][short]),

@@ -487,6 +487,11 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
             sensors.setdefault(name.split(".")[0], []).append(f"{name[-1]} {value:+.3f} m")
         return _join([f"the {'DVL' if s == 'dvl' else 'depth sensor'} at {', '.join(v)} from the centre of gravity"
                       for s, v in sensors.items()])
+    if effect == "thruster_position":
+        return _join([f"thruster {k[1:]} {abs(v) * 100:.1f} cm {'lower' if v > 0 else 'higher'} than the file says"
+                      for k, v in params.items()])
+    if effect == "thrust_scale":
+        return f"every thruster delivering {params['k'] * 100:.0f} % of its thrust"
     if effect == "trim":
         x, y = params.get("x", 0.0), params.get("y", 0.0)
         parts = [f"{abs(v) * 1000:.1f} mm {(fwd if v > 0 else aft)}" for v, fwd, aft in
