@@ -186,6 +186,28 @@ def grey_box_parameters(channels) -> tuple[str, ...]:
     return names
 
 
+def mounted_pairs(model) -> tuple[str, ...]:
+    """``thruster_position`` parameters fitted by default: the heights of horizontal thrusters that
+    push along the same axis as another (a surge pair on one frame), not those of a lone one.
+
+    A pair's height shows in every run that drives its axis (a pitch rate that follows the surge
+    force, on every day of the 2016 BlueROV); a lone thruster's moment trades off with the damping
+    and inertia of the axis it turns (the BlueROV's sway thruster, also used to roll, fits a height
+    that one afternoon's roll runs need and the next afternoon's do not), so it is fitted only
+    when named (``EffectFitter.fit(..., parameters={"thruster_position": ["z6"]})``).
+    """
+    directions = np.asarray(model.allocation, float)[:3, :]
+    norms = np.linalg.norm(directions, axis=0)
+    unit = directions / np.where(norms > 0, norms, 1.0)
+    names = []
+    for i in range(unit.shape[1]):
+        horizontal = norms[i] > 0 and abs(unit[2, i]) < 0.5
+        paired = any(j != i and abs(float(unit[:, i] @ unit[:, j])) > 0.99 for j in range(unit.shape[1]))
+        if horizontal and paired:
+            names.append(f"thruster_position.z{i + 1}")
+    return tuple(names)
+
+
 def is_grey(name: str) -> bool:
     """Whether ``name`` is one of the vehicle's own parameters (docs/spec.md section 10)."""
     return name in MODEL_PARAMETERS
@@ -255,6 +277,8 @@ class FitSettings:
         """Full names an effect fits by default (a vehicle parameter: itself)."""
         if is_grey(effect):
             return (effect,)
+        if effect == "thruster_position":
+            return mounted_pairs(self.model)
         return tuple(n for n in self.model.effect_parameter_names(effect) if n not in NOT_FITTED_BY_DEFAULT)
 
     def neutral(self, name: str) -> float:
