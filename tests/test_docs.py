@@ -356,3 +356,39 @@ def test_the_examples_folder_holds_the_api_md_example():
     doc = _doc("docs/api.md")
     assert (ROOT / "examples" / "api_tour.py").read_text() == build.script(doc), "run python examples/build.py"
     assert (ROOT / "examples" / "api_tour.ipynb").read_text() == build.notebook(doc), "run python examples/build.py"
+
+
+def _rows_after(name: str, marker: str) -> list[list[str]]:
+    """Every row of the markdown table after ``marker`` in doc ``name`` (cells, header left out)."""
+    text = _doc(name)
+    assert marker in text, f"{name}: the marker {marker!r} is gone; realign the test with the doc"
+    rows = []
+    for line in text.split(marker, 1)[1].lstrip().splitlines():
+        if not line.startswith("|"):
+            break
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if cells[0] != "run" and not set(cells[0]) <= set("-"):
+            rows.append(cells)
+    return rows
+
+
+@pytest.mark.slow
+def test_chapter_3_validation_tables_are_the_diagnosis(bluerov_runs, tmp_path, capsys):
+    """The tutorial's and validation.md's left-out fit % are what diagnose with no option gives (issue 27 item 27)."""
+    import json
+
+    fitted, left_out = ("yaw_1", "pitch_roll_1", "all_3"), ("yaw_2", "pitch_roll_2", "all_4")
+    assert main(["diagnose", *(str(bluerov_runs[n]) for n in fitted), "--validate",
+                 *(str(bluerov_runs[n]) for n in left_out), "--vehicle", str(BLUEROV_MAP.parent / "bluerov_2016.yaml"),
+                 "--no-figures", "--json", "--out", str(tmp_path / "d")]) == 0
+    report = json.loads(capsys.readouterr().out)
+    ours = {e["run"]: e["final"]["fit_percent"] for e in report["validation"] + report["estimation"]}
+    marker = "<!-- checked: tests/test_docs.py test_chapter_3_validation_tables_are_the_diagnosis (slow) -->"
+    rows = _rows_after("docs/tutorial.md", marker)
+    assert [(r[0], r[1]) for r in rows] == [("yaw_2", "r"), ("pitch_roll_2", "p"), ("pitch_roll_2", "q"),
+                                            ("all_4", "p"), ("all_4", "q"), ("all_4", "r")]
+    for run, channel, *_, quoted in rows:
+        _same("docs/tutorial.md", quoted, ours[run][channel], f"{run} {channel}")
+    for run, _, channels, *cells in _rows_after("docs/validation.md", marker):
+        for channel, quoted in zip(channels.split(" / "), cells[2].split(" / ")):
+            _same("docs/validation.md", quoted, ours[run][channel], f"{run} {channel}")

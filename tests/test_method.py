@@ -146,3 +146,6 @@ def test_a_score_clips_a_lost_run_and_a_more_complex_model_must_gain_the_margin(
     assert chosen([given, slightly]) == 0
     assert chosen([given, slightly, clearly]) == 2
     assert chosen([given, dataclasses.replace(clearly, failed=["a"])]) == 0
+    # A fold fit stopped at its iteration cap still scores: the model can be kept, and says so.
+    stopped = dataclasses.replace(clearly, stopped=["a"])
+    assert chosen([given, stopped]) == 1 and stopped.to_dict()["stopped"] == ["a"]

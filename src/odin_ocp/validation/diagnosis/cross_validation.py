@@ -17,8 +17,9 @@ simulated free from their measured start (:func:`~odin_ocp.validation.diagnosis.
   changes from run to run), each clipped to [:data:`SCORE_FLOOR`, 100] so that one run a
   model loses entirely does not outweigh everything else;
 - the model kept is the best-scoring one, a more complex one only when it gains at least
-  :data:`CV_MARGIN` points on the best simpler one; a model whose fit on a fold fails is not
-  kept; the vehicle given is the answer when nothing beats it.
+  :data:`CV_MARGIN` points on the best simpler one; a model whose fit on a fold cannot be made
+  is not kept (a fold fit stopped at :data:`FOLD_NFEV` iterations scores with the values it
+  reached, and is named); the vehicle given is the answer when nothing beats it.
 """
 
 from __future__ import annotations
@@ -63,7 +64,10 @@ class ScoredModel:
     held_out : dict
         Run -> channel -> free-run fit % when that run was held out.
     failed : list of str
-        Folds whose fit did not converge or could not be made (named by their runs).
+        Folds whose fit could not be made (named by their runs): the model is not kept.
+    stopped : list of str
+        Folds whose fit stopped at :data:`FOLD_NFEV` iterations before converging: scored with
+        the values reached.
     """
 
     structure: list[str]
@@ -71,11 +75,13 @@ class ScoredModel:
     score: float
     held_out: dict[str, dict[str, float]] = field(default_factory=dict)
     failed: list[str] = field(default_factory=list)
+    stopped: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {"structure": list(self.structure), "score": _round(self.score),
                 "held_out": {run: {c: _round(v) for c, v in cells.items()} for run, cells in self.held_out.items()},
-                **({"failed": list(self.failed)} if self.failed else {})}
+                **({"failed": list(self.failed)} if self.failed else {}),
+                **({"stopped": list(self.stopped)} if self.stopped else {})}
 
 
 def folds(runs: Sequence[Run]) -> tuple[list[list[str]], str]:
@@ -128,6 +134,7 @@ def cross_validate(path: Sequence[tuple[list[str], Fit | None]], whole: Sequence
     for structure, full in path:
         cells: dict[str, dict[str, float]] = {}
         failed: list[str] = []
+        stopped: list[str] = []
         for names in held:
             training = [piece for run in whole if run.name not in names for piece in parts[run.name]]
             values: dict[str, float] = {}
@@ -140,7 +147,9 @@ def cross_validate(path: Sequence[tuple[list[str], Fit | None]], whole: Sequence
                     failed.append(", ".join(names))
                     continue
                 if not fold.success:
-                    failed.append(", ".join(names))
+                    # Stopped at FOLD_NFEV from the all-runs fit: the values it reached still predict
+                    # the held-out runs (pessimistically); named, not dropped.
+                    stopped.append(", ".join(names))
                 values = fold.values()
             for name in names:
                 run = by_name[name]
@@ -151,7 +160,7 @@ def cross_validate(path: Sequence[tuple[list[str], Fit | None]], whole: Sequence
                     # that changes from run to run and that no shared model holds.
                     percent["z"] = horizon_fit(run, vehicle, values, noise, model, fitted)[0].get("z", math.nan)
                 cells[name] = {c: float(percent[c]) for c in excited[name] if c in percent}
-        out.append(ScoredModel(list(structure), full, score(cells), cells, failed))
+        out.append(ScoredModel(list(structure), full, score(cells), cells, failed, stopped))
     return out, kind
 
 
