@@ -298,13 +298,7 @@ class Diagnosis(DiagnosisViews):
                 lines.append(f"  {'':14s} IMPLAUSIBLE: {_join(c.flags)}")
         for effect, reason in self.not_identifiable.items():
             lines.append(f"  {effect:14s} not identifiable: {reason}")
-        if self.selected:
-            lines.append("stepwise selection:")
-            for i, (effect, step) in enumerate(zip(self.selected, self.steps), start=1):
-                lines.append(f"  {i}. + {effect:12s} position RMSE {_m(step.position_rmse)}; "
-                             + _rmse_text(step.rmse))
-        else:
-            lines.append("stepwise selection: nothing selected")
+        lines += _path_lines(self)
         from .free_run import table_lines
 
         if self.estimation:
@@ -318,6 +312,19 @@ class Diagnosis(DiagnosisViews):
                              f"{c.channel:6s} {c.ratio:6.2f}  p {c.whiteness_p:8.2g}  "
                              f"{c.input_correlation:+.2f}  {'explained' if c.explained else 'NOT EXPLAINED'}")
         return lines
+
+
+def _path_lines(diagnosis: Diagnosis) -> list[str]:
+    """The stepwise path of :meth:`Diagnosis.summary_lines`: the refined block as one fit (it is
+    one), then each effect added on top."""
+    if not diagnosis.selected:
+        return ["stepwise selection: nothing selected"]
+    n = len([e for e in diagnosis.refined if e in diagnosis.selected])
+    path = ([(f"refined ({n} together)", diagnosis.steps[n - 1])] if n else []) + \
+        list(zip(diagnosis.selected, diagnosis.steps))[n:]
+    return ["stepwise selection:"] + [f"  {i}. + {effect:12s} position RMSE {_m(step.position_rmse)}; "
+                                      + _rmse_text(step.rmse) for i, (effect, step) in
+                                      enumerate(path, start=0 if n else 1)]
 
 
 def _report(diagnosis: Diagnosis, written: str | None) -> dict:
