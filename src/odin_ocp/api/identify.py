@@ -61,8 +61,10 @@ def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None =
     vehicle : Vehicle or path, optional
         The model diagnosed; must be the vehicle the runs record (default: that one).
     effects : sequence of str, optional
-        Candidate effects (``--effects``; default: every effect of the vehicle's model, the
-        built-ins of docs/spec.md section 6 then its user effects; an empty list is an error).
+        Candidate effects (``--effects``; default: the vehicle model's effects that are candidates,
+        the built-ins of docs/spec.md section 6 but ``body_force``, ``sensor_offset`` (a driven
+        translation's own) and ``thrust_scale`` (fitted per run), then its user effects; an empty
+        list is an error).
     params : sequence of str
         Vehicle parameters added as candidates (``--param``, grey box: ``drag.linear.roll``...).
     grey_box : bool
