@@ -1,7 +1,7 @@
 """The 2016 BlueROV's real runs fitted and validated (issue 21, docs/validation.md "Real runs").
 
-Fitted on the estimation runs yaw_1, pitch_roll_1 and all_3 with the recommended invocation for
-real runs, the model must predict the three validation runs it never saw (yaw_2, pitch_roll_2,
+Fitted on the estimation runs yaw_1, pitch_roll_1 and all_3 (diagnose with no option; fit with the
+thesis's structure named), the model must predict the three validation runs it never saw (yaw_2, pitch_roll_2,
 all_4) better than the published model does: on each of the six excited validation channels above
 the better of the thesis's two parameter sets, and on average 10 points above it. The published
 numbers are the independent reproduction of the real-logs issue (issue 20), not our output.
@@ -58,9 +58,9 @@ def _check_beats_published(fit_percent):
 @pytest.mark.slow
 def test_diagnose_predicts_the_validation_runs_better_than_the_published_model(imported, tmp_path, capsys):
     out = tmp_path / "diagnose"
+    # No option but the vehicle: the diagnosis chooses its method for logged runs (issue 25).
     assert main(["diagnose", *(imported[n] for n in ESTIMATION), "--validate", *(imported[n] for n in VALIDATION),
-                 "--vehicle", VEHICLE, "--refine", "grey-box,thruster_delay,reverse_gain", *OPTIONS,
-                 "--no-figures", "--json", "--out", str(out)]) == 0
+                 "--vehicle", VEHICLE, "--no-figures", "--json", "--out", str(out)]) == 0
     report = json.loads(capsys.readouterr().out)
     fit_percent = {e["run"]: e["final"]["fit_percent"] for e in report["validation"]}
     assert sorted(fit_percent) == sorted(VALIDATION)
