@@ -4,7 +4,7 @@
 #   Linköping University, 2016; bags from the public repository MrEkelund/ExjobbROV on GitHub,
 #   commit 3c48eba7 (2016-06-09), simulink/Estimation/bag/*.bag. The bags are NOT shipped with
 #   odin_ocp (no licence is stated for the data): fetch them from that repository.
-# What the topics hold (decoded from every message; ../shared/notes/bluerov-2016.md):
+# What the topics hold (decoded from every message; docs/import.md):
 #   /rovio/thrusters            std_msgs/UInt16MultiArray, PWM (us) of thrusters 1..6 as sent to the
 #                               ESCs, about 4.5 messages a second: held until the next message
 #   /sensor_fusion/states       std_msgs/Float64MultiArray at about 210 Hz: roll, pitch, yaw (rad),

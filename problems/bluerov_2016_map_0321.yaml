@@ -3,7 +3,7 @@
 # Source: the bags of E. Ekelund and A. Aili's master's thesis (Linköping University, 2016),
 #   github.com/MrEkelund/ExjobbROV, commit 3c48eba7, simulink/Estimation/bag/ (not shipped: no
 #   licence is stated for the data). The day's layout, decoded from every message
-#   (../shared/data/bluerov-2016-days/README.md): /rovio/thrusters PWM (us) of thrusters 1..6, about
+#   (docs/import.md, "The 2016 BlueROV bags"): /rovio/thrusters PWM (us) of thrusters 1..6, about
 #   2.3 messages a second, held; /sensor_fusion/states in DEGREES and in the order yaw, pitch, roll,
 #   p, q, r (deg/s), depth (m, down), three accelerations. No pressure topic on this day.
 # Every column is stamped with the bag's receive time. Usage:

@@ -4,7 +4,7 @@
 # Source: the bags of E. Ekelund and A. Aili's master's thesis (Linköping University, 2016),
 #   github.com/MrEkelund/ExjobbROV, commit 3c48eba7, simulink/Estimation/bag/ (not shipped: no
 #   licence is stated for the data). The day's layout, decoded from every message
-#   (../shared/data/bluerov-2016-days/README.md): /rovio/thrusters PWM (us) of thrusters 1..6, about
+#   (docs/import.md, "The 2016 BlueROV bags"): /rovio/thrusters PWM (us) of thrusters 1..6, about
 #   4.9 messages a second, held; /sensor_fusion/states in radians: roll, pitch, yaw, p, q, r (rad/s),
 #   depth (m, down, element 6 on this day, not 9), three accelerations. No pressure topic.
 # Every column is stamped with the bag's receive time. Usage:

@@ -1,6 +1,6 @@
 # Tartan AUV "Kingfisher" (Carnegie Mellon University, 2022): eight thrusters, four vectored
 # horizontal and four vertical. The parameter set the team had in use on the test day of its
-# 2022-12-01 pool runs (../shared/data/tauv-2022/, problems/tauv_2022_map.yaml).
+# 2022-12-01 pool runs (github.com/Tartan-AUV/TAUV-Playground, commit d9405b8c, model-identification/data/bags-12-01-22/; problems/tauv_2022_map.yaml; docs/tutorial.md chapter 5).
 #
 # Sources
 #   Dynamics: the team's controller.yaml, `dynamics:` block, repository
@@ -10,7 +10,7 @@
 #     centre of gravity = centre of buoyancy = (0, 0, 0), moments Ixx Iyy Izz 10 60 60 kg m^2,
 #     linear damping 10 10 10 0 0 0, quadratic damping 0, added mass 10 10 10 0 0 0.
 #   Thrusters: TAM.yaml of the same commit (identical at every later commit up to the HEAD
-#     92eaeab5 that ../shared/data/tauv-2022/config/TAM.yaml comes from): the thruster allocation
+#     92eaeab5): the thruster allocation
 #     matrix, rows x y z roll pitch yaw of the body frame (x forward, y starboard, z down, as
 #     odin_ocp's), one column per thruster. Thrusters 2, 3, 6, 7 are the vertical ones, 1, 4, 5, 8
 #     the horizontal ones at 45 deg (their lines of action pass 0.330 m from the origin).
@@ -19,7 +19,7 @@
 #     48.76 N forward, 37.96 N reverse (the driver's own clamps, 60 / 45 N, lie beyond them).
 #   The state estimator's DVL offset (state_estimation.yaml of the same commit), for a model of the
 #     DVL's velocity: (-0.16256, 0, 0.110236) m from the origin; not a field of this file.
-# Neither the run data (../shared/data/tauv-2022/README.md) nor the team's repository states a
+# Neither the run data nor the team's repository states a
 # licence: this file stays in odin_ocp's repository and is not shipped in the package (setup.py).
 #
 # ASSUMED (the team's set does not say):
@@ -30,7 +30,7 @@
 # What the set gives and a model may find unphysical, kept as published: no rotational damping
 # (linear and quadratic 0) and no righting moment (the CB at the CG): rotation driven by the
 # commanded torques alone is undamped. The team's three later sets (commits c5e3ae5a, 9d08b1fb,
-# 92eaeab5; ../shared/data/tauv-2022/README.md) are not files here.
+# 92eaeab5 of TAUV-Packages) are not files here.
 name: TAUV Kingfisher 2022
 description: >-
   Tartan AUV's Kingfisher (CMU, 2022): eight thrusters, four vectored horizontal (1, 4, 5, 8)
