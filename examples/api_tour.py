@@ -43,7 +43,7 @@ steps = diagnosis.plot()  # the command's rmse_steps.png
 import os
 from pathlib import Path
 
-data = Path(os.environ.get("ODIN_OCP_SHARED_DATA", "../shared/data"))
+data = Path(os.environ.get("ODIN_OCP_SHARED_DATA", "bags"))
 logged = odin_ocp.import_log(data / "bluerov-2016" / "yaw_1_2016-04-18-13-44-26.bag",
                              map="problems/bluerov_2016_map.yaml", vehicle="problems/bluerov_2016.yaml")
 print(logged.summary().splitlines()[0])

@@ -1,26 +1,10 @@
-"""Simulating a run on its own sample grid: lagged fixed-step RK4 in compiled chunks.
+"""Simulating a run for the comparison: its free run with the accurate or the fast simulator.
 
-The one engine behind the comparison's fast free-run trajectories and signature
-templates (:func:`simulate_run`) and the fits, which propagate
-forward sensitivities in the same pass (:func:`odin_ocp.validation.fitting.effect_fitter.predict`).
-
-- Every sample interval is split into equal steps of at most ``max_step``
-  (:func:`integration_grid`); the thrust command of the interval's first sample
-  is held over it.
-- A thruster delay d (``thruster_delay.d``) is applied to that command history:
-  each step receives the average of the delayed command over the step, a blend of
-  the two commands whose change falls inside it, with a weight linear in d
-  (:meth:`StepGrid.step_inputs`). The blend keeps the thrust impulse of every step
-  exact and the response differentiable in d (the fits need its sensitivity); the
-  change itself is placed to within a step.
-- One step is :func:`odin_ocp.model.dynamics.rk4_step` (lagged) on the state, with the
-  thrusters' delivered thrust carried across command changes in closed form: the
-  state is augmented with the delivered thrusts (20 numbers, :data:`N_AUG`).
-- :data:`CHUNK` steps run in one call (``mapaccum``) of a function compiled to C
-  once per vehicle geometry (:func:`odin_ocp.common.compiled.compiled`: the allocation
-  matrix is in the code), evaluated in place on numpy buffers: the loop over steps
-  runs in C, about seven times faster (sensitivity step) than in CasADi's virtual
-  machine, and no Python runs per step.
+:func:`simulate_run` simulates a run from its measured initial state on its own sample grid
+(with the measured attitude as input where the run is driven by it,
+:mod:`odin_ocp.validation.comparison.measured_attitude`). The engine, lagged fixed-step RK4 in
+compiled chunks that the fits share, is :mod:`odin_ocp.validation.comparison.stepping`; its
+names are re-exported here.
 """
 
 from __future__ import annotations
