@@ -32,26 +32,23 @@ from .options import (add_effect_file_argument, add_out_argument, add_vehicle_ar
                       positive_number, problem_vehicle_option)
 
 
-def interval_count(text: str) -> int:
-    """``--intervals N``: an integer of at least 2 (argparse type)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer of at least 2, got {text!r}") from None
-    if value < 2:
-        raise argparse.ArgumentTypeError(f"must be an integer of at least 2, got {value}")
-    return value
+def _integer_at_least(minimum: int, option: str):
+    """argparse type of ``option``: an integer of at least ``minimum``."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer of at least {minimum}, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer of at least {minimum}, got {value}")
+        return value
+
+    parse.__doc__ = f"``{option}``: an integer of at least {minimum} (argparse type)."
+    return parse
 
 
-def sample_count(text: str) -> int:
-    """``--samples N``: an integer of at least 10 (argparse type)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer of at least 10, got {text!r}") from None
-    if value < 10:
-        raise argparse.ArgumentTypeError(f"must be an integer of at least 10, got {value}")
-    return value
+interval_count = _integer_at_least(2, "--intervals N")
+sample_count = _integer_at_least(10, "--samples N")
 
 
 def probability(text: str) -> float:
