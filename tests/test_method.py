@@ -149,3 +149,16 @@ def test_a_score_clips_a_lost_run_and_a_more_complex_model_must_gain_the_margin(
     # A fold fit stopped at its iteration cap still scores: the model can be kept, and says so.
     stopped = dataclasses.replace(clearly, stopped=["a"])
     assert chosen([given, stopped]) == 1 and stopped.to_dict()["stopped"] == ["a"]
+
+
+def test_a_final_fit_that_stopped_is_not_written_and_the_headline_says_why(odin):
+    from odin_ocp.validation.diagnosis.diagnose import diagnose
+
+    run, _ = synthesize(SURGE, seed=5, name="sinks", effects={"buoyancy": {"delta": -2.0}})
+    diagnosis = diagnose([run], odin, effects=["buoyancy"])
+    assert diagnosis.selected == ["buoyancy"] and diagnosis.fitted_vehicle() is not None
+    assert diagnosis.final.params["buoyancy"]["delta"] == pytest.approx(-2.0, abs=0.3)
+    diagnosis.steps[-1] = dataclasses.replace(diagnosis.final, success=False, message="iteration limit reached")
+    assert diagnosis.fitted_vehicle() is None
+    assert "Nothing written: the final fit did not converge (iteration limit reached)" in "\n".join(
+        diagnosis.headline())

@@ -119,6 +119,11 @@ def headline_lines(diagnosis, written: str | None = None) -> list[str]:
                      f"(sensor checks).")
     if written is not None:
         lines.append(f"Written: {written}.")
+    elif diagnosis.selected and not diagnosis.final.success:
+        lines.append(f"Nothing written: the final fit did not converge ({diagnosis.final.message or 'stopped'}); "
+                     f"its values are the report's, not a vehicle file's.")
+    elif diagnosis.selected and worse:
+        lines.append("Nothing written: a model that predicts the runs left out worse is no answer.")
     elif diagnosis.selected:
         lines.append("Nothing written (the report only).")
     missing = _missing(diagnosis)
