@@ -95,6 +95,10 @@ def headline_lines(diagnosis, written: str | None = None) -> list[str]:
         lines.append(f"The run{plural} fitted {verb} NOT explained down to {their} noise: {len(bad)} channel(s) above it"
                      + (f" (worst: {named} the noise)" if named else "") + ".")
     lines.append(f"Model: {_model_words(diagnosis)}.")
+    method = diagnosis.method
+    if method is not None and method.kind == "logged" and method.selection == "bic" and diagnosis.selected:
+        lines.append("One logged run (or day): its effects are chosen by BIC, which counts a filter's correlated "
+                     "samples as evidence; judge the model on another run (--validate) before using it.")
     for found in diagnosis.per_run:
         lines.append(f"Per run: {found.words()}.")
     if validation:
