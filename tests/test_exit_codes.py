@@ -101,3 +101,21 @@ def test_sys_exit_in_an_effect_file_is_an_error_not_a_silent_success(tmp_path, c
     assert capsys.readouterr().err == (f"odin-ocp simulate: error: {path}:2: cannot import: it calls sys.exit(0); "
                                        "an effect file only defines effects\n")
     assert not out.exists()
+
+
+def test_an_ipopt_failure_after_ctrl_c_is_the_interrupt_not_a_solver_error(monkeypatch):
+    """Ctrl-C in Ipopt's first iteration ends it with NonIpopt_Exception_Thrown: status 130, not 1."""
+    import signal
+
+    import odin_ocp.common.interrupts as interrupts
+    from odin_ocp.common.errors import SolverError
+    from odin_ocp.design.acceptance import ipopt_outcome
+
+    failed = {"return_status": "NonIpopt_Exception_Thrown", "iter_count": 0, "success": False}
+    with pytest.raises(SolverError, match="did not converge"):
+        ipopt_outcome(failed, "problem 'p': Ipopt")
+    with interrupts.interrupts_remembered():
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)  # the handler remembers it, as during a solve
+        with pytest.raises(KeyboardInterrupt):
+            ipopt_outcome(failed, "problem 'p': Ipopt")

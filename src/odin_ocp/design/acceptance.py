@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..common.errors import SolverError
+from ..common.interrupts import raise_if_interrupted
 from ..model.schedule import Schedule
 from ..model.simulate import Trajectory, simulate
 from .problem import Problem
@@ -118,6 +119,9 @@ def ipopt_outcome(stats: dict, what: str, raise_on_failure: bool = True) -> Ipop
         iterations = 0
     converged = bool(stats.get("success", False)) or status in CONVERGED
     if not converged and raise_on_failure:
+        # Ctrl-C inside an Ipopt callback ends the solve as an exception of Ipopt's own
+        # (NonIpopt_Exception_Thrown): that is the user's interrupt, not a solver failure.
+        raise_if_interrupted()
         cause = {"Invalid_Number_Detected": ": the model gives NaN or infinity where the solver looked (an effect "
                                             "outside the states it is defined for?)",
                  "Not_Enough_Degrees_Of_Freedom": ": more equalities than the controls can meet (the problem "
