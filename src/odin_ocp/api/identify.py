@@ -206,12 +206,13 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
     from ..validation.fitting.effect_fitter import checked_fit, fitted_vehicle
     from ..validation.fitting.parameters import FitSettings
     from ..validation.fitting.translational import translational_plan
-    from ..validation.runs.checks import check_left_out, input_limit_warnings, pause_warnings
+    from ..validation.runs.checks import check_left_out, distinct_runs, input_limit_warnings, pause_warnings
 
     names = names_of(effects)
     if not names and not names_of(params) and not grey_box:
         raise OdinError("fit needs something to fit: --effect NAME, --param NAME or --grey-box")
-    runs = as_runs(runs)
+    runs, repeats = distinct_runs(as_runs(runs))  # a run given twice would count its noise twice
+    warn(*repeats)
     validate = as_runs(validate) if validate else []
     chosen, _ = run_vehicle(vehicle, runs, effect_files)
     check_left_out(runs, validate, chosen)
@@ -251,5 +252,5 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
     warn(*late)
     return FitResult(fit=result, nominal=nominal, vehicle=fitted_vehicle(chosen, result), order=order,
                      unsupported=unsupported, grey=grey, settings=settings, estimation=estimation,
-                     validation=validation, warnings=warnings + late, sensor_notes=sensor_notes,
+                     validation=validation, warnings=repeats + warnings + late, sensor_notes=sensor_notes,
                      runs=[run.name for run in runs])

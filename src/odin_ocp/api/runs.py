@@ -3,11 +3,13 @@ run, :func:`compare` the model with a run (``odin-ocp import``, ``synth``, ``com
 
 from __future__ import annotations
 
+import re
 import tempfile
 from pathlib import Path
 from typing import Mapping, Sequence
 
 from ..validation.comparison.compare import Comparison
+from ..common.errors import LogFileError, RunFileError
 from ..validation.runs.run_file import Run
 from .inputs import as_run, as_vehicle, run_vehicle, warn
 
@@ -77,9 +79,27 @@ def import_log(paths, map=None, vehicle=None, *, start: float | None = None, end
     imported = import_run(paths, map_path=map, vehicle=as_vehicle(vehicle), start=start, end=end, name=name,
                           allow_truncated=allow_truncated, progress=progress)
     with tempfile.TemporaryDirectory(prefix="odin_ocp_import_") as directory:
-        run = as_run(imported.write(Path(directory) / f"{name}.csv"))
+        written = imported.write(Path(directory) / f"{name}.csv")
+        try:
+            run = as_run(written)
+        except RunFileError as exc:
+            raise LogFileError(_imported_fault(paths, written, str(exc))) from None
     run.source_log = imported
     return run
+
+
+def _imported_fault(paths, written: Path, message: str) -> str:
+    """A run-file check the imported run fails, said of the log (at the run's time), not of the
+    temporary file it was read back from."""
+    detail = message[len(str(written)) + 2:] if message.startswith(f"{written}: ") else message
+    line = re.match(r"line (\d+), column \d+ \('([^']+)'\): (.*)", detail)
+    if line:
+        text = written.read_text(encoding="utf-8").splitlines()
+        number, column, cause = int(line.group(1)), line.group(2), line.group(3)
+        t = text[number - 1].split(",", 1)[0] if 0 < number <= len(text) else "?"
+        detail = f"{column} at t = {t} s of the run: {cause}"
+    logs = ", ".join(str(p) for p in paths)
+    return f"{logs}: the imported run fails the run-file checks (docs/spec.md section 5): {detail}; check the map"
 
 
 def synthesize(schedule, vehicle=None, *, effects: Mapping[str, Mapping[str, float]] | None = None,

@@ -28,12 +28,13 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..design.problem import MAX_STEPS
 from .options import (add_effect_file_argument, add_out_argument, add_vehicle_argument, output_directory,
                       positive_number, problem_vehicle_option)
 
 
-def _integer_at_least(minimum: int, option: str):
-    """argparse type of ``option``: an integer of at least ``minimum``."""
+def _integer_at_least(minimum: int, option: str, maximum: int | None = None):
+    """argparse type of ``option``: an integer of at least ``minimum`` (and at most ``maximum``)."""
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -41,13 +42,16 @@ def _integer_at_least(minimum: int, option: str):
             raise argparse.ArgumentTypeError(f"must be an integer of at least {minimum}, got {text!r}") from None
         if value < minimum:
             raise argparse.ArgumentTypeError(f"must be an integer of at least {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            raise argparse.ArgumentTypeError(f"must be an integer from {minimum} to {maximum:,} (a solve of more "
+                                             f"intervals takes hours), got {value:,}")
         return value
 
     parse.__doc__ = f"``{option}``: an integer of at least {minimum} (argparse type)."
     return parse
 
 
-interval_count = _integer_at_least(2, "--intervals N")
+interval_count = _integer_at_least(2, "--intervals N", MAX_STEPS)
 sample_count = _integer_at_least(10, "--samples N")
 
 

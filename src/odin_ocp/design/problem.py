@@ -68,7 +68,7 @@ import numpy as np
 
 from ..model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, vehicle_hold_wrench
 from ..common.checks import as_number, finite_number, reject_unknown
-from ..common.errors import ProblemFileError
+from ..common.errors import ProblemFileError, SizeError
 from ..common.fileio import read_yaml
 from ..model.parameters import DOFS
 from ..model.thrusters import WRENCH_NAMES
@@ -188,8 +188,18 @@ class Problem:
         return DOF_STATES[self.pure] if self.pure else None
 
     def with_intervals(self, intervals: int, substeps: int | None = None) -> "Problem":
-        """The same problem with another transcription."""
-        return replace(self, intervals=int(intervals), substeps=int(substeps or self.substeps))
+        """The same problem with another transcription.
+
+        Raises
+        ------
+        SizeError
+            More than :data:`MAX_STEPS` RK4 steps.
+        """
+        substeps = int(substeps or self.substeps)
+        if int(intervals) * substeps > MAX_STEPS:
+            raise SizeError(f"problem '{self.name}': {int(intervals):,} intervals of {substeps} substep(s) make "
+                            f"{int(intervals) * substeps:,} RK4 steps, more than the {MAX_STEPS:,} a solve takes")
+        return replace(self, intervals=int(intervals), substeps=substeps)
 
 
 @dataclass(frozen=True)
@@ -530,6 +540,12 @@ def _attitude(value: Any, path: Path, name: str) -> np.ndarray:
     return bounds
 
 
+#: The most intervals (times RK4 substeps) a direct transcription may have: 3,000 heave intervals
+#: take 2 s of Ipopt, so 10,000 six-degree-of-freedom ones are minutes already, and a mistyped
+#: 1e9 would never end (refused at once instead).
+MAX_STEPS = 10_000
+
+
 def _transcription(value: Any, path: Path, name: str) -> tuple[int, int]:
     if not isinstance(value, dict):
         raise ProblemFileError(f"{path}: field '{name}' must be a mapping {{intervals: N, substeps: M}}")
@@ -542,6 +558,9 @@ def _transcription(value: Any, path: Path, name: str) -> tuple[int, int]:
         out.append(entry)
     if out[0] < 2:
         raise ProblemFileError(f"{path}: field '{name}.intervals' must be at least 2")
+    if out[0] * out[1] > MAX_STEPS:
+        raise ProblemFileError(f"{path}: field '{name}': {out[0]} intervals of {out[1]} substep(s) make "
+                               f"{out[0] * out[1]:,} RK4 steps, more than the {MAX_STEPS:,} a solve takes")
     return out[0], out[1]
 
 

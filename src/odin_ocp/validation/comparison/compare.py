@@ -25,7 +25,7 @@ from ...common.fileio import plain_data
 from ...model.dynamics import ANGLE_STATES, N_STATES, STATE_NAMES, OdinModel
 from .evidence import measured_residual
 from .metrics import channel_metrics, failing_windows, noise_levels
-from ..runs.checks import check_run, run_part, run_segments
+from ..runs.checks import check_run, input_limit_warnings, run_part, run_segments
 from .measured_attitude import ANGULAR_CHANNELS, drives_attitude
 from .simulation import simulate_run
 from .sensor_checks import check_sensors
@@ -380,7 +380,8 @@ def compare_run(run: Run, vehicle: Vehicle | None = None, signatures: bool = Tru
     comparison = Comparison(run=run, vehicle=vehicle, time=time, initial_state=x0, measured=measured,
                             post=post, pre=pre, metrics=metrics, noise=noise, windows=windows,
                             success=success, post_source=post_source, parts=parts,
-                            warnings=[warning] if warning else [], attitude=choice.to_dict())
+                            warnings=input_limit_warnings(run, vehicle) + ([warning] if warning else []),
+                            attitude=choice.to_dict())
     comparison.sensor_checks = check_sensors(run)
     if signatures:
         from .signatures import check_signatures

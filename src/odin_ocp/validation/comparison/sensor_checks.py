@@ -286,7 +286,8 @@ def attitude_check(run: Run, noise: dict, window: float = WINDOW) -> SensorCheck
                        f"{max(size.values()):.2f} deg per {window:g} s ({tolerance:g} deg tolerated)")
     if disagrees:  # the gyro checked too: a sign or a unit mistake of its own
         limits = {c: max(NOISE_FACTOR * explained[c], tolerance) for c in ANGLE_CHANNELS}
-        plausibility.blame_rates(check, plausibility.rate_mistake(drift_of, omega, limits), ANGLE_CHANNELS, RATE_CHANNELS)
+        plausibility.blame_rates(check, plausibility.rate_mistake(drift_of, omega, limits), ANGLE_CHANNELS,
+                                 RATE_CHANNELS, limits)
     return check
 
 

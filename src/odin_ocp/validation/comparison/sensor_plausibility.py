@@ -61,38 +61,65 @@ def rate_mistake(sizes, omega: np.ndarray, limits: dict) -> tuple[int, float, st
     """The one gyro axis and mistake that, undone, makes the attitude agree with the rates.
 
     ``sizes(omega, first=None)`` is the attitude check's drift per angle (deg) from the
-    integral of the rates ``omega`` (n, 3; rad/s) over its (first) windows; ``limits`` what each angle may drift. Each axis is divided
-    in turn by each factor of :data:`RATE_MISTAKES`; the first that brings every angle
-    within its limit is returned as ``(axis, factor, words, sizes)``, else None (the
+    integral of the rates ``omega`` (n, 3; rad/s) over its (first) windows; ``limits`` what each
+    angle may drift (in the order of the rates' axes). Each axis is divided in turn by each
+    factor of :data:`RATE_MISTAKES`; the first that brings every angle within its limit, or
+    (a fused attitude that drifts of its own, as the 2016 BlueROV's does by 1-3 deg per 2 s)
+    cuts the drift of its own angle and of all three together :data:`IMPROVEMENT`-fold and makes
+    none worse, is returned as ``(axis, factor, words, sizes)``, else None (the
     attitude is at fault, as the check said).
     """
+    angles = list(limits)
+    before = {None: None, SCREEN_WINDOWS: None}
     for k in range(omega.shape[1]):
         for factor, words in RATE_MISTAKES:
             undone = omega.copy()
             undone[:, k] = undone[:, k] / factor
             # A few windows first: most candidates fail there (a long run has hundreds).
-            if not all(v <= limits[c] for c, v in sizes(undone, SCREEN_WINDOWS).items()):
+            if before[SCREEN_WINDOWS] is None:
+                before[SCREEN_WINDOWS] = sizes(omega, SCREEN_WINDOWS)
+            if not _undone(sizes(undone, SCREEN_WINDOWS), before[SCREEN_WINDOWS], limits, angles[k]):
                 continue
             after = sizes(undone)
-            if all(after[c] <= limits[c] for c in limits):
+            if before[None] is None:
+                before[None] = sizes(omega)
+            if _undone(after, before[None], limits, angles[k]):
                 return k, factor, words, after
     return None
 
 
-def blame_rates(check, found: tuple[int, float, str, dict] | None, angles, rates) -> None:
-    """Turn an attitude check's blame onto the gyro axis of :func:`rate_mistake` (in place)."""
+#: How many times smaller the three angles' drift must get for a gyro mistake to be taken as the
+#: cause while the fused attitude drifts beyond the tolerance of its own (:func:`rate_mistake`).
+IMPROVEMENT = 3.0
+
+
+def _undone(after: dict, before: dict, limits: dict, angle: str) -> bool:
+    """Whether the drifts ``after`` a candidate gyro mistake is undone say it was the mistake."""
+    if all(after[c] <= limits[c] for c in limits):
+        return True
+    return (before[angle] >= IMPROVEMENT * after[angle] and sum(before.values()) >= IMPROVEMENT * sum(after.values())
+            and all(after[c] <= 1.1 * before[c] for c in limits))
+
+
+def blame_rates(check, found: tuple[int, float, str, dict] | None, angles, rates, limits=None) -> None:
+    """Turn an attitude check's blame onto the gyro axis of :func:`rate_mistake` (in place); an angle
+    that still drifts beyond its limit (``limits``) with the mistake undone stays left out too."""
     if found is None:
         return
     k, factor, words, after = found
     rate, angle = rates[k], angles[k]
+    still = tuple(a for a in angles if limits is not None and after[a] > limits[a])
     check.extra["rate_mistake"] = {"channel": rate, "factor": float(factor), "sizes_undone": after}
-    check.distrusted = (rate,)
+    check.distrusted = (rate, *still)
     check.disagrees = tuple(dict.fromkeys(check.disagrees + (angle,)))
+    kept = [a for a in angles if a not in still]
     check.words = (f"{rate}: the gyro's rate disagrees with the fused attitude ({', '.join(check.disagrees)} "
                    f"drift {max(check.size[a] for a in check.disagrees):.1f} deg per window from the integral of "
                    f"{', '.join(rates)}); {rate} divided by {factor:+.4g} agrees to "
-                   f"{max(after.values()):.2f} deg, as with {words} in {rate}: {rate} left out of the fit, "
-                   f"{', '.join(angles)} kept")
+                   f"{max(after.values()):.2f} deg, as with {words} in {rate}: {rate} left out of the fit"
+                   + (f", and {', '.join(still)}, which drift{'s' if len(still) == 1 else ''} "
+                      f"{', '.join(f'{after[a]:.1f}' for a in still)} deg per window of {'its' if len(still) == 1 else 'their'} own" if still else "")
+                   + (f", {', '.join(kept)} kept" if kept else ""))
 
 
 def blame_velocity(check, k: float | None, against) -> None:

@@ -233,16 +233,14 @@ class Diagnosis(DiagnosisViews):
         before, after = self.baseline.position_rmse, self.final.position_rmse
         pieces = []
         if math.isfinite(before) and math.isfinite(after):  # a run without position says nothing of it
-            verb = "falls" if after < before else "rises" if after > before else "stays"
-            pieces.append(f"the position RMSE {verb} from {_m(before)} to {_m(after)}")
+            pieces.append(_moves("the position RMSE", before, after, _m))
         worst = _worst_attitude(self.baseline.rmse)
         rates = [(c, self.baseline.rmse[c]) for c in ("p", "q", "r") if c in self.baseline.rmse]
         for found, unit in ((worst, "deg"), (max(rates, key=lambda cv: cv[1]) if rates else None, "deg/s")):
             if found and (found[1] > 1.0 or not pieces):
                 channel = found[0]
                 now = self.final.rmse[channel]
-                verb = "falls" if now < found[1] else "rises" if now > found[1] else "stays"
-                pieces.append(f"the {channel} RMSE {verb} from {found[1]:.2f} {unit} to {now:.2f} {unit}")
+                pieces.append(_moves(f"the {channel} RMSE", found[1], now, lambda v, unit=unit: f"{v:.2f} {unit}"))
         return " and ".join(pieces)
 
     def _holdout_words(self) -> str:
@@ -532,3 +530,9 @@ def channel_names(rmse: Mapping[str, float]) -> list[str]:
     """Channels of an RMSE mapping in state order."""
     return [c for c in MEASURED_CHANNELS if c in rmse]
 
+
+def _moves(what: str, before: float, after: float, shown) -> str:
+    """``what`` falls or rises from one value to the other, or stays at one (equal as printed)."""
+    if shown(before) == shown(after):
+        return f"{what} stays at {shown(after)}"
+    return f"{what} {'falls' if after < before else 'rises'} from {shown(before)} to {shown(after)}"

@@ -235,7 +235,10 @@ def run_segments(run: Run, limit: float = GAP_LIMIT) -> tuple[list[np.ndarray], 
                f"initial state" + (f" ({len(parts) - len(kept)} part(s) under {MIN_SAMPLES} samples left out)"
                                    if len(kept) < len(parts) else ""))
     if not kept:
-        raise OdinError(f"run '{run.name}': no part between its pauses holds {MIN_SAMPLES} samples")
+        spacing = float(np.median(np.diff(time)))
+        why = (f"its samples lie a median {spacing:g} s apart, more than the {limit:g} s a run may pause: is t "
+               "in s (not ms)?" if spacing > limit else "; ".join(pauses))
+        raise OdinError(f"run '{run.name}': no part between its pauses holds {MIN_SAMPLES} samples ({why})")
     return kept, warning
 
 

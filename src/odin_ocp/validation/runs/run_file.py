@@ -216,9 +216,8 @@ def is_wrench_command(metadata: dict[str, str]) -> bool:
     return metadata.get(COMMAND_KEY, "").strip().lower() == "wrench"
 
 
-def _wrench_command(metadata: dict[str, str], present: dict, path: Path, header_line: int) -> bool:
-    """Whether the file says it was commanded by its wrench (``# command: wrench``), checked
-    against its columns."""
+def _wrench_command(metadata: dict[str, str], present: dict, path: Path, header_line: int, columns=()) -> bool:
+    """Whether the file says it was commanded by its wrench (``# command: wrench``), checked against its columns."""
     command = metadata.get(COMMAND_KEY, "").strip()
     if command and command.lower() != "wrench":
         raise RunFileError(f"{path}: metadata '# {COMMAND_KEY}: {command}': the one command a run file names is "
@@ -228,6 +227,10 @@ def _wrench_command(metadata: dict[str, str], present: dict, path: Path, header_
         raise RunFileError(f"{path}: line {header_line}: '# {COMMAND_KEY}: wrench' needs the wrench columns F1..tau3 "
                            + (f"and no thruster columns (found {others}): which commanded the vehicle?" if others
                               else "(none found)"))
+    missing = [c for c in WRENCH_NAMES if c not in columns]
+    if command and columns and missing:
+        raise RunFileError(f"{path}: line {header_line}: '# {COMMAND_KEY}: wrench' needs all of F1..tau3, and column "
+                           f"'{missing[0]}' is missing (the vehicle was commanded by all six; one left out is no 0)")
     return bool(command)
 
 
@@ -402,7 +405,7 @@ def read_run(path: str | Path) -> Run:
                            f"(at least {MIN_RUN_SAMPLES} are needed to compare or fit a model)")
     _check_magnitudes(values, columns, row_lines, path)
 
-    command = _wrench_command(metadata, present, path, header_line)
+    command = _wrench_command(metadata, present, path, header_line, columns)
     inputs: dict[str, np.ndarray | None] = {"thrusts": None, "volts": None, "pwm": None, "wrench": None}
     input_rows = np.zeros(len(time), bool)
     for family, names in present.items():

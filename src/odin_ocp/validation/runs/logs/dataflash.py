@@ -52,15 +52,16 @@ class DataflashLog(OpenedLog):
             notes["damaged"] = (f"{len(skipped)} byte{'s' if len(skipped) > 1 else ''} without a record header "
                                 f"(bytes {where[0]}..{where[1]}) skipped: the records there are unreadable and "
                                 "left out")
-        cut = _cut_record(reader)
+        cut = _cut_record(reader) or _cut_header(reader)
         if cut is not None:
             name, offset, have, length = cut
             if not allow_truncated:
                 raise LogFileError(f"{path}: truncated: the last record ({name} at byte {offset}) stops after "
                                    f"{have} of its {length} bytes (--allow-truncated imports the complete ones)")
-            counts[name] -= 1
-            reader.offsets[reader.name_to_id[name]].pop()
-            reader.counts[reader.name_to_id[name]] -= 1
+            if name in reader.name_to_id:  # a record the reader indexed (not a header cut short)
+                counts[name] -= 1
+                reader.offsets[reader.name_to_id[name]].pop()
+                reader.counts[reader.name_to_id[name]] -= 1
             notes["truncated"] = f"the last record ({name} at byte {offset}) was cut off and is left out"
         tail = _unread_tail(reader) if cut is None else None
         if tail is not None:
@@ -147,6 +148,18 @@ def _cut_record(reader) -> tuple[str, int, int, int] | None:
     if last_offset + length <= reader.data_len:
         return None
     return reader.formats[last_type].name, last_offset, reader.data_len - last_offset, length
+
+
+def _cut_header(reader) -> tuple[str, int, int, int] | None:
+    """Like :func:`_cut_record`, for a file that ends inside the 3-byte header of a record
+    (``0xA3``, ``0xA3 0x95``): no padding begins with the header's first byte."""
+    ends = [offsets[-1] + reader.formats[t].len for t, offsets in enumerate(reader.offsets)
+            if offsets and t in reader.formats]
+    end = max(ends, default=0)
+    tail = bytes(reader.data_map[end:reader.data_len]) if end else b""
+    if 0 < len(tail) < 3 and tail == b"\xa3\x95"[:len(tail)]:
+        return "header", end, len(tail), 3
+    return None
 
 
 #: Bytes a complete log may hold after its last record (block logging pads to 256-byte pages;

@@ -365,6 +365,12 @@ def check_columns(where: Path | str, columns: dict[str, MappedColumn]) -> None:
     if not any(input_family(n) for n in columns):
         raise MapFileError(f"{where}: field 'columns': no input column (need thrust_i, volt_i, pwm_i "
                            "or F1..tau3: the run's commands)")
+    families = {input_family(n) for n in columns} - {None}
+    missing = [c for c in _WRENCH if c not in columns]
+    if families == {"wrench"} and missing:
+        raise MapFileError(f"{where}: field 'columns': {missing[0]} is missing (the map's only input is the "
+                           f"wrench, which then commands the run: give all of F1..tau3, a component left out "
+                           "would be taken as 0)")
     if not any(n in _MEASURED for n in columns):
         raise MapFileError(f"{where}: field 'columns': no measured column (need one of {', '.join(_MEASURED)})")
 

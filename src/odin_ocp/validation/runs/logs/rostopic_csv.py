@@ -111,11 +111,20 @@ def _table(path: Path) -> tuple[list[str], list[list[str]]]:
     if not rows or not rows[0] or rows[0][0] != "%time":
         raise LogFileError(f"{path}: not a rostopic echo -p CSV file (its first cell is not %time)")
     header, body = rows[0], [r for r in rows[1:] if r]
+    twice = sorted({h for h in header if header.count(h) > 1})
+    if twice:
+        raise LogFileError(f"{path}: the header names {twice[0]} twice (columns "
+                           f"{', '.join(str(k + 1) for k, h in enumerate(header) if h == twice[0])}): "
+                           "which one holds the field is not known")
     for number, row in enumerate(body, start=2):
         if len(row) != len(header):
             at_end = number == len(body) + 1
             raise LogFileError(f"{path}: {'truncated: the last line' if at_end else f'line {number}'} holds "
                                f"{len(row)} of the header's {len(header)} cells")
+    if body and not text.endswith(("\n", "\r")):
+        raise LogFileError(f"{path}: truncated: the last line has no line end, so its last cell "
+                           f"{body[-1][-1]!r} may be cut (a file cut while it was written; end the file with a "
+                           "line break if the line is complete)")
     return header, body
 
 

@@ -182,13 +182,20 @@ def column_samples(log: OpenedLog, data: SourceData, column: MappedColumn) -> tu
         fresh = np.ones(len(raw), bool)
         fresh[1:] = raw[1:] != raw[:-1]
         stamps, raw = stamps[fresh], raw[fresh]
+    what = f"{column.field}[{column.index}]" if column.index is not None else column.field
     bad = np.flatnonzero(~np.isfinite(raw))
     if len(bad):
-        what = f"{column.field}[{column.index}]" if column.index is not None else column.field
         raise LogFileError(f"{where}: {data.source}: {what} is {raw[bad[0]]} at {log.seconds(stamps[bad[0]]):.6f} s "
                            f"of the log ({len(bad)} such sample{'s' if len(bad) > 1 else ''}): not a measurement")
     check_stamps(log, data.source, stamps)
-    return stamps, column.convert(raw)
+    with np.errstate(over="ignore", invalid="ignore"):  # said below, in words
+        values = column.convert(raw)
+    bad = np.flatnonzero(~np.isfinite(values))
+    if len(bad):  # finite in the log, beyond any float in the run's unit (a damaged byte's 1e307 rad)
+        raise LogFileError(f"{where}: {data.source}: {what} is {raw[bad[0]]:.6g} at {log.seconds(stamps[bad[0]]):.6f} "
+                           f"s of the log, {values[bad[0]]} as {column.column} ({len(bad)} such "
+                           f"sample{'s' if len(bad) > 1 else ''}): not a measurement (a damaged record?)")
+    return stamps, values
 
 
 def _field_column(log: OpenedLog, data: SourceData, column: MappedColumn, keep: np.ndarray) -> np.ndarray:

@@ -89,10 +89,16 @@ def retimed(log: OpenedLog, data: SourceData, topic_time: TopicTime) -> tuple[np
     Raises
     ------
     LogFileError
-        When the receive times' lower envelope runs at another rate than the map's.
+        When the receive times run backwards, or their lower envelope runs at another rate than the map's.
     """
     received = np.asarray(data.stamps, np.int64)
     n = len(received)
+    backwards = np.flatnonzero(np.diff(received) < 0)
+    if len(backwards):  # the grid numbers the messages in their order: that order must be the log's
+        i = int(backwards[0]) + 1
+        raise LogFileError(f"{log.source_path(data.source)}: {data.source}: receive time runs backwards at message "
+                           f"{i + 1}, {log.seconds(received[i]):.6f} s of the log after "
+                           f"{log.seconds(received[i - 1]):.6f} s (messages out of order: a damaged or edited log?)")
     if n < 3:
         return received, f"receive time ({n} message{'s' if n != 1 else ''}: too few to re-time)"
     nominal = 1e9 / topic_time.rate  # ns
