@@ -121,3 +121,10 @@ def test_the_real_tauv_runs_still_import(shared_data):
         run = import_log([base / f"wrench_{k}.csv", base / f"navigation_state_{k}.csv"],
                          PROBLEMS / "tauv_2022_map.yaml")
         assert np.count_nonzero(~np.isnan(run.columns["F1"])) > 2000
+
+
+def test_a_file_given_twice_is_said_to_be(tmp_path):
+    files, map_path = csv_files(tmp_path)
+    # Before: "a second file for topic /state/... (also state.csv)", a topic no file names.
+    with pytest.raises(LogFileError, match=r"state\.csv: given twice: give each file once"):
+        import_log([files[0], *files], map_path)

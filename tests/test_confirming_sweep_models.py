@@ -149,3 +149,20 @@ def test_a_dataflash_log_cut_inside_a_record_header_is_truncated(shared_data, tm
         import_log([tmp_path / "cut.BIN"])
     run = import_log([tmp_path / "cut.BIN"], allow_truncated=True)
     assert run.metadata["truncated"] == f"the last record (header at byte {cut - 1}) was cut off and is left out"
+
+
+# ---------------------------------------------------------------- an effect refined by default
+def test_a_diagnosis_names_the_asked_effect_not_one_refined_by_default(shared_data, tmp_path):
+    pytest.importorskip("rosbags")
+    from odin_ocp.model.vehicle import load_vehicle
+    from odin_ocp.validation.diagnosis.diagnose import diagnose
+    from odin_ocp.validation.runs.logs import import_log
+
+    bag = shared_data / "bluerov-2016" / "yaw_2_2016-04-18-13-46-47.bag"
+    imported = import_log([bag], PROBLEMS / "bluerov_2016_map.yaml").write(tmp_path / "yaw_2.csv")
+    meta, header, rows = _table(imported)
+    tiny = read_run(_write(tmp_path / "tiny.csv", meta, header, rows[1000:1012]))  # 12 rows, 47 ms
+    # Before: "effect 'reverse_gain' cannot be identified" (refined by default, never asked for).
+    with pytest.raises(OdinError, match=r"effect 'yaw_moment' cannot be identified from run\(s\) 'yaw_2[^']*': the "
+                                        r"measured channels fix yaw_moment\.n only to"):
+        diagnose([tiny], load_vehicle(PROBLEMS / "bluerov_2016.yaml"), effects=["yaw_moment"])

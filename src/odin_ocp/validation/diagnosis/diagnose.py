@@ -238,7 +238,8 @@ def _refined(fitter: EffectFitter, baseline: Fit, refine: list[str], warnings: l
     if not refine:
         return baseline, refine
     tick(" + ".join(refine))
-    reference, left_out = fit_identifiable(fitter, refine, baseline, max_nfev=100)
+    # One the runs do not determine is left out and said so (a 47 ms run was refused for reverse_gain).
+    reference, left_out = fit_identifiable(fitter, refine, baseline, none_left=True, max_nfev=100)
     if left_out:
         warnings.append("not refined, the runs do not determine them: "
                         + "; ".join(f"{name} ({why})" for name, why in left_out.items()))
@@ -255,7 +256,7 @@ def _refined(fitter: EffectFitter, baseline: Fit, refine: list[str], warnings: l
         if not names:
             return baseline, []
         tick(" + ".join(names))
-        reference, more = fit_identifiable(fitter, names, baseline, max_nfev=100)
+        reference, more = fit_identifiable(fitter, names, baseline, none_left=True, max_nfev=100)
         names = [n for n in names if n not in more]
     return fitter.refine(reference), names
 
@@ -284,8 +285,10 @@ def _judge(diagnosis: Diagnosis, runs, whole, parts, vehicle, noise, model, chan
         diagnosis.adequacy = adequacy(runs, diagnosis.final.predictions, vehicle, noise, fitted=channels)
 
 
-def fit_identifiable(fitter: EffectFitter, names: Sequence[str], warm: Fit, **options) -> tuple[Fit, dict[str, str]]:
-    """Fit ``names`` together, leaving out those the runs cannot identify (one at a time).
+def fit_identifiable(fitter: EffectFitter, names: Sequence[str], warm: Fit, none_left: bool = False,
+                     **options) -> tuple[Fit, dict[str, str]]:
+    """Fit ``names`` together, leaving out those the runs cannot identify (one at a time); with
+    ``none_left`` also the last (``warm`` is then the fit), else that one raises.
 
     Returns
     -------
@@ -299,10 +302,12 @@ def fit_identifiable(fitter: EffectFitter, names: Sequence[str], warm: Fit, **op
             return fitter.fit(names, warm=warm, **options), left_out
         except IdentifiabilityError as exc:
             culprit = next((n for n in names if f"effect '{n}' cannot" in str(exc)), None)
-            if culprit is None or len(names) == 1:
+            if culprit is None or (len(names) == 1 and not none_left):
                 raise
             names.remove(culprit)
             left_out[culprit] = str(exc).split(": ", 1)[-1]
+            if not names:
+                return warm, left_out
 
 
 def _assess(effect: str, fit: Fit, reference: Fit, settings, refine: Sequence[str] = ()) -> Candidate:

@@ -40,8 +40,10 @@ class RostopicCsvLog(OpenedLog):
             header, rows = _table(path)
             stem = path.stem
             if stem in self._tables:
-                raise LogFileError(f"{path}: a second file for topic /{stem.replace('_', '/')} "
-                                   f"(also {self._tables[stem][0]})")
+                if Path(path).resolve() == Path(self._tables[stem][0]).resolve():
+                    raise LogFileError(f"{path}: given twice: give each file once")
+                raise LogFileError(f"{path}: a second file named {path.name} (also {self._tables[stem][0]}): "
+                                   "give one file per topic")
             self._tables[stem] = (path, header, rows)
             counts[stem] = len(rows)
             if rows:
