@@ -318,6 +318,57 @@ def test_tutorial_chapter_3_yaw_turn_times(tmp_path):
     _same(doc, share, 100 * (pem / published - 1), "the disagreement")
 
 
+@pytest.mark.slow
+def test_tutorial_chapter_3_turn_uncertainty(bluerov_runs, tmp_path, capsys):
+    """Chapter 3's "How far can the turn be trusted?": its commands as written, its numbers."""
+    import json
+
+    doc, problem = "docs/tutorial.md", str(ROOT / "problems" / "bluerov_2016_yaw_180.yaml")
+    vehicle = str(BLUEROV_MAP.parent / "bluerov_2016.yaml")
+    fitted, left_out = ("yaw_1", "pitch_roll_1", "all_3"), ("yaw_2", "pitch_roll_2", "all_4")
+    assert main(["fit", *(str(bluerov_runs[n]) for n in fitted), "--vehicle", vehicle, "--grey-box",
+                 "--effect", "thruster_delay,reverse_gain", "--segments", "3", "--loss", "huber", "--channels",
+                 "p,q,r", "--validate", *(str(bluerov_runs[n]) for n in left_out),
+                 "--out", str(tmp_path / "fit")]) == 0
+    capsys.readouterr()
+    assert main(["solve", problem, "--vehicle", str(tmp_path / "fit" / "fitted_vehicle.yaml"), "--robust", "0.95",
+                 "--no-figures", "--out", str(tmp_path / "robust")]) == 0
+    printed = capsys.readouterr().out
+    report = json.loads((tmp_path / "robust" / "report.json").read_text())
+    block, robust = report["uncertainty"], report["robust"]
+    t, std, first, mc, share = _quoted(doc, r"--out results/yaw_180_robust[\s\S]*?uncertainty: T = ([\d.]+) \+- ([\d.]+) s; end position std ([\d.]+) cm "
+                                            r"\(first order\), ([\d.]+) cm \(Monte Carlo, 1000 samples, ...\); "
+                                            r"within tolerance ([\d.]+)%\n")
+    _same(doc, t, block["final_time"]["value"], "the turn's T")
+    _same(doc, std, block["final_time"]["std"], "its std")
+    _same(doc, first, 100 * block["miss"]["position"]["std"], "the position std, first order")
+    _same(doc, mc, 100 * block["monte_carlo"]["position_std"], "the position std, Monte Carlo")
+    _same(doc, share, 100 * block["monte_carlo"]["p_within_tolerance"], "the share within tolerance")
+    first, mc, top = _quoted(doc, r"uncertainty: end attitude std ([\d.]+) deg \(first order\), ([\d.]+) deg "
+                                  r"\(Monte Carlo\), most from (\S+)\n")
+    _same(doc, first, block["miss"]["attitude"]["std"], "the attitude std, first order")
+    _same(doc, mc, block["monte_carlo"]["attitude_std"], "the attitude std, Monte Carlo")
+    assert top == block["attitude_ranking"][0]["parameter"] and top in printed
+    held, = _quoted(doc, r"robust: ... what a pure yaw holds \(x, y, u, v\) ends within the tolerance in only ([\d.]+)%")
+    _same(doc, held, 100 * robust["held_p_within_tolerance"], "the held share")
+    assert "what a pure yaw holds (x, y, u, v)" in printed and robust["final_time"] == robust["nominal_final_time"]
+    assert main(["diagnose", *(str(bluerov_runs[n]) for n in fitted), "--validate",
+                 *(str(bluerov_runs[n]) for n in left_out), "--vehicle", vehicle, "--no-figures",
+                 "--out", str(tmp_path / "d")]) == 0
+    assert main(["solve", problem, "--vehicle", str(tmp_path / "d" / "fitted_vehicle.yaml"), "--uncertainty",
+                 "--samples", "1000", "--no-figures", "--out", str(tmp_path / "diagnosed")]) == 0
+    block = json.loads((tmp_path / "diagnosed" / "report.json").read_text())["uncertainty"]
+    t, std, share = _quoted(doc, r"turns in T = ([\d.]+) \+- ([\d.]+) s and holds its spot [\s\S]*? and ([\d.]+) % of its "
+                                 r"samples end within")
+    _same(doc, t, block["final_time"]["value"], "the diagnosed model's T")
+    _same(doc, std, block["final_time"]["std"], "its std")
+    _same(doc, share, 100 * block["monte_carlo"]["p_within_tolerance"], "its share within tolerance")
+    assert block["miss"]["position"]["std"] < 1e-4
+    mc, first = _quoted(doc, r"spread the heading by ([\d.]+) deg where the first order says ([\d.]+) deg")
+    _same(doc, mc, block["monte_carlo"]["attitude_std"], "the diagnosed heading spread")
+    _same(doc, first, block["miss"]["attitude"]["std"], "its first order")
+
+
 # ------------------------------------------------------------------ docs/api.md: the Python API's worked example
 def _api_example():
     import importlib.util

@@ -60,3 +60,28 @@ def test_a_hidden_height_of_the_surge_pair_is_recovered(bluerov, height):
     for name in ("z3", "z4"):
         value, error = fit.params["thruster_position"][name], fit.stderr["thruster_position"][name]
         assert value == pytest.approx(height, abs=max(3 * error, 0.003)), (name, value, error)
+
+
+def test_a_pure_turn_holds_roll_and_pitch_with_the_pair_at_its_fitted_heights(bluerov, tmp_path):
+    """A surge pair mounted 2.1 and 2.6 cm off (the diagnosis's fit of the 2016 runs) turns its
+    yaw torque into a pitch moment (z3 - z4) f: the pure turn's held components hold only if the
+    design's wrench has that moment too (it missed by 2.7 deg of roll before)."""
+    import yaml
+
+    from odin_ocp.design.pipeline import solve_single
+    from odin_ocp.design.problem import load_problem
+
+    document = yaml.safe_load(bluerov.to_yaml())
+    document.setdefault("effects", {})["thruster_position"] = {"z3": -0.0211, "z4": -0.0263}
+    path = tmp_path / "bluerov_heights.yaml"
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
+    problem = load_problem(PROBLEMS / "bluerov_2016_yaw_180.yaml", load_vehicle(path))
+    model = OdinModel(problem.vehicle)
+    thrust = np.array([0.0, 0.0, 8.0, -8.0, 0.0, 0.0])
+    moment = np.array(model.thruster_wrench(thrust, model.p_nominal)).ravel()
+    plain = OdinModel(bluerov)
+    assert moment[4] - np.array(plain.thruster_wrench(thrust, plain.p_nominal)).ravel()[4] \
+        == pytest.approx((-0.0211 + 0.0263) * 8.0, rel=1e-9)
+    report, _, _ = solve_single(problem, model)
+    assert report["status"] == "solved"
+    assert report["schedule"]["resim_final_error"]["attitude"] < 0.01

@@ -208,6 +208,63 @@ def test_solve_uncertainty_writes_the_spec_block_and_robust_the_price(tmp_path, 
     # nominal schedule: the nominal one is kept and written, and the note says why.
     assert robust["scenario_final_time"] > 1.3 * robust["nominal_final_time"]
     assert "nominal schedule is kept" in robust["note"]
+    # The held sway cannot be steered: the cross current's first-order drift in y bounds every
+    # schedule. Its share within 1 cm is 2 Phi(tol / sigma_y) - 1 with sigma_y from the CVODES
+    # sensitivity of the nominal schedule (0.71 cm: 84 %); 200 samples give it within 0.06.
+    assert robust["held_p_within_tolerance"] == pytest.approx(held_bound(tmp_path), abs=0.06)
+    assert "what a pure surge holds (y) ends within the tolerance in only" in robust["note"]
+    assert f"robust: {robust['note']}" in printed
+
+
+def held_bound(tmp_path) -> float:
+    from scipy.stats import norm
+
+    from odin_ocp.studies.uncertainty import end_state_sensitivity
+
+    problem = load_problem(SURGE, load_vehicle(fitted_file(tmp_path)))
+    model = OdinModel(problem.vehicle)
+    _, result, switching = solve_single(problem, model)
+    d = fitted_distribution(problem.vehicle)
+    jacobian = end_state_sensitivity(problem, model, switching.schedule, d, result.p).evaluate().jacobian
+    sigma_y = float(np.sqrt(jacobian[1] @ d.covariance @ jacobian[1]))
+    assert 0.006 < sigma_y < 0.009  # the 0.43 mm/s cross current over about 17 s of the 21.8
+    return float(2 * norm.cdf(problem.tolerance.position / sigma_y) - 1)
+
+
+def test_held_share_counts_only_what_a_pure_motion_holds():
+    from odin_ocp.studies.robust import held_share
+
+    problem = load_problem(SURGE)
+    finals = np.tile(problem.final, (4, 1))
+    finals[:, 0] += [0.5, -0.5, 0.0, 0.0]           # the surge's own miss does not count
+    finals[:, 1] = [0.0, 0.005, 0.02, -0.011]       # sway: two of four within 1 cm
+    assert held_share(problem, finals) == 0.5
+    finals[0, 3] = np.radians(1.0)                  # a held roll of 1 deg is out of 0.5 deg
+    assert held_share(problem, finals) == 0.25
+    assert held_share(load_problem(PROBLEMS / "surge_6dof_4m.yaml"), finals) is None
+
+
+def test_a_turn_ranks_the_parameters_by_the_heading_miss(tmp_path):
+    """One uncertain yaw damping: all of the heading's variance is its, and the turn's heading
+    miss moves with it as the CVODES sensitivity says."""
+    from odin_ocp.design.direct.transcription import DirectTranscription
+    from odin_ocp.studies.uncertainty import design_uncertainty
+
+    document = yaml.safe_load(load_vehicle().to_yaml())
+    document["fitted"] = [{"date": "2026-12-24T00:00:00Z", "effects": [], "values": {"drag.linear.yaw": 16.8545},
+                           "stderr": {"drag.linear.yaw": 1.0}, "runs": ["turn"]}]
+    path = tmp_path / "fitted_yaw.yaml"
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
+    problem = load_problem(PROBLEMS / "yaw_pure_90deg.yaml", load_vehicle(path))
+    model = OdinModel(problem.vehicle)
+    _, result, switching = solve_single(problem, model)
+    d = fitted_distribution(problem.vehicle)
+    block, finals = design_uncertainty(problem, model, DirectTranscription(problem, model), result, switching, d,
+                                       samples=100)
+    assert block["attitude_ranking"] == [{"parameter": "drag.linear.yaw", "share": pytest.approx(1.0)}]
+    # More yaw damping turns less far: the heading's spread is the first-order one (1 N m s of 16.9).
+    assert np.std(np.degrees(finals[:, 5])) == pytest.approx(block["miss"]["attitude"]["std"], rel=0.2)
+    assert block["miss"]["attitude"]["std"] > 0.05 * problem.tolerance.attitude
 
 
 def test_uncertainty_needs_a_fitted_vehicle(tmp_path, capsys):

@@ -269,12 +269,18 @@ def _uncertainty_lines(report: dict) -> list[str]:
                      f"{miss['std'] * 100:.3f} cm (first order), {mc['position_std'] * 100:.3f} cm (Monte Carlo, "
                      f"{block['samples']} samples, {mc['seconds']:.2f} s); within tolerance "
                      f"{mc['p_within_tolerance']:.1%}")
+        if "attitude_ranking" in block:
+            lines.append(f"uncertainty: end attitude std {block['miss']['attitude']['std']:.3f} deg (first order), "
+                         f"{mc['attitude_std']:.3f} deg (Monte Carlo), most from "
+                         f"{block['attitude_ranking'][0]['parameter']}")
     robust = report.get("robust")
     if robust:
         lines.append(f"robust (P = {robust['probability']:g}): T = {robust['final_time']:.4f} s against "
                      f"{robust['nominal_final_time']:.4f} s; within tolerance {robust['p_within_tolerance']:.1%} "
                      f"against {robust['nominal_p_within_tolerance']:.1%} ({robust['samples']} fresh samples, "
                      f"{robust['scenarios']} scenarios, {robust['solve_seconds']:.1f} s)")
+        if robust.get("note"):
+            lines.append(f"robust: {robust['note']}")
     return lines
 
 

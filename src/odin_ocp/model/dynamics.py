@@ -247,6 +247,10 @@ class OdinModel:
         is constant, ``s`` seconds into the arc, starting from ``start_thrust``.
     deliver : casadi.Function
         ``deliver(thrust[n], p) -> delivered[n]``: the thrust maps (gains, reverse gain, user maps).
+    thruster_wrench : casadi.Function
+        ``thruster_wrench(thrust[n], p) -> wrench[6]``: what the thrusters deliver on the body, the
+        allocation of the delivered thrusts and the moment of thrusters mounted off their nominal
+        height (``thruster_position``).
     hold : casadi.Function
         ``hold(p) -> wrench[6]`` (:func:`station_keeping_wrench` with this model's effects).
     p_nominal : numpy.ndarray
@@ -280,6 +284,11 @@ class OdinModel:
                                    ["thrust", "p"], ["delivered"])
         self.hold = ca.Function("odin_hold", [p], [station_keeping_wrench(p, self.effects, self.index)],
                                 ["p"], ["wrench"])
+        delivered = delivered_thrust(thrust, self.effects, views)
+        self.thruster_wrench = ca.Function(
+            "odin_thruster_wrench", [thrust, p],
+            [ca.DM(self.allocation) @ delivered + thruster_position_wrench(delivered, self.allocation, views)],
+            ["thrust", "p"], ["wrench"])
 
         command = ca.SX.sym("command", self.n_thrusters)
         start = ca.SX.sym("start_thrust", self.n_thrusters)

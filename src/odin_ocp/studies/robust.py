@@ -67,6 +67,43 @@ def _full_widths(problem) -> np.ndarray:
     return np.array([tol.position] * 3 + [np.radians(tol.attitude)] * 3 + [tol.velocity] * 3 + [tol.velocity] * 3)
 
 
+def held_share(problem, finals: np.ndarray) -> float | None:
+    """Share of the end states ``finals`` (n, 12) whose components a pure motion holds (all but
+    its own position and velocity) are within the tolerance, its own set to the target; None
+    for a problem that is not a pure motion.
+
+    The held components take the nominal model's hold commands whatever the parameters, so no
+    shared schedule can steer them: their miss (a cross current drifts a pure surge sideways)
+    only grows with the time, and this share of the nominal schedule's samples bounds what any
+    schedule at least as long can reach.
+    """
+    from ..design.acceptance import final_error, within_tolerance
+    from ..design.problem import DOF_STATES
+
+    if not problem.pure:
+        return None
+    own = list(DOF_STATES[problem.pure])
+    target = np.asarray(problem.final, float)
+    held = np.array(finals, float, copy=True)
+    held[:, own] = target[own]
+    return float(np.mean([within_tolerance(problem, final_error(problem, f)) for f in held]))
+
+
+def _ceiling_note(problem, finals: np.ndarray, ceiling: float | None, probability: float) -> str | None:
+    if ceiling is None or ceiling >= probability:
+        return None
+    from ..design.problem import DOF_STATES, STATE_NAMES
+
+    own = DOF_STATES[problem.pure]
+    spread = np.std(finals, axis=0) / _full_widths(problem)
+    held = [STATE_NAMES[i] for i in range(len(problem.final))
+            if i not in own and np.isfinite(problem.final[i]) and spread[i] >= SEEN]
+    return (f"what a pure {problem.pure} holds ({', '.join(held)}) ends within the tolerance in only "
+            f"{ceiling:.1%} of the nominal schedule's samples whatever the {problem.pure} thrusts: no schedule "
+            f"of this problem's controls at least as long reaches P = {probability:g} (a looser tolerance, "
+            f"a fit with smaller errors, or feedback)")
+
+
 def scenario_vectors(model, p: np.ndarray, distribution, radius: float, directions: np.ndarray) -> np.ndarray:
     """The nominal ``p`` and ``p`` with the distribution's parameters at ``mean +- radius d`` for
     every column ``d`` of ``directions``."""
@@ -150,6 +187,9 @@ def robust_design(problem, model, result, nominal_schedule, distribution, probab
             problem, model, scenario_schedule, distribution, result.p, samples, seed + 2, workers, client)[0]}
     robust = monte_carlo_summary(problem, fresh_robust, info["seconds"])
     nominal = monte_carlo_summary(problem, fresh_nominal, 0.0)
+    ceiling = held_share(problem, fresh_nominal)
+    bound = _ceiling_note(problem, fresh_nominal, ceiling, probability)
+    note = "; ".join(n for n in (note, bound) if n) or None
     block = {"probability": float(probability), "final_time": float(schedule.total_duration),
              "nominal_final_time": float(nominal_schedule.total_duration),
              "p_within_tolerance": robust["p_within_tolerance"],
@@ -158,6 +198,7 @@ def robust_design(problem, model, result, nominal_schedule, distribution, probab
              "rounds": rounds, "design_p_within_tolerance": design_p, "ipopt_status": status,
              "arcs": len(schedule.arcs), "position_std": robust["position_std"],
              "nominal_position_std": nominal["position_std"], "seed": int(seed + 2),
+             **({"held_p_within_tolerance": ceiling} if ceiling is not None else {}),
              **({"scenario_final_time": float(solution.final_time)} if solution is not None else {}),
              **({"note": note} if note else {})}
     return block, schedule, points
@@ -216,12 +257,17 @@ def uncertainty_report(problem, model, result, switching, samples: int, seed: in
 
 def end_points_figure(problem, points: dict, title: str):
     """End positions of the Monte Carlo samples (x, y about the target) and their distances,
-    for each schedule in ``points``, with the position tolerance."""
+    for each schedule in ``points``, with the position tolerance; and the largest angle's miss
+    when the target fixes an attitude the samples spread over (a turn)."""
     from ..common.plots import plt
+    from ..design.acceptance import final_error
 
     target = np.nan_to_num(np.asarray(problem.final, float)[:3])
     tol = problem.tolerance.position
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.4))
+    angles = {name: np.array([final_error(problem, f)["attitude"] for f in finals]) for name, finals in points.items()}
+    turned = any(np.std(a) >= SEEN * problem.tolerance.attitude for a in angles.values())
+    fig, axes = plt.subplots(1, 3 if turned else 2, figsize=(16 if turned else 11, 4.4))
+    ax, bx = axes[0], axes[1]
     colours = {"nominal": "tab:red", "robust": "tab:green", "scenario design (not kept)": "tab:blue"}
     for name, finals in points.items():
         offset = finals[:, :3] - target
@@ -230,6 +276,10 @@ def end_points_figure(problem, points: dict, title: str):
         ax.scatter(100 * offset[:, 0], 100 * offset[:, 1], s=6, alpha=0.5, color=colours.get(name),
                    label=f"{name} schedule ({share:.0%} within {100 * tol:g} cm)")
         bx.hist(100 * distance, bins=40, alpha=0.5, color=colours.get(name), label=f"{name} schedule")
+        if turned:
+            axes[2].hist(angles[name], bins=40, alpha=0.5, color=colours.get(name),
+                         label=f"{name} ({np.mean(angles[name] <= problem.tolerance.attitude):.0%} within "
+                               f"{problem.tolerance.attitude:g} deg)")
     circle = np.linspace(0, 2 * np.pi, 200)
     ax.plot(100 * tol * np.cos(circle), 100 * tol * np.sin(circle), "k--", lw=1, label="tolerance")
     ax.set_xlabel("end x - target (cm)")
@@ -237,7 +287,11 @@ def end_points_figure(problem, points: dict, title: str):
     bx.axvline(100 * tol, color="k", ls="--", lw=1)
     bx.set_xlabel("distance of the end point from the target (cm)")
     bx.set_ylabel("samples")
-    for axis in (ax, bx):
+    if turned:
+        axes[2].axvline(problem.tolerance.attitude, color="k", ls="--", lw=1)
+        axes[2].set_xlabel("largest angle's miss (deg)")
+        axes[2].set_ylabel("samples")
+    for axis in axes:
         axis.grid(alpha=0.3)
         axis.legend(fontsize=8)
     fig.suptitle(title)
@@ -245,4 +299,4 @@ def end_points_figure(problem, points: dict, title: str):
     return fig
 
 
-__all__ = ["uncertainty_report", "end_points_figure", "robust_design", "scenario_vectors", "seen_directions", "MAX_ROUNDS", "DESIGN_SAMPLES"]
+__all__ = ["uncertainty_report", "end_points_figure", "robust_design", "scenario_vectors", "seen_directions", "held_share", "MAX_ROUNDS", "DESIGN_SAMPLES"]

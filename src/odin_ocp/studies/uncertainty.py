@@ -78,9 +78,10 @@ def monte_carlo_summary(problem, finals: np.ndarray, seconds: float) -> dict:
     return out
 
 
-def variance_ranking(names, problem, jacobian: np.ndarray, covariance: np.ndarray) -> list[dict]:
-    """Parameters by their share of the first-order position variance, largest first."""
-    rows = fixed_rows(problem, "position")
+def variance_ranking(names, problem, jacobian: np.ndarray, covariance: np.ndarray,
+                     channel: str = "position") -> list[dict]:
+    """Parameters by their share of the first-order variance of ``channel``'s miss, largest first."""
+    rows = fixed_rows(problem, channel)
     a = jacobian[rows]
     total = float(np.trace(a @ covariance @ a.T))
     shares = np.einsum("ij,ij->j", a, a @ covariance) / total if total > 0 else np.zeros(len(names))
@@ -179,6 +180,10 @@ def design_uncertainty(problem, model, direct, result, switching, distribution, 
     block["monte_carlo"] = {**monte_carlo_summary(problem, finals, info["seconds"]),
                             "executor": info["executor"], "workers": info["workers"], "seed": int(seed)}
     block["ranking"] = variance_ranking(distribution.names, problem, at.jacobian, covariance)
+    if block["miss"]["attitude"]["std"] >= 0.05 * problem.tolerance.attitude:
+        # A turn misses in heading first: which parameters to fit better for that.
+        block["attitude_ranking"] = variance_ranking(distribution.names, problem, at.jacobian, covariance,
+                                                     "attitude")
     return block, finals
 
 

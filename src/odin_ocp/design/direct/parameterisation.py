@@ -177,14 +177,14 @@ class Parameterisation:
 
         With thrusters as controls, a pure motion keeps the other degrees of freedom at rest
         through these equalities: the delivered wrench (the thrust maps applied: gains,
-        reverse gain, user maps) on every
+        reverse gain, user maps; thrusters mounted off their height) on every
         component but the named one equals the station-keeping wrench.
         """
         prob = self.problem
         if not (prob.pure and prob.controls.type == "thrusters"):
             return ca.SX(0, 1)
         thrust, _ = self.control_to_thrust(v, p)
-        delivered = ca.DM(self.model.allocation) @ self.model.deliver(thrust, p)
+        delivered = self.model.thruster_wrench(thrust, p)
         hold = self.model.hold_wrench(p)
         return ca.vertcat(*[delivered[j] - hold[j] for j in self.held_rows()])
 
