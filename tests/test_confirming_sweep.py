@@ -128,3 +128,15 @@ def test_a_file_given_twice_is_said_to_be(tmp_path):
     # Before: "a second file for topic /state/... (also state.csv)", a topic no file names.
     with pytest.raises(LogFileError, match=r"state\.csv: given twice: give each file once"):
         import_log([files[0], *files], map_path)
+
+
+def test_radians_under_a_maps_deg_are_refused_where_the_angle_wraps(shared_data, tmp_path):
+    """Another day's map of the 2016 BlueROV (03-21: degrees) on a 04-04 bag (radians)."""
+    bag = shared_data / "bluerov-2016-days" / "test1_all_2016-04-04-15-23-32.bag"
+    # Before: imported, every angle and rate 57 times too small (the sensor check agreed to 0.8 deg).
+    with pytest.raises(LogFileError, match=r"test1_all_2016-04-04-15-23-32\.bag: /sensor_fusion/states: phi: wraps "
+                                           r"from -3\.134 to \+3\.113 deg at 3\.023 s of the log \(72 times\) and never "
+                                           r"leaves \+-3\.1416 deg, as an angle in rad does: the map reads it as deg"):
+        import_log([bag], PROBLEMS / "bluerov_2016_map_0321.yaml")
+    run = import_log([bag], PROBLEMS / "bluerov_2016_map_0404.yaml")  # its own map: radians
+    assert np.nanmax(np.abs(run.columns["phi"])) == pytest.approx(180, abs=0.5)

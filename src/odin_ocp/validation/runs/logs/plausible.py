@@ -11,8 +11,9 @@ How far the vehicle can move: at most :data:`LIMITS` (a speed, an acceleration, 
 acceleration) times the time between two samples, and never less than a floor (the
 largest step real pool logs show between two samples is well below it: 0.18 m of depth,
 0.4 m/s of DVL velocity, 98 deg/s of body rate between samples 5 ms apart, whose receive
-times jitter to near zero). Angles are not checked: a heading may turn 40 deg between two
-samples when the vehicle passes pitch 90 deg.
+times jitter to near zero). Angles are not checked for spikes: a heading may turn 40 deg between
+two samples when the vehicle passes pitch 90 deg; an angle that wraps at +-3.14 deg is refused
+as radians under a map's ``deg``.
 """
 
 from __future__ import annotations
@@ -29,6 +30,25 @@ LIMITS = {"length": (20.0, 1.0, "m"), "speed": (50.0, 1.0, "m/s"), "rate": (20_0
 #: More implausible samples than this share of a column's (and more than MAX_SPIKES) mean a
 #: wrong unit or scale rather than damaged bytes: the import refuses the column.
 MAX_SHARE, MAX_SPIKES = 0.01, 3
+
+
+#: The run's angle columns (deg), checked for radians written as degrees (:func:`_radians_as_degrees`).
+ANGLES = ("phi", "theta", "psi")
+
+
+def _radians_as_degrees(column: str, stamps: np.ndarray, values: np.ndarray, seconds, where: str) -> None:
+    """Refuse an angle that wraps from +3.14 to -3.14 deg and never leaves +-3.14 deg: an angle in
+    rad under a map's ``deg`` (a jump of 6.28 deg between samples no vehicle turns, and
+    degrees wrap at 180)."""
+    if len(values) < 2 or np.max(np.abs(values)) > np.pi * 1.001:
+        return
+    wraps = np.flatnonzero((np.abs(np.diff(values)) > 1.8 * np.pi) & (np.abs(values[:-1]) > 0.8 * np.pi))
+    if len(wraps):
+        i = int(wraps[0])
+        raise LogFileError(f"{where}: {column}: wraps from {values[i]:+.4g} to {values[i + 1]:+.4g} deg at "
+                           f"{seconds(stamps[i + 1]):.3f} s of the log ({len(wraps)} time{'s' if len(wraps) > 1 else ''})"
+                           f" and never leaves +-3.1416 deg, as an angle in rad does: the map reads it as deg "
+                           f"(unit: rad?)")
 
 
 def implausible_samples(column: str, stamps: np.ndarray, values: np.ndarray, seconds: Callable[[int], float],
@@ -58,6 +78,8 @@ def implausible_samples(column: str, stamps: np.ndarray, values: np.ndarray, sec
     LogFileError
         When too many samples are implausible to be damaged bytes.
     """
+    if column in ANGLES:
+        _radians_as_degrees(column, stamps, np.asarray(values, float), seconds, where)
     quantity = column_quantity(column) or ("length" if "depth" in column.lower() else None)
     keep = np.ones(len(values), bool)
     if quantity not in LIMITS or len(values) < 3:
