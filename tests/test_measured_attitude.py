@@ -182,3 +182,24 @@ def test_compare_and_fit_commands_drive_the_translation(odin, tmp_path):
     nominal = model.p_nominal[model.index["drag.linear.surge"]]
     assert fitted["drag"]["linear"]["surge"] == pytest.approx(2.0 * nominal, rel=0.05)
     assert fitted["inertia"]["roll"] == pytest.approx(model.p_nominal[model.index["inertia.roll"]])  # rotation left alone
+
+
+def test_driven_plan_refines_the_body_force_with_the_vehicle(odin):
+    """A commanded wrench holds what the controller fights at rest: the plan fits a constant body force
+    in every model beside the translational parameters (not on trial, where the drag and the added mass
+    took that load, ended at their ceilings and were held at the file's values); a user's ``refine``
+    that leaves it out keeps it a candidate."""
+    from odin_ocp.validation.diagnosis.method import choose_method
+    from odin_ocp.validation.fitting.translational import translational_plan
+
+    model = OdinModel(odin)
+    plan = translational_plan([_wrench_run(odin, model.p_nominal)], odin, model=model)
+    assert plan.driven and plan.refine[-1] == "body_force"
+    assert set(plan.refine[:-1]) == set(TRANSLATIONAL_PARAMETERS)
+    assert plan.method()["translational"]["effects"] == ["thruster_delay", "sensor_offset"]
+    method = choose_method(plan.runs, None)
+    assert plan.drive(method, None, None, None) == ["thruster_delay", "sensor_offset"]
+    assert "body_force" in method.parameters
+    given = choose_method(plan.runs, None, refine=["drag.linear.surge"])
+    given.parameters = ["drag.linear.surge"]
+    assert plan.drive(given, None, None, ["drag.linear.surge"]) == ["thruster_delay", "body_force", "sensor_offset"]

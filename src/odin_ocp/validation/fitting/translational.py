@@ -4,11 +4,12 @@ Runs whose rotation cannot be simulated (:func:`~odin_ocp.validation.comparison.
 are fitted with the translation driven by the measured attitude; what the translational
 equations then depend on is refined by name (:data:`~odin_ocp.validation.fitting.parameters.TRANSLATIONAL_PARAMETERS`:
 added mass, linear and quadratic drag per axis, the buoyancy, within bounds from the physics),
-and the effects that a real vehicle's translation shows are its candidates
-(:data:`TRANSLATIONAL_EFFECTS`: the command delay, a constant body force, the DVL's and depth
-sensor's offsets), over segments of :data:`TRANSLATIONAL_SEGMENTS_S` restarted from the measured
-velocity. :func:`translational_plan` is that choice, :meth:`TranslationalPlan.method` its words
-for the report's ``method``; :func:`correlated_parameters` names the parameters a fit cannot
+with a constant body force beside them (:data:`REFINED_EFFECTS`), and the effects that a real
+vehicle's translation shows are its candidates (:data:`TRANSLATIONAL_EFFECTS`: the command delay,
+the DVL's and depth sensor's offsets; the body force when the user's ``refine`` leaves it out),
+over segments of :data:`TRANSLATIONAL_SEGMENTS_S` restarted from the measured velocity.
+:func:`translational_plan` is that choice, :meth:`TranslationalPlan.method` its words for the
+report's ``method``; :func:`correlated_parameters` names the parameters a fit cannot
 tell apart (from a commanded wrench alone, the mass, the drag and the delivered share of the
 command trade off).
 """
@@ -29,6 +30,13 @@ from .parameters import grey_box_parameters
 
 #: Candidate effects of a driven translation fit: what a commanded wrench does not say.
 TRANSLATIONAL_EFFECTS = ("thruster_delay", "body_force", "sensor_offset")
+#: Effects of a driven translation fit refined in every model beside the vehicle's parameters, not
+#: on trial. A commanded wrench holds what the controller fights at rest (the TAUV 2022 runs hold
+#: 2-6 N of sway and 6-8 N of heave while the vehicle stands still): fitted without a constant
+#: body force, the drag and the added mass take that load, end at their ceilings and are held at the
+#: file's values (runs 8-14 fitted, 0-6 left out: mean fit % of v -667, u 11), with it they are
+#: the vehicle's (v 23, u 41); it was the first effect every diagnosis selected anyway.
+REFINED_EFFECTS = ("body_force",)
 #: Segments of a driven translation fit, s: long enough for the drag to show (many of the
 #: velocity's time constants, about a second), short enough that a wrong start or a slow drift
 #: does not weigh on a whole run. On the TAUV 2022 runs (four fitted, four left out; least squares) the left-out
@@ -95,7 +103,8 @@ class TranslationalPlan:
             "effects kept only as far as they predict runs left out of each fit (cross-validation)"
             if method.selection == "cross-validation" else "effects selected by BIC"]) + (
             f" (set by the user: {', '.join(method.overridden)})" if method.overridden else "")
-        return [e for e in effects or () if e not in method.parameters] or list(self.effects)
+        candidates = [e for e in self.effects if e not in method.parameters]
+        return [e for e in effects or () if e not in method.parameters] or candidates
 
     def report(self, fit) -> dict:
         """What a diagnosis reports of the plan, with its final ``fit``: ``{"method": :meth:`method`,
@@ -109,12 +118,14 @@ class TranslationalPlan:
                "attitude_chosen_by": "user" if self.attitude.given else "auto"}
         if self.driven:
             out["translational"] = {
-                "parameters": list(self.refine), "effects": list(self.effects), "segments_s": self.segments,
+                "parameters": list(self.refine), "effects": [e for e in self.effects if e not in self.refine],
+                "segments_s": self.segments,
                 "channels": list(self.channels or ()),
                 "why": ("the translation is fitted on its own: added mass, linear and quadratic drag per axis "
-                        "and the buoyancy refined within bounds from the physics, with the command delay, a "
-                        f"constant body force and the sensors' offsets as candidates, over {self.segments:g}-s "
-                        "segments restarted from the measured velocity"),
+                        "and the buoyancy refined within bounds from the physics, with a constant body force "
+                        "(what the controller holds at rest), in every model; the command delay and the "
+                        f"sensors' offsets as candidates, over {self.segments:g}-s segments restarted from the "
+                        "measured velocity"),
                 "trade_off": SCALE_WORDS}
         return out
 
@@ -143,7 +154,7 @@ def translational_plan(runs: Sequence[Run], vehicle: Vehicle, attitude: str = "a
         return plan
     measured = [c for c in TRANSLATIONAL_CHANNELS if any(c in run.measured for run in runs)]
     plan.channels = tuple(c for c in (channels or measured) if c not in ANGULAR_CHANNELS)
-    plan.refine = list(grey_box_parameters(plan.channels))
+    plan.refine = list(grey_box_parameters(plan.channels)) + [e for e in REFINED_EFFECTS if e in model.effect_names]
     plan.effects = [e for e in TRANSLATIONAL_EFFECTS if e in model.effect_names]
     plan.segments = TRANSLATIONAL_SEGMENTS_S
     return plan
