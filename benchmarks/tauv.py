@@ -4,18 +4,23 @@ of eight runs with eight left out, each the wall time of a fresh Python process.
 The runs: ``../shared/data/tauv-2022/`` (or ``$ODIN_OCP_SHARED_DATA``), eight pairs
 ``wrench_N.csv`` / ``navigation_state_N.csv`` of ``rostopic echo -p``, imported once with
 ``problems/tauv_2022_map.yaml`` and compared with ``problems/tauv_2022.yaml`` (the team's
-test-day parameters). Eight more runs of that day are kept to judge the tool and are not here:
-the eight given stand in for them as the runs left out, so that the diagnosis does the work of
-the judged one (eight fitted, eight free runs) on the same sizes.
+test-day parameters). Eight more runs of that day are kept to judge the tool and are not here.
 
 - **compare**: ``compare RUN --vehicle ... --out DIR`` as a user runs it (signatures, figures);
   issue 26 measured almost 6 minutes for it; target :data:`COMPARE_TARGET` s;
 - **diagnose**: ``diagnose RUN x8 --validate RUN x8 --vehicle ... --no-figures`` with no other
   option (the tool chooses the measured attitude and the translational fit itself); target
-  :data:`DIAGNOSE_TARGET` s on the 2-core machine.
+  :data:`DIAGNOSE_TARGET` s on the 2-core machine. A run the fit saw is refused as a run left out,
+  so the eight left out are stand-ins of the same sizes: each given run mirrored port to starboard
+  (y, v, phi, psi, F2, tau1 and tau3 negated, :func:`mirrored`). They time the work of the judged
+  diagnosis (eight fitted, eight free runs); their fit % judges nothing;
+- **splits**: what a fit % means on these runs: ``diagnose`` with no option of four runs with the
+  other four left out, both ways round (0, 2, 4, 6 fitted and 8, 10, 12, 14 left out, and the
+  reverse), and the left-out runs' free-run fit % of u, v and w.
 
-The median wall and CPU (user + system) time of each over the rounds is printed, and the
-left-out runs' mean free-run fit % of u, v and w. Exit 1 when a median misses its target.
+The median wall and CPU (user + system) time of compare and diagnose over the rounds is printed,
+and per split its times and the left-out runs' fit % of u, v and w (each run, and their mean).
+Exit 1 when a median misses its target.
 
 Run: ``python benchmarks/tauv.py [--rounds K]``.
 """
@@ -33,15 +38,43 @@ from pathlib import Path
 
 from processes import timed
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+from odin_ocp.validation.runs.run_file import read_run, write_run  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "problems" / "tauv_2022_map.yaml"
 VEHICLE = ROOT / "problems" / "tauv_2022.yaml"
 RUNS = (0, 2, 4, 6, 8, 10, 12, 14)
+SPLITS = ((0, 2, 4, 6), (8, 10, 12, 14))
+#: What a port-to-starboard mirror negates: the lateral position and speed, roll, yaw, the sway force
+#: and the roll and yaw torques.
+MIRRORED = ("y", "v", "phi", "psi")
+MIRRORED_WRENCH = (1, 3, 5)
 COMPARE_TARGET, DIAGNOSE_TARGET = 15.0, 120.0
 
 
 def shared_runs() -> Path:
     return Path(os.environ.get("ODIN_OCP_SHARED_DATA") or ROOT.parent / "shared" / "data") / "tauv-2022"
+
+
+def mirrored(path: Path, out: Path) -> str:
+    """The run at ``path`` mirrored port to starboard (a stand-in of its sizes), written to ``out``."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    run = read_run(path)
+    measured = {c: (-v if c in MIRRORED else v) for c, v in run.measured.items()}
+    wrench = np.array(run.wrench, float)
+    wrench[:, list(MIRRORED_WRENCH)] *= -1.0
+    return str(write_run(replace(run, name=f"{run.name}_mirrored", measured=measured, wrench=wrench), out))
+
+
+def split_fit(cli: list[str], runs: dict[int, str], fitted, left_out, out: Path) -> dict:
+    """``diagnose`` of ``fitted`` with ``left_out`` left out, no option: wall and CPU time, the report."""
+    wall = timed(cli + ["diagnose", *(runs[n] for n in fitted), "--validate", *(runs[n] for n in left_out),
+                        "--vehicle", str(VEHICLE), "--no-figures", "--out", str(out)])
+    return {"time": wall, "report": json.loads((out / "diagnosis.json").read_text())}
 
 
 def main() -> int:
@@ -56,19 +89,20 @@ def main() -> int:
     times: dict[str, list[tuple[float, float]]] = {"compare": [], "diagnose": []}
     with tempfile.TemporaryDirectory() as scratch:
         scratch = Path(scratch)
-        runs = []
+        runs, stand_ins = {}, []
         for n in RUNS:
             subprocess.run(cli + ["import", str(data / f"wrench_{n}.csv"), str(data / f"navigation_state_{n}.csv"),
                                   "--map", str(MAP), "--vehicle", str(VEHICLE), "--out", str(scratch / f"run_{n}")],
                            check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            runs.append(str(scratch / f"run_{n}" / "run.csv"))
+            runs[n] = str(scratch / f"run_{n}" / "run.csv")
+            stand_ins.append(mirrored(Path(runs[n]), scratch / f"run_{n}" / "mirrored.csv"))
         for k in range(max(args.rounds, 1)):
-            times["compare"].append(timed(cli + ["compare", runs[1], "--vehicle", str(VEHICLE),
+            times["compare"].append(timed(cli + ["compare", runs[2], "--vehicle", str(VEHICLE),
                                                  "--out", str(scratch / f"compare_{k}")]))
-            out = scratch / f"diagnose_{k}"
-            times["diagnose"].append(timed(cli + ["diagnose", *runs, "--validate", *runs, "--vehicle", str(VEHICLE),
-                                                  "--no-figures", "--out", str(out)]))
-        report = json.loads((out / "diagnosis.json").read_text())
+            times["diagnose"].append(timed(cli + ["diagnose", *runs.values(), "--validate", *stand_ins, "--vehicle",
+                                                  str(VEHICLE), "--no-figures", "--out", str(scratch / f"diagnose_{k}")]))
+        splits = [(fitted, left_out, split_fit(cli, runs, fitted, left_out, scratch / f"split_{fitted[0]}"))
+                  for fitted, left_out in (SPLITS, SPLITS[::-1])]
     failed = False
     for name, target in (("compare", COMPARE_TARGET), ("diagnose", DIAGNOSE_TARGET)):
         wall = statistics.median(t[0] for t in times[name])
@@ -76,10 +110,15 @@ def main() -> int:
         verdict = "ok" if wall <= target else "MISSED"
         failed |= wall > target
         print(f"{name:9s} wall {wall:7.1f} s  cpu {cpu:7.1f} s  (target {target:g} s: {verdict})")
-    for channel in ("u", "v", "w"):
-        values = [e["final"]["fit_percent"][channel] for e in report.get("validation", [])]
-        if values:
-            print(f"left-out fit % {channel}: mean {statistics.mean(values):.1f}, lowest {min(values):.1f}")
+    for fitted, left_out, split in splits:
+        wall, cpu = split["time"]
+        print(f"diagnose of runs {', '.join(map(str, fitted))} with {', '.join(map(str, left_out))} left out "
+              f"(wall {wall:.1f} s, cpu {cpu:.1f} s): left-out free-run fit %")
+        validation = split["report"].get("validation", [])
+        for channel in ("u", "v", "w"):
+            values = [e["final"]["fit_percent"][channel] for e in validation]
+            if values:
+                print(f"  {channel}: " + " / ".join(f"{v:.1f}" for v in values) + f"  mean {statistics.mean(values):.1f}")
     return 1 if failed else 0
 
 

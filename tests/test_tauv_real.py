@@ -88,3 +88,24 @@ def test_tutorial_chapter_5(runs, capsys):
     _same(DOC, quoted, surge["final_time"], "T with the fitted vehicle")
     assert surge["resim_final_error"]["position"] < 1e-5
     assert 2.5 * published["final_time"] < surge["final_time"] < 4.0 * published["final_time"]
+
+
+def test_diagnose_both_ways_round(runs):
+    """Step 3: ``diagnose`` with no option, four runs fitted and four left out, both ways round, as the
+    tutorial quotes it. The body force is refined with the translational parameters: fitted on runs 8-14
+    without it, the sway drag and the surge and sway added mass ended at their ceilings, were held at the
+    file's 10 N s/m and 10 kg, and runs 0-6 were predicted at a mean v fit % of -667."""
+    out, paths = runs
+    quoted = _quoted(DOC, r"the mean fit % is u ([-\d.]+), v ([-\d.]+) and w ([-\d.]+); fitted on runs 8-14 "
+                          r"instead and judged on 0-6, u ([-\d.]+), v ([-\d.]+) and w ([-\d.]+)\.")
+    for k, (fitted, left_out) in enumerate(((FITTED, LEFT_OUT), (LEFT_OUT, FITTED))):
+        target = out / f"diagnose_{fitted[0]}"
+        assert main(["diagnose", *(paths[n] for n in fitted), "--validate", *(paths[n] for n in left_out),
+                     "--out", str(target), "--no-figures", "--json"]) == 0
+        report = json.loads((target / "diagnosis.json").read_text())
+        assert "body_force" in report["method"]["parameters"]
+        assert {"drag.linear.sway", "drag.linear.surge"} <= set(report["refined"])
+        for j, channel in enumerate("uvw"):
+            values = [entry["final"]["fit_percent"][channel] for entry in report["validation"]]
+            _same(DOC, quoted[3 * k + j], sum(values) / len(values), f"left-out mean fit % of {channel}")
+            assert sum(values) / len(values) > 20.0
