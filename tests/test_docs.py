@@ -200,7 +200,9 @@ def test_tutorial_steps_and_verdict_are_the_diagnosis(demo):
             quote.append(line.lstrip(">").strip())
         elif quote:
             break
-    assert " ".join(" ".join(quote).split()) == " ".join(verdict.splitlines()[0].split()), \
+    # The headline, then the verdict's first paragraph.
+    headline, paragraph = verdict.split("\n\n")[:2]
+    assert " ".join(" ".join(quote).split()) == " ".join(f"{headline} {paragraph}".split()), \
         "docs/tutorial.md: the verdict quote"
 
 
