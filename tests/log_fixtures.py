@@ -15,6 +15,9 @@ import numpy as np
 #: Unix time (ns) of the first message of every fixture log: 2023-11-14T22:13:20Z.
 T0 = 1_700_000_000 * 10 ** 9
 MS = 10 ** 6
+#: A rostopic CSV's state messages (100 Hz for 1.5 s) and its three thruster commands, Unix ns.
+STATES = [T0 + k * 10 * MS for k in range(150)]
+COMMANDS = [T0 + (50 + 500 * k) * MS for k in range(3)]
 
 
 def typestores():

@@ -11,12 +11,10 @@ from odin_ocp.common.errors import LogFileError, MapFileError
 from odin_ocp.validation.runs.logs import import_log
 
 from .conftest import PROBLEMS
-from .log_fixtures import MS, T0, write_rostopic_csv
+from .log_fixtures import COMMANDS, MS, STATES, T0, write_rostopic_csv
 
 pytest.importorskip("rosbags")
 
-STATES = [T0 + k * 10 * MS for k in range(150)]
-COMMANDS = [T0 + (50 + 500 * k) * MS for k in range(3)]
 CSV_MAP = """columns:
   pwm_1: {topic: /thrusters, field: data, index: 0, unit: us}
   p: {topic: /state, field: data, index: 3, unit: rad/s}

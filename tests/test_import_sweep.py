@@ -15,13 +15,12 @@ from odin_ocp.validation.runs.recorded_vehicle import run_vehicle
 from odin_ocp.validation.runs.run_file import read_run
 
 from .conftest import PROBLEMS
-from .log_fixtures import MS, POOL_MAP, T0, pool_bag, pool_tlog, typestores, write_ros1_bag, write_rostopic_csv
+from .log_fixtures import (COMMANDS, POOL_MAP, STATES, pool_bag, pool_tlog, typestores, write_ros1_bag,
+                           write_rostopic_csv)
 
 pytest.importorskip("rosbags")
 pytest.importorskip("pymavlink")
 
-STATES = [T0 + k * 10 * MS for k in range(150)]
-COMMANDS = [T0 + (50 + 500 * k) * MS for k in range(3)]
 CSV_MAP = """columns:
   pwm_1: {topic: /thrusters, field: data, index: 0, unit: us}
   p: {topic: /state, field: data, index: 3, unit: rad/s}
