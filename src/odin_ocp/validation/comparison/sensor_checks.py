@@ -184,10 +184,11 @@ def _rates_at(run: Run) -> tuple[np.ndarray, np.ndarray] | None:
     return t, np.column_stack([np.interp(t, tc, vc) for tc, vc in columns])
 
 
-def _quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a (x) b of unit quaternions (4,), scalar first."""
-    a0, av, b0, bv = a[0], a[1:], b[0], b[1:]
-    return np.concatenate([[a0 * b0 - av @ bv], a0 * bv + b0 * av + np.cross(av, bv)])
+def _quaternion_products(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a (x) b row by row, quaternions (n, 4), scalar first."""
+    a0, av, b0, bv = a[:, :1], a[:, 1:], b[:, :1], b[:, 1:]
+    return np.column_stack([a0[:, 0] * b0[:, 0] - np.einsum("ij,ij->i", av, bv),
+                            a0 * bv + b0 * av + np.cross(av, bv)])
 
 
 def _integrate(q0: np.ndarray, t0: float, t1: float, rate_time: np.ndarray, rates: np.ndarray) -> np.ndarray:
@@ -196,13 +197,18 @@ def _integrate(q0: np.ndarray, t0: float, t1: float, rate_time: np.ndarray, rate
     nodes = np.concatenate([[t0], rate_time[inside], [t1]])
     middle = 0.5 * (nodes[:-1] + nodes[1:])
     omega = np.column_stack([np.interp(middle, rate_time, rates[:, i]) for i in range(3)])
-    q = q0
-    for w, h in zip(omega, np.diff(nodes)):
-        angle = float(np.linalg.norm(w)) * h
-        if angle == 0.0:
-            continue
-        axis = w / np.linalg.norm(w)
-        q = _quaternion_product(q, np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * axis]))
+    speed = np.linalg.norm(omega, axis=1)
+    half = 0.5 * speed * np.diff(nodes)
+    axis = np.divide(omega, speed[:, None], out=np.zeros_like(omega), where=speed[:, None] > 0)
+    steps = np.column_stack([np.cos(half), np.sin(half)[:, None] * axis])
+    # The product q0 (x) s_1 (x) ... (x) s_n, neighbours multiplied in rounds (it is associative,
+    # not commutative): log2(n) vectorised rounds instead of n small products.
+    chain = np.vstack([np.asarray(q0, float)[None, :], steps])
+    while len(chain) > 1:
+        if len(chain) % 2:
+            chain = np.vstack([chain, [[1.0, 0.0, 0.0, 0.0]]])
+        chain = _quaternion_products(chain[0::2], chain[1::2])
+    q = chain[0]
     return q / np.linalg.norm(q)
 
 
