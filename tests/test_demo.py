@@ -98,10 +98,12 @@ def test_the_tutorials_numbers_are_the_demos(demo_dir):
     (current,) = [s["evidence"] for s in compare["signatures"] if s["effect"] == "current"]
     quoted = re.search(r"drifts at [0-9.]+ cm/s towards -?\d+ deg", current).group(0)
     assert quoted in text  # "towards 180 deg", as compare prints it
-    # verdict.txt: the headline, then the verdict's details, then the summary table.
-    verdict = (demo_dir / "diagnosis" / "verdict.txt").read_text().split("\n\n")[1]
-    assert " ".join(line.lstrip("> ").strip() for line in text.split("The verdict (`diagnosis/verdict.txt`):")[1]
-                    .split("\n\n")[1].splitlines()) in verdict
+    # verdict.txt: the headline, then the verdict's details, then the summary table; the tutorial
+    # quotes the first two.
+    verdict = " ".join(" ".join((demo_dir / "diagnosis" / "verdict.txt").read_text().split("\n\n")[:2]).split())
+    quote = " ".join(line.lstrip(">").strip() for line in text.split("The verdict (`diagnosis/verdict.txt`):")[1]
+                     .split("\n\n")[1].splitlines())
+    assert " ".join(quote.split()) == verdict
 
 
 def test_the_tutorials_synth_command_makes_the_demos_pool_run(demo_dir, tmp_path):
