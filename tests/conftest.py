@@ -29,6 +29,12 @@ def model(vehicle):
 
 
 @pytest.fixture(scope="session")
+def bluerov():
+    """The 2016 BlueROV of problems/bluerov_2016.yaml (six thrusters)."""
+    return load_vehicle(PROBLEMS / "bluerov_2016.yaml")
+
+
+@pytest.fixture(scope="session")
 def hold_force(vehicle):
     return vehicle.hold_force
 
@@ -53,3 +59,25 @@ def shared_data():
             pytest.fail(f"shared data directory {root} is missing (CI is set)")
         pytest.skip(f"shared data directory {root} is missing (set ODIN_OCP_SHARED_DATA)")
     return root
+
+
+#: The channels of a logged-style synthetic run: rates at 200 Hz, attitude and depth at 10 Hz.
+RATE_RUN_CHANNELS = ("p", "q", "r", "phi", "theta", "psi", "z")
+
+
+def hidden_truth_runs(schedule: dict, vehicle, hidden: dict, directory: Path, name: str, seeds=(1, 2)):
+    """Runs of ``schedule`` (a schedule document) flown by ``vehicle`` with the ``hidden`` parameter
+    values, one per seed, rates at 200 Hz; returns (runs, paths of their run files ``NAME_SEED.csv``)."""
+    from odin_ocp.model.schedule import schedule_from_dict
+    from odin_ocp.validation.fitting.effect_fitter import with_parameters
+    from odin_ocp.validation.runs.run_file import write_run
+    from odin_ocp.validation.runs.synthetic import synthesize
+
+    truth = with_parameters(vehicle, hidden)
+    runs, paths = [], []
+    for seed in seeds:
+        run, _ = synthesize(schedule_from_dict(schedule), truth, seed=seed, name=f"{name}_{seed}",
+                            channels=list(RATE_RUN_CHANNELS), rates={"p": 200, "q": 200, "r": 200})
+        runs.append(run)
+        paths.append(write_run(run, directory / f"{name}_{seed}.csv"))
+    return runs, paths

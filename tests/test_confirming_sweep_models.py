@@ -3,7 +3,6 @@ Each input here was silently wrong, misleading or slow before its fix."""
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from odin_ocp.cli import main

@@ -10,16 +10,12 @@ import yaml
 
 from odin_ocp.cli import main
 from odin_ocp.common.errors import OdinError
-from odin_ocp.model.schedule import schedule_from_dict
-from odin_ocp.model.vehicle import load_vehicle
 from odin_ocp.validation.diagnosis.diagnose import diagnose, fit_supported_effects
-from odin_ocp.validation.fitting.effect_fitter import fitted_vehicle, with_parameters
+from odin_ocp.validation.fitting.effect_fitter import fitted_vehicle
 from odin_ocp.validation.fitting.residuals import huber
 from odin_ocp.validation.runs.checks import split_into_segments
-from odin_ocp.validation.runs.run_file import write_run
-from odin_ocp.validation.runs.synthetic import synthesize
 
-from .conftest import PROBLEMS
+from .conftest import PROBLEMS, hidden_truth_runs
 
 BLUEROV = PROBLEMS / "bluerov_2016.yaml"
 #: Steps of roll, pitch and yaw moment, held a few seconds each, as the 2016 pitch_roll and
@@ -29,28 +25,14 @@ TUMBLE = {"name": "roll_pitch_yaw_steps", "arcs": [
     {"duration": 2, "wrench": {"tau1": -2.0}}, {"duration": 2, "wrench": {"tau2": 2.5}},
     {"duration": 2, "wrench": {"tau2": -2.5}}, {"duration": 2, "wrench": {"tau3": 3.0}},
     {"duration": 2, "wrench": {"tau1": 1.5, "tau2": -1.5, "tau3": -3.0}}, {"duration": 2, "wrench": {"tau1": 0}}]}
-CHANNELS = ["p", "q", "r", "phi", "theta", "psi", "z"]
 #: The hidden truth: 40 % more linear roll damping, 20 % less pitch inertia than the file says.
 HIDDEN = {"drag.linear.roll": 0.8842 * 1.4, "inertia.pitch": 0.7987 * 0.8}
 
 
 @pytest.fixture(scope="module")
-def bluerov():
-    return load_vehicle(BLUEROV)
-
-
-@pytest.fixture(scope="module")
 def tumble_runs(bluerov, tmp_path_factory):
     """Two runs of the schedule (seeds 1 and 2) on the vehicle with the hidden values, written as files."""
-    truth = with_parameters(bluerov, HIDDEN)
-    directory = tmp_path_factory.mktemp("tumble")
-    runs, paths = [], []
-    for seed in (1, 2):
-        run, _ = synthesize(schedule_from_dict(TUMBLE), truth, seed=seed, channels=CHANNELS, rates={"p": 200,
-                            "q": 200, "r": 200}, name=f"tumble_{seed}")
-        runs.append(run)
-        paths.append(write_run(run, directory / f"tumble_{seed}.csv"))
-    return runs, paths
+    return hidden_truth_runs(TUMBLE, bluerov, HIDDEN, tmp_path_factory.mktemp("tumble"), "tumble")
 
 
 def test_fit_recovers_hidden_vehicle_values_by_name(bluerov, tumble_runs):

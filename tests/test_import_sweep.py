@@ -190,23 +190,23 @@ def test_a_damaged_stretch_is_named_and_a_log_whose_records_stop_early_is_refuse
 
 
 # ---------------------------------------------------------------- item 21: vehicle names without case
-def test_a_recorded_vehicle_name_matches_without_case_and_the_message_lists_the_shipped_ones(tmp_path):
+def _recorded_as(tmp_path, vehicle: str):
+    """An imported run whose file records ``# vehicle: VEHICLE``, read back."""
     files, map_path = csv_run(tmp_path)
     run = import_log(files, map_path, end=1.4)
-    run.metadata["vehicle"] = "odin"
-    run.write(tmp_path / "odin" / "run.csv")
-    assert run_vehicle([read_run(tmp_path / "odin" / "run.csv")]).name == "ODIN"
-    run.metadata["vehicle"] = "Nautilus"
-    run.write(tmp_path / "nautilus" / "run.csv")
+    run.metadata["vehicle"] = vehicle
+    path = tmp_path / vehicle.split()[0].lower() / "run.csv"
+    run.write(path)
+    return read_run(path)
+
+
+def test_a_recorded_vehicle_name_matches_without_case_and_the_message_lists_the_shipped_ones(tmp_path):
+    assert run_vehicle([_recorded_as(tmp_path, "odin")]).name == "ODIN"
     with pytest.raises(RunFileError, match=r"'Nautilus', which is not a shipped vehicle \(those are 'ODIN', .*"
                                            r"'BlueROV2 Heavy'.*\): give its file with --vehicle FILE"):
-        run_vehicle([read_run(tmp_path / "nautilus" / "run.csv")])
+        run_vehicle([_recorded_as(tmp_path, "Nautilus")])
 
 
 def test_a_run_imported_with_the_old_vehicle_line_still_finds_its_vehicle(tmp_path):
     # issue 25: import wrote "# vehicle: BlueROV 2016 (6 thrusters)", which no command accepted.
-    files, map_path = csv_run(tmp_path)
-    run = import_log(files, map_path, end=1.4)
-    run.metadata["vehicle"] = "BlueROV2 Heavy (8 thrusters)"
-    run.write(tmp_path / "old" / "run.csv")
-    assert run_vehicle([read_run(tmp_path / "old" / "run.csv")]).name == "BlueROV2 Heavy"
+    assert run_vehicle([_recorded_as(tmp_path, "BlueROV2 Heavy (8 thrusters)")]).name == "BlueROV2 Heavy"

@@ -41,11 +41,6 @@ PEM = {"z_B": -0.0294, "inertia": (0.7186, 0.6112, 1.0981), "linear": (2.5940, 2
        "quadratic": (0.3092, 0.0071, 2.1843)}
 
 
-@pytest.fixture(scope="module")
-def bluerov():
-    return load_vehicle(BLUEROV)
-
-
 def thesis_wrench(f):
     """The thesis's allocation equations (notes): body wrench (X Y Z K M N) of thrusts f1..f6."""
     f1, f2, f3, f4, f5, f6 = f

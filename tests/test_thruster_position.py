@@ -18,11 +18,6 @@ from odin_ocp.validation.runs.synthetic import synthesize
 from .conftest import PROBLEMS
 
 
-@pytest.fixture(scope="module")
-def bluerov():
-    return load_vehicle(PROBLEMS / "bluerov_2016.yaml")
-
-
 def test_a_surge_pair_below_the_centre_of_gravity_pitches_the_nose_up_by_z_times_its_thrust(bluerov):
     model = OdinModel(bluerov)
     thrust = np.array([0.0, 0.0, 10.0, 10.0, 0.0, 0.0])  # thrusters 3 and 4: surge

@@ -11,15 +11,11 @@ import pytest
 
 from odin_ocp.cli import main
 from odin_ocp.common.errors import OdinError
-from odin_ocp.model.schedule import schedule_from_dict
-from odin_ocp.model.vehicle import load_vehicle
 from odin_ocp.validation.diagnosis.diagnose import diagnose
-from odin_ocp.validation.fitting.effect_fitter import with_parameters
 from odin_ocp.validation.runs.checks import run_part, split_into_segments
 from odin_ocp.validation.runs.run_file import write_run
-from odin_ocp.validation.runs.synthetic import synthesize
 
-from .conftest import PROBLEMS
+from .conftest import PROBLEMS, hidden_truth_runs
 
 BLUEROV = PROBLEMS / "bluerov_2016.yaml"
 STEPS = {"name": "roll_yaw_steps", "arcs": [
@@ -30,22 +26,9 @@ HIDDEN = {"drag.linear.roll": 0.8842 * 1.4}
 
 
 @pytest.fixture(scope="module")
-def bluerov():
-    return load_vehicle(BLUEROV)
-
-
-@pytest.fixture(scope="module")
 def steps_runs(bluerov, tmp_path_factory):
     """Two 8 s runs (seeds 1, 2) of roll and yaw steps: rates at 200 Hz, attitude and depth at 10 Hz."""
-    truth = with_parameters(bluerov, HIDDEN)
-    directory = tmp_path_factory.mktemp("steps")
-    runs, paths = [], []
-    for seed in (1, 2):
-        run, _ = synthesize(schedule_from_dict(STEPS), truth, seed=seed, name=f"steps_{seed}",
-                            channels=["p", "q", "r", "phi", "theta", "psi", "z"], rates={"p": 200, "q": 200, "r": 200})
-        runs.append(run)
-        paths.append(write_run(run, directory / f"steps_{seed}.csv"))
-    return runs, paths
+    return hidden_truth_runs(STEPS, bluerov, HIDDEN, tmp_path_factory.mktemp("steps"), "steps")
 
 
 def _left_out(kind: str, runs, tmp_path):
