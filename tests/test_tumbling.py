@@ -12,7 +12,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from odin_ocp.model import attitude
-from odin_ocp.model.dynamics import OdinModel, rk4_step
+from odin_ocp.model.dynamics import rk4_step
 from odin_ocp.model.schedule import Schedule
 from odin_ocp.model.simulate import interpolate_states, simulate
 from odin_ocp.model.thrusters import wrench_to_thrusts

@@ -19,7 +19,7 @@ from __future__ import annotations
 import io
 import math
 import threading
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Callable
 

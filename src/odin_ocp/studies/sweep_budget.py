@@ -23,7 +23,7 @@ from ..common.errors import OdinError
 DEFAULT_SAMPLES = 21
 
 
-def sample_values(axes: Sequence["SweepAxis"], samples: int | None = None, grid: int | None = None,
+def sample_values(axes: Sequence, samples: int | None = None, grid: int | None = None,
                   seed: int = 0) -> np.ndarray:
     """Sample points (n, k), ordered so that consecutive samples are neighbours.
 
@@ -76,7 +76,7 @@ def sample_values(axes: Sequence["SweepAxis"], samples: int | None = None, grid:
     return points[np.lexsort((second, band))]
 
 
-def sample_count(axes: Sequence["SweepAxis"], samples: int | None = None, grid: int | None = None) -> int:
+def sample_count(axes: Sequence, samples: int | None = None, grid: int | None = None) -> int:
     """How many samples :func:`sample_values` gives, without making them (and with its checks)."""
     if len(axes) == 0:
         raise OdinError("a sweep needs at least one --sweep NAME=LOW:HIGH")

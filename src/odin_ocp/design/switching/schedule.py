@@ -43,7 +43,7 @@ from ...model.simulate import Trajectory
 from ...model.thrusters import wrench_to_commands
 from .. import acceptance
 from ..direct.transcription import DirectTranscription
-from .arc_nlp import ScheduleNLP, merge_equal_arcs
+from .arc_nlp import ScheduleNLP
 from ..direct.solution import DirectResult
 from .structure import Structure, fitted_structure, mean_structure, read_structure
 #: Distinct admissible structures optimised per problem (the fastest schedule is kept).

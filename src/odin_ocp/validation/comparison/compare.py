@@ -29,7 +29,7 @@ from ..runs.checks import check_run, input_limit_warnings, run_part, run_segment
 from .measured_attitude import ANGULAR_CHANNELS, drives_attitude
 from .simulation import simulate_run
 from .sensor_checks import check_sensors
-from ..runs.run_file import (MEASURED_CHANNELS, POSE_CHANNELS, Run, channel_difference, display_scale, unwrapped,
+from ..runs.run_file import (MEASURED_CHANNELS, POSE_CHANNELS, Run, display_scale, unwrapped,
                              display_unit)
 from ...model.vehicle import Vehicle
 

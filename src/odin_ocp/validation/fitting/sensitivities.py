@@ -22,7 +22,7 @@ from ..comparison.metrics import continuous, noise_levels
 from ..comparison.measured_attitude import ANGULAR_CHANNELS, AttitudeTrack, drives_attitude, driven_grid
 from ..comparison.readings import SensorReadings
 from ..comparison.simulation import BLOCK, BLOCK_SIZES, StepGrid, integration_grid, march, model_cached
-from ..runs.run_file import MEASURED_CHANNELS, POSE_CHANNELS, Run
+from ..runs.run_file import MEASURED_CHANNELS, Run
 from ..runs.sensors import SENSOR_NOISE, has_default_sensors
 
 #: Longest integration step, s: sample intervals longer than this are split.
