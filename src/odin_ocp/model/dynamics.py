@@ -98,6 +98,12 @@ def thruster_position_wrench(delivered, allocation: np.ndarray, views):
     return ca.vertcat(0, 0, 0, roll, pitch, 0)
 
 
+def thrusters_wrench(delivered, allocation: np.ndarray, views):
+    """The body wrench (6) of the delivered thrusts: their allocation and the moment of thrusters
+    mounted off their height (:func:`thruster_position_wrench`)."""
+    return ca.DM(allocation) @ delivered + thruster_position_wrench(delivered, allocation, views)
+
+
 def _loads(x, c: Coefficients, wrench, rot=None):
     """Body force and moment on the vehicle apart from the rigid-body terms in Omega x.
 
@@ -150,8 +156,7 @@ def body_accelerations(x, thrust, p, allocation: np.ndarray, effects=None, index
     views = effect_views(effects, p, index)
     c = vehicle_coefficients(p, index, effects, views)
     delivered = delivered_thrust(thrust, effects, views)
-    wrench = (ca.DM(allocation) @ delivered + effect_wrench(x, delivered, effects, views)
-              + thruster_position_wrench(delivered, allocation, views))
+    wrench = thrusters_wrench(delivered, allocation, views) + effect_wrench(x, delivered, effects, views)
     force, torque, nu_r = _loads(x, c, wrench, rot)
     nu, omega = x[6:9], x[9:12]
     # Rigid-body momentum moves with the ground velocity, added-mass momentum with the water.
@@ -280,15 +285,13 @@ class OdinModel:
         xdot = self.xdot(x, thrust, p)
         self.rhs = ca.Function("odin_rhs", [x, thrust, p], [xdot], ["x", "thrust", "p"], ["xdot"])
         views = effect_views(self.effects, p, self.index)
-        self.deliver = ca.Function("odin_deliver", [thrust, p], [delivered_thrust(thrust, self.effects, views)],
-                                   ["thrust", "p"], ["delivered"])
+        delivered = delivered_thrust(thrust, self.effects, views)
+        self.deliver = ca.Function("odin_deliver", [thrust, p], [delivered], ["thrust", "p"], ["delivered"])
         self.hold = ca.Function("odin_hold", [p], [station_keeping_wrench(p, self.effects, self.index)],
                                 ["p"], ["wrench"])
-        delivered = delivered_thrust(thrust, self.effects, views)
-        self.thruster_wrench = ca.Function(
-            "odin_thruster_wrench", [thrust, p],
-            [ca.DM(self.allocation) @ delivered + thruster_position_wrench(delivered, self.allocation, views)],
-            ["thrust", "p"], ["wrench"])
+        self.thruster_wrench = ca.Function("odin_thruster_wrench", [thrust, p],
+                                           [thrusters_wrench(delivered, self.allocation, views)],
+                                           ["thrust", "p"], ["wrench"])
 
         command = ca.SX.sym("command", self.n_thrusters)
         start = ca.SX.sym("start_thrust", self.n_thrusters)

@@ -35,6 +35,8 @@ from .sensitivity import ScheduleSensitivity
 
 #: Default Monte Carlo samples of ``solve --uncertainty``.
 DEFAULT_SAMPLES = 300
+#: An attitude miss at least this share of its tolerance (first order) gets its own ranking.
+TURN_SHARE = 0.05
 #: Rows of the end state per miss channel (the attitude's are angles, reported in degrees).
 CHANNELS = {"position": slice(0, 3), "attitude": slice(3, 6), "velocity": slice(6, 9)}
 
@@ -180,7 +182,7 @@ def design_uncertainty(problem, model, direct, result, switching, distribution, 
     block["monte_carlo"] = {**monte_carlo_summary(problem, finals, info["seconds"]),
                             "executor": info["executor"], "workers": info["workers"], "seed": int(seed)}
     block["ranking"] = variance_ranking(distribution.names, problem, at.jacobian, covariance)
-    if block["miss"]["attitude"]["std"] >= 0.05 * problem.tolerance.attitude:
+    if block["miss"]["attitude"]["std"] >= TURN_SHARE * problem.tolerance.attitude:
         # A turn misses in heading first: which parameters to fit better for that.
         block["attitude_ranking"] = variance_ranking(distribution.names, problem, at.jacobian, covariance,
                                                      "attitude")
