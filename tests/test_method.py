@@ -162,3 +162,44 @@ def test_a_final_fit_that_stopped_is_not_written_and_the_headline_says_why(odin)
     assert diagnosis.fitted_vehicle() is None
     assert "Nothing written: the final fit did not converge (iteration limit reached)" in "\n".join(
         diagnosis.headline())
+
+
+def test_fit_leaves_out_the_lead_in_and_judges_the_stretch_it_fitted(odin):
+    """``fit`` sets the lead-in aside as diagnose does: the hidden yaw drag comes back, and its
+    free-run table is on the stretch fitted, the lead-in named (it judged the whole run before)."""
+    from odin_ocp import fit
+    from odin_ocp.validation.diagnosis.free_run import simulate_free
+
+    run, _ = synthesize(_yaw_telegraph(odin, lead_in=LEAD_IN), seed=6, channels=RATES, name="idle start",
+                        effects={"drag": {"yaw": 1.4}})
+    first = run.thrusts[np.argmax(run.time >= LEAD_IN + 0.05)]
+    thrusts = run.thrusts.copy()
+    thrusts[run.time < LEAD_IN] = first
+    run = dataclasses.replace(run, thrusts=thrusts, wrench=None)
+    result = fit([run], effects=["drag"], vehicle=odin)
+    assert result.params["drag"]["yaw"] == pytest.approx(1.4, rel=0.05)
+    [entry] = result.estimation
+    stretch = find_lead_in(run, odin)
+    assert entry["window"][0] == pytest.approx(stretch.end)
+    assert [s["why"].startswith("commands the thrusters did not act on") for s in entry["left_out"]] == [True]
+    kept = find_stretches(run, odin).run
+    residuals, poses = simulate_free([kept], odin, result.values())
+    assert entry["final"]["fit_percent"]["r"] == pytest.approx(residuals.fit_percent(poses)["r"], abs=1e-9)
+
+
+def test_the_folds_fitted_beside_each_other_score_as_one_after_another(odin):
+    """``parallel``: every second fold in a forked process; each fold fits from its own fitter,
+    so the held-out fit % are the same to the last digit, and the hidden drag wins on them."""
+    from odin_ocp.validation.diagnosis.cross_validation import cross_validate
+    from odin_ocp.validation.fitting.effect_fitter import EffectFitter
+
+    runs = [_logged(synthesize(_yaw_telegraph(odin, periods=4), seed=s, channels=RATES, name=f"log{s}",
+                               effects={"drag": {"yaw": 1.6}})[0], "2016-04-18") for s in (1, 2, 3)]
+    parts = {run.name: [run] for run in runs}
+    full = EffectFitter(runs, odin).fit(["drag"])
+    path = [([], None), (["drag"], full)]
+    serial, kind = cross_validate(path, runs, parts, odin, None, None, None, "l2")
+    forked, _ = cross_validate(path, runs, parts, odin, None, None, None, "l2", parallel=True)
+    assert kind == "run" and [m.to_dict() for m in forked] == [m.to_dict() for m in serial]
+    assert sorted(serial[1].held_out) == ["log1", "log2", "log3"]
+    assert serial[1].score > serial[0].score + 5.0

@@ -48,7 +48,7 @@ def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None =
              grey_box: bool = False, refine: Sequence[str] | None = None, segments: float | None = None,
              loss: str | None = None, channels: Sequence[str] | str | None = None, trust_all: bool = False,
              significant_only: bool = False, effect_files: Sequence = (), attitude: str = "auto",
-             progress: Callable[[str], None] | None = None) -> Diagnosis:
+             progress: Callable[[str], None] | None = None, parallel: bool = False) -> Diagnosis:
     """Find which physical effect the model is missing, from measured runs (``odin-ocp diagnose``).
 
     Parameters
@@ -90,6 +90,9 @@ def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None =
         (``--attitude``, docs/spec.md section 14).
     progress : callable, optional
         Called with a label after every fit (the command draws a progress bar).
+    parallel : bool
+        Fit the cross-validation's folds two at a time, one in a forked process (the command
+        asks for it; the numbers are the same).
 
     Returns
     -------
@@ -135,7 +138,8 @@ def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None =
         candidates = [name for name in candidates if name not in (fixed or [])]
     diagnosis = diagnose_runs(runs, chosen, candidates, progress=progress, exhaustive=not significant_only,
                               model=model, validate=validate, refine=fixed, segments=segments, loss=loss,
-                              channels=_channels(channels), trust_all=trust_all, attitude=plan.attitude)
+                              channels=_channels(channels), trust_all=trust_all, attitude=plan.attitude,
+                              parallel=parallel)
     warn(*diagnosis.warnings)
     return diagnosis
 
@@ -234,8 +238,9 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
     checks = [check_sensors(run, trust_all, channels) for run in runs]
     fitted = fitted_channels(checks, channels, trust_all)
     sensor_notes = [words for run_checks in checks for words in run_checks.words()]
-    for line in [f"sensor check: {words}" for words in sensor_notes] + [f"fitting {', '.join(names)} to "
-                                                                        f"{len(runs)} run(s)..."]:
+    windows, stretch_notes = _stretches([*runs, *validate], chosen, model)
+    for line in ([f"sensor check: {words}" for words in sensor_notes] + stretch_notes
+                 + [f"fitting {', '.join(names)} to {len(runs)} run(s)..."]):
         if progress is not None:
             progress(line)
     nominal, result, order, unsupported = fit_supported_effects(runs, chosen, names, model=model, segments=segments,
@@ -244,8 +249,14 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
     flags = [flag for effect in result.effects for flag in settings.implausibility(effect, result.params[effect])]
     estimation, validation = [], []
     if segments != 0 or validate:
-        estimation = free_runs(runs, chosen, result.values(), model=model, channels=fitted)
-        validation = free_runs(validate, chosen, result.values(), model=model, channels=fitted) if validate else []
+        estimation = free_runs([windows[run.name].run for run in runs], chosen, result.values(), model=model,
+                               channels=fitted)
+        validation = free_runs([windows[run.name].run for run in validate], chosen, result.values(), model=model,
+                               channels=fitted) if validate else []
+        for entry in estimation + validation:
+            window = windows[entry["run"]]
+            entry["window"] = [float(window.window[0]), float(window.window[1])]
+            entry["left_out"] = [stretch.to_dict() for stretch in window.left_out]
     late = [f"not physics: {flag}; the fit is soaking up something else" for flag in flags]
     late += [f"the runs do not support {effect} (it lowers the BIC by only {drop:.1f}; a significant "
              "effect lowers it by 10 or more): not written" for effect, drop in unsupported.items()]
@@ -254,3 +265,17 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
                      unsupported=unsupported, grey=grey, settings=settings, estimation=estimation,
                      validation=validation, warnings=repeats + warnings + late, sensor_notes=sensor_notes,
                      runs=[run.name for run in runs])
+
+
+def _stretches(runs, vehicle, model):
+    """Each run's :class:`~odin_ocp.validation.fitting.stretches.RunWindow`, and a line per stretch left out.
+
+    The fit leaves out what diagnose sets aside (a lead-in the thrusters did not act on, bottom
+    contact); its free runs must judge that same stretch, not the whole run (a May lead-in put
+    stepAllAttitude's q at -171 % in the table of a fit that never saw it).
+    """
+    from ..validation.fitting.stretches import find_stretches
+
+    windows = {run.name: find_stretches(run, vehicle, model) for run in runs}
+    return windows, [f"left out of {name}: {s.start:.1f}-{s.end:.1f} s, {s.why}"
+                     for name, window in windows.items() for s in window.left_out]

@@ -102,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
     known = OdinModel(vehicle).effect_names
     effects = candidate_effects(args.effects, known) if args.effects is not None else None  # None: chosen
     total = diagnosis_fits(runs, effects if effects is not None else default_candidates(known), args.params)
+    # tqdm's monitor thread would keep the folds from forking (a process with threads must not fork).
+    tqdm.monitor_interval = 0
     with tqdm(total=total, desc="diagnose", unit="fit", file=sys.stderr, leave=False, disable=None) as bar:
         def progress(label: str) -> None:
             bar.set_postfix_str(label)
@@ -110,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
         diagnosis = diagnose(runs, validate, vehicle, effects=effects, params=args.params, grey_box=args.grey_box,
                              refine=args.refine, segments=args.segments, loss=args.loss, channels=args.channels,
                              trust_all=args.trust_all, significant_only=args.significant_only,
-                             attitude=args.attitude, progress=progress)
+                             attitude=args.attitude, progress=progress, parallel=True)
     out = Path(args.out) if args.out else Path("results") / "diagnose" / runs[0].name
     written = _write(args, out, diagnosis, runs + validate)
     if args.json:

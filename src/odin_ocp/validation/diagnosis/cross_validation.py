@@ -106,7 +106,8 @@ def score(cells: Mapping[str, Mapping[str, float]]) -> float:
 def cross_validate(path: Sequence[tuple[list[str], Fit | None]], whole: Sequence[Run],
                    parts: Mapping[str, Sequence[Run]], vehicle: Vehicle, model: OdinModel | None,
                    noise: Mapping[str, float] | None, channels: Sequence[str] | None, loss: str,
-                   tick: Callable[[str], None] | None = None) -> tuple[list[ScoredModel], str]:
+                   tick: Callable[[str], None] | None = None, parallel: bool = False
+                   ) -> tuple[list[ScoredModel], str]:
     """Score every model of ``path`` by the runs held out of each fold.
 
     Parameters
@@ -118,6 +119,9 @@ def cross_validate(path: Sequence[tuple[list[str], Fit | None]], whole: Sequence
         The runs (each judged whole, free from its measured start, when held out).
     parts : mapping
         Run name -> the pieces it is fitted as (segments, parts between pauses).
+    parallel : bool
+        Fit two folds at a time, one in a forked process (:mod:`odin_ocp.common.forked`):
+        each fold's fit starts from its own fitter, so the scores are the same either way.
 
     Returns
     -------
@@ -125,43 +129,82 @@ def cross_validate(path: Sequence[tuple[list[str], Fit | None]], whole: Sequence
     kind : str
         ``"day"`` or ``"run"``: what a fold holds out.
     """
+    from ...common.forked import ForkedCall
+
     tick = tick or (lambda label: None)
     held, kind = folds(whole)
-    by_name = {run.name: run for run in whole}
     fitted = list(channels) if channels is not None else None
     excited = {run.name: excited_channels(run, vehicle, fitted or run.channels) for run in whole}
+    tasks = [(m, names) for m in range(len(path)) for names in held]
+
+    def run(task):
+        m, names = task
+        return _held_out(path[m], names, whole, parts, vehicle, model, noise, fitted, loss, excited)
+
+    def label(task):
+        return f"cross-validation: {' + '.join(path[task[0]][0])} without {', '.join(task[1])}"
+
+    # Every second fold in one forked process, the others here: one fork, the work balanced.
+    beside = ForkedCall(lambda: [run(t) for t in tasks[1::2]], parallel=parallel and len(tasks) > 1,
+                        what="cross-validation folds")
+    here = []
+    for task in tasks[0::2]:
+        if path[task[0]][0]:
+            tick(label(task))
+        here.append(run(task))
+    there = beside.result()
+    for task in tasks[1::2]:
+        if path[task[0]][0]:
+            tick(label(task))
+    outcomes = [None] * len(tasks)
+    outcomes[0::2], outcomes[1::2] = here, there
     out = []
-    for structure, full in path:
+    for m, (structure, full) in enumerate(path):
         cells: dict[str, dict[str, float]] = {}
         failed: list[str] = []
         stopped: list[str] = []
-        for names in held:
-            training = [piece for run in whole if run.name not in names for piece in parts[run.name]]
-            values: dict[str, float] = {}
-            if structure:
-                tick(f"cross-validation: {' + '.join(structure) or 'vehicle given'} without {', '.join(names)}")
-                try:
-                    fitter = EffectFitter(training, vehicle, noise, model, channels=fitted, loss=loss)
-                    fold = fitter.fit(structure, warm=full, max_nfev=FOLD_NFEV, final_jacobian="chord")
-                except IdentifiabilityError:
-                    failed.append(", ".join(names))
-                    continue
-                if not fold.success:
-                    # Stopped at FOLD_NFEV from the all-runs fit: the values it reached still predict
-                    # the held-out runs (pessimistically); named, not dropped.
-                    stopped.append(", ".join(names))
-                values = fold.values()
-            for name in names:
-                run = by_name[name]
-                residuals, poses = simulate_free([run], vehicle, values, noise, model, fitted)
-                percent = residuals.fit_percent(poses)
-                if "z" in excited[name] and "z" in percent:
-                    # Depth by its 5-s horizon: a whole run's depth drifts with a net buoyancy
-                    # that changes from run to run and that no shared model holds.
-                    percent["z"] = horizon_fit(run, vehicle, values, noise, model, fitted)[0].get("z", math.nan)
-                cells[name] = {c: float(percent[c]) for c in excited[name] if c in percent}
+        for (task_model, names), (status, held_cells) in zip(tasks, outcomes):
+            if task_model != m:
+                continue
+            {"failed": failed, "stopped": stopped}.get(status, []).append(", ".join(names))
+            cells.update(held_cells)
         out.append(ScoredModel(list(structure), full, score(cells), cells, failed, stopped))
     return out, kind
+
+
+def _held_out(model_path: tuple[list[str], Fit | None], names: Sequence[str], whole: Sequence[Run],
+              parts: Mapping[str, Sequence[Run]], vehicle: Vehicle, model: OdinModel | None,
+              noise: Mapping[str, float] | None, fitted: list[str] | None, loss: str,
+              excited: Mapping[str, list[str]]) -> tuple[str, dict[str, dict[str, float]]]:
+    """One fold of :func:`cross_validate`: ``model_path`` fitted without the runs ``names``, and
+    their fit % (``"ok"``, ``"stopped"`` or ``"failed"``; no cells when failed)."""
+    structure, full = model_path
+    values: dict[str, float] = {}
+    status = "ok"
+    if structure:
+        training = [piece for run in whole if run.name not in names for piece in parts[run.name]]
+        try:
+            fitter = EffectFitter(training, vehicle, noise, model, channels=fitted, loss=loss)
+            fold = fitter.fit(structure, warm=full, max_nfev=FOLD_NFEV, final_jacobian="chord")
+        except IdentifiabilityError:
+            return "failed", {}
+        if not fold.success:
+            # Stopped at FOLD_NFEV from the all-runs fit: the values it reached still predict
+            # the held-out runs (pessimistically); named, not dropped.
+            status = "stopped"
+        values = fold.values()
+    cells: dict[str, dict[str, float]] = {}
+    by_name = {run.name: run for run in whole}
+    for name in names:
+        run = by_name[name]
+        residuals, poses = simulate_free([run], vehicle, values, noise, model, fitted)
+        percent = residuals.fit_percent(poses)
+        if "z" in excited[name] and "z" in percent:
+            # Depth by its 5-s horizon: a whole run's depth drifts with a net buoyancy
+            # that changes from run to run and that no shared model holds.
+            percent["z"] = horizon_fit(run, vehicle, values, noise, model, fitted)[0].get("z", math.nan)
+        cells[name] = {c: float(percent[c]) for c in excited[name] if c in percent}
+    return status, cells
 
 
 def chosen(scored: Sequence[ScoredModel]) -> int:
@@ -182,7 +225,7 @@ def _round(value: float) -> float:
 def select_by_cross_validation(diagnosis, fitter: EffectFitter, whole: Sequence[Run],
                                parts: Mapping[str, Sequence[Run]], vehicle: Vehicle, model: OdinModel | None,
                                noise: Mapping[str, float] | None, channels: Sequence[str] | None, loss: str,
-                               tick: Callable[[str], None] | None = None) -> None:
+                               tick: Callable[[str], None] | None = None, parallel: bool = False) -> None:
     """Cut ``diagnosis``'s selection back to the model of its path that predicts held-out runs best.
 
     The path: the vehicle given, the refined structure, then each effect in the order the
@@ -195,7 +238,7 @@ def select_by_cross_validation(diagnosis, fitter: EffectFitter, whole: Sequence[
         path.append((list(diagnosis.selected[:n_refined]), diagnosis.steps[n_refined - 1]))
     for k in range(n_refined, len(diagnosis.selected)):
         path.append((list(diagnosis.selected[:k + 1]), diagnosis.steps[k]))
-    scored, kind = cross_validate(path, whole, parts, vehicle, model, noise, channels, loss, tick)
+    scored, kind = cross_validate(path, whole, parts, vehicle, model, noise, channels, loss, tick, parallel)
     best = chosen(scored)
     keep = len(path[best][0])
     if keep < len(diagnosis.selected):

@@ -56,7 +56,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
              progress: Callable[[str], None] | None = None, exhaustive: bool = True,
              model: OdinModel | None = None, trust_all: bool = False, segments: float | None = None,
              loss: str | None = None, channels: Sequence[str] | None = None, validate: Sequence[Run] = (),
-             refine: Sequence[str] | None = None, attitude="auto") -> Diagnosis:
+             refine: Sequence[str] | None = None, attitude="auto", parallel: bool = False) -> Diagnosis:
     """Find which effects the model of ``vehicle`` is missing, from ``runs``.
 
     How the runs are fitted is chosen from the runs themselves
@@ -108,6 +108,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
         parameters too (grey box: ``drag.linear.roll`` ..., neutral at the vehicle's value).
     attitude : {"auto", "measured", "simulated"} or AttitudeChoice
         The measured attitude as input (docs/spec.md section 14; :func:`translational_plan`).
+    parallel : bool
+        Fit every second cross-validation fold in a forked process (the same numbers).
 
     Raises
     ------
@@ -132,9 +134,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
                                 else [e for e in default_candidates(settings.effects) if e not in PER_RUN_ONLY])
     _some_candidate_left(candidates, settings.check(method.parameters))
     tick("nominal model")
-    # Then one simulation with the sensitivities of every candidate, at the nominal
-    # fit: every candidate fit starts there, from these exact Jacobian columns (see
-    # EffectFitter._solve).
+    # Then one simulation with the sensitivities of every candidate, at the nominal fit: every
+    # candidate fit starts there, from these exact Jacobian columns (see EffectFitter._solve).
     baseline = fitter.fit([], final_jacobian="exact")
     structure = settings.check(method.parameters)
     candidates = [c for c in candidates if c not in structure]
@@ -152,14 +153,13 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
 
     diagnosis = Diagnosis(runs=[r.name for r in prepared.runs], baseline=baseline, candidates=first_round,
                           not_identifiable=not_identifiable, steps=[reference] * len(structure),
-                          selected=list(structure), rounds=[first_round],
-                          warnings=prepared.warnings, notes=prepared.notes, given_runs=prepared.given,
-                          settings=settings, refined=list(structure), sensor_checks=prepared.sensor_checks,
-                          method=method, windows={**prepared.windows, **validation_windows})
-    _select(fitter, diagnosis, method, exhaustive, tick, (prepared.runs, parts, vehicle, model, noise,
-                                                          prepared.channels))
-    # The hold-out check leaves out the last run; with runs left out on purpose
-    # (validate), segments (the last one is no run) or a cross-validation, those say more.
+                          selected=list(structure), rounds=[first_round], warnings=prepared.warnings,
+                          notes=prepared.notes, given_runs=prepared.given, settings=settings,
+                          refined=list(structure), sensor_checks=prepared.sensor_checks, method=method,
+                          windows={**prepared.windows, **validation_windows})
+    data = (prepared.runs, parts, vehicle, model, noise, prepared.channels)
+    _select(fitter, diagnosis, method, exhaustive, tick, parallel, data)
+    # The hold-out check leaves out the last run; runs left out on purpose, segments or a CV say more.
     if holdout and len(prepared.runs) >= 2 and not validate and not method.segments_s and method.selection == "bic":
         tick("hold-out check")
         diagnosis.holdout = holdout_check(prepared.runs, vehicle, diagnosis.selected, noise, diagnosis.final, model)
@@ -170,7 +170,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     return diagnosis
 
 
-def _select(fitter: EffectFitter, diagnosis: Diagnosis, method, exhaustive: bool, tick, data) -> None:
+def _select(fitter: EffectFitter, diagnosis: Diagnosis, method, exhaustive: bool, tick, parallel, data) -> None:
     """Stepwise selection, then (logged runs) the cross-validation that cuts the path back.
 
     ``data``: (whole runs, their pieces, vehicle, model, noise, channels) for the cross-validation.
@@ -186,7 +186,7 @@ def _select(fitter: EffectFitter, diagnosis: Diagnosis, method, exhaustive: bool
         # wherever this path's last fit stopped (docs/spec.md section 7).
         diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
     if method.selection == "cross-validation":
-        select_by_cross_validation(diagnosis, fitter, *data, method.loss, tick)
+        select_by_cross_validation(diagnosis, fitter, *data, method.loss, tick, parallel)
 
 
 def _planned(runs, vehicle, attitude, validate, model, trust_all, channels, given, effects):
