@@ -203,3 +203,19 @@ def test_the_folds_fitted_beside_each_other_score_as_one_after_another(odin):
     assert kind == "run" and [m.to_dict() for m in forked] == [m.to_dict() for m in serial]
     assert sorted(serial[1].held_out) == ["log1", "log2", "log3"]
     assert serial[1].score > serial[0].score + 5.0
+
+
+def test_compare_names_the_lead_in_diagnose_leaves_out_and_still_judges_the_whole_run(odin):
+    from odin_ocp import compare
+
+    run, _ = synthesize(_yaw_telegraph(odin, lead_in=LEAD_IN), seed=7, channels=RATES, name="idle compare")
+    first = run.thrusts[np.argmax(run.time >= LEAD_IN + 0.05)]
+    thrusts = run.thrusts.copy()
+    thrusts[run.time < LEAD_IN] = first
+    run = dataclasses.replace(run, thrusts=thrusts, wrench=None)
+    comparison = compare(run, odin)
+    stretch = find_lead_in(run, odin)
+    [named] = comparison.to_dict()["left_out"]
+    assert (named["from"], named["to"]) == (pytest.approx(stretch.start), pytest.approx(stretch.end))
+    assert f"  {stretch.start:.1f}-{stretch.end:.1f} s: commands the thrusters did not act on" in comparison.summary()
+    assert comparison.time[0] == pytest.approx(0.0) and len(comparison.time) == len(run.time)

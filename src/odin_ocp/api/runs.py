@@ -204,16 +204,22 @@ def compare(run, vehicle=None, *, signatures: bool = True, effect_files: Sequenc
     Comparison
         Per-channel RMSE and fit % of the post- and pre-theoretical models (``.to_pandas()``),
         where the model fails, the signatures that fired; ``.summary()`` and ``.to_dict()`` are
-        what the command prints and writes (compare.json); ``.warnings`` holds its warnings
+        what the command prints and writes (compare.json); ``.left_out`` the stretches diagnose and
+        fit leave out (named in both, not cut); ``.warnings`` holds its warnings
         (each also issued as an :class:`~odin_ocp.common.errors.OdinWarning`), ``.notes`` how the
         vehicle was chosen.
     """
     from ..model.dynamics import OdinModel
     from ..validation.comparison.compare import compare_run
+    from ..validation.fitting.stretches import find_stretches
 
     run = as_run(run)
     chosen, notes = run_vehicle(vehicle, [run], effect_files)
-    comparison = compare_run(run, chosen, signatures=signatures, model=OdinModel(chosen), attitude=attitude)
+    model = OdinModel(chosen)
+    comparison = compare_run(run, chosen, signatures=signatures, model=model, attitude=attitude)
     comparison.notes = notes
+    # Named, not cut: compare is the seed's whole-run comparison, and a May run's first 2.5 s
+    # (commands the thrusters never acted on) would otherwise read as the model's failure.
+    comparison.left_out = find_stretches(run, chosen, model).left_out
     warn(*comparison.warnings)
     return comparison

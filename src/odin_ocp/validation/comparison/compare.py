@@ -146,6 +146,9 @@ class Comparison:
         with ``measured`` the translation was driven by the measured attitude, the angular channels not compared.
     notes : list of str
         How the vehicle was chosen (the one the run records, when not the shipped ODIN).
+    left_out : list
+        The stretches diagnose and fit leave out (:class:`~odin_ocp.validation.fitting.stretches.LeftOut`,
+        found by :func:`odin_ocp.compare`): compare judges the whole run, and names them.
     """
 
     run: Run
@@ -167,6 +170,7 @@ class Comparison:
     sensor_checks: object = None
     attitude: dict | None = None
     notes: list = field(default_factory=list)
+    left_out: list = field(default_factory=list)
 
     @property
     def post_thrusts(self) -> np.ndarray:
@@ -228,6 +232,7 @@ class Comparison:
                                 "initial_state": {n: float(v) for n, v in zip(STATE_NAMES, start)}}
                                for rows, start, _ in self.parts]
             out["warnings"] = list(self.warnings)
+        out["left_out"] = [s.to_dict() for s in self.left_out]
         out["failing_windows"] = [w.to_dict() for w in self.windows]
         out["signatures"] = [s.to_dict() for s in self.signatures]
         out["signature_checks"] = [s.to_dict(full=True) for s in self.checks]
@@ -289,6 +294,9 @@ class Comparison:
                      f"{pre.fit_percent:10.1f}" if pre else f"{'-':>10s}",
                      f"{post.max_error:10.3f}", f"{post.max_error_time:10.1f}", f"{post.final_error:10.3f}"]
             lines.append(f"{c:8s} {display_unit(c):4s} " + " ".join(cells))
+        if self.left_out:
+            lines.append("stretches diagnose and fit leave out (judged here with the rest of the run):")
+            lines += [f"  {s.start:.1f}-{s.end:.1f} s: {s.why}" for s in self.left_out]
         lines.append("where the model fails (post-theoretical):")
         lines += [f"  {w.words}" for w in self.windows] or ["  nowhere above the noise"]
         lines.append("residual signatures:")
