@@ -219,3 +219,12 @@ def test_compare_names_the_lead_in_diagnose_leaves_out_and_still_judges_the_whol
     assert (named["from"], named["to"]) == (pytest.approx(stretch.start), pytest.approx(stretch.end))
     assert f"  {stretch.start:.1f}-{stretch.end:.1f} s: commands the thrusters did not act on" in comparison.summary()
     assert comparison.time[0] == pytest.approx(0.0) and len(comparison.time) == len(run.time)
+    # The figures hatch the stretch on every panel with data (states.png, residuals.png).
+    from odin_ocp.validation.comparison.compare import _shaded, comparison_states_figure
+
+    figure = _shaded(comparison_states_figure(comparison), comparison)
+    bands = [patch for ax in figure.axes for patch in ax.patches if patch.get_hatch() == "//"]
+    assert len(bands) == sum(1 for ax in figure.axes if ax.has_data())
+    band = bands[0]  # a Rectangle (matplotlib 3.9 on) or a Polygon
+    xs = [band.get_x(), band.get_x() + band.get_width()] if hasattr(band, "get_width") else band.get_xy()[:, 0]
+    assert (min(xs), max(xs)) == (pytest.approx(stretch.start), pytest.approx(stretch.end))

@@ -459,7 +459,7 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
 
     directory = Path(directory)
     c = comparison
-    paths = [save_figure(comparison_states_figure(c), directory / "states.png", dpi=dpi)]
+    paths = [save_figure(_shaded(comparison_states_figure(c), c), directory / "states.png", dpi=dpi)]
     applied = c.post_thrusts
     paths.append(save_figure(thrusts_figure(c.time, applied, (c.vehicle.thrust_forward, c.vehicle.thrust_reverse),
                                             title=f"{c.run.name}: applied thrusts"), directory / "inputs.png", dpi=dpi))
@@ -493,11 +493,28 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
     first.legend(fontsize=7, loc=legend_location(first))
     fig.suptitle(f"{c.run.name}: residuals, failing windows shaded")
     fig.tight_layout()
-    paths.append(save_figure(fig, directory / "residuals.png", dpi=dpi))
+    paths.append(save_figure(_shaded(fig, c), directory / "residuals.png", dpi=dpi))
     if "x" not in c.run.measured or "y" not in c.run.measured:
         return paths
     paths.append(save_figure(xy_figure(comparison_series(c), title=f"{c.run.name}: x-y path"), directory / "xy.png", dpi=dpi))
     return paths
+
+
+def _shaded(fig, comparison: Comparison):
+    """``fig`` with grey bands over the stretches diagnose and fit leave out (compare judges them too)."""
+    from ...common.plots import legend_location
+
+    offset = float(comparison.run.time[0] - comparison.time[0])
+    axes = [ax for ax in fig.axes if ax.has_data()]
+    for k, stretch in enumerate(comparison.left_out):
+        for ax in axes:
+            if stretch.kind == "channel" and not any(c in (ax.get_ylabel() or "") for c in stretch.channels):
+                continue
+            ax.axvspan(stretch.start - offset, stretch.end - offset, facecolor="none", edgecolor="0.45",
+                       hatch="//", lw=0, zorder=0, label="left out by diagnose" if k == 0 and ax is axes[0] else None)
+    if comparison.left_out and axes and axes[0].get_legend() is not None:
+        axes[0].legend(fontsize=7, loc=legend_location(axes[0]))
+    return fig
 
 
 def comparison_states_figure(comparison: Comparison):
