@@ -181,6 +181,7 @@ def test_fit_leaves_out_the_lead_in_and_judges_the_stretch_it_fitted(odin):
     [entry] = result.estimation
     stretch = find_lead_in(run, odin)
     assert entry["window"][0] == pytest.approx(stretch.end)
+    assert LEAD_IN - 1.0 <= entry["window"][0] <= LEAD_IN + 0.5  # where the truth's thrusters start
     assert [s["why"].startswith("commands the thrusters did not act on") for s in entry["left_out"]] == [True]
     kept = find_stretches(run, odin).run
     residuals, poses = simulate_free([kept], odin, result.values())
@@ -217,6 +218,7 @@ def test_compare_names_the_lead_in_diagnose_leaves_out_and_still_judges_the_whol
     stretch = find_lead_in(run, odin)
     [named] = comparison.to_dict()["left_out"]
     assert (named["from"], named["to"]) == (pytest.approx(stretch.start), pytest.approx(stretch.end))
+    assert named["from"] == 0.0 and LEAD_IN - 1.0 <= named["to"] <= LEAD_IN + 0.5
     assert f"  {stretch.start:.1f}-{stretch.end:.1f} s: commands the thrusters did not act on" in comparison.summary()
     assert comparison.time[0] == pytest.approx(0.0) and len(comparison.time) == len(run.time)
     # The figures hatch the stretch on every panel with data (states.png, residuals.png).

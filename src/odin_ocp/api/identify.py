@@ -254,9 +254,7 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
         validation = free_runs([windows[run.name].run for run in validate], chosen, result.values(), model=model,
                                channels=fitted) if validate else []
         for entry in estimation + validation:
-            window = windows[entry["run"]]
-            entry["window"] = [float(window.window[0]), float(window.window[1])]
-            entry["left_out"] = [stretch.to_dict() for stretch in window.left_out]
+            entry.update(windows[entry["run"]].report_fields())
     late = [f"not physics: {flag}; the fit is soaking up something else" for flag in flags]
     late += [f"the runs do not support {effect} (it lowers the BIC by only {drop:.1f}; a significant "
              "effect lowers it by 10 or more): not written" for effect, drop in unsupported.items()]

@@ -218,7 +218,7 @@ def compare(run, vehicle=None, *, signatures: bool = True, effect_files: Sequenc
     model = OdinModel(chosen)
     comparison = compare_run(run, chosen, signatures=signatures, model=model, attitude=attitude)
     comparison.notes = notes
-    # Named, not cut: compare is the seed's whole-run comparison, and a May run's first 2.5 s
+    # Named, not cut: compare is the seed's whole-run comparison, and a May run's first 2-3 s
     # (commands the thrusters never acted on) would otherwise read as the model's failure.
     comparison.left_out = find_stretches(run, chosen, model).left_out
     warn(*comparison.warnings)

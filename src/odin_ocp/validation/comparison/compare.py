@@ -501,7 +501,7 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
 
 
 def _shaded(fig, comparison: Comparison):
-    """``fig`` with grey bands over the stretches diagnose and fit leave out (compare judges them too)."""
+    """``fig`` with hatched bands over the stretches diagnose and fit leave out (compare judges them too)."""
     from ...common.plots import legend_location
 
     offset = float(comparison.run.time[0] - comparison.time[0])

@@ -387,8 +387,7 @@ def _window_entry(diagnosis: Diagnosis, entry: dict) -> dict:
     out = _free_entry(entry)
     window = diagnosis.windows.get(entry["run"])
     if window is not None:
-        out["window"] = [_round(window.window[0]), _round(window.window[1])]
-        out["left_out"] = [s.to_dict() for s in window.left_out]
+        out.update(window.report_fields())
     return out
 
 

@@ -112,6 +112,11 @@ class RunWindow:
     window: tuple[float, float]
     left_out: list[LeftOut] = field(default_factory=list)
 
+    def report_fields(self) -> dict:
+        """``window`` and ``left_out`` of a free-run entry (docs/spec.md section 7), as diagnose and fit write them."""
+        return {"window": [float(f"{float(t):.6g}") for t in self.window],
+                "left_out": [s.to_dict() for s in self.left_out]}
+
 
 def _measured_state(run: Run, row: int) -> np.ndarray:
     """The state at sample ``row`` from the nearest finite samples of each channel (0 where none)."""
