@@ -13,7 +13,8 @@ enters through its hooks, in the model's effect order:
 2. ``thrust``: the commanded thrust after the command-history effects
    (``thruster_delay``, then ``thruster_lag``, applied by the simulators, see
    :meth:`OdinModel.lag_response`) is mapped to the delivered thrust
-   (``thruster_gain``, then ``reverse_gain``, then the user maps);
+   (``thruster_gain``, then ``reverse_gain``, ``thrust_scale`` and ``thrust_dead_zone``, then
+   the user maps);
 3. ``wrench``: body wrenches added to the thrusters' (``buoyancy``, ``yaw_moment``,
    user wrenches).
 
@@ -340,10 +341,11 @@ class OdinModel:
         return neutral
 
     def thrust_maps_neutral(self, p=None) -> bool:
-        """Whether the built-in thrust maps of ``p`` (``thruster_gain``, ``reverse_gain``, ``thrust_scale``) are the identity."""
+        """Whether the built-in thrust maps of ``p`` (``thruster_gain``, ``reverse_gain``, ``thrust_scale``,
+        ``thrust_dead_zone``) are the identity."""
         p = np.asarray(self.p_nominal if p is None else p, float)
         names = [f"thruster_gain.g{i}" for i in range(1, self.n_thrusters + 1)] + ["reverse_gain.r", "thrust_scale.k"]
-        return bool(all(p[self.index[n]] == 1.0 for n in names))
+        return bool(all(p[self.index[n]] == 1.0 for n in names) and p[self.index["thrust_dead_zone.d"]] == 0.0)
 
     def lag_response(self, command, start_thrust, s, p):
         """Thrust ``s`` s into a constant-command arc after the first-order lag (symbolic).

@@ -357,6 +357,25 @@ class ThrustScale(Effect):
         return command * p["k"]
 
 
+class ThrustDeadZone(Effect):
+    """Every thruster delivers nothing while its thrust is within ``d`` newtons of zero, and ``d``
+    less than it beyond: ``t - clip(t, -d, d)`` (0 = nominal).
+
+    What an ESC's dead band round neutral does when the thrust-to-command map above it does not
+    know of it: small commands do nothing, larger ones deliver a shifted curve. On the TAUV 2022
+    runs a controller ramped its sway command by 8 N over 50 s with the vehicle at rest, which no
+    drag, mass or constant force explains. Continuous in ``t`` (kinks at +-d, which the
+    fixed-step integrators take as they are) with derivative -sign(t) in ``d`` outside the band,
+    so a fit moves it from 0.
+    """
+
+    name = "thrust_dead_zone"
+    parameters = {"d": Parameter(0.0, 0.0, 10.0, "N", plausible=(0.0, 20.0))}
+
+    def thrust(self, command, p):
+        return command - ca.fmax(ca.fmin(command, p["d"]), -p["d"])
+
+
 class AddedMass(Effect):
     """Factor on the added mass M_f of each translation axis (1 = nominal)."""
 
@@ -418,11 +437,12 @@ class SensorOffset(Effect):
 
 
 #: The built-in effects in their docs/spec.md section 6 order (the order of the
-#: parameter vector; the thrust maps apply in it: gain, then reverse gain).
+#: parameter vector; the thrust maps apply in it: gain, then reverse gain, then the scale and
+#: the dead zone).
 BUILTIN_EFFECT_TYPES: tuple[type[Effect], ...] = (
     Drag, Current, ThrusterGain, ThrusterLag, Buoyancy, YawMoment,
     Trim, ReverseGain, AddedMass, ThrusterDelay, Inertia, BodyForce, SensorOffset, ThrusterPosition,
-    ThrustScale,
+    ThrustScale, ThrustDeadZone,
 )
 #: The built-ins with one parameter per thruster (built for the vehicle's thruster count).
 PER_THRUSTER_TYPES: tuple[type[Effect], ...] = (ThrusterGain, ThrusterPosition)

@@ -161,20 +161,22 @@ def thrust_map_values(vehicle: Vehicle) -> tuple[np.ndarray, float]:
             float(vehicle.effects.get("reverse_gain", {}).get("r", 1.0)))
 
 
-def commands_for_thrusts(delivered, gains, reverse):
+def commands_for_thrusts(delivered, gains, reverse, dead_zone=0.0):
     """The commands that make the thrusters deliver ``delivered``: the inverse of the built-in
-    thrust maps (docs/spec.md section 6; gain g, then reverse gain r), ``d / g`` where
-    ``d >= 0`` and ``d / (g r)`` where ``d < 0``.
+    thrust maps (docs/spec.md section 6; gain g, then reverse gain r, then the dead zone d),
+    ``t / g`` where ``t >= 0`` and ``t / (g r)`` where ``t < 0``, with ``t = delivered + d sign(delivered)``
+    (a thrust the dead zone swallows is asked for by that much more; none stays none).
 
     Numeric (NumPy) or symbolic (CasADi) alike; ``gains`` has one entry per thruster.
-    At g = r = 1 it is the identity.
+    At g = r = 1, d = 0 it is the identity.
     """
     import casadi as ca
 
-    if isinstance(delivered, (ca.SX, ca.MX)) or isinstance(gains, (ca.SX, ca.MX)) \
-            or isinstance(reverse, (ca.SX, ca.MX)):
+    if any(isinstance(a, (ca.SX, ca.MX)) for a in (delivered, gains, reverse, dead_zone)):
+        delivered = delivered + dead_zone * ca.sign(delivered)
         return (delivered + (1 / reverse - 1) * ca.fmin(delivered, 0)) / gains
     delivered = np.asarray(delivered, float)
+    delivered = delivered + float(dead_zone) * np.sign(delivered)
     # np.where keeps forward thrust finite for r = 0 (a thruster without reverse thrust).
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(delivered < 0, delivered / np.float64(reverse), delivered) / np.asarray(gains, float)
@@ -190,11 +192,12 @@ def wrench_to_commands(vehicle: Vehicle, wrench: np.ndarray) -> np.ndarray:
     The command limits (``thrusters.limits``) then apply to the result.
     """
     gains, reverse = thrust_map_values(vehicle)
-    if np.all(gains == 1.0) and reverse == 1.0:
+    dead_zone = float(vehicle.effects.get("thrust_dead_zone", {}).get("d", 0.0))
+    if np.all(gains == 1.0) and reverse == 1.0 and dead_zone == 0.0:
         return wrench_to_thrusts(vehicle, wrench)
     low, high = thrust_limits(vehicle)
-    delivered = wrench_to_thrusts(vehicle, wrench, limits=(low * gains * reverse, high * gains))
-    return commands_for_thrusts(delivered, gains, reverse)
+    delivered = wrench_to_thrusts(vehicle, wrench, limits=(low * gains * reverse + dead_zone, high * gains - dead_zone))
+    return commands_for_thrusts(delivered, gains, reverse, dead_zone)
 
 
 def _allocate_within_limits(b: np.ndarray, wrench: np.ndarray, low: np.ndarray, high: np.ndarray,

@@ -17,7 +17,7 @@ Both transcriptions of a problem, the direct multiple shooting
 Allocation goes through :mod:`odin_ocp.model.thrusters` (the model's allocation matrix and
 the minimum-norm pseudo-inverse), so any thruster layout a vehicle file gives flows through.
 A wrench control is the wrench the body receives: its commands invert the built-in thrust
-maps (``thruster_gain``, ``reverse_gain``), so a vehicle with weaker reverse thrust gets
+maps (``thruster_gain``, ``reverse_gain``, ``thrust_dead_zone``), so a vehicle with weaker reverse thrust gets
 larger reverse commands, and the thrusters' limits apply to the commands.
 """
 
@@ -99,7 +99,7 @@ class Parameterisation:
         of the built-in thrust maps (:func:`odin_ocp.model.thrusters.commands_for_thrusts`)."""
         index = self.model.index
         gains = ca.vertcat(*[p[index[f"thruster_gain.g{i}"]] for i in range(1, self.model.n_thrusters + 1)])
-        return commands_for_thrusts(delivered, gains, p[index["reverse_gain.r"]])
+        return commands_for_thrusts(delivered, gains, p[index["reverse_gain.r"]], p[index["thrust_dead_zone.d"]])
 
     def control_function(self) -> ca.Function:
         """``controls(v, p) -> (thrusts, wrench)`` as a CasADi function (built once)."""
@@ -131,10 +131,11 @@ class Parameterisation:
         if allocated and self.problem.controls.type == "wrench" and vehicle.allocation == "within_limits":
             index = self.model.index
             gains = np.array([float(p[index[f"thruster_gain.g{i}"]]) for i in range(1, self.model.n_thrusters + 1)])
-            reverse = float(p[index["reverse_gain.r"]])
+            reverse, dead_zone = float(p[index["reverse_gain.r"]]), float(p[index["thrust_dead_zone.d"]])
             low, high = thrust_limits(vehicle)
-            delivered = wrench_to_thrusts(vehicle, wrenches, limits=(low * gains * reverse, high * gains))
-            thrusts = commands_for_thrusts(delivered, gains, reverse)
+            delivered = wrench_to_thrusts(vehicle, wrenches, limits=(low * gains * reverse + dead_zone,
+                                                                     high * gains - dead_zone))
+            thrusts = commands_for_thrusts(delivered, gains, reverse, dead_zone)
         return thrusts, wrenches
 
     def scaled(self, controls: np.ndarray) -> np.ndarray:
