@@ -194,12 +194,69 @@ def test_driven_plan_refines_the_body_force_with_the_vehicle(odin):
 
     model = OdinModel(odin)
     plan = translational_plan([_wrench_run(odin, model.p_nominal)], odin, model=model)
-    assert plan.driven and plan.refine[-1] == "body_force"
-    assert set(plan.refine[:-1]) == set(TRANSLATIONAL_PARAMETERS)
-    assert plan.method()["translational"]["effects"] == ["thruster_delay", "sensor_offset"]
+    assert plan.driven and plan.refine[-2:] == ["body_force", "sensor_offset"]  # the run has a DVL (u v w)
+    assert set(plan.refine[:-2]) == set(TRANSLATIONAL_PARAMETERS)
+    assert plan.method()["translational"]["effects"] == ["thruster_delay", "thrust_dead_zone"]
+    assert "the command delay and the thrusters' dead zone as candidates" in plan.method()["translational"]["why"]
     method = choose_method(plan.runs, None)
-    assert plan.drive(method, None, None, None) == ["thruster_delay", "sensor_offset"]
-    assert "body_force" in method.parameters
+    assert plan.drive(method, None, None, None) == ["thruster_delay", "thrust_dead_zone"]
+    assert {"body_force", "sensor_offset"} <= set(method.parameters)
     given = choose_method(plan.runs, None, refine=["drag.linear.surge"])
     given.parameters = ["drag.linear.surge"]
-    assert plan.drive(given, None, None, ["drag.linear.surge"]) == ["thruster_delay", "body_force", "sensor_offset"]
+    assert plan.drive(given, None, None, ["drag.linear.surge"]) == [
+        "thruster_delay", "thrust_dead_zone", "body_force", "sensor_offset"]
+    depth_only = Run("depth", plan.runs[0].time, {c: plan.runs[0].measured[c] for c in ("z", "phi", "theta", "psi")},
+                     wrench=plan.runs[0].wrench)
+    assert "sensor_offset" not in translational_plan([depth_only], odin, "measured", model=model).refine
+
+
+def test_dead_zone_thrust():
+    """Nothing within d of zero, d less beyond, typed in: t - clip(t, -d, d)."""
+    import casadi as ca
+
+    from odin_ocp.model.effects import ThrustDeadZone
+
+    command = ca.DM([-5.0, -1.0, 0.0, 0.5, 2.0, 12.0])
+    delivered = np.array(ThrustDeadZone().thrust(command, {"d": 1.5})).ravel()
+    assert delivered == pytest.approx([-3.5, 0.0, 0.0, 0.0, 0.5, 10.5])
+    # A design's commands undo it: 1.5 N more asked for where any thrust is wanted, none where none is.
+    from odin_ocp.model.thrusters import commands_for_thrusts
+
+    commands = commands_for_thrusts(np.array([-3.0, 0.0, 2.0]), np.ones(3), 0.5, 1.5)
+    assert commands == pytest.approx([-9.0, 0.0, 3.5])  # (-3 - 1.5) / 0.5 in reverse
+
+
+def _dead_zone_run(vehicle, p, seed: int) -> Run:
+    """A wrench run whose sway and surge commands dwell near zero, then push (a controller at rest,
+    then moving), measured as a pool AUV is; the truth simulated with ``p``."""
+    rng = np.random.default_rng(seed)
+    time = np.arange(0.0, 40.0 + DT / 2, DT)
+    hold = 2.5
+    levels = rng.uniform(-1.0, 1.0, size=(int(40.0 / hold) + 1, 2)) * np.where(rng.random((int(40.0 / hold) + 1, 1)) < 0.5, 6.0, 25.0)
+    steps = levels[(time / hold).astype(int)]
+    wrench = np.column_stack([steps[:, 0], steps[:, 1], 6.5445 + 2.0 * np.sin(0.5 * time),
+                              np.clip(3.0 * np.sin(0.2 * time), -1.0, 1.0), np.zeros(len(time)), np.zeros(len(time))])
+    blank = Run(f"dz_{seed}", time, {"z": np.zeros(len(time))}, wrench=wrench)
+    states = simulate_run(blank, vehicle, "wrench", p=p, method="rk4")
+    channels = ("z", "phi", "theta", "psi", "u", "v", "w")
+    return Run(f"dz_{seed}", time, {c: states[:, CHANNELS.index(c)] for c in channels}, wrench=wrench)
+
+
+def test_diagnosis_finds_a_hidden_dead_zone_and_not_one_that_is_not_there(odin):
+    """A default diagnosis of wrench runs (the translation driven by the measured attitude) keeps the
+    thrusters' dead zone where the truth has one (1.2 N, hidden) and gives it back, and keeps none
+    where the truth has none."""
+    import odin_ocp
+
+    model = OdinModel(odin)
+    for hidden in (1.2, 0.0):
+        truth = model.p_nominal.copy()
+        truth[model.index["thrust_dead_zone.d"]] = hidden
+        runs = [_dead_zone_run(odin, truth, seed) for seed in (11, 12, 13)]
+        diagnosis = odin_ocp.diagnose(runs, vehicle=odin)
+        kept = {s["effect"]: s["params"] for s in diagnosis.to_dict()["selected"]}
+        assert diagnosis.to_dict()["method"]["attitude"] == "measured"
+        if hidden:
+            assert kept["thrust_dead_zone"]["d"] == pytest.approx(hidden, rel=0.05)
+        else:
+            assert "thrust_dead_zone" not in kept

@@ -54,7 +54,7 @@ def test_tutorial_chapter_5(runs, capsys):
     # Step 4: the grey-box fit of the translation, validated on the runs left out.
     capsys.readouterr()
     assert main(["fit", *(paths[n] for n in FITTED), "--vehicle", str(VEHICLE), "--grey-box", "--effect",
-                 "thruster_delay,body_force,sensor_offset", "--validate", *(paths[n] for n in LEFT_OUT),
+                 "thruster_delay,thrust_dead_zone,body_force,sensor_offset", "--validate", *(paths[n] for n in LEFT_OUT),
                  "--out", str(out / "fit")]) == 0
     printed = capsys.readouterr().out
     vehicle = yaml.safe_load((out / "fit" / "fitted_vehicle.yaml").read_text())

@@ -62,9 +62,9 @@ def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None =
         The model diagnosed; must be the vehicle the runs record (default: that one).
     effects : sequence of str, optional
         Candidate effects (``--effects``; default: the vehicle model's effects that are candidates,
-        the built-ins of docs/spec.md section 6 but ``body_force``, ``sensor_offset`` (a driven
-        translation's own) and ``thrust_scale`` (fitted per run), then its user effects; an empty
-        list is an error).
+        the built-ins of docs/spec.md section 6 but ``body_force``, ``sensor_offset``,
+        ``thrust_dead_zone`` (a driven translation's own) and ``thrust_scale`` (fitted per run),
+        then its user effects; an empty list is an error).
     params : sequence of str
         Vehicle parameters added as candidates (``--param``, grey box: ``drag.linear.roll``...).
     grey_box : bool

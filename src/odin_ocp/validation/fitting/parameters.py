@@ -34,14 +34,19 @@ from ...model.dynamics import OdinModel
 from ...model.parameters import GRAVITY, MODEL_PARAMETERS
 
 #: Built-in parameters not fitted unless asked for (a vertical current looks like buoyancy; a CG
-#: lower than the file says looks like a larger CB offset).
-NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z", "body_force.fz")
+#: lower than the file says looks like a larger CB offset; a depth sensor higher or lower than the
+#: CG shifts every depth reading by a constant that the measured start takes as well: on the TAUV
+#: 2022 runs it ran to its 1 m bound and the left-out depth to a fit % of -3,900).
+NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z", "body_force.fz", "sensor_offset.depth.z")
 
 #: Built-in effects that are no default candidate of a diagnosis: a body force looks like a current
 #: or a trim on a vehicle whose rotation is simulated, and a sensor offset matters only for a DVL
 #: or a depth sensor away from the CG; they are candidates when named (--effects) and in a fit
-#: of the translation (:mod:`~odin_ocp.validation.fitting.translational`).
-NOT_CANDIDATES_BY_DEFAULT = ("body_force", "sensor_offset")
+#: of the translation (:mod:`~odin_ocp.validation.fitting.translational`). So is the thrust dead
+#: zone: on the 2016 BlueROV's rate runs, whose PWM tables hold the ESC's dead band already, a
+#: 2 N dead zone gained the May runs' channels 9.7 points each, mostly by predicting less, and
+#: lost the other days' 2.
+NOT_CANDIDATES_BY_DEFAULT = ("body_force", "sensor_offset", "thrust_dead_zone")
 
 
 def default_candidates(effect_names) -> list[str]:
@@ -54,7 +59,7 @@ RESOLUTION: dict[str, float] = {
     "drag": 0.10, "current": 0.005, "thruster_gain": 0.05, "thruster_lag": 0.10,
     "buoyancy": 0.5, "yaw_moment": 0.02, "trim": 0.0002, "reverse_gain": 0.05, "added_mass": 0.10,
     "thruster_delay": 0.10, "inertia": 0.10, "body_force": 0.5, "sensor_offset": 0.01,
-    "thruster_position": 0.005, "thrust_scale": 0.02,
+    "thruster_position": 0.005, "thrust_scale": 0.02, "thrust_dead_zone": 0.1,
 }
 
 #: Effects fitted with the fewest parameters that explain the runs (see screening.sparse_subset).

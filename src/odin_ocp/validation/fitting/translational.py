@@ -4,9 +4,10 @@ Runs whose rotation cannot be simulated (:func:`~odin_ocp.validation.comparison.
 are fitted with the translation driven by the measured attitude; what the translational
 equations then depend on is refined by name (:data:`~odin_ocp.validation.fitting.parameters.TRANSLATIONAL_PARAMETERS`:
 added mass, linear and quadratic drag per axis, the buoyancy, within bounds from the physics),
-with a constant body force beside them (:data:`REFINED_EFFECTS`), and the effects that a real
-vehicle's translation shows are its candidates (:data:`TRANSLATIONAL_EFFECTS`: the command delay,
-the DVL's and depth sensor's offsets; the body force when the user's ``refine`` leaves it out),
+with a constant body force and, when the runs measure a DVL, the sensors' offsets beside them
+(:data:`REFINED_EFFECTS`), and the effects that a real vehicle's translation shows are its
+candidates (:data:`TRANSLATIONAL_EFFECTS`: the command delay, the thrusters' dead zone; the body
+force and the offsets when the user's ``refine`` leaves them out),
 over segments of :data:`TRANSLATIONAL_SEGMENTS_S` restarted from the measured velocity.
 :func:`translational_plan` is that choice, :meth:`TranslationalPlan.method` its words for the
 report's ``method``; :func:`correlated_parameters` names the parameters a fit cannot
@@ -28,21 +29,34 @@ from ..comparison.measured_attitude import ANGULAR_CHANNELS, TRANSLATIONAL_CHANN
 from ..runs.run_file import Run
 from .parameters import grey_box_parameters
 
-#: Candidate effects of a driven translation fit: what a commanded wrench does not say.
-TRANSLATIONAL_EFFECTS = ("thruster_delay", "body_force", "sensor_offset")
+#: Candidate effects of a driven translation fit: what a commanded wrench does not say. The dead
+#: zone: the TAUV 2022 controller ramped its sway command by 8 N over 50 s with the vehicle at
+#: rest; a candidate of a default diagnosis of four runs, it is kept from both halves of the day
+#: (2.0 N from runs 0-6, with the sway's linear drag at 86.7 N s/m beside the team's own later
+#: 83.1; 4.4 N from runs 8-14).
+TRANSLATIONAL_EFFECTS = ("thruster_delay", "thrust_dead_zone", "body_force", "sensor_offset")
 #: Effects of a driven translation fit refined in every model beside the vehicle's parameters, not
 #: on trial. A commanded wrench holds what the controller fights at rest (the TAUV 2022 runs hold
 #: 2-6 N of sway and 6-8 N of heave while the vehicle stands still): fitted without a constant
 #: body force, the drag and the added mass take that load, end at their ceilings and are held at the
 #: file's values (runs 8-14 fitted, 0-6 left out: mean fit % of v -667, u 11), with it they are
-#: the vehicle's (v 23, u 41); it was the first effect every diagnosis selected anyway.
-REFINED_EFFECTS = ("body_force",)
+#: the vehicle's (v 23, u 41); it was the first effect every diagnosis selected anyway. A DVL never
+#: sits at the centre of gravity, and what it reads depends on where it sits (``sensor_offset``):
+#: refined whenever the runs measure its velocity, not left to a selection that, after the dead
+#: zone, stopped short of it (runs 0-6 fitted: the left-out v fell from 47 to 29 %).
+REFINED_EFFECTS = ("body_force", "sensor_offset")
+#: The channels that make a sensor offset worth refining in every model (a DVL's velocity).
+OFFSET_CHANNELS = ("u", "v", "w")
 #: Segments of a driven translation fit, s: long enough for the drag to show (many of the
 #: velocity's time constants, about a second), short enough that a wrong start or a slow drift
-#: does not weigh on a whole run. On the TAUV 2022 runs (four fitted, four left out; least squares) the left-out
-#: runs' mean fit % of u, v, w was 17.8 / 44.6 / 32.1 with 10 s, 24.6 / 44.5 / 34.7 with 20 s,
-#: 25.5 / 42.9 / 34.4 with 30 s and 24.7 / 40.9 / 37.3 with whole runs.
-TRANSLATIONAL_SEGMENTS_S = 20.0
+#: does not weigh on a whole run. On the TAUV 2022 runs (four fitted, four left out; least squares),
+#: before the dead zone was a candidate, the left-out runs' mean fit % of u, v, w was 17.8 / 44.6 /
+#: 32.1 with 10 s, 24.6 / 44.5 / 34.7 with 20 s, 25.5 / 42.9 / 34.4 with 30 s and 24.7 / 40.9 / 37.3
+#: with whole runs; with it (the default diagnosis, both halves of the day fitted in turn, the mean
+#: of u, v and w over the two) 42.6 with 5 s, 43.8 with 10 s, 40.8 with 15 s, 37.8 with 20 s and
+#: 31.3 with 40 s: a longer segment lets a run's own slow drift (its buoyancy, the controller's
+#: integrator) weigh on the fit of the dead zone and the drag.
+TRANSLATIONAL_SEGMENTS_S = 10.0
 #: Correlation beyond which two fitted parameters are said to trade off (the linear and quadratic
 #: drag of one axis on pool runs: about 0.75).
 CORRELATION_LIMIT = 0.7
@@ -123,11 +137,23 @@ class TranslationalPlan:
                 "channels": list(self.channels or ()),
                 "why": ("the translation is fitted on its own: added mass, linear and quadratic drag per axis "
                         "and the buoyancy refined within bounds from the physics, with a constant body force "
-                        "(what the controller holds at rest), in every model; the command delay and the "
-                        f"sensors' offsets as candidates, over {self.segments:g}-s segments restarted from the "
-                        "measured velocity"),
+                        "(what the controller holds at rest)"
+                        + (" and the sensors' offsets (a DVL reads the velocity where it sits)"
+                           if "sensor_offset" in self.refine else "")
+                        + f", in every model; {_listed(self.effects, self.refine)} as candidates, over "
+                        f"{self.segments:g}-s segments restarted from the measured velocity"),
                 "trade_off": SCALE_WORDS}
         return out
+
+
+#: How the report's words name the candidate effects.
+EFFECT_WORDS = {"thruster_delay": "the command delay", "thrust_dead_zone": "the thrusters' dead zone",
+                "body_force": "a constant body force", "sensor_offset": "the sensors' offsets"}
+
+
+def _listed(effects, refined) -> str:
+    words = [EFFECT_WORDS.get(e, e) for e in effects if e not in refined]
+    return ", ".join(words[:-1]) + " and " + words[-1] if len(words) > 1 else (words[0] if words else "nothing")
 
 
 def translational_plan(runs: Sequence[Run], vehicle: Vehicle, attitude: str = "auto",
@@ -154,7 +180,9 @@ def translational_plan(runs: Sequence[Run], vehicle: Vehicle, attitude: str = "a
         return plan
     measured = [c for c in TRANSLATIONAL_CHANNELS if any(c in run.measured for run in runs)]
     plan.channels = tuple(c for c in (channels or measured) if c not in ANGULAR_CHANNELS)
-    plan.refine = list(grey_box_parameters(plan.channels)) + [e for e in REFINED_EFFECTS if e in model.effect_names]
+    refined = [e for e in REFINED_EFFECTS if e in model.effect_names
+               and (e != "sensor_offset" or set(OFFSET_CHANNELS) & set(plan.channels))]
+    plan.refine = list(grey_box_parameters(plan.channels)) + refined
     plan.effects = [e for e in TRANSLATIONAL_EFFECTS if e in model.effect_names]
     plan.segments = TRANSLATIONAL_SEGMENTS_S
     return plan
