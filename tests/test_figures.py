@@ -60,3 +60,24 @@ def test_a_single_sample_is_drawn_as_a_marker(figure):
     line = fig.axes[0].get_lines()[0]
     assert line.get_marker() == "o" and len(line.get_xdata()) == 1
     plt.close(fig)
+
+
+@pytest.mark.parametrize("vehicle_file, panels", [
+    (None, {"horizontal thrusters 1-4": [1, 2, 3, 4], "vertical thrusters 5-8": [5, 6, 7, 8]}),
+    # TAM.yaml's heave row is -1 in columns 2, 3, 6 and 7, 0 in the vectored 1, 4, 5 and 8.
+    ("tauv_2022.yaml", {"horizontal thrusters 1, 4, 5, 8": [1, 4, 5, 8], "vertical thrusters 2, 3, 6, 7": [2, 3, 6, 7]}),
+], ids=["odin", "tauv_2022"])
+def test_the_thrust_panels_hold_what_each_thruster_pushes(vehicle_file, panels):
+    from pathlib import Path
+
+    from odin_ocp.model.thrusters import thruster_groups
+    from odin_ocp.model.vehicle import load_vehicle
+
+    path = Path(__file__).resolve().parents[1] / "problems" / vehicle_file if vehicle_file else None
+    vehicle = load_vehicle(path) if path else load_vehicle()
+    time = np.linspace(0.0, 10.0, 11)
+    fig = thrusts_figure(time, np.zeros((11, 8)), groups=thruster_groups(vehicle))
+    drawn = {ax.get_title(): [int(line.get_label()[1:]) for line in ax.get_lines() if line.get_label().startswith("γ")]
+             for ax in fig.axes}
+    assert drawn == panels
+    plt.close(fig)

@@ -179,14 +179,19 @@ def xy_figure(series: Sequence[Series], title: str = "", marks: np.ndarray | Non
 
 
 def thrusts_figure(time: np.ndarray, thrusts: np.ndarray, limits: tuple[np.ndarray, np.ndarray] | None = None,
-                   title: str = ""):
+                   title: str = "", groups: list[tuple[str, list[int]]] | None = None):
     """Every thruster's command over time, at most four thrusters a panel.
 
-    Eight thrusters (ODIN, the BlueROV2 Heavy) are drawn as their horizontal (1-4) and
-    vertical (5-8) groups; other counts in panels of thrusters 1-4, 5-8, ...
+    ``groups``: the panels as ``[(name, thruster indices)]``, e.g. the vehicle's horizontal and
+    vertical thrusters (:func:`odin_ocp.model.thrusters.thruster_groups`); without them, thrusters
+    1-4, 5-8, ...
     """
     n = thrusts.shape[1]
-    groups = [range(k, min(k + 4, n)) for k in range(0, n, 4)]
+    if groups is None:
+        groups = [(f"thrusters {k + 1}-{min(k + 4, n)}" if min(k + 4, n) > k + 1 else f"thruster {k + 1}",
+                   list(range(k, min(k + 4, n)))) for k in range(0, n, 4)]
+    names = [name for name, _ in groups]
+    groups = [members for _, members in groups]
     fig, axes = plt.subplots(len(groups), 1, figsize=(9, 2.5 * max(len(groups), 2)), sharex=True, squeeze=False)
     axes = axes[:, 0]
     for group, ax in zip(groups, axes):
@@ -201,8 +206,6 @@ def thrusts_figure(time: np.ndarray, thrusts: np.ndarray, limits: tuple[np.ndarr
         ax.set_ylabel("thrust (N)")
         ax.legend(fontsize=8, ncol=4, loc=legend_location(ax))
         ax.grid(alpha=0.3)
-    names = (["horizontal thrusters 1-4", "vertical thrusters 5-8"] if n == 8 else
-             [f"thrusters {g[0] + 1}-{g[-1] + 1}" if len(g) > 1 else f"thruster {g[0] + 1}" for g in groups])
     for ax, name in zip(axes, names):
         ax.set_title(name)
     if title:

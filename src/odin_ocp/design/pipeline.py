@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..common.series import Series, is_planar
+from ..model.thrusters import thruster_groups
 
 
 @dataclass
@@ -31,6 +32,7 @@ class SolutionFigures:
     thrusts: np.ndarray
     limits: tuple
     marks: np.ndarray | None = None
+    groups: list | None = None
 
     def draw(self, stage: Path, parallel: bool = False) -> None:
         """Write the figures into ``stage``; ``parallel``: the states figure, the slowest,
@@ -53,7 +55,7 @@ class SolutionFigures:
     def _thrusts_and_path(self, stage: Path) -> None:
         from ..common.plots import save_figure, thrusts_figure, xy_figure
 
-        save_figure(thrusts_figure(self.thrust_time, self.thrusts, self.limits, title=self.name),
+        save_figure(thrusts_figure(self.thrust_time, self.thrusts, self.limits, title=self.name, groups=self.groups),
                     stage / "thrusts.png", tight=False)
         if any(is_planar(s.states) for s in self.series) or self.marks is not None:
             save_figure(xy_figure(self.series, title=self.name, marks=self.marks), stage / "xy.png", tight=False)
@@ -83,7 +85,8 @@ def solution_figures(name: str, vehicle, direct_result=None, schedule=None, traj
         thrusts = np.vstack([direct_result.thrusts, direct_result.thrusts[-1]])
     return SolutionFigures(name, vehicle.name, series, np.asarray(wrench_time), np.asarray(wrench),
                            np.asarray(thrust_time), np.asarray(thrusts),
-                           (np.asarray(vehicle.thrust_forward), np.asarray(vehicle.thrust_reverse)), marks)
+                           (np.asarray(vehicle.thrust_forward), np.asarray(vehicle.thrust_reverse)), marks,
+                           thruster_groups(vehicle))
 
 
 def _import_plots() -> None:

@@ -120,6 +120,29 @@ def _independent_blocks(b: np.ndarray) -> list[tuple[list[int], list[int]]]:
     return blocks
 
 
+def thruster_groups(vehicle: Vehicle) -> list[tuple[str, list[int]]]:
+    """The thrusters by what they push, for a figure: ``[(name, indices)]``, the horizontal ones
+    (whose heave share is the smaller part of their force) then the vertical ones, at most four a
+    group (ODIN: 1-4 and 5-8; the TAUV 2022 Kingfisher: 1, 4, 5, 8 and 2, 3, 6, 7)."""
+    force = np.abs(allocation_matrix(vehicle)[:3])
+    vertical = force[2] > np.hypot(force[0], force[1])
+    groups = []
+    for kind, members in (("horizontal", np.flatnonzero(~vertical)), ("vertical", np.flatnonzero(vertical))):
+        for start in range(0, len(members), 4):
+            chunk = [int(i) for i in members[start:start + 4]]
+            groups.append((f"{kind} {_numbered(chunk)}", chunk))
+    return groups
+
+
+def _numbered(indices: list[int]) -> str:
+    numbers = [i + 1 for i in indices]
+    if len(numbers) == 1:
+        return f"thruster {numbers[0]}"
+    if numbers == list(range(numbers[0], numbers[-1] + 1)):
+        return f"thrusters {numbers[0]}-{numbers[-1]}"
+    return "thrusters " + ", ".join(map(str, numbers))
+
+
 def thrust_limits(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray]:
     """Lowest (negative: largest reverse) and highest thrust per thruster, N."""
     return -np.asarray(vehicle.thrust_reverse, float), np.asarray(vehicle.thrust_forward, float)
@@ -333,7 +356,7 @@ __all__ = [
     "WRENCH_NAMES", "THRUST_NAMES", "VOLT_NAMES", "PWM_NAMES", "thrust_names", "volt_names", "pwm_names",
     "n_thrusters", "configuration_rank", "allocation_matrix",
     "allocation_pseudoinverse", "thrust_limits", "thrusts_to_wrench", "wrench_to_thrusts",
-    "thrust_map_values", "commands_for_thrusts", "wrench_to_commands",
+    "thrust_map_values", "commands_for_thrusts", "wrench_to_commands", "thruster_groups",
     "check_thrust_limits", "single_curve_tables", "volts_to_thrust", "thrust_to_volts", "thrust_to_pwm", "pwm_to_thrust",
     "ScheduleError",
 ]

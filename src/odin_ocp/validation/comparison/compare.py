@@ -455,6 +455,7 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
     from pathlib import Path
 
     from ...common.plots import legend_location, plt, save_figure, thrusts_figure, xy_figure
+    from ...model.thrusters import thruster_groups
     from .panels import channel_axes, is_pose_run
 
     directory = Path(directory)
@@ -462,7 +463,8 @@ def comparison_figures(comparison: Comparison, directory, dpi: int = 110) -> lis
     paths = [save_figure(_shaded(comparison_states_figure(c), c), directory / "states.png", dpi=dpi)]
     applied = c.post_thrusts
     paths.append(save_figure(thrusts_figure(c.time, applied, (c.vehicle.thrust_forward, c.vehicle.thrust_reverse),
-                                            title=f"{c.run.name}: applied thrusts"), directory / "inputs.png", dpi=dpi))
+                                            title=f"{c.run.name}: applied thrusts", groups=thruster_groups(c.vehicle)),
+                             directory / "inputs.png", dpi=dpi))
     if is_pose_run(c.channels):
         fig, axes = plt.subplots(2, 3, figsize=(12, 6), sharex=True)
         panels = {channel: axes[j // 3, j % 3] for j, channel in enumerate(POSE_CHANNELS)}
