@@ -104,6 +104,27 @@ def test_depth_samples_no_vehicle_reaches_are_set_aside_alone(odin):
     assert np.isfinite(window.run.measured["x"]).sum() == np.isfinite(run.measured["x"]).sum()
 
 
+def test_dvl_zeros_between_readings_of_a_moving_vehicle_are_set_aside(odin):
+    """A DVL that loses its bottom lock at speed reads 0 on all three axes (the TAUV 2022 runs, at
+    0.3-0.4 m/s of sway): those readings are set aside; a vehicle at rest reading 0 is kept."""
+    from odin_ocp.validation.fitting.stretches import find_dvl_dropouts
+    from odin_ocp.validation.runs.run_file import Run
+
+    time = np.arange(0.0, 20.0, 0.2)
+    v = np.where(time < 10.0, 0.0, 0.3)  # at rest, then swaying at 0.3 m/s
+    measured = {"z": np.zeros(len(time)), "u": np.full(len(time), 0.02), "v": v.copy(), "w": np.zeros(len(time))}
+    measured["u"][time < 10.0] = 0.0  # at rest every axis reads 0: a true 0
+    lost = [60, 75, 76]  # 12.0 s, and 15.0-15.2 s
+    for c in ("u", "v", "w"):
+        measured[c][lost] = 0.0
+    run = Run("dvl", time, measured, wrench=np.zeros((len(time), 6)))
+    stretches = find_dvl_dropouts(run)
+    assert [(round(s.start, 6), round(s.end, 6)) for s in stretches] == [(12.0, 12.0), (15.0, 15.2)]
+    assert all(s.kind == "channel" and s.channels == ("u", "v", "w") for s in stretches)
+    window = find_stretches(run, odin)
+    assert np.isnan(window.run.measured["v"][lost]).all() and np.isfinite(window.run.measured["v"][:50]).all()
+
+
 def test_runs_of_the_pool_sensor_model_are_fitted_whole_and_selected_by_bic(odin):
     run, _ = synthesize(SURGE, seed=1, name="surge")
     method = choose_method([run], None)

@@ -67,6 +67,14 @@ MAX_DEPTH_RATE = 3.0
 SPIKE_WINDOW = 0.5
 
 RESPONSE_CHANNELS = ("u", "v", "w", "p", "q", "r")
+#: A DVL reading below this on all three axes at once is a zero, m/s (its noise is a few mm/s on
+#: each axis alone)...
+DVL_ZERO = 1e-3
+#: ...and a dropout when the readings before and after it are this fast or faster, m/s: no vehicle
+#: stops and starts again between two readings (the TAUV 2022 runs read -0.0, 0.0, -0.0 between
+#: 0.33 m/s readings of sway, a bottom lock lost at speed).
+DVL_MOVING = 0.05
+DVL_CHANNELS = ("u", "v", "w")
 
 
 @dataclass(frozen=True)
@@ -232,6 +240,30 @@ def find_bad_depth(run: Run) -> list[LeftOut]:
     return out
 
 
+def find_dvl_dropouts(run: Run) -> list[LeftOut]:
+    """DVL readings that are no speed: zero on all three axes at once between readings of a moving
+    vehicle (:data:`DVL_ZERO`, :data:`DVL_MOVING`)."""
+    if not all(c in run.measured for c in DVL_CHANNELS):
+        return []
+    readings = np.column_stack([run.measured[c] for c in DVL_CHANNELS])
+    rows = np.flatnonzero(np.all(np.isfinite(readings), axis=1))
+    if len(rows) < 3:
+        return []
+    speed = np.max(np.abs(readings[rows]), axis=1)
+    zero = speed < DVL_ZERO
+    out = []
+    for start, stop in _runs_of(zero):
+        if start == 0 or stop == len(rows):
+            continue
+        before, after = float(speed[start - 1]), float(speed[stop])
+        if min(before, after) >= DVL_MOVING:
+            t0, t1 = float(run.time[rows[start]]), float(run.time[rows[stop - 1]])
+            out.append(LeftOut(t0, t1, f"the DVL reads 0 on all three axes between readings of {before:.2f} and "
+                                       f"{after:.2f} m/s: a lost bottom lock, not a speed; its u, v, w there are set "
+                                       "aside", "channel", DVL_CHANNELS))
+    return out
+
+
 def _runs_of(mask: np.ndarray) -> list[tuple[int, int]]:
     """(start, stop) of every stretch of True in ``mask``."""
     edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(int), [0]])))
@@ -254,7 +286,7 @@ def find_stretches(run: Run, vehicle: Vehicle, model: OdinModel | None = None) -
         if contact is not None:
             left_out.append(contact)
             end = contact.start
-    left_out += [s for s in find_bad_depth(run) if s.end >= start and s.start <= end]
+    left_out += [s for s in find_bad_depth(run) + find_dvl_dropouts(run) if s.end >= start and s.start <= end]
     if not left_out:
         return RunWindow(run, (start, end), [])
     rows = np.flatnonzero((run.time >= start) & (run.time <= end))
