@@ -16,7 +16,9 @@ test-day parameters). Eight more runs of that day are kept to judge the tool and
   diagnosis (eight fitted, eight free runs); their fit % judges nothing;
 - **splits**: what a fit % means on these runs: ``diagnose`` with no option of four runs with the
   other four left out, both ways round (0, 2, 4, 6 fitted and 8, 10, 12, 14 left out, and the
-  reverse), and the left-out runs' free-run fit % of u, v and w.
+  reverse), and the left-out runs' free-run fit % of u, v and w, beside the best of the team's four
+  published parameter sets (:data:`PUBLISHED`, each run ``compare``-d with each) on every run and
+  channel.
 
 The median wall and CPU (user + system) time of compare and diagnose over the rounds is printed,
 and per split its times and the left-out runs' fit % of u, v and w (each run, and their mean).
@@ -45,6 +47,9 @@ ROOT = Path(__file__).resolve().parents[1]
 MAP = ROOT / "problems" / "tauv_2022_map.yaml"
 VEHICLE = ROOT / "problems" / "tauv_2022.yaml"
 RUNS = (0, 2, 4, 6, 8, 10, 12, 14)
+#: The team's published parameter sets: the test-day one and the three later ones.
+PUBLISHED = {"2022-11-30": VEHICLE, **{name: ROOT / "problems" / f"tauv_2022_set_{tag}.yaml" for name, tag in
+                                       (("2023-02-27", "20230227"), ("2023-02-28", "20230228"), ("2024", "2024"))}}
 SPLITS = ((0, 2, 4, 6), (8, 10, 12, 14))
 #: What a port-to-starboard mirror negates: the lateral position and speed, roll, yaw, the sway force
 #: and the roll and yaw torques.
@@ -77,6 +82,18 @@ def split_fit(cli: list[str], runs: dict[int, str], fitted, left_out, out: Path)
     return {"time": wall, "report": json.loads((out / "diagnosis.json").read_text())}
 
 
+def published_fit(run: str) -> dict[str, float]:
+    """The best free-run fit % of u, v, w that any published set gets on ``run`` (``compare``)."""
+    import odin_ocp
+
+    best: dict[str, float] = {}
+    for path in PUBLISHED.values():
+        percent = odin_ocp.compare(run, str(path), signatures=False).to_dict()["post"]["fit_percent"]
+        for channel in ("u", "v", "w"):
+            best[channel] = max(best.get(channel, -float("inf")), float(percent[channel]))
+    return best
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=1, help="rounds, medians kept (default 1)")
@@ -103,6 +120,7 @@ def main() -> int:
                                                   str(VEHICLE), "--no-figures", "--out", str(scratch / f"diagnose_{k}")]))
         splits = [(fitted, left_out, split_fit(cli, runs, fitted, left_out, scratch / f"split_{fitted[0]}"))
                   for fitted, left_out in (SPLITS, SPLITS[::-1])]
+        published = {n: published_fit(runs[n]) for n in RUNS}
     failed = False
     for name, target in (("compare", COMPARE_TARGET), ("diagnose", DIAGNOSE_TARGET)):
         wall = statistics.median(t[0] for t in times[name])
@@ -117,8 +135,11 @@ def main() -> int:
         validation = split["report"].get("validation", [])
         for channel in ("u", "v", "w"):
             values = [e["final"]["fit_percent"][channel] for e in validation]
+            best = [published[int(e["run"].rsplit("_", 1)[1])][channel] for e in validation]
             if values:
-                print(f"  {channel}: " + " / ".join(f"{v:.1f}" for v in values) + f"  mean {statistics.mean(values):.1f}")
+                print(f"  {channel}: " + " / ".join(f"{v:.1f}" for v in values) + f"  mean {statistics.mean(values):.1f}"
+                      f"   (best published set: " + " / ".join(f"{b:.1f}" for b in best)
+                      + f"; beaten on {sum(v > b for v, b in zip(values, best))} of {len(values)})")
     return 1 if failed else 0
 
 
