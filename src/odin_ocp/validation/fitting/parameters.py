@@ -44,8 +44,9 @@ NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z", "body_force.fz", "sensor_offset
 #: or a depth sensor away from the CG; they are candidates when named (--effects) and in a fit
 #: of the translation (:mod:`~odin_ocp.validation.fitting.translational`). So is the thrust dead
 #: zone: on the 2016 BlueROV's rate runs, whose PWM tables hold the ESC's dead band already, a
-#: 2 N dead zone gained the May runs' channels 9.7 points each, mostly by predicting less, and
-#: lost the other days' 2.
+#: candidate dead zone was kept by one of benchmarks/realdata.py's two folds (in place of the yaw
+#: moment) and its left-out runs lost: against the better published set, same day +7.2 -> +2.5,
+#: other days -2.2 -> -8.9 points a channel.
 NOT_CANDIDATES_BY_DEFAULT = ("body_force", "sensor_offset", "thrust_dead_zone")
 
 
