@@ -25,7 +25,7 @@ from ...model.vehicle import Vehicle
 from .adequacy import adequacy
 from .free_run import free_runs
 from ..fitting.result import Fit
-from ..fitting.effect_fitter import EffectFitter
+from ..fitting.effect_fitter import EffectFitter, fit_identifiable
 from ..fitting.parameters import GREY_SHORT, default_candidates, is_grey
 from ..runs.checks import check_left_out
 from ..runs.run_file import Run
@@ -240,9 +240,7 @@ def _refined(fitter: EffectFitter, baseline: Fit, refine: list[str], warnings: l
     tick(" + ".join(refine))
     # One the runs do not determine is left out and said so (a 47 ms run was refused for reverse_gain).
     reference, left_out = fit_identifiable(fitter, refine, baseline, none_left=True, max_nfev=100)
-    if left_out:
-        warnings.append("not refined, the runs do not determine them: "
-                        + "; ".join(f"{name} ({why})" for name, why in left_out.items()))
+    _undetermined(warnings, left_out)
     names = [n for n in refine if n not in left_out]
     for _ in range(len(names)):
         flags = {name: fitter.settings.implausibility(name, reference.params[name])
@@ -257,8 +255,15 @@ def _refined(fitter: EffectFitter, baseline: Fit, refine: list[str], warnings: l
             return baseline, []
         tick(" + ".join(names))
         reference, more = fit_identifiable(fitter, names, baseline, none_left=True, max_nfev=100)
+        _undetermined(warnings, more, " once those are held")
         names = [n for n in names if n not in more]
     return fitter.refine(reference), names
+
+
+def _undetermined(warnings: list[str], left_out: dict[str, str], when: str = "") -> None:
+    if left_out:
+        warnings.append(f"not refined, the runs do not determine them{when}: "
+                        + "; ".join(f"{name} ({why})" for name, why in left_out.items()))
 
 
 def _judge(diagnosis: Diagnosis, runs, whole, parts, vehicle, noise, model, channels, method, validate,
@@ -283,31 +288,6 @@ def _judge(diagnosis: Diagnosis, runs, whole, parts, vehicle, noise, model, chan
         diagnosis.adequacy = adequacy(whole, free, vehicle, noise, fitted=channels)
     else:
         diagnosis.adequacy = adequacy(runs, diagnosis.final.predictions, vehicle, noise, fitted=channels)
-
-
-def fit_identifiable(fitter: EffectFitter, names: Sequence[str], warm: Fit, none_left: bool = False,
-                     **options) -> tuple[Fit, dict[str, str]]:
-    """Fit ``names`` together, leaving out those the runs cannot identify (one at a time); with
-    ``none_left`` also the last (``warm`` is then the fit), else that one raises.
-
-    Returns
-    -------
-    fit : Fit
-    left_out : dict
-        Name -> why the runs do not determine it.
-    """
-    names, left_out = list(names), {}
-    while True:
-        try:
-            return fitter.fit(names, warm=warm, **options), left_out
-        except IdentifiabilityError as exc:
-            culprit = next((n for n in names if f"effect '{n}' cannot" in str(exc)), None)
-            if culprit is None or (len(names) == 1 and not none_left):
-                raise
-            names.remove(culprit)
-            left_out[culprit] = str(exc).split(": ", 1)[-1]
-            if not names:
-                return warm, left_out
 
 
 def _assess(effect: str, fit: Fit, reference: Fit, settings, refine: Sequence[str] = ()) -> Candidate:

@@ -433,3 +433,28 @@ def with_parameters(vehicle: Vehicle, values: Mapping[str, float]) -> Vehicle:
             node = node.setdefault(key, {})
         node[keys[-1]] = float(value)
     return replace(vehicle, values=merged, document=document)
+
+
+def fit_identifiable(fitter: EffectFitter, names: Sequence[str], warm: Fit, none_left: bool = False,
+                     **options) -> tuple[Fit, dict[str, str]]:
+    """Fit ``names`` together, leaving out those the runs cannot identify (one at a time); with
+    ``none_left`` also the last (``warm`` is then the fit), else that one raises.
+
+    Returns
+    -------
+    fit : Fit
+    left_out : dict
+        Name -> why the runs do not determine it.
+    """
+    names, left_out = list(names), {}
+    while True:
+        try:
+            return fitter.fit(names, warm=warm, **options), left_out
+        except IdentifiabilityError as exc:
+            culprit = next((n for n in names if f"effect '{n}' cannot" in str(exc)), None)
+            if culprit is None or (len(names) == 1 and not none_left):
+                raise
+            names.remove(culprit)
+            left_out[culprit] = str(exc).split(": ", 1)[-1]
+            if not names:
+                return warm, left_out
