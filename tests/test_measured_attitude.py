@@ -194,17 +194,18 @@ def test_driven_plan_refines_the_body_force_with_the_vehicle(odin):
 
     model = OdinModel(odin)
     plan = translational_plan([_wrench_run(odin, model.p_nominal)], odin, model=model)
-    assert plan.driven and plan.refine[-2:] == ["body_force", "sensor_offset"]  # the run has a DVL (u v w)
-    assert set(plan.refine[:-2]) == set(TRANSLATIONAL_PARAMETERS)
-    assert plan.method()["translational"]["effects"] == ["thruster_delay", "thrust_dead_zone"]
-    assert "the command delay and the thrusters' dead zone as candidates" in plan.method()["translational"]["why"]
+    refined = ["body_force", "sensor_offset", "thruster_delay", "thrust_dead_zone"]  # the run has a DVL (u v w)
+    assert plan.driven and plan.refine[-4:] == refined
+    assert set(plan.refine[:-4]) == set(TRANSLATIONAL_PARAMETERS)
+    assert plan.method()["translational"]["effects"] == ["thruster_lag", "reverse_gain"]
+    assert "a thruster lag and a weaker reverse thrust as candidates" in plan.method()["translational"]["why"]
     method = choose_method(plan.runs, None)
-    assert plan.drive(method, None, None, None) == ["thruster_delay", "thrust_dead_zone"]
-    assert {"body_force", "sensor_offset"} <= set(method.parameters)
+    assert plan.drive(method, None, None, None) == ["thruster_lag", "reverse_gain"]
+    assert set(refined) <= set(method.parameters)
     given = choose_method(plan.runs, None, refine=["drag.linear.surge"])
     given.parameters = ["drag.linear.surge"]
     assert plan.drive(given, None, None, ["drag.linear.surge"]) == [
-        "thruster_delay", "thrust_dead_zone", "body_force", "sensor_offset"]
+        "thruster_lag", "reverse_gain", "thruster_delay", "thrust_dead_zone", "body_force", "sensor_offset"]
     depth_only = Run("depth", plan.runs[0].time, {c: plan.runs[0].measured[c] for c in ("z", "phi", "theta", "psi")},
                      wrench=plan.runs[0].wrench)
     assert "sensor_offset" not in translational_plan([depth_only], odin, "measured", model=model).refine
@@ -243,9 +244,9 @@ def _dead_zone_run(vehicle, p, seed: int) -> Run:
 
 
 def test_diagnosis_finds_a_hidden_dead_zone_and_not_one_that_is_not_there(odin):
-    """A default diagnosis of wrench runs (the translation driven by the measured attitude) keeps the
-    thrusters' dead zone where the truth has one (1.2 N, hidden) and gives it back, and keeps none
-    where the truth has none."""
+    """A default diagnosis of wrench runs (the translation driven by the measured attitude, the dead
+    zone refined with the vehicle's parameters) gives back the thrusters' dead zone where the truth
+    has one (1.2 N, hidden), and keeps none where the truth has none."""
     import odin_ocp
 
     model = OdinModel(odin)
@@ -256,7 +257,5 @@ def test_diagnosis_finds_a_hidden_dead_zone_and_not_one_that_is_not_there(odin):
         diagnosis = odin_ocp.diagnose(runs, vehicle=odin)
         kept = {s["effect"]: s["params"] for s in diagnosis.to_dict()["selected"]}
         assert diagnosis.to_dict()["method"]["attitude"] == "measured"
-        if hidden:
-            assert kept["thrust_dead_zone"]["d"] == pytest.approx(hidden, rel=0.05)
-        else:
-            assert "thrust_dead_zone" not in kept
+        # Where there is none it comes back at 0 (within a tenth of its 0.1 N resolution), or is held there.
+        assert kept.get("thrust_dead_zone", {"d": 0.0})["d"] == pytest.approx(hidden, rel=0.05, abs=0.01)

@@ -4,10 +4,10 @@ Runs whose rotation cannot be simulated (:func:`~odin_ocp.validation.comparison.
 are fitted with the translation driven by the measured attitude; what the translational
 equations then depend on is refined by name (:data:`~odin_ocp.validation.fitting.parameters.TRANSLATIONAL_PARAMETERS`:
 added mass, linear and quadratic drag per axis, the buoyancy, within bounds from the physics),
-with a constant body force and, when the runs measure a DVL, the sensors' offsets beside them
-(:data:`REFINED_EFFECTS`), and the effects that a real vehicle's translation shows are its
-candidates (:data:`TRANSLATIONAL_EFFECTS`: the command delay, the thrusters' dead zone; the body
-force and the offsets when the user's ``refine`` leaves them out),
+with a constant body force, the command delay, the thrusters' dead zone and, when the runs
+measure a DVL, the sensors' offsets beside them (:data:`REFINED_EFFECTS`), and the effects that a
+real vehicle's translation may also show are its candidates (:data:`TRANSLATIONAL_EFFECTS`: a
+thruster lag, a weaker reverse thrust; the refined ones when the user's ``refine`` leaves them out),
 over segments of :data:`TRANSLATIONAL_SEGMENTS_S` restarted from the measured velocity.
 :func:`translational_plan` is that choice, :meth:`TranslationalPlan.method` its words for the
 report's ``method``; :func:`correlated_parameters` names the parameters a fit cannot
@@ -29,12 +29,12 @@ from ..comparison.measured_attitude import ANGULAR_CHANNELS, TRANSLATIONAL_CHANN
 from ..runs.run_file import Run
 from .parameters import grey_box_parameters
 
-#: Candidate effects of a driven translation fit: what a commanded wrench does not say. The dead
-#: zone: the TAUV 2022 controller ramped its sway command by 8 N over 50 s with the vehicle at
-#: rest; a candidate of a default diagnosis of four runs, it is kept from both halves of the day
-#: (2.0 N from runs 0-6, with the sway's linear drag at 86.7 N s/m beside the team's own later
-#: 83.1; 4.4 N from runs 8-14).
-TRANSLATIONAL_EFFECTS = ("thruster_delay", "thrust_dead_zone", "body_force", "sensor_offset")
+#: Candidate effects of a driven translation fit: what a commanded wrench does not say (those of
+#: :data:`REFINED_EFFECTS` are candidates only when the user's ``refine`` leaves them out). The
+#: dead zone: the TAUV 2022 controller ramped its sway command by 8 N over 50 s with the vehicle at
+#: rest, which no drag, mass or constant force explains.
+TRANSLATIONAL_EFFECTS = ("thruster_lag", "reverse_gain", "thruster_delay", "thrust_dead_zone", "body_force",
+                         "sensor_offset")
 #: Effects of a driven translation fit refined in every model beside the vehicle's parameters, not
 #: on trial. A commanded wrench holds what the controller fights at rest (the TAUV 2022 runs hold
 #: 2-6 N of sway and 6-8 N of heave while the vehicle stands still): fitted without a constant
@@ -43,8 +43,14 @@ TRANSLATIONAL_EFFECTS = ("thruster_delay", "thrust_dead_zone", "body_force", "se
 #: the vehicle's (v 23, u 41); it was the first effect every diagnosis selected anyway. A DVL never
 #: sits at the centre of gravity, and what it reads depends on where it sits (``sensor_offset``):
 #: refined whenever the runs measure its velocity, not left to a selection that, after the dead
-#: zone, stopped short of it (runs 0-6 fitted: the left-out v fell from 47 to 29 %).
-REFINED_EFFECTS = ("body_force", "sensor_offset")
+#: zone, stopped short of it (runs 0-6 fitted: the left-out v fell from 47 to 29 %). A commanded
+#: wrench always reaches the thrusters late and through their dead band: the delay and the dead
+#: zone are refined with the vehicle's parameters too, since fitted after them the added mass takes
+#: their sluggishness (on all eight TAUV runs the sway's ran to its ceiling and was held at the
+#: file's 10 kg, and four more parameters with it). Measured on the eight runs (left-out free-run
+#: fit %, mean of u, v and w): as candidates 41.0 over four halves (0-6 / 8-14 and 0, 4, 8, 12 /
+#: 2, 6, 10, 14, each way) and 40.2 fitted on seven and judged on the eighth; refined 43.6 and 43.7.
+REFINED_EFFECTS = ("body_force", "sensor_offset", "thruster_delay", "thrust_dead_zone")
 #: The channels that make a sensor offset worth refining in every model (a DVL's velocity).
 OFFSET_CHANNELS = ("u", "v", "w")
 #: Segments of a driven translation fit, s: long enough for the drag to show (many of the
@@ -137,7 +143,7 @@ class TranslationalPlan:
                 "channels": list(self.channels or ()),
                 "why": ("the translation is fitted on its own: added mass, linear and quadratic drag per axis "
                         "and the buoyancy refined within bounds from the physics, with a constant body force "
-                        "(what the controller holds at rest)"
+                        "(what the controller holds at rest), the command delay and the thrusters' dead zone"
                         + (" and the sensors' offsets (a DVL reads the velocity where it sits)"
                            if "sensor_offset" in self.refine else "")
                         + f", in every model; {_listed(self.effects, self.refine)} as candidates, over "
@@ -148,7 +154,8 @@ class TranslationalPlan:
 
 #: How the report's words name the candidate effects.
 EFFECT_WORDS = {"thruster_delay": "the command delay", "thrust_dead_zone": "the thrusters' dead zone",
-                "body_force": "a constant body force", "sensor_offset": "the sensors' offsets"}
+                "body_force": "a constant body force", "sensor_offset": "the sensors' offsets",
+                "thruster_lag": "a thruster lag", "reverse_gain": "a weaker reverse thrust"}
 
 
 def _listed(effects, refined) -> str:
