@@ -206,7 +206,8 @@ def excited_channels(run: Run, vehicle, channels: Sequence[str]) -> list[str]:
 
     noise = noise_levels(run)
 
-    thrusts = np.asarray(run.inputs(vehicle), float)
+    # A run with only a planned wrench is simulated from that plan, so the plan is what drives it.
+    thrusts = np.asarray(run.inputs(vehicle, "applied" if run.has_applied else "wrench"), float)
     wrench = thrusts_to_wrench(vehicle, thrusts)
     authority = np.abs(allocation_matrix(vehicle)) @ np.asarray(vehicle.thrust_forward, float)
     out = []
