@@ -261,21 +261,6 @@ def test_diagnosis_finds_a_hidden_dead_zone_and_not_one_that_is_not_there(odin):
         assert kept.get("thrust_dead_zone", {"d": 0.0})["d"] == pytest.approx(hidden, rel=0.05, abs=0.01)
 
 
-SKEG = '''
-import casadi as ca
-from odin_ocp import Effect, Parameter
-
-
-class Skeg(Effect):
-    """A fin that pushes sideways in proportion to the surge speed: physics no candidate has."""
-    name = "skeg"
-    parameters = {"c": Parameter(neutral=0.0, lower=-200.0, upper=200.0, unit="N s/m")}
-
-    def wrench(self, x, thrust, p):
-        return ca.vertcat(0, p["c"] * x[6], 0, 0, 0, 0)
-'''
-
-
 def test_a_driven_diagnosis_of_physics_no_candidate_has_says_so(odin, tmp_path):
     """Runs whose truth pushes sideways in proportion to the surge speed (a skeg, none of the
     effects): fitted on two, validated on a third, the diagnosis says not explained and that
@@ -284,12 +269,14 @@ def test_a_driven_diagnosis_of_physics_no_candidate_has_says_so(odin, tmp_path):
     import odin_ocp
     from odin_ocp.common.errors import OdinWarning
 
+    from .test_effect_files import SKEG
+
     path = tmp_path / "skeg.py"
     path.write_text(SKEG)
     truth = odin.with_effect_files([str(path)])
     model = OdinModel(truth)
     p = model.p_nominal.copy()
-    p[model.index["skeg.c"]] = 60.0
+    p[model.index["skeg.c"]] = 60.0  # the truth's, beyond the bounds a fit of it would keep
     runs = [_dead_zone_run(truth, p, seed) for seed in (21, 22, 23)]
     with pytest.warns(OdinWarning):
         diagnosis = odin_ocp.diagnose(runs[:2], validate=runs[2:], vehicle=odin)

@@ -31,12 +31,12 @@ def within_limits_only(vehicle: Vehicle, wrench: np.ndarray, boxed: list, path: 
 
     if vehicle.allocation != "within_limits":
         return
-    gains, reverse = thrust_map_values(vehicle)
+    gains, reverse, dead_zone = thrust_map_values(vehicle)
     lag = float(vehicle.effects.get("thruster_lag", {}).get("tau", 0.0))
-    neutral = bool(np.all(gains == 1.0) and reverse == 1.0)
+    neutral = bool(np.all(gains == 1.0) and reverse == 1.0 and dead_zone == 0.0)
     if not vehicle.user_effects and (neutral or lag <= 0):
         return
-    plain = commands_for_thrusts(allocation_pseudoinverse(vehicle) @ wrench, gains, reverse)
+    plain = commands_for_thrusts(allocation_pseudoinverse(vehicle) @ wrench, gains, reverse, dead_zone)
     over = np.maximum(plain - vehicle.thrust_forward, -vehicle.thrust_reverse - plain)
     if over.max() > 1e-9:
         k = int(np.argmax(over))
@@ -49,10 +49,11 @@ def within_limits_only(vehicle: Vehicle, wrench: np.ndarray, boxed: list, path: 
 
 
 def maps_note(vehicle: Vehicle) -> str:
-    """`` (commanded, with the vehicle's thruster_gain / reverse_gain)`` when they are not neutral."""
+    """`` (commanded, with the vehicle's thruster_gain / reverse_gain / thrust_dead_zone)`` when they are not neutral."""
     from ..model.thrusters import thrust_map_values
 
-    gains, reverse = thrust_map_values(vehicle)
+    gains, reverse, dead_zone = thrust_map_values(vehicle)
     named = [f"thruster_gain.g{i + 1} = {g:g}" for i, g in enumerate(gains) if g != 1.0]
     named += [f"reverse_gain.r = {reverse:g}"] if reverse != 1.0 else []
+    named += [f"thrust_dead_zone.d = {dead_zone:g}"] if dead_zone != 0.0 else []
     return f" (the command that delivers it with {', '.join(named)})" if named else ""

@@ -176,12 +176,20 @@ def wrench_to_thrusts(vehicle: Vehicle, wrench: np.ndarray, limits=None) -> np.n
     return flat.reshape(thrusts.shape)
 
 
-def thrust_map_values(vehicle: Vehicle) -> tuple[np.ndarray, float]:
-    """The vehicle's built-in thrust maps: the gains ``thruster_gain.g1..`` (n) and ``reverse_gain.r``."""
+def thrust_map_values(vehicle: Vehicle) -> tuple[np.ndarray, float, float]:
+    """The vehicle's built-in thrust maps a design inverts: the gains ``thruster_gain.g1..`` (n),
+    ``reverse_gain.r`` and ``thrust_dead_zone.d``."""
     gains = vehicle.effects.get("thruster_gain", {})
     n = vehicle.n_thrusters
     return (np.array([float(gains.get(f"g{i}", 1.0)) for i in range(1, n + 1)]),
-            float(vehicle.effects.get("reverse_gain", {}).get("r", 1.0)))
+            float(vehicle.effects.get("reverse_gain", {}).get("r", 1.0)),
+            float(vehicle.effects.get("thrust_dead_zone", {}).get("d", 0.0)))
+
+
+def delivered_limits(vehicle: Vehicle, gains, reverse: float, dead_zone: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """What each thruster delivers at its command limits through the built-in thrust maps (lowest, highest), N."""
+    low, high = thrust_limits(vehicle)
+    return low * gains * reverse + dead_zone, high * gains - dead_zone
 
 
 def commands_for_thrusts(delivered, gains, reverse, dead_zone=0.0):
@@ -214,12 +222,10 @@ def wrench_to_commands(vehicle: Vehicle, wrench: np.ndarray) -> np.ndarray:
     into commands. Without thrust maps (every gain 1) it is :func:`wrench_to_thrusts`.
     The command limits (``thrusters.limits``) then apply to the result.
     """
-    gains, reverse = thrust_map_values(vehicle)
-    dead_zone = float(vehicle.effects.get("thrust_dead_zone", {}).get("d", 0.0))
+    gains, reverse, dead_zone = thrust_map_values(vehicle)
     if np.all(gains == 1.0) and reverse == 1.0 and dead_zone == 0.0:
         return wrench_to_thrusts(vehicle, wrench)
-    low, high = thrust_limits(vehicle)
-    delivered = wrench_to_thrusts(vehicle, wrench, limits=(low * gains * reverse + dead_zone, high * gains - dead_zone))
+    delivered = wrench_to_thrusts(vehicle, wrench, limits=delivered_limits(vehicle, gains, reverse, dead_zone))
     return commands_for_thrusts(delivered, gains, reverse, dead_zone)
 
 
@@ -356,7 +362,7 @@ __all__ = [
     "WRENCH_NAMES", "THRUST_NAMES", "VOLT_NAMES", "PWM_NAMES", "thrust_names", "volt_names", "pwm_names",
     "n_thrusters", "configuration_rank", "allocation_matrix",
     "allocation_pseudoinverse", "thrust_limits", "thrusts_to_wrench", "wrench_to_thrusts",
-    "thrust_map_values", "commands_for_thrusts", "wrench_to_commands", "thruster_groups",
+    "thrust_map_values", "delivered_limits", "commands_for_thrusts", "wrench_to_commands", "thruster_groups",
     "check_thrust_limits", "single_curve_tables", "volts_to_thrust", "thrust_to_volts", "thrust_to_pwm", "pwm_to_thrust",
     "ScheduleError",
 ]

@@ -29,8 +29,7 @@ import numpy as np
 from ...model.dynamics import N_STATES, OdinModel, rk4_step
 from ...model.parameters import DOFS
 from ...model.thrusters import (WRENCH_NAMES, allocation_pseudoinverse, commands_for_thrusts, configuration_rank,
-                                thrust_limits, wrench_to_commands,
-                                wrench_to_thrusts)
+                                delivered_limits, wrench_to_commands, wrench_to_thrusts)
 from ..problem import DOF_STATES, Problem
 
 
@@ -132,9 +131,7 @@ class Parameterisation:
             index = self.model.index
             gains = np.array([float(p[index[f"thruster_gain.g{i}"]]) for i in range(1, self.model.n_thrusters + 1)])
             reverse, dead_zone = float(p[index["reverse_gain.r"]]), float(p[index["thrust_dead_zone.d"]])
-            low, high = thrust_limits(vehicle)
-            delivered = wrench_to_thrusts(vehicle, wrenches, limits=(low * gains * reverse + dead_zone,
-                                                                     high * gains - dead_zone))
+            delivered = wrench_to_thrusts(vehicle, wrenches, limits=delivered_limits(vehicle, gains, reverse, dead_zone))
             thrusts = commands_for_thrusts(delivered, gains, reverse, dead_zone)
         return thrusts, wrenches
 
