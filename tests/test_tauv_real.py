@@ -104,6 +104,8 @@ def test_diagnose_both_ways_round(runs):
                      "--out", str(target), "--no-figures", "--json"]) == 0
         report = json.loads((target / "diagnosis.json").read_text())
         assert "body_force" in report["method"]["parameters"]
+        if 8 in left_out:  # its DVL reads -0.0 on all three axes at 25.652 s, between 0.33 and 0.26 m/s of sway
+            assert any("tauv_8 25.7-25.7 s (u, v, w)" in line for line in report["headline"])
         assert {"drag.linear.sway", "drag.linear.surge"} <= set(report["refined"])
         for j, channel in enumerate("uvw"):
             values = [entry["final"]["fit_percent"][channel] for entry in report["validation"]]

@@ -113,7 +113,8 @@ def headline_lines(diagnosis, written: str | None = None) -> list[str]:
                      f"{hold:.1f} holding the measured value; {explained} of {len(validation)} explained.")
     stretches = [(name, s) for name, w in diagnosis.windows.items() for s in w.left_out]
     if stretches:
-        named = ", ".join(f"{name} {s.start:.1f}-{s.end:.1f} s ({s.kind})" for name, s in stretches[:NAMED])
+        named = ", ".join(f"{name} {s.start:.1f}-{s.end:.1f} s ({', '.join(s.channels) if s.channels else s.kind})"
+                          for name, s in stretches[:NAMED])
         more = f" and {len(stretches) - NAMED} more" if len(stretches) > NAMED else ""
         lines.append(f"Left out: {named}{more}.")
     distrusted = sorted({c for checks in diagnosis.sensor_checks for c in checks.distrusted})
