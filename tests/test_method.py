@@ -7,6 +7,7 @@ the cross-validation by hand.
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 
 import numpy as np
@@ -251,3 +252,13 @@ def test_compare_names_the_lead_in_diagnose_leaves_out_and_still_judges_the_whol
     band = bands[0]  # a Rectangle (matplotlib 3.9 on) or a Polygon
     xs = [band.get_x(), band.get_x() + band.get_width()] if hasattr(band, "get_width") else band.get_xy()[:, 0]
     assert (min(xs), max(xs)) == (pytest.approx(stretch.start), pytest.approx(stretch.end))
+
+
+def test_the_segments_help_names_the_lengths_the_method_chooses():
+    from odin_ocp.cli import build_parser
+    from odin_ocp.validation.fitting.translational import TRANSLATIONAL_SEGMENTS_S
+
+    subparsers = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    for command in ("diagnose", "fit"):
+        text = " ".join(subparsers.choices[command].format_help().split())
+        assert f"{SEGMENT_S:g} s for logged runs, {TRANSLATIONAL_SEGMENTS_S:g} s with the attitude measured" in text
