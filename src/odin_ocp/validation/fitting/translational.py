@@ -61,7 +61,8 @@ OFFSET_CHANNELS = ("u", "v", "w")
 #: with whole runs; with it (the default diagnosis, both halves of the day fitted in turn, the mean
 #: of u, v and w over the two) 42.6 with 5 s, 43.8 with 10 s, 40.8 with 15 s, 37.8 with 20 s and
 #: 31.3 with 40 s: a longer segment lets a run's own slow drift (its buoyancy, the controller's
-#: integrator) weigh on the fit of the dead zone and the drag.
+#: integrator) weigh on the fit of the dead zone and the drag. With the delay and the dead zone
+#: refined (seven runs fitted, the eighth judged, in turn): 42.0 with 7.5 s, 43.7 with 10 s, 43.6 with 15 s.
 TRANSLATIONAL_SEGMENTS_S = 10.0
 #: Correlation beyond which two fitted parameters are said to trade off (the linear and quadratic
 #: drag of one axis on pool runs: about 0.75).
