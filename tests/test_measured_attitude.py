@@ -4,6 +4,9 @@ physics (docs/spec.md sections 6 and 10): on synthetic runs of the shipped ODIN 
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
+
 import numpy as np
 import pytest
 
@@ -283,3 +286,28 @@ def test_a_driven_diagnosis_of_physics_no_candidate_has_says_so(odin, tmp_path):
     headline = "\n".join(diagnosis.headline())
     assert "NOT explained" in headline and "physics no candidate covers" in headline
     assert "skeg" not in headline
+
+
+def test_a_final_model_whose_step_stopped_at_the_cap_is_continued_and_written(odin, monkeypatch):
+    """A step of the selection path stopped at its iteration cap is not the answer: the final model
+    is fitted on until it converges, and written (seven TAUV runs, a reverse gain and a thruster lag
+    on top of the refined block: the step stopped at 40 iterations, and nothing was written)."""
+    import odin_ocp
+
+    diagnose_module = importlib.import_module("odin_ocp.validation.diagnosis.diagnose")  # the module, not the function
+    model = OdinModel(odin)
+    truth = model.p_nominal.copy()
+    truth[model.index["reverse_gain.r"]] = 0.8
+    runs = [_dead_zone_run(odin, truth, seed) for seed in (21, 22, 23)]
+    plain_path = diagnose_module._select_stepwise
+
+    def stopping_path(fitter, diagnosis, *args, **kwargs):
+        plain_path(fitter, diagnosis, *args, **kwargs)
+        diagnosis.steps[-1] = dataclasses.replace(diagnosis.steps[-1], success=False,
+                                                  message="iteration limit reached")
+
+    monkeypatch.setattr(diagnose_module, "_select_stepwise", stopping_path)
+    diagnosis = odin_ocp.diagnose(runs, vehicle=odin)
+    assert diagnosis.selected[-1] == "reverse_gain"
+    assert diagnosis.final.success and diagnosis.fitted_vehicle() is not None
+    assert diagnosis.final.params["reverse_gain"]["r"] == pytest.approx(0.8, rel=0.03)

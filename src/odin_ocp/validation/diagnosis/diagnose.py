@@ -47,6 +47,9 @@ PER_RUN_ONLY = ("thrust_scale",)
 #: Most effects a diagnosis of logged runs adds on top of the refined structure (the
 #: cross-validation then keeps as many of them as predict held-out runs better).
 LOGGED_PATH = 3
+#: Iterations the final model's fit may continue where its step of the path stopped at the cap
+#: (seven TAUV runs: a reverse gain and a thruster lag on top of the refined block stopped at 40).
+FINISH_NFEV = 100
 #: First-round fits within this share of the best one's BIC drop (plus the margin) are in contention.
 CONTENTION = 0.25
 
@@ -187,6 +190,16 @@ def _select(fitter: EffectFitter, diagnosis: Diagnosis, method, exhaustive: bool
         diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
     if method.selection == "cross-validation":
         select_by_cross_validation(diagnosis, fitter, *data, method.loss, tick, parallel)
+    if diagnosis.steps and not diagnosis.steps[-1].success:
+        # A path's fit stopped at its cap is a step, not an answer: the final model is continued.
+        tick("the final model, continued")
+        try:
+            more = fitter.fit(diagnosis.selected, warm=diagnosis.steps[-1], max_nfev=FINISH_NFEV,
+                              final_jacobian="chord")
+        except IdentifiabilityError:
+            return
+        if more.success:
+            diagnosis.steps[-1] = fitter.polish(more)
 
 
 def _planned(runs, vehicle, attitude, validate, model, trust_all, channels, given, effects):
