@@ -311,3 +311,36 @@ def test_a_final_model_whose_step_stopped_at_the_cap_is_continued_and_written(od
     assert diagnosis.selected[-1] == "reverse_gain"
     assert diagnosis.final.success and diagnosis.fitted_vehicle() is not None
     assert diagnosis.final.params["reverse_gain"]["r"] == pytest.approx(0.8, rel=0.03)
+
+
+def test_an_effect_whose_final_fit_is_not_physics_is_cut_from_the_path_and_said(odin, monkeypatch):
+    """The candidate check judges an effect on its own fit; fitted to the end with the rest of
+    the path it may leave physics (a TAUV reverse gain 1.489 at the check, 1.5 at its bound once
+    polished). Such a model is not the answer: the path is cut before that effect, and the
+    verdict says why (a hidden reverse gain of 1.3, above the 1.1 the physics allows, forced onto
+    the path)."""
+    import odin_ocp
+
+    diagnose_module = importlib.import_module("odin_ocp.validation.diagnosis.diagnose")
+    model = OdinModel(odin)
+    truth = model.p_nominal.copy()
+    truth[model.index["reverse_gain.r"]] = 1.3
+    runs = [_dead_zone_run(odin, truth, seed) for seed in (21, 22, 23)]
+    plain_path = diagnose_module._select_stepwise
+    forced = {}
+
+    def path_with_reverse_gain(fitter, diagnosis, *args, **kwargs):
+        plain_path(fitter, diagnosis, *args, **kwargs)
+        if "reverse_gain" not in diagnosis.selected:
+            fit = fitter.fit(diagnosis.selected + ["reverse_gain"],
+                             warm=diagnosis.steps[-1] if diagnosis.steps else diagnosis.baseline)
+            diagnosis.selected.append("reverse_gain")
+            diagnosis.steps.append(fit)
+        forced["r"] = diagnosis.steps[-1].params["reverse_gain"]["r"]
+
+    monkeypatch.setattr(diagnose_module, "_select_stepwise", path_with_reverse_gain)
+    diagnosis = odin_ocp.diagnose(runs, vehicle=odin)
+    assert forced["r"] == pytest.approx(1.3, rel=0.03)  # the forced step did fit the truth
+    assert "reverse_gain" not in diagnosis.selected and "reverse_gain" not in diagnosis.final.params
+    said = [w for w in diagnosis.warnings if w.startswith("reverse_gain left out of the final model")]
+    assert said and "outside what the physics allows [0.4, 1.1]" in said[0]

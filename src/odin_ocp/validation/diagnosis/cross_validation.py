@@ -240,19 +240,30 @@ def select_by_cross_validation(diagnosis, fitter: EffectFitter, whole: Sequence[
         path.append((list(diagnosis.selected[:k + 1]), diagnosis.steps[k]))
     scored, kind = cross_validate(path, whole, parts, vehicle, model, noise, channels, loss, tick, parallel)
     best = chosen(scored)
-    keep = len(path[best][0])
-    if keep < len(diagnosis.selected):
-        dropped = diagnosis.selected[keep:]
-        diagnosis.selected[:] = diagnosis.selected[:keep]
-        diagnosis.steps[:] = diagnosis.steps[:keep]
-        diagnosis.refined[:] = [n for n in diagnosis.refined if n in diagnosis.selected]
-        diagnosis.cross_validation_dropped = list(dropped)
-        if diagnosis.steps:
-            diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
     diagnosis.cross_validation = scored
     diagnosis.cross_validation_kind = kind
     diagnosis.cross_validation_folds = len(folds(whole)[0])
     diagnosis.cross_validation_chosen = best
+    keep = len(path[best][0])
+    if keep < len(diagnosis.selected):
+        diagnosis.cross_validation_dropped = cut_path(diagnosis, fitter, keep)
+
+
+def cut_path(diagnosis, fitter: EffectFitter, keep: int) -> list[str]:
+    """Cut ``diagnosis``'s selection path to its first ``keep`` names, the last fit polished; the names cut.
+
+    The cross-validation's choice follows (a cut is to an earlier model of the path it scored).
+    """
+    dropped = diagnosis.selected[keep:]
+    del diagnosis.selected[keep:], diagnosis.steps[keep:]
+    n_refined = len(diagnosis.refined)
+    diagnosis.refined[:] = [n for n in diagnosis.refined if n in diagnosis.selected]
+    if diagnosis.cross_validation and keep >= n_refined:
+        diagnosis.cross_validation_chosen = min(diagnosis.cross_validation_chosen,
+                                                (1 if n_refined else 0) + keep - n_refined)
+    if diagnosis.steps:
+        diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
+    return dropped
 
 
 def holdout_check(runs: Sequence[Run], vehicle: Vehicle, selected: Sequence[str],

@@ -32,11 +32,11 @@ from ..runs.run_file import Run
 from ..fitting.screening import score_screen
 from ..fitting.translational import translational_plan
 from ..runs.recorded_vehicle import run_vehicle
-from .cross_validation import holdout_check, select_by_cross_validation
+from .cross_validation import cut_path, holdout_check, select_by_cross_validation
 from .method import choose_method
 from .per_run import fit_per_run, values_for
 from .preparation import cut_into_segments, prepare_runs, prepare_validation
-from .significance import BIC_MARGIN, Candidate, assess
+from .significance import BIC_MARGIN, Candidate, assess, implausible_effects
 from .verdict import Diagnosis
 
 #: A Wald statistic this many times its threshold decides significance on any Jacobian.
@@ -190,16 +190,25 @@ def _select(fitter: EffectFitter, diagnosis: Diagnosis, method, exhaustive: bool
         diagnosis.steps[-1] = fitter.polish(diagnosis.steps[-1])
     if method.selection == "cross-validation":
         select_by_cross_validation(diagnosis, fitter, *data, method.loss, tick, parallel)
-    if diagnosis.steps and not diagnosis.steps[-1].success:
-        # A path's fit stopped at its cap is a step, not an answer: the final model is continued.
-        tick("the final model, continued")
-        try:
-            more = fitter.fit(diagnosis.selected, warm=diagnosis.steps[-1], max_nfev=FINISH_NFEV,
-                              final_jacobian="chord")
-        except IdentifiabilityError:
+    while diagnosis.steps:
+        if not diagnosis.steps[-1].success:
+            # A path's fit stopped at its cap is a step, not an answer: the final model is continued.
+            tick("the final model, continued")
+            try:
+                more = fitter.fit(diagnosis.selected, warm=diagnosis.steps[-1], max_nfev=FINISH_NFEV,
+                                  final_jacobian="chord")
+            except IdentifiabilityError:
+                return
+            if more.success:
+                diagnosis.steps[-1] = fitter.polish(more)
+        # Judged on the candidate's fit, an effect may end at its bound once fitted to the end
+        # (a TAUV reverse gain 1.489 -> 1.5): that model is not written; the path is cut before it.
+        flags = implausible_effects(diagnosis.steps[-1], fitter.settings, diagnosis.selected[len(diagnosis.refined):])
+        if not flags:
             return
-        if more.success:
-            diagnosis.steps[-1] = fitter.polish(more)
+        cut = cut_path(diagnosis, fitter, min(diagnosis.selected.index(effect) for effect in flags))
+        diagnosis.warnings.append(f"{', '.join(cut)} left out of the final model: fitted to the end, "
+                                  f"its fit is not physics ({'; '.join(sum(flags.values(), []))})")
 
 
 def _planned(runs, vehicle, attitude, validate, model, trust_all, channels, given, effects):
@@ -226,7 +235,7 @@ def _first_round(fitter: EffectFitter, candidates: list[str], reference: Fit, st
         except IdentifiabilityError as exc:
             not_identifiable[effect] = str(exc)
             continue
-        first_round.append(_assess(effect, fit, reference, fitter.settings, structure))
+        first_round.append(assess(effect, fit, reference, fitter.settings, structure))
     _refine_contenders(fitter, first_round, reference, structure)
     return first_round, not_identifiable
 
@@ -303,15 +312,6 @@ def _judge(diagnosis: Diagnosis, runs, whole, parts, vehicle, noise, model, chan
         diagnosis.adequacy = adequacy(runs, diagnosis.final.predictions, vehicle, noise, fitted=channels)
 
 
-def _assess(effect: str, fit: Fit, reference: Fit, settings, refine: Sequence[str] = ()) -> Candidate:
-    """:func:`assess`, without the flags of the refined parameters (``refine``: not on trial)."""
-    candidate = assess(effect, fit, reference, settings)
-    if refine:
-        fixed = tuple(f"{name}." for name in refine) + tuple(f"{name} " for name in refine)
-        candidate.flags = [flag for flag in candidate.flags if not flag.startswith(fixed)]
-    return candidate
-
-
 def _refine_contenders(fitter: EffectFitter, first_round: list[Candidate], baseline: Fit,
                        refine: Sequence[str] = ()) -> None:
     """Continue to the exact Jacobian the first-round fits whose standard errors decide or are reported.
@@ -338,7 +338,7 @@ def _refine_contenders(fitter: EffectFitter, first_round: list[Candidate], basel
         if not todo:
             return
         for i in todo:
-            first_round[i] = _assess(first_round[i].effect, fitter.refine(first_round[i].fit), baseline,
+            first_round[i] = assess(first_round[i].effect, fitter.refine(first_round[i].fit), baseline,
                                      fitter.settings, refine)
 
 
@@ -403,10 +403,10 @@ def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: boo
                 fit = fitter.fit(selected + [effect], warm=best.fit, final_jacobian="chord")
             except IdentifiabilityError:
                 continue
-            candidate = _assess(effect, fit, best.fit, fitter.settings, refine)
+            candidate = assess(effect, fit, best.fit, fitter.settings, refine)
             if candidate.delta_bic >= BIC_MARGIN and candidate.largest_departure >= 0.5:
                 # The Wald test decides this one: on the exact covariance.
-                candidate = _assess(effect, fitter.refine(fit), best.fit, fitter.settings, refine)
+                candidate = assess(effect, fitter.refine(fit), best.fit, fitter.settings, refine)
             if candidate.significant and candidate.plausible:
                 reached = max(reached, candidate.delta_bic)
             next_round.append(candidate)

@@ -84,11 +84,12 @@ def _wald_threshold(k: int) -> float:
     return float(chi2.ppf(WALD_LEVEL, k))
 
 
-def assess(effect: str, fit: Fit, reference: Fit, settings: FitSettings) -> Candidate:
+def assess(effect: str, fit: Fit, reference: Fit, settings: FitSettings, refine=()) -> Candidate:
     """Decide whether ``effect`` (fitted in ``fit`` on top of ``reference``) is significant.
 
     ``settings``: the model's fit settings (resolutions; every fitted effect is also
-    checked against its bounds and what the physics allows).
+    checked against its bounds and what the physics allows, except the refined
+    parameters named in ``refine``: they are not on trial).
     """
     k = fit.n_fitted([effect])
     wald = fit.wald([effect])
@@ -100,7 +101,16 @@ def assess(effect: str, fit: Fit, reference: Fit, settings: FitSettings) -> Cand
     largest = max(departures) if departures else 0.0
     delta_bic = reference.bic - fit.bic
     significant = delta_bic >= BIC_MARGIN and wald >= threshold and largest >= 0.5
-    flags = [flag for name, params in fit.params.items() for flag in settings.implausibility(name, params)]
+    fixed = tuple(f"{name}." for name in refine) + tuple(f"{name} " for name in refine)
+    flags = [flag for name, params in fit.params.items() for flag in settings.implausibility(name, params)
+             if not (refine and flag.startswith(fixed))]
     return Candidate(effect=effect, fit=fit, delta_bic=delta_bic, wald=wald, wald_threshold=threshold,
                      largest_departure=largest, significant=significant, flags=flags)
 
+
+
+def implausible_effects(fit: Fit, settings: FitSettings, effects) -> dict[str, list[str]]:
+    """The ``effects`` of ``fit`` whose fitted parameters are not physics, and why
+    (:meth:`~odin_ocp.validation.fitting.parameters.FitSettings.implausibility`)."""
+    found = {effect: settings.implausibility(effect, fit.params[effect]) for effect in effects if effect in fit.params}
+    return {effect: flags for effect, flags in found.items() if flags}
