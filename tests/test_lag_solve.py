@@ -286,3 +286,24 @@ def test_a_lag_sweep_gives_the_lagged_schedules_time(settled):
     assert result.final_time[1] == pytest.approx(switching.final_time, rel=1e-6)
     assert result.final_time[0] < result.final_time[1] - 0.05      # more lag, more time
     assert result.final_time[0] > direct[0] + 0.02
+
+
+@pytest.mark.parametrize("reverse", [0.8, 1.3], ids=["weaker-in-reverse", "stronger-in-reverse"])
+def test_a_lag_through_a_reverse_gain_settles_on_the_surge_force(vehicle, reverse):
+    """With a reverse gain the commands of a wrench arc are not proportional to its wrench
+    (the reversed thrusters get F / r): under a lag the thrusters then settle at different
+    rates, and no settling arc of the one surge channel brings all eight to the hold at once
+    (the schedule failed: 51.5 s and a 13 cm miss, or no structure at all). The settling arc
+    ends on the hold's surge force instead; the time stays within the lag-free maps' bound."""
+    problem = load_problem(PROBLEMS / "surge_pure_4m.yaml", _lagged(vehicle, TAU, reverse_gain={"r": reverse}))
+    model = OdinModel(problem.vehicle)
+    report, _, switching = solve_single(problem, model)
+    assert report["status"] == "solved", report.get("failure")
+    assert switching.resim_final_error["position"] < 1e-4
+    assert lagged_min_time(TAU)[0] < switching.final_time < lagged_min_time(TAU)[0] + TAU * np.log(2)
+    # Handed over, the thrusters still move towards the hold (they end up to a newton off
+    # it): the vehicle stays within the problem's tolerance.
+    block = report["schedule"]["thruster_lag"]
+    assert 0.1 < block["end_thrust_off_hold"] < 1.0 and "moves the vehicle on" in block["note"]
+    x, u = _drift_after_hand_over(model, switching.schedule)
+    assert abs(x - DISTANCE) < problem.tolerance.position and abs(u) < problem.tolerance.velocity

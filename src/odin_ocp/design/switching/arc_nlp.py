@@ -161,10 +161,17 @@ class ScheduleNLP:
         :data:`~odin_ocp.model.dynamics.LAG_FLOOR` the nodes carry the delivered thrust
         (:func:`lagged_interval_function`, ``tau`` itself stays a parameter); a lag shorter
         than the segment takes the stages' mean thrusts.
+    final_by_wrench : bool
+        With a lag and ``problem.final_thrust``: end on the wrench the final thrusts deliver in
+        the controlled components, not on each thruster's thrust. Wrench controls through thrust
+        maps that are not linear (a reverse gain, a dead zone) make the lagged commands leave the
+        span of the arcs' commands: with fewer channels than thrusters, no settling arc brings
+        every thruster to its final thrust at once (an 8-thruster surge with a reverse gain:
+        the forward pair settles ``r`` times faster than the reversed one).
     """
 
     def __init__(self, direct, structure: Structure, durations: np.ndarray, segment: float,
-                 ipopt_options: dict | None = None, lag: float = 0.0):
+                 ipopt_options: dict | None = None, lag: float = 0.0, final_by_wrench: bool = False):
         self.direct = direct
         self.problem, self.param = direct.problem, direct.parameterisation
         self.structure = structure
@@ -172,6 +179,8 @@ class ScheduleNLP:
         self.n_arcs = structure.n_arcs
         self.n_levels = len(structure.level_guess)
         self.lagged = bool(lag > LAG_FLOOR)
+        self.final_by_wrench = bool(self.lagged and final_by_wrench and direct.problem.final_thrust is not None
+                                    and direct.problem.controls.type == "wrench")
         # Node state: the decision states, with a lag followed by the thrust delivered there.
         self.nx = self.param.n_states + (direct.model.n_thrusters if self.lagged else 0)
         self._layout_variables()
@@ -195,7 +204,7 @@ class ScheduleNLP:
         g_fn = ca.Function("g", [w, p], [g])
         jac_g, hess_lag = assemble(blocks, self.layout, g_fn, direct.model.n_params)
         if self.lagged:
-            g, jac_g, hess_lag = self._with_start_thrust(w, p, g, jac_g, hess_lag)
+            g, jac_g, hess_lag = self._with_thrust_ends(w, p, g, jac_g, hess_lag)
         self.n_constraints = g.numel()
         objective = ca.sum1(w[self._duration_index.tolist()])
         nlp = {"x": w, "p": p, "f": objective, "g": g}
@@ -204,10 +213,11 @@ class ScheduleNLP:
         self.solver = ca.nlpsol("switching", "ipopt", nlp, options)
 
     # ------------------------------------------------------------ layout
-    def _with_start_thrust(self, w, p, g, jac_g, hess_lag):
+    def _with_thrust_ends(self, w, p, g, jac_g, hess_lag):
         """Append ``start thrust - first command = 0`` (a run starts in equilibrium with its
         first command), or ``- problem.initial_thrust`` when given, to the block constraints
-        and to their derivative callbacks."""
+        and to their derivative callbacks; with ``final_by_wrench`` also the controlled
+        components of the final thrusts' wrench less those of ``problem.final_thrust``."""
         n = self.param.n_states
         columns, constants = self._arc_control(0)
         v0 = ca.vertcat(*[w[int(c)] if c >= 0 else float(k) for c, k in zip(columns, constants)])
@@ -215,6 +225,13 @@ class ScheduleNLP:
         command = self.param.control_function()(v0, p)[0] if given is None else ca.DM(np.asarray(given, float))
         start = self._state_index[0][0][n:]
         extra = w[start.tolist()] - command
+        if self.final_by_wrench:
+            wrench = self.direct.model.thruster_wrench
+            c = self.problem.controls
+            rows = [self.param._named] if self.problem.pure else [j for j in range(6) if c.boxed[j]]
+            target = ca.DM(np.asarray(self.problem.final_thrust, float))
+            end = wrench(w[self._final_index[n:].tolist()], p) - wrench(target, p)
+            extra = ca.vertcat(extra, end[rows])
         n_blocks_rows = g.numel()
         values, jacobian = jac_g(w, p)
         jac = ca.Function("nlp_jac_g", [w, p], [ca.vertcat(values, extra), ca.vertcat(jacobian, ca.jacobian(extra, w))],
@@ -342,8 +359,11 @@ class ScheduleNLP:
         final = self._final_index[n:]
         x0[final], lbx[final], ubx[final] = thrust, -np.inf, np.inf
         if self.problem.final_thrust is not None:
-            # A settling arc (switching.settling_structure) ends on the required thrust.
-            x0[final] = lbx[final] = ubx[final] = np.asarray(self.problem.final_thrust, float)
+            # A settling arc (switching.settling_structure) ends on the required thrust
+            # (or, final_by_wrench, on its wrench: a constraint of its own).
+            x0[final] = np.asarray(self.problem.final_thrust, float)
+            if not self.final_by_wrench:
+                lbx[final] = ubx[final] = x0[final]
 
     def _run(self, x0, lbx, ubx, p):
         """One Ipopt solve; (solution, outcome, seconds), :class:`SolverError` when it does not converge."""

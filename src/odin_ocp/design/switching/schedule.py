@@ -210,15 +210,17 @@ def optimise(direct: DirectTranscription, result: DirectResult, structure: Struc
     lag = float(direct.model.lag_time_constant(p))
     if lag > LAG_FLOOR and direct.problem.final_thrust is not None:
         structure, durations = settling_structure(direct.parameterisation, structure, durations, lag)
+    by_wrench = not direct.model.thrust_maps_neutral(p)
     try:
         nlp = ScheduleNLP(direct, structure, durations, segment, {**MONOTONE_FIRST, **(ipopt_options or {})},
-                          lag=lag)
+                          lag=lag, final_by_wrench=by_wrench)
         arcs = nlp.solve(result, durations, p)
     except SolverError:
         # Measured on surge_6dof_4m: the monotone barrier from the direct arcs can stall on a
         # structure (300 iterations) that the adaptive one solves in ~100.
         nlp = ScheduleNLP(direct, structure, durations, segment,
-                          {"ipopt.mu_strategy": "adaptive", **(ipopt_options or {})}, lag=lag)
+                          {"ipopt.mu_strategy": "adaptive", **(ipopt_options or {})}, lag=lag,
+                          final_by_wrench=by_wrench)
         arcs = nlp.solve(result, durations, p)
     return arcs.schedule, {"ipopt_status": arcs.outcome.status, "iterations": arcs.outcome.iterations,
                            "solve_seconds": arcs.solve_seconds, "acceptable": arcs.outcome.acceptable,
