@@ -130,18 +130,68 @@ class StepGrid:
         return cached
 
 
-def integration_grid(time: np.ndarray, thrusts: np.ndarray, max_step: float) -> StepGrid:
+def integration_grid(time: np.ndarray, thrusts: np.ndarray, max_step: float,
+                     nodes: np.ndarray | None = None) -> StepGrid:
     """Split every interval of ``time`` into equal steps of at most ``max_step``.
 
     ``thrusts[k]`` (n, 8) is held from ``time[k]`` to ``time[k + 1]``; the last row
-    is not used.
+    is not used. ``nodes`` (sorted sample indices with the first and the last,
+    :func:`thinned_nodes`) joins the sample intervals between them: a joined interval
+    receives the duration-weighted mean of their commands (each command's impulse kept),
+    and a sample inside it gets the grid index of the nearer end (:func:`on_nodes` tells
+    the samples at a node from those).
     """
-    intervals = np.diff(np.asarray(time, float))
+    time = np.asarray(time, float)
+    thrusts = np.asarray(thrusts, float)
+    intervals = np.diff(time)
+    joined = nodes is not None and len(nodes) < len(time)
+    if joined:
+        spans = np.diff(time[nodes])
+        weighted = np.add.reduceat(thrusts[:-1] * intervals[:, None], nodes[:-1], axis=0)
+        thrusts = np.vstack([weighted / np.where(spans > 0, spans, 1.0)[:, None], thrusts[-1:]])
+        intervals = spans
     pieces = np.maximum(1, np.ceil(intervals / max_step - 1e-9).astype(int))
-    sample_step = np.concatenate([[0], np.cumsum(pieces)]).astype(int)
+    node_step = np.concatenate([[0], np.cumsum(pieces)]).astype(int)
+    if joined:
+        after = np.clip(np.searchsorted(nodes, np.arange(len(time)), side="left"), 1, len(nodes) - 1)
+        nearer_before = time - time[nodes[after - 1]] < time[nodes[after]] - time
+        sample_step = node_step[np.where(nearer_before, after - 1, after)]
+    else:
+        sample_step = node_step
     return StepGrid(steps=np.repeat(intervals / pieces, pieces),
-                    commands=np.repeat(np.asarray(thrusts, float)[:-1], pieces, axis=0).reshape(-1, np.shape(thrusts)[1]),
+                    commands=np.repeat(thrusts[:-1], pieces, axis=0).reshape(-1, thrusts.shape[1]),
                     sample_step=sample_step)
+
+
+def thinned_nodes(time: np.ndarray, thrusts: np.ndarray, sampled: Sequence[np.ndarray],
+                  min_step: float) -> np.ndarray | None:
+    """The samples a grid needs at most every ``min_step`` s (:func:`integration_grid`'s ``nodes``).
+
+    For each mask of ``sampled`` (a channel's finite samples) and for the commands' changes,
+    the first in each ``min_step`` of time; with the run's first and last samples. None for a
+    log whose median sample interval is not below a third of ``min_step`` (a 50-Hz or 100-Hz
+    log keeps its grid: joining would gain little and move where its steps fall) or when that
+    keeps every sample.
+    """
+    time = np.asarray(time, float)
+    if len(time) < 3 or min_step <= 0 or np.median(np.diff(time)) >= min_step / 3:
+        return None
+    bins = np.floor((time - time[0]) / min_step + 1e-9)
+    changes = np.concatenate([[True], np.any(np.diff(np.asarray(thrusts, float), axis=0) != 0, axis=1)])
+    keep = np.zeros(len(time), bool)
+    keep[[0, -1]] = True
+    for mask in [*sampled, changes]:
+        rows = np.flatnonzero(mask)
+        if len(rows):
+            keep[rows[np.concatenate([[True], np.diff(bins[rows]) > 0])]] = True
+    return None if keep.all() else np.flatnonzero(keep)
+
+
+def on_nodes(grid: StepGrid, time: np.ndarray) -> np.ndarray:
+    """Whether each sample of ``time`` falls on a node of ``grid`` (not inside an interval
+    :func:`integration_grid` joined)."""
+    node_times = np.concatenate([[0.0], np.cumsum(grid.steps)])
+    return np.abs(node_times[grid.sample_step] - (np.asarray(time, float) - float(time[0]))) < 1e-9
 
 
 # ---------------------------------------------------------------- one step, symbolic

@@ -43,7 +43,7 @@ def simulate_free(runs: Sequence[Run], vehicle: Vehicle, values: Mapping[str, fl
     residuals = RunResiduals(runs, vehicle, noise, model, channels=channels)
     theta = residuals.start([], dict(values or {}))
     _, _, poses = residuals.evaluate([], theta, jacobian=False, base=dict(values or {}))
-    return residuals, poses
+    return residuals, [pr.between_nodes(pose) for pr, pose in zip(residuals.prepared, poses)]
 
 
 def horizon_rows(run: Run, horizon: float = HORIZON_S) -> list[np.ndarray]:

@@ -339,7 +339,7 @@ class EffectFitter:
             stderr[effect][short] = float(error)
             keys[name] = (effect, short, settings.neutral(name))
         prepared = self.residuals.prepared
-        predictions = {pr.run.name: pose for pr, pose in zip(prepared, poses)}
+        predictions = {pr.run.name: pr.between_nodes(pose) for pr, pose in zip(prepared, poses)}
         initial = {pr.run.name: pr.initial_pose.copy() for pr in prepared}
         for (r, name), value in zip(nuisance, theta[len(names):]):
             initial[prepared[r].run.name][POSE_CHANNELS.index(name.split(".")[1])] = value

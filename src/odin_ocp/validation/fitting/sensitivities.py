@@ -22,11 +22,15 @@ from ..comparison.metrics import continuous, noise_levels
 from ..comparison.measured_attitude import ANGULAR_CHANNELS, AttitudeTrack, drives_attitude, driven_grid
 from ..comparison.readings import SensorReadings
 from ..comparison.simulation import BLOCK, BLOCK_SIZES, StepGrid, integration_grid, march, model_cached
+from ..comparison.stepping import on_nodes, thinned_nodes
 from ..runs.run_file import MEASURED_CHANNELS, Run
 from ..runs.sensors import SENSOR_NOISE, has_default_sensors
 
 #: Longest integration step, s: sample intervals longer than this are split.
 MAX_STEP = 0.1
+#: Shortest integration step, s: shorter sample intervals are joined (a 270-Hz log is fitted on
+#: a 50-Hz grid; see :func:`~odin_ocp.validation.comparison.stepping.integration_grid`).
+MIN_STEP = 0.02
 #: Samples averaged for the initial-pose estimate.
 _INITIAL_SAMPLES = 5
 #: Seconds of the first samples of a measured velocity or rate averaged for its start.
@@ -126,10 +130,31 @@ class PreparedRun:
     initial_spread: np.ndarray
     initial_velocity: np.ndarray = field(default_factory=lambda: np.zeros(6))
     velocity_measured: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    #: Samples at a node of ``grid`` (None: every one; see :data:`MIN_STEP`).
+    at_node: np.ndarray | None = None
+    _between: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def n_residuals(self) -> int:
         return len(self.targets)
+
+    def between_nodes(self, states: np.ndarray) -> np.ndarray:
+        """``states`` (one row per sample, exact at the nodes, :func:`predict`) with the samples
+        between two nodes interpolated linearly in time between them (a copy). The residuals
+        need the nodes alone; a fit's predictions of every sample are made so once, at its end."""
+        states = np.array(states, float)
+        if self.at_node is None:
+            return states
+        if self._between is None:
+            time = np.asarray(self.run.time, float)
+            nodes, inside = np.flatnonzero(self.at_node), np.flatnonzero(~self.at_node)
+            after = np.searchsorted(nodes, inside)  # a node both sides: the first and last samples are nodes
+            before, following = nodes[after - 1], nodes[after]
+            weight = (time[inside] - time[before]) / (time[following] - time[before])
+            self._between = (inside, before, following, weight[:, None])
+        inside, before, following, weight = self._between
+        states[inside] = (1.0 - weight) * states[before] + weight * states[following]
+        return states
 
     def difference(self, predicted: np.ndarray) -> np.ndarray:
         """predicted - measured at every finite measurement (SI, rad).
@@ -212,8 +237,14 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         cols.append(finite)
         targets.append(values[finite])
         sigma.append(np.full(len(finite), float(sigma_of[channel])))
+    sampled = [np.bincount(c, minlength=len(time)) > 0 for c in cols]
+    grid = integration_grid(time, thrusts, MAX_STEP, thinned_nodes(time, thrusts, sampled, MIN_STEP))
+    # A log faster than the grid is compared where the grid has a node: its other samples are
+    # a filter's, as correlated as their neighbours, and the fit needs no state between nodes.
+    at_node = on_nodes(grid, time)
+    kept = [at_node[c] for c in cols]
+    rows, cols, targets, sigma = ([a[k] for a, k in zip(arrays, kept)] for arrays in (rows, cols, targets, sigma))
     rows = np.concatenate(rows)
-    grid = integration_grid(time, thrusts, MAX_STEP)
     if driven:
         track = AttitudeTrack(run)
         grid = driven_grid(grid, track)
@@ -224,7 +255,8 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         run=run, channels=compared, grid=grid, rows=rows,
         cols=np.concatenate(cols), targets=np.concatenate(targets), sigma=np.concatenate(sigma),
         initial_pose=initial, first_command=np.asarray(thrusts[0], float), initial_spread=spread,
-        initial_velocity=velocity, velocity_measured=velocity_measured)
+        initial_velocity=velocity, velocity_measured=velocity_measured,
+        at_node=None if at_node.all() else at_node)
 
 
 def _start_value(time: np.ndarray, values: np.ndarray, in_motion: bool) -> float:
@@ -270,7 +302,8 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
     Returns
     -------
     states : numpy.ndarray, (n_samples, 12)
-        Predicted state at every sample (SI, radians).
+        Predicted state at every sample (SI, radians); on a joined grid a sample between two
+        nodes has the nearer node's (:meth:`PreparedRun.between_nodes` interpolates them).
     sens : numpy.ndarray, (n_residuals, len(directions))
         d prediction / d direction at every finite measurement (``prepared.rows``,
         ``prepared.cols``): only what the residuals need is kept, not the derivative
