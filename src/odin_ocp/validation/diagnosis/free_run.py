@@ -40,10 +40,11 @@ def simulate_free(runs: Sequence[Run], vehicle: Vehicle, values: Mapping[str, fl
     poses : list of numpy.ndarray
         Per run, the predicted state at its samples.
     """
-    residuals = RunResiduals(runs, vehicle, noise, model, channels=channels)
+    # Scored on every sample, as compare scores a run: one simulation, no Jacobian to spare.
+    residuals = RunResiduals(runs, vehicle, noise, model, channels=channels, joined=False)
     theta = residuals.start([], dict(values or {}))
     _, _, poses = residuals.evaluate([], theta, jacobian=False, base=dict(values or {}))
-    return residuals, [pr.between_nodes(pose) for pr, pose in zip(residuals.prepared, poses)]
+    return residuals, poses
 
 
 def horizon_rows(run: Run, horizon: float = HORIZON_S) -> list[np.ndarray]:

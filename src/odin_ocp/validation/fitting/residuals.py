@@ -100,10 +100,14 @@ class RunResiduals:
         Huber's ``rho`` (``r^2`` up to :data:`HUBER_K`, then ``2 k |r| - k^2``), so that
         the least-squares machinery minimises Huber's loss: outliers (a fused-state kick,
         a model error in one window) weigh linearly, not quadratically.
+    joined : bool
+        Runs faster than the fit grid on the nodes a fit needs
+        (:data:`~odin_ocp.validation.fitting.sensitivities.MIN_STEP`); False: every sample.
     """
 
     def __init__(self, runs: Sequence[Run], vehicle: Vehicle, noise: Mapping[str, float] | None = None,
-                 model: OdinModel | None = None, channels: Sequence[str] | None = None, loss: str = "l2"):
+                 model: OdinModel | None = None, channels: Sequence[str] | None = None, loss: str = "l2",
+                 joined: bool = True):
         if not runs:
             raise OdinError("no run to fit")
         if loss not in LOSSES:
@@ -115,7 +119,7 @@ class RunResiduals:
         #: How each of the model's effects is fitted.
         self.settings = FitSettings(self.model, vehicle)
         self._index = self.model.index
-        self.prepared = [prepare_run(run, vehicle, noise, channels) for run in self.runs]
+        self.prepared = [prepare_run(run, vehicle, noise, channels, joined) for run in self.runs]
         if self.n_residuals > MAX_FIT_SAMPLES:
             raise OdinError(f"run(s) {self.names}: {self.n_residuals:,} measured samples; a fit takes at most "
                             f"{MAX_FIT_SAMPLES:,} (about 2 GB of memory): shorten the runs or thin the "

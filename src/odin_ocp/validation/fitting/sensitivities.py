@@ -171,11 +171,13 @@ class PreparedRun:
 
 
 def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = None,
-                fitted: Sequence[str] | None = None) -> PreparedRun:
+                fitted: Sequence[str] | None = None, joined: bool = True) -> PreparedRun:
     """Turn a :class:`Run` into the arrays the fit needs.
 
     ``fitted`` (default: every channel of the run) are the channels compared; a pose
     channel not among them still gives the initial pose, then held (not a nuisance).
+    ``joined``: a log faster than the fit grid on the nodes it needs (:data:`MIN_STEP`);
+    False keeps every sample (a free run scored as ``compare`` scores it).
 
     Raises
     ------
@@ -238,7 +240,7 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         targets.append(values[finite])
         sigma.append(np.full(len(finite), float(sigma_of[channel])))
     sampled = [np.bincount(c, minlength=len(time)) > 0 for c in cols]
-    grid = integration_grid(time, thrusts, MAX_STEP, thinned_nodes(time, thrusts, sampled, MIN_STEP))
+    grid = integration_grid(time, thrusts, MAX_STEP, thinned_nodes(time, thrusts, sampled, MIN_STEP if joined else 0.0))
     # A log faster than the grid is compared where the grid has a node: its other samples are
     # a filter's, as correlated as their neighbours, and the fit needs no state between nodes.
     at_node = on_nodes(grid, time)
