@@ -93,6 +93,13 @@ class Parameterisation:
         # delivered thrusts, the inverse thrust maps (gains, reverse gain) the commands.
         return self.commands_for(pinv @ wrench, p), wrench
 
+    def controlled_components(self) -> list[int]:
+        """Wrench components (0-5) the controls set: the pure motion's one, or every boxed one
+        (the others are held at the station-keeping wrench)."""
+        if self._named is not None:
+            return [self._named]
+        return [j for j in range(6) if self.problem.controls.boxed[j]]
+
     def commands_for(self, delivered, p):
         """Commands (symbolic in ``p``) that make the thrusters deliver ``delivered``: the inverse
         of the built-in thrust maps (:func:`odin_ocp.model.thrusters.commands_for_thrusts`)."""

@@ -227,8 +227,7 @@ class ScheduleNLP:
         extra = w[start.tolist()] - command
         if self.final_by_wrench:
             wrench = self.direct.model.thruster_wrench
-            c = self.problem.controls
-            rows = [self.param._named] if self.problem.pure else [j for j in range(6) if c.boxed[j]]
+            rows = self.param.controlled_components()
             target = ca.DM(np.asarray(self.problem.final_thrust, float))
             end = wrench(w[self._final_index[n:].tolist()], p) - wrench(target, p)
             extra = ca.vertcat(extra, end[rows])

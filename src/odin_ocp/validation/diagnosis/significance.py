@@ -108,7 +108,6 @@ def assess(effect: str, fit: Fit, reference: Fit, settings: FitSettings, refine=
                      largest_departure=largest, significant=significant, flags=flags)
 
 
-
 def implausible_effects(fit: Fit, settings: FitSettings, effects) -> dict[str, list[str]]:
     """The ``effects`` of ``fit`` whose fitted parameters are not physics, and why
     (:meth:`~odin_ocp.validation.fitting.parameters.FitSettings.implausibility`)."""

@@ -28,8 +28,8 @@ from ..runs.sensors import SENSOR_NOISE, has_default_sensors
 
 #: Longest integration step, s: sample intervals longer than this are split.
 MAX_STEP = 0.1
-#: Shortest integration step, s: shorter sample intervals are joined (a 270-Hz log is fitted on
-#: a 50-Hz grid; see :func:`~odin_ocp.validation.comparison.stepping.integration_grid`).
+#: Shortest integration step of a fit, s, for a log sampled more than three times as fast (a
+#: 270-Hz log is fitted on a 50-Hz grid; :func:`~odin_ocp.validation.comparison.stepping.thinned_nodes`).
 MIN_STEP = 0.02
 #: Samples averaged for the initial-pose estimate.
 _INITIAL_SAMPLES = 5
