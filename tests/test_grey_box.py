@@ -108,6 +108,11 @@ def test_huber_residuals_give_hubers_loss():
     np.testing.assert_allclose(out ** 2, rho)
     # d sqrt(rho)/dr = k / sqrt(rho) beyond k.
     np.testing.assert_allclose(j[:, 0], [1, 1, 3 / np.sqrt(15), 3 / np.sqrt(51)])
+    # The caller's Jacobian is left alone unless it asks for the rows to be scaled in place.
+    np.testing.assert_array_equal(jac, np.ones((4, 1)))
+    _, same = huber(r, jac, k=3.0, overwrite=True)
+    assert same is jac
+    np.testing.assert_allclose(jac[:, 0], [1, 1, 3 / np.sqrt(15), 3 / np.sqrt(51)])
 
 
 def test_cli_fit_with_param_and_validate_prints_the_table(tumble_runs, tmp_path, capsys):

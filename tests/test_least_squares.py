@@ -82,6 +82,41 @@ def test_solver_stops_on_a_bound_that_holds_the_optimum():
     np.testing.assert_allclose(solution.x, reference.x, atol=2e-3)
 
 
+@pytest.mark.parametrize("seed", [0, 2], ids=["seed0", "seed2"])
+def test_the_gram_matrix_kept_through_broyden_updates_is_the_updated_jacobians(seed, monkeypatch):
+    # The solver updates J^T J with each rank-one change instead of forming it again: every
+    # Gram matrix a step is computed from must be J^T J of the Jacobian it stands for.
+    residual, jacobian, counts, _ = exponential_problem(seed=seed)
+    jacobians, grams = [], []
+    dger = least_squares.dger
+    bounded_step = least_squares.bounded_step
+
+    def recording_dger(alpha, x, y, a, overwrite_a):
+        out = dger(alpha, x, y, a=a, overwrite_a=overwrite_a)
+        jacobians.append(np.array(out))
+        return out
+
+    def recording_step(gram, *args):
+        grams.append((len(jacobians), counts["exact"], np.array(gram)))
+        return bounded_step(gram, *args)
+
+    monkeypatch.setattr(least_squares, "dger", recording_dger)
+    monkeypatch.setattr(least_squares, "bounded_step", recording_step)
+    x0 = np.array([1.0, 0.5, 0.0])
+    scale = np.array([0.01, 0.01, 0.01])
+    res0, jac0, _ = jacobian(x0)
+    solution = least_squares.solve(residual, jacobian, x0, res0, jac0, True, None,
+                                   np.full(3, -np.inf), np.full(3, np.inf), scale, final="chord")
+    assert solution.success
+    checked = 0
+    for updates, exact, gram in grams:
+        if updates and exact == 1:  # after a rank-one update and before any fresh Jacobian
+            scaled = jacobians[updates - 1]
+            np.testing.assert_allclose(gram, scaled.T @ scaled, rtol=1e-10, atol=1e-8 * np.abs(gram).max())
+            checked += 1
+    assert checked >= 2
+
+
 def test_chord_result_is_flagged_as_not_exact_when_the_parameters_moved():
     residual, jacobian, counts, _ = exponential_problem(seed=2)
     x0 = np.array([1.0, 0.5, 0.0])

@@ -155,6 +155,10 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
     # The Jacobian is kept in scaled variables (column j times scale[j]), Fortran
     # order for the in-place rank-one updates.
     scaled = np.asfortranarray(jac0 * scale)
+    # J^T J, kept through the rank-one updates (a product of the whole Jacobian each
+    # iteration was a fifth of a diagnosis of sixteen long runs); formed anew with each
+    # exact Jacobian.
+    gram = _gram(scaled)
     anchor = x0.copy() if exact0 else None
     reach = FRESH * (scale if jacobian_scale is None else np.asarray(jacobian_scale, float))
     n_moved = len(x) if moved_rows is None else moved_rows
@@ -162,9 +166,10 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
     damping = 0.0
 
     def refresh():
-        nonlocal res, scaled, payload, anchor, rss, damping
+        nonlocal res, scaled, gram, payload, anchor, rss, damping
         res, jac, payload = jacobian(x)
         scaled = np.asfortranarray(jac * scale)
+        gram = _gram(scaled)
         anchor, rss, damping = x.copy(), float(res @ res), 0.0
 
     def fresh() -> bool:
@@ -176,7 +181,7 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
     for _ in range(max(max_iterations, 1)):
         tolerance = TOLERANCE * max(1.0, rss / max(len(res) - len(x), 1))
         with np.errstate(over="ignore", invalid="ignore"):
-            gram, gradient = scaled.T @ scaled, scaled.T @ res
+            gradient = scaled.T @ res
         if not (np.all(np.isfinite(gram)) and np.all(np.isfinite(gradient))):
             # Never a result from an overflow: the caller says which fit stopped.
             return LeastSquaresSolution(x, res, scaled / scale, False, payload, False, OVERFLOW)
@@ -209,7 +214,12 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
         if rss_trial < rss:
             # Broyden's update: the new Jacobian maps the step onto the residual change.
             secant = res_trial - res - scaled @ scaled_step
-            scaled = dger(1.0 / float(scaled_step @ scaled_step), secant, scaled_step, a=scaled, overwrite_a=True)
+            # (J + c s^T)^T (J + c s^T) = J^T J + g s^T + s g^T + |c|^2 s s^T, g = J^T c.
+            change = secant / float(scaled_step @ scaled_step)
+            with np.errstate(over="ignore", invalid="ignore"):
+                cross = np.outer(scaled.T @ change, scaled_step)
+                gram = gram + cross + cross.T + float(change @ change) * np.outer(scaled_step, scaled_step)
+            scaled = dger(1.0, change, scaled_step, a=scaled, overwrite_a=True)
             poor = not current and rss - rss_trial < 0.25 * predicted
             x, res, rss, payload = trial, res_trial, rss_trial, payload_trial
             damping = damping / 4 if damping > 1e-3 else 0.0
@@ -222,6 +232,12 @@ def solve(residual: Callable[[np.ndarray], tuple[np.ndarray, object]],
         else:
             damping = max(4 * damping, 1.0)
     return LeastSquaresSolution(x, res, scaled / scale, fresh(), payload, False, "iteration limit reached")
+
+
+def _gram(scaled: np.ndarray) -> np.ndarray:
+    """``J^T J`` of a scaled Jacobian (inf or NaN where it overflows: the caller checks)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return scaled.T @ scaled
 
 
 def polish(jacobian: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, object]], x0: np.ndarray,

@@ -41,22 +41,27 @@ LOSSES = ("l2", "huber")
 HUBER_K = 3.0
 
 
-def huber(res: np.ndarray, jac: np.ndarray | None, k: float = HUBER_K):
+def huber(res: np.ndarray, jac: np.ndarray | None, k: float = HUBER_K, overwrite: bool = False):
     """Residuals (and Jacobian) whose sum of squares is Huber's loss of ``res``.
 
     ``r -> sign(r) sqrt(2 k |r| - k^2)`` beyond ``k`` (identity within), the Jacobian's
-    rows scaled by the derivative ``k / sqrt(2 k |r| - k^2)``.
+    rows scaled by the derivative ``k / sqrt(2 k |r| - k^2)``. ``overwrite``: scale
+    ``jac``'s rows in place (a caller's own Jacobian; a long run's is hundreds of MB,
+    and copying it took a fifth of a diagnosis of sixteen runs).
     """
     size = np.abs(res)
-    outer = size > k
-    if not outer.any():
+    outer = np.flatnonzero(size > k)
+    if not len(outer):
         return res, jac
     root = np.sqrt(2 * k * size[outer] - k * k)
     out = res.copy()
     out[outer] = np.sign(res[outer]) * root
     if jac is not None:
-        jac = jac.copy()
-        jac[outer] *= (k / root)[:, None]
+        weight = np.ones(len(res))
+        weight[outer] = k / root
+        # One pass over the whole matrix: on a real run's residuals most rows may be beyond k,
+        # and indexing them gathers and scatters the matrix twice.
+        jac = np.multiply(jac, weight[:, None], out=jac if overwrite else None)
     return out, jac
 
 
@@ -202,7 +207,11 @@ class RunResiduals:
         if not jacobian and key in self._plain:
             res, poses = self._plain[key]
             return res, None, poses
-        residuals, blocks, poses = [], [], []
+        residuals, poses = [], []
+        # One matrix filled piece by piece (stacking the pieces' blocks copied it once more), in
+        # the column order the least squares keep it in (:func:`~.least_squares.solve`).
+        full = np.zeros((self.n_residuals, len(theta)), order="F") if jacobian else None
+        row = 0
         for r, pr in enumerate(self.prepared):
             directions: list[tuple[str, int]] = []
             if jacobian:
@@ -216,7 +225,8 @@ class RunResiduals:
             poses.append(pose)
             residuals.append(pr.difference(pose[pr.cols, pr.rows]) / pr.sigma)
             if jacobian:
-                jac = np.zeros((pr.n_residuals, len(theta)))
+                jac = full[row:row + pr.n_residuals]
+                row += pr.n_residuals
                 weighted = sens
                 weighted /= pr.sigma[:, None]  # in place: a long run's sensitivities are hundreds of MB
                 jac[:, :n_eff] = weighted[:, :n_eff]
@@ -228,13 +238,12 @@ class RunResiduals:
                         jac[:, n_eff + j] = weighted[:, n_eff + attitude.index(channel)]
                     else:
                         jac[:, n_eff + j] = (pr.rows == POSE_CHANNELS.index(channel)) / pr.sigma
-                blocks.append(jac)
         res = np.concatenate(residuals)
         if not np.all(np.isfinite(res)):
             res = np.where(np.isfinite(res), res, 1e6)
-        jac = (blocks[0] if len(blocks) == 1 else np.vstack(blocks)) if jacobian else None
+        jac = full
         if self.loss == "huber":
-            res, jac = huber(res, jac)
+            res, jac = huber(res, jac, overwrite=True)
         if jacobian:
             columns = {n: jac[:, j] for j, n in enumerate(effect_names)}
             self._remember(self._exact, key, {"res": res, "poses": poses, "nuisance": jac[:, n_eff:],
