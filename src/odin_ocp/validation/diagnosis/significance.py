@@ -101,9 +101,8 @@ def assess(effect: str, fit: Fit, reference: Fit, settings: FitSettings, refine=
     largest = max(departures) if departures else 0.0
     delta_bic = reference.bic - fit.bic
     significant = delta_bic >= BIC_MARGIN and wald >= threshold and largest >= 0.5
-    fixed = tuple(f"{name}." for name in refine) + tuple(f"{name} " for name in refine)
-    flags = [flag for name, params in fit.params.items() for flag in settings.implausibility(name, params)
-             if not (refine and flag.startswith(fixed))]
+    flags = [flag for name, params in fit.params.items() if name not in refine
+             for flag in settings.implausibility(name, params)]
     return Candidate(effect=effect, fit=fit, delta_bic=delta_bic, wald=wald, wald_threshold=threshold,
                      largest_departure=largest, significant=significant, flags=flags)
 

@@ -240,7 +240,7 @@ def prepare_run(run: Run, vehicle: Vehicle, noise: Mapping[str, float] | None = 
         targets.append(values[finite])
         sigma.append(np.full(len(finite), float(sigma_of[channel])))
     sampled = [np.bincount(c, minlength=len(time)) > 0 for c in cols]
-    grid = integration_grid(time, thrusts, MAX_STEP, thinned_nodes(time, thrusts, sampled, MIN_STEP if joined else 0.0))
+    grid = integration_grid(time, thrusts, MAX_STEP, thinned_nodes(time, thrusts, sampled, MIN_STEP) if joined else None)
     # A log faster than the grid is compared where the grid has a node: its other samples are
     # a filter's, as correlated as their neighbours, and the fit needs no state between nodes.
     at_node = on_nodes(grid, time)
