@@ -10,11 +10,24 @@ a path or the object alike. Results have ``.summary()``, ``.to_dict()``, ``.to_p
 This stage sits above :mod:`odin_ocp.demo` and below :mod:`odin_ocp.commands` (tests/test_layers.py).
 """
 
-from .design import Solution, simulate, solve
-from .fitting import FitResult
-from .identify import diagnose, fit
-from .runs import compare, import_log, read_run, synthesize
-from .studies import Calibration, calibrate
+import importlib
 
-__all__ = ["Calibration", "FitResult", "Solution", "calibrate", "compare", "diagnose", "fit", "import_log",
-           "read_run", "simulate", "solve", "synthesize"]
+#: Where each name lives: a command imports only the module it calls (``odin-ocp import`` need
+#: not load the diagnosis, scipy.stats and matplotlib: about 1.2 s of its 1.6 s).
+_HOME = {"Solution": "design", "simulate": "design", "solve": "design", "FitResult": "fitting",
+         "diagnose": "identify", "fit": "identify", "compare": "runs", "import_log": "runs", "read_run": "runs",
+         "synthesize": "runs", "Calibration": "studies", "calibrate": "studies"}
+
+__all__ = sorted(_HOME)
+
+
+def __getattr__(name: str):
+    if name not in _HOME:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_HOME[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_HOME))
