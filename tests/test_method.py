@@ -228,38 +228,6 @@ def test_the_folds_fitted_beside_each_other_score_as_one_after_another(odin):
     assert serial[1].score > serial[0].score + 5.0
 
 
-
-@pytest.mark.parametrize("order", ["as_given", "backwards"])
-def test_candidates_fitted_beside_each_other_fit_as_one_after_another(odin, order):
-    """``fit_each``: every candidate starts from the same remembered Jacobians, so its fit is the
-    same to the last digit in any order and with every second one in a forked process; every
-    simulation is counted once, the fitter is left as it was, and the hidden drag is found."""
-    from odin_ocp.validation.fitting.effect_fitter import EffectFitter, fit_each
-
-    runs = [synthesize(_yaw_telegraph(odin, periods=4), seed=s, channels=RATES, name=f"cand{s}",
-                       effects={"drag": {"yaw": 1.6}})[0] for s in (4, 5)]
-    effects = ["drag", "thruster_gain", "yaw_moment"]
-    if order == "backwards":
-        effects.reverse()
-
-    def fitted(parallel):
-        fitter = EffectFitter(runs, odin)
-        reference = fitter.fit([], final_jacobian="exact")
-        fitter.residuals.prime(effects, warm=reference)
-        before = fitter.residuals.checkpoint()
-        tasks = [lambda f, e=e: f.fit([e], warm=reference, final_jacobian="chord") for e in effects]
-        fits = dict(zip(effects, fit_each(fitter, tasks, parallel=parallel)))
-        assert [list(m) for m in fitter.residuals.checkpoint()[:3]] == [list(m) for m in before[:3]]
-        return fits, fitter.simulations
-
-    serial, simulations = fitted(False)
-    forked, forked_simulations = fitted(True)
-    assert forked_simulations == simulations
-    for effect in effects:
-        assert forked[effect].params == serial[effect].params and forked[effect].bic == serial[effect].bic
-    assert serial["drag"].params["drag"]["yaw"] == pytest.approx(1.6, rel=0.03)
-    assert serial["drag"].bic < min(serial["thruster_gain"].bic, serial["yaw_moment"].bic) - 50
-
 def test_compare_names_the_lead_in_diagnose_leaves_out_and_still_judges_the_whole_run(odin):
     from odin_ocp import compare
 

@@ -36,7 +36,7 @@ from .cross_validation import cut_path, holdout_check, select_by_cross_validatio
 from .method import choose_method
 from .per_run import fit_per_run, values_for
 from .preparation import cut_into_segments, prepare_runs, prepare_validation
-from .significance import BIC_MARGIN, Candidate, assess, fit_candidates, implausible_effects
+from .significance import BIC_MARGIN, Candidate, assess, implausible_effects
 from .verdict import Diagnosis
 
 #: A Wald statistic this many times its threshold decides significance on any Jacobian.
@@ -146,7 +146,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     method.parameters = list(structure)
     fitter.residuals.prime(candidates, warm=reference)
 
-    first_round, not_identifiable = _first_round(fitter, candidates, reference, structure, tick, parallel)
+    first_round, not_identifiable = _first_round(fitter, candidates, reference, structure, tick)
     if not first_round and not structure:
         if len(candidates) == 1:
             raise IdentifiabilityError(not_identifiable[candidates[0]])
@@ -223,18 +223,19 @@ def _planned(runs, vehicle, attitude, validate, model, trust_all, channels, give
 
 
 def _first_round(fitter: EffectFitter, candidates: list[str], reference: Fit, structure: list[str],
-                 tick, parallel: bool = False) -> tuple[list[Candidate], dict[str, str]]:
-    """Every candidate fitted on its own on top of ``structure``, from ``reference`` (two at a
-    time with ``parallel``: :func:`~.significance.fit_candidates`); the contenders refitted to
-    convergence. Also the candidates that cannot be identified, why."""
+                 tick) -> tuple[list[Candidate], dict[str, str]]:
+    """Every candidate fitted on its own on top of ``structure``, from ``reference``; the
+    contenders refitted to convergence. Also the candidates that cannot be identified, why."""
     not_identifiable: dict[str, str] = {}
     first_round: list[Candidate] = []
-    for effect, candidate in zip(candidates, fit_candidates(fitter, structure, candidates, reference, structure,
-                                                            parallel=parallel, tick=tick)):
-        if isinstance(candidate, str):
-            not_identifiable[effect] = candidate
-        else:
-            first_round.append(candidate)
+    for effect in candidates:
+        tick(effect)
+        try:
+            fit = fitter.fit(structure + [effect], warm=reference, final_jacobian="chord")
+        except IdentifiabilityError as exc:
+            not_identifiable[effect] = str(exc)
+            continue
+        first_round.append(assess(effect, fit, reference, fitter.settings, structure))
     _refine_contenders(fitter, first_round, reference, structure)
     return first_round, not_identifiable
 

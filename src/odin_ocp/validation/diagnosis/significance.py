@@ -21,17 +21,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import TYPE_CHECKING, Callable, Sequence
 
 from scipy.stats import chi2
 
-from ...common.errors import IdentifiabilityError
-from ..fitting.effect_fitter import fit_each
 from ..fitting.parameters import FitSettings
 from ..fitting.result import Fit
-
-if TYPE_CHECKING:
-    from ..fitting.effect_fitter import EffectFitter
 
 BIC_MARGIN = 10.0
 WALD_LEVEL = 0.999
@@ -118,34 +112,3 @@ def implausible_effects(fit: Fit, settings: FitSettings, effects) -> dict[str, l
     (:meth:`~odin_ocp.validation.fitting.parameters.FitSettings.implausibility`)."""
     found = {effect: settings.implausibility(effect, fit.params[effect]) for effect in effects if effect in fit.params}
     return {effect: flags for effect, flags in found.items() if flags}
-
-
-def fit_candidates(fitter: "EffectFitter", structure: Sequence[str], effects: Sequence[str], reference: Fit,
-                   refine: Sequence[str] = (), parallel: bool = False,
-                   tick: Callable[[str], None] | None = None) -> list["Candidate | str"]:
-    """Each of ``effects`` fitted on top of ``structure`` from ``reference`` and assessed against it.
-
-    The fits run through :func:`~odin_ocp.validation.fitting.effect_fitter.fit_each`:
-    two at a time with ``parallel``, with the same values on one core or two (each fit starts
-    from the fitter's memory as it is now, not from the fits before it). ``refine``: the
-    parameters not on trial (:func:`assess`). ``tick(effect)`` is called as each fit starts
-    (the forked ones once they are back).
-
-    Returns
-    -------
-    list
-        Per effect, its :class:`Candidate`, or why the runs cannot identify it (str).
-    """
-    structure = list(structure)
-
-    def task(effect):
-        def fitted(effect_fitter):
-            try:
-                fit = effect_fitter.fit(structure + [effect], warm=reference, final_jacobian="chord")
-            except IdentifiabilityError as exc:
-                return str(exc)
-            return assess(effect, fit, reference, effect_fitter.settings, refine)
-        return fitted
-
-    return fit_each(fitter, [task(effect) for effect in effects], parallel,
-                    (lambda i: tick(effects[i])) if tick else None)

@@ -38,7 +38,7 @@ import copy
 import math
 from dataclasses import replace
 from datetime import datetime, timezone
-from typing import Any, Callable, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -353,52 +353,6 @@ class EffectFitter:
                    jacobian="exact" if exact else "chord", parameters=keys,
                    fit_percent=self.residuals.fit_percent(poses))
 
-
-def fit_each(fitter: EffectFitter, tasks: Sequence[Callable[[EffectFitter], Any]], parallel: bool = False,
-             tick: Callable[[int], None] | None = None) -> list:
-    """``task(fitter)`` of every task, each from the fitter's state now; in two processes with ``parallel``.
-
-    Every task starts from the same remembered Jacobians (:meth:`RunResiduals.checkpoint`),
-    and the fitter is left as it was before the first, so the values are the same in any
-    order, on one core or two. With ``parallel`` (when :func:`~odin_ocp.common.forked.can_fork`)
-    every second task runs in a forked process, and its value must pickle. ``tick(i)`` is
-    called before task ``i`` runs here, and for the forked ones once they are back.
-    """
-    from ...common.forked import ForkedCall, can_fork
-
-    residuals, tick = fitter.residuals, tick or (lambda i: None)
-    state = residuals.checkpoint()
-
-    def each(indices, ticked=True):
-        values = []
-        for i in indices:
-            if ticked:
-                tick(i)
-            residuals.restore(state)
-            values.append(tasks[i](fitter))
-        return values
-
-    indices = list(range(len(tasks)))
-    try:
-        if not (parallel and len(tasks) > 1 and can_fork()):
-            return each(indices)
-        start = residuals.evaluations, residuals.plain_evaluations
-        beside = ForkedCall(lambda: (each(indices[1::2], ticked=False), residuals.evaluations - start[0],
-                                     residuals.plain_evaluations - start[1]), what="candidate fits")
-        values = [None] * len(tasks)
-        try:
-            values[0::2] = each(indices[0::2])
-        except BaseException:
-            beside.cancel()
-            raise
-        values[1::2], exact, plain = beside.result()
-        for i in indices[1::2]:
-            tick(i)
-        residuals.evaluations += exact
-        residuals.plain_evaluations += plain
-        return values
-    finally:
-        residuals.restore(state)
 
 def fit_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
                 noise: Mapping[str, float] | None = None) -> Fit:

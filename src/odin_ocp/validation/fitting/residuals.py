@@ -255,15 +255,6 @@ class RunResiduals:
             self._remember(self._plain, key, (res, poses), self._memo_size(0))
         return res, jac, poses
 
-    def checkpoint(self) -> tuple:
-        """What the evaluations so far left behind (memos, latest columns), for :meth:`restore`."""
-        return dict(self._exact), dict(self._plain), dict(self._pool), self._pool_nuisance
-
-    def restore(self, state: tuple) -> None:
-        """Back to a :meth:`checkpoint`: fits started from there start alike, in any order or process."""
-        exact, plain, pool, self._pool_nuisance = state
-        self._exact, self._plain, self._pool = dict(exact), dict(plain), dict(pool)
-
     def _memo_size(self, columns: int) -> int:
         """How many evaluations with ``columns`` Jacobian columns the memory budget keeps.
 
