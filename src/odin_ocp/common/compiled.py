@@ -11,6 +11,7 @@ process reuses them without compiling. Without a C compiler, or with
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import platform
@@ -109,15 +110,34 @@ def compile_functions(functions: Sequence[ca.Function], name: str, key: str | No
             content = key.encode() if key is not None else source.read_bytes()
             library = cache / f"{name}_{_digest(content, flags)}.so"
             if not library.exists():
-                built = Path(work) / library.name
-                subprocess.run(["gcc", *flags, "-fPIC", "-shared", str(source), "-o", str(built), "-lm"],
-                               check=True, capture_output=True, timeout=900)
-                os.replace(built, library)
+                with _building(library):
+                    if not library.exists():  # not built by another process while this one waited
+                        built = Path(work) / library.name
+                        subprocess.run(["gcc", *flags, "-fPIC", "-shared", str(source), "-o", str(built), "-lm"],
+                                       check=True, capture_output=True, timeout=900)
+                        os.replace(built, library)
             if background_flags is not None:
                 _compile_in_background(source, name, content, background_flags)
         return load(library, [f.name() for f in functions])
     except (OSError, subprocess.SubprocessError, RuntimeError):
         return functions
+
+
+@contextlib.contextmanager
+def _building(library: Path):
+    """Hold ``library``'s build lock (``.lock`` beside it): two processes that need the same library
+    at once (two test workers, two commands) compile it once, the second waiting for the first."""
+    try:
+        import fcntl
+    except ImportError:  # no POSIX locks: each process compiles its own, renamed into place
+        yield
+        return
+    with open(library.with_suffix(".lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def _compile_in_background(source: Path, name: str, content: bytes, flags: Sequence[str]) -> None:
