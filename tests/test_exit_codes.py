@@ -63,8 +63,15 @@ def _sleep(seconds):
     return seconds
 
 
+@pytest.fixture
+def forking(monkeypatch):
+    """Fork even when an earlier test left a thread running (dask's IO loop): these children only
+    sleep or exit, and what they test is the parent's reading of how a child ended."""
+    monkeypatch.setattr("odin_ocp.common.forked.can_fork", lambda: True)
+
+
 @pytest.mark.skipif(not can_fork(), reason="needs fork and two cores")
-def test_an_interrupt_while_waiting_for_a_child_is_an_interrupt(monkeypatch):
+def test_an_interrupt_while_waiting_for_a_child_is_an_interrupt(forking):
     """Before: the wait's cleanup reaped the child and reported that it "ended without a result"."""
     def interrupt(signum, frame):
         raise KeyboardInterrupt
@@ -81,7 +88,7 @@ def test_an_interrupt_while_waiting_for_a_child_is_an_interrupt(monkeypatch):
 
 
 @pytest.mark.skipif(not can_fork(), reason="needs fork and two cores")
-def test_a_child_stopped_by_ctrl_c_is_an_interrupt():
+def test_a_child_stopped_by_ctrl_c_is_an_interrupt(forking):
     parent = os.getpid()
     call = ForkedCall(lambda: os._exit(130) if os.getpid() != parent else None, what="second direct solve")
     with pytest.raises(KeyboardInterrupt):
