@@ -54,3 +54,47 @@ def test_compiled_jacobian_and_hessian_equal_the_symbolic_ones():
         a, b = (a[-1], b[-1]) if isinstance(a, tuple) else (a, b)
         scale = max(1.0, float(np.max(np.abs(b.full()))))
         assert float(np.max(np.abs((a - b).full()))) < 1e-12 * scale, name
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="needs fork")
+def test_two_processes_needing_one_library_compile_it_once(tmp_path, monkeypatch):
+    """Two test workers (or two commands) that need the same library at once: one gcc, both load it."""
+    import os
+    import shutil
+    import subprocess
+
+    import casadi as ca
+
+    from odin_ocp.common import compiled
+
+    if shutil.which("gcc") is None:
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("ODIN_OCP_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("ODIN_OCP_NO_COMPILE", raising=False)
+    log = tmp_path / "gcc.log"
+    run = subprocess.run
+
+    def counted(command, *args, **kwargs):
+        if command[0] == "gcc":
+            with open(log, "a") as out:
+                out.write(f"{os.getpid()}\n")
+        return run(command, *args, **kwargs)
+
+    monkeypatch.setattr(compiled.subprocess, "run", counted)
+    x = ca.SX.sym("x", 2)
+    function = ca.Function("odin_lock_test", [x], [ca.exp(x) * x])
+    children = []
+    for _ in range(2):
+        pid = os.fork()
+        if pid == 0:  # each child: compile, check the compiled function, exit with the verdict
+            try:
+                loaded = compiled.compiled(function)
+                value = np.asarray(loaded(np.array([1.0, 2.0]))).ravel()
+                ok = loaded.class_name() == "External" and np.allclose(value, [np.e, 2 * np.exp(2.0)])
+            except BaseException:
+                ok = False
+            os._exit(0 if ok else 1)
+        children.append(pid)
+    assert [os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) for pid in children] == [0, 0]
+    assert len(log.read_text().split()) == 1
+    assert len(list((tmp_path / "cache").glob("odin_lock_test_*.so"))) == 1
