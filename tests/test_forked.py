@@ -10,13 +10,13 @@ from odin_ocp.common.forked import ForkedCall, WarmWorker, can_fork
 from .conftest import PROBLEMS
 
 @pytest.fixture
-def forking():
-    """Skip unless this process may fork now (POSIX, two cores, no other thread running:
-    an earlier test's thread pool makes the classes run serially)."""
-    if not can_fork():
-        import threading
-
-        pytest.skip(f"needs fork, two cores and a single-threaded process (threads: {threading.enumerate()})")
+def forking(monkeypatch):
+    """Fork here even when an earlier test left a thread running (dask's IO loop would make the
+    classes run serially): these children compute, answer and exit. Skipped without fork or
+    with one core."""
+    if not hasattr(os, "fork") or len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("needs fork and two cores")
+    monkeypatch.setattr("odin_ocp.common.forked.can_fork", lambda: True)
 
 
 def _boom():
@@ -82,3 +82,64 @@ def test_parallel_solve_gives_the_serial_answer(forking):
     assert parallel["direct"]["final_time"] == serial["direct"]["final_time"]
     assert parallel["schedule"]["final_time"] == serial["schedule"]["final_time"]
     assert parallel["schedule"]["switchings"] == serial["schedule"]["switchings"]
+
+
+def _answer(request):
+    if request == "boom":
+        raise ValueError("thruster 9 does not exist")
+    if request == "die":
+        os.kill(os.getpid(), 9)
+    return os.getpid(), request * 2
+
+
+def test_server_answers_request_after_request_and_says_when_it_dies(forking):
+    from odin_ocp.common.forked import ForkedServer
+
+    server = ForkedServer(_answer, what="run simulations")
+    assert server.forked
+    answers = []
+    for request in (1, 2.5, "ab"):
+        server.send(request)
+        answers.append(server.receive())
+    assert [a for _, a in answers] == [2, 5.0, "abab"]
+    assert len({pid for pid, _ in answers}) == 1 and answers[0][0] != os.getpid()  # one child, kept
+    server.send("boom")
+    with pytest.raises(ValueError, match="thruster 9 does not exist"):
+        server.receive()
+    server.send(3)  # an error in one request leaves the child serving
+    assert server.receive()[1] == 6
+    server.send("die")
+    with pytest.raises(RuntimeError, match=r"run simulations process ended without a result \(killed by signal 9\)"):
+        server.receive()
+    assert not server.forked
+    server.close()  # closing a dead server is nothing
+
+
+def test_split_evaluation_is_the_serial_one_bit_for_bit(forking, monkeypatch):
+    """Runs simulated half in a forked process give the very residuals, Jacobian and poses
+    one process gives (the fits' decisions must not depend on the machine's cores)."""
+    from odin_ocp.model.vehicle import load_vehicle
+    from odin_ocp.validation.fitting.pieces import SPLIT_WORK, estimated_work
+    from odin_ocp.validation.fitting.residuals import RunResiduals
+
+    monkeypatch.setattr("odin_ocp.validation.fitting.residuals.SPLIT_WORK", 1000)  # three short runs split too
+    from odin_ocp.validation.runs.synthetic import synthesize
+
+    effects = {"current": {"cy": 0.02}, "thruster_lag": {"tau": 0.2}}
+    runs = [synthesize(str(PROBLEMS / "rectangle_adhoc.yaml"), effects=effects, seed=seed)[0] for seed in (1, 2, 3)]
+    for k, run in enumerate(runs):
+        run.name = f"r{k}"
+    vehicle = load_vehicle()
+    names = ["current.cx", "current.cy", "thruster_lag.tau"]
+    out = {}
+    for parallel in (False, True):
+        problem = RunResiduals(runs, vehicle, parallel=parallel)
+        assert 1000 <= estimated_work(problem.prepared, len(names)) < SPLIT_WORK
+        theta = problem.start(names)
+        theta[:3] += [0.01, 0.015, 0.25]
+        out[parallel] = problem.evaluate(names, theta), problem.evaluate(names, theta * 1.001, jacobian=False)
+        assert (problem._splitter is not None and problem._splitter.forked) == parallel
+    for serial, split in zip(out[False], out[True]):
+        assert np.array_equal(serial[0], split[0])
+        assert (serial[1] is None and split[1] is None) or np.array_equal(serial[1], split[1])
+        assert all(np.array_equal(a, b) for a, b in zip(serial[2], split[2]))

@@ -236,6 +236,34 @@ class ForkedCall:
             self._outcome = ("error", RuntimeError(f"the {self._what} process was cancelled"))
 
 
+def _fork_talking(child: Callable[[int, int], None]) -> tuple[int, int, int]:
+    """Fork a child that runs ``child(requests, answers)`` (two pipe ends) and exits.
+
+    The child ends quietly when a pipe closes (the caller closed it or went away), with
+    :data:`_INTERRUPTED` on Ctrl-C. Returns the child's pid and the caller's ends: the
+    one to write requests to and the one to read answers from.
+    """
+    requests_read, requests_write = os.pipe()
+    answers_read, answers_write = os.pipe()
+    pid = _fork()
+    if pid == 0:
+        code = 0
+        try:
+            _release_interrupts()
+            os.close(requests_write)
+            os.close(answers_read)
+            child(requests_read, answers_write)
+        except (EOFError, BrokenPipeError):
+            pass
+        except KeyboardInterrupt:
+            code = _INTERRUPTED
+        finally:  # the child never returns into the caller's code
+            _child_exit(code)
+    os.close(requests_read)
+    os.close(answers_write)
+    return pid, requests_write, answers_read
+
+
 class WarmWorker:
     """A forked process that runs ``warm()`` at once, then one call sent to it later.
 
@@ -253,27 +281,12 @@ class WarmWorker:
         self._warm, self._what, self._pid = warm, what, None
         if not (parallel and can_fork()):
             return
-        jobs_read, jobs_write = os.pipe()
-        results_read, results_write = os.pipe()
-        pid = _fork()
-        if pid == 0:
-            code = 0
-            try:
-                _release_interrupts()
-                os.close(jobs_write)
-                os.close(results_read)
-                warmed = _outcome(warm)
-                fn, args, kwargs = _receive(jobs_read)
-                _send(results_write, _outcome(fn, *args, **kwargs) if warmed[0] == "ok" else warmed)
-            except (EOFError, BrokenPipeError):
-                pass  # the caller closed without a call, or went away
-            except KeyboardInterrupt:
-                code = _INTERRUPTED
-            finally:  # the child never returns into the caller's code
-                _child_exit(code)
-        os.close(jobs_read)
-        os.close(results_write)
-        self._pid, self._jobs, self._results = pid, jobs_write, results_read
+        def child(jobs: int, results: int) -> None:
+            warmed = _outcome(warm)
+            fn, args, kwargs = _receive(jobs)
+            _send(results, _outcome(fn, *args, **kwargs) if warmed[0] == "ok" else warmed)
+
+        self._pid, self._jobs, self._results = _fork_talking(child)
 
     @property
     def forked(self) -> bool:
@@ -320,4 +333,68 @@ class WarmWorker:
         self.close()
 
 
-__all__ = ["ForkedCall", "WarmWorker", "can_fork", "stop_children"]
+class ForkedServer:
+    """A forked process that answers ``serve(request)`` for one request after another, until closed.
+
+    The child is a copy of the caller at the fork: what ``serve`` reads (runs prepared for a
+    fit, compiled functions) is there without pickling, and only requests and answers travel.
+    Without fork (:func:`can_fork`) there is no child: :attr:`forked` is False.
+
+    Parameters
+    ----------
+    serve : callable
+        Called in the child with each request; its answers must pickle.
+    what : str
+        Names the work in the error raised when the child dies.
+    """
+
+    def __init__(self, serve: Callable[[Any], Any], what: str = "background"):
+        self._what, self._pid = what, None
+        if not can_fork():
+            return
+        def child(requests: int, answers: int) -> None:
+            while True:
+                _send(answers, _outcome(serve, _receive(requests)))
+
+        self._pid, self._requests, self._answers = _fork_talking(child)
+
+    @property
+    def forked(self) -> bool:
+        """Whether a child answers (False without fork, or once closed)."""
+        return self._pid is not None
+
+    def send(self, request) -> None:
+        """Hand the child its next request (:meth:`receive` waits for the answer)."""
+        try:
+            _send(self._requests, request)
+        except BrokenPipeError:
+            self._died()
+
+    def receive(self):
+        """The answer to the request sent last (or its exception, raised here)."""
+        try:
+            outcome = _receive(self._answers)
+        except EOFError:
+            self._died()
+        except BaseException:  # interrupted while waiting: see ForkedCall.result
+            self.close()
+            raise
+        return _unwrap(outcome)
+
+    def _died(self):
+        pid, self._pid = self._pid, None
+        os.close(self._requests)
+        os.close(self._answers)
+        _reap(pid, self._what, False)
+        raise RuntimeError(f"the {self._what} process ended without a result")
+
+    def close(self) -> None:
+        """End the child (it may be in the middle of a request no one waits for)."""
+        if self._pid is not None:
+            pid, self._pid = self._pid, None
+            os.close(self._requests)
+            os.close(self._answers)
+            _stop(pid)
+
+
+__all__ = ["ForkedCall", "ForkedServer", "WarmWorker", "can_fork", "stop_children"]

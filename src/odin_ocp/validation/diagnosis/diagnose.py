@@ -112,7 +112,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     attitude : {"auto", "measured", "simulated"} or AttitudeChoice
         The measured attitude as input (docs/spec.md section 14; :func:`translational_plan`).
     parallel : bool
-        Fit every second cross-validation fold in a forked process (the same numbers).
+        Simulate half the runs of a large evaluation, and fit every second cross-validation
+        fold, in a forked process (the same numbers).
 
     Raises
     ------
@@ -131,7 +132,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     parts = cut_into_segments(prepared.runs, method.segments_s)
     fitted_runs = [piece for run in prepared.runs for piece in parts[run.name]]
     tick = progress or (lambda label: None)
-    fitter = EffectFitter(fitted_runs, vehicle, noise, model, channels=prepared.channels, loss=method.loss)
+    fitter = EffectFitter(fitted_runs, vehicle, noise, model, channels=prepared.channels, loss=method.loss,
+                          parallel=parallel)
     settings = fitter.settings
     candidates = settings.check(effects if effects is not None
                                 else [e for e in default_candidates(settings.effects) if e not in PER_RUN_ONLY])

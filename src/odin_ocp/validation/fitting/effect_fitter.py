@@ -69,14 +69,15 @@ class EffectFitter:
         :data:`~odin_ocp.validation.runs.sensors.SENSOR_NOISE`.
     model : OdinModel, optional
         The vehicle's model, built once by the caller.
-    channels, loss : optional
-        The measured channels fitted (default: all) and the loss ("l2", "huber"): see
-        :class:`~odin_ocp.validation.fitting.residuals.RunResiduals`.
+    channels, loss, parallel : optional
+        The channels fitted (default: all), the loss ("l2", "huber"), two processes or one:
+        see :class:`~odin_ocp.validation.fitting.residuals.RunResiduals`.
     """
 
     def __init__(self, runs: Sequence[Run], vehicle: Vehicle, noise: Mapping[str, float] | None = None,
-                 model: OdinModel | None = None, channels: Sequence[str] | None = None, loss: str = "l2"):
-        self.residuals = RunResiduals(runs, vehicle, noise, model, channels=channels, loss=loss)
+                 model: OdinModel | None = None, channels: Sequence[str] | None = None, loss: str = "l2",
+                 parallel: bool = False):
+        self.residuals = RunResiduals(runs, vehicle, noise, model, channels=channels, loss=loss, parallel=parallel)
         #: How each of the model's effects is fitted (its candidates, resolutions, bounds).
         self.settings = self.residuals.settings
 

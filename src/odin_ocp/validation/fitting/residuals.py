@@ -12,6 +12,7 @@ point takes it from there instead of simulating again (:meth:`RunResiduals.linea
 from __future__ import annotations
 
 import math
+import weakref
 from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
@@ -22,7 +23,8 @@ from ...model.dynamics import LAG_FLOOR, OdinModel
 from ...model.thrusters import allocation_matrix
 from ...model.vehicle import Vehicle
 from .parameters import ATTITUDE_NUISANCE, NUISANCE_CHANNELS, START, FitSettings
-from .sensitivities import predict, prepare_run
+from .pieces import SPLIT_WORK, SplitEvaluator, estimated_work, simulate_piece
+from .sensitivities import prepare_run
 from ..runs.run_file import MEASURED_CHANNELS, POSE_CHANNELS, Run, display_scale
 
 if TYPE_CHECKING:
@@ -108,16 +110,21 @@ class RunResiduals:
     joined : bool
         Runs faster than the fit grid on the nodes a fit needs
         (:data:`~odin_ocp.validation.fitting.sensitivities.MIN_STEP`); False: every sample.
+    parallel : bool
+        Simulate half the runs of a large evaluation in a forked process that stays
+        (:class:`~odin_ocp.validation.fitting.pieces.SplitEvaluator`): the same numbers.
     """
 
     def __init__(self, runs: Sequence[Run], vehicle: Vehicle, noise: Mapping[str, float] | None = None,
                  model: OdinModel | None = None, channels: Sequence[str] | None = None, loss: str = "l2",
-                 joined: bool = True):
+                 joined: bool = True, parallel: bool = False):
         if not runs:
             raise OdinError("no run to fit")
         if loss not in LOSSES:
             raise OdinError(f"unknown loss '{loss}' (known: {', '.join(LOSSES)})")
         self.loss = loss
+        self.parallel = parallel
+        self._splitter: SplitEvaluator | None = None
         self.runs = list(runs)
         self.vehicle = vehicle
         self.model = model if model is not None else _geometry_model(vehicle)
@@ -207,37 +214,27 @@ class RunResiduals:
         if not jacobian and key in self._plain:
             res, poses = self._plain[key]
             return res, None, poses
-        residuals, poses = [], []
         # One matrix filled piece by piece (stacking the pieces' blocks copied it once more), in
         # the column order the least squares keep it in (:func:`~.least_squares.solve`).
         full = np.zeros((self.n_residuals, len(theta)), order="F") if jacobian else None
-        row = 0
-        for r, pr in enumerate(self.prepared):
-            directions: list[tuple[str, int]] = []
-            if jacobian:
-                directions = [("p", self._index[n]) for n in effect_names]
-                attitude = [c for c in ATTITUDE_NUISANCE if c in pr.channels]
-                directions += [("pose", POSE_CHANNELS.index(c)) for c in attitude]
-                self.evaluations += 1
-            else:
-                self.plain_evaluations += 1
-            pose, sens = predict(self.model, pr, p, pose0[r], directions)
-            poses.append(pose)
-            residuals.append(pr.difference(pose[pr.cols, pr.rows]) / pr.sigma)
-            if jacobian:
-                jac = full[row:row + pr.n_residuals]
-                row += pr.n_residuals
-                weighted = sens
-                weighted /= pr.sigma[:, None]  # in place: a long run's sensitivities are hundreds of MB
-                jac[:, :n_eff] = weighted[:, :n_eff]
-                for j, (rr, name) in enumerate(nuisance):
-                    if rr != r:
-                        continue
-                    channel = name.split(".")[1]
-                    if channel in attitude:
-                        jac[:, n_eff + j] = weighted[:, n_eff + attitude.index(channel)]
-                    else:
-                        jac[:, n_eff + j] = (pr.rows == POSE_CHANNELS.index(channel)) / pr.sigma
+        offsets = np.concatenate([[0], np.cumsum([pr.n_residuals for pr in self.prepared])]).astype(int)
+        owns: list[list[tuple[int, str]]] = [[] for _ in self.prepared]
+        for j, (r, name) in enumerate(nuisance):
+            owns[r].append((n_eff + j, name.split(".")[1]))
+        if jacobian:
+            self.evaluations += len(self.prepared)
+        else:
+            self.plain_evaluations += len(self.prepared)
+        split = self._split(n_eff + len(ATTITUDE_NUISANCE) if jacobian else 0)
+        if split is not None:
+            poses, residuals = split.evaluate(p, pose0, effect_names, owns, full, offsets)
+        else:
+            poses, residuals = [], []
+            for r, pr in enumerate(self.prepared):
+                pose, residual = simulate_piece(self.model, pr, p, pose0[r], effect_names, owns[r],
+                                                full[offsets[r]:offsets[r + 1]] if jacobian else None)
+                poses.append(pose)
+                residuals.append(residual)
         res = np.concatenate(residuals)
         if not np.all(np.isfinite(res)):
             res = np.where(np.isfinite(res), res, 1e6)
@@ -254,6 +251,18 @@ class RunResiduals:
         else:
             self._remember(self._plain, key, (res, poses), self._memo_size(0))
         return res, jac, poses
+
+    def _split(self, directions: int) -> SplitEvaluator | None:
+        """The two-process evaluator when parallel and worth it (made at the first such evaluation)."""
+        if not self.parallel or estimated_work(self.prepared, directions) < SPLIT_WORK:
+            return None
+        if self._splitter is None:
+            self._splitter = SplitEvaluator(self.model, self.prepared)
+            weakref.finalize(self, self._splitter.close)
+        if not self._splitter.forked:
+            self.parallel = False  # no fork here (or the child died): one process from now on
+            return None
+        return self._splitter
 
     def _memo_size(self, columns: int) -> int:
         """How many evaluations with ``columns`` Jacobian columns the memory budget keeps.
