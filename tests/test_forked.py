@@ -137,8 +137,14 @@ def test_split_evaluation_is_the_serial_one_bit_for_bit(forking, monkeypatch):
         assert 1000 <= estimated_work(problem.prepared, len(names)) < SPLIT_WORK
         theta = problem.start(names)
         theta[:3] += [0.01, 0.015, 0.25]
-        out[parallel] = problem.evaluate(names, theta), problem.evaluate(names, theta * 1.001, jacobian=False)
+        out[parallel] = [problem.evaluate(names, theta), problem.evaluate(names, theta * 1.001, jacobian=False)]
         assert (problem._splitter is not None and problem._splitter.forked) == parallel
+        if parallel:  # a child that dies leaves its runs to this process: the numbers the same
+            child = problem._splitter.server._pid
+            os.kill(child, 9)
+            os.waitid(os.P_PID, child, os.WEXITED | os.WNOWAIT)  # dead (not reaped) before the next request
+        out[parallel] += [problem.evaluate(names, theta * 1.002), problem.evaluate(names, theta * 1.003, jacobian=False)]
+        assert problem._splitter is None or not problem._splitter.forked
     for serial, split in zip(out[False], out[True]):
         assert np.array_equal(serial[0], split[0])
         assert (serial[1] is None and split[1] is None) or np.array_equal(serial[1], split[1])

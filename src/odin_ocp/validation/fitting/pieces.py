@@ -116,7 +116,12 @@ class SplitEvaluator:
         each run's first row); ``owns``: each run's nuisance columns (see :func:`simulate_piece`)."""
         n = len(self.prepared)
         poses, residuals = [None] * n, [None] * n
-        self.server.send((p, poses0, effect_names, [owns[r] for r in self.there], full is not None))
+        request = (p, poses0, effect_names, [owns[r] for r in self.there], full is not None)
+        answers = None
+        try:
+            self.server.send(request)
+        except RuntimeError:  # the child died (its memory taken back): its runs here, one process from now on
+            answers = self._serve(request)
         try:
             for r in self.here:
                 block = full[offsets[r]:offsets[r + 1]] if full is not None else None
@@ -125,8 +130,13 @@ class SplitEvaluator:
         except BaseException:
             self.server.close()
             raise
+        if answers is None:
+            try:
+                answers = self.server.receive()
+            except RuntimeError:  # died while it worked: as above
+                answers = self._serve(request)
         n_eff = len(effect_names)
-        for r, (pose, residual, block) in zip(self.there, self.server.receive()):
+        for r, (pose, residual, block) in zip(self.there, answers):
             poses[r], residuals[r] = pose, residual
             if full is not None:
                 rows = slice(offsets[r], offsets[r + 1])
