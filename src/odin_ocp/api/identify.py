@@ -153,7 +153,7 @@ def diagnosis_fits(runs, effects, params: Sequence[str] = ()) -> int:
 def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=None, validate=(), *,
         grey_box: bool = False, segments: float | None = None, loss: str | None = None,
         channels: Sequence[str] | str | None = None, trust_all: bool = False, effect_files: Sequence = (),
-        attitude: str = "auto", progress: Callable[[str], None] | None = None) -> FitResult:
+        attitude: str = "auto", progress: Callable[[str], None] | None = None, parallel: bool = False) -> FitResult:
     """Fit named effects and vehicle parameters to measured runs (``odin-ocp fit``).
 
     Parameters
@@ -188,6 +188,8 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
     progress : callable, optional
         Called with each line the command prints on stderr before the fit: ``sensor check: ...``
         (a channel left out), then ``fitting ... to N run(s)...``.
+    parallel : bool
+        Simulate half the runs of each large evaluation in a forked process (the same numbers).
 
     Returns
     -------
@@ -244,7 +246,7 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
         if progress is not None:
             progress(line)
     nominal, result, order, unsupported = fit_supported_effects(runs, chosen, names, model=model, segments=segments,
-                                                                loss=loss, channels=fitted)
+                                                                loss=loss, channels=fitted, parallel=parallel)
     checked_fit(result)
     flags = [flag for effect in result.effects for flag in settings.implausibility(effect, result.params[effect])]
     estimation, validation = [], []

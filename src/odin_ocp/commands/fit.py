@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     vehicle = load_run_vehicle_option(args, runs)
     result = fit(runs, effects=args.effect, params=args.params, vehicle=vehicle, validate=args.validate,
                  grey_box=args.grey_box, segments=args.segments, loss=args.loss, channels=args.channels,
-                 trust_all=args.trust_all, attitude=args.attitude,
+                 trust_all=args.trust_all, attitude=args.attitude, parallel=True,
                  progress=lambda line: print(f"odin-ocp fit: {line}", file=sys.stderr))
     out = Path(args.out) if args.out else Path("results") / f"fit_{runs[0].name}"
     with output_directory(args, out) as stage:

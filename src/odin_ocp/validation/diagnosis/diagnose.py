@@ -495,12 +495,12 @@ def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[s
 def fit_supported_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
                           noise: Mapping[str, float] | None = None, model: OdinModel | None = None,
                           progress: Callable[[str], None] | None = None, segments: float | None = None,
-                          loss: str | None = None, channels: Sequence[str] | None = None
+                          loss: str | None = None, channels: Sequence[str] | None = None, parallel: bool = False
                           ) -> tuple[Fit, Fit, list[str], dict[str, float]]:
     """:func:`fit_named_effects`, keeping only the effects the runs support.
 
-    ``segments``, ``loss`` and ``channels`` as in :func:`diagnose`; ``effects`` may
-    name vehicle parameters (grey box).
+    ``segments``, ``loss``, ``channels`` and ``parallel`` as in :func:`diagnose`; ``effects``
+    may name vehicle parameters (grey box).
 
     An effect is supported when adding it, in the order :func:`fit_named_effects` adds
     them, lowers the BIC by :data:`~odin_ocp.validation.diagnosis.significance.BIC_MARGIN`
@@ -521,7 +521,7 @@ def fit_supported_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequen
     IdentifiabilityError
         If an effect cannot be identified, or the runs support none of ``effects``.
     """
-    options = dict(segments=segments, loss=loss, channels=channels)
+    options = dict(segments=segments, loss=loss, channels=channels, parallel=parallel)
     fitter, nominal, steps, order = _add_in_order(runs, vehicle, effects, noise, model, progress, **options)
     bics = [nominal.bic] + [step.bic for step in steps]
     drops = {effect: bics[i] - bics[i + 1] for i, effect in enumerate(order)}
@@ -547,7 +547,7 @@ def fit_supported_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequen
 
 
 def _add_in_order(runs, vehicle, effects, noise, model, progress, segments=None, loss=None,
-                  channels=None) -> tuple[EffectFitter, Fit, list[Fit], list[str]]:
+                  channels=None, parallel=False) -> tuple[EffectFitter, Fit, list[Fit], list[str]]:
     """The fits of :func:`fit_named_effects`: the fitter, the nominal fit, the fit after each addition, the order.
 
     The runs are prepared as :func:`diagnose` prepares them (stretches left out, pauses
@@ -560,7 +560,7 @@ def _add_in_order(runs, vehicle, effects, noise, model, progress, segments=None,
     method = choose_method(prepared.runs, channels, segments=segments, loss=loss, refine=())
     runs = [piece for pieces in cut_into_segments(prepared.runs, method.segments_s).values() for piece in pieces]
     loss = method.loss
-    fitter = EffectFitter(runs, vehicle, noise, model, channels=channels, loss=loss)
+    fitter = EffectFitter(runs, vehicle, noise, model, channels=channels, loss=loss, parallel=parallel)
     effects = fitter.settings.check(effects)
     tick("nominal model")
     nominal = fitter.fit([], final_jacobian="exact")
