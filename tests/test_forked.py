@@ -149,3 +149,14 @@ def test_split_evaluation_is_the_serial_one_bit_for_bit(forking, monkeypatch):
         assert np.array_equal(serial[0], split[0])
         assert (serial[1] is None and split[1] is None) or np.array_equal(serial[1], split[1])
         assert all(np.array_equal(a, b) for a, b in zip(serial[2], split[2]))
+
+
+@pytest.mark.parametrize("work, here, there", [
+    ([5, 4, 3, 3, 1], [0, 3], [1, 2, 4]),   # 5+3 against 4+3+1: eight each
+    ([10, 1, 1, 1], [0], [1, 2, 3]),        # one long run against the rest
+    ([2, 2], [0], [1]),
+], ids=["even-split", "one-long-run", "two-equal"])
+def test_runs_are_dealt_to_two_processes_by_their_work(work, here, there):
+    from odin_ocp.validation.fitting.pieces import balanced_halves
+
+    assert balanced_halves(work) == (here, there)

@@ -281,6 +281,7 @@ class WarmWorker:
         self._warm, self._what, self._pid = warm, what, None
         if not (parallel and can_fork()):
             return
+
         def child(jobs: int, results: int) -> None:
             warmed = _outcome(warm)
             fn, args, kwargs = _receive(jobs)
@@ -352,6 +353,7 @@ class ForkedServer:
         self._what, self._pid = what, None
         if not can_fork():
             return
+
         def child(requests: int, answers: int) -> None:
             while True:
                 _send(answers, _outcome(serve, _receive(requests)))
