@@ -102,3 +102,33 @@ def test_import_with_vehicle_then_compare_diagnose_and_fit(shared_data, tmp_path
     assert -4.0 < delta < -1.5, fitted
     assert main(["fit", str(run), "--effect", "buoyancy", "--vehicle", str(VEHICLE), "--out",
                  str(tmp_path / "g")]) == 0
+
+
+# bag, the stretches find_stretches leaves out: (kind, from, to) with None for the run's end. The
+# May controller logs 2-3 s of commands before the thrusters act, and two runs end floating at the
+# surface (their depth stops at 0.24 and 0.27 m, the shallowest of the day's runs, and stays).
+MAY_STRETCHES = [
+    ("stepAllAttitude_2016-05-25-09-15-24", [("lead-in", 0.0, (1.5, 2.5)), ("surface", (13.0, 14.0), None)]),
+    ("sinPA1F05_2016-05-25-08-24-36", [("surface", (11.5, 12.5), None)]),
+    ("sinQA1F05_2016-05-25-08-26-38", []),  # held at 0.57-0.61 m: not the surface
+]
+
+
+@pytest.mark.parametrize("stem, expected", MAY_STRETCHES, ids=[s[0].split("_2016")[0] for s in MAY_STRETCHES])
+def test_the_may_runs_lead_in_and_surface_are_left_out(stem, expected, shared_data, tmp_path):
+    from odin_ocp.model.vehicle import load_vehicle
+    from odin_ocp.validation.fitting.stretches import find_stretches
+
+    out = tmp_path / stem
+    assert main(["import", str(shared_data / "bluerov-2016-days" / f"{stem}.bag"), "--map", str(day_map(stem)),
+                 "--vehicle", str(VEHICLE), "--out", str(out)]) == 0
+    run = read_run(out / "run.csv")
+    found = [s for s in find_stretches(run, load_vehicle(VEHICLE)).left_out if s.kind != "channel"]
+    assert [s.kind for s in found] == [kind for kind, _, _ in expected], found
+    for stretch, (_, start, end) in zip(found, expected):
+        low, high = start if isinstance(start, tuple) else (start, start)
+        assert low - 1e-6 <= stretch.start <= high + 1e-6, stretch
+        if end is None:
+            assert stretch.end == pytest.approx(float(run.time[-1]))
+        else:
+            assert end[0] <= stretch.end <= end[1], stretch

@@ -15,7 +15,7 @@ import pytest
 
 from odin_ocp.model.schedule import Arc, Schedule
 from odin_ocp.model.vehicle import load_vehicle
-from odin_ocp.validation.fitting.stretches import find_bad_depth, find_lead_in, find_stretches
+from odin_ocp.validation.fitting.stretches import find_bad_depth, find_lead_in, find_stretches, find_surface
 from odin_ocp.validation.diagnosis.cross_validation import CV_MARGIN, SCORE_FLOOR, ScoredModel, chosen, folds, score
 from odin_ocp.validation.diagnosis.method import SEGMENT_S, choose_method, run_day
 from odin_ocp.validation.runs.synthetic import synthesize
@@ -103,6 +103,47 @@ def test_depth_samples_no_vehicle_reaches_are_set_aside_alone(odin):
     window = find_stretches(run, odin)
     assert np.isnan(window.run.measured["z"][spike]) and np.isnan(window.run.measured["z"][above])
     assert np.isfinite(window.run.measured["x"]).sum() == np.isfinite(run.measured["x"]).sum()
+
+
+def _depth_profile(odin, profile, name: str):
+    """A yaw telegraph whose measured depth is ``profile(t)`` (m) plus 1 mm of noise."""
+    run, _ = synthesize(_yaw_telegraph(odin, periods=8), seed=9, channels=RATES, name=name)
+    z = profile(run.time) + np.random.default_rng(9).normal(0.0, 0.001, len(run.time))
+    return dataclasses.replace(run, measured={**run.measured, "z": np.where(np.isfinite(run.measured["z"]), z, np.nan)})
+
+
+def _rise_to(floor: float, arrive: float, dive: float | None = None):
+    """From 1.2 m up at 0.2 m/s to ``floor``, reached at ``arrive`` s; down again from ``dive`` s."""
+    def profile(t):
+        z = np.maximum(floor, floor + 0.2 * (arrive - t))
+        return z if dive is None else np.where(t > dive, floor + 0.5 * (t - dive), z)
+    return profile
+
+
+def test_a_vehicle_floating_at_the_surface_to_the_runs_end_is_left_out_from_its_arrival(odin):
+    run = _depth_profile(odin, _rise_to(0.25, 7.0), "surfaced")
+    stretch = find_surface(run, 0.0)
+    # The depth comes within 3 cm of 0.25 m 0.15 s before it gets there (0.2 m/s): the first depth
+    # sample from 6.85 s on (to the noise).
+    assert stretch is not None and stretch.kind == "surface" and "surface" in stretch.why
+    sampled = run.time[np.isfinite(run.measured["z"])]
+    assert 6.84 <= stretch.start <= float(sampled[sampled >= 6.85][0]) + 1e-9
+    assert stretch.end == pytest.approx(float(run.time[-1]))
+    window = find_stretches(run, odin)
+    assert window.window[1] == pytest.approx(stretch.start) and window.run.time[-1] <= stretch.start
+
+
+@pytest.mark.parametrize("profile", [
+    _rise_to(0.25, 5.0, dive=8.0),                 # touched the surface and dived again
+    lambda t: 0.3 + 0.05 * np.sin(t),              # held near the surface from the start
+    _rise_to(0.6, 7.0),                            # rose to a depth, not the surface
+    _rise_to(0.25, 11.5),                          # reached it in the run's last half second
+    lambda t: 1.2 - 0.2 * t,                       # rises through z = 0: a simulation has no surface
+], ids=["dives again", "never rose", "deeper than the surface", "too late", "no floor"])
+def test_runs_that_do_not_end_floating_at_the_surface_keep_their_end(odin, profile):
+    run = _depth_profile(odin, profile, "kept")
+    assert find_surface(run, 0.0) is None
+    assert find_stretches(run, odin).window[1] == pytest.approx(float(run.time[-1]))
 
 
 def test_dvl_zeros_between_readings_of_a_moving_vehicle_are_set_aside(odin):

@@ -13,7 +13,13 @@ Real logs hold stretches where the log is not what the vehicle did:
 - **contact** with the pool's bottom (or a wall): the depth stops at the deepest the run goes
   while the model, from the measured state, says the commands drive the vehicle deeper, for
   at least :data:`CONTACT_SECONDS`; the stretch runs to the run's end or until the vehicle
-  rises again.
+  rises again. At the **surface**: the vehicle rises to the run's shallowest depth, no deeper
+  than :data:`SURFACE_DEPTH` (where a pressure sensor a few decimetres under a vehicle's top
+  reads when the top breaks the water), and stays there to the run's end (a floor: a depth that
+  rises on through 0, as a simulation's can, has none); a vehicle that breaks
+  the surface loses buoyancy and is held by its waterline, which no submerged model has (the
+  2016 BlueROV's closed-loop runs of 05-25 end at 0.23-0.27 m, their residuals growing tenfold
+  there).
 - **a channel that is not what its name says**: a depth above the surface (below
   :data:`SURFACE_TOLERANCE`) or moving faster than :data:`MAX_DEPTH_RATE`; only that
   channel's samples are set aside.
@@ -59,6 +65,12 @@ CONTACT_BAND = 0.03
 CONTACT_MOTION = 0.02
 CONTACT_PUSH = 0.06
 CONTACT_SECONDS = 1.0
+#: At the surface: the shallowest depth is no deeper than SURFACE_DEPTH, m, reached from at least
+#: SURFACE_RISE deeper, and the depth stays within SURFACE_STAY of it to the run's end (a vehicle
+#: that dives again touched the surface and went on, which does not end the run).
+SURFACE_DEPTH = 0.4
+SURFACE_RISE = 0.3
+SURFACE_STAY = 0.1
 #: A depth this far above the surface is not a depth, m (a pressure sensor's offset allows less).
 SURFACE_TOLERANCE = -0.10
 #: Faster than this no pool vehicle changes depth, m/s.
@@ -88,7 +100,7 @@ class LeftOut:
     why : str
         Plain words.
     kind : str
-        ``"lead-in"``, ``"contact"`` or ``"channel"``.
+        ``"lead-in"``, ``"contact"`` (the bottom), ``"surface"`` or ``"channel"``.
     channels : tuple of str
         For ``"channel"``: the channels whose samples are set aside (the rest of the run is kept).
     """
@@ -286,6 +298,10 @@ def find_stretches(run: Run, vehicle: Vehicle, model: OdinModel | None = None) -
         if contact is not None:
             left_out.append(contact)
             end = contact.start
+    surface = find_surface(run, start) if end == float(run.time[-1]) else None
+    if surface is not None:
+        left_out.append(surface)
+        end = surface.start
     left_out += [s for s in find_bad_depth(run) + find_dvl_dropouts(run) if s.end >= start and s.start <= end]
     if not left_out:
         return RunWindow(run, (start, end), [])
@@ -343,3 +359,40 @@ def find_contact(run: Run, vehicle: Vehicle, model: OdinModel, thrusts: np.ndarr
     return LeftOut(start, float(run.time[-1]),
                    f"resting on the bottom: depth stays at {deepest:.2f} m, the deepest of the run, while the "
                    f"commands push it down", "contact")
+
+
+def find_surface(run: Run, after: float) -> LeftOut | None:
+    """The stretch at the end of ``run`` where it floats at the surface, or None.
+
+    The depth rises from at least :data:`SURFACE_RISE` deeper to the run's shallowest, no deeper
+    than :data:`SURFACE_DEPTH`, and stays within :data:`SURFACE_STAY` of it to the end; the
+    stretch starts where it first comes within :data:`CONTACT_BAND` of the shallowest (after
+    ``after``, the end of a lead-in) and lasts at least :data:`CONTACT_SECONDS`. Only the run's
+    end is looked at, as for contact with the bottom.
+    """
+    if "z" not in run.measured:
+        return None
+    values = run.measured["z"]
+    rows = np.flatnonzero(np.isfinite(values) & (run.time >= after))
+    if len(rows) < 2 * MIN_SAMPLES:
+        return None
+    z, time = values[rows], run.time[rows]
+    # The floor from the medians of SPIKE_WINDOW s (a lone spike is no floor).
+    bins = np.floor((time - time[0]) / SPIKE_WINDOW).astype(int)
+    firsts = np.concatenate([[0], np.flatnonzero(np.diff(bins)) + 1])
+    medians = np.array([float(np.median(part)) for part in np.split(z, firsts[1:])])
+    shallowest = float(np.min(medians))
+    if not SURFACE_TOLERANCE <= shallowest <= SURFACE_DEPTH:
+        return None  # no surface there, or a depth that passes above it (no floor: no surface either)
+    away = np.flatnonzero(medians > shallowest + SURFACE_STAY)
+    if not len(away) or float(np.max(medians[:away[-1] + 1])) - shallowest < SURFACE_RISE:
+        return None  # it never left the surface's neighbourhood, or dived from it again
+    left = firsts[away[-1] + 1] if away[-1] + 1 < len(firsts) else len(z)
+    arrived = left + np.flatnonzero(z[left:] <= shallowest + CONTACT_BAND)
+    if not len(arrived) or float(run.time[-1]) - float(time[arrived[0]]) < CONTACT_SECONDS:
+        return None
+    start = float(time[arrived[0]])
+    return LeftOut(start, float(run.time[-1]),
+                   f"at the surface: the vehicle rose to {shallowest:.2f} m, the shallowest of the run, and stays "
+                   f"there to its end (a vehicle breaking the surface loses buoyancy and is held by its waterline, "
+                   f"which the model does not have)", "surface")
