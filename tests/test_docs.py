@@ -360,12 +360,13 @@ def test_tutorial_chapter_3_turn_uncertainty(bluerov_runs, tmp_path, capsys):
     assert main(["solve", problem, "--vehicle", str(tmp_path / "d" / "fitted_vehicle.yaml"), "--uncertainty",
                  "--samples", "1000", "--no-figures", "--out", str(tmp_path / "diagnosed")]) == 0
     block = json.loads((tmp_path / "diagnosed" / "report.json").read_text())["uncertainty"]
-    t, std, share = _quoted(doc, r"turns in T = ([\d.]+) \+- ([\d.]+) s and holds its spot [\s\S]*? and ([\d.]+) % of its "
+    t, std, share = _quoted(doc, r"turns in T = ([\d.]+) \+- ([\d.]+) s, [\s\S]*?\n([\d.]+) % of its "
                                  r"samples end within")
     _same(doc, t, block["final_time"]["value"], "the diagnosed model's T")
     _same(doc, std, block["final_time"]["std"], "its std")
     _same(doc, share, 100 * block["monte_carlo"]["p_within_tolerance"], "its share within tolerance")
-    assert block["miss"]["position"]["std"] < 1e-4
+    spot, = _quoted(doc, r"those heights' own errors, an end position std of ([\d.]+) cm")
+    _same(doc, spot, 100 * block["miss"]["position"]["std"], "the diagnosed end position std")
     mc, first = _quoted(doc, r"spread the heading by ([\d.]+) deg where the first order says ([\d.]+) deg")
     _same(doc, mc, block["monte_carlo"]["attitude_std"], "the diagnosed heading spread")
     _same(doc, first, block["miss"]["attitude"]["std"], "its first order")
