@@ -132,3 +132,22 @@ def test_the_may_runs_lead_in_and_surface_are_left_out(stem, expected, shared_da
             assert stretch.end == pytest.approx(float(run.time[-1]))
         else:
             assert end[0] <= stretch.end <= end[1], stretch
+
+
+def test_diagnose_names_the_may_runs_lead_in_and_surface_and_fits_between_them(shared_data, tmp_path, capsys):
+    import json
+
+    stem = "stepAllAttitude_2016-05-25-09-15-24"
+    out = tmp_path / "run"
+    assert main(["import", str(shared_data / "bluerov-2016-days" / f"{stem}.bag"), "--map", str(day_map(stem)),
+                 "--vehicle", str(VEHICLE), "--out", str(out)]) == 0
+    assert main(["diagnose", str(out / "run.csv"), "--no-figures", "--out", str(tmp_path / "d")]) == 0
+    capsys.readouterr()
+    report = json.loads((tmp_path / "d" / "diagnosis.json").read_text())
+    entry, = report["estimation"]
+    lead_in, surface = entry["left_out"]
+    assert lead_in["from"] == 0.0 and 1.5 < lead_in["to"] < 2.5 and "did not act" in lead_in["why"]
+    assert 13.0 < surface["from"] < 14.0 and "at the surface" in surface["why"]
+    assert entry["window"] == pytest.approx([lead_in["to"], surface["from"]], abs=1e-3)
+    left = next(line for line in report["headline"] if line.startswith("Left out:"))
+    assert "(lead-in)" in left and "(surface)" in left, left
