@@ -18,7 +18,7 @@ Real logs hold stretches where the log is not what the vehicle did:
   reads when the top breaks the water), and stays there to the run's end (a floor: a depth that
   rises on through 0, as a simulation's can, has none); a vehicle that breaks
   the surface loses buoyancy and is held by its waterline, which no submerged model has (the
-  2016 BlueROV's closed-loop runs of 05-25 end at 0.23-0.27 m, their residuals growing tenfold
+  2016 BlueROV's closed-loop runs of 05-25 end at 0.23-0.28 m, their residuals growing tenfold
   there).
 - **a channel that is not what its name says**: a depth above the surface (below
   :data:`SURFACE_TOLERANCE`) or moving faster than :data:`MAX_DEPTH_RATE`; only that
