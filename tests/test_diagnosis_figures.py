@@ -45,3 +45,36 @@ def test_the_error_figures_legend_sits_below_the_panels(refined_diagnosis):
     assert [t.get_text() for t in legend.get_texts()] == ["nominal", "+ 4 refined", "+ buoyancy"]
     assert np.isfinite([t.get_position()[0] for t in legend.get_texts()]).all()
     plt.close(fig)
+
+
+def test_a_long_model_name_and_the_left_out_bands_fit_in_the_spare_panel():
+    """A logged run's channel panels leave a cell empty: the legend goes there, wrapped, with the
+    left-out stretches named beside the lines (issue 25 item 6: the legend squeezed the panels)."""
+    from types import SimpleNamespace
+
+    from odin_ocp.common.plots import Series, plt
+    from odin_ocp.validation.comparison.panels import LEGEND_WIDTH, channels_figure
+    from odin_ocp.validation.diagnosis.figures import _shade_left_out
+    from odin_ocp.validation.fitting.stretches import LeftOut
+
+    t = np.linspace(0.0, 20.0, 201)
+    states = np.zeros((len(t), 12))
+    states[:, 2] = 1.0 - 0.03 * t
+    states[:, 9:] = np.sin(t)[:, None]
+    name = "with 7 refined parameters + yaw_moment + buoyancy + drag + thruster_delay + thruster_position"
+    fig = channels_figure([Series("measured", t, states, style="-", marker="."),
+                           Series(name, t, 1.1 * states, style="--")], ("z", "phi", "theta", "psi", "p", "q", "r"))
+    window = SimpleNamespace(left_out=[LeftOut(0.0, 3.0, "", "lead-in"), LeftOut(17.0, 20.0, "", "surface")])
+    _shade_left_out(fig, window, 0.0)
+    fig.canvas.draw()
+    legends = [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    assert len(legends) == 1 and not legends[0].axes.axison  # in a hidden cell, not over a panel
+    texts = [t.get_text() for t in legends[0].get_texts()]
+    assert texts[0] == "measured" and texts[-1] == "left out (lead-in, surface)" and len(texts) == 3
+    assert all(len(line) <= LEGEND_WIDTH for text in texts for line in text.splitlines())
+    box = legends[0].get_window_extent()
+    for ax in fig.axes:
+        if ax.axison:
+            panel = ax.get_window_extent()
+            assert box.x1 <= panel.x0 or box.x0 >= panel.x1 or box.y1 <= panel.y0 or box.y0 >= panel.y1
+    plt.close(fig)

@@ -9,6 +9,7 @@ attitude channels, then a row of body velocities, then a row of body rates.
 
 from __future__ import annotations
 
+import textwrap
 from typing import Sequence
 
 import numpy as np
@@ -72,8 +73,35 @@ def channels_figure(series: Sequence[Series], channels: Sequence[str], title: st
         ax.grid(alpha=0.3)
     first = next(iter(axes.values()))
     if len(series) > 1 or series[0].label:
-        first.legend(fontsize=8, loc=legend_location(first))
+        channels_legend(fig, first)
     if title:
         fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+#: Characters of a legend entry per line: a model named by its effects runs to a hundred.
+LEGEND_WIDTH = 42
+
+
+def channels_legend(fig, source) -> None:
+    """The legend of ``source``'s lines (and bands) in a panel the channels leave empty, or
+    inside ``source`` when none is; long entries are wrapped so that it fits either way.
+    Called again after more labelled artists are drawn, it replaces the first."""
+    handles, labels = source.get_legend_handles_labels()
+    for ax in fig.axes:  # a band drawn on another panel only (one channel's stretch)
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            if label not in labels:
+                handles.append(handle)
+                labels.append(label)
+    if not handles:
+        return
+    labels = [textwrap.fill(label, LEGEND_WIDTH) for label in labels]
+    for ax in fig.axes:
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+    spare = [ax for ax in fig.axes if not ax.axison]
+    if spare:
+        spare[0].legend(handles, labels, loc="center", fontsize=9, frameon=False)
+    else:
+        source.legend(handles, labels, fontsize=8, loc=legend_location(source))

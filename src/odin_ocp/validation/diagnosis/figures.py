@@ -10,7 +10,7 @@ import numpy as np
 from ...common.fileio import write_json, write_text
 from ...common.plots import Series, save_figure, states_figure, xy_figure
 from ..comparison.compare import measured_matrix
-from ..comparison.panels import channels_figure, is_pose_run
+from ..comparison.panels import channels_figure, channels_legend, is_pose_run
 from ..runs.checks import split_at_gaps
 from ..runs.run_file import Run
 from .views import rmse_figure  # noqa: F401 (re-exported)
@@ -60,6 +60,7 @@ def _model_label(diagnosis: Diagnosis) -> str:
 def _shade_left_out(fig, window, t0: float) -> None:
     """Grey bands over the stretches left out (docs/spec.md section 7 ``left_out``), labelled once."""
     labelled = False
+    kinds = ", ".join(dict.fromkeys(stretch.kind for stretch in window.left_out))
     for stretch in window.left_out:
         for ax in fig.axes:
             if not ax.has_data():
@@ -68,8 +69,11 @@ def _shade_left_out(fig, window, t0: float) -> None:
                     not any(c in (ax.get_ylabel() or "") for c in stretch.channels):
                 continue
             ax.axvspan(stretch.start - t0, stretch.end - t0, color="0.85", zorder=0,
-                       label=None if labelled else f"left out ({stretch.kind})")
+                       label=None if labelled else f"left out ({kinds})")
             labelled = True
+    data = [ax for ax in fig.axes if ax.has_data()]
+    if labelled and data:
+        channels_legend(fig, data[0])  # the bands are named beside the lines
 
 
 def _states(predicted: np.ndarray) -> np.ndarray:
