@@ -62,3 +62,24 @@ def test_a_run_left_out_takes_its_days_value_and_a_new_day_the_mean(per_run):
     values = values_for(later, {"drag.surge": 1.2}, list(per_run.values()))
     assert values["drag.surge"] == 1.2 and values["buoyancy.delta"] == found.days["2016-05-25"]
     assert found.to_dict()["used"]["b2"]["from"] == "day 2016-05-25"
+
+
+def test_a_yaw_moment_the_model_has_is_fitted_per_run_and_only_then():
+    """A constant yaw moment that changes by day (a tether's pull): fitted per run when the chosen
+    model has one (``values`` holds ``yaw_moment.n``), each run's value recovered; not otherwise."""
+    vehicle = load_vehicle()
+    moments = {"2016-04-18": 0.4, "2016-05-25": -0.3}
+    runs = []
+    for seed, (day, n) in enumerate([("2016-04-18", 0.4), ("2016-04-18", 0.4), ("2016-05-25", -0.3)], start=11):
+        run, _ = synthesize(SURGE, seed=seed, name=f"y{seed}", effects={"yaw_moment": {"n": n}},
+                            channels=("x", "y", "z", "phi", "theta", "psi", "p", "q", "r"))
+        runs.append(dataclasses.replace(run, metadata={**run.metadata, "start_time": f"1 s Unix time ({day}T09:00:00Z)"}))
+    parts = {r.name: [r] for r in runs}
+    found = {f.name: f for f in fit_per_run(runs, parts, vehicle, {"yaw_moment.n": 0.0}, None, None, None, "l2")}
+    assert "yaw_moment.n" in found
+    for run in runs:
+        value, error = found["yaw_moment.n"].runs[run.name]
+        truth = moments[found["yaw_moment.n"].day_of[run.name]]
+        assert value == pytest.approx(truth, abs=max(3 * error, 0.02)), (run.name, value, error)
+    without = {f.name for f in fit_per_run(runs, parts, vehicle, {}, None, None, None, "l2")}
+    assert "yaw_moment.n" not in without

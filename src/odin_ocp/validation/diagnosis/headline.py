@@ -99,8 +99,8 @@ def headline_lines(diagnosis, written: str | None = None) -> list[str]:
     if method is not None and method.kind == "logged" and method.selection == "bic" and diagnosis.selected:
         lines.append("One logged run (or day): its effects are chosen by BIC, which counts a filter's correlated "
                      "samples as evidence; judge the model on another run (--validate) before using it.")
-    for found in diagnosis.per_run:
-        lines.append(f"Per run: {found.words()}.")
+    if diagnosis.per_run:  # one line for them all: the headline has ten
+        lines.append("Per run: " + "; ".join(found.words() for found in diagnosis.per_run) + ".")
     if validation:
         excited = _excited(diagnosis, validation)
         before = _mean(validation, "fit_percent", "baseline", excited)

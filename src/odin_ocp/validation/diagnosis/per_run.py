@@ -26,10 +26,14 @@ from ..fitting.effect_fitter import EffectFitter
 from ..runs.run_file import Run
 from .method import run_day
 
-#: The parameters fitted per run (effect, parameter): the net buoyancy and the thrust scale
-#: (what a battery's voltage does to every thruster).
-PER_RUN = (("buoyancy", "delta"), ("thrust_scale", "k"))
-UNITS = {"buoyancy.delta": "N", "thrust_scale.k": ""}
+#: The parameters fitted per run (effect, parameter): the net buoyancy, the thrust scale (what a
+#: battery's voltage does to every thruster) and, when the model has one, the constant yaw moment
+#: (a tether's pull, a trim that changes with the day's set-up). Measured on the sixteen 2016
+#: BlueROV runs (benchmarks/realdata.py, each half fitted and the other judged), the yaw moment
+#: per run took the other days' left-out rates from -4.7 to -1.9 points against the better
+#: published set (stepAllAttitude r -36 -> -12, sinRA1F05 r -22 -> -4; sinQA1F05 r +39 -> +11).
+PER_RUN = (("buoyancy", "delta"), ("thrust_scale", "k"), ("yaw_moment", "n"))
+UNITS = {"buoyancy.delta": "N", "thrust_scale.k": "", "yaw_moment.n": "N m"}
 #: Iterations of one run's fit (it starts at the chosen model, close to its answer).
 PER_RUN_NFEV = 40
 
@@ -97,13 +101,15 @@ def fit_per_run(whole: Sequence[Run], parts: Mapping[str, Sequence[Run]], vehicl
     """Each run's values of the :data:`PER_RUN` parameters its channels show, the rest at ``values``.
 
     The net buoyancy shows only in depth: it is fitted on runs that measure it. The thrust
-    scale is fitted on every run given thrusts, volts or pulse widths. Both are fitted
-    together on each run alone; a run whose fit fails or does not determine a value leaves
-    it to its day's.
+    scale is fitted on every run given thrusts, volts or pulse widths, the yaw moment on runs
+    that measure the yaw rate when ``values`` has one (the chosen model kept it). They are
+    fitted together on each run alone; a run whose fit fails or does not determine a value
+    leaves it to its day's.
     """
     found = {f"{effect}.{short}": PerRunValues(f"{effect}.{short}") for effect, short in PER_RUN}
     for run in whole:
-        shows = [(effect, short) for effect, short in PER_RUN if _shows(run, effect, channels)]
+        shows = [(effect, short) for effect, short in PER_RUN if _shows(run, effect, channels)
+                 and (effect != "yaw_moment" or f"{effect}.{short}" in values)]
         if not shows:
             continue
         base = {k: v for k, v in values.items() if k not in {f"{e}.{q}" for e, q in shows}}
@@ -135,6 +141,8 @@ def _shows(run: Run, effect: str, channels: Sequence[str] | None) -> bool:
     """Whether ``run``'s fitted channels show ``effect`` (see :func:`fit_per_run`)."""
     if effect == "buoyancy":
         return "z" in run.measured and (channels is None or "z" in channels)
+    if effect == "yaw_moment":
+        return "r" in run.measured and (channels is None or "r" in channels)
     return run.has_applied
 
 
