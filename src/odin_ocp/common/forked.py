@@ -105,6 +105,22 @@ def _child_exit(code: int = 0) -> None:
     os._exit(code)
 
 
+def _run_child(body: Callable[[], Any], ended: tuple = ()) -> None:
+    """Run ``body`` in a child just forked, then exit it: 0, or :data:`_INTERRUPTED` on Ctrl-C;
+    the exceptions of ``ended`` (a pipe the caller closed) end it quietly too. It never
+    returns into the caller's code."""
+    code = 0
+    try:
+        _release_interrupts()
+        body()
+    except ended:
+        pass
+    except KeyboardInterrupt:
+        code = _INTERRUPTED
+    finally:
+        _child_exit(code)
+
+
 #: Children forked here and not yet reaped (see :func:`stop_children`).
 _children: set[int] = set()
 
@@ -190,15 +206,7 @@ class ForkedCall:
         read, write = os.pipe()
         pid = _fork()
         if pid == 0:
-            code = 0
-            try:
-                _release_interrupts()
-                os.close(read)
-                _send(write, _outcome(fn))
-            except KeyboardInterrupt:
-                code = _INTERRUPTED
-            finally:  # the child never returns into the caller's code
-                _child_exit(code)
+            _run_child(lambda: (os.close(read), _send(write, _outcome(fn))))
         os.close(write)
         self._pid, self._read = pid, read
 
@@ -247,18 +255,8 @@ def _fork_talking(child: Callable[[int, int], None]) -> tuple[int, int, int]:
     answers_read, answers_write = os.pipe()
     pid = _fork()
     if pid == 0:
-        code = 0
-        try:
-            _release_interrupts()
-            os.close(requests_write)
-            os.close(answers_read)
-            child(requests_read, answers_write)
-        except (EOFError, BrokenPipeError):
-            pass
-        except KeyboardInterrupt:
-            code = _INTERRUPTED
-        finally:  # the child never returns into the caller's code
-            _child_exit(code)
+        _run_child(lambda: (os.close(requests_write), os.close(answers_read), child(requests_read, answers_write)),
+                   ended=(EOFError, BrokenPipeError))
     os.close(requests_read)
     os.close(answers_write)
     return pid, requests_write, answers_read
