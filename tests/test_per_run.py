@@ -83,3 +83,24 @@ def test_a_yaw_moment_the_model_has_is_fitted_per_run_and_only_then():
         assert value == pytest.approx(truth, abs=max(3 * error, 0.02)), (run.name, value, error)
     without = {f.name for f in fit_per_run(runs, parts, vehicle, {}, None, None, None, "l2")}
     assert "yaw_moment.n" not in without
+
+
+@pytest.mark.parametrize("cells, tau2, day_mean", [
+    # Equal errors 1, values 0 and 2: Q = 2 on 1 degree of freedom, C = 2 - 2/2 = 1, tau^2 = 1.
+    pytest.param([(0.0, 1.0), (2.0, 1.0)], 1.0, 1.0, id="equal-errors"),
+    # Errors 0.1 and 1: w = 100, 1; mean 2/101; Q = 100 (2/101)^2 + (2 - 2/101)^2 = 3.9604,
+    # C = 101 - 10001/101 = 1.9802, tau^2 = 2.9604 / 1.9802 = 1.4950; the day's mean then weighs
+    # 1/(0.01 + 1.4950) and 1/(1 + 1.4950): 0.7525, not the precise run's 0.0198.
+    pytest.param([(0.0, 0.1), (2.0, 1.0)], 1.4950, 0.7525, id="one-precise-run"),
+    # Runs that agree within their errors: no scatter beyond them, inverse-variance weights.
+    pytest.param([(1.0, 1.0), (1.5, 1.0)], 0.0, 1.25, id="within-errors"),
+])
+def test_a_days_value_weighs_its_runs_by_their_errors_and_their_scatter(cells, tau2, day_mean):
+    from odin_ocp.validation.diagnosis.per_run import PerRunValues, _day_means, between_run_variance
+
+    assert between_run_variance([cells, [(5.0, 0.2)]]) == pytest.approx(tau2, abs=1e-4)
+    found = PerRunValues("buoyancy.delta", runs={f"r{i}": cell for i, cell in enumerate(cells)} | {"x": (5.0, 0.2)},
+                         day_of={**{f"r{i}": "d1" for i in range(len(cells))}, "x": "d2"})
+    days = _day_means(found)
+    assert days["d1"] == pytest.approx(day_mean, abs=1e-4)
+    assert days["d2"] == 5.0  # a day of one run: its value

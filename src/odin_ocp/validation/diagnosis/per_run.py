@@ -4,7 +4,8 @@ A vehicle's net buoyancy is not the same two days running (a float, the water's 
 nor is its thrust (the battery's voltage): one shared value leaves each day's depth drifting its
 own way and each day's rates too fast or too slow. After the model
 is chosen, each run's value of :data:`PER_RUN` is fitted on that run alone, everything else
-held at the chosen model's values; a day's value is the inverse-variance mean of its runs'.
+held at the chosen model's values; a day's value is the random-effects mean of its runs'
+(their errors and their scatter about it, :func:`between_run_variance`).
 A run left out of the fit (``--validate``) is predicted with its day's value when the fit saw
 that day, else with the mean over every day (a new day's buoyancy cannot be known in advance:
 the report says which was used). The spread of the values says whether the parameter
@@ -49,7 +50,7 @@ class PerRunValues:
     runs : dict
         Fitted run -> (value, standard error).
     days : dict
-        Day -> inverse-variance mean of its runs' values (runs without a day are their own day).
+        Day -> random-effects mean of its runs' values (runs without a day are their own day).
     used : dict
         Every run judged -> (value used, where it comes from: ``"its own fit"``, ``"day
         YYYY-MM-DD"`` or ``"mean of every day"``).
@@ -151,14 +152,44 @@ def _day(run: Run) -> str:
 
 
 def _day_means(found: PerRunValues) -> dict[str, float]:
+    """Each day's random-effects mean of its runs' values (DerSimonian and Laird, 1986).
+
+    A run's standard error assumes white residuals, and the runs of one day differ by far more
+    than their errors say (the 04-18 buoyancy: -2.2 +- 0.06, -0.5 +- 0.1 and +2.0 +- 0.4 N).
+    Inverse-variance weights would then hand the day to its one most precise run; weights
+    1 / (se^2 + tau^2), with tau^2 the scatter of the runs about their day's mean beyond their
+    errors (estimated over every day at once), predict another run of that day from all of them.
+    """
     by_day: dict[str, list[tuple[float, float]]] = {}
     for run, (value, error) in found.runs.items():
-        by_day.setdefault(found.day_of[run], []).append((value, error))
+        by_day.setdefault(found.day_of[run], []).append((value, error if math.isfinite(error) and error > 0 else 1.0))
+    tau2 = between_run_variance(list(by_day.values()))
     means = {}
     for day, cells in by_day.items():
-        weights = [1.0 / e ** 2 if math.isfinite(e) and e > 0 else 1.0 for _, e in cells]
+        weights = [1.0 / (e ** 2 + tau2) for _, e in cells]
         means[day] = float(np.average([v for v, _ in cells], weights=weights))
     return means
+
+
+def between_run_variance(groups: Sequence[Sequence[tuple[float, float]]]) -> float:
+    """DerSimonian and Laird's moment estimate of the variance between runs of one group.
+
+    ``groups``: per day, each run's (value, standard error). Cochran's Q about each group's
+    inverse-variance mean, pooled over the groups (N runs, G groups: N - G degrees of freedom),
+    gives tau^2 = max(0, (Q - (N - G)) / C), C = sum over groups of (S1 - S2 / S1), S1 and S2
+    the sums of the weights and of their squares. 0 when no group has two runs.
+    """
+    q, c, dof = 0.0, 0.0, 0
+    for cells in groups:
+        if len(cells) < 2:
+            continue
+        values = np.array([v for v, _ in cells])
+        weights = np.array([1.0 / e ** 2 for _, e in cells])
+        mean = float(np.average(values, weights=weights))
+        q += float(np.sum(weights * (values - mean) ** 2))
+        c += float(weights.sum() - np.sum(weights ** 2) / weights.sum())
+        dof += len(cells) - 1
+    return max(0.0, (q - dof) / c) if dof and c > 0 else 0.0
 
 
 def values_for(run: Run, values: Mapping[str, float], per_run: Sequence[PerRunValues]) -> dict[str, float]:
