@@ -85,6 +85,18 @@ def test_a_yaw_moment_the_model_has_is_fitted_per_run_and_only_then():
     assert "yaw_moment.n" not in without
 
 
+
+def test_a_value_the_run_cannot_determine_is_held_and_the_others_still_fitted():
+    """A yaw moment the run's yaw rate cannot fix (its noise 50 rad/s) is left at the model's value;
+    the run's buoyancy is still its own (it used to lose every per-run value to its day's)."""
+    vehicle = load_vehicle()
+    run, _ = synthesize(SURGE, seed=21, name="noisy_r", effects={"buoyancy": {"delta": -2.0}}, channels=("z", "r"))
+    found = {f.name: f for f in fit_per_run([run], {run.name: [run]}, vehicle, {"yaw_moment.n": 0.0},
+                                            {"r": 50.0}, None, None, "l2")}
+    assert "yaw_moment.n" not in found
+    value, error = found["buoyancy.delta"].runs["noisy_r"]
+    assert value == pytest.approx(-2.0, abs=max(3 * error, 0.15))
+
 @pytest.mark.parametrize("cells, tau2, day_mean", [
     # Equal errors 1, values 0 and 2: Q = 2 on 1 degree of freedom, C = 2 - 2/2 = 1, tau^2 = 1.
     pytest.param([(0.0, 1.0), (2.0, 1.0)], 1.0, 1.0, id="equal-errors"),

@@ -113,15 +113,11 @@ def fit_per_run(whole: Sequence[Run], parts: Mapping[str, Sequence[Run]], vehicl
                  and (effect != "yaw_moment" or f"{effect}.{short}" in values)]
         if not shows:
             continue
-        base = {k: v for k, v in values.items() if k not in {f"{e}.{q}" for e, q in shows}}
-        try:
-            fitter = EffectFitter(list(parts[run.name]), vehicle, noise, model, channels=channels, loss=loss)
-            fit = fitter.fit([e for e, _ in shows], parameters={e: [q] for e, q in shows}, base=base,
-                             max_nfev=PER_RUN_NFEV, final_jacobian="chord")
-        except (IdentifiabilityError, OdinError):
+        fitted = _fit_one_run(EffectFitter(list(parts[run.name]), vehicle, noise, model, channels=channels,
+                                           loss=loss), shows, values)
+        if fitted is None:
             continue
-        if not fit.success:
-            continue
+        fitter, fit, shows = fitted
         for effect, short in shows:
             # A value at its bound or outside physics stands for something else: the run keeps its day's.
             if short not in fit.params.get(effect, {}) or fitter.settings.implausibility(effect, fit.params[effect]):
@@ -136,6 +132,29 @@ def fit_per_run(whole: Sequence[Run], parts: Mapping[str, Sequence[Run]], vehicl
             entry.days = _day_means(entry)
             out.append(entry)
     return out
+
+
+def _fit_one_run(fitter: EffectFitter, shows: list[tuple[str, str]], values: Mapping[str, float]):
+    """The fitter, the converged fit of ``shows`` on its one run and the parameters it kept, or None.
+
+    A parameter the run does not determine (a yaw moment on a run that barely turns) is held at
+    ``values`` and the others fitted without it, not the whole run's values given up.
+    """
+    while shows:
+        base = {k: v for k, v in values.items() if k not in {f"{e}.{q}" for e, q in shows}}
+        try:
+            fit = fitter.fit([e for e, _ in shows], parameters={e: [q] for e, q in shows}, base=base,
+                             max_nfev=PER_RUN_NFEV, final_jacobian="chord")
+        except IdentifiabilityError as exc:
+            culprit = [(e, q) for e, q in shows if f"effect '{e}' cannot" in str(exc)]
+            if not culprit:
+                return None
+            shows = [pair for pair in shows if pair not in culprit]
+            continue
+        except OdinError:
+            return None
+        return (fitter, fit, shows) if fit.success else None
+    return None
 
 
 def _shows(run: Run, effect: str, channels: Sequence[str] | None) -> bool:
