@@ -40,11 +40,12 @@ class SensorReadings:
         self.depth = np.array([p[self.index[f"depth.{a}"]] for a in "xyz"], float)
         self.dvl = np.array([p[self.index[f"dvl.{a}"]] for a in "xyz"], float)
         self._of_index = {i: name for name, i in self.index.items()}
+        self._active = bool(np.any(self.depth != 0.0) or np.any(self.dvl != 0.0))
 
     @property
     def active(self) -> bool:
         """Whether any offset is non-zero (otherwise the readings are the state)."""
-        return bool(np.any(self.depth != 0.0) or np.any(self.dvl != 0.0))
+        return self._active
 
     def offset_parameter(self, index: int) -> str | None:
         """``depth.x`` ... when parameter vector entry ``index`` is an offset, else None."""
@@ -77,6 +78,10 @@ class SensorReadings:
             The parameter vector entry the direction moves (None: an initial-pose direction).
         """
         moved = self.offset_parameter(parameter) if parameter is not None else None
+        if moved is None and not self.active:
+            # Readings that are the state, along a direction that moves no sensor: the state's own
+            # sensitivity (a fit calls this for every direction of every piece; the masks cost more).
+            return column
         depth = rows == DEPTH_ROW
         if depth.any() and (np.any(self.depth != 0.0) or (moved or "").startswith("depth")):
             phi, theta = states[depth, 3], states[depth, 4]
