@@ -8,6 +8,7 @@ through :class:`SensorReadings`; with both offsets zero (the default) the readin
 
 from __future__ import annotations
 
+import weakref
 from typing import Callable
 
 import numpy as np
@@ -24,6 +25,21 @@ def _down(phi, theta) -> np.ndarray:
     return np.column_stack([-np.sin(theta), np.cos(theta) * np.sin(phi), np.cos(theta) * np.cos(phi)])
 
 
+#: Model -> where its offsets sit in the parameter vector (one SensorReadings is made per simulation).
+_LAYOUTS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+def _offset_layout(model: OdinModel):
+    """``index`` (``depth.x`` ... -> parameter entry), its inverse, and the depth and DVL entries."""
+    layout = _LAYOUTS.get(model)
+    if layout is None:
+        index = {f"{sensor}.{a}": model.index[f"sensor_offset.{sensor}.{a}"] for sensor in OFFSET_SENSORS for a in "xyz"}
+        layout = (index, {i: name for name, i in index.items()}, [index[f"depth.{a}"] for a in "xyz"],
+                  [index[f"dvl.{a}"] for a in "xyz"])
+        _LAYOUTS[model] = layout
+    return layout
+
+
 class SensorReadings:
     """The readings of one parameter vector's sensors.
 
@@ -35,11 +51,9 @@ class SensorReadings:
     """
 
     def __init__(self, model: OdinModel, p: np.ndarray):
-        self.index = {f"{sensor}.{a}": model.index[f"sensor_offset.{sensor}.{a}"]
-                      for sensor in OFFSET_SENSORS for a in "xyz"}
-        self.depth = np.array([p[self.index[f"depth.{a}"]] for a in "xyz"], float)
-        self.dvl = np.array([p[self.index[f"dvl.{a}"]] for a in "xyz"], float)
-        self._of_index = {i: name for name, i in self.index.items()}
+        self.index, self._of_index, depth, dvl = _offset_layout(model)
+        self.depth = np.asarray(p, float)[depth]
+        self.dvl = np.asarray(p, float)[dvl]
         self._active = bool(np.any(self.depth != 0.0) or np.any(self.dvl != 0.0))
 
     @property

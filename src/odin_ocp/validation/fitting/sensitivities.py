@@ -317,7 +317,8 @@ def predict(model: OdinModel, prepared: PreparedRun, p: np.ndarray, pose0: np.nd
         current = [p[model.index[f"current.c{a}"]] for a in "xyz"]
         nu0 = np.concatenate([drifting_velocity(pose0[3:6], current), np.zeros(3)])
         velocity = np.where(prepared.velocity_measured > 0, prepared.initial_velocity, nu0)
-        velocity[0:3] -= prepared.velocity_measured[0:3] * np.cross(velocity[3:6], readings.dvl)
+        if readings.dvl.any():  # a DVL off the centre reads omega x r_s too (np.cross costs 90 us a call)
+            velocity[0:3] -= prepared.velocity_measured[0:3] * np.cross(velocity[3:6], readings.dvl)
         z0 = np.concatenate([pose0, velocity, prepared.first_command])
         out = march(model, prepared.grid, z0, p, rows=prepared.sample_step, columns=n)
         return readings.apply(out), np.zeros((prepared.n_residuals, 0))
