@@ -23,7 +23,7 @@ import numpy as np
 from ...common.errors import IdentifiabilityError, OdinError
 from ...model.dynamics import OdinModel
 from ...model.vehicle import Vehicle
-from ..fitting.effect_fitter import EffectFitter
+from ..fitting.effect_fitter import EffectFitter, unidentified
 from ..runs.run_file import Run
 from .method import run_day
 
@@ -113,11 +113,10 @@ def fit_per_run(whole: Sequence[Run], parts: Mapping[str, Sequence[Run]], vehicl
                  and (effect != "yaw_moment" or f"{effect}.{short}" in values)]
         if not shows:
             continue
-        fitted = _fit_one_run(EffectFitter(list(parts[run.name]), vehicle, noise, model, channels=channels,
-                                           loss=loss), shows, values)
-        if fitted is None:
+        fitter = EffectFitter(list(parts[run.name]), vehicle, noise, model, channels=channels, loss=loss)
+        fit, shows = _fit_one_run(fitter, shows, values)
+        if fit is None:
             continue
-        fitter, fit, shows = fitted
         for effect, short in shows:
             # A value at its bound or outside physics stands for something else: the run keeps its day's.
             if short not in fit.params.get(effect, {}) or fitter.settings.implausibility(effect, fit.params[effect]):
@@ -135,7 +134,7 @@ def fit_per_run(whole: Sequence[Run], parts: Mapping[str, Sequence[Run]], vehicl
 
 
 def _fit_one_run(fitter: EffectFitter, shows: list[tuple[str, str]], values: Mapping[str, float]):
-    """The fitter, the converged fit of ``shows`` on its one run and the parameters it kept, or None.
+    """The converged fit of ``shows`` on the fitter's one run and the parameters it kept, or (None, []).
 
     A parameter the run does not determine (a yaw moment on a run that barely turns) is held at
     ``values`` and the others fitted without it, not the whole run's values given up.
@@ -146,15 +145,15 @@ def _fit_one_run(fitter: EffectFitter, shows: list[tuple[str, str]], values: Map
             fit = fitter.fit([e for e, _ in shows], parameters={e: [q] for e, q in shows}, base=base,
                              max_nfev=PER_RUN_NFEV, final_jacobian="chord")
         except IdentifiabilityError as exc:
-            culprit = [(e, q) for e, q in shows if f"effect '{e}' cannot" in str(exc)]
-            if not culprit:
-                return None
-            shows = [pair for pair in shows if pair not in culprit]
+            culprit = unidentified(exc, [e for e, _ in shows])
+            if culprit is None:
+                break
+            shows = [pair for pair in shows if pair[0] != culprit]
             continue
         except OdinError:
-            return None
-        return (fitter, fit, shows) if fit.success else None
-    return None
+            break
+        return (fit, shows) if fit.success else (None, [])
+    return None, []
 
 
 def _shows(run: Run, effect: str, channels: Sequence[str] | None) -> bool:

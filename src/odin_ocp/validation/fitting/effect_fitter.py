@@ -436,6 +436,11 @@ def with_parameters(vehicle: Vehicle, values: Mapping[str, float]) -> Vehicle:
     return replace(vehicle, values=merged, document=document)
 
 
+def unidentified(exc: IdentifiabilityError, names: Sequence[str]) -> str | None:
+    """The one of ``names`` that ``exc`` says the runs cannot identify (None: it names none)."""
+    return next((n for n in names if f"effect '{n}' cannot" in str(exc)), None)
+
+
 def fit_identifiable(fitter: EffectFitter, names: Sequence[str], warm: Fit, none_left: bool = False,
                      **options) -> tuple[Fit, dict[str, str]]:
     """Fit ``names`` together, leaving out those the runs cannot identify (one at a time); with
@@ -452,7 +457,7 @@ def fit_identifiable(fitter: EffectFitter, names: Sequence[str], warm: Fit, none
         try:
             return fitter.fit(names, warm=warm, **options), left_out
         except IdentifiabilityError as exc:
-            culprit = next((n for n in names if f"effect '{n}' cannot" in str(exc)), None)
+            culprit = unidentified(exc, names)
             if culprit is None or (len(names) == 1 and not none_left):
                 raise
             names.remove(culprit)
