@@ -88,6 +88,25 @@ def test_a_lead_in_without_commands_is_no_evidence(odin):
     assert find_lead_in(run, odin) is None
 
 
+def test_a_lead_in_while_the_vehicle_swings_back_after_a_push_is_found(odin):
+    """The vehicle let go with a roll push rocks on its righting moment through the lead-in: that
+    motion is the vehicle's own, not a response to the logged yaw commands, which it never makes."""
+    from odin_ocp.model.thrusters import allocation_matrix
+
+    authority = float(np.abs(allocation_matrix(odin))[3] @ np.asarray(odin.thrust_forward, float))
+    push = [Arc(0.5, wrench=np.array([0, 0, 0, 0.8 * authority, 0, 0])), Arc(LEAD_IN - 0.5, wrench=np.zeros(6))]
+    telegraph = _yaw_telegraph(odin)
+    run, _ = synthesize(Schedule(tuple(push) + telegraph.arcs, name="push"), seed=9, channels=RATES, name="pushed")
+    first = run.thrusts[np.argmax(run.time >= LEAD_IN + 0.05)]
+    thrusts = run.thrusts.copy()
+    thrusts[run.time < LEAD_IN] = first
+    run = dataclasses.replace(run, thrusts=thrusts, wrench=None)
+    swing = np.ptp(run.measured["p"][(run.time > 0.5) & (run.time < LEAD_IN)])
+    assert swing > np.radians(10.0)  # the vehicle's own motion is large beside the rate noise
+    stretch = find_lead_in(run, odin)
+    assert stretch is not None and stretch.start == pytest.approx(0.0)
+    assert LEAD_IN - 1.0 <= stretch.end <= LEAD_IN + 0.5, stretch
+
 def test_depth_samples_no_vehicle_reaches_are_set_aside_alone(odin):
     run, _ = synthesize(SURGE, seed=8, name="flipped")
     z = run.measured["z"].copy()

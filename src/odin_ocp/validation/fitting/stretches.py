@@ -5,10 +5,13 @@ Real logs hold stretches where the log is not what the vehicle did:
 - **commands the thrusters did not act on** (a lead-in): a controller or a topside program
   logs large commands while the thrusters are not yet armed, or not yet in the water. Over
   every :data:`WINDOW` s from the run's start, the vehicle's model is simulated from the
-  measured state at the window's start with the logged commands: where the model says the
-  commands must move a measured rate (or velocity) well beyond its noise and the measured
-  channels stay at a small part of that (pooled over the channels that tell, so that the one
-  the commands drive hardest decides), the thrusters did not act. The stretch runs from
+  measured state at the window's start twice: with the logged commands and with no thrust.
+  What the commands add is the difference of the two; what the vehicle did beyond its own
+  motion (a vehicle let go rolls and pitches back on its righting moment, thrusters or not)
+  is the measured channel less the simulation without thrust. On the channel the commands
+  drive hardest (in units of the excursion that tells, below), a response under
+  :data:`NOT_ACTING_SHARE` of what the commands add says the thrusters did not act, one above
+  :data:`ACTING_SHARE` that they did, and one in between tells neither. The stretch runs from
   the start to the end of the last window without a response before the first with one.
 - **contact** with the pool's bottom (or a wall): the depth stops at the deepest the run goes
   while the model, from the measured state, says the commands drive the vehicle deeper, for
@@ -26,9 +29,9 @@ Real logs hold stretches where the log is not what the vehicle did:
 
 A model built from a vehicle file that is far from the truth could see any stretch as "not
 acting"; the tests are one-sided on purpose (the measured response must be under
-:data:`NOT_ACTING_SHARE` of the predicted one, root-sum-square over the channels, with the predicted one beyond both
-:data:`EXCURSION_NOISE` noise levels and a floor), so that a model a few tens of per cent off
-never flags a run whose thrusters act.
+:data:`NOT_ACTING_SHARE` of the predicted one on the channel the commands drive hardest, with
+the predicted one beyond both :data:`EXCURSION_NOISE` noise levels and a floor), so that a model
+a few tens of per cent off never flags a run whose thrusters act.
 """
 
 from __future__ import annotations
@@ -49,8 +52,10 @@ from ..comparison.simulation import RK4_MAX_STEP, simulate_samples
 #: Length of the windows the model is simulated over, s, and their spacing.
 WINDOW = 1.0
 WINDOW_STEP = 0.5
-#: A measured response under this share of the predicted one is no response.
+#: A measured response under this share of the predicted one is no response...
 NOT_ACTING_SHARE = 0.2
+#: ...and one above this share is one (a model a few tens of per cent off in between tells neither).
+ACTING_SHARE = 0.5
 #: A predicted excursion must exceed this many noise levels, and the floor below, to tell.
 EXCURSION_NOISE = 6.0
 #: Smallest predicted excursion (RMS of the change over a window) that tells, per channel (SI).
@@ -155,10 +160,12 @@ def _measured_state(run: Run, row: int) -> np.ndarray:
 
 def _excursions(run: Run, vehicle: Vehicle, model: OdinModel, rows: np.ndarray, thrusts: np.ndarray,
                 channels: Sequence[str]) -> dict[str, tuple[float, float]]:
-    """Per channel over ``rows``: (predicted, measured) RMS of the change from the window's start."""
+    """Per channel over ``rows``: (predicted, measured) RMS of what the commands add to the
+    vehicle's motion without thrust, in the model and in the measurements (module docstring)."""
     x0 = _measured_state(run, int(rows[0]))
     time = run.time[rows] - run.time[rows[0]]
-    states = simulate_samples(model, time, thrusts[rows], x0, model.p_nominal, RK4_MAX_STEP)
+    commanded = simulate_samples(model, time, thrusts[rows], x0, model.p_nominal, RK4_MAX_STEP)
+    unforced = simulate_samples(model, time, np.zeros_like(thrusts[rows]), x0, model.p_nominal, RK4_MAX_STEP)
     out = {}
     for channel in channels:
         k = MEASURED_CHANNELS.index(channel)
@@ -166,8 +173,8 @@ def _excursions(run: Run, vehicle: Vehicle, model: OdinModel, rows: np.ndarray, 
         finite = np.isfinite(values)
         if finite.sum() < MIN_SAMPLES:
             continue
-        predicted = states[finite, k] - x0[k]
-        measured = values[finite] - x0[k]
+        predicted = commanded[finite, k] - unforced[finite, k]
+        measured = values[finite] - unforced[finite, k]
         out[channel] = (float(np.sqrt(np.mean(predicted ** 2))), float(np.sqrt(np.mean(measured ** 2))))
     return out
 
@@ -191,18 +198,17 @@ def find_lead_in(run: Run, vehicle: Vehicle, model: OdinModel | None = None,
     not_acting_until = None
     for rows in _windows(run):
         excursions = _excursions(run, vehicle, model, rows, thrusts, channels)
-        telling = {c: (pred, meas) for c, (pred, meas) in excursions.items()
-                   if pred > max(EXCURSION_NOISE * noise[c], EXCURSION_FLOOR[c])}
+        telling = {c: (pred / floor, pred, meas) for c, (pred, meas) in excursions.items()
+                   if pred > (floor := max(EXCURSION_NOISE * noise[c], EXCURSION_FLOOR[c]))}
         if not telling:
             continue  # small commands: no evidence either way
-        # Pooled over the channels that tell: the channel the commands drive hardest decides,
-        # a vehicle rocking a little in the others does not.
-        predicted = sum(pred ** 2 for pred, _ in telling.values())
-        measured = sum(meas ** 2 for _, meas in telling.values())
-        if measured < NOT_ACTING_SHARE ** 2 * predicted:
+        # The channel the commands drive hardest decides; a vehicle rocking in the others, more
+        # or less than a model of its free motion says, does not.
+        _, predicted, measured = max(telling.values())
+        if measured < NOT_ACTING_SHARE * predicted:
             not_acting_until = float(run.time[rows[-1]])
-            continue
-        break
+        elif measured > ACTING_SHARE * predicted:
+            break
     if not_acting_until is None:
         return None
     # Cut where the last window without a response ends: a model restarted there from the
@@ -212,7 +218,7 @@ def find_lead_in(run: Run, vehicle: Vehicle, model: OdinModel | None = None,
         return None
     largest = _largest_command(run, thrusts, end)
     why = (f"commands the thrusters did not act on: up to {largest} logged while the measured "
-           f"{'/'.join(channels)} stayed at their noise")
+           f"{'/'.join(channels)} moved as without thrust")
     return LeftOut(float(run.time[0]), end, why, "lead-in")
 
 
