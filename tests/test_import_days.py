@@ -105,12 +105,17 @@ def test_import_with_vehicle_then_compare_diagnose_and_fit(shared_data, tmp_path
 
 
 # bag, the stretches find_stretches leaves out: (kind, from, to) with None for the run's end. The
-# May controller logs 2-3 s of commands before the thrusters act, and two runs end floating at the
-# surface (their depth stops at 0.24 and 0.27 m, the shallowest of the day's runs, and stays).
+# May controller logs 2-3 s of commands before the thrusters act (the logged block of near-constant
+# commands ends at 1.6 s in stepAllAttitude, 2.3 s in sinQA1F05 and 2.5 s in sinDepthA05F01), and
+# two runs end floating at the surface (their depth stops at 0.24 and 0.27 m, the shallowest of the
+# day's runs, and stays). sinQA1F05 and sinDepthA05F01 rock back on their righting moment through
+# their lead-ins: the vehicle's own motion, which is no response to the commands.
 MAY_STRETCHES = [
     ("stepAllAttitude_2016-05-25-09-15-24", [("lead-in", 0.0, (1.5, 2.5)), ("surface", (13.0, 14.0), None)]),
     ("sinPA1F05_2016-05-25-08-24-36", [("surface", (11.5, 12.5), None)]),
-    ("sinQA1F05_2016-05-25-08-26-38", []),  # held at 0.57-0.61 m: not the surface
+    ("sinQA1F05_2016-05-25-08-26-38", [("lead-in", 0.0, (2.0, 3.0))]),  # held at 0.57-0.61 m: not the surface
+    # It touches the surface at 14.6-16.4 s and dives again: no end at the surface.
+    ("sinDepthA05F01_2016-05-25-09-37-41", [("lead-in", 0.0, (2.0, 3.0))]),
 ]
 
 
