@@ -198,13 +198,13 @@ def find_lead_in(run: Run, vehicle: Vehicle, model: OdinModel | None = None,
     not_acting_until = None
     for rows in _windows(run):
         excursions = _excursions(run, vehicle, model, rows, thrusts, channels)
-        telling = {c: (pred / floor, pred, meas) for c, (pred, meas) in excursions.items()
-                   if pred > (floor := max(EXCURSION_NOISE * noise[c], EXCURSION_FLOOR[c]))}
+        floors = {c: max(EXCURSION_NOISE * noise[c], EXCURSION_FLOOR[c]) for c in excursions}
+        telling = [(pred / floors[c], pred, meas) for c, (pred, meas) in excursions.items() if pred > floors[c]]
         if not telling:
             continue  # small commands: no evidence either way
         # The channel the commands drive hardest decides; a vehicle rocking in the others, more
         # or less than a model of its free motion says, does not.
-        _, predicted, measured = max(telling.values())
+        _, predicted, measured = max(telling)
         if measured < NOT_ACTING_SHARE * predicted:
             not_acting_until = float(run.time[rows[-1]])
         elif measured > ACTING_SHARE * predicted:
