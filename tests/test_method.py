@@ -83,6 +83,15 @@ def test_runs_whose_thrusters_act_from_the_start_have_no_lead_in(odin, seed):
     assert window.left_out == [] and window.run is run
 
 
+
+@pytest.mark.parametrize("seed", [1, 2, 5], ids=lambda s: f"seed{s}")
+def test_thrusters_that_deliver_a_quarter_of_their_table_still_act(odin, seed):
+    """A response of 0.25 of what the model predicts falls between NOT_ACTING_SHARE and ACTING_SHARE
+    in every window: no evidence that the thrusters did not act, and no lead-in."""
+    weak = {"thruster_gain": {f"g{i}": 0.25 for i in range(1, 9)}, "drag": {"yaw": 1.4}}
+    run, _ = synthesize(_yaw_telegraph(odin), seed=seed, channels=RATES, name=f"weak{seed}", effects=weak)
+    assert find_lead_in(run, odin) is None
+
 def test_a_lead_in_without_commands_is_no_evidence(odin):
     run, _ = synthesize(_yaw_telegraph(odin, lead_in=LEAD_IN), seed=4, channels=RATES, name="quiet start")
     assert find_lead_in(run, odin) is None
