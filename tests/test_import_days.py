@@ -106,7 +106,7 @@ def test_import_with_vehicle_then_compare_diagnose_and_fit(shared_data, tmp_path
 
 # bag, the stretches find_stretches leaves out: (kind, from, to) with None for the run's end. The
 # May controller logs 2-3 s of commands before the thrusters act (the logged block of near-constant
-# commands ends at 1.6 s in stepAllAttitude, 2.3 s in sinQA1F05 and 2.5 s in sinDepthA05F01), and
+# commands ends at 1.6 s in stepAllAttitude, 2.2 s in sinQA1F05 and 2.5 s in sinDepthA05F01), and
 # two runs end floating at the surface (their depth stops at 0.24 and 0.27 m, the shallowest of the
 # day's runs, and stays). sinQA1F05 and sinDepthA05F01 rock back on their righting moment through
 # their lead-ins: the vehicle's own motion, which is no response to the commands.
