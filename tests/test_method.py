@@ -37,6 +37,15 @@ def _yaw_telegraph(vehicle, lead_in: float = 0.0, periods: int = 6) -> Schedule:
     return Schedule(tuple(arcs), name="yaw telegraph")
 
 
+def _idle_until_lead_in_ends(run):
+    """``run`` as a log of disarmed thrusters records it: over the first LEAD_IN s the telegraph's
+    first command is logged, whatever the truth did then."""
+    first = run.thrusts[np.argmax(run.time >= LEAD_IN + 0.05)]
+    thrusts = run.thrusts.copy()
+    thrusts[run.time < LEAD_IN] = first
+    return dataclasses.replace(run, thrusts=thrusts, wrench=None)
+
+
 def _logged(run, day: str):
     """``run`` as an imported log of ``day`` records it."""
     run = dataclasses.replace(run, metadata={**run.metadata, "source_log": f"{run.name}.bag",
@@ -54,11 +63,7 @@ def lead_in_run(odin):
     """A yaw telegraph whose thrusters start only after LEAD_IN s, with the telegraph's first command
     logged over the lead-in (what a log of disarmed thrusters holds)."""
     run, _ = synthesize(_yaw_telegraph(odin, lead_in=LEAD_IN), seed=3, channels=RATES, name="lead_in")
-    early = run.time < LEAD_IN
-    first = run.thrusts[np.argmax(run.time >= LEAD_IN + 0.05)]
-    thrusts = run.thrusts.copy()
-    thrusts[early] = first
-    return dataclasses.replace(run, thrusts=thrusts, wrench=None)
+    return _idle_until_lead_in_ends(run)
 
 
 def test_commands_the_thrusters_did_not_act_on_are_found_and_end_where_the_truth_starts(lead_in_run, odin):
@@ -106,10 +111,7 @@ def test_a_lead_in_while_the_vehicle_swings_back_after_a_push_is_found(odin):
     push = [Arc(0.5, wrench=np.array([0, 0, 0, 0.8 * authority, 0, 0])), Arc(LEAD_IN - 0.5, wrench=np.zeros(6))]
     telegraph = _yaw_telegraph(odin)
     run, _ = synthesize(Schedule(tuple(push) + telegraph.arcs, name="push"), seed=9, channels=RATES, name="pushed")
-    first = run.thrusts[np.argmax(run.time >= LEAD_IN + 0.05)]
-    thrusts = run.thrusts.copy()
-    thrusts[run.time < LEAD_IN] = first
-    run = dataclasses.replace(run, thrusts=thrusts, wrench=None)
+    run = _idle_until_lead_in_ends(run)
     swing = np.ptp(run.measured["p"][(run.time > 0.5) & (run.time < LEAD_IN)])
     assert swing > np.radians(10.0)  # the vehicle's own motion is large beside the rate noise
     stretch = find_lead_in(run, odin)
@@ -263,10 +265,7 @@ def test_fit_leaves_out_the_lead_in_and_judges_the_stretch_it_fitted(odin):
 
     run, _ = synthesize(_yaw_telegraph(odin, lead_in=LEAD_IN), seed=6, channels=RATES, name="idle start",
                         effects={"drag": {"yaw": 1.4}})
-    first = run.thrusts[np.argmax(run.time >= LEAD_IN + 0.05)]
-    thrusts = run.thrusts.copy()
-    thrusts[run.time < LEAD_IN] = first
-    run = dataclasses.replace(run, thrusts=thrusts, wrench=None)
+    run = _idle_until_lead_in_ends(run)
     result = fit([run], effects=["drag"], vehicle=odin)
     assert result.params["drag"]["yaw"] == pytest.approx(1.4, rel=0.05)
     [entry] = result.estimation
@@ -301,10 +300,7 @@ def test_compare_names_the_lead_in_diagnose_leaves_out_and_still_judges_the_whol
     from odin_ocp import compare
 
     run, _ = synthesize(_yaw_telegraph(odin, lead_in=LEAD_IN), seed=7, channels=RATES, name="idle compare")
-    first = run.thrusts[np.argmax(run.time >= LEAD_IN + 0.05)]
-    thrusts = run.thrusts.copy()
-    thrusts[run.time < LEAD_IN] = first
-    run = dataclasses.replace(run, thrusts=thrusts, wrench=None)
+    run = _idle_until_lead_in_ends(run)
     comparison = compare(run, odin)
     stretch = find_lead_in(run, odin)
     [named] = comparison.to_dict()["left_out"]
