@@ -95,11 +95,12 @@ def test_import_with_vehicle_then_compare_diagnose_and_fit(shared_data, tmp_path
     assert main(["diagnose", str(run), "--no-figures", "--out", str(tmp_path / "d")]) == 0, capsys.readouterr().err
     assert main(["fit", str(run), "--effect", "buoyancy", "--out", str(tmp_path / "f")]) == 0
     fitted = capsys.readouterr().out
-    # The run sinks against the published model (0.5 m in its 10 s with no vertical thrust): a net
-    # buoyancy of -1.5 to -4 N (fitted over 3-s segments with Huber's loss, the method chosen
-    # for a logged run, -2.2 N; whole-run least squares -3.2 N).
+    # With no vertical thrust the run sinks at a steady 0.14 m/s (2.0 to 2.9 m in 6.5 s) until it
+    # rests on the bottom, which is left out: its net weight is the heave drag at that speed,
+    # (20.52 + 118.16 * 0.14) * 0.14 = 5.2 N with the vehicle file's drag. (With its last 3 s on
+    # the bottom kept in the fit, the buoyancy came out at -2.2 N.)
     delta = float(fitted.split("buoyancy: delta = ")[1].split()[0])
-    assert -4.0 < delta < -1.5, fitted
+    assert -6.0 < delta < -4.4, fitted
     assert main(["fit", str(run), "--effect", "buoyancy", "--vehicle", str(VEHICLE), "--out",
                  str(tmp_path / "g")]) == 0
 
@@ -109,18 +110,22 @@ def test_import_with_vehicle_then_compare_diagnose_and_fit(shared_data, tmp_path
 # commands ends at 1.6 s in stepAllAttitude, 2.2 s in sinQA1F05 and 2.5 s in sinDepthA05F01), and
 # two runs end floating at the surface (their depth stops at 0.24 and 0.27 m, the shallowest of the
 # day's runs, and stays). sinQA1F05 and sinDepthA05F01 rock back on their righting moment through
-# their lead-ins: the vehicle's own motion, which is no response to the commands.
-MAY_STRETCHES = [
+# their lead-ins: the vehicle's own motion, which is no response to the commands. test1_t3_t4 of
+# 04-04 commands only the horizontal thrusters 3 and 4: it sinks at a steady 0.14 m/s from 2.0 m
+# and stops at 2.90 m, its deepest, at 6.8 s (the depth 3 cm short of it from about 6.5 s), then
+# stays within 0.12 m of it: nothing but a floor or a wall stops a sinking vehicle at once.
+DAY_STRETCHES = [
     ("stepAllAttitude_2016-05-25-09-15-24", [("lead-in", 0.0, (1.5, 2.5)), ("surface", (13.0, 14.0), None)]),
     ("sinPA1F05_2016-05-25-08-24-36", [("surface", (11.5, 12.5), None)]),
     ("sinQA1F05_2016-05-25-08-26-38", [("lead-in", 0.0, (2.0, 3.0))]),  # held at 0.57-0.61 m: not the surface
     # It touches the surface at 14.6-16.4 s and dives again: no end at the surface.
     ("sinDepthA05F01_2016-05-25-09-37-41", [("lead-in", 0.0, (2.0, 3.0))]),
+    ("test1_t3_t4_2016-04-04-14-57-52", [("contact", (6.0, 6.8), None)]),
 ]
 
 
-@pytest.mark.parametrize("stem, expected", MAY_STRETCHES, ids=[s[0].split("_2016")[0] for s in MAY_STRETCHES])
-def test_the_may_runs_lead_in_and_surface_are_left_out(stem, expected, shared_data, tmp_path):
+@pytest.mark.parametrize("stem, expected", DAY_STRETCHES, ids=[s[0].split("_2016")[0] for s in DAY_STRETCHES])
+def test_the_lead_ins_the_surface_and_the_bottom_are_left_out(stem, expected, shared_data, tmp_path):
     from odin_ocp.model.vehicle import load_vehicle
     from odin_ocp.validation.fitting.stretches import find_stretches
 

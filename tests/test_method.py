@@ -176,6 +176,73 @@ def test_runs_that_do_not_end_floating_at_the_surface_keep_their_end(odin, profi
     assert find_stretches(run, odin).window[1] == pytest.approx(float(run.time[-1]))
 
 
+#: The synthetic floor: a vehicle sinking at SINK m/s from 2.0 m lands on it at FLOOR m at LANDS s.
+SINK, FLOOR, LANDS = 0.14, 2.9, 6.4
+
+
+def _sink_to_floor(settle: float = 0.0, floor: float = FLOOR, lands: float = LANDS):
+    """Sinking at SINK m/s from 2.0 m, to ``floor`` at ``lands`` s, then ``settle`` m back up over 1 s."""
+    start = floor - SINK * lands
+
+    def profile(t):
+        return np.minimum(floor, start + SINK * t) - settle * np.clip(t - lands, 0.0, 1.0)
+    return profile
+
+
+def _heave_telegraph(odin, lift: float) -> Schedule:
+    """The 8-period yaw telegraph, with a heave force of ``lift`` N upwards from LANDS s on."""
+    arcs = []
+    for k, arc in enumerate(_yaw_telegraph(odin, periods=8).arcs):
+        end = 1.5 * (k + 1)
+        if end <= LANDS or 1.5 * k >= LANDS:
+            arcs.append(Arc(1.5, wrench=arc.wrench + (0 if end <= LANDS else np.array([0, 0, -lift, 0, 0, 0]))))
+        else:  # the arc the vehicle lands in: split where the lift starts
+            arcs += [Arc(LANDS - 1.5 * k, wrench=arc.wrench), Arc(end - LANDS, wrench=arc.wrench + np.array([0, 0, -lift, 0, 0, 0]))]
+    return Schedule(tuple(arcs), name="heave telegraph")
+
+
+def _stopping_force(odin) -> float:
+    """What stops a descent at SINK m/s: the heave drag there times SINK, N."""
+    return (odin.values["drag.linear.heave"] + 2 * odin.values["drag.quadratic.heave"] * SINK) * SINK
+
+
+@pytest.mark.parametrize("settle", [0.0, 0.08], ids=["stays", "settles 8 cm up"])
+def test_a_steady_descent_that_stops_at_the_runs_deepest_without_a_command_is_contact(odin, settle):
+    run = _depth_profile(odin, _sink_to_floor(settle), "floor")
+    window = find_stretches(run, odin)
+    [stretch] = window.left_out
+    assert stretch.kind == "contact" and "bottom" in stretch.why
+    # The depth comes within 3 cm of its deepest 0.5-s median 0.21 s before it lands (0.14 m/s);
+    # settling back up at settle m/s lowers that median by up to settle / 2.
+    assert LANDS - (0.03 + settle / 2) / SINK - 0.02 <= stretch.start <= LANDS + 0.01, stretch
+    assert stretch.end == pytest.approx(float(run.time[-1]))
+    assert window.window[1] == pytest.approx(stretch.start) and window.run.time[-1] <= stretch.start
+
+
+@pytest.mark.parametrize("share, contact", [(0.2, True), (2.0, False)], ids=["a nudge", "a lift that stops it"])
+def test_a_descent_the_commands_stop_is_no_contact(odin, share, contact):
+    run, _ = synthesize(_heave_telegraph(odin, share * _stopping_force(odin)), seed=9, channels=RATES, name="lifted")
+    z = _sink_to_floor()(run.time) + np.random.default_rng(9).normal(0.0, 0.001, len(run.time))
+    run = dataclasses.replace(run, measured={**run.measured, "z": np.where(np.isfinite(run.measured["z"]), z, np.nan)})
+    kinds = [s.kind for s in find_stretches(run, odin).left_out]
+    assert kinds == (["contact"] if contact else [])
+
+
+@pytest.mark.parametrize("profile", [
+    lambda t: 2.0 + SINK * t,                                  # still sinking at the end
+    _sink_to_floor(lands=11.6),                                # landed in the last half second
+    lambda t: FLOOR - 0.9 * np.exp(-t / 2.0),                  # slowed down to it: a turn, no stop
+    # 0.16 m/s, then 0.06 m/s over the last 2 s before it lands (the 1.5 s before it comes within 3 cm)
+    lambda t: np.minimum(FLOOR, FLOOR - 0.12 + 0.16 * np.minimum(t - 4.4, 0) + 0.06 * np.maximum(t - 4.4, 0)),
+    lambda t: np.where(t < 8.0, _sink_to_floor()(t), FLOOR - 0.3 * (t - 8.0)),  # rose off it again
+    lambda t: FLOOR + 0.0 * t,                                 # never moved
+], ids=["still sinking", "too late", "slows to a stop", "slowed to 0.06 m/s, then stopped", "rises again",
+        "never sank"])
+def test_runs_that_do_not_end_resting_on_a_floor_keep_their_end(odin, profile):
+    run = _depth_profile(odin, profile, "kept")
+    assert [s.kind for s in find_stretches(run, odin).left_out] == []
+
+
 def test_dvl_zeros_between_readings_of_a_moving_vehicle_are_set_aside(odin):
     """A DVL that loses its bottom lock at speed reads 0 on all three axes (the TAUV 2022 runs, at
     0.3-0.4 m/s of sway): those readings are set aside; a vehicle at rest reading 0 is kept."""

@@ -13,10 +13,13 @@ Real logs hold stretches where the log is not what the vehicle did:
   :data:`NOT_ACTING_SHARE` of what the commands add says the thrusters did not act, one above
   :data:`ACTING_SHARE` that they did, and one in between tells neither. The stretch runs from
   the start to the end of the last window without a response before the first with one.
-- **contact** with the pool's bottom (or a wall): the depth stops at the deepest the run goes
-  while the model, from the measured state, says the commands drive the vehicle deeper, for
-  at least :data:`CONTACT_SECONDS`; the stretch runs to the run's end or until the vehicle
-  rises again. At the **surface**: the vehicle rises to the run's shallowest depth, no deeper
+- **contact** with the pool's bottom (or a wall, or a taut tether): a steady descent stops at
+  the deepest the run goes and the depth stays near it to the run's end, for at least
+  :data:`CONTACT_SECONDS`, while the commands do not change enough to stop it (a vehicle sinking
+  at its terminal speed, under the same commands, slows only as fast as drag lets it, never at
+  once). It is told from the depth and the commands alone: a vehicle file whose net weight is off
+  (the 2016 BlueROV sinks at 0.14 m/s on 04-04 without a vertical command) cannot say whether the
+  commands push it down. At the **surface**: the vehicle rises to the run's shallowest depth, no deeper
   than :data:`SURFACE_DEPTH` (where a pressure sensor a few decimetres under a vehicle's top
   reads when the top breaks the water), and stays there to the run's end (a floor: a depth that
   rises on through 0, as a simulation's can, has none); a vehicle that breaks
@@ -42,6 +45,7 @@ from typing import Sequence
 import numpy as np
 
 from ...model.dynamics import N_STATES, OdinModel
+from ...model.thrusters import thrusts_to_wrench
 from ...model.vehicle import Vehicle
 from ..runs.checks import MIN_SAMPLES, run_part
 from ..runs.columns import MEASURED_CHANNELS, unwrapped
@@ -63,13 +67,21 @@ EXCURSION_FLOOR = {"p": np.radians(3.0), "q": np.radians(3.0), "r": np.radians(3
                    "u": 0.05, "v": 0.05, "w": 0.05}
 #: A lead-in is left out only when it lasts at least this long, s.
 LEAD_IN_SECONDS = 1.0
-#: Contact: the depth stays within this much of the run's deepest, m, and moves less than
-#: CONTACT_MOTION over a window while the model says it would sink by more than
-#: CONTACT_PUSH, for at least CONTACT_SECONDS.
+#: Contact: a descent of at least CONTACT_SPEED m/s over the CONTACT_APPROACH s before the depth
+#: first comes within CONTACT_BAND m of the run's deepest, and no slower than STEADY_SHARE of
+#: the speed over the CONTACT_APPROACH s before that (a steady descent, not a turn)...
 CONTACT_BAND = 0.03
-CONTACT_MOTION = 0.02
-CONTACT_PUSH = 0.06
+CONTACT_SPEED = 0.05
+CONTACT_APPROACH = 1.5
+STEADY_SHARE = 0.5
+#: ...stops there: from then to the run's end, at least CONTACT_SECONDS, the depth sinks at under
+#: STOP_SHARE of that speed and its medians stay within CONTACT_STAY m of the deepest...
+STOP_SHARE = 0.25
+CONTACT_STAY = 0.15
 CONTACT_SECONDS = 1.0
+#: ...while the commanded vertical force drops by less than this share of what stopping takes
+#: (the heave drag at the descent's speed times the speed lost).
+COMMANDED_SHARE = 0.5
 #: At the surface: the shallowest depth is no deeper than SURFACE_DEPTH, m, reached from at least
 #: SURFACE_RISE deeper, and the depth stays within SURFACE_STAY of it to the run's end (a vehicle
 #: that dives again touched the surface and went on, which does not end the run).
@@ -300,7 +312,7 @@ def find_stretches(run: Run, vehicle: Vehicle, model: OdinModel | None = None) -
         if lead_in is not None:
             left_out.append(lead_in)
             start = lead_in.end
-        contact = find_contact(run, vehicle, model, thrusts, start)
+        contact = find_contact(run, vehicle, thrusts, start)
         if contact is not None:
             left_out.append(contact)
             end = contact.start
@@ -321,50 +333,75 @@ def find_stretches(run: Run, vehicle: Vehicle, model: OdinModel | None = None) -
     return RunWindow(kept, (start, end), left_out)
 
 
-def find_contact(run: Run, vehicle: Vehicle, model: OdinModel, thrusts: np.ndarray,
-                 after: float) -> LeftOut | None:
-    """The stretch at the end of ``run`` where it rests on the bottom, or None.
+def find_contact(run: Run, vehicle: Vehicle, thrusts: np.ndarray, after: float) -> LeftOut | None:
+    """The stretch at the end of ``run`` where it rests on the bottom (or against a wall), or None.
 
     Contact is only looked for at the run's end (from ``after`` on): a vehicle that
     rests on the bottom and then rises again would make two runs of one, which this
-    does not do.
+    does not do. The tests are in the module docstring and at :data:`CONTACT_SPEED`.
     """
     if "z" not in run.measured:
         return None
     values = run.measured["z"]
-    finite = np.isfinite(values)
-    if finite.sum() < 2 * MIN_SAMPLES:
+    rows = np.flatnonzero(np.isfinite(values) & (run.time >= after))
+    if len(rows) < 2 * MIN_SAMPLES:
         return None
-    deepest = float(np.max(values[finite]))
-    contact = []
-    for rows in _windows(run):
-        if run.time[rows[0]] < after:
-            continue
-        z = values[rows]
-        ok = np.isfinite(z)
-        if ok.sum() < MIN_SAMPLES:
-            contact.append(False)
-            continue
-        resting = np.ptp(z[ok]) < CONTACT_MOTION and float(np.min(z[ok])) > deepest - CONTACT_BAND
-        if not resting:
-            contact.append(False)
-            continue
-        x0 = _measured_state(run, int(rows[0]))
-        time = run.time[rows] - run.time[rows[0]]
-        states = simulate_samples(model, time, thrusts[rows], x0, model.p_nominal, RK4_MAX_STEP)
-        contact.append(bool(states[-1, 2] - x0[2] > CONTACT_PUSH))
-    windows = [rows for rows in _windows(run) if run.time[rows[0]] >= after]
-    if not contact or not contact[-1]:
+    z, time = values[rows], run.time[rows]
+    firsts, medians = _medians(z, time)
+    deepest = float(np.max(medians))
+    away = np.flatnonzero(medians < deepest - CONTACT_STAY)
+    left = 0 if not len(away) else (firsts[away[-1] + 1] if away[-1] + 1 < len(firsts) else len(z))
+    arrived = left + np.flatnonzero(z[left:] >= deepest - CONTACT_BAND)
+    if not len(arrived):
         return None
-    first = len(contact) - 1
-    while first > 0 and contact[first - 1]:
-        first -= 1
-    start = float(run.time[windows[first][0]])
+    start = float(time[arrived[0]])
     if float(run.time[-1]) - start < CONTACT_SECONDS:
         return None
+    late = (time >= start - CONTACT_APPROACH) & (time < start)
+    early = (time >= start - 2 * CONTACT_APPROACH) & (time < start - CONTACT_APPROACH)
+    resting = time >= start
+    if min(late.sum(), early.sum()) < MIN_SAMPLES:
+        return None
+    speed, before = _rate(time[late], z[late]), _rate(time[early], z[early])
+    if speed < CONTACT_SPEED or speed < STEADY_SHARE * before:
+        return None
+    stopped = _rate(time[resting], z[resting])
+    if stopped > STOP_SHARE * speed:
+        return None
+    down = _commanded_down_force(run, vehicle, thrusts)[rows]
+    drop = float(np.mean(down[late]) - np.mean(down[resting]))
+    drag = vehicle.values["drag.linear.heave"] + 2.0 * vehicle.values["drag.quadratic.heave"] * speed
+    if drop > COMMANDED_SHARE * drag * (speed - stopped):
+        return None  # the commands stopped it
     return LeftOut(start, float(run.time[-1]),
-                   f"resting on the bottom: depth stays at {deepest:.2f} m, the deepest of the run, while the "
-                   f"commands push it down", "contact")
+                   f"resting on the bottom or against a wall: its descent at {speed:.2f} m/s stops at "
+                   f"{deepest:.2f} m, the deepest of the run, and the commands did not stop it "
+                   f"(their vertical force changes by {-drop:+.1f} N)", "contact")
+
+
+def _rate(time: np.ndarray, values: np.ndarray) -> float:
+    """Slope of the straight line through ``values`` against ``time`` (per s)."""
+    return float(np.polyfit(time - time[0], values, 1)[0])
+
+
+def _commanded_down_force(run: Run, vehicle: Vehicle, thrusts: np.ndarray) -> np.ndarray:
+    """The commanded thrust's force along the world's down axis, N, per sample (level where no attitude)."""
+    force = thrusts_to_wrench(vehicle, thrusts)[:, :3]
+    angles = []
+    for channel in ("phi", "theta"):
+        values = run.measured.get(channel)
+        finite = np.flatnonzero(np.isfinite(values)) if values is not None else np.array([], int)
+        angles.append(np.interp(run.time, run.time[finite], values[finite]) if len(finite) else np.zeros(len(run.time)))
+    phi, theta = angles
+    return (-np.sin(theta) * force[:, 0] + np.cos(theta) * np.sin(phi) * force[:, 1]
+            + np.cos(theta) * np.cos(phi) * force[:, 2])
+
+
+def _medians(z: np.ndarray, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First index and median of each :data:`SPIKE_WINDOW`-s stretch of ``z`` (a lone spike sets no level)."""
+    bins = np.floor((time - time[0]) / SPIKE_WINDOW).astype(int)
+    firsts = np.concatenate([[0], np.flatnonzero(np.diff(bins)) + 1])
+    return firsts, np.array([float(np.median(part)) for part in np.split(z, firsts[1:])])
 
 
 def find_surface(run: Run, after: float) -> LeftOut | None:
@@ -383,10 +420,7 @@ def find_surface(run: Run, after: float) -> LeftOut | None:
     if len(rows) < 2 * MIN_SAMPLES:
         return None
     z, time = values[rows], run.time[rows]
-    # The floor from the medians of SPIKE_WINDOW s (a lone spike is no floor).
-    bins = np.floor((time - time[0]) / SPIKE_WINDOW).astype(int)
-    firsts = np.concatenate([[0], np.flatnonzero(np.diff(bins)) + 1])
-    medians = np.array([float(np.median(part)) for part in np.split(z, firsts[1:])])
+    firsts, medians = _medians(z, time)  # a lone spike is no floor
     shallowest = float(np.min(medians))
     if not SURFACE_TOLERANCE <= shallowest <= SURFACE_DEPTH:
         return None  # no surface there, or a depth that passes above it (no floor: no surface either)
