@@ -8,6 +8,9 @@ The whole chain as a user runs it (issue 25), each step a fresh ``odin-ocp`` pro
 2. ``odin-ocp diagnose`` of all sixteen runs, no option but ``--vehicle`` (the timed chain);
 3. the table: two folds, each ``diagnose FOLD --validate OTHER`` with no options, every run left
    out once; the runs of each fold mix the days and regimes (:data:`FOLDS`), never tuned to one.
+   With ``--leave-one-out``, instead, each run is judged by a diagnosis of the other fifteen (16
+   processes, about an hour on the 2-core machine; the chain is not timed): the nearest this set
+   comes to fitting on every given run and judging runs of the same days it never saw.
 
 Baseline, measured in the same run: one free-run simulation of one run (pitch_roll_2, 40.7 s,
 8,552 rate samples) with the published model, in-process, after the model is built (what any fit
@@ -19,7 +22,7 @@ the 5-s horizon fit % against holding the measured value; the summaries the issu
 (same-day 04-18 runs, other days, depth horizon against hold); the times.
 Target: import of sixteen bags and the diagnosis of sixteen runs under 120 s on the 2-core machine.
 
-Run: ``python benchmarks/realdata.py [--out DIR]``.
+Run: ``python benchmarks/realdata.py [--out DIR] [--leave-one-out [NAME,...]]``.
 """
 
 from __future__ import annotations
@@ -134,7 +137,13 @@ def excited(name: str, vehicle_runs: dict[str, Path], channels) -> list[str]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=None, help="directory for the runs and diagnoses (default: a temporary one)")
+    parser.add_argument("--leave-one-out", nargs="?", const=",".join(BAGS), default=None, metavar="NAME,...",
+                        help="judge each run (or each run named) by a diagnosis of the other fifteen, "
+                             "instead of the two folds; the chain is not timed")
     args = parser.parse_args()
+    alone = args.leave_one_out.split(",") if args.leave_one_out else []
+    if unknown := [n for n in alone if n not in BAGS]:
+        sys.exit(f"--leave-one-out: unknown run(s) {', '.join(unknown)} (known: {', '.join(BAGS)})")
     shared = Path(os.environ.get("ODIN_OCP_SHARED_DATA") or ROOT.parent / "shared" / "data")
     if not (shared / "bluerov-2016-days").is_dir():
         sys.exit(f"no bags in {shared} (set ODIN_OCP_SHARED_DATA)")
@@ -152,20 +161,23 @@ def main() -> int:
         runs[name] = out / "runs" / name / "run.csv"
     imports = time.perf_counter() - chain
     print(f"imported 16 bags in {imports:.1f} s", file=sys.stderr)
-    whole = odin("diagnose", *(str(p) for p in runs.values()), "--vehicle", str(VEHICLE), "--no-figures",
-                 "--out", str(out / "all16"))
-    chain = time.perf_counter() - chain
-    print(f"diagnosed 16 runs in {whole:.1f} s", file=sys.stderr)
+    if not alone:
+        whole = odin("diagnose", *(str(p) for p in runs.values()), "--vehicle", str(VEHICLE), "--no-figures",
+                     "--out", str(out / "all16"))
+        chain = time.perf_counter() - chain
+        print(f"diagnosed 16 runs in {whole:.1f} s", file=sys.stderr)
 
+    splits = ([([n for n in BAGS if n != name], [name]) for name in alone] if alone
+              else [FOLDS, FOLDS[::-1]])
     entries, folds = {}, []
-    for k, (fitted, left_out) in enumerate((FOLDS, FOLDS[::-1])):
-        directory = out / f"fold{k + 1}"
+    for k, (fitted, left_out) in enumerate(splits):
+        directory = out / (f"alone_{left_out[0]}" if alone else f"fold{k + 1}")
         seconds = odin("diagnose", *(str(runs[n]) for n in fitted), "--validate", *(str(runs[n]) for n in left_out),
                        "--vehicle", str(VEHICLE), "--no-figures", "--out", str(directory))
         report = json.loads((directory / "diagnosis.json").read_text())
         folds.append((seconds, report.get("method", {}), [e["effect"] for e in report["selected"]]))
         entries.update({e["run"]: e for e in report["validation"]})
-        print(f"fold {k + 1}: {seconds:.1f} s", file=sys.stderr)
+        print(f"fold {k + 1} of {len(splits)}: {seconds:.1f} s", file=sys.stderr)
     windows = {name: tuple(e.get("window", (-1e9, 1e9))) for name, e in entries.items()}
     theirs = published(runs, windows)
 
@@ -173,7 +185,7 @@ def main() -> int:
     print(f"{'run':17s} {'ch':2s} {'final':>7s} {'PEM':>7s} {'ours':>7s} {'- best':>7s}   {'5-s horizon':>11s} {'hold':>6s}")
     gains = {"same day": [], "other days": []}
     depth = []
-    for name in BAGS:
+    for name in (n for n in BAGS if n in entries):
         entry = entries[name]
         channels = list(entry["final"]["fit_percent"])
         for channel in excited(name, runs, channels):
@@ -188,15 +200,19 @@ def main() -> int:
             left = "; ".join(f"{s['from']:.1f}-{s['to']:.1f} s" for s in entry.get("left_out", []))
             print(f"{name:17s} {channel:2s} {final:7.1f} {pem:7.1f} {ours:7.1f} {gain:+7.1f}   {horizon:11.1f} {hold:6.1f}"
                   + (f"   left out {left}" if left else ""))
-    for group, values in gains.items():
+    for group, values in ((g, v) for g, v in gains.items() if v):
         below = sum(1 for g in values if g < -3.0)
         print(f"{group}: rates, ours - better published set: mean {sum(values) / len(values):+.1f}, "
               f"{below} of {len(values)} channels more than 3 points below it")
-    print(f"depth: 5-s horizon fit % {sum(h for h, _ in depth) / len(depth):.1f} against "
-          f"{sum(h for _, h in depth) / len(depth):.1f} holding the measured value (mean of {len(depth)} runs)")
+    if depth:
+        print(f"depth: 5-s horizon fit % {sum(h for h, _ in depth) / len(depth):.1f} against "
+              f"{sum(h for _, h in depth) / len(depth):.1f} holding the measured value (mean of {len(depth)} runs)")
     for k, (seconds, method, selected) in enumerate(folds):
-        print(f"fold {k + 1}: {seconds:.1f} s; segments {method.get('segments_s')}, loss {method.get('loss')}, "
+        label = f"without {splits[k][1][0]}" if alone else f"fold {k + 1}"
+        print(f"{label}: {seconds:.1f} s; segments {method.get('segments_s')}, loss {method.get('loss')}, "
               f"selection {method.get('selection')}; kept {', '.join(selected) or 'nothing'}")
+    if alone:
+        return 0
     simulation = baseline_simulation(runs["pitch_roll_2"])
     print()
     print(f"chain (import 16 bags + diagnose 16 runs): {chain:.1f} s wall (target {TARGET:.0f} s: "
