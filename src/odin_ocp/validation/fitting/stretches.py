@@ -44,6 +44,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ...model.attitude import rotation_from_euler_np
 from ...model.dynamics import N_STATES, OdinModel
 from ...model.thrusters import thrusts_to_wrench
 from ...model.vehicle import Vehicle
@@ -255,10 +256,9 @@ def find_bad_depth(run: Run) -> list[LeftOut]:
     # A sample the vehicle cannot have reached: farther from the median of its neighbours
     # (the samples of the same SPIKE_WINDOW s) than it could move in that time. Sample-to-sample rates are no
     # test: a fused depth logged at 200 Hz with jittering stamps has intervals of microseconds.
-    bins = np.floor((time - time[0]) / SPIKE_WINDOW).astype(int)
-    edges = np.flatnonzero(np.diff(bins)) + 1
-    for rows in np.split(np.arange(len(z)), edges):
-        bad[rows] |= np.abs(z[rows] - float(np.median(z[rows]))) > MAX_DEPTH_RATE * SPIKE_WINDOW
+    firsts, medians = _medians(z, time)
+    neighbours = np.repeat(medians, np.diff(np.append(firsts, len(z))))
+    bad |= np.abs(z - neighbours) > MAX_DEPTH_RATE * SPIKE_WINDOW
     out = []
     for start, stop in _runs_of(bad):
         t0, t1 = float(time[start]), float(time[stop - 1])
@@ -386,15 +386,15 @@ def _rate(time: np.ndarray, values: np.ndarray) -> float:
 
 def _commanded_down_force(run: Run, vehicle: Vehicle, thrusts: np.ndarray) -> np.ndarray:
     """The commanded thrust's force along the world's down axis, N, per sample (level where no attitude)."""
-    force = thrusts_to_wrench(vehicle, thrusts)[:, :3]
-    angles = []
-    for channel in ("phi", "theta"):
+    angles = np.zeros((len(run.time), 3))
+    for k, channel in enumerate(("phi", "theta")):
         values = run.measured.get(channel)
         finite = np.flatnonzero(np.isfinite(values)) if values is not None else np.array([], int)
-        angles.append(np.interp(run.time, run.time[finite], values[finite]) if len(finite) else np.zeros(len(run.time)))
-    phi, theta = angles
-    return (-np.sin(theta) * force[:, 0] + np.cos(theta) * np.sin(phi) * force[:, 1]
-            + np.cos(theta) * np.cos(phi) * force[:, 2])
+        if len(finite):
+            angles[:, k] = np.interp(run.time, run.time[finite], values[finite])
+    # The world's down axis is R's last row, which the heading does not change.
+    down = rotation_from_euler_np(angles)[:, 2, :]
+    return np.einsum("ij,ij->i", down, thrusts_to_wrench(vehicle, thrusts)[:, :3])
 
 
 def _medians(z: np.ndarray, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
