@@ -117,9 +117,13 @@ def test_import_with_vehicle_then_compare_diagnose_and_fit(shared_data, tmp_path
 DAY_STRETCHES = [
     ("stepAllAttitude_2016-05-25-09-15-24", [("lead-in", 0.0, (1.5, 2.5)), ("surface", (13.0, 14.0), None)]),
     ("sinPA1F05_2016-05-25-08-24-36", [("surface", (11.5, 12.5), None)]),
-    ("sinQA1F05_2016-05-25-08-26-38", [("lead-in", 0.0, (2.0, 3.0))]),  # held at 0.57-0.61 m: not the surface
-    # It touches the surface at 14.6-16.4 s and dives again: no end at the surface.
-    ("sinDepthA05F01_2016-05-25-09-37-41", [("lead-in", 0.0, (2.0, 3.0))]),
+    # Held at 0.57-0.61 m: not the surface. From 24 s thrusters 3 and 4 push a positive yaw ever
+    # harder (1694 and 1281 us at 25.6 s) while r falls to -53 deg/s: turned against its commands.
+    ("sinQA1F05_2016-05-25-08-26-38", [("lead-in", 0.0, (2.0, 3.0)), ("contact", (23.0, 24.0), None)]),
+    # It touches the surface at 14.6-16.4 s and dives again: no end at the surface. At 0.3 m, from
+    # 17 s, thrusters 3 and 4 push a positive yaw while r falls to -14 deg/s, and from 18.5 s the
+    # thrusters never again act as commanded.
+    ("sinDepthA05F01_2016-05-25-09-37-41", [("lead-in", 0.0, (2.0, 3.0)), ("contact", (18.0, 19.0), None)]),
     ("test1_t3_t4_2016-04-04-14-57-52", [("contact", (6.0, 6.8), None)]),
 ]
 

@@ -13,9 +13,11 @@ import dataclasses
 import numpy as np
 import pytest
 
+from odin_ocp.model.dynamics import OdinModel
 from odin_ocp.model.schedule import Arc, Schedule
 from odin_ocp.model.vehicle import load_vehicle
-from odin_ocp.validation.fitting.stretches import find_bad_depth, find_lead_in, find_stretches, find_surface
+from odin_ocp.validation.fitting.stretches import (find_bad_depth, find_lead_in, find_stretches, find_surface,
+                                                   find_turned_against)
 from odin_ocp.validation.diagnosis.cross_validation import CV_MARGIN, SCORE_FLOOR, ScoredModel, chosen, folds, score
 from odin_ocp.validation.diagnosis.method import SEGMENT_S, choose_method, run_day
 from odin_ocp.validation.runs.synthetic import synthesize
@@ -96,6 +98,7 @@ def test_thrusters_that_deliver_a_quarter_of_their_table_still_act(odin, seed):
     weak = {"thruster_gain": {f"g{i}": 0.25 for i in range(1, 9)}, "drag": {"yaw": 1.4}}
     run, _ = synthesize(_yaw_telegraph(odin), seed=seed, channels=RATES, name=f"weak{seed}", effects=weak)
     assert find_lead_in(run, odin) is None
+    assert find_stretches(run, odin).left_out == []  # weak, but never turned against its commands
 
 def test_a_lead_in_without_commands_is_no_evidence(odin):
     run, _ = synthesize(_yaw_telegraph(odin, lead_in=LEAD_IN), seed=4, channels=RATES, name="quiet start")
@@ -117,6 +120,38 @@ def test_a_lead_in_while_the_vehicle_swings_back_after_a_push_is_found(odin):
     stretch = find_lead_in(run, odin)
     assert stretch is not None and stretch.start == pytest.approx(0.0)
     assert LEAD_IN - 1.0 <= stretch.end <= LEAD_IN + 0.5, stretch
+
+#: The synthetic vehicle turns against its logged commands from TURN s (of an 8-period telegraph, 12 s).
+TURN = 8.0
+
+
+def _turned_against(odin, start: float, stop: float | None = None, seed: int = 11):
+    """An 8-period yaw telegraph whose logged commands are the opposite of what the vehicle did
+    from ``start`` to ``stop`` s (the end when None): a hand or a taut tether turning it against them."""
+    run, _ = synthesize(_yaw_telegraph(odin, periods=8), seed=seed, channels=RATES, name="held")
+    inside = (run.time >= start) & (run.time < (np.inf if stop is None else stop))
+    return dataclasses.replace(run, thrusts=np.where(inside[:, None], -run.thrusts, run.thrusts), wrench=None)
+
+
+@pytest.mark.parametrize("seed", [11, 12], ids=lambda s: f"seed{s}")
+def test_a_vehicle_turned_against_its_commands_to_the_runs_end_is_left_out_from_there(odin, seed):
+    run = _turned_against(odin, TURN, seed=seed)
+    window = find_stretches(run, odin)
+    [stretch] = window.left_out
+    assert stretch.kind == "contact" and stretch.why.startswith("turned against its commands")
+    # Windows of 1 s every 0.5 s: the first wholly after TURN starts at it, one straddling it may tell.
+    assert TURN - 1.0 <= stretch.start <= TURN + 0.5, stretch
+    assert stretch.end == pytest.approx(float(run.time[-1]))
+    assert window.window[1] == pytest.approx(stretch.start) and window.run.time[-1] <= stretch.start
+
+
+@pytest.mark.parametrize("start, stop", [(4.0, 7.0), (11.6, None)], ids=["acts again after", "last 0.4 s only"])
+def test_a_run_whose_thrusters_act_as_commanded_at_its_end_keeps_its_end(odin, start, stop):
+    run = _turned_against(odin, start, stop)
+    assert find_turned_against(run, odin, OdinModel(odin), run.inputs(odin), float(run.time[0]),
+                               float(run.time[-1])) is None
+    assert [s.kind for s in find_stretches(run, odin).left_out] == []
+
 
 def test_depth_samples_no_vehicle_reaches_are_set_aside_alone(odin):
     run, _ = synthesize(SURGE, seed=8, name="flipped")

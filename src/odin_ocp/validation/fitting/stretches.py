@@ -26,6 +26,10 @@ Real logs hold stretches where the log is not what the vehicle did:
   the surface loses buoyancy and is held by its waterline, which no submerged model has (the
   2016 BlueROV's closed-loop runs of 05-25 end at 0.23-0.28 m, their residuals growing tenfold
   there).
+- **turned against its commands** at the run's end (a hand taking the vehicle out, a taut
+  tether): over the same windows, walked back from the end, the measured response on the channel
+  the commands drive hardest projects on what they add at under -:data:`AGAINST_SHARE` of it, and
+  no later window shows them acting (:func:`find_turned_against`).
 - **a channel that is not what its name says**: a depth above the surface (below
   :data:`SURFACE_TOLERANCE`) or moving faster than :data:`MAX_DEPTH_RATE`; only that
   channel's samples are set aside.
@@ -61,6 +65,9 @@ WINDOW_STEP = 0.5
 NOT_ACTING_SHARE = 0.2
 #: ...and one above this share is one (a model a few tens of per cent off in between tells neither).
 ACTING_SHARE = 0.5
+#: A measured response whose projection on the predicted one is below minus this share of it went
+#: the other way: something outside the model turned the vehicle against its commands.
+AGAINST_SHARE = 0.5
 #: A predicted excursion must exceed this many noise levels, and the floor below, to tell.
 EXCURSION_NOISE = 6.0
 #: Smallest predicted excursion (RMS of the change over a window) that tells, per channel (SI).
@@ -172,9 +179,11 @@ def _measured_state(run: Run, row: int) -> np.ndarray:
 
 
 def _excursions(run: Run, vehicle: Vehicle, model: OdinModel, rows: np.ndarray, thrusts: np.ndarray,
-                channels: Sequence[str]) -> dict[str, tuple[float, float]]:
+                channels: Sequence[str]) -> dict[str, tuple[float, float, float]]:
     """Per channel over ``rows``: (predicted, measured) RMS of what the commands add to the
-    vehicle's motion without thrust, in the model and in the measurements (module docstring)."""
+    vehicle's motion without thrust, in the model and in the measurements (module docstring),
+    and the measured one's projection on the predicted one, as a share of it (negative: the
+    vehicle went the other way)."""
     x0 = _measured_state(run, int(rows[0]))
     time = run.time[rows] - run.time[rows[0]]
     commanded = simulate_samples(model, time, thrusts[rows], x0, model.p_nominal, RK4_MAX_STEP)
@@ -188,8 +197,25 @@ def _excursions(run: Run, vehicle: Vehicle, model: OdinModel, rows: np.ndarray, 
             continue
         predicted = commanded[finite, k] - unforced[finite, k]
         measured = values[finite] - unforced[finite, k]
-        out[channel] = (float(np.sqrt(np.mean(predicted ** 2))), float(np.sqrt(np.mean(measured ** 2))))
+        power = float(np.sum(predicted ** 2))
+        out[channel] = (float(np.sqrt(np.mean(predicted ** 2))), float(np.sqrt(np.mean(measured ** 2))),
+                        float(np.sum(measured * predicted)) / power if power > 0 else 0.0)
     return out
+
+
+def _hardest_driven(run: Run, vehicle: Vehicle, model: OdinModel, rows: np.ndarray, thrusts: np.ndarray,
+                    channels: Sequence[str], noise) -> tuple[str, float, float, float] | None:
+    """(channel, predicted, measured, projection share) of :func:`_excursions` on the channel the
+    commands drive hardest over ``rows``, in units of the excursion that tells; None when they
+    drive none beyond it (small commands: no evidence either way)."""
+    excursions = _excursions(run, vehicle, model, rows, thrusts, channels)
+    floors = {c: max(EXCURSION_NOISE * noise[c], EXCURSION_FLOOR[c]) for c in excursions}
+    telling = [(values[0] / floors[c], c, *values) for c, values in excursions.items() if values[0] > floors[c]]
+    if not telling:
+        return None
+    # The channel the commands drive hardest decides; a vehicle rocking in the others, more
+    # or less than a model of its free motion says, does not.
+    return max(telling)[1:]
 
 
 def _windows(run: Run) -> list[np.ndarray]:
@@ -210,14 +236,10 @@ def find_lead_in(run: Run, vehicle: Vehicle, model: OdinModel | None = None,
     noise = noise_levels(run)
     not_acting_until = None
     for rows in _windows(run):
-        excursions = _excursions(run, vehicle, model, rows, thrusts, channels)
-        floors = {c: max(EXCURSION_NOISE * noise[c], EXCURSION_FLOOR[c]) for c in excursions}
-        telling = [(pred / floors[c], pred, meas) for c, (pred, meas) in excursions.items() if pred > floors[c]]
-        if not telling:
-            continue  # small commands: no evidence either way
-        # The channel the commands drive hardest decides; a vehicle rocking in the others, more
-        # or less than a model of its free motion says, does not.
-        _, predicted, measured = max(telling)
+        driven = _hardest_driven(run, vehicle, model, rows, thrusts, channels, noise)
+        if driven is None:
+            continue
+        _, predicted, measured, _ = driven
         if measured < NOT_ACTING_SHARE * predicted:
             not_acting_until = float(run.time[rows[-1]])
         elif measured > ACTING_SHARE * predicted:
@@ -306,8 +328,8 @@ def find_stretches(run: Run, vehicle: Vehicle, model: OdinModel | None = None) -
     left_out: list[LeftOut] = []
     start, end = float(run.time[0]), float(run.time[-1])
     # Only thrusts the vehicle was given can be found not acting (a planned wrench is a plan).
-    if any(x is not None for x in (run.volts, run.thrusts, run.pwm)):
-        thrusts = run.inputs(vehicle)
+    thrusts = run.inputs(vehicle) if any(x is not None for x in (run.volts, run.thrusts, run.pwm)) else None
+    if thrusts is not None:
         lead_in = find_lead_in(run, vehicle, model, thrusts)
         if lead_in is not None:
             left_out.append(lead_in)
@@ -320,6 +342,10 @@ def find_stretches(run: Run, vehicle: Vehicle, model: OdinModel | None = None) -
     if surface is not None:
         left_out.append(surface)
         end = surface.start
+    against = find_turned_against(run, vehicle, model, thrusts, start, end) if thrusts is not None else None
+    if against is not None:
+        left_out.append(against)
+        end = against.start
     left_out += [s for s in find_bad_depth(run) + find_dvl_dropouts(run) if s.end >= start and s.start <= end]
     if not left_out:
         return RunWindow(run, (start, end), [])
@@ -377,6 +403,48 @@ def find_contact(run: Run, vehicle: Vehicle, thrusts: np.ndarray, after: float) 
                    f"resting on the bottom or against a wall: its descent at {speed:.2f} m/s stops at "
                    f"{deepest:.2f} m, the deepest of the run, and the commands did not stop it "
                    f"(their vertical force changes by {-drop:+.1f} N)", "contact")
+
+
+def find_turned_against(run: Run, vehicle: Vehicle, model: OdinModel, thrusts: np.ndarray, start: float,
+                        end: float) -> LeftOut | None:
+    """The stretch at the end of ``run`` (of ``start``-``end``) where the vehicle turns against its
+    commands, or None.
+
+    Over the windows of :func:`find_lead_in`, walked back from ``end``: on the channel the commands
+    drive hardest, the measured response's projection on what the commands add is below
+    -:data:`AGAINST_SHARE` of it (the vehicle accelerates the other way, harder than its model
+    could be wrong by), and no later window shows the thrusters acting as commanded (above
+    :data:`ACTING_SHARE`). Something the model does not have holds or turns the vehicle: a hand
+    taking it out of the water, a taut tether, a wall; the controller fights it, so its commands
+    there say nothing of the vehicle. The stretch starts at the earliest such window after the
+    last one acting as commanded and lasts at least :data:`CONTACT_SECONDS`. Only the run's end
+    is looked at, as for the bottom and the surface.
+    """
+    channels = [c for c in RESPONSE_CHANNELS if c in run.measured]
+    if not channels:
+        return None
+    noise = noise_levels(run)
+    found = None
+    for rows in reversed(_windows(run)):
+        if run.time[rows[0]] < start:
+            break
+        if run.time[rows[-1]] > end:
+            continue
+        driven = _hardest_driven(run, vehicle, model, rows, thrusts, channels, noise)
+        if driven is None:
+            continue
+        if driven[3] > ACTING_SHARE:
+            break
+        if driven[3] < -AGAINST_SHARE:
+            found = (float(run.time[rows[0]]), driven)
+    if found is None or end - found[0] < CONTACT_SECONDS:
+        return None
+    begin, (channel, _, _, share) = found
+    return LeftOut(begin, end,
+                   f"turned against its commands: from {begin:.1f} s the measured {channel} moves the other way "
+                   f"from what the commands add ({share:+.1f} times it), and the thrusters never again act as "
+                   f"commanded (a hand, a taut tether or a wall holds or turns the vehicle, which the model "
+                   f"does not have, while the controller fights it)", "contact")
 
 
 def _rate(time: np.ndarray, values: np.ndarray) -> float:
