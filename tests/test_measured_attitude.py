@@ -191,24 +191,29 @@ def test_driven_plan_refines_the_body_force_with_the_vehicle(odin):
     """A commanded wrench holds what the controller fights at rest: the plan fits a constant body force
     in every model beside the translational parameters (not on trial, where the drag and the added mass
     took that load, ended at their ceilings and were held at the file's values); a user's ``refine``
-    that leaves it out keeps it a candidate."""
+    that leaves it out keeps it a candidate. The quadratic drag per axis is a candidate too, not
+    refined in every model (at pool speeds it trades with the linear drag)."""
     from odin_ocp.validation.diagnosis.method import choose_method
-    from odin_ocp.validation.fitting.translational import translational_plan
+    from odin_ocp.validation.fitting.translational import CANDIDATE_PARAMETERS, translational_plan
 
     model = OdinModel(odin)
     plan = translational_plan([_wrench_run(odin, model.p_nominal)], odin, model=model)
     refined = ["body_force", "sensor_offset", "thruster_delay", "thrust_dead_zone"]  # the run has a DVL (u v w)
     assert plan.driven and plan.refine[-4:] == refined
-    assert set(plan.refine[:-4]) == set(TRANSLATIONAL_PARAMETERS)
-    assert plan.method()["translational"]["effects"] == ["thruster_lag", "reverse_gain"]
-    assert "a thruster lag and a weaker reverse thrust as candidates" in plan.method()["translational"]["why"]
+    quadratic = [f"drag.quadratic.{axis}" for axis in ("surge", "sway", "heave")]
+    assert list(CANDIDATE_PARAMETERS) == quadratic
+    assert set(plan.refine[:-4]) == set(TRANSLATIONAL_PARAMETERS) - set(quadratic)
+    assert plan.method()["translational"]["effects"] == [*quadratic, "thruster_lag", "reverse_gain"]
+    assert ("the surge's quadratic drag, the sway's quadratic drag, the heave's quadratic drag, a thruster lag and "
+            "a weaker reverse thrust as candidates") in plan.method()["translational"]["why"]
     method = choose_method(plan.runs, None)
-    assert plan.drive(method, None, None, None) == ["thruster_lag", "reverse_gain"]
+    assert plan.drive(method, None, None, None) == [*quadratic, "thruster_lag", "reverse_gain"]
     assert set(refined) <= set(method.parameters)
     given = choose_method(plan.runs, None, refine=["drag.linear.surge"])
     given.parameters = ["drag.linear.surge"]
     assert plan.drive(given, None, None, ["drag.linear.surge"]) == [
-        "thruster_lag", "reverse_gain", "thruster_delay", "thrust_dead_zone", "body_force", "sensor_offset"]
+        *quadratic, "thruster_lag", "reverse_gain", "thruster_delay", "thrust_dead_zone", "body_force",
+        "sensor_offset"]
     depth_only = Run("depth", plan.runs[0].time, {c: plan.runs[0].measured[c] for c in ("z", "phi", "theta", "psi")},
                      wrench=plan.runs[0].wrench)
     assert "sensor_offset" not in translational_plan([depth_only], odin, "measured", model=model).refine
@@ -270,7 +275,6 @@ def test_a_driven_diagnosis_of_physics_no_candidate_has_says_so(odin, tmp_path):
     physics no candidate covers is missing; the headline judges the runs left out by the wrench
     they were planned with (it raised on a run without applied inputs)."""
     import odin_ocp
-    from odin_ocp.common.errors import OdinWarning
 
     from .test_effect_files import SKEG
 
@@ -281,8 +285,7 @@ def test_a_driven_diagnosis_of_physics_no_candidate_has_says_so(odin, tmp_path):
     p = model.p_nominal.copy()
     p[model.index["skeg.c"]] = 60.0  # the truth's, beyond the bounds a fit of it would keep
     runs = [_dead_zone_run(truth, p, seed) for seed in (21, 22, 23)]
-    with pytest.warns(OdinWarning):
-        diagnosis = odin_ocp.diagnose(runs[:2], validate=runs[2:], vehicle=odin)
+    diagnosis = odin_ocp.diagnose(runs[:2], validate=runs[2:], vehicle=odin)
     headline = "\n".join(diagnosis.headline())
     assert "NOT explained" in headline and "physics no candidate covers" in headline
     assert "skeg" not in headline

@@ -28,9 +28,10 @@ picks the channels fitted, and --validate RUN... simulates runs left out of the 
 
 Runs whose rotation cannot be simulated (torque commands at a controller's limit, a simulated
 roll or pitch that runs away; --attitude auto, the default) are diagnosed with the translation
-driven by the measured attitude (docs/spec.md section 14): the translational vehicle parameters,
-a constant body force, the DVL's offset, the command delay and the thrusters' dead zone refined,
-a thruster lag and a weaker reverse thrust as candidates, 10-s segments, unless options say
+driven by the measured attitude (docs/spec.md section 14): the translational vehicle parameters
+but the quadratic drag, a constant body force, the DVL's offset, the command delay and the
+thrusters' dead zone refined, the quadratic drag per axis, a thruster lag and a weaker reverse
+thrust as candidates, 20-s segments, unless options say
 otherwise; ``method`` in the report says so, and the verdict names the fitted
 parameters the runs cannot tell apart.
 """

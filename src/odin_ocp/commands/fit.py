@@ -22,7 +22,7 @@ docs/spec.md section 10 name (drag.linear.roll, inertia.pitch, cb_offset.z ...) 
 vehicle's value, --grey-box every one the fitted channels depend on (rates and angles: the
 rotational ones; body velocities and positions: the translational ones, docs/spec.md section 14:
 with --attitude auto, runs whose rotation cannot be simulated are fitted with the translation
-driven by the measured attitude, over 10-s segments); the parameters
+driven by the measured attitude, over 20-s segments); the parameters
 are refined together first, then the effects added on top, and the fitted values are
 written into the vehicle's own fields. --segments S fits segments of about S s restarted
 from the measured state (multiple shooting), --loss huber weighs outliers linearly,

@@ -202,7 +202,7 @@ def add_fit_arguments(parser: argparse.ArgumentParser, what: str) -> None:
     parser.add_argument("--segments", metavar="S", type=non_negative_number, default=None,
                         help="multiple shooting: fit segments of about S s, each restarted from its measured "
                              "state (rates, attitude); 0: fit the whole runs free (default: chosen from the "
-                             "runs, docs/validation.md 'The method': 3 s for logged runs, 10 s with the attitude "
+                             "runs, docs/validation.md 'The method': 3 s for logged runs, 20 s with the attitude "
                              "measured, whole runs otherwise)")
     parser.add_argument("--loss", choices=("l2", "huber"), default=None,
                         help="l2 or huber (residuals beyond 3 noise levels weigh linearly); default: chosen "

@@ -3,11 +3,12 @@
 Runs whose rotation cannot be simulated (:func:`~odin_ocp.validation.comparison.attitude_choice.choose_attitude`)
 are fitted with the translation driven by the measured attitude; what the translational
 equations then depend on is refined by name (:data:`~odin_ocp.validation.fitting.parameters.TRANSLATIONAL_PARAMETERS`:
-added mass, linear and quadratic drag per axis, the buoyancy, within bounds from the physics),
+added mass, linear drag per axis, the buoyancy, within bounds from the physics; the quadratic drag
+per axis is a candidate, :data:`CANDIDATE_PARAMETERS`),
 with a constant body force, the command delay, the thrusters' dead zone and, when the runs
 measure a DVL, the sensors' offsets beside them (:data:`REFINED_EFFECTS`), and the effects that a
 real vehicle's translation may also show are its candidates (:data:`TRANSLATIONAL_EFFECTS`: a
-thruster lag, a weaker reverse thrust; the refined ones when the user's ``refine`` leaves them out),
+thruster lag, a weaker reverse thrust, beside the quadratic drag; the refined ones when the user's ``refine`` leaves them out),
 over segments of :data:`TRANSLATIONAL_SEGMENTS_S` restarted from the measured velocity.
 :func:`translational_plan` is that choice, :meth:`TranslationalPlan.method` its words for the
 report's ``method``; :func:`correlated_parameters` names the parameters a fit cannot
@@ -51,6 +52,14 @@ TRANSLATIONAL_EFFECTS = ("thruster_lag", "reverse_gain", "thruster_delay", "thru
 #: fit %, mean of u, v and w): as candidates 41.0 over four halves (0-6 / 8-14 and 0, 4, 8, 12 /
 #: 2, 6, 10, 14, each way) and 40.2 fitted on seven and judged on the eighth; refined 43.6 and 43.7.
 REFINED_EFFECTS = ("body_force", "sensor_offset", "thruster_delay", "thrust_dead_zone")
+#: Vehicle parameters of a driven translation fit that are candidates, not refined in every model:
+#: the quadratic drag per axis. At pool speeds (the TAUV 2022 runs stay under 0.6 m/s) it trades
+#: with the linear drag (correlation about 0.75) and a fit puts it anywhere from 0 to 175 N s^2/m^2
+#: from one seven-run fit to the next; kept only where it predicts the runs left out of each fit.
+#: Measured on the eight runs (seven fitted, the eighth judged, in turn; mean left-out free-run fit %
+#: of u, v, w): refined in every model 44.0 with 10-s segments and 45.8 with 20-s ones; left out,
+#: 45.5 and 46.9; as candidates with 20-s segments, 47.0 (the heave's kept in two of the eight fits).
+CANDIDATE_PARAMETERS = tuple(f"drag.quadratic.{axis}" for axis in ("surge", "sway", "heave"))
 #: The channels that make a sensor offset worth refining in every model (a DVL's velocity).
 OFFSET_CHANNELS = ("u", "v", "w")
 #: Segments of a driven translation fit, s: long enough for the drag to show (many of the
@@ -62,8 +71,12 @@ OFFSET_CHANNELS = ("u", "v", "w")
 #: of u, v and w over the two) 42.6 with 5 s, 43.8 with 10 s, 40.8 with 15 s, 37.8 with 20 s and
 #: 31.3 with 40 s: a longer segment lets a run's own slow drift (its buoyancy, the controller's
 #: integrator) weigh on the fit of the dead zone and the drag. With the delay and the dead zone
-#: refined (seven runs fitted, the eighth judged, in turn): 42.0 with 7.5 s, 43.7 with 10 s, 43.6 with 15 s.
-TRANSLATIONAL_SEGMENTS_S = 10.0
+#: refined (seven runs fitted, the eighth judged, in turn): 42.0 with 7.5 s, 43.7 with 10 s, 43.6 with 15 s;
+#: later, with the DVL's dropouts set aside, 44.0 with 10 s, 45.8 with 20 s and 45.2 with whole runs,
+#: and with the quadratic drag a candidate (:data:`CANDIDATE_PARAMETERS`) 47.0 with 20 s: a free run of
+#: a driven translation does not run away (drag damps every velocity), and three restarts in a
+#: 60-s run leave each segment long enough for the slow balance of the forces that decides a free run.
+TRANSLATIONAL_SEGMENTS_S = 20.0
 #: Correlation beyond which two fitted parameters are said to trade off (the linear and quadratic
 #: drag of one axis on pool runs: about 0.75).
 CORRELATION_LIMIT = 0.7
@@ -142,7 +155,7 @@ class TranslationalPlan:
                 "parameters": list(self.refine), "effects": [e for e in self.effects if e not in self.refine],
                 "segments_s": self.segments,
                 "channels": list(self.channels or ()),
-                "why": ("the translation is fitted on its own: added mass, linear and quadratic drag per axis "
+                "why": ("the translation is fitted on its own: added mass and linear drag per axis "
                         "and the buoyancy refined within bounds from the physics, with a constant body force "
                         "(what the controller holds at rest), the command delay and the thrusters' dead zone"
                         + (" and the sensors' offsets (a DVL reads the velocity where it sits)"
@@ -156,6 +169,7 @@ class TranslationalPlan:
 #: How the report's words name the candidate effects.
 EFFECT_WORDS = {"thruster_delay": "the command delay", "thrust_dead_zone": "the thrusters' dead zone",
                 "body_force": "a constant body force", "sensor_offset": "the sensors' offsets",
+                **{name: f"the {name.split('.')[-1]}'s quadratic drag" for name in CANDIDATE_PARAMETERS},
                 "thruster_lag": "a thruster lag", "reverse_gain": "a weaker reverse thrust"}
 
 
@@ -190,8 +204,10 @@ def translational_plan(runs: Sequence[Run], vehicle: Vehicle, attitude: str = "a
     plan.channels = tuple(c for c in (channels or measured) if c not in ANGULAR_CHANNELS)
     refined = [e for e in REFINED_EFFECTS if e in model.effect_names
                and (e != "sensor_offset" or set(OFFSET_CHANNELS) & set(plan.channels))]
-    plan.refine = list(grey_box_parameters(plan.channels)) + refined
-    plan.effects = [e for e in TRANSLATIONAL_EFFECTS if e in model.effect_names]
+    grey = list(grey_box_parameters(plan.channels))
+    plan.refine = [name for name in grey if name not in CANDIDATE_PARAMETERS] + refined
+    plan.effects = ([name for name in grey if name in CANDIDATE_PARAMETERS]
+                    + [e for e in TRANSLATIONAL_EFFECTS if e in model.effect_names])
     plan.segments = TRANSLATIONAL_SEGMENTS_S
     return plan
 
