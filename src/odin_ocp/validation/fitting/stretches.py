@@ -198,7 +198,7 @@ def _excursions(run: Run, vehicle: Vehicle, model: OdinModel, rows: np.ndarray, 
         predicted = commanded[finite, k] - unforced[finite, k]
         measured = values[finite] - unforced[finite, k]
         power = float(np.sum(predicted ** 2))
-        out[channel] = (float(np.sqrt(np.mean(predicted ** 2))), float(np.sqrt(np.mean(measured ** 2))),
+        out[channel] = (float(np.sqrt(power / len(predicted))), float(np.sqrt(np.mean(measured ** 2))),
                         float(np.sum(measured * predicted)) / power if power > 0 else 0.0)
     return out
 

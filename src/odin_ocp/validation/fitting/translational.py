@@ -8,8 +8,8 @@ per axis is a candidate, :data:`CANDIDATE_PARAMETERS`),
 with a constant body force, the command delay, the thrusters' dead zone and, when the runs
 measure a DVL, the sensors' offsets beside them (:data:`REFINED_EFFECTS`), and the effects that a
 real vehicle's translation may also show are its candidates (:data:`TRANSLATIONAL_EFFECTS`: a
-thruster lag, a weaker reverse thrust, beside the quadratic drag; the refined ones when the user's ``refine`` leaves them out),
-over segments of :data:`TRANSLATIONAL_SEGMENTS_S` restarted from the measured velocity.
+thruster lag, a weaker reverse thrust, beside the quadratic drag; the refined ones when the user's
+``refine`` leaves them out), over segments of :data:`TRANSLATIONAL_SEGMENTS_S` restarted from the measured velocity.
 :func:`translational_plan` is that choice, :meth:`TranslationalPlan.method` its words for the
 report's ``method``; :func:`correlated_parameters` names the parameters a fit cannot
 tell apart (from a commanded wrench alone, the mass, the drag and the delivered share of the
