@@ -203,16 +203,18 @@ def test_driven_plan_refines_the_body_force_with_the_vehicle(odin):
     quadratic = [f"drag.quadratic.{axis}" for axis in ("surge", "sway", "heave")]
     assert list(CANDIDATE_PARAMETERS) == quadratic
     assert set(plan.refine[:-4]) == set(TRANSLATIONAL_PARAMETERS) - set(quadratic)
-    assert plan.method()["translational"]["effects"] == [*quadratic, "thruster_lag", "reverse_gain"]
-    assert ("the surge's quadratic drag, the sway's quadratic drag, the heave's quadratic drag, a thruster lag and "
-            "a weaker reverse thrust as candidates") in plan.method()["translational"]["why"]
+    candidates = [*quadratic, "thruster_lag", "reverse_gain", "supply_sag"]
+    assert plan.method()["translational"]["effects"] == candidates
+    assert ("the surge's quadratic drag, the sway's quadratic drag, the heave's quadratic drag, a thruster lag, "
+            "a weaker reverse thrust and a supply that sags under the thrusters' load as candidates"
+            ) in plan.method()["translational"]["why"]
     method = choose_method(plan.runs, None)
-    assert plan.drive(method, None, None, None) == [*quadratic, "thruster_lag", "reverse_gain"]
+    assert plan.drive(method, None, None, None) == candidates
     assert set(refined) <= set(method.parameters)
     given = choose_method(plan.runs, None, refine=["drag.linear.surge"])
     given.parameters = ["drag.linear.surge"]
     assert plan.drive(given, None, None, ["drag.linear.surge"]) == [
-        *quadratic, "thruster_lag", "reverse_gain", "thruster_delay", "thrust_dead_zone", "body_force",
+        *quadratic, "thruster_lag", "reverse_gain", "supply_sag", "thruster_delay", "thrust_dead_zone", "body_force",
         "sensor_offset"]
     depth_only = Run("depth", plan.runs[0].time, {c: plan.runs[0].measured[c] for c in ("z", "phi", "theta", "psi")},
                      wrench=plan.runs[0].wrench)
@@ -233,6 +235,43 @@ def test_dead_zone_thrust():
 
     commands = commands_for_thrusts(np.array([-3.0, 0.0, 2.0]), np.ones(3), 0.5, 1.5)
     assert commands == pytest.approx([-9.0, 0.0, 3.5])  # (-3 - 1.5) / 0.5 in reverse
+
+
+def test_supply_sag_thrust_and_its_inverse():
+    """Every thrust times s, s (1 + c sum|delivered|^1.5 / 1000) = 1: the load is the delivered
+    thrust's; a design's commands undo it in closed form, with the other maps after it."""
+    import casadi as ca
+
+    from odin_ocp.model.effects import SupplySag
+    from odin_ocp.model.thrusters import commands_for_thrusts
+
+    command = np.array([10.0, -20.0, 0.0, 5.0])
+    for c in (4.0, 10.0):
+        delivered = np.array(SupplySag().thrust(ca.DM(command), {"c": c})).ravel()
+        assert delivered * (1 + c * np.sum(np.abs(delivered) ** 1.5) / 1000) == pytest.approx(command, rel=1e-12)
+        assert 0 < delivered[0] / command[0] < 1
+    # 8 and 4 N delivered at c = 5: 8^1.5 + 4^1.5 = 30.627 N^1.5, so each asked for 1.153137 times.
+    commands = commands_for_thrusts(np.array([8.0, -4.0]), np.ones(2), 1.0, 0.0, 5.0)
+    assert commands == pytest.approx([8.0 * 1.15313709, -4.0 * 1.15313709])
+    assert np.array(SupplySag().thrust(ca.DM(commands), {"c": 5.0})).ravel() == pytest.approx([8.0, -4.0], rel=1e-12)
+    # With the other maps: the sag is undone first, then the dead zone, the reverse gain and the gains.
+    both = commands_for_thrusts(np.array([[8.0, -4.0]]), np.array([1.0, 2.0]), 0.5, 1.0, 5.0)
+    assert both[0] == pytest.approx([8.0 * 1.15313709 + 1.0, (-4.0 * 1.15313709 - 1.0) / 0.5 / 2.0])
+
+
+def test_diagnosis_finds_a_hidden_supply_sag_and_not_one_that_is_not_there(odin):
+    """Wrench runs of a vehicle whose thrusts fall with their load (c = 3, hidden: 3-24 % less thrust
+    on these runs): a default diagnosis keeps the sag and gives c back; where the truth has none,
+    none is kept."""
+    import odin_ocp
+
+    model = OdinModel(odin)
+    for hidden in (3.0, 0.0):
+        truth = model.p_nominal.copy()
+        truth[model.index["supply_sag.c"]] = hidden
+        runs = [_dead_zone_run(odin, truth, seed) for seed in (11, 12, 13)]
+        kept = {s["effect"]: s["params"] for s in odin_ocp.diagnose(runs, vehicle=odin).to_dict()["selected"]}
+        assert kept.get("supply_sag", {"c": 0.0})["c"] == pytest.approx(hidden, rel=0.05, abs=0.02)
 
 
 def _dead_zone_run(vehicle, p, seed: int) -> Run:

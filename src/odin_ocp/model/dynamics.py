@@ -342,10 +342,11 @@ class OdinModel:
 
     def thrust_maps_neutral(self, p=None) -> bool:
         """Whether the built-in thrust maps of ``p`` (``thruster_gain``, ``reverse_gain``, ``thrust_scale``,
-        ``thrust_dead_zone``) are the identity."""
+        ``thrust_dead_zone``, ``supply_sag``) are the identity."""
         p = np.asarray(self.p_nominal if p is None else p, float)
         names = [f"thruster_gain.g{i}" for i in range(1, self.n_thrusters + 1)] + ["reverse_gain.r", "thrust_scale.k"]
-        return bool(all(p[self.index[n]] == 1.0 for n in names) and p[self.index["thrust_dead_zone.d"]] == 0.0)
+        return bool(all(p[self.index[n]] == 1.0 for n in names)
+                    and all(p[self.index[n]] == 0.0 for n in ("thrust_dead_zone.d", "supply_sag.c")))
 
     def lag_response(self, command, start_thrust, s, p):
         """Thrust ``s`` s into a constant-command arc after the first-order lag (symbolic).

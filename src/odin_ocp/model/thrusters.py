@@ -192,21 +192,32 @@ def delivered_limits(vehicle: Vehicle, gains, reverse: float, dead_zone: float =
     return low * gains * reverse + dead_zone, high * gains - dead_zone
 
 
-def commands_for_thrusts(delivered, gains, reverse, dead_zone=0.0):
-    """The commands that make the thrusters deliver ``delivered``: the inverse of the built-in
-    thrust maps (docs/spec.md section 6; gain g, then reverse gain r, then the dead zone d),
-    ``t / g`` where ``t >= 0`` and ``t / (g r)`` where ``t < 0``, with ``t = delivered + d sign(delivered)``
-    (a thrust the dead zone swallows is asked for by that much more; none stays none).
+def supply_sag_value(vehicle: Vehicle) -> float:
+    """The vehicle's ``supply_sag.c`` (1/kN; 0 when it has none)."""
+    return float(vehicle.effects.get("supply_sag", {}).get("c", 0.0))
 
-    Numeric (NumPy) or symbolic (CasADi) alike; ``gains`` has one entry per thruster.
-    At g = r = 1, d = 0 it is the identity.
+
+def commands_for_thrusts(delivered, gains, reverse, dead_zone=0.0, sag=0.0):
+    """The commands that make the thrusters deliver ``delivered``: the inverse of the built-in
+    thrust maps (docs/spec.md section 6; gain g, then reverse gain r, then the dead zone d, then
+    the supply's sag c),
+    ``t / g`` where ``t >= 0`` and ``t / (g r)`` where ``t < 0``, with ``t = delivered + d sign(delivered)``
+    (a thrust the dead zone swallows is asked for by that much more; none stays none), each
+    ``delivered`` first multiplied by ``1 + c sum|delivered|^1.5 / 1000`` (the sag's inverse).
+
+    Numeric (NumPy) or symbolic (CasADi) alike; ``gains`` has one entry per thruster; numeric
+    ``delivered`` may hold rows of thrusts (..., n).
+    At g = r = 1, d = 0, c = 0 it is the identity.
     """
     import casadi as ca
 
-    if any(isinstance(a, (ca.SX, ca.MX)) for a in (delivered, gains, reverse, dead_zone)):
+    if any(isinstance(a, (ca.SX, ca.MX)) for a in (delivered, gains, reverse, dead_zone, sag)):
+        delivered = delivered * (1 + sag * ca.sum1(ca.fabs(delivered) ** 1.5) / 1000)
         delivered = delivered + dead_zone * ca.sign(delivered)
         return (delivered + (1 / reverse - 1) * ca.fmin(delivered, 0)) / gains
     delivered = np.asarray(delivered, float)
+    if sag:
+        delivered = delivered * (1 + float(sag) * (np.abs(delivered) ** 1.5).sum(axis=-1, keepdims=True) / 1000)
     delivered = delivered + float(dead_zone) * np.sign(delivered)
     # np.where keeps forward thrust finite for r = 0 (a thruster without reverse thrust).
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -223,10 +234,13 @@ def wrench_to_commands(vehicle: Vehicle, wrench: np.ndarray) -> np.ndarray:
     The command limits (``thrusters.limits``) then apply to the result.
     """
     gains, reverse, dead_zone = thrust_map_values(vehicle)
-    if np.all(gains == 1.0) and reverse == 1.0 and dead_zone == 0.0:
+    sag = supply_sag_value(vehicle)
+    if np.all(gains == 1.0) and reverse == 1.0 and dead_zone == 0.0 and sag == 0.0:
         return wrench_to_thrusts(vehicle, wrench)
+    # The limits each thruster delivers at are its own; the sag, which couples them, is inverted
+    # after the allocation (its commands may then pass the limits, which the caller applies).
     delivered = wrench_to_thrusts(vehicle, wrench, limits=delivered_limits(vehicle, gains, reverse, dead_zone))
-    return commands_for_thrusts(delivered, gains, reverse, dead_zone)
+    return commands_for_thrusts(delivered, gains, reverse, dead_zone, sag)
 
 
 def _allocate_within_limits(b: np.ndarray, wrench: np.ndarray, low: np.ndarray, high: np.ndarray,
@@ -362,7 +376,7 @@ __all__ = [
     "WRENCH_NAMES", "THRUST_NAMES", "VOLT_NAMES", "PWM_NAMES", "thrust_names", "volt_names", "pwm_names",
     "n_thrusters", "configuration_rank", "allocation_matrix",
     "allocation_pseudoinverse", "thrust_limits", "thrusts_to_wrench", "wrench_to_thrusts",
-    "thrust_map_values", "delivered_limits", "commands_for_thrusts", "wrench_to_commands", "thruster_groups",
+    "thrust_map_values", "supply_sag_value", "delivered_limits", "commands_for_thrusts", "wrench_to_commands", "thruster_groups",
     "check_thrust_limits", "single_curve_tables", "volts_to_thrust", "thrust_to_volts", "thrust_to_pwm", "pwm_to_thrust",
     "ScheduleError",
 ]

@@ -105,7 +105,8 @@ class Parameterisation:
         of the built-in thrust maps (:func:`odin_ocp.model.thrusters.commands_for_thrusts`)."""
         index = self.model.index
         gains = ca.vertcat(*[p[index[f"thruster_gain.g{i}"]] for i in range(1, self.model.n_thrusters + 1)])
-        return commands_for_thrusts(delivered, gains, p[index["reverse_gain.r"]], p[index["thrust_dead_zone.d"]])
+        return commands_for_thrusts(delivered, gains, p[index["reverse_gain.r"]], p[index["thrust_dead_zone.d"]],
+                                    p[index["supply_sag.c"]])
 
     def control_function(self) -> ca.Function:
         """``controls(v, p) -> (thrusts, wrench)`` as a CasADi function (built once)."""
@@ -139,7 +140,7 @@ class Parameterisation:
             gains = np.array([float(p[index[f"thruster_gain.g{i}"]]) for i in range(1, self.model.n_thrusters + 1)])
             reverse, dead_zone = float(p[index["reverse_gain.r"]]), float(p[index["thrust_dead_zone.d"]])
             delivered = wrench_to_thrusts(vehicle, wrenches, limits=delivered_limits(vehicle, gains, reverse, dead_zone))
-            thrusts = commands_for_thrusts(delivered, gains, reverse, dead_zone)
+            thrusts = commands_for_thrusts(delivered, gains, reverse, dead_zone, float(p[index["supply_sag.c"]]))
         return thrusts, wrenches
 
     def scaled(self, controls: np.ndarray) -> np.ndarray:

@@ -47,7 +47,9 @@ NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z", "body_force.fz", "sensor_offset
 #: candidate dead zone was kept by one of benchmarks/realdata.py's two folds (in place of the yaw
 #: moment) and its left-out runs lost: against the better published set, same day +7.2 -> +2.5,
 #: other days -2.2 -> -8.9 points a channel.
-NOT_CANDIDATES_BY_DEFAULT = ("body_force", "sensor_offset", "thrust_dead_zone")
+#: The supply's sag is a candidate of the translation fit, where it was measured (the TAUV 2022
+#: runs); on the BlueROV's rate runs it has not been tried.
+NOT_CANDIDATES_BY_DEFAULT = ("body_force", "sensor_offset", "thrust_dead_zone", "supply_sag")
 
 
 def default_candidates(effect_names) -> list[str]:
@@ -61,6 +63,9 @@ RESOLUTION: dict[str, float] = {
     "buoyancy": 0.5, "yaw_moment": 0.02, "trim": 0.0002, "reverse_gain": 0.05, "added_mass": 0.10,
     "thruster_delay": 0.10, "inertia": 0.10, "body_force": 0.5, "sensor_offset": 0.01,
     "thruster_position": 0.005, "thrust_scale": 0.02, "thrust_dead_zone": 0.1,
+    # Per 1000 N^1.5: 2 % of every thrust (the thrust scale's resolution) with the eight TAUV
+    # thrusters at 12 N each.
+    "supply_sag": 0.06,
 }
 
 #: Effects fitted with the fewest parameters that explain the runs (see screening.sparse_subset).

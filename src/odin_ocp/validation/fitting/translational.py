@@ -34,8 +34,8 @@ from .parameters import grey_box_parameters
 #: :data:`REFINED_EFFECTS` are candidates only when the user's ``refine`` leaves them out). The
 #: dead zone: the TAUV 2022 controller ramped its sway command by 8 N over 50 s with the vehicle at
 #: rest, which no drag, mass or constant force explains.
-TRANSLATIONAL_EFFECTS = ("thruster_lag", "reverse_gain", "thruster_delay", "thrust_dead_zone", "body_force",
-                         "sensor_offset")
+TRANSLATIONAL_EFFECTS = ("thruster_lag", "reverse_gain", "supply_sag", "thruster_delay", "thrust_dead_zone",
+                         "body_force", "sensor_offset")
 #: Effects of a driven translation fit refined in every model beside the vehicle's parameters, not
 #: on trial. A commanded wrench holds what the controller fights at rest (the TAUV 2022 runs hold
 #: 2-6 N of sway and 6-8 N of heave while the vehicle stands still): fitted without a constant
@@ -170,7 +170,8 @@ class TranslationalPlan:
 EFFECT_WORDS = {"thruster_delay": "the command delay", "thrust_dead_zone": "the thrusters' dead zone",
                 "body_force": "a constant body force", "sensor_offset": "the sensors' offsets",
                 **{name: f"the {name.split('.')[-1]}'s quadratic drag" for name in CANDIDATE_PARAMETERS},
-                "thruster_lag": "a thruster lag", "reverse_gain": "a weaker reverse thrust"}
+                "thruster_lag": "a thruster lag", "reverse_gain": "a weaker reverse thrust",
+                "supply_sag": "a supply that sags under the thrusters' load"}
 
 
 def _listed(effects, refined) -> str:
