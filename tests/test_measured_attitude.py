@@ -238,7 +238,7 @@ def test_dead_zone_thrust():
 
 
 def test_supply_sag_thrust_and_its_inverse():
-    """Every thrust times s, s (1 + c sum|delivered|^1.5 / 1000) = 1: the load is the delivered
+    """Every thrust times s, s (1 + c sum|delivered| / 1000) = 1: the load is the delivered
     thrust's; a design's commands undo it in closed form, with the other maps after it."""
     import casadi as ca
 
@@ -248,15 +248,17 @@ def test_supply_sag_thrust_and_its_inverse():
     command = np.array([10.0, -20.0, 0.0, 5.0])
     for c in (4.0, 10.0):
         delivered = np.array(SupplySag().thrust(ca.DM(command), {"c": c})).ravel()
-        assert delivered * (1 + c * np.sum(np.abs(delivered) ** 1.5) / 1000) == pytest.approx(command, rel=1e-12)
-        assert 0 < delivered[0] / command[0] < 1
-    # 8 and 4 N delivered at c = 5: 8^1.5 + 4^1.5 = 30.627 N^1.5, so each asked for 1.153137 times.
+        assert delivered * (1 + c * np.sum(np.abs(delivered)) / 1000) == pytest.approx(command, rel=1e-12)
+    # 35 N commanded at c = 4: b = 0.14, s = 2 / (1 + sqrt(1.56)) = 0.889284.
+    delivered = np.array(SupplySag().thrust(ca.DM(command), {"c": 4.0})).ravel()
+    assert delivered == pytest.approx(command * 0.8892843, rel=1e-6)
+    # 8 and 4 N delivered at c = 5: each asked for 1 + 5 x 12 / 1000 = 1.06 times.
     commands = commands_for_thrusts(np.array([8.0, -4.0]), np.ones(2), 1.0, 0.0, 5.0)
-    assert commands == pytest.approx([8.0 * 1.15313709, -4.0 * 1.15313709])
+    assert commands == pytest.approx([8.48, -4.24])
     assert np.array(SupplySag().thrust(ca.DM(commands), {"c": 5.0})).ravel() == pytest.approx([8.0, -4.0], rel=1e-12)
     # With the other maps: the sag is undone first, then the dead zone, the reverse gain and the gains.
     both = commands_for_thrusts(np.array([[8.0, -4.0]]), np.array([1.0, 2.0]), 0.5, 1.0, 5.0)
-    assert both[0] == pytest.approx([8.0 * 1.15313709 + 1.0, (-4.0 * 1.15313709 - 1.0) / 0.5 / 2.0])
+    assert both[0] == pytest.approx([8.48 + 1.0, (-4.24 - 1.0) / 0.5 / 2.0])
 
 
 def test_diagnosis_finds_a_hidden_supply_sag_and_not_one_that_is_not_there(odin):

@@ -376,34 +376,27 @@ class ThrustDeadZone(Effect):
         return command - ca.fmax(ca.fmin(command, p["d"]), -p["d"])
 
 
-#: Newton steps of the supply sag's scalar equation: from its start they meet it to 1e-11 for
-#: ``c L / 1000`` up to 100 (the bounds allow 27 at every thruster's limit).
-SAG_NEWTON_STEPS = 8
-
-
 class SupplySag(Effect):
-    """Every thruster delivers ``s`` times its thrust, ``s = 1 / (1 + c L / 1000)`` with ``L`` the
-    sum over the thrusters of ``|delivered|^1.5`` (N^1.5; c = 0 nominal).
+    """Every thruster delivers ``s`` times its thrust, ``s = 1 / (1 + c S / 1000)`` with ``S`` the
+    sum over the thrusters of the delivered thrusts' magnitudes, N (c in 1/kN; 0 = nominal).
 
     What a battery or a tethered supply does under load: its voltage falls with the current all
-    thrusters draw together (about as each one's delivered thrust to the power 1.5), and each
-    thruster's thrust at a fixed command falls with the voltage. The load is the delivered
-    thrust's, so ``s`` solves ``s (1 + a s^1.5) = 1`` with ``a = c sum|t|^1.5 / 1000`` of the
-    thrust ``t`` before the sag (Newton's method from ``1 / (1 + a)``, :data:`SAG_NEWTON_STEPS`
-    steps); the delivered thrust grows with the command, ever more slowly, and a design's
-    commands invert it in closed form, ``D (1 + c sum|D|^1.5 / 1000)``. Its slope in ``c`` at 0
-    is ``-t sum|t|^1.5 / 1000``, so a fit moves it from 0.
+    thrusters draw together, and each thruster's thrust at a fixed command falls with the voltage.
+    The load is the delivered thrust's, so ``s`` solves ``s (1 + b s) = 1`` with
+    ``b = c sum|t| / 1000`` of the thrust ``t`` before the sag: ``s = 2 / (1 + sqrt(1 + 4 b))``.
+    The delivered thrust grows with the command, ever more slowly, and a design's commands invert
+    it in closed form, ``D (1 + c sum|D| / 1000)``. Its slope in ``c`` at 0 is ``-t sum|t| / 1000``,
+    so a fit moves it from 0; a kink at zero thrust (``|t|``), as the reverse gain's. (The load
+    as the delivered thrusts' ``|D|^1.5``, nearer a propeller's current, needs an iterative
+    ``s``, whose sensitivities made every vehicle's compiled simulation three times larger.)
     """
 
     name = "supply_sag"
-    parameters = {"c": Parameter(0.0, 0.0, 10.0, "1/(1000 N^1.5)", plausible=(0.0, 20.0))}
+    parameters = {"c": Parameter(0.0, 0.0, 10.0, "1/kN", plausible=(0.0, 20.0))}
 
     def thrust(self, command, p):
-        a = p["c"] * ca.sum1(ca.fabs(command) ** 1.5) / 1000
-        s = 1 / (1 + a)
-        for _ in range(SAG_NEWTON_STEPS):
-            s = s - (s + a * s ** 2.5 - 1) / (1 + 2.5 * a * s ** 1.5)
-        return command * s
+        b = p["c"] * ca.sum1(ca.fabs(command)) / 1000
+        return command * (2 / (1 + ca.sqrt(1 + 4 * b)))
 
 
 class AddedMass(Effect):

@@ -203,7 +203,7 @@ def commands_for_thrusts(delivered, gains, reverse, dead_zone=0.0, sag=0.0):
     the supply's sag c),
     ``t / g`` where ``t >= 0`` and ``t / (g r)`` where ``t < 0``, with ``t = delivered + d sign(delivered)``
     (a thrust the dead zone swallows is asked for by that much more; none stays none), each
-    ``delivered`` first multiplied by ``1 + c sum|delivered|^1.5 / 1000`` (the sag's inverse).
+    ``delivered`` first multiplied by ``1 + c sum|delivered| / 1000`` (the sag's inverse).
 
     Numeric (NumPy) or symbolic (CasADi) alike; ``gains`` has one entry per thruster; numeric
     ``delivered`` may hold rows of thrusts (..., n).
@@ -212,12 +212,12 @@ def commands_for_thrusts(delivered, gains, reverse, dead_zone=0.0, sag=0.0):
     import casadi as ca
 
     if any(isinstance(a, (ca.SX, ca.MX)) for a in (delivered, gains, reverse, dead_zone, sag)):
-        delivered = delivered * (1 + sag * ca.sum1(ca.fabs(delivered) ** 1.5) / 1000)
+        delivered = delivered * (1 + sag * ca.sum1(ca.fabs(delivered)) / 1000)
         delivered = delivered + dead_zone * ca.sign(delivered)
         return (delivered + (1 / reverse - 1) * ca.fmin(delivered, 0)) / gains
     delivered = np.asarray(delivered, float)
     if sag:
-        delivered = delivered * (1 + float(sag) * (np.abs(delivered) ** 1.5).sum(axis=-1, keepdims=True) / 1000)
+        delivered = delivered * (1 + float(sag) * np.abs(delivered).sum(axis=-1, keepdims=True) / 1000)
     delivered = delivered + float(dead_zone) * np.sign(delivered)
     # np.where keeps forward thrust finite for r = 0 (a thruster without reverse thrust).
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -500,7 +500,7 @@ def describe_effect(effect: str, params: Mapping[str, float], stderr: Mapping[st
         return f"thrusters delivering nothing within {params['d']:.2f} N of zero thrust and that much less beyond"
     if effect == "supply_sag":
         return (f"a supply that sags under the thrusters' load, every thrust divided by 1 + {params['c']:.3g} x "
-                f"the sum of the thrusts' |T|^1.5 over 1000 N^1.5")
+                f"the sum of the thrusts' magnitudes in kN")
     if effect == "trim":
         x, y = params.get("x", 0.0), params.get("y", 0.0)
         parts = [f"{abs(v) * 1000:.1f} mm {(fwd if v > 0 else aft)}" for v, fwd, aft in

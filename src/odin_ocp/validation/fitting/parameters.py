@@ -63,9 +63,8 @@ RESOLUTION: dict[str, float] = {
     "buoyancy": 0.5, "yaw_moment": 0.02, "trim": 0.0002, "reverse_gain": 0.05, "added_mass": 0.10,
     "thruster_delay": 0.10, "inertia": 0.10, "body_force": 0.5, "sensor_offset": 0.01,
     "thruster_position": 0.005, "thrust_scale": 0.02, "thrust_dead_zone": 0.1,
-    # Per 1000 N^1.5: 2 % of every thrust (the thrust scale's resolution) with the eight TAUV
-    # thrusters at 12 N each.
-    "supply_sag": 0.06,
+    # 1/kN: 2 % of every thrust (the thrust scale's resolution) at 100 N of thrust in all.
+    "supply_sag": 0.2,
 }
 
 #: Effects fitted with the fewest parameters that explain the runs (see screening.sparse_subset).
