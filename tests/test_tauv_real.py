@@ -113,3 +113,36 @@ def test_diagnose_both_ways_round(runs):
             values = [entry["final"]["fit_percent"][channel] for entry in report["validation"]]
             _same(DOC, quoted[3 * k + j], sum(values) / len(values), f"left-out mean fit % of {channel}")
             assert sum(values) / len(values) > 20.0
+
+
+def test_diagnose_all_eight_then_surge(runs):
+    """Step 6: ``diagnose`` of all eight runs with no option keeps the supply's sag (run tauv_8 loads
+    the thrusters as no other run does), names its trade-off with the buoyancy, and the 4 m surge on
+    that vehicle is shorter than on the four-run fit: the surge's quadratic drag stays at 0."""
+    out, paths = runs
+    target = out / "diagnose_all"
+    assert main(["diagnose", *(paths[n] for n in FITTED + LEFT_OUT), "--vehicle", str(VEHICLE),
+                 "--out", str(target), "--no-figures", "--json"]) == 0
+    report = json.loads((target / "diagnosis.json").read_text())
+    assert "supply_sag" in report["method"]["translational"]["effects"]
+    kept = [entry["effect"] for entry in report["selected"]]
+    assert "supply_sag" in kept and "drag.quadratic.surge" not in kept
+    assert any(set(pair["parameters"]) == {"buoyancy_force", "supply_sag.c"} and pair["correlation"] < -0.9
+               for pair in report["trade_offs"])
+    vehicle = yaml.safe_load((target / "fitted_vehicle.yaml").read_text())
+    c = vehicle["effects"]["supply_sag"]["c"]
+    assert 1.0 < c < 10.0  # a sag, within its bound of 10 per kN
+    quoted, = _quoted(DOC, r"c = ([\d.]+) per kN\) and the heave's quadratic")
+    _same(DOC, quoted, c, "the supply's sag on all eight runs")
+    assert vehicle["drag"]["quadratic"]["surge"] == 0.0
+    assert main(["solve", str(SURGE), "--vehicle", str(target / "fitted_vehicle.yaml"),
+                 "--out", str(out / "surge_all"), "--no-figures"]) == 0
+    surge = json.loads((out / "surge_all" / "report.json").read_text())["schedule"]
+    quoted, = _quoted(DOC, r"On this vehicle the surge takes T = ([\d.]+) s")
+    _same(DOC, quoted, surge["final_time"], "T on the vehicle of all eight runs")
+    assert surge["resim_final_error"]["position"] < 1e-5
+    four_run = json.loads((out / "surge_fitted" / "report.json").read_text())["schedule"]["final_time"] \
+        if (out / "surge_fitted" / "report.json").is_file() else None
+    if four_run is not None:  # step 5 ran first in this module
+        quoted, = _quoted(DOC, r"It is ([\d.]+) s faster")
+        _same(DOC, quoted, four_run - surge["final_time"], "the four-run fit's surge against all eight's")
