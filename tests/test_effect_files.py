@@ -69,10 +69,10 @@ def test_public_api_imports_and_builtins_use_it(model):
     np.testing.assert_allclose(np.array(rotation(0, 0, np.pi / 2)), [[0, -1, 0], [1, 0, 0], [0, 0, 1]], atol=1e-15)
     # The built-in vector: section 10 names first, then the effects in section 6 order.
     assert model.parameter_names == PARAMETERS
-    assert PARAMETERS[-20:-10] == ("inertia.factor.yaw", "body_force.fx", "body_force.fy", "body_force.fz",
+    assert PARAMETERS[-21:-11] == ("inertia.factor.yaw", "body_force.fx", "body_force.fy", "body_force.fz",
                                    *(f"sensor_offset.{s}.{a}" for s in ("depth", "dvl") for a in "xyz"))
-    assert PARAMETERS[-10:] == (*(f"thruster_position.z{i}" for i in range(1, 9)), "thrust_scale.k",
-                                "thrust_dead_zone.d")
+    assert PARAMETERS[-11:] == (*(f"thruster_position.z{i}" for i in range(1, 9)), "thrust_scale.k",
+                                "thrust_dead_zone.d", "supply_sag.c")
     assert INDEX["current.cx"] == model.index["current.cx"]
     assert model.parameter_name("added_mass", "surge") == "added_mass.factor.surge"
     assert model.bounds("trim.x") == (-0.01, 0.01)

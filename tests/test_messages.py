@@ -32,7 +32,7 @@ def test_an_empty_effects_list_is_refused_not_taken_as_all(tmp_path, capsys):
     assert capsys.readouterr().err.strip() == (
         "odin-ocp diagnose: error: --effects '' names no effect; give a,b,... (known: drag, current, thruster_gain, "
         "thruster_lag, buoyancy, yaw_moment, trim, reverse_gain, added_mass, thruster_delay, inertia, body_force, "
-        "sensor_offset, thruster_position, thrust_scale, thrust_dead_zone) or leave the option out for every effect")
+        "sensor_offset, thruster_position, thrust_scale, thrust_dead_zone, supply_sag) or leave the option out for every effect")
     assert not (tmp_path / "d").exists()
 
 

@@ -33,7 +33,9 @@ from .parameters import grey_box_parameters
 #: Candidate effects of a driven translation fit: what a commanded wrench does not say (those of
 #: :data:`REFINED_EFFECTS` are candidates only when the user's ``refine`` leaves them out). The
 #: dead zone: the TAUV 2022 controller ramped its sway command by 8 N over 50 s with the vehicle at
-#: rest, which no drag, mass or constant force explains.
+#: rest, which no drag, mass or constant force explains. The supply's sag: the one TAUV run whose
+#: thrusters work hard together (run 8, 61 N of sway) was overshot by half; with it, seven runs
+#: fitted and the eighth judged in turn, the mean fit % of u, v, w went from 47.0 to 49.4.
 TRANSLATIONAL_EFFECTS = ("thruster_lag", "reverse_gain", "supply_sag", "thruster_delay", "thrust_dead_zone",
                          "body_force", "sensor_offset")
 #: Effects of a driven translation fit refined in every model beside the vehicle's parameters, not
