@@ -115,6 +115,7 @@ def test_diagnose_both_ways_round(runs):
             assert sum(values) / len(values) > 20.0
 
 
+@pytest.mark.slow  # 33 s of diagnosis on a cold machine; the default suite keeps under 10 min
 def test_diagnose_all_eight_then_surge(runs):
     """Step 6: ``diagnose`` of all eight runs with no option keeps the supply's sag (run tauv_8 loads
     the thrusters as no other run does), names its trade-off with the buoyancy, and the 4 m surge on
