@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -275,6 +276,22 @@ def test_diagnosis_finds_a_hidden_supply_sag_and_not_one_that_is_not_there(odin)
         kept = {s["effect"]: s["params"] for s in odin_ocp.diagnose(runs, vehicle=odin).to_dict()["selected"]}
         assert kept.get("supply_sag", {"c": 0.0})["c"] == pytest.approx(hidden, rel=0.05, abs=0.02)
 
+
+
+@pytest.mark.parametrize("effect", ["supply_sag", "thrust_dead_zone"])
+def test_a_negative_sag_or_dead_zone_in_a_vehicle_file_is_refused(tmp_path, effect):
+    import yaml
+
+    from odin_ocp.model.vehicle import VehicleFileError
+
+    document = yaml.safe_load((Path(__file__).resolve().parents[1] / "problems" / "tauv_2022.yaml").read_text())
+    name = {"supply_sag": "c", "thrust_dead_zone": "d"}[effect]
+    document.setdefault("effects", {})[effect] = {name: -1.0}
+    path = tmp_path / "negative.yaml"
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(VehicleFileError, match=rf"negative.yaml: field 'effects.{effect}.{name}' must not be negative, "
+                                               r"got -1$"):
+        load_vehicle(path)
 
 def _dead_zone_run(vehicle, p, seed: int) -> Run:
     """A wrench run whose sway and surge commands dwell near zero, then push (a controller at rest,

@@ -399,7 +399,9 @@ def _check_effect(effect: Any, params: Any, path: Path, catalogue) -> dict[str, 
                 f"{path}: field 'effects.{effect}.{pname}' is not a parameter of {effect} "
                 f"(known: {', '.join(table)})")
         number = _check_number(value, f"effects.{effect}.{pname}", path)
-        if effect in ("drag", "thruster_gain", "thruster_lag", "thruster_delay", "added_mass") and number < 0:
+        # A negative dead zone or sag is no physics: the thrust would jump at zero or grow with the load.
+        if effect in ("drag", "thruster_gain", "thruster_lag", "thruster_delay", "added_mass", "thrust_dead_zone",
+                      "supply_sag") and number < 0:
             raise VehicleFileError(f"{path}: field 'effects.{effect}.{pname}' must not be negative, got {number:g}")
         parameter = table[pname]
         if parameter.implausible(number):
