@@ -48,7 +48,9 @@ NOT_FITTED_BY_DEFAULT = ("current.cz", "trim.z", "body_force.fz", "sensor_offset
 #: moment) and its left-out runs lost: against the better published set, same day +7.2 -> +2.5,
 #: other days -2.2 -> -8.9 points a channel.
 #: The supply's sag is a candidate of the translation fit, where it was measured (the TAUV 2022
-#: runs); on the BlueROV's rate runs it has not been tried.
+#: runs); as a candidate of the BlueROV's rate runs it was kept in neither fold of
+#: benchmarks/realdata.py, changed the path, and the left-out runs lost (same day +8.1 -> +7.9,
+#: other days +3.9 -> +1.9 with 5 of 20 channels below, against 4).
 NOT_CANDIDATES_BY_DEFAULT = ("body_force", "sensor_offset", "thrust_dead_zone", "supply_sag")
 
 
