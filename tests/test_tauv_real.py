@@ -136,9 +136,14 @@ def test_diagnose_all_eight_then_surge(runs):
     quoted, = _quoted(DOC, r"c = ([\d.]+) per kN\) and the heave's quadratic")
     _same(DOC, quoted, c, "the supply's sag on all eight runs")
     assert vehicle["drag"]["quadratic"]["surge"] == 0.0
-    assert main(["solve", str(SURGE), "--vehicle", str(target / "fitted_vehicle.yaml"),
+    assert main(["solve", str(SURGE), "--vehicle", str(target / "fitted_vehicle.yaml"), "--uncertainty",
                  "--out", str(out / "surge_all"), "--no-figures"]) == 0
-    surge = json.loads((out / "surge_all" / "report.json").read_text())["schedule"]
+    solved = json.loads((out / "surge_all" / "report.json").read_text())
+    surge = solved["schedule"]
+    quoted, = _quoted(DOC, r"puts the error bar of T at \+-([\d.]+) s, from the fit's covariance")
+    _same(DOC, quoted, solved["uncertainty"]["final_time"]["std"], "the covariance's error bar of T")
+    # The covariance's bar is far narrower than the gap between the fits: it cannot see the held drag.
+    assert solved["uncertainty"]["final_time"]["std"] < 0.1
     quoted, = _quoted(DOC, r"On this vehicle the surge takes T = ([\d.]+) s")
     _same(DOC, quoted, surge["final_time"], "T on the vehicle of all eight runs")
     assert surge["resim_final_error"]["position"] < 1e-5
