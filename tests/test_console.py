@@ -1,6 +1,7 @@
 """Library warnings that mean nothing to a user stay off the console; everything else reaches it."""
 
 from pathlib import Path
+import re
 import sys
 
 import casadi as ca
@@ -177,3 +178,22 @@ def test_a_report_that_cannot_be_written_leaves_no_results(tmp_path, monkeypatch
     monkeypatch.setattr(sys, "stdout", _GoneAfterAWord())
     assert main(arguments + ["--out", str(tmp_path / "piped")]) == 0
     assert (tmp_path / "piped" / "diagnosis.json").is_file()
+
+
+def test_a_diagnosis_into_a_log_prints_progress_lines_not_a_bar(tmp_path, capsys, monkeypatch):
+    """With stderr not a terminal (a log file, a notebook's ``!``), progress comes as whole lines,
+    at most one every ``ProgressLines.interval`` s, and none of tqdm's carriage returns."""
+    from odin_ocp.cli import main
+    from odin_ocp.commands import diagnose
+
+    run = tmp_path / "run"
+    assert main(["synth", str(Path(__file__).resolve().parents[1] / "problems" / "surge_15N.yaml"), "--effect", "drag:surge=1.3", "--seed", "1",
+                 "--out", str(run)]) == 0
+    monkeypatch.setattr(diagnose.ProgressLines, "interval", 0.0)
+    capsys.readouterr()
+    assert main(["diagnose", str(run / "run.csv"), "--effects", "drag,current", "--no-figures",
+                 "--out", str(tmp_path / "d")]) == 0
+    err = capsys.readouterr().err
+    assert "\r" not in err
+    numbers = [int(m) for m in re.findall(r"^diagnose: fit (\d+) done \(.+\); \d+ s$", err, re.MULTILINE)]
+    assert numbers[:2] == [1, 2] and numbers == sorted(numbers)

@@ -30,8 +30,8 @@ Runs whose rotation cannot be simulated (torque commands at a controller's limit
 roll or pitch that runs away; --attitude auto, the default) are diagnosed with the translation
 driven by the measured attitude (docs/spec.md section 14): the translational vehicle parameters
 but the quadratic drag, a constant body force, the DVL's offset, the command delay and the
-thrusters' dead zone refined, the quadratic drag per axis, a thruster lag and a weaker reverse
-thrust as candidates, 20-s segments, unless options say
+thrusters' dead zone refined, the quadratic drag per axis, a thruster lag, a weaker reverse
+thrust and a supply that sags under the thrusters' load as candidates, 20-s segments, unless options say
 otherwise; ``method`` in the report says so, and the verdict names the fitted
 parameters the runs cannot tell apart.
 """
@@ -88,6 +88,38 @@ def candidate_effects(text: str | None, known) -> list[str]:
     return names
 
 
+class ProgressLines:
+    """Progress for a stderr that is not a terminal (a log file, a notebook's ``!`` command): a
+    line at most every :attr:`interval` s, none for work that ends sooner, where a bar's
+    carriage returns would pile up in one unreadable line."""
+
+    #: Seconds between two lines.
+    interval = 20.0
+
+    def __init__(self, what: str, unit: str):
+        import time
+
+        self.what, self.unit = what, unit
+        self.done, self.start = 0, time.monotonic()
+        self.last = self.start
+
+    def update(self, label: str) -> None:
+        """One more step done, ``label`` the step's name."""
+        import time
+
+        self.done += 1
+        now = time.monotonic()
+        if now - self.last >= self.interval:
+            self.last = now
+            # A long label's end says the step (a fold's "without run_3"), its start the stage.
+            label = label if len(label) <= 60 else label[:28] + " ... " + label[-27:]
+            try:
+                print(f"{self.what}: {self.unit} {self.done} done ({label}); {now - self.start:.0f} s",
+                      file=sys.stderr, flush=True)
+            except OSError:  # a reader gone (``2>&1 | head``): the work goes on, its lines do not
+                self.interval = float("inf")
+
+
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
@@ -106,10 +138,14 @@ def run(args: argparse.Namespace) -> int:
     total = diagnosis_fits(runs, effects if effects is not None else default_candidates(known), args.params)
     # tqdm's monitor thread would keep the folds from forking (a process with threads must not fork).
     tqdm.monitor_interval = 0
-    with tqdm(total=total, desc="diagnose", unit="fit", file=sys.stderr, leave=False, disable=None) as bar:
+    terminal = sys.stderr.isatty()
+    lines = ProgressLines("diagnose", "fit")
+    with tqdm(total=total, desc="diagnose", unit="fit", file=sys.stderr, leave=False, disable=not terminal) as bar:
         def progress(label: str) -> None:
             bar.set_postfix_str(label)
             bar.update(1)
+            if not terminal:
+                lines.update(label)
 
         diagnosis = diagnose(runs, validate, vehicle, effects=effects, params=args.params, grey_box=args.grey_box,
                              refine=args.refine, segments=args.segments, loss=args.loss, channels=args.channels,
