@@ -89,24 +89,28 @@ def candidate_effects(text: str | None, known) -> list[str]:
 
 
 class ProgressLines:
-    """Progress for a stderr that is not a terminal (a log file, a notebook's ``!`` command): a
-    line at most every :attr:`interval` s, none for work that ends sooner, where a bar's
-    carriage returns would pile up in one unreadable line."""
+    """A progress callback: the terminal's ``bar``, or for a stderr that is not a terminal (a log
+    file, a notebook's ``!`` command; ``bar`` None) a line at most every :attr:`interval` s, none
+    for work that ends sooner, where a bar's carriage returns would pile up in one line."""
 
     #: Seconds between two lines.
     interval = 20.0
 
-    def __init__(self, what: str, unit: str):
+    def __init__(self, what: str, unit: str, bar=None):
         import time
 
-        self.what, self.unit = what, unit
+        self.what, self.unit, self.bar = what, unit, bar
         self.done, self.start = 0, time.monotonic()
         self.last = self.start
 
-    def update(self, label: str) -> None:
+    def __call__(self, label: str) -> None:
         """One more step done, ``label`` the step's name."""
         import time
 
+        if self.bar is not None:
+            self.bar.set_postfix_str(label)
+            self.bar.update(1)
+            return
         self.done += 1
         now = time.monotonic()
         if now - self.last >= self.interval:
@@ -139,13 +143,8 @@ def run(args: argparse.Namespace) -> int:
     # tqdm's monitor thread would keep the folds from forking (a process with threads must not fork).
     tqdm.monitor_interval = 0
     terminal = sys.stderr.isatty()
-    lines = ProgressLines("diagnose", "fit")
     with tqdm(total=total, desc="diagnose", unit="fit", file=sys.stderr, leave=False, disable=not terminal) as bar:
-        def progress(label: str) -> None:
-            bar.set_postfix_str(label)
-            bar.update(1)
-            if not terminal:
-                lines.update(label)
+        progress = ProgressLines("diagnose", "fit", bar if terminal else None)
 
         diagnosis = diagnose(runs, validate, vehicle, effects=effects, params=args.params, grey_box=args.grey_box,
                              refine=args.refine, segments=args.segments, loss=args.loss, channels=args.channels,
