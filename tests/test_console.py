@@ -185,9 +185,10 @@ def test_a_diagnosis_into_a_log_prints_progress_lines_not_a_bar(tmp_path, capsys
     at most one every ``ProgressLines.interval`` s, and none of tqdm's carriage returns."""
     from odin_ocp.cli import main
     from odin_ocp.commands import diagnose
+    from tests.conftest import PROBLEMS
 
     run = tmp_path / "run"
-    assert main(["synth", str(Path(__file__).resolve().parents[1] / "problems" / "surge_15N.yaml"), "--effect", "drag:surge=1.3", "--seed", "1",
+    assert main(["synth", str(PROBLEMS / "surge_15N.yaml"), "--effect", "drag:surge=1.3", "--seed", "1",
                  "--out", str(run)]) == 0
     monkeypatch.setattr(diagnose.ProgressLines, "interval", 0.0)
     capsys.readouterr()

@@ -41,6 +41,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 from .options import (add_effect_file_argument, add_fit_arguments, add_out_argument, add_vehicle_argument,
@@ -97,16 +98,12 @@ class ProgressLines:
     interval = 20.0
 
     def __init__(self, what: str, unit: str, bar=None):
-        import time
-
         self.what, self.unit, self.bar = what, unit, bar
         self.done, self.start = 0, time.monotonic()
         self.last = self.start
 
     def __call__(self, label: str) -> None:
         """One more step done, ``label`` the step's name."""
-        import time
-
         if self.bar is not None:
             self.bar.set_postfix_str(label)
             self.bar.update(1)

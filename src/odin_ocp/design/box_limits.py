@@ -27,15 +27,14 @@ def within_limits_only(vehicle: Vehicle, wrench: np.ndarray, boxed: list, path: 
     the thrusts, or a thruster lag acts before thrust maps (gains, reverse gain) that are
     not neutral (each thruster's lagged thrust is then mapped on its own).
     """
-    from ..model.thrusters import (allocation_pseudoinverse, commands_for_thrusts, supply_sag_value,
-                                   thrust_map_values)
+    from ..model.thrusters import (allocation_pseudoinverse, commands_for_thrusts, thrust_map_values,
+                                   thrust_maps_identity)
 
     if vehicle.allocation != "within_limits":
         return
-    gains, reverse, dead_zone = thrust_map_values(vehicle)
-    sag = supply_sag_value(vehicle)
+    gains, reverse, dead_zone, sag = thrust_map_values(vehicle)
     lag = float(vehicle.effects.get("thruster_lag", {}).get("tau", 0.0))
-    neutral = bool(np.all(gains == 1.0) and reverse == 1.0 and dead_zone == 0.0 and sag == 0.0)
+    neutral = thrust_maps_identity(gains, reverse, dead_zone, sag)
     if not vehicle.user_effects and (neutral or lag <= 0):
         return
     plain = commands_for_thrusts(allocation_pseudoinverse(vehicle) @ wrench, gains, reverse, dead_zone, sag)
@@ -53,10 +52,9 @@ def within_limits_only(vehicle: Vehicle, wrench: np.ndarray, boxed: list, path: 
 def maps_note(vehicle: Vehicle) -> str:
     """`` (commanded, with the vehicle's thruster_gain / reverse_gain / thrust_dead_zone / supply_sag)`` when they are
     not neutral."""
-    from ..model.thrusters import supply_sag_value, thrust_map_values
+    from ..model.thrusters import thrust_map_values
 
-    gains, reverse, dead_zone = thrust_map_values(vehicle)
-    sag = supply_sag_value(vehicle)
+    gains, reverse, dead_zone, sag = thrust_map_values(vehicle)
     named = [f"thruster_gain.g{i + 1} = {g:g}" for i, g in enumerate(gains) if g != 1.0]
     named += [f"reverse_gain.r = {reverse:g}"] if reverse != 1.0 else []
     named += [f"thrust_dead_zone.d = {dead_zone:g}"] if dead_zone != 0.0 else []

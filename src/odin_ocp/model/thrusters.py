@@ -176,25 +176,26 @@ def wrench_to_thrusts(vehicle: Vehicle, wrench: np.ndarray, limits=None) -> np.n
     return flat.reshape(thrusts.shape)
 
 
-def thrust_map_values(vehicle: Vehicle) -> tuple[np.ndarray, float, float]:
+def thrust_map_values(vehicle: Vehicle) -> tuple[np.ndarray, float, float, float]:
     """The vehicle's built-in thrust maps a design inverts: the gains ``thruster_gain.g1..`` (n),
-    ``reverse_gain.r`` and ``thrust_dead_zone.d``."""
+    ``reverse_gain.r``, ``thrust_dead_zone.d`` and ``supply_sag.c`` (1/kN)."""
     gains = vehicle.effects.get("thruster_gain", {})
     n = vehicle.n_thrusters
     return (np.array([float(gains.get(f"g{i}", 1.0)) for i in range(1, n + 1)]),
             float(vehicle.effects.get("reverse_gain", {}).get("r", 1.0)),
-            float(vehicle.effects.get("thrust_dead_zone", {}).get("d", 0.0)))
+            float(vehicle.effects.get("thrust_dead_zone", {}).get("d", 0.0)),
+            float(vehicle.effects.get("supply_sag", {}).get("c", 0.0)))
+
+
+def thrust_maps_identity(gains, reverse: float, dead_zone: float, sag: float) -> bool:
+    """Whether the thrust maps of :func:`thrust_map_values` deliver every command as it is."""
+    return bool(np.all(gains == 1.0) and reverse == 1.0 and dead_zone == 0.0 and sag == 0.0)
 
 
 def delivered_limits(vehicle: Vehicle, gains, reverse: float, dead_zone: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """What each thruster delivers at its command limits through the built-in thrust maps (lowest, highest), N."""
     low, high = thrust_limits(vehicle)
     return low * gains * reverse + dead_zone, high * gains - dead_zone
-
-
-def supply_sag_value(vehicle: Vehicle) -> float:
-    """The vehicle's ``supply_sag.c`` (1/kN; 0 when it has none)."""
-    return float(vehicle.effects.get("supply_sag", {}).get("c", 0.0))
 
 
 def commands_for_thrusts(delivered, gains, reverse, dead_zone=0.0, sag=0.0):
@@ -233,9 +234,8 @@ def wrench_to_commands(vehicle: Vehicle, wrench: np.ndarray) -> np.ndarray:
     into commands. Without thrust maps (every gain 1) it is :func:`wrench_to_thrusts`.
     The command limits (``thrusters.limits``) then apply to the result.
     """
-    gains, reverse, dead_zone = thrust_map_values(vehicle)
-    sag = supply_sag_value(vehicle)
-    if np.all(gains == 1.0) and reverse == 1.0 and dead_zone == 0.0 and sag == 0.0:
+    gains, reverse, dead_zone, sag = thrust_map_values(vehicle)
+    if thrust_maps_identity(gains, reverse, dead_zone, sag):
         return wrench_to_thrusts(vehicle, wrench)
     # The limits each thruster delivers at are its own; the sag, which couples them, is inverted
     # after the allocation (its commands may then pass the limits, which the caller applies).
@@ -376,7 +376,8 @@ __all__ = [
     "WRENCH_NAMES", "THRUST_NAMES", "VOLT_NAMES", "PWM_NAMES", "thrust_names", "volt_names", "pwm_names",
     "n_thrusters", "configuration_rank", "allocation_matrix",
     "allocation_pseudoinverse", "thrust_limits", "thrusts_to_wrench", "wrench_to_thrusts",
-    "thrust_map_values", "supply_sag_value", "delivered_limits", "commands_for_thrusts", "wrench_to_commands", "thruster_groups",
+    "thrust_map_values", "thrust_maps_identity", "delivered_limits", "commands_for_thrusts", "wrench_to_commands",
+    "thruster_groups",
     "check_thrust_limits", "single_curve_tables", "volts_to_thrust", "thrust_to_volts", "thrust_to_pwm", "pwm_to_thrust",
     "ScheduleError",
 ]
