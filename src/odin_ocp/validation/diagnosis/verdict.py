@@ -137,7 +137,7 @@ class Diagnosis(DiagnosisViews):
 
     def headline(self, written: str | None = None) -> list[str]:
         """At most 10 lines: what the verdict says first (docs/spec.md section 7 ``headline``)."""
-        from .headline import headline_lines
+        from .views import headline_lines
 
         return headline_lines(self, written)
 
