@@ -133,6 +133,29 @@ def test_drag_and_current_are_both_selected(exhaustive):
     assert model_position_error(diagnosis.final, run, truth) * 5 <= model_position_error(diagnosis.baseline, run, truth)
 
 
+def test_a_candidate_deferred_by_its_score_is_tried_in_the_next_round(monkeypatch):
+    """Without ``exhaustive`` a round refits only the candidates still significant; one whose
+    score test put it under half of a drop already reached is deferred, not refuted: the next
+    round tries it again (here the current, its score made a hundredth of what it is)."""
+    import importlib
+
+    module = importlib.import_module("odin_ocp.validation.diagnosis.diagnose")
+    screen = module.score_screen
+
+    def weak_current(residuals, remaining, reference):
+        scores = screen(residuals, remaining, reference)
+        return {e: v / 100 if e == "current" else v for e, v in scores.items()}
+
+    monkeypatch.setattr(module, "score_screen", weak_current)
+    effects = {"drag": {"surge": 1.35, "sway": 1.35}, "current": {"cx": -0.025, "cy": 0.015},
+               "buoyancy": {"delta": 1.5}}
+    run, _ = synthesize(RECTANGLE, effects=effects, seed=23)
+    diagnosis = diagnose([run], effects=["drag", "current", "buoyancy", "thruster_gain"], exhaustive=False)
+    # The current's round: deferred there, behind the drag; before the fix the path ended with it.
+    assert [list(d) for d in diagnosis.deferred] == [["current"], []]
+    assert diagnosis.selected[1:] == ["drag", "current"]  # after the thrust gain that takes the buoyancy
+
+
 def test_feedback_run_is_diagnosed_from_the_applied_thrusts():
     # The depth loop hides extra buoyancy from the depth channel: the commanded
     # thrusts carry the correction, and the diagnosis reads them.

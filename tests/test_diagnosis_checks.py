@@ -11,7 +11,8 @@ import pytest
 from odin_ocp.cli import main
 from odin_ocp.common.errors import OdinError
 from odin_ocp.model.vehicle import load_vehicle
-from odin_ocp.validation.diagnosis.diagnose import diagnose, fit_named_effects
+from odin_ocp.validation.diagnosis.diagnose import diagnose
+from odin_ocp.validation.diagnosis.named_fits import fit_named_effects
 from odin_ocp.validation.runs.run_file import write_run
 from odin_ocp.validation.runs.synthetic import synthesize
 

@@ -160,3 +160,51 @@ def test_runs_are_dealt_to_two_processes_by_their_work(work, here, there):
     from odin_ocp.validation.fitting.pieces import balanced_halves
 
     assert balanced_halves(work) == (here, there)
+
+
+def _square_or_fail(item):
+    import time
+
+    if item == "bad":
+        raise ValueError("thruster 'bad' is not on this vehicle")
+    time.sleep(0.2)  # long enough that the child, once forked, takes items too
+    return os.getpid(), item * item
+
+
+@pytest.mark.parametrize("parallel", [True, False], ids=["forked", "serial"])
+def test_shared_map_gives_the_items_results_in_order(parallel, forking):
+    from odin_ocp.common.forked import shared_map
+
+    announced = []
+    out = shared_map(_square_or_fail, [1, 2, 3, 4, 5, 6], parallel, "squares", announced.append)
+    assert [value for _, value in out] == [1, 4, 9, 16, 25, 36]
+    assert sorted(announced) == [1, 2, 3, 4, 5, 6]
+    pids = {pid for pid, _ in out}
+    assert len(pids) == (2 if parallel else 1) and os.getpid() in pids
+    for items in ([1, "bad", 2], ["bad", 1, 2, 3]):
+        with pytest.raises(ValueError, match="thruster 'bad' is not on this vehicle"):
+            shared_map(_square_or_fail, items, parallel, "squares")
+
+
+def test_candidates_fitted_two_at_a_time_are_the_candidates_fitted_in_turn(forking):
+    """The first round deals every second candidate to a forked process: each candidate starts
+    from the same primed Jacobian, so every fit and the selection are those of one process."""
+    from odin_ocp.model.vehicle import load_vehicle
+    from odin_ocp.validation.diagnosis.diagnose import diagnose
+    from odin_ocp.validation.runs.synthetic import synthesize
+
+    hidden = {"drag": {"surge": 1.5, "sway": 1.5, "heave": 1.0}, "current": {"cx": 0.03, "cy": -0.02}}
+    runs = [synthesize(str(PROBLEMS / "rectangle_adhoc.yaml"), effects=hidden, seed=seed)[0] for seed in (4, 5)]
+    for k, run in enumerate(runs):
+        run.name = f"pool{k}"
+    vehicle = load_vehicle()
+    candidates = ["drag", "current", "thruster_gain", "thruster_lag", "buoyancy"]
+    results = {parallel: diagnose(runs, vehicle, candidates, parallel=parallel, holdout=False)
+               for parallel in (False, True)}
+    serial, forked = results[False], results[True]
+    assert [c.effect for c in forked.rounds[0]] == [c.effect for c in serial.rounds[0]]
+    assert [c.fit.bic for c in forked.rounds[0]] == [c.fit.bic for c in serial.rounds[0]]
+    assert forked.not_identifiable == serial.not_identifiable
+    assert forked.selected == serial.selected and set(serial.selected) >= {"drag", "current"}
+    assert forked.final.values() == serial.final.values()
+    assert forked.simulations == serial.simulations

@@ -10,7 +10,8 @@ import yaml
 
 from odin_ocp.cli import main
 from odin_ocp.common.errors import OdinError
-from odin_ocp.validation.diagnosis.diagnose import diagnose, fit_supported_effects
+from odin_ocp.validation.diagnosis.diagnose import diagnose
+from odin_ocp.validation.diagnosis.named_fits import fit_supported_effects
 from odin_ocp.validation.fitting.effect_fitter import fitted_vehicle
 from odin_ocp.validation.fitting.residuals import huber
 from odin_ocp.validation.runs.checks import split_into_segments

@@ -17,7 +17,7 @@ from odin_ocp.validation.comparison.attitude_choice import choose_attitude, torq
 from odin_ocp.validation.comparison.measured_attitude import AttitudeTrack, drives_attitude, with_attitude
 from odin_ocp.validation.comparison.readings import SensorReadings
 from odin_ocp.validation.comparison.simulation import simulate_run
-from odin_ocp.validation.diagnosis.diagnose import fit_supported_effects
+from odin_ocp.validation.diagnosis.named_fits import fit_supported_effects
 from odin_ocp.validation.fitting.parameters import (TRANSLATIONAL_PARAMETERS, grey_box_parameters,
                                                    translational_bounds)
 from odin_ocp.validation.runs.run_file import Run

@@ -14,7 +14,8 @@ from odin_ocp.common.errors import OdinError
 from odin_ocp.model.schedule import schedule_from_dict
 from odin_ocp.model.vehicle import load_vehicle
 from odin_ocp.validation.comparison.compare import compare_run
-from odin_ocp.validation.diagnosis.diagnose import diagnose, fit_named_effects
+from odin_ocp.validation.diagnosis.diagnose import diagnose
+from odin_ocp.validation.diagnosis.named_fits import fit_named_effects
 from odin_ocp.validation.runs.checks import GAP_LIMIT, split_at_gaps
 from odin_ocp.validation.runs.run_file import Run, read_run, write_run
 from odin_ocp.validation.runs.synthetic import synthesize

@@ -91,8 +91,8 @@ def diagnose(runs, validate=(), vehicle=None, *, effects: Sequence[str] | None =
     progress : callable, optional
         Called with a label after every fit (the command draws a progress bar).
     parallel : bool
-        Fit the cross-validation's folds two at a time, one in a forked process (the command
-        asks for it; the numbers are the same).
+        Fit the first round's candidates and the cross-validation's folds two at a time, in this
+        process and a forked one (the command asks for it; the numbers are the same).
 
     Returns
     -------
@@ -207,7 +207,7 @@ def fit(runs, effects: Sequence[str] = (), params: Sequence[str] = (), vehicle=N
     """
     from ..model.dynamics import OdinModel
     from ..validation.comparison.sensor_checks import check_sensors, fitted_channels
-    from ..validation.diagnosis.diagnose import fit_supported_effects
+    from ..validation.diagnosis.named_fits import fit_supported_effects
     from ..validation.diagnosis.free_run import free_runs
     from ..validation.fitting.effect_fitter import checked_fit, fitted_vehicle
     from ..validation.fitting.parameters import FitSettings

@@ -21,7 +21,7 @@ import signal
 import struct
 import sys
 import threading
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from .interrupts import raise_if_interrupted
 
@@ -244,6 +244,57 @@ class ForkedCall:
             self._outcome = ("error", RuntimeError(f"the {self._what} process was cancelled"))
 
 
+def shared_map(fn: Callable[[Any], Any], items: Sequence[Any], parallel: bool = True,
+               what: str = "background", announce: Callable[[Any], None] | None = None) -> list:
+    """``[fn(item) for item in items]``, this process and one forked child taking the next item in turn.
+
+    The items' indices wait in a pipe written before the fork; each process reads the next
+    one when it is free (a pipe read of four bytes is atomic), so a slow item does not hold
+    the other process idle. One fork for the whole list: the child starts with the caller's
+    state, so ``fn`` must not depend on what the other items do to it; its results travel
+    back pickled. Without fork (:func:`can_fork`, or ``parallel`` False) the items run here,
+    in order.
+
+    Parameters
+    ----------
+    announce : callable, optional
+        Called with each item as its work starts here, and for the child's items when their
+        results arrive (a progress bar's step).
+    """
+    items = list(items)
+    announce = announce or (lambda item: None)
+    if not (parallel and len(items) > 1 and can_fork()):
+        out = []
+        for item in items:
+            announce(item)
+            out.append(fn(item))
+        return out
+    read, write = os.pipe()
+    # Every index is written before the fork and the write end closed: an empty pipe reads as its end.
+    os.write(write, b"".join(struct.pack("<I", k) for k in range(len(items))))
+    os.close(write)
+
+    def taken():
+        while token := os.read(read, 4):
+            yield struct.unpack("<I", token)[0]
+
+    beside = ForkedCall(lambda: {k: fn(items[k]) for k in taken()}, parallel=True, what=what)
+    here = {}
+    try:
+        for k in taken():
+            announce(items[k])
+            here[k] = fn(items[k])
+        there = beside.result()
+    except BaseException:
+        beside.cancel()
+        raise
+    finally:
+        os.close(read)
+    for k in sorted(there):
+        announce(items[k])
+    return [here[k] if k in here else there[k] for k in range(len(items))]
+
+
 def _fork_talking(child: Callable[[int, int], None]) -> tuple[int, int, int]:
     """Fork a child that runs ``child(requests, answers)`` (two pipe ends) and exits.
 
@@ -397,4 +448,4 @@ class ForkedServer:
             _stop(pid)
 
 
-__all__ = ["ForkedCall", "ForkedServer", "WarmWorker", "can_fork", "stop_children"]
+__all__ = ["ForkedCall", "ForkedServer", "WarmWorker", "can_fork", "shared_map", "stop_children"]

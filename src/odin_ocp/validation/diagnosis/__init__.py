@@ -1,6 +1,7 @@
 """Diagnosis: significance, adequacy, the verdict, ``diagnose`` and its figures."""
 
-from .diagnose import diagnose, fit_named_effects
+from .diagnose import diagnose
+from .named_fits import fit_named_effects
 from .figures import write_diagnosis
 from .verdict import Diagnosis
 

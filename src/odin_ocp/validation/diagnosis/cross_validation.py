@@ -129,7 +129,7 @@ def cross_validate(path: Sequence[tuple[list[str], Fit | None]], whole: Sequence
     kind : str
         ``"day"`` or ``"run"``: what a fold holds out.
     """
-    from ...common.forked import ForkedCall
+    from ...common.forked import shared_map
 
     tick = tick or (lambda label: None)
     held, kind = folds(whole)
@@ -141,23 +141,12 @@ def cross_validate(path: Sequence[tuple[list[str], Fit | None]], whole: Sequence
         m, names = task
         return _held_out(path[m], names, whole, parts, vehicle, model, noise, fitted, loss, excited)
 
-    def label(task):
-        return f"cross-validation: {' + '.join(path[task[0]][0])} without {', '.join(task[1])}"
+    def announce(task):
+        if path[task[0]][0]:
+            tick(f"cross-validation: {' + '.join(path[task[0]][0])} without {', '.join(task[1])}")
 
-    # Every second fold in one forked process, the others here: one fork, the work balanced.
-    beside = ForkedCall(lambda: [run(t) for t in tasks[1::2]], parallel=parallel and len(tasks) > 1,
-                        what="cross-validation folds")
-    here = []
-    for task in tasks[0::2]:
-        if path[task[0]][0]:
-            tick(label(task))
-        here.append(run(task))
-    there = beside.result()
-    for task in tasks[1::2]:
-        if path[task[0]][0]:
-            tick(label(task))
-    outcomes = [None] * len(tasks)
-    outcomes[0::2], outcomes[1::2] = here, there
+    # This process and one forked child take the next fold in turn: one fork, neither idle.
+    outcomes = shared_map(run, tasks, parallel, "cross-validation folds", announce)
     out = []
     for m, (structure, full) in enumerate(path):
         cells: dict[str, dict[str, float]] = {}

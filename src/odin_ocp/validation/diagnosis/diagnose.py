@@ -16,6 +16,7 @@ and its words: :mod:`odin_ocp.validation.diagnosis.verdict`; its figures:
 
 from __future__ import annotations
 
+import contextlib
 import math
 from typing import Callable, Mapping, Sequence
 
@@ -112,8 +113,8 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     attitude : {"auto", "measured", "simulated"} or AttitudeChoice
         The measured attitude as input (docs/spec.md section 14; :func:`translational_plan`).
     parallel : bool
-        Simulate half the runs of a large evaluation, and fit every second cross-validation
-        fold, in a forked process (the same numbers).
+        Simulate half the runs of a large evaluation in a forked process, and fit the
+        first round's candidates and the cross-validation's folds two at a time (the same numbers).
 
     Raises
     ------
@@ -148,7 +149,7 @@ def diagnose(runs: Sequence[Run], vehicle: Vehicle | None = None, effects: Seque
     method.parameters = list(structure)
     fitter.residuals.prime(candidates, warm=reference)
 
-    first_round, not_identifiable = _first_round(fitter, candidates, reference, structure, tick)
+    first_round, not_identifiable = _first_round(fitter, candidates, reference, structure, tick, parallel)
     if not first_round and not structure:
         if len(candidates) == 1:
             raise IdentifiabilityError(not_identifiable[candidates[0]])
@@ -225,19 +226,44 @@ def _planned(runs, vehicle, attitude, validate, model, trust_all, channels, give
 
 
 def _first_round(fitter: EffectFitter, candidates: list[str], reference: Fit, structure: list[str],
-                 tick) -> tuple[list[Candidate], dict[str, str]]:
+                 tick, parallel: bool = False) -> tuple[list[Candidate], dict[str, str]]:
     """Every candidate fitted on its own on top of ``structure``, from ``reference``; the
-    contenders refitted to convergence. Also the candidates that cannot be identified, why."""
+    contenders refitted to convergence. Also the candidates that cannot be identified, why.
+
+    Each fit starts from the Jacobian primed at ``reference`` (:meth:`RunResiduals.checkpoint`),
+    not from whatever the fit before it left, so that the candidates can be fitted two at a
+    time (``parallel``: this process and a forked one take the next candidate in turn) with the
+    same numbers.
+    """
+    from ...common.forked import can_fork, shared_map
+
+    residuals = fitter.residuals
+    start = residuals.checkpoint()
+    counted = residuals.evaluations, residuals.plain_evaluations
+
+    def one(effect):
+        residuals.restore(start)
+        before = residuals.evaluations, residuals.plain_evaluations
+        try:
+            outcome = fitter.fit(structure + [effect], warm=reference, final_jacobian="chord")
+        except IdentifiabilityError as exc:
+            outcome = str(exc)
+        return outcome, residuals.evaluations - before[0], residuals.plain_evaluations - before[1]
+
+    forked = parallel and len(candidates) > 1 and can_fork()
+    with residuals.one_process() if forked else contextlib.nullcontext():
+        outcomes = shared_map(one, candidates, forked, "candidate fits", tick)
+    # The simulations of both processes count (the child's never reached this one's counters).
+    residuals.evaluations = counted[0] + sum(o[1] for o in outcomes)
+    residuals.plain_evaluations = counted[1] + sum(o[2] for o in outcomes)
+    residuals.restore(start)  # what comes next starts from the same point, one process or two
     not_identifiable: dict[str, str] = {}
     first_round: list[Candidate] = []
-    for effect in candidates:
-        tick(effect)
-        try:
-            fit = fitter.fit(structure + [effect], warm=reference, final_jacobian="chord")
-        except IdentifiabilityError as exc:
-            not_identifiable[effect] = str(exc)
-            continue
-        first_round.append(assess(effect, fit, reference, fitter.settings, structure))
+    for effect, (outcome, _, _) in zip(candidates, outcomes):
+        if isinstance(outcome, str):
+            not_identifiable[effect] = outcome
+        else:
+            first_round.append(assess(effect, outcome, reference, fitter.settings, structure))
     _refine_contenders(fitter, first_round, reference, structure)
     return first_round, not_identifiable
 
@@ -377,14 +403,16 @@ def _select_stepwise(fitter: EffectFitter, diagnosis: Diagnosis, exhaustive: boo
                                          if c is not best and c.fit.bic - best.fit.bic < BIC_MARGIN]
         # Every remaining candidate is considered on top: one effect can mask another
         # (a weak thruster under a yaw loop hides a current until the gain is in).
-        # Without ``exhaustive`` only the candidates significant in this round go on.
+        # Without ``exhaustive`` only the candidates significant in this round go on, and those
+        # it deferred (not refuted: their score was only lower than a fit already reached).
         if exhaustive:
             remaining = [e for e in identifiable if e not in selected]
         else:
             remaining = [c.effect for c in current_round if c.effect != best.effect and c.significant]
+            remaining += [e for e in (diagnosis.deferred[-1] if len(rounds) > 1 else {}) if e not in remaining]
         if not remaining:
             break
-        # Rao's score test first (no simulation): a candidate that one Gauss-Newton
+        # Rao's score test first (no fit): a candidate that one Gauss-Newton
         # step says cannot lower the BIC at all is not refitted; the others are
         # refitted most promising first, and one whose estimate is under half the
         # BIC drop a refitted significant candidate already reached cannot be this
@@ -459,137 +487,3 @@ def _eliminate_backwards(fitter: EffectFitter, diagnosis: Diagnosis, tick: Calla
                                                for i in range(n_refined, len(kept) - 1)]
         diagnosis.selected[:] = kept
         diagnosis.steps[:] = steps + [fitter.refine(without)]
-
-
-def fit_named_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
-                      noise: Mapping[str, float] | None = None, model: OdinModel | None = None,
-                      progress: Callable[[str], None] | None = None) -> tuple[Fit, Fit, list[str]]:
-    """Fit exactly ``effects``, added one at a time in the order a diagnosis adds them.
-
-    The effects are not fitted all at once from the nominal model: two that confound
-    each other (a current along the track and a drag factor) then split the
-    residual between them as the identifiability screen allows, so that the same
-    effects fitted by ``fit`` and selected by :func:`diagnose` would disagree. Here,
-    as in the stepwise selection, each round fits every remaining effect on top of
-    the ones already in and adds the one with the lowest BIC, whether significant or
-    not: with the effects a diagnosis selects, the result is the diagnosis's own fit.
-
-    Returns
-    -------
-    nominal, fit : Fit
-        The nominal model and the model with every effect of ``effects``, polished to
-        the optimum (:meth:`EffectFitter.polish`), with exact standard errors.
-    order : list of str
-        The order the effects were added in.
-
-    Raises
-    ------
-    IdentifiabilityError
-        If an effect cannot be identified from the runs, even with the others in.
-    """
-    fitter, nominal, steps, order = _add_in_order(runs, vehicle, effects, noise, model, progress)
-    # At the optimum itself: a diagnosis selecting these effects reports the same values.
-    return nominal, fitter.polish(steps[-1] if steps else nominal), order
-
-
-def fit_supported_effects(runs: Sequence[Run], vehicle: Vehicle, effects: Sequence[str],
-                          noise: Mapping[str, float] | None = None, model: OdinModel | None = None,
-                          progress: Callable[[str], None] | None = None, segments: float | None = None,
-                          loss: str | None = None, channels: Sequence[str] | None = None, parallel: bool = False
-                          ) -> tuple[Fit, Fit, list[str], dict[str, float]]:
-    """:func:`fit_named_effects`, keeping only the effects the runs support.
-
-    ``segments``, ``loss``, ``channels`` and ``parallel`` as in :func:`diagnose`; ``effects``
-    may name vehicle parameters (grey box).
-
-    An effect is supported when adding it, in the order :func:`fit_named_effects` adds
-    them, lowers the BIC by :data:`~odin_ocp.validation.diagnosis.significance.BIC_MARGIN`
-    or more. The others are left out and the supported ones fitted again without them:
-    what a vehicle file is given must be what the runs show.
-
-    Returns
-    -------
-    nominal, fit : Fit
-        The nominal model and the model with the supported effects (polished).
-    order : list of str
-        The order the supported effects were added in.
-    unsupported : dict
-        Effect left out -> the BIC drop it brought (under the margin).
-
-    Raises
-    ------
-    IdentifiabilityError
-        If an effect cannot be identified, or the runs support none of ``effects``.
-    """
-    options = dict(segments=segments, loss=loss, channels=channels, parallel=parallel)
-    fitter, nominal, steps, order = _add_in_order(runs, vehicle, effects, noise, model, progress, **options)
-    bics = [nominal.bic] + [step.bic for step in steps]
-    drops = {effect: bics[i] - bics[i + 1] for i, effect in enumerate(order)}
-    grey = [e for e in order if is_grey(e)]
-    if grey:
-        # Refined together: the block's drop is each one's (a grey box is kept whole).
-        drops.update({e: nominal.bic - steps[len(grey) - 1].bic for e in grey})
-    unsupported = {e: drop for e, drop in drops.items() if drop < BIC_MARGIN}
-    if len(unsupported) == len(order):
-        raise IdentifiabilityError(
-            f"the runs {fitter.names} do not support {', '.join(order)} (BIC {nominal.bic:.1f} -> "
-            f"{steps[-1].bic:.1f}; an effect the runs show lowers it by {BIC_MARGIN:g} or more): "
-            f"nothing to write")
-    if unsupported:
-        supported = [e for e in order if e not in unsupported]
-        left_out = getattr(fitter, "left_out", {})
-        fitter, nominal, steps, order = _add_in_order(runs, vehicle, supported, noise, model, progress, **options)
-        fitter.left_out = left_out
-    final = fitter.polish(steps[-1])
-    # Vehicle parameters the runs do not determine: kept at the file's values, listed.
-    final.dropped.update({name: [GREY_SHORT] for name in getattr(fitter, "left_out", {})})
-    return nominal, final, order, unsupported
-
-
-def _add_in_order(runs, vehicle, effects, noise, model, progress, segments=None, loss=None,
-                  channels=None, parallel=False) -> tuple[EffectFitter, Fit, list[Fit], list[str]]:
-    """The fits of :func:`fit_named_effects`: the fitter, the nominal fit, the fit after each addition, the order.
-
-    The runs are prepared as :func:`diagnose` prepares them (stretches left out, pauses
-    split) and fitted by the method :func:`~odin_ocp.validation.diagnosis.method.choose_method`
-    chooses for them (``segments`` and ``loss`` override it).
-    """
-    tick = progress or (lambda label: None)
-    prepared = prepare_runs(runs, vehicle, model, channels=channels)
-    channels = channels if channels is not None else prepared.channels
-    method = choose_method(prepared.runs, channels, segments=segments, loss=loss, refine=())
-    runs = [piece for pieces in cut_into_segments(prepared.runs, method.segments_s).values() for piece in pieces]
-    loss = method.loss
-    fitter = EffectFitter(runs, vehicle, noise, model, channels=channels, loss=loss, parallel=parallel)
-    effects = fitter.settings.check(effects)
-    tick("nominal model")
-    nominal = fitter.fit([], final_jacobian="exact")
-    fitter.residuals.prime(effects, warm=nominal)
-    current, order, steps = nominal, [], []
-    remaining = list(effects)
-    # The vehicle's own parameters (grey box) are refined together first, as MATLAB's
-    # greyest does; the effects are then added on top one at a time.
-    grey = [e for e in remaining if is_grey(e)]
-    if grey:
-        tick(" + ".join(grey))
-        current, left_out = fit_identifiable(fitter, grey, current, final_jacobian="moved", max_nfev=100)
-        fitter.left_out = left_out
-        remaining = [e for e in remaining if e not in grey]
-        grey = [e for e in grey if e not in left_out]
-        order, steps = list(grey), [current] * len(grey)
-    while remaining:
-        fits, failures = [], {}
-        for effect in remaining:
-            tick(" + ".join(order + [effect]))
-            try:
-                fits.append((fitter.fit(order + [effect], warm=current,
-                                        final_jacobian="moved" if not order else "chord"), effect))
-            except IdentifiabilityError as exc:
-                failures[effect] = exc
-        if not fits:
-            raise failures[remaining[0]]
-        current, effect = min(fits, key=lambda item: item[0].bic)
-        order.append(effect)
-        steps.append(current)
-        remaining.remove(effect)
-    return fitter, nominal, steps, order

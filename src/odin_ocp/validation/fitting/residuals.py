@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from contextlib import contextmanager
 from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
@@ -81,6 +82,37 @@ def _geometry_model(vehicle: Vehicle) -> OdinModel:
         model = _GEOMETRY_MODELS[key] = OdinModel(vehicle)
     return model
 
+
+
+def _point_key(p: np.ndarray, pose0: Sequence[np.ndarray]) -> bytes:
+    return p.tobytes() + b"".join(x.tobytes() for x in pose0)
+
+
+def _remember(memo: dict, key: bytes, value, size: int = 64) -> None:
+    memo.pop(key, None)
+    memo[key] = value
+    while len(memo) > size:
+        memo.pop(next(iter(memo)))
+
+
+def _rmse(prepared, poses) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
+    """:meth:`RunResiduals.rmse` of the prepared runs ``prepared``."""
+    squares: dict[str, float] = {}
+    counts: dict[str, int] = {}
+    per_run: dict[str, dict[str, float]] = {}
+    for pr, pose in zip(prepared, poses):
+        errors = pr.difference(pose[pr.cols, pr.rows])
+        per_run[pr.run.name] = {}
+        for channel in pr.channels:
+            row = MEASURED_CHANNELS.index(channel)
+            e = errors[pr.rows == row] * display_scale(channel)
+            total = float(e @ e)
+            per_run[pr.run.name][channel] = math.sqrt(total / len(e)) if len(e) else float("nan")
+            squares[channel] = squares.get(channel, 0.0) + total
+            counts[channel] = counts.get(channel, 0) + len(e)
+    rmse = {c: math.sqrt(squares[c] / counts[c]) if counts[c] else float("nan")
+            for c in MEASURED_CHANNELS if c in squares}
+    return rmse, per_run
 
 
 class RunResiduals:
@@ -153,6 +185,25 @@ class RunResiduals:
         """Every simulation of the runs so far, with and without sensitivities."""
         return self.evaluations + self.plain_evaluations
 
+    def checkpoint(self) -> tuple:
+        """The evaluations remembered and the Jacobian columns pooled now (see :meth:`restore`)."""
+        return dict(self._exact), dict(self._plain), dict(self._pool), self._pool_nuisance
+
+    def restore(self, state: tuple) -> None:
+        """Back to a :meth:`checkpoint`: a fit started now starts from the same Jacobian as then,
+        whatever ran since (fits run in any order, or in two processes, give the same numbers)."""
+        exact, plain, pool, nuisance = state
+        self._exact, self._plain, self._pool, self._pool_nuisance = dict(exact), dict(plain), dict(pool), nuisance
+
+    @contextmanager
+    def one_process(self):
+        """Every run simulated in this process while inside (for work already dealt to two processes)."""
+        parallel, self.parallel = self.parallel, False
+        try:
+            yield
+        finally:
+            self.parallel = parallel
+
     def forget_plain(self) -> None:
         """Drop the remembered plain evaluations (finite-difference checks need fresh ones)."""
         self._plain.clear()
@@ -204,7 +255,7 @@ class RunResiduals:
         # The Jacobian column of a parameter does not depend on which others are
         # fitted: a point already evaluated (the identifiability screen, the end of
         # a fit) is reused instead of simulated again.
-        key = self._key(p, pose0)
+        key = _point_key(p, pose0)
         memo = self._exact.get(key)
         if memo is not None and (not jacobian or all(n in memo["columns"] for n in effect_names)):
             jac = None
@@ -243,13 +294,13 @@ class RunResiduals:
             res, jac = huber(res, jac, overwrite=True)
         if jacobian:
             columns = {n: jac[:, j] for j, n in enumerate(effect_names)}
-            self._remember(self._exact, key, {"res": res, "poses": poses, "nuisance": jac[:, n_eff:],
-                                              "columns": columns}, self._memo_size(jac.shape[1]))
+            _remember(self._exact, key, {"res": res, "poses": poses, "nuisance": jac[:, n_eff:],
+                                         "columns": columns}, self._memo_size(jac.shape[1]))
             # Copies: a view would keep the whole Jacobian of that point alive.
             self._pool.update({n: c.copy() for n, c in columns.items()})
             self._pool_nuisance = jac[:, n_eff:]
         else:
-            self._remember(self._plain, key, (res, poses), self._memo_size(0))
+            _remember(self._plain, key, (res, poses), self._memo_size(0))
         return res, jac, poses
 
     def _split(self, directions: int) -> SplitEvaluator | None:
@@ -274,17 +325,6 @@ class RunResiduals:
         entry = 8 * (self.n_residuals * (1 + columns) + samples * 12)
         return int(max(2, min(MEMO_ENTRIES, MEMO_BYTES // max(entry, 1))))
 
-    @staticmethod
-    def _key(p: np.ndarray, pose0: Sequence[np.ndarray]) -> bytes:
-        return p.tobytes() + b"".join(x.tobytes() for x in pose0)
-
-    @staticmethod
-    def _remember(memo: dict, key: bytes, value, size: int = 64) -> None:
-        memo.pop(key, None)
-        memo[key] = value
-        while len(memo) > size:
-            memo.pop(next(iter(memo)))
-
     def linearisation(self, effect_names: Sequence[str], theta: np.ndarray,
                       base: Mapping[str, float] | None = None):
         """Residuals, a Jacobian and the poses at ``theta``, simulating as little as possible.
@@ -298,7 +338,7 @@ class RunResiduals:
         res, jac, poses, exact : the last True when ``jac`` is exact at ``theta``.
         """
         p, pose0 = self.unpack(effect_names, theta, base)
-        memo = self._exact.get(self._key(p, pose0))
+        memo = self._exact.get(_point_key(p, pose0))
         if memo is not None and all(n in memo["columns"] for n in effect_names):
             res, jac, poses = self.evaluate(effect_names, theta, True, base)
             return res, jac, poses, True
@@ -345,22 +385,7 @@ class RunResiduals:
 
     def rmse(self, poses) -> tuple[dict[str, float], dict[str, dict[str, float]]]:
         """RMSE per channel over all runs and per run (m, deg) of predicted ``poses``."""
-        squares: dict[str, float] = {}
-        counts: dict[str, int] = {}
-        per_run: dict[str, dict[str, float]] = {}
-        for pr, pose in zip(self.prepared, poses):
-            errors = pr.difference(pose[pr.cols, pr.rows])
-            per_run[pr.run.name] = {}
-            for channel in pr.channels:
-                row = MEASURED_CHANNELS.index(channel)
-                e = errors[pr.rows == row] * display_scale(channel)
-                total = float(e @ e)
-                per_run[pr.run.name][channel] = math.sqrt(total / len(e)) if len(e) else float("nan")
-                squares[channel] = squares.get(channel, 0.0) + total
-                counts[channel] = counts.get(channel, 0) + len(e)
-        rmse = {c: math.sqrt(squares[c] / counts[c]) if counts[c] else float("nan")
-                for c in MEASURED_CHANNELS if c in squares}
-        return rmse, per_run
+        return _rmse(self.prepared, poses)
 
     def fit_percent(self, poses) -> dict[str, float]:
         """MATLAB ``compare``'s fit % per channel over all runs: 100 (1 - |y - yhat| / |y - mean(y)|).

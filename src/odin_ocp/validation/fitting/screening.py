@@ -216,9 +216,8 @@ def score_screen(residuals: RunResiduals, candidates: Sequence[str], reference: 
     reference would give, and from it the BIC drop the candidate would bring,
     ``n ln(RSS / (RSS - decrease)) - k ln n``. A sparse effect
     (:data:`~odin_ocp.validation.fitting.parameters.SPARSE_EFFECTS`) is screened by its
-    best single parameter. No simulation runs when the reference point and the
-    candidates' columns are known (the reference fit's last exact Jacobian and
-    :meth:`RunResiduals.linearisation`).
+    best single parameter. The columns are the exact Jacobian at the reference (one
+    simulation with sensitivities, none when that point was evaluated with them).
 
     An effect whose fit starts away from neutral
     (:data:`~odin_ocp.validation.fitting.parameters.START`, the lag: its Jacobian
@@ -240,7 +239,9 @@ def score_screen(residuals: RunResiduals, candidates: Sequence[str], reference: 
     columns_of = {e: c for e, c in columns_of.items() if c and e not in started}
     names = reference_names + [n for c in columns_of.values() for n in c]
     with single_threaded_blas():
-        res, jac, _, _ = residuals.linearisation(names, residuals.start(names, warm=reference))
+        # The exact Jacobian at the reference (one simulation unless remembered): columns pooled
+        # from other points would make the scores depend on which fits ran before, and where.
+        res, jac, _ = residuals.evaluate(names, residuals.start(names, warm=reference), jacobian=True)
     n_ref = len(reference_names)
     projector = least_squares.Projector(jac.T @ jac, jac.T @ res,
                                         np.r_[np.arange(n_ref), np.arange(len(names), jac.shape[1])])
