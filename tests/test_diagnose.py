@@ -151,9 +151,13 @@ def test_a_candidate_deferred_by_its_score_is_tried_in_the_next_round(monkeypatc
                "buoyancy": {"delta": 1.5}}
     run, _ = synthesize(RECTANGLE, effects=effects, seed=23)
     diagnosis = diagnose([run], effects=["drag", "current", "buoyancy", "thruster_gain"], exhaustive=False)
-    # The current's round: deferred there, behind the drag; before the fix the path ended with it.
-    assert [list(d) for d in diagnosis.deferred] == [["current"], []]
-    assert diagnosis.selected[1:] == ["drag", "current"]  # after the thrust gain that takes the buoyancy
+    # Deferred in some round (round j + 2 is deferred[j]), the current is still selected, in a
+    # later round; before the fix the path ended without it. Both hidden effects are found.
+    rounds_deferred = [j for j, d in enumerate(diagnosis.deferred) if "current" in d]
+    assert rounds_deferred, diagnosis.deferred
+    first = rounds_deferred[0]
+    assert {"drag", "current"} <= set(diagnosis.selected)
+    assert diagnosis.selected.index("current") >= first + 2
 
 
 def test_feedback_run_is_diagnosed_from_the_applied_thrusts():

@@ -83,7 +83,6 @@ def _geometry_model(vehicle: Vehicle) -> OdinModel:
     return model
 
 
-
 def _point_key(p: np.ndarray, pose0: Sequence[np.ndarray]) -> bytes:
     return p.tobytes() + b"".join(x.tobytes() for x in pose0)
 

@@ -35,7 +35,8 @@ from .parameters import grey_box_parameters
 #: dead zone: the TAUV 2022 controller ramped its sway command by 8 N over 50 s with the vehicle at
 #: rest, which no drag, mass or constant force explains. The supply's sag: the one TAUV run whose
 #: thrusters work hard together (run 8, 61 N of sway) was overshot by half; with it, seven runs
-#: fitted and the eighth judged in turn, the mean fit % of u, v, w went from 47.0 to 49.4.
+#: fitted and the eighth judged in turn, the mean fit % of u, v, w went from 47.0 to 49.4 (49.1
+#: since every first-round candidate starts from one primed Jacobian).
 TRANSLATIONAL_EFFECTS = ("thruster_lag", "reverse_gain", "supply_sag", "thruster_delay", "thrust_dead_zone",
                          "body_force", "sensor_offset")
 #: Effects of a driven translation fit refined in every model beside the vehicle's parameters, not
